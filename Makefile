@@ -4,13 +4,39 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-latest lock bench clean
 
-$(STAMP): pyproject.toml
+# Installs come from the lock files (every package pinned, with hashes), so a release tomorrow
+# cannot turn a fresh clone red; `make lock` regenerates them, `make test-latest` tries the newest.
+LOCK       := requirements.lock
+BUILD_LOCK := requirements-build.lock
+
+$(STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet --require-hashes -r $(BUILD_LOCK)
+	$(PY) -m pip install --quiet --require-hashes -r $(LOCK)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
+
+# Regenerate the locks from pyproject.toml (needs PyPI); commit both files.
+lock:
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet uv
+	$(VENV)/bin/uv pip compile pyproject.toml --extra dev --extra ml --generate-hashes \
+	    --python-version 3.11 --quiet -o $(LOCK)
+	printf 'setuptools>=77\nwheel\n' | $(VENV)/bin/uv pip compile - --generate-hashes \
+	    --python-version 3.11 --quiet -o $(BUILD_LOCK)
+
+# The newest release of every dependency, in a venv of its own: tells whether the next `make lock`
+# is safe and whether pyproject's bounds still hold. Not part of CI.
+LATEST := .venv-latest
+test-latest: $(NODE_STAMP)
+	rm -rf $(LATEST)
+	$(PYTHON) -m venv $(LATEST)
+	$(LATEST)/bin/python -m pip install --quiet --upgrade pip
+	$(LATEST)/bin/python -m pip install --quiet --upgrade --upgrade-strategy eager -e '.[dev,ml]'
+	$(LATEST)/bin/python -m pip list --format=freeze > $(LATEST)/versions.txt
+	$(LATEST)/bin/python -m pytest -n 2 -q
 
 demo: $(STAMP)
 	$(VENV)/bin/laminate build designs/three-link.toml

@@ -120,7 +120,11 @@ def _cross_section(geom: BaseGeometry) -> manifold3d.CrossSection:
             if (_signed_area(pts) > 0.0) != ccw:
                 pts = pts[::-1]
             contours.append(np.ascontiguousarray(pts))
-    return manifold3d.CrossSection(contours, manifold3d.FillRule.Positive)
+    # Positive is the fill rule of manifold3d 3.x's default and 4.x's only one (4.0 dropped FillRule).
+    fill_rule = getattr(manifold3d, "FillRule", None)
+    if fill_rule is not None:
+        return manifold3d.CrossSection(contours, fill_rule.Positive)
+    return manifold3d.CrossSection(contours)
 
 
 def _signed_area(pts: np.ndarray) -> float:
