@@ -77,10 +77,11 @@ class Hinge:
     kind: str = "simple"
     flex_length: float | None = None  # castellated: free flexure length across the line, mm
     pitch: float = 4.0  # castellated: length of one castellation along the line, mm
+    name: str = ""  # empty: the default name ``first-second``
 
-    @property
-    def name(self) -> str:
-        return f"{self.bodies[0]}-{self.bodies[1]}"
+    def __post_init__(self) -> None:
+        if not self.name:
+            object.__setattr__(self, "name", f"{self.bodies[0]}-{self.bodies[1]}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -254,7 +255,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     for i, table in enumerate(data.get("hinges", [])):
         if not isinstance(table, Mapping):
             raise _fail(source, f"hinge {i} must be a table")
-        _check_keys(source, f"hinge {i}", table, ("bodies", "range_deg", "gap_mm", "type", "flex_length_mm", "pitch_mm"))
+        _check_keys(source, f"hinge {i}", table, ("name", "bodies", "range_deg", "gap_mm", "type", "flex_length_mm", "pitch_mm"))
         pair = table.get("bodies")
         if not isinstance(pair, (list, tuple)) or len(pair) != 2 or not all(isinstance(p, str) for p in pair):
             raise _fail(source, f"hinge {i}: bodies must be two body names, got {pair!r}")
@@ -268,6 +269,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
             str(table.get("type", "simple")),
             None if flex is None else _number(source, f"hinge {pair[0]}-{pair[1]} flex_length_mm", flex),
             _number(source, f"hinge {pair[0]}-{pair[1]} pitch_mm", table.get("pitch_mm", Hinge(("", "")).pitch)),
+            _hinge_name(source, i, table.get("name")),
         ))
 
     notes = data.get("notes", {})
@@ -277,6 +279,14 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     except DesignError as exc:
         raise _fail(source, str(exc)) from None
     return design
+
+
+def _hinge_name(source: str, i: int, name: Any) -> str:
+    if name is None:
+        return ""
+    if not isinstance(name, str) or not name:
+        raise _fail(source, f"hinge {i}: name must be a non-empty string, got {name!r}")
+    return name
 
 
 # --------------------------------------------------------------------------- validation
@@ -400,6 +410,17 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
             raise DesignError(f"body '{body.name}' is defined twice")
         names[body.name] = body
         _check_body(body, spec, tol)
+
+    # Names key hinges in reports, files and --fold; two hinges may not share one.
+    named: dict[str, Hinge] = {}
+    for hinge in design.hinges:
+        if hinge.name in named:
+            other = named[hinge.name]
+            raise DesignError(
+                f"hinges {other.bodies[0]}/{other.bodies[1]} and {hinge.bodies[0]}/{hinge.bodies[1]} are both "
+                f"named '{hinge.name}'; give one of them name = \"...\" in [[hinges]]"
+            )
+        named[hinge.name] = hinge
 
     # Which pairs are hinged, and which hinge lines they use.
     hinged: dict[frozenset[str], Hinge] = {}

@@ -162,9 +162,9 @@ def fold_tree(build: Build, root: str | None = None) -> FoldTree:
             rep = build.hinges[i]
             other = rep.bodies[1] if rep.bodies[0] == body else rep.bodies[0]
             if other in seen:
-                loop = [hinge_name(build.hinges[j].bodies) for j in sorted(used)]
+                loop = [build.hinges[j].name for j in sorted(used)]
                 raise DesignError(
-                    f"hinge {hinge_name(rep.bodies)} closes a loop of hinges (among {', '.join(loop)}); "
+                    f"hinge {rep.name} closes a loop of hinges (among {', '.join(loop)}); "
                     f"--fold needs hinges that form a tree; pose a closed-loop mechanism with `spm preview`"
                 )
             seen.add(other)
@@ -190,7 +190,7 @@ def _axis(build: Build, index: int, parent: str, child: str, mid: float) -> Hing
     dx, dy = ny, -nx
     origin = (x0, y0) if dx * ux + dy * uy > 0 else (x1, y1)
     return HingeAxis(
-        name=hinge_name(rep.bodies), parent=parent, child=child,
+        name=rep.name, parent=parent, child=child,
         origin=(float(origin[0]), float(origin[1]), mid),
         direction=(float(dx), float(dy), 0.0), normal=(float(nx), float(ny), 0.0),
         length=length, gap=free, range_rad=rep.range_rad,

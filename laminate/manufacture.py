@@ -28,7 +28,7 @@ laminate frees the device.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -37,7 +37,7 @@ from shapely.geometry import LineString, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
-from laminate.design import Design, hinge_gap_of, hinge_line, required_gap, validate
+from laminate.design import Design, Hinge, hinge_gap_of, hinge_line, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
     Circle, Point2, Ring, drop_slivers, hinge_strip, polygons, reflect_point, rings_of, union,
@@ -68,6 +68,11 @@ class HingeReport:
     range_rad: float
     required_gap: float
     kind: str = "simple"
+    name: str = ""  # the design hinge's name; empty: ``first-second``
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            object.__setattr__(self, "name", f"{self.bodies[0]}-{self.bodies[1]}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -168,13 +173,12 @@ def _alignment_holes(sheet: Polygon, margin: float, diameter: float) -> tuple[Ci
     )
 
 
-def _clearance_holes(design: Design, lines: dict[str, LineString], tol: Tolerance) -> list[ClearanceHole]:
+def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance) -> list[ClearanceHole]:
     spec = design.rivets
     out: list[ClearanceHole] = []
-    for hinge in design.hinges:
+    for hinge, line in zip(design.hinges, lines):
         if hinge.range_rad < math.pi - 1e-6:
             continue  # heads only land on the neighbour at a full 180 deg fold
-        line = lines[hinge.name]
         for src, dst in (hinge.bodies, hinge.bodies[::-1]):
             target = design.body(dst)
             for p in design.body(src).rivets:
@@ -320,10 +324,11 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     align = _alignment_holes(sheet, m, design.sheet.alignment_hole_diameter)
     align_geom = union(c.polygon(tol) for c in align)
 
-    lines = {h.name: hinge_line(design, h, tol) for h in design.hinges}
+    # Hinges are keyed by position, never by name, so no hinge can shadow another.
+    lines = [hinge_line(design, h, tol) for h in design.hinges]
     reports = tuple(
-        HingeReport(h.bodies, lines[h.name], hinge_gap_of(design, h), h.range_rad, required_gap(design, h), h.kind)
-        for h in design.hinges
+        HingeReport(h.bodies, line, hinge_gap_of(design, h), h.range_rad, required_gap(design, h), h.kind, h.name)
+        for h, line in zip(design.hinges, lines)
     )
 
     rivets = tuple(RivetHole(b.name, p, spec.diameter) for b in design.bodies for p in b.rivets)
@@ -348,19 +353,19 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         i: "flexible" if lay.role == "flexible" else ("below" if z1 <= mid else "above")
         for i, (lay, (z0, z1)) in enumerate(zip(design.layup.layers, design.layup.z_bounds()))
     }
-    pairs = {h.name: shapely.union_all([outlines[n] for n in h.bodies]) for h in design.hinges}
+    pairs = [shapely.union_all([outlines[n] for n in h.bodies]) for h in design.hinges]
 
-    def gap_region(h, rep: HingeReport, side: str) -> BaseGeometry:
+    def gap_region(i: int, h: Hinge, rep: HingeReport, side: str) -> BaseGeometry:
         if h.kind == "castellated":
             region = castellated_cutout(rep.line, rep.gap, side, flex_length=h.flex_length, pitch=h.pitch)
-            return region.intersection(pairs[h.name])
+            return region.intersection(pairs[i])
         return _strip_with_ends(rep.line, rep.gap, outlines[h.bodies[0]], outlines[h.bodies[1]], tol)
 
     variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
     for side in sorted(set(sides.values())):
         feats = list(through)
         if side != "flexible":
-            feats += [_Feature(gap_region(h, rep, side), None) for h, rep in zip(design.hinges, reports)]
+            feats += [_Feature(gap_region(i, h, rep, side), None) for i, (h, rep) in enumerate(zip(design.hinges, reports))]
         removed = drop_slivers(union(f.geometry for f in feats).intersection(footprint), tol)
         device = drop_slivers(footprint.difference(removed), tol)
         remaining = sheet.difference(union([removed, align_geom]))

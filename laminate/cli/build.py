@@ -40,7 +40,7 @@ def _summary(b) -> None:
         for col in ("hinge", "range deg", "gap mm", "needs mm", "length mm"):
             h.add_column(col)
         for r in b.hinges:
-            h.add_row(f"{r.bodies[0]}-{r.bodies[1]}", f"+-{math.degrees(r.range_rad):g}", f"{r.gap:.3f}",
+            h.add_row(r.name, f"+-{math.degrees(r.range_rad):g}", f"{r.gap:.3f}",
                       f"{r.required_gap:.3f}", f"{r.line.length:.2f}")
         console.print(h)
 

@@ -43,6 +43,7 @@ def manifest(build: Build) -> dict[str, Any]:
         "alignment_holes": [{"center": _pt(c.center), "diameter": c.diameter} for c in build.alignment_holes],
         "hinges": [
             {
+                "name": h.name,
                 "bodies": list(h.bodies),
                 "line": [_pt(p) for p in h.line.coords],
                 "gap": round(h.gap, 6),

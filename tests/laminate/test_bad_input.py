@@ -151,3 +151,26 @@ def test_build_twice_replaces_the_earlier_output(tmp_path):
         assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
     assert (tmp_path / "out/manifest.json").is_file()
+
+
+def test_hinges_sharing_a_default_name_are_refused_not_left_uncut():
+    """Bodies a, b-c, a-b, c in a row: hinges a|b-c and a-b|c both default to 'a-b-c'."""
+    from laminate.design import design_from_mapping
+    from laminate.errors import DesignError
+
+    sq = lambda x: [[x, 0], [x + 20, 0], [x + 20, 20], [x, 20]]  # noqa: E731
+    data = {
+        "name": "clash", "layup": "paper",
+        "bodies": [{"name": n, "outline": sq(20 * i)} for i, n in enumerate(["a", "b-c", "a-b", "c"])],
+        "hinges": [{"bodies": ["a", "b-c"]}, {"bodies": ["b-c", "a-b"]}, {"bodies": ["a-b", "c"]}],
+    }
+    with pytest.raises(DesignError, match=r"a/b-c and a-b/c are both named 'a-b-c'.*name ="):
+        design_from_mapping(data)
+    # Named apart, every hinge gets its gap in the rigid layers.
+    data["hinges"][2]["name"] = "ab-c"
+    b = laminate.build(design_from_mapping(data))
+    rigid = next(lb for lb in b.layers if lb.layer.role == "rigid")
+    assert [h.name for h in b.hinges] == ["a-b-c", "b-c-a-b", "ab-c"]
+    for h in b.hinges:
+        mid = h.line.interpolate(0.5, normalized=True)
+        assert not rigid.device.contains(mid), f"hinge {h.name} has no gap in the rigid layer"
