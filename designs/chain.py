@@ -8,6 +8,7 @@ from __future__ import annotations
 
 
 import laminate
+from laminate.limits import LIMITS
 
 
 def design(
@@ -25,8 +26,13 @@ def design(
     mirrored across either hinge lands half a link away from the neighbour's rivet
     (in a clearance hole, never on a rivet).
     """
-    if not (isinstance(n, int) and n >= 1):
+    if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
         raise laminate.DesignError(f"chain: n = {n!r} must be a whole number >= 1")
+    if n > LIMITS.bodies:
+        raise laminate.DesignError(f"chain: n = {n} links is more than the limit of {LIMITS.bodies} (bodies per design)")
+    for key, value in (("link", link), ("width", width), ("range_deg", range_deg), ("margin", margin)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise laminate.DesignError(f"chain: {key} = {value!r} must be a number")
     if not (link > 0 and width > 0):
         raise laminate.DesignError(f"chain: link {link:g} mm and width {width:g} mm must be positive")
     bodies = []

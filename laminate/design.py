@@ -31,10 +31,12 @@ from shapely.strtree import STRtree
 from laminate.errors import DesignError
 from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge
 from laminate.layup import MATERIALS, Layer, Layup, hinge_gap, preset
+from laminate.limits import LIMITS, NAME_PATTERN, Limits, check_count, check_length, check_name
 from laminate.tolerance import TOL, Tolerance
 from laminate.units import UNITS
 
-NAME_RE = re.compile(r"^[a-z0-9_-]+$")
+#: Design names (and every name that becomes a file name): see :func:`laminate.limits.check_name`.
+NAME_RE = re.compile(NAME_PATTERN + r"\Z")
 HINGE_KINDS = ("simple", "castellated")
 
 
@@ -127,6 +129,26 @@ def _fail(source: str, message: str) -> DesignError:
     return DesignError(f"{source}: {message}")
 
 
+def _table(source: str, where: str, value: Any) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise _fail(source, f"{where} must be a table, got {_shown(value)}")
+    return value
+
+
+def _array(source: str, where: str, value: Any, limit: int, limit_name: str) -> list[Any]:
+    if not isinstance(value, (list, tuple)):
+        raise _fail(source, f"{where} must be an array, got {_shown(value)}")
+    if len(value) > limit:
+        raise _fail(source, f"{where}: {len(value)} entries, more than the limit of {limit} ({limit_name})")
+    return list(value)
+
+
+def _shown(value: Any) -> str:
+    """A short one-line repr of a value from a file."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _check_keys(source: str, where: str, table: Mapping[str, Any], allowed: Sequence[str]) -> None:
     for key in table:
         if key not in allowed:
@@ -135,19 +157,31 @@ def _check_keys(source: str, where: str, table: Mapping[str, Any], allowed: Sequ
 
 def _number(source: str, where: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _fail(source, f"{where} must be a number, got {value!r}")
+        raise _fail(source, f"{where} must be a number, got {_shown(value)}")
     return float(value)
 
 
-def _points(source: str, where: str, value: Any, scale: float) -> list[Point2]:
+def _length(source: str, where: str, value: Any, scale: float = 1.0) -> float:
+    """A number times ``scale``, bounded to the limit on lengths (mm)."""
+    v = _number(source, where, value) * scale
+    try:
+        return check_length(where, v)
+    except DesignError as exc:
+        raise _fail(source, str(exc)) from None
+
+
+def _points(source: str, where: str, value: Any, scale: float, limit: int = LIMITS.vertices,
+            limit_name: str = "vertices per outline") -> list[Point2]:
     if not isinstance(value, (list, tuple)):
-        raise _fail(source, f"{where} must be a list of [x, y] points, got {value!r}")
+        raise _fail(source, f"{where} must be a list of [x, y] points, got {_shown(value)}")
+    if len(value) > limit:
+        raise _fail(source, f"{where}: {len(value)} points, more than the limit of {limit} ({limit_name})")
     out = []
     for i, p in enumerate(value):
         if not isinstance(p, (list, tuple)) or len(p) != 2:
-            raise _fail(source, f"{where}: point {i} must be [x, y], got {p!r}")
-        out.append((_number(source, f"{where} point {i}", p[0]) * scale,
-                    _number(source, f"{where} point {i}", p[1]) * scale))
+            raise _fail(source, f"{where}: point {i} must be [x, y], got {_shown(p)}")
+        out.append((_length(source, f"{where} point {i}", p[0], scale),
+                    _length(source, f"{where} point {i}", p[1], scale)))
     return out
 
 
@@ -172,20 +206,24 @@ def _layup(source: str, data: Mapping[str, Any], scale: float) -> Layup:
     if not has_layers:
         raise _fail(source, "no layup: give 'layup' (a preset name, see `laminate layups`) or [[layers]]")
     layers = []
-    for i, table in enumerate(data["layers"]):
+    for i, table in enumerate(_array(source, "layers", data["layers"], 1000, "layers per layup")):
         where = f"layer {i}"
-        if not isinstance(table, Mapping):
-            raise _fail(source, f"{where} must be a table")
+        table = _table(source, where, table)
         _check_keys(source, where, table, ("name", "material", "role", "thickness"))
         for key in ("name", "material", "role", "thickness"):
             if key not in table:
                 raise _fail(source, f"{where} has no '{key}'")
-        name = str(table["name"])
-        material = str(table["material"])
-        if material not in MATERIALS:
-            raise _fail(source, f"layer '{name}': unknown material '{material}' "
+        try:
+            name = check_name(where, table["name"])
+        except DesignError as exc:
+            raise _fail(source, str(exc)) from None
+        material = table["material"]
+        if not isinstance(material, str) or material not in MATERIALS:
+            raise _fail(source, f"layer '{name}': unknown material {_shown(material)} "
                                 f"(materials: {', '.join(sorted(MATERIALS))})")
-        thickness = _number(source, f"layer '{name}' thickness", table["thickness"]) * scale
+        if not isinstance(table["role"], str):
+            raise _fail(source, f"layer '{name}': role must be a string, got {_shown(table['role'])}")
+        thickness = _length(source, f"layer '{name}' thickness", table["thickness"], scale)
         try:
             layers.append(Layer(name, MATERIALS[material], table["role"], thickness))
         except DesignError as exc:
@@ -210,69 +248,79 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     _check_keys(source, "the design", data,
                 ("name", "units", "layup", "layers", "sheet", "rivets", "bodies", "hinges", "notes"))
     name = data.get("name")
-    if not isinstance(name, str) or not NAME_RE.match(name):
-        raise _fail(source, f"name {name!r} must match [a-z0-9_-]+ (it names the output folder)")
+    try:
+        check_name("design", name)
+    except DesignError as exc:
+        raise _fail(source, str(exc)) from None
     units = data.get("units", "mm")
-    if units not in UNITS:
-        raise _fail(source, f"units '{units}' unknown (use one of {', '.join(UNITS)})")
+    if not isinstance(units, str) or units not in UNITS:
+        raise _fail(source, f"units {_shown(units)} unknown (use one of {', '.join(UNITS)})")
     scale = UNITS[units]
     layup = _layup(source, data, scale)
 
-    sheet_t = data.get("sheet", {})
+    sheet_t = _table(source, "[sheet]", data.get("sheet", {}))
     _check_keys(source, "[sheet]", sheet_t, ("margin", "alignment_hole_diameter"))
     sheet = Sheet(
-        margin=_number(source, "sheet margin", sheet_t.get("margin", Sheet().margin / scale)) * scale,
-        alignment_hole_diameter=_number(
+        margin=_length(source, "sheet margin", sheet_t.get("margin", Sheet().margin / scale), scale),
+        alignment_hole_diameter=_length(
             source, "sheet alignment_hole_diameter",
-            sheet_t.get("alignment_hole_diameter", Sheet().alignment_hole_diameter / scale)) * scale,
+            sheet_t.get("alignment_hole_diameter", Sheet().alignment_hole_diameter / scale), scale),
     )
-    rivet_t = data.get("rivets", {})
+    rivet_t = _table(source, "[rivets]", data.get("rivets", {}))
     _check_keys(source, "[rivets]", rivet_t, ("diameter", "head_diameter"))
     rivets = RivetSpec(
-        diameter=_number(source, "rivets diameter", rivet_t.get("diameter", RivetSpec().diameter / scale)) * scale,
-        head_diameter=_number(source, "rivets head_diameter",
-                              rivet_t.get("head_diameter", RivetSpec().head_diameter / scale)) * scale,
+        diameter=_length(source, "rivets diameter", rivet_t.get("diameter", RivetSpec().diameter / scale), scale),
+        head_diameter=_length(source, "rivets head_diameter",
+                              rivet_t.get("head_diameter", RivetSpec().head_diameter / scale), scale),
     )
 
     bodies = []
-    for i, table in enumerate(data.get("bodies", [])):
-        if not isinstance(table, Mapping):
-            raise _fail(source, f"body {i} must be a table")
+    for i, table in enumerate(_array(source, "bodies", data.get("bodies", []), LIMITS.bodies, "bodies per design")):
+        table = _table(source, f"body {i}", table)
         _check_keys(source, f"body {i}", table, ("name", "outline", "holes", "rivets"))
         bname = table.get("name")
         if not isinstance(bname, str) or not bname:
             raise _fail(source, f"body {i} needs a name")
+        try:
+            check_name(f"body {i}", bname)
+        except DesignError as exc:
+            raise _fail(source, str(exc)) from None
         if "outline" not in table:
             raise _fail(source, f"body '{bname}' has no outline")
         outline = _polygon(source, f"body '{bname}' outline", table["outline"], scale)
         holes = tuple(
-            _polygon(source, f"body '{bname}' hole {j}", h, scale) for j, h in enumerate(table.get("holes", []))
+            _polygon(source, f"body '{bname}' hole {j}", h, scale)
+            for j, h in enumerate(_array(source, f"body '{bname}' holes", table.get("holes", []),
+                                         LIMITS.holes, "holes per body"))
         )
-        rivet_pts = tuple(_points(source, f"body '{bname}' rivets", table.get("rivets", []), scale))
+        rivet_pts = tuple(_points(source, f"body '{bname}' rivets", table.get("rivets", []), scale,
+                                  LIMITS.rivets, "rivets per body"))
         bodies.append(Body(bname, outline, holes, rivet_pts))
 
     hinges = []
-    for i, table in enumerate(data.get("hinges", [])):
-        if not isinstance(table, Mapping):
-            raise _fail(source, f"hinge {i} must be a table")
+    for i, table in enumerate(_array(source, "hinges", data.get("hinges", []), LIMITS.hinges, "hinges per design")):
+        table = _table(source, f"hinge {i}", table)
         _check_keys(source, f"hinge {i}", table, ("name", "bodies", "range_deg", "gap_mm", "type", "flex_length_mm", "pitch_mm"))
         pair = table.get("bodies")
         if not isinstance(pair, (list, tuple)) or len(pair) != 2 or not all(isinstance(p, str) for p in pair):
-            raise _fail(source, f"hinge {i}: bodies must be two body names, got {pair!r}")
+            raise _fail(source, f"hinge {i}: bodies must be two body names, got {_shown(pair)}")
         range_deg = _number(source, f"hinge {pair[0]}-{pair[1]} range_deg", table.get("range_deg", 180.0))
         gap = table.get("gap_mm")
         flex = table.get("flex_length_mm")
+        kind = table.get("type", "simple")
+        if not isinstance(kind, str):
+            raise _fail(source, f"hinge {pair[0]}-{pair[1]}: type must be a string, got {_shown(kind)}")
         hinges.append(Hinge(
             (pair[0], pair[1]),
             math.radians(range_deg),
-            None if gap is None else _number(source, f"hinge {pair[0]}-{pair[1]} gap_mm", gap),
-            str(table.get("type", "simple")),
-            None if flex is None else _number(source, f"hinge {pair[0]}-{pair[1]} flex_length_mm", flex),
-            _number(source, f"hinge {pair[0]}-{pair[1]} pitch_mm", table.get("pitch_mm", Hinge(("", "")).pitch)),
+            None if gap is None else _length(source, f"hinge {pair[0]}-{pair[1]} gap_mm", gap),
+            kind,
+            None if flex is None else _length(source, f"hinge {pair[0]}-{pair[1]} flex_length_mm", flex),
+            _length(source, f"hinge {pair[0]}-{pair[1]} pitch_mm", table.get("pitch_mm", Hinge(("", "")).pitch)),
             _hinge_name(source, i, table.get("name")),
         ))
 
-    notes = data.get("notes", {})
+    notes = _table(source, "notes", data.get("notes", {}))
     design = Design(name, layup, tuple(bodies), tuple(hinges), sheet, rivets, MappingProxyType(dict(notes)))
     try:
         validate(design, tol)
@@ -375,6 +423,112 @@ def _check_body(body: Body, spec: RivetSpec, tol: Tolerance) -> None:
                 raise DesignError(f"body '{body.name}': rivet at {_fmt(p)} falls in hole {j}")
 
 
+def _check_notes(value: Any, where: str, depth: int, limits: Limits) -> None:
+    """``notes`` go into manifest.json as they are: JSON values only, bounded depth."""
+    if depth > limits.notes_depth:
+        raise DesignError(f"{where}: nested more than {limits.notes_depth} deep (the limit on notes)")
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise DesignError(f"{where}: key {k!r} must be a string")
+            _check_notes(v, f"{where}.{k}", depth + 1, limits)
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_notes(v, f"{where}[{i}]", depth + 1, limits)
+    elif isinstance(value, float):
+        if not math.isfinite(value):
+            raise DesignError(f"{where}: {value!r} is not a finite number")
+    elif not (value is None or isinstance(value, (str, bool, int))):
+        raise DesignError(f"{where}: a {type(value).__name__} cannot go into manifest.json "
+                          f"(use a string, number, boolean, array or table)")
+
+
+def _check_labels(labels: Any, limits: Limits) -> None:
+    """``notes.labels``: tables of text, x, y (mm) and an optional positive height."""
+    if not isinstance(labels, (list, tuple)):
+        raise DesignError(f"notes.labels must be an array of tables, got {type(labels).__name__}")
+    check_count("notes.labels", len(labels), limits.labels, "labels per design")
+    for i, lab in enumerate(labels):
+        where = f"notes.labels[{i}]"
+        if not isinstance(lab, Mapping):
+            raise DesignError(f"{where} must be a table with text, x, y, got {type(lab).__name__}")
+        for key in lab:
+            if key not in ("text", "x", "y", "height"):
+                raise DesignError(f"{where}: unknown key '{key}' (allowed: text, x, y, height)")
+        text = lab.get("text")
+        if not isinstance(text, str):
+            raise DesignError(f"{where}: text must be a string, got {type(text).__name__}")
+        if len(text) > limits.label_chars or any(c in text for c in "\r\n\x00"):
+            raise DesignError(f"{where}: text must be one line of at most {limits.label_chars} characters")
+        for key in ("x", "y", "height"):
+            if key not in lab:
+                if key == "height":
+                    continue
+                raise DesignError(f"{where} has no '{key}'")
+            v = lab[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise DesignError(f"{where}: {key} must be a finite number, got {v!r}")
+            check_length(f"{where} {key}", float(v), limits)
+        if "height" in lab and not lab["height"] > 0:
+            raise DesignError(f"{where}: height {lab['height']:g} mm must be positive")
+
+
+def _check_bounds(design: Design, limits: Limits) -> None:
+    """Types, names, counts and magnitudes, before any geometry work (Python designs
+    build :class:`Design` values directly, so the file parser's checks are repeated)."""
+    check_count("bodies", len(design.bodies), limits.bodies, "bodies per design")
+    check_count("hinges", len(design.hinges), limits.hinges, "hinges per design")
+    if not isinstance(design.layup, Layup):
+        raise DesignError(f"layup must be a laminate.Layup, got {type(design.layup).__name__}")
+    for layer in design.layup.layers:
+        check_name("layer", layer.name, limits)
+        check_length(f"layer '{layer.name}' thickness", layer.thickness, limits)
+    sheet, spec = design.sheet, design.rivets
+    for what, v in (("sheet margin", sheet.margin), ("sheet alignment_hole_diameter", sheet.alignment_hole_diameter),
+                    ("rivets diameter", spec.diameter), ("rivets head_diameter", spec.head_diameter)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise DesignError(f"{what} must be a finite number, got {v!r}")
+        check_length(what, v, limits)
+    for body in design.bodies:
+        check_name("body", body.name, limits)
+        where = f"body '{body.name}'"
+        if not isinstance(body.outline, Polygon):
+            raise DesignError(f"{where}: outline must be a shapely Polygon, got {type(body.outline).__name__}")
+        check_count(f"{where} holes", len(body.holes), limits.holes, "holes per body")
+        check_count(f"{where} rivets", len(body.rivets), limits.rivets, "rivets per body")
+        for j, poly in enumerate((body.outline, *body.holes)):
+            part = "outline" if j == 0 else f"hole {j - 1}"
+            if not isinstance(poly, Polygon):
+                raise DesignError(f"{where}: {part} must be a shapely Polygon, got {type(poly).__name__}")
+            check_count(f"{where} {part} vertices", len(poly.exterior.coords) - 1, limits.vertices,
+                        "vertices per outline")
+            if poly.is_empty:
+                continue
+            x0, y0, x1, y1 = poly.bounds
+            if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+                raise DesignError(f"{where}: {part} has a coordinate that is not a finite number")
+            check_length(f"{where} {part} coordinate", max(abs(x0), abs(y0), abs(x1), abs(y1)), limits)
+        for p in body.rivets:
+            if len(p) != 2 or not all(isinstance(c, (int, float)) and math.isfinite(c) for c in p):
+                raise DesignError(f"{where}: rivet {p!r} must be a finite (x, y) point")
+            check_length(f"{where} rivet coordinate", max(abs(p[0]), abs(p[1])), limits)
+    for hinge in design.hinges:
+        check_name("hinge", hinge.name, limits)
+        for what, v in (("gap_mm", hinge.gap), ("flex_length_mm", hinge.flex_length), ("pitch_mm", hinge.pitch)):
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise DesignError(f"hinge {hinge.name}: {what} must be a finite number, got {v!r}")
+            check_length(f"hinge {hinge.name} {what}", v, limits)
+        if not isinstance(hinge.range_rad, (int, float)) or not math.isfinite(hinge.range_rad):
+            raise DesignError(f"hinge {hinge.name}: range {hinge.range_rad!r} must be a finite number")
+    if not isinstance(design.notes, Mapping):
+        raise DesignError(f"notes must be a table, got {type(design.notes).__name__}")
+    _check_notes(design.notes, "notes", 0, limits)
+    if "labels" in design.notes:
+        _check_labels(design.notes["labels"], limits)
+
+
 def validate(design: Design, tol: Tolerance = TOL) -> None:
     """Check every rule that needs no manufacturing geometry.
 
@@ -385,8 +539,8 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
     """
     if not design.bodies:
         raise DesignError("the design has no bodies (add at least one [[bodies]] entry)")
-    if not NAME_RE.match(design.name):
-        raise DesignError(f"name {design.name!r} must match [a-z0-9_-]+ (it names the output folder)")
+    check_name("design", design.name)
+    _check_bounds(design, LIMITS)
     sheet, spec = design.sheet, design.rivets
     if not sheet.margin > 0:
         raise DesignError(f"sheet: margin {sheet.margin:g} mm must be positive")
@@ -474,6 +628,13 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
 
     for hinge in design.hinges:
         line = hinge_line(design, hinge, tol)
+        if hinge.kind == "castellated":
+            segments = max(1, round(line.length / hinge.pitch))
+            if segments > LIMITS.hinge_segments:
+                raise DesignError(
+                    f"hinge {hinge.name}: pitch_mm {hinge.pitch:g} makes {segments} castellations along its "
+                    f"{line.length:.3f} mm line, more than the limit of {LIMITS.hinge_segments} (segments per "
+                    f"hinge); use a pitch of at least {line.length / LIMITS.hinge_segments:.4g} mm")
         gap = hinge_gap_of(design, hinge)
         keep = 0.5 * gap + 0.5 * spec.head_diameter
         for n in hinge.bodies:

@@ -609,6 +609,12 @@ def castellated_cutout(line: LineString, gap: float, side: Side, *, flex_length:
         return Polygon(pts)
 
     n = max(1, round(length / pitch))
+    from laminate.limits import LIMITS
+
+    if n > LIMITS.hinge_segments:
+        raise DesignError(
+            f"castellated hinge: pitch {pitch:g} mm makes {n} castellations along {length:.3f} mm, more than "
+            f"the limit of {LIMITS.hinge_segments} (segments per hinge)")
     step = length / n
     half, core = 0.5 * gap, 0.5 * flex_length
     parts = [quad(0.0, length, -core, core)]
@@ -658,6 +664,8 @@ class Study:
                     out.setdefault("layer_strain", {})[key[7:]] = float(v)  # type: ignore[index]
             else:
                 out[key] = float(v)
+        if "kind" in out:
+            out["type"] = out["kind"]  # the name of the --type option and of a design's ``type``
         return out
 
 

@@ -45,21 +45,34 @@ def load_design(path: str | Path, **params: Any) -> Design:
         parameters, or any rule the design breaks.
     """
     path = Path(path)
-    if not path.is_file():
-        raise DesignError(f"{path}: no such design file")
-    if path.suffix == ".toml":
-        if params:
-            raise DesignError(f"{path}: a TOML design takes no --param (got {', '.join(params)})")
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise DesignError(f"{path}: not valid TOML: {exc}") from None
-        except UnicodeDecodeError as exc:
-            raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
-        return design_from_mapping(data, source=str(path))
-    if path.suffix == ".py":
-        return _load_python(path, params)
+    try:
+        if not path.is_file():
+            raise DesignError(f"{path}: no such design file")
+        if path.suffix == ".toml":
+            if params:
+                raise DesignError(f"{path}: a TOML design takes no --param (got {', '.join(params)})")
+            try:
+                data = tomllib.loads(path.read_text(encoding="utf-8"))
+            except tomllib.TOMLDecodeError as exc:
+                raise DesignError(f"{path}: not valid TOML: {exc}") from None
+            except UnicodeDecodeError as exc:
+                raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
+            return design_from_mapping(data, source=str(path))
+        if path.suffix == ".py":
+            return _load_python(path, params)
+    except OSError as exc:
+        raise DesignError(f"{path}: cannot read the design: {exc.strerror or exc}") from None
+    except RecursionError:
+        raise DesignError(f"{path}: nested too deep to read (arrays or tables inside one another)") from None
     raise DesignError(f"{path}: unknown design file type '{path.suffix}' (use .toml or .py)")
+
+
+def _user_code_error(path: Path, what: str, exc: BaseException) -> DesignError:
+    """One line for an exception a Python design's own code raised."""
+    text = " ".join(str(exc).split())
+    if len(text) > 200:
+        text = text[:197] + "..."
+    return DesignError(f"{path}: {what} raised {type(exc).__name__}" + (f": {text}" if text else ""))
 
 
 def _load_python(path: Path, params: dict[str, Any]) -> Design:
@@ -73,6 +86,12 @@ def _load_python(path: Path, params: dict[str, Any]) -> Design:
         spec.loader.exec_module(module)
     except SyntaxError as exc:
         raise DesignError(f"{path}: line {exc.lineno}: {exc.msg}") from None
+    except DesignError as exc:
+        raise DesignError(f"{path}: {exc}") from None
+    except SystemExit as exc:
+        raise DesignError(f"{path}: importing it called sys.exit({exc.code!r})") from None
+    except Exception as exc:  # the design's own code: any failure is the design's
+        raise _user_code_error(path, "importing it", exc) from None
     finally:
         sys.modules.pop(name, None)
     func = getattr(module, "design", None)
@@ -86,8 +105,21 @@ def _load_python(path: Path, params: dict[str, Any]) -> Design:
             raise DesignError(
                 f"{path}: unknown parameter '{unknown[0]}' (parameters: {', '.join(sig.parameters) or 'none'})"
             )
-    result = func(**params)
+    try:
+        result = func(**params)
+    except DesignError:
+        raise
+    except SystemExit as exc:
+        raise DesignError(f"{path}: design() called sys.exit({exc.code!r})") from None
+    except Exception as exc:  # the design's own code, e.g. a --param of the wrong type
+        shown = ", ".join(f"{k}={v!r}" for k, v in params.items())
+        raise _user_code_error(path, f"design({shown})", exc) from None
     if not isinstance(result, Design):
         raise DesignError(f"{path}: design() returned {type(result).__name__}, not laminate.Design")
-    validate(result)
+    try:
+        validate(result)
+    except DesignError:
+        raise
+    except (AttributeError, TypeError, ValueError) as exc:  # a Design holding values of the wrong kind
+        raise _user_code_error(path, "validating what design() returned", exc) from None
     return result

@@ -203,6 +203,7 @@ def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance
 class _Feature:
     geometry: Polygon
     circle: Circle | None  # set when the feature is a full round hole
+    what: str = "a cut-out"  # how an error names it
 
 
 def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tolerance) -> tuple[Cut, ...]:
@@ -214,17 +215,24 @@ def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tol
         hits = tree.query(comp, predicate="intersects")
         circles = [features[h].circle for h in hits]
         # One round hole, or the same hole twice (two rivet heads landing on one spot).
+        what = " and ".join(dict.fromkeys(features[h].what for h in hits)) or "a cut-out"
         if circles and all(c is not None for c in circles) and all(
             math.dist(c.center, circles[0].center) <= tol.merge and abs(c.diameter - circles[0].diameter) <= tol.merge
             for c in circles
         ):
+            if circles[0].diameter - kerf <= tol.merge:
+                raise DesignError(
+                    f"kerf {kerf:g} mm closes {what} (diameter {circles[0].diameter:g} mm); the kerf must be "
+                    f"smaller than the smallest hole: use a smaller --kerf")
             out.append(circles[0].offset(-0.5 * kerf))
             continue
         shrunk = comp.buffer(-0.5 * kerf, join_style="mitre") if kerf > 0 else comp
-        if shrunk.is_empty:
+        if shrunk.is_empty or len(polygons(shrunk)) != 1:
             x, y = comp.representative_point().coords[0]
+            how = "closes" if shrunk.is_empty else "splits"
             raise DesignError(
-                f"kerf {kerf:g} mm is wider than the cut-out at ({x:.3f}, {y:.3f}); use a smaller --kerf"
+                f"kerf {kerf:g} mm {how} {what} (the cut-out at ({x:.3f}, {y:.3f}) is narrower than the kerf "
+                f"somewhere); the kerf must be smaller than the smallest feature: use a smaller --kerf"
             )
         out.extend(rings_of(shrunk, tol))
     return tuple(out)
@@ -245,6 +253,24 @@ def _islands_error(design: Design, index: int, lay: Layer, remaining: BaseGeomet
         f"and holes and would fall out before lamination ({len(loose)} loose piece(s)); leave part of "
         f"its outline free of hinges so it stays joined to the web, or drop a hinge"
     )
+
+
+def _at(p: Point2) -> str:
+    return f"({p[0]:.3f}, {p[1]:.3f})"
+
+
+def _check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeometry,
+                      outlines: Mapping[str, Polygon], reports: Sequence[HingeReport], tol: Tolerance) -> None:
+    """Every body keeps some rigid material: a gap wider than the body makes it an empty link."""
+    names = [b.name for b in design.bodies]
+    areas = shapely.area(shapely.intersection(device, [outlines[n] for n in names]))
+    for name, area in zip(names, areas):
+        if area <= tol.area:
+            gaps = [f"{r.name} {r.gap:.3f} mm" for r in reports if name in r.bodies]
+            raise DesignError(
+                f"body '{name}': the hinge gaps ({', '.join(gaps) or 'none'}) and holes leave it no rigid material "
+                f"in layer '{lay.name}' ({index:02d}; {outlines[name].area:.3f} mm^2 outline); make the body "
+                f"larger or the gaps narrower")
 
 
 # --------------------------------------------------------------------------- build
@@ -309,6 +335,10 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     if not (kerf >= 0.0 and math.isfinite(kerf)):
         raise DesignError(f"kerf {kerf:g} mm must be zero or positive")
     validate(design, tol)
+    if kerf >= design.sheet.alignment_hole_diameter - tol.merge:
+        raise DesignError(
+            f"kerf {kerf:g} mm closes the alignment holes (diameter {design.sheet.alignment_hole_diameter:g} mm); "
+            f"the kerf must be smaller than the smallest hole: use a smaller --kerf")
     spec = design.rivets
 
     outlines = _noded_outlines(design, tol)
@@ -336,15 +366,16 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
 
     through: list[_Feature] = []
     for body in design.bodies:
-        through.extend(_Feature(h, None) for h in body.holes)
+        through.extend(_Feature(h, None, f"hole {j} of body '{body.name}'") for j, h in enumerate(body.holes))
     for r in rivets:
         c = Circle(r.center, r.diameter)
-        through.append(_Feature(c.polygon(tol), c))
+        through.append(_Feature(c.polygon(tol), c, f"the rivet hole of body '{r.body}' at {_at(r.center)}"))
     for ch in clearance:
         c = Circle(ch.center, ch.diameter)
         whole = c.polygon(tol)
         full = ch.geometry.area >= whole.area - tol.area
-        through.append(_Feature(whole if full else ch.geometry, c if full else None))
+        through.append(_Feature(whole if full else ch.geometry, c if full else None,
+                                f"the clearance hole of body '{ch.body}' at {_at(ch.center)}"))
     # Which removal set each layer takes: flexible layers keep the hinges; rigid and
     # adhesive layers lose the gaps, which for castellated hinges differ below and
     # above the flexible mid-plane.
@@ -365,7 +396,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     for side in sorted(set(sides.values())):
         feats = list(through)
         if side != "flexible":
-            feats += [_Feature(gap_region(i, h, rep, side), None) for i, (h, rep) in enumerate(zip(design.hinges, reports))]
+            feats += [_Feature(gap_region(i, h, rep, side), None, f"the gap of hinge {h.name}")
+                      for i, (h, rep) in enumerate(zip(design.hinges, reports))]
         removed = drop_slivers(union(f.geometry for f in feats).intersection(footprint), tol)
         device = drop_slivers(footprint.difference(removed), tol)
         remaining = sheet.difference(union([removed, align_geom]))
@@ -382,8 +414,12 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     )
 
     layers = []
+    checked: set[str] = set()
     for i, lay in enumerate(design.layup.layers):
         removed, device, remaining, cuts = variants[sides[i]]
+        if lay.role == "rigid" and sides[i] not in checked:
+            checked.add(sides[i])
+            _check_rigid_left(design, i, lay, device, outlines, reports, tol)
         if remaining.geom_type != "Polygon":
             raise _islands_error(design, i, lay, remaining, sheet)
         labels = (Label(f"{i:02d} {lay.name} - {design.name}", (label_x, label_y), label_h),)

@@ -3,38 +3,63 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 
+from laminate.cli._common import console, fail, os_error, plural
+
 
 def _fail(message: str) -> typer.Exit:
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(2)
+    return fail(message)
+
+
+def _params(params: list[str]) -> dict[str, Any]:
+    from laminate.loading import parse_param
+
+    return dict(parse_param(p) for p in params)
 
 
 def _load(design: Path, params: list[str]):
-    from laminate.loading import load_design, parse_param
+    from laminate.loading import load_design
 
-    kwargs = dict(parse_param(p) for p in params)
-    return load_design(design, **kwargs)
+    return load_design(design, **_params(params))
+
+
+def summary_record(b, folder: Path | None = None) -> dict[str, Any]:
+    """The build summary as a JSON-able dict (what ``build --json`` prints; lengths mm)."""
+    import math
+
+    from laminate.io.manifest import rounded
+
+    return rounded({
+        "name": b.design.name,
+        "folder": None if folder is None else str(folder),
+        "kerf": b.kerf,
+        "bodies": len(b.design.bodies),
+        "layers": [{"index": lb.index, "name": lb.layer.name, "material": lb.layer.material.name,
+                    "role": lb.layer.role, "thickness": lb.layer.thickness,
+                    "cut_file": f"layers/{lb.file_name}", "device_area": lb.device.area} for lb in b.layers],
+        "hinges": [{"name": r.name, "bodies": list(r.bodies), "type": r.kind,
+                    "range_deg": math.degrees(r.range_rad), "gap": r.gap, "required_gap": r.required_gap,
+                    "length": r.line.length} for r in b.hinges],
+    })
 
 
 def _summary(b) -> None:
     import math
 
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
-    t = Table(title=f"{b.design.name}: {len(b.layers)} layers, {len(b.design.bodies)} bodies, "
-                    f"{len(b.hinges)} hinges, kerf {b.kerf:g} mm")
+    con = console()
+    t = Table(title=f"{b.design.name}: {plural(len(b.layers), 'layer')}, {plural(len(b.design.bodies), 'body')}, "
+                    f"{plural(len(b.hinges), 'hinge')}, kerf {b.kerf:g} mm")
     for col in ("layer", "material", "role", "mm", "cut file", "device mm^2"):
         t.add_column(col)
     for lb in b.layers:
         t.add_row(f"{lb.index:02d} {lb.layer.name}", lb.layer.material.name, lb.layer.role,
                   f"{lb.layer.thickness:g}", f"layers/{lb.file_name}", f"{lb.device.area:.1f}")
-    console.print(t)
+    con.print(t)
     if b.hinges:
         h = Table(title="hinges")
         for col in ("hinge", "range deg", "gap mm", "needs mm", "length mm"):
@@ -42,42 +67,57 @@ def _summary(b) -> None:
         for r in b.hinges:
             h.add_row(r.name, f"+-{math.degrees(r.range_rad):g}", f"{r.gap:.3f}",
                       f"{r.required_gap:.3f}", f"{r.line.length:.2f}")
-        console.print(h)
+        con.print(h)
 
 
 ParamOpt = Annotated[
     Optional[list[str]],
-    typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
+    typer.Option("--param", "-p", metavar="KEY=VALUE",
+                 help="key=value passed to a Python design's design(**params); repeatable."),
 ]
+DesignArg = Annotated[Path, typer.Argument(metavar="DESIGN",
+                                           help="A design file: designs/NAME.toml or designs/NAME.py.")]
 
 
 def build_cmd(
-    design: Annotated[Path, typer.Argument(help="A design file: designs/NAME.toml or designs/NAME.py.")],
-    out: Annotated[Optional[Path], typer.Option(help="Output folder (default output/<name>/).")] = None,
-    kerf: Annotated[float, typer.Option(help="Laser kerf in mm; contours move half of it to the scrap side.")] = 0.0,
+    design: DesignArg,
+    out: Annotated[Optional[Path], typer.Option(metavar="DIR", help="Output folder (default output/<name>/).")] = None,
+    kerf: Annotated[float, typer.Option(metavar="MM",
+                                        help="Laser kerf in mm; contours move half of it to the scrap side.")] = 0.0,
     param: ParamOpt = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the build summary as JSON on stdout.")] = False,
 ) -> None:
     """Build a design into per-layer DXF cut files, release.dxf, manifest.json and overview.png."""
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
+    folder: Path | None = None
     try:
-        d = _load(design, param or [])
+        params = _params(param or [])
+        from laminate.loading import load_design
+
+        d = load_design(design, **params)
         b = build(d, kerf=kerf)
         from laminate.io import write_build
 
-        folder = write_build(b, out if out is not None else Path("output") / d.name)
+        folder = out if out is not None else Path("output") / d.name
+        folder = write_build(b, folder, design_file=design, params=params)
     except DesignError as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
+        raise _fail(os_error(exc, folder if folder is not None else design)) from None
+    if json_out:
+        import json
+
+        typer.echo(json.dumps(summary_record(b, folder), indent=2))
+        return
     _summary(b)
     typer.echo(f"wrote {folder}/")
 
 
 def validate_cmd(
-    design: Annotated[Path, typer.Argument(help="A design file: .toml or .py.")],
-    kerf: Annotated[float, typer.Option(help="Laser kerf in mm.")] = 0.0,
+    design: DesignArg,
+    kerf: Annotated[float, typer.Option(metavar="MM", help="Laser kerf in mm.")] = 0.0,
     param: ParamOpt = None,
 ) -> None:
     """Run every check of a build without writing anything."""
@@ -88,18 +128,19 @@ def validate_cmd(
         b = build(_load(design, param or []), kerf=kerf)
     except DesignError as exc:
         raise _fail(str(exc)) from None
-    typer.echo(f"ok: {b.design.name}: {len(b.design.bodies)} bodies, {len(b.hinges)} hinges, "
-               f"{len(b.layers)} layers, each one piece after its first pass")
+    except OSError as exc:
+        raise _fail(os_error(exc, design)) from None
+    typer.echo(f"ok: {b.design.name}: {plural(len(b.design.bodies), 'body')}, {plural(len(b.hinges), 'hinge')}, "
+               f"{plural(len(b.layers), 'layer')}, each one piece after its first pass")
 
 
 def layups_cmd() -> None:
     """List the preset layups with their layers and thicknesses."""
-    from rich.console import Console
     from rich.table import Table
 
     from laminate.layup import PRESETS, hinge_lever_arm, lever_arms
 
-    console = Console()
+    con = console()
     for lay in PRESETS.values():
         below, above = lever_arms(lay)
         t = Table(title=f"{lay.name}: {lay.thickness:.3f} mm, h = {below:.4f} / {above:.4f} mm "
@@ -109,7 +150,7 @@ def layups_cmd() -> None:
             t.add_column(col)
         for i, layer in enumerate(lay.layers):
             t.add_row(f"{i:02d}", layer.name, layer.material.name, layer.role, f"{layer.thickness:g}")
-        console.print(t)
+        con.print(t)
 
 
 def register(app: typer.Typer) -> None:

@@ -8,10 +8,11 @@ from typing import Annotated, Optional
 
 import typer
 
+from laminate.cli._common import fail, os_error
+
 
 def _fail(message: str) -> typer.Exit:
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(2)
+    return fail(message)
 
 
 def parse_folds(specs: list[str]) -> dict[str, float]:
@@ -45,11 +46,7 @@ def write_preview(out: Path, states: dict[str, tuple], manifest: dict, extra: di
 
     ``states`` maps a file stem to ``(solids, title)``.
     """
-    import json
-    import shutil
-    import tempfile
-
-    from laminate.io import replace_folder
+    from laminate.io.folder import replace_folder, staging, write_file, write_manifest
     from laminate.io.mesh import to_glb, to_stl
     from laminate.io.render import render_png
 
@@ -59,16 +56,11 @@ def write_preview(out: Path, states: dict[str, tuple], manifest: dict, extra: di
         files[f"{stem}.stl"] = to_stl(solids)
         files[f"{stem}.png"] = render_png(solids, title=title)
     files.update(extra or {})
-    files["manifest.json"] = (json.dumps(manifest, indent=2) + "\n").encode()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
+    with staging(out, "laminate preview") as tmp:
         for name, data in files.items():
-            (tmp / name).write_bytes(data)
-        replace_folder(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+            write_file(tmp, name, data)
+        write_manifest(tmp, manifest)
+        replace_folder(tmp, out, "laminate preview")
     return out
 
 
@@ -89,11 +81,12 @@ def print_collisions(found, what: str) -> None:
 
 
 def preview_cmd(
-    design: Annotated[Path, typer.Argument(help="A design file: designs/NAME.toml or designs/NAME.py.")],
-    out: Annotated[Optional[Path], typer.Option(help="Output folder (default output/<name>-preview/).")] = None,
+    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design file: designs/NAME.toml or designs/NAME.py.")],
+    out: Annotated[Optional[Path], typer.Option(
+        metavar="DIR", help="Output folder (default output/<name>-preview/).")] = None,
     fold: Annotated[
         Optional[list[str]],
-        typer.Option("--fold", help="HINGE=DEG: fold a hinge (named first-second body) by DEG degrees; "
+        typer.Option("--fold", metavar="HINGE=DEG", help="HINGE=DEG: fold a hinge (named first-second body) by DEG degrees; "
                                     "positive closes the top faces; repeatable."),
     ] = None,
     root: Annotated[Optional[str], typer.Option(help="Body that stays put when folding (default: the first).")] = None,
@@ -103,15 +96,17 @@ def preview_cmd(
     ] = "arc",
     param: Annotated[
         Optional[list[str]],
-        typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
+        typer.Option("--param", "-p", metavar="KEY=VALUE",
+                     help="key=value passed to a Python design's design(**params); repeatable."),
     ] = None,
 ) -> None:
     """Write the laminate as solids (one per body and layer): flat.glb, flat.stl, flat.png,
     and with --fold the folded state as folded.glb/.stl/.png, with a collision check."""
-    from laminate.cli.build import _load
+    from laminate.cli.build import _load, _params
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
+    folder: Path | None = None
     try:
         angles = parse_folds(fold or [])
         if hinge_model not in ("arc", "pin"):
@@ -122,7 +117,10 @@ def preview_cmd(
 
         flat = flat_solids(b)
         states = {"flat": (flat, f"{d.name}: flat")}
-        manifest = {"design": d.name, "kind": "laminate preview", "flat": summary(flat)}
+        from laminate.io.manifest import header, rounded
+
+        manifest = {**header("laminate preview", design, _params(param or [])), "design": d.name,
+                    "flat": summary(flat)}
         found = None
         if angles:
             folded = folded_solids(b, angles, root=root, model=hinge_model, solids=flat)  # type: ignore[arg-type]
@@ -136,11 +134,15 @@ def preview_cmd(
                 "fold_deg": {k: math.degrees(v) for k, v in angles.items()},
                 "collisions": collision_records(found),
             }
-        folder = write_preview(out if out is not None else Path("output") / f"{d.name}-preview", states, manifest)
+        folder = out if out is not None else Path("output") / f"{d.name}-preview"
+        folder = write_preview(folder, states, rounded(manifest))
     except (DesignError, ValueError) as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
+        raise _fail(os_error(exc, folder if folder is not None else design)) from None
+    except (RuntimeError, ArithmeticError, TypeError, IndexError, KeyError, MemoryError) as exc:
+        # Mesh and render libraries fail in their own ways; the user still reads one line.
+        raise _fail(f"{design}: the preview failed: {type(exc).__name__}: {exc}") from None
     typer.echo(f"{d.name}: {len(flat)} solids, {manifest['flat']['volume_mm3']:.1f} mm^3")
     if found is not None:
         print_collisions(found, "folded")

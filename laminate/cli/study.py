@@ -113,12 +113,60 @@ def _layups(text: str) -> list:
     return out
 
 
-def _summary(study, seconds: float, out: Path | None, targets: bool) -> None:
+def target_shortfall(study, target_range: float | None, max_strain: float | str | None) -> str:
+    """Which target no variant meets, and by how much (for a study where none meets them all).
+
+    Compares the best variant for each target with it; if each is met by some
+    variant but never together, says so with the best range among the variants
+    within the strain target.
+    """
     import numpy as np
-    from rich.console import Console
+
+    cols = study.columns
+    parts = []
+    ok = np.ones(len(study), dtype=bool)
+    if target_range is not None:
+        best = float(np.max(cols["range_deg"]))
+        hit = cols["range_deg"] >= target_range * (1 - 1e-9)
+        ok &= hit
+        if not hit.any():
+            parts.append(f"--range {target_range:g} deg: the widest range is {best:.1f} deg "
+                         f"({target_range - best:.1f} deg short)")
+    if max_strain == "limit":
+        i = int(np.argmin(cols["strain_ratio"]))
+        hit = cols["strain_ratio"] <= 1.0
+        ok_strain = hit
+        if not hit.any():
+            layer = study.layer_names[int(cols["limiting_layer"][i])]
+            strain = float(cols[f"strain:{layer}"][i])
+            parts.append(f"--max-strain limit: the lowest limit ratio is {float(cols['strain_ratio'][i]):.2f} "
+                         f"(layer {layer} at strain {strain:.3g}, {100 * (float(cols['strain_ratio'][i]) - 1):.0f}% "
+                         f"over its limit)")
+    elif max_strain is not None:
+        low = float(np.min(cols["peak_strain"]))
+        hit = cols["peak_strain"] <= max_strain
+        ok_strain = hit
+        if not hit.any():
+            parts.append(f"--max-strain {max_strain:g}: the lowest peak strain is {low:.3g} "
+                         f"({low / max_strain:.2f}x the target)")
+    else:
+        ok_strain = np.ones(len(study), dtype=bool)
+    if not parts and target_range is not None and max_strain is not None:
+        within = ok_strain
+        best = float(np.max(cols["range_deg"][within])) if within.any() else float("nan")
+        parts.append(f"each target is met by some variants but none meets both: within the strain target the "
+                     f"widest range is {best:.1f} deg ({target_range - best:.1f} deg short of --range {target_range:g})")
+    return "no variant meets the targets: " + "; ".join(parts)
+
+
+def _summary(study, seconds: float, out: Path | None, targets: bool,
+             target_range: float | None = None, max_strain: float | str | None = None) -> None:
+    import numpy as np
     from rich.table import Table
 
-    console = Console(stderr=out is None, width=140)
+    from laminate.cli._common import console as make_console
+
+    console = make_console(stderr=out is None)
     cols = study.columns
     n = len(study)
     meets = cols["meets_target"]
@@ -127,6 +175,8 @@ def _summary(study, seconds: float, out: Path | None, targets: bool) -> None:
         head += f" ({study.skipped} castellated combinations with flex length > gap skipped)"
     if targets:
         head += f"; {int(meets.sum())} meet the targets"
+        if not meets.any():
+            head += "\n" + target_shortfall(study, target_range, max_strain)
     idx = np.flatnonzero(meets) if targets else np.arange(n)
     if targets and idx.size:
         # Most twist-resistant first among those that meet the targets.
@@ -137,13 +187,16 @@ def _summary(study, seconds: float, out: Path | None, targets: bool) -> None:
         title = "a sample of the variants"
     t = Table(title=f"{head}\n{title}")
     for c in ("layup", "type", "gap mm", "width mm", "flex mm", "range deg", "k N mm/rad", "twist ratio",
-              "strain", "limit ratio", "drift mm"):
+              "limiting layer", "strain", "limit ratio", "drift mm"):
         t.add_column(c)
     for i in idx:
         r = study.record(int(i))
+        # Strain and limit ratio of one layer: the one closest to its limit.
+        layer = str(r["limiting_layer"])
+        strain = r["layer_strain"][layer]  # type: ignore[index]
         t.add_row(str(r["layup"]), str(r["kind"]), f"{r['gap']:.3g}", f"{r['width']:.3g}", f"{r['flex_length']:.3g}",
                   f"{r['range_deg']:.1f}", f"{r['bending_stiffness']:.3g}", f"{r['twist_ratio']:.3g}",
-                  f"{r['peak_strain']:.3g}", f"{r['strain_ratio']:.2f}", f"{r['axis_drift']:.3f}")
+                  layer, f"{strain:.3g}", f"{r['strain_ratio']:.2f}", f"{r['axis_drift']:.3f}")
     console.print(t)
     if out is not None:
         console.print(f"wrote {out}/")
@@ -155,7 +208,7 @@ def hinge_study_cmd(
     width: Annotated[str, typer.Option(help="Hinge-line length w, mm (same forms).")] = "10",
     flex_thickness: Annotated[Optional[str], typer.Option(
         help="Thickness of each layup's stiffest flexible layer, mm (default: the layup's).")] = None,
-    hinge_type: Annotated[str, typer.Option("--type", help="Hinge types: simple, castellated, or both.")] = "simple",
+    hinge_type: Annotated[str, typer.Option("--type", help="Hinge types: simple, castellated, or both (the CSV's type and kind columns).")] = "simple",
     flex_length: Annotated[Optional[str], typer.Option(
         help="Castellated hinges: free flexure length, mm (default gap/2); longer than the gap is skipped.")] = None,
     target_range: Annotated[Optional[float], typer.Option(
@@ -185,7 +238,9 @@ def hinge_study_cmd(
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
     except OSError as exc:
-        typer.echo(f"error: {exc.filename or ''}: {exc.strerror}", err=True)
+        from laminate.cli._common import os_error
+
+        typer.echo(f"error: {os_error(exc, out or '')}", err=True)
         raise typer.Exit(2) from None
 
 
@@ -242,10 +297,14 @@ def _run(layup: str, gap: str, width: str, flex_thickness: str | None, hinge_typ
         extra = None
         if coupon:
             extra = _coupon_writer(hinges, study, lays, thick, targets)
+        params = {"layup": layup, "gap": gap, "width": width, "flex_thickness": flex_thickness, "type": hinge_type,
+                  "flex_length": flex_length, "range_deg": target_range, "max_strain": max_strain, "fold_deg": fold,
+                  "unbonded": unbonded, "coupon": coupon}
         with _progress(len(study), "writing CSV") as advance:
             write_study(study, folder, target_range_deg=target_range,
                         max_strain=strain_target if isinstance(strain_target, float) else None,
-                        progress=advance, extra=extra, flex_swept=flex is not None)
+                        progress=advance, extra=extra, flex_swept=flex is not None,
+                        manifest={"params": params, "layup_files": _layup_files(layup)})
     elif coupon:
         raise StudyInputError("--coupon with --json needs --out DIR for the coupon's files")
     if json_out:
@@ -256,7 +315,21 @@ def _run(layup: str, gap: str, width: str, flex_thickness: str | None, hinge_typ
                 sys.stdout.write(piece)
         sys.stdout.flush()
     if not json_out:
-        _summary(study, seconds, folder, targets)
+        _summary(study, seconds, folder, targets, target_range, strain_target)
+    elif targets and not study.columns["meets_target"].any():
+        typer.echo("note: " + target_shortfall(study, target_range, strain_target), err=True)
+
+
+def _layup_files(text: str) -> dict[str, str]:
+    """sha256 of every design file a --layup names (presets have none)."""
+    from laminate.io.manifest import file_sha256
+    from laminate.layup import PRESETS
+
+    out = {}
+    for item in (s.strip() for s in text.split(",")):
+        if item and item not in PRESETS and Path(item).is_file():
+            out[item] = file_sha256(item)
+    return out
 
 
 def _chunked_sweep(hinges, lays, gaps, widths, args, total):
@@ -345,10 +418,12 @@ def _coupon_writer(hinges, study, lays, thick, targets: bool):
         from laminate.loading import load_design
         from laminate.manufacture import build
 
-        path = tmp / "coupon.toml"
-        path.write_text(toml_text(mapping, header=f"hinge-study coupon: {len(records)} variants of layup "
-                                                   f"'{lays[0].name}'; lengths mm"), encoding="utf-8")
-        write_build(build(load_design(path)), tmp / "coupon")
+        from laminate.io.folder import write_file
+
+        text = toml_text(mapping, header=f"hinge-study coupon: {len(records)} variants of layup "
+                                         f"'{lays[0].name}'; lengths mm")
+        path = write_file(tmp, "coupon.toml", text.encode("utf-8"))
+        write_build(build(load_design(path)), tmp / "coupon", design_file=path)
 
     return write
 

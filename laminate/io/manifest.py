@@ -1,32 +1,94 @@
-"""``manifest.json``: what was built, in stack order, with the device geometry as GeoJSON."""
+"""``manifest.json``: what was built, in stack order, with the device geometry as GeoJSON.
+
+Every output folder's manifest starts with :func:`header` (kind, format version,
+tool version, the design file's sha256); its floats are rounded to 1e-9 (mm) so
+two builds of one design diff cleanly; the folder writer adds ``files``.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import shapely.geometry
 
+from laminate.io.folder import FORMAT_VERSION
 from laminate.manufacture import Build
 
-FORMAT_VERSION = 1
+#: Decimals every float of a manifest keeps (1e-9 mm for lengths).
+DECIMALS = 9
+
+
+def tool_version() -> str:
+    """The installed version of this toolkit (package metadata)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("laminate-spm")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """The sha256 of a file's bytes, hex."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def rounded(value: Any, decimals: int = DECIMALS) -> Any:
+    """``value`` with every float rounded to ``decimals`` (mappings, lists and tuples walked)."""
+    if isinstance(value, float):
+        r = round(value, decimals)
+        return 0.0 if r == 0 else r  # no -0.0
+    if isinstance(value, Mapping):
+        return {k: rounded(v, decimals) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [rounded(v, decimals) for v in value]
+    return value
+
+
+def header(kind: str, design_file: str | os.PathLike[str] | None = None,
+           params: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The first keys of every manifest: ``kind``, ``format_version``, ``tool_version``,
+    and, for a design read from a file, ``design_file``, ``design_sha256`` and ``params``.
+
+    >>> h = header("laminate preview")
+    >>> h["kind"], h["format_version"], h["design_sha256"]
+    ('laminate preview', 2, None)
+    """
+    return {
+        "kind": kind,
+        "format_version": FORMAT_VERSION,
+        "tool_version": tool_version(),
+        "design_file": None if design_file is None else Path(design_file).name,
+        "design_sha256": None if design_file is None else file_sha256(design_file),
+        "params": dict(params or {}),
+    }
 
 
 def _pt(p: tuple[float, float]) -> list[float]:
-    return [round(p[0], 6), round(p[1], 6)]
+    return [p[0], p[1]]
 
 
-def manifest(build: Build) -> dict[str, Any]:
+def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
+             params: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The manifest of ``build`` as a JSON-able dict (lengths mm, angles degrees)."""
     d = build.design
-    return {
-        "format_version": FORMAT_VERSION,
+    return rounded({
+        **header("laminate build", design_file, params),
         "name": d.name,
         "units": "mm",
         "kerf": build.kerf,
         "layup": {"name": d.layup.name, "description": d.layup.description, "thickness": d.layup.thickness},
-        "sheet": {"bounds": [round(v, 6) for v in build.sheet.bounds], "margin": d.sheet.margin},
+        "sheet": {"bounds": list(build.sheet.bounds), "margin": d.sheet.margin},
         "layers": [
             {
                 "index": lb.index,
@@ -46,9 +108,9 @@ def manifest(build: Build) -> dict[str, Any]:
                 "name": h.name,
                 "bodies": list(h.bodies),
                 "line": [_pt(p) for p in h.line.coords],
-                "gap": round(h.gap, 6),
-                "required_gap": round(h.required_gap, 6),
-                "range_deg": round(math.degrees(h.range_rad), 6),
+                "gap": h.gap,
+                "required_gap": h.required_gap,
+                "range_deg": math.degrees(h.range_rad),
                 "type": h.kind,
             }
             for h in build.hinges
@@ -62,12 +124,13 @@ def manifest(build: Build) -> dict[str, Any]:
         "release_file": "release.dxf",
         "overview": "overview.png",
         "notes": dict(d.notes),
-    }
+    })
 
 
-def to_json(build: Build) -> str:
-    """The manifest as indented JSON text."""
-    return json.dumps(manifest(build), indent=2, default=float) + "\n"
+def to_json(build: Build, design_file: str | os.PathLike[str] | None = None,
+            params: Mapping[str, Any] | None = None) -> str:
+    """The manifest as indented JSON text (without the ``files`` the folder writer adds)."""
+    return json.dumps(manifest(build, design_file, params), indent=2, default=float) + "\n"
 
 
-__all__ = ["FORMAT_VERSION", "manifest", "to_json"]
+__all__ = ["DECIMALS", "FORMAT_VERSION", "file_sha256", "header", "manifest", "rounded", "to_json", "tool_version"]

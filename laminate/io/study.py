@@ -16,8 +16,6 @@ import io
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -25,8 +23,8 @@ import numpy as np
 
 from laminate.errors import DesignError
 from laminate.hinges import KINDS, Study
-from laminate.io import check_destination as _check
-from laminate.io import replace_folder
+from laminate.io.folder import check_destination as _check
+from laminate.io.folder import inside, named, replace_folder, staging, write_file, write_manifest
 
 #: Parameters a study can sweep, in the order they are preferred as plot axis.
 SWEPT = ("gap", "width", "flex_thickness", "flex_length")
@@ -47,7 +45,7 @@ def _column(study: Study, key: str, col: np.ndarray) -> tuple[list, str]:
     """A column as a list and its %-format: names for the coded columns, %.6g for numbers."""
     if key == "layup":
         return [study.layups[i] for i in col.tolist()], "%s"
-    if key == "kind":
+    if key in ("kind", "type"):
         return [KINDS[i] for i in col.tolist()], "%s"
     if key == "limiting_layer":
         return [study.layer_names[i] for i in col.tolist()], "%s"
@@ -61,20 +59,33 @@ def _chunks(n: int, size: int) -> Iterator[slice]:
         yield slice(start, min(n, start + size))
 
 
+def _keys(study: Study) -> list[str]:
+    """Output columns: the study's, with ``type`` (the ``--type`` option's name) beside ``kind``."""
+    keys = list(study.columns)
+    if "kind" in keys:
+        keys.insert(keys.index("kind") + 1, "type")
+    return keys
+
+
+def _col(study: Study, key: str) -> np.ndarray:
+    return study.columns["kind" if key == "type" else key]
+
+
 def csv_text(study: Study, progress: Progress | None = None, chunk: int = 50_000) -> Iterator[str]:
     """The study as CSV, in pieces (header first); ``progress(rows)`` after each piece.
 
     Unless a layup or layer name holds a comma, quote or newline, rows are
-    formatted directly, several times faster than the csv module.
+    formatted directly, several times faster than the csv module.  The hinge
+    type is in ``kind`` and, named like the ``--type`` option, in ``type``.
     """
-    keys = list(study.columns)
+    keys = _keys(study)
     # Names with a comma, quote or newline need the csv module's quoting.
     plain = not any(c in name for name in (*study.layups, *study.layer_names) for c in ',"\n\r')
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerow(keys)
     yield buf.getvalue()
     for sl in _chunks(len(study), chunk):
-        cols = [_column(study, k, study.columns[k][sl]) for k in keys]
+        cols = [_column(study, k, _col(study, k)[sl]) for k in keys]
         if plain:
             fmt = ",".join(f for _, f in cols)
             yield "".join(fmt % row + "\n" for row in zip(*(c for c, _ in cols)))
@@ -89,15 +100,15 @@ def csv_text(study: Study, progress: Progress | None = None, chunk: int = 50_000
 
 def json_records(study: Study, progress: Progress | None = None, chunk: int = 50_000) -> Iterator[str]:
     """The study as one JSON list of :meth:`~laminate.hinges.Study.record` dicts, in pieces."""
-    keys = [k for k in study.columns if not k.startswith("strain:")]
+    keys = [k for k in _keys(study) if not k.startswith("strain:")]
     layers = [k for k in study.columns if k.startswith("strain:")]
     yield "["
     sep = "\n"
     for sl in _chunks(len(study), chunk):
         cols = []
         for k in keys:
-            col = study.columns[k][sl]
-            if k in ("layup", "kind", "limiting_layer"):
+            col = _col(study, k)[sl]
+            if k in ("layup", "kind", "type", "limiting_layer"):
                 cols.append(_column(study, k, col)[0])
             else:
                 cols.append(col.tolist())  # bools stay bools, numbers become floats
@@ -168,6 +179,10 @@ def _limits(study: Study) -> dict[float, str]:
     return {lim: ", ".join(names) for lim, names in out.items()}
 
 
+#: Line style and colour of each material limit in the strain plot (the target is black, dashed).
+_LIMIT_STYLES = ((":", "0.35"), ("-.", "tab:red"), ((0, (1, 3)), "tab:purple"), ((0, (5, 2, 1, 2, 1, 2)), "tab:brown"))
+
+
 def plots(study: Study, target_range_deg: float | None = None, max_strain: float | None = None,
           max_series: int = 8, flex_swept: bool = False) -> dict[str, bytes]:
     """PNG plots of range, bending stiffness, twist ratio and peak strain against the swept parameter.
@@ -202,9 +217,10 @@ def plots(study: Study, target_range_deg: float | None = None, max_strain: float
             ax.axhline(target, color="k", linestyle="--", linewidth=1.0, label=f"target {target:g}")
         if key == "peak_strain":
             top = float(np.nanmax(study.columns[key]))
-            for lim, names in sorted(_limits(study).items()):
-                if lim <= 2.0 * top:
-                    ax.axhline(lim, color="0.4", linestyle=":", linewidth=1.0, label=f"limit {lim:g} ({names})")
+            for k, (lim, names) in enumerate(sorted(_limits(study).items())):
+                if lim <= 2.0 * top:  # each material limit its own style, none like the dashed target
+                    style, color = _LIMIT_STYLES[k % len(_LIMIT_STYLES)]
+                    ax.axhline(lim, color=color, linestyle=style, linewidth=1.2, label=f"limit {lim:g} ({names})")
         if has_target:
             ax.scatter([], [], s=36, facecolors="none", edgecolors="k", label="meets targets")
         if logy and np.all(study.columns[key] > 0):
@@ -221,40 +237,42 @@ def plots(study: Study, target_range_deg: float | None = None, max_strain: float
     return out
 
 
+KIND = "laminate hinge-study"
+
+
 def check_destination(out: Path) -> None:
     """Refuse, before any work, an ``out`` that exists and is not an earlier study."""
-    _check(out, CSV_NAME, "an earlier hinge study")
-
-
-def _replace_study_folder(tmp: Path, out: Path) -> None:
-    """Move ``tmp`` to ``out``; refuse to replace a folder that is not an earlier study."""
-    replace_folder(tmp, out, CSV_NAME, "an earlier hinge study")
+    _check(out, KIND)
 
 
 def write_study(study: Study, out_dir: str | os.PathLike[str], *, target_range_deg: float | None = None,
                 max_strain: float | None = None, progress: Progress | None = None,
-                extra: Callable[[Path], None] | None = None, flex_swept: bool = False) -> Path:
-    """Write ``hinge-study.csv`` and the plots into ``out_dir`` atomically.
+                extra: Callable[[Path], None] | None = None, flex_swept: bool = False,
+                manifest: dict[str, object] | None = None) -> Path:
+    """Write ``hinge-study.csv``, the plots and ``manifest.json`` into ``out_dir`` atomically.
 
     ``extra(tmp)`` may add more to the folder before it moves into place (the
-    coupon); if anything fails nothing is left behind.
+    coupon); if anything fails nothing is left behind.  ``manifest`` adds keys
+    (the study's parameters) to the manifest.
     """
+    from laminate.io.manifest import header, rounded
+
     out = Path(out_dir)
-    check_destination(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
-        with open(tmp / CSV_NAME, "w", encoding="utf-8", newline="") as fh:
-            for piece in csv_text(study, progress):
-                fh.write(piece)
+    doc = {**header(KIND), **rounded(dict(manifest or {})), "variants": len(study)}
+    with staging(out, KIND) as tmp:
+        path = inside(tmp, CSV_NAME)
+        try:
+            with open(path, "w", encoding="utf-8", newline="") as fh:
+                for piece in csv_text(study, progress):
+                    fh.write(piece)
+        except OSError as exc:
+            raise named(exc, path) from None
         for name, data in plots(study, target_range_deg, max_strain, flex_swept=flex_swept).items():
-            (tmp / name).write_bytes(data)
+            write_file(tmp, name, data)
         if extra is not None:
             extra(tmp)
-        _replace_study_folder(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        write_manifest(tmp, doc)
+        replace_folder(tmp, out, KIND)
     return out
 
 

@@ -65,7 +65,7 @@ CASES = {
     "invalid-toml": (HEAD + "[[bodies]\nname = 'a'\n", r"not valid TOML: .*line 3"),
     "no-bodies": (HEAD, r"the design has no bodies"),
     "unknown-key": (HEAD + PAIR.replace('name = "b"', 'name = "b"\noutlines = 3', 1) + HINGE, r"unknown key 'outlines' in body 1"),
-    "bad-name": ('name = "Bad Name"\nlayup = "paper"\n' + PAIR + HINGE, r"name 'Bad Name' must match \[a-z0-9_-\]\+"),
+    "bad-name": ('name = "Bad Name"\nlayup = "paper"\n' + PAIR + HINGE, r"design name 'Bad Name' must match \[a-z0-9\]\[a-z0-9_\.-\]\*"),
     "rivet-in-gap": (HEAD + PAIR.replace('name = "b"', 'name = "b"\nrivets = [[21, 10]]', 1) + HINGE,
                      r"body 'b': rivet at \(21\.000, 10\.000\) is 1\.000 mm from hinge a-b"),
     "range-out-of-bounds": (HEAD + PAIR + HINGE + "range_deg = 270\n", r"hinge a-b: range_deg 270 is outside \(0, 180\]"),

@@ -1,0 +1,274 @@
+"""The one writer of output folders: stage, write inside, recognise, move into place.
+
+Every output folder (a build, a hinge study, a preview) is written the same way:
+
+- :func:`check_destination` refuses, before any work, an ``--out`` that exists and
+  is not an earlier output of the same kind: a folder is recognised only by its
+  ``manifest.json`` (``kind`` and ``format_version``) *and* by holding exactly the
+  files that manifest lists, so a mistyped ``--out`` can never delete a file the
+  tool did not write.
+- :func:`staging` makes a temporary folder beside the destination (permissions as
+  the umask says, not ``mkdtemp``'s private 0700), and removes it on any failure,
+  Ctrl-C or SIGTERM.
+- :func:`write_file` is the only way bytes reach the disk: the path must stay
+  inside the folder (no absolute paths, no ``..``, no symlink out), and an
+  ``OSError`` always names the file.
+- :func:`write_manifest` lists every file written and writes ``manifest.json`` last;
+  :func:`replace_folder` swaps the finished folder into place.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import tempfile
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from laminate.errors import DesignError
+
+MANIFEST = "manifest.json"
+#: Manifest format of every output folder written now (``files`` listed).
+FORMAT_VERSION = 2
+#: Kinds of output folder, as their manifests say.
+KINDS = ("laminate build", "laminate hinge-study", "laminate preview")
+_WHAT = {"laminate build": "an earlier build", "laminate hinge-study": "an earlier hinge study",
+         "laminate preview": "an earlier preview"}
+_STUDY_FILES = ("hinge-study.csv", "range.png", "stiffness.png", "twist-ratio.png", "strain.png")
+
+
+class Terminated(SystemExit):
+    """SIGTERM while an output folder was being written (exit status 143, after cleanup)."""
+
+    def __init__(self) -> None:
+        super().__init__(128 + signal.SIGTERM)
+
+
+def umask() -> int:
+    """The process umask (read without changing it for longer than one call)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def inside(folder: Path, rel: str | os.PathLike[str]) -> Path:
+    """``folder / rel``, refusing any ``rel`` that would leave ``folder``.
+
+    >>> inside(Path("/tmp/out"), "layers/00-a.dxf").as_posix()
+    '/tmp/out/layers/00-a.dxf'
+    >>> inside(Path("/tmp/out"), "x/../../pwned.dxf")
+    Traceback (most recent call last):
+    ...
+    laminate.errors.DesignError: 'x/../../pwned.dxf': would be written outside /tmp/out; refusing
+    """
+    text = os.fspath(rel)
+    p = Path(text)
+    if not text or "\x00" in text or p.is_absolute() or ".." in p.parts:
+        raise DesignError(f"{text!r}: would be written outside {folder}; refusing")
+    path = folder / p
+    if folder.exists() and not path.resolve().is_relative_to(folder.resolve()):
+        raise DesignError(f"{text!r}: would be written outside {folder}; refusing")
+    return path
+
+
+def named(exc: OSError, path: Path) -> OSError:
+    """``exc`` with ``path`` as its file name when it has none (ENOSPC on write has none)."""
+    if exc.filename is not None:
+        return exc
+    out = OSError(exc.errno, exc.strerror or str(exc), str(path))
+    return out
+
+
+def write_file(folder: Path, rel: str, data: bytes) -> Path:
+    """Write ``data`` to ``folder/rel`` (made inside ``folder``, parents created)."""
+    path = inside(folder, rel)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "wb") as fh:
+            fh.write(data)
+    except OSError as exc:
+        raise named(exc, path) from None
+    return path
+
+
+def listing(folder: Path) -> tuple[set[str], set[str]]:
+    """Relative paths of the files (and symlinks) and of the folders under ``folder``."""
+    files: set[str] = set()
+    dirs: set[str] = set()
+    for root, dirnames, filenames in os.walk(folder):
+        base = Path(root).relative_to(folder)
+        for d in list(dirnames):
+            rel = (base / d).as_posix()
+            if os.path.islink(os.path.join(root, d)):
+                files.add(rel)  # never followed: an entry of its own
+                dirnames.remove(d)
+            else:
+                dirs.add(rel)
+        files.update((base / f).as_posix() for f in filenames)
+    return files, dirs
+
+
+def write_manifest(folder: Path, manifest: dict[str, Any]) -> Path:
+    """Write ``manifest.json`` last, listing every file in ``folder`` under ``"files"``."""
+    files, _ = listing(folder)
+    files.discard(MANIFEST)
+    data = {**manifest, "files": sorted(files)}
+    return write_file(folder, MANIFEST, (json.dumps(data, indent=2) + "\n").encode())
+
+
+# ------------------------------------------------------------------ recognising earlier outputs
+
+
+def _legacy_files(data: dict[str, Any], kind: str, folder: Path) -> set[str] | str:
+    """The files a manifest from before ``files`` were listed implies (format 1)."""
+    if kind == "laminate build" and data.get("format_version") == 1 and "kind" not in data:
+        try:
+            files = {str(lay["cut_file"]) for lay in data["layers"]}
+            files |= {str(data["release_file"]), str(data["overview"])}
+        except (KeyError, TypeError):
+            return "its manifest.json is not a build manifest"
+        return files
+    if kind == "laminate preview" and data.get("kind") == kind and "format_version" not in data:
+        return {f"{s}.{x}" for s in ("flat", "folded") if s in data for x in ("glb", "stl", "png")}
+    return f"its manifest.json says kind {data.get('kind')!r}, " \
+           f"format_version {data.get('format_version')!r})"
+
+
+def _expected(folder: Path, kind: str) -> set[str] | str:
+    """The files ``folder`` must hold to be an earlier output of ``kind``, or why it is not one."""
+    mf = folder / MANIFEST
+    if not mf.is_file():
+        if kind == "laminate hinge-study" and (folder / _STUDY_FILES[0]).is_file():
+            # A study from before studies had a manifest: its fixed files, and a coupon.
+            files = {f for f in _STUDY_FILES if (folder / f).is_file()} | {"coupon.toml"}
+            if (folder / "coupon").is_dir():
+                inner = _expected(folder / "coupon", "laminate build")
+                if isinstance(inner, str):
+                    return f"coupon/: {inner}"
+                files |= {f"coupon/{f}" for f in inner}
+            return files
+        return f"there is no {MANIFEST}"
+    try:
+        data = json.loads(mf.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return f"its {MANIFEST} cannot be read as JSON ({type(exc).__name__})"
+    if not isinstance(data, dict):
+        return f"its {MANIFEST} is not a JSON object"
+    if data.get("kind") == kind and data.get("format_version") == FORMAT_VERSION:
+        files = data.get("files")
+        if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+            return f"its {MANIFEST} lists no files"
+        return set(files) | {MANIFEST}
+    legacy = _legacy_files(data, kind, folder)
+    return legacy if isinstance(legacy, str) else legacy | {MANIFEST}
+
+
+def output_problem(folder: Path, kind: str) -> str | None:
+    """Why ``folder`` is not an earlier output of ``kind`` that may be replaced, or ``None``."""
+    expected = _expected(folder, kind)
+    if isinstance(expected, str):
+        return expected
+    files, dirs = listing(folder)
+    if kind == "laminate hinge-study" and not (folder / MANIFEST).is_file():
+        expected = {f for f in expected if f in files} | {_STUDY_FILES[0]}
+    extra = sorted(files - expected)
+    if extra:
+        return f"it holds {extra[0]!r}, which its {MANIFEST} does not list"
+    missing = sorted(expected - files)
+    if missing:
+        return f"{missing[0]!r}, which its {MANIFEST} lists, is missing"
+    parents = {Path(f).parent.as_posix() for f in files}
+    stray = sorted(d for d in dirs if not any(p == d or p.startswith(d + "/") for p in parents))
+    if stray:
+        return f"it holds the folder {stray[0]!r}, which its {MANIFEST} does not list"
+    return None
+
+
+def check_destination(out: Path, kind: str = "laminate build") -> None:
+    """Refuse an ``out`` that exists and is not an earlier output of ``kind`` (see the module)."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown output kind {kind!r}")
+    if not out.exists() and not out.is_symlink():
+        return
+    if out.is_symlink() or not out.is_dir():
+        raise DesignError(f"{out}: exists and is not a folder; choose another --out")
+    if not any(out.iterdir()):
+        return
+    problem = output_problem(out, kind)
+    if problem is not None:
+        raise DesignError(f"{out}: exists and is not {_WHAT[kind]} ({problem}); choose another --out")
+
+
+# ------------------------------------------------------------------ staging and moving into place
+
+
+@contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` (so cleanup runs, as for Ctrl-C) while writing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Terminated()
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextmanager
+def staging(out: Path, kind: str = "laminate build") -> Iterator[Path]:
+    """A temporary folder beside ``out`` to write into; removed if anything fails.
+
+    ``out`` is checked first (:func:`check_destination`); the folder gets the
+    permissions the umask gives a new folder.  Call :func:`replace_folder` inside
+    the ``with`` block to move it into place.
+    """
+    check_destination(out, kind)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise named(exc, out.parent) from None
+    with _sigterm_raises():
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+        except OSError as exc:
+            raise named(exc, out.parent) from None
+        try:
+            os.chmod(tmp, 0o777 & ~umask())
+            yield tmp
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+
+
+def replace_folder(tmp: Path, out: Path, kind: str = "laminate build") -> None:
+    """Move the finished folder ``tmp`` to ``out``, replacing an earlier output of
+    ``kind`` there (see :func:`check_destination`).  SIGTERM waits until the swap is done."""
+    check_destination(out, kind)
+    can_block = threading.current_thread() is threading.main_thread()
+    if can_block:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
+    try:
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+            os.replace(out, old / out.name)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    finally:
+        if can_block:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM, signal.SIGINT})
+
+
+__all__ = ["FORMAT_VERSION", "KINDS", "MANIFEST", "Terminated", "check_destination", "inside", "listing",
+           "named", "output_problem", "replace_folder", "staging", "umask", "write_file", "write_manifest"]
