@@ -524,9 +524,9 @@ def _check_bounds(design: Design, limits: Limits) -> None:
             raise DesignError(f"hinge {hinge.name}: range {hinge.range_rad!r} must be a finite number")
     if not isinstance(design.notes, Mapping):
         raise DesignError(f"notes must be a table, got {type(design.notes).__name__}")
-    _check_notes(design.notes, "notes", 0, limits)
     if "labels" in design.notes:
         _check_labels(design.notes["labels"], limits)
+    _check_notes(design.notes, "notes", 0, limits)
 
 
 def validate(design: Design, tol: Tolerance = TOL) -> None:

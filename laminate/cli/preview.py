@@ -56,11 +56,15 @@ def write_preview(out: Path, states: dict[str, tuple], manifest: dict, extra: di
         files[f"{stem}.stl"] = to_stl(solids)
         files[f"{stem}.png"] = render_png(solids, title=title)
     files.update(extra or {})
-    with staging(out, "laminate preview") as tmp:
+    from laminate.io.folder import FORMAT_VERSION
+
+    kind = str(manifest.get("kind", "laminate preview"))
+    manifest = {"kind": kind, "format_version": FORMAT_VERSION, **manifest}
+    with staging(out, kind) as tmp:
         for name, data in files.items():
             write_file(tmp, name, data)
         write_manifest(tmp, manifest)
-        replace_folder(tmp, out, "laminate preview")
+        replace_folder(tmp, out, kind)
     return out
 
 

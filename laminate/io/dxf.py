@@ -115,11 +115,8 @@ def release_document(build: Build) -> Drawing:
 
 def write(build: Build, folder: str | os.PathLike[str]) -> list[Path]:
     """Save every cut file of ``build`` into ``folder`` (created if missing)."""
+    from laminate.io.folder import write_file
+
     folder = Path(folder)
-    paths = []
-    for rel, data in render(build).items():
-        path = folder / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
-        paths.append(path)
-    return paths
+    folder.mkdir(parents=True, exist_ok=True)
+    return [write_file(folder, rel, data) for rel, data in render(build).items()]

@@ -36,9 +36,9 @@ MANIFEST = "manifest.json"
 #: Manifest format of every output folder written now (``files`` listed).
 FORMAT_VERSION = 2
 #: Kinds of output folder, as their manifests say.
-KINDS = ("laminate build", "laminate hinge-study", "laminate preview")
+KINDS = ("laminate build", "laminate hinge-study", "laminate preview", "spm preview")
 _WHAT = {"laminate build": "an earlier build", "laminate hinge-study": "an earlier hinge study",
-         "laminate preview": "an earlier preview"}
+         "laminate preview": "an earlier preview", "spm preview": "an earlier spm preview"}
 _STUDY_FILES = ("hinge-study.csv", "range.png", "stiffness.png", "twist-ratio.png", "strain.png")
 
 
@@ -133,10 +133,11 @@ def _legacy_files(data: dict[str, Any], kind: str, folder: Path) -> set[str] | s
         except (KeyError, TypeError):
             return "its manifest.json is not a build manifest"
         return files
-    if kind == "laminate preview" and data.get("kind") == kind and "format_version" not in data:
-        return {f"{s}.{x}" for s in ("flat", "folded") if s in data for x in ("glb", "stl", "png")}
-    return f"its manifest.json says kind {data.get('kind')!r}, " \
-           f"format_version {data.get('format_version')!r})"
+    if kind.endswith(" preview") and data.get("kind") == kind and "format_version" not in data:
+        files = {f"{s}.{x}" for s in ("flat", "folded") if s in data for x in ("glb", "stl", "png")}
+        return files | ({"sweep.png"} if "sweep" in data else set())
+    return (f"its manifest.json says kind {data.get('kind')!r}, format_version {data.get('format_version')!r}; "
+            f"expected kind {kind!r}")
 
 
 def _expected(folder: Path, kind: str) -> set[str] | str:

@@ -1,0 +1,370 @@
+"""The hostile-input campaign of issue 9, held as one table run through the real CLI.
+
+Every case: exit status 2, one line on stderr starting ``error:`` that matches
+the case's pattern, no traceback, and nothing written (the folder the command
+runs in, which holds the default ``output/`` and every ``--out``, is unchanged).
+Most cases run in process through typer's CliRunner; the ones where the process
+boundary matters (sys.exit, a file-size limit) run the installed ``laminate``.
+"""
+
+from __future__ import annotations
+
+import errno
+import math
+import os
+import re
+import resource
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from laminate.cli import app
+
+ROOT = Path(__file__).resolve().parents[2]
+LAMINATE = str(Path(sys.executable).parent / "laminate")
+THREE = str(ROOT / "designs/three-link.toml")
+CHAIN = str(ROOT / "designs/chain.py")
+
+HEAD = 'name = "bad"\nlayup = "paper"\n'
+A = '[[bodies]]\nname = "a"\noutline = [[0, 0], [20, 0], [20, 20], [0, 20]]\n'
+B = '[[bodies]]\nname = "b"\noutline = [[20, 0], [40, 0], [40, 20], [20, 20]]\n'
+HINGE = '[[hinges]]\nbodies = ["a", "b"]\n'
+PAIR = A + B + HINGE
+
+
+def layers(first_name: str = '"rigid-bottom"', thickness: str = "0.762") -> str:
+    rows = [(first_name, "fiberglass", "rigid", thickness), ('"flex"', "polyester", "flexible", "0.127"),
+            ('"rigid-top"', "fiberglass", "rigid", "0.762")]
+    return "".join(f'[[layers]]\nname = {n}\nmaterial = "{m}"\nrole = "{r}"\nthickness = {t}\n'
+                   for n, m, r, t in rows)
+
+
+def toml(*parts: str) -> dict[str, str]:
+    return {"bad.toml": "".join(parts)}
+
+
+def py(body: str) -> dict[str, str]:
+    return {"bad.py": "import sys\nimport laminate\nfrom laminate.design import Body, Design\n"
+                      "from laminate.layup import preset\n" + body}
+
+
+DEEP = "x = " + "[" * 3000 + "1" + "]" * 3000 + "\n"
+
+#: id -> (files to create, laminate arguments, pattern the one stderr line matches)
+CASES: dict[str, tuple[dict[str, str], list[str], str]] = {
+    # 2.1 names that become file names
+    "layer-name-path-escape": ({"bad.toml": 'name = "bad"\n' + layers('"x/../../../../pwned"') + PAIR},
+                               ["build", "bad.toml"], r"layer 0 name 'x/\.\./\.\./\.\./\.\./pwned' must match"),
+    "layer-name-nul": ({"bad.toml": 'name = "bad"\n' + layers('"a\\u0000b"') + PAIR},
+                       ["build", "bad.toml"], r"layer 0 name 'a\\x00b' must match"),
+    "design-name-newline": (toml('name = "evil\\n"\nlayup = "paper"\n', PAIR), ["build", "bad.toml"],
+                            r"design name 'evil\\n' must match"),
+    "design-name-upper": (toml('name = "Bad"\nlayup = "paper"\n', PAIR), ["build", "bad.toml"],
+                          r"design name 'Bad' must match \[a-z0-9\]\[a-z0-9_\.-\]\*"),
+    "body-name-slash": (toml(HEAD, A.replace('"a"', '"a/b"'), B), ["build", "bad.toml"],
+                        r"body 0 name 'a/b' must match"),
+    "body-name-dotdot": (toml(HEAD, A.replace('"a"', '"a..b"'), B), ["build", "bad.toml"],
+                         r"body 0 name 'a\.\.b' must not contain '\.\.'"),
+    "body-name-101-chars": (toml(HEAD, A.replace('"a"', '"' + "a" * 101 + '"'), B), ["build", "bad.toml"],
+                            r"is 101 characters, more than the limit of 100"),
+    "hinge-name-slash": (toml(HEAD, PAIR, 'name = "../x"\n'), ["build", "bad.toml"], r"hinge name '\.\./x' must match"),
+    # 3. wrong TOML types
+    "sheet-5": (toml(HEAD, "sheet = 5\n", PAIR), ["build", "bad.toml"], r"\[sheet\] must be a table, got 5"),
+    "rivets-5": (toml(HEAD, "rivets = 5\n", PAIR), ["build", "bad.toml"], r"\[rivets\] must be a table, got 5"),
+    "holes-5": (toml(HEAD, A, "holes = 5\n", B, HINGE), ["build", "bad.toml"], r"body 'a' holes must be an array, got 5"),
+    "body-rivets-5": (toml(HEAD, A, "rivets = 5\n", B, HINGE), ["build", "bad.toml"],
+                      r"body 'a' rivets must be a list of \[x, y\] points, got 5"),
+    "layers-5": (toml('name = "bad"\nlayers = 5\n', PAIR), ["build", "bad.toml"], r"layers must be an array, got 5"),
+    "layers-entry-5": (toml('name = "bad"\nlayers = [5]\n', PAIR), ["build", "bad.toml"], r"layer 0 must be a table, got 5"),
+    "layer-material-5": ({"bad.toml": 'name = "bad"\n' + layers().replace('"fiberglass"', "5", 1) + PAIR},
+                         ["build", "bad.toml"], r"unknown material 5"),
+    "bodies-5": (toml(HEAD, "bodies = 5\n"), ["build", "bad.toml"], r"bodies must be an array, got 5"),
+    "bodies-entry-5": (toml(HEAD, "bodies = [5]\n"), ["build", "bad.toml"], r"body 0 must be a table, got 5"),
+    "hinges-5": (toml(HEAD, "hinges = 5\n", A), ["build", "bad.toml"], r"hinges must be an array, got 5"),
+    "hinge-type-5": (toml(HEAD, PAIR, "type = 5\n"), ["build", "bad.toml"], r"hinge a-b: type must be a string, got 5"),
+    "range-string": (toml(HEAD, PAIR, 'range_deg = "x"\n'), ["build", "bad.toml"], r"range_deg must be a number, got 'x'"),
+    "rivet-three-coordinates": (toml(HEAD, A, "rivets = [[1, 2, 3]]\n", B, HINGE), ["build", "bad.toml"],
+                                r"point 0 must be \[x, y\], got \[1, 2, 3\]"),
+    "units-list": (toml(HEAD, 'units = ["mm"]\n', PAIR), ["build", "bad.toml"], r"units \['mm'\] unknown"),
+    "notes-5": (toml(HEAD, "notes = 5\n", PAIR), ["build", "bad.toml"], r"notes must be a table, got 5"),
+    "notes-labels-5": (toml(HEAD, PAIR, "[notes]\nlabels = 5\n"), ["build", "bad.toml"],
+                       r"notes\.labels must be an array of tables, got int"),
+    "notes-labels-strings": (toml(HEAD, PAIR, '[notes]\nlabels = ["a"]\n'), ["build", "bad.toml"],
+                             r"notes\.labels\[0\] must be a table with text, x, y, got str"),
+    "notes-label-no-x": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "a"\ny = 1\n'), ["build", "bad.toml"],
+                         r"notes\.labels\[0\] has no 'x'"),
+    "notes-label-text-5": (toml(HEAD, PAIR, "[[notes.labels]]\ntext = 5\nx = 1\ny = 1\n"), ["build", "bad.toml"],
+                           r"notes\.labels\[0\]: text must be a string"),
+    "notes-label-nan": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "a"\nx = nan\ny = 1\n'), ["build", "bad.toml"],
+                        r"notes\.labels\[0\]: x must be a finite number, got nan"),
+    "notes-label-zero-height": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "a"\nx = 1\ny = 1\nheight = 0\n'),
+                                ["build", "bad.toml"], r"notes\.labels\[0\]: height 0 mm must be positive"),
+    "notes-label-negative-height": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "a"\nx = 1\ny = 1\nheight = -2\n'),
+                                    ["build", "bad.toml"], r"height -2 mm must be positive"),
+    "notes-label-two-lines": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "a\\nb"\nx = 1\ny = 1\n'),
+                              ["build", "bad.toml"], r"text must be one line"),
+    "notes-datetime": (toml(HEAD, PAIR, "[notes]\nwhen = 1979-05-27T07:32:00Z\n"), ["build", "bad.toml"],
+                       r"notes\.when: a datetime cannot go into manifest\.json"),
+    "notes-time": (toml(HEAD, PAIR, "[notes]\nat = 07:32:00\n"), ["build", "bad.toml"], r"notes\.at: a time cannot go"),
+    "margin-date": (toml(HEAD, "[sheet]\nmargin = 1979-05-27\n", PAIR), ["build", "bad.toml"],
+                    r"sheet margin must be a number, got datetime\.date\(1979, 5, 27\)"),
+    "nesting-3000": (toml(HEAD, PAIR, "[notes]\n", DEEP), ["build", "bad.toml"], r"nested too deep to read"),
+    "notes-nesting-40": (toml(HEAD, PAIR, "[notes]\nx = " + "[" * 40 + "]" * 40 + "\n"), ["build", "bad.toml"],
+                         r"nested more than 32 deep"),
+    "invalid-utf8": ({"bad.toml": "name = \"\xff\"\n"}, ["build", "bad.toml"], r"not a text file|not valid TOML"),
+    # 3. extreme numbers: bounded to 10 m
+    "coordinate-1e308": (toml(HEAD, A.replace("[20, 20]", "[1e308, 20]"), B), ["build", "bad.toml"],
+                         r"body 'a' outline point 2 1e\+308 mm is beyond the 10000 mm a laser bed holds"),
+    "coordinate-inf": (toml(HEAD, A.replace("[20, 20]", "[inf, 20]"), B), ["build", "bad.toml"],
+                       r"point 2 must be a number, got inf"),
+    "coordinates-gap-rounds-away": (
+        toml(HEAD, A.replace("[0, 0], [20, 0]", "[1e17, 0], [1.00000000000000002e17, 0]"), B),
+        ["build", "bad.toml"], r"1e\+17 mm is beyond the 10000 mm a laser bed holds \(lengths are bounded to \+-10 m\)"),
+    "gap-1e308": (toml(HEAD, PAIR, "gap_mm = 1e308\n"), ["build", "bad.toml"], r"gap_mm 1e\+308 mm is beyond"),
+    "thickness-1e308": ({"bad.toml": 'name = "bad"\n' + layers(thickness="1e308") + PAIR}, ["build", "bad.toml"],
+                        r"layer 'rigid-bottom' thickness 1e\+308 mm is beyond"),
+    "margin-1e308": (toml(HEAD, "[sheet]\nmargin = 1e308\n", PAIR), ["build", "bad.toml"], r"sheet margin 1e\+308 mm is beyond"),
+    "margin-1e16": (toml(HEAD, "[sheet]\nmargin = 1e16\n", PAIR), ["build", "bad.toml"], r"sheet margin 1e\+16 mm is beyond"),
+    "margin-1e16-inches": (toml(HEAD, 'units = "in"\n[sheet]\nmargin = 1e16\n', PAIR), ["build", "bad.toml"],
+                           r"sheet margin 2\.54e\+17 mm is beyond"),
+    "rivet-diameter-1e308": (toml(HEAD, "[rivets]\ndiameter = 1e308\n", PAIR), ["build", "bad.toml"],
+                             r"rivets diameter 1e\+308 mm is beyond"),
+    "label-x-1e308": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "a"\nx = 1e308\ny = 1\n'), ["build", "bad.toml"],
+                      r"notes\.labels\[0\] x 1e\+308 mm is beyond"),
+    "gap-wider-than-bodies": (toml(HEAD, PAIR, "gap_mm = 50\n"), ["build", "bad.toml"],
+                              r"body 'a': the hinge gaps \(a-b 50\.000 mm\) and holes leave it no rigid material"),
+    # 2.5 hangs: bounded work
+    "castellated-pitch-1e-6": (toml(HEAD, PAIR, 'type = "castellated"\nflex_length_mm = 1.0\nrange_deg = 45\npitch_mm = 1e-6\n'),
+                               ["build", "bad.toml"], r"pitch_mm 1e-06 makes 20000000 castellations .* more than the "
+                                                      r"limit of 10000 \(segments per hinge\)"),
+    "chain-n-1e23-float": ({}, ["build", CHAIN, "--param", "n=1e23"], r"chain: n = 1e\+23 must be a whole number"),
+    "chain-n-1e23-int": ({}, ["build", CHAIN, "--param", "n=100000000000000000000000"],
+                         r"chain: n = 100000000000000000000000 links is more than the limit of 10000 \(bodies per design\)"),
+    "chain-link-string": ({}, ["build", CHAIN, "--param", "link=abc"], r"chain: link = 'abc' must be a number"),
+    "param-no-equals": ({}, ["build", CHAIN, "--param", "n"], r"--param 'n' must look like key=value"),
+    "py-too-many-vertices": (py("from shapely.geometry import Polygon\nimport math\n"
+                                "def design():\n    n = 100_001\n"
+                                "    ring = [(10 * math.cos(6.283 * i / n), 10 * math.sin(6.283 * i / n)) for i in range(n)]\n"
+                                "    return Design('big', preset('paper'), (Body('a', Polygon(ring)),))\n"),
+                             ["build", "bad.py"], r"body 'a' outline vertices: 100001 is more than the limit of 100000"),
+    # 3. Python designs
+    "py-raises": (py("def design():\n    return 1 / 0\n"), ["build", "bad.py"],
+                  r"bad\.py: design\(\) raised ZeroDivisionError: division by zero"),
+    "py-raises-with-param": (py("def design(n=1):\n    return n + 1\n"), ["build", "bad.py", "-p", "n=\"x\""],
+                             r"bad\.py: design\(n='x'\) raised TypeError"),
+    "py-import-fails": (py("import no_such_module_here\n"), ["build", "bad.py"],
+                        r"bad\.py: importing it raised ModuleNotFoundError: No module named 'no_such_module_here'"),
+    "py-raises-at-import": (py("raise RuntimeError('no\\nway')\n"), ["validate", "bad.py"],
+                            r"bad\.py: importing it raised RuntimeError: no way"),
+    "py-syntax-error": ({"bad.py": "def design(:\n"}, ["build", "bad.py"], r"bad\.py: line 1"),
+    "py-returns-junk-outline": (py("def design():\n    return Design('x', preset('paper'), (Body('a', 'square'),))\n"),
+                                ["build", "bad.py"], r"body 'a': outline must be a shapely Polygon, got str"),
+    "py-returns-none": (py("def design():\n    return None\n"), ["build", "bad.py"], r"design\(\) returned NoneType"),
+    "py-bad-layer-name": (py("import dataclasses\ndef design():\n    d = laminate.load_design(%r)\n"
+                             "    lay = d.layup\n    layers = list(lay.layers)\n"
+                             "    layers[0] = dataclasses.replace(layers[0], name='x/../../pwned')\n"
+                             "    return dataclasses.replace(d, layup=dataclasses.replace(lay, layers=tuple(layers)))\n"
+                             % THREE), ["build", "bad.py"], r"layer name 'x/\.\./\.\./pwned' must match"),
+    # 2.4 kerf
+    "kerf-closes-rivet-hole": ({}, ["build", THREE, "--kerf", "2.5"],
+                               r"kerf 2\.5 mm closes the rivet hole of body 'base' at \(33\.000, 8\.000\) \(diameter 2 mm\)"),
+    "validate-kerf-closes-rivet-hole": ({}, ["validate", THREE, "--kerf", "2.5"], r"kerf 2\.5 mm closes the rivet hole"),
+    "kerf-closes-alignment-holes": (toml(HEAD, PAIR), ["build", "bad.toml", "--kerf", "3.2"],
+                                    r"kerf 3\.2 mm closes the alignment holes \(diameter 3\.175 mm\)"),
+    "kerf-closes-body-hole": (toml(HEAD, A, "holes = [[[5, 5], [6, 5], [6, 15], [5, 15]]]\n", B, HINGE),
+                              ["build", "bad.toml", "--kerf", "1.5"], r"kerf 1\.5 mm closes hole 0 of body 'a'"),
+    "kerf-nan": ({}, ["build", THREE, "--kerf", "nan"], r"kerf nan mm must be zero or positive"),
+    "kerf-negative": ({}, ["validate", THREE, "--kerf", "-1"], r"kerf -1 mm must be zero or positive"),
+    # validate meeting an OSError
+    "validate-oserror": ({"@mem.toml": "/proc/self/mem"}, ["validate", "mem.toml"],
+                         r"mem\.toml: cannot read the design: Input/output error"),
+    "build-oserror": ({"@mem.toml": "/proc/self/mem"}, ["build", "mem.toml"], r"mem\.toml: cannot read the design"),
+    # output folders
+    "out-is-a-file": ({"out": "a file"}, ["build", THREE, "--out", "out"], r"out: exists and is not a folder"),
+    # preview errors are one line
+    "preview-unknown-fold": ({}, ["preview", THREE, "--fold", "nope=90", "--out", "p"], r"no hinge named 'nope'"),
+    "preview-bad-fold": ({}, ["preview", THREE, "--fold", "base-arm=abc", "--out", "p"],
+                         r"--fold base-arm: angle 'abc' is not a number of degrees"),
+    "preview-hinge-model": ({}, ["preview", THREE, "--hinge-model", "spring", "--out", "p"],
+                            r"--hinge-model 'spring' is unknown"),
+    "preview-bad-design": (toml(HEAD, "sheet = 5\n", PAIR), ["preview", "bad.toml"], r"\[sheet\] must be a table"),
+    "study-foreign-out": ({"mine/thesis.txt": "precious"}, ["hinge-study", "--gap", "1,2", "--out", "mine"],
+                          r"mine: exists and is not an earlier hinge study"),
+}
+
+#: Cases run as their own process: sys.exit in a design must not end the tool silently.
+SUBPROCESS: dict[str, tuple[dict[str, str], list[str], str]] = {
+    "py-sys-exit-at-import": (py("sys.exit(3)\n"), ["build", "bad.py"], r"bad\.py: importing it called sys\.exit\(3\)"),
+    "py-sys-exit-in-design": (py("def design():\n    sys.exit('bye')\n"), ["validate", "bad.py"],
+                              r"bad\.py: design\(\) called sys\.exit\('bye'\)"),
+    "py-os-exit-free-keyboard": (py("def design():\n    raise KeyError('k')\n"), ["build", "bad.py"],
+                                 r"design\(\) raised KeyError: 'k'"),
+}
+
+
+def make(tmp: Path, files: dict[str, str]) -> None:
+    for name, text in files.items():
+        if name.startswith("@"):  # a symlink
+            os.symlink(text, tmp / name[1:])
+            continue
+        path = tmp / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if "\xff" in text:
+            path.write_bytes(text.encode("latin-1"))
+        else:
+            path.write_text(text)
+
+
+def tree(folder: Path) -> dict[str, bytes | None]:
+    """Every entry under ``folder`` and its content (None for folders), links not followed."""
+    out: dict[str, bytes | None] = {}
+    for root, dirs, files in os.walk(folder):
+        for d in dirs:
+            out[os.path.relpath(os.path.join(root, d), folder)] = None
+        for f in files:
+            p = os.path.join(root, f)
+            out[os.path.relpath(p, folder)] = os.readlink(p).encode() if os.path.islink(p) else Path(p).read_bytes()
+    return out
+
+
+def check(code: int, stderr: str, stdout: str, pattern: str, before: dict, after: dict) -> None:
+    assert code == 2, (code, stdout, stderr)
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr + stdout
+    assert lines[0].startswith("error: "), lines[0]
+    assert re.search(pattern, lines[0]), lines[0]
+    assert after == before, sorted(set(after) ^ set(before))
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_hostile_input_is_one_line_exit_2_nothing_written(case, tmp_path, monkeypatch):
+    files, args, pattern = CASES[case]
+    make(tmp_path, files)
+    monkeypatch.chdir(tmp_path)
+    before = tree(tmp_path)
+    r = CliRunner().invoke(app, args)
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+    check(r.exit_code, r.stderr, r.stdout, pattern, before, tree(tmp_path))
+
+
+@pytest.mark.parametrize("case", sorted(SUBPROCESS))
+def test_hostile_python_design_in_its_own_process(case, tmp_path):
+    files, args, pattern = SUBPROCESS[case]
+    make(tmp_path, files)
+    before = tree(tmp_path)
+    r = subprocess.run([LAMINATE, *args], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    check(r.returncode, r.stderr, r.stdout, pattern, before, tree(tmp_path))
+
+
+def test_campaign_size():
+    """The campaign holds every case the issue lists (and stays held)."""
+    assert len(CASES) + len(SUBPROCESS) >= 70
+
+
+# ------------------------------------------------------------------ numbers, under hypothesis
+
+SLOTS = {
+    "coordinate": lambda v: toml(HEAD, A.replace("[20, 20]", f"[{v}, 20]"), B),
+    "gap": lambda v: toml(HEAD, PAIR, f"gap_mm = {v}\n"),
+    "margin": lambda v: toml(HEAD, f"[sheet]\nmargin = {v}\n", PAIR),
+    "alignment": lambda v: toml(HEAD, f"[sheet]\nalignment_hole_diameter = {v}\n", PAIR),
+    "rivet": lambda v: toml(HEAD, f"[rivets]\nhead_diameter = {v}\n", PAIR),
+    "thickness": lambda v: {"bad.toml": 'name = "bad"\n' + layers(thickness=str(v)) + PAIR},
+    "label-y": lambda v: toml(HEAD, PAIR, f'[[notes.labels]]\ntext = "a"\nx = 1\ny = {v}\n'),
+    "label-height": lambda v: toml(HEAD, PAIR, f'[[notes.labels]]\ntext = "a"\nx = 1\ny = 1\nheight = {v}\n'),
+}
+
+
+def _toml_float(v: float) -> str:
+    if math.isnan(v):
+        return "nan"
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return repr(v)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(slot=st.sampled_from(sorted(SLOTS)),
+       value=st.one_of(st.floats(min_value=1.0001e4, max_value=1.7e308), st.floats(max_value=-1.0001e4, min_value=-1.7e308),
+                       st.sampled_from([math.nan, math.inf, -math.inf])))
+def test_extreme_number_anywhere_is_one_line(tmp_path_factory, slot, value):
+    tmp = tmp_path_factory.mktemp("n")
+    make(tmp, SLOTS[slot](_toml_float(value)))
+    before = tree(tmp)
+    cwd = os.getcwd()
+    os.chdir(tmp)
+    try:
+        r = CliRunner().invoke(app, ["build", "bad.toml"])
+    finally:
+        os.chdir(cwd)
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+    check(r.exit_code, r.stderr, r.stdout, r"bad\.toml: ", before, tree(tmp))
+
+
+@settings(max_examples=15, deadline=None)
+@given(kerf=st.floats(min_value=2.0, max_value=1e300))
+def test_kerf_at_least_the_smallest_hole_is_an_error_naming_it(kerf):
+    import laminate
+
+    with pytest.raises(laminate.DesignError, match=r"kerf .* closes (the rivet hole|the alignment holes)"):
+        laminate.build(laminate.load_design(THREE), kerf=kerf)
+
+
+# ------------------------------------------------------------------ full disk, path named
+
+
+def test_full_disk_error_names_the_file(tmp_path, monkeypatch):
+    """ENOSPC on write comes without a file name; the error still names the file."""
+    import builtins
+
+    import laminate.io.folder as folder
+
+    real_open = builtins.open
+
+    class Full:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    def full_open(path, mode="r", *a, **k):
+        fh = real_open(path, mode, *a, **k)
+        return Full(fh) if "w" in mode and str(path).endswith(".dxf") else fh
+
+    monkeypatch.setattr(folder, "open", full_open, raising=False)
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(app, ["build", THREE, "--out", "out"])
+    assert r.exit_code == 2
+    line = r.stderr.strip()
+    assert re.fullmatch(r"error: \S*/layers/00-rigid-bottom\.dxf: No space left on device", line), line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_file_size_limit_error_names_the_file(tmp_path):
+    """A real write failure in a real process (RLIMIT_FSIZE stands for a full disk)."""
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+
+    r = subprocess.run([LAMINATE, "build", THREE, "--out", "out"], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=60, preexec_fn=limit)
+    assert r.returncode == 2, r.stderr
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and "Traceback" not in line
+    assert re.fullmatch(r"error: \S+\.(dxf|png|json): File too large", line), line
+    assert list(tmp_path.iterdir()) == []
