@@ -15,6 +15,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import shapely
 import shapely.geometry
 
 from laminate.io.folder import FORMAT_VERSION
@@ -51,6 +52,8 @@ def rounded(value: Any, decimals: int = DECIMALS) -> Any:
     if isinstance(value, Mapping):
         return {k: rounded(v, decimals) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
+        if value and isinstance(value[0], tuple) and isinstance(value[0][0], float):
+            return value  # a GeoJSON coordinate sequence, rounded already (see _geojson)
         return [rounded(v, decimals) for v in value]
     return value
 
@@ -72,6 +75,15 @@ def header(kind: str, design_file: str | os.PathLike[str] | None = None,
         "design_sha256": None if design_file is None else file_sha256(design_file),
         "params": dict(params or {}),
     }
+
+
+def _geojson(geom: Any) -> dict[str, Any]:
+    """GeoJSON of ``geom`` with coordinates rounded to :data:`DECIMALS` (numpy: a walk
+    over every vertex in Python would cost more than the rest of the manifest)."""
+    import numpy as np
+
+    snapped = shapely.transform(geom, lambda c: np.round(c, DECIMALS) + 0.0)  # + 0.0: no -0.0
+    return shapely.geometry.mapping(snapped)
 
 
 def _pt(p: tuple[float, float]) -> list[float]:
@@ -97,7 +109,7 @@ def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
                 "role": lb.layer.role,
                 "thickness": lb.layer.thickness,
                 "cut_file": f"layers/{lb.file_name}",
-                "device": shapely.geometry.mapping(lb.device),
+                "device": _geojson(lb.device),
                 "device_area": lb.device.area,
             }
             for lb in build.layers
