@@ -16,6 +16,8 @@ import typer
 
 #: Largest grid a study evaluates (memory: about 200 bytes per variant).
 MAX_VARIANTS = 20_000_000
+#: Shortest length a sweep takes, mm (the merge tolerance: shorter divides by nearly zero).
+MIN_LENGTH_MM = 1e-6
 #: Larger grids are evaluated in chunks behind a progress bar.
 CHUNK_VARIANTS = 2_000_000
 
@@ -61,9 +63,14 @@ def parse_values(flag: str, text: str, *, positive: bool = True) -> list[float]:
             raise StudyInputError(f"{flag} '{item}': {n} values, more than {MAX_VARIANTS}")
         out.extend(round(start + i * step, 12) for i in range(n))
     if positive:
+        from laminate.limits import LIMITS
+
         for v in out:
             if v <= 0.0:
                 raise StudyInputError(f"{flag}: {v:g} mm must be positive")
+            if not MIN_LENGTH_MM <= v <= LIMITS.length_mm:
+                raise StudyInputError(f"{flag}: {v:g} mm is outside [{MIN_LENGTH_MM:g}, {LIMITS.length_mm:g}] mm "
+                                      f"(lengths are bounded to what a laser bed holds, 10 m)")
     return out
 
 
@@ -82,6 +89,8 @@ def parse_max_strain(text: str) -> float | str:
         raise StudyInputError(f"--max-strain '{text}': give a strain (0.03 or 3%) or 'limit'") from None
     if not (v > 0.0 and math.isfinite(v)):
         raise StudyInputError(f"--max-strain '{text}': must be positive")
+    if not 1e-9 <= v <= 1.0:
+        raise StudyInputError(f"--max-strain '{text}': a strain between 1e-9 and 1 (100%)")
     return v
 
 

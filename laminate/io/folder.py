@@ -241,8 +241,8 @@ def staging(out: Path, kind: str = "laminate build") -> Iterator[Path]:
     with _sigterm_raises():
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-        except OSError as exc:
-            raise named(exc, out.parent) from None
+        except OSError as exc:  # name the destination, not the temporary name it never got
+            raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from None
         try:
             os.chmod(tmp, 0o777 & ~umask())
             yield tmp
