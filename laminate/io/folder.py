@@ -113,12 +113,56 @@ def listing(folder: Path) -> tuple[set[str], set[str]]:
     return files, dirs
 
 
+def _is_points(v: Any) -> bool:
+    return (isinstance(v, (list, tuple)) and len(v) > 0 and isinstance(v[0], (list, tuple)) and len(v[0]) in (2, 3)
+            and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v[0]))
+
+
+def _emit(v: Any, level: int, out: list[str]) -> None:
+    if isinstance(v, dict) or (isinstance(v, (list, tuple)) and not _is_points(v)):
+        items = list(v.items()) if isinstance(v, dict) else list(v)
+        if not items:
+            out.append("{}" if isinstance(v, dict) else "[]")
+            return
+        pad = "  " * (level + 1)
+        out.append("{\n" if isinstance(v, dict) else "[\n")
+        for i, item in enumerate(items):
+            out.append(pad)
+            if isinstance(v, dict):
+                out.append(json.dumps(str(item[0])) + ": ")
+                item = item[1]
+            _emit(item, level + 1, out)
+            out.append(",\n" if i < len(items) - 1 else "\n")
+        out.append("  " * level + ("}" if isinstance(v, dict) else "]"))
+    else:
+        out.append(json.dumps(v, default=float))
+
+
+def json_text(value: Any) -> str:
+    """``value`` as JSON indented by two, except that a list of points (a GeoJSON ring,
+    a hinge line) is one line: as diffable as full indentation, and written by the
+    C encoder (``json.dumps(indent=...)`` runs in Python, about 1 s for a 100-link chain).
+
+    >>> print(json_text({"a": [1, 2], "ring": [[0.0, 0.0], [1.0, 0.5]]}).strip())
+    {
+      "a": [
+        1,
+        2
+      ],
+      "ring": [[0.0, 0.0], [1.0, 0.5]]
+    }
+    """
+    out: list[str] = []
+    _emit(value, 0, out)
+    return "".join(out) + "\n"
+
+
 def write_manifest(folder: Path, manifest: dict[str, Any]) -> Path:
     """Write ``manifest.json`` last, listing every file in ``folder`` under ``"files"``."""
     files, _ = listing(folder)
     files.discard(MANIFEST)
     data = {**manifest, "files": sorted(files)}
-    return write_file(folder, MANIFEST, (json.dumps(data, indent=2) + "\n").encode())
+    return write_file(folder, MANIFEST, json_text(data).encode())
 
 
 # ------------------------------------------------------------------ recognising earlier outputs
@@ -271,5 +315,5 @@ def replace_folder(tmp: Path, out: Path, kind: str = "laminate build") -> None:
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM, signal.SIGINT})
 
 
-__all__ = ["FORMAT_VERSION", "KINDS", "MANIFEST", "Terminated", "check_destination", "inside", "listing",
+__all__ = ["FORMAT_VERSION", "KINDS", "MANIFEST", "Terminated", "check_destination", "inside", "json_text", "listing",
            "named", "output_problem", "replace_folder", "staging", "umask", "write_file", "write_manifest"]

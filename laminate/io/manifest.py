@@ -8,7 +8,6 @@ two builds of one design diff cleanly; the folder writer adds ``files``.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 import os
 from collections.abc import Mapping
@@ -142,7 +141,9 @@ def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
 def to_json(build: Build, design_file: str | os.PathLike[str] | None = None,
             params: Mapping[str, Any] | None = None) -> str:
     """The manifest as indented JSON text (without the ``files`` the folder writer adds)."""
-    return json.dumps(manifest(build, design_file, params), indent=2, default=float) + "\n"
+    from laminate.io.folder import json_text
+
+    return json_text(manifest(build, design_file, params))
 
 
 __all__ = ["DECIMALS", "FORMAT_VERSION", "file_sha256", "header", "manifest", "rounded", "to_json", "tool_version"]
