@@ -321,3 +321,26 @@ def test_the_two_limit_lines_have_distinct_styles(monkeypatch):
     strain = [(y, style, color) for ax, y, style, color in seen if ax.get_title().startswith("Peak strain")]
     assert {y for y, _, _ in strain} >= {0.05, 0.03, 0.15}  # the target and both materials' limits
     assert len({(str(style), color) for _, style, color in strain}) == len(strain)
+
+
+def test_sigterm_to_a_real_build_leaves_no_temporary_folder(tmp_path):
+    """SIGTERM as soon as the temporary folder appears: no ``.tmp-`` is left, whatever the timing."""
+    import time
+
+    proc = subprocess.Popen([LAMINATE, "build", str(DESIGNS / "chain.py"), "-p", "n=30", "--out", "out"],
+                            cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    sent = False
+    while proc.poll() is None and time.monotonic() < deadline:
+        if any(p.name.startswith(".out.tmp-") for p in tmp_path.iterdir()):
+            proc.send_signal(signal.SIGTERM)
+            sent = True
+            break
+        time.sleep(0.0005)
+    _, err = proc.communicate(timeout=60)
+    assert "Traceback" not in err
+    assert not [p.name for p in tmp_path.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+    if sent and proc.returncode == 143:
+        assert not (tmp_path / "out").exists()
+    else:  # the write finished first: a whole build
+        assert proc.returncode == 0 and (tmp_path / "out/manifest.json").is_file()
