@@ -513,7 +513,11 @@ def _check_bounds(design: Design, limits: Limits) -> None:
                 raise DesignError(f"{where}: rivet {p!r} must be a finite (x, y) point")
             check_length(f"{where} rivet coordinate", max(abs(p[0]), abs(p[1])), limits)
     for hinge in design.hinges:
-        check_name("hinge", hinge.name, limits)
+        try:
+            check_name("hinge", hinge.name, limits)
+        except DesignError as exc:
+            raise DesignError(f"{exc}; give hinge {hinge.bodies[0]}/{hinge.bodies[1]} name = \"...\" "
+                              f"in [[hinges]]") from None
         for what, v in (("gap_mm", hinge.gap), ("flex_length_mm", hinge.flex_length), ("pitch_mm", hinge.pitch)):
             if v is None:
                 continue

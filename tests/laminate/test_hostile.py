@@ -74,7 +74,12 @@ CASES: dict[str, tuple[dict[str, str], list[str], str]] = {
     "body-name-101-chars": (toml(HEAD, A.replace('"a"', '"' + "a" * 101 + '"'), B), ["build", "bad.toml"],
                             r"is 101 characters, more than the limit of 100"),
     "hinge-name-slash": (toml(HEAD, PAIR, 'name = "../x"\n'), ["build", "bad.toml"], r"hinge name '\.\./x' must match"),
+    "hinge-default-name-too-long": (toml(HEAD, A.replace('"a"', '"' + "a" * 60 + '"'), B.replace('"b"', '"' + "b" * 60 + '"'),
+                                         '[[hinges]]\nbodies = ["' + "a" * 60 + '", "' + "b" * 60 + '"]\n'),
+                                    ["build", "bad.toml"], r"is 121 characters, more than the limit of 100; .* name = \"\.\.\.\""),
     # 3. wrong TOML types
+    "layup-datetime": (toml('name = "bad"\nlayup = 1979-05-27\n', PAIR), ["build", "bad.toml"],
+                       r"'layup' must be a preset name, got datetime\.date\(1979, 5, 27\)"),
     "sheet-5": (toml(HEAD, "sheet = 5\n", PAIR), ["build", "bad.toml"], r"\[sheet\] must be a table, got 5"),
     "rivets-5": (toml(HEAD, "rivets = 5\n", PAIR), ["build", "bad.toml"], r"\[rivets\] must be a table, got 5"),
     "holes-5": (toml(HEAD, A, "holes = 5\n", B, HINGE), ["build", "bad.toml"], r"body 'a' holes must be an array, got 5"),
