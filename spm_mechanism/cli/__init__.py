@@ -10,6 +10,9 @@ from __future__ import annotations
 import importlib
 
 import typer
+from typer.core import TyperCommand, TyperGroup
+
+from spm_mechanism.cli._plain import CONTEXT, PlainCommand, PlainGroup, version_callback
 
 app = typer.Typer(
     name="spm",
@@ -17,7 +20,19 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=PlainGroup,
+    context_settings=CONTEXT,
+    rich_markup_mode=None,
 )
+
+
+@app.callback()
+def _spm(
+    version: bool = typer.Option(False, "--version", is_eager=True, callback=version_callback,
+                                 help="Print the tool's version and exit."),
+) -> None:
+    """Kinematics, simulators, servo/mocap I/O, identification and control of the laminated SPM."""
+
 
 # Modules that define ``register(app: typer.Typer) -> None``.
 _AREAS = ("kinematics", "hardware", "control", "preview")
@@ -30,6 +45,23 @@ for _name in _AREAS:
             raise
         continue
     _module.register(app)
+
+
+def _plain(t: typer.Typer) -> None:
+    """Every command and group of ``t``: plain help and one-line errors (:mod:`._plain`)."""
+    for cmd in t.registered_commands:
+        if cmd.cls in (None, TyperCommand):
+            cmd.cls = PlainCommand
+    for group in t.registered_groups:
+        sub = group.typer_instance
+        if sub is not None:
+            sub.rich_markup_mode = None
+            if group.cls in (None, TyperGroup) or isinstance(group.cls, typer.models.DefaultPlaceholder):
+                group.cls = PlainGroup
+            _plain(sub)
+
+
+_plain(app)
 
 
 def main() -> None:

@@ -1,0 +1,139 @@
+"""How every ``spm`` command presents itself: plain help, ``-h``, one-line usage errors.
+
+Help is typer's plain (non-Rich) layout with click's classic placeholders:
+``--out PATH``, ``--hidden INTEGER``, ``DATA.csv`` (no ``<path>``, ``<bool>``,
+``<list[str]>`` or ``{NAME}``); a flag shows no placeholder.  A usage error
+(unknown option, a value of the wrong type, a missing argument) is one line on
+stderr, ``error: ...``, with exit status 2, like every other bad input.
+
+Only typer at top level (this module loads for ``spm --help``).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import typer
+from typer import _click as click
+from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
+
+HELP_NAMES = ["-h", "--help"]
+CONTEXT = {"help_option_names": HELP_NAMES}
+
+_NAMES = {int: "INTEGER", float: "FLOAT", str: "TEXT", bool: "BOOLEAN"}
+
+
+def placeholder(param: Any) -> str:
+    """Click's classic placeholder of a typer parameter (``PATH``, ``INTEGER``, ``[a|b]``, ...)."""
+    desc = param.type_descriptor
+    if desc.is_choice:
+        return "[" + "|".join(str(getattr(c, "value", c)) for c in desc.choices or ()) + "]"
+    if desc.is_path or desc.is_file:
+        kind = desc.path_type.upper() if desc.is_path else "FILENAME"
+        return kind if kind in ("FILE", "DIRECTORY", "FILENAME") else "PATH"
+    ann = desc.annotation
+    if desc.is_list:
+        args = getattr(ann, "__args__", (str,))
+        ann = args[0] if args else str
+    return _NAMES.get(ann, getattr(ann, "__name__", "TEXT").upper())
+
+
+def _argument_name(param: TyperArgument) -> str:
+    name = param.metavar or (param.name or "").upper()
+    if param.nargs != 1:
+        name += "..."
+    return name if param.required else f"[{name}]"
+
+
+def _plain_params(params: Sequence[Any]) -> None:
+    for p in params:
+        if isinstance(p, TyperOption) and p.metavar is None and not (p.is_flag or p.count):
+            p.metavar = placeholder(p)
+
+
+class PlainCommand(TyperCommand):
+    """A typer command with plain help placeholders (see the module docstring)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs["rich_markup_mode"] = None
+        super().__init__(*args, **kwargs)
+        _plain_params(self.params)
+
+    def collect_usage_pieces(self, ctx: click.Context) -> list[str]:
+        rv = [self.options_metavar] if self.options_metavar else []
+        rv += [_argument_name(p) for p in self.get_params(ctx) if isinstance(p, TyperArgument)]
+        return rv
+
+    def format_options(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        args, opts = [], []
+        for p in self.get_params(ctx):
+            rec = p.get_help_record(ctx)
+            if rec is None:
+                continue
+            if isinstance(p, TyperArgument):
+                args.append((p.metavar or (p.name or "").upper(), rec[1]))
+            else:
+                opts.append(rec)
+        if args:
+            with formatter.section("Arguments"):
+                formatter.write_dl(args)
+        if opts:
+            with formatter.section("Options"):
+                formatter.write_dl(opts)
+
+
+class PlainGroup(TyperGroup):
+    """A typer group whose usage errors are one line (``error: ...``, exit 2) and whose help is plain."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs["rich_markup_mode"] = None
+        super().__init__(*args, **kwargs)
+        _plain_params(self.params)
+
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None, complete_var: str | None = None,
+             standalone_mode: bool = True, **extra: Any) -> Any:  # fmt: skip
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.exceptions.NoArgsIsHelpError as exc:  # ``spm`` or ``spm servo`` alone: the help
+            typer.echo(exc.format_message())
+            sys.exit(2)
+        except click.exceptions.ClickException as exc:
+            sys.exit(_one_line(exc))
+        except click.exceptions.Abort:
+            typer.echo("error: aborted", err=True)
+            sys.exit(1)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def _one_line(exc: click.exceptions.ClickException) -> int:
+    msg = " ".join(exc.format_message().split())
+    cause = exc.__cause__
+    errors = getattr(cause, "errors", None)
+    if callable(errors):  # typer coerces through pydantic, whose error keeps the offending text
+        try:
+            got = errors()[0].get("input")
+        except (IndexError, TypeError, AttributeError):  # pragma: no cover - another pydantic shape
+            got = None
+        if got is not None:
+            msg = f"{msg} (got {got!r})"
+    ctx = getattr(exc, "ctx", None)
+    hint = f" (see '{ctx.command_path} -h')" if ctx is not None and isinstance(exc, click.exceptions.UsageError) else ""
+    typer.echo(f"error: {msg}{hint}", err=True)
+    return exc.exit_code
+
+
+def version_callback(value: bool) -> None:
+    """``--version``: the installed tool's version, from the package metadata."""
+    if value:
+        from importlib import metadata
+
+        try:
+            v = metadata.version("laminate-spm")
+        except metadata.PackageNotFoundError:  # running from a source tree that was never installed
+            v = "unknown (not installed)"
+        typer.echo(f"spm {v}")
+        raise typer.Exit(0)
