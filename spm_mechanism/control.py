@@ -28,7 +28,6 @@ frames, :class:`spm_mechanism.identify.Frames`).
 from __future__ import annotations
 
 import bisect
-import csv
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -39,7 +38,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism.dataset import Dataset, numeric_rows
+from spm_mechanism.dataset import Dataset, csv_rows, numeric_rows, read_csv_text
 from spm_mechanism.rotations import quat_from_matrix, quat_to_matrix, rot_x, rot_y, rot_z
 
 Array = NDArray[np.float64]
@@ -49,6 +48,10 @@ PLATE_ID = 2
 VIRTUAL_POINT_MM = 100.0
 BUILTIN_TRAJECTORIES = ("euler-sweep", "normal-circle")
 PROJECTION_TOL = 1e-6  # rad; a desired orientation farther than this from the reachable set counts as projected
+#: Largest magnitudes in a trajectory CSV: times within a day (s), angles within a turn each way
+#: (deg), quaternion components under 1e6 (their norm cannot overflow).
+TRAJECTORY_BOUNDS = {"t": 86400.0, "roll": 360.0, "pitch": 360.0, "yaw": 360.0,
+                     "qw": 1e6, "qx": 1e6, "qy": 1e6, "qz": 1e6}  # fmt: skip
 
 
 class ControlError(RuntimeError):
@@ -212,10 +215,7 @@ def orientation_with_normal(N: ArrayLike) -> Array:
 def trajectory_from_csv(path: str | Path) -> Trajectory:
     """Read a trajectory CSV: header ``t,roll,pitch,yaw`` (s, degrees, z-y'-x'') or ``t,qw,qx,qy,qz``."""
     p = Path(path)
-    try:
-        rows = [r for r in csv.reader(p.read_text(encoding="utf-8").splitlines()) if r]
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrajectoryError(f"{p}: cannot read ({exc})") from None
+    rows = csv_rows(p, read_csv_text(p, TrajectoryError, "a trajectory CSV"), TrajectoryError)
     if not rows:
         raise TrajectoryError(f"{p}: empty file")
     header = [h.strip() for h in rows[0]]
@@ -223,7 +223,7 @@ def trajectory_from_csv(path: str | Path) -> Trajectory:
     kind = kinds.get(tuple(header))
     if kind is None:
         raise TrajectoryError(f"{p}: line 1: header {','.join(header)!r}, expected 't,roll,pitch,yaw' or 't,qw,qx,qy,qz'")
-    vals = numeric_rows(p, header, rows[1:], TrajectoryError)
+    vals = numeric_rows(p, header, rows[1:], TrajectoryError, TRAJECTORY_BOUNDS)
     if kind == "euler":
         R = from_euler(*np.radians(vals[:, 1:4]).T)
     else:

@@ -24,6 +24,7 @@ True
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import math
@@ -148,14 +149,58 @@ def sidecar_path(csv_path: str | os.PathLike[str]) -> Path:
     return p.with_name(p.name + SIDECAR_SUFFIX)
 
 
+def _umask() -> int:
+    """The process umask (read without changing it where Linux allows)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: the classic set-and-restore
+    os.umask(mask)
+    return mask
+
+
+def shared_mode(folder: bool = False) -> int:
+    """The mode ``open``/``mkdir`` would give a new file or folder: 0o666/0o777 less the umask.
+
+    ``mkstemp``/``mkdtemp`` make temporaries private (0o600/0o700); a finished output
+    is for people (and the laser PC reading a share) to open, so it gets this mode.
+    """
+    return (0o777 if folder else 0o666) & ~_umask()
+
+
+def check_output_file(path: str | os.PathLike[str], what: str = "output file") -> Path:
+    """``path`` as a file to (over)write: an ``OSError`` naming it if it is a folder or its parent is a file."""
+    p = Path(path)
+    if p.is_dir():
+        raise IsADirectoryError(errno.EISDIR, f"is a folder, expected the name of the {what}", str(p))
+    for parent in p.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise NotADirectoryError(errno.ENOTDIR, "is not a folder", str(parent))
+            break
+    return p
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder (never half-written)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    """Write ``data`` to ``path`` through a temporary file in the same folder (never half-written).
+
+    The file gets the mode a plain ``open`` would (umask honoured); the temporary is
+    removed on any exception, including the ``SystemExit`` the ``spm`` command raises on SIGTERM.
+    """
+    path = check_output_file(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:  # name the file asked for, not the temporary
+        raise OSError(exc.errno, f"cannot write ({exc.strerror})", str(path)) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; data and model files are for sharing
+        os.chmod(tmp, shared_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -198,11 +243,15 @@ def write(data: Dataset, csv_path: str | os.PathLike[str]) -> tuple[Path, Path]:
     return p, side
 
 
-def numeric_rows(path: Path, header: list[str], rows: list[list[str]], error: type[Exception]) -> np.ndarray:
+def numeric_rows(
+    path: Path, header: list[str], rows: list[list[str]], error: type[Exception],
+    bounds: dict[str, float] | None = None,
+) -> np.ndarray:  # fmt: skip
     """The data rows of a CSV (after its header line) as a float array.
 
     Raises ``error`` naming the file, line and column of the first row with the
-    wrong number of fields or a cell that is not a finite number.
+    wrong number of fields, a cell that is not a finite number, or (``bounds``:
+    column name -> largest magnitude) a number out of bounds.
     """
     values = np.empty((len(rows), len(header)))
     for i, row in enumerate(rows):
@@ -212,12 +261,55 @@ def numeric_rows(path: Path, header: list[str], rows: list[list[str]], error: ty
             try:
                 values[i, j] = float(cell)
             except ValueError:
-                raise error(f"{path}: line {i + 2}: column {header[j]}: {cell!r} is not a number") from None
+                shown = cell if len(cell) <= 40 else f"{cell[:40]}... ({len(cell)} characters)"
+                raise error(f"{path}: line {i + 2}: column {header[j]}: {shown!r} is not a number") from None
     bad = ~np.isfinite(values)
     if bad.any():
         i, j = np.argwhere(bad)[0]
         raise error(f"{path}: line {i + 2}: column {header[j]}: {values[i, j]} is not finite")
+    for j, name in enumerate(header):
+        limit = (bounds or {}).get(name)
+        if limit is not None and len(values) and np.any(np.abs(values[:, j]) > limit):
+            i = int(np.argmax(np.abs(values[:, j]) > limit))
+            raise error(f"{path}: line {i + 2}: column {name}: {values[i, j]:g} is out of bounds (|{name}| <= {limit:g})")
     return values
+
+
+def csv_rows(path: Path, text: str, error: type[Exception]) -> list[list[str]]:
+    """The rows of CSV ``text`` (blank lines dropped); ``error`` names the line of a malformed one."""
+    reader = csv.reader(io.StringIO(text))
+    rows: list[list[str]] = []
+    try:
+        for row in reader:
+            if row:
+                rows.append(row)
+    except csv.Error as exc:  # e.g. a field over csv.field_size_limit() (131,072 characters)
+        raise error(f"{path}: line {reader.line_num}: {exc}") from None
+    return rows
+
+
+def read_csv_text(path: Path, error: type[Exception], what: str = "a CSV file") -> str:
+    """The UTF-8 text of ``path``; ``error`` (one line) for a folder, an unreadable or binary file, a zip."""
+    if path.is_dir():
+        raise error(f"{path}: is a folder, expected {what}")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if raw[:2] == b"PK":
+        raise error(f"{path}: is a zip archive (a model file from `spm identify`?), expected {what}")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}), expected {what}") from None
+
+
+#: Largest magnitudes a data set may hold, per column: path indices fit an int32, times are
+#: under 1e9 s, a quaternion component under 1e6 (its norm then cannot overflow), and a servo
+#: angle is within one turn each way (degrees).
+BOUNDS: dict[str, float] = {
+    "path": 2.0**31 - 1, "t": 1e9, **{c: 1e6 for c in COLUMNS[2:10]}, "theta1": 360.0, "theta2": 360.0,
+}  # fmt: skip
 
 
 def read(csv_path: str | os.PathLike[str], *, require_theta: bool = True) -> Dataset:
@@ -237,11 +329,7 @@ def read(csv_path: str | os.PathLike[str], *, require_theta: bool = True) -> Dat
         quaternion; the message names the file, line and column.
     """
     p = Path(csv_path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"{p}: cannot read ({exc.__class__.__name__}: {exc})") from None
-    rows = list(csv.reader(io.StringIO(text)))
+    rows = csv_rows(p, read_csv_text(p, DatasetError, "a data set CSV"), DatasetError)
     if not rows:
         raise DatasetError(f"{p}: empty file, expected header {','.join(COLUMNS)}")
     header = [h.strip() for h in rows[0]]
@@ -252,10 +340,10 @@ def read(csv_path: str | os.PathLike[str], *, require_theta: bool = True) -> Dat
     else:
         want = ",".join(COLUMNS) if require_theta else f"{','.join(INPUT_COLUMNS)}[,theta1,theta2]"
         raise DatasetError(f"{p}: line 1: header {','.join(header)!r}, expected {want!r}")
-    body = [r for r in rows[1:] if r]
+    body = rows[1:]
     if not body:
         raise DatasetError(f"{p}: no data rows")
-    values = numeric_rows(p, header, body, DatasetError)
+    values = numeric_rows(p, header, body, DatasetError, BOUNDS)
     path_col = values[:, 0]
     if np.any(path_col != np.round(path_col)):
         i = int(np.argmax(path_col != np.round(path_col)))
@@ -271,8 +359,8 @@ def read(csv_path: str | os.PathLike[str], *, require_theta: bool = True) -> Dat
     if side.exists():
         try:
             meta = json.loads(side.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise DatasetError(f"{side}: not valid JSON ({exc})") from None
+        except (OSError, ValueError, RecursionError) as exc:
+            raise DatasetError(f"{side}: not valid JSON ({' '.join(str(exc).split())[:200]})") from None
         if not isinstance(meta, dict):
             raise DatasetError(f"{side}: expected a JSON object, got {type(meta).__name__}")
     theta = np.radians(values[:, 10:12]) if has_theta else None

@@ -38,6 +38,7 @@ import os
 import threading
 import time
 import zipfile
+import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -285,55 +286,168 @@ def save_model(model: Model, path: str | os.PathLike[str]) -> Path:
     return p
 
 
+#: A model file is at most this large, read and unpacked (the paper's MLP is 0.3 MB).
+MAX_MODEL_BYTES = 256 * 2**20
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+_OUTPUT_UNIT = {"mlp": "deg", "calibrated": "rad"}
+
+
+def _short(value: Any, n: int = 60) -> str:
+    """``repr(value)`` cut to ``n`` characters: tampered metadata can hold anything, errors stay one line."""
+    r = repr(value)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
+def looks_like_model(path: str | os.PathLike[str]) -> bool:
+    """True if ``path`` starts like a zip archive (a model file), False otherwise (or unreadable)."""
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(4) in _ZIP_MAGIC
+    except OSError:
+        return False
+
+
 def load_model(path: str | os.PathLike[str]) -> Model:
     """Read a model file written by :func:`save_model`.
+
+    Everything in the file is checked before it is trusted: its size, that it is a
+    zip archive (a CSV data set given instead is named as such), the metadata's
+    every key and type, and each array's ``.npy`` header against the bytes the
+    archive really holds before anything is allocated.
 
     Raises
     ------
     ModelError
         The file is missing, not a model archive, corrupt (bad CRC, truncated),
-        of another format version, or its arrays do not match its metadata.
+        of another format version, or its arrays do not match its metadata; one
+        line naming the file and the offending entry.
     """
     p = Path(path)
+    if p.is_dir():
+        raise ModelError(f"{p}: is a folder, expected a model file from `spm identify`")
     try:
+        size = p.stat().st_size
+        if size > MAX_MODEL_BYTES:
+            raise ModelError(f"{p}: {size} bytes, larger than any model file (at most {MAX_MODEL_BYTES})")
         raw = p.read_bytes()
     except OSError as exc:
         raise ModelError(f"{p}: cannot read model file ({exc.strerror or exc})") from None
+    if raw[:4] not in _ZIP_MAGIC:
+        raise ModelError(f"{p}: {_not_a_model(raw)}")
     try:
         with zipfile.ZipFile(io.BytesIO(raw)) as zf:
-            names = set(zf.namelist())
-            if _META_NAME not in names:
+            infos = {i.filename: i for i in zf.infolist()}
+            unpacked = sum(i.file_size for i in infos.values())
+            if unpacked > MAX_MODEL_BYTES:
+                raise ModelError(f"{p}: unpacks to {unpacked} bytes, more than any model file (at most {MAX_MODEL_BYTES})")
+            if _META_NAME not in infos:
                 raise ModelError(f"{p}: not an spm model file (no {_META_NAME} inside)")
             try:
                 meta = json.loads(zf.read(_META_NAME))
-            except ValueError as exc:
-                raise ModelError(f"{p}: {_META_NAME} is not valid JSON ({exc})") from None
-            if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
-                got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
-                raise ModelError(f"{p}: format {got!r}, expected {MODEL_FORMAT!r}")
-            if meta.get("version") != MODEL_VERSION:
-                raise ModelError(
-                    f"{p}: model file version {meta.get('version')!r}, this spm reads version {MODEL_VERSION}"
-                )
+            except (ValueError, RecursionError) as exc:
+                raise ModelError(f"{p}: {_META_NAME} is not valid JSON ({_short(str(exc), 120)})") from None
+            specs = _check_meta(p, meta)
             arrays: dict[str, Array] = {}
-            for name, spec in dict(meta.get("arrays", {})).items():
+            for name, (dtype, shape) in specs.items():
                 member = name + ".npy"
-                if member not in names:
+                if member not in infos:
                     raise ModelError(f"{p}: array {name} listed in {_META_NAME} is missing")
-                arr = np.lib.format.read_array(io.BytesIO(zf.read(member)), allow_pickle=False)
-                if list(arr.shape) != list(spec.get("shape", [])) or str(arr.dtype) != spec.get("dtype"):
+                arr = _read_npy(p, zf, infos[member], name)
+                if list(arr.shape) != shape or str(arr.dtype) != dtype:
                     raise ModelError(
-                        f"{p}: array {name} has {arr.dtype}{list(arr.shape)}, "
-                        f"{_META_NAME} says {spec.get('dtype')}{spec.get('shape')}"
+                        f"{p}: array {name} has {arr.dtype}{list(arr.shape)}, {_META_NAME} says {dtype}{shape}"
                     )
                 if not np.all(np.isfinite(arr)):
                     raise ModelError(f"{p}: array {name} holds non-finite values")
                 arrays[name] = arr
     except ModelError:
         raise
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError, KeyError, OSError) as exc:
-        raise ModelError(f"{p}: corrupt model file ({exc.__class__.__name__}: {exc})") from None
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError, KeyError, OSError, NotImplementedError,
+            zlib.error, RuntimeError) as exc:  # fmt: skip
+        raise ModelError(f"{p}: corrupt model file ({exc.__class__.__name__}: {_short(str(exc), 120)})") from None
     return _model_from(p, meta, arrays)
+
+
+def _not_a_model(raw: bytes) -> str:
+    """Why ``raw`` (not a zip) is no model file, naming a data set CSV as such."""
+    head = raw[:4096]
+    try:
+        first = head.decode("utf-8").splitlines()[0] if head.strip() else ""
+    except (UnicodeDecodeError, IndexError):
+        first = None
+    if first is not None and first.replace(" ", "").startswith("path,t,q0w"):
+        return (f"a data set CSV (header {_short(first, 50)}), not a model file; "
+                "a model is the .npz that `spm identify --out` writes")  # fmt: skip
+    if first is not None and "," in first:
+        return f"a CSV or text file (first line {_short(first, 50)}), not a model file (a zip archive from `spm identify`)"
+    return "corrupt model file (BadZipFile: File is not a zip file)"
+
+
+def _check_meta(p: Path, meta: Any) -> dict[str, tuple[str, list[int]]]:
+    """Validate the metadata's keys and types; the arrays it lists as ``name -> (dtype, shape)``."""
+    if not isinstance(meta, dict):
+        raise ModelError(f"{p}: format {type(meta).__name__!r}, expected {MODEL_FORMAT!r} ({_META_NAME} is no JSON object)")
+    if meta.get("format") != MODEL_FORMAT:
+        raise ModelError(f"{p}: format {_short(meta.get('format'))}, expected {MODEL_FORMAT!r}")
+    version = meta.get("version")
+    if type(version) is not int or version != MODEL_VERSION:
+        raise ModelError(f"{p}: model file version {_short(version)}, this spm reads version {MODEL_VERSION}")
+    method = meta.get("method")
+    if not isinstance(method, str) or method not in _OUTPUT_UNIT:
+        raise ModelError(f"{p}: unknown method {_short(method)}, expected 'mlp' or 'calibrated'")
+    if meta.get("output_unit") != _OUTPUT_UNIT[method]:
+        raise ModelError(f"{p}: output_unit {_short(meta.get('output_unit'))}, a {method} model gives {_OUTPUT_UNIT[method]!r}")
+    if not isinstance(meta.get("info", {}), dict):
+        raise ModelError(f"{p}: info is {type(meta['info']).__name__}, expected a JSON object")
+    if method == "mlp" and meta.get("features") != FEATURES_ID:
+        raise ModelError(f"{p}: features {_short(meta.get('features'))}, expected {FEATURES_ID!r}")
+    if method == "calibrated":
+        names = meta.get("error_names", [])
+        if not (isinstance(names, list) and all(isinstance(n, str) and len(n) <= 100 for n in names)):
+            raise ModelError(f"{p}: error_names {_short(names)}, expected a list of names")
+    listed = meta.get("arrays")
+    if not isinstance(listed, dict):
+        raise ModelError(f"{p}: arrays {_short(listed)}, expected a JSON object of name -> {{dtype, shape}}")
+    specs: dict[str, tuple[str, list[int]]] = {}
+    for name, spec in listed.items():
+        if not (name.startswith("frames/") or name.startswith(f"{method}/")):
+            raise ModelError(f"{p}: array {_short(name)} is no part of a {method} model")
+        shape = spec.get("shape") if isinstance(spec, dict) else None
+        dtype = spec.get("dtype") if isinstance(spec, dict) else None
+        if not (isinstance(shape, list) and len(shape) <= 8
+                and all(type(s) is int and 0 <= s <= MAX_MODEL_BYTES for s in shape)):  # fmt: skip
+            raise ModelError(f"{p}: array {_short(name)}: shape {_short(shape)} is not a list of sizes")
+        if dtype != "float64":
+            raise ModelError(f"{p}: array {_short(name)}: dtype {_short(dtype)}, model arrays are 'float64'")
+        specs[name] = (dtype, shape)
+    return specs
+
+
+def _read_npy(p: Path, zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str) -> Array:
+    """One ``.npy`` member, its header checked against the member's size before anything is allocated."""
+    fmt = np.lib.format
+    with zf.open(info) as fh:
+        version = fmt.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = fmt.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, fortran, dtype = fmt.read_array_header_2_0(fh)
+        else:
+            raise ModelError(f"{p}: array {name}: .npy format version {version} is not supported")
+        if dtype != np.dtype("<f8"):
+            raise ModelError(f"{p}: array {name}: .npy dtype {dtype.str}, model arrays are little-endian float64")
+        offset = fh.tell()
+        count = math.prod(shape)
+        held = info.file_size - offset
+        if count * dtype.itemsize != held:
+            raise ModelError(f"{p}: array {name}: its .npy header claims shape {list(shape)} "
+                             f"({count * dtype.itemsize} bytes), the archive holds {held} bytes")  # fmt: skip
+        data = fh.read(held)
+        if len(data) != held or fh.read(1):  # reading to the end also checks the CRC
+            raise ModelError(f"{p}: array {name}: truncated")
+    arr = np.frombuffer(data, dtype=dtype)
+    arr = arr.reshape(shape[::-1]).T if fortran else arr.reshape(shape)
+    return np.ascontiguousarray(arr).copy()
 
 
 def _need(p: Path, arrays: Mapping[str, Array], name: str, shape: tuple[int | None, ...]) -> Array:
@@ -343,6 +457,19 @@ def _need(p: Path, arrays: Mapping[str, Array], name: str, shape: tuple[int | No
     if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
         raise ModelError(f"{p}: array {name} has shape {list(arr.shape)}, expected {list(shape)}")
     return arr
+
+
+def _regular_grid(p: Path, name: str, g: Array) -> Array:
+    """A correction-table axis: at least 2 points, strictly increasing, evenly spaced (``predict_one`` relies on it)."""
+    if len(g) < 2:
+        raise ModelError(f"{p}: array {name} needs at least 2 points, has {len(g)}")
+    step = np.diff(g)
+    if not np.all(step > 0) or not np.allclose(step, step[0], rtol=1e-9, atol=0.0):
+        raise ModelError(f"{p}: array {name} is not an evenly spaced, increasing grid "
+                         f"(steps {float(step.min()):g} to {float(step.max()):g})")  # fmt: skip
+    if np.any(np.abs(g) > 2 * math.pi):
+        raise ModelError(f"{p}: array {name} spans {float(g[0]):g} to {float(g[-1]):g} rad, beyond one turn")
+    return g
 
 
 def _model_from(p: Path, meta: dict[str, Any], arrays: Mapping[str, Array]) -> Model:
@@ -357,15 +484,15 @@ def _model_from(p: Path, meta: dict[str, Any], arrays: Mapping[str, Array]) -> M
             raise ModelError(f"{p}: features {meta.get('features')!r}, expected {FEATURES_ID!r}")
         W1 = _need(p, arrays, "mlp/W1", (10, None))
         h = W1.shape[1]
+        if h < 1:
+            raise ModelError(f"{p}: array mlp/W1 has no hidden units")
         return MLPModel(
             W1, _need(p, arrays, "mlp/b1", (h,)), _need(p, arrays, "mlp/W2", (h, 2)),
             _need(p, arrays, "mlp/b2", (2,)), frames, info,
         )  # fmt: skip
     if method == "calibrated":
-        g1 = _need(p, arrays, "calibrated/grid1", (None,))
-        g2 = _need(p, arrays, "calibrated/grid2", (None,))
-        if len(g1) < 2 or len(g2) < 2:
-            raise ModelError(f"{p}: correction grid needs at least 2x2 points, has {len(g1)}x{len(g2)}")
+        g1 = _regular_grid(p, "calibrated/grid1", _need(p, arrays, "calibrated/grid1", (None,)))
+        g2 = _regular_grid(p, "calibrated/grid2", _need(p, arrays, "calibrated/grid2", (None,)))
         names = tuple(str(n) for n in meta.get("error_names", []))
         vec = _need(p, arrays, "calibrated/error_vector", (len(names),))
         return CalibratedModel(

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from spm_mechanism.control import VIRTUAL_POINT_MM, TrackResult, euler
-from spm_mechanism.dataset import Dataset
+from spm_mechanism.dataset import Dataset, shared_mode
 
 #: The paper's figures (section "Experimental Identification & Open-loop Control").
 PAPER = {
@@ -33,6 +33,19 @@ PAPER = {
     # The paper names them phi, psi, theta without a convention; listed in its order.
     "euler_mae_deg": (0.24, 1.06, 1.96),
 }
+
+
+def every_nth(n: int) -> str:
+    """``"every row"`` style wording with English ordinals.
+
+    >>> [every_nth(n) for n in (1, 2, 3, 4, 11, 12, 13, 21, 22, 23, 101, 111)]  # doctest: +NORMALIZE_WHITESPACE
+    ['every', 'every 2nd', 'every 3rd', 'every 4th', 'every 11th', 'every 12th', 'every 13th', 'every 21st',
+     'every 22nd', 'every 23rd', 'every 101st', 'every 111th']
+    """
+    if n == 1:
+        return "every"
+    suffix = "th" if n % 100 in (11, 12, 13) else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"every {n}{suffix}"
 
 
 def _pyplot() -> Any:
@@ -50,7 +63,7 @@ def _save(fig: Any, path: Path) -> None:
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, shared_mode())
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)
@@ -85,7 +98,7 @@ def plot_prediction(model: Any, data: Dataset, path: str | Path, *, title: str =
         sc.set_xlabel(f"measured theta{i + 1} (deg)")
         sc.set_ylabel("predicted - measured (deg)")
         sc.grid(alpha=0.3)
-    axes[1, 0].set_xlabel(f"every {max(1, len(meas) // len(show))}th test row, in time order")
+    axes[1, 0].set_xlabel(f"{every_nth(max(1, len(meas) // len(show)))} test row, in time order")
     fig.suptitle(title or f"{model.method}: prediction on test data")
     p = Path(path)
     _save(fig, p)
@@ -164,7 +177,7 @@ def _staged(out: Path) -> Iterator[Path]:
     """A temporary sibling folder that replaces ``out`` only if the block completes."""
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    os.chmod(tmp, 0o755)  # mkdtemp makes it private; the finished folder is for people to read
+    os.chmod(tmp, shared_mode(folder=True))  # mkdtemp makes it private; the finished folder is for people to read
     try:
         yield tmp
     except BaseException:
@@ -247,15 +260,17 @@ def reproduce(
         test_masks: dict[str, Any] = {}
         for method in ("mlp", "calibrated"):
             for split in ("random", "paths"):
-                upd = task(f"identify {method} ({split})", 1000 if method == "mlp" else None)
+                # No total: the MLP stops when its loss settles, long before max_iter, so a
+                # fraction of max_iter (and the ETA from it) would mislead.
+                upd = task(f"identify {method} ({split})", None)
 
                 def cb(stage: str, k: int, n: int, upd: Callable[..., None] = upd, m: str = method, s: str = split) -> None:
-                    upd(completed=k, description=f"identify {m} ({s}): {stage} {k if n else ''}")
+                    upd(description=f"identify {m} ({s}): {stage} {k if n else ''}")
 
                 model, rep, test = identify.evaluate_split(
                     data, method, split, seed=seed, progress=cb, mlp=cfgs["mlp"], calibrated=cfgs["calibrated"]
                 )
-                upd(completed=1000 if method == "mlp" else 1, total=1000 if method == "mlp" else 1)
+                upd(completed=1, total=1)
                 results[f"{method}_{split}"] = rep.to_json()
                 test_masks[split] = test
                 if split == "random":

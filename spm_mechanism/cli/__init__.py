@@ -64,6 +64,14 @@ def _plain(t: typer.Typer) -> None:
 _plain(app)
 
 
+def _terminated(signum: int, frame: object) -> None:
+    # SIGTERM unwinds like Ctrl-C: every temporary file or folder is removed on the way out.
+    raise SystemExit(128 + signum)
+
+
 def main() -> None:
-    """Console entry point."""
+    """Console entry point (SIGTERM exits through the same clean-up as an error)."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _terminated)
     app()

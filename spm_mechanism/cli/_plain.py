@@ -103,7 +103,7 @@ class PlainGroup(TyperGroup):
             sys.exit(2)
         except click.exceptions.ClickException as exc:
             sys.exit(_one_line(exc))
-        except click.exceptions.Abort:
+        except typer.Abort:
             typer.echo("error: aborted", err=True)
             sys.exit(1)
         sys.exit(rv if isinstance(rv, int) else 0)

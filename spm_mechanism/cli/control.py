@@ -20,6 +20,12 @@ import typer
 _SIM_HELP = "Run against the simulated servo bus and mocap, started in-process."
 _PORT_HELP = "Serial port of the Dynamixel bus (hardware or `spm sim up`)."
 _MOCAP_HELP = "NatNet server address HOST:PORT (hardware or `spm sim up`)."
+# Bounds on what one command may ask for: an hour per path or track, a thousand paths,
+# seeds numpy and scikit-learn both take, networks far past the paper's 2700 units.
+_MAX_SECONDS = 3600.0
+_MAX_PATHS = 1000
+_MAX_SEED = 2**32 - 1
+_MAX_HIDDEN = 100_000
 
 
 def _fail(msg: str) -> None:
@@ -45,14 +51,62 @@ def _expected_errors() -> tuple[type[BaseException], ...]:
     return tuple(errs)
 
 
+def _message(exc: BaseException) -> str:
+    """One line for a user-caused exception; an ``OSError`` names its file and says what went wrong."""
+    if isinstance(exc, OSError) and exc.strerror:
+        where = exc.filename if exc.filename is not None else ""
+        msg = f"{where}: {exc.strerror}" if where != "" else exc.strerror
+    else:
+        msg = str(exc)
+    return " ".join(msg.split()) or exc.__class__.__name__
+
+
 @contextlib.contextmanager
 def _user_errors() -> Iterator[None]:
     errs = _expected_errors()
     try:
         yield
     except errs as exc:  # one line, exit status 2, no traceback
-        msg = " ".join(str(exc).split()) or exc.__class__.__name__
-        _fail(msg)
+        _fail(_message(exc))
+
+
+def _out_file(path: Optional[Path], option: str) -> None:
+    """Fail now (before any work) if ``path`` cannot be the file ``option`` names."""
+    if path is None:
+        return
+    from spm_mechanism.dataset import check_output_file
+
+    try:
+        check_output_file(path, f"file {option} writes")
+    except OSError as exc:
+        _fail(f"{option} {_message(exc)}")
+
+
+def _out_folder(path: Optional[Path], option: str) -> None:
+    """Fail now if ``path`` (a folder to create or replace) is a file or lies under one."""
+    if path is None:
+        return
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                _fail(f"{option} {p}: is a file, expected a folder")
+            break
+
+
+def _mocap_address(mocap: str) -> None:
+    """Fail now on a malformed or unresolvable ``--mocap HOST:PORT`` (before the servos are opened)."""
+    import socket
+
+    from spm_mechanism.mocap import parse_address
+
+    try:
+        host, port = parse_address(mocap)
+    except ValueError as exc:
+        _fail(str(exc))
+    try:
+        socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+    except (OSError, UnicodeError) as exc:
+        _fail(f"--mocap {mocap!r}: cannot resolve host {host!r} ({getattr(exc, 'strerror', None) or exc})")
 
 
 @contextlib.contextmanager
@@ -62,6 +116,8 @@ def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int)
         _fail("give either --sim or --port and --mocap, not both")
     if not sim and not (port and mocap):
         _fail("give --sim, or both --port PORT and --mocap HOST:PORT")
+    if mocap:
+        _mocap_address(mocap)
     from spm_mechanism.mocap import NatNetClient
     from spm_mechanism.servo import ServoPair
 
@@ -83,13 +139,22 @@ def _servo_limits(servos: Any) -> list[tuple[float, float]]:
     return [(float(lim.lower[i]), float(lim.upper[i])) for i in range(2)]
 
 
-def _progress() -> Any:
+def _progress(eta: bool = True) -> Any:
+    """A transient progress bar on stderr; ``eta=False`` where the end is not known in advance.
+
+    (The MLP stops early once its loss settles, often after a few percent of
+    ``--max-iter``: an estimate from the epoch count would be off by that factor.)
+    """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    return Progress(
-        TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-        TimeElapsedColumn(), TimeRemainingColumn(), transient=True, console=_console(),
-    )  # fmt: skip
+    columns = [TextColumn("{task.description}"), BarColumn()]
+    if eta:
+        columns += [TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(), TimeRemainingColumn()]
+    else:
+        columns += [TimeElapsedColumn()]
+    console = _console()
+    # Only on a terminal: piped or logged stderr gets the errors and nothing else.
+    return Progress(*columns, transient=True, console=console, disable=not console.is_terminal)
 
 
 def _console() -> Any:
@@ -102,16 +167,19 @@ def collect_cmd(
     out: Path = typer.Option(..., "--out", help="Data set CSV to write (its sidecar: OUT.json)."),
     sim: bool = typer.Option(False, "--sim", help=_SIM_HELP),
     port: Optional[str] = typer.Option(None, "--port", help=_PORT_HELP),
-    mocap: Optional[str] = typer.Option(None, "--mocap", help=_MOCAP_HELP),
-    paths: int = typer.Option(11, "--paths", min=1, help="Number of distinct sinusoidal velocity profiles."),
-    duration: float = typer.Option(30.0, "--duration", min=0.1, help="Seconds per path."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the velocity profiles."),
-    sim_seed: int = typer.Option(0, "--sim-seed", help="Which simulated mechanism (plant errors, marker frames)."),
-    max_velocity: float = typer.Option(60.0, "--max-velocity", min=1.0, help="Servo speed cap, deg/s."),
+    mocap: Optional[str] = typer.Option(None, "--mocap", metavar="HOST:PORT", help=_MOCAP_HELP),
+    paths: int = typer.Option(11, "--paths", min=1, max=_MAX_PATHS, help="Number of distinct sinusoidal velocity profiles."),
+    duration: float = typer.Option(30.0, "--duration", min=0.1, max=_MAX_SECONDS, help="Seconds per path."),
+    seed: int = typer.Option(0, "--seed", min=0, max=_MAX_SEED, help="Seed of the velocity profiles."),
+    sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism (plant errors, marker frames)."),
+    max_velocity: float = typer.Option(60.0, "--max-velocity", min=1.0, max=720.0, help="Servo speed cap, deg/s."),
     span: float = typer.Option(60.0, "--range", min=1.0, max=89.0, help="Profiles stay within +-RANGE deg (and the servo limits)."),
 ) -> None:
     """Drive the servos along sinusoidal velocity profiles and record mocap and servo angles."""
+    _out_file(out, "--out")
     from spm_mechanism import control, dataset
+
+    _out_file(dataset.sidecar_path(out), "--out")
 
     with _user_errors():
         with _device(sim, port, mocap, sim_seed) as (servos, client, handle):
@@ -145,10 +213,10 @@ def identify_cmd(
     out: Path = typer.Option(..., "--out", help="Model file to write (.npz: numpy arrays + JSON)."),
     method: str = typer.Option("mlp", "--method", help="mlp (the paper's) or calibrated (ours)."),
     split: str = typer.Option("both", "--split", help="Report: random (paper's 80/20), paths (held-out whole paths), both, none."),
-    hidden: int = typer.Option(2700, "--hidden", min=1, help="mlp: hidden units (paper: 2700)."),
-    max_iter: int = typer.Option(1000, "--max-iter", min=1, help="mlp: maximum epochs (paper: 1000)."),
-    tol: float = typer.Option(1e-3, "--tol", min=0.0, help="mlp: loss tolerance (paper: 0.001)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the splits and of the network's initial weights."),
+    hidden: int = typer.Option(2700, "--hidden", min=1, max=_MAX_HIDDEN, help="mlp: hidden units (paper: 2700)."),
+    max_iter: int = typer.Option(1000, "--max-iter", min=1, max=100_000, help="mlp: maximum epochs (paper: 1000)."),
+    tol: float = typer.Option(1e-3, "--tol", min=0.0, max=1e6, help="mlp: loss tolerance (paper: 0.001)."),
+    seed: int = typer.Option(0, "--seed", min=0, max=_MAX_SEED, help="Seed of the splits and of the network's initial weights."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of predicted against measured angles."),
 ) -> None:
     """Learn the inverse kinematics Q01 -> (theta1, theta2) and write a model file.
@@ -160,6 +228,8 @@ def identify_cmd(
         _fail(f"--method {method!r}: expected mlp or calibrated")
     if split not in ("both", "random", "paths", "none"):
         _fail(f"--split {split!r}: expected both, random, paths or none")
+    _out_file(out, "--out")
+    _out_file(plot, "--plot")
     from spm_mechanism import dataset, identify
 
     with _user_errors():
@@ -168,13 +238,13 @@ def identify_cmd(
                   "calibrated": identify.CalibratedConfig(seed=seed)}  # fmt: skip
         splits = {"both": ["random", "paths"], "random": ["random"], "paths": ["paths"], "none": []}[split]
         reports, saved, test_masks = [], None, {}
-        with _progress() as bar:
+        with _progress(eta=False) as bar:
             for s in splits or ["all"]:
-                task = bar.add_task(f"{method} ({s})", total=max_iter if method == "mlp" else None)
+                task = bar.add_task(f"{method} ({s})", total=None)
 
                 def cb(stage: str, k: int, n: int, task: Any = task, s: str = s) -> None:
-                    if method == "mlp":
-                        bar.update(task, completed=k, description=f"{method} ({s}): epoch {k}")
+                    if method == "mlp":  # no fraction or ETA: training stops when the loss settles, not at n
+                        bar.update(task, description=f"{method} ({s}): epoch {k} (stops when the loss settles, at most {n})")
                     else:
                         bar.update(task, description=f"{method} ({s}): {stage}")
 
@@ -209,9 +279,14 @@ def predict_cmd(
     out: Path = typer.Option(..., "--out", help="CSV to write: theta1,theta2 in degrees, one row per input row."),
 ) -> None:
     """Predict the servo angles for every row of a data set, in its row order."""
+    _out_file(out, "--out")
     import numpy as np
 
     from spm_mechanism import dataset, identify
+
+    if not identify.looks_like_model(model_path) and identify.looks_like_model(data_path):
+        _fail(f"{model_path} is not a model file but {data_path} is: the model comes first, "
+              f"spm predict MODEL DATA.csv")  # fmt: skip
 
     with _user_errors():
         model = identify.load_model(model_path)
@@ -227,16 +302,17 @@ def track_cmd(
     model_path: Path = typer.Option(..., "--model", help="Model file from `spm identify`."),
     sim: bool = typer.Option(False, "--sim", help=_SIM_HELP),
     port: Optional[str] = typer.Option(None, "--port", help=_PORT_HELP),
-    mocap: Optional[str] = typer.Option(None, "--mocap", help=_MOCAP_HELP),
-    rate: float = typer.Option(200.0, "--rate", min=1.0, help="Control loop rate, Hz (paper: about 200)."),
-    duration: float = typer.Option(20.0, "--duration", min=0.1, help="Built-in trajectories: length, s."),
-    amplitude: float = typer.Option(30.0, "--amplitude", min=0.0, help="Built-in trajectories: amplitude, deg."),
-    settle: float = typer.Option(1.0, "--settle", min=0.0, help="Seconds at the start pose before the clock runs."),
+    mocap: Optional[str] = typer.Option(None, "--mocap", metavar="HOST:PORT", help=_MOCAP_HELP),
+    rate: float = typer.Option(200.0, "--rate", min=1.0, max=10_000.0, help="Control loop rate, Hz (paper: about 200)."),
+    duration: float = typer.Option(20.0, "--duration", min=0.1, max=_MAX_SECONDS, help="Built-in trajectories: length, s."),
+    amplitude: float = typer.Option(30.0, "--amplitude", min=0.0, max=89.0, help="Built-in trajectories: amplitude, deg."),
+    settle: float = typer.Option(1.0, "--settle", min=0.0, max=_MAX_SECONDS, help="Seconds at the start pose before the clock runs."),
     lookahead: float = typer.Option(0.0, "--lookahead", min=0.0, max=200.0, help="Command the trajectory this many ms ahead to make up for servo and mocap lag (paper: 0)."),
-    sim_seed: int = typer.Option(0, "--sim-seed", help="Which simulated mechanism (use the one the model came from)."),
+    sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism (use the one the model came from)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Folder for track.csv, track.json and the plots."),
 ) -> None:
     """Track a desired plate orientation open-loop through a model; print accuracy and loop timing."""
+    _out_folder(out, "--out")
     from spm_mechanism import control, identify
 
     with _user_errors():
@@ -260,16 +336,17 @@ def track_cmd(
 
 def reproduce_cmd(
     out: Path = typer.Option(Path("output/reproduce"), "--out", help="Folder for report.md and its figures."),
-    paths: int = typer.Option(11, "--paths", min=2, help="Paths to collect (paper: 11)."),
-    duration: float = typer.Option(30.0, "--duration", min=0.5, help="Seconds per path (11 x 30 s at 300 Hz is about the paper's 107k rows)."),
-    hidden: int = typer.Option(2700, "--hidden", min=1, help="mlp hidden units (paper: 2700)."),
-    track_duration: float = typer.Option(20.0, "--track-duration", min=1.0, help="Seconds per tracked trajectory."),
+    paths: int = typer.Option(11, "--paths", min=2, max=_MAX_PATHS, help="Paths to collect (paper: 11)."),
+    duration: float = typer.Option(30.0, "--duration", min=0.5, max=_MAX_SECONDS, help="Seconds per path (11 x 30 s at 300 Hz is about the paper's 107k rows)."),
+    hidden: int = typer.Option(2700, "--hidden", min=1, max=_MAX_HIDDEN, help="mlp hidden units (paper: 2700)."),
+    track_duration: float = typer.Option(20.0, "--track-duration", min=1.0, max=_MAX_SECONDS, help="Seconds per tracked trajectory."),
     track_amplitude: float = typer.Option(30.0, "--track-amplitude", min=1.0, max=60.0, help="Amplitude of the tracked trajectories, deg."),
     quick: bool = typer.Option(False, "--quick", help="A small run in about a minute: 4 paths x 5 s, 256 hidden units, 8 s tracks of 15 deg."),
-    seed: int = typer.Option(0, "--seed", help="Seed of profiles, splits and network."),
-    sim_seed: int = typer.Option(0, "--sim-seed", help="Which simulated mechanism."),
+    seed: int = typer.Option(0, "--seed", min=0, max=_MAX_SEED, help="Seed of profiles, splits and network."),
+    sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism."),
 ) -> None:
     """Run the paper's experiment on the simulators and write OUT/report.md with figures."""
+    _out_folder(out, "--out")
     from spm_mechanism import report
 
     if quick:

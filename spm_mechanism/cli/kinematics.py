@@ -13,8 +13,18 @@ from pathlib import Path
 
 import typer
 
-# Negative numbers are arguments here, not options.
-_NUMERIC = {"ignore_unknown_options": True, "allow_interspersed_args": False}
+# Negative numbers are arguments here, not options (options such as --strict may come anywhere).
+_NUMERIC = {"ignore_unknown_options": True}
+
+#: Largest |servo angle| a command takes, deg: one turn each way; beyond it a number is no servo angle.
+MAX_ANGLE_DEG = 360.0
+#: A pose whose singularity measure (the smaller of serial and parallel, 1 at home, 0 at a
+#: singularity) is below this is "near a singularity" (|theta2| > 84 deg with theta1 = 0).
+NEAR_SINGULAR = 0.1
+#: A plate normal given to ``ik`` has components within this (it need not be unit, but its
+#: length must not overflow or vanish).
+MAX_NORMAL = 1e6
+_STRICT_HELP = "Exit with status 2 (and print no result) when there is a warning."
 
 
 def _fail(msg: str) -> None:
@@ -28,9 +38,50 @@ def _finite(name: str, value: float) -> float:
     return value
 
 
+def _angle(name: str, value: float) -> float:
+    _finite(name, value)
+    if abs(value) > MAX_ANGLE_DEG:
+        _fail(f"{name} = {value:g} deg is not a servo angle (|{name}| <= {MAX_ANGLE_DEG:g} deg, one turn each way)")
+    return value
+
+
+def pose_warnings(theta1: float, theta2: float) -> list[str]:
+    """What a user should know about servo angles (rad): outside the servo limits, near a singularity.
+
+    The limits are the default software limits of :class:`spm_mechanism.servo.ServoLimits`
+    (the working branch less a margin); the singularity measure is
+    :func:`spm_mechanism.kinematics.singularity`.
+    """
+    from spm_mechanism import kinematics
+    from spm_mechanism.servo import ServoLimits
+
+    lim = ServoLimits.from_workspace()
+    out = []
+    for i, t in enumerate((theta1, theta2)):
+        if not lim.lower[i] <= t <= lim.upper[i]:
+            out.append(f"theta{i + 1} = {math.degrees(t):.6g} deg is outside the servo limits "
+                       f"[{math.degrees(lim.lower[i]):g}, {math.degrees(lim.upper[i]):g}] deg")  # fmt: skip
+    s = kinematics.singularity(theta1, theta2)
+    serial, parallel = float(s.serial), float(s.parallel)
+    if min(serial, parallel) < NEAR_SINGULAR:
+        which = "serial" if serial <= parallel else "parallel"
+        out.append(f"the pose is near a {which} singularity (measure {min(serial, parallel):.3g} < {NEAR_SINGULAR:g}; "
+                   f"small plate motions need large servo motions)")  # fmt: skip
+    return out
+
+
+def _warn(warnings: list[str], strict: bool) -> None:
+    """Warnings on stderr, one line each; with ``--strict`` one ``error:`` line and exit 2."""
+    if warnings and strict:
+        _fail("; ".join(warnings) + " (--strict)")
+    for w in warnings:
+        typer.echo(f"warning: {w}", err=True)
+
+
 def fk(
     theta1: float = typer.Argument(..., help="Servo 1 angle about +x, degrees."),
     theta2: float = typer.Argument(..., help="Servo 2 angle about +y, degrees."),
+    strict: bool = typer.Option(False, "--strict", help=_STRICT_HELP),
 ) -> None:
     """Plate orientation for servo angles: rotation, quaternion (w, x, y, z), normal, passive angles (deg)."""
     import numpy as np
@@ -38,11 +89,12 @@ def fk(
     from spm_mechanism import kinematics
     from spm_mechanism.rotations import quat_from_matrix
 
-    t1 = math.radians(_finite("theta1", theta1))
-    t2 = math.radians(_finite("theta2", theta2))
+    t1 = math.radians(_angle("theta1", theta1))
+    t2 = math.radians(_angle("theta2", theta2))
     R = kinematics.forward(t1, t2)
     if not (np.all(np.isfinite(R)) and float(kinematics.singularity(t1, t2).parallel) > 1e-9):
         _fail(f"theta1 = {theta1} deg, theta2 = {theta2} deg is a parallel singularity (w1 parallel to w2)")
+    _warn(pose_warnings(t1, t2), strict)
     out = {
         "rotation": R.tolist(),
         "quaternion": quat_from_matrix(R).tolist(),
@@ -56,17 +108,26 @@ def ik(
     nx: float = typer.Argument(..., help="Plate normal, x component."),
     ny: float = typer.Argument(..., help="Plate normal, y component."),
     nz: float = typer.Argument(..., help="Plate normal, z component (> 0: the working branch)."),
+    strict: bool = typer.Option(False, "--strict", help=_STRICT_HELP),
 ) -> None:
     """Servo angles (deg) of the working branch that point the plate normal along (NX, NY, NZ)."""
     from spm_mechanism import kinematics
 
     for name, value in (("nx", nx), ("ny", ny), ("nz", nz)):
         _finite(name, value)
+    big = max(abs(nx), abs(ny), abs(nz))
+    if not 1.0 / MAX_NORMAL <= big <= MAX_NORMAL:
+        _fail(f"normal ({nx:g}, {ny:g}, {nz:g}): give components within +-{MAX_NORMAL:g} and not all below "
+              f"{1 / MAX_NORMAL:g} (any length in between; it need not be unit)")  # fmt: skip
     try:
         t1, t2 = kinematics.inverse([nx, ny, nz])
     except kinematics.KinematicsError as exc:
         _fail(str(exc))
+    _warn(pose_warnings(float(t1), float(t2)), strict)
     typer.echo(json.dumps({"theta1": math.degrees(float(t1)), "theta2": math.degrees(float(t2))}))
+
+
+_MAX_GRID = 2001  # servo angles per axis in `workspace` (4 million poses)
 
 
 def workspace(
@@ -81,6 +142,16 @@ def workspace(
         _fail(f"--limit {limit} deg must be in (0, 90)")
     if out.suffix.lower() != ".png":
         _fail(f"--out {out} must end in .png")
+    n = int(math.floor(2 * limit / step)) + 1
+    if n > _MAX_GRID:
+        _fail(f"--step {step:g} deg over +-{limit:g} deg is a {n} x {n} grid; at most {_MAX_GRID} x {_MAX_GRID} "
+              f"(--step >= {2 * limit / (_MAX_GRID - 1):.3g} deg)")  # fmt: skip
+    from spm_mechanism.dataset import check_output_file, shared_mode
+
+    try:
+        check_output_file(out, "PNG --out writes")
+    except OSError as exc:
+        _fail(f"--out {exc.filename}: {exc.strerror}")
 
     import matplotlib
 
@@ -90,7 +161,6 @@ def workspace(
 
     from spm_mechanism import kinematics
 
-    n = int(math.floor(2 * limit / step)) + 1
     t = np.radians(np.linspace(-limit, limit, n))
     T1, T2 = np.meshgrid(t, t, indexing="ij")
     N = kinematics.forward(T1, T2)[..., :, 2]
@@ -151,6 +221,7 @@ def workspace(
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=110)
+        os.chmod(tmp, shared_mode())  # mkstemp makes it private
         os.replace(tmp, out)
     except OSError as exc:
         _fail(f"cannot write {out}: {exc.strerror or exc}")
