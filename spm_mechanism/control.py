@@ -232,7 +232,10 @@ def trajectory_from_csv(path: str | Path) -> Trajectory:
             i = int(np.argmax(norm < 1e-6))
             raise TrajectoryError(f"{p}: line {i + 2}: quaternion has norm {norm[i]:.3g}")
         R = quat_to_matrix(vals[:, 1:5])
-    return Trajectory(p.stem, vals[:, 0] - vals[0, 0], R)
+    try:
+        return Trajectory(p.stem, vals[:, 0] - vals[0, 0], R)
+    except TrajectoryError as exc:  # name the file, not just its stem
+        raise TrajectoryError(f"{p}: {exc}") from None
 
 
 def load_trajectory(spec: str, duration: float = 20.0, amplitude_deg: float = 30.0) -> Trajectory:

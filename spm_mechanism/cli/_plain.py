@@ -51,6 +51,8 @@ def _plain_params(params: Sequence[Any]) -> None:
     for p in params:
         if isinstance(p, TyperOption) and p.metavar is None and not (p.is_flag or p.count):
             p.metavar = placeholder(p)
+        elif isinstance(p, TyperArgument) and p.metavar is None and p.name:
+            p.metavar = p.name.upper()  # as help shows it, so errors name it the same way
 
 
 class PlainCommand(TyperCommand):

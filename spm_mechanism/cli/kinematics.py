@@ -116,6 +116,8 @@ def ik(
     for name, value in (("nx", nx), ("ny", ny), ("nz", nz)):
         _finite(name, value)
     big = max(abs(nx), abs(ny), abs(nz))
+    if big == 0.0:
+        _fail("normal (0, 0, 0) has zero length: no direction")
     if not 1.0 / MAX_NORMAL <= big <= MAX_NORMAL:
         _fail(f"normal ({nx:g}, {ny:g}, {nz:g}): give components within +-{MAX_NORMAL:g} and not all below "
               f"{1 / MAX_NORMAL:g} (any length in between; it need not be unit)")  # fmt: skip

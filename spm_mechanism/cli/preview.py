@@ -111,7 +111,12 @@ def _angle(name: str, text: str) -> float:
         raise _fail(f"{name} '{text}' is not a number of degrees") from None
     if not math.isfinite(value):
         raise _fail(f"{name} = {text} is not a finite number")
+    if abs(value) > 360.0:
+        raise _fail(f"{name} = {value:g} deg is not a servo angle (|{name}| <= 360 deg, one turn each way)")
     return value
+
+
+_MAX_SWEEP = 201  # poses per servo in --sweep: 40,401 collision checks at most
 
 
 def preview(
@@ -151,10 +156,17 @@ def preview(
     for name, value in (("--limit", limit), ("--min-volume", min_volume)):
         if value is not None and not math.isfinite(value):
             raise _fail(f"{name} = {value} is not a finite number")
-    if sweep_n < 0 or sweep_n == 1:
-        raise _fail(f"--sweep {sweep_n}: give 0 (off) or at least 2 angles per servo")
+    if sweep_n < 0 or sweep_n == 1 or sweep_n > _MAX_SWEEP:
+        raise _fail(f"--sweep {sweep_n}: give 0 (off) or 2 to {_MAX_SWEEP} angles per servo")
+    if limit is not None and not 0.0 < limit < 90.0:
+        raise _fail(f"--limit {limit:g} deg must be in (0, 90): the working branch is |theta| < 90 deg")
     if min_volume is not None and min_volume < 0:
         raise _fail(f"--min-volume {min_volume:g} mm^3 must be zero or positive")
+    for p in [out] + list(out.parents) if out is not None else []:  # before the build, which takes seconds
+        if p.exists():
+            if not p.is_dir():
+                raise _fail(f"{p}: exists and is not a folder; choose another --out")
+            break
     try:
         from spm_mechanism.kinematics import KinematicsError
 

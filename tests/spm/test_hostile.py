@@ -1,0 +1,544 @@
+"""The hostile-input campaign against ``spm``, held in the suite (issue 9).
+
+One table, :data:`CASES`: each row is a bad input given to a real ``spm`` command
+(through typer's CliRunner, which runs the app's own ``main``, or as a subprocess
+where the process boundary matters), and each must give exactly one line on
+stderr starting ``error:``, exit status 2, no traceback, nothing on stdout and
+nothing written: the folder the case runs in is the same before and after.
+Numeric inputs are also generated with hypothesis (few examples: the suite stays fast).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from spm_mechanism import control, dataset, identify, kinematics
+from spm_mechanism.cli import app
+
+SPM = [sys.executable, "-c", "from spm_mechanism.cli import main; main()"]
+LIMITS = [(-math.radians(55), math.radians(55))] * 2
+NO_PORT = "/dev/spm-no-such-port"  # device cases must fail on their inputs before the rig is opened
+
+
+# --------------------------------------------------------------------------- inputs
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory) -> Path:
+    """A folder of good inputs: a data set, an MLP and a calibrated model, a trajectory."""
+    d = tmp_path_factory.mktemp("inputs")
+    profiles = control.make_profiles(3, 2.0, LIMITS, seed=1)
+    data = identify.synthetic_data(kinematics.forward, identify.Frames.identity(), profiles, 2.0, rate=50.0)
+    dataset.write(data, d / "data.csv")
+    identify.save_model(identify.fit_mlp(data, identify.MLPConfig(hidden=8, max_iter=20)), d / "mlp.npz")
+    identify.save_model(identify.fit(data, "calibrated"), d / "cal.npz")
+    (d / "traj.csv").write_text("t,roll,pitch,yaw\n0,0,0,0\n1,10,0,0\n2,0,0,0\n")
+    return d
+
+
+def _tree(root: Path) -> dict[str, tuple[int, float]]:
+    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime) for p in root.rglob("*")}
+
+
+# --------------------------------------------------------------------------- files a case writes
+
+
+def _edit_csv(col: str, value: str, line: int = 1) -> Callable[[Path, Path], Path]:
+    """A copy of the good data set with one cell replaced."""
+
+    def make(src: Path, dst: Path) -> Path:
+        rows = [r.split(",") for r in (src / "data.csv").read_text().splitlines()]
+        rows[line][rows[0].index(col)] = value
+        out = dst / f"bad-{col}.csv"
+        out.write_text("\n".join(",".join(r) for r in rows) + "\n")
+        return out
+
+    return make
+
+
+def _text(name: str, text: str) -> Callable[[Path, Path], Path]:
+    def make(src: Path, dst: Path) -> Path:
+        (dst / name).write_text(text)
+        return dst / name
+
+    return make
+
+
+def _rezip(model: str, edit_meta=None, members: dict[str, bytes] | None = None,
+           name: str = "tampered.npz") -> Callable[[Path, Path], Path]:  # fmt: skip
+    """A copy of a good model with its ``meta.json`` edited and/or members replaced."""
+
+    def make(src: Path, dst: Path) -> Path:
+        zin = zipfile.ZipFile(src / model)
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w") as zout:
+            for info in zin.infolist():
+                data = zin.read(info.filename)
+                if info.filename == "meta.json" and edit_meta is not None:
+                    meta = json.loads(data)
+                    meta = edit_meta(meta) or meta
+                    data = json.dumps(meta).encode()
+                if members and info.filename in members:
+                    data = members[info.filename]
+                zout.writestr(info, data)
+        (dst / name).write_bytes(buf.getvalue())
+        return dst / name
+
+    return make
+
+
+def _npy_header(shape: tuple[int, ...], payload: bytes = b"\0" * 80, descr: str = "<f8") -> bytes:
+    fh = io.BytesIO()
+    np.lib.format.write_array_header_1_0(fh, {"descr": descr, "fortran_order": False, "shape": shape})
+    return fh.getvalue() + payload
+
+
+def _set(key: str, value):
+    def edit(meta: dict) -> None:
+        meta[key] = value
+
+    return edit
+
+
+def _spec(array: str, **kw):
+    def edit(meta: dict) -> None:
+        meta["arrays"][array].update(kw)
+
+    return edit
+
+
+def _drop(key: str):
+    def edit(meta: dict) -> None:
+        del meta[key]
+
+    return edit
+
+
+def _nest(depth: int) -> Callable[[Path, Path], Path]:
+    def make(src: Path, dst: Path) -> Path:
+        zin = zipfile.ZipFile(src / "mlp.npz")
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w") as zout:
+            for info in zin.infolist():
+                data = zin.read(info.filename)
+                if info.filename == "meta.json":
+                    meta = data.decode()
+                    data = (meta[:-1] + ', "info2": ' + "[" * depth + "]" * depth + "}").encode()
+                zout.writestr(info, data)
+        (dst / "nested.npz").write_bytes(buf.getvalue())
+        return dst / "nested.npz"
+
+    return make
+
+
+# --------------------------------------------------------------------------- the table
+
+
+@dataclass(frozen=True)
+class Case:
+    """``argv`` of ``spm`` with ``{in}`` (the good inputs), ``{out}`` (a fresh folder), ``{f}`` (the made file)."""
+
+    id: str
+    argv: str
+    make: Callable[[Path, Path], Path] | None = None
+    want: str = ""  # a fragment the one error line must hold (names the offender)
+    process: bool = False  # run as a real process (signals, the console entry point)
+
+
+CASES: list[Case] = [
+    # usage: one line, not click's boxed or three-line usage text
+    Case("unknown-option", "identify {in}/data.csv --out {out}/m.npz --bogus", want="--bogus"),
+    Case("unknown-command", "frobnicate", want="frobnicate"),
+    Case("wrong-type-int", "identify {in}/data.csv --out {out}/m.npz --hidden lots", want="'lots'"),
+    Case("wrong-type-float", "fk abc 0", want="'abc'"),
+    Case("missing-argument", "ik 0 0", want="'NZ'"),
+    Case("extra-argument", "fk 1 2 3", want="extra argument"),
+    Case("usage-as-a-process", "fk 1 2 3", want="extra argument", process=True),
+    # numbers out of range or not numbers
+    Case("fk-huge", "fk 1e308 0", want="theta1 = 1e+308"),
+    Case("fk-nan", "fk nan 0", want="theta1 = nan"),
+    Case("fk-inf", "fk 0 -inf", want="theta2 = -inf"),
+    Case("ik-huge", "ik 1e308 1e308 1e308", want="1e+308"),
+    Case("ik-tiny", "ik 1e-300 0 1e-300", want="1e-300"),
+    Case("ik-nan", "ik nan 0 1", want="nx = nan"),
+    Case("ik-inf", "ik 0 inf 1", want="ny = inf"),
+    Case("ik-zero", "ik 0 0 0", want="zero"),
+    Case("ik-lower-hemisphere", "ik 0 0 -1", want="Nz <= 0"),
+    Case("fk-strict-limits", "fk 200 0 --strict", want="outside the servo limits"),
+    Case("ik-strict-singular", "ik 0.999 0 0.01 --strict", want="near a parallel singularity"),
+    Case("workspace-step-tiny", "workspace --out {out}/w.png --step 1e-300", want="--step"),
+    Case("workspace-step-small", "workspace --out {out}/w.png --step 0.001", want="178001 x 178001"),
+    Case("workspace-not-png", "workspace --out {out}/w.jpg", want=".png"),
+    Case("workspace-out-folder", "workspace --out {f}", lambda s, d: (d / "dir.png").mkdir() or d / "dir.png",
+         want="is a folder"),  # fmt: skip
+    Case("collect-duration-huge", "collect --sim --out {out}/d.csv --duration 1e308", want="--duration"),
+    Case("collect-paths-huge", "collect --sim --out {out}/d.csv --paths 100000000000", want="--paths"),
+    Case("collect-velocity-nan", "collect --sim --out {out}/d.csv --max-velocity nan", want="'nan'"),
+    Case("collect-seed-negative", "collect --sim --out {out}/d.csv --seed -1", want="--seed"),
+    Case("identify-hidden-huge", "identify {in}/data.csv --out {out}/m.npz --hidden 100000000000", want="--hidden"),
+    Case("identify-seed-huge", "identify {in}/data.csv --out {out}/m.npz --seed 99999999999999999999", want="--seed"),
+    Case("identify-tol-nan", "identify {in}/data.csv --out {out}/m.npz --tol nan", want="'nan'"),
+    Case("identify-bad-method", "identify {in}/data.csv --out {out}/m.npz --method svm", want="svm"),
+    Case("track-duration-huge", f"track euler-sweep --model {{in}}/cal.npz --port {NO_PORT} --mocap 127.0.0.1:1 "
+                                "--duration 1e308", want="--duration"),  # fmt: skip
+    Case("track-amplitude-huge", f"track euler-sweep --model {{in}}/cal.npz --port {NO_PORT} --mocap 127.0.0.1:1 "
+                                 "--amplitude 1e308", want="--amplitude"),  # fmt: skip
+    Case("track-rate-huge", f"track euler-sweep --model {{in}}/cal.npz --port {NO_PORT} --mocap 127.0.0.1:1 "
+                            "--rate 1e308", want="--rate"),  # fmt: skip
+    Case("reproduce-duration-huge", "reproduce --out {out}/rep --duration 1e308", want="--duration"),
+    Case("reproduce-paths-huge", "reproduce --out {out}/rep --paths 1000000000", want="--paths"),
+    Case("sim-up-rate-nan", "sim up --duration 0.1 --mocap-rate nan", want="'nan'"),
+    Case("sim-up-drop", "sim up --duration 0.1 --drop 2", want="--drop"),
+    Case("preview-angle-huge", "preview 1e308 0 --out {out}/pv", want="THETA1"),
+    Case("preview-angle-text", "preview abc 0 --out {out}/pv", want="'abc'"),
+    Case("preview-sweep-huge", "preview 0 0 --out {out}/pv --sweep 100000", want="--sweep 100000"),
+    Case("preview-limit-huge", "preview 0 0 --out {out}/pv --sweep 2 --limit 1e308", want="--limit"),
+    Case("preview-bad-param", "preview 0 0 --out {out}/pv -p garbage", want="garbage"),
+    Case("preview-out-is-file", "preview 0 0 --out {f}", _text("afile", "x"), want="afile"),
+    # data set CSVs
+    Case("csv-cell-1e300-q", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("q0w", "1e300"), want="q0w"),
+    Case("csv-cell-1e300-t", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("t", "1e300"), want="column t"),
+    Case("csv-cell-1e300-path", "identify {f} --out {out}/m.npz", _edit_csv("path", "1e300"), want="column path"),
+    Case("csv-cell-1e300-theta", "identify {f} --out {out}/m.npz", _edit_csv("theta1", "1e300"), want="theta1"),
+    Case("csv-path-not-integer", "identify {f} --out {out}/m.npz", _edit_csv("path", "0.5"), want="not an integer"),
+    Case("csv-cell-nan", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("q1x", "nan"), want="not finite"),
+    Case("csv-cell-text", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("q1x", "x" * 5000), want="5000 characters"),
+    Case("csv-cell-over-field-limit", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("q0x", "1" * 200_000),
+         want="field limit"),  # fmt: skip
+    Case("csv-nul", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("t", "\0"), want="line 2"),
+    Case("csv-zero-quaternion", "predict {in}/mlp.npz {f} --out {out}/p.csv",
+         _text("z.csv", "path,t,q0w,q0x,q0y,q0z,q1w,q1x,q1y,q1z\n0,0,0,0,0,0,1,0,0,0\n"), want="norm"),  # fmt: skip
+    Case("csv-binary", "identify {f} --out {out}/m.npz", lambda s, d: (d / "b.csv").write_bytes(b"\xff\xfe\0") and d / "b.csv",
+         want="not UTF-8"),  # fmt: skip
+    Case("csv-empty", "identify {f} --out {out}/m.npz", _text("e.csv", ""), want="empty"),
+    Case("csv-header-only", "identify {f} --out {out}/m.npz", _text("h.csv", ",".join(dataset.COLUMNS) + "\n"), want="no data rows"),
+    Case("csv-is-a-folder", "identify {in} --out {out}/m.npz", want="is a folder"),
+    Case("csv-missing", "identify {out}/none.csv --out {out}/m.npz", want="none.csv"),
+    Case("csv-sidecar-nested", "identify {f} --out {out}/m.npz",
+         lambda s, d: ((d / "n.csv").write_text((s / "data.csv").read_text()),
+                       (d / "n.csv.json").write_text("[" * 100_000 + "]" * 100_000))[0] and d / "n.csv",
+         want="not valid JSON"),  # fmt: skip
+    Case("csv-is-a-model", "identify {in}/mlp.npz --out {out}/m.npz", want="zip archive"),
+    Case("predict-swapped", "predict {in}/data.csv {in}/mlp.npz --out {out}/p.csv", want="the model comes first"),
+    Case("predict-csv-as-model", "predict {in}/data.csv {in}/data.csv --out {out}/p.csv", want="a data set CSV"),
+    Case("predict-model-as-data", "predict {in}/mlp.npz {in}/mlp.npz --out {out}/p.csv", want="zip archive"),
+    Case("predict-out-folder", "predict {in}/mlp.npz {in}/data.csv --out {out}", want="is a folder"),
+    Case("predict-out-under-file", "predict {in}/mlp.npz {in}/data.csv --out {f}/p.csv", _text("afile", "x"), want="not a folder"),
+    Case("predict-out-unwritable", "predict {in}/mlp.npz {in}/data.csv --out /proc/spm-p.csv", want="/proc/spm-p.csv"),
+    Case("identify-out-folder", "identify {in}/data.csv --out {out} --method calibrated", want="is a folder"),
+    Case("identify-plot-folder", "identify {in}/data.csv --out {out}/m.npz --plot {out} --method calibrated", want="--plot"),
+    Case("track-out-is-file", "track euler-sweep --model {in}/cal.npz --sim --out {f}", _text("afile", "x"), want="afile"),
+    Case("reproduce-out-is-file", "reproduce --quick --out {f}", _text("afile", "x"), want="afile"),
+    # model files
+    Case("model-missing", "predict {out}/none.npz {in}/data.csv --out {out}/p.csv", want="none.npz"),
+    Case("model-folder", "predict {in} {in}/data.csv --out {out}/p.csv", want="is a folder"),
+    Case("model-garbage", "predict {f} {in}/data.csv --out {out}/p.csv",
+         lambda s, d: (d / "g.npz").write_bytes(b"\x00garbage") and d / "g.npz", want="corrupt"),  # fmt: skip
+    Case("model-truncated", "predict {f} {in}/data.csv --out {out}/p.csv",
+         lambda s, d: (d / "t.npz").write_bytes((s / "mlp.npz").read_bytes()[:1500]) and d / "t.npz", want="corrupt"),  # fmt: skip
+    Case("model-meta-not-object", "predict {f} {in}/data.csv --out {out}/p.csv", _rezip("mlp.npz", lambda m: [1, 2]),
+         want="format"),  # fmt: skip
+    Case("model-meta-version-string", "predict {f} {in}/data.csv --out {out}/p.csv", _rezip("mlp.npz", _set("version", "1")),
+         want="version '1'"),  # fmt: skip
+    Case("model-meta-version-bool", "predict {f} {in}/data.csv --out {out}/p.csv", _rezip("mlp.npz", _set("version", True)),
+         want="version True"),  # fmt: skip
+    Case("model-meta-version-huge", "predict {f} {in}/data.csv --out {out}/p.csv", _rezip("mlp.npz", _set("version", 1e308)),
+         want="version"),  # fmt: skip
+    Case("model-meta-method-list", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", _set("method", ["mlp"] * 1000)), want="unknown method"),  # fmt: skip
+    Case("model-meta-no-arrays", "predict {f} {in}/data.csv --out {out}/p.csv", _rezip("mlp.npz", _drop("arrays")),
+         want="arrays"),  # fmt: skip
+    Case("model-meta-arrays-list", "predict {f} {in}/data.csv --out {out}/p.csv", _rezip("mlp.npz", _set("arrays", [1])),
+         want="arrays"),  # fmt: skip
+    Case("model-meta-spec-string", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", lambda m: m["arrays"].update({"mlp/W1": "big"})), want="mlp/W1"),  # fmt: skip
+    Case("model-meta-shape-floats", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", _spec("mlp/W1", shape=[10.0, 8.0])), want="mlp/W1"),  # fmt: skip
+    Case("model-meta-shape-1e18", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", _spec("mlp/W1", shape=[10**18])), want="mlp/W1"),  # fmt: skip
+    Case("model-meta-shape-negative", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", _spec("mlp/b2", shape=[-2])), want="mlp/b2"),  # fmt: skip
+    Case("model-meta-dtype-object", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", _spec("mlp/b2", dtype="object")), want="dtype"),  # fmt: skip
+    Case("model-meta-info-list", "predict {f} {in}/data.csv --out {out}/p.csv", _rezip("mlp.npz", _set("info", [[1, 2]])),
+         want="info"),  # fmt: skip
+    Case("model-meta-output-unit", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", _set("output_unit", "rad")), want="output_unit"),  # fmt: skip
+    Case("model-meta-features", "predict {f} {in}/data.csv --out {out}/p.csv", _rezip("mlp.npz", _set("features", {"a": 1})),
+         want="features"),  # fmt: skip
+    Case("model-meta-foreign-array", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", lambda m: m["arrays"].update({"../evil": {"dtype": "float64", "shape": [1]}})),
+         want="no part of a mlp model"),  # fmt: skip
+    Case("model-meta-error-names-dict", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("cal.npz", _set("error_names", {"a": 1})), want="error_names"),  # fmt: skip
+    Case("model-meta-nested-3000", "predict {f} {in}/data.csv --out {out}/p.csv", _nest(3000), want="nested.npz"),
+    Case("model-meta-nested-100000", "predict {f} {in}/data.csv --out {out}/p.csv", _nest(100_000), want="nested.npz"),
+    Case("model-meta-not-json", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", members={"meta.json": b"{not json"}), want="not valid JSON"),  # fmt: skip
+    Case("model-npy-claims-1e18", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", members={"mlp/b2.npy": _npy_header((10**18,))}), want="claims shape [1000000000000000000]"),  # fmt: skip
+    Case("model-npy-claims-more", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", members={"mlp/b2.npy": _npy_header((2,), b"\0" * 8)}), want="mlp/b2"),  # fmt: skip
+    Case("model-npy-object-dtype", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", members={"mlp/b2.npy": _npy_header((2,), b"\0" * 16, "|O")}), want="mlp/b2"),  # fmt: skip
+    Case("model-npy-bad-header", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", members={"mlp/b2.npy": b"\x93NUMPY\x01\x00\x10\x00{'descr': 1e999}   \n"}), want="corrupt"),  # fmt: skip
+    Case("model-npy-nan", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", members={"mlp/b2.npy": _npy_header((2,), np.array([np.nan, 0.0]).tobytes())}),
+         want="non-finite"),  # fmt: skip
+    Case("model-grid-not-increasing", "predict {f} {in}/data.csv --out {out}/p.csv",
+         lambda s, d: _rezip("cal.npz", members={"calibrated/grid1.npy": _grid_npy(s, reverse=True)})(s, d),
+         want="calibrated/grid1"),  # fmt: skip
+    Case("model-frames-not-rotation", "predict {f} {in}/data.csv --out {out}/p.csv",
+         _rezip("mlp.npz", members={"frames/plate.npy": _npy_header((3, 3), (2 * np.eye(3)).tobytes())}),
+         want="not a rotation"),  # fmt: skip
+    Case("track-model-is-csv", "track euler-sweep --model {in}/data.csv --sim", want="a data set CSV"),
+    # trajectories
+    Case("track-t-1e308", f"track {{f}} --model {{in}}/cal.npz --port {NO_PORT} --mocap 127.0.0.1:1",
+         _text("t.csv", "t,roll,pitch,yaw\n0,0,0,0\n1e308,10,0,0\n"), want="column t"),  # fmt: skip
+    Case("track-roll-1e300", f"track {{f}} --model {{in}}/cal.npz --port {NO_PORT} --mocap 127.0.0.1:1",
+         _text("t.csv", "t,roll,pitch,yaw\n0,0,0,0\n1,1e300,0,0\n"), want="column roll"),  # fmt: skip
+    Case("track-quaternion-1e300", f"track {{f}} --model {{in}}/cal.npz --port {NO_PORT} --mocap 127.0.0.1:1",
+         _text("t.csv", "t,qw,qx,qy,qz\n0,1,0,0,0\n1,1e300,0,0,0\n"), want="column qw"),  # fmt: skip
+    Case("track-csv-folder", "track {in} --model {in}/cal.npz --sim", want="is a folder"),
+    Case("track-csv-is-model", "track {in}/mlp.npz --model {in}/cal.npz --sim", want="zip archive"),
+    Case("track-unknown", "track spiral --model {in}/cal.npz --sim", want="spiral"),
+    # the rig's addresses, checked before anything is opened
+    Case("mocap-port-99999", f"collect --port {NO_PORT} --mocap 127.0.0.1:99999 --out {{out}}/d.csv", want="99999"),
+    Case("mocap-port-abc", f"collect --port {NO_PORT} --mocap 127.0.0.1:abc --out {{out}}/d.csv", want="'abc'"),
+    Case("mocap-no-host", f"collect --port {NO_PORT} --mocap :1 --out {{out}}/d.csv", want="':1'"),
+    Case("mocap-unresolvable", f"track euler-sweep --model {{in}}/cal.npz --port {NO_PORT} --mocap host.invalid:1",
+         want="host.invalid"),  # fmt: skip
+    Case("servo-port-missing", f"servo scan --port {NO_PORT}", want=NO_PORT),
+    Case("servo-port-folder", "servo scan --port {in}", want="Is a directory"),
+    Case("sim-and-port", f"collect --sim --port {NO_PORT} --out {{out}}/d.csv", want="not both"),
+    Case("no-device", "collect --out {out}/d.csv", want="--sim"),
+]
+
+
+def _grid_npy(src: Path, reverse: bool) -> bytes:
+    with zipfile.ZipFile(src / "cal.npz") as zf:
+        g = np.lib.format.read_array(io.BytesIO(zf.read("calibrated/grid1.npy")))
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, g[::-1].copy() if reverse else g)
+    return buf.getvalue()
+
+
+def run_spm(argv: list[str], process: bool = False, cwd: Path | None = None) -> tuple[int, str, str]:
+    """``spm argv``: exit status, stdout, stderr."""
+    if process:
+        r = subprocess.run(SPM + argv, capture_output=True, text=True, timeout=120, cwd=cwd)
+        return r.returncode, r.stdout, r.stderr
+    res = CliRunner().invoke(app, argv)
+    if res.exception is not None and not isinstance(res.exception, SystemExit):
+        import traceback
+
+        return 1, res.stdout, "".join(traceback.format_exception(res.exception))
+    return res.exit_code, res.stdout, res.stderr
+
+
+def assert_one_line_error(code: int, out: str, err: str, want: str = "") -> str:
+    """Exit 2, nothing on stdout, one ``error:`` line on stderr (holding ``want``), no traceback."""
+    lines = err.strip().splitlines()
+    assert code == 2, (code, err)
+    assert "Traceback" not in err
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    assert out == "", out
+    assert want in lines[0], (want, lines[0])
+    return lines[0]
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+def test_hostile_input_is_one_line_exit_2_nothing_written(case: Case, inputs: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    made = case.make(inputs, tmp_path) if case.make is not None else None
+    argv = case.argv.format(**{"in": inputs, "out": out, "f": made}).split()
+    before_in, before = _tree(inputs), _tree(tmp_path)
+    code, stdout, stderr = run_spm(argv, case.process, cwd=tmp_path)
+    assert_one_line_error(code, stdout, stderr, case.want)
+    assert _tree(tmp_path) == before and _tree(inputs) == before_in, "the case wrote something"
+
+
+def test_the_campaign_is_large_and_names_are_unique() -> None:
+    assert len(CASES) >= 100 and len({c.id for c in CASES}) == len(CASES)
+
+
+# --------------------------------------------------------------------------- numbers, generated
+
+_NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-400, 400),
+    st.sampled_from([0.0, -0.0, 1e-300, -1e-300, 1e300, 89.4, 90.0, -90.0, 180.0, 360.0, 360.0001, 5e-324]),
+)
+_FEW = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@given(t1=_NUMBERS, t2=_NUMBERS)
+@_FEW
+def test_fk_answers_finite_numbers_or_one_error_line(t1: float, t2: float) -> None:
+    code, out, err = run_spm(["fk", repr(t1), repr(t2)])
+    if code == 0:
+        res = json.loads(out)
+        assert all(math.isfinite(v) for row in res["rotation"] for v in row)
+        assert all(line.startswith("warning: ") for line in err.splitlines())
+        assert abs(t1) <= 360 and abs(t2) <= 360
+        outside = max(abs(t1), abs(t2)) > 80.0 + 1e-9
+        assert outside <= ("outside the servo limits" in err)
+    else:
+        assert_one_line_error(code, out, err)
+        takes = math.isfinite(t1) and math.isfinite(t2) and max(abs(t1), abs(t2)) <= 360
+        assert not takes or float(kinematics.singularity(math.radians(t1), math.radians(t2)).parallel) <= 1e-9
+
+
+@given(n=st.tuples(_NUMBERS, _NUMBERS, _NUMBERS))
+@_FEW
+def test_ik_answers_finite_angles_or_one_error_line(n: tuple[float, float, float]) -> None:
+    code, out, err = run_spm(["ik", *map(repr, n)])
+    if code == 0:
+        res = json.loads(out)
+        assert math.isfinite(res["theta1"]) and math.isfinite(res["theta2"])
+        assert abs(res["theta1"]) <= 90 and abs(res["theta2"]) <= 90  # the working branch (its edge by rounding)
+        assert all(line.startswith("warning: ") for line in err.splitlines())
+        # the answer points the plate along the normal asked for
+        R = kinematics.forward(math.radians(res["theta1"]), math.radians(res["theta2"]))
+        v = np.array(n) / np.linalg.norm(n)
+        assert np.allclose(R[:, 2], v, atol=1e-6)
+    else:
+        assert_one_line_error(code, out, err)
+
+
+@given(col=st.sampled_from(dataset.COLUMNS[:10]), value=_NUMBERS)
+@_FEW
+def test_any_number_in_a_data_set_predicts_finite_angles_or_one_error_line(
+    inputs: Path, tmp_path_factory, col: str, value: float
+) -> None:  # fmt: skip
+    d = tmp_path_factory.mktemp("cell")
+    f = _edit_csv(col, repr(value), line=2)(inputs, d)
+    code, out, err = run_spm(["predict", str(inputs / "mlp.npz"), str(f), "--out", str(d / "p.csv")])
+    bound = dataset.BOUNDS[col]
+    if code == 0:
+        assert math.isfinite(value) and abs(value) <= bound
+        got = np.loadtxt(d / "p.csv", delimiter=",", skiprows=1)
+        assert np.all(np.isfinite(got))
+    else:
+        line = assert_one_line_error(code, out, err)
+        assert "line 3" in line and not (d / "p.csv").exists()
+
+
+@given(t=_NUMBERS)
+@_FEW
+def test_any_time_in_a_trajectory_is_bounded_or_one_error_line(tmp_path_factory, t: float) -> None:
+    d = tmp_path_factory.mktemp("traj")
+    (d / "t.csv").write_text(f"t,roll,pitch,yaw\n0,0,0,0\n{t!r},10,0,0\n")
+    try:
+        traj = control.load_trajectory(str(d / "t.csv"))
+    except control.TrajectoryError as exc:
+        assert "\n" not in str(exc) and "t.csv" in str(exc)
+        assert not (math.isfinite(t) and 0 < t <= control.TRAJECTORY_BOUNDS["t"])
+    else:
+        assert 0 < traj.duration <= control.TRAJECTORY_BOUNDS["t"]
+
+
+@given(port=st.one_of(st.integers(-(10**30), 10**30), st.text(min_size=0, max_size=12)))
+@_FEW
+def test_any_mocap_port_is_refused_in_one_line_before_the_rig_opens(port) -> None:
+    code, out, err = run_spm(["collect", "--port", NO_PORT, "--mocap", f"127.0.0.1:{port}", "--out", "/nonexistent/d.csv"])
+    line = assert_one_line_error(code, out, err)
+    if isinstance(port, int):  # a good address gets as far as the (missing) servo port, a bad one no further
+        assert (NO_PORT in line) == (0 < port < 65536), line
+
+
+# --------------------------------------------------------------------------- the process: signals, modes
+
+
+def test_sigterm_during_a_run_leaves_no_temporary_folder(tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    proc = subprocess.Popen(SPM + ["reproduce", "--quick", "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while not any(p.name.startswith(".rep.") for p in tmp_path.iterdir()):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == [], "SIGTERM left files behind"
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o027, 0o077])
+def test_written_files_and_folders_honour_the_umask(inputs: Path, tmp_path: Path, mask: int) -> None:
+    out = tmp_path / "p.csv"
+    r = subprocess.run(SPM + ["predict", str(inputs / "mlp.npz"), str(inputs / "data.csv"), "--out", str(out)],
+                       capture_output=True, text=True, umask=mask, timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert out.stat().st_mode & 0o777 == 0o666 & ~mask
+    from spm_mechanism import report
+
+    old = os.umask(mask)
+    try:
+        with report._staged(tmp_path / "folder") as tmp:
+            (tmp / "a.txt").write_text("a")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "folder").stat().st_mode & 0o777 == 0o777 & ~mask
+    assert (tmp_path / "folder" / "a.txt").stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+# --------------------------------------------------------------------------- what a stranger sees
+
+
+def test_version_and_short_help_everywhere() -> None:
+    from importlib import metadata
+
+    code, out, err = run_spm(["--version"], process=True)
+    assert code == 0 and out.strip() == f"spm {metadata.version('laminate-spm')}"
+    from typer.main import get_command
+
+    group = get_command(app)
+    paths = [[name] for name in group.commands]
+    paths += [[g, c] for g, sub in group.commands.items() if hasattr(sub, "commands") for c in sub.commands]
+    for path in paths:
+        for flag in ("-h", "--help"):
+            code, out, err = run_spm([*path, flag])
+            assert code == 0 and out.startswith(f"Usage: spm {' '.join(path)}"), (path, flag, out, err)
+            for placeholder in ("<bool>", "<str>", "<path>", "<int", "<float", "<list", "{"):
+                assert placeholder not in out, (path, placeholder, out)
+
+
+def test_fk_and_ik_warn_outside_the_limits_and_near_a_singularity() -> None:
+    code, out, err = run_spm(["fk", "200", "0"])
+    assert code == 0 and json.loads(out) and err.startswith("warning: theta1 = 200 deg is outside the servo limits")
+    code, out, err = run_spm(["ik", "0.999", "0", "0.01"])
+    assert code == 0 and json.loads(out)["theta2"] == pytest.approx(89.4265, abs=1e-3)
+    assert "outside the servo limits" in err and "near a parallel singularity" in err
+    code, out, err = run_spm(["fk", "10", "-20", "--strict"])
+    assert code == 0 and err == ""
+
+
+def test_every_nth_uses_english_ordinals() -> None:
+    from spm_mechanism.report import every_nth
+
+    assert every_nth(3) == "every 3rd" and every_nth(12) == "every 12th" and every_nth(22) == "every 22nd"
