@@ -82,6 +82,18 @@ def _out_file(path: Optional[Path], option: str) -> None:
         _fail(f"{option} {_message(exc)}")
 
 
+def _not_an_input(path: Optional[Path], option: str, *inputs: tuple[str, Optional[Path]]) -> None:
+    """Fail if the output ``path`` is one of the inputs (writing it would destroy what is being read)."""
+    if path is None:
+        return
+    import os
+
+    for name, p in inputs:
+        if p is not None and (os.path.abspath(p) == os.path.abspath(path) or (
+                p.exists() and path.exists() and os.path.samefile(p, path))):  # fmt: skip
+            _fail(f"{option} {path} is also {name}: writing it would destroy it; choose another name")
+
+
 def _out_folder(path: Optional[Path], option: str) -> None:
     """Fail now if ``path`` (a folder to create or replace) is a file or lies under one."""
     if path is None:
@@ -230,6 +242,8 @@ def identify_cmd(
         _fail(f"--split {split!r}: expected both, random, paths or none")
     _out_file(out, "--out")
     _out_file(plot, "--plot")
+    _not_an_input(out, "--out", ("the data set DATA.csv", data_path))
+    _not_an_input(plot, "--plot", ("the data set DATA.csv", data_path), ("the model file --out", out))
     from spm_mechanism import dataset, identify
 
     with _user_errors():
@@ -280,6 +294,7 @@ def predict_cmd(
 ) -> None:
     """Predict the servo angles for every row of a data set, in its row order."""
     _out_file(out, "--out")
+    _not_an_input(out, "--out", ("MODEL", model_path), ("DATA.csv", data_path))
     import numpy as np
 
     from spm_mechanism import dataset, identify

@@ -30,7 +30,7 @@ def _fail(msg: str) -> None:
 def scan_cmd(
     port: str = typer.Option(..., "--port", help="Serial port of the bus (e.g. /dev/ttyUSB0, or the pty of `spm sim up`)."),
     baudrate: int = typer.Option(1_000_000, "--baudrate", help="Bus speed, bit/s."),
-    latency_ms: Optional[float] = typer.Option(None, "--latency-ms", min=0.0, help="USB adapter latency timer, ms (default: read from sysfs, else 16)."),
+    latency_ms: Optional[float] = typer.Option(None, "--latency-ms", min=0.0, max=255.0, help="USB adapter latency timer, ms (the FTDI range is 0-255; default: read from sysfs, else 16)."),
 ) -> None:
     """List the ids and models that answer a broadcast ping."""
     from spm_mechanism.servo import ServoError, read_latency_timer, scan
@@ -56,7 +56,7 @@ def scan_cmd(
 
 @sim_app.command("up")
 def up_cmd(
-    seed: int = typer.Option(0, "--seed", help="Which simulated mechanism (plant errors, marker frames, noise)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Which simulated mechanism (plant errors, marker frames, noise)."),
     mocap_rate: float = typer.Option(300.0, "--mocap-rate", min=1.0, max=2000.0, help="Mocap frames per second (Motive: 240-360)."),
     mocap_port: int = typer.Option(0, "--mocap-port", min=0, max=65535, help="UDP command port of the NatNet server (0: any free port)."),
     drop: float = typer.Option(0.0, "--drop", min=0.0, max=1.0, help="Probability of a dropped servo status packet."),

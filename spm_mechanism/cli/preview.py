@@ -157,7 +157,7 @@ def preview(
         if value is not None and not math.isfinite(value):
             raise _fail(f"{name} = {value} is not a finite number")
     if sweep_n < 0 or sweep_n == 1 or sweep_n > _MAX_SWEEP:
-        raise _fail(f"--sweep {sweep_n}: give 0 (off) or 2 to {_MAX_SWEEP} angles per servo")
+        raise _fail(f"--sweep {sweep_n}: give 0 (off) or at least 2 angles per servo (at most {_MAX_SWEEP})")
     if limit is not None and not 0.0 < limit < 90.0:
         raise _fail(f"--limit {limit:g} deg must be in (0, 90): the working branch is |theta| < 90 deg")
     if min_volume is not None and min_volume < 0:
