@@ -548,31 +548,32 @@ class CalibratedConfig:
     Attributes
     ----------
     params : tuple of str
-        The :class:`~spm_mechanism.plant.PlantErrors` geometric groups to identify
-        (``servo_zero_offsets``, ``hinge_tilts``, ``hinge_offsets``); the rest
-        stay zero.  The marker frames are always identified.
+        The error groups of :mod:`spm_mechanism.calibrate` to identify
+        (``servo_zero_offsets``, ``hinge_tilts``, ``hinge_offsets``, ``compliance``);
+        the rest stay zero.  The marker frames are always identified.
     max_rows : int
         Rows used by the least-squares fit (spread evenly over the data).
     prior : float
-        Weight of a weak pull of the plant errors towards zero, in units of their
+        Weight of a weak pull of the errors towards zero, in units of their
         typical size (0.3 deg, 0.1 mm); it pins the combinations the data cannot
         see (several are: a tilted servo axis and a turned chassis frame look alike).
     grid_step_deg : float
         Spacing of the correction table.
     max_nfev : int
         Budget of model evaluations of the least-squares solver.
+    residual_degree : int
+        Degree of the smooth polynomial residual fitted on top (0: none).
     """
 
-    params: tuple[str, ...] = ("servo_zero_offsets", "hinge_tilts", "hinge_offsets")
+    params: tuple[str, ...] = ("servo_zero_offsets", "hinge_tilts", "hinge_offsets", "compliance")
     max_rows: int = 3000
     prior: float = 1e-4
     grid_step_deg: float = 1.0
-    max_nfev: int = 400
+    max_nfev: int = 100
     seed: int = 0
+    residual_degree: int = 4
 
 
-_GROUP_SLICES = {"servo_zero_offsets": slice(0, 2), "hinge_tilts": slice(2, 12), "hinge_offsets": slice(12, 22)}
-_TYPICAL_SIZE = {"servo_zero_offsets": math.radians(0.3), "hinge_tilts": math.radians(0.3), "hinge_offsets": 0.1}
 
 
 def fit_calibrated(
@@ -581,75 +582,17 @@ def fit_calibrated(
     *,
     on_step: Callable[[str], None] | None = None,
 ) -> CalibratedModel:
-    """Identify frames and plant errors by least squares, then build the inverse table.
+    """Identify frames and the general error model by least squares, then build the inverse table.
 
-    Unknowns: the two marker frames (rotation vectors, starting from the
-    closed-form :func:`initial_frames` refined under the ideal kinematics) and the
-    chosen plant-error groups, scaled by their typical sizes.  Residuals: the
-    rotation between measured and modelled ``Q01`` per row (``vee(M - M^T) / 2``),
-    plus the weak prior.  Levenberg-Marquardt with a finite-difference Jacobian;
-    the plant is not re-evaluated when only the frames change.
+    See :mod:`spm_mechanism.calibrate`: hinge lines (4 parameters each), servo zero
+    offsets, both marker frames and the compliance under payload gravity, fitted by
+    Levenberg-Marquardt with an analytic / batched Jacobian and a weak prior; a smooth
+    polynomial residual on top; parameter uncertainties and the Jacobian's singular
+    values in ``info``.
     """
-    from scipy.optimize import least_squares
+    from spm_mechanism import calibrate
 
-    from spm_mechanism.plant import PlantErrors, plate_rotation_with
-
-    if data.theta is None:
-        raise IdentifyError("training data has no theta1, theta2 columns")
-    if len(data) < 10:
-        raise IdentifyError(f"training data has {len(data)} rows, need at least 10")
-    unknown = [g for g in config.params if g not in _GROUP_SLICES]
-    if unknown:
-        raise IdentifyError(f"unknown plant-error groups {unknown}, expected some of {list(_GROUP_SLICES)}")
-    t0 = time.perf_counter()
-    step = on_step or (lambda _s: None)
-    template = PlantErrors.none()
-    groups = [g for g in _GROUP_SLICES if g in config.params]
-    free = np.array([i for g in groups for i in range(22)[_GROUP_SLICES[g]]], dtype=np.int64)
-    scale = np.array([_TYPICAL_SIZE[g] for g in groups for _ in range(22)[_GROUP_SLICES[g]]])
-    idx = _subsample(len(data), config.max_rows)
-    Qt = np.swapaxes(quat_to_matrix(data.q01[idx]), -1, -2)
-    th = data.theta[idx]
-
-    step("frames")
-    f0 = fit_frames(data.q01, data.theta, max_rows=max(config.max_rows, 2000), seed=config.seed)
-    w_prior = config.prior * math.sqrt(len(idx))
-    cache: dict[bytes, Array] = {}
-
-    def errors_of(xe: Array) -> Any:
-        vec = np.zeros(22)
-        vec[free] = xe * scale
-        return PlantErrors.from_vector(vec, template)
-
-    def plate(xe: Array) -> Array:
-        key = xe.tobytes()
-        if key not in cache:
-            if len(cache) > 4:
-                cache.clear()
-            cache[key] = plate_rotation_with(errors_of(xe), th[:, 0], th[:, 1])
-        return cache[key]
-
-    def resid(x: Array) -> Array:
-        A, B = _from_rotvec(x[:3]), _from_rotvec(x[3:6])
-        r = _skew_residual(Qt @ (A.T @ plate(x[6:]) @ B)).ravel()
-        return np.concatenate([r, w_prior * x[6:]])
-
-    step("least squares")
-    x0 = np.concatenate([_rotvec(f0.chassis), _rotvec(f0.plate), np.zeros(len(free))])
-    sol = least_squares(resid, x0, method="lm", xtol=1e-10, ftol=1e-10, max_nfev=config.max_nfev)
-    A, B, errs = _from_rotvec(sol.x[:3]), _from_rotvec(sol.x[3:6]), errors_of(sol.x[6:])
-    frames = Frames(A, B)
-    rms = float(np.sqrt(np.mean(sol.fun[: 3 * len(idx)] ** 2)))
-
-    step("inverse table")
-    info = {
-        "rows": len(data), "fit_rows": len(idx), "fit_rms_rad": rms, "nfev": int(sol.nfev),
-        "solver": str(sol.message), "prior": config.prior, "params": list(config.params),
-        "grid_step_deg": config.grid_step_deg, "seed": config.seed,
-    }  # fmt: skip
-    model = calibrated_model(frames, errs, data.theta.min(axis=0), data.theta.max(axis=0), config.grid_step_deg, info)
-    model.info["train_seconds"] = time.perf_counter() - t0
-    return model
+    return calibrate.fit_dataset(data, config, on_step)
 
 
 def calibrated_model(

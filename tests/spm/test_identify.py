@@ -223,10 +223,11 @@ def test_calibrated_recovers_the_mechanism_with_all_its_errors() -> None:
     errors = PlantErrors.typical(seed=2)
     data = _plant_data(errors, seed=2)
     model = identify.fit_calibrated(data, identify.CalibratedConfig(prior=1e-5, max_rows=800))
-    fitted = PlantErrors.from_vector(model.error_vector, PlantErrors.none())
+    from spm_mechanism import calibrate
+
     th = data.theta[::7]
     want = _frames(5).to_markers(plate_rotation_with(errors, th[:, 0], th[:, 1]))
-    got = model.frames.to_markers(plate_rotation_with(fitted, th[:, 0], th[:, 1]))
+    got = model.frames.to_markers(calibrate.plate_rotation(model.error_vector, th))
     assert np.max(_angle_deg(want, got)) < 2e-3
     # and its inverse: servo angles from noise-free measurements, on held-out paths too
     _, rep, _ = identify.evaluate_split(data, "calibrated", "paths", calibrated=identify.CalibratedConfig(prior=1e-5, max_rows=800))
@@ -240,7 +241,7 @@ def test_calibrated_meets_its_target_on_noisy_quantised_data() -> None:
     data = _plant_data(errors, noise=errors.mocap_noise, tick=2 * math.pi / 4096, seed=3)
     _, rep, _ = identify.evaluate_split(data, "calibrated", "paths")
     assert max(rep.mae_deg) < 0.1
-    frames_only = identify.evaluate_split(data, "calibrated", "paths", calibrated=identify.CalibratedConfig(params=()))[1]
+    frames_only = identify.evaluate_split(data, "calibrated", "paths", calibrated=identify.CalibratedConfig(params=(), residual_degree=0))[1]
     assert sum(rep.mae_deg) < sum(frames_only.mae_deg)  # identifying the errors pays
 
 
@@ -255,7 +256,7 @@ def test_calibrated_file_round_trip_and_sign_independence(tmp_path, calibrated_m
     back = identify.load_model(p)
     assert isinstance(back, identify.CalibratedModel)
     assert identify.model_bytes(back) == p.read_bytes()
-    assert back.error_names == PlantErrors.vector_names()
+    assert back.error_names[:22] == PlantErrors.vector_names()
     q = data.q01[:200]
     assert np.array_equal(back.predict(q), calibrated_model.predict(q))
     assert np.allclose(back.predict(-q), back.predict(q), rtol=0, atol=1e-12)
