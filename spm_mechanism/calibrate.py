@@ -447,6 +447,13 @@ def fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None = 
 
     ``config`` is an :class:`spm_mechanism.identify.CalibratedConfig`.
     """
+    from spm_mechanism.mlp import one_blas_thread
+
+    with one_blas_thread():
+        return _fit_dataset(data, config, on_step)
+
+
+def _fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None) -> Any:
     from spm_mechanism.identify import CalibratedModel, Frames, IdentifyError, _subsample, fit_frames
 
     if data.theta is None:

@@ -664,16 +664,30 @@ class SplitReport:
         }  # fmt: skip
 
 
+METHODS: tuple[str, ...] = ("mlp", "paper-mlp", "calibrated")
+
+
 def fit(data: Dataset, method: str, *, mlp: MLPConfig = MLPConfig(), calibrated: CalibratedConfig = CalibratedConfig(),
-        progress: Callable[[str, int, int], None] | None = None) -> Model:  # fmt: skip
-    """Fit ``method`` (``"mlp"`` or ``"calibrated"``) on all of ``data``."""
-    if method == "mlp":
+        progress: Callable[[str, int, int], None] | None = None, net: Any = None) -> Model:  # fmt: skip
+    """Fit ``method`` on all of ``data``.
+
+    ``"mlp"``: the small rotation-feature network of :mod:`spm_mechanism.mlp` (settings
+    ``net``, a :class:`~spm_mechanism.mlp.NetConfig`); ``"paper-mlp"``: the paper's
+    scikit-learn network (settings ``mlp``); ``"calibrated"``: the general error model
+    (settings ``calibrated``).
+    """
+    if method == "paper-mlp":
         cb = None if progress is None else (lambda k, n: progress("epochs", k, n))
         return fit_mlp(data, mlp, on_epoch=cb)
+    if method == "mlp":
+        from spm_mechanism import mlp as mlpmod
+
+        cb = None if progress is None else (lambda k, n: progress("iterations", k, n))
+        return mlpmod.fit_net(data, net if net is not None else mlpmod.NetConfig(seed=mlp.seed), on_epoch=cb)
     if method == "calibrated":
         cb2 = None if progress is None else (lambda s: progress(s, 0, 0))
         return fit_calibrated(data, calibrated, on_step=cb2)
-    raise IdentifyError(f"unknown method {method!r}, expected 'mlp' or 'calibrated'")
+    raise IdentifyError(f"unknown method {method!r}, expected one of {', '.join(METHODS)}")
 
 
 def evaluate_split(

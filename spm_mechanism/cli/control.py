@@ -143,38 +143,48 @@ def collect_cmd(
 def identify_cmd(
     data_path: Path = typer.Argument(..., metavar="DATA.csv", help="Data set from `spm collect`."),
     out: Path = typer.Option(..., "--out", help="Model file to write (.npz: numpy arrays + JSON)."),
-    method: str = typer.Option("mlp", "--method", help="mlp (the paper's) or calibrated (ours)."),
-    split: str = typer.Option("both", "--split", help="Report: random (paper's 80/20), paths (held-out whole paths), both, none."),
-    hidden: int = typer.Option(2700, "--hidden", min=1, help="mlp: hidden units (paper: 2700)."),
-    max_iter: int = typer.Option(1000, "--max-iter", min=1, help="mlp: maximum epochs (paper: 1000)."),
-    tol: float = typer.Option(1e-3, "--tol", min=0.0, help="mlp: loss tolerance (paper: 0.001)."),
+    method: str = typer.Option("mlp", "--method", help="mlp (small rotation-feature network, L-BFGS), paper-mlp (the paper's sklearn network) or calibrated (general error model)."),
+    split: str = typer.Option("paths", "--split", help="Report: paths (held-out whole paths; one fit), random (paper's 80/20), both, none (train on all rows)."),
+    validate: bool = typer.Option(False, "--validate", help="Both splits (two fits): the paper's random 80/20 and held-out paths."),
+    hidden: Optional[int] = typer.Option(None, "--hidden", min=1, help="Hidden units (paper-mlp: 2700, mlp: 32)."),
+    max_iter: Optional[int] = typer.Option(None, "--max-iter", min=1, help="paper-mlp: maximum epochs (1000); mlp: maximum L-BFGS iterations (2000)."),
+    tol: float = typer.Option(1e-3, "--tol", min=0.0, help="paper-mlp: loss tolerance (paper: 0.001)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the splits and of the network's initial weights."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of predicted against measured angles."),
 ) -> None:
     """Learn the inverse kinematics Q01 -> (theta1, theta2) and write a model file.
 
-    With --split random or both the saved model is the one trained on the random
-    80 % (the paper's protocol); with paths, on the training paths; with none, on all rows.
+    The saved model is the one trained on the first split's training side (random 80 %
+    with --validate or --split random/both, the training paths with --split paths);
+    with --split none, on all rows.  Prints held-out MAE, training time and, for
+    calibrated, the parameter estimates with their uncertainties.
     """
-    if method not in ("mlp", "calibrated"):
-        _fail(f"--method {method!r}: expected mlp or calibrated")
+    from spm_mechanism import identify
+
+    if method not in identify.METHODS:
+        _fail(f"--method {method!r}: expected one of {', '.join(identify.METHODS)}")
+    if validate:
+        split = "both"
     if split not in ("both", "random", "paths", "none"):
         _fail(f"--split {split!r}: expected both, random, paths or none")
-    from spm_mechanism import dataset, identify
+    from spm_mechanism import dataset
+    from spm_mechanism.mlp import NetConfig
 
     with _user_errors():
         data = dataset.read(data_path)
-        kwargs = {"mlp": identify.MLPConfig(hidden=hidden, tol=tol, max_iter=max_iter, seed=seed),
-                  "calibrated": identify.CalibratedConfig(seed=seed)}  # fmt: skip
+        paper = identify.MLPConfig(hidden=hidden or 2700, tol=tol, max_iter=max_iter or 1000, seed=seed)
+        net = NetConfig(hidden=hidden or NetConfig.hidden, max_iter=max_iter or NetConfig.max_iter, seed=seed)
+        kwargs = {"mlp": paper, "net": net, "calibrated": identify.CalibratedConfig(seed=seed)}
         splits = {"both": ["random", "paths"], "random": ["random"], "paths": ["paths"], "none": []}[split]
+        total = paper.max_iter if method == "paper-mlp" else net.max_iter if method == "mlp" else None
         reports, saved, test_masks = [], None, {}
         with _progress() as bar:
             for s in splits or ["all"]:
-                task = bar.add_task(f"{method} ({s})", total=max_iter if method == "mlp" else None)
+                task = bar.add_task(f"{method} ({s})", total=total)
 
                 def cb(stage: str, k: int, n: int, task: Any = task, s: str = s) -> None:
-                    if method == "mlp":
-                        bar.update(task, completed=k, description=f"{method} ({s}): epoch {k}")
+                    if total is not None:
+                        bar.update(task, completed=k, description=f"{method} ({s}): {stage} {k}")
                     else:
                         bar.update(task, description=f"{method} ({s}): {stage}")
 
@@ -195,11 +205,17 @@ def identify_cmd(
             mask = test_masks.get("random", test_masks.get("paths"))
             sub = data.subset(mask) if mask is not None else data
             report.plot_prediction(saved, sub, plot, title=f"{method}: test data")
-    summary = {
+    summary: dict[str, Any] = {
         "out": str(out), "method": method, "rows": len(data),
         "train_seconds": saved.info.get("train_seconds"),
         "splits": [r.to_json() for r in reports],
     }  # fmt: skip
+    held = [r for r in reports if r.split == "paths"]
+    if held:
+        summary["heldout_paths_mae_deg"] = {"theta1": held[0].mae_deg[0], "theta2": held[0].mae_deg[1]}
+    if method == "calibrated":
+        summary["parameters"] = [p for p in saved.info.get("parameters", []) if p.get("value") is not None]
+        summary["identifiability"] = {k: saved.info.get(k) for k in ("identified", "unknowns", "weak_directions")}
     typer.echo(json.dumps(summary, indent=2))
 
 

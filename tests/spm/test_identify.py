@@ -153,7 +153,7 @@ def test_cli_identify_and_predict(tmp_path, ideal_data) -> None:
     csv_path, _ = dataset.write(ideal_data, tmp_path / "d.csv")
     model = tmp_path / "m.npz"
     res = runner.invoke(app, ["identify", str(csv_path), "--out", str(model), "--hidden", "16", "--max-iter", "40",
-                              "--plot", str(tmp_path / "pred.png")])  # fmt: skip
+                              "--method", "paper-mlp", "--validate", "--plot", str(tmp_path / "pred.png")])  # fmt: skip
     assert res.exit_code == 0, res.output
     summary = json.loads(res.stdout)
     assert [s["split"] for s in summary["splits"]] == ["random", "paths"]
