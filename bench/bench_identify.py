@@ -74,7 +74,7 @@ def main() -> None:
     rows = []
     models = {}
     cfg = {"mlp": identify.MLPConfig(hidden=args.hidden, seed=args.seed), "calibrated": identify.CalibratedConfig(seed=args.seed)}
-    for method in ("calibrated", "mlp"):
+    for method in ("calibrated", "mlp", "paper-mlp"):
         res = {}
         for split in ("random", "paths"):
             t0 = time.perf_counter()
@@ -90,8 +90,8 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for method, res in rows:
         r, p = res["random"][0], res["paths"][0]
-        paper = "MLP: 0.61 / 0.42 deg, ~300 s" if method == "mlp" else "-"
-        print(f"| {method} ({args.hidden} hidden) |" if method == "mlp" else f"| {method} |", end="")
+        paper = "MLP: 0.61 / 0.42 deg, ~300 s" if method == "paper-mlp" else "-"
+        print(f"| {method} ({args.hidden} hidden) |" if method == "paper-mlp" else f"| {method} |", end="")
         print(f" {r.train_seconds:.2f} | {r.mae_deg[0]:.4f} / {r.mae_deg[1]:.4f} | {p.mae_deg[0]:.4f} / {p.mae_deg[1]:.4f} | {paper} |")
 
     print()

@@ -56,7 +56,7 @@ def _user_errors() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int) -> Iterator[tuple[Any, Any, Any]]:
+def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int, **sim_kw: Any) -> Iterator[tuple[Any, Any, Any]]:
     """``(servos, mocap_client, sim_handle_or_None)`` for hardware or the in-process simulators."""
     if sim and (port or mocap):
         _fail("give either --sim or --port and --mocap, not both")
@@ -70,7 +70,7 @@ def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int)
         if sim:
             from spm_mechanism import sim as simmod
 
-            handle = stack.enter_context(simmod.start(seed=sim_seed))
+            handle = stack.enter_context(simmod.start(seed=sim_seed, **sim_kw))
             port, mocap = handle.port, handle.mocap_address
         servos = stack.enter_context(ServoPair(port))
         client = stack.enter_context(NatNetClient(mocap))
@@ -251,21 +251,46 @@ def track_cmd(
     lookahead: float = typer.Option(0.0, "--lookahead", min=0.0, max=200.0, help="Command the trajectory this many ms ahead to make up for servo and mocap lag (paper: 0)."),
     sim_seed: int = typer.Option(0, "--sim-seed", help="Which simulated mechanism (use the one the model came from)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Folder for track.csv, track.json and the plots."),
+    closed_loop: bool = typer.Option(False, "--closed-loop", help="Mocap feedback: the model's feedforward plus an adaptive term learning its error (see spm_mechanism.closed_loop)."),
+    tau: float = typer.Option(0.15, "--tau", min=0.001, help="--closed-loop: time constant of the adaptive term, s."),
+    kp: float = typer.Option(0.0, "--kp", min=0.0, max=2.0, help="--closed-loop: gain of the proportional SO(3) term (0: off)."),
+    max_velocity: float = typer.Option(240.0, "--max-velocity", min=1.0, help="--closed-loop: velocity cap on the command, deg/s."),
+    max_gap: float = typer.Option(250.0, "--max-gap", min=1.0, help="--closed-loop: longest mocap gap before motion stops, ms."),
+    payload: float = typer.Option(0.0, "--payload", min=0.0, max=2.0, help="With --sim: payload on the plate, kg."),
+    payload_offset: str = typer.Option("0,0,20", "--payload-offset", help="With --sim: payload centre of mass X,Y,Z, mm, plate frame."),
 ) -> None:
-    """Track a desired plate orientation open-loop through a model; print accuracy and loop timing."""
+    """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing."""
     from spm_mechanism import control, identify
 
+    try:
+        offset = tuple(float(v) for v in payload_offset.split(","))
+        if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
+            raise ValueError
+    except ValueError:
+        _fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm")
+    if (payload > 0.0) and not sim:
+        _fail("--payload needs --sim (on the rig, put a real one on the plate)")
     with _user_errors():
         model = identify.load_model(model_path)
         traj = control.load_trajectory(trajectory, duration, amplitude)
-        with _device(sim, port, mocap, sim_seed) as (servos, client, _handle):
+        with _device(sim, port, mocap, sim_seed, payload=payload, payload_offset=offset) as (servos, client, _handle):
             limits = _servo_limits(servos)
             with _progress() as bar:
                 task = bar.add_task(f"tracking {traj.name}", total=traj.duration)
-                res = control.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
-                                    lookahead=lookahead / 1e3, on_progress=lambda tc: bar.update(task, completed=tc))  # fmt: skip
+                progress = lambda tc: bar.update(task, completed=tc)  # noqa: E731
+                if closed_loop:
+                    from spm_mechanism import closed_loop as cl
+
+                    fb = cl.Feedback(tau=tau, kp=kp, max_velocity=math.radians(max_velocity), max_gap=max_gap / 1e3)
+                    res = cl.track_closed(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
+                                          lookahead=lookahead / 1e3, feedback=fb, on_progress=progress)  # fmt: skip
+                else:
+                    res = control.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
+                                        lookahead=lookahead / 1e3, on_progress=progress)  # fmt: skip
         stats = res.stats()
         stats["lag_estimate_ms"] = control.estimate_lag(res) * 1e3
+        if "closed_loop" in res.io:
+            stats["closed_loop"] = res.io["closed_loop"]
         if out is not None:
             from spm_mechanism import report
 

@@ -7,6 +7,7 @@ simulators load inside the commands so ``spm --help`` stays fast.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import sys
@@ -67,6 +68,9 @@ def up_cmd(
     mocap_drop: float = typer.Option(0.002, "--mocap-drop", min=0.0, max=1.0, help="Probability of a lost mocap datagram."),
     mocap_loss: float = typer.Option(0.001, "--mocap-loss", min=0.0, max=1.0, help="Per body and frame, probability that tracking is lost for 2-20 frames."),
     duration: Optional[float] = typer.Option(None, "--duration", min=0.0, help="Stop after this many seconds (default: until Ctrl-C)."),
+    payload: float = typer.Option(0.0, "--payload", min=0.0, max=2.0, help="Payload on the plate, kg (sags it through the servos' and links' compliance)."),
+    payload_offset: str = typer.Option("0,0,20", "--payload-offset", help="Payload centre of mass X,Y,Z in mm, plate frame."),
+    disturbance: Optional[str] = typer.Option(None, "--disturbance", help="Torque on the plate: step:START_S,TX,TY,TZ or slow:PERIOD_S,TX,TY,TZ (N mm, chassis frame)."),
 ) -> None:
     """Start the virtual servo bus and the mocap simulator; print the port and NatNet address.
 
@@ -81,11 +85,24 @@ def up_cmd(
         _fail(str(exc))
     from spm_mechanism.plant import Plant, PlantErrors
     from spm_mechanism.sim.harness import plant_imperfections
+    from spm_mechanism.sim.payload import Disturbance
+
+    try:
+        offset = tuple(float(v) for v in payload_offset.split(","))
+        if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
+            raise ValueError
+    except ValueError:
+        _fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm")
+    try:
+        dist = None if disturbance is None else Disturbance.parse(disturbance)
+    except ValueError as exc:
+        _fail(f"--disturbance: {exc}")
 
     plant = Plant(PlantErrors.typical(seed=seed), seed=seed)
     imperfections = plant_imperfections(plant, drop=mocap_drop, loss_rate=mocap_loss)
     try:
-        handle = sim.start(plant=plant, seed=seed, faults=faults, mocap_rate=mocap_rate, mocap_port=mocap_port, imperfections=imperfections)
+        handle = sim.start(plant=plant, seed=seed, faults=faults, mocap_rate=mocap_rate, mocap_port=mocap_port,
+                           imperfections=imperfections, payload=payload, payload_offset=offset, disturbance=dist)  # fmt: skip
     except OSError as exc:
         _fail(f"cannot start the simulators (mocap port {mocap_port}): {exc}")
 
@@ -97,7 +114,8 @@ def up_cmd(
     sys.setswitchinterval(0.0005)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        typer.echo(json.dumps({"port": handle.port, "mocap": handle.mocap_address, "mocap_rate_hz": mocap_rate, "seed": seed}))
+        typer.echo(json.dumps({"port": handle.port, "mocap": handle.mocap_address, "mocap_rate_hz": mocap_rate, "seed": seed,
+                               "payload_kg": payload, "payload_offset_mm": list(offset), "disturbance": disturbance}))
         sys.stdout.flush()
         typer.echo(f"servo bus: {handle.port}   mocap (NatNet): {handle.mocap_address}", err=True)
         typer.echo(f"try: spm servo scan --port {handle.port}", err=True)

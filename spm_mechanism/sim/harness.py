@@ -155,18 +155,31 @@ def start(
     ids: tuple[int, int] = (1, 2),
     mocap_port: int = 0,
     imperfections: MocapImperfections | None = None,
+    payload: float = 0.0,
+    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    disturbance: Any = None,
 ) -> SimHandle:
     """Start the simulated rig; stop it with ``.stop()`` or use it as a context manager.
 
     ``plant`` defaults to ``Plant(PlantErrors.typical(seed=seed), seed=seed)``;
     the mocap orientation noise defaults to the plant's ``errors.mocap_noise``
     split between the two bodies (so their relative rotation has that spread).
+    ``payload`` (kg) at ``payload_offset`` (mm, plate frame) and ``disturbance`` (a
+    :class:`~spm_mechanism.sim.payload.Disturbance`) load the plate
+    (:class:`~spm_mechanism.sim.payload.LoadedPlant`); ``handle.plant`` is then the loaded one.
     """
     if plant is None:
         plant = _default_plant(seed)
     if imperfections is None:
         imperfections = plant_imperfections(plant)
     truth = rig_geometry(plant, seed)
+    if payload > 0.0 or disturbance is not None:
+        from spm_mechanism.sim.payload import LoadedPlant
+
+        # gravity in the chassis frame: the rig's world is Y up
+        g = quat_to_matrix(truth["q_world_chassis"]).T @ np.array([0.0, -9.81, 0.0])
+        plant = LoadedPlant(plant, payload, payload_offset, g, disturbance=disturbance)
+        truth["payload_kg"], truth["payload_offset_mm"] = float(payload), np.asarray(payload_offset, dtype=float)
     bus = VirtualServoBus(ids=ids, faults=faults)
 
     last: dict[str, Any] = {}
@@ -174,7 +187,7 @@ def start(
     def source() -> list[BodyPose]:
         angles = tuple(float(a) for a in bus.angles()[:2])
         # The plant's loop closure is costly; a standing mechanism need not be re-solved.
-        if last.get("angles") != angles:
+        if last.get("angles") != angles or disturbance is not None:
             last["angles"], last["poses"] = angles, rigid_body_poses(plant, truth, *angles)
         return last["poses"]
 

@@ -1,0 +1,156 @@
+"""Closed-loop tracking: on a simulated clock with a plant the model does not know, and on the simulators."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from spm_mechanism import calibrate, closed_loop, control, identify, kinematics
+from spm_mechanism.rotations import quat_from_matrix
+from spm_mechanism.sim.payload import Disturbance, LoadedPlant
+
+BIAS = np.array([0.012, -0.009])  # rad: what the model does not know (a payload's sag, say)
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+    def sleep(self, dt: float) -> None:
+        self.t += max(dt, 0.0)
+
+
+@dataclass
+class RB:
+    quaternion: np.ndarray
+    valid: bool = True
+
+
+@dataclass
+class Frame:
+    frame_number: int
+    timestamp: float
+    rigid_bodies: dict
+    received: float
+
+
+@dataclass
+class Rig:
+    """First-order servos (20 ms) behind a fixed bias, mocap at 300 Hz, on one fake clock."""
+
+    clock: Clock
+    lose: tuple[float, float] = (-1.0, -1.0)  # untracked plate between these times
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    goal: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    t_last: float = 0.0
+    writes: int = 0
+
+    def _advance(self) -> None:
+        dt = self.clock.t - self.t_last
+        self.t_last = self.clock.t
+        self.pos = self.goal + (self.pos - self.goal) * math.exp(-dt / 0.02)
+
+    # servos
+    def configure(self, **_kw: object) -> None: ...
+    def enable(self) -> None: ...
+
+    def write_positions(self, t1: float, t2: float) -> None:
+        self._advance()
+        self.goal = np.array([t1, t2])
+        self.writes += 1
+
+    def read_state(self) -> tuple[np.ndarray, np.ndarray]:
+        self._advance()
+        return self.pos.copy(), np.zeros(2)
+
+    # mocap
+    def latest(self) -> Frame:
+        self._advance()
+        k = int(self.clock.t * 300.0)
+        tk = k / 300.0
+        P = kinematics.forward(*(self.pos + BIAS))
+        lost = self.lose[0] <= tk < self.lose[1]
+        bodies = {1: RB(np.array([1.0, 0, 0, 0])), 2: RB(quat_from_matrix(P), not lost)}
+        return Frame(k + 1, tk, bodies, tk + 0.001)
+
+    def wait_frame(self, timeout: float) -> Frame:
+        return self.latest()
+
+
+def _ideal_model() -> identify.CalibratedModel:
+    g = np.radians(np.linspace(-60, 60, 5))
+    return identify.CalibratedModel(identify.Frames.identity(), np.zeros(calibrate.N_ERRORS), calibrate.error_names(),
+                                    g, g, np.zeros((5, 5, 2)))  # fmt: skip
+
+
+def _run(closed: bool, traj: control.Trajectory, **kw: object) -> tuple[control.TrackResult, Rig]:
+    clock = Clock()
+    rig = Rig(clock, **kw)
+    # the lookahead makes up for the servos' lag, so what is left is the model's error
+    args = dict(rate=500.0, settle=0.2, clock=clock, sleep=clock.sleep, lookahead=0.02)
+    if closed:
+        return closed_loop.track_closed(rig, rig, _ideal_model(), traj, **args), rig
+    return control.track(rig, rig, _ideal_model(), traj, **args), rig
+
+
+def test_closed_loop_removes_the_error_the_model_does_not_know() -> None:
+    traj = control.builtin_trajectory("normal-circle", duration=3.0, amplitude_deg=15.0)
+    open_, _ = _run(False, traj)
+    closed, _ = _run(True, traj)
+    o, c = open_.stats()["pointing_mae_deg"], closed.stats()["pointing_mae_deg"]
+    assert c < o / 3, (o, c)
+    learnt = np.radians(closed.io["closed_loop"]["adaptive_deg"])
+    assert np.allclose(learnt, -BIAS, atol=math.radians(0.1))
+
+
+def test_closed_loop_step_of_20_deg_does_not_overshoot() -> None:
+    t = np.arange(0.0, 2.5, 0.005)
+    pitch = np.where(t >= 0.5, math.radians(20.0), 0.0)
+    traj = control.Trajectory("step", t, control.from_euler(np.zeros_like(t), pitch, np.zeros_like(t)))
+    res, _ = _run(True, traj)
+    ok = ~np.isnan(res.actual[:, 0, 0])
+    n = res.actual[ok][:, :, 2]
+    reached = np.degrees(np.arctan2(n[:, 0], n[:, 2]))
+    assert reached.max() < 21.0 and abs(reached[-50:].mean() - 20.0) < 0.1
+    # the command respects the velocity cap
+    step = np.abs(np.diff(res.goal, axis=0)).max()
+    assert step <= closed_loop.Feedback().max_velocity / res.rate + 1e-12
+
+
+def test_lost_frames_hold_the_command_and_a_long_gap_stops_motion() -> None:
+    traj = control.builtin_trajectory("normal-circle", duration=2.0, amplitude_deg=15.0)
+    res, _ = _run(True, traj, lose=(1.0, 1.05))  # 15 frames untracked
+    cl = res.io["closed_loop"]
+    assert 14 <= cl["frames_lost"] <= 16 and cl["held_cycles"] >= 20
+    same = np.all(np.diff(res.goal, axis=0) == 0.0, axis=1)  # the last command, held
+    longest = max(len(r) for r in "".join("1" if v else "0" for v in same).split("0"))
+    assert 20 <= longest <= cl["held_cycles"]
+    with pytest.raises(control.ControlError, match="mocap lost for .* motion stopped"):
+        _run(True, traj, lose=(1.0, 1.5))
+
+
+def test_payload_sags_the_simulated_plate_and_a_step_disturbance_adds_to_it() -> None:
+    from spm_mechanism.plant import Plant, PlantErrors
+
+    base = Plant(PlantErrors.none())
+    t = [0.0]
+    g = np.array([0.0, 0.0, -9.81])
+    light = LoadedPlant(base, 0.02, (20.0, 0.0, 0.0), g, clock=lambda: t[0])
+    heavy = LoadedPlant(base, 0.05, (20.0, 0.0, 0.0), g, clock=lambda: t[0],
+                        disturbance=Disturbance.parse("step:1.0,0,5,0"))  # fmt: skip
+
+    def sag(p: LoadedPlant) -> float:
+        R = p.plate_rotation(0.2, 0.1).T @ base.plate_rotation(0.2, 0.1)
+        return math.degrees(math.acos(min(1.0, (np.trace(R) - 1) / 2)))
+
+    before = sag(heavy)
+    t[0] = 2.0
+    assert 0.0 < sag(light) < before < sag(heavy)
+    with pytest.raises(ValueError, match="disturbance"):
+        Disturbance.parse("ramp:1,2,3")
