@@ -10,6 +10,7 @@ import contextlib
 import json
 import math
 import os
+import platform
 import shutil
 import tempfile
 import time
@@ -252,8 +253,9 @@ def reproduce(
                 def cb(stage: str, k: int, n: int, upd: Callable[..., None] = upd, m: str = method, s: str = split) -> None:
                     upd(completed=k, description=f"identify {m} ({s}): {stage} {k if n else ''}")
 
+                fit_method = "paper-mlp" if method == "mlp" else method  # the report's mlp is the paper's
                 model, rep, test = identify.evaluate_split(
-                    data, method, split, seed=seed, progress=cb, mlp=cfgs["mlp"], calibrated=cfgs["calibrated"]
+                    data, fit_method, split, seed=seed, progress=cb, mlp=cfgs["mlp"], calibrated=cfgs["calibrated"]
                 )
                 upd(completed=1000 if method == "mlp" else 1, total=1000 if method == "mlp" else 1)
                 results[f"{method}_{split}"] = rep.to_json()
@@ -277,7 +279,9 @@ def reproduce(
         # 3. track: the paper's open loop with each model, then ours with the lag made up
         lag = 0.0
         first_cal = None  # the calibrated Euler-sweep run, from which the lookahead run takes its lag
-        for label, method in (("mlp", "mlp"), ("calibrated", "calibrated"), ("calibrated-lookahead", "calibrated")):
+        results["machine"] = machine_description()
+        for label, method in (("mlp", "mlp"), ("calibrated", "calibrated"), ("calibrated-lookahead", "calibrated"),
+                              ("calibrated-closed-loop", "calibrated")):  # fmt: skip
             if label == "calibrated-lookahead":
                 lag = control.estimate_lag(first_cal)
                 results["lookahead_ms"] = lag * 1e3
@@ -286,10 +290,17 @@ def reproduce(
                 upd = task(f"track {name} ({label})", traj.duration)
                 with simmod.start(seed=sim_seed) as handle, ServoPair(handle.port) as servos, NatNetClient(handle.mocap_address) as mc:
                     lim = servos.limits
-                    res = control.track(servos, mc, models[method], traj, rate=200.0, settle=1.0,
-                                        limits=[(lim.lower[i], lim.upper[i]) for i in range(2)],
-                                        lookahead=lag if label == "calibrated-lookahead" else 0.0,
-                                        on_progress=lambda tc: upd(completed=tc))  # fmt: skip
+                    limits = [(lim.lower[i], lim.upper[i]) for i in range(2)]
+                    if label == "calibrated-closed-loop":
+                        from spm_mechanism import closed_loop
+
+                        res = closed_loop.track_closed(servos, mc, models[method], traj, rate=200.0, settle=1.0,
+                                                       limits=limits, lookahead=lag,
+                                                       on_progress=lambda tc: upd(completed=tc))  # fmt: skip
+                    else:
+                        res = control.track(servos, mc, models[method], traj, rate=200.0, settle=1.0, limits=limits,
+                                            lookahead=lag if label == "calibrated-lookahead" else 0.0,
+                                            on_progress=lambda tc: upd(completed=tc))  # fmt: skip
                 if label == "calibrated" and name == "euler-sweep":
                     first_cal = res
                 results[f"track_{label}_{name}"] = res.stats()
@@ -305,6 +316,23 @@ def reproduce(
     return out / "report.md"
 
 
+def machine_description() -> str:
+    """The CPU model, its core count and the load at the time (for timings in reports)."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = f", load average {os.getloadavg()[0]:.1f}"
+    except OSError:
+        load = ""
+    return f"{model}, {os.cpu_count()} cores{load}"
+
+
 def _f(v: Any, digits: int = 2) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "n/a"
@@ -315,7 +343,7 @@ def _report_md(r: dict[str, Any], **cfg: Any) -> str:
     P = PAPER
     mr, mp = r["mlp_random"], r["mlp_paths"]
     cr, cp = r["calibrated_random"], r["calibrated_paths"]
-    labels = ("mlp", "calibrated", "calibrated-lookahead")
+    labels = ("mlp", "calibrated", "calibrated-lookahead", "calibrated-closed-loop")
     te = {m: r[f"track_{m}_euler-sweep"] for m in labels}
     tc = {m: r[f"track_{m}_normal-circle"] for m in labels}
 
@@ -330,14 +358,14 @@ def _report_md(r: dict[str, Any], **cfg: Any) -> str:
 
     same = "same model"
     rows = [
-        ("Data rows (paths)", f"{P['rows']:,} ({P['paths']})", f"{r['rows']:,} ({cfg['paths']})", "same data", "same data"),
-        ("theta1 MAE, random 80/20 split (deg)", "0.61", mae(mr, 0), mae(cr, 0), same),
-        ("theta2 MAE, random 80/20 split (deg)", "0.42", mae(mr, 1), mae(cr, 1), same),
-        ("theta1 MAE, held-out whole paths (deg)", "not reported", mae(mp, 0), mae(cp, 0), same),
-        ("theta2 MAE, held-out whole paths (deg)", "not reported", mae(mp, 1), mae(cp, 1), same),
-        ("Training time, random split (s)", "about 300", _f(mr["train_seconds"], 1), _f(cr["train_seconds"], 1), same),
-        ("One prediction (us)", "500", _f(r["mlp_predict_us"], 1), _f(r["calibrated_predict_us"], 1), same),
-        ("Command lookahead (ms)", "0", "0", "0", _f(r.get("lookahead_ms"), 0)),
+        ("Data rows (paths)", f"{P['rows']:,} ({P['paths']})", f"{r['rows']:,} ({cfg['paths']})", "same data", "same data", "same data"),
+        ("theta1 MAE, random 80/20 split (deg)", "0.61", mae(mr, 0), mae(cr, 0), same, same),
+        ("theta2 MAE, random 80/20 split (deg)", "0.42", mae(mr, 1), mae(cr, 1), same, same),
+        ("theta1 MAE, held-out whole paths (deg)", "not reported", mae(mp, 0), mae(cp, 0), same, same),
+        ("theta2 MAE, held-out whole paths (deg)", "not reported", mae(mp, 1), mae(cp, 1), same, same),
+        ("Training time, random split (s)", "about 300", _f(mr["train_seconds"], 1), _f(cr["train_seconds"], 1), same, same),
+        ("One prediction (us)", "500", _f(r["mlp_predict_us"], 1), _f(r["calibrated_predict_us"], 1), same, same),
+        ("Command lookahead (ms)", "0", "0", "0", _f(r.get("lookahead_ms"), 0), _f(r.get("lookahead_ms"), 0)),
         ("Control loop rate, Euler sweep (Hz)", "about 200", *timing("rate_hz")),
         ("Loop work p99 (ms)", "not reported", *timing("work_p99_ms", 2)),
         ("Overruns / cycles", "not reported", *[f"{te[m]['timing']['overruns']} / {te[m]['cycles']}" for m in labels]),
@@ -348,8 +376,9 @@ def _report_md(r: dict[str, Any], **cfg: Any) -> str:
         ("Pointing error MAE, normal circle (deg)", "not reported", *[_f(tc[m].get("pointing_mae_deg")) for m in labels]),
     ]  # fmt: skip
     table = [
-        "| Quantity | Paper (hardware, MLP) | Ours: mlp (paper's method) | Ours: calibrated | Ours: calibrated + lookahead |",
-        "|---|---|---|---|---|",
+        "| Quantity | Paper (hardware, MLP) | Ours: mlp (paper's method) | Ours: calibrated | Ours: calibrated + lookahead "
+        "| Ours: calibrated, closed loop (mocap feedback) |",
+        "|---|---|---|---|---|---|",
     ]
     table += ["| " + " | ".join(row) + " |" for row in rows]
     floor = [
@@ -395,8 +424,10 @@ def _report_md(r: dict[str, Any], **cfg: Any) -> str:
         "simulator's hidden mechanism (its marker frames and plant errors) in place of a model: no model can do "
         "better on this data, whose mocap noise and 0.088 deg servo ticks set it.  The simulated plant has none "
         "of the real device's flexure hysteresis, load-dependent compliance (the sim runs without load) or "
-        "mocap-servo clock skew, which is why the paper's MLP errors are several times ours.  Timing was measured on a shared "
-        "two-core machine with the simulators in the same process.",
+        "mocap-servo clock skew, which is why the paper's MLP errors are several times ours.  The closed-loop "
+        "column adds mocap feedback to the lookahead run (`spm track --closed-loop`: an adaptive term learns the "
+        "model's error from every mocap frame).  Timing was measured with the simulators in the same process on "
+        f"{r.get('machine', 'an unrecorded machine')}.",
         "",
         *table,
         "",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import math
 
 import numpy as np
@@ -228,4 +229,7 @@ def test_reproduce_writes_a_complete_report(tmp_path) -> None:
         assert f"]({name})" in text and (md.parent / name).stat().st_size > 0
     results = json.loads((md.parent / "results.json").read_text())
     assert results["rows"] == len(dataset.read(md.parent / "data.csv"))
+    # the closed-loop row, and the machine the timings came from (not a fixed phrase)
+    assert "closed loop (mocap feedback)" in text and results["track_calibrated-closed-loop_euler-sweep"]["cycles"] > 50
+    assert f"{os.cpu_count()} cores" in text and results["machine"] in text
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left
