@@ -272,6 +272,12 @@ class ServoPair:
         self.baudrate = baudrate
         self.limits = limits if limits is not None else ServoLimits.from_workspace()
         self.max_retries = max_retries
+        # A virtual bus on a pty (spm sim up) answers from a thread of a process that a
+        # loaded machine may not schedule for tens of ms: a missing reply there is CPU
+        # load, not a fault, so it gets a longer budget (about 0.7 s at the default
+        # timeout).  Real adapters (and explicit latency settings) keep max_retries.
+        virtual = self.port_name.startswith("/dev/pts/") and latency_timer_ms is None
+        self._attempts = max(max_retries, 20) + 1 if virtual else max_retries + 1
         self._latency = _latency(self.port_name, latency_timer_ms)
         self._margin = timeout_margin_ms
         self._port: Any = None
@@ -351,7 +357,7 @@ class ServoPair:
         """Run an SDK call returning ``(..., result, error)`` until it succeeds or the budget runs out."""
         sdk = _sdk()
         result = sdk.COMM_TX_FAIL
-        for attempt in range(self.max_retries + 1):
+        for attempt in range(self._attempts):
             if attempt:
                 self._n["retries"] += 1
             out = call()  # SDK calls return (result, error) or (value, result, error)
@@ -360,7 +366,7 @@ class ServoPair:
                 self._check_error(what, error)
                 return value
             self._count_failure(result)
-        raise ServoCommError(f"{what} on {self.port_name} failed after {self.max_retries + 1} attempts: {self._ph.getTxRxResult(result)}")
+        raise ServoCommError(f"{what} on {self.port_name} failed after {self._attempts} attempts: {self._ph.getTxRxResult(result)}")
 
     def _check_error(self, what: str, error: int, dxl_id: int | None = None) -> None:
         if error & P.ERR_ALERT and not self._stopping:
@@ -537,7 +543,7 @@ class ServoPair:
         sdk = _sdk()
         group = self._sync_read
         result = sdk.COMM_TX_FAIL
-        for attempt in range(self.max_retries + 1):
+        for attempt in range(self._attempts):
             if attempt:
                 self._n["retries"] += 1
             result = group.txRxPacket()
@@ -546,7 +552,7 @@ class ServoPair:
             self._count_failure(result)
         else:
             raise ServoCommError(
-                f"sync-read of present state on {self.port_name} failed after {self.max_retries + 1} attempts: "
+                f"sync-read of present state on {self.port_name} failed after {self._attempts} attempts: "
                 f"{self._ph.getTxRxResult(result)}"
             )
         self._n["reads"] += 1
