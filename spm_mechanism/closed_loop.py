@@ -21,8 +21,8 @@ pointing error ``J^+ log(P_d P_m^T)`` (``kp``, off by default) can be added wher
 servos lag.
 
 Servo limits clip the command; a velocity cap limits its change per cycle.  A lost
-mocap frame (a body untracked, or a frame number skipped) holds the last command and is
-counted; no valid frame for more than ``max_gap`` s stops the motion with a
+mocap frame (a body untracked, or a frame number skipped) is counted and holds the last
+correction (or, with ``hold_command``, the whole last command) until tracking is back; no valid frame for more than ``max_gap`` s stops the motion with a
 :class:`~spm_mechanism.control.ControlError` (the driver then turns the torque off).
 """
 
@@ -68,6 +68,10 @@ class Feedback:
         Velocity cap on the command, rad/s.
     max_gap : float
         Longest run without a valid mocap frame before motion stops, s.
+    hold_command : bool
+        While the plate is untracked, hold the whole last command (True), or only the
+        feedback's part of it and let the feedforward go on (False, the default: a
+        stalled command during a fast move costs more than a stale correction).
     latency : float
         Mocap latency (s) assumed for frames without a timestamp: the servo angles
         compared with a frame are those this long before its arrival.
@@ -79,6 +83,7 @@ class Feedback:
     max_velocity: float = math.radians(240.0)
     max_gap: float = 0.25
     latency: float = 0.002
+    hold_command: bool = False
 
     def __post_init__(self) -> None:
         for name in ("tau", "max_velocity", "max_gap"):
@@ -240,7 +245,7 @@ def track_closed(
         qd = desired(tc)
         if hold:
             held += 1
-        else:
+        if not (hold and fb.hold_command):
             g = ff(desired(tc + lookahead) if lookahead else qd, q0)
             want = [g[0] + b[0] + p_term[0], g[1] + b[1] + p_term[1]]
             if lims is not None:

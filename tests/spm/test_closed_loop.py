@@ -89,13 +89,14 @@ def _ideal_model() -> identify.CalibratedModel:
                                     g, g, np.zeros((5, 5, 2)))  # fmt: skip
 
 
-def _run(closed: bool, traj: control.Trajectory, **kw: object) -> tuple[control.TrackResult, Rig]:
+def _run(closed: bool, traj: control.Trajectory, fb: closed_loop.Feedback = closed_loop.Feedback(),
+         **kw: object) -> tuple[control.TrackResult, Rig]:  # fmt: skip
     clock = Clock()
     rig = Rig(clock, **kw)
     # the lookahead makes up for the servos' lag, so what is left is the model's error
     args = dict(rate=500.0, settle=0.2, clock=clock, sleep=clock.sleep, lookahead=0.02)
     if closed:
-        return closed_loop.track_closed(rig, rig, _ideal_model(), traj, **args), rig
+        return closed_loop.track_closed(rig, rig, _ideal_model(), traj, feedback=fb, **args), rig
     return control.track(rig, rig, _ideal_model(), traj, **args), rig
 
 
@@ -125,12 +126,17 @@ def test_closed_loop_step_of_20_deg_does_not_overshoot() -> None:
 
 def test_lost_frames_hold_the_command_and_a_long_gap_stops_motion() -> None:
     traj = control.builtin_trajectory("normal-circle", duration=2.0, amplitude_deg=15.0)
-    res, _ = _run(True, traj, lose=(1.0, 1.05))  # 15 frames untracked
+    res, _ = _run(True, traj, closed_loop.Feedback(hold_command=True), lose=(1.0, 1.05))  # 15 frames untracked
     cl = res.io["closed_loop"]
     assert 14 <= cl["frames_lost"] <= 16 and cl["held_cycles"] >= 20
     same = np.all(np.diff(res.goal, axis=0) == 0.0, axis=1)  # the last command, held
     longest = max(len(r) for r in "".join("1" if v else "0" for v in same).split("0"))
     assert 20 <= longest <= cl["held_cycles"]
+    # by default the feedforward goes on and only the correction is held
+    res, _ = _run(True, traj, lose=(1.0, 1.05))
+    same = np.all(np.diff(res.goal, axis=0) == 0.0, axis=1)
+    runs = max(len(r) for r in "".join("1" if v else "0" for v in same).split("0"))
+    assert res.io["closed_loop"]["held_cycles"] >= 20 and runs < 5
     with pytest.raises(control.ControlError, match="mocap lost for .* motion stopped"):
         _run(True, traj, lose=(1.0, 1.5))
 
