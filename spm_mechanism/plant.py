@@ -389,6 +389,11 @@ class Plant:
 
     def plate_rotation(self, theta1: ArrayLike, theta2: ArrayLike, load: ArrayLike | None = None) -> Array:
         """True plate orientation (..., 3, 3) for reported servo angles; no noise."""
+        if load is None and np.ndim(theta1) == 0 and np.ndim(theta2) == 0:
+            # one pose (the simulators, per frame): the plain-float path, same result
+            from spm_mechanism.plant_fast import plate_rotation_one
+
+            return np.array(plate_rotation_one(self.errors, float(theta1), float(theta2)))
         return plate_rotation_with(self.errors, theta1, theta2, load)
 
     def observe(self, theta1: ArrayLike, theta2: ArrayLike, load: ArrayLike | None = None) -> Array:

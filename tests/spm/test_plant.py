@@ -163,3 +163,13 @@ def test_any_seed_and_pose_gives_a_nearby_rotation(seed, t1, t2):
     R = pl.plate_rotation_with(e, t1, t2)
     assert np.allclose(R @ R.T, np.eye(3), atol=1e-12) and math.isclose(np.linalg.det(R), 1.0, abs_tol=1e-12)
     assert float(angle_between(R, k.forward(t1, t2))) < 6 * DEG
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.integers(0, 10_000), st.floats(-1.2, 1.2), st.floats(-1.2, 1.2))
+def test_one_pose_fast_path_equals_the_vectorised_plant(seed: int, t1: float, t2: float) -> None:
+    from spm_mechanism.plant import Plant, PlantErrors, plate_rotation_with
+
+    for errors in (PlantErrors.typical(seed), PlantErrors.none()):
+        one = Plant(errors).plate_rotation(t1, t2)
+        assert np.allclose(one, plate_rotation_with(errors, np.array([t1]), np.array([t2]))[0], rtol=0, atol=1e-12)
