@@ -122,7 +122,7 @@ def _mocap_address(mocap: str) -> None:
 
 
 @contextlib.contextmanager
-def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int) -> Iterator[tuple[Any, Any, Any]]:
+def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int, **sim_kw: Any) -> Iterator[tuple[Any, Any, Any]]:
     """``(servos, mocap_client, sim_handle_or_None)`` for hardware or the in-process simulators."""
     if sim and (port or mocap):
         _fail("give either --sim or --port and --mocap, not both")
@@ -138,7 +138,7 @@ def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int)
         if sim:
             from spm_mechanism import sim as simmod
 
-            handle = stack.enter_context(simmod.start(seed=sim_seed))
+            handle = stack.enter_context(simmod.start(seed=sim_seed, **sim_kw))
             port, mocap = handle.port, handle.mocap_address
         servos = stack.enter_context(ServoPair(port))
         client = stack.enter_context(NatNetClient(mocap))
@@ -223,33 +223,42 @@ def collect_cmd(
 def identify_cmd(
     data_path: Path = typer.Argument(..., metavar="DATA.csv", help="Data set from `spm collect`."),
     out: Path = typer.Option(..., "--out", help="Model file to write (.npz: numpy arrays + JSON)."),
-    method: str = typer.Option("mlp", "--method", help="mlp (the paper's) or calibrated (ours)."),
-    split: str = typer.Option("both", "--split", help="Report: random (paper's 80/20), paths (held-out whole paths), both, none."),
-    hidden: int = typer.Option(2700, "--hidden", min=1, max=_MAX_HIDDEN, help="mlp: hidden units (paper: 2700)."),
-    max_iter: int = typer.Option(1000, "--max-iter", min=1, max=100_000, help="mlp: maximum epochs (paper: 1000)."),
-    tol: float = typer.Option(1e-3, "--tol", min=0.0, max=1e6, help="mlp: loss tolerance (paper: 0.001)."),
+    method: str = typer.Option("mlp", "--method", help="mlp (small rotation-feature network, L-BFGS), paper-mlp (the paper's sklearn network) or calibrated (general error model)."),
+    split: str = typer.Option("paths", "--split", help="Report: paths (held-out whole paths; one fit), random (paper's 80/20), both, none (train on all rows)."),
+    validate: bool = typer.Option(False, "--validate", help="Both splits (two fits): the paper's random 80/20 and held-out paths."),
+    hidden: Optional[int] = typer.Option(None, "--hidden", min=1, max=_MAX_HIDDEN, help="Hidden units (paper-mlp: 2700, mlp: 32)."),
+    max_iter: Optional[int] = typer.Option(None, "--max-iter", min=1, max=100_000, help="paper-mlp: maximum epochs (1000); mlp: maximum L-BFGS iterations (2000)."),
+    tol: float = typer.Option(1e-3, "--tol", min=0.0, max=1e6, help="paper-mlp: loss tolerance (paper: 0.001)."),
     seed: int = typer.Option(0, "--seed", min=0, max=_MAX_SEED, help="Seed of the splits and of the network's initial weights."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of predicted against measured angles."),
 ) -> None:
     """Learn the inverse kinematics Q01 -> (theta1, theta2) and write a model file.
 
-    With --split random or both the saved model is the one trained on the random
-    80 % (the paper's protocol); with paths, on the training paths; with none, on all rows.
+    The saved model is the one trained on the first split's training side (random 80 %
+    with --validate or --split random/both, the training paths with --split paths);
+    with --split none, on all rows.  Prints held-out MAE, training time and, for
+    calibrated, the parameter estimates with their uncertainties.
     """
-    if method not in ("mlp", "calibrated"):
-        _fail(f"--method {method!r}: expected mlp or calibrated")
+    from spm_mechanism import identify
+
+    if method not in identify.METHODS:
+        _fail(f"--method {method!r}: expected one of {', '.join(identify.METHODS)}")
+    if validate:
+        split = "both"
     if split not in ("both", "random", "paths", "none"):
         _fail(f"--split {split!r}: expected both, random, paths or none")
     _out_file(out, "--out")
     _out_file(plot, "--plot")
     _not_an_input(out, "--out", ("the data set DATA.csv", data_path))
     _not_an_input(plot, "--plot", ("the data set DATA.csv", data_path), ("the model file --out", out))
-    from spm_mechanism import dataset, identify
+    from spm_mechanism import dataset
+    from spm_mechanism.mlp import NetConfig
 
     with _user_errors():
         data = dataset.read(data_path)
-        kwargs = {"mlp": identify.MLPConfig(hidden=hidden, tol=tol, max_iter=max_iter, seed=seed),
-                  "calibrated": identify.CalibratedConfig(seed=seed)}  # fmt: skip
+        paper = identify.MLPConfig(hidden=hidden or 2700, tol=tol, max_iter=max_iter or 1000, seed=seed)
+        net = NetConfig(hidden=hidden or NetConfig.hidden, max_iter=max_iter or NetConfig.max_iter, seed=seed)
+        kwargs = {"mlp": paper, "net": net, "calibrated": identify.CalibratedConfig(seed=seed)}
         splits = {"both": ["random", "paths"], "random": ["random"], "paths": ["paths"], "none": []}[split]
         reports, saved, test_masks = [], None, {}
         with _progress(eta=False) as bar:
@@ -257,8 +266,8 @@ def identify_cmd(
                 task = bar.add_task(f"{method} ({s})", total=None)
 
                 def cb(stage: str, k: int, n: int, task: Any = task, s: str = s) -> None:
-                    if method == "mlp":  # no fraction or ETA: training stops when the loss settles, not at n
-                        bar.update(task, description=f"{method} ({s}): epoch {k} (stops when the loss settles, at most {n})")
+                    if method in ("mlp", "paper-mlp"):  # no fraction or ETA: training stops when the loss settles
+                        bar.update(task, description=f"{method} ({s}): {stage} {k} (stops when the loss settles, at most {n})")
                     else:
                         bar.update(task, description=f"{method} ({s}): {stage}")
 
@@ -279,11 +288,17 @@ def identify_cmd(
             mask = test_masks.get("random", test_masks.get("paths"))
             sub = data.subset(mask) if mask is not None else data
             report.plot_prediction(saved, sub, plot, title=f"{method}: test data")
-    summary = {
+    summary: dict[str, Any] = {
         "out": str(out), "method": method, "rows": len(data),
         "train_seconds": saved.info.get("train_seconds"),
         "splits": [r.to_json() for r in reports],
     }  # fmt: skip
+    held = [r for r in reports if r.split == "paths"]
+    if held:
+        summary["heldout_paths_mae_deg"] = {"theta1": held[0].mae_deg[0], "theta2": held[0].mae_deg[1]}
+    if method == "calibrated":
+        summary["parameters"] = [p for p in saved.info.get("parameters", []) if p.get("value") is not None]
+        summary["identifiability"] = {k: saved.info.get(k) for k in ("identified", "unknowns", "weak_directions")}
     typer.echo(json.dumps(summary, indent=2))
 
 
@@ -325,22 +340,47 @@ def track_cmd(
     lookahead: float = typer.Option(0.0, "--lookahead", min=0.0, max=200.0, help="Command the trajectory this many ms ahead to make up for servo and mocap lag (paper: 0)."),
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism (use the one the model came from)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Folder for track.csv, track.json and the plots."),
+    closed_loop: bool = typer.Option(False, "--closed-loop", help="Mocap feedback: the model's feedforward plus an adaptive term learning its error (see spm_mechanism.closed_loop)."),
+    tau: float = typer.Option(0.15, "--tau", min=0.001, max=60.0, help="--closed-loop: time constant of the adaptive term, s."),
+    kp: float = typer.Option(0.0, "--kp", min=0.0, max=2.0, help="--closed-loop: gain of the proportional SO(3) term (0: off)."),
+    max_velocity: float = typer.Option(240.0, "--max-velocity", min=1.0, max=10_000.0, help="--closed-loop: velocity cap on the command, deg/s."),
+    max_gap: float = typer.Option(250.0, "--max-gap", min=1.0, max=60_000.0, help="--closed-loop: longest mocap gap before motion stops, ms."),
+    payload: float = typer.Option(0.0, "--payload", min=0.0, max=2.0, help="With --sim: payload on the plate, kg."),
+    payload_offset: str = typer.Option("0,0,20", "--payload-offset", help="With --sim: payload centre of mass X,Y,Z, mm, plate frame."),
 ) -> None:
-    """Track a desired plate orientation open-loop through a model; print accuracy and loop timing."""
+    """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing."""
     _out_folder(out, "--out")
     from spm_mechanism import control, identify
 
+    try:
+        offset = tuple(float(v) for v in payload_offset.split(","))
+        if len(offset) != 3 or not all(math.isfinite(v) and abs(v) <= 1000.0 for v in offset):
+            raise ValueError
+    except ValueError:
+        _fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm, each within +-1000")
+    if (payload > 0.0) and not sim:
+        _fail("--payload needs --sim (on the rig, put a real one on the plate)")
     with _user_errors():
         model = identify.load_model(model_path)
         traj = control.load_trajectory(trajectory, duration, amplitude)
-        with _device(sim, port, mocap, sim_seed) as (servos, client, _handle):
+        with _device(sim, port, mocap, sim_seed, payload=payload, payload_offset=offset) as (servos, client, _handle):
             limits = _servo_limits(servos)
             with _progress() as bar:
                 task = bar.add_task(f"tracking {traj.name}", total=traj.duration)
-                res = control.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
-                                    lookahead=lookahead / 1e3, on_progress=lambda tc: bar.update(task, completed=tc))  # fmt: skip
+                progress = lambda tc: bar.update(task, completed=tc)  # noqa: E731
+                if closed_loop:
+                    from spm_mechanism import closed_loop as cl
+
+                    fb = cl.Feedback(tau=tau, kp=kp, max_velocity=math.radians(max_velocity), max_gap=max_gap / 1e3)
+                    res = cl.track_closed(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
+                                          lookahead=lookahead / 1e3, feedback=fb, on_progress=progress)  # fmt: skip
+                else:
+                    res = control.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
+                                        lookahead=lookahead / 1e3, on_progress=progress)  # fmt: skip
         stats = res.stats()
         stats["lag_estimate_ms"] = control.estimate_lag(res) * 1e3
+        if "closed_loop" in res.io:
+            stats["closed_loop"] = res.io["closed_loop"]
         if out is not None:
             from spm_mechanism import report
 
