@@ -1,0 +1,106 @@
+"""``spm study tolerance`` and ``spm study design``: many fabricated mechanisms on dask.distributed.
+
+Only typer and the standard library at top level; numpy, dask and pyarrow load inside
+the commands so ``spm --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any, Optional
+
+import typer
+
+study_app = typer.Typer(
+    name="study",
+    help="Tolerance and design studies: thousands of fabricated-then-calibrated mechanisms, on Dask.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+_SCHED_HELP = "Address of a running dask scheduler (tcp://HOST:PORT); default: a LocalCluster on this machine."
+_WORKERS_HELP = "Worker processes of the LocalCluster (default: one per core); not with --scheduler."
+
+
+def _fail(msg: str, code: int = 2) -> typer.Exit:
+    typer.echo(f"error: {msg}", err=True)
+    return typer.Exit(code)
+
+
+def _progress() -> Any:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    return Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.percentage:>3.0f}%"),
+        TimeElapsedColumn(), TimeRemainingColumn(), transient=True, console=Console(file=sys.stderr),
+    )  # fmt: skip
+
+
+def _engine_options(scheduler: Optional[str], workers: Optional[int]) -> None:
+    if scheduler and workers:
+        raise _fail("give either --scheduler or --workers, not both")
+    if scheduler and not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")):
+        raise _fail(f"--scheduler {scheduler!r} needs a protocol, e.g. tcp://HOST:8786")
+
+
+def _run(out: Path, samples: int, **kw: Any) -> None:
+    from spm_mechanism import study_engine
+
+    with _progress() as bar:
+        tid = bar.add_task("samples", total=samples)
+
+        def start(done: int, total: int) -> None:
+            bar.update(tid, completed=done, total=total)
+
+        try:
+            outcome = study_engine.run_study(out=out, samples=samples, on_start=start,
+                                             on_progress=lambda k: bar.update(tid, completed=k), **kw)  # fmt: skip
+        except KeyboardInterrupt:
+            bar.stop()
+            rows = study_engine.rows_on_disk(out, kw.get("csv", False))
+            typer.echo(f"interrupted: {len(rows)} of {samples} samples are in {study_engine.samples_path(out, kw.get('csv', False))}; "
+                       "--resume continues", err=True)  # fmt: skip
+            raise typer.Exit(130) from None
+        except (study_engine.EngineError, ValueError) as exc:
+            raise _fail(" ".join(str(exc).split())) from None
+    rows = outcome.rows
+    path = study_engine.samples_path(out, kw.get("csv", False))
+    import numpy as np
+
+    ideal = np.median([r["ideal_mae_deg"] for r in rows]) if rows else float("nan")
+    cal = np.median([r["calibrated_mae_deg"] for r in rows]) if rows else float("nan")
+    typer.echo(f"{len(rows)} samples in {path}; median pointing error: ideal {ideal:.3f} deg, calibrated {cal:.3f} deg; "
+               f"report: {out / 'report.md'}")  # fmt: skip
+
+
+@study_app.command("tolerance")
+def tolerance(
+    samples: int = typer.Option(..., "--samples", min=1, help="Number of fabricated mechanisms to evaluate."),
+    out: Path = typer.Option(..., "--out", help="Output folder (samples.parquet, summary.json, report.md)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed: a row depends only on (seed, sample index)."),
+    errors: Optional[Path] = typer.Option(None, "--errors", help="TOML file of error distributions and data-set settings."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help=_SCHED_HELP),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help=_WORKERS_HELP),
+    csv: bool = typer.Option(False, "--csv", help="Write samples.csv instead of samples.parquet."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the study in OUT from its written rows."),
+    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, help="Target run time of one task (a batch of samples)."),
+) -> None:
+    """Draw fabrication errors, build each plant, record, calibrate and measure pointing error over the workspace."""
+    _engine_options(scheduler, workers)
+    from spm_mechanism import study
+
+    try:
+        config = study.load_config(errors) if errors is not None else study.StudyConfig.default()
+    except study.StudyError as exc:
+        raise _fail(str(exc)) from None
+    _run(out, samples, kind="tolerance", task=study.evaluate_batch, task_args=(config, seed), columns=study.columns(),
+         seed=seed, settings=config.to_json(), title="Tolerance study of the laminated SPM", csv=csv, resume=resume,
+         scheduler=scheduler, workers=workers, batch_seconds=batch_seconds)  # fmt: skip
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``spm study`` to the ``spm`` command."""
+    app.add_typer(study_app, name="study")

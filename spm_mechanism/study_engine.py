@@ -1,0 +1,342 @@
+"""Runs a study's samples on dask.distributed and keeps its rows on disk as they arrive.
+
+The engine knows nothing of what a sample is: it hands out batches of sample indices to
+a task function (:func:`spm_mechanism.study.evaluate_batch` for a tolerance study) and
+writes each batch's rows as they come back.  With no scheduler address it starts a
+``dask.distributed.LocalCluster`` of one single-threaded worker process per core; with
+one it joins a running cluster (``dask scheduler`` and ``dask worker`` processes, a
+dask-jobqueue or Kubernetes cluster).  A worker that dies has its tasks re-run by the
+scheduler; the rows do not depend on where or in which batch a sample ran.
+
+Output folder
+-------------
+``study.json``
+    What the study is (kind, seed, samples, settings); written first, checked by ``--resume``.
+``parts/rows-FIRST-LAST.parquet``
+    One file per finished batch, written atomically while the study runs.
+``samples.parquet`` (or ``samples.csv``)
+    Every row so far, sorted by sample: written at the end, and on Ctrl-C, from the parts
+    (which are then removed).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+STUDY_FORMAT = "spm-study"
+STUDY_VERSION = 1
+PARTS = "parts"
+
+
+class EngineError(RuntimeError):
+    """The cluster cannot be reached or a task failed (one line)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """What :func:`run` did."""
+
+    rows: list[dict[str, Any]]
+    complete: bool
+    engine: dict[str, Any]
+
+
+# --------------------------------------------------------------------------- rows on disk
+
+
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> Any:
+    import pyarrow as pa
+
+    arrays = []
+    for c in columns:
+        vals = [r[c] for r in rows]
+        arrays.append(pa.array(vals, type=pa.int64() if c == "sample" else pa.float64()))
+    return pa.Table.from_arrays(arrays, names=list(columns))
+
+
+def write_rows(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> None:
+    """Write ``rows`` (sorted by sample) as Parquet, or CSV when ``path`` ends in ``.csv``; atomically."""
+    rows = sorted(rows, key=lambda r: r["sample"])
+    if path.suffix == ".csv":
+        lines = [",".join(columns)]
+        lines += [",".join(str(int(r[c])) if c == "sample" else repr(float(r[c])) for c in columns) for r in rows]
+        _atomic(path, lambda p: p.write_text("\n".join(lines) + "\n", encoding="utf-8"))
+        return
+    import pyarrow.parquet as pq
+
+    table = _table(rows, columns)
+    _atomic(path, lambda p: pq.write_table(table, p, compression="zstd"))
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """Rows of a file written by :func:`write_rows`."""
+    if path.suffix == ".csv":
+        import csv
+
+        with path.open(newline="", encoding="utf-8") as fh:
+            return [{k: int(v) if k == "sample" else float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path).to_pylist()
+
+
+def samples_path(out: Path, csv: bool) -> Path:
+    """``OUT/samples.parquet`` or ``OUT/samples.csv``."""
+    return out / ("samples.csv" if csv else "samples.parquet")
+
+
+def rows_on_disk(out: Path, csv: bool) -> dict[int, dict[str, Any]]:
+    """Every row a (possibly interrupted) study in ``out`` has written, by sample."""
+    found: dict[int, dict[str, Any]] = {}
+    main = samples_path(out, csv)
+    if main.exists():
+        for r in read_rows(main):
+            found[int(r["sample"])] = r
+    parts = out / PARTS
+    if parts.is_dir():
+        for p in sorted(parts.glob("rows-*.parquet")):
+            for r in read_rows(p):
+                found[int(r["sample"])] = r
+    return found
+
+
+def consolidate(out: Path, rows: dict[int, dict[str, Any]], columns: Sequence[str], csv: bool) -> Path:
+    """Write every row into the samples file, then remove the part files this engine wrote."""
+    path = samples_path(out, csv)
+    write_rows(path, list(rows.values()), columns)
+    parts = out / PARTS
+    if parts.is_dir():
+        for p in parts.glob("rows-*.parquet"):
+            p.unlink()
+        try:
+            parts.rmdir()
+        except OSError:  # something else lives there: leave it
+            pass
+    return path
+
+
+def study_header(kind: str, seed: int, samples: int, settings: dict[str, Any], csv: bool) -> dict[str, Any]:
+    """The ``study.json`` record."""
+    return {"format": STUDY_FORMAT, "version": STUDY_VERSION, "kind": kind, "seed": seed, "samples": samples,
+            "rows_file": samples_path(Path("."), csv).name, "settings": settings}  # fmt: skip
+
+
+def prepare(out: Path, header: dict[str, Any], resume: bool) -> dict[int, dict[str, Any]]:
+    """Check or create the output folder; the rows already there when resuming.
+
+    Raises :class:`ValueError` (one line) for a folder that is not this study's.
+    """
+    meta = out / "study.json"
+    if resume:
+        if not meta.is_file():
+            raise ValueError(f"--resume: {out} holds no study (no study.json)")
+        try:
+            old = json.loads(meta.read_text(encoding="utf-8"))
+        except ValueError as exc:
+            raise ValueError(f"--resume: {meta} is not valid JSON ({exc})") from None
+        for key in ("format", "version", "kind", "seed", "rows_file", "settings"):
+            if old.get(key) != header.get(key):
+                raise ValueError(f"--resume: {meta} has {key} = {json.dumps(old.get(key))[:80]}, this run {json.dumps(header.get(key))[:80]}")
+        if header["samples"] < old.get("samples", 0):
+            header = {**header, "samples": old["samples"]}
+        done = rows_on_disk(out, header["rows_file"].endswith(".csv"))
+    else:
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise ValueError(f"{out} exists and is not empty: give another --out, or --resume to continue the study there")
+        done = {}
+    out.mkdir(parents=True, exist_ok=True)
+    _atomic(meta, lambda p: p.write_text(json.dumps(header, indent=2, sort_keys=True) + "\n", encoding="utf-8"))
+    return done
+
+
+# --------------------------------------------------------------------------- the cluster
+
+
+def _client(scheduler: str | None, workers: int | None, stack: Any) -> tuple[Any, str]:
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = stack.enter_context(Client(scheduler, timeout="20s"))
+        except (OSError, TimeoutError) as exc:
+            raise EngineError(f"cannot reach the dask scheduler at {scheduler} ({' '.join(str(exc).split())[:160]})") from None
+        return client, scheduler
+    n = workers or os.cpu_count() or 1
+    cluster = stack.enter_context(LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+    ))  # fmt: skip
+    client = stack.enter_context(Client(cluster))
+    return client, f"LocalCluster({n} workers)"
+
+
+def run(
+    task: Callable[..., dict[str, Any]],
+    task_args: tuple[Any, ...],
+    todo: Sequence[int],
+    *,
+    on_rows: Callable[[list[dict[str, Any]]], None],
+    scheduler: str | None = None,
+    workers: int | None = None,
+    batch_seconds: float = 3.0,
+    max_batch: int = 64,
+    on_progress: Callable[[int], None] | None = None,
+    record: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Run ``task(*task_args, samples)`` over ``todo`` in batches; ``on_rows`` gets each batch's rows.
+
+    The first batches hold one sample each; later ones are sized from the measured
+    time per sample to about ``batch_seconds``.  At most two batches per worker thread
+    are in flight, so rows stream back and a cancelled study leaves little undone.
+    Returns the engine record for ``summary.json`` (timings, hosts), kept up to date in
+    ``record`` when one is given (so an interrupted run still has it).  On
+    ``KeyboardInterrupt`` the outstanding futures are cancelled and the interrupt
+    re-raised after the rows received so far went to ``on_rows``.
+    """
+    import contextlib
+    import statistics
+
+    from dask.distributed import as_completed
+
+    queue = list(todo)
+    t0 = time.perf_counter()
+    record = {} if record is None else record
+    record |= {"batches": 0, "samples": 0, "task_seconds": 0.0, "steps": {}, "hosts": {}}
+    per_sample: list[float] = []
+    with contextlib.ExitStack() as stack:
+        client, where = _client(scheduler, workers, stack)
+        try:
+            client.wait_for_workers(1, timeout=60)
+        except (TimeoutError, OSError) as exc:
+            raise EngineError(f"no dask worker joined {where} within 60 s ({exc})") from None
+        threads = max(1, sum(client.nthreads().values()))
+        record.update(scheduler=where, worker_threads_at_start=threads)
+
+        def next_batch() -> list[int]:
+            if not per_sample:
+                size = 1
+            else:
+                est = statistics.median(per_sample[-50:])
+                size = max(1, min(max_batch, round(batch_seconds / max(est, 1e-6))))
+                size = min(size, max(1, math.ceil(len(queue) / (2 * threads))))  # a balanced tail
+            batch, queue[:] = queue[:size], queue[size:]
+            return batch
+
+        def submit() -> Any:
+            batch = next_batch()
+            key = f"spm-study-{batch[0]}-{batch[-1]}-{os.getpid()}"
+            return client.submit(task, *task_args, tuple(batch), key=key, pure=False)
+
+        live = [submit() for _ in range(min(2 * threads, len(queue))) if queue]
+        done_samples = 0
+        ac = as_completed(live, with_results=False)
+        try:
+            for fut in ac:
+                try:
+                    res = fut.result()
+                except Exception as exc:
+                    raise EngineError(f"study task {fut.key} failed: {exc.__class__.__name__}: {' '.join(str(exc).split())[:200]}") from None
+                finally:
+                    live.remove(fut)
+                rows = res["rows"]
+                on_rows(rows)
+                done_samples += len(rows)
+                per_sample.append(res["seconds"] / max(1, len(rows)))
+                record["batches"] += 1
+                record["samples"] += len(rows)
+                record["task_seconds"] += res["seconds"]
+                for k, v in res["steps"].items():
+                    record["steps"][k] = record["steps"].get(k, 0.0) + v
+                host = f"{res['host']}:{res['pid']}"
+                record["hosts"][host] = record["hosts"].get(host, 0) + len(rows)
+                if on_progress is not None:
+                    on_progress(done_samples)
+                if queue:
+                    f = submit()
+                    live.append(f)
+                    ac.add(f)
+        except BaseException:
+            if live:
+                client.cancel(live, force=True)
+            raise
+        finally:
+            record["wall_seconds"] = time.perf_counter() - t0
+    return record
+
+
+# --------------------------------------------------------------------------- a whole study
+
+
+def run_study(
+    *,
+    kind: str,
+    task: Callable[..., dict[str, Any]],
+    task_args: tuple[Any, ...],
+    columns: Sequence[str],
+    samples: int,
+    seed: int,
+    settings: dict[str, Any],
+    out: Path,
+    title: str,
+    csv: bool = False,
+    resume: bool = False,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    batch_seconds: float = 3.0,
+    on_start: Callable[[int, int], None] | None = None,
+    on_progress: Callable[[int], None] | None = None,
+) -> Outcome:
+    """Prepare ``out``, run the samples not yet there, write rows, ``summary.json`` and ``report.md``.
+
+    The rows, summary and report are written however the run ends (done, Ctrl-C, a
+    failed task); a ``KeyboardInterrupt`` is re-raised after that.  ``on_start(done,
+    total)`` is told how many rows were already there.
+    """
+    from spm_mechanism import study_report
+
+    header = study_header(kind, seed, samples, settings, csv)
+    done = prepare(out, header, resume)
+    samples = max(samples, int(json.loads((out / "study.json").read_text(encoding="utf-8"))["samples"]))
+    todo = [i for i in range(samples) if i not in done]
+    if on_start is not None:
+        on_start(len(done), samples)
+    parts = out / PARTS
+
+    def on_rows(rows: list[dict[str, Any]]) -> None:
+        parts.mkdir(exist_ok=True)
+        s = sorted(r["sample"] for r in rows)
+        write_rows(parts / f"rows-{s[0]:08d}-{s[-1]:08d}.parquet", rows, columns)
+        for r in rows:
+            done[int(r["sample"])] = r
+
+    record: dict[str, Any] = {}
+    base = len(done)
+    try:
+        if todo:
+            run(task, task_args, todo, on_rows=on_rows, scheduler=scheduler, workers=workers,
+                batch_seconds=batch_seconds, record=record,
+                on_progress=None if on_progress is None else (lambda k: on_progress(base + k)))  # fmt: skip
+    finally:
+        consolidate(out, done, columns, csv)
+        rows = [done[k] for k in sorted(done)]
+        summary = study_report.summarize(rows, seed=seed, requested=samples, engine=record or None, settings=settings)
+        study_report.write_summary(out, summary)
+        study_report.write_report(out, rows, summary, title=title)
+    return Outcome(rows, len(rows) >= samples, record)
