@@ -182,6 +182,8 @@ def _client(scheduler: str | None, workers: int | None, stack: Any) -> tuple[Any
     n = workers or os.cpu_count() or 1
     cluster = stack.enter_context(LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+        # no dashboard, and the scheduler's health/metrics server on a free port, not 8787
+        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, host="127.0.0.1",
     ))  # fmt: skip
     client = stack.enter_context(Client(cluster))
     return client, f"LocalCluster({n} workers)"
