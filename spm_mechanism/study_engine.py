@@ -230,6 +230,7 @@ def run(
             raise EngineError(f"no dask worker joined {where} within 60 s ({exc})") from None
         threads = max(1, sum(client.nthreads().values()))
         record.update(scheduler=where, worker_threads_at_start=threads)
+        t_ready = time.perf_counter()  # cluster up: what follows is the study itself
 
         def next_batch() -> list[int]:
             if not per_sample:
@@ -280,6 +281,7 @@ def run(
             raise
         finally:
             record["wall_seconds"] = time.perf_counter() - t0
+            record["run_seconds"] = time.perf_counter() - t_ready
     return record
 
 

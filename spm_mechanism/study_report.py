@@ -85,7 +85,7 @@ def summarize(rows: Sequence[dict[str, Any]], *, seed: int, requested: int, engi
     if engine is not None:
         e = dict(engine)
         if e.get("samples"):
-            e["samples_per_second"] = e["samples"] / e["wall_seconds"] if e.get("wall_seconds") else None
+            e["samples_per_second"] = e["samples"] / e["run_seconds"] if e.get("run_seconds") else None
             e["mean_step_seconds"] = {k: v / e["samples"] for k, v in e.get("steps", {}).items()}
         out["engine"] = e
     out["settings"] = settings
@@ -194,7 +194,8 @@ def write_report(out: Path, rows: Sequence[dict[str, Any]], summary: dict[str, A
     e = summary.get("engine")
     if e:
         lines += ["## Engine", "", f"- scheduler: {e.get('scheduler')}, worker threads at start: {e.get('worker_threads_at_start')}",
-                  f"- this run: {e.get('samples', 0)} samples in {e.get('wall_seconds', 0):.1f} s"
+                  f"- this run: {e.get('samples', 0)} samples in {e.get('run_seconds', 0):.1f} s after the cluster was up "
+                  f"({e.get('wall_seconds', 0):.1f} s in all)"
                   + (f" ({e['samples_per_second']:.3g} samples/s)" if e.get("samples_per_second") else ""),
                   f"- hosts (samples): {', '.join(f'{h} ({k})' for h, k in sorted(e.get('hosts', {}).items()))}"]  # fmt: skip
         if e.get("mean_step_seconds"):
