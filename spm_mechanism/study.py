@@ -476,13 +476,18 @@ def evaluate_batch(config: StudyConfig, seed: int, samples: tuple[int, ...]) -> 
 
     Returns ``{"rows": [...], "steps": {step: seconds summed}, "seconds": ..., "host": ..., "pid": ...}``.
     """
+    return batch_of(lambda s: evaluate_sample(config, seed, s), samples)
+
+
+def batch_of(one: Any, samples: tuple[int, ...]) -> dict[str, Any]:
+    """Run ``one(sample) -> (row, step_seconds)`` over ``samples``: the record :func:`evaluate_batch` returns."""
     import os
     import socket
 
     t0 = time.perf_counter()
     rows, steps = [], dict.fromkeys(STEPS, 0.0)
     for s in samples:
-        row, st = evaluate_sample(config, seed, s)
+        row, st = one(s)
         rows.append(row)
         for k, v in st.items():
             steps[k] += v

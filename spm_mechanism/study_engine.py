@@ -34,6 +34,9 @@ from typing import Any
 STUDY_FORMAT = "spm-study"
 STUDY_VERSION = 1
 PARTS = "parts"
+#: Row columns that hold whole numbers and text; every other column is a float.
+INT_COLUMNS = frozenset({"sample", "design", "replicate"})
+STR_COLUMNS = frozenset({"layup"})
 
 
 class EngineError(RuntimeError):
@@ -68,7 +71,8 @@ def _table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> Any:
     arrays = []
     for c in columns:
         vals = [r[c] for r in rows]
-        arrays.append(pa.array(vals, type=pa.int64() if c == "sample" else pa.float64()))
+        kind = pa.int64() if c in INT_COLUMNS else pa.string() if c in STR_COLUMNS else pa.float64()
+        arrays.append(pa.array(vals, type=kind))
     return pa.Table.from_arrays(arrays, names=list(columns))
 
 
@@ -77,7 +81,7 @@ def write_rows(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str
     rows = sorted(rows, key=lambda r: r["sample"])
     if path.suffix == ".csv":
         lines = [",".join(columns)]
-        lines += [",".join(str(int(r[c])) if c == "sample" else repr(float(r[c])) for c in columns) for r in rows]
+        lines += [",".join(_cell(c, r[c]) for c in columns) for r in rows]
         _atomic(path, lambda p: p.write_text("\n".join(lines) + "\n", encoding="utf-8"))
         return
     import pyarrow.parquet as pq
@@ -86,13 +90,25 @@ def write_rows(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str
     _atomic(path, lambda p: pq.write_table(table, p, compression="zstd"))
 
 
+def _cell(column: str, v: Any) -> str:
+    if column in INT_COLUMNS:
+        return str(int(v))
+    if column in STR_COLUMNS:
+        return str(v)  # preset names: [a-z0-9-], nothing to quote
+    return repr(float(v))
+
+
+def _parse(column: str, v: str) -> Any:
+    return int(v) if column in INT_COLUMNS else v if column in STR_COLUMNS else float(v)
+
+
 def read_rows(path: Path) -> list[dict[str, Any]]:
     """Rows of a file written by :func:`write_rows`."""
     if path.suffix == ".csv":
         import csv
 
         with path.open(newline="", encoding="utf-8") as fh:
-            return [{k: int(v) if k == "sample" else float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+            return [{k: _parse(k, v) for k, v in r.items()} for r in csv.DictReader(fh)]
     import pyarrow.parquet as pq
 
     return pq.read_table(path).to_pylist()

@@ -57,6 +57,7 @@ def sensitivity(rows: Sequence[dict[str, Any]], target: str) -> dict[str, float]
     """Spearman rank correlation of each error source's magnitude with ``target`` (NaN if undefined)."""
     from scipy.stats import spearmanr
 
+    rows = [r for r in rows if math.isfinite(r[target])]
     y = np.array([r[target] for r in rows], dtype=float)
     out = {}
     for source, col in SOURCE_COLUMNS.items():
@@ -77,11 +78,17 @@ def summarize(rows: Sequence[dict[str, Any]], *, seed: int, requested: int, engi
         "confidence": CONFIDENCE, "bootstrap_resamples": BOOTSTRAP,
         "statistics": {c: bootstrap_percentiles([r[c] for r in rows], seed=seed) for c in RESULTS},
     }  # fmt: skip
-    if n:
-        ideal = np.array([r["ideal_mae_deg"] for r in rows])
-        cal = np.array([r["calibrated_mae_deg"] for r in rows])
+    evaluated = [r for r in rows if math.isfinite(r["calibrated_mae_deg"])]
+    out["samples_evaluated"] = len(evaluated)
+    if evaluated:
+        ideal = np.array([r["ideal_mae_deg"] for r in evaluated])
+        cal = np.array([r["calibrated_mae_deg"] for r in evaluated])
         out["calibrated_better_fraction"] = float(np.mean(cal < ideal))
         out["sensitivity_spearman"] = {t: sensitivity(rows, t) for t in ("ideal_mae_deg", "calibrated_mae_deg")}
+    if rows and "design" in rows[0]:
+        from spm_mechanism.study_design import ranking
+
+        out["ranking"] = ranking(list(rows))
     if engine is not None:
         e = dict(engine)
         if e.get("samples"):
@@ -113,6 +120,7 @@ def _save(fig: Any, path: Path) -> None:
 def plot_histograms(rows: Sequence[dict[str, Any]], path: Path) -> Path:
     """Histograms of the pointing error (workspace mean per sample) with each model, log scale."""
     plt = _pyplot()
+    rows = [r for r in rows if math.isfinite(r["calibrated_mae_deg"])]
     ideal = np.array([r["ideal_mae_deg"] for r in rows])
     cal = np.array([r["calibrated_mae_deg"] for r in rows])
     both = np.concatenate([ideal, cal])
@@ -167,8 +175,8 @@ def write_report(out: Path, rows: Sequence[dict[str, Any]], summary: dict[str, A
     n, req = summary["samples_done"], summary["samples_requested"]
     lines.append(f"{n} of {req} samples, seed {summary['seed']}" + ("" if summary["complete"] else " (incomplete: `--resume` continues)") + ".")
     lines.append("")
-    if not rows:
-        lines.append("No samples yet.")
+    if not summary.get("samples_evaluated"):
+        lines.append("No samples with tolerance figures yet.")
     else:
         plot_histograms(rows, out / "histogram.png")
         plot_sensitivity(summary["sensitivity_spearman"], out / "sensitivity.png")
@@ -191,6 +199,8 @@ def write_report(out: Path, rows: Sequence[dict[str, Any]], summary: dict[str, A
             a, b = sens["ideal_mae_deg"].get(s, math.nan), sens["calibrated_mae_deg"].get(s, math.nan)
             lines.append(f"| {s} | {a:+.2f} | {b:+.2f} |")
         lines += ["", "![sensitivity](sensitivity.png)", ""]
+    if summary.get("ranking"):
+        lines += _ranking_lines(summary["ranking"])
     e = summary.get("engine")
     if e:
         lines += ["## Engine", "", f"- scheduler: {e.get('scheduler')}, worker threads at start: {e.get('worker_threads_at_start')}",
@@ -204,6 +214,27 @@ def write_report(out: Path, rows: Sequence[dict[str, Any]], summary: dict[str, A
     path = out / "report.md"
     atomic_write_text(path, "\n".join(lines))
     return path
+
+
+def _ranking_lines(table: list[dict[str, Any]]) -> list[str]:
+    lines = ["## Designs ranked by robustness", "",
+             "By the 95th percentile of the calibrated model's pointing error over each design's samples (deg); designs "
+             "whose hinges cannot make their workspace's folds come after, then those straining their flexible layers past the limit, and designs the plant cannot model "
+             "(link angles other than 90 deg) last, with their kinematic and hinge figures only.", "",
+             "| rank | design | alpha1..5 (deg) | gap (mm) | width (mm) | layup | calibrated p50 / p95 | ideal p50 / p95 "
+             "| workspace (sr) | singularity margin | max fold / hinge range (deg) | bending (N mm/rad) | strain ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for e in table:
+        alphas = "/".join(f"{e[f'alpha{i}_deg']:g}" for i in range(1, 6))
+        pair = lambda a, b: f"{a:.3g} / {b:.3g}" if math.isfinite(a) else "n/a"  # noqa: E731
+        lines.append(
+            f"| {e['rank']} | {e['design']} | {alphas} | {e['hinge_gap_mm']:g} | {e['hinge_width_mm']:g} | {e['layup']} "
+            f"| {pair(e['calibrated_p50_deg'], e['calibrated_p95_deg'])} | {pair(e['ideal_p50_deg'], e['ideal_p95_deg'])} "
+            f"| {e['workspace_sr']:.3f} | {e['singularity_margin']:.3f} | {e['max_fold_deg']:.0f} / {e['hinge_range_deg']:.0f}"
+            f"{'' if e['hinge_range_ok'] else ' (short)'} | {e['bending_stiffness_nmm_per_rad']:.3g} "
+            f"| {e['worst_strain_ratio']:.2f}{' (over limit)' if e['worst_strain_ratio'] > 1 else ''} |"
+        )
+    return [*lines, ""]
 
 
 def write_summary(out: Path, summary: dict[str, Any]) -> Path:

@@ -70,10 +70,12 @@ def _run(out: Path, samples: int, **kw: Any) -> None:
     path = study_engine.samples_path(out, kw.get("csv", False))
     import numpy as np
 
-    ideal = np.median([r["ideal_mae_deg"] for r in rows]) if rows else float("nan")
-    cal = np.median([r["calibrated_mae_deg"] for r in rows]) if rows else float("nan")
-    typer.echo(f"{len(rows)} samples in {path}; median pointing error: ideal {ideal:.3f} deg, calibrated {cal:.3f} deg; "
-               f"report: {out / 'report.md'}")  # fmt: skip
+    ideal = np.array([r["ideal_mae_deg"] for r in rows], dtype=float)
+    cal = np.array([r["calibrated_mae_deg"] for r in rows], dtype=float)
+    ok = np.isfinite(cal)
+    med = (f"median pointing error over {int(ok.sum())} evaluated: ideal {np.median(ideal[ok]):.3f} deg, "
+           f"calibrated {np.median(cal[ok]):.3f} deg" if ok.any() else "no tolerance figures")  # fmt: skip
+    typer.echo(f"{len(rows)} samples in {path}; {med}; report: {out / 'report.md'}")
 
 
 @study_app.command("tolerance")
@@ -99,6 +101,37 @@ def tolerance(
     _run(out, samples, kind="tolerance", task=study.evaluate_batch, task_args=(config, seed), columns=study.columns(),
          seed=seed, settings=config.to_json(), title="Tolerance study of the laminated SPM", csv=csv, resume=resume,
          scheduler=scheduler, workers=workers, batch_seconds=batch_seconds)  # fmt: skip
+
+
+@study_app.command("design")
+def design(
+    grid: Path = typer.Option(..., "--grid", help="TOML grid of link angles, hinge gaps and widths, layups (and study settings)."),
+    out: Path = typer.Option(..., "--out", help="Output folder (samples.parquet, summary.json with the ranking, report.md)."),
+    samples_per_design: Optional[int] = typer.Option(None, "--samples-per-design", min=1,
+                                                     help="Fabricated mechanisms per design (default: the grid file's, else 10)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed: every design meets the same fabricated errors."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help=_SCHED_HELP),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help=_WORKERS_HELP),
+    csv: bool = typer.Option(False, "--csv", help="Write samples.csv instead of samples.parquet."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the study in OUT from its written rows."),
+    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, help="Target run time of one task (a batch of samples)."),
+) -> None:
+    """Sweep design parameters with the tolerance evaluation per design, and rank the designs by robustness."""
+    _engine_options(scheduler, workers)
+    from dataclasses import replace
+
+    from spm_mechanism import study, study_design
+
+    try:
+        g = study_design.load_grid(grid)
+    except study.StudyError as exc:
+        raise _fail(str(exc)) from None
+    if samples_per_design is not None:
+        g = replace(g, samples_per_design=samples_per_design)
+    n = len(g.designs) * g.samples_per_design
+    _run(out, n, kind="design", task=study_design.evaluate_design_batch, task_args=(g, seed),
+         columns=study_design.columns(), seed=seed, settings=g.to_json(), title="Design study of the laminated SPM",
+         csv=csv, resume=resume, scheduler=scheduler, workers=workers, batch_seconds=batch_seconds)  # fmt: skip
 
 
 def register(app: typer.Typer) -> None:

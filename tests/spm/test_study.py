@@ -355,3 +355,52 @@ def test_csv_rows_round_trip_exactly(tmp_path: Path) -> None:
     back = study_engine.read_rows(tmp_path / "samples.csv")
     assert back == sorted(rows, key=lambda r: r["sample"])
     assert all(math.isfinite(v) for r in back for v in r.values())
+
+
+
+def test_design_study_ranks_designs_with_common_draws(cluster: str, tmp_path: Path) -> None:
+    grid = tmp_path / "grid.toml"
+    grid.write_text(
+        'alpha_deg = [[90, 90, 90, 90, 90], [90, 75, 90, 90, 75]]\nhinge_gap_mm = [3.5]\nhinge_width_mm = [8.0, 30.0]\n'
+        'layup = ["paper"]\nsamples_per_design = 2\n' + FAST
+    )
+    out = tmp_path / "design"
+    r = CliRunner().invoke(app, ["study", "design", "--grid", str(grid), "--scheduler", cluster, "--out", str(out),
+                                 "--batch-seconds", "0.1"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    rows = _rows(out)
+    assert [x["sample"] for x in rows] == list(range(8))
+    assert [x["design"] for x in rows] == [0, 0, 1, 1, 2, 2, 3, 3]
+    right = [x for x in rows if x["alpha2_deg"] == 90.0]
+    other = [x for x in rows if x["alpha2_deg"] != 90.0]
+    assert all(x["calibrated_mae_deg"] < x["ideal_mae_deg"] for x in right)
+    assert all(math.isnan(x["calibrated_mae_deg"]) and x["tolerance_evaluated"] == 0.0 for x in other)
+    # common random numbers: replicate k draws the same errors in every design
+    for k in (0, 1):
+        draws = {tuple(x[c] for c in study.DRAW_NAMES) for x in rows if x["replicate"] == k}
+        assert len(draws) == 1
+    # the same kerf turns a short hinge more: the 8 mm hinge's design points worse, everything else equal
+    r8 = [x for x in right if x["hinge_width_mm"] == 8.0]
+    r30 = [x for x in right if x["hinge_width_mm"] == 30.0]
+    assert sum(x["calibrated_mae_deg"] for x in r8) != sum(x["calibrated_mae_deg"] for x in r30)
+    assert all(a["ideal_mae_deg"] != b["ideal_mae_deg"] for a, b in zip(r8, r30))
+    # shorter links (75 deg) give a smaller singularity-free workspace and a smaller margin
+    ws = {x["alpha2_deg"]: (x["workspace_sr"], x["singularity_margin"]) for x in rows}
+    assert 0 < ws[75.0][0] < ws[90.0][0] <= 2 * math.pi * 1.001
+    assert ws[75.0][1] < ws[90.0][1]
+    summary = json.loads((out / "summary.json").read_text())
+    ranking = summary["ranking"]
+    assert [e["rank"] for e in ranking] == [1, 2, 3, 4]
+    assert all(math.isfinite(e["calibrated_p95_deg"]) for e in ranking[:2])  # evaluated designs first
+    assert all(e["calibrated_p95_deg"] is None for e in ranking[2:])
+    assert "Designs ranked by robustness" in (out / "report.md").read_text()
+
+
+def test_bad_grid_is_one_line_exit_2(tmp_path: Path) -> None:
+    grid = tmp_path / "grid.toml"
+    for text, needle in (("alpha_deg = [[90, 90, 90]]\n", "5 link angles"), ("layup = ['balsa']\n", "balsa"),
+                         ("hinge_width_mm = [-1]\n", "hinge_width_mm"), ("colour = 1\n", "colour")):  # fmt: skip
+        grid.write_text(text)
+        r = CliRunner().invoke(app, ["study", "design", "--grid", str(grid), "--out", str(tmp_path / "o")])
+        assert r.exit_code == 2 and needle in r.output and len(r.output.strip().splitlines()) == 1, r.output
+        assert not (tmp_path / "o").exists()
