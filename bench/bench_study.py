@@ -44,9 +44,11 @@ def config(quick: bool) -> study.StudyConfig:
 
 def steps(cfg: study.StudyConfig, n: int, seed: int) -> dict[str, float]:
     study.evaluate_sample(cfg, seed, 10_000)  # warm-up: imports and caches
-    runs: dict[str, list[float]] = {s: [] for s in (*study.STEPS, "total")}
+    runs: dict[str, list[float]] = {s: [] for s in (*study.STEPS, "total", "cpu")}
     for i in range(n):
+        c0 = time.process_time()
         _, st = study.evaluate_sample(cfg, seed, i)
+        runs["cpu"].append(time.process_time() - c0)
         for k, v in st.items():
             runs[k].append(v)
         runs["total"].append(sum(st.values()))
@@ -61,7 +63,10 @@ def throughput(cfg: study.StudyConfig, workers: int, samples: int, seed: int) ->
         )  # fmt: skip
     e = out.engine
     return {"workers": workers, "samples": e["samples"], "run_s": e["run_seconds"], "wall_s": e["wall_seconds"],
-            "rate": e["samples"] / e["run_seconds"]}  # fmt: skip
+            "rate": e["samples"] / e["run_seconds"],
+            "busy": e["task_seconds"] / e["run_seconds"],  # workers kept busy by the engine, on average
+            "cores": e["task_cpu_seconds"] / e["run_seconds"],  # CPU the workers got from the machine
+            "cpu_per_sample": e["task_cpu_seconds"] / e["samples"]}  # fmt: skip
 
 
 def hours(seconds: float) -> str:
@@ -88,6 +93,7 @@ def main() -> int:
     print("-" * 31)
     for k in (*study.STEPS, "total"):
         print(f"{k:<12}{st[k] * 1e3:>10.1f}{st[k] / st['total'] * 100:>8.1f}%")
+    print(f"{'CPU time':<12}{st['cpu'] * 1e3:>10.1f}   (this process's CPU seconds per sample: wall minus waiting for a core)")
 
     res = []
     for w in (1, 2):
@@ -95,17 +101,24 @@ def main() -> int:
         res.append(throughput(cfg, w, args.samples, args.seed))
     print(f"[{load()}]")
     print("\nSamples per second through the dask engine (after the cluster is up)")
-    print(f"{'workers':>8}{'samples':>9}{'run s':>9}{'start s':>9}{'samples/s':>11}{'speed-up':>10}")
-    print("-" * 56)
+    print(f"{'workers':>8}{'samples':>9}{'run s':>8}{'start s':>9}{'samples/s':>11}{'speed-up':>10}"
+          f"{'busy':>7}{'cores':>7}{'CPU s/sample':>14}")  # fmt: skip
+    print("-" * 83)
     for r in res:
-        print(f"{r['workers']:>8}{r['samples']:>9}{r['run_s']:>9.1f}{r['wall_s'] - r['run_s']:>9.1f}"
-              f"{r['rate']:>11.3f}{r['rate'] / res[0]['rate']:>9.2f}x")  # fmt: skip
+        print(f"{r['workers']:>8}{r['samples']:>9}{r['run_s']:>8.1f}{r['wall_s'] - r['run_s']:>9.1f}"
+              f"{r['rate']:>11.3f}{r['rate'] / res[0]['rate']:>9.2f}x{r['busy']:>7.2f}{r['cores']:>7.2f}"
+              f"{r['cpu_per_sample']:>14.2f}")  # fmt: skip
+    print("busy: workers running a task, on average (the engine's share of the speed-up); cores: CPU the workers\n"
+          "got (the machine's share: on a loaded machine it stays below the worker count however busy they are)")
     speedup = res[1]["rate"] / res[0]["rate"]
-    per_worker = res[0]["rate"]
-    efficiency = speedup / 2.0
-    print(f"\n10,000 samples: 2-core laptop {hours(10_000 / res[1]['rate'])}; 64-core cluster "
-          f"{hours(10_000 / (64 * per_worker * efficiency))} (1 worker's rate x 64 x the measured 2-worker efficiency "
-          f"{efficiency:.2f}), {hours(10_000 / (64 * per_worker))} at perfect scaling")  # fmt: skip
+    busy_eff = res[1]["busy"] / 2.0
+    cpu = res[1]["cpu_per_sample"]
+    print(f"\nspeed-up the engine allows on 2 idle cores: {res[1]['busy'] / res[0]['busy']:.2f}x "
+          f"(busy 2 workers / busy 1 worker)")
+    print(f"10,000 samples at {cpu:.2f} CPU s each with the engine's measured {busy_eff:.0%} worker occupancy: "
+          f"2-core laptop {hours(10_000 * cpu / (2 * busy_eff))}, 64-core cluster {hours(10_000 * cpu / (64 * busy_eff))}")
+    print(f"10,000 samples at this run's 2-worker rate ({res[1]['rate']:.3f} samples/s, this machine as loaded): "
+          f"{hours(10_000 / res[1]['rate'])}")
     ok = speedup >= TARGET_SPEEDUP
     print(f"speed-up {speedup:.2f}x, target >= {TARGET_SPEEDUP}x: {'met' if ok else 'MISSED'}")
     return 0 if ok or not args.strict else 1

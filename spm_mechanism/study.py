@@ -474,7 +474,9 @@ def evaluate_sample(config: StudyConfig, seed: int, sample: int) -> tuple[dict[s
 def evaluate_batch(config: StudyConfig, seed: int, samples: tuple[int, ...]) -> dict[str, Any]:
     """Rows of ``samples`` (the unit of work a study engine hands out) with their timings and host.
 
-    Returns ``{"rows": [...], "steps": {step: seconds summed}, "seconds": ..., "host": ..., "pid": ...}``.
+    Returns ``{"rows": [...], "steps": {step: seconds summed}, "seconds": ..., "cpu_seconds": ...,
+    "host": ..., "pid": ...}`` (``cpu_seconds``: the worker process's CPU time, which a loaded
+    machine does not inflate as it does wall-clock time).
     """
     return batch_of(lambda s: evaluate_sample(config, seed, s), samples)
 
@@ -484,12 +486,12 @@ def batch_of(one: Any, samples: tuple[int, ...]) -> dict[str, Any]:
     import os
     import socket
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rows, steps = [], dict.fromkeys(STEPS, 0.0)
     for s in samples:
         row, st = one(s)
         rows.append(row)
         for k, v in st.items():
             steps[k] += v
-    return {"rows": rows, "steps": steps, "seconds": time.perf_counter() - t0,
+    return {"rows": rows, "steps": steps, "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
             "host": socket.gethostname(), "pid": os.getpid()}  # fmt: skip

@@ -21,6 +21,7 @@ Output folder
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -191,7 +192,7 @@ def _client(scheduler: str | None, workers: int | None, stack: Any) -> tuple[Any
 
     if scheduler:
         try:
-            client = stack.enter_context(Client(scheduler, timeout="20s"))
+            client = stack.enter_context(Client(scheduler, timeout="10s"))
         except (OSError, TimeoutError) as exc:
             raise EngineError(f"cannot reach the dask scheduler at {scheduler} ({' '.join(str(exc).split())[:160]})") from None
         return client, scheduler
@@ -236,7 +237,7 @@ def run(
     queue = list(todo)
     t0 = time.perf_counter()
     record = {} if record is None else record
-    record |= {"batches": 0, "samples": 0, "task_seconds": 0.0, "steps": {}, "hosts": {}}
+    record |= {"batches": 0, "samples": 0, "task_seconds": 0.0, "task_cpu_seconds": 0.0, "steps": {}, "hosts": {}}
     per_sample: list[float] = []
     with contextlib.ExitStack() as stack:
         client, where = _client(scheduler, workers, stack)
@@ -281,6 +282,7 @@ def run(
                 record["batches"] += 1
                 record["samples"] += len(rows)
                 record["task_seconds"] += res["seconds"]
+                record["task_cpu_seconds"] += res.get("cpu_seconds", 0.0)
                 for k, v in res["steps"].items():
                     record["steps"][k] = record["steps"].get(k, 0.0) + v
                 host = f"{res['host']}:{res['pid']}"
@@ -329,8 +331,6 @@ def run_study(
     failed task); a ``KeyboardInterrupt`` is re-raised after that.  ``on_start(done,
     total)`` is told how many rows were already there.
     """
-    from spm_mechanism import study_report
-
     header = study_header(kind, seed, samples, settings, csv)
     done = prepare(out, header, resume)
     samples = max(samples, int(json.loads((out / "study.json").read_text(encoding="utf-8"))["samples"]))
@@ -353,10 +353,31 @@ def run_study(
             run(task, task_args, todo, on_rows=on_rows, scheduler=scheduler, workers=workers,
                 batch_seconds=batch_seconds, record=record,
                 on_progress=None if on_progress is None else (lambda k: on_progress(base + k)))  # fmt: skip
-    finally:
-        consolidate(out, done, columns, csv)
-        rows = [done[k] for k in sorted(done)]
-        summary = study_report.summarize(rows, seed=seed, requested=samples, engine=record or None, settings=settings)
-        study_report.write_summary(out, summary)
-        study_report.write_report(out, rows, summary, title=title)
+    except EngineError:
+        if not resume and not done:  # nothing ran: leave nothing behind (the folder was new or empty)
+            (out / "study.json").unlink(missing_ok=True)
+            with contextlib.suppress(OSError):
+                (out / PARTS).rmdir()
+            with contextlib.suppress(OSError):
+                out.rmdir()
+            raise
+        _finish(out, done, columns, csv, seed, samples, record, settings, title)
+        raise
+    except BaseException:
+        _finish(out, done, columns, csv, seed, samples, record, settings, title)
+        raise
+    rows = _finish(out, done, columns, csv, seed, samples, record, settings, title)
     return Outcome(rows, len(rows) >= samples, record)
+
+
+def _finish(out: Path, done: dict[int, dict[str, Any]], columns: Sequence[str], csv: bool, seed: int, samples: int,
+            record: dict[str, Any], settings: dict[str, Any], title: str) -> list[dict[str, Any]]:  # fmt: skip
+    """Rows into the samples file, then ``summary.json`` and ``report.md``; the rows, sorted."""
+    from spm_mechanism import study_report
+
+    consolidate(out, done, columns, csv)
+    rows = [done[k] for k in sorted(done)]
+    summary = study_report.summarize(rows, seed=seed, requested=samples, engine=record or None, settings=settings)
+    study_report.write_summary(out, summary)
+    study_report.write_report(out, rows, summary, title=title)
+    return rows
