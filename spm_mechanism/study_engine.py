@@ -241,12 +241,14 @@ def run(
     per_sample: list[float] = []
     with contextlib.ExitStack() as stack:
         client, where = _client(scheduler, workers, stack)
+        wait = 60 if scheduler is None else 900  # batch-queued workers (SLURM) may take a while to start
         try:
-            client.wait_for_workers(1, timeout=60)
+            client.wait_for_workers(1, timeout=wait)
         except (TimeoutError, OSError) as exc:
-            raise EngineError(f"no dask worker joined {where} within 60 s ({exc})") from None
+            raise EngineError(f"no dask worker joined {where} within {wait} s ({exc})") from None
         threads = max(1, sum(client.nthreads().values()))
-        record.update(scheduler=where, worker_threads_at_start=threads)
+        record.update(scheduler=where, worker_threads_at_start=threads, worker_threads_max=threads)
+        checked = time.monotonic()
         t_ready = time.perf_counter()  # cluster up: what follows is the study itself
 
         def next_batch() -> list[int]:
@@ -289,7 +291,13 @@ def run(
                 record["hosts"][host] = record["hosts"].get(host, 0) + len(rows)
                 if on_progress is not None:
                     on_progress(done_samples)
-                if queue:
+                if time.monotonic() - checked > 2.0:  # workers come and go: keep two batches per thread in flight
+                    threads = max(1, sum(client.nthreads().values()))
+                    record["worker_threads_max"] = max(record["worker_threads_max"], threads)
+                    checked = time.monotonic()
+                for _ in range(max(1, 2 * threads - len(live))):
+                    if not queue:
+                        break
                     f = submit()
                     live.append(f)
                     ac.add(f)

@@ -404,3 +404,13 @@ def test_bad_grid_is_one_line_exit_2(tmp_path: Path) -> None:
         r = CliRunner().invoke(app, ["study", "design", "--grid", str(grid), "--out", str(tmp_path / "o")])
         assert r.exit_code == 2 and needle in r.output and len(r.output.strip().splitlines()) == 1, r.output
         assert not (tmp_path / "o").exists()
+
+
+def test_shipped_study_files_parse_to_the_defaults() -> None:
+    root = Path(__file__).resolve().parents[2] / "studies"
+    assert study.load_config(root / "laser-errors.toml") == study.StudyConfig.default()
+    from spm_mechanism import study_design
+
+    g = study_design.load_grid(root / "design-grid.toml")
+    assert len(g.designs) == 16 and g.samples_per_design == 20
+    assert sum(d.right_angled for d in g.designs) == 8
