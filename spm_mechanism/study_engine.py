@@ -196,12 +196,23 @@ def _client(scheduler: str | None, workers: int | None, stack: Any) -> tuple[Any
         except (OSError, TimeoutError) as exc:
             raise EngineError(f"cannot reach the dask scheduler at {scheduler} ({' '.join(str(exc).split())[:160]})") from None
         return client, scheduler
+    import signal
+    import threading
+
     n = workers or os.cpu_count() or 1
-    cluster = stack.enter_context(LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR,
-        # no dashboard, and the scheduler's health/metrics server on a free port, not 8787
-        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, host="127.0.0.1",
-    ))  # fmt: skip
+    # A terminal's Ctrl-C goes to the whole process group: the worker processes inherit an
+    # ignored SIGINT, so only this process handles it (cancels, writes rows, closes the cluster).
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = stack.enter_context(LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+            # no dashboard, and the scheduler's health/metrics server on a free port, not 8787
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, host="127.0.0.1",
+        ))  # fmt: skip
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
     client = stack.enter_context(Client(cluster))
     return client, f"LocalCluster({n} workers)"
 

@@ -414,3 +414,26 @@ def test_shipped_study_files_parse_to_the_defaults() -> None:
     g = study_design.load_grid(root / "design-grid.toml")
     assert len(g.designs) == 16 and g.samples_per_design == 20
     assert sum(d.right_angled for d in g.designs) == 8
+
+
+def test_terminal_ctrl_c_on_local_cluster_is_quiet(errors_file: Path, tmp_path: Path) -> None:
+    """A terminal's Ctrl-C reaches the whole process group: the local workers must leave it to the study."""
+    out = tmp_path / "local"
+    args = [str(BIN / "spm"), "study", "tolerance", "--samples", "40", "--errors", str(errors_file), "--workers", "2",
+            "--out", str(out), "--batch-seconds", "0.1"]  # fmt: skip
+    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=WORKER_ENV, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not _first_batch_back(out):
+            assert time.monotonic() < deadline and p.poll() is None, p.communicate(timeout=10)
+            time.sleep(0.02)
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=10)
+    assert p.returncode == 130
+    assert b"Traceback" not in err and b"KeyboardInterrupt" not in err, err.decode()[-2000:]
+    rows = _rows(out)
+    assert 0 < len(rows) < 40
