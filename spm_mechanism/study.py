@@ -494,4 +494,6 @@ def batch_of(one: Any, samples: tuple[int, ...]) -> dict[str, Any]:
         for k, v in st.items():
             steps[k] += v
     return {"rows": rows, "steps": steps, "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
-            "host": socket.gethostname(), "pid": os.getpid()}  # fmt: skip
+            "host": socket.gethostname(), "pid": os.getpid(),
+            # set by dask's nanny by default; it doubles a sample's CPU time (see study_engine)
+            "malloc_trim_threshold": os.environ.get("MALLOC_TRIM_THRESHOLD_")}  # fmt: skip

@@ -203,6 +203,12 @@ def _client(scheduler: str | None, workers: int | None, stack: Any) -> tuple[Any
     # A terminal's Ctrl-C goes to the whole process group: the worker processes inherit an
     # ignored SIGINT, so only this process handles it (cancels, writes rows, closes the cluster).
     main = threading.current_thread() is threading.main_thread()
+    # dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536, which fixes glibc's mmap
+    # threshold at 128 KiB: every temporary array of a sample is then mapped and unmapped, and a
+    # sample costs twice the CPU (page faults). Unset it for our workers (None = not set).
+    import dask
+
+    stack.enter_context(dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}))
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         cluster = stack.enter_context(LocalCluster(
@@ -300,6 +306,8 @@ def run(
                     record["steps"][k] = record["steps"].get(k, 0.0) + v
                 host = f"{res['host']}:{res['pid']}"
                 record["hosts"][host] = record["hosts"].get(host, 0) + len(rows)
+                if res.get("malloc_trim_threshold") is not None:  # a nanny-started remote worker: slow, say so
+                    record.setdefault("hosts_with_malloc_trim_threshold", {})[host] = res["malloc_trim_threshold"]
                 if on_progress is not None:
                     on_progress(done_samples)
                 if time.monotonic() - checked > 2.0:  # workers come and go: keep two batches per thread in flight
