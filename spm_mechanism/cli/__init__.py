@@ -35,7 +35,7 @@ def _spm(
 
 
 # Modules that define ``register(app: typer.Typer) -> None``.
-_AREAS = ("kinematics", "hardware", "control", "preview")
+_AREAS = ("kinematics", "hardware", "control", "preview", "study")
 
 for _name in _AREAS:
     try:
