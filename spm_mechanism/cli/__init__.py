@@ -20,7 +20,7 @@ app = typer.Typer(
 )
 
 # Modules that define ``register(app: typer.Typer) -> None``.
-_AREAS = ("kinematics", "hardware", "control", "preview")
+_AREAS = ("kinematics", "hardware", "control", "preview", "export")
 
 for _name in _AREAS:
     try:

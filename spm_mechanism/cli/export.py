@@ -1,0 +1,49 @@
+"""``spm export-mjcf``: the laminated SPM as a MuJoCo model with its two servos."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+
+def export_mjcf(
+    out: Annotated[Path, typer.Option(help="MJCF file to write; the link meshes (STL) go beside it.")]
+    = Path("output/spm-mjcf/spm.xml"),
+    design: Annotated[Optional[Path], typer.Option(help="The SPM flat pattern (default designs/spm.py).")] = None,
+    param: Annotated[
+        Optional[list[str]],
+        typer.Option("--param", "-p", help="key=value passed to the design's design(**params); repeatable."),
+    ] = None,
+) -> None:
+    """Write the SPM as a MuJoCo model: links crank1, coupler, plate, crank2 on their hinge joints, the loop
+    closed by equalities, position actuators servo1 (about +x) and servo2 (about +y) on XM430 gains."""
+    from laminate.cli.build import _load
+    from laminate.errors import DesignError
+    from laminate.io.mjcf import write_mjcf
+    from laminate.manufacture import build
+    from spm_mechanism.cli.preview import default_design
+    from spm_mechanism.mjcf import spm_model
+
+    def fail(message: str) -> typer.Exit:
+        typer.echo(f"error: {message}", err=True)
+        return typer.Exit(2)
+
+    try:
+        if out.is_dir():
+            raise DesignError(f"--out {out} is a folder; give a file name such as {out / 'spm.xml'}")
+        d = _load(design if design is not None else default_design(), param or [])
+        model = spm_model(build(d), mesh_prefix=out.stem)
+        write_mjcf(model, out)
+    except (DesignError, ValueError, KeyError) as exc:
+        raise fail(str(exc).strip("'\"")) from None
+    except OSError as exc:
+        raise fail(f"{exc.filename or ''}: {exc.strerror}") from None
+    typer.echo(f"wrote {out} and {len(model.meshes)} link meshes beside it; joints {', '.join(model.joints)}; "
+               f"loop closed at {', '.join(model.closures)}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``export-mjcf`` to the ``spm`` app."""
+    app.command("export-mjcf")(export_mjcf)

@@ -1,0 +1,82 @@
+"""The laminated SPM as a MuJoCo model: its four links, two servos and the loop through the base.
+
+The flat pattern of ``designs/spm.py`` (built by the laminate core) is exported by
+:func:`laminate.io.mjcf.mjcf_model` with the servo shafts as world joints: servo 1
+holds crank 1 on the chassis x axis, servo 2 crank 2 on the y axis, both through O
+(the chassis origin, where every hinge line meets).  The reference pose
+(``qpos0``) is the zero pose ``theta1 = theta2 = 0`` of
+:func:`spm_mechanism.linkage.link_rotations`; the hinge crank 1 - coupler - plate
+- crank 2 chain is the spanning tree from servo 1, and the hinge ``plate-crank2``
+closes the loop (two ``connect`` equalities on its line).  Position actuators
+``servo1`` and ``servo2`` act on the servo joints; the plate body is ``plate``.
+
+XM430-W350-R at 12 V (ROBOTIS e-Manual): stall torque 4.1 N m, 353.5:1 gearbox,
+default position P gain 800 (``KPP = 800 / 128``, PWM per encoder tick; full PWM 885 at
+4096 ticks per turn), so the position loop's stiffness is
+``4.1 N m / (885 / 6.25 ticks * 2 pi / 4096) = 18.6 N m/rad``; its D gain defaults
+to 0, the motor's back-EMF and gear friction damp it instead (``kv`` below).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from laminate.io.mjcf import MjcfModel, PositionServo, WorldJoint, mjcf_model
+from laminate.layup import flexible_mid_plane
+from laminate.manufacture import Build
+from spm_mechanism.kinematics import Geometry
+from spm_mechanism.linkage import SERVO_EDGES, link_rotations
+
+#: XM430-W350 at 12 V: stall torque, N m.
+XM430_STALL_TORQUE = 4.1
+#: Its default position loop (P gain 800) as a stiffness, N m/rad (see the module docs).
+XM430_KP = XM430_STALL_TORQUE / ((885.0 / (800.0 / 128.0)) * 2.0 * math.pi / 4096.0)
+#: Damping of the servo's motor and gearbox, N m s/rad (critical for the rotor alone).
+XM430_KV = 0.9
+#: The rotor's inertia seen at the horn through the 353.5:1 gearbox, kg m^2.
+XM430_ARMATURE = 0.011
+
+SERVO_COMMENT = (
+    "{name}: ROBOTIS XM430-W350-R at 12 V; kp {kp:.3g} N m/rad = stall torque 4.1 N m over the angle "
+    "that saturates the PWM with the default position P gain 800 (KPP = 800/128); kv {kv:g} N m s/rad; "
+    "torque limit +-4.1 N m (stall); armature {arm:g} kg m^2 (rotor through 353.5:1)"
+)
+
+
+def link_motions(theta1: float, theta2: float, mid_plane: float, geometry: Geometry | None = None) -> dict:
+    """4x4 motion (flat pattern -> chassis, mm) of every link: ``x -> R (x - O)``, O = (0, 0, mid_plane)."""
+    o = np.array([0.0, 0.0, mid_plane])
+    out = {}
+    for body, r in link_rotations(theta1, theta2, geometry).items():
+        t = np.eye(4)
+        t[:3, :3] = r
+        t[:3, 3] = -r @ o
+        out[body] = t
+    return out
+
+
+def spm_model(build: Build, geometry: Geometry | None = None, name: str = "spm",
+              mesh_prefix: str | None = None) -> MjcfModel:
+    """The MJCF model of the SPM flat pattern ``build`` (see the module docs)."""
+    poses = link_motions(0.0, 0.0, flexible_mid_plane(build.design.layup), geometry)
+    servos = []
+    joints = []
+    for k, (crank, _ray, axis) in enumerate(SERVO_EDGES, start=1):
+        joint = f"servo{k}"
+        joints.append(WorldJoint(crank, joint, (0.0, 0.0, 0.0), axis, 0.0))
+        servos.append(PositionServo(
+            joint, kp=XM430_KP, kv=XM430_KV, torque=XM430_STALL_TORQUE, armature=XM430_ARMATURE,
+            ctrl_range=0.5 * math.pi,
+            comment=SERVO_COMMENT.format(name=joint, kp=XM430_KP, kv=XM430_KV, arm=XM430_ARMATURE)))
+    comments = [
+        "The laminated 2-DOF spherical parallel manipulator (designs/spm.py), exported by `spm export-mjcf`.",
+        "Chassis frame: O at the origin, servo 1 about +x, servo 2 about +y, metres; qpos0 is theta1 = theta2 = 0.",
+        "Body frames are flat-pattern frames; hinge joints turn about the hinge lines in the flexible mid-plane.",
+    ]
+    return mjcf_model(build, poses=poses, world_joints=joints, servos=servos, name=name,
+                      mesh_prefix=mesh_prefix, comments=comments)
+
+
+__all__ = ["XM430_KP", "XM430_KV", "XM430_STALL_TORQUE", "link_motions", "spm_model"]

@@ -1,0 +1,218 @@
+"""MuJoCo export: every design loads in MuJoCo, and its kinematics are the preview's."""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+import laminate
+from laminate.fold import fold_transforms, fold_tree, turn_about
+from laminate.io.mesh import flat_solids
+from laminate.io.mjcf import design_model, hinge_angles, hinge_stiffness, mjcf_model, write_mjcf
+from laminate.layup import flexible_mid_plane
+
+from .conftest import DESIGNS
+
+mujoco = pytest.importorskip("mujoco")
+
+runner = CliRunner()
+
+
+def load(model, tmp_path, name="model.xml"):
+    path = write_mjcf(model, tmp_path / name)
+    return mujoco.MjModel.from_xml_path(str(path))
+
+
+def set_angles(m, data, angles):
+    for name, value in angles.items():
+        try:
+            data.qpos[m.joint(name).qposadr[0]] = value
+        except KeyError:
+            pass  # a closing hinge: no joint
+
+
+def body_error_mm(m, data, motions) -> float:
+    """Largest gap (mm) between MuJoCo's body frames and 4x4 motions (mm), over the flat pattern's
+    corners at +-50 mm (so rotation errors count as distances)."""
+    corners = np.array([[x, y, z] for x in (-50, 50) for y in (-50, 50) for z in (0, 5)], dtype=float)
+    worst = 0.0
+    for name, t in motions.items():
+        b = m.body(name).id
+        ours = corners @ data.xmat[b].reshape(3, 3).T + data.xpos[b] * 1e3
+        want = corners @ np.asarray(t)[:3, :3].T + np.asarray(t)[:3, 3]
+        worst = max(worst, float(np.max(np.linalg.norm(ours - want, axis=1))))
+    return worst
+
+
+def closure_error_mm(m, data) -> float:
+    """Largest distance between the two sites of every connect equality, mm."""
+    worst = 0.0
+    for i in range(m.neq):
+        a, b = m.eq_obj1id[i], m.eq_obj2id[i]
+        worst = max(worst, float(np.linalg.norm(data.site_xpos[a] - data.site_xpos[b])) * 1e3)
+    return worst
+
+
+def shipped_tree_builds():
+    out = {p.stem: laminate.build(laminate.load_design(p)) for p in sorted(DESIGNS.glob("*.toml"))}
+    out["chain"] = laminate.build(laminate.load_design(DESIGNS / "chain.py"))
+    out["spm"] = laminate.build(laminate.load_design(DESIGNS / "spm.py"))
+    return out
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return shipped_tree_builds()
+
+
+def vertex_design() -> laminate.Design:
+    """Four squares round a vertex at (20, 20): a loop of four hinges."""
+    sq = {"a": (0, 0), "b": (20, 0), "c": (20, 20), "d": (0, 20)}
+    bodies = [{"name": n, "outline": [[x, y], [x + 20, y], [x + 20, y + 20], [x, y + 20]]} for n, (x, y) in sq.items()]
+    hinges = [{"bodies": list(p)} for p in (("a", "b"), ("b", "c"), ("c", "d"), ("d", "a"))]
+    return laminate.design_from_mapping({"name": "vertex", "layup": "paper", "bodies": bodies, "hinges": hinges})
+
+
+def test_every_shipped_design_loads_flat_at_qpos_zero(shipped, tmp_path):
+    for name, b in shipped.items():
+        m = load(design_model(b), tmp_path, f"{name}.xml")
+        data = mujoco.MjData(m)
+        mujoco.mj_forward(m, data)
+        assert m.nbody - 1 == len(b.design.bodies), name
+        assert {m.body(i).name for i in range(1, m.nbody)} == {body.name for body in b.design.bodies}
+        assert m.njnt == len(b.hinges), name  # shipped designs are trees
+        assert body_error_mm(m, data, {body.name: np.eye(4) for body in b.design.bodies}) < 1e-9
+
+
+def test_masses_are_volumes_times_densities(shipped, tmp_path):
+    for name, b in shipped.items():
+        m = load(design_model(b), tmp_path, f"{name}.xml")
+        for body in b.design.bodies:
+            solids = [s for s in flat_solids(b) if s.body == body.name]
+            want = sum(s.volume * b.design.layup.layers[s.layer_index].material.density * 1e-6 for s in solids)
+            assert m.body_mass[m.body(body.name).id] == pytest.approx(want, rel=1e-9)
+            com = m.body_ipos[m.body(body.name).id] * 1e3  # body frame = flat frame: the com lies over the body
+            assert body.outline.buffer(1e-6).contains(laminate.geometry.Point(*com[:2])) or \
+                body.outline.convex_hull.contains(laminate.geometry.Point(*com[:2]))
+            assert 0.0 < com[2] < b.design.layup.thickness
+            assert np.all(m.body_inertia[m.body(body.name).id] > 0)
+
+
+def test_joint_stiffness_range_and_axes_come_from_the_hinges(shipped, tmp_path):
+    b = shipped["three-link"]
+    m = load(design_model(b), tmp_path)
+    tree = fold_tree(b)
+    for i, rep in enumerate(b.hinges):
+        j = m.joint(rep.name)
+        assert m.jnt_stiffness[j.id] == pytest.approx(hinge_stiffness(b, i), rel=1e-5)
+        assert m.jnt_range[j.id] == pytest.approx([-rep.range_rad, rep.range_rad])
+        ax = tree.axis(rep.name)
+        assert m.jnt_axis[j.id] == pytest.approx(ax.direction)
+        assert m.jnt_pos[j.id] * 1e3 == pytest.approx(ax.origin, abs=1e-9)
+        assert ax.origin[2] == pytest.approx(flexible_mid_plane(b.design.layup))
+        assert m.dof_damping[j.dofadr[0]] > 0
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_tree_poses_match_the_preview_fold(seed):
+    rng = np.random.default_rng(seed)
+    builds = _TREE_BUILDS()
+    for name, b in builds.items():
+        m, data = _TREE_MODELS[name]
+        tree = fold_tree(b)
+        angles = {ax.name: float(rng.uniform(-1, 1) * ax.range_rad) for ax in tree.axes}
+        set_angles(m, data, angles)
+        mujoco.mj_forward(m, data)
+        assert body_error_mm(m, data, fold_transforms(tree, angles, "pin")) < 0.01, name
+
+
+_TREE_MODELS: dict = {}
+
+
+def _TREE_BUILDS():
+    if not _TREE_MODELS:
+        import tempfile
+        from pathlib import Path
+
+        folder = Path(tempfile.mkdtemp(prefix="mjcf-test-"))
+        for name, b in shipped_tree_builds().items():
+            if name == "spm":
+                continue
+            m = load(design_model(b), folder, f"{name}.xml")
+            _TREE_MODELS[name] = (m, mujoco.MjData(m))
+        _TREE_MODELS["_builds"] = {n: b for n, b in shipped_tree_builds().items() if n != "spm"}
+    return _TREE_MODELS["_builds"]
+
+
+def test_loop_closes_by_equalities_and_folds_along_a_line(tmp_path):
+    b = laminate.build(vertex_design())
+    model = design_model(b)
+    assert model.closures and len(model.closures) == 1
+    m = load(model, tmp_path)
+    assert m.neq == 2 and m.njnt == 3  # two connects on the closing hinge line
+    mid = flexible_mid_plane(b.design.layup)
+    for phi in np.radians([-150, -60, 0, 35, 120, 179]):
+        up = turn_about([20.0, 0.0, mid], (0.0, 1.0, 0.0), -phi)  # b and c turn about x = 20
+        poses = {"a": np.eye(4), "b": up, "c": up, "d": np.eye(4)}
+        angles = hinge_angles(b, poses)
+        assert angles["a-b"] == pytest.approx(phi) and angles["c-d"] == pytest.approx(phi)
+        assert angles["b-c"] == pytest.approx(0.0, abs=1e-12) and angles["d-a"] == pytest.approx(0.0, abs=1e-12)
+        data = mujoco.MjData(m)
+        set_angles(m, data, angles)
+        mujoco.mj_forward(m, data)
+        assert closure_error_mm(m, data) < 0.01
+        assert body_error_mm(m, data, poses) < 0.01
+    # A pose that does not close the loop shows up as a violation the equalities measure.
+    data = mujoco.MjData(m)
+    set_angles(m, data, {"a-b": 0.5, "b-c": 0.3})
+    mujoco.mj_forward(m, data)
+    assert closure_error_mm(m, data) > 1.0
+
+
+def test_reference_pose_must_turn_about_the_hinge_lines():
+    b = laminate.build(vertex_design())
+    shifted = np.eye(4)
+    shifted[0, 3] = 0.5
+    with pytest.raises(laminate.DesignError, match=r"hinge a-b: the reference pose moves its line by 0\.5"):
+        mjcf_model(b, poses={"a": np.eye(4), "b": shifted, "c": shifted, "d": np.eye(4)})
+
+
+def test_cli_export_mjcf_writes_a_model_mujoco_loads(tmp_path):
+    from laminate.cli import app
+
+    out = tmp_path / "m" / "three.xml"
+    r = runner.invoke(app, ["export", str(DESIGNS / "three-link.toml"), "--format", "mjcf", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert m.nmesh == 3 and sorted(p.name for p in out.parent.iterdir()) == [
+        "three.arm.stl", "three.base.stl", "three.tip.stl", "three.xml"]
+    root = ET.parse(out).getroot()
+    assert root.find("compiler").get("angle") == "radian"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--format", "step"], "--format 'step' is unknown"),
+    (["--format", "mjcf", "--root", "nope"], "root body 'nope' is not in the design"),
+])
+def test_cli_export_bad_input_exits_2_and_writes_nothing(tmp_path, args, message):
+    from laminate.cli import app
+
+    out = tmp_path / "x" / "model.xml"
+    r = runner.invoke(app, ["export", str(DESIGNS / "three-link.toml"), *args, "--out", str(out)])
+    assert r.exit_code == 2 and message in r.output and "Traceback" not in r.output
+    assert not out.parent.exists() or not any(out.parent.iterdir())
+
+
+def test_cli_export_refuses_a_folder_as_out(tmp_path):
+    from laminate.cli import app
+
+    r = runner.invoke(app, ["export", str(DESIGNS / "three-link.toml"), "--format", "mjcf", "--out", str(tmp_path)])
+    assert r.exit_code == 2 and "is a folder" in r.output
+    assert list(tmp_path.iterdir()) == []
