@@ -49,7 +49,15 @@ $(NODE_STAMP): tools/package.json tools/package-lock.json
 	@if command -v npm >/dev/null 2>&1; then cd tools && npm ci --no-audit --no-fund; \
 	else echo "npm not found: the glTF validator test is skipped outside CI"; fi
 
-test: $(STAMP) $(NODE_STAMP)
+# Debian's chromium: the viewer page tests draw `laminate view` pages in it (headless, SwiftShader WebGL).
+CHROMIUM := /usr/bin/chromium
+
+$(CHROMIUM):
+	@if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium; \
+	else echo "chromium not found (apt-get install chromium as root): the viewer page tests are skipped"; fi
+
+test: $(STAMP) $(NODE_STAMP) $(CHROMIUM)
 	$(PY) -m pytest -n 2 -q
 
 bench: $(STAMP)

@@ -19,7 +19,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-_AREAS = ("build", "study", "preview", "exchange")
+_AREAS = ("build", "study", "preview", "exchange", "view")
 
 for _name in _AREAS:
     try:

@@ -1,0 +1,58 @@
+"""``laminate view DESIGN [--fold HINGE=DEG ...] --out DIR``: a viewer page of the fold, DIR/index.html."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+
+def view_cmd(
+    design: Annotated[Path, typer.Argument(help="A design file: designs/NAME.toml or designs/NAME.py.")],
+    out: Annotated[Optional[Path], typer.Option(help="Output folder (default output/<name>-view/).")] = None,
+    fold: Annotated[
+        Optional[list[str]],
+        typer.Option("--fold", help="HINGE=DEG: the pose the slider folds to, as for `laminate preview`; repeatable."),
+    ] = None,
+    root: Annotated[Optional[str], typer.Option(help="Body that stays put when folding (default: the first).")] = None,
+    hinge_model: Annotated[str, typer.Option(help="'arc' or 'pin', as for `laminate preview`.")] = "arc",
+    param: Annotated[
+        Optional[list[str]],
+        typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
+    ] = None,
+) -> None:
+    """Write DIR/index.html: the model folding from flat to the pose under a slider, layer toggles, the
+    hinge table, collisions of the pose and the cut files' overview, in one page that needs no network."""
+    from laminate.cli.build import _load
+    from laminate.cli.preview import _fail, parse_folds, print_collisions
+    from laminate.errors import DesignError
+    from laminate.manufacture import build
+
+    try:
+        angles = parse_folds(fold or [])
+        if hinge_model not in ("arc", "pin"):
+            raise DesignError(f"--hinge-model '{hinge_model}' is unknown (use arc or pin)")
+        d = _load(design, param or [])
+        b = build(d)
+        from laminate.io.mesh import collisions, flat_solids, folded_solids, hinged_pairs
+        from laminate.io.viewer import tree_fold, viewer_page, write_view
+
+        motion = tree_fold(b, angles, root, hinge_model)  # type: ignore[arg-type]
+        found = ()
+        if angles:
+            found = collisions(folded_solids(b, angles, root=root, model=hinge_model, solids=flat_solids(b)),  # type: ignore[arg-type]
+                               hinged_pairs(b))
+        page = viewer_page(b, motion, found)
+        path = write_view(page, out if out is not None else Path("output") / f"{d.name}-view")
+    except (DesignError, ValueError) as exc:
+        raise _fail(str(exc)) from None
+    except OSError as exc:
+        raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
+    if angles:
+        print_collisions(found, "pose")
+    typer.echo(f"wrote {path} ({len(page) / 1e6:.1f} MB, opens from disk)")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("view")(view_cmd)
