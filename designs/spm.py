@@ -50,6 +50,20 @@ def _clearance_spots(
     return spots
 
 
+def _servo_mounts(geometry: Geometry) -> list[dict]:
+    """The two servo shafts as ``[[mounts]]``: each crank's servo ray turns about its chassis
+    axis through O, facing at servo angle 0 as the kinematics' zero pose puts it."""
+    zero = linkage.link_rotations(0.0, 0.0, geometry)
+    out = []
+    for k, (crank, ray, axis) in enumerate(linkage.SERVO_EDGES, start=1):
+        # The crank lies along -axis from O, so the flat line from O away from the crank runs along +axis.
+        away = -linkage.flat_ray(ray, geometry)
+        out.append({"body": crank, "line": [[0.0, 0.0], [float(away[0]), float(away[1])]],
+                    "point": [0.0, 0.0, 0.0], "direction": list(axis),
+                    "up": [float(c) for c in zero[crank] @ [0.0, 0.0, 1.0]], "driver": f"servo{k}"})
+    return out
+
+
 def _fail(msg: str) -> laminate.DesignError:
     return laminate.DesignError(f"designs/spm.py: {msg}")
 
@@ -241,6 +255,7 @@ def design(
             for b in linkage.BODIES
         ],  # fmt: skip
         "hinges": [{"bodies": [a, b], "range_deg": range_deg} for a, b, _ in linkage.HINGES],
+        "mounts": _servo_mounts(geometry),
         "notes": notes,
     }
     return laminate.design_from_mapping(data, source="designs/spm.py")

@@ -10,7 +10,7 @@ shapely and numpy; ``laminate.io`` turns results into DXF, JSON, meshes and pict
 7
 """
 
-from laminate.design import Body, Design, Hinge, RivetSpec, Sheet, design_from_mapping, hinge_line, validate
+from laminate.design import Body, Design, Hinge, Mount, RivetSpec, Sheet, design_from_mapping, hinge_line, validate
 from laminate.errors import DesignError
 from laminate.layup import MATERIALS, PRESETS, Layer, Layup, Material, preset
 from laminate.loading import load_design
@@ -28,6 +28,7 @@ __all__ = [
     "LayerBuild",
     "Layup",
     "MATERIALS",
+    "Mount",
     "Material",
     "PRESETS",
     "RivetSpec",

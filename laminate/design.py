@@ -85,6 +85,30 @@ class Hinge:
 
 
 @dataclass(frozen=True, slots=True)
+class Mount:
+    """A bearing that holds a body on a fixed world axis (a servo shaft, a pivot pin).
+
+    The body's line ``line`` (two points of its flat pattern, at the flexible layers'
+    mid-plane) lies on the world axis through ``point`` along ``direction`` (mm), ``line[0]``
+    at ``point``, ``line[0] -> line[1]`` along ``direction``.  At mount angle 0 the body's
+    top face (+z of its flat pattern) faces ``up`` (made perpendicular to the axis); the
+    angle turns the body about ``direction`` (right hand, radians).  ``driver`` names the
+    angle for ``--fold`` (default ``<body>-mount``).
+    """
+
+    body: str
+    line: tuple[Point2, Point2]
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    direction: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    up: tuple[float, float, float] | None = None  # None: as close to world +z as the axis allows
+    driver: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.driver:
+            object.__setattr__(self, "driver", f"{self.body}-mount")
+
+
+@dataclass(frozen=True, slots=True)
 class Sheet:
     """The sheet around the device: ``margin`` of web (mm), alignment pin holes."""
 
@@ -111,6 +135,7 @@ class Design:
     sheet: Sheet = Sheet()
     rivets: RivetSpec = RivetSpec()
     notes: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
+    mounts: tuple[Mount, ...] = ()
 
     def body(self, name: str) -> Body:
         """The body called ``name``."""
@@ -208,7 +233,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
         With a one-line message naming ``source`` and the offending entry.
     """
     _check_keys(source, "the design", data,
-                ("name", "units", "layup", "layers", "sheet", "rivets", "bodies", "hinges", "notes"))
+                ("name", "units", "layup", "layers", "sheet", "rivets", "bodies", "hinges", "mounts", "notes"))
     name = data.get("name")
     if not isinstance(name, str) or not NAME_RE.match(name):
         raise _fail(source, f"name {name!r} must match [a-z0-9_-]+ (it names the output folder)")
@@ -272,13 +297,45 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
             _hinge_name(source, i, table.get("name")),
         ))
 
+    mounts = tuple(_mount(source, i, table, scale) for i, table in enumerate(data.get("mounts", [])))
     notes = data.get("notes", {})
-    design = Design(name, layup, tuple(bodies), tuple(hinges), sheet, rivets, MappingProxyType(dict(notes)))
+    design = Design(name, layup, tuple(bodies), tuple(hinges), sheet, rivets, MappingProxyType(dict(notes)), mounts)
     try:
         validate(design, tol)
     except DesignError as exc:
         raise _fail(source, str(exc)) from None
     return design
+
+
+def _vector(source: str, where: str, value: Any, scale: float) -> tuple[float, float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise _fail(source, f"{where} must be [x, y, z], got {value!r}")
+    x, y, z = (_number(source, where, v) * scale for v in value)
+    return (x, y, z)
+
+
+def _mount(source: str, i: int, table: Any, scale: float) -> Mount:
+    """One ``[[mounts]]`` table: body, line, point, direction, up, driver."""
+    if not isinstance(table, Mapping):
+        raise _fail(source, f"mount {i} must be a table")
+    _check_keys(source, f"mount {i}", table, ("body", "line", "point", "direction", "up", "driver"))
+    body = table.get("body")
+    if not isinstance(body, str) or not body:
+        raise _fail(source, f"mount {i} needs a body")
+    line = _points(source, f"mount {i} line", table.get("line"), scale)
+    if len(line) != 2:
+        raise _fail(source, f"mount {i} line must be two points [[x, y], [x, y]], got {len(line)}")
+    driver = table.get("driver", "")
+    if not isinstance(driver, str):
+        raise _fail(source, f"mount {i}: driver must be a name, got {driver!r}")
+    up = table.get("up")
+    return Mount(
+        body, (line[0], line[1]),
+        _vector(source, f"mount {i} point", table.get("point", [0.0, 0.0, 0.0]), scale),
+        _vector(source, f"mount {i} direction", table.get("direction"), 1.0),
+        None if up is None else _vector(source, f"mount {i} up", up, 1.0),
+        driver,
+    )
 
 
 def _hinge_name(source: str, i: int, name: Any) -> str:
@@ -486,7 +543,35 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
                         f"(keep it at least {keep:.3f} mm away)"
                     )
 
+    _check_mounts(design, named, tol)
     _check_connected(design)
+
+
+def _check_mounts(design: Design, hinges: Mapping[str, Hinge], tol: Tolerance) -> None:
+    """Mounts name a body, a line of length, an axis direction, and a driver no hinge uses."""
+    drivers: dict[str, Mount] = {}
+    bodies = {b.name for b in design.bodies}
+    for m in design.mounts:
+        where = f"mount {m.driver}"
+        if m.body not in bodies:
+            raise DesignError(f"{where}: no body named '{m.body}' (bodies: {', '.join(bodies)})")
+        (x0, y0), (x1, y1) = m.line
+        if math.hypot(x1 - x0, y1 - y0) <= tol.merge:
+            raise DesignError(f"{where}: its line {_fmt(m.line[0])}-{_fmt(m.line[1])} has no length")
+        norm = math.sqrt(sum(c * c for c in m.direction))
+        if norm <= tol.merge:
+            raise DesignError(f"{where}: direction {list(m.direction)} has no length")
+        if m.up is not None:
+            u = m.up
+            cross = (u[1] * m.direction[2] - u[2] * m.direction[1], u[2] * m.direction[0] - u[0] * m.direction[2],
+                     u[0] * m.direction[1] - u[1] * m.direction[0])
+            if math.sqrt(sum(c * c for c in cross)) <= 1e-6 * norm * max(math.sqrt(sum(c * c for c in u)), tol.merge):
+                raise DesignError(f"{where}: up {list(u)} is parallel to the axis direction {list(m.direction)}")
+        if m.driver in drivers:
+            raise DesignError(f"mounts on '{drivers[m.driver].body}' and '{m.body}' are both named '{m.driver}'")
+        if m.driver in hinges:
+            raise DesignError(f"{where}: a hinge has that name too; name the mount driver = \"...\"")
+        drivers[m.driver] = m
 
 
 def _check_connected(design: Design) -> None:

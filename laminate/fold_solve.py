@@ -1,0 +1,671 @@
+"""Folding any mechanism: hinge trees, closed loops and bodies mounted on world axes.
+
+A design's bodies and joints (its hinges, and its ``[[mounts]]``: a body turning about a
+fixed world axis) form a graph.  A spanning tree of it from the ground (the root body,
+or the world when the design has mounts) places every body from the angles of the tree
+joints (:mod:`laminate.fold` gives each joint's motion).  Every joint left over closes
+a loop: its two bodies must meet there as the joint allows, which is written as three
+points of the joint's line frame agreeing in both bodies (mm).  Given the angles of
+some joints (the *drivers*), the other angles solve these closure equations by damped
+Gauss-Newton with an analytic Jacobian, continued in small steps of the drivers from
+the flat (or first assembled) state, so the pose is the one continuous from there.
+
+The mechanism's degrees of freedom are the joints less the rank of the closure
+Jacobian at a generic configuration near the start (the flat state itself is singular
+for origami vertices, whose creases all lie in one plane).
+
+>>> from laminate.design import design_from_mapping
+>>> from laminate.manufacture import build
+>>> sq = lambda x, y: [[x, y], [x + 20, y], [x + 20, y + 20], [x, y + 20]]
+>>> d = design_from_mapping({"name": "pair", "layup": "paper",
+...     "bodies": [{"name": "a", "outline": sq(0, 0)}, {"name": "b", "outline": sq(20, 0)}],
+...     "hinges": [{"bodies": ["a", "b"]}]})
+>>> s = solve_fold(build(d), {"a-b": math.pi / 2}, model="pin")
+>>> s.dof, round(math.degrees(s.angles["a-b"]), 9), s.residual
+(1, 90.0, 0.0)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from laminate.design import Mount
+from laminate.errors import DesignError
+from laminate.fold import MODELS, HingeAxis, Model, _axis
+from laminate.layup import flexible_mid_plane
+from laminate.manufacture import Build
+
+#: A closed pose must meet within this (mm); the solver aims far below it.
+CLOSURE_TOL = 1e-3
+_SOLVE_TOL = 1e-9  # mm, Newton's target
+_MAX_STEP = 0.3  # rad, the largest driver step of the continuation
+_NUDGE = 0.02  # rad, how far off a singular start the generic configuration lies
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Joint:
+    """One joint of the mechanism, oriented from ``parent`` to ``child``.
+
+    ``parent`` is ``None`` for a mount (the world).  ``axis`` is the hinge line in the
+    parent's flat-pattern frame (for a mount: the world axis); ``zero`` is a mount's
+    placement of its body at angle 0 (identity for hinges).
+    """
+
+    name: str
+    kind: str  # "hinge" or "mount"
+    parent: str | None
+    child: str
+    axis: HingeAxis
+    range_rad: float
+    zero: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Mechanism:
+    """The joint graph of a build, ready to solve (see :func:`fold_mechanism`).
+
+    ``tree`` lists the spanning-tree joints (indices into ``joints``) parents first;
+    ``loops`` the joints that close loops.  ``ground`` is the body that stays put, or
+    ``None`` when mounts hold the mechanism to the world.  ``dof`` counts its degrees
+    of freedom (pin hinges); ``bridges`` are joints on no loop (free on their own).
+    """
+
+    design: str
+    bodies: tuple[str, ...]
+    ground: str | None
+    joints: tuple[Joint, ...]
+    tree: tuple[int, ...]
+    loops: tuple[int, ...]
+    bridges: frozenset[int]
+    mid_plane: float
+    dof: int
+    generic: np.ndarray = field(repr=False)  # joint angles of a generic closed configuration
+    _paths: np.ndarray = field(repr=False)  # (bodies + 1, joints): tree joints from the ground to each body
+    _anchors: np.ndarray = field(repr=False)  # (loops, 3, 4): closure points in the loop child's flat frame
+    _starts: dict = field(default_factory=dict, repr=False)  # start configurations solved so far
+
+    def index(self, name: str) -> int:
+        """The index of the joint called ``name``."""
+        for i, j in enumerate(self.joints):
+            if j.name == name:
+                return i
+        listed = ", ".join(j.name for j in self.joints) or "none"
+        raise DesignError(f"--fold: no hinge or mount named '{name}' (joints: {listed})")
+
+    @property
+    def drivers(self) -> tuple[str, ...]:
+        """Names a fold may drive: every hinge and mount."""
+        return tuple(j.name for j in self.joints)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FoldState:
+    """A solved pose.
+
+    Attributes
+    ----------
+    poses:
+        Body name -> 4x4 rigid transform of its flat-pattern frame into the world, mm.
+    angles:
+        Hinge name -> fold angle, rad (every hinge; sign as ``--fold``).
+    mounts:
+        Mount driver name -> mount angle, rad.
+    residual:
+        Largest closure gap over the loop joints, mm (0 for a tree).
+    dof:
+        The mechanism's degrees of freedom.
+    drivers:
+        The joints whose angles were given.
+    model, root:
+        The hinge model, and the ground body (``None``: the world, through mounts).
+    """
+
+    poses: Mapping[str, np.ndarray]
+    angles: Mapping[str, float]
+    mounts: Mapping[str, float]
+    residual: float
+    dof: int
+    drivers: tuple[str, ...]
+    model: str
+    root: str | None
+    loops: tuple[str, ...] = ()
+
+
+# --------------------------------------------------------------------------- structure
+
+
+def _unit(v: tuple[float, float, float] | np.ndarray) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    return a / np.linalg.norm(a)
+
+
+def mount_zero(mount: Mount, mid: float) -> np.ndarray:
+    """4x4 placement of a mounted body's flat frame at mount angle 0.
+
+    ``line[0]`` (at the flexible mid-plane) goes to ``point``, the line along
+    ``direction``, and the flat +z as close to ``up`` (default world +z) as the axis allows.
+    """
+    (x0, y0), (x1, y1) = mount.line
+    a = _unit((x1 - x0, y1 - y0, 0.0))  # line direction, flat frame
+    flat = np.column_stack([a, np.cross([0.0, 0.0, 1.0], a), [0.0, 0.0, 1.0]])
+    d = _unit(mount.direction)
+    up = np.asarray(mount.up if mount.up is not None else (0.0, 0.0, 1.0), dtype=float)
+    up = up - (up @ d) * d
+    if np.linalg.norm(up) < 1e-9:  # a vertical axis and no up given: face +x
+        up = np.array([1.0, 0.0, 0.0]) - d[0] * d
+    up = _unit(up)
+    world = np.column_stack([d, np.cross(up, d), up])
+    out = np.eye(4)
+    out[:3, :3] = world @ flat.T
+    out[:3, 3] = np.asarray(mount.point, dtype=float) - out[:3, :3] @ np.array([x0, y0, mid])
+    return out
+
+
+def _mount_axis(mount: Mount) -> HingeAxis:
+    d = tuple(float(c) for c in _unit(mount.direction))
+    return HingeAxis(name=mount.driver, parent="", child=mount.body, origin=tuple(map(float, mount.point)),
+                     direction=d, normal=(0.0, 0.0, 0.0), length=1.0, gap=0.0, range_rad=math.inf)  # type: ignore[arg-type]
+
+
+def fold_mechanism(build: Build, root: str | None = None) -> Mechanism:
+    """The joint graph of ``build``: a spanning tree from the ground and its loop joints.
+
+    The ground is ``root`` (default: the first body) for a design without mounts, and
+    the world for one with mounts (``root`` is then refused: the mounts place it).
+
+    Raises
+    ------
+    DesignError
+        For an unknown root, or a root given for a mounted design.
+    """
+    d = build.design
+    names = [b.name for b in d.bodies]
+    mounts = tuple(getattr(d, "mounts", ()))
+    if mounts and root is not None and root != names[0]:
+        raise DesignError(f"--root {root}: design '{d.name}' is held by its mounts "
+                          f"({', '.join(m.driver for m in mounts)}), not by a root body")
+    ground = None if mounts else (names[0] if root is None else root)
+    if ground is not None and ground not in names:
+        raise DesignError(f"root body '{ground}' is not in the design (bodies: {', '.join(names)})")
+    mid = flexible_mid_plane(d.layup)
+    # Every joint as (name, kind, a, b, build index or mount); a is None for the world.
+    raw: list[tuple[str, str, str | None, str, object]] = [
+        (rep.name, "hinge", rep.bodies[0], rep.bodies[1], i) for i, rep in enumerate(build.hinges)]
+    raw += [(m.driver, "mount", None, m.body, m) for m in mounts]
+    adjacent: dict[str | None, list[int]] = {n: [] for n in [None, *names]}
+    for k, (_, _, a, b, _) in enumerate(raw):
+        adjacent[a].append(k)
+        adjacent[b].append(k)
+    # Breadth first from the ground: shallow trees keep paths (and error growth) short.
+    oriented: dict[int, tuple[str | None, str]] = {}
+    order: list[int] = []
+    seen: set[str | None] = {ground}
+    queue: list[str | None] = [ground]
+    used: set[int] = set()
+    while queue:
+        body = queue.pop(0)
+        for k in adjacent[body]:
+            if k in used:
+                continue
+            used.add(k)
+            _, _, a, b, _ = raw[k]
+            other = b if a == body else a
+            if other in seen:
+                oriented[k] = (a, b)  # a loop joint keeps the design's order
+                continue
+            seen.add(other)
+            queue.append(other)
+            oriented[k] = (body, other)  # type: ignore[assignment]
+            order.append(k)
+    joints = []
+    for k, (name, kind, _, _, src) in enumerate(raw):
+        parent, child = oriented.get(k, (raw[k][2], raw[k][3]))
+        if kind == "hinge":
+            assert isinstance(src, int)
+            ax = _axis(build, src, parent, child, mid)  # type: ignore[arg-type]
+            joints.append(Joint(name, kind, parent, child, ax, build.hinges[src].range_rad, np.eye(4)))
+        else:
+            assert isinstance(src, Mount)
+            joints.append(Joint(name, kind, None, child, _mount_axis(src), math.inf, mount_zero(src, mid)))
+    loops = tuple(k for k in range(len(raw)) if k not in set(order) and k in oriented)
+    index = {n: i for i, n in enumerate(names)}
+    paths = np.zeros((len(names) + 1, len(joints)), dtype=bool)  # the last row: the world
+    for k in order:
+        j = joints[k]
+        row = paths[index[j.parent]] if j.parent is not None else np.zeros(len(joints), dtype=bool)
+        paths[index[j.child]] = row
+        paths[index[j.child], k] = True
+    anchors = np.zeros((len(loops), 3, 4))
+    for li, k in enumerate(loops):
+        ax = joints[k].axis
+        o = np.asarray(ax.origin)
+        if joints[k].kind == "mount":
+            zero = joints[k].zero  # world axis -> the body's flat frame at angle 0
+            inv = np.linalg.inv(zero)
+            o = inv[:3, :3] @ o + inv[:3, 3]
+            dirn = inv[:3, :3] @ np.asarray(ax.direction)
+            n = np.cross([0.0, 0.0, 1.0], dirn)
+            n = n / max(np.linalg.norm(n), 1e-12)
+            length = 20.0
+        else:
+            dirn, n, length = np.asarray(ax.direction), np.asarray(ax.normal), ax.length
+        for p, pt in enumerate((o, o + length * dirn, o + length * n)):
+            anchors[li, p] = (*pt, 1.0)
+    bridges = _bridges(raw, names)
+    mech = Mechanism(d.name, tuple(names), ground, tuple(joints), tuple(order), loops, bridges, mid, 0,
+                     np.zeros(len(joints)), paths, anchors)
+    generic, dof = _generic(mech)
+    object.__setattr__(mech, "generic", generic)
+    object.__setattr__(mech, "dof", dof)
+    return mech
+
+
+def _bridges(raw: list, names: list[str]) -> frozenset[int]:
+    """Joints on no cycle of the joint graph (removing one splits the graph)."""
+    out = set()
+    nodes = [None, *names]
+    for k in range(len(raw)):
+        adj: dict[str | None, list[str | None]] = {n: [] for n in nodes}
+        for m, (_, _, a, b, _) in enumerate(raw):
+            if m != k:
+                adj[a].append(b)
+                adj[b].append(a)
+        start, goal = raw[k][2], raw[k][3]
+        seen, todo = {start}, [start]
+        while todo:
+            for nxt in adj[todo.pop()]:
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+        if goal not in seen:
+            out.add(k)
+    return frozenset(out)
+
+
+# --------------------------------------------------------------------------- kinematics
+
+
+def _lift(gap: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The arc model's axis height over the mid-plane and its derivative in phi (mm, mm/rad)."""
+    small = np.abs(phi) < 1e-2
+    p = np.where(small, 1.0, phi)
+    h = np.where(small, phi / 12.0 + phi**3 / 720.0 + phi**5 / 30240.0, 1.0 / p - 0.5 / np.tan(0.5 * p))
+    dh = np.where(small, 1.0 / 12.0 + phi**2 / 240.0 + phi**4 / 6048.0,
+                  -1.0 / p**2 + 0.25 / np.sin(0.5 * p) ** 2)
+    return gap * h, gap * dh
+
+
+class _Geometry:
+    """Per-joint arrays of a mechanism (axis origin, direction, gap) for fast evaluation."""
+
+    def __init__(self, mech: Mechanism, model: str) -> None:
+        self.origin = np.array([j.axis.origin for j in mech.joints], dtype=float).reshape(-1, 3)
+        self.direction = np.array([j.axis.direction for j in mech.joints], dtype=float).reshape(-1, 3)
+        arc = model == "arc"
+        self.gap = np.array([j.axis.gap if (arc and j.kind == "hinge") else 0.0 for j in mech.joints])
+        self.body = {n: i for i, n in enumerate(mech.bodies)}
+        self.world = len(mech.bodies)
+        self.parent = [self.world if j.parent is None else self.body[j.parent] for j in mech.joints]
+        self.child = [self.body[j.child] for j in mech.joints]
+        self.zero = [j.zero for j in mech.joints]
+        self.mounts = [i for i, j in enumerate(mech.joints) if j.kind == "mount"]
+        self.arc = bool(self.gap.any())
+
+
+def _motions(g: _Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every joint's motion (n, 4, 4) parent -> child at angles ``q``, with the rotation
+    centres (n, 3) and centre velocities (n, 3) in the parent frame."""
+    n = len(q)
+    c = g.origin.copy()
+    dc = np.zeros((n, 3))
+    if g.arc:
+        lift, dlift = _lift(g.gap, q)
+        c[:, 2] += lift
+        dc[:, 2] = dlift
+    u = g.direction
+    k = np.zeros((n, 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
+    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = u[:, 2], -u[:, 1], u[:, 0]
+    s, co = np.sin(q)[:, None, None], np.cos(q)[:, None, None]
+    r = np.eye(3) + s * k + (1.0 - co) * (k @ k)
+    m = np.zeros((n, 4, 4))
+    m[:, :3, :3] = r
+    m[:, :3, 3] = c - np.einsum("nij,nj->ni", r, c)
+    m[:, 3, 3] = 1.0
+    for i in g.mounts:
+        m[i] = m[i] @ g.zero[i]
+    return m, c, dc
+
+
+def _poses(mech: Mechanism, g: _Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Body poses (bodies + 1 world, 4, 4), the joint motions, and the world twists
+    (omega, centre, extra velocity, each (joints, 3)) of every joint at ``q``."""
+    m, c, dc = _motions(g, q)
+    t = np.zeros((len(mech.bodies) + 1, 4, 4))
+    t[:] = np.eye(4)
+    for k in mech.tree:
+        t[g.child[k]] = t[g.parent[k]] @ m[k]
+    tp = t[g.parent]  # (joints, 4, 4)
+    rp = tp[:, :3, :3]
+    omega = np.einsum("nij,nj->ni", rp, g.direction)
+    centre = np.einsum("nij,nj->ni", rp, c) + tp[:, :3, 3]
+    # A mount's centre does not move (dc = 0), so its motion's zero placement does not matter here.
+    extra = np.einsum("nij,nj->ni", rp, dc - np.einsum("nij,nj->ni", m[:, :3, :3], dc))
+    return t, m, np.stack([omega, centre, extra]), tp
+
+
+def _closure(mech: Mechanism, g: _Geometry, q: np.ndarray, jacobian: bool = True
+             ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Closure residuals (loops * 9, mm), their Jacobian in all joint angles, and the poses."""
+    t, m, tw, tp = _poses(mech, g, q)
+    if not mech.loops:
+        return np.zeros(0), np.zeros((0, len(q))), t
+    loops = np.asarray(mech.loops)
+    a = np.asarray([g.parent[k] for k in loops])
+    b = np.asarray([g.child[k] for k in loops])
+    pts = mech._anchors  # (L, 3, 4) in b's flat frame
+    xa = np.einsum("lij,lpj->lpi", (tp[loops] @ m[loops])[:, :3, :], pts)  # through the loop joint
+    xb = np.einsum("lij,lpj->lpi", t[b][:, :3, :], pts)
+    res = (xa - xb).reshape(-1)
+    if not jacobian:
+        return res, None, t
+    omega, centre, extra = tw
+
+    def velocity(x: np.ndarray) -> np.ndarray:  # (L, 3, 3) points -> (L, 3, joints, 3)
+        r = x[:, :, None, :] - centre[None, None]
+        out = np.empty(r.shape)
+        out[..., 0] = omega[:, 1] * r[..., 2] - omega[:, 2] * r[..., 1]
+        out[..., 1] = omega[:, 2] * r[..., 0] - omega[:, 0] * r[..., 2]
+        out[..., 2] = omega[:, 0] * r[..., 1] - omega[:, 1] * r[..., 0]
+        return out + extra
+
+    va, vb = velocity(xa), velocity(xb)
+    on_a = mech._paths[a].copy()  # (L, joints)
+    on_a[np.arange(len(loops)), loops] = True  # the loop joint moves the a side
+    on_b = mech._paths[b]
+    jac = va * on_a[:, None, :, None] - vb * on_b[:, None, :, None]
+    jac = np.transpose(jac, (0, 1, 3, 2)).reshape(-1, len(q))
+    return res, jac, t
+
+
+def _rank(jac: np.ndarray) -> int:
+    if jac.size == 0:
+        return 0
+    s = np.linalg.svd(jac, compute_uv=False)
+    return int(np.sum(s > 1e-7 * max(float(s[0]), 1.0)))
+
+
+def _newton(mech: Mechanism, g: _Geometry, q: np.ndarray, free: np.ndarray, iterations: int = 30,
+            tol: float = _SOLVE_TOL) -> tuple[np.ndarray, float, int, np.ndarray]:
+    """Damped Gauss-Newton on the free joints from ``q``: (angles, residual mm, iterations,
+    the closure Jacobian there)."""
+    q = q.copy()
+    res, jac, _ = _closure(mech, g, q)
+    assert jac is not None
+    err = float(np.max(np.abs(res))) if res.size else 0.0
+    lam = 1e-6
+    for it in range(iterations):
+        if err <= tol:
+            return q, err, it, jac
+        jf = jac[:, free]
+        jtj = jf.T @ jf
+        step = -np.linalg.solve(jtj + lam * (np.diag(np.diag(jtj)) + 1e-9 * np.eye(len(free))), jf.T @ res)
+        trial = q.copy()
+        trial[free] += step
+        res2, jac2, _ = _closure(mech, g, trial)
+        err2 = float(np.max(np.abs(res2)))
+        if err2 < err or float(res2 @ res2) < float(res @ res):
+            q, res, jac, err = trial, res2, jac2, err2  # type: ignore[assignment]
+            lam = max(lam * 0.1, 1e-12)
+        else:
+            lam *= 10.0
+            if lam > 1e8:
+                break
+    return q, err, iterations, jac
+
+
+def _generic(mech: Mechanism) -> tuple[np.ndarray, int]:
+    """A closed configuration near the start, off any singularity there, and the DOF there."""
+    n = len(mech.joints)
+    if not mech.loops:
+        return np.zeros(n), n
+    g = _Geometry(mech, "pin")
+    everything = np.arange(n)
+    q, err, _, _ = _newton(mech, g, np.zeros(n), everything, 60)
+    if err > CLOSURE_TOL:
+        return q, n - _rank(_closure(mech, g, q)[1])  # type: ignore[arg-type]
+    rng = np.random.default_rng(7)  # deterministic: the same DOF every run
+    best_rank, best = -1, q
+    for _ in range(3):
+        jac = _closure(mech, g, q)[1]
+        _, s, vt = np.linalg.svd(jac)
+        r = int(np.sum(s > 1e-7 * max(float(s[0]) if s.size else 1.0, 1.0)))
+        null = vt[r:]
+        if not len(null):
+            return q, n - r
+        v = null.T @ rng.standard_normal(len(null))
+        trial, err, _, _ = _newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), everything, 60)
+        if err <= CLOSURE_TOL:
+            rank = _rank(_closure(mech, g, trial)[1])  # type: ignore[arg-type]
+            if rank > best_rank:
+                best_rank, best = rank, trial
+    if best_rank < 0:
+        return q, n - _rank(_closure(mech, g, q)[1])  # type: ignore[arg-type]
+    return best, n - best_rank
+
+
+# --------------------------------------------------------------------------- solving
+
+
+def degrees_of_freedom(build: Build) -> int:
+    """The mechanism's degrees of freedom: joints less independent closure constraints."""
+    return fold_mechanism(build).dof
+
+
+def _fmt_deg(x: float) -> str:
+    return f"{math.degrees(x):g}"
+
+
+def _check_drivers(mech: Mechanism, drivers: Mapping[str, float]) -> dict[int, float]:
+    out = {}
+    for name, phi in drivers.items():
+        k = mech.index(name)
+        j = mech.joints[k]
+        if not math.isfinite(phi):
+            raise DesignError(f"--fold {name}: angle {phi} is not a number")
+        if abs(phi) > j.range_rad + 1e-9:
+            raise DesignError(f"--fold {name}={_fmt_deg(phi)}: beyond the hinge's range of "
+                              f"+-{_fmt_deg(j.range_rad)} deg")
+        out[k] = float(phi)
+    return out
+
+
+def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given: list[int]) -> None:
+    """Refuse driver sets that leave loop joints free or fight the loops, judged by the
+    closure Jacobian ``jac`` at a closed pose off any singularity."""
+    free = np.flatnonzero(~fixed)
+    rank_all, rank_free = _rank(jac), _rank(jac[:, free])
+    names = [mech.joints[k].name for k in given]
+    if rank_free < len(free):
+        _, s, vt = np.linalg.svd(jac[:, free])
+        null = vt[rank_free:]
+        loose = [mech.joints[free[i]].name for i in np.flatnonzero(np.max(np.abs(null), axis=0) > 1e-6)]
+        raise DesignError(
+            f"--fold under-constrains the mechanism ({mech.dof} degrees of freedom, "
+            f"{len(given)} driven: {', '.join(names) or 'none'}): hinges {', '.join(loose)} are free; "
+            f"fold {len(free) - rank_free} more of them")
+    if rank_free < rank_all:
+        loop_drivers = [n for k, n in zip(given, names) if k not in mech.bridges]
+        raise DesignError(
+            f"--fold over-constrains the mechanism ({mech.dof} degrees of freedom): drivers "
+            f"{', '.join(loop_drivers)} cannot all be set; drop {rank_all - rank_free} of them")
+
+
+def solve_fold(
+    build: Build | Mechanism,
+    drivers: Mapping[str, float],
+    model: Model = "arc",
+    root: str | None = None,
+    guess: Mapping[str, float] | None = None,
+    max_step: float = _MAX_STEP,
+) -> FoldState:
+    """Pose every body of ``build`` for the driver angles ``drivers`` (joint name -> rad).
+
+    Joints on no loop that are not driven stay at 0 (flat, or a mount's zero).  The
+    loops' other joints are solved, continuing in steps of at most ``max_step`` from the
+    flat state (or, for a mounted design, the first assembled pose near ``guess`` or
+    flat), so the result is on the branch continuous from there.  ``build`` may be a
+    :class:`Mechanism` from :func:`fold_mechanism` to skip analysing it again.
+
+    Raises
+    ------
+    DesignError
+        One line: an unknown joint, an angle past a hinge's range (driven or solved),
+        a driver set that under- or over-constrains the loops, or a pose that cannot
+        close (residual above :data:`CLOSURE_TOL` mm), naming the hinges and residual.
+    """
+    if model not in MODELS:
+        raise DesignError(f"unknown hinge model '{model}' (models: {', '.join(MODELS)})")
+    mech = build if isinstance(build, Mechanism) else fold_mechanism(build, root)
+    target = _check_drivers(mech, drivers)
+    n = len(mech.joints)
+    fixed = np.zeros(n, dtype=bool)
+    fixed[list(target)] = True
+    fixed[list(mech.bridges)] = True  # a joint on no loop is set by its driver or stays at 0
+    g = _Geometry(mech, model)
+    goal = np.zeros(n)
+    for k, v in target.items():
+        goal[k] = v
+    if not mech.loops:
+        q, err = goal, 0.0
+    else:
+        q, err = _continue(mech, g, goal, fixed, list(target), guess, max_step)
+    _, _, t = _closure(mech, g, q, jacobian=False)
+    past = [(j, q[k]) for k, j in enumerate(mech.joints) if abs(q[k]) > j.range_rad + 1e-9]
+    if past:
+        j, phi = past[0]
+        raise DesignError(f"hinge {j.name} folds {_fmt_deg(phi)} deg to close the loop, past its range of "
+                          f"+-{_fmt_deg(j.range_rad)} deg (drivers: "
+                          f"{', '.join(f'{k}={_fmt_deg(v)}' for k, v in drivers.items())})")
+    return FoldState(
+        poses={name: t[i].copy() for i, name in enumerate(mech.bodies)},
+        angles={j.name: float(q[k]) for k, j in enumerate(mech.joints) if j.kind == "hinge"},
+        mounts={j.name: float(q[k]) for k, j in enumerate(mech.joints) if j.kind == "mount"},
+        residual=float(err), dof=mech.dof, drivers=tuple(drivers), model=model, root=mech.ground,
+        loops=tuple(mech.joints[k].name for k in mech.loops),
+    )
+
+
+def _assemble(mech: Mechanism, g: _Geometry, guess: Mapping[str, float] | None) -> np.ndarray:
+    """A closed configuration to start from: flat if flat closes, else the nearest closed
+    pose to ``guess`` (or flat) that least-squares steps find."""
+    n = len(mech.joints)
+    q0 = np.zeros(n)
+    for name, v in (guess or {}).items():
+        q0[mech.index(name)] = v
+    movable = np.flatnonzero(~np.isin(np.arange(n), list(mech.bridges)))
+    q, err, _, _ = _newton(mech, g, q0, movable, 60)
+    if err > CLOSURE_TOL:
+        names = ", ".join(mech.joints[k].name for k in mech.loops)
+        raise DesignError(f"the loops closed by {names} cannot be assembled under the "
+                          f"{'arc' if g.arc else 'pin'} model (residual {err:.4g} mm); try --hinge-model pin")
+    return q
+
+
+def _start(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
+           guess: Mapping[str, float] | None) -> tuple[np.ndarray, np.ndarray]:
+    """The closed pose to continue from and its closure Jacobian, with the driver set checked there.
+
+    At a singular start (a flat origami vertex, where every crease lies in one plane,
+    admits more first-order motions than real ones) the pose steps off it first, along
+    the first-order motion that best moves the drivers towards ``goal``, onto the
+    branch that motion starts.
+    """
+    key = ("assembled", g.arc, tuple(sorted((guess or {}).items())))
+    if key not in mech._starts:  # the assembled pose depends on the model and guess only
+        qa = _assemble(mech, g, guess)
+        ja = _closure(mech, g, qa)[1]
+        assert ja is not None
+        mech._starts[key] = (qa, ja, _rank(ja))
+    qa, jac, rank = mech._starts[key]
+    q = qa.copy()
+    generic_rank = len(mech.joints) - mech.dof
+    if rank < generic_rank:
+        movable = np.flatnonzero(~np.isin(np.arange(len(q)), list(mech.bridges)))
+        _, sv, vt = np.linalg.svd(jac[:, movable])
+        null = vt[int(np.sum(sv > 1e-7 * max(float(sv[0]), 1.0))):].T  # first-order motions
+        drive = [i for i, k in enumerate(movable) if fixed[k]]
+        want = (goal - q)[movable][drive]
+        if len(drive) and np.linalg.norm(want) > 0:
+            c = np.linalg.lstsq(null[drive], want / np.linalg.norm(want), rcond=None)[0]
+        else:
+            c = np.ones(null.shape[1])
+        v = np.zeros(len(q))
+        v[movable] = null @ c
+        if np.linalg.norm(v) > 0:
+            q, _, _, jac = _newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), movable, 60)
+            rank = _rank(jac)
+    check = ("checked", g.arc, tuple(np.flatnonzero(fixed)))
+    if rank < generic_rank or check not in mech._starts:
+        _check_constraint(mech, jac, fixed, given)
+        if rank >= generic_rank:
+            mech._starts[check] = True  # a verdict at a generic pose holds for every call
+    return q, jac
+
+
+def _continue(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
+              guess: Mapping[str, float] | None, max_step: float) -> tuple[np.ndarray, float]:
+    """Continue the closed pose from the start to the driver goal in adaptive steps."""
+    q, jac = _start(mech, g, goal, fixed, given, guess)
+    free = np.flatnonzero(~fixed)
+    drive = np.flatnonzero(fixed)
+    start = q[fixed].copy()
+    loop_fixed = fixed.copy()
+    loop_fixed[list(mech.bridges)] = False
+    span = float(np.max(np.abs(goal[loop_fixed] - q[loop_fixed]))) if loop_fixed.any() else 0.0
+    largest = 1.0 if span == 0 else min(1.0, max_step / span)
+    done, step, err = 0.0, largest, 0.0
+    while done < 1.0:
+        s = min(1.0, done + step)
+        # Predictor: the tangent of the solution curve, -J_free^+ J_driven d(drivers).
+        dd = (s - done) * (goal[fixed] - start)
+        trial = q.copy()
+        trial[fixed] = start + s * (goal[fixed] - start)
+        if len(free) and jac.size:
+            trial[free] += np.linalg.lstsq(jac[:, free], -(jac[:, drive] @ dd), rcond=None)[0]
+        last = s >= 1.0
+        new, err, its, jac_new = _newton(mech, g, trial, free, 12, _SOLVE_TOL if last else 1e-5)
+        jump = float(np.max(np.abs(new[free] - trial[free]))) if len(free) else 0.0
+        if err <= (_SOLVE_TOL if last else 1e-5) * 10 and jump <= max(0.5 * max_step, 1e-6):
+            q, done, jac = new, s, jac_new
+            if its <= 3:
+                step = min(step * 2.0, largest)
+        else:
+            step *= 0.5
+            if step * span < 1e-5:
+                break
+    if err > _SOLVE_TOL:
+        q, err, _, _ = _newton(mech, g, q, free, 20)
+    if done < 1.0 or err > CLOSURE_TOL:
+        loops = ", ".join(mech.joints[k].name for k in mech.loops)
+        at = ", ".join(f"{mech.joints[k].name}={_fmt_deg(q[k])}" for k in np.flatnonzero(fixed)
+                       if k not in mech.bridges)
+        raise DesignError(f"the loops closed by {loops} cannot close at this fold (residual {err:.4g} mm "
+                          f"> {CLOSURE_TOL:g} mm, reached {at} deg)")
+    return q, err
+
+
+__all__ = [
+    "CLOSURE_TOL",
+    "FoldState",
+    "Joint",
+    "Mechanism",
+    "degrees_of_freedom",
+    "fold_mechanism",
+    "mount_zero",
+    "solve_fold",
+]

@@ -1,0 +1,170 @@
+"""The general fold solver (issue 11): trees, loops, mounts, degrees of freedom, bad drivers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import laminate
+from laminate.fold import fold_transforms, fold_tree
+from laminate.fold_solve import CLOSURE_TOL, fold_mechanism, solve_fold
+from laminate.layup import flexible_mid_plane
+
+from .conftest import DESIGNS
+
+SETTINGS = settings(max_examples=12, deadline=None, derandomize=True)
+
+
+def _sq(x: float, y: float, w: float = 20.0) -> list[list[float]]:
+    return [[x, y], [x + w, y], [x + w, y + w], [x, y + w]]
+
+
+def vertex_design() -> laminate.Design:
+    """Four square panels around one vertex: a degree-4 origami vertex, one loop."""
+    return laminate.design_from_mapping({"name": "vertex", "layup": "paper", "bodies": [
+        {"name": "q1", "outline": _sq(0, 0)}, {"name": "q2", "outline": _sq(-20, 0)},
+        {"name": "q3", "outline": _sq(-20, -20)}, {"name": "q4", "outline": _sq(0, -20)}],
+        "hinges": [{"bodies": ["q1", "q2"]}, {"bodies": ["q2", "q3"]}, {"bodies": ["q3", "q4"]},
+                   {"bodies": ["q4", "q1"]}]})
+
+
+def _moved(t: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    return pts @ t[:3, :3].T + t[:3, 3]
+
+
+def hinge_gaps(b: laminate.Build, poses) -> float:
+    """Largest distance (mm) between where a hinge's two bodies put its line (pin model)."""
+    mid = flexible_mid_plane(b.design.layup)
+    worst = 0.0
+    for h in b.hinges:
+        pts = np.array([[x, y, mid] for x, y in h.line.coords])
+        a, c = (_moved(poses[n], pts) for n in h.bodies)
+        worst = max(worst, float(np.max(np.linalg.norm(a - c, axis=1))))
+    return worst
+
+
+@pytest.fixture(scope="module")
+def spm() -> laminate.Build:
+    return laminate.build(laminate.load_design(DESIGNS / "spm.py"))
+
+
+@pytest.fixture(scope="module")
+def spm_mech(spm):
+    return fold_mechanism(spm)
+
+
+def test_spm_servo_mounts_pose_the_links_as_spm_preview_over_the_workspace(spm, spm_mech):
+    from spm_mechanism.cli.preview import link_motions
+
+    mid = flexible_mid_plane(spm.design.layup)
+    limit = spm.design.notes["workspace_deg"]
+    for t1 in np.linspace(-limit, limit, 6):
+        for t2 in np.linspace(-limit, limit, 6):
+            a, c = math.radians(t1), math.radians(t2)
+            s = solve_fold(spm_mech, {"servo1": a, "servo2": c}, model="pin")
+            ref = link_motions(a, c, mid)
+            for body in spm.design.bodies:
+                pts = np.array([[x, y, z] for x, y in body.outline.exterior.coords for z in (0.0, 1.0)])
+                gap = np.max(np.linalg.norm(_moved(s.poses[body.name], pts) - _moved(ref[body.name], pts), axis=1))
+                assert gap < 0.01, (t1, t2, body.name, gap)
+            assert s.residual < CLOSURE_TOL
+            assert s.mounts == pytest.approx({"servo1": a, "servo2": c})
+
+
+def test_spm_has_two_degrees_of_freedom_and_one_loop(spm_mech):
+    assert spm_mech.dof == 2
+    assert len(spm_mech.loops) == 1 and spm_mech.ground is None
+
+
+def test_spm_under_and_over_driven_is_refused(spm_mech):
+    with pytest.raises(laminate.DesignError, match="under-constrains.*2 degrees of freedom"):
+        solve_fold(spm_mech, {"servo1": 0.2}, model="pin")
+    with pytest.raises(laminate.DesignError, match="over-constrains"):
+        solve_fold(spm_mech, {"servo1": 0.2, "servo2": 0.1, "plate-crank2": 0.3}, model="pin")
+
+
+def test_spm_arc_flexures_cannot_close_the_spherical_loop(spm_mech):
+    # An arc flexure's axis rises off the mid-plane as it bends, so the five axes no longer
+    # meet in one point: the loop cannot close, and the message says by how much.
+    with pytest.raises(laminate.DesignError, match=r"residual [0-9.e-]+ mm"):
+        solve_fold(spm_mech, {"servo1": 0.2, "servo2": 0.1}, model="arc")
+
+
+@SETTINGS
+@given(st.lists(st.floats(-3.1, 3.1), min_size=2, max_size=2), st.sampled_from(["pin", "arc"]))
+def test_tree_solve_agrees_with_fold_transforms(phis, model):
+    b = laminate.build(laminate.load_design(DESIGNS / "three-link.toml"))
+    tree = fold_tree(b)
+    angles = {ax.name: phi for ax, phi in zip(tree.axes, phis)}
+    s = solve_fold(b, angles, model=model)
+    old = fold_transforms(tree, angles, model)
+    for name, t in old.items():
+        assert np.allclose(s.poses[name], t, atol=1e-12)
+    assert s.dof == 2 and s.residual == 0.0 and s.angles == pytest.approx(angles)
+
+
+def test_undriven_tree_hinges_stay_flat():
+    b = laminate.build(laminate.load_design(DESIGNS / "three-link.toml"))
+    s = solve_fold(b, {"base-arm": 1.0})
+    assert s.angles["arm-tip"] == 0.0
+    assert np.allclose(s.poses["base"], np.eye(4))
+
+
+@SETTINGS
+@given(st.floats(-170.0, 170.0).filter(lambda x: abs(x) > 1.0))
+def test_degree4_vertex_folds_one_line_and_closes(deg):
+    b = laminate.build(vertex_design())
+    mech = fold_mechanism(b)
+    assert mech.dof == 1
+    s = solve_fold(mech, {"q1-q2": math.radians(deg)}, model="pin")
+    assert hinge_gaps(b, s.poses) < 1e-6
+    # A square vertex folds along one straight line: the collinear crease turns as much, the other line stays.
+    assert s.angles["q3-q4"] == pytest.approx(math.radians(deg), abs=1e-7)
+    assert abs(s.angles["q2-q3"]) < 1e-7 and abs(s.angles["q4-q1"]) < 1e-7
+
+
+def test_degree4_vertex_driver_sets_are_checked():
+    b = laminate.build(vertex_design())
+    with pytest.raises(laminate.DesignError, match="under-constrains"):
+        solve_fold(b, {}, model="pin")
+    with pytest.raises(laminate.DesignError, match="over-constrains.*q1-q2, q2-q3"):
+        solve_fold(b, {"q1-q2": 0.5, "q2-q3": 0.3}, model="pin")
+
+
+def test_driving_past_the_range_or_an_unknown_joint_is_refused(spm_mech):
+    b = laminate.build(laminate.load_design(DESIGNS / "three-link.toml"))
+    with pytest.raises(laminate.DesignError, match=r"base-arm=190.*range of \+-180"):
+        solve_fold(b, {"base-arm": math.radians(190)})
+    with pytest.raises(laminate.DesignError, match="no hinge or mount named 'nope'"):
+        solve_fold(spm_mech, {"nope": 0.1})
+
+
+def test_mount_errors_name_the_mount():
+    base = {"name": "m", "layup": "paper", "bodies": [{"name": "a", "outline": _sq(0, 0)}]}
+    with pytest.raises(laminate.DesignError, match="mount a-mount: no body named 'zz'"):
+        laminate.design_from_mapping({**base, "mounts": [{"body": "zz", "line": [[0, 0], [1, 0]],
+                                                         "direction": [1, 0, 0], "driver": "a-mount"}]})
+    with pytest.raises(laminate.DesignError, match="has no length"):
+        laminate.design_from_mapping({**base, "mounts": [{"body": "a", "line": [[0, 0], [0, 0]],
+                                                         "direction": [1, 0, 0]}]})
+    with pytest.raises(laminate.DesignError, match="parallel"):
+        laminate.design_from_mapping({**base, "mounts": [{"body": "a", "line": [[0, 0], [1, 0]],
+                                                         "direction": [1, 0, 0], "up": [2, 0, 0]}]})
+
+
+def test_a_single_mount_places_its_body_on_the_axis():
+    d = laminate.design_from_mapping({"name": "m", "layup": "paper", "bodies": [{"name": "a", "outline": _sq(0, 0)}],
+                                      "mounts": [{"body": "a", "line": [[0, 0], [0, 20]], "point": [5, 6, 7],
+                                                  "direction": [0, 0, 1], "up": [1, 0, 0], "driver": "shaft"}]})
+    b = laminate.build(d)
+    mid = flexible_mid_plane(d.layup)
+    for phi in (0.0, 0.7):
+        t = solve_fold(b, {"shaft": phi}).poses["a"]
+        on_axis = _moved(t, np.array([[0.0, 0.0, mid], [0.0, 10.0, mid]]))
+        assert np.allclose(on_axis, [[5, 6, 7], [5, 6, 17]])
+        top = t[:3, :3] @ [0.0, 0.0, 1.0]
+        assert np.allclose(top, [math.cos(phi), math.sin(phi), 0.0])
