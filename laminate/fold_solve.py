@@ -86,6 +86,7 @@ class Mechanism:
     generic: np.ndarray = field(repr=False)  # joint angles of a generic closed configuration
     _paths: np.ndarray = field(repr=False)  # (bodies + 1, joints): tree joints from the ground to each body
     _anchors: np.ndarray = field(repr=False)  # (loops, 3, 4): closure points in the loop child's flat frame
+    hinge_bodies: Mapping[str, tuple[str, str]] = field(default_factory=dict)  # hinge -> bodies, design order
     _starts: dict = field(default_factory=dict, repr=False)  # start configurations solved so far
 
     def index(self, name: str) -> int:
@@ -93,8 +94,11 @@ class Mechanism:
         for i, j in enumerate(self.joints):
             if j.name == name:
                 return i
-        listed = ", ".join(j.name for j in self.joints) or "none"
-        raise DesignError(f"--fold: no hinge or mount named '{name}' (joints: {listed})")
+        hinges = ", ".join(j.name for j in self.joints if j.kind == "hinge") or "none"
+        mounts = ", ".join(j.name for j in self.joints if j.kind == "mount")
+        if mounts:
+            raise DesignError(f"--fold: no hinge or mount named '{name}' (hinges: {hinges}; mounts: {mounts})")
+        raise DesignError(f"--fold: no hinge named '{name}' (hinges: {hinges})")
 
     @property
     def drivers(self) -> tuple[str, ...]:
@@ -257,7 +261,7 @@ def fold_mechanism(build: Build, root: str | None = None) -> Mechanism:
             anchors[li, p] = (*pt, 1.0)
     bridges = _bridges(raw, names)
     mech = Mechanism(d.name, tuple(names), ground, tuple(joints), tuple(order), loops, bridges, mid, 0,
-                     np.zeros(len(joints)), paths, anchors)
+                     np.zeros(len(joints)), paths, anchors, {rep.name: rep.bodies for rep in build.hinges})
     generic, dof = _generic(mech)
     object.__setattr__(mech, "generic", generic)
     object.__setattr__(mech, "dof", dof)
@@ -560,6 +564,17 @@ def solve_fold(
     )
 
 
+def fold_path(build: Build | Mechanism, drivers: Mapping[str, float], model: Model = "arc",
+              root: str | None = None, frames: int = 24) -> tuple[FoldState, ...]:
+    """``frames`` poses from the start (drivers at 0: flat, or a mounted design's zero
+    pose) to ``drivers``, evenly spaced in the driver angles; the last is the solved pose."""
+    if frames < 2:
+        raise DesignError(f"a fold path needs at least 2 frames, got {frames}")
+    mech = build if isinstance(build, Mechanism) else fold_mechanism(build, root)
+    return tuple(solve_fold(mech, {k: v * i / (frames - 1) for k, v in drivers.items()}, model)
+                 for i in range(frames))
+
+
 def _assemble(mech: Mechanism, g: _Geometry, guess: Mapping[str, float] | None) -> np.ndarray:
     """A closed configuration to start from: flat if flat closes, else the nearest closed
     pose to ``guess`` (or flat) that least-squares steps find."""
@@ -666,6 +681,7 @@ __all__ = [
     "Mechanism",
     "degrees_of_freedom",
     "fold_mechanism",
+    "fold_path",
     "mount_zero",
     "solve_fold",
 ]

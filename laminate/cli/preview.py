@@ -40,10 +40,13 @@ def parse_folds(specs: list[str]) -> dict[str, float]:
     return out
 
 
-def write_preview(out: Path, states: dict[str, tuple], manifest: dict, extra: dict[str, bytes] | None = None) -> Path:
+def write_preview(out: Path, states: dict[str, tuple], manifest: dict, extra: dict[str, bytes] | None = None,
+                  highlight: dict[str, list[str]] | None = None) -> Path:
     """Write ``<state>.glb/.stl/.png`` for every state, ``extra`` files and manifest.json, atomically.
 
-    ``states`` maps a file stem to ``(solids, title)``.
+    ``states`` maps a file stem to ``(solids, title)``; ``extra`` files replace generated
+    ones of the same name (an animated ``folded.glb``); ``highlight`` maps a stem to the
+    bodies its PNG draws in red.
     """
     import json
     import shutil
@@ -54,11 +57,13 @@ def write_preview(out: Path, states: dict[str, tuple], manifest: dict, extra: di
     from laminate.io.render import render_png
 
     files = {}
+    extra = extra or {}
     for stem, (solids, title) in states.items():  # everything computed before anything is written
-        files[f"{stem}.glb"] = to_glb(solids)
+        if f"{stem}.glb" not in extra:
+            files[f"{stem}.glb"] = to_glb(solids)
         files[f"{stem}.stl"] = to_stl(solids)
-        files[f"{stem}.png"] = render_png(solids, title=title)
-    files.update(extra or {})
+        files[f"{stem}.png"] = render_png(solids, title=title, highlight=(highlight or {}).get(stem, ()))
+    files.update(extra)
     files["manifest.json"] = (json.dumps(manifest, indent=2) + "\n").encode()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
@@ -93,58 +98,96 @@ def preview_cmd(
     out: Annotated[Optional[Path], typer.Option(help="Output folder (default output/<name>-preview/).")] = None,
     fold: Annotated[
         Optional[list[str]],
-        typer.Option("--fold", help="HINGE=DEG: fold a hinge (named first-second body) by DEG degrees; "
-                                    "positive closes the top faces; repeatable."),
+        typer.Option("--fold", help="NAME=DEG: fold a hinge (named first-second body, or its name) or turn a "
+                                    "mount's driver by DEG degrees; positive closes the top faces; repeatable. "
+                                    "Closed loops solve their other hinges."),
     ] = None,
-    root: Annotated[Optional[str], typer.Option(help="Body that stays put when folding (default: the first).")] = None,
+    root: Annotated[Optional[str], typer.Option(help="Body that stays put when folding (default: the first; "
+                                                     "a design with mounts is held by them).")] = None,
     hinge_model: Annotated[
-        str, typer.Option(help="'arc': the flexure bends along a circular arc (the gap sizing's model); "
-                               "'pin': an ideal pin in the flexible mid-plane.")
-    ] = "arc",
+        Optional[str], typer.Option(help="'arc': the flexure bends along a circular arc (the gap sizing's model; "
+                                         "default for trees); 'pin': an ideal pin in the flexible mid-plane "
+                                         "(default where hinges close loops, which arcs generally cannot).")
+    ] = None,
     param: Annotated[
         Optional[list[str]],
         typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
     ] = None,
+    animate: Annotated[bool, typer.Option(help="folded.glb carries an animation from the start (flat) to the "
+                                               "pose.")] = False,
+    frames: Annotated[int, typer.Option(help="Keyframes of --animate (at least 24).")] = 24,
+    seconds: Annotated[float, typer.Option(help="Length of the --animate animation, seconds.")] = 2.0,
+    strict: Annotated[bool, typer.Option(help="Exit 3 when any two bodies collide in the folded pose.")] = False,
 ) -> None:
     """Write the laminate as solids (one per body and layer): flat.glb, flat.stl, flat.png,
-    and with --fold the folded state as folded.glb/.stl/.png, with a collision check."""
+    and with --fold the folded state as folded.glb/.stl/.png, with a collision check (colliding
+    bodies red in folded.png); manifest.json holds every body's matrix and hinge's angle."""
     from laminate.cli.build import _load
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
     try:
         angles = parse_folds(fold or [])
-        if hinge_model not in ("arc", "pin"):
+        if hinge_model not in (None, "arc", "pin"):
             raise DesignError(f"--hinge-model '{hinge_model}' is unknown (use arc or pin)")
+        if animate and not angles:
+            raise DesignError("--animate needs a pose: give --fold NAME=DEG")
+        if not 24 <= frames <= 10000:
+            raise DesignError(f"--frames {frames}: give 24 to 10000 keyframes")
+        if not (math.isfinite(seconds) and 0.0 < seconds <= 3600.0):
+            raise DesignError(f"--seconds {seconds:g}: give a length in (0, 3600] seconds")
         d = _load(design, param or [])
         b = build(d)
-        from laminate.io.mesh import collisions, flat_solids, folded_solids, hinged_pairs, summary
+        from laminate.fold_solve import fold_mechanism, fold_path, solve_fold
+        from laminate.io.mesh import collisions, flat_solids, hinged_pairs, solved_solids, summary
+        from laminate.io.poses import PREVIEW_FORMAT_VERSION, state_record
 
+        mech = fold_mechanism(b, root)
+        model = hinge_model or ("pin" if mech.loops else "arc")
         flat = flat_solids(b)
         states = {"flat": (flat, f"{d.name}: flat")}
-        manifest = {"design": d.name, "kind": "laminate preview", "flat": summary(flat)}
-        found = None
+        manifest = {"format_version": PREVIEW_FORMAT_VERSION, "design": d.name, "kind": "laminate preview",
+                    "dof": mech.dof, "flat": {**summary(flat), **state_record(mech, None)}}
+        found, extra, highlight = None, {}, {}
         if angles:
-            folded = folded_solids(b, angles, root=root, model=hinge_model, solids=flat)  # type: ignore[arg-type]
+            state = solve_fold(mech, angles, model)  # type: ignore[arg-type]
+            folded = solved_solids(flat, mech, state)
             found = collisions(folded, hinged_pairs(b))
             pose = ", ".join(f"{k} {math.degrees(v):g}" for k, v in angles.items())
             states["folded"] = (folded, f"{d.name}: {pose} deg")
+            highlight["folded"] = sorted({n for c in found for n in c.bodies})
             manifest["folded"] = {
                 **summary(folded),
-                "root": root or d.bodies[0].name,
-                "hinge_model": hinge_model,
+                **state_record(mech, state),
+                "root": state.root,
+                "hinge_model": model,
                 "fold_deg": {k: math.degrees(v) for k, v in angles.items()},
                 "collisions": collision_records(found),
             }
-        folder = write_preview(out if out is not None else Path("output") / f"{d.name}-preview", states, manifest)
+            if animate:
+                from laminate.io.animation import animated_glb
+
+                path = fold_path(mech, angles, model, frames=frames)  # type: ignore[arg-type]
+                times = [seconds * i / (frames - 1) for i in range(frames)]
+                extra["folded.glb"] = animated_glb(flat, [s.poses for s in path], times)
+                manifest["folded"]["animation"] = {"frames": frames, "seconds": seconds,
+                                                   "from": "flat" if mech.ground is not None else "mounts at 0"}
+        folder = write_preview(out if out is not None else Path("output") / f"{d.name}-preview", states, manifest,
+                               extra, highlight)
     except (DesignError, ValueError) as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
         raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
-    typer.echo(f"{d.name}: {len(flat)} solids, {manifest['flat']['volume_mm3']:.1f} mm^3")
+    typer.echo(f"{d.name}: {len(flat)} solids, {manifest['flat']['volume_mm3']:.1f} mm^3, "
+               f"{mech.dof} degrees of freedom")
+    if angles:
+        typer.echo(f"folded ({model} hinges): closure residual {state.residual:.2g} mm")
     if found is not None:
         print_collisions(found, "folded")
     typer.echo(f"wrote {folder}/ ({', '.join(f'{s}.glb/.stl/.png' for s in states)})")
+    if strict and found:
+        typer.echo(f"error: --strict: {len(found)} colliding body pair(s) in the folded pose", err=True)
+        raise typer.Exit(3)
 
 
 def register(app: typer.Typer) -> None:

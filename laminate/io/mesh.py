@@ -49,6 +49,7 @@ import trimesh
 from shapely.geometry.base import BaseGeometry
 
 from laminate.fold import FoldTree, HingeAxis, Model, bend, check_angles, fold_transforms, fold_tree
+from laminate.fold_solve import FoldState, Mechanism
 from laminate.geometry import polygons
 from laminate.manufacture import Build
 from laminate.tolerance import TOL, Tolerance
@@ -208,6 +209,22 @@ def folded_solids(
         return posed_solids(flat, motions)
     return tuple(_fold_arc(s, tree, angles, motions, tol) if s.role == "flexible" else
                  s.moved(s.manifold.transform(_affine(motions[s.body]))) for s in flat)
+
+
+def solved_solids(flat: Sequence[Solid], mech: Mechanism, state: FoldState, tol: Tolerance = TOL
+                  ) -> tuple[Solid, ...]:
+    """The flat solids posed as a solved fold (:func:`laminate.fold_solve.solve_fold`).
+
+    Under the pin model every body moves rigidly; under the arc model each hinge's
+    flexible half-strips bend along the arc from their parent body's pose (loop joints
+    too: a closed pose puts both of a loop joint's bodies where the arc needs them).
+    """
+    if state.model == "pin":
+        return posed_solids(flat, state.poses)
+    axes = tuple(j.axis for j in mech.joints if j.kind == "hinge")
+    tree = FoldTree(state.root or "", mech.bodies, axes, mech.mid_plane)
+    return tuple(_fold_arc(s, tree, state.angles, state.poses, tol) if s.role == "flexible" else
+                 s.moved(s.manifold.transform(_affine(state.poses[s.body]))) for s in flat)
 
 
 def _fold_arc(solid: Solid, tree: FoldTree, angles: Mapping[str, float],
@@ -434,6 +451,7 @@ __all__ = [
     "posed_solids",
     "scene",
     "shape_collisions",
+    "solved_solids",
     "summary",
     "to_glb",
     "to_stl",

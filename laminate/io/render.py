@@ -17,11 +17,14 @@ from __future__ import annotations
 
 import io
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
 import numpy as np
 
 from laminate.io.mesh import Solid
+
+#: The colour of colliding bodies in a picture.
+HIGHLIGHT = np.array([0.86, 0.08, 0.08])
 
 
 def _rgb(color: str) -> np.ndarray:
@@ -64,8 +67,14 @@ def render_png(
     azimuth: float = -60.0,
     size: tuple[float, float] = (8.0, 6.0),
     dpi: int = 120,
+    highlight: Collection[str] = (),
+    crop: bool = True,
 ) -> bytes:
-    """A PNG of the solids seen from ``elevation`` / ``azimuth`` (degrees, matplotlib's convention)."""
+    """A PNG of the solids seen from ``elevation`` / ``azimuth`` (degrees, matplotlib's convention).
+
+    Bodies named in ``highlight`` (colliding ones) are drawn in red.  With ``crop`` the
+    picture is cut to what is drawn (the part, its axes and title) plus a small margin.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.ticker import MaxNLocator
@@ -77,7 +86,13 @@ def render_png(
     ax.set_proj_type("ortho")
     light = np.array([-0.35, -0.45, 0.82])
     light /= np.linalg.norm(light)
-    surfaces = [_surface(group) for group in _by_body(solids)]
+    marked = set(highlight)
+    surfaces = []
+    for group in _by_body(solids):
+        tris_g, colours_g = _surface(group)
+        if group[0].body in marked:
+            colours_g = np.tile(HIGHLIGHT, (len(colours_g), 1))
+        surfaces.append((tris_g, colours_g))
     surfaces = [x for x in surfaces if len(x[0])]
     if surfaces:
         tris = np.concatenate([x[0] for x in surfaces])
@@ -117,8 +132,50 @@ def render_png(
     ax.set_zlabel(f"{span[2]:.2f} mm thick" if thin else "z mm")
     if title:
         ax.set_title(textwrap.fill(title, 80), fontsize=10)
+    if marked:
+        fig.text(0.02, 0.02, "red: colliding bodies " + ", ".join(sorted(marked)), color=tuple(HIGHLIGHT), fontsize=9)
+    if not crop:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png")
+        return buf.getvalue()
+    return _cropped_png(fig, titled=bool(title))
+
+
+def _squeeze(ink: np.ndarray, margin: int, gaps: int = 0) -> np.ndarray:
+    """Indices to keep along one axis: every inked line, at most ``margin`` blank lines at
+    either end, and ``2 margin`` in the ``gaps`` longest of the first three blank runs between
+    (the band under a title; the part's own gaps stay, so its proportions do)."""
+    keep = np.zeros(len(ink), dtype=bool)
+    lines = np.flatnonzero(ink)
+    if not len(lines):
+        return np.arange(len(ink))
+    keep[lines] = True
+    keep[max(lines[0] - margin, 0):lines[0]] = True
+    keep[lines[-1] + 1:lines[-1] + 1 + margin] = True
+    runs = np.flatnonzero(np.diff(lines) > 1)
+    keep[lines[0]:lines[-1]] = True
+    first = runs[:3]  # the band under a title (one or a few lines): the longest of the first runs
+    chosen = first[np.argsort(np.diff(lines)[first])[::-1][:gaps]] if gaps and len(first) else []
+    for g in chosen:
+        keep[lines[g] + 1:lines[g + 1]] = False
+        a, b = lines[g] + 1, lines[g + 1]
+        keep[a:a + margin] = True
+        keep[max(b - margin, a):b] = True
+    return np.flatnonzero(keep)
+
+
+def _cropped_png(fig, margin: int = 12, titled: bool = False) -> bytes:
+    """The drawn figure as PNG, cut to its inked pixels with small margins (blank bands
+    inside, as between the title and the part, shrunk to two margins)."""
+    from matplotlib.image import imsave
+
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    ink = np.any(rgba[:, :, :3] < 250, axis=2)
+    rows = _squeeze(ink.any(axis=1), margin, 1 if titled else 0)
+    rgb = rgba[np.ix_(rows, _squeeze(ink.any(axis=0), margin))][:, :, :3]
     buf = io.BytesIO()
-    fig.savefig(buf, format="png")
+    imsave(buf, np.ascontiguousarray(rgb), format="png")
     return buf.getvalue()
 
 

@@ -139,7 +139,7 @@ def test_driving_past_the_range_or_an_unknown_joint_is_refused(spm_mech):
     b = laminate.build(laminate.load_design(DESIGNS / "three-link.toml"))
     with pytest.raises(laminate.DesignError, match=r"base-arm=190.*range of \+-180"):
         solve_fold(b, {"base-arm": math.radians(190)})
-    with pytest.raises(laminate.DesignError, match="no hinge or mount named 'nope'"):
+    with pytest.raises(laminate.DesignError, match="no hinge or mount named .nope. .hinges: crank1-coupler, coupler-plate, plate-crank2; mounts: servo1, servo2"):
         solve_fold(spm_mech, {"nope": 0.1})
 
 

@@ -315,7 +315,7 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, args, message):
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
-def test_cli_loop_of_hinges(tmp_path):
+def test_cli_folds_a_loop_of_hinges(tmp_path):
     sq = lambda x, y: [[x, y], [x + 20, y], [x + 20, y + 20], [x, y + 20]]  # noqa: E731
     text = ['name = "loop"', 'layup = "paper"']
     for n, x, y in (("a", 0, 0), ("b", 20, 0), ("c", 20, 20), ("d", 0, 20)):
@@ -324,11 +324,16 @@ def test_cli_loop_of_hinges(tmp_path):
         text += ["[[hinges]]", f'bodies = ["{p[0]}", "{p[1]}"]']
     path = tmp_path / "loop.toml"
     path.write_text("\n".join(text) + "\n")
+    # Four panels round one vertex: one degree of freedom; driving a-b folds the line through it.
     r = runner.invoke(app, ["preview", str(path), "--out", str(tmp_path / "pv"), "--fold", "a-b=30"])
-    assert r.exit_code == 2 and "closes a loop" in r.output and not (tmp_path / "pv").exists()
-    # The flat preview of a closed loop is fine.
-    r = runner.invoke(app, ["preview", str(path), "--out", str(tmp_path / "pv")])
     assert r.exit_code == 0, r.output
+    folded = json.loads((tmp_path / "pv" / "manifest.json").read_text())["folded"]
+    assert folded["dof"] == 1 and folded["residual_mm"] < 1e-3 and folded["hinge_model"] == "pin"
+    assert folded["hinges"]["c-d"]["angle_deg"] == pytest.approx(30.0, abs=1e-6)
+    # Two drivers over-constrain it: one line, exit 2, nothing written.
+    r = runner.invoke(app, ["preview", str(path), "--out", str(tmp_path / "pv2"), "--fold", "a-b=30", "--fold", "b-c=10"])
+    assert r.exit_code == 2 and "over-constrains" in r.output and not (tmp_path / "pv2").exists()
+    assert len(r.output.strip().splitlines()) == 1
 
 
 def test_castellated_hinge_bends_only_its_free_flexure():
