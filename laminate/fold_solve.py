@@ -33,16 +33,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from laminate.design import Mount
+from laminate.design import Design, Mount, hinge_gap_of, hinge_line, required_gap
 from laminate.errors import DesignError
 from laminate.fold import MODELS, HingeAxis, Model, _axis
 from laminate.layup import flexible_mid_plane
-from laminate.manufacture import Build
+from laminate.manufacture import Build, HingeReport
 
 #: A closed pose must meet within this (mm); the solver aims far below it.
 CLOSURE_TOL = 1e-3
-_SOLVE_TOL = 1e-9  # mm, Newton's target
-_MAX_STEP = 0.3  # rad, the largest driver step of the continuation
+_SOLVE_TOL = 1e-8  # mm, Newton's target
+_MAX_STEP = 0.5  # rad, the largest driver step of the continuation
 _NUDGE = 0.02  # rad, how far off a singular start the generic configuration lies
 
 
@@ -175,8 +175,27 @@ def _mount_axis(mount: Mount) -> HingeAxis:
                      direction=d, normal=(0.0, 0.0, 0.0), length=1.0, gap=0.0, range_rad=math.inf)  # type: ignore[arg-type]
 
 
-def fold_mechanism(build: Build, root: str | None = None) -> Mechanism:
+@dataclass(frozen=True, slots=True)
+class _Hinges:
+    """What the solver reads of a build: the design and its hinge reports."""
+
+    design: Design
+    hinges: tuple[HingeReport, ...]
+
+
+def _hinges_of(design: Design) -> _Hinges:
+    """Hinge lines and gaps straight from a design (no manufacturing geometry needed)."""
+    return _Hinges(design, tuple(
+        HingeReport(h.bodies, hinge_line(design, h), hinge_gap_of(design, h), h.range_rad,
+                    required_gap(design, h), h.kind, h.name) for h in design.hinges))
+
+
+def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
     """The joint graph of ``build``: a spanning tree from the ground and its loop joints.
+
+    ``build`` may be a :class:`~laminate.design.Design`: the hinge lines and gaps come
+    straight from it (the same as its build's), so a design the manufacturing rules
+    would still refuse can be folded.
 
     The ground is ``root`` (default: the first body) for a design without mounts, and
     the world for one with mounts (``root`` is then refused: the mounts place it).
@@ -186,6 +205,8 @@ def fold_mechanism(build: Build, root: str | None = None) -> Mechanism:
     DesignError
         For an unknown root, or a root given for a mounted design.
     """
+    if isinstance(build, Design):
+        build = _hinges_of(build)  # type: ignore[assignment]
     d = build.design
     names = [b.name for b in d.bodies]
     mounts = tuple(getattr(d, "mounts", ()))
@@ -317,7 +338,32 @@ class _Geometry:
         self.child = [self.body[j.child] for j in mech.joints]
         self.zero = [j.zero for j in mech.joints]
         self.mounts = [i for i, j in enumerate(mech.joints) if j.kind == "mount"]
+        self.mount_zero = np.array([mech.joints[i].zero for i in self.mounts]).reshape(-1, 4, 4)
         self.arc = bool(self.gap.any())
+        u = self.direction
+        k = np.zeros((len(u), 3, 3))
+        k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
+        k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = u[:, 2], -u[:, 1], u[:, 0]
+        self.k, self.k2 = k, k @ k  # Rodrigues: R = I + sin q K + (1 - cos q) K^2
+        loops = list(mech.loops)
+        self.loops = np.asarray(loops, dtype=int)
+        self.loop_parent = np.asarray([self.parent[k] for k in loops], dtype=int)
+        self.loop_child = np.asarray([self.child[k] for k in loops], dtype=int)
+        self.parent_idx = np.asarray(self.parent, dtype=int)
+        self.tree = [(self.child[k], self.parent[k], k) for k in mech.tree]
+        self.anchors_t = np.ascontiguousarray(np.swapaxes(mech._anchors, 1, 2))
+        paths = mech._paths
+        self.on_a = paths[self.loop_parent].copy()  # joints moving a loop's parent side ...
+        self.on_a[np.arange(len(loops)), self.loops] = True  # ... and the loop joint itself
+        self.on_b = paths[self.loop_child]
+
+
+def _geometry(mech: Mechanism, model: str) -> _Geometry:
+    """The mechanism's :class:`_Geometry` for ``model``, made once."""
+    key = ("geometry", model)
+    if key not in mech._starts:
+        mech._starts[key] = _Geometry(mech, model)
+    return mech._starts[key]
 
 
 def _motions(g: _Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -330,54 +376,57 @@ def _motions(g: _Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
         lift, dlift = _lift(g.gap, q)
         c[:, 2] += lift
         dc[:, 2] = dlift
-    u = g.direction
-    k = np.zeros((n, 3, 3))
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
-    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = u[:, 2], -u[:, 1], u[:, 0]
     s, co = np.sin(q)[:, None, None], np.cos(q)[:, None, None]
-    r = np.eye(3) + s * k + (1.0 - co) * (k @ k)
+    r = np.eye(3) + s * g.k + (1.0 - co) * g.k2
     m = np.zeros((n, 4, 4))
     m[:, :3, :3] = r
-    m[:, :3, 3] = c - np.einsum("nij,nj->ni", r, c)
+    m[:, :3, 3] = c - (r @ c[:, :, None])[:, :, 0]
     m[:, 3, 3] = 1.0
-    for i in g.mounts:
-        m[i] = m[i] @ g.zero[i]
+    if g.mounts:
+        m[g.mounts] = m[g.mounts] @ g.mount_zero
     return m, c, dc
 
 
 def _poses(mech: Mechanism, g: _Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Body poses (bodies + 1 world, 4, 4), the joint motions, and the world twists
-    (omega, centre, extra velocity, each (joints, 3)) of every joint at ``q``."""
+    """Body poses (bodies + 1 world, 4, 4), the joint motions (joints, 4, 4), the rotation
+    centres and their velocities in the parent frames (joints, 3)."""
     m, c, dc = _motions(g, q)
-    t = np.zeros((len(mech.bodies) + 1, 4, 4))
+    t = np.empty((len(mech.bodies) + 1, 4, 4))
     t[:] = np.eye(4)
-    for k in mech.tree:
-        t[g.child[k]] = t[g.parent[k]] @ m[k]
-    tp = t[g.parent]  # (joints, 4, 4)
+    for child, parent, k in g.tree:
+        t[child] = t[parent] @ m[k]
+    return t, m, c, dc
+
+
+def _twists(g: _Geometry, t: np.ndarray, m: np.ndarray, c: np.ndarray, dc: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World twists of every joint: axis direction, a point on the axis, and the extra
+    velocity of the arc model's moving centre (each (joints, 3))."""
+    tp = t[g.parent_idx]
     rp = tp[:, :3, :3]
-    omega = np.einsum("nij,nj->ni", rp, g.direction)
-    centre = np.einsum("nij,nj->ni", rp, c) + tp[:, :3, 3]
-    # A mount's centre does not move (dc = 0), so its motion's zero placement does not matter here.
-    extra = np.einsum("nij,nj->ni", rp, dc - np.einsum("nij,nj->ni", m[:, :3, :3], dc))
-    return t, m, np.stack([omega, centre, extra]), tp
+    omega = (rp @ g.direction[:, :, None])[:, :, 0]
+    centre = (rp @ c[:, :, None])[:, :, 0] + tp[:, :3, 3]
+    if g.arc:  # the arc's centre moves as it bends (a mount's never does)
+        extra = (rp @ (dc - (m[:, :3, :3] @ dc[:, :, None])[:, :, 0])[:, :, None])[:, :, 0]
+    else:
+        extra = np.zeros_like(omega)
+    return omega, centre, extra
 
 
 def _closure(mech: Mechanism, g: _Geometry, q: np.ndarray, jacobian: bool = True
              ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Closure residuals (loops * 9, mm), their Jacobian in all joint angles, and the poses."""
-    t, m, tw, tp = _poses(mech, g, q)
+    t, m, c, dc = _poses(mech, g, q)
     if not mech.loops:
         return np.zeros(0), np.zeros((0, len(q))), t
-    loops = np.asarray(mech.loops)
-    a = np.asarray([g.parent[k] for k in loops])
-    b = np.asarray([g.child[k] for k in loops])
-    pts = mech._anchors  # (L, 3, 4) in b's flat frame
-    xa = np.einsum("lij,lpj->lpi", (tp[loops] @ m[loops])[:, :3, :], pts)  # through the loop joint
-    xb = np.einsum("lij,lpj->lpi", t[b][:, :3, :], pts)
+    loops, a, b = g.loops, g.loop_parent, g.loop_child
+    pt = g.anchors_t  # (L, 4, 3): closure points in b's flat frame
+    xa = np.swapaxes((t[a] @ m[loops])[:, :3, :] @ pt, 1, 2)  # through the loop joint
+    xb = np.swapaxes(t[b][:, :3, :] @ pt, 1, 2)
     res = (xa - xb).reshape(-1)
     if not jacobian:
         return res, None, t
-    omega, centre, extra = tw
+    omega, centre, extra = _twists(g, t, m, c, dc)
 
     def velocity(x: np.ndarray) -> np.ndarray:  # (L, 3, 3) points -> (L, 3, joints, 3)
         r = x[:, :, None, :] - centre[None, None]
@@ -388,19 +437,28 @@ def _closure(mech: Mechanism, g: _Geometry, q: np.ndarray, jacobian: bool = True
         return out + extra
 
     va, vb = velocity(xa), velocity(xb)
-    on_a = mech._paths[a].copy()  # (L, joints)
-    on_a[np.arange(len(loops)), loops] = True  # the loop joint moves the a side
-    on_b = mech._paths[b]
-    jac = va * on_a[:, None, :, None] - vb * on_b[:, None, :, None]
+    jac = va * g.on_a[:, None, :, None] - vb * g.on_b[:, None, :, None]
     jac = np.transpose(jac, (0, 1, 3, 2)).reshape(-1, len(q))
     return res, jac, t
 
 
-def _rank(jac: np.ndarray) -> int:
+def _spectrum(jac: np.ndarray) -> tuple[int, np.ndarray]:
+    """Rank of ``jac`` and an orthonormal basis (columns) of its null space.
+
+    Through the eigenvalues of ``jac^T jac`` (joints x joints, small beside the rows),
+    with singular values below ``1e-6`` of the largest (and of 1 mm/rad) counted as zero.
+    """
+    n = jac.shape[1]
     if jac.size == 0:
-        return 0
-    s = np.linalg.svd(jac, compute_uv=False)
-    return int(np.sum(s > 1e-7 * max(float(s[0]), 1.0)))
+        return 0, np.eye(n)
+    w, v = np.linalg.eigh(jac.T @ jac)
+    sv = np.sqrt(np.clip(w, 0.0, None))
+    small = sv <= 1e-6 * max(float(sv[-1]), 1.0)
+    return int(n - np.sum(small)), v[:, small]
+
+
+def _rank(jac: np.ndarray) -> int:
+    return _spectrum(jac)[0]
 
 
 def _newton(mech: Mechanism, g: _Geometry, q: np.ndarray, free: np.ndarray, iterations: int = 30,
@@ -412,12 +470,15 @@ def _newton(mech: Mechanism, g: _Geometry, q: np.ndarray, free: np.ndarray, iter
     assert jac is not None
     err = float(np.max(np.abs(res))) if res.size else 0.0
     lam = 1e-6
+    floor = 1e-9 * np.eye(len(free))
     for it in range(iterations):
         if err <= tol:
             return q, err, it, jac
         jf = jac[:, free]
         jtj = jf.T @ jf
-        step = -np.linalg.solve(jtj + lam * (np.diag(np.diag(jtj)) + 1e-9 * np.eye(len(free))), jf.T @ res)
+        damp = floor.copy()
+        damp[np.diag_indices_from(damp)] += np.diagonal(jtj)
+        step = -np.linalg.solve(jtj + lam * damp, jf.T @ res)
         trial = q.copy()
         trial[free] += step
         res2, jac2, _ = _closure(mech, g, trial)
@@ -437,7 +498,7 @@ def _generic(mech: Mechanism) -> tuple[np.ndarray, int]:
     n = len(mech.joints)
     if not mech.loops:
         return np.zeros(n), n
-    g = _Geometry(mech, "pin")
+    g = _geometry(mech, "pin")
     everything = np.arange(n)
     q, err, _, _ = _newton(mech, g, np.zeros(n), everything, 60)
     if err > CLOSURE_TOL:
@@ -446,12 +507,11 @@ def _generic(mech: Mechanism) -> tuple[np.ndarray, int]:
     best_rank, best = -1, q
     for _ in range(3):
         jac = _closure(mech, g, q)[1]
-        _, s, vt = np.linalg.svd(jac)
-        r = int(np.sum(s > 1e-7 * max(float(s[0]) if s.size else 1.0, 1.0)))
-        null = vt[r:]
-        if not len(null):
+        assert jac is not None
+        r, null = _spectrum(jac)
+        if not null.shape[1]:
             return q, n - r
-        v = null.T @ rng.standard_normal(len(null))
+        v = null @ rng.standard_normal(null.shape[1])
         trial, err, _, _ = _newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), everything, 60)
         if err <= CLOSURE_TOL:
             rank = _rank(_closure(mech, g, trial)[1])  # type: ignore[arg-type]
@@ -465,7 +525,7 @@ def _generic(mech: Mechanism) -> tuple[np.ndarray, int]:
 # --------------------------------------------------------------------------- solving
 
 
-def degrees_of_freedom(build: Build) -> int:
+def degrees_of_freedom(build: Build | Design) -> int:
     """The mechanism's degrees of freedom: joints less independent closure constraints."""
     return fold_mechanism(build).dof
 
@@ -495,9 +555,8 @@ def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given
     rank_all, rank_free = _rank(jac), _rank(jac[:, free])
     names = [mech.joints[k].name for k in given]
     if rank_free < len(free):
-        _, s, vt = np.linalg.svd(jac[:, free])
-        null = vt[rank_free:]
-        loose = [mech.joints[free[i]].name for i in np.flatnonzero(np.max(np.abs(null), axis=0) > 1e-6)]
+        null = _spectrum(jac[:, free])[1]
+        loose = [mech.joints[free[i]].name for i in np.flatnonzero(np.max(np.abs(null), axis=1) > 1e-6)]
         raise DesignError(
             f"--fold under-constrains the mechanism ({mech.dof} degrees of freedom, "
             f"{len(given)} driven: {', '.join(names) or 'none'}): hinges {', '.join(loose)} are free; "
@@ -510,7 +569,7 @@ def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given
 
 
 def solve_fold(
-    build: Build | Mechanism,
+    build: Build | Design | Mechanism,
     drivers: Mapping[str, float],
     model: Model = "arc",
     root: str | None = None,
@@ -540,7 +599,7 @@ def solve_fold(
     fixed = np.zeros(n, dtype=bool)
     fixed[list(target)] = True
     fixed[list(mech.bridges)] = True  # a joint on no loop is set by its driver or stays at 0
-    g = _Geometry(mech, model)
+    g = _geometry(mech, model)
     goal = np.zeros(n)
     for k, v in target.items():
         goal[k] = v
@@ -564,7 +623,7 @@ def solve_fold(
     )
 
 
-def fold_path(build: Build | Mechanism, drivers: Mapping[str, float], model: Model = "arc",
+def fold_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], model: Model = "arc",
               root: str | None = None, frames: int = 24) -> tuple[FoldState, ...]:
     """``frames`` poses from the start (drivers at 0: flat, or a mounted design's zero
     pose) to ``drivers``, evenly spaced in the driver angles; the last is the solved pose."""
@@ -611,8 +670,7 @@ def _start(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, g
     generic_rank = len(mech.joints) - mech.dof
     if rank < generic_rank:
         movable = np.flatnonzero(~np.isin(np.arange(len(q)), list(mech.bridges)))
-        _, sv, vt = np.linalg.svd(jac[:, movable])
-        null = vt[int(np.sum(sv > 1e-7 * max(float(sv[0]), 1.0))):].T  # first-order motions
+        null = _spectrum(jac[:, movable])[1]  # first-order motions
         drive = [i for i, k in enumerate(movable) if fixed[k]]
         want = (goal - q)[movable][drive]
         if len(drive) and np.linalg.norm(want) > 0:
@@ -651,11 +709,15 @@ def _continue(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray
         trial = q.copy()
         trial[fixed] = start + s * (goal[fixed] - start)
         if len(free) and jac.size:
-            trial[free] += np.linalg.lstsq(jac[:, free], -(jac[:, drive] @ dd), rcond=None)[0]
+            jf = jac[:, free]
+            jtj = jf.T @ jf
+            trial[free] -= np.linalg.solve(jtj + 1e-9 * (np.trace(jtj) / len(free) + 1.0) * np.eye(len(free)),
+                                           jf.T @ (jac[:, drive] @ dd))
         last = s >= 1.0
-        new, err, its, jac_new = _newton(mech, g, trial, free, 12, _SOLVE_TOL if last else 1e-5)
+        aim = _SOLVE_TOL if last else 1e-4  # on the way, near the curve is enough
+        new, err, its, jac_new = _newton(mech, g, trial, free, 12, aim)
         jump = float(np.max(np.abs(new[free] - trial[free]))) if len(free) else 0.0
-        if err <= (_SOLVE_TOL if last else 1e-5) * 10 and jump <= max(0.5 * max_step, 1e-6):
+        if err <= aim * 10 and jump <= max(0.5 * max_step, 1e-6):
             q, done, jac = new, s, jac_new
             if its <= 3:
                 step = min(step * 2.0, largest)
@@ -663,7 +725,7 @@ def _continue(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray
             step *= 0.5
             if step * span < 1e-5:
                 break
-    if err > _SOLVE_TOL:
+    if err > 10 * _SOLVE_TOL:
         q, err, _, _ = _newton(mech, g, q, free, 20)
     if done < 1.0 or err > CLOSURE_TOL:
         loops = ", ".join(mech.joints[k].name for k in mech.loops)

@@ -86,10 +86,18 @@ def validate_cmd(
 
     try:
         b = build(_load(design, param or []), kerf=kerf)
+        from laminate.fold_solve import fold_mechanism
+
+        mech = fold_mechanism(b)
     except DesignError as exc:
         raise _fail(str(exc)) from None
     typer.echo(f"ok: {b.design.name}: {len(b.design.bodies)} bodies, {len(b.hinges)} hinges, "
                f"{len(b.layers)} layers, each one piece after its first pass")
+    mounts = ", ".join(j.name for j in mech.joints if j.kind == "mount")
+    loops = len(mech.loops)
+    typer.echo(f"mechanism: {mech.dof} degrees of freedom ({len(b.hinges)} hinges"
+               + (f", mounts {mounts}" if mounts else "")
+               + f", {loops} closed loop{'' if loops == 1 else 's'})")
 
 
 def layups_cmd() -> None:
