@@ -1,13 +1,12 @@
 """The laminated SPM as a MuJoCo model: its four links, two servos and the loop through the base.
 
 The flat pattern of ``designs/spm.py`` (built by the laminate core) is exported by
-:func:`laminate.io.mjcf.mjcf_model` with the servo shafts as world joints: servo 1
-holds crank 1 on the chassis x axis, servo 2 crank 2 on the y axis, both through O
-(the chassis origin, where every hinge line meets).  The reference pose
-(``qpos0``) is the zero pose ``theta1 = theta2 = 0`` of
-:func:`spm_mechanism.linkage.link_rotations`; the hinge crank 1 - coupler - plate
-- crank 2 chain is the spanning tree from servo 1, and the hinge ``plate-crank2``
-closes the loop (two ``connect`` equalities on its line).  Position actuators
+:func:`laminate.io.mjcf.mjcf_model` with its two ``[[mounts]]`` (the servo shafts) as
+world joints: ``servo1`` holds crank 1 on the chassis x axis, ``servo2`` crank 2 on
+the y axis, both through O (the chassis origin, where every hinge line meets).  The
+reference pose (``qpos0``) has both at 0, the zero pose of
+:func:`spm_mechanism.linkage.link_rotations`; the spanning tree grows from both cranks
+and one hinge closes the loop (two ``connect`` equalities on its line).  Position actuators
 ``servo1`` and ``servo2`` act on the servo joints; the plate body is ``plate``.
 
 XM430-W350-R at 12 V (ROBOTIS e-Manual): stall torque 4.1 N m, 353.5:1 gearbox,
@@ -23,8 +22,8 @@ import math
 
 import numpy as np
 
-from laminate.io.mjcf import MjcfModel, PositionServo, WorldJoint, mjcf_model
-from laminate.layup import flexible_mid_plane
+from laminate.errors import DesignError
+from laminate.io.mjcf import MjcfModel, PositionServo, mjcf_model, mounted_reference
 from laminate.manufacture import Build
 from spm_mechanism.kinematics import Geometry
 from spm_mechanism.linkage import SERVO_EDGES, link_rotations
@@ -57,19 +56,24 @@ def link_motions(theta1: float, theta2: float, mid_plane: float, geometry: Geome
     return out
 
 
-def spm_model(build: Build, geometry: Geometry | None = None, name: str = "spm",
-              mesh_prefix: str | None = None) -> MjcfModel:
-    """The MJCF model of the SPM flat pattern ``build`` (see the module docs)."""
-    poses = link_motions(0.0, 0.0, flexible_mid_plane(build.design.layup), geometry)
-    servos = []
-    joints = []
-    for k, (crank, _ray, axis) in enumerate(SERVO_EDGES, start=1):
-        joint = f"servo{k}"
-        joints.append(WorldJoint(crank, joint, (0.0, 0.0, 0.0), axis, 0.0))
-        servos.append(PositionServo(
-            joint, kp=XM430_KP, kv=XM430_KV, torque=XM430_STALL_TORQUE, armature=XM430_ARMATURE,
-            ctrl_range=0.5 * math.pi,
-            comment=SERVO_COMMENT.format(name=joint, kp=XM430_KP, kv=XM430_KV, arm=XM430_ARMATURE)))
+def spm_model(build: Build, name: str = "spm", mesh_prefix: str | None = None) -> MjcfModel:
+    """The MJCF model of the SPM flat pattern ``build`` (see the module docs).
+
+    Raises
+    ------
+    laminate.DesignError
+        When the design does not mount its cranks as ``servo1`` and ``servo2``.
+    """
+    poses, joints = mounted_reference(build)
+    drivers = {j.name: j.body for j in joints}
+    want = {f"servo{k}": crank for k, (crank, _ray, _axis) in enumerate(SERVO_EDGES, start=1)}
+    if drivers != want:
+        raise DesignError(f"{build.design.name}: the SPM needs mounts servo1 on crank1 and servo2 on crank2 "
+                          f"(mounts: {', '.join(f'{k} on {v}' for k, v in drivers.items()) or 'none'})")
+    servos = [PositionServo(j, kp=XM430_KP, kv=XM430_KV, torque=XM430_STALL_TORQUE, armature=XM430_ARMATURE,
+                            ctrl_range=0.5 * math.pi,
+                            comment=SERVO_COMMENT.format(name=j, kp=XM430_KP, kv=XM430_KV, arm=XM430_ARMATURE))
+              for j in want]
     comments = [
         "The laminated 2-DOF spherical parallel manipulator (designs/spm.py), exported by `spm export-mjcf`.",
         "Chassis frame: O at the origin, servo 1 about +x, servo 2 about +y, metres; qpos0 is theta1 = theta2 = 0.",

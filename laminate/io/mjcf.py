@@ -486,14 +486,33 @@ def _umask() -> int:
 
 
 
+def mounted_reference(build: Build) -> tuple[dict[str, np.ndarray] | None, list[WorldJoint]]:
+    """The reference pose and world joints of a design's ``[[mounts]]``: every mount at angle 0,
+    the loops through them closed by the fold solver (pin hinges); ``(None, [])`` without mounts."""
+    mounts = tuple(getattr(build.design, "mounts", ()))
+    if not mounts:
+        return None, []
+    from laminate.fold_solve import solve_fold
+
+    state = solve_fold(build, {m.driver: 0.0 for m in mounts}, model="pin")
+    joints = [WorldJoint(m.body, m.driver, tuple(map(float, m.point)), tuple(map(float, m.direction)), 0.0)
+              for m in mounts]
+    return {k: np.asarray(v, dtype=float) for k, v in state.poses.items()}, joints
+
+
 def design_model(build: Build, root: str | None = None, mesh_prefix: str | None = None) -> MjcfModel:
-    """The MJCF model of a design as drawn: the flat pattern is the reference pose, ``root``
-    (default: the first body) fixed to the world, loops of hinges closed by equalities."""
+    """The MJCF model of a design as drawn: with no mounts, the flat pattern is the reference
+    pose and ``root`` (default: the first body) is fixed to the world; with mounts, each is a
+    world joint named by its driver and the reference pose has every mount at angle 0 (see
+    :func:`mounted_reference`).  Loops of hinges are closed by equalities."""
+    poses, joints = mounted_reference(build)
     comments = [f"Design '{build.design.name}' exported by `laminate export` (format mjcf).",
-                "Body frames are flat-pattern frames (metres); qpos = 0 is the flat pattern; hinge joints turn "
-                "about the hinge lines in the flexible mid-plane, positive closing the top faces."]
-    return mjcf_model(build, root=root, mesh_prefix=mesh_prefix, comments=comments)
+                "Body frames are flat-pattern frames (metres); hinge joints turn about the hinge lines in the "
+                "flexible mid-plane, positive closing the top faces; qpos = 0 is the flat pattern "
+                + ("(placed on the mount axes, mounts at angle 0)." if joints else "(root fixed to the world).")]
+    return mjcf_model(build, poses=poses, world_joints=joints, root=root, mesh_prefix=mesh_prefix,
+                      comments=comments)
 
 
 __all__ = ["LOSS_FACTOR", "MjcfModel", "PositionServo", "WorldJoint", "design_model", "hinge_angle", "hinge_angles", "hinge_stiffness",
-           "mjcf_model", "write_mjcf"]
+           "mjcf_model", "mounted_reference", "write_mjcf"]

@@ -79,6 +79,22 @@ def vertex_design() -> laminate.Design:
     return laminate.design_from_mapping({"name": "vertex", "layup": "paper", "bodies": bodies, "hinges": hinges})
 
 
+def generic_vertex_design() -> laminate.Design:
+    """A degree-4 vertex off the square's centre: four unequal sectors, one loop, one degree of freedom."""
+    v, p0, p1, p2, p3 = (22, 18), (22, 0), (40, 21), (17, 40), (0, 16)
+    bodies = {"a": [(0, 0), p0, v, p3], "b": [p0, (40, 0), p1, v], "c": [v, p1, (40, 40), p2],
+              "d": [p3, v, p2, (0, 40)]}
+    return laminate.design_from_mapping({
+        "name": "vertex4", "layup": "paper",
+        "bodies": [{"name": n, "outline": [list(p) for p in pts]} for n, pts in bodies.items()],
+        "hinges": [{"bodies": list(p)} for p in (("a", "b"), ("b", "c"), ("c", "d"), ("d", "a"))]})
+
+
+def solver_qpos(state) -> dict[str, float]:
+    """Joint positions of a fold solver state: every hinge angle and mount angle."""
+    return {**state.angles, **state.mounts}
+
+
 def test_every_shipped_design_loads_flat_at_qpos_zero(shipped, tmp_path):
     for name, b in shipped.items():
         m = load(design_model(b), tmp_path, f"{name}.xml")
@@ -86,8 +102,10 @@ def test_every_shipped_design_loads_flat_at_qpos_zero(shipped, tmp_path):
         mujoco.mj_forward(m, data)
         assert m.nbody - 1 == len(b.design.bodies), name
         assert {m.body(i).name for i in range(1, m.nbody)} == {body.name for body in b.design.bodies}
-        assert m.njnt == len(b.hinges), name  # shipped designs are trees
-        assert body_error_mm(m, data, {body.name: np.eye(4) for body in b.design.bodies}) < 1e-9
+        mounts = len(getattr(b.design, "mounts", ()))
+        assert m.njnt + m.neq // 2 == len(b.hinges) + mounts, name  # each joint a joint or a closure
+        if not mounts:
+            assert body_error_mm(m, data, {body.name: np.eye(4) for body in b.design.bodies}) < 1e-9
 
 
 def test_masses_are_volumes_times_densities(shipped, tmp_path):
@@ -174,6 +192,39 @@ def test_loop_closes_by_equalities_and_folds_along_a_line(tmp_path):
     set_angles(m, data, {"a-b": 0.5, "b-c": 0.3})
     mujoco.mj_forward(m, data)
     assert closure_error_mm(m, data) > 1.0
+
+
+def test_solver_poses_of_a_loop_close_in_mujoco(tmp_path):
+    from laminate.fold_solve import solve_fold
+
+    b = laminate.build(generic_vertex_design())
+    m = load(design_model(b), tmp_path)
+    assert m.neq == 2
+    for deg in (-120, -45, 20, 75, 140):
+        state = solve_fold(b, {"a-b": math.radians(deg)}, model="pin")
+        assert all(abs(v) > 1e-3 for v in state.angles.values())  # a generic vertex: every crease folds
+        data = mujoco.MjData(m)
+        set_angles(m, data, solver_qpos(state))
+        mujoco.mj_forward(m, data)
+        assert closure_error_mm(m, data) < 0.01
+        assert body_error_mm(m, data, state.poses) < 0.01
+
+
+def test_mounted_spm_design_matches_the_fold_solver(tmp_path):
+    from laminate.fold_solve import solve_fold
+
+    b = laminate.build(laminate.load_design(DESIGNS / "spm.py"))
+    model = design_model(b)
+    m = load(model, tmp_path)
+    assert {"servo1", "servo2"} <= set(model.joints) and m.nu == 0 and m.neq == 2
+    rng = np.random.default_rng(5)
+    for t1, t2 in np.radians(rng.uniform(-75, 75, (12, 2))):
+        state = solve_fold(b, {"servo1": t1, "servo2": t2}, model="pin")
+        data = mujoco.MjData(m)
+        set_angles(m, data, solver_qpos(state))
+        mujoco.mj_forward(m, data)
+        assert closure_error_mm(m, data) < 0.01
+        assert body_error_mm(m, data, state.poses) < 0.01
 
 
 def test_reference_pose_must_turn_about_the_hinge_lines():
