@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 import laminate  # noqa: E402
 from laminate.io.mjcf import design_model, write_mjcf  # noqa: E402
 from laminate.io.urdf import urdf_model  # noqa: E402
-from laminate.io.viewer import tree_fold, viewer_page  # noqa: E402
+from laminate.io.viewer import solver_fold, viewer_page  # noqa: E402
 
 
 def _median_ms(fn: Callable[[], object], repeats: int) -> float:
@@ -73,10 +73,10 @@ def main() -> None:
             rows.append((label, "urdf_model", _median_ms(lambda: urdf_model(b), args.repeats), ""))
         angles = {h.name: math.radians(90.0 if i % 2 == 0 else -60.0) for i, h in enumerate(b.hinges)}
         if label == "spm":
-            angles = {"crank1-coupler": math.radians(90), "coupler-plate": math.radians(-90)}
-        fold = tree_fold(b, angles)
+            angles = {"servo1": math.radians(20), "servo2": math.radians(-15)}
+        fold = solver_fold(b, angles)
         page = viewer_page(b, fold)
-        rows.append((label, "viewer_page", _median_ms(lambda: viewer_page(b, tree_fold(b, angles)),
+        rows.append((label, "viewer_page", _median_ms(lambda: viewer_page(b, solver_fold(b, angles)),
                                                       max(1, args.repeats // 2)),
                      f"{len(page) / 1e6:.2f} MB"))
     w = max(len(r[0]) for r in rows)

@@ -13,10 +13,13 @@ def view_cmd(
     out: Annotated[Optional[Path], typer.Option(help="Output folder (default output/<name>-view/).")] = None,
     fold: Annotated[
         Optional[list[str]],
-        typer.Option("--fold", help="HINGE=DEG: the pose the slider folds to, as for `laminate preview`; repeatable."),
+        typer.Option("--fold", help="NAME=DEG: a hinge or mount angle of the pose the slider folds to, as for `laminate preview`; repeatable."),
     ] = None,
     root: Annotated[Optional[str], typer.Option(help="Body that stays put when folding (default: the first).")] = None,
-    hinge_model: Annotated[str, typer.Option(help="'arc' or 'pin', as for `laminate preview`.")] = "arc",
+    hinge_model: Annotated[
+        Optional[str], typer.Option(help="'arc' or 'pin', as for `laminate preview` (default: arc for trees, "
+                                         "pin for loops).")
+    ] = None,
     param: Annotated[
         Optional[list[str]],
         typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
@@ -31,18 +34,21 @@ def view_cmd(
 
     try:
         angles = parse_folds(fold or [])
-        if hinge_model not in ("arc", "pin"):
+        if hinge_model not in (None, "arc", "pin"):
             raise DesignError(f"--hinge-model '{hinge_model}' is unknown (use arc or pin)")
         d = _load(design, param or [])
         b = build(d)
-        from laminate.io.mesh import collisions, flat_solids, folded_solids, hinged_pairs
-        from laminate.io.viewer import tree_fold, viewer_page, write_view
+        from laminate.fold_solve import fold_mechanism, solve_fold
+        from laminate.io.mesh import collisions, flat_solids, hinged_pairs, solved_solids
+        from laminate.io.viewer import solver_fold, viewer_page, write_view
 
-        motion = tree_fold(b, angles, root, hinge_model)  # type: ignore[arg-type]
+        mech = fold_mechanism(b, root)
+        model = hinge_model or ("pin" if mech.loops else "arc")  # as `laminate preview`
         found = ()
         if angles:
-            found = collisions(folded_solids(b, angles, root=root, model=hinge_model, solids=flat_solids(b)),  # type: ignore[arg-type]
-                               hinged_pairs(b))
+            state = solve_fold(mech, angles, model)  # type: ignore[arg-type]
+            found = collisions(solved_solids(flat_solids(b), mech, state), hinged_pairs(b))
+        motion = solver_fold(b, angles, model=model, mech=mech)  # type: ignore[arg-type]
         page = viewer_page(b, motion, found)
         path = write_view(page, out if out is not None else Path("output") / f"{d.name}-view")
     except (DesignError, ValueError) as exc:

@@ -2,13 +2,14 @@
 
 :func:`viewer_page` returns one HTML document that opens from disk with no network:
 three.js (``tools/node_modules/three``, installed from npm by the Makefile) is
-inlined as ``data:`` modules behind an import map, the model is the preview's GLB
-(one node per body and layer, metres) in base64, and the fold is a list of per-body
-keyframes (4x4, column-major, metres) that an ``<input type="range">`` scrubs from
-flat (0) to the pose (1), interpolating each body's rotation (slerp) and
-translation.  If the GLB carries a glTF animation, the slider drives that instead.
-Beside the model: per-layer visibility toggles, the hinge table, the collisions of
-the pose (their bodies tinted red at the pose) and the cut files' overview.
+inlined as ``data:`` modules behind an import map, and the model is an animated GLB
+(:func:`laminate.io.animation.animated_glb`: a node per body over its layers' nodes,
+rotation and translation channels through the keyframes of the fold solver's path
+from the start to the pose, :func:`laminate.fold_solve.fold_path`) in base64.  An
+``<input type="range">`` scrubs that animation from the start (0: flat, or a mounted
+design with its mounts at 0) to the pose (1).  Beside the model: per-layer
+visibility toggles, the hinge (and mount) table, the collisions of the pose (their
+bodies tinted red at the pose) and the cut files' overview.
 """
 
 from __future__ import annotations
@@ -18,13 +19,13 @@ import json
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from laminate.fold import Model, check_angles, fold_transforms, fold_tree
+from laminate.fold import Model
 from laminate.manufacture import Build
 
 #: Keyframes from flat to the pose (the slider interpolates between them).
@@ -52,11 +53,13 @@ class ViewerError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class Fold:
-    """Keyframes of every body from flat to a pose: ``times`` (0..1) and 4x4 motions (mm)."""
+    """Keyframes of every body from the start to a pose: ``times`` (0..1) and 4x4 motions (mm),
+    with the hinge and mount angles (rad) at the pose."""
 
     times: tuple[float, ...]
     motions: Mapping[str, tuple[np.ndarray, ...]]
-    angles: Mapping[str, float]  # hinge name -> radians at the pose
+    angles: Mapping[str, float]
+    mounts: Mapping[str, float] = field(default_factory=dict)
 
 
 def three_dir() -> Path:
@@ -81,21 +84,17 @@ def import_map(folder: Path | None = None) -> dict[str, dict[str, str]]:
     return {"imports": out}
 
 
-def tree_fold(build: Build, angles: Mapping[str, float], root: str | None = None, model: Model = "arc",
-              frames: int = KEYFRAMES) -> Fold:
-    """Keyframes of a tree of hinges folding with every angle in proportion, flat to ``angles``."""
-    tree = fold_tree(build, root)
-    check_angles(tree, angles, build.tol)
+def solver_fold(build: Build, drivers: Mapping[str, float], root: str | None = None, model: Model = "arc",
+                frames: int = KEYFRAMES, mech=None) -> Fold:
+    """Keyframes of the fold solver's path from the start to ``drivers`` (joint name -> rad),
+    the drivers moving in proportion (:func:`laminate.fold_solve.fold_path`)."""
+    from laminate.fold_solve import fold_mechanism, fold_path
+
+    mech = fold_mechanism(build, root) if mech is None else mech
+    path = fold_path(mech, drivers, model, frames=frames)
     times = tuple(float(t) for t in np.linspace(0.0, 1.0, frames))
-    per = [fold_transforms(tree, {k: t * v for k, v in angles.items()}, model) for t in times]
-    motions = {b.name: tuple(p[b.name] for p in per) for b in build.design.bodies}
-    return Fold(times, motions, {ax.name: float(angles.get(ax.name, 0.0)) for ax in tree.axes})
-
-
-def _column_major_m(t: np.ndarray) -> list[float]:
-    m = np.array(t, dtype=float)
-    m[:3, 3] *= 1e-3
-    return [round(float(v), 9) for v in m.T.ravel()]
+    motions = {b: tuple(np.asarray(s.poses[b]) for s in path) for b in mech.bodies}
+    return Fold(times, motions, dict(path[-1].angles), dict(path[-1].mounts))
 
 
 def _bounds(solids, fold: Fold) -> list[list[float]]:
@@ -111,19 +110,21 @@ def _bounds(solids, fold: Fold) -> list[list[float]]:
 
 
 def viewer_page(build: Build, fold: Fold, collisions=(), title: str | None = None,
-                glb: bytes | None = None, three: Path | None = None) -> bytes:
+                three: Path | None = None, seconds: float = 2.0) -> bytes:
     """The viewer page (UTF-8 HTML) of ``build`` folding along ``fold``.
 
-    ``collisions`` are :class:`laminate.io.mesh.Collision` values of the pose; ``glb``
-    replaces the flat model (e.g. one with a glTF animation).
+    ``collisions`` are :class:`laminate.io.mesh.Collision` values of the pose; the GLB's
+    animation lasts ``seconds`` (the slider maps onto it).
     """
-    from laminate.io.mesh import flat_solids, to_glb
+    from laminate.io.animation import animated_glb
+    from laminate.io.mesh import flat_solids
     from laminate.io.mjcf import hinge_stiffness
     from laminate.io.picture import overview_png
 
     d = build.design
     solids = flat_solids(build)
-    model = to_glb(solids) if glb is None else glb
+    frames = [{b: ms[k] for b, ms in fold.motions.items()} for k in range(len(fold.times))]
+    model = animated_glb(solids, frames, [seconds * t for t in fold.times])
     hinges = []
     for i, rep in enumerate(build.hinges):
         hinges.append({
@@ -132,6 +133,10 @@ def viewer_page(build: Build, fold: Fold, collisions=(), title: str | None = Non
             "range_deg": math.degrees(rep.range_rad), "gap_mm": rep.gap,
             "stiffness_nmm_per_rad": hinge_stiffness(build, i) * 1e3,
         })
+    for mount in getattr(d, "mounts", ()):
+        hinges.append({"name": mount.driver, "bodies": [mount.body, "world"],
+                       "fold_deg": math.degrees(fold.mounts.get(mount.driver, 0.0)),
+                       "range_deg": None, "gap_mm": None, "stiffness_nmm_per_rad": None})
     data = {
         "design": d.name,
         "background": BACKGROUND,
@@ -140,8 +145,6 @@ def viewer_page(build: Build, fold: Fold, collisions=(), title: str | None = Non
         "hinges": hinges,
         "collisions": [{"bodies": list(c.bodies), "volume_mm3": c.volume, "layers": [list(p) for p in c.layers]}
                        for c in collisions],
-        "keyframes": {"times": list(fold.times),
-                      "bodies": {b: [_column_major_m(m) for m in ms] for b, ms in fold.motions.items()}},
         "bounds": _bounds(solids, fold),
     }
     template = resources.files("laminate.io").joinpath("viewer.html").read_text(encoding="utf-8")
@@ -181,4 +184,4 @@ def _umask() -> int:
     return mask
 
 
-__all__ = ["Fold", "KEYFRAMES", "ViewerError", "import_map", "three_dir", "tree_fold", "viewer_page", "write_view"]
+__all__ = ["Fold", "KEYFRAMES", "ViewerError", "import_map", "solver_fold", "three_dir", "viewer_page", "write_view"]

@@ -23,11 +23,11 @@ BACKGROUND = (0xF0, 0xF0, 0xEE)
 runner = CliRunner()
 
 
-def make_page(tmp_path, *args) -> Path:
+def make_page(tmp_path, *args, design="three-link.toml") -> Path:
     from laminate.cli import app
 
     out = tmp_path / "view"
-    r = runner.invoke(app, ["view", str(DESIGNS / "three-link.toml"), *args, "--out", str(out)])
+    r = runner.invoke(app, ["view", str(DESIGNS / design), *args, "--out", str(out)])
     assert r.exit_code == 0, r.output
     return out / "index.html"
 
@@ -120,3 +120,14 @@ def test_collisions_are_listed_and_tinted_red(tmp_path):
         return ((img[..., 0] - img[..., 1] > 80) & (img[..., 0] - img[..., 2] > 80)).sum()
 
     assert red(pose) > 200 and red(flat) < 0.1 * red(pose)  # tinted at the pose only
+
+
+def test_mounted_spm_folds_through_its_loop_in_the_browser(tmp_path):
+    out = _browse(make_page(tmp_path, "--fold", "servo1=35", "--fold", "servo2=-25", design="spm.py"))
+    assert out["ready"] == "yes" and out["requests"] == []
+    assert "8 animation channels" in out["status"]  # rotation and translation of 4 bodies
+    assert out["hinge_rows"] == 5  # three hinges and the two servo mounts
+    pose, flat = _pixels(out["shots"]["pose"]), _pixels(out["shots"]["flat"])
+    area = _model_pixels(pose).size
+    assert _model_pixels(pose).sum() > 0.01 * area and _model_pixels(flat).sum() > 0.01 * area
+    assert np.any(np.abs(pose - flat) > 24, axis=2).sum() > 0.01 * area
