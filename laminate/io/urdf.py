@@ -52,7 +52,7 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
     Raises
     ------
     DesignError
-        For an unknown root or hinges that close a loop.
+        For an unknown root, hinges that close a loop, or a design with mounts.
     """
     from laminate.io.mesh import flat_solids, to_stl
 
@@ -61,6 +61,10 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
     root = root or names[0]
     if root not in names:
         raise DesignError(f"root body '{root}' is not in the design (bodies: {', '.join(names)})")
+    mounts = tuple(getattr(d, "mounts", ()))
+    if mounts:
+        raise DesignError(f"URDF holds trees fixed at a root link: the design's mounts "
+                          f"({', '.join(m.driver for m in mounts)}) hold it on world axes; use --format mjcf")
     _parent, edges, closing = _spanning_tree(build, [root])
     if closing:
         raise DesignError(f"URDF holds trees only: hinge {build.hinges[closing[0]].name} closes a loop; "

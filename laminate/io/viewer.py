@@ -87,12 +87,18 @@ def import_map(folder: Path | None = None) -> dict[str, dict[str, str]]:
 def solver_fold(build: Build, drivers: Mapping[str, float], root: str | None = None, model: Model = "arc",
                 frames: int = KEYFRAMES, mech=None) -> Fold:
     """Keyframes of the fold solver's path from the start to ``drivers`` (joint name -> rad),
-    the drivers moving in proportion (:func:`laminate.fold_solve.fold_path`)."""
+    the drivers moving in proportion (:func:`laminate.fold_solve.fold_path`); with no drivers,
+    the start pose in every frame."""
     from laminate.fold_solve import fold_mechanism, fold_path
 
     mech = fold_mechanism(build, root) if mech is None else mech
-    path = fold_path(mech, drivers, model, frames=frames)
     times = tuple(float(t) for t in np.linspace(0.0, 1.0, frames))
+    if not drivers:  # no pose: the start (flat, or the mounts at 0) throughout
+        drivers = {j.name: 0.0 for j in mech.joints if j.kind == "mount"}
+        if not drivers:
+            flat = {b: tuple(np.eye(4) for _ in times) for b in mech.bodies}
+            return Fold(times, flat, {j.name: 0.0 for j in mech.joints})
+    path = fold_path(mech, drivers, model, frames=frames)
     motions = {b: tuple(np.asarray(s.poses[b]) for s in path) for b in mech.bodies}
     return Fold(times, motions, dict(path[-1].angles), dict(path[-1].mounts))
 

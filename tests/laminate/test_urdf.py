@@ -55,6 +55,15 @@ def test_urdf_refuses_a_loop():
         urdf_model(laminate.build(vertex_design()))
 
 
+def test_urdf_refuses_mounts(tmp_path):
+    from laminate.cli import app
+
+    out = tmp_path / "spm.urdf"
+    r = CliRunner().invoke(app, ["export", str(DESIGNS / "spm.py"), "-f", "urdf", "--out", str(out)])
+    assert r.exit_code == 2 and "mounts (servo1, servo2)" in r.output and "--format mjcf" in r.output
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_cli_export_urdf(tmp_path):
     from laminate.cli import app
 

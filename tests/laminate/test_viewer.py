@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import math
 import io
 import json
 import shutil
@@ -13,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from typer.testing import CliRunner
+
+import laminate
 
 from .conftest import DESIGNS, ROOT
 
@@ -64,6 +67,23 @@ def test_page_is_self_contained(tmp_path):
     assert ("input", {"type": "range", "id": "fold", "min": "0", "max": "1000", "value": "1000", "step": "1"}) in p.tags
     glb = [d for d in page.read_text().split('id="glb">')[1:]][0].split("</script>")[0]
     assert base64.b64decode(glb)[:4] == b"glTF"
+
+
+@pytest.mark.parametrize("design", ["spm.py", "hinge-coupon.toml"])
+def test_page_without_a_pose_shows_the_start(tmp_path, design):
+    page = make_page(tmp_path, design=design)
+    text = page.read_text(encoding="utf-8")
+    data = json.loads(text.split('<script type="application/json" id="data">')[1].split("</script>")[0])
+    assert data["collisions"] == []
+    b = laminate.build(laminate.load_design(DESIGNS / design))
+    if design == "spm.py":  # mounted: the start is the mounts at 0, the loop closed by the solver
+        from laminate.fold_solve import solve_fold
+
+        start = solve_fold(b, {"servo1": 0.0, "servo2": 0.0}, model="pin").angles
+    else:
+        start = {h.name: 0.0 for h in b.hinges}
+    for h in data["hinges"]:
+        assert h["fold_deg"] == pytest.approx(math.degrees(start.get(h["name"], 0.0)), abs=1e-9), h["name"]
 
 
 def test_bad_fold_exits_2_and_writes_nothing(tmp_path):
