@@ -9,8 +9,9 @@ two servos, one loop) and on chains of ``designs/chain.py`` (``n`` links, a tree
   the ratio says how our export compares with what every user of the model pays to
   load it);
 * ``urdf_model`` for the chains;
-* ``viewer_page`` -- the whole ``laminate view`` page (three.js inlined, GLB, keyframes,
-  overview PNG) and its size.
+* ``solver_fold`` -- the viewer's keyframes (25 poses of the fold solver's path);
+* ``viewer_page`` -- the rest of the ``laminate view`` page (three.js inlined, animated
+  GLB, overview PNG) and its size.
 
 Medians of repeats, printed as a table; files go to a temporary folder.
 
@@ -74,9 +75,12 @@ def main() -> None:
         angles = {h.name: math.radians(90.0 if i % 2 == 0 else -60.0) for i, h in enumerate(b.hinges)}
         if label == "spm":
             angles = {"servo1": math.radians(20), "servo2": math.radians(-15)}
-        fold = solver_fold(b, angles)
+        hinge_model = "pin" if label == "spm" else "arc"  # as `laminate view`: pin for loops
+        fold = solver_fold(b, angles, model=hinge_model)
         page = viewer_page(b, fold)
-        rows.append((label, "viewer_page", _median_ms(lambda: viewer_page(b, solver_fold(b, angles)),
+        rows.append((label, "solver_fold", _median_ms(lambda: solver_fold(b, angles, model=hinge_model),
+                                                      args.repeats), f"{len(fold.times)} keyframes"))
+        rows.append((label, "viewer_page", _median_ms(lambda: viewer_page(b, fold),
                                                       max(1, args.repeats // 2)),
                      f"{len(page) / 1e6:.2f} MB"))
     w = max(len(r[0]) for r in rows)

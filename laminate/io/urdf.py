@@ -26,7 +26,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from laminate.errors import DesignError
-from laminate.io.mjcf import (LOSS_FACTOR, MM, MjcfModel, _about_line, _body_inertia, _comment, _fmt,
+from laminate.io.mjcf import (LOSS_FACTOR, MM, MjcfModel, _about_line, _body_meshes, _comment, _fmt,
                               _spanning_tree, hinge_stiffness, write_mjcf)
 from laminate.manufacture import Build
 
@@ -54,7 +54,7 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
     DesignError
         For an unknown root, hinges that close a loop, or a design with mounts.
     """
-    from laminate.io.mesh import flat_solids, to_stl
+    from laminate.io.mesh import flat_solids
 
     d = build.design
     names = [b.name for b in d.bodies]
@@ -70,18 +70,15 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
         raise DesignError(f"URDF holds trees only: hinge {build.hinges[closing[0]].name} closes a loop; "
                           f"use --format mjcf")
     prefix = mesh_prefix or d.name
-    solids = flat_solids(build)
+    inertia, stl = _body_meshes(flat_solids(build), names)
     origin = {root: np.zeros(3)}
     for e in edges:
         origin[e.axis.child] = np.asarray(e.axis.origin, dtype=float)
     robot = ET.Element("robot", name=d.name)
     robot.append(_comment(f"Design '{d.name}' exported by `laminate export` (format urdf). Metres, kilograms, "
                           f"radians; joint angle 0 is the flat pattern, positive closes the top faces."))
-    meshes, inertia = {}, {}
+    meshes = {f"{prefix}.{n}.stl": stl[n] for n in names}
     for n in names:
-        mine = [s for s in solids if s.body == n]
-        meshes[f"{prefix}.{n}.stl"] = to_stl(mine)
-        inertia[n] = _body_inertia(mine)
         link = ET.SubElement(robot, "link", name=n)
         i = inertia[n]
         inert = ET.SubElement(link, "inertial")

@@ -122,6 +122,37 @@ def test_masses_are_volumes_times_densities(shipped, tmp_path):
             assert np.all(m.body_inertia[m.body(body.name).id] > 0)
 
 
+def test_inertia_and_meshes_agree_with_trimesh(shipped):
+    """Our tetrahedron sums against trimesh's mass properties; our STL read back by trimesh."""
+    import io
+
+    import trimesh
+
+    from laminate.io.mjcf import _body_meshes
+
+    b = shipped["three-link"]
+    solids = flat_solids(b)
+    inertia, stl = _body_meshes(solids, [body.name for body in b.design.bodies])
+    for body in b.design.bodies:
+        mine = [s for s in solids if s.body == body.name]
+        mass, first, second = 0.0, np.zeros(3), np.zeros((3, 3))
+        for s in mine:
+            rho = b.design.layup.layers[s.layer_index].material.density * 1e-6
+            mp = s.trimesh().mass_properties
+            m, c = mp["volume"] * rho, np.asarray(mp["center_mass"]) * 1e-3
+            mass += m
+            first += m * c
+            second += np.asarray(mp["inertia"]) * rho * 1e-6 + m * (c @ c * np.eye(3) - np.outer(c, c))
+        com = first / mass
+        want = second - mass * (com @ com * np.eye(3) - np.outer(com, com))
+        got = inertia[body.name]
+        assert got.mass == pytest.approx(mass, rel=1e-9)
+        assert got.com == pytest.approx(com, abs=1e-12)
+        assert got.tensor == pytest.approx(want, rel=1e-6, abs=1e-15)
+        back = trimesh.load(io.BytesIO(stl[body.name]), file_type="stl")
+        assert back.volume == pytest.approx(sum(s.volume for s in mine), rel=1e-5)
+
+
 def test_joint_stiffness_range_and_axes_come_from_the_hinges(shipped, tmp_path):
     b = shipped["three-link"]
     m = load(design_model(b), tmp_path)
