@@ -168,36 +168,28 @@ def test_joint_stiffness_range_and_axes_come_from_the_hinges(shipped, tmp_path):
         assert m.dof_damping[j.dofadr[0]] > 0
 
 
+@pytest.fixture(scope="module")
+def tree_models(shipped, tmp_path_factory):
+    """MuJoCo models of the shipped tree designs (not the mounted SPM), loaded once."""
+    folder = tmp_path_factory.mktemp("trees")
+    out = {}
+    for name, b in shipped.items():
+        if not getattr(b.design, "mounts", ()):
+            m = load(design_model(b), folder, f"{name}.xml")
+            out[name] = (b, m, mujoco.MjData(m))
+    return out
+
+
 @settings(max_examples=8, deadline=None)
-@given(st.integers(0, 2**31 - 1))
-def test_tree_poses_match_the_preview_fold(seed):
+@given(seed=st.integers(0, 2**31 - 1))
+def test_tree_poses_match_the_preview_fold(tree_models, seed):
     rng = np.random.default_rng(seed)
-    builds = _TREE_BUILDS()
-    for name, b in builds.items():
-        m, data = _TREE_MODELS[name]
+    for name, (b, m, data) in tree_models.items():
         tree = fold_tree(b)
         angles = {ax.name: float(rng.uniform(-1, 1) * ax.range_rad) for ax in tree.axes}
         set_angles(m, data, angles)
         mujoco.mj_forward(m, data)
         assert body_error_mm(m, data, fold_transforms(tree, angles, "pin")) < 0.01, name
-
-
-_TREE_MODELS: dict = {}
-
-
-def _TREE_BUILDS():
-    if not _TREE_MODELS:
-        import tempfile
-        from pathlib import Path
-
-        folder = Path(tempfile.mkdtemp(prefix="mjcf-test-"))
-        for name, b in shipped_tree_builds().items():
-            if name == "spm":
-                continue
-            m = load(design_model(b), folder, f"{name}.xml")
-            _TREE_MODELS[name] = (m, mujoco.MjData(m))
-        _TREE_MODELS["_builds"] = {n: b for n, b in shipped_tree_builds().items() if n != "spm"}
-    return _TREE_MODELS["_builds"]
 
 
 def test_loop_closes_by_equalities_and_folds_along_a_line(tmp_path):
