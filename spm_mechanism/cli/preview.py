@@ -1,9 +1,13 @@
 """``spm preview THETA1 THETA2``: the laminated SPM posed by its kinematics, as GLB, STL and PNG.
 
-The flat pattern is ``designs/spm.py`` built by the laminate core; each link is
-turned by its rotation from :func:`spm_mechanism.linkage.link_rotations` about O
-(the flat pattern's origin, in the flexible layers' mid-plane, where every hinge
-line meets), which lands at the chassis origin.  Links move rigidly: the flexible
+The flat pattern is ``designs/spm.py`` built by the laminate core.  It declares its
+two servos as ``[[mounts]]`` (``servo1``, ``servo2``), so the general fold solver
+(:func:`laminate.fold_solve.solve_fold`, pin hinges) poses the links, closing the
+loop through the chassis; a design without those mounts is posed by the closed form,
+each link turned by its rotation from :func:`spm_mechanism.linkage.link_rotations`
+about O (the flat pattern's origin, in the flexible layers' mid-plane, where every
+hinge line meets), which lands at the chassis origin.  The two agree within 1e-9 mm
+over the workspace; the ``--sweep`` uses the closed form (faster per pose).  Links move rigidly: the flexible
 material of each hinge gap is split at the hinge line and its halves turn with
 their links (the bend of the flexure is not drawn).
 
@@ -165,7 +169,18 @@ def preview(
         flat = flat_solids(b)
         threshold = default_min_volume(flat) if min_volume is None else min_volume
         t1, t2 = math.radians(theta1), math.radians(theta2)
-        motions = link_motions(t1, t2, flexible_mid_plane(d.layup))
+        posed_by, record = "spm_mechanism.linkage (closed form)", {}
+        if {"servo1", "servo2"} <= {m.driver for m in d.mounts}:
+            # The design declares its servos as mounts: the general fold solver poses it.
+            from laminate.fold_solve import fold_mechanism, solve_fold
+            from laminate.io.poses import state_record
+
+            mech = fold_mechanism(b)
+            state = solve_fold(mech, {"servo1": t1, "servo2": t2}, model="pin")
+            motions = dict(state.poses)
+            posed_by, record = "laminate.fold_solve (servo1, servo2 mounts; pin hinges)", state_record(mech, state)
+        else:
+            motions = link_motions(t1, t2, flexible_mid_plane(d.layup))
         missing = sorted({body.name for body in d.bodies} - set(motions))
         if missing:
             raise DesignError(f"{d.name}: bodies {', '.join(missing)} have no link rotation "
@@ -180,7 +195,8 @@ def preview(
             "design": d.name, "kind": "spm preview", "flat": summary(flat),
             "folded": {**summary(posed), "theta_deg": [theta1, theta2], "collisions": collision_records(found),
                        "hinges_past_range": overfolds,
-                       "frame": "chassis: O at the origin, servo 1 about +x, servo 2 about +y"},
+                       "frame": "chassis: O at the origin, servo 1 about +x, servo 2 about +y",
+                       "posed_by": posed_by, **record},
         }
         swept, extra = None, {}
         if sweep_n:

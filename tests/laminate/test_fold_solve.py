@@ -168,3 +168,25 @@ def test_a_single_mount_places_its_body_on_the_axis():
         assert np.allclose(on_axis, [[5, 6, 7], [5, 6, 17]])
         top = t[:3, :3] @ [0.0, 0.0, 1.0]
         assert np.allclose(top, [math.cos(phi), math.sin(phi), 0.0])
+
+
+def test_a_solved_hinge_past_its_range_is_refused_by_name():
+    d = vertex_design()
+    hinges = [{"bodies": list(h.bodies), "range_deg": 60.0 if h.name == "q3-q4" else 180.0} for h in d.hinges]
+    d = laminate.design_from_mapping({"name": "vertex", "layup": "paper",
+                                      "bodies": [{"name": b.name, "outline": [list(p) for p in b.outline.exterior.coords[:-1]]}
+                                                 for b in d.bodies], "hinges": hinges})
+    assert solve_fold(d, {"q1-q2": math.radians(50)}, model="pin").angles["q3-q4"] == pytest.approx(math.radians(50))
+    with pytest.raises(laminate.DesignError, match=r"hinge q3-q4 folds 80 deg to close the loop, past its range of \+-60"):
+        solve_fold(d, {"q1-q2": math.radians(80)}, model="pin")
+
+
+def test_loop_closure_is_continuous_along_the_path():
+    # Poses along a fold path move by small steps: the solver never jumps branches between frames.
+    from laminate.fold_solve import fold_path
+
+    b = laminate.build(laminate.load_design(DESIGNS / "spm.py"))
+    path = fold_path(b, {"servo1": math.radians(70), "servo2": math.radians(-70)}, model="pin", frames=30)
+    angles = np.array([[s.angles[k] for k in sorted(s.angles)] for s in path])
+    assert np.max(np.abs(np.diff(angles, axis=0))) < math.radians(15)
+    assert all(s.residual < 1e-6 for s in path)
