@@ -121,7 +121,8 @@ class FoldState:
     residual:
         Largest closure gap over the loop joints, mm (0 for a tree).
     dof:
-        The mechanism's degrees of freedom.
+        Degrees of freedom at this pose: of the branch through it, off a singularity
+        (:attr:`Mechanism.dof` counts them near the start).
     drivers:
         The joints whose angles were given.
     model, root:
@@ -553,18 +554,19 @@ def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given
     closure Jacobian ``jac`` at a closed pose off any singularity."""
     free = np.flatnonzero(~fixed)
     rank_all, rank_free = _rank(jac), _rank(jac[:, free])
+    dof = len(mech.joints) - rank_all  # on the branch the fold starts along
     names = [mech.joints[k].name for k in given]
     if rank_free < len(free):
         null = _spectrum(jac[:, free])[1]
         loose = [mech.joints[free[i]].name for i in np.flatnonzero(np.max(np.abs(null), axis=1) > 1e-6)]
         raise DesignError(
-            f"--fold under-constrains the mechanism ({mech.dof} degrees of freedom, "
+            f"--fold under-constrains the mechanism ({dof} degrees of freedom, "
             f"{len(given)} driven: {', '.join(names) or 'none'}): hinges {', '.join(loose)} are free; "
             f"fold {len(free) - rank_free} more of them")
     if rank_free < rank_all:
         loop_drivers = [n for k, n in zip(given, names) if k not in mech.bridges]
         raise DesignError(
-            f"--fold over-constrains the mechanism ({mech.dof} degrees of freedom): drivers "
+            f"--fold over-constrains the mechanism ({dof} degrees of freedom): drivers "
             f"{', '.join(loop_drivers)} cannot all be set; drop {rank_all - rank_free} of them")
 
 
@@ -604,9 +606,10 @@ def solve_fold(
     for k, v in target.items():
         goal[k] = v
     if not mech.loops:
-        q, err = goal, 0.0
+        q, err, dof = goal, 0.0, n
     else:
-        q, err = _continue(mech, g, goal, fixed, list(target), guess, max_step)
+        q, err, jac = _continue(mech, g, goal, fixed, list(target), guess, max_step)
+        dof = n - _rank(jac)
     _, _, t = _closure(mech, g, q, jacobian=False)
     past = [(j, q[k]) for k, j in enumerate(mech.joints) if abs(q[k]) > j.range_rad + 1e-9]
     if past:
@@ -618,7 +621,7 @@ def solve_fold(
         poses={name: t[i].copy() for i, name in enumerate(mech.bodies)},
         angles={j.name: float(q[k]) for k, j in enumerate(mech.joints) if j.kind == "hinge"},
         mounts={j.name: float(q[k]) for k, j in enumerate(mech.joints) if j.kind == "mount"},
-        residual=float(err), dof=mech.dof, drivers=tuple(drivers), model=model, root=mech.ground,
+        residual=float(err), dof=dof, drivers=tuple(drivers), model=model, root=mech.ground,
         loops=tuple(mech.joints[k].name for k in mech.loops),
     )
 
@@ -682,7 +685,7 @@ def _start(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, g
         if np.linalg.norm(v) > 0:
             q, _, _, jac = _newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), movable, 60)
             rank = _rank(jac)
-    check = ("checked", g.arc, tuple(np.flatnonzero(fixed)))
+    check = ("checked", key, tuple(np.flatnonzero(fixed)))  # per start pose: branches differ
     if rank < generic_rank or check not in mech._starts:
         _check_constraint(mech, jac, fixed, given)
         if rank >= generic_rank:
@@ -691,8 +694,9 @@ def _start(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, g
 
 
 def _continue(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
-              guess: Mapping[str, float] | None, max_step: float) -> tuple[np.ndarray, float]:
-    """Continue the closed pose from the start to the driver goal in adaptive steps."""
+              guess: Mapping[str, float] | None, max_step: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """Continue the closed pose from the start to the driver goal in adaptive steps:
+    (angles, residual mm, closure Jacobian there)."""
     q, jac = _start(mech, g, goal, fixed, given, guess)
     free = np.flatnonzero(~fixed)
     drive = np.flatnonzero(fixed)
@@ -726,14 +730,14 @@ def _continue(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray
             if step * span < 1e-5:
                 break
     if err > 10 * _SOLVE_TOL:
-        q, err, _, _ = _newton(mech, g, q, free, 20)
+        q, err, _, jac = _newton(mech, g, q, free, 20)
     if done < 1.0 or err > CLOSURE_TOL:
         loops = ", ".join(mech.joints[k].name for k in mech.loops)
         at = ", ".join(f"{mech.joints[k].name}={_fmt_deg(q[k])}" for k in np.flatnonzero(fixed)
                        if k not in mech.bridges)
         raise DesignError(f"the loops closed by {loops} cannot close at this fold (residual {err:.4g} mm "
                           f"> {CLOSURE_TOL:g} mm, reached {at} deg)")
-    return q, err
+    return q, err, jac
 
 
 __all__ = [

@@ -190,3 +190,44 @@ def test_loop_closure_is_continuous_along_the_path():
     angles = np.array([[s.angles[k] for k in sorted(s.angles)] for s in path])
     assert np.max(np.abs(np.diff(angles, axis=0))) < math.radians(15)
     assert all(s.residual < 1e-6 for s in path)
+
+
+def miura_design(n: int = 3, a: float = 20.0, b: float = 20.0, s: float = 8.0) -> laminate.Design:
+    """An n x n Miura-ori sheet: straight creases along x (``h``), zigzag ones across (``v``)."""
+    def vertex(i: int, j: int) -> list[float]:
+        return [i * a + (s if j % 2 else 0.0), j * b]
+
+    bodies, hinges = [], []
+    for i in range(n):
+        for j in range(n):
+            bodies.append({"name": f"p{i}-{j}",
+                           "outline": [vertex(i, j), vertex(i + 1, j), vertex(i + 1, j + 1), vertex(i, j + 1)]})
+            if i:
+                hinges.append({"bodies": [f"p{i - 1}-{j}", f"p{i}-{j}"], "name": f"v{i}-{j}"})
+            if j:
+                hinges.append({"bodies": [f"p{i}-{j - 1}", f"p{i}-{j}"], "name": f"h{i}-{j}"})
+    return laminate.design_from_mapping({"name": "miura", "layup": "paper", "bodies": bodies, "hinges": hinges})
+
+
+def test_a_guess_picks_the_miura_branch_of_a_flat_sheet():
+    d = miura_design()
+    mech = fold_mechanism(d)  # from the design: its interior panels need issue 12's bridges to build
+    # Near flat the sheet folds along its two straight lines on their own: 2 degrees of freedom,
+    # so one driver leaves the other line free.
+    with pytest.raises(laminate.DesignError, match="under-constrains the mechanism .2 degrees of freedom"):
+        solve_fold(mech, {"h0-1": math.radians(60)}, model="pin")
+    # A rough mountain-valley guess starts on the Miura branch, which has one.
+    guess = {h.name: 0.3 * (-1) ** int(h.name[1:].split("-")[1 if h.name[0] == "h" else 0]) for h in d.hinges}
+    s = solve_fold(mech, {"h0-1": math.radians(60)}, model="pin", guess=guess)
+    assert s.dof == 1 and s.residual < 1e-6
+    gaps = 0.0
+    mid = flexible_mid_plane(d.layup)
+    for h in d.hinges:
+        line = laminate.hinge_line(d, h)
+        pts = np.array([[x, y, mid] for x, y in line.coords])
+        gaps = max(gaps, float(np.max(np.linalg.norm(_moved(s.poses[h.bodies[0]], pts)
+                                                     - _moved(s.poses[h.bodies[1]], pts), axis=1))))
+    assert gaps < 1e-6
+    # Every crease folds in the Miura mode; the straight ones alternate along their line.
+    assert all(abs(v) > math.radians(30) for v in s.angles.values())
+    assert s.angles["h1-1"] == pytest.approx(-s.angles["h0-1"])
