@@ -152,7 +152,11 @@ def preview_cmd(
         if angles:
             state = solve_fold(mech, angles, model)  # type: ignore[arg-type]
             folded = solved_solids(flat, mech, state)
-            found = collisions(folded, hinged_pairs(b))
+            pairs = hinged_pairs(b)
+            # A pin at the mid-plane folds the rigid layers of a real gap into each other near their
+            # hinge (the arc is what the gap is sized for), so under it hinged pairs are held to their
+            # range by the solver instead, as `spm preview` does.
+            found = collisions(folded, pairs, skip=pairs if model == "pin" else ())
             pose = ", ".join(f"{k} {math.degrees(v):g}" for k, v in angles.items())
             states["folded"] = (folded, f"{d.name}: {pose} deg")
             highlight["folded"] = sorted({n for c in found for n in c.bodies})
@@ -163,6 +167,7 @@ def preview_cmd(
                 "hinge_model": model,
                 "fold_deg": {k: math.degrees(v) for k, v in angles.items()},
                 "collisions": collision_records(found),
+                "hinged_pairs_checked_by": "range" if model == "pin" else "solids",
             }
             if animate:
                 from laminate.io.animation import animated_glb
