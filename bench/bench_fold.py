@@ -91,7 +91,7 @@ def bench_spm(repeats: int) -> list[tuple[str, str, float, str]]:
         worst = max(worst, max(float(np.max(np.abs(s.poses[k] - m[k]))) for k in m))
     return [
         ("spm", "fold_mechanism (once)", setup, f"{mech.dof} DOF, {len(mech.loops)} loop"),
-        ("spm", "solve_fold, one pose", per, f"target < 5 ms; closed form {ref:.3f} ms, ratio {per / ref:.0f}x"),
+        ("spm", "solve_fold, one pose", per, f"target < 5 ms; closed form {ref:.3f} ms, ratio {per / ref:.1f}x"),
         ("spm", "largest matrix difference", worst, "to the closed form (not ms)"),
     ]
 

@@ -645,7 +645,13 @@ def _assemble(mech: Mechanism, g: _Geometry, guess: Mapping[str, float] | None) 
     for name, v in (guess or {}).items():
         q0[mech.index(name)] = v
     movable = np.flatnonzero(~np.isin(np.arange(n), list(mech.bridges)))
-    q, err, _, _ = _newton(mech, g, q0, movable, 60)
+    # Mounts at their zero first (the pose a mounted design's drivers start from), else anywhere.
+    hinges = np.asarray([k for k in movable if mech.joints[k].kind == "hinge"], dtype=int)
+    q, err = q0, math.inf
+    if len(hinges) < len(movable) and len(hinges):
+        q, err, _, _ = _newton(mech, g, q0, hinges, 60)
+    if err > _SOLVE_TOL * 10:
+        q, err, _, _ = _newton(mech, g, q0, movable, 60)
     if err > CLOSURE_TOL:
         names = ", ".join(mech.joints[k].name for k in mech.loops)
         raise DesignError(f"the loops closed by {names} cannot be assembled under the "
