@@ -35,13 +35,13 @@ import numpy as np
 
 from laminate.design import Design, Mount, hinge_gap_of, hinge_line, required_gap
 from laminate.errors import DesignError
+from laminate.fold_closure import SOLVE_TOL, ClosureGeometry, closure, closure_geometry, newton, rank, spectrum
 from laminate.fold import MODELS, HingeAxis, Model, _axis
 from laminate.layup import flexible_mid_plane
 from laminate.manufacture import Build, HingeReport
 
 #: A closed pose must meet within this (mm); the solver aims far below it.
 CLOSURE_TOL = 1e-3
-_SOLVE_TOL = 1e-8  # mm, Newton's target
 _MAX_STEP = 0.5  # rad, the largest driver step of the continuation
 _NUDGE = 0.02  # rad, how far off a singular start the generic configuration lies
 
@@ -312,214 +312,32 @@ def _bridges(raw: list, names: list[str]) -> frozenset[int]:
     return frozenset(out)
 
 
-# --------------------------------------------------------------------------- kinematics
-
-
-def _lift(gap: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The arc model's axis height over the mid-plane and its derivative in phi (mm, mm/rad)."""
-    small = np.abs(phi) < 1e-2
-    p = np.where(small, 1.0, phi)
-    h = np.where(small, phi / 12.0 + phi**3 / 720.0 + phi**5 / 30240.0, 1.0 / p - 0.5 / np.tan(0.5 * p))
-    dh = np.where(small, 1.0 / 12.0 + phi**2 / 240.0 + phi**4 / 6048.0,
-                  -1.0 / p**2 + 0.25 / np.sin(0.5 * p) ** 2)
-    return gap * h, gap * dh
-
-
-class _Geometry:
-    """Per-joint arrays of a mechanism (axis origin, direction, gap) for fast evaluation."""
-
-    def __init__(self, mech: Mechanism, model: str) -> None:
-        self.origin = np.array([j.axis.origin for j in mech.joints], dtype=float).reshape(-1, 3)
-        self.direction = np.array([j.axis.direction for j in mech.joints], dtype=float).reshape(-1, 3)
-        arc = model == "arc"
-        self.gap = np.array([j.axis.gap if (arc and j.kind == "hinge") else 0.0 for j in mech.joints])
-        self.body = {n: i for i, n in enumerate(mech.bodies)}
-        self.world = len(mech.bodies)
-        self.parent = [self.world if j.parent is None else self.body[j.parent] for j in mech.joints]
-        self.child = [self.body[j.child] for j in mech.joints]
-        self.zero = [j.zero for j in mech.joints]
-        self.mounts = [i for i, j in enumerate(mech.joints) if j.kind == "mount"]
-        self.mount_zero = np.array([mech.joints[i].zero for i in self.mounts]).reshape(-1, 4, 4)
-        self.arc = bool(self.gap.any())
-        u = self.direction
-        k = np.zeros((len(u), 3, 3))
-        k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
-        k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = u[:, 2], -u[:, 1], u[:, 0]
-        self.k, self.k2 = k, k @ k  # Rodrigues: R = I + sin q K + (1 - cos q) K^2
-        loops = list(mech.loops)
-        self.loops = np.asarray(loops, dtype=int)
-        self.loop_parent = np.asarray([self.parent[k] for k in loops], dtype=int)
-        self.loop_child = np.asarray([self.child[k] for k in loops], dtype=int)
-        self.parent_idx = np.asarray(self.parent, dtype=int)
-        self.tree = [(self.child[k], self.parent[k], k) for k in mech.tree]
-        self.anchors_t = np.ascontiguousarray(np.swapaxes(mech._anchors, 1, 2))
-        paths = mech._paths
-        self.on_a = paths[self.loop_parent].copy()  # joints moving a loop's parent side ...
-        self.on_a[np.arange(len(loops)), self.loops] = True  # ... and the loop joint itself
-        self.on_b = paths[self.loop_child]
-
-
-def _geometry(mech: Mechanism, model: str) -> _Geometry:
-    """The mechanism's :class:`_Geometry` for ``model``, made once."""
-    key = ("geometry", model)
-    if key not in mech._starts:
-        mech._starts[key] = _Geometry(mech, model)
-    return mech._starts[key]
-
-
-def _motions(g: _Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every joint's motion (n, 4, 4) parent -> child at angles ``q``, with the rotation
-    centres (n, 3) and centre velocities (n, 3) in the parent frame."""
-    n = len(q)
-    c = g.origin.copy()
-    dc = np.zeros((n, 3))
-    if g.arc:
-        lift, dlift = _lift(g.gap, q)
-        c[:, 2] += lift
-        dc[:, 2] = dlift
-    s, co = np.sin(q)[:, None, None], np.cos(q)[:, None, None]
-    r = np.eye(3) + s * g.k + (1.0 - co) * g.k2
-    m = np.zeros((n, 4, 4))
-    m[:, :3, :3] = r
-    m[:, :3, 3] = c - (r @ c[:, :, None])[:, :, 0]
-    m[:, 3, 3] = 1.0
-    if g.mounts:
-        m[g.mounts] = m[g.mounts] @ g.mount_zero
-    return m, c, dc
-
-
-def _poses(mech: Mechanism, g: _Geometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Body poses (bodies + 1 world, 4, 4), the joint motions (joints, 4, 4), the rotation
-    centres and their velocities in the parent frames (joints, 3)."""
-    m, c, dc = _motions(g, q)
-    t = np.empty((len(mech.bodies) + 1, 4, 4))
-    t[:] = np.eye(4)
-    for child, parent, k in g.tree:
-        t[child] = t[parent] @ m[k]
-    return t, m, c, dc
-
-
-def _twists(g: _Geometry, t: np.ndarray, m: np.ndarray, c: np.ndarray, dc: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """World twists of every joint: axis direction, a point on the axis, and the extra
-    velocity of the arc model's moving centre (each (joints, 3))."""
-    tp = t[g.parent_idx]
-    rp = tp[:, :3, :3]
-    omega = (rp @ g.direction[:, :, None])[:, :, 0]
-    centre = (rp @ c[:, :, None])[:, :, 0] + tp[:, :3, 3]
-    if g.arc:  # the arc's centre moves as it bends (a mount's never does)
-        extra = (rp @ (dc - (m[:, :3, :3] @ dc[:, :, None])[:, :, 0])[:, :, None])[:, :, 0]
-    else:
-        extra = np.zeros_like(omega)
-    return omega, centre, extra
-
-
-def _closure(mech: Mechanism, g: _Geometry, q: np.ndarray, jacobian: bool = True
-             ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-    """Closure residuals (loops * 9, mm), their Jacobian in all joint angles, and the poses."""
-    t, m, c, dc = _poses(mech, g, q)
-    if not mech.loops:
-        return np.zeros(0), np.zeros((0, len(q))), t
-    loops, a, b = g.loops, g.loop_parent, g.loop_child
-    pt = g.anchors_t  # (L, 4, 3): closure points in b's flat frame
-    xa = np.swapaxes((t[a] @ m[loops])[:, :3, :] @ pt, 1, 2)  # through the loop joint
-    xb = np.swapaxes(t[b][:, :3, :] @ pt, 1, 2)
-    res = (xa - xb).reshape(-1)
-    if not jacobian:
-        return res, None, t
-    omega, centre, extra = _twists(g, t, m, c, dc)
-
-    def velocity(x: np.ndarray) -> np.ndarray:  # (L, 3, 3) points -> (L, 3, joints, 3)
-        r = x[:, :, None, :] - centre[None, None]
-        out = np.empty(r.shape)
-        out[..., 0] = omega[:, 1] * r[..., 2] - omega[:, 2] * r[..., 1]
-        out[..., 1] = omega[:, 2] * r[..., 0] - omega[:, 0] * r[..., 2]
-        out[..., 2] = omega[:, 0] * r[..., 1] - omega[:, 1] * r[..., 0]
-        return out + extra
-
-    va, vb = velocity(xa), velocity(xb)
-    jac = va * g.on_a[:, None, :, None] - vb * g.on_b[:, None, :, None]
-    jac = np.transpose(jac, (0, 1, 3, 2)).reshape(-1, len(q))
-    return res, jac, t
-
-
-def _spectrum(jac: np.ndarray) -> tuple[int, np.ndarray]:
-    """Rank of ``jac`` and an orthonormal basis (columns) of its null space.
-
-    Through the eigenvalues of ``jac^T jac`` (joints x joints, small beside the rows),
-    with singular values below ``1e-6`` of the largest (and of 1 mm/rad) counted as zero.
-    """
-    n = jac.shape[1]
-    if jac.size == 0:
-        return 0, np.eye(n)
-    w, v = np.linalg.eigh(jac.T @ jac)
-    sv = np.sqrt(np.clip(w, 0.0, None))
-    small = sv <= 1e-6 * max(float(sv[-1]), 1.0)
-    return int(n - np.sum(small)), v[:, small]
-
-
-def _rank(jac: np.ndarray) -> int:
-    return _spectrum(jac)[0]
-
-
-def _newton(mech: Mechanism, g: _Geometry, q: np.ndarray, free: np.ndarray, iterations: int = 30,
-            tol: float = _SOLVE_TOL) -> tuple[np.ndarray, float, int, np.ndarray]:
-    """Damped Gauss-Newton on the free joints from ``q``: (angles, residual mm, iterations,
-    the closure Jacobian there)."""
-    q = q.copy()
-    res, jac, _ = _closure(mech, g, q)
-    assert jac is not None
-    err = float(np.max(np.abs(res))) if res.size else 0.0
-    lam = 1e-6
-    floor = 1e-9 * np.eye(len(free))
-    for it in range(iterations):
-        if err <= tol:
-            return q, err, it, jac
-        jf = jac[:, free]
-        jtj = jf.T @ jf
-        damp = floor.copy()
-        damp[np.diag_indices_from(damp)] += np.diagonal(jtj)
-        step = -np.linalg.solve(jtj + lam * damp, jf.T @ res)
-        trial = q.copy()
-        trial[free] += step
-        res2, jac2, _ = _closure(mech, g, trial)
-        err2 = float(np.max(np.abs(res2)))
-        if err2 < err or float(res2 @ res2) < float(res @ res):
-            q, res, jac, err = trial, res2, jac2, err2  # type: ignore[assignment]
-            lam = max(lam * 0.1, 1e-12)
-        else:
-            lam *= 10.0
-            if lam > 1e8:
-                break
-    return q, err, iterations, jac
-
-
 def _generic(mech: Mechanism) -> tuple[np.ndarray, int]:
     """A closed configuration near the start, off any singularity there, and the DOF there."""
     n = len(mech.joints)
     if not mech.loops:
         return np.zeros(n), n
-    g = _geometry(mech, "pin")
+    g = closure_geometry(mech, "pin")
     everything = np.arange(n)
-    q, err, _, _ = _newton(mech, g, np.zeros(n), everything, 60)
+    q, err, _, _ = newton(mech, g, np.zeros(n), everything, 60)
     if err > CLOSURE_TOL:
-        return q, n - _rank(_closure(mech, g, q)[1])  # type: ignore[arg-type]
+        return q, n - rank(closure(mech, g, q)[1])  # type: ignore[arg-type]
     rng = np.random.default_rng(7)  # deterministic: the same DOF every run
     best_rank, best = -1, q
     for _ in range(3):
-        jac = _closure(mech, g, q)[1]
+        jac = closure(mech, g, q)[1]
         assert jac is not None
-        r, null = _spectrum(jac)
+        r, null = spectrum(jac)
         if not null.shape[1]:
             return q, n - r
         v = null @ rng.standard_normal(null.shape[1])
-        trial, err, _, _ = _newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), everything, 60)
+        trial, err, _, _ = newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), everything, 60)
         if err <= CLOSURE_TOL:
-            rank = _rank(_closure(mech, g, trial)[1])  # type: ignore[arg-type]
-            if rank > best_rank:
-                best_rank, best = rank, trial
+            r = rank(closure(mech, g, trial)[1])  # type: ignore[arg-type]
+            if r > best_rank:
+                best_rank, best = r, trial
     if best_rank < 0:
-        return q, n - _rank(_closure(mech, g, q)[1])  # type: ignore[arg-type]
+        return q, n - rank(closure(mech, g, q)[1])  # type: ignore[arg-type]
     return best, n - best_rank
 
 
@@ -553,11 +371,11 @@ def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given
     """Refuse driver sets that leave loop joints free or fight the loops, judged by the
     closure Jacobian ``jac`` at a closed pose off any singularity."""
     free = np.flatnonzero(~fixed)
-    rank_all, rank_free = _rank(jac), _rank(jac[:, free])
+    rank_all, rank_free = rank(jac), rank(jac[:, free])
     dof = len(mech.joints) - rank_all  # on the branch the fold starts along
     names = [mech.joints[k].name for k in given]
     if rank_free < len(free):
-        null = _spectrum(jac[:, free])[1]
+        null = spectrum(jac[:, free])[1]
         loose = [mech.joints[free[i]].name for i in np.flatnonzero(np.max(np.abs(null), axis=1) > 1e-6)]
         raise DesignError(
             f"--fold under-constrains the mechanism ({dof} degrees of freedom, "
@@ -601,7 +419,7 @@ def solve_fold(
     fixed = np.zeros(n, dtype=bool)
     fixed[list(target)] = True
     fixed[list(mech.bridges)] = True  # a joint on no loop is set by its driver or stays at 0
-    g = _geometry(mech, model)
+    g = closure_geometry(mech, model)
     goal = np.zeros(n)
     for k, v in target.items():
         goal[k] = v
@@ -609,8 +427,8 @@ def solve_fold(
         q, err, dof = goal, 0.0, n
     else:
         q, err, jac = _continue(mech, g, goal, fixed, list(target), guess, max_step)
-        dof = n - _rank(jac)
-    _, _, t = _closure(mech, g, q, jacobian=False)
+        dof = n - rank(jac)
+    _, _, t = closure(mech, g, q, jacobian=False)
     past = [(j, q[k]) for k, j in enumerate(mech.joints) if abs(q[k]) > j.range_rad + 1e-9]
     if past:
         j, phi = past[0]
@@ -637,7 +455,7 @@ def fold_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], m
                  for i in range(frames))
 
 
-def _assemble(mech: Mechanism, g: _Geometry, guess: Mapping[str, float] | None) -> np.ndarray:
+def _assemble(mech: Mechanism, g: ClosureGeometry, guess: Mapping[str, float] | None) -> np.ndarray:
     """A closed configuration to start from: flat if flat closes, else the nearest closed
     pose to ``guess`` (or flat) that least-squares steps find."""
     n = len(mech.joints)
@@ -649,9 +467,9 @@ def _assemble(mech: Mechanism, g: _Geometry, guess: Mapping[str, float] | None) 
     hinges = np.asarray([k for k in movable if mech.joints[k].kind == "hinge"], dtype=int)
     q, err = q0, math.inf
     if len(hinges) < len(movable) and len(hinges):
-        q, err, _, _ = _newton(mech, g, q0, hinges, 60)
-    if err > _SOLVE_TOL * 10:
-        q, err, _, _ = _newton(mech, g, q0, movable, 60)
+        q, err, _, _ = newton(mech, g, q0, hinges, 60)
+    if err > SOLVE_TOL * 10:
+        q, err, _, _ = newton(mech, g, q0, movable, 60)
     if err > CLOSURE_TOL:
         names = ", ".join(mech.joints[k].name for k in mech.loops)
         raise DesignError(f"the loops closed by {names} cannot be assembled under the "
@@ -659,7 +477,7 @@ def _assemble(mech: Mechanism, g: _Geometry, guess: Mapping[str, float] | None) 
     return q
 
 
-def _start(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
+def _start(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
            guess: Mapping[str, float] | None) -> tuple[np.ndarray, np.ndarray]:
     """The closed pose to continue from and its closure Jacobian, with the driver set checked there.
 
@@ -671,15 +489,15 @@ def _start(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, g
     key = ("assembled", g.arc, tuple(sorted((guess or {}).items())))
     if key not in mech._starts:  # the assembled pose depends on the model and guess only
         qa = _assemble(mech, g, guess)
-        ja = _closure(mech, g, qa)[1]
+        ja = closure(mech, g, qa)[1]
         assert ja is not None
-        mech._starts[key] = (qa, ja, _rank(ja))
-    qa, jac, rank = mech._starts[key]
+        mech._starts[key] = (qa, ja, rank(ja))
+    qa, jac, r = mech._starts[key]
     q = qa.copy()
     generic_rank = len(mech.joints) - mech.dof
-    if rank < generic_rank:
+    if r < generic_rank:
         movable = np.flatnonzero(~np.isin(np.arange(len(q)), list(mech.bridges)))
-        null = _spectrum(jac[:, movable])[1]  # first-order motions
+        null = spectrum(jac[:, movable])[1]  # first-order motions
         drive = [i for i, k in enumerate(movable) if fixed[k]]
         want = (goal - q)[movable][drive]
         if len(drive) and np.linalg.norm(want) > 0:
@@ -689,17 +507,17 @@ def _start(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, g
         v = np.zeros(len(q))
         v[movable] = null @ c
         if np.linalg.norm(v) > 0:
-            q, _, _, jac = _newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), movable, 60)
-            rank = _rank(jac)
+            q, _, _, jac = newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), movable, 60)
+            r = rank(jac)
     check = ("checked", key, tuple(np.flatnonzero(fixed)))  # per start pose: branches differ
-    if rank < generic_rank or check not in mech._starts:
+    if r < generic_rank or check not in mech._starts:
         _check_constraint(mech, jac, fixed, given)
-        if rank >= generic_rank:
+        if r >= generic_rank:
             mech._starts[check] = True  # a verdict at a generic pose holds for every call
     return q, jac
 
 
-def _continue(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
+def _continue(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
               guess: Mapping[str, float] | None, max_step: float) -> tuple[np.ndarray, float, np.ndarray]:
     """Continue the closed pose from the start to the driver goal in adaptive steps:
     (angles, residual mm, closure Jacobian there)."""
@@ -724,8 +542,8 @@ def _continue(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray
             trial[free] -= np.linalg.solve(jtj + 1e-9 * (np.trace(jtj) / len(free) + 1.0) * np.eye(len(free)),
                                            jf.T @ (jac[:, drive] @ dd))
         last = s >= 1.0
-        aim = _SOLVE_TOL if last else 1e-4  # on the way, near the curve is enough
-        new, err, its, jac_new = _newton(mech, g, trial, free, 12, aim)
+        aim = SOLVE_TOL if last else 1e-4  # on the way, near the curve is enough
+        new, err, its, jac_new = newton(mech, g, trial, free, 12, aim)
         jump = float(np.max(np.abs(new[free] - trial[free]))) if len(free) else 0.0
         if err <= aim * 10 and jump <= max(0.5 * max_step, 1e-6):
             q, done, jac = new, s, jac_new
@@ -735,8 +553,8 @@ def _continue(mech: Mechanism, g: _Geometry, goal: np.ndarray, fixed: np.ndarray
             step *= 0.5
             if step * span < 1e-5:
                 break
-    if err > 10 * _SOLVE_TOL:
-        q, err, _, jac = _newton(mech, g, q, free, 20)
+    if err > 10 * SOLVE_TOL:
+        q, err, _, jac = newton(mech, g, q, free, 20)
     if done < 1.0 or err > CLOSURE_TOL:
         loops = ", ".join(mech.joints[k].name for k in mech.loops)
         at = ", ".join(f"{mech.joints[k].name}={_fmt_deg(q[k])}" for k in np.flatnonzero(fixed)

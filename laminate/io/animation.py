@@ -22,7 +22,7 @@ import numpy as np
 from laminate.io.mesh import GLTF_SCALE, Solid, scene
 
 _JSON, _BIN = 0x4E4F534A, 0x004E4942
-_FLOAT, _ARRAY_BUFFER = 5126, None
+_FLOAT = 5126  # glTF componentType FLOAT
 
 
 def quaternion(r: np.ndarray) -> np.ndarray:
