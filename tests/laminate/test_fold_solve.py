@@ -231,3 +231,20 @@ def test_a_guess_picks_the_miura_branch_of_a_flat_sheet():
     # Every crease folds in the Miura mode; the straight ones alternate along their line.
     assert all(abs(v) > math.radians(30) for v in s.angles.values())
     assert s.angles["h1-1"] == pytest.approx(-s.angles["h0-1"])
+
+
+@SETTINGS
+@given(st.lists(st.floats(-2.5, 2.5), min_size=5, max_size=5), st.sampled_from(["pin", "arc"]))
+def test_closure_jacobian_matches_finite_differences(qs, model):
+    from laminate.fold_closure import closure, closure_geometry
+
+    for mech in (fold_mechanism(laminate.load_design(DESIGNS / "spm.py")), fold_mechanism(vertex_design())):
+        g = closure_geometry(mech, model)
+        q = np.asarray(qs[: len(mech.joints)], dtype=float)
+        _, jac, _ = closure(mech, g, q)
+        h = 1e-6
+        for k in range(len(q)):
+            dq = np.zeros(len(q))
+            dq[k] = h
+            numeric = (closure(mech, g, q + dq, jacobian=False)[0] - closure(mech, g, q - dq, jacobian=False)[0]) / (2 * h)
+            assert jac[:, k] == pytest.approx(numeric, abs=1e-5, rel=1e-6), (model, mech.design, k)
