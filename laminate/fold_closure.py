@@ -171,7 +171,11 @@ def spectrum(jac: np.ndarray) -> tuple[int, np.ndarray]:
 
 
 def rank(jac: np.ndarray) -> int:
-    return spectrum(jac)[0]
+    """Rank of ``jac`` as :func:`spectrum` counts it (eigenvalues only: cheaper)."""
+    if jac.size == 0:
+        return 0
+    sv = np.sqrt(np.clip(np.linalg.eigvalsh(jac.T @ jac), 0.0, None))
+    return int(np.sum(sv > 1e-6 * max(float(sv[-1]), 1.0)))
 
 
 def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray, iterations: int = 30,

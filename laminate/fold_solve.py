@@ -395,6 +395,7 @@ def solve_fold(
     root: str | None = None,
     guess: Mapping[str, float] | None = None,
     max_step: float = _MAX_STEP,
+    check_range: bool = True,
 ) -> FoldState:
     """Pose every body of ``build`` for the driver angles ``drivers`` (joint name -> rad).
 
@@ -402,7 +403,9 @@ def solve_fold(
     loops' other joints are solved, continuing in steps of at most ``max_step`` from the
     flat state (or, for a mounted design, the first assembled pose near ``guess`` or
     flat), so the result is on the branch continuous from there.  ``build`` may be a
-    :class:`Mechanism` from :func:`fold_mechanism` to skip analysing it again.
+    :class:`Mechanism` from :func:`fold_mechanism` to skip analysing it again.  With
+    ``check_range`` False a solved hinge may end past its range (the caller reports it);
+    driven angles are always checked.
 
     Raises
     ------
@@ -430,7 +433,7 @@ def solve_fold(
         dof = n - rank(jac)
     _, _, t = closure(mech, g, q, jacobian=False)
     past = [(j, q[k]) for k, j in enumerate(mech.joints) if abs(q[k]) > j.range_rad + 1e-9]
-    if past:
+    if past and check_range:
         j, phi = past[0]
         raise DesignError(f"hinge {j.name} folds {_fmt_deg(phi)} deg to close the loop, past its range of "
                           f"+-{_fmt_deg(j.range_rad)} deg (drivers: "

@@ -176,7 +176,7 @@ def preview(
             from laminate.io.poses import state_record
 
             mech = fold_mechanism(b)
-            state = solve_fold(mech, {"servo1": t1, "servo2": t2}, model="pin")
+            state = solve_fold(mech, {"servo1": t1, "servo2": t2}, model="pin", check_range=False)  # reported below
             motions = dict(state.poses)
             posed_by, record = "laminate.fold_solve (servo1, servo2 mounts; pin hinges)", state_record(mech, state)
         else:

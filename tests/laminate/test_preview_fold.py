@@ -213,3 +213,17 @@ def test_validate_prints_the_degrees_of_freedom():
     assert "mechanism: 2 degrees of freedom (3 hinges, mounts servo1, servo2, 1 closed loop)" in r.output
     r = runner.invoke(app, ["validate", THREE])
     assert "mechanism: 2 degrees of freedom (2 hinges, 0 closed loops)" in r.output
+
+
+def test_named_hinges_key_the_fold_and_the_manifest(tmp_path):
+    text = (DESIGNS / "three-link.toml").read_text().replace(
+        'bodies = ["base", "arm"]', 'bodies = ["base", "arm"]\nname = "shoulder"')
+    path = tmp_path / "named.toml"
+    path.write_text(text)
+    r, out = _preview(tmp_path, str(path), "--fold", "shoulder=30")
+    assert r.exit_code == 0, r.output
+    hinges = _manifest(out)["folded"]["hinges"]
+    assert hinges["shoulder"] == {"angle_deg": pytest.approx(30.0), "bodies": ["base", "arm"]}
+    assert set(hinges) == {"shoulder", "arm-tip"}
+    r, _ = _preview(tmp_path, str(path), "--fold", "base-arm=30", name="old")
+    assert r.exit_code == 2 and "no hinge named 'base-arm' (hinges: shoulder, arm-tip)" in r.output
