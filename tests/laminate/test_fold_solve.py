@@ -168,3 +168,83 @@ def test_a_single_mount_places_its_body_on_the_axis():
         assert np.allclose(on_axis, [[5, 6, 7], [5, 6, 17]])
         top = t[:3, :3] @ [0.0, 0.0, 1.0]
         assert np.allclose(top, [math.cos(phi), math.sin(phi), 0.0])
+
+
+def test_a_solved_hinge_past_its_range_is_refused_by_name():
+    d = vertex_design()
+    hinges = [{"bodies": list(h.bodies), "range_deg": 60.0 if h.name == "q3-q4" else 180.0} for h in d.hinges]
+    d = laminate.design_from_mapping({"name": "vertex", "layup": "paper",
+                                      "bodies": [{"name": b.name, "outline": [list(p) for p in b.outline.exterior.coords[:-1]]}
+                                                 for b in d.bodies], "hinges": hinges})
+    assert solve_fold(d, {"q1-q2": math.radians(50)}, model="pin").angles["q3-q4"] == pytest.approx(math.radians(50))
+    with pytest.raises(laminate.DesignError, match=r"hinge q3-q4 folds 80 deg to close the loop, past its range of \+-60"):
+        solve_fold(d, {"q1-q2": math.radians(80)}, model="pin")
+
+
+def test_loop_closure_is_continuous_along_the_path():
+    # Poses along a fold path move by small steps: the solver never jumps branches between frames.
+    from laminate.fold_solve import fold_path
+
+    b = laminate.build(laminate.load_design(DESIGNS / "spm.py"))
+    path = fold_path(b, {"servo1": math.radians(70), "servo2": math.radians(-70)}, model="pin", frames=30)
+    angles = np.array([[s.angles[k] for k in sorted(s.angles)] for s in path])
+    assert np.max(np.abs(np.diff(angles, axis=0))) < math.radians(15)
+    assert all(s.residual < 1e-6 for s in path)
+
+
+def miura_design(n: int = 3, a: float = 20.0, b: float = 20.0, s: float = 8.0) -> laminate.Design:
+    """An n x n Miura-ori sheet: straight creases along x (``h``), zigzag ones across (``v``)."""
+    def vertex(i: int, j: int) -> list[float]:
+        return [i * a + (s if j % 2 else 0.0), j * b]
+
+    bodies, hinges = [], []
+    for i in range(n):
+        for j in range(n):
+            bodies.append({"name": f"p{i}-{j}",
+                           "outline": [vertex(i, j), vertex(i + 1, j), vertex(i + 1, j + 1), vertex(i, j + 1)]})
+            if i:
+                hinges.append({"bodies": [f"p{i - 1}-{j}", f"p{i}-{j}"], "name": f"v{i}-{j}"})
+            if j:
+                hinges.append({"bodies": [f"p{i}-{j - 1}", f"p{i}-{j}"], "name": f"h{i}-{j}"})
+    return laminate.design_from_mapping({"name": "miura", "layup": "paper", "bodies": bodies, "hinges": hinges})
+
+
+def test_a_guess_picks_the_miura_branch_of_a_flat_sheet():
+    d = miura_design()
+    mech = fold_mechanism(d)  # from the design: its interior panels need issue 12's bridges to build
+    # Near flat the sheet folds along its two straight lines on their own: 2 degrees of freedom,
+    # so one driver leaves the other line free.
+    with pytest.raises(laminate.DesignError, match="under-constrains the mechanism .2 degrees of freedom"):
+        solve_fold(mech, {"h0-1": math.radians(60)}, model="pin")
+    # A rough mountain-valley guess starts on the Miura branch, which has one.
+    guess = {h.name: 0.3 * (-1) ** int(h.name[1:].split("-")[1 if h.name[0] == "h" else 0]) for h in d.hinges}
+    s = solve_fold(mech, {"h0-1": math.radians(60)}, model="pin", guess=guess)
+    assert s.dof == 1 and s.residual < 1e-6
+    gaps = 0.0
+    mid = flexible_mid_plane(d.layup)
+    for h in d.hinges:
+        line = laminate.hinge_line(d, h)
+        pts = np.array([[x, y, mid] for x, y in line.coords])
+        gaps = max(gaps, float(np.max(np.linalg.norm(_moved(s.poses[h.bodies[0]], pts)
+                                                     - _moved(s.poses[h.bodies[1]], pts), axis=1))))
+    assert gaps < 1e-6
+    # Every crease folds in the Miura mode; the straight ones alternate along their line.
+    assert all(abs(v) > math.radians(30) for v in s.angles.values())
+    assert s.angles["h1-1"] == pytest.approx(-s.angles["h0-1"])
+
+
+@SETTINGS
+@given(st.lists(st.floats(-2.5, 2.5), min_size=5, max_size=5), st.sampled_from(["pin", "arc"]))
+def test_closure_jacobian_matches_finite_differences(qs, model):
+    from laminate.fold_closure import closure, closure_geometry
+
+    for mech in (fold_mechanism(laminate.load_design(DESIGNS / "spm.py")), fold_mechanism(vertex_design())):
+        g = closure_geometry(mech, model)
+        q = np.asarray(qs[: len(mech.joints)], dtype=float)
+        _, jac, _ = closure(mech, g, q)
+        h = 1e-6
+        for k in range(len(q)):
+            dq = np.zeros(len(q))
+            dq[k] = h
+            numeric = (closure(mech, g, q + dq, jacobian=False)[0] - closure(mech, g, q - dq, jacobian=False)[0]) / (2 * h)
+            assert jac[:, k] == pytest.approx(numeric, abs=1e-5, rel=1e-6), (model, mech.design, k)
