@@ -95,6 +95,17 @@ def test_bad_fold_exits_2_and_writes_nothing(tmp_path):
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_out_folder_of_someone_else_is_refused(tmp_path):
+    from laminate.cli import app
+
+    theirs = tmp_path / "mine"
+    theirs.mkdir()
+    (theirs / "notes.txt").write_text("keep me")
+    r = runner.invoke(app, ["view", str(DESIGNS / "three-link.toml"), "--out", str(theirs)])
+    assert r.exit_code == 2 and "is not an earlier viewer page (no index.html)" in r.output
+    assert [p.name for p in theirs.iterdir()] == ["notes.txt"] and len(list(tmp_path.iterdir())) == 1
+
+
 def _browse(page: Path) -> dict:
     if not CHROMIUM.exists() or shutil.which("node") is None or not (TOOLS / "node_modules" / "playwright-core").is_dir():
         pytest.skip("needs /usr/bin/chromium, node and tools/node_modules (make test installs them)")
