@@ -25,7 +25,7 @@ app = typer.Typer(
     cls=PlainGroup,
 )
 
-_AREAS = ("build", "study", "preview")
+_AREAS = ("build", "study", "preview", "exchange", "view")
 
 for _name in _AREAS:
     try:

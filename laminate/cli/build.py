@@ -126,12 +126,20 @@ def validate_cmd(
 
     try:
         b = build(_load(design, param or []), kerf=kerf)
+        from laminate.fold_solve import fold_mechanism
+
+        mech = fold_mechanism(b)
     except DesignError as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
         raise _fail(os_error(exc, design)) from None
     typer.echo(f"ok: {b.design.name}: {plural(len(b.design.bodies), 'body')}, {plural(len(b.hinges), 'hinge')}, "
                f"{plural(len(b.layers), 'layer')}, each one piece after its first pass")
+    mounts = ", ".join(j.name for j in mech.joints if j.kind == "mount")
+    loops = len(mech.loops)
+    typer.echo(f"mechanism: {mech.dof} degrees of freedom ({plural(len(b.hinges), 'hinge')}"
+               + (f", mounts {mounts}" if mounts else "")
+               + f", {plural(loops, 'closed loop')})")
 
 
 def layups_cmd() -> None:

@@ -35,7 +35,7 @@ def _spm(
 
 
 # Modules that define ``register(app: typer.Typer) -> None``.
-_AREAS = ("kinematics", "hardware", "control", "preview", "study")
+_AREAS = ("kinematics", "hardware", "control", "preview", "study", "export")
 
 for _name in _AREAS:
     try:
