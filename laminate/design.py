@@ -30,12 +30,14 @@ from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
 from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge
-from laminate.layup import MATERIALS, Layer, Layup, hinge_gap, preset
+from laminate.layup import Layup, hinge_gap
+from laminate.materials import layup_of, short
 from laminate.tolerance import TOL, Tolerance
 from laminate.units import UNITS
 
 NAME_RE = re.compile(r"^[a-z0-9_-]+$")
 HINGE_KINDS = ("simple", "castellated")
+SENSES = ("", "mountain", "valley")
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,6 +80,7 @@ class Hinge:
     flex_length: float | None = None  # castellated: free flexure length across the line, mm
     pitch: float = 4.0  # castellated: length of one castellation along the line, mm
     name: str = ""  # empty: the default name ``first-second``
+    sense: str = ""  # "mountain", "valley" or "" (either): the fold a drawing gave it
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -158,42 +161,21 @@ def _polygon(source: str, where: str, value: Any, scale: float) -> Polygon:
     return as_ring_polygon(pts)
 
 
-def _layup(source: str, data: Mapping[str, Any], scale: float) -> Layup:
-    has_preset, has_layers = "layup" in data, "layers" in data
-    if has_preset and has_layers:
-        raise _fail(source, "give either 'layup' (a preset name) or [[layers]], not both")
-    if has_preset:
-        if not isinstance(data["layup"], str):
-            raise _fail(source, f"'layup' must be a preset name, got {data['layup']!r}")
-        try:
-            return preset(data["layup"])
-        except DesignError as exc:
-            raise _fail(source, str(exc)) from None
-    if not has_layers:
-        raise _fail(source, "no layup: give 'layup' (a preset name, see `laminate layups`) or [[layers]]")
-    layers = []
-    for i, table in enumerate(data["layers"]):
-        where = f"layer {i}"
-        if not isinstance(table, Mapping):
-            raise _fail(source, f"{where} must be a table")
-        _check_keys(source, where, table, ("name", "material", "role", "thickness"))
-        for key in ("name", "material", "role", "thickness"):
-            if key not in table:
-                raise _fail(source, f"{where} has no '{key}'")
-        name = str(table["name"])
-        material = str(table["material"])
-        if material not in MATERIALS:
-            raise _fail(source, f"layer '{name}': unknown material '{material}' "
-                                f"(materials: {', '.join(sorted(MATERIALS))})")
-        thickness = _number(source, f"layer '{name}' thickness", table["thickness"]) * scale
-        try:
-            layers.append(Layer(name, MATERIALS[material], table["role"], thickness))
-        except DesignError as exc:
-            raise _fail(source, str(exc)) from None
-    try:
-        return Layup("custom", tuple(layers), "explicit [[layers]] of the design file")
-    except DesignError as exc:
-        raise _fail(source, str(exc)) from None
+def _hole(source: str, where: str, value: Any, scale: float, tol: Tolerance) -> Polygon:
+    """A hole: a list of points, or a round one ``{center = [x, y], diameter = d}``
+    (built as the same polygon a rivet hole is, so the cut files keep it a circle)."""
+    if not isinstance(value, Mapping):
+        return _polygon(source, where, value, scale)
+    from laminate.geometry import Circle
+
+    _check_keys(source, where, value, ("center", "diameter"))
+    if "center" not in value or "diameter" not in value:
+        raise _fail(source, f"{where}: a round hole needs center and diameter")
+    (c,) = _points(source, f"{where} center", [value["center"]], scale)
+    d = _number(source, f"{where} diameter", value["diameter"]) * scale
+    if not d > 0:
+        raise _fail(source, f"{where}: diameter {d:g} mm must be positive")
+    return Circle(c, d).polygon(tol)
 
 
 def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: Tolerance = TOL) -> Design:
@@ -208,7 +190,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
         With a one-line message naming ``source`` and the offending entry.
     """
     _check_keys(source, "the design", data,
-                ("name", "units", "layup", "layers", "sheet", "rivets", "bodies", "hinges", "notes"))
+                ("name", "units", "layup", "layers", "materials", "sheet", "rivets", "bodies", "hinges", "notes"))
     name = data.get("name")
     if not isinstance(name, str) or not NAME_RE.match(name):
         raise _fail(source, f"name {name!r} must match [a-z0-9_-]+ (it names the output folder)")
@@ -216,7 +198,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     if units not in UNITS:
         raise _fail(source, f"units '{units}' unknown (use one of {', '.join(UNITS)})")
     scale = UNITS[units]
-    layup = _layup(source, data, scale)
+    layup = layup_of(source, data, scale)
 
     sheet_t = data.get("sheet", {})
     _check_keys(source, "[sheet]", sheet_t, ("margin", "alignment_hole_diameter"))
@@ -246,7 +228,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
             raise _fail(source, f"body '{bname}' has no outline")
         outline = _polygon(source, f"body '{bname}' outline", table["outline"], scale)
         holes = tuple(
-            _polygon(source, f"body '{bname}' hole {j}", h, scale) for j, h in enumerate(table.get("holes", []))
+            _hole(source, f"body '{bname}' hole {j}", h, scale, tol) for j, h in enumerate(table.get("holes", []))
         )
         rivet_pts = tuple(_points(source, f"body '{bname}' rivets", table.get("rivets", []), scale))
         bodies.append(Body(bname, outline, holes, rivet_pts))
@@ -255,7 +237,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     for i, table in enumerate(data.get("hinges", [])):
         if not isinstance(table, Mapping):
             raise _fail(source, f"hinge {i} must be a table")
-        _check_keys(source, f"hinge {i}", table, ("name", "bodies", "range_deg", "gap_mm", "type", "flex_length_mm", "pitch_mm"))
+        _check_keys(source, f"hinge {i}", table, ("name", "bodies", "range_deg", "gap_mm", "type", "flex_length_mm", "pitch_mm", "sense"))
         pair = table.get("bodies")
         if not isinstance(pair, (list, tuple)) or len(pair) != 2 or not all(isinstance(p, str) for p in pair):
             raise _fail(source, f"hinge {i}: bodies must be two body names, got {pair!r}")
@@ -270,6 +252,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
             None if flex is None else _number(source, f"hinge {pair[0]}-{pair[1]} flex_length_mm", flex),
             _number(source, f"hinge {pair[0]}-{pair[1]} pitch_mm", table.get("pitch_mm", Hinge(("", "")).pitch)),
             _hinge_name(source, i, table.get("name")),
+            str(table.get("sense", "")),
         ))
 
     notes = data.get("notes", {})
@@ -437,6 +420,8 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
         hinged[key] = hinge
         if hinge.kind not in HINGE_KINDS:
             raise DesignError(f"hinge {hinge.name}: unknown type '{hinge.kind}' (types: {', '.join(HINGE_KINDS)})")
+        if hinge.sense not in SENSES:
+            raise DesignError(f"hinge {hinge.name}: unknown sense {short(hinge.sense)} (use mountain or valley)")
         deg = math.degrees(hinge.range_rad)
         if not 0.0 < hinge.range_rad <= math.pi + tol.angle:
             raise DesignError(f"hinge {hinge.name}: range_deg {deg:g} is outside (0, 180]")

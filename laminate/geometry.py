@@ -198,6 +198,29 @@ def union(geoms: Iterable[BaseGeometry]) -> BaseGeometry:
     return MultiPolygon(parts)
 
 
+def round_hole(poly: Polygon, tol: Tolerance = TOL) -> Circle | None:
+    """The :class:`Circle` whose polygon ``poly`` is (a round hole drawn as a circle,
+    or read back from one), else ``None``.
+
+    >>> round_hole(Circle((3.0, 4.0), 2.0).polygon()).diameter
+    2.0
+    >>> round_hole(Polygon([(0, 0), (1, 0), (1, 1), (0, 1)])) is None
+    True
+    """
+    pts = np.asarray(poly.exterior.coords[:-1], dtype=float)
+    if len(pts) < 16 or poly.interiors:
+        return None
+    c = pts.mean(axis=0)
+    r = np.hypot(*(pts - c).T)
+    if float(np.ptp(r)) > 1e-9 * max(1.0, float(r.mean())):
+        return None
+    circle = Circle((float(c[0]), float(c[1])), round(2.0 * float(r.mean()), 9))
+    same = circle.polygon(tol)
+    if len(same.exterior.coords) != len(poly.exterior.coords):
+        return None
+    return circle if same.normalize().equals_exact(poly.normalize(), 1e-7) else None
+
+
 def as_ring_polygon(points: Sequence[Sequence[float]]) -> Polygon:
     """A polygon from a list of ``[x, y]`` points (either winding), oriented counter-clockwise."""
     return shapely.geometry.polygon.orient(Polygon([(float(x), float(y)) for x, y in points]), 1.0)
@@ -215,6 +238,7 @@ __all__ = [
     "hinge_strip",
     "polygons",
     "reflect_point",
+    "round_hole",
     "rings_of",
     "shared_edge",
     "union",

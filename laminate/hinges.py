@@ -154,6 +154,10 @@ class Section:
     inner_above: np.ndarray
 
 
+#: The material properties the hinge model uses, of every flexible layer.
+HINGE_MODEL_NEEDS = ("youngs_modulus", "shear_modulus", "strain_limit")
+
+
 def varied_layer_index(layup: Layup) -> int:
     """Index in ``layup.layers`` of the stiffest flexible layer (largest ``E t^3``).
 
@@ -164,7 +168,9 @@ def varied_layer_index(layup: Layup) -> int:
     best, best_i = -1.0, -1
     for i, layer in enumerate(layup.layers):
         if layer.role == "flexible":
-            s = layer.material.youngs_modulus * layer.thickness**3
+            # A material without a modulus (the hinge study refuses it) ranks by thickness.
+            e = layer.material.youngs_modulus
+            s = (1.0 if e is None else e) * layer.thickness**3
             if s > best:
                 best, best_i = s, i
     return best_i
@@ -214,8 +220,9 @@ def section(layup: Layup, flex_thickness: ArrayLike | None = None, *, bonded: bo
     mats = [layup.layers[j].material for j in flex]
     t = [z1[j] - z0[j] for j in flex]
     zc = [0.5 * (z0[j] + z1[j]) for j in flex]
-    E = [m.youngs_modulus for m in mats]
-    G = [m.shear_modulus for m in mats]
+    # Missing constants give NaN stiffness (the lever arms need only thicknesses).
+    E = [math.nan if m.youngs_modulus is None else m.youngs_modulus for m in mats]
+    G = [math.nan if m.shear_modulus is None else m.shear_modulus for m in mats]
     if bonded:
         zn = sum(e * ti * z for e, ti, z in zip(E, t, zc)) / sum(e * ti for e, ti in zip(E, t))
         zs = sum(g * ti * z for g, ti, z in zip(G, t, zc)) / sum(g * ti for g, ti in zip(G, t))
@@ -229,7 +236,7 @@ def section(layup: Layup, flex_thickness: ArrayLike | None = None, *, bonded: bo
     shape = t_var.shape
     return Section(
         layer_names=tuple(layup.layers[j].name for j in flex),
-        strain_limits=tuple(m.strain_limit for m in mats),
+        strain_limits=tuple(math.nan if m.strain_limit is None else m.strain_limit for m in mats),
         varied_layer=layup.layers[k].name,
         flex_thickness=t_var,
         bending_rigidity=np.broadcast_to(ei, shape).astype(float),
@@ -719,6 +726,10 @@ def sweep(layups: Sequence[Layup], gaps: ArrayLike, widths: ArrayLike, *,
     g = _values("gap", gaps)
     w = _values("width", widths)
     fl = None if flex_lengths is None else _values("flex length", flex_lengths)
+    from laminate.materials import require
+
+    for lay in layups:
+        require(lay, HINGE_MODEL_NEEDS, "laminate hinge-study", roles=("flexible",))
     layer_names: list[str] = []
     limits: list[float] = []
     for lay in layups:

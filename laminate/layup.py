@@ -25,35 +25,59 @@ Role = Literal["rigid", "adhesive", "flexible"]
 ROLES: tuple[str, ...] = ("rigid", "adhesive", "flexible")
 
 
+#: Colour of a material that gives none (pictures and previews only).
+DEFAULT_COLOR = "#bdbdbd"
+
+#: Material properties by the key a ``[materials.NAME]`` table gives them under, with
+#: their unit in that table and the factor to the unit held here (N/mm^2, g/cm^3).
+PROPERTIES: dict[str, tuple[str, str, float]] = {
+    "density": ("density", "kg/m^3", 1e-3),
+    "modulus": ("youngs_modulus", "GPa", 1e3),
+    "shear_modulus": ("shear_modulus", "GPa", 1e3),
+    "strain_limit": ("strain_limit", "", 1.0),
+}
+
+
 @dataclass(frozen=True, slots=True)
 class Material:
-    """A sheet material and the constants the hinge model needs.
+    """A sheet material and the constants the hinge model, previews and masses use.
+
+    Only ``name`` is required: a material needs a property only where something
+    uses it (:func:`laminate.materials.require` says which command needs what).
 
     Parameters
     ----------
     name:
         Short name, e.g. ``"polyester"``.
     youngs_modulus:
-        Young's modulus for bending, N/mm^2.
+        Young's modulus for bending, N/mm^2 (= MPa; design files give GPa).
     shear_modulus:
         In-plane shear modulus, N/mm^2 (twist stiffness of a flexure).
     strain_limit:
         Largest bending strain the material survives for many cycles (dimensionless).
     density:
-        g/cm^3, for mass estimates.
+        g/cm^3, for mass estimates (design files give kg/m^3).
     color:
         ``#rrggbb`` used by pictures and previews.
     source:
         Where the constants come from, and which are assumed.
+    origins:
+        ``(property, where it comes from)`` for figures that do not come from
+        ``source`` (a design's ``[materials]`` table overriding a built-in).
     """
 
     name: str
-    youngs_modulus: float
-    shear_modulus: float
-    strain_limit: float
-    density: float
-    color: str
+    youngs_modulus: float | None = None
+    shear_modulus: float | None = None
+    strain_limit: float | None = None
+    density: float | None = None
+    color: str = DEFAULT_COLOR
     source: str = ""
+    origins: tuple[tuple[str, str], ...] = field(default=(), compare=False)
+
+    def origin(self, prop: str) -> str:
+        """Where the figure ``prop`` (an attribute name) comes from."""
+        return dict(self.origins).get(prop, self.source)
 
 
 #: Materials with their constants.  Values marked "assumed" are typical figures,
@@ -88,7 +112,32 @@ MATERIALS: dict[str, Material] = {
             "cardstock", 3_000.0, 1_000.0, 0.01, 0.8, "#d9c49a",
             "320 g/m^2 cardstock (popupCAD's classic rigid layer); constants assumed",
         ),
+        Material(
+            "kapton", 2_500.0, 930.0, 0.025, 1.42, "#d98c1f",
+            "polyimide film (DuPont Kapton HN): tensile modulus 2.5 GPa and density 1.42 g/cm^3 at "
+            "23 C (DuPont Kapton HN datasheet), Poisson 0.34 so G = E/2(1+nu) ~0.93 GPa; the datasheet's "
+            "stress at 3% elongation (69 MPa) is near yield, limit taken 2.5% (assumed)",
+        ),
+        Material(
+            "carbon-fiber", 55_000.0, 5_000.0, 0.008, 1.55, "#3a3a3a",
+            "woven 0/90 carbon-fibre/epoxy plate: flexural modulus ~55 GPa, in-plane shear ~5 GPa, "
+            "density ~1.55 g/cm^3, failure strain ~1.2% (typical prepreg plate datasheets); "
+            "limit 0.8% assumed",
+        ),
     )
+}
+
+#: Other names users give these materials, with what each stands for.
+ALIASES: dict[str, tuple[str, str]] = {
+    "pet": ("polyester", "PET is polyester film"),
+    "mylar": ("polyester", "Mylar is DuPont Teijin's PET film"),
+    "fr4": ("fiberglass", "FR-4 is glass-epoxy: the built-in fiberglass figures"),
+    "fr-4": ("fiberglass", "FR-4 is glass-epoxy: the built-in fiberglass figures"),
+    "g10": ("fiberglass", "G-10 is glass-epoxy: the built-in fiberglass figures"),
+    "glass-epoxy": ("fiberglass", "the built-in fiberglass figures"),
+    "polyimide": ("kapton", "Kapton is DuPont's polyimide film"),
+    "carbon-fibre": ("carbon-fiber", "British spelling"),
+    "cfrp": ("carbon-fiber", "carbon-fibre-reinforced polymer"),
 }
 
 

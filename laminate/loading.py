@@ -1,6 +1,10 @@
-"""Loading designs from files: TOML data, or Python modules with ``design(**params)``.
+"""Loading designs from files: TOML data, Python modules with ``design(**params)``, drawings.
 
-The only file access of the core, done with the standard library.
+The only file access of the core, done with the standard library.  A TOML design may
+name a layup file (``layup = "layups/lab.toml"``) and a drawing (``drawing =
+"gripper.dxf"``), both relative to it; drawings (``.dxf``, ``.svg``, ``.fold``) are
+read by :mod:`laminate.io.drawing`, the one thing imported from the I/O layer, and
+only when a drawing is loaded.
 """
 
 from __future__ import annotations
@@ -12,8 +16,13 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from laminate.design import Design, design_from_mapping, validate
+from laminate.design import NAME_RE, Design, design_from_mapping, validate
+from laminate.drawing import DEFAULT_SNAP, design_mapping, merge_sidecar
 from laminate.errors import DesignError
+from laminate.units import UNITS
+
+#: Drawing files a design can be read from (or a TOML design can point at).
+DRAWING_SUFFIXES = (".dxf", ".svg", ".fold")
 
 
 def parse_param(text: str) -> tuple[str, Any]:
@@ -34,7 +43,7 @@ def parse_param(text: str) -> tuple[str, Any]:
 
 
 def load_design(path: str | Path, **params: Any) -> Design:
-    """Read the design at ``path``: a ``.toml`` file or a ``.py`` module.
+    """Read the design at ``path``: a ``.toml`` file, a ``.py`` module or a drawing.
 
     ``params`` go to a Python design's ``design(**params)``; a TOML design takes none.
 
@@ -44,22 +53,90 @@ def load_design(path: str | Path, **params: Any) -> Design:
         For a missing or unreadable file, invalid TOML (with its line), unknown
         parameters, or any rule the design breaks.
     """
+    return load(path, params)
+
+
+def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = DEFAULT_SNAP) -> Design:
+    """:func:`load_design` with the drawing ``snap`` (mm) given."""
     path = Path(path)
+    params = params or {}
     if not path.is_file():
         raise DesignError(f"{path}: no such design file")
-    if path.suffix == ".toml":
-        if params:
-            raise DesignError(f"{path}: a TOML design takes no --param (got {', '.join(params)})")
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise DesignError(f"{path}: not valid TOML: {exc}") from None
-        except UnicodeDecodeError as exc:
-            raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
-        return design_from_mapping(data, source=str(path))
     if path.suffix == ".py":
         return _load_python(path, params)
-    raise DesignError(f"{path}: unknown design file type '{path.suffix}' (use .toml or .py)")
+    if params:
+        raise DesignError(f"{path}: a {path.suffix} design takes no --param (got {', '.join(params)})")
+    return design_from_mapping(design_mapping_of(path, snap), source=str(path))
+
+
+def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise DesignError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise DesignError(f"{path}: cannot read the {what} file ({exc.strerror})") from None
+
+
+def drawing_name(path: Path) -> str:
+    """A design name from a drawing's file name: lower case, ``[a-z0-9_-]`` only.
+
+    >>> drawing_name(Path("My Gripper v2.dxf"))
+    'my-gripper-v2'
+    """
+    import re
+
+    name = re.sub(r"[^a-z0-9_-]+", "-", path.stem.lower()).strip("-")
+    return name if name and NAME_RE.match(name) else "drawing"
+
+
+def _drawing(path: Path, snap: float) -> tuple[dict[str, Any], tuple[str, ...]]:
+    from laminate.io.drawing import read  # the readers live at the edge (ezdxf, svgelements)
+
+    drawing = read(path)
+    return design_mapping(drawing, snap), drawing.notes
+
+
+def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str, Any]:
+    """The design mapping a ``.toml`` design or a drawing file holds, with its layup
+    file and drawing read in (what ``laminate import`` writes out as plain TOML)."""
+    path = Path(path)
+    if path.suffix.lower() in DRAWING_SUFFIXES:
+        drawn, notes = _drawing(path, snap)
+        out: dict[str, Any] = {"name": drawing_name(path), "layup": "paper", **drawn}
+        out["notes"] = {"drawing": path.name, **({"drawing_notes": list(notes)} if notes else {})}
+        return out
+    if path.suffix != ".toml":
+        raise DesignError(f"{path}: unknown design file type '{path.suffix}' (use .toml, .py, .dxf, .svg or .fold)")
+    data = _read_toml(path)
+    layup = data.get("layup")
+    if isinstance(layup, str) and layup.endswith(".toml"):
+        lp = path.parent / layup
+        if not lp.is_file():
+            raise DesignError(f"{path}: layup file '{layup}' not found (looked for {lp})")
+        table = _read_toml(lp, "layup")
+        table.setdefault("name", lp.stem)
+        table["source"] = str(lp)
+        data["layup"] = table
+    if "drawing" in data:
+        rel = data["drawing"]
+        if not isinstance(rel, str) or not rel:
+            raise DesignError(f"{path}: drawing must be a file name, got {rel!r}")
+        dp = path.parent / rel
+        if dp.suffix.lower() not in DRAWING_SUFFIXES:
+            raise DesignError(f"{path}: drawing '{rel}' is not a {', '.join(DRAWING_SUFFIXES)} file")
+        if not dp.is_file():
+            raise DesignError(f"{path}: drawing '{rel}' not found (looked for {dp})")
+        drawn, notes = _drawing(dp, snap)
+        scale = UNITS.get(data.get("units", "mm"), 1.0)
+        merged = merge_sidecar(data, drawn, str(path), scale)
+        user_notes = dict(data.get("notes", {})) if isinstance(data.get("notes", {}), dict) else data["notes"]
+        merged["notes"] = {**({"drawing_notes": list(notes)} if notes else {}), **user_notes} if isinstance(
+            user_notes, dict) else user_notes
+        return merged
+    return data
 
 
 def _load_python(path: Path, params: dict[str, Any]) -> Design:

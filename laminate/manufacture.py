@@ -40,7 +40,7 @@ from shapely.strtree import STRtree
 from laminate.design import Design, Hinge, hinge_gap_of, hinge_line, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, Ring, drop_slivers, hinge_strip, polygons, reflect_point, rings_of, union,
+    Circle, Point2, Ring, drop_slivers, hinge_strip, polygons, reflect_point, rings_of, round_hole, union,
 )
 from laminate.hinges import castellated_cutout
 from laminate.layup import Layer, flexible_mid_plane
@@ -336,7 +336,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
 
     through: list[_Feature] = []
     for body in design.bodies:
-        through.extend(_Feature(h, None) for h in body.holes)
+        # A hole that is a circle's polygon (a drawn circle, a round hole table) cuts as a CIRCLE.
+        through.extend(_Feature(h, round_hole(h, tol)) for h in body.holes)
     for r in rivets:
         c = Circle(r.center, r.diameter)
         through.append(_Feature(c.polygon(tol), c))
