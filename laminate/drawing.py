@@ -156,9 +156,10 @@ def _clusters(points: np.ndarray, snap: float) -> np.ndarray:
     return rep[roots]
 
 
-def _snap(drawing: Drawing, snap: float) -> tuple[list[tuple[Point2, Point2, int]], list[int]]:
-    """Snapped, deduplicated, T-noded segments ``(p, q, stroke)`` and the stroke
-    indices of the segments each piece came from."""
+def snapped_segments(drawing: Drawing, snap: float) -> list[tuple[Point2, Point2, int]]:
+    """The drawing's segments ``(p, q, stroke index)``: ends within ``snap`` joined, an
+    end within ``snap`` of another segment landed on it (which is split there),
+    zero-length and duplicate segments dropped."""
     seg = _Segments(drawing)
     n = len(seg.a)
     pts = np.vstack([seg.a, seg.b]) if n else np.zeros((0, 2))
@@ -217,7 +218,7 @@ def _snap(drawing: Drawing, snap: float) -> tuple[list[tuple[Point2, Point2, int
                 continue
             seen.add(key)
             out.append((u, v, int(seg.src[i])))
-    return out, []
+    return out
 
 
 def _open_ends(segs: list[tuple[Point2, Point2, int]]) -> list[Point2]:
@@ -274,7 +275,7 @@ def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance 
     src = drawing.source
     if not (snap >= 0 and math.isfinite(snap)):
         raise DesignError(f"{src}: --snap {snap:g} mm must be zero or positive")
-    segs, _ = _snap(drawing, snap)
+    segs = snapped_segments(drawing, snap)
     strokes = drawing.strokes
     boundary = [(p, q) for p, q, s in segs if strokes[s].kind in ("outline", "hole")]
     hinge_segs = [(p, q, s) for p, q, s in segs if strokes[s].kind == "hinge"]
@@ -553,4 +554,5 @@ def drawing_of(design, tol: Tolerance = TOL) -> Drawing:
 
 __all__ = [
     "DEFAULT_SNAP", "Drawing", "KINDS", "Round", "Stroke", "Text", "design_mapping", "drawing_of", "merge_sidecar",
+    "snapped_segments",
 ]

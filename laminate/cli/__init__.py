@@ -19,7 +19,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-_AREAS = ("build", "study", "preview")
+_AREAS = ("build", "study", "preview", "exchange", "materials")
 
 for _name in _AREAS:
     try:

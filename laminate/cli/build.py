@@ -13,14 +13,30 @@ def _fail(message: str) -> typer.Exit:
     return typer.Exit(2)
 
 
-def _load(design: Path, params: list[str]):
-    from laminate.loading import load_design, parse_param
+def _load(design: Path, params: list[str], snap: float = 0.001):
+    from laminate.loading import load, parse_param
 
     kwargs = dict(parse_param(p) for p in params)
-    return load_design(design, **kwargs)
+    d = load(design, kwargs, snap=snap)
+    for note in d.notes.get("drawing_notes", ()) if hasattr(d.notes, "get") else ():
+        typer.echo(f"note: {note}", err=True)
+    return d
 
 
-def _summary(b) -> None:
+def _formats(text: str) -> tuple[str, ...]:
+    from laminate.errors import DesignError
+    from laminate.io import CUT_FORMATS
+
+    out = tuple(dict.fromkeys(f.strip().lower() for f in text.split(",") if f.strip()))
+    for f in out:
+        if f not in CUT_FORMATS:
+            raise DesignError(f"--format '{f}' unknown (formats: {', '.join(CUT_FORMATS)}; e.g. --format dxf,svg)")
+    if not out:
+        raise DesignError(f"--format '{text}' names no format (formats: {', '.join(CUT_FORMATS)})")
+    return out
+
+
+def _summary(b, formats: tuple[str, ...] = ("dxf",)) -> None:
     import math
 
     from rich.console import Console
@@ -33,7 +49,7 @@ def _summary(b) -> None:
         t.add_column(col)
     for lb in b.layers:
         t.add_row(f"{lb.index:02d} {lb.layer.name}", lb.layer.material.name, lb.layer.role,
-                  f"{lb.layer.thickness:g}", f"layers/{lb.file_name}", f"{lb.device.area:.1f}")
+                  f"{lb.layer.thickness:g}", "layers/" + lb.file_name[:-4] + "." + "/".join(formats), f"{lb.device.area:.1f}")
     console.print(t)
     if b.hinges:
         h = Table(title="hinges")
@@ -45,6 +61,8 @@ def _summary(b) -> None:
         console.print(h)
 
 
+SnapOpt = Annotated[
+    float, typer.Option("--snap", help="Drawings: segment ends closer than this (mm) are joined.")]
 ParamOpt = Annotated[
     Optional[list[str]],
     typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
@@ -52,40 +70,44 @@ ParamOpt = Annotated[
 
 
 def build_cmd(
-    design: Annotated[Path, typer.Argument(help="A design file: designs/NAME.toml or designs/NAME.py.")],
+    design: Annotated[Path, typer.Argument(help="A design file: NAME.toml, NAME.py, or a drawing .dxf/.svg/.fold.")],
     out: Annotated[Optional[Path], typer.Option(help="Output folder (default output/<name>/).")] = None,
     kerf: Annotated[float, typer.Option(help="Laser kerf in mm; contours move half of it to the scrap side.")] = 0.0,
     param: ParamOpt = None,
+    format: Annotated[str, typer.Option("--format", help="Cut files: dxf, svg or dxf,svg.")] = "dxf",
+    snap: SnapOpt = 0.001,
 ) -> None:
-    """Build a design into per-layer DXF cut files, release.dxf, manifest.json and overview.png."""
+    """Build a design into per-layer DXF (or SVG) cut files, release.dxf, manifest.json and overview.png."""
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
     try:
-        d = _load(design, param or [])
+        formats = _formats(format)
+        d = _load(design, param or [], snap)
         b = build(d, kerf=kerf)
         from laminate.io import write_build
 
-        folder = write_build(b, out if out is not None else Path("output") / d.name)
+        folder = write_build(b, out if out is not None else Path("output") / d.name, formats)
     except DesignError as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
         raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
-    _summary(b)
+    _summary(b, formats)
     typer.echo(f"wrote {folder}/")
 
 
 def validate_cmd(
-    design: Annotated[Path, typer.Argument(help="A design file: .toml or .py.")],
+    design: Annotated[Path, typer.Argument(help="A design file: .toml, .py, or a drawing .dxf/.svg/.fold.")],
     kerf: Annotated[float, typer.Option(help="Laser kerf in mm.")] = 0.0,
     param: ParamOpt = None,
+    snap: SnapOpt = 0.001,
 ) -> None:
     """Run every check of a build without writing anything."""
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
     try:
-        b = build(_load(design, param or []), kerf=kerf)
+        b = build(_load(design, param or [], snap), kerf=kerf)
     except DesignError as exc:
         raise _fail(str(exc)) from None
     typer.echo(f"ok: {b.design.name}: {len(b.design.bodies)} bodies, {len(b.hinges)} hinges, "

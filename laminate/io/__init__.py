@@ -42,16 +42,29 @@ def replace_folder(tmp: Path, out: Path, marker: str = "manifest.json", what: st
         os.replace(tmp, out)
 
 
-def write_build(build: Build, out_dir: str | os.PathLike[str]) -> Path:
-    """Write layers/NN-name.dxf, release.dxf, manifest.json and overview.png into ``out_dir``."""
-    from laminate.io import dxf, manifest, picture
+#: Cut file formats ``laminate build --format`` writes.
+CUT_FORMATS = ("dxf", "svg")
 
+
+def write_build(build: Build, out_dir: str | os.PathLike[str], formats: tuple[str, ...] = ("dxf",)) -> Path:
+    """Write layers/NN-name.dxf (and/or .svg, by ``formats``), release.dxf (.svg),
+    manifest.json and overview.png into ``out_dir``."""
+    from laminate.io import dxf, manifest, picture, svg
+
+    for f in formats:
+        if f not in CUT_FORMATS:
+            raise DesignError(f"unknown cut file format '{f}' (formats: {', '.join(CUT_FORMATS)})")
+    if not formats:
+        raise DesignError(f"no cut file format given (formats: {', '.join(CUT_FORMATS)})")
     out = Path(out_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
-        dxf.write(build, tmp)
-        (tmp / "manifest.json").write_text(manifest.to_json(build), encoding="utf-8")
+        if "dxf" in formats:
+            dxf.write(build, tmp)
+        if "svg" in formats:
+            svg.write(build, tmp)
+        (tmp / "manifest.json").write_text(manifest.to_json(build, formats), encoding="utf-8")
         (tmp / "overview.png").write_bytes(picture.overview_png(build))
         replace_folder(tmp, out)
     except BaseException:
@@ -60,4 +73,4 @@ def write_build(build: Build, out_dir: str | os.PathLike[str]) -> Path:
     return out
 
 
-__all__ = ["check_destination", "replace_folder", "write_build"]
+__all__ = ["CUT_FORMATS", "check_destination", "replace_folder", "write_build"]

@@ -17,9 +17,19 @@ def _pt(p: tuple[float, float]) -> list[float]:
     return [round(p[0], 6), round(p[1], 6)]
 
 
-def manifest(build: Build) -> dict[str, Any]:
-    """The manifest of ``build`` as a JSON-able dict (lengths mm, angles degrees)."""
+def _named(name: str, fmt: str) -> str:
+    return name if fmt == "dxf" else name[: -len(".dxf")] + f".{fmt}"
+
+
+def manifest(build: Build, formats: tuple[str, ...] = ("dxf",)) -> dict[str, Any]:
+    """The manifest of ``build`` as a JSON-able dict (lengths mm, angles degrees).
+
+    ``cut_file`` and ``release_file`` name the first of ``formats``; ``cut_files``,
+    ``release_files`` and ``files`` list every file the build folder holds.
+    """
     d = build.design
+    layer_files = [[f"layers/{_named(lb.file_name, f)}" for f in formats] for lb in build.layers]
+    release = [_named("release.dxf", f) for f in formats]
     return {
         "format_version": FORMAT_VERSION,
         "name": d.name,
@@ -34,11 +44,12 @@ def manifest(build: Build) -> dict[str, Any]:
                 "material": lb.layer.material.name,
                 "role": lb.layer.role,
                 "thickness": lb.layer.thickness,
-                "cut_file": f"layers/{lb.file_name}",
+                "cut_file": files[0],
+                "cut_files": files,
                 "device": shapely.geometry.mapping(lb.device),
                 "device_area": lb.device.area,
             }
-            for lb in build.layers
+            for lb, files in zip(build.layers, layer_files)
         ],
         "alignment_holes": [{"center": _pt(c.center), "diameter": c.diameter} for c in build.alignment_holes],
         "hinges": [
@@ -59,15 +70,17 @@ def manifest(build: Build) -> dict[str, Any]:
              "hinge": c.hinge}
             for c in build.clearance_holes
         ],
-        "release_file": "release.dxf",
+        "release_file": release[0],
+        "release_files": release,
+        "files": sorted([f for fs in layer_files for f in fs] + release + ["manifest.json", "overview.png"]),
         "overview": "overview.png",
         "notes": dict(d.notes),
     }
 
 
-def to_json(build: Build) -> str:
+def to_json(build: Build, formats: tuple[str, ...] = ("dxf",)) -> str:
     """The manifest as indented JSON text."""
-    return json.dumps(manifest(build), indent=2, default=float) + "\n"
+    return json.dumps(manifest(build, formats), indent=2, default=float) + "\n"
 
 
 __all__ = ["FORMAT_VERSION", "manifest", "to_json"]

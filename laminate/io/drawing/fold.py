@@ -17,7 +17,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from shapely.geometry import Polygon
+import shapely
+from shapely.geometry import LineString, Polygon
+from shapely.strtree import STRtree
 
 from laminate.drawing import Drawing, Round, Stroke, Text
 from laminate.errors import DesignError
@@ -89,6 +91,11 @@ def read(path: Path) -> Drawing:
 
     texts = []
     faces = data.get("faces_vertices", [])
+    # A FOLD face is one vertex cycle; a body's holes are boundary loops inside it, so a
+    # name goes to a point of the face outside those loops.
+    loops = [Polygon(g.exterior) for g in shapely.get_parts(shapely.polygonize(
+        [LineString(s.points) for s in strokes if s.kind in ("outline", "hole")]))]
+    loop_tree = STRtree(loops) if loops else None
     names = data.get("faces_laminate:name", [])
     if names and (not isinstance(faces, list) or len(names) != len(faces)):
         raise DesignError(f"{src}: faces_laminate:name must have one entry per face ({len(faces)})")
@@ -98,7 +105,13 @@ def read(path: Path) -> Drawing:
         if not isinstance(fv, list) or len(fv) < 3 or not all(isinstance(k, int) and 0 <= k < len(verts) for k in fv):
             raise DesignError(f"{src}: face {i} must list at least three vertex indices")
         poly = Polygon([verts[k] for k in fv])
-        p = poly.representative_point() if poly.is_valid else poly.centroid
+        if not poly.is_valid:
+            raise DesignError(f"{src}: face {i} ('{name}') is not a simple polygon")
+        if loop_tree is not None:
+            inner = [loops[j] for j in loop_tree.query(poly, predicate="contains_properly")]
+            if inner:
+                poly = poly.difference(shapely.union_all(inner))
+        p = poly.representative_point()
         texts.append(Text(str(name), (p.x, p.y), f"face {i}"))
 
     circles = []

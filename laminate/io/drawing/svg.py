@@ -50,8 +50,9 @@ def _length(src: str, what: str, text: str | None) -> float:
     return v
 
 
-def _frame(path: Path) -> tuple[float, float, float]:
-    """``(s, x0, y0)``: mm per user unit and the viewBox origin (user units)."""
+def _frame(path: Path) -> tuple[float, float, float, float, float]:
+    """``(s, x0, y0, vw, vh)``: mm per user unit, the viewBox origin and size (user
+    units; size 0 without a viewBox)."""
     src = str(path)
     try:
         root = ElementTree.parse(path).getroot()
@@ -63,7 +64,7 @@ def _frame(path: Path) -> tuple[float, float, float]:
     h = _length(src, "height", root.get("height"))
     vb = root.get("viewBox")
     if vb is None:
-        return PX, 0.0, 0.0
+        return PX, 0.0, 0.0, 0.0, 0.0
     try:
         x0, y0, vw, vh = (float(v) for v in vb.replace(",", " ").split())
     except ValueError:
@@ -74,7 +75,7 @@ def _frame(path: Path) -> tuple[float, float, float]:
     if abs(sx - sy) > 1e-6 * max(sx, sy):
         raise DesignError(f"{src}: width/height ({w:g} x {h:g} mm) and viewBox ({vw:g} x {vh:g}) differ in "
                           f"aspect, so the drawing would be stretched; make them agree")
-    return sx, x0, y0
+    return sx, x0, y0, vw, vh
 
 
 def _flatten(shape, tol_px: float) -> list[list[tuple[float, float]]]:
@@ -117,20 +118,25 @@ def read(path: Path) -> Drawing:
     from svgelements import Text as SvgText
 
     src = str(path)
-    s, x0, y0 = _frame(path)
+    s, x0, y0, vw, vh = _frame(path)
     try:
         svg = SVG.parse(str(path), reify=True, ppi=96.0)
     except Exception as exc:  # noqa: BLE001 - svgelements raises many types on bad input
         raise DesignError(f"{src}: not a readable SVG file ({' '.join(str(exc).split())[:120]})") from None
 
+    # svgelements reports px through its own (rounded) unit factors: undo its viewport
+    # scale exactly, then apply ours, so coordinates come out exact to rounding.
+    fx = float(svg.width) / vw if vw else 1.0
+    fy = float(svg.height) / vh if vh else 1.0
+
     def mm(x: float, y: float) -> tuple[float, float]:
-        return (x * PX + x0 * s, -(y * PX + y0 * s))
+        return ((x / fx + x0) * s, -(y / fy + y0) * s)
 
     strokes: list[Stroke] = []
     circles: list[Round] = []
     texts: list[Text] = []
     unstroked = 0
-    tol_px = FLATTEN / PX
+    tol_px = FLATTEN / s * fx
     for e in svg.elements():
         if isinstance(e, SvgText):
             from svgelements import Point
@@ -170,7 +176,7 @@ def read(path: Path) -> Drawing:
         if isinstance(e, Circle) and abs(e.rx - e.ry) <= 1e-9 * max(abs(e.rx), 1.0):
             if kind == "hinge":
                 raise DesignError(f"{src}: a circle cannot be a hinge line ({name})")
-            circles.append(Round(mm(e.cx, e.cy), 2.0 * e.rx * PX, kind, name))
+            circles.append(Round(mm(e.cx, e.cy), 2.0 * e.rx / fx * s, kind, name))
             continue
         if kind == "rivet":
             raise DesignError(f"{src}: rivets are circles; {name} is not one")

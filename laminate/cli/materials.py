@@ -1,0 +1,53 @@
+"""``laminate materials``: every material with its properties and where each figure comes from."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+
+def _fmt(v: float | None, factor: float, digits: str) -> str:
+    return "-" if v is None else format(v * factor, digits)
+
+
+def materials_cmd(
+    design: Annotated[Optional[Path], typer.Argument(help="Also list this design's materials (with its own tables).")] = None,
+) -> None:
+    """List the built-in materials and aliases (and a design's own) with density, moduli, strain limit, colour, source."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from laminate.errors import DesignError
+    from laminate.materials import catalogue
+
+    rows = [(n, m, note) for n, m, note in catalogue()]
+    title = "materials (density kg/m^3, moduli GPa; '-' = not given)"
+    if design is not None:
+        from laminate.loading import load
+
+        try:
+            d = load(design)
+        except DesignError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from None
+        seen: dict[str, object] = {}
+        for layer in d.layup.layers:
+            seen.setdefault(layer.material.name, (layer.material, f"layer {layer.name}"))
+        rows = [(n, m, f"in {d.name}: " + ", ".join(
+            f"layer {ly.name}" for ly in d.layup.layers if ly.material.name == n)) for n, (m, _) in seen.items()]
+        title = f"materials of {d.name} (density kg/m^3, moduli GPa; '-' = not given)"
+    t = Table(title=title, show_lines=True)
+    for col in ("material", "density", "modulus", "shear", "strain limit", "colour", "where the figures come from"):
+        t.add_column(col, overflow="fold")
+    for name, m, note in rows:
+        own = [f"{prop}: {where}" for prop, where in m.origins]
+        source = "; ".join(x for x in (note, *own, m.source) if x)
+        t.add_row(name, _fmt(m.density, 1000.0, ".0f"), _fmt(m.youngs_modulus, 1e-3, ".3g"),
+                  _fmt(m.shear_modulus, 1e-3, ".3g"), _fmt(m.strain_limit, 1.0, ".3g"), m.color, source)
+    Console(width=max(Console().width, 140)).print(t)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("materials")(materials_cmd)
