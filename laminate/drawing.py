@@ -496,9 +496,9 @@ def merge_sidecar(sidecar: dict[str, Any], drawn: dict[str, Any], source: str, s
             known = ", ".join(f"{h['bodies'][0]}/{h['bodies'][1]}" for h in hinges) or "none"
             what = f"bodies {o['bodies']}" if "bodies" in o else f"name {o.get('name')!r}"
             raise DesignError(f"{source}: hinge {i} ({what}) matches no hinge of the drawing (hinges: {known})")
-        bodies_of = match["bodies"]
-        match.update({k: v for k, v in o.items() if k != "bodies"})
-        match["bodies"] = bodies_of
+        # The override's body order wins: it sets the default name (first-second) and the
+        # direction of the hinge line.
+        match.update(o)
     out["hinges"] = hinges
     return out
 

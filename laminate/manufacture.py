@@ -263,7 +263,9 @@ def _strip_with_ends(line: LineString, gap: float, a: Polygon, b: Polygon, tol: 
     parts = [core.intersection(a), core.intersection(b)]
     for cap in polygons(hinge_strip(longer, gap).difference(core)):
         pa, pb = cap.intersection(a), cap.intersection(b)
-        if pa.area > tol.area and pb.area > tol.area:
+        # Each body holds about half the cap where it goes on; a sliver (a drawn edge a
+        # hair off straight) is not going on.
+        if min(pa.area, pb.area) > max(tol.area, 0.01 * cap.area):
             parts += [pa, pb]
     return shapely.union_all(parts)
 

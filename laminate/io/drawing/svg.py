@@ -50,6 +50,14 @@ def _length(src: str, what: str, text: str | None) -> float:
     return v
 
 
+def _opacity(value) -> float:
+    try:
+        v = float(str(value).strip().rstrip("%")) / (100.0 if str(value).strip().endswith("%") else 1.0)
+    except ValueError:
+        return 1.0
+    return min(max(v, 0.0), 1.0) if math.isfinite(v) else 1.0
+
+
 def _frame(path: Path) -> tuple[float, float, float, float, float]:
     """``(s, x0, y0, vw, vh)``: mm per user unit, the viewBox origin and size (user
     units; size 0 without a viewBox)."""
@@ -170,7 +178,8 @@ def read(path: Path) -> Drawing:
             if _COLOURS[hexrgb] is None:
                 continue
             kind, sense = _COLOURS[hexrgb]
-            opacity = float(stroke.opacity) * float(e.values.get("opacity", 1.0) or 1.0)
+            # The attributes as written: svgelements' colour alpha is rounded to 8 bits.
+            opacity = _opacity(e.values.get("stroke-opacity")) * _opacity(e.values.get("opacity"))
             if kind == "hinge" and opacity < 1.0 - 1e-3:
                 rng = 180.0 * opacity
         if isinstance(e, Circle) and abs(e.rx - e.ry) <= 1e-9 * max(abs(e.rx), 1.0):

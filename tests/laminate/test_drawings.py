@@ -1,0 +1,216 @@
+"""Designs from drawings: every shipped design drawn as DXF (a LINE soup with jitter,
+LWPOLYLINEs in inches), SVG (Origami Simulator colours, Inkscape layers) and FOLD, read
+back, and built into the same cut files as the original (compared as geometry)."""
+
+from __future__ import annotations
+
+import math
+import random
+import tomllib
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+import laminate
+from laminate.cli import app
+from laminate.drawing import Drawing, Stroke, design_mapping, drawing_of
+from laminate.geometry import Circle
+from laminate.io import dxf
+from laminate.io.toml import dumps
+from laminate.loading import load
+
+from .conftest import DESIGNS, chain_mapping
+from .drawings import write_all
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "tests" / "data"
+JITTER = 2e-4
+
+
+def shipped() -> dict[str, laminate.Design]:
+    out = {p.stem: laminate.load_design(p) for p in sorted(DESIGNS.glob("*.toml"))}
+    out["chain"] = laminate.load_design(DESIGNS / "chain.py", n=5)
+    out["spm"] = laminate.load_design(DESIGNS / "spm.py")
+    return out
+
+
+SHIPPED = shipped()
+FORMATS = ("dxf-soup", "dxf-inches", "svg", "svg-layers", "fold")
+
+
+def sidecar(design: laminate.Design, drawing: str, ranges: bool) -> dict:
+    """The process parameters of ``design`` as a sidecar pointing at ``drawing``; hinge
+    ranges only where the format cannot carry them (``ranges``)."""
+    hinges = []
+    for h in design.hinges:
+        o: dict = {"bodies": list(h.bodies), "name": h.name}
+        if ranges:
+            o["range_deg"] = math.degrees(h.range_rad)
+        if h.gap is not None:
+            o["gap_mm"] = h.gap
+        if h.kind != "simple":
+            o.update(type=h.kind, flex_length_mm=h.flex_length, pitch_mm=h.pitch)
+        hinges.append(o)
+    return {"name": design.name, "layup": design.layup.name, "drawing": drawing,
+            "sheet": {"margin": design.sheet.margin, "alignment_hole_diameter": design.sheet.alignment_hole_diameter},
+            "rivets": {"head_diameter": design.rivets.head_diameter}, "hinges": hinges,
+            "notes": dict(design.notes)}
+
+
+def assert_same_build(b0: laminate.Build, b1: laminate.Build, area_tol: float, pos_tol: float,
+                      exact: bool = True) -> None:
+    assert len(b0.layers) == len(b1.layers)
+    for l0, l1 in zip(b0.layers, b1.layers):
+        assert l0.device.symmetric_difference(l1.device).area <= area_tol, l0.layer.name
+        assert abs(l0.device.area - l1.device.area) <= area_tol
+        # Round holes stay circles in the cut files (with jitter, two rivet heads that
+        # landed on one spot land a hair apart and cut as one contour: rivet holes only).
+        keep = (lambda c: True) if exact else (lambda c: abs(c.diameter - b0.design.rivets.diameter) < 1e-9)
+        c0 = sorted(round(c.diameter, 6) for c in l0.cuts if isinstance(c, Circle) and keep(c))
+        c1 = sorted(round(c.diameter, 6) for c in l1.cuts if isinstance(c, Circle) and keep(c))
+        assert c0 == c1, l0.layer.name
+    assert b0.footprint.symmetric_difference(b1.footprint).area <= area_tol
+
+    def hinge_key(r):
+        m = r.line.interpolate(0.5, normalized=True)
+        return (round(m.x, 2), round(m.y, 2))
+
+    h0, h1 = sorted(b0.hinges, key=hinge_key), sorted(b1.hinges, key=hinge_key)
+    assert [frozenset(h.bodies) for h in h0] == [frozenset(h.bodies) for h in h1]
+    for a, b in zip(h0, h1):
+        assert a.gap == pytest.approx(b.gap, abs=1e-9)
+        assert a.range_rad == pytest.approx(b.range_rad, abs=1e-9)
+        assert a.kind == b.kind and a.name == b.name
+        assert a.line.hausdorff_distance(b.line) <= pos_tol
+    r0 = sorted((r.body, r.center) for r in b0.rivets)
+    r1 = sorted((r.body, r.center) for r in b1.rivets)
+    assert [r[0] for r in r0] == [r[0] for r in r1]
+    assert all(math.dist(p[1], q[1]) <= pos_tol for p, q in zip(r0, r1))
+    assert sorted(r.diameter for r in b0.rivets) == pytest.approx(sorted(r.diameter for r in b1.rivets))
+    assert len(b0.clearance_holes) == len(b1.clearance_holes)
+
+
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("drawn")
+    return {name: write_all(d, folder / name) for name, d in SHIPPED.items()}
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_every_shipped_design_survives_every_drawing_format(name, fmt, drawn, tmp_path):
+    design = SHIPPED[name]
+    path = drawn[name][fmt]
+    side = path.with_name(f"{path.stem}-{fmt}.toml")
+    side.write_text(dumps(sidecar(design, path.name, ranges=fmt.startswith("dxf") or fmt == "svg-layers")), encoding="utf-8")
+    imported = load(side)
+    assert sorted(b.name for b in imported.bodies) == sorted(b.name for b in design.bodies)
+    b0, b1 = laminate.build(design), laminate.build(imported)
+    jittered = fmt == "dxf-soup"
+    length = sum(lb.device.length for lb in b0.layers)
+    assert_same_build(b0, b1, area_tol=(2 * JITTER * length if jittered else 1e-6 * b0.footprint.area),
+                      pos_tol=4 * JITTER if jittered else 1e-6, exact=not jittered)
+
+
+def test_import_writes_toml_that_builds_the_same_cut_files_byte_for_byte(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "gripper-imported.toml"
+    r = runner.invoke(app, ["import", str(DESIGNS / "gripper.toml"), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    text = out.read_text()
+    assert "drawing" not in tomllib.loads(text)  # plain TOML: the drawing is left behind
+    direct = laminate.build(laminate.load_design(DESIGNS / "gripper.toml"))
+    again = laminate.build(laminate.load_design(out))
+    def entities(files):  # the drawing itself, without ezdxf's time stamps
+        return {k: v.split(b"ENTITIES", 1)[1].split(b"ENDSEC", 1)[0] for k, v in files.items()}
+
+    assert entities(dxf.render(direct)) == entities(dxf.render(again))
+    assert laminate.build(laminate.load_design(out)).layers[0].device.equals_exact(direct.layers[0].device, 0)
+    # Writing again replaces our own file; a file of the user's is never overwritten.
+    assert runner.invoke(app, ["import", str(DESIGNS / "gripper.dxf"), "--out", str(out)]).exit_code == 0
+    mine = tmp_path / "mine.toml"
+    mine.write_text("# my notes\n")
+    r = runner.invoke(app, ["import", str(DESIGNS / "gripper.dxf"), "--out", str(mine)])
+    assert r.exit_code == 2 and "not written by this command" in r.output
+    assert mine.read_text() == "# my notes\n"
+
+
+def test_gripper_drawing_names_bodies_and_takes_its_sidecar():
+    d = laminate.load_design(DESIGNS / "gripper.toml")
+    assert sorted(b.name for b in d.bodies) == ["finger-l", "finger-r", "palm", "tip-l", "tip-r"]
+    by_pair = {frozenset(h.bodies): h for h in d.hinges}
+    assert math.degrees(by_pair[frozenset(("palm", "finger-l"))].range_rad) == pytest.approx(90)
+    assert math.degrees(by_pair[frozenset(("finger-l", "tip-l"))].range_rad) == pytest.approx(180)
+    assert by_pair[frozenset(("finger-l", "tip-l"))].sense == "mountain"
+    assert by_pair[frozenset(("palm", "finger-r"))].sense == "valley"
+    assert d.rivets.diameter == pytest.approx(1.5) and d.rivets.head_diameter == 3.0
+    palm = d.body("palm")
+    # The round tips are ARC bulges flattened within 0.01 mm: the finger area is close to exact.
+    tip = d.body("tip-l").outline
+    assert tip.area == pytest.approx(8 * 20 + math.pi * 16 / 2, abs=0.05)
+    b = laminate.build(d)
+    assert [c for c in b.layers[0].cuts if isinstance(c, Circle) and c.diameter == pytest.approx(3.2)]
+    assert len(palm.holes) == 2
+
+
+def test_a_real_inkscape_file_reads_as_the_gripper():
+    """tests/data/gripper-inkscape.svg was saved by Inkscape 1.2.2 (object to path on
+    the rect, lines and polylines; its own path syntax and style attributes)."""
+    side = DATA / "gripper-inkscape.toml"
+    d = load(side)
+    ref = laminate.load_design(DESIGNS / "gripper.toml")
+    assert sorted(b.name for b in d.bodies) == sorted(b.name for b in ref.bodies)
+    for b in ref.bodies:
+        assert d.body(b.name).outline.symmetric_difference(b.outline).area < 0.05
+    assert_same_build(laminate.build(ref), laminate.build(d), area_tol=0.5, pos_tol=1e-6)
+
+
+# ----------------------------------------------------------------------------- properties
+
+
+def soup(drawing: Drawing, jitter: float, seed: int) -> Drawing:
+    """Every stroke split into two-point strokes, shuffled, ends jittered."""
+    rng = random.Random(seed)
+    parts = []
+    for s in drawing.strokes:
+        pts = list(s.points) + ([s.points[0]] if s.closed else [])
+        for a, b in zip(pts, pts[1:]):
+            j = [(p[0] + rng.uniform(-jitter, jitter), p[1] + rng.uniform(-jitter, jitter)) for p in (a, b)]
+            parts.append(Stroke(tuple(j if rng.random() < 0.5 else j[::-1]), s.kind, False, s.sense, s.range_deg))
+    rng.shuffle(parts)
+    return Drawing(tuple(parts), drawing.circles, drawing.texts, "<soup>")
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    n=st.integers(2, 5),
+    link=st.floats(16, 40),
+    width=st.floats(10, 30),
+    angle=st.floats(-math.pi, math.pi),
+    seed=st.integers(0, 1000),
+    named=st.booleans(),
+)
+def test_generated_chains_survive_a_jittered_line_soup(n, link, width, angle, seed, named):
+    m = chain_mapping([link] * n, [width] * n, angle=angle, origin=(5.0, -3.0))
+    d0 = laminate.design_from_mapping(m)
+    drawing = drawing_of(d0)
+    if not named:
+        drawing = Drawing(drawing.strokes, drawing.circles, (), "<d>")
+    back = design_mapping(soup(drawing, JITTER, seed))
+    m1 = {**m, **back, "rivets": {"diameter": 2.0, "head_diameter": 4.0}}
+    d1 = laminate.design_from_mapping(m1)
+    assert len(d1.bodies) == len(d0.bodies) and len(d1.hinges) == len(d0.hinges)
+    if named:
+        assert [b.name for b in sorted(d1.bodies, key=lambda b: b.name)] == sorted(b.name for b in d0.bodies)
+    else:
+        # body-1, body-2, ... by centroid: lowest y, then lowest x.
+        cy = [(round(b.outline.centroid.y, 6), round(b.outline.centroid.x, 6)) for b in d1.bodies]
+        assert cy == sorted(cy) and [b.name for b in d1.bodies] == [f"body-{i + 1}" for i in range(len(d1.bodies))]
+    b0, b1 = laminate.build(d0), laminate.build(d1)
+    length = sum(lb.device.length for lb in b0.layers)
+    for l0, l1 in zip(b0.layers, b1.layers):
+        assert l0.device.symmetric_difference(l1.device).area <= 2 * JITTER * length
+    assert sorted(round(h.gap, 9) for h in b0.hinges) == sorted(round(h.gap, 9) for h in b1.hinges)
