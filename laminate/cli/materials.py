@@ -8,6 +8,10 @@ from typing import Annotated, Optional
 import typer
 
 
+_KEYS = {"youngs_modulus": "modulus", "shear_modulus": "shear_modulus", "strain_limit": "strain_limit",
+         "density": "density", "color": "color"}
+
+
 def _fmt(v: float | None, factor: float, digits: str) -> str:
     return "-" if v is None else format(v * factor, digits)
 
@@ -17,6 +21,7 @@ def materials_cmd(
 ) -> None:
     """List the built-in materials and aliases (and a design's own) with density, moduli, strain limit, colour, source."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from laminate.errors import DesignError
@@ -42,9 +47,9 @@ def materials_cmd(
     for col in ("material", "density", "modulus", "shear", "strain limit", "colour", "where the figures come from"):
         t.add_column(col, overflow="fold")
     for name, m, note in rows:
-        own = [f"{prop}: {where}" for prop, where in m.origins]
-        source = "; ".join(x for x in (note, *own, m.source) if x)
-        t.add_row(name, _fmt(m.density, 1000.0, ".0f"), _fmt(m.youngs_modulus, 1e-3, ".3g"),
+        own = [f"{_KEYS.get(prop, prop)}: {where}" for prop, where in m.origins]
+        source = escape("; ".join(x for x in (note, *own, ("rest: " if own else "") + m.source) if x))
+        t.add_row(escape(name), _fmt(m.density, 1000.0, ".0f"), _fmt(m.youngs_modulus, 1e-3, ".3g"),
                   _fmt(m.shear_modulus, 1e-3, ".3g"), _fmt(m.strain_limit, 1.0, ".3g"), m.color, source)
     Console(width=max(Console().width, 140)).print(t)
 
