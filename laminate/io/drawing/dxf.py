@@ -60,8 +60,17 @@ def read(path: Path) -> Drawing:
     """The drawing in the DXF file ``path``."""
     src = str(path)
     try:
-        doc, auditor = recover.readfile(path)
-    except (ezdxf.DXFStructureError, ezdxf.DXFError, OSError, UnicodeDecodeError, ValueError) as exc:
+        doc = ezdxf.readfile(path)
+    except (ezdxf.DXFStructureError, ezdxf.DXFError, UnicodeDecodeError, ValueError):
+        # A damaged or odd file (some CAD exports): ezdxf's recover mode reads what it can.
+        try:
+            doc, _ = recover.readfile(path)
+        except (ezdxf.DXFStructureError, ezdxf.DXFError, OSError, UnicodeDecodeError, ValueError) as exc:
+            raise DesignError(f"{src}: not a readable DXF file ({' '.join(str(exc).split())[:120]})") from None
+    except OSError as exc:
+        if exc.errno is not None:
+            raise DesignError(f"{src}: cannot read ({exc.strerror})") from None
+        # ezdxf says "not a DXF file" as an IOError without errno.
         raise DesignError(f"{src}: not a readable DXF file ({' '.join(str(exc).split())[:120]})") from None
     code = doc.header.get("$INSUNITS", 0)
     notes: list[str] = []
@@ -91,7 +100,7 @@ def read(path: Path) -> Drawing:
             p = e.dxf.insert
             if kind_t == "TEXT":
                 p = OCS(e.dxf.extrusion).to_wcs(p)
-            texts.append(Text(text, mm(p), _where(e)))
+            texts.append(Text(text, mm(p), f"{kind_t} on layer {e.dxf.layer}"))
             continue
         layer = e.dxf.layer.upper()
         if by_colour:
@@ -103,16 +112,16 @@ def read(path: Path) -> Drawing:
         if kind_t not in _GEOMETRY or (kind_t == "POLYLINE" and not e.is_2d_polyline):
             raise DesignError(f"{src}: unsupported entity {_where(e)} (design layers take LINE, LWPOLYLINE, "
                               f"POLYLINE, ARC, CIRCLE, ELLIPSE, SPLINE, TEXT, MTEXT)")
-        where = _where(e)
+        where = f"{kind_t} on layer {e.dxf.layer}"
         if kind_t == "CIRCLE":
             c = OCS(e.dxf.extrusion).to_wcs(e.dxf.center)
             d = 2.0 * float(e.dxf.radius) * scale
             if kind == "hinge":
-                raise DesignError(f"{src}: a CIRCLE cannot be a hinge line ({where})")
+                raise DesignError(f"{src}: a CIRCLE cannot be a hinge line ({_where(e)})")
             circles.append(Round(mm(c), d, kind, where))
             continue
         if kind == "rivet":
-            raise DesignError(f"{src}: rivets are circles; {where} is not one")
+            raise DesignError(f"{src}: rivets are circles; {_where(e)} is not one")
         if kind_t == "LINE":
             pts = [mm(e.dxf.start), mm(e.dxf.end)]
         else:
