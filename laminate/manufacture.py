@@ -265,7 +265,7 @@ def _strip_with_ends(line: LineString, gap: float, a: Polygon, b: Polygon, tol: 
         pa, pb = cap.intersection(a), cap.intersection(b)
         # Each body holds about half the cap where it goes on; a sliver (a drawn edge a
         # hair off straight) is not going on.
-        if min(pa.area, pb.area) > max(tol.area, 0.01 * cap.area):
+        if min(pa.area, pb.area) > max(tol.area, 1e-3 * cap.area):
             parts += [pa, pb]
     return shapely.union_all(parts)
 
