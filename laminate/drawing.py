@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, MultiLineString, Point, Polygon
+from shapely.geometry import LineString, Point, Polygon
 from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
@@ -258,8 +258,7 @@ def _material_test(rings: list[Polygon]):
 
 def _faces(lines: list[LineString]) -> tuple[list[Polygon], Any]:
     noded = shapely.union_all(lines)
-    faces, cuts, dangles, invalid = shapely.polygonize_full([noded])
-    return [g for g in shapely.get_parts(faces)], noded
+    return list(shapely.get_parts(shapely.polygonize([noded]))), noded
 
 
 def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance = TOL) -> dict[str, Any]:

@@ -132,9 +132,8 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str,
         drawn, notes = _drawing(dp, snap)
         scale = UNITS.get(data.get("units", "mm"), 1.0)
         merged = merge_sidecar(data, drawn, str(path), scale)
-        user_notes = dict(data.get("notes", {})) if isinstance(data.get("notes", {}), dict) else data["notes"]
-        merged["notes"] = {**({"drawing_notes": list(notes)} if notes else {}), **user_notes} if isinstance(
-            user_notes, dict) else user_notes
+        if notes and isinstance(merged.get("notes", {}), dict):
+            merged["notes"] = {"drawing_notes": list(notes), **merged.get("notes", {})}
         return merged
     return data
 
