@@ -18,6 +18,7 @@ import laminate
 from laminate.cli import app
 from laminate.drawing import Drawing, Stroke, design_mapping, drawing_of
 from laminate.geometry import Circle
+from shapely.geometry import Polygon
 from laminate.io import dxf
 from laminate.io.toml import dumps
 from laminate.loading import load
@@ -214,3 +215,42 @@ def test_generated_chains_survive_a_jittered_line_soup(n, link, width, angle, se
     for l0, l1 in zip(b0.layers, b1.layers):
         assert l0.device.symmetric_difference(l1.device).area <= 2 * JITTER * length
     assert sorted(round(h.gap, 9) for h in b0.hinges) == sorted(round(h.gap, 9) for h in b1.hinges)
+
+
+def test_r12_polylines_splines_and_ellipses_read_within_the_flattening_tolerance(tmp_path):
+    """An R12 file (POLYLINE, no $INSUNITS: mm with a note), and in R2018 a SPLINE edge
+    and an ELLIPSE hole, flattened to within 0.01 mm."""
+    import ezdxf
+
+    doc = ezdxf.new("R12")
+    msp = doc.modelspace()
+    msp.add_polyline2d([(0, 0), (40, 0), (40, 20), (0, 20)], close=True, dxfattribs={"layer": "outline"})
+    msp.add_line((20, 0), (20, 20), dxfattribs={"layer": "Fold"})
+    msp.add_arc((10, 10), 3, 0, 360, dxfattribs={"layer": "hole"})
+    doc.saveas(tmp_path / "r12.dxf")
+    r = CliRunner().invoke(app, ["import", str(tmp_path / "r12.dxf"), "--out", str(tmp_path / "r12.toml")])
+    assert r.exit_code == 0 and "no $INSUNITS" in r.output, r.output
+    d = laminate.load_design(tmp_path / "r12.toml")
+    assert len(d.bodies) == 2 and len(d.hinges) == 1
+    hole = next(h for b in d.bodies for h in b.holes)
+    assert hole.area == pytest.approx(math.pi * 9, rel=2 * 0.01 / 3)
+    assert hole.area <= math.pi * 9  # chords lie inside the arc
+
+    doc = ezdxf.new("R2018")
+    doc.header["$INSUNITS"] = 5  # cm
+    msp = doc.modelspace()
+    msp.add_line((0, 2), (0, 0), dxfattribs={"layer": "OUTLINE"})
+    msp.add_line((0, 0), (4, 0), dxfattribs={"layer": "OUTLINE"})
+    msp.add_line((4, 0), (4, 2), dxfattribs={"layer": "OUTLINE"})
+    msp.add_spline([(4, 2), (3, 2.5), (1, 2.5), (0, 2)], dxfattribs={"layer": "OUTLINE"})  # fit points
+    msp.add_ellipse((1, 1), major_axis=(0.5, 0), ratio=0.5, dxfattribs={"layer": "HOLE"})
+    doc.saveas(tmp_path / "curves.dxf")
+    m = design_mapping(__import__("laminate.io.drawing", fromlist=["read"]).read(tmp_path / "curves.dxf"))
+    body = m["bodies"][0]
+    outline = Polygon(body["outline"])
+    spline = doc.modelspace().query("SPLINE")[0]
+    exact = Polygon([(0, 0), (40, 0)] + [(10 * v.x, 10 * v.y) for v in spline.construction_tool().approximate(2000)])
+    assert outline.symmetric_difference(exact).area < 0.01 * exact.length
+    ellipse = Polygon(body["holes"][0])
+    exact_area = math.pi * 5 * 2.5
+    assert 0 <= exact_area - ellipse.area <= 0.01 * ellipse.length  # chords within 0.01 mm, inside
