@@ -1,20 +1,36 @@
 """``laminate import`` (a drawing to a plain TOML design) and ``laminate export``
 (a design to another program's format).
 
-``export --format`` dispatches on :data:`EXPORTS`: a format is one entry naming the
-``laminate.io`` module and function that write it, ``write(design, out) -> Path``.
+``export --format`` dispatches on :data:`EXPORTS`: a format is one :class:`Export`
+naming the ``laminate.io`` module and function that write it, ``write(design, out) -> Path``
+(atomically), its file suffix, and the marker an earlier export of ours holds in its
+first kilobyte (an existing file without it is the user's and is never replaced).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
-#: Export formats: name -> (module, function, file suffix, what it is).
-EXPORTS: dict[str, tuple[str, str, str, str]] = {
-    "fold": ("laminate.io.fold", "write", ".fold", "FOLD 1.2 crease pattern (Origami Simulator, Rabbit Ear)"),
+
+@dataclass(frozen=True, slots=True)
+class Export:
+    """One ``laminate export --format``: where its writer lives and what it writes."""
+
+    module: str
+    function: str
+    suffix: str
+    what: str
+    marker: str
+
+
+#: Export formats by ``--format`` name.
+EXPORTS: dict[str, Export] = {
+    "fold": Export("laminate.io.fold", "write", ".fold", "FOLD 1.2 crease pattern (Origami Simulator, Rabbit Ear)",
+                   '"file_creator": "laminate export"'),
 }
 
 #: First line of a TOML file ``laminate import`` writes; only such a file is replaced.
@@ -34,7 +50,7 @@ def _guard(out: Path, mark: str | None) -> None:
         raise DesignError(f"{out}: is a folder; give a file name to --out")
     if out.exists():
         head = out.read_bytes()[:200].decode("utf-8", "replace")
-        if mark is None or mark not in head.splitlines()[0] if head else True:
+        if mark is None or not head or mark not in head.splitlines()[0]:
             raise DesignError(f"{out}: exists and was not written by this command; choose another --out")
 
 
@@ -103,11 +119,11 @@ def export_cmd(
     try:
         if format not in EXPORTS:
             raise DesignError(f"--format '{format}' unknown (formats: {', '.join(EXPORTS)})")
-        module, func, suffix, _ = EXPORTS[format]
+        spec = EXPORTS[format]
         d = load(design, dict(parse_param(p) for p in param or []))
-        target = out if out is not None else Path("output") / f"{d.name}{suffix}"
-        _guard_export(target, suffix)
-        written = getattr(importlib.import_module(module), func)(d, target)
+        target = out if out is not None else Path("output") / f"{d.name}{spec.suffix}"
+        _guard_export(target, spec)
+        written = getattr(importlib.import_module(spec.module), spec.function)(d, target)
     except DesignError as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
@@ -115,13 +131,15 @@ def export_cmd(
     typer.echo(f"wrote {written}")
 
 
-def _guard_export(out: Path, suffix: str) -> None:
+def _guard_export(out: Path, spec: Export) -> None:
     from laminate.errors import DesignError
 
     if out.is_dir():
         raise DesignError(f"{out}: is a folder; give a file name to --out")
-    if out.suffix != suffix:
-        raise DesignError(f"{out}: an export in this format is a {suffix} file; name --out accordingly")
+    if out.suffix != spec.suffix:
+        raise DesignError(f"{out}: an export in this format is a {spec.suffix} file; name --out accordingly")
+    if out.exists() and spec.marker not in out.read_bytes()[:1024].decode("utf-8", "replace"):
+        raise DesignError(f"{out}: exists and was not written by laminate export; choose another --out")
 
 
 def register(app: typer.Typer) -> None:

@@ -254,3 +254,15 @@ def test_r12_polylines_splines_and_ellipses_read_within_the_flattening_tolerance
     ellipse = Polygon(body["holes"][0])
     exact_area = math.pi * 5 * 2.5
     assert 0 <= exact_area - ellipse.area <= 0.01 * ellipse.length  # chords within 0.01 mm, inside
+
+
+def test_sidecar_units_scale_its_own_lengths_not_the_drawings(tmp_path):
+    (tmp_path / "g.dxf").write_bytes((DESIGNS / "gripper.dxf").read_bytes())
+    (tmp_path / "g.toml").write_text('name = "g"\nlayup = "paper"\ndrawing = "g.dxf"\nunits = "in"\n'
+                                     '[sheet]\nmargin = 0.5\n[rivets]\nhead_diameter = 0.125\n')
+    d = laminate.load_design(tmp_path / "g.toml")
+    ref = laminate.load_design(DESIGNS / "gripper.toml")
+    assert d.sheet.margin == pytest.approx(12.7) and d.rivets.head_diameter == pytest.approx(3.175)
+    assert d.rivets.diameter == pytest.approx(1.5)
+    for b in ref.bodies:
+        assert d.body(b.name).outline.symmetric_difference(b.outline).area < 1e-9

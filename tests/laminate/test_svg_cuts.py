@@ -145,3 +145,14 @@ def test_fold_export_has_named_faces_and_signed_fold_angles(tmp_path):
     assert len(f["laminate:rivets"]) == sum(len(b.rivets) for b in d.bodies)
     r = runner.invoke(app, ["export", str(DESIGNS / "gripper.toml"), "--format", "stl", "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and "--format 'stl' unknown (formats: fold" in r.output
+
+
+def test_fold_export_replaces_its_own_file_but_never_the_users(tmp_path):
+    out = tmp_path / "g.fold"
+    args = ["export", str(DESIGNS / "three-link.toml"), "--format", "fold", "--out", str(out)]
+    assert runner.invoke(app, args).exit_code == 0
+    assert runner.invoke(app, args).exit_code == 0  # our own: replaced
+    out.write_text('{"file_creator": "Rabbit Ear"}')
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2 and "was not written by laminate export" in r.output
+    assert out.read_text() == '{"file_creator": "Rabbit Ear"}'
