@@ -42,9 +42,23 @@ SHIPPED = shipped()
 FORMATS = ("dxf-soup", "dxf-inches", "svg", "svg-layers", "fold")
 
 
+RAW = {p.stem: tomllib.loads(p.read_text()) for p in sorted(DESIGNS.glob("*.toml"))}
+
+
 def sidecar(design: laminate.Design, drawing: str, ranges: bool) -> dict:
     """The process parameters of ``design`` as a sidecar pointing at ``drawing``; hinge
-    ranges only where the format cannot carry them (``ranges``)."""
+    ranges only where the format cannot carry them (``ranges``).  A TOML design's own
+    tables are kept as written (every key a design file may hold, but the geometry)."""
+    raw = RAW.get(design.name)
+    if raw is not None:
+        side = {k: v for k, v in raw.items() if k not in ("bodies", "drawing")}
+        side["drawing"] = drawing
+        hinges = []
+        for h in raw.get("hinges", []):
+            o = {k: v for k, v in h.items() if ranges or k != "range_deg"}
+            hinges.append(o)
+        side["hinges"] = hinges
+        return side
     hinges = []
     for h in design.hinges:
         o: dict = {"bodies": list(h.bodies), "name": h.name}
@@ -266,3 +280,19 @@ def test_sidecar_units_scale_its_own_lengths_not_the_drawings(tmp_path):
     assert d.rivets.diameter == pytest.approx(1.5)
     for b in ref.bodies:
         assert d.body(b.name).outline.symmetric_difference(b.outline).area < 1e-9
+
+
+@pytest.mark.parametrize("size, box, mm_per_unit", [
+    ('width="192" height="96"', "", 25.4 / 96),                       # px, no viewBox: user units are px
+    ('width="2in" height="1in"', 'viewBox="0 0 192 96"', 25.4 / 96),  # inches against the viewBox
+    ('width="80mm" height="40mm"', 'viewBox="-10 -5 8 4"', 10.0),     # 1 user unit = 10 mm, origin kept
+])
+def test_svg_units_map_user_units_to_mm_with_y_up(tmp_path, size, box, mm_per_unit):
+    f = tmp_path / "u.svg"
+    f.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" {size} {box}>'
+                 '<rect x="2" y="1" width="4" height="2" stroke="#000" fill="none"/>'
+                 '<line x1="4" y1="1" x2="4" y2="3" stroke="#f00" stroke-opacity="0.25"/></svg>')
+    d = laminate.load_design(f)
+    s = mm_per_unit
+    assert d.body("body-1").outline.bounds == pytest.approx((2 * s, -3 * s, 4 * s, -1 * s))
+    assert d.hinges[0].sense == "mountain" and math.degrees(d.hinges[0].range_rad) == pytest.approx(45)
