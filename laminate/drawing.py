@@ -298,7 +298,13 @@ def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance 
     rings = [Polygon(f.exterior) for f in b_faces]
     inside = _material_test(rings)
     centers = np.asarray([c.center for c in circles], dtype=float).reshape(-1, 2)
-    holes_mask = inside(centers) if rings else np.zeros(len(circles), dtype=bool)
+    in_rings = inside(centers).astype(int) if rings else np.zeros(len(circles), dtype=int)
+    # Circles inside circles (a hole in a round body) count towards the depth too.
+    if len(circles) > 1:
+        r = np.asarray([0.5 * c.diameter for c in circles])
+        dist = np.hypot(centers[:, None, 0] - centers[None, :, 0], centers[:, None, 1] - centers[None, :, 1])
+        in_rings = in_rings + np.sum(dist + r[:, None] < r[None, :], axis=1)
+    holes_mask = in_rings % 2 == 1
     holes_mask |= np.array([c.kind == "hole" for c in circles], dtype=bool)
     round_holes = [c for c, h in zip(circles, holes_mask) if h]
     contour_circles = [c for c, h in zip(circles, holes_mask) if not h]

@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 
 import laminate
 from laminate.cli import app
-from laminate.drawing import Drawing, Stroke, design_mapping, drawing_of
+from laminate.drawing import Drawing, Stroke, Text, design_mapping, drawing_of
 from laminate.geometry import Circle
 from shapely.geometry import Polygon
 from laminate.io import dxf
@@ -296,3 +296,16 @@ def test_svg_units_map_user_units_to_mm_with_y_up(tmp_path, size, box, mm_per_un
     s = mm_per_unit
     assert d.body("body-1").outline.bounds == pytest.approx((2 * s, -3 * s, 4 * s, -1 * s))
     assert d.hinges[0].sense == "mountain" and math.degrees(d.hinges[0].range_rad) == pytest.approx(45)
+
+
+def test_a_round_body_is_a_flattened_circle_and_a_circle_inside_it_a_round_hole():
+    from laminate.drawing import Round
+
+    d = Drawing((Stroke(((-20, 0), (20, 0)), "hinge"),),
+                (Round((0, 0), 40, "outline"), Round((0, 8), 4, "outline")), (Text("top", (0, 15)),), "<d>")
+    m = design_mapping(d)
+    design = laminate.design_from_mapping({"name": "disc", "layup": "paper", **m})
+    assert sum(b.outline.area for b in design.bodies) == pytest.approx(math.pi * 400, rel=1e-3)
+    b = laminate.build(design)
+    assert [c.diameter for c in b.layers[0].cuts if isinstance(c, Circle)] == [4.0]
+    assert design.body("top").holes and not design.body("body-1").holes
