@@ -309,3 +309,27 @@ def test_a_round_body_is_a_flattened_circle_and_a_circle_inside_it_a_round_hole(
     b = laminate.build(design)
     assert [c.diameter for c in b.layers[0].cuts if isinstance(c, Circle)] == [4.0]
     assert design.body("top").holes and not design.body("body-1").holes
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    cuts=st.lists(st.floats(0.1, 0.9), min_size=1, max_size=4, unique=True),
+    width=st.floats(30, 120),
+    height=st.floats(10, 40),
+    off=st.floats(-5e-4, 5e-4),
+)
+def test_hinge_lines_ending_on_an_edge_split_one_contour_into_faces(cuts, width, height, off):
+    """One rectangle contour, hinge lines whose ends land on its edges (not its vertices),
+    a hair short or long: every strip between two lines is a body, every line a hinge."""
+    xs = sorted(c * width for c in cuts)
+    if min(b - a for a, b in zip([0.0, *xs], [*xs, width])) < 5.0:
+        return
+    rect = Stroke(((0, 0), (width, 0), (width, height), (0, height)), "outline", closed=True)
+    lines = tuple(Stroke(((x, -off), (x, height + off)), "hinge") for x in xs)
+    m = design_mapping(Drawing((rect, *lines), (), (), "<d>"))
+    assert len(m["bodies"]) == len(xs) + 1 and len(m["hinges"]) == len(xs)
+    d = laminate.design_from_mapping({"name": "strips", "layup": "paper", **m})
+    assert sum(b.outline.area for b in d.bodies) == pytest.approx(width * height, rel=1e-6)
+    assert [round(b.outline.centroid.x, 6) for b in d.bodies] == sorted(round(b.outline.centroid.x, 6) for b in d.bodies)
+    b = laminate.build(d)
+    assert sorted(round(h.line.length, 3) for h in b.hinges) == pytest.approx([round(height, 3)] * len(xs), abs=2e-3)
