@@ -1,37 +1,32 @@
-"""``laminate import`` (a drawing to a plain TOML design) and ``laminate export``
-(a design to another program's format).
+"""``laminate import`` (a drawing to a plain TOML design) and ``laminate export DESIGN
+--format FORMAT --out FILE`` (the design in another tool's format).
 
-``export --format`` dispatches on :data:`EXPORTS`: a format is one :class:`Export`
-naming the ``laminate.io`` module and function that write it, ``write(design, out) -> Path``
-(atomically), its file suffix, and the marker an earlier export of ours holds in its
-first kilobyte (an existing file without it is the user's and is never replaced).
+Each export format is one entry of :data:`EXPORTERS`, a function ``(build, out, root) ->
+files`` whose work lives in its module of ``laminate.io``; this command only parses,
+builds and reports.  A format that lists a marker in :data:`_MARKERS` replaces an
+existing ``--out`` only when that file holds the marker (an earlier export of ours),
+never a file of the user's.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Callable, Optional
 
 import typer
 
 
-@dataclass(frozen=True, slots=True)
-class Export:
-    """One ``laminate export --format``: where its writer lives and what it writes."""
+def _fold(build, out: Path, root: str | None) -> list[Path]:
+    from laminate.io.fold import write
 
-    module: str
-    function: str
-    suffix: str
-    what: str
-    marker: str
+    return [write(build.design, out)]
 
 
-#: Export formats by ``--format`` name.
-EXPORTS: dict[str, Export] = {
-    "fold": Export("laminate.io.fold", "write", ".fold", "FOLD 1.2 crease pattern (Origami Simulator, Rabbit Ear)",
-                   '"file_creator": "laminate export"'),
-}
+#: ``--format`` name -> exporter.
+EXPORTERS: dict[str, Callable[..., list[Path]]] = {"fold": _fold}
+_SUFFIX = {"fold": ".fold"}
+#: What an earlier export of ours holds in its first kilobyte.
+_MARKERS = {"fold": '"file_creator": "laminate export"'}
 
 #: First line of a TOML file ``laminate import`` writes; only such a file is replaced.
 IMPORT_MARK = "written by laminate import"
@@ -105,40 +100,43 @@ def import_cmd(
 
 
 def export_cmd(
-    design: Annotated[Path, typer.Argument(help="A design: .toml, .py or a drawing.")],
-    format: Annotated[str, typer.Option("--format", help=f"One of: {', '.join(EXPORTS)}.")],
-    out: Annotated[Optional[Path], typer.Option(help="File to write (default output/<name><suffix>).")] = None,
-    param: Annotated[Optional[list[str]], typer.Option("--param", "-p", help="key=value for a Python design.")] = None,
+    design: Annotated[Path, typer.Argument(help="A design: .toml, .py or a drawing (.dxf, .svg, .fold).")],
+    format: Annotated[str, typer.Option("--format", "-f", help=f"One of: {', '.join(EXPORTERS)}.")],
+    out: Annotated[Optional[Path], typer.Option(help="File to write (default output/<name>.<ext>).")] = None,
+    root: Annotated[Optional[str], typer.Option(help="Body fixed to the world, for formats that need one.")] = None,
+    param: Annotated[
+        Optional[list[str]],
+        typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
+    ] = None,
 ) -> None:
-    """Write a design in another program's format (fold: FOLD for Origami Simulator and Rabbit Ear)."""
-    import importlib
-
+    """Export the design for another tool (fold: FOLD 1.2 for Origami Simulator and Rabbit Ear)."""
+    from laminate.cli.build import _load
     from laminate.errors import DesignError
-    from laminate.loading import load, parse_param
+    from laminate.manufacture import build
 
+    if format not in EXPORTERS:
+        raise _fail(f"--format '{format}' is unknown (formats: {', '.join(EXPORTERS)})")
     try:
-        if format not in EXPORTS:
-            raise DesignError(f"--format '{format}' unknown (formats: {', '.join(EXPORTS)})")
-        spec = EXPORTS[format]
-        d = load(design, dict(parse_param(p) for p in param or []))
-        target = out if out is not None else Path("output") / f"{d.name}{spec.suffix}"
-        _guard_export(target, spec)
-        written = getattr(importlib.import_module(spec.module), spec.function)(d, target)
-    except DesignError as exc:
+        d = _load(design, param or [])
+        target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
+        _guard_export(target, _SUFFIX.get(format), _MARKERS.get(format))
+        files = EXPORTERS[format](build(d), target, root)
+    except (DesignError, ValueError) as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
         raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
-    typer.echo(f"wrote {written}")
+    extra = f" ({len(files) - 1} files beside it)" if len(files) > 1 else ""
+    typer.echo(f"{d.name}: wrote {files[0]}{extra}")
 
 
-def _guard_export(out: Path, spec: Export) -> None:
+def _guard_export(out: Path, suffix: str | None, marker: str | None) -> None:
     from laminate.errors import DesignError
 
     if out.is_dir():
-        raise DesignError(f"{out}: is a folder; give a file name to --out")
-    if out.suffix != spec.suffix:
-        raise DesignError(f"{out}: an export in this format is a {spec.suffix} file; name --out accordingly")
-    if out.exists() and spec.marker not in out.read_bytes()[:1024].decode("utf-8", "replace"):
+        raise DesignError(f"--out {out} is a folder; give a file name")
+    if suffix and out.suffix != suffix:
+        raise DesignError(f"{out}: an export in this format is a {suffix} file; name --out accordingly")
+    if marker and out.exists() and marker not in out.read_bytes()[:1024].decode("utf-8", "replace"):
         raise DesignError(f"{out}: exists and was not written by laminate export; choose another --out")
 
 

@@ -144,7 +144,7 @@ def test_fold_export_has_named_faces_and_signed_fold_angles(tmp_path):
         assert any(abs(abs(ang) - r) < 1e-9 for r in length.values())
     assert len(f["laminate:rivets"]) == sum(len(b.rivets) for b in d.bodies)
     r = runner.invoke(app, ["export", str(DESIGNS / "gripper.toml"), "--format", "stl", "--out", str(tmp_path / "x")])
-    assert r.exit_code == 2 and "--format 'stl' unknown (formats: fold" in r.output
+    assert r.exit_code == 2 and "--format 'stl' is unknown (formats: fold" in r.output
 
 
 def test_fold_export_replaces_its_own_file_but_never_the_users(tmp_path):
