@@ -87,7 +87,7 @@ def build_cmd(
         b = build(d, kerf=kerf)
         from laminate.io import write_build
 
-        folder = write_build(b, out if out is not None else Path("output") / d.name, formats)
+        folder = write_build(b, out if out is not None else Path("output") / d.name, formats=formats)
     except DesignError as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:

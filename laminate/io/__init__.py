@@ -46,7 +46,7 @@ def replace_folder(tmp: Path, out: Path, marker: str = "manifest.json", what: st
 CUT_FORMATS = ("dxf", "svg")
 
 
-def write_build(build: Build, out_dir: str | os.PathLike[str], formats: tuple[str, ...] = ("dxf",)) -> Path:
+def write_build(build: Build, out_dir: str | os.PathLike[str], *, formats: tuple[str, ...] = ("dxf",)) -> Path:
     """Write layers/NN-name.dxf (and/or .svg, by ``formats``), release.dxf (.svg),
     manifest.json and overview.png into ``out_dir``."""
     from laminate.io import dxf, manifest, picture, svg

@@ -25,7 +25,8 @@ def manifest(build: Build, formats: tuple[str, ...] = ("dxf",)) -> dict[str, Any
     """The manifest of ``build`` as a JSON-able dict (lengths mm, angles degrees).
 
     ``cut_file`` and ``release_file`` name the first of ``formats``; ``cut_files``,
-    ``release_files`` and ``files`` list every file the build folder holds.
+    ``release_files`` and ``files`` list every file the build folder holds (but the
+    manifest itself).
     """
     d = build.design
     layer_files = [[f"layers/{_named(lb.file_name, f)}" for f in formats] for lb in build.layers]
@@ -72,7 +73,7 @@ def manifest(build: Build, formats: tuple[str, ...] = ("dxf",)) -> dict[str, Any
         ],
         "release_file": release[0],
         "release_files": release,
-        "files": sorted([f for fs in layer_files for f in fs] + release + ["manifest.json", "overview.png"]),
+        "files": sorted([f for fs in layer_files for f in fs] + release + ["overview.png"]),
         "overview": "overview.png",
         "notes": dict(d.notes),
     }

@@ -65,7 +65,7 @@ def parity(polys: list[Polygon]):
 def both(request, tmp_path_factory):
     d = laminate.load_design(DESIGNS / f"{request.param}.toml")
     b = laminate.build(d, kerf=0.1)
-    out = write_build(b, tmp_path_factory.mktemp("svg") / d.name, ("dxf", "svg"))
+    out = write_build(b, tmp_path_factory.mktemp("svg") / d.name, formats=("dxf", "svg"))
     return b, out
 
 
@@ -108,7 +108,7 @@ def test_svg_cut_files_are_true_size_hairline_unfilled(both):
 def test_manifest_lists_every_file_of_the_folder(both):
     _, out = both
     manifest = json.loads((out / "manifest.json").read_text())
-    on_disk = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
+    on_disk = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file() and p.name != "manifest.json")
     assert manifest["files"] == on_disk
     assert manifest["release_files"] == ["release.dxf", "release.svg"]
 
