@@ -30,14 +30,16 @@ from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
 from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge
-from laminate.layup import MATERIALS, Layer, Layup, hinge_gap, preset
+from laminate.layup import Layup, hinge_gap
 from laminate.limits import LIMITS, NAME_PATTERN, Limits, check_count, check_length, check_name
+from laminate.materials import layup_of, short
 from laminate.tolerance import TOL, Tolerance
 from laminate.units import UNITS
 
 #: Design names (and every name that becomes a file name): see :func:`laminate.limits.check_name`.
 NAME_RE = re.compile(NAME_PATTERN + r"\Z")
 HINGE_KINDS = ("simple", "castellated")
+SENSES = ("", "mountain", "valley")
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,6 +82,7 @@ class Hinge:
     flex_length: float | None = None  # castellated: free flexure length across the line, mm
     pitch: float = 4.0  # castellated: length of one castellation along the line, mm
     name: str = ""  # empty: the default name ``first-second``
+    sense: str = ""  # "mountain", "valley" or "" (either): the fold a drawing gave it
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -217,46 +220,21 @@ def _polygon(source: str, where: str, value: Any, scale: float) -> Polygon:
     return as_ring_polygon(pts)
 
 
-def _layup(source: str, data: Mapping[str, Any], scale: float) -> Layup:
-    has_preset, has_layers = "layup" in data, "layers" in data
-    if has_preset and has_layers:
-        raise _fail(source, "give either 'layup' (a preset name) or [[layers]], not both")
-    if has_preset:
-        if not isinstance(data["layup"], str):
-            raise _fail(source, f"'layup' must be a preset name, got {data['layup']!r}")
-        try:
-            return preset(data["layup"])
-        except DesignError as exc:
-            raise _fail(source, str(exc)) from None
-    if not has_layers:
-        raise _fail(source, "no layup: give 'layup' (a preset name, see `laminate layups`) or [[layers]]")
-    layers = []
-    for i, table in enumerate(_array(source, "layers", data["layers"], 1000, "layers per layup")):
-        where = f"layer {i}"
-        table = _table(source, where, table)
-        _check_keys(source, where, table, ("name", "material", "role", "thickness"))
-        for key in ("name", "material", "role", "thickness"):
-            if key not in table:
-                raise _fail(source, f"{where} has no '{key}'")
-        try:
-            name = check_name(where, table["name"])
-        except DesignError as exc:
-            raise _fail(source, str(exc)) from None
-        material = table["material"]
-        if not isinstance(material, str) or material not in MATERIALS:
-            raise _fail(source, f"layer '{name}': unknown material {_shown(material)} "
-                                f"(materials: {', '.join(sorted(MATERIALS))})")
-        if not isinstance(table["role"], str):
-            raise _fail(source, f"layer '{name}': role must be a string, got {_shown(table['role'])}")
-        thickness = _length(source, f"layer '{name}' thickness", table["thickness"], scale)
-        try:
-            layers.append(Layer(name, MATERIALS[material], table["role"], thickness))
-        except DesignError as exc:
-            raise _fail(source, str(exc)) from None
-    try:
-        return Layup("custom", tuple(layers), "explicit [[layers]] of the design file")
-    except DesignError as exc:
-        raise _fail(source, str(exc)) from None
+def _hole(source: str, where: str, value: Any, scale: float, tol: Tolerance) -> Polygon:
+    """A hole: a list of points, or a round one ``{center = [x, y], diameter = d}``
+    (built as the same polygon a rivet hole is, so the cut files keep it a circle)."""
+    if not isinstance(value, Mapping):
+        return _polygon(source, where, value, scale)
+    from laminate.geometry import Circle
+
+    _check_keys(source, where, value, ("center", "diameter"))
+    if "center" not in value or "diameter" not in value:
+        raise _fail(source, f"{where}: a round hole needs center and diameter")
+    (c,) = _points(source, f"{where} center", [value["center"]], scale)
+    d = _length(source, f"{where} diameter", value["diameter"], scale)
+    if not d > 0:
+        raise _fail(source, f"{where}: diameter {d:g} mm must be positive")
+    return Circle(c, d).polygon(tol)
 
 
 def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: Tolerance = TOL) -> Design:
@@ -271,7 +249,8 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
         With a one-line message naming ``source`` and the offending entry.
     """
     _check_keys(source, "the design", data,
-                ("name", "units", "layup", "layers", "sheet", "rivets", "bodies", "hinges", "mounts", "notes"))
+                ("name", "units", "layup", "layers", "materials", "sheet", "rivets", "bodies", "hinges", "mounts",
+                 "notes"))
     name = data.get("name")
     try:
         check_name("design", name)
@@ -281,7 +260,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     if not isinstance(units, str) or units not in UNITS:
         raise _fail(source, f"units {_shown(units)} unknown (use one of {', '.join(UNITS)})")
     scale = UNITS[units]
-    layup = _layup(source, data, scale)
+    layup = layup_of(source, data, scale)
 
     sheet_t = _table(source, "[sheet]", data.get("sheet", {}))
     _check_keys(source, "[sheet]", sheet_t, ("margin", "alignment_hole_diameter"))
@@ -314,7 +293,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
             raise _fail(source, f"body '{bname}' has no outline")
         outline = _polygon(source, f"body '{bname}' outline", table["outline"], scale)
         holes = tuple(
-            _polygon(source, f"body '{bname}' hole {j}", h, scale)
+            _hole(source, f"body '{bname}' hole {j}", h, scale, tol)
             for j, h in enumerate(_array(source, f"body '{bname}' holes", table.get("holes", []),
                                          LIMITS.holes, "holes per body"))
         )
@@ -325,7 +304,8 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     hinges = []
     for i, table in enumerate(_array(source, "hinges", data.get("hinges", []), LIMITS.hinges, "hinges per design")):
         table = _table(source, f"hinge {i}", table)
-        _check_keys(source, f"hinge {i}", table, ("name", "bodies", "range_deg", "gap_mm", "type", "flex_length_mm", "pitch_mm"))
+        _check_keys(source, f"hinge {i}", table,
+                    ("name", "bodies", "range_deg", "gap_mm", "type", "flex_length_mm", "pitch_mm", "sense"))
         pair = table.get("bodies")
         if not isinstance(pair, (list, tuple)) or len(pair) != 2 or not all(isinstance(p, str) for p in pair):
             raise _fail(source, f"hinge {i}: bodies must be two body names, got {_shown(pair)}")
@@ -343,6 +323,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
             None if flex is None else _length(source, f"hinge {pair[0]}-{pair[1]} flex_length_mm", flex),
             _length(source, f"hinge {pair[0]}-{pair[1]} pitch_mm", table.get("pitch_mm", Hinge(("", "")).pitch)),
             _hinge_name(source, i, table.get("name")),
+            str(table.get("sense", "")),
         ))
 
     mounts = tuple(_mount(source, i, table, scale)
@@ -653,6 +634,8 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
         hinged[key] = hinge
         if hinge.kind not in HINGE_KINDS:
             raise DesignError(f"hinge {hinge.name}: unknown type '{hinge.kind}' (types: {', '.join(HINGE_KINDS)})")
+        if hinge.sense not in SENSES:
+            raise DesignError(f"hinge {hinge.name}: unknown sense {short(hinge.sense)} (use mountain or valley)")
         deg = math.degrees(hinge.range_rad)
         if not 0.0 < hinge.range_rad <= math.pi + tol.angle:
             raise DesignError(f"hinge {hinge.name}: range_deg {deg:g} is outside (0, 180]")

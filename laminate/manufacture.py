@@ -40,7 +40,7 @@ from shapely.strtree import STRtree
 from laminate.design import Design, Hinge, hinge_gap_of, hinge_line, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, Ring, drop_slivers, hinge_strip, polygons, reflect_point, rings_of, union,
+    Circle, Point2, Ring, drop_slivers, hinge_strip, polygons, reflect_point, rings_of, round_hole, union,
 )
 from laminate.hinges import castellated_cutout
 from laminate.layup import Layer, flexible_mid_plane
@@ -289,7 +289,9 @@ def _strip_with_ends(line: LineString, gap: float, a: Polygon, b: Polygon, tol: 
     parts = [core.intersection(a), core.intersection(b)]
     for cap in polygons(hinge_strip(longer, gap).difference(core)):
         pa, pb = cap.intersection(a), cap.intersection(b)
-        if pa.area > tol.area and pb.area > tol.area:
+        # Each body holds about half the cap where it goes on; a sliver (a drawn edge a
+        # hair off straight) is not going on.
+        if min(pa.area, pb.area) > max(tol.area, 1e-3 * cap.area):
             parts += [pa, pb]
     return shapely.union_all(parts)
 
@@ -366,7 +368,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
 
     through: list[_Feature] = []
     for body in design.bodies:
-        through.extend(_Feature(h, None, f"hole {j} of body '{body.name}'") for j, h in enumerate(body.holes))
+        # A hole that is a circle's polygon (a drawn circle, a round hole table) cuts as a CIRCLE.
+        through.extend(_Feature(h, round_hole(h, tol), f"hole {j} of body '{body.name}'") for j, h in enumerate(body.holes))
     for r in rivets:
         c = Circle(r.center, r.diameter)
         through.append(_Feature(c.polygon(tol), c, f"the rivet hole of body '{r.body}' at {_at(r.center)}"))

@@ -20,13 +20,16 @@ def _params(params: list[str]) -> dict[str, Any]:
     return dict(parse_param(p) for p in params)
 
 
-def _load(design: Path, params: list[str]):
-    from laminate.loading import load_design
+def _load(design: Path, params: list[str], snap: float = 0.001):
+    from laminate.loading import load
 
-    return load_design(design, **_params(params))
+    d = load(design, _params(params), snap=snap)
+    for note in d.notes.get("drawing_notes", ()) if hasattr(d.notes, "get") else ():
+        typer.echo(f"note: {note}", err=True)
+    return d
 
 
-def summary_record(b, folder: Path | None = None) -> dict[str, Any]:
+def summary_record(b, folder: Path | None = None, formats: tuple[str, ...] = ("dxf",)) -> dict[str, Any]:
     """The build summary as a JSON-able dict (what ``build --json`` prints; lengths mm)."""
     import math
 
@@ -39,14 +42,29 @@ def summary_record(b, folder: Path | None = None) -> dict[str, Any]:
         "bodies": len(b.design.bodies),
         "layers": [{"index": lb.index, "name": lb.layer.name, "material": lb.layer.material.name,
                     "role": lb.layer.role, "thickness": lb.layer.thickness,
-                    "cut_file": f"layers/{lb.file_name}", "device_area": lb.device.area} for lb in b.layers],
+                    "cut_file": f"layers/{lb.file_name[:-4]}.{formats[0]}",
+                    "cut_files": [f"layers/{lb.file_name[:-4]}.{f}" for f in formats],
+                    "device_area": lb.device.area} for lb in b.layers],
         "hinges": [{"name": r.name, "bodies": list(r.bodies), "type": r.kind,
                     "range_deg": math.degrees(r.range_rad), "gap": r.gap, "required_gap": r.required_gap,
                     "length": r.line.length} for r in b.hinges],
     })
 
 
-def _summary(b) -> None:
+def _formats(text: str) -> tuple[str, ...]:
+    from laminate.errors import DesignError
+    from laminate.io import CUT_FORMATS
+
+    out = tuple(dict.fromkeys(f.strip().lower() for f in text.split(",") if f.strip()))
+    for f in out:
+        if f not in CUT_FORMATS:
+            raise DesignError(f"--format '{f}' unknown (formats: {', '.join(CUT_FORMATS)}; e.g. --format dxf,svg)")
+    if not out:
+        raise DesignError(f"--format '{text}' names no format (formats: {', '.join(CUT_FORMATS)})")
+    return out
+
+
+def _summary(b, formats: tuple[str, ...] = ("dxf",)) -> None:
     import math
 
     from rich.table import Table
@@ -58,7 +76,8 @@ def _summary(b) -> None:
         t.add_column(col)
     for lb in b.layers:
         t.add_row(f"{lb.index:02d} {lb.layer.name}", lb.layer.material.name, lb.layer.role,
-                  f"{lb.layer.thickness:g}", f"layers/{lb.file_name}", f"{lb.device.area:.1f}")
+                  f"{lb.layer.thickness:g}", "layers/" + lb.file_name[:-4] + "." + "/".join(formats),
+                  f"{lb.device.area:.1f}")
     con.print(t)
     if b.hinges:
         h = Table(title="hinges")
@@ -70,6 +89,8 @@ def _summary(b) -> None:
         con.print(h)
 
 
+SnapOpt = Annotated[
+    float, typer.Option("--snap", metavar="MM", help="Drawings: segment ends closer than this (mm) are joined.")]
 ParamOpt = Annotated[
     Optional[list[str]],
     typer.Option("--param", "-p", metavar="KEY=VALUE",
@@ -80,28 +101,29 @@ DesignArg = Annotated[Path, typer.Argument(metavar="DESIGN",
 
 
 def build_cmd(
-    design: DesignArg,
+    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design file: NAME.toml, NAME.py, or a drawing .dxf/.svg/.fold.")],
     out: Annotated[Optional[Path], typer.Option(metavar="DIR", help="Output folder (default output/<name>/).")] = None,
     kerf: Annotated[float, typer.Option(metavar="MM",
                                         help="Laser kerf in mm; contours move half of it to the scrap side.")] = 0.0,
     param: ParamOpt = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the build summary as JSON on stdout.")] = False,
+    format: Annotated[str, typer.Option("--format", metavar="FORMATS", help="Cut files: dxf, svg or dxf,svg.")] = "dxf",
+    snap: SnapOpt = 0.001,
 ) -> None:
-    """Build a design into per-layer DXF cut files, release.dxf, manifest.json and overview.png."""
+    """Build a design into per-layer DXF (or SVG) cut files, release.dxf, manifest.json and overview.png."""
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
     folder: Path | None = None
     try:
+        formats = _formats(format)
         params = _params(param or [])
-        from laminate.loading import load_design
-
-        d = load_design(design, **params)
+        d = _load(design, param or [], snap)
         b = build(d, kerf=kerf)
         from laminate.io import write_build
 
         folder = out if out is not None else Path("output") / d.name
-        folder = write_build(b, folder, design_file=design, params=params)
+        folder = write_build(b, folder, design_file=design, params=params, formats=formats)
     except DesignError as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
@@ -109,23 +131,24 @@ def build_cmd(
     if json_out:
         import json
 
-        typer.echo(json.dumps(summary_record(b, folder), indent=2))
+        typer.echo(json.dumps(summary_record(b, folder, formats), indent=2))
         return
-    _summary(b)
+    _summary(b, formats)
     typer.echo(f"wrote {folder}/")
 
 
 def validate_cmd(
-    design: DesignArg,
+    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design file: .toml, .py, or a drawing .dxf/.svg/.fold.")],
     kerf: Annotated[float, typer.Option(metavar="MM", help="Laser kerf in mm.")] = 0.0,
     param: ParamOpt = None,
+    snap: SnapOpt = 0.001,
 ) -> None:
     """Run every check of a build without writing anything."""
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
     try:
-        b = build(_load(design, param or []), kerf=kerf)
+        b = build(_load(design, param or [], snap), kerf=kerf)
         from laminate.fold_solve import fold_mechanism
 
         mech = fold_mechanism(b)

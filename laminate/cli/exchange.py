@@ -1,8 +1,11 @@
-"""``laminate export DESIGN --format FORMAT --out FILE``: the design in another tool's format.
+"""``laminate import`` (a drawing to a plain TOML design) and ``laminate export DESIGN
+--format FORMAT --out FILE`` (the design in another tool's format).
 
-Each format is one entry of :data:`EXPORTERS`, a function ``(build, out, root) -> files``
-whose work lives in its module of ``laminate.io``; this command only parses, builds and
-reports.
+Each export format is one entry of :data:`EXPORTERS`, a function ``(build, out, root) ->
+files`` whose work lives in its module of ``laminate.io``; this command only parses,
+builds and reports.  A format that lists a marker in :data:`_MARKERS` replaces an
+existing ``--out`` only when that file holds the marker (an earlier export of ours),
+never a file of the user's.
 """
 
 from __future__ import annotations
@@ -13,10 +16,17 @@ from typing import Annotated, Callable, Optional
 import typer
 
 
+def _fold(build, out: Path, root: str | None) -> list[Path]:
+    from laminate.io.fold import write
+
+    return [write(build.design, out)]
+
+
 def _mjcf(build, out: Path, root: str | None) -> list[Path]:
     from laminate.io.mjcf import design_model, write_mjcf
 
     model = design_model(build, root=root, mesh_prefix=out.stem)
+    _guard_beside(out, model.meshes, _MARKERS["mjcf"])
     write_mjcf(model, out)
     return [out, *(out.parent / m for m in model.meshes)]
 
@@ -25,50 +35,142 @@ def _urdf(build, out: Path, root: str | None) -> list[Path]:
     from laminate.io.urdf import urdf_model, write_urdf
 
     model = urdf_model(build, root=root, mesh_prefix=out.stem)
+    _guard_beside(out, model.meshes, _MARKERS["urdf"])
     write_urdf(model, out)
     return [out, *(out.parent / m for m in model.meshes)]
 
 
 #: ``--format`` name -> exporter.
-EXPORTERS: dict[str, Callable[..., list[Path]]] = {"mjcf": _mjcf, "urdf": _urdf}
-_SUFFIX = {"mjcf": ".xml", "urdf": ".urdf"}
+EXPORTERS: dict[str, Callable[..., list[Path]]] = {"fold": _fold, "mjcf": _mjcf, "urdf": _urdf}
+_SUFFIX = {"fold": ".fold", "mjcf": ".xml", "urdf": ".urdf"}
+#: What an earlier export of ours holds in its first kilobyte.
+_MARKERS = {"fold": '"file_creator": "laminate export"', "mjcf": "exported by `laminate export` (format mjcf)",
+            "urdf": "exported by `laminate export` (format urdf)"}
+
+
+def _guard_beside(out: Path, names, marker: str) -> None:
+    """Mesh files beside ``out`` may only replace those of an earlier export of ours to ``out``."""
+    from laminate.errors import DesignError
+
+    ours = out.is_file() and marker in out.read_bytes()[:4096].decode("utf-8", "replace")
+    for name in names:
+        if (out.parent / name).exists() and not ours:
+            raise DesignError(f"{out.parent / name}: exists and was not written by laminate export; "
+                              "choose another --out")
+
+#: First line of a TOML file ``laminate import`` writes; only such a file is replaced.
+IMPORT_MARK = "written by laminate import"
+
+
+def _fail(message: str) -> typer.Exit:
+    typer.echo(f"error: {message}", err=True)
+    return typer.Exit(2)
+
+
+def _guard(out: Path, mark: str | None) -> None:
+    """Refuse an ``out`` that exists and is not a file this command wrote."""
+    from laminate.errors import DesignError
+
+    if out.is_dir():
+        raise DesignError(f"{out}: is a folder; give a file name to --out")
+    if out.exists():
+        head = out.read_bytes()[:200].decode("utf-8", "replace")
+        if mark is None or not head or mark not in head.splitlines()[0]:
+            raise DesignError(f"{out}: exists and was not written by this command; choose another --out")
+
+
+def _atomic_write(out: Path, text: str) -> None:
+    import os
+    import tempfile
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _umask() -> int:
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def import_cmd(
+    drawing: Annotated[Path, typer.Argument(help="A drawing (.dxf, .svg, .fold) or a TOML design pointing at one.")],
+    out: Annotated[Path, typer.Option(help="The TOML design to write.")],
+    snap: Annotated[float, typer.Option(help="Segment ends closer than this (mm) are joined.")] = 0.001,
+) -> None:
+    """Write a drawing's design as plain TOML: bodies with outlines, holes and rivets; hinges with ranges."""
+    from laminate.design import design_from_mapping
+    from laminate.errors import DesignError
+    from laminate.io.toml import dumps
+    from laminate.loading import design_mapping_of
+
+    try:
+        mapping = design_mapping_of(drawing, snap)
+        d = design_from_mapping(mapping, source=str(drawing))
+        for note in mapping.get("notes", {}).get("drawing_notes", ()):
+            typer.echo(f"note: {note}", err=True)
+        text = dumps(mapping, f"{IMPORT_MARK} from {drawing.name}; `laminate build` makes the same cut files")
+        _guard(out, IMPORT_MARK)
+        _atomic_write(out, text)
+    except DesignError as exc:
+        raise _fail(str(exc)) from None
+    except OSError as exc:
+        raise _fail(f"{exc.filename or out}: {exc.strerror}") from None
+    typer.echo(f"wrote {out}: {len(d.bodies)} bodies, {len(d.hinges)} hinges")
 
 
 def export_cmd(
-    design: Annotated[Path, typer.Argument(help="A design file: designs/NAME.toml or designs/NAME.py.")],
+    design: Annotated[Path, typer.Argument(help="A design: .toml, .py or a drawing (.dxf, .svg, .fold).")],
     format: Annotated[str, typer.Option("--format", "-f", help=f"One of: {', '.join(EXPORTERS)}.")],
-    out: Annotated[Optional[Path], typer.Option(help="File to write (default output/<name>.<ext>); "
-                                                     "meshes go beside it.")] = None,
-    root: Annotated[Optional[str], typer.Option(help="Body fixed to the world when the design has no "
-                                                     "mounts (default: the first).")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="File to write (default output/<name>.<ext>).")] = None,
+    root: Annotated[Optional[str], typer.Option(help="Body fixed to the world, for formats that need one.")] = None,
     param: Annotated[
         Optional[list[str]],
         typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
     ] = None,
 ) -> None:
-    """Export the design for another tool: mjcf (a MuJoCo model with STL meshes) or urdf (tree mechanisms)."""
+    """Export the design for another tool: fold (FOLD 1.2 for Origami Simulator and Rabbit Ear), mjcf (a MuJoCo
+    model with STL meshes beside it) or urdf (tree mechanisms, for ROS)."""
     from laminate.cli.build import _load
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
-    def fail(message: str) -> typer.Exit:
-        typer.echo(f"error: {message}", err=True)
-        return typer.Exit(2)
-
     if format not in EXPORTERS:
-        raise fail(f"--format '{format}' is unknown (formats: {', '.join(EXPORTERS)})")
+        raise _fail(f"--format '{format}' is unknown (formats: {', '.join(EXPORTERS)})")
     try:
         d = _load(design, param or [])
         target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
-        if target.is_dir():
-            raise DesignError(f"--out {target} is a folder; give a file name such as {target / (d.name + '.xml')}")
+        _guard_export(target, _SUFFIX.get(format), _MARKERS.get(format))
         files = EXPORTERS[format](build(d), target, root)
     except (DesignError, ValueError) as exc:
-        raise fail(str(exc)) from None
+        raise _fail(str(exc)) from None
     except OSError as exc:
-        raise fail(f"{exc.filename or ''}: {exc.strerror}") from None
-    typer.echo(f"{d.name}: wrote {files[0]} ({len(files) - 1} mesh files beside it)")
+        raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
+    extra = f" ({len(files) - 1} files beside it)" if len(files) > 1 else ""
+    typer.echo(f"{d.name}: wrote {files[0]}{extra}")
+
+
+def _guard_export(out: Path, suffix: str | None, marker: str | None) -> None:
+    from laminate.errors import DesignError
+
+    if out.is_dir():
+        raise DesignError(f"--out {out} is a folder; give a file name")
+    if suffix and out.suffix != suffix:
+        raise DesignError(f"{out}: an export in this format is a {suffix} file; name --out accordingly")
+    if marker and out.exists() and marker not in out.read_bytes()[:4096].decode("utf-8", "replace"):
+        raise DesignError(f"{out}: exists and was not written by laminate export; choose another --out")
 
 
 def register(app: typer.Typer) -> None:
+    app.command("import")(import_cmd)
     app.command("export")(export_cmd)

@@ -9,11 +9,11 @@ import typer
 
 
 def view_cmd(
-    design: Annotated[Path, typer.Argument(help="A design file: designs/NAME.toml or designs/NAME.py.")],
-    out: Annotated[Optional[Path], typer.Option(help="Output folder (default output/<name>-view/).")] = None,
+    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design file: designs/NAME.toml or designs/NAME.py.")],
+    out: Annotated[Optional[Path], typer.Option(metavar="DIR", help="Output folder (default output/<name>-view/).")] = None,
     fold: Annotated[
         Optional[list[str]],
-        typer.Option("--fold", help="NAME=DEG: a hinge or mount angle of the pose the slider folds to, as for `laminate preview`; repeatable."),
+        typer.Option("--fold", metavar="NAME=DEG", help="NAME=DEG: a hinge or mount angle of the pose the slider folds to, as for `laminate preview`; repeatable."),
     ] = None,
     root: Annotated[Optional[str], typer.Option(help="Body that stays put when folding (default: the first).")] = None,
     hinge_model: Annotated[
@@ -22,16 +22,18 @@ def view_cmd(
     ] = None,
     param: Annotated[
         Optional[list[str]],
-        typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
+        typer.Option("--param", "-p", metavar="KEY=VALUE", help="key=value passed to a Python design's design(**params); repeatable."),
     ] = None,
 ) -> None:
     """Write DIR/index.html: the model folding from flat to the pose under a slider, layer toggles, the
     hinge table, collisions of the pose and the cut files' overview, in one page that needs no network."""
-    from laminate.cli.build import _load
+    from laminate.cli._common import os_error
+    from laminate.cli.build import _load, _params
     from laminate.cli.preview import _fail, parse_folds, print_collisions
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
+    folder: Path | None = None
     try:
         angles = parse_folds(fold or [])
         if hinge_model not in (None, "arc", "pin"):
@@ -50,11 +52,14 @@ def view_cmd(
             found = collisions(solved_solids(flat_solids(b), mech, state), hinged_pairs(b))
         motion = solver_fold(b, angles, model=model, mech=mech)  # type: ignore[arg-type]
         page = viewer_page(b, motion, found)
-        path = write_view(page, out if out is not None else Path("output") / f"{d.name}-view")
+        from laminate.io.manifest import header
+
+        folder = out if out is not None else Path("output") / f"{d.name}-view"
+        path = write_view(page, folder, {**header("laminate view", design, _params(param or [])), "design": d.name})
     except (DesignError, ValueError) as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
+        raise _fail(os_error(exc, folder if folder is not None else design)) from None
     if angles:
         print_collisions(found, "pose")
     typer.echo(f"wrote {path} ({len(page) / 1e6:.1f} MB, opens from disk)")

@@ -17,20 +17,35 @@ from laminate.io.folder import check_destination, replace_folder, staging, write
 from laminate.manufacture import Build
 
 
+#: Cut file formats ``laminate build --format`` writes.
+CUT_FORMATS = ("dxf", "svg")
+
+
 def write_build(build: Build, out_dir: str | os.PathLike[str], *, design_file: str | os.PathLike[str] | None = None,
-                params: dict[str, Any] | None = None) -> Path:
-    """Write layers/NN-name.dxf, release.dxf, overview.png and manifest.json into ``out_dir``.
+                params: dict[str, Any] | None = None, formats: tuple[str, ...] = ("dxf",)) -> Path:
+    """Write layers/NN-name.dxf (and/or .svg, by ``formats``), release.dxf (.svg),
+    overview.png and manifest.json into ``out_dir``.
 
     ``design_file`` (and the ``params`` a Python design got) go into the manifest
     with the file's sha256.
     """
-    from laminate.io import dxf, manifest, picture
+    from laminate.errors import DesignError
+    from laminate.io import dxf, manifest, picture, svg
 
+    if not formats:
+        raise DesignError(f"no cut file format given (formats: {', '.join(CUT_FORMATS)})")
+    for f in formats:
+        if f not in CUT_FORMATS:
+            raise DesignError(f"unknown cut file format '{f}' (formats: {', '.join(CUT_FORMATS)})")
     out = Path(out_dir)
     check_destination(out, "laminate build")  # before the work, not only at the end
-    files = dict(dxf.render(build))
+    files: dict[str, bytes] = {}
+    if "dxf" in formats:
+        files.update(dxf.render(build))
+    if "svg" in formats:
+        files.update(svg.render(build))
     files["overview.png"] = picture.overview_png(build)
-    doc = manifest.manifest(build, design_file=design_file, params=params)
+    doc = manifest.manifest(build, design_file=design_file, params=params, formats=formats)
     with staging(out, "laminate build") as tmp:
         for rel, data in files.items():
             write_file(tmp, rel, data)
@@ -39,4 +54,4 @@ def write_build(build: Build, out_dir: str | os.PathLike[str], *, design_file: s
     return out
 
 
-__all__ = ["check_destination", "replace_folder", "write_build"]
+__all__ = ["CUT_FORMATS", "check_destination", "replace_folder", "write_build"]

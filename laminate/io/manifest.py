@@ -89,10 +89,20 @@ def _pt(p: tuple[float, float]) -> list[float]:
     return [p[0], p[1]]
 
 
+def _named(name: str, fmt: str) -> str:
+    return name if fmt == "dxf" else name[: -len(".dxf")] + f".{fmt}"
+
+
 def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
-             params: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The manifest of ``build`` as a JSON-able dict (lengths mm, angles degrees)."""
+             params: Mapping[str, Any] | None = None, formats: tuple[str, ...] = ("dxf",)) -> dict[str, Any]:
+    """The manifest of ``build`` as a JSON-able dict (lengths mm, angles degrees).
+
+    ``cut_file`` and ``release_file`` name the first of ``formats``; ``cut_files`` and
+    ``release_files`` list every cut file (the folder writer adds ``files``, all of them).
+    """
     d = build.design
+    layer_files = [[f"layers/{_named(lb.file_name, f)}" for f in formats] for lb in build.layers]
+    release = [_named("release.dxf", f) for f in formats]
     return rounded({
         **header("laminate build", design_file, params),
         "name": d.name,
@@ -107,11 +117,12 @@ def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
                 "material": lb.layer.material.name,
                 "role": lb.layer.role,
                 "thickness": lb.layer.thickness,
-                "cut_file": f"layers/{lb.file_name}",
+                "cut_file": files[0],
+                "cut_files": files,
                 "device": _geojson(lb.device),
                 "device_area": lb.device.area,
             }
-            for lb in build.layers
+            for lb, files in zip(build.layers, layer_files)
         ],
         "alignment_holes": [{"center": _pt(c.center), "diameter": c.diameter} for c in build.alignment_holes],
         "hinges": [
@@ -132,18 +143,19 @@ def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
              "hinge": c.hinge}
             for c in build.clearance_holes
         ],
-        "release_file": "release.dxf",
+        "release_file": release[0],
+        "release_files": release,
         "overview": "overview.png",
         "notes": dict(d.notes),
     })
 
 
 def to_json(build: Build, design_file: str | os.PathLike[str] | None = None,
-            params: Mapping[str, Any] | None = None) -> str:
+            params: Mapping[str, Any] | None = None, formats: tuple[str, ...] = ("dxf",)) -> str:
     """The manifest as indented JSON text (without the ``files`` the folder writer adds)."""
     from laminate.io.folder import json_text
 
-    return json_text(manifest(build, design_file, params))
+    return json_text(manifest(build, design_file, params, formats))
 
 
 __all__ = ["DECIMALS", "FORMAT_VERSION", "file_sha256", "header", "manifest", "rounded", "to_json", "tool_version"]

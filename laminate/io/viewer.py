@@ -164,30 +164,16 @@ def viewer_page(build: Build, fold: Fold, collisions=(), title: str | None = Non
     return page.encode("utf-8")
 
 
-def write_view(page: bytes, out: str | os.PathLike[str]) -> Path:
-    """Write ``out/index.html`` atomically (a temporary folder moved into place)."""
-    import shutil
-    import tempfile
-
-    from laminate.io import replace_folder
+def write_view(page: bytes, out: str | os.PathLike[str], manifest: dict | None = None) -> Path:
+    """Write ``out/index.html`` and its ``manifest.json`` atomically (the one folder writer)."""
+    from laminate.io.folder import FORMAT_VERSION, replace_folder, staging, write_file, write_manifest
 
     folder = Path(out)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
-    try:
-        (tmp / "index.html").write_bytes(page)
-        os.chmod(tmp, 0o777 & ~_umask())
-        replace_folder(tmp, folder, marker="index.html", what="an earlier viewer page")
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with staging(folder, "laminate view") as tmp:
+        write_file(tmp, "index.html", page)
+        write_manifest(tmp, {"kind": "laminate view", "format_version": FORMAT_VERSION, **(manifest or {})})
+        replace_folder(tmp, folder, "laminate view")
     return folder / "index.html"
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 __all__ = ["Fold", "KEYFRAMES", "ViewerError", "import_map", "solver_fold", "three_dir", "viewer_page", "write_view"]
