@@ -36,6 +36,7 @@ from laminate.units import UNITS
 
 NAME_RE = re.compile(r"^[a-z0-9_-]+$")
 HINGE_KINDS = ("simple", "castellated")
+SUPPORTS = ("bridges", "none")
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,10 +87,16 @@ class Hinge:
 
 @dataclass(frozen=True, slots=True)
 class Sheet:
-    """The sheet around the device: ``margin`` of web (mm), alignment pin holes."""
+    """The sheet around the device: ``margin`` of web (mm), alignment pin holes, and how
+    islands that hinge gaps cut free are held (``supports``: ``"bridges"`` of
+    ``bridge_width`` mm, freed by vertex reliefs ``relief_margin`` mm beyond them, or
+    ``"none"``: such an island is an error)."""
 
     margin: float = 10.0
     alignment_hole_diameter: float = 3.175
+    supports: str = "bridges"
+    bridge_width: float = 0.5
+    relief_margin: float = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -219,12 +226,21 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     layup = _layup(source, data, scale)
 
     sheet_t = data.get("sheet", {})
-    _check_keys(source, "[sheet]", sheet_t, ("margin", "alignment_hole_diameter"))
+    _check_keys(source, "[sheet]", sheet_t,
+                ("margin", "alignment_hole_diameter", "supports", "bridge_width", "relief_margin"))
+    supports = sheet_t.get("supports", Sheet().supports)
+    if supports not in SUPPORTS:
+        raise _fail(source, f"sheet supports {supports!r} unknown (use one of {', '.join(SUPPORTS)})")
     sheet = Sheet(
         margin=_number(source, "sheet margin", sheet_t.get("margin", Sheet().margin / scale)) * scale,
         alignment_hole_diameter=_number(
             source, "sheet alignment_hole_diameter",
             sheet_t.get("alignment_hole_diameter", Sheet().alignment_hole_diameter / scale)) * scale,
+        supports=supports,
+        bridge_width=_number(source, "sheet bridge_width",
+                             sheet_t.get("bridge_width", Sheet().bridge_width / scale)) * scale,
+        relief_margin=_number(source, "sheet relief_margin",
+                              sheet_t.get("relief_margin", Sheet().relief_margin / scale)) * scale,
     )
     rivet_t = data.get("rivets", {})
     _check_keys(source, "[rivets]", rivet_t, ("diameter", "head_diameter"))
@@ -397,6 +413,12 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
             f"sheet: alignment holes ({sheet.alignment_hole_diameter:g} mm) do not fit in the "
             f"{sheet.margin:g} mm margin; make the margin wider than the hole"
         )
+    if sheet.supports not in SUPPORTS:
+        raise DesignError(f"sheet: supports {sheet.supports!r} unknown (use one of {', '.join(SUPPORTS)})")
+    if not sheet.bridge_width > 0:
+        raise DesignError(f"sheet: bridge_width {sheet.bridge_width:g} mm must be positive")
+    if not sheet.relief_margin >= 0:
+        raise DesignError(f"sheet: relief_margin {sheet.relief_margin:g} mm must be zero or positive")
     if not spec.diameter > 0:
         raise DesignError(f"rivets: diameter {spec.diameter:g} mm must be positive")
     if spec.head_diameter < spec.diameter:

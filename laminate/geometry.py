@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -119,16 +120,26 @@ def clean_ring(coords: Sequence[Sequence[float]], tol: Tolerance = TOL) -> tuple
             out.append(p)
     if len(out) > 1 and math.dist(out[0], out[-1]) <= tol.merge:
         out.pop()
-    changed = True
-    while changed and len(out) > 3:
-        changed = False
-        for i in range(len(out)):
-            a, b, c = out[i - 1], out[i], out[(i + 1) % len(out)]
-            cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
-            if abs(cross) <= tol.merge * max(math.dist(a, c), tol.merge):
-                del out[i]
-                changed = True
-                break
+    # One pass with a stack (linear in the ring's size): drop a point while it is
+    # collinear with its neighbours; then the same at the seam where the ring closes.
+    def flat(a: Point2, b: Point2, c: Point2) -> bool:
+        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+        return abs(cross) <= tol.merge * max(math.dist(a, c), tol.merge)
+
+    stack: list[Point2] = []
+    for p in out:
+        while len(stack) >= 2 and flat(stack[-2], stack[-1], p):
+            stack.pop()
+        stack.append(p)
+    ring = deque(stack)
+    while len(ring) > 3:
+        if flat(ring[-2], ring[-1], ring[0]):
+            ring.pop()
+        elif flat(ring[-1], ring[0], ring[1]):
+            ring.popleft()
+        else:
+            break
+    out = list(ring)
     return tuple(out)
 
 

@@ -44,6 +44,7 @@ from laminate.geometry import (
 )
 from laminate.hinges import castellated_cutout
 from laminate.layup import Layer, flexible_mid_plane
+from laminate.supports import Bridge, HingeSite, Relief, bridge_cutter, choose_bridges, reliefs_for
 from laminate.tolerance import TOL, Tolerance
 
 Cut = Ring | Circle
@@ -139,13 +140,15 @@ class Build:
     alignment_holes: tuple[Circle, ...]
     alignment_cuts: tuple[Circle, ...]
     layers: tuple[LayerBuild, ...]
-    release_cuts: tuple[Ring, ...]
+    release_cuts: tuple[Cut, ...]
     release_labels: tuple[Label, ...]
     hinges: tuple[HingeReport, ...]
     rivets: tuple[RivetHole, ...]
     clearance_holes: tuple[ClearanceHole, ...]
     outlines: Mapping[str, Polygon]
     tol: Tolerance = TOL
+    bridges: tuple[Bridge, ...] = ()
+    reliefs: tuple[Relief, ...] = ()
 
     def body_device(self, body: str, layer_index: int) -> BaseGeometry:
         """The share of layer ``layer_index``'s device material inside ``body``'s outline."""
@@ -231,20 +234,115 @@ def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tol
 
 
 def _islands_error(design: Design, index: int, lay: Layer, remaining: BaseGeometry,
-                   sheet: Polygon) -> DesignError:
+                   sheet: Polygon, outlines: Mapping[str, Polygon]) -> DesignError:
     boundary = sheet.exterior
     loose = [p for p in polygons(remaining) if not p.intersects(boundary)]
-    names = []
-    for piece in loose:
-        for body in design.bodies:
-            if piece.intersection(body.outline).area > 1e-3 and body.name not in names:
-                names.append(body.name)
-    what = ", ".join(f"'{n}'" for n in names) or "an island"
+    names = _bodies_in(design, outlines, loose)
+    what = ", ".join(f"'{n}'" for n in names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
     return DesignError(
-        f"layer '{lay.name}' ({index:02d}): the {lay.role} material of body {what} is cut free by hinge gaps "
-        f"and holes and would fall out before lamination ({len(loose)} loose piece(s)); leave part of "
-        f"its outline free of hinges so it stays joined to the web, or drop a hinge"
+        f"layer '{lay.name}' ({index:02d}): the {lay.role} material of body {what or 'an island'} is cut free by "
+        f"hinge gaps and holes and would fall out before lamination ({len(loose)} loose piece(s)); leave part of "
+        f"its outline free of hinges so it stays joined to the web, drop a hinge, or set [sheet] supports = "
+        f"\"bridges\""
     )
+
+
+def _bodies_in(design: Design, outlines: Mapping[str, Polygon], pieces: Sequence[BaseGeometry]) -> list[str]:
+    """Names of the bodies that hold material of ``pieces``, in the order met."""
+    names = list(outlines)
+    tree = STRtree([outlines[n] for n in names])
+    out: list[str] = []
+    for piece in pieces:
+        for k in tree.query(piece, predicate="intersects"):
+            if names[k] not in out and piece.intersection(outlines[names[k]]).area > 1e-3:
+                out.append(names[k])
+    return out
+
+
+def _minus(geoms: Sequence[BaseGeometry], cutters: Sequence[Polygon]) -> list[BaseGeometry]:
+    """Each of ``geoms`` less the ``cutters`` that touch it (a spatial index keeps it local)."""
+    if not cutters:
+        return list(geoms)
+    tree = STRtree(list(cutters))
+    out = list(geoms)
+    gi, ci = tree.query(list(geoms), predicate="intersects")
+    hits: dict[int, list[int]] = {}
+    for g, c in zip(gi.tolist(), ci.tolist()):
+        hits.setdefault(g, []).append(c)
+    for g, cs in hits.items():
+        out[g] = out[g].difference(shapely.union_all([cutters[c] for c in cs]))
+    return out
+
+
+def _minus_union(geom: BaseGeometry, cutters: Sequence[Polygon]) -> BaseGeometry:
+    """``geom`` less ``cutters``, touching only the polygons of ``geom`` they reach."""
+    if not cutters or geom.is_empty:
+        return geom
+    parts = polygons(geom)
+    cut = [p for p in _minus(parts, cutters)]
+    out = [q for p in cut for q in polygons(p)]
+    return out[0] if len(out) == 1 else shapely.MultiPolygon(out)
+
+
+def _hold_islands(design: Design, outlines: Mapping[str, Polygon], reports: Sequence[HingeReport],
+                  rigid_sides: Sequence[str], passes: dict, first_pass, sheet: Polygon,
+                  tol: Tolerance) -> list[Bridge]:
+    """Bridges for every island the rigid and adhesive first passes cut free; the
+    same bridges go into every rigid and adhesive layer."""
+    names = [b.name for b in design.bodies]
+    index = {n: k for k, n in enumerate(names)}
+    sites = [
+        HingeSite(r.name, (index[r.bodies[0]], index[r.bodies[1]]), r.line.coords[0], r.line.coords[-1], r.gap,
+                  r.kind == "simple")
+        for r in reports
+    ]
+    width = design.sheet.bridge_width
+    bridges: list[Bridge] = []
+    used: set[tuple[int, int]] = set()
+    for side in rigid_sides:
+        _, _, device, remaining = passes[side]
+        if remaining.geom_type == "Polygon":
+            continue
+        bridges += choose_bridges(sites, names, device, remaining, sheet.exterior, width, used, tol,
+                                  [outlines[n] for n in names])
+        cutters = [bridge_cutter(b) for b in bridges]
+        for s in rigid_sides:
+            passes[s] = first_pass(s, cutters)
+    return bridges
+
+
+def _check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Polygon],
+                   rivets: Sequence[RivetHole], outlines: Mapping[str, Polygon], passes: dict,
+                   tol: Tolerance) -> None:
+    """A relief may not cut into a rivet head, split a body or the device."""
+    head = design.rivets.head_diameter
+    for r in reliefs:
+        for rv in rivets:
+            d = math.dist(r.center, rv.center)
+            if d < 0.5 * (r.diameter + head) - tol.merge:
+                raise DesignError(
+                    f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) cuts into the "
+                    f"head ({head:g} mm) of the rivet of body '{rv.body}' at ({rv.center[0]:.3f}, {rv.center[1]:.3f}), "
+                    f"{d:.3f} mm away; move the rivet at least {0.5 * (r.diameter + head):.3f} mm from the vertex"
+                )
+    names = list(outlines)
+    tree = STRtree([outlines[n] for n in names])
+    ri, bi = tree.query(list(geoms), predicate="intersects")
+    for side, (_, _, device, _) in passes.items():
+        comps = polygons(device)
+        ctree = STRtree(comps)
+        for k, b in zip(ri.tolist(), bi.tolist()):
+            outline = outlines[names[b]]
+            near = [comps[c] for c in ctree.query(outline, predicate="intersects")]
+            mine = [q for c in near for q in polygons(c.intersection(outline)) if q.area > tol.area]
+            after = [q for p in _minus(mine, list(geoms)) for q in polygons(p) if q.area > tol.area]
+            if len(after) > len(mine):
+                r = reliefs[k]
+                raise DesignError(
+                    f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) leaves body "
+                    f"'{names[b]}' in {len(after)} pieces; make [sheet] bridge_width or relief_margin smaller, or "
+                    f"the body wider at that vertex"
+                )
 
 
 # --------------------------------------------------------------------------- build
@@ -361,16 +459,51 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
             return region.intersection(pairs[i])
         return _strip_with_ends(rep.line, rep.gap, outlines[h.bodies[0]], outlines[h.bodies[1]], tol)
 
-    variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
-    for side in sorted(set(sides.values())):
+    # Gap regions per hinge and side; a simple hinge's is the same on both sides.
+    gap_cache: dict[tuple[int, str], BaseGeometry] = {}
+
+    def gap_of(i: int, side: str) -> BaseGeometry:
+        h = design.hinges[i]
+        key = (i, side if h.kind == "castellated" else "")
+        if key not in gap_cache:
+            gap_cache[key] = gap_region(i, h, reports[i], side)
+        return gap_cache[key]
+
+    def first_pass(side: str, cutters: Sequence[Polygon]) -> tuple[list[_Feature], BaseGeometry, BaseGeometry,
+                                                                   BaseGeometry]:
         feats = list(through)
         if side != "flexible":
-            feats += [_Feature(gap_region(i, h, rep, side), None) for i, (h, rep) in enumerate(zip(design.hinges, reports))]
+            gaps = [gap_of(i, side) for i in range(len(design.hinges))]
+            feats += [_Feature(g, None) for g in _minus(gaps, cutters)]
         removed = drop_slivers(union(f.geometry for f in feats).intersection(footprint), tol)
         device = drop_slivers(footprint.difference(removed), tol)
         remaining = sheet.difference(union([removed, align_geom]))
+        return feats, removed, device, remaining
+
+    rigid_sides = sorted({s for s in sides.values() if s != "flexible"})
+    passes = {side: first_pass(side, ()) for side in sorted(set(sides.values()))}
+    bridges: list[Bridge] = []
+    if any(passes[s][3].geom_type != "Polygon" for s in rigid_sides):
+        if design.sheet.supports == "none":
+            i = next(i for i, s in sides.items() if s != "flexible" and passes[s][3].geom_type != "Polygon")
+            raise _islands_error(design, i, design.layup.layers[i], passes[sides[i]][3], sheet, outlines)
+        bridges = _hold_islands(design, outlines, reports, rigid_sides, passes, first_pass, sheet, tol)
+    reliefs = tuple(reliefs_for(bridges, design.sheet.relief_margin, tol))
+    relief_geoms = [Circle(r.center, r.diameter).polygon(tol) for r in reliefs]
+    if reliefs:
+        _check_reliefs(design, reliefs, relief_geoms, rivets, outlines, passes, tol)
+
+    variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
+    for side, (feats, removed, device, remaining) in passes.items():
         cuts = _cuts(removed, feats, kerf, tol) if feats else ()
-        variants[side] = (removed, device, remaining, cuts)
+        freed = _minus_union(device, relief_geoms)
+        if side == "flexible" and reliefs and len(polygons(freed)) > len(polygons(device)):
+            raise DesignError(
+                f"the reliefs ({len(reliefs)}, up to {max(r.diameter for r in reliefs):.3f} mm) cut the flexible "
+                f"layers, and with them the released device, into {len(polygons(freed))} pieces; make [sheet] "
+                f"bridge_width or relief_margin smaller, or the hinges longer"
+            )
+        variants[side] = (removed, freed, remaining, cuts)
 
     label_h = min(0.35 * m, 3.0)
     label_x = sheet.bounds[0] + 0.5 * m + design.sheet.alignment_hole_diameter + label_h
@@ -385,14 +518,20 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     for i, lay in enumerate(design.layup.layers):
         removed, device, remaining, cuts = variants[sides[i]]
         if remaining.geom_type != "Polygon":
-            raise _islands_error(design, i, lay, remaining, sheet)
+            raise _islands_error(design, i, lay, remaining, sheet, outlines)
         labels = (Label(f"{i:02d} {lay.name} - {design.name}", (label_x, label_y), label_h),)
         if i == top_rigid:
             labels += note_labels
         layers.append(LayerBuild(i, lay, device, removed, remaining, cuts, labels))
 
-    grown = footprint.buffer(0.5 * kerf, join_style="mitre") if kerf > 0 else footprint
-    release = tuple(rings_of(grown, tol))
+    # The release follows the footprint, less the reliefs that reach its edge;
+    # reliefs inside it are round holes of their own.
+    inner = [k for k, g in enumerate(relief_geoms) if footprint.contains(g)]
+    edge = [g for k, g in enumerate(relief_geoms) if k not in set(inner)]
+    freed = footprint.difference(union(edge)) if edge else footprint
+    grown = freed.buffer(0.5 * kerf, join_style="mitre") if kerf > 0 else freed
+    release = tuple(rings_of(grown, tol)) + tuple(
+        Circle(reliefs[k].center, reliefs[k].diameter).offset(-0.5 * kerf) for k in inner)
     sheet_cut = rings_of(sheet.buffer(0.5 * kerf, join_style="mitre") if kerf > 0 else sheet, tol)[0]
     return Build(
         design=design,
@@ -410,4 +549,6 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         clearance_holes=tuple(clearance),
         outlines=MappingProxyType(outlines),
         tol=tol,
+        bridges=tuple(bridges),
+        reliefs=reliefs,
     )

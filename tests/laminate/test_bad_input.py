@@ -99,6 +99,8 @@ def test_enclosed_body_via_cli_names_body_and_layer(tmp_path):
     frame = textwrap.dedent("""
     name = "enclosed"
     layup = "paper"
+    [sheet]
+    supports = "none"
     [[bodies]]
     name = "centre"
     outline = [[20, 20], [40, 20], [40, 40], [20, 40]]

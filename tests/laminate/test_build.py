@@ -178,8 +178,8 @@ def test_square_sheet_pattern_is_not_diagonal_symmetric():
 
 
 def test_enclosed_body_is_refused_naming_body_and_layer():
-    # A centre square hinged on all four sides to a frame of four bodies.
-    m = {"name": "enclosed", "layup": "paper", "bodies": [
+    # A centre square hinged on all four sides to a frame of four bodies, without supports.
+    m = {"name": "enclosed", "layup": "paper", "sheet": {"supports": "none"}, "bodies": [
         {"name": "centre", "outline": [[20, 20], [40, 20], [40, 40], [20, 40]]},
         {"name": "south", "outline": [[0, 0], [60, 0], [60, 20], [40, 20], [20, 20], [0, 20]]},
         {"name": "north", "outline": [[0, 40], [20, 40], [40, 40], [60, 40], [60, 60], [0, 60]]},
