@@ -156,7 +156,14 @@ class Build:
 
     @property
     def device(self) -> BaseGeometry:
-        """The released device seen from above: the union of every layer's device material."""
+        """The released device seen from above: the union of every layer's device material.
+
+        Every layer loses the through-holes and reliefs and the rigid and adhesive
+        layers lose the hinge gaps as well, so that union is a flexible layer's
+        device (the flexible layers keep the most)."""
+        flex = [lb.device for lb in self.layers if lb.layer.role == "flexible"]
+        if flex and all(lb.device.area <= flex[0].area + self.tol.area for lb in self.layers):
+            return drop_slivers(flex[0], self.tol)
         return drop_slivers(union(layer.device for layer in self.layers), self.tol)
 
 

@@ -43,6 +43,22 @@ def _summary(b) -> None:
             h.add_row(r.name, f"+-{math.degrees(r.range_rad):g}", f"{r.gap:.3f}",
                       f"{r.required_gap:.3f}", f"{r.line.length:.2f}")
         console.print(h)
+    if b.bridges:
+        s = Table(title=f"supports: {len(b.bridges)} bridges of {b.bridges[0].width:g} mm hold the islands in "
+                        f"the first pass; {len(b.reliefs)} vertex reliefs in the release cut free them")
+        for col in ("relief at", "diameter mm", "bridges", "across hinges"):
+            s.add_column(col)
+        at: dict = {}
+        for br in b.bridges:
+            at.setdefault(br.vertex, []).append(br.hinge)
+        rows = list(b.reliefs)
+        for r in rows[:20]:
+            hinges = at.get(r.center, [])
+            s.add_row(f"({r.center[0]:.2f}, {r.center[1]:.2f})", f"{r.diameter:.3f}", str(len(hinges)),
+                      ", ".join(hinges))
+        if len(rows) > 20:
+            s.add_row(f"... {len(rows) - 20} more (manifest.json lists all)", "", "", "")
+        console.print(s)
 
 
 ParamOpt = Annotated[

@@ -59,6 +59,11 @@ def manifest(build: Build) -> dict[str, Any]:
              "hinge": c.hinge}
             for c in build.clearance_holes
         ],
+        "bridges": [
+            {"vertex": _pt(b.vertex), "bodies": list(b.bodies), "width": b.width, "hinge": b.hinge}
+            for b in build.bridges
+        ],
+        "reliefs": [{"center": _pt(r.center), "diameter": round(r.diameter, 6)} for r in build.reliefs],
         "release_file": "release.dxf",
         "overview": "overview.png",
         "notes": dict(d.notes),
