@@ -316,8 +316,9 @@ def reliefs_for(bridges: Sequence[Bridge], margin: float, tol: Tolerance = TOL) 
     at: dict[tuple[int, int], list[Bridge]] = defaultdict(list)
     for b in bridges:
         at[_vertex_key(np.asarray(b.vertex), tol)].append(b)
+    # The chord tolerance on top: a relief drawn as a polygon still covers the corners.
     return [
-        Relief(group[0].vertex, relief_diameter([(b.start, b.width, b.gap) for b in group], margin))
+        Relief(group[0].vertex, relief_diameter([(b.start, b.width, b.gap) for b in group], margin + tol.chord))
         for group in at.values()
     ]
 

@@ -108,13 +108,14 @@ def check_build_rules(b: laminate.Build) -> None:
 
     # Release: one closed path around the footprint, never through device material,
     # freeing exactly each layer's device.
-    freed = union(Polygon(ring.points) for ring in b.release_cuts[:1]).difference(
-        union(Polygon(ring.points) for ring in b.release_cuts[1:]))
-    assert freed.symmetric_difference(footprint).area < 1e-3 + b.kerf * footprint.length
+    # Vertex reliefs (issue 12) are cut with the release, through the whole laminate.
+    reliefs = union(Circle(r.center, r.diameter).polygon() for r in b.reliefs)
+    freed = cut_polygon(b.release_cuts[0]).difference(union(cut_polygon(c) for c in b.release_cuts[1:]))
+    assert freed.symmetric_difference(footprint.difference(reliefs)).area < 1e-3 + b.kerf * footprint.length
     for lb in b.layers:
         for ring in b.release_cuts:
             assert not cut_line(ring).intersects(lb.device.buffer(-1e-4))
-        released = lb.remaining.intersection(footprint)
+        released = lb.remaining.intersection(footprint).difference(reliefs)
         assert released.symmetric_difference(lb.device).area < 1e-4
     assert b.device.geom_type == "Polygon"
 
