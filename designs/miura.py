@@ -12,9 +12,15 @@ parallelogram with sides ``a`` (the zig-zag edge) and ``b`` (the straight edge) 
 sector angle ``angle`` between them, mirrored in every other column.
 
 Mountain and valley are the standard Miura assignment: the zig-zag creases
-alternate M/V from one ``j`` line to the next, and along a straight crease the sign
-flips at every vertex.  The notes carry each hinge's sign (``notes.mv``) and the
+alternate from one ``j`` line to the next, and along a straight crease the sign
+flips at every vertex (at each vertex the odd crease out, by Maekawa, is the
+straight segment between the two sectors of ``angle``).  The notes carry each
+hinge's sign (``notes.mv``: +1 valley, a positive fold in ``--fold``) and the
 parameters, so a fold solver or a test can pose the sheet.
+
+Rigid folding has one degree of freedom; the closed form (derived from the
+vertex's symmetry) is ``tan(rho_s / 2) = cos(angle) * tan(rho_z / 2)`` between the
+fold ``rho_s`` of the straight creases and ``rho_z`` of the zig-zag ones.
 """
 
 from __future__ import annotations
@@ -27,6 +33,12 @@ import laminate
 def vertex(i: int, j: int, a: float, b: float, angle: float) -> tuple[float, float]:
     """Flat position of crease vertex ``(i, j)`` (``angle`` in radians), mm."""
     return (i * a * math.sin(angle), j * b + (i % 2) * a * math.cos(angle))
+
+
+def straight_fold(zigzag_fold: float, angle: float) -> float:
+    """The straight creases' fold (rad) when the zig-zag ones fold ``zigzag_fold``
+    (rad), for sector angle ``angle`` (rad): ``tan(rho_s/2) = cos(angle) tan(rho_z/2)``."""
+    return 2.0 * math.atan(math.cos(angle) * math.tan(0.5 * zigzag_fold))
 
 
 def panel_name(i: int, j: int) -> str:
@@ -76,7 +88,7 @@ def design(
                 name = f"s{j:03d}-{i + 1:03d}"
                 hinges.append({"name": name, "bodies": [panel_name(i, j), panel_name(i + 1, j)],
                                "range_deg": range_deg})
-                mv[name] = 1 if (i + j) % 2 == 0 else -1
+                mv[name] = 1 if (i + j) % 2 == 1 else -1
             if j + 1 < rows:  # zig-zag crease j + 1: sign alternates with j
                 name = f"z{j + 1:03d}-{i:03d}"
                 hinges.append({"name": name, "bodies": [panel_name(i, j), panel_name(i, j + 1)],

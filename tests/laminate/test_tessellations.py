@@ -1,0 +1,75 @@
+"""The tessellation and pop-up designs of issue 12: they build, and Miura-ori folds
+by its closed-form relation under the general fold solver."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import laminate
+from laminate.fold_solve import fold_mechanism, solve_fold
+
+from .conftest import DESIGNS
+from .test_supports import check_supports
+
+
+def _module(name: str):
+    spec = importlib.util.spec_from_file_location(f"design_{name.replace('-', '_')}", DESIGNS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+miura = _module("miura")
+
+
+@pytest.mark.parametrize("angle_deg, rho_z_deg", [(60.0, 60.0), (45.0, 100.0), (72.0, 30.0)])
+def test_folded_miura_matches_its_closed_form_fold_relation(angle_deg, rho_z_deg):
+    d = laminate.load_design(DESIGNS / "miura.py", rows=3, cols=4, angle_deg=angle_deg)
+    mv = d.notes["mv"]
+    guess = {name: 0.3 * sign for name, sign in mv.items()}  # start on the Miura branch
+    rho_z = math.radians(rho_z_deg)
+    s = solve_fold(fold_mechanism(d), {"z001-001": rho_z * mv["z001-001"]}, model="pin", guess=guess)
+    assert s.dof == 1 and s.residual < 1e-6
+    rho_s = miura.straight_fold(rho_z, math.radians(angle_deg))
+    for name, phi in s.angles.items():
+        want = rho_s if name.startswith("s") else rho_z
+        assert phi == pytest.approx(mv[name] * want, abs=1e-6), name
+
+
+def test_miura_folds_flat_at_the_end_of_its_range():
+    # Near 180 deg on the zig-zag creases the straight ones follow towards 180 too.
+    g = math.radians(60.0)
+    assert miura.straight_fold(math.radians(179.0), g) > math.radians(170.0)
+    assert miura.straight_fold(0.0, g) == 0.0
+    assert miura.straight_fold(math.radians(90.0), math.pi / 2) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("name, params", [
+    ("miura", {"rows": 5, "cols": 6, "angle_deg": 55.0}),
+    ("yoshimura", {"rows": 4, "cols": 4}),
+    ("popup-box", {}),
+])
+def test_tessellation_and_popup_designs_build_with_bridges(name, params):
+    b = laminate.build(laminate.load_design(DESIGNS / f"{name}.py", **params))
+    assert b.bridges, "an enclosed panel needs a bridge"
+    check_supports(b)
+
+
+@given(st.integers(2, 5), st.integers(2, 5), st.floats(15.0, 30.0))
+@settings(max_examples=6, deadline=None)
+def test_yoshimura_sheets_build(rows, cols, size):
+    b = laminate.build(laminate.load_design(DESIGNS / "yoshimura.py", rows=rows, cols=cols, width=size * 1.5,
+                                            height=size))
+    check_supports(b)
+
+
+def test_design_parameters_are_checked():
+    with pytest.raises(laminate.DesignError, match=r"miura: rows = 0 must be a whole number in 1\.\.200"):
+        laminate.load_design(DESIGNS / "miura.py", rows=0)
+    with pytest.raises(laminate.DesignError, match=r"miura: angle_deg = 120 must be in \(0, 90\]"):
+        laminate.load_design(DESIGNS / "miura.py", angle_deg=120)
