@@ -143,13 +143,23 @@ class Design:
     rivets: RivetSpec = RivetSpec()
     notes: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
     mounts: tuple[Mount, ...] = ()
+    # Caches of pure functions of this (immutable) value: bodies by name, and the
+    # tolerance :func:`validate` last passed it with (so a build does not check twice).
+    _by_name: Mapping[str, Body] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _valid_for: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        index: dict[str, Body] = {}
+        for b in self.bodies:
+            index.setdefault(b.name, b)
+        object.__setattr__(self, "_by_name", MappingProxyType(index))
 
     def body(self, name: str) -> Body:
         """The body called ``name``."""
-        for b in self.bodies:
-            if b.name == name:
-                return b
-        raise DesignError(f"design '{self.name}': no body named '{name}'")
+        found = self._by_name.get(name)
+        if found is None:
+            raise DesignError(f"design '{self.name}': no body named '{name}'")
+        return found
 
 
 # --------------------------------------------------------------------------- parsing
@@ -456,6 +466,13 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
     DesignError
         The first rule broken, as one line naming the offending body, hinge or layer.
     """
+    if design._valid_for == tol:
+        return
+    _validate(design, tol)
+    object.__setattr__(design, "_valid_for", tol)
+
+
+def _validate(design: Design, tol: Tolerance) -> None:
     if not design.bodies:
         raise DesignError("the design has no bodies (add at least one [[bodies]] entry)")
     if not NAME_RE.match(design.name):

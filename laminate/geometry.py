@@ -38,8 +38,16 @@ class Circle:
         return 0.5 * self.diameter
 
     def polygon(self, tol: Tolerance = TOL) -> Polygon:
-        """The circle as a polygon whose chord error is under ``tol.chord``."""
-        return Point(self.center).buffer(self.radius, quad_segs=tol.quad_segs(self.radius))
+        """The circle as a polygon whose chord error is under ``tol.chord``: the
+        vertices shapely's ``buffer`` would give, made directly (several times faster)."""
+        n = 4 * tol.quad_segs(self.radius)
+        if self.radius <= 0:
+            return Point(self.center).buffer(self.radius)
+        t = np.linspace(0.0, -2.0 * math.pi, n + 1)  # clockwise from +x, as buffer does
+        t[-1] = 0.0
+        x = self.center[0] + self.radius * np.cos(t)
+        y = self.center[1] + self.radius * np.sin(t)
+        return shapely.polygons(np.column_stack([x, y]))
 
     def offset(self, distance: float) -> "Circle":
         """The circle grown (or shrunk, for negative ``distance``) radially."""

@@ -32,6 +32,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
+import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
@@ -204,7 +205,9 @@ def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance
                             f"{hinge.name} folds 180 deg; the heads would collide: move one rivet at least "
                             f"{spec.head_diameter:g} mm away from the other's mirror image"
                         )
-                geom = circle.polygon(tol).intersection(target.outline)
+                whole = circle.polygon(tol)
+                inside = target.outline.exterior.distance(Point(q)) >= circle.radius + tol.merge
+                geom = whole if inside else whole.intersection(target.outline)
                 out.append(ClearanceHole(dst, q, spec.head_diameter, src, hinge.name, geom))
     return out
 
@@ -321,35 +324,61 @@ def _hold_islands(design: Design, outlines: Mapping[str, Polygon], reports: Sequ
 def _check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Polygon],
                    rivets: Sequence[RivetHole], outlines: Mapping[str, Polygon], passes: dict,
                    tol: Tolerance) -> None:
-    """A relief may not cut into a rivet head, split a body or the device."""
+    """A relief may not cut into a rivet head, or split a body in any layer
+    (``passes``: the rigid and adhesive first passes without bridges)."""
     head = design.rivets.head_diameter
-    for r in reliefs:
-        for rv in rivets:
-            d = math.dist(r.center, rv.center)
-            if d < 0.5 * (r.diameter + head) - tol.merge:
-                raise DesignError(
-                    f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) cuts into the "
-                    f"head ({head:g} mm) of the rivet of body '{rv.body}' at ({rv.center[0]:.3f}, {rv.center[1]:.3f}), "
-                    f"{d:.3f} mm away; move the rivet at least {0.5 * (r.diameter + head):.3f} mm from the vertex"
-                )
+    if rivets:
+        c = np.asarray([r.center for r in reliefs])
+        p = np.asarray([rv.center for rv in rivets])
+        reach = 0.5 * (np.asarray([r.diameter for r in reliefs]) + head)
+        dist = np.hypot(c[:, None, 0] - p[None, :, 0], c[:, None, 1] - p[None, :, 1])
+        hit = np.argwhere(dist < reach[:, None] - tol.merge)
+        if len(hit):
+            k, j = hit[0]
+            r, rv = reliefs[k], rivets[j]
+            raise DesignError(
+                f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) cuts into the "
+                f"head ({head:g} mm) of the rivet of body '{rv.body}' at ({rv.center[0]:.3f}, {rv.center[1]:.3f}), "
+                f"{dist[k, j]:.3f} mm away; move the rivet at least {reach[k]:.3f} mm from the vertex"
+            )
     names = list(outlines)
-    tree = STRtree([outlines[n] for n in names])
-    ri, bi = tree.query(list(geoms), predicate="intersects")
-    for side, (_, _, device, _) in passes.items():
-        comps = polygons(device)
-        ctree = STRtree(comps)
-        for k, b in zip(ri.tolist(), bi.tolist()):
-            outline = outlines[names[b]]
-            near = [comps[c] for c in ctree.query(outline, predicate="intersects")]
-            mine = [q for c in near for q in polygons(c.intersection(outline)) if q.area > tol.area]
-            after = [q for p in _minus(mine, list(geoms)) for q in polygons(p) if q.area > tol.area]
-            if len(after) > len(mine):
-                r = reliefs[k]
-                raise DesignError(
-                    f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) leaves body "
-                    f"'{names[b]}' in {len(after)} pieces; make [sheet] bridge_width or relief_margin smaller, or "
-                    f"the body wider at that vertex"
-                )
+    shapes = np.asarray([outlines[n] for n in names], dtype=object)
+    disks = np.asarray(list(geoms), dtype=object)
+    disk_tree = STRtree(disks)
+    body_tree = STRtree(shapes)
+
+    def split(pieces: np.ndarray) -> tuple[int, int, int] | None:
+        """The first piece the reliefs cut in two or more: (piece, disk, parts)."""
+        pi, di = disk_tree.query(pieces, predicate="intersects")
+        if len(pi) == 0:
+            return None
+        order = np.argsort(pi, kind="stable")
+        pi, di = pi[order], di[order]
+        first = np.r_[0, np.flatnonzero(np.diff(pi)) + 1]
+        cutters = [shapely.union_all(disks[di[a:b]]) for a, b in zip(first, np.r_[first[1:], len(pi)])]
+        left = shapely.difference(pieces[pi[first]], np.asarray(cutters, dtype=object))
+        parts = [sum(1 for q in polygons(g) if q.area > tol.area) for g in left]
+        for k, n in enumerate(parts):
+            if n > 1:
+                return int(pi[first[k]]), int(di[first[k]]), n
+        return None
+
+    checks = [np.asarray(polygons(device), dtype=object) for side, (_, _, device, _) in passes.items()
+              if side != "flexible"]
+    checks.append(shapes)  # the flexible layers: each body's whole outline
+    for pieces in checks:
+        found = split(pieces)
+        if found is None:
+            continue
+        k, d, n = found
+        rep = shapely.point_on_surface(pieces[k])
+        owner = next((names[b] for b in body_tree.query(rep, predicate="within")), "?")
+        r = reliefs[d]
+        raise DesignError(
+            f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) leaves body "
+            f"'{owner}' in {n} pieces; make [sheet] bridge_width or relief_margin smaller, or "
+            f"the body wider at that vertex"
+        )
 
 
 # --------------------------------------------------------------------------- build
@@ -482,23 +511,31 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         if side != "flexible":
             gaps = [gap_of(i, side) for i in range(len(design.hinges))]
             feats += [_Feature(g, None) for g in _minus(gaps, cutters)]
-        removed = drop_slivers(union(f.geometry for f in feats).intersection(footprint), tol)
+        # Every feature lies inside the footprint already (holes and rivets are
+        # validated inside their bodies, gaps clipped to theirs).
+        removed = drop_slivers(union(f.geometry for f in feats), tol)
         device = drop_slivers(footprint.difference(removed), tol)
         remaining = sheet.difference(union([removed, align_geom]))
         return feats, removed, device, remaining
 
+    # Below and above the flexible mid-plane differ only where a castellated hinge is.
+    same = not any(h.kind == "castellated" for h in design.hinges)
     rigid_sides = sorted({s for s in sides.values() if s != "flexible"})
+    if same and len(rigid_sides) > 1:
+        sides = {i: (rigid_sides[0] if s != "flexible" else s) for i, s in sides.items()}
+        rigid_sides = rigid_sides[:1]
     passes = {side: first_pass(side, ()) for side in sorted(set(sides.values()))}
     bridges: list[Bridge] = []
     if any(passes[s][3].geom_type != "Polygon" for s in rigid_sides):
         if design.sheet.supports == "none":
             i = next(i for i, s in sides.items() if s != "flexible" and passes[s][3].geom_type != "Polygon")
             raise _islands_error(design, i, design.layup.layers[i], passes[sides[i]][3], sheet, outlines)
+        unbridged = {s: passes[s] for s in rigid_sides}
         bridges = _hold_islands(design, outlines, reports, rigid_sides, passes, first_pass, sheet, tol)
     reliefs = tuple(reliefs_for(bridges, design.sheet.relief_margin, tol))
     relief_geoms = [Circle(r.center, r.diameter).polygon(tol) for r in reliefs]
     if reliefs:
-        _check_reliefs(design, reliefs, relief_geoms, rivets, outlines, passes, tol)
+        _check_reliefs(design, reliefs, relief_geoms, rivets, outlines, unbridged, tol)
 
     variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
     for side, (feats, removed, device, remaining) in passes.items():

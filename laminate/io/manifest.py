@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from typing import Any
 
 import shapely.geometry
@@ -72,7 +73,30 @@ def manifest(build: Build) -> dict[str, Any]:
 
 def to_json(build: Build) -> str:
     """The manifest as indented JSON text."""
-    return json.dumps(manifest(build), indent=2, default=float) + "\n"
+    return dumps(manifest(build))
 
 
-__all__ = ["FORMAT_VERSION", "manifest", "to_json"]
+def dumps(data: Any) -> str:
+    """Indented JSON in which each GeoJSON geometry is written on one line.
+
+    Python's indenting encoder is pure Python, about a hundred times slower than
+    the compact C encoder on long coordinate arrays (and puts every number on a
+    line of its own); the geometries go through the C encoder and are spliced in.
+    """
+    blobs: list[str] = []
+
+    def stash(obj: Any) -> Any:
+        if isinstance(obj, dict):
+            if "coordinates" in obj and "type" in obj:
+                blobs.append(json.dumps(obj, default=float))
+                return f"\0{len(blobs) - 1}\0"
+            return {k: stash(v) for k, v in obj.items()}
+        if isinstance(obj, (list, tuple)):
+            return [stash(v) for v in obj]
+        return obj
+
+    text = json.dumps(stash(data), indent=2, default=float)
+    return re.sub(r'"\\u0000(\d+)\\u0000"', lambda m: blobs[int(m.group(1))], text) + "\n"
+
+
+__all__ = ["FORMAT_VERSION", "dumps", "manifest", "to_json"]
