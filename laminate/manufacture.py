@@ -295,7 +295,7 @@ def _minus_union(geom: BaseGeometry, cutters: Sequence[Polygon]) -> BaseGeometry
 
 
 def _hold_islands(design: Design, outlines: Mapping[str, Polygon], reports: Sequence[HingeReport],
-                  rigid_sides: Sequence[str], passes: dict, first_pass, sheet: Polygon,
+                  rigid_sides: Sequence[str], passes: dict, first_pass, footprint: Polygon, loose,
                   tol: Tolerance) -> list[Bridge]:
     """Bridges for every island the rigid and adhesive first passes cut free; the
     same bridges go into every rigid and adhesive layer."""
@@ -310,10 +310,10 @@ def _hold_islands(design: Design, outlines: Mapping[str, Polygon], reports: Sequ
     bridges: list[Bridge] = []
     used: set[tuple[int, int]] = set()
     for side in rigid_sides:
-        _, _, device, remaining = passes[side]
-        if remaining.geom_type == "Polygon":
+        _, _, device = passes[side]
+        if not loose(device):
             continue
-        bridges += choose_bridges(sites, names, device, remaining, sheet.exterior, width, used, tol,
+        bridges += choose_bridges(sites, names, device, footprint.exterior, width, used, tol,
                                   [outlines[n] for n in names])
         cutters = [bridge_cutter(b) for b in bridges]
         for s in rigid_sides:
@@ -363,7 +363,7 @@ def _check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Po
                 return int(pi[first[k]]), int(di[first[k]]), n
         return None
 
-    checks = [np.asarray(polygons(device), dtype=object) for side, (_, _, device, _) in passes.items()
+    checks = [np.asarray(polygons(device), dtype=object) for side, (_, _, device) in passes.items()
               if side != "flexible"]
     checks.append(shapes)  # the flexible layers: each body's whole outline
     for pieces in checks:
@@ -505,8 +505,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
             gap_cache[key] = gap_region(i, h, reports[i], side)
         return gap_cache[key]
 
-    def first_pass(side: str, cutters: Sequence[Polygon]) -> tuple[list[_Feature], BaseGeometry, BaseGeometry,
-                                                                   BaseGeometry]:
+    def first_pass(side: str, cutters: Sequence[Polygon]) -> tuple[list[_Feature], BaseGeometry, BaseGeometry]:
         feats = list(through)
         if side != "flexible":
             gaps = [gap_of(i, side) for i in range(len(design.hinges))]
@@ -515,8 +514,12 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         # validated inside their bodies, gaps clipped to theirs).
         removed = drop_slivers(union(f.geometry for f in feats), tol)
         device = drop_slivers(footprint.difference(removed), tol)
-        remaining = sheet.difference(union([removed, align_geom]))
-        return feats, removed, device, remaining
+        return feats, removed, device
+
+    def loose(device: BaseGeometry) -> bool:
+        """Whether a piece of ``device`` touches nothing of the web (the footprint's outline)."""
+        comps = polygons(device)
+        return bool(comps) and not shapely.intersects(np.asarray(comps, dtype=object), footprint.exterior).all()
 
     # Below and above the flexible mid-plane differ only where a castellated hinge is.
     same = not any(h.kind == "castellated" for h in design.hinges)
@@ -526,19 +529,20 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         rigid_sides = rigid_sides[:1]
     passes = {side: first_pass(side, ()) for side in sorted(set(sides.values()))}
     bridges: list[Bridge] = []
-    if any(passes[s][3].geom_type != "Polygon" for s in rigid_sides):
-        if design.sheet.supports == "none":
-            i = next(i for i, s in sides.items() if s != "flexible" and passes[s][3].geom_type != "Polygon")
-            raise _islands_error(design, i, design.layup.layers[i], passes[sides[i]][3], sheet, outlines)
-        unbridged = {s: passes[s] for s in rigid_sides}
-        bridges = _hold_islands(design, outlines, reports, rigid_sides, passes, first_pass, sheet, tol)
+    unbridged = {s: passes[s] for s in rigid_sides}
+    if design.sheet.supports == "bridges" and any(loose(passes[s][2]) for s in rigid_sides):
+        bridges = _hold_islands(design, outlines, reports, rigid_sides, passes, first_pass, footprint, loose, tol)
     reliefs = tuple(reliefs_for(bridges, design.sheet.relief_margin, tol))
     relief_geoms = [Circle(r.center, r.diameter).polygon(tol) for r in reliefs]
     if reliefs:
         _check_reliefs(design, reliefs, relief_geoms, rivets, outlines, unbridged, tol)
 
     variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
-    for side, (feats, removed, device, remaining) in passes.items():
+    for side, (feats, removed, device) in passes.items():
+        remaining = sheet.difference(union([removed, align_geom]))
+        if remaining.geom_type != "Polygon":
+            i = next(i for i, s in sides.items() if s == side)
+            raise _islands_error(design, i, design.layup.layers[i], remaining, sheet, outlines)
         cuts = _cuts(removed, feats, kerf, tol) if feats else ()
         freed = _minus_union(device, relief_geoms)
         if side == "flexible" and reliefs and len(polygons(freed)) > len(polygons(device)):

@@ -204,7 +204,6 @@ def choose_bridges(
     sites: Sequence[HingeSite],
     body_names: Sequence[str],
     device: BaseGeometry,
-    remaining: BaseGeometry,
     boundary: BaseGeometry,
     width: float,
     used_vertices: set[tuple[int, int]] | None = None,
@@ -218,10 +217,9 @@ def choose_bridges(
     sites:
         The design's hinges (bodies as indices into ``body_names`` and ``outlines``).
     device:
-        The layer's device material after its first pass (without bridges).
-    remaining:
-        The layer sheet after its first pass (without bridges): the piece that
-        touches ``boundary`` (the sheet edge) is held, every other piece is loose.
+        The layer's device material after its first pass (without bridges, or with
+        the bridges chosen so far): a piece that touches ``boundary`` (the
+        footprint's outline) is held by the web, every other piece is loose.
     used_vertices:
         Vertices that already carry bridges (preferred); updated in place.
 
@@ -232,21 +230,21 @@ def choose_bridges(
         short for a bridge, castellated, or holes where the bridge would go).
     """
     used = used_vertices if used_vertices is not None else set()
-    rem = polygons(remaining)
-    if len(rem) <= 1:
-        return []
-    held = next((k for k, p in enumerate(rem) if p.intersects(boundary)), 0)
     comps = np.asarray(polygons(device), dtype=object)
-    # Which body each device component belongs to, and which piece of the sheet holds it.
+    if len(comps) == 0:
+        return []
+    held_mask = shapely.intersects(comps, boundary)
+    if held_mask.all():
+        return []
+    # Which body each device piece belongs to; the held pieces are one node, the web.
     outline_tree = STRtree(list(outlines))
     reps = shapely.point_on_surface(comps)
     ri, oi = outline_tree.query(reps, predicate="within")
     comp_body = np.full(len(comps), -1)
     comp_body[ri] = oi
-    rem_tree = STRtree(rem)
-    ri2, pi2 = rem_tree.query(reps, predicate="within")
-    comp_piece = np.full(len(comps), held)
-    comp_piece[ri2] = pi2
+    held = -1
+    comp_piece = np.where(held_mask, held, np.arange(len(comps)))
+    rem = [k for k in range(len(comps)) if not held_mask[k]]
 
     cand = _candidates(sites, comps, comp_body, width, tol)
     node_a = np.where(cand.comp_a >= 0, comp_piece[np.maximum(cand.comp_a, 0)], -1)
@@ -256,7 +254,7 @@ def choose_bridges(
         edges[int(node_a[c])].append((int(node_b[c]), int(c)))
         edges[int(node_b[c])].append((int(node_a[c]), int(c)))
 
-    # Breadth first from the held piece: shortest chains, one bridge per island.
+    # Breadth first from the web: shortest chains, one bridge per island.
     seen = {held}
     frontier = [held]
     chosen: list[int] = []
@@ -275,8 +273,8 @@ def choose_bridges(
             seen.add(other)
             nxt.append(other)
         frontier = nxt
-    if len(seen) < len(rem):
-        lost = [k for k in range(len(rem)) if k not in seen]
+    if len(seen) < len(rem) + 1:
+        lost = [k for k in rem if k not in seen]
         names = []
         for k in lost:
             for c in np.flatnonzero(comp_piece == k):
