@@ -101,6 +101,22 @@ def hinge_strip(line: LineString, gap: float) -> Polygon:
     return line.buffer(0.5 * gap, cap_style="flat", join_style="mitre")
 
 
+def rects_along(v: np.ndarray, u: np.ndarray, a0: np.ndarray, a1: np.ndarray, c0: np.ndarray,
+                c1: np.ndarray) -> np.ndarray:
+    """Rectangles in line frames, made in one go: for each row, along ``[a0, a1]`` on the
+    unit vector ``u`` from the point ``v``, across ``[c0, c1]`` on ``u``'s left normal.
+
+    >>> import numpy as np
+    >>> r = rects_along(np.zeros((1, 2)), np.array([[1.0, 0.0]]), np.array([0.0]), np.array([10.0]),
+    ...                 np.array([-1.0]), np.array([1.0]))
+    >>> float(r[0].area)
+    20.0
+    """
+    n = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    corners = [v + a[:, None] * u + c[:, None] * n for a, c in ((a0, c0), (a1, c0), (a1, c1), (a0, c1), (a0, c0))]
+    return shapely.polygons(np.stack(corners, axis=1))
+
+
 def reflect_point(p: Point2, line: LineString) -> Point2:
     """Mirror image of ``p`` across the infinite line through ``line``'s ends."""
     (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
@@ -233,6 +249,7 @@ __all__ = [
     "drop_slivers",
     "hinge_strip",
     "polygons",
+    "rects_along",
     "reflect_point",
     "rings_of",
     "shared_edge",

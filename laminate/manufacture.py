@@ -41,11 +41,11 @@ from shapely.strtree import STRtree
 from laminate.design import Design, Hinge, hinge_gap_of, hinge_line, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, Ring, drop_slivers, hinge_strip, polygons, reflect_point, rings_of, union,
+    Circle, Point2, Ring, drop_slivers, hinge_strip, polygons, rects_along, reflect_point, rings_of, union,
 )
 from laminate.hinges import castellated_cutout
 from laminate.layup import Layer, flexible_mid_plane
-from laminate.supports import Bridge, HingeSite, Relief, bridge_cutter, choose_bridges, reliefs_for
+from laminate.supports import Bridge, HingeSite, Relief, bridge_cutters, choose_bridges, reliefs_for
 from laminate.tolerance import TOL, Tolerance
 
 Cut = Ring | Circle
@@ -315,7 +315,7 @@ def _hold_islands(design: Design, outlines: Mapping[str, Polygon], reports: Sequ
             continue
         bridges += choose_bridges(sites, names, device, footprint.exterior, width, used, tol,
                                   [outlines[n] for n in names])
-        cutters = [bridge_cutter(b) for b in bridges]
+        cutters = bridge_cutters(bridges)
         for s in rigid_sides:
             passes[s] = first_pass(s, cutters)
     return bridges
@@ -388,18 +388,47 @@ def _strip_with_ends(line: LineString, gap: float, a: Polygon, b: Polygon, tol: 
     """The hinge strip clipped to the two bodies, continued past an end of the line
     where both bodies go on beyond it (an outline that bulges past the hinge line's
     end, like the inner arc of an annular sector, would otherwise leave rigid
-    slivers in the gap band that collide when the hinge folds)."""
-    core = hinge_strip(line, gap)
-    (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
-    ux, uy = (x1 - x0) / line.length, (y1 - y0) / line.length
-    e = 0.5 * gap
-    longer = LineString([(x0 - ux * e, y0 - uy * e), (x1 + ux * e, y1 + uy * e)])
-    parts = [core.intersection(a), core.intersection(b)]
-    for cap in polygons(hinge_strip(longer, gap).difference(core)):
-        pa, pb = cap.intersection(a), cap.intersection(b)
-        if pa.area > tol.area and pb.area > tol.area:
-            parts += [pa, pb]
-    return shapely.union_all(parts)
+    slivers in the gap band that collide when the hinge folds).  Each end's cap
+    (``gap / 2`` long) is kept where it holds material of both bodies."""
+    return _strips(np.asarray([line.coords[0]], dtype=float), np.asarray([line.coords[-1]], dtype=float),
+                   np.asarray([gap], dtype=float), [a], [b], tol)[0]
+
+
+def _simple_strips(reports: Sequence[HingeReport], a: Sequence[Polygon], b: Sequence[Polygon],
+                   tol: Tolerance) -> list[BaseGeometry]:
+    """:func:`_strip_with_ends` for many simple hinges at once."""
+    if not reports:
+        return []
+    p0 = np.asarray([r.line.coords[0] for r in reports], dtype=float)
+    p1 = np.asarray([r.line.coords[-1] for r in reports], dtype=float)
+    return _strips(p0, p1, np.asarray([r.gap for r in reports], dtype=float), a, b, tol)
+
+
+def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon], b: Sequence[Polygon],
+            tol: Tolerance) -> list[BaseGeometry]:
+    """Strips of width ``g`` along ``p0``-``p1`` clipped to bodies ``a`` and ``b``, with
+    end caps where both bodies go on (shapely's array functions, no loop per hinge)."""
+    span = p1 - p0
+    length = np.hypot(span[:, 0], span[:, 1])
+    u = span / length[:, None]
+    A, B = np.asarray(a, dtype=object), np.asarray(b, dtype=object)
+    zero = np.zeros(len(g))
+    core = rects_along(p0, u, zero, length, -0.5 * g, 0.5 * g)
+    out = shapely.union(shapely.intersection(core, A), shapely.intersection(core, B))
+    extra: dict[int, list[BaseGeometry]] = {}
+    for a0, a1 in ((-0.5 * g, zero), (length, length + 0.5 * g)):
+        cap = rects_along(p0, u, a0, a1, -0.5 * g, 0.5 * g)
+        near = np.flatnonzero(shapely.intersects(cap, A) & shapely.intersects(cap, B))
+        if len(near) == 0:
+            continue
+        pa, pb = shapely.intersection(cap[near], A[near]), shapely.intersection(cap[near], B[near])
+        for k, qa, qb in zip(near.tolist(), pa, pb):
+            if qa.area > tol.area and qb.area > tol.area:
+                extra.setdefault(k, []).extend([qa, qb])
+    result = list(out)
+    for k, parts in extra.items():
+        result[k] = shapely.union_all([result[k], *parts])
+    return result
 
 
 def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
@@ -498,11 +527,20 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     # Gap regions per hinge and side; a simple hinge's is the same on both sides.
     gap_cache: dict[tuple[int, str], BaseGeometry] = {}
 
+    simple = [i for i, h in enumerate(design.hinges) if h.kind != "castellated"]
+
     def gap_of(i: int, side: str) -> BaseGeometry:
         h = design.hinges[i]
         key = (i, side if h.kind == "castellated" else "")
         if key not in gap_cache:
-            gap_cache[key] = gap_region(i, h, reports[i], side)
+            if h.kind != "castellated" and simple:
+                # Every simple hinge's strip at once, the first time one is asked for.
+                strips = _simple_strips([reports[k] for k in simple],
+                                        [outlines[design.hinges[k].bodies[0]] for k in simple],
+                                        [outlines[design.hinges[k].bodies[1]] for k in simple], tol)
+                gap_cache.update({(k, ""): g for k, g in zip(simple, strips)})
+            else:
+                gap_cache[key] = gap_region(i, h, reports[i], side)
         return gap_cache[key]
 
     def first_pass(side: str, cutters: Sequence[Polygon]) -> tuple[list[_Feature], BaseGeometry, BaseGeometry]:

@@ -37,7 +37,7 @@ from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
-from laminate.geometry import Point2, polygons
+from laminate.geometry import Point2, polygons, rects_along
 from laminate.tolerance import TOL, Tolerance
 
 
@@ -98,15 +98,7 @@ def relief_diameter(bridges: Sequence[tuple[float, float, float]], margin: float
     return 2.0 * (max(math.hypot(s + w, 0.5 * g) for s, w, g in bridges) + margin)
 
 
-def _rects(v: np.ndarray, u: np.ndarray, a0: np.ndarray, a1: np.ndarray, c0: np.ndarray,
-           c1: np.ndarray) -> np.ndarray:
-    """Rectangles in hinge frames: along ``[a0, a1]`` on ``u`` from ``v``, across ``[c0, c1]``
-    on the left normal of ``u``."""
-    n = np.stack([-u[:, 1], u[:, 0]], axis=1)
-    corners = []
-    for a, c in ((a0, c0), (a1, c0), (a1, c1), (a0, c1), (a0, c0)):
-        corners.append(v + a[:, None] * u + c[:, None] * n)
-    return shapely.polygons(np.stack(corners, axis=1))
+_rects = rects_along
 
 
 @dataclass(frozen=True, slots=True)
@@ -289,24 +281,31 @@ def choose_bridges(
             f"of its outline free of hinges"
         )
 
+    if not chosen:
+        return []
+    sel = np.asarray(chosen)
+    v, u, g, t = cand.vertex[sel], cand.direction[sel], cand.gap[sel], cand.start[sel]
+    geoms = _rects(v, u, t, t + width, -0.5 * g, 0.5 * g)
     out = []
-    for c in chosen:
+    for k, c in enumerate(chosen):
         s = sites[int(cand.site[c])]
-        v, u, g, t = cand.vertex[c], cand.direction[c], float(cand.gap[c]), float(cand.start[c])
-        geom = _rects(v[None], u[None], np.array([t]), np.array([t + width]), np.array([-0.5 * g]),
-                      np.array([0.5 * g]))[0]
-        out.append(Bridge((float(v[0]), float(v[1])), (body_names[s.bodies[0]], body_names[s.bodies[1]]), s.name,
-                          width, t, g, (float(u[0]), float(u[1])), geom))
+        out.append(Bridge((float(v[k, 0]), float(v[k, 1])), (body_names[s.bodies[0]], body_names[s.bodies[1]]),
+                          s.name, width, float(t[k]), float(g[k]), (float(u[k, 0]), float(u[k, 1])), geoms[k]))
     return out
 
 
-def bridge_cutter(b: Bridge, reach: float = 1e-3) -> Polygon:
-    """What to take out of the hinge gaps for bridge ``b``: the bridge, reaching
+def bridge_cutters(bridges: Sequence[Bridge], reach: float = 1e-3) -> list[Polygon]:
+    """What to take out of the hinge gaps for ``bridges``: each bridge, reaching
     ``reach`` beyond the gap's edges on both sides (into the islands, which are
     material anyway) so no hairline of gap is left between bridge and island."""
-    v, u = np.asarray([b.vertex]), np.asarray([b.direction])
-    h = 0.5 * b.gap + reach
-    return _rects(v, u, np.array([b.start]), np.array([b.start + b.width]), np.array([-h]), np.array([h]))[0]
+    if not bridges:
+        return []
+    v = np.asarray([b.vertex for b in bridges], dtype=float)
+    u = np.asarray([b.direction for b in bridges], dtype=float)
+    t = np.asarray([b.start for b in bridges], dtype=float)
+    w = np.asarray([b.width for b in bridges], dtype=float)
+    h = 0.5 * np.asarray([b.gap for b in bridges], dtype=float) + reach
+    return list(_rects(v, u, t, t + w, -h, h))
 
 
 def reliefs_for(bridges: Sequence[Bridge], margin: float, tol: Tolerance = TOL) -> list[Relief]:
@@ -321,4 +320,4 @@ def reliefs_for(bridges: Sequence[Bridge], margin: float, tol: Tolerance = TOL) 
     ]
 
 
-__all__ = ["Bridge", "HingeSite", "Relief", "bridge_cutter", "choose_bridges", "relief_diameter", "reliefs_for"]
+__all__ = ["Bridge", "HingeSite", "Relief", "bridge_cutters", "choose_bridges", "relief_diameter", "reliefs_for"]

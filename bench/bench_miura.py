@@ -1,0 +1,134 @@
+"""Scale benchmark: Miura-ori sheets, design to DXF cut files, with bridges and reliefs.
+
+For 10x10, 20x20 and 40x40 panels (100 to 1,600 bodies, up to 3,120 hinges) it times
+``laminate.build(design)`` and ``laminate.io.dxf.render(build)`` (the DXF bytes of
+every layer and the release, written to nothing) in this interpreter, median of
+repeats after one warm-up, and prints the figures with the growth against panel
+count (time ~ panels^k).  Goals (issue 12): 20x20 under 1 s, growth at most 5x for
+4x the panels (k <= 1.16).
+
+With ``--process`` it also times whole ``laminate build`` processes (imports, build,
+DXF, manifest and overview.png included) of the 100-link chain, the 20x20 sheet and
+the 5,000-link chain, with the peak resident memory of each (``/usr/bin/time -v``).
+
+    .venv/bin/python bench/bench_miura.py            # in-process table
+    .venv/bin/python bench/bench_miura.py --quick    # fewer repeats
+    .venv/bin/python bench/bench_miura.py --process  # and the whole-process runs
+
+A benchmark, not a test: exits 0 unless ``--strict`` is given and a goal is missed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import laminate
+import laminate.io.dxf
+
+ROOT = Path(__file__).resolve().parents[1]
+SIZES = (10, 20, 40)
+GOAL_20 = 1.0  # s, build + DXF of 20x20
+GOAL_K = math.log(5.0) / math.log(4.0)  # at most 5x the time for 4x the panels
+PROCESS_GOALS = {"chain n=100": 0.5, "miura 20x20": 3.0, "chain n=5000": 10.0}
+MEMORY_GOAL_MB = 500.0
+
+
+def time_sheet(n: int, repeats: int) -> dict[str, float]:
+    """Median seconds of build and DXF for an n x n sheet, with its counts."""
+    design = laminate.load_design(ROOT / "designs" / "miura.py", rows=n, cols=n)
+    builds, dxfs = [], []
+    b = None
+    for i in range(repeats + 1):
+        t0 = time.perf_counter()
+        b = laminate.build(design)
+        t1 = time.perf_counter()
+        laminate.io.dxf.render(b)
+        t2 = time.perf_counter()
+        if i:  # the first run warms caches and code paths
+            builds.append(t1 - t0)
+            dxfs.append(t2 - t1)
+        # A fresh design value each time: validation is cached on the value.
+        design = laminate.load_design(ROOT / "designs" / "miura.py", rows=n, cols=n)
+    assert b is not None
+    return {"n": n, "bodies": len(b.design.bodies), "hinges": len(b.hinges), "bridges": len(b.bridges),
+            "reliefs": len(b.reliefs), "build": statistics.median(builds), "dxf": statistics.median(dxfs)}
+
+
+def process_runs(repeats: int) -> list[tuple[str, float, float]]:
+    """Whole ``laminate build`` processes: (case, median wall s, peak RSS MB)."""
+    exe = Path(sys.executable).parent / "laminate"
+    cases = {
+        "chain n=100": ["designs/chain.py", "-p", "n=100"],
+        "miura 20x20": ["designs/miura.py", "-p", "rows=20", "-p", "cols=20"],
+        "chain n=5000": ["designs/chain.py", "-p", "n=5000"],
+    }
+    timer = shutil.which("time") or "/usr/bin/time"
+    out = []
+    for name, args in cases.items():
+        walls, peaks = [], []
+        for i in range(repeats + 1):
+            folder = Path(tempfile.mkdtemp(prefix="bench-miura-"))
+            try:
+                cmd = [timer, "-v", str(exe), "build", *args, "--out", str(folder / "out")]
+                t0 = time.perf_counter()
+                r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+                wall = time.perf_counter() - t0
+            finally:
+                shutil.rmtree(folder, ignore_errors=True)
+            if r.returncode != 0:
+                raise SystemExit(f"bench: {name} failed: {r.stderr.strip().splitlines()[-1:]}")
+            m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", r.stderr)
+            if i:
+                walls.append(wall)
+                peaks.append(int(m.group(1)) / 1024.0 if m else float("nan"))
+        out.append((name, statistics.median(walls), max(peaks)))
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats")
+    ap.add_argument("--process", action="store_true", help="also time whole `laminate build` processes")
+    ap.add_argument("--strict", action="store_true", help="exit 1 when a goal is missed")
+    args = ap.parse_args()
+    repeats = {10: 3, 20: 3, 40: 1} if args.quick else {10: 7, 20: 5, 40: 3}
+    load = os.getloadavg()[0]
+    print(f"Miura-ori sheets, build + DXF (render) in-process; medians, s; load average {load:.1f} on "
+          f"{os.cpu_count()} cores")
+    print(f"{'panels':>9} {'bodies':>7} {'hinges':>7} {'bridges':>8} {'reliefs':>8} {'build':>8} {'dxf':>7} "
+          f"{'total':>7}")
+    rows = []
+    for n in SIZES:
+        r = time_sheet(n, repeats[n])
+        rows.append(r)
+        print(f"{n:>4}x{n:<4} {r['bodies']:>7} {r['hinges']:>7} {r['bridges']:>8} {r['reliefs']:>8} "
+              f"{r['build']:>8.3f} {r['dxf']:>7.3f} {r['build'] + r['dxf']:>7.3f}")
+    totals = [r["build"] + r["dxf"] for r in rows]
+    panels = [r["bodies"] for r in rows]
+    ks = [math.log(totals[i + 1] / totals[i]) / math.log(panels[i + 1] / panels[i]) for i in range(len(rows) - 1)]
+    print("growth k (time ~ panels^k) 10->20, 20->40: " + ", ".join(f"{k:.2f}" for k in ks)
+          + f"  (goal k <= {GOAL_K:.2f}: at most 5x the time for 4x the panels)")
+    t20 = totals[SIZES.index(20)]
+    print(f"20x20: {t20:.3f} s (goal < {GOAL_20:g} s)")
+    missed = t20 >= GOAL_20 or any(k > GOAL_K for k in ks)
+    if args.process:
+        print(f"\nwhole `laminate build` processes (overview.png included); median wall s, peak RSS MB")
+        for name, wall, peak in process_runs(1 if args.quick else 3):
+            goal = PROCESS_GOALS[name]
+            print(f"{name:>14} {wall:>8.2f} s (goal < {goal:g}) {peak:>8.0f} MB")
+            missed |= wall >= goal or (name == "chain n=5000" and peak >= MEMORY_GOAL_MB)
+    return 1 if (args.strict and missed) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
