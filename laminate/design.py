@@ -26,10 +26,11 @@ from typing import Any
 
 import shapely
 from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
-from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge
+from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge, shared_edges
 from laminate.layup import MATERIALS, Layer, Layup, hinge_gap, preset
 from laminate.tolerance import TOL, Tolerance
 from laminate.units import UNITS
@@ -379,6 +380,17 @@ def _fmt(p: Point2) -> str:
     return f"({p[0]:.3f}, {p[1]:.3f})"
 
 
+def hinge_lines(design: Design, tol: Tolerance = TOL) -> list[LineString]:
+    """:func:`hinge_line` of every hinge of ``design``, in order, the shared edges
+    found for all hinges at once (shapely's array functions)."""
+    if not design.hinges:
+        return []
+    a = [design.body(h.bodies[0]).outline for h in design.hinges]
+    b = [design.body(h.bodies[1]).outline for h in design.hinges]
+    edges = shared_edges(a, b, tol)
+    return [_hinge_line(h, ea, eb, edge, tol) for h, ea, eb, edge in zip(design.hinges, a, b, edges)]
+
+
 def hinge_line(design: Design, hinge: Hinge, tol: Tolerance = TOL) -> LineString:
     """The straight segment two hinged bodies share.
 
@@ -388,7 +400,10 @@ def hinge_line(design: Design, hinge: Hinge, tol: Tolerance = TOL) -> LineString
         If the bodies share no edge, or the shared edge is not one straight segment.
     """
     a, b = design.body(hinge.bodies[0]).outline, design.body(hinge.bodies[1]).outline
-    edge = shared_edge(a, b, tol)
+    return _hinge_line(hinge, a, b, shared_edge(a, b, tol), tol)
+
+
+def _hinge_line(hinge: Hinge, a: Polygon, b: Polygon, edge: BaseGeometry, tol: Tolerance) -> LineString:
     if edge.is_empty:
         raise DesignError(
             f"hinge {hinge.name}: the bodies share no edge "
@@ -568,8 +583,7 @@ def _validate(design: Design, tol: Tolerance) -> None:
                 f"add a [[hinges]] entry for them or move them apart"
             )
 
-    for hinge in design.hinges:
-        line = hinge_line(design, hinge, tol)
+    for hinge, line in zip(design.hinges, hinge_lines(design, tol)):
         gap = hinge_gap_of(design, hinge)
         keep = 0.5 * gap + 0.5 * spec.head_diameter
         for n in hinge.bodies:

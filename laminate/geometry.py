@@ -192,6 +192,28 @@ def shared_edge(a: Polygon, b: Polygon, tol: Tolerance = TOL) -> BaseGeometry:
     return shapely.line_merge(shapely.union_all(lines))
 
 
+def shared_edges(a: Sequence[Polygon], b: Sequence[Polygon], tol: Tolerance = TOL) -> list[BaseGeometry]:
+    """:func:`shared_edge` of each pair ``(a[i], b[i])``, the snapping and overlay done
+    for all pairs at once."""
+    if not a:
+        return []
+    snap = tol.merge * 10
+    ea = shapely.get_exterior_ring(np.asarray(a, dtype=object))
+    eb = shapely.get_exterior_ring(np.asarray(b, dtype=object))
+    a2 = shapely.snap(ea, eb, snap)
+    b2 = shapely.snap(eb, a2, snap)
+    out: list[BaseGeometry] = []
+    for common in shapely.intersection(a2, b2):
+        lines = [g for g in getattr(common, "geoms", [common]) if isinstance(g, LineString) and g.length > tol.merge]
+        if not lines:
+            out.append(LineString())
+        elif len(lines) == 1:
+            out.append(lines[0])
+        else:
+            out.append(shapely.line_merge(shapely.union_all(lines)))
+    return out
+
+
 def union(geoms: Iterable[BaseGeometry]) -> BaseGeometry:
     """Union of many polygonal geometries (empty input gives an empty polygon).
 
@@ -253,5 +275,6 @@ __all__ = [
     "reflect_point",
     "rings_of",
     "shared_edge",
+    "shared_edges",
     "union",
 ]

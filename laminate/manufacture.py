@@ -38,7 +38,7 @@ from shapely.geometry import LineString, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
-from laminate.design import Design, Hinge, hinge_gap_of, hinge_line, required_gap, validate
+from laminate.design import Design, Hinge, hinge_gap_of, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
     Circle, Point2, Ring, drop_slivers, hinge_strip, polygons, rects_along, reflect_point, rings_of, union,
@@ -488,7 +488,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     align_geom = union(c.polygon(tol) for c in align)
 
     # Hinges are keyed by position, never by name, so no hinge can shadow another.
-    lines = [hinge_line(design, h, tol) for h in design.hinges]
+    lines = hinge_lines(design, tol)
     reports = tuple(
         HingeReport(h.bodies, line, hinge_gap_of(design, h), h.range_rad, required_gap(design, h), h.kind, h.name)
         for h, line in zip(design.hinges, lines)
