@@ -1,0 +1,45 @@
+"""overview.png: drawn with Pillow at one scale, bridges and reliefs shown, no matplotlib import."""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+
+import numpy as np
+from PIL import Image
+
+import laminate
+from laminate.io.picture import overview_png
+
+from .conftest import DESIGNS
+
+
+def _image(b: laminate.Build) -> np.ndarray:
+    img = Image.open(io.BytesIO(overview_png(b)))
+    assert img.format == "PNG"
+    return np.asarray(img.convert("RGB")).astype(int)
+
+
+def test_overview_shows_bridges_in_green_only_when_there_are_bridges():
+    green = np.array([0x00, 0xA0, 0x40])
+    with_bridges = _image(laminate.build(laminate.load_design(DESIGNS / "miura.py", rows=4, cols=4)))
+    without = _image(laminate.build(laminate.load_design(DESIGNS / "three-link.toml")))
+    near = lambda a: (np.abs(a - green).sum(axis=2) < 60).sum()  # noqa: E731
+    assert near(with_bridges) > 20
+    assert near(without) == 0
+
+
+def test_overview_panels_keep_one_scale_and_a_readable_shape():
+    # A 2 m chain: the panels stack in rows instead of one unreadable strip.
+    img = _image(laminate.build(laminate.load_design(DESIGNS / "chain.py", n=100)))
+    h, w, _ = img.shape
+    assert w >= 700 and 0.3 < h / w < 3.0
+
+
+def test_building_the_overview_does_not_import_matplotlib():
+    code = ("import sys, laminate; from laminate.io.picture import overview_png; "
+            f"overview_png(laminate.build(laminate.load_design({str(DESIGNS / 'chain.py')!r}, n=3))); "
+            "print('matplotlib' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "False"
