@@ -26,10 +26,11 @@ from typing import Any
 
 import shapely
 from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
-from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge
+from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge, shared_edges
 from laminate.layup import Layup, hinge_gap
 from laminate.limits import LIMITS, NAME_PATTERN, Limits, check_count, check_length, check_name
 from laminate.materials import layup_of, short
@@ -40,6 +41,7 @@ from laminate.units import UNITS
 NAME_RE = re.compile(NAME_PATTERN + r"\Z")
 HINGE_KINDS = ("simple", "castellated")
 SENSES = ("", "mountain", "valley")
+SUPPORTS = ("bridges", "none")
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,10 +117,16 @@ class Mount:
 
 @dataclass(frozen=True, slots=True)
 class Sheet:
-    """The sheet around the device: ``margin`` of web (mm), alignment pin holes."""
+    """The sheet around the device: ``margin`` of web (mm), alignment pin holes, and how
+    islands that hinge gaps cut free are held (``supports``: ``"bridges"`` of
+    ``bridge_width`` mm, freed by vertex reliefs ``relief_margin`` mm beyond them, or
+    ``"none"``: such an island is an error)."""
 
     margin: float = 10.0
     alignment_hole_diameter: float = 3.175
+    supports: str = "bridges"
+    bridge_width: float = 0.5
+    relief_margin: float = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,13 +149,23 @@ class Design:
     rivets: RivetSpec = RivetSpec()
     notes: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
     mounts: tuple[Mount, ...] = ()
+    # Caches of pure functions of this (immutable) value: bodies by name, and the
+    # tolerance :func:`validate` last passed it with (so a build does not check twice).
+    _by_name: Mapping[str, Body] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _valid_for: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        index: dict[str, Body] = {}
+        for b in self.bodies:
+            index.setdefault(b.name, b)
+        object.__setattr__(self, "_by_name", MappingProxyType(index))
 
     def body(self, name: str) -> Body:
         """The body called ``name``."""
-        for b in self.bodies:
-            if b.name == name:
-                return b
-        raise DesignError(f"design '{self.name}': no body named '{name}'")
+        found = self._by_name.get(name)
+        if found is None:
+            raise DesignError(f"design '{self.name}': no body named '{name}'")
+        return found
 
 
 # --------------------------------------------------------------------------- parsing
@@ -263,12 +281,21 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     layup = layup_of(source, data, scale)
 
     sheet_t = _table(source, "[sheet]", data.get("sheet", {}))
-    _check_keys(source, "[sheet]", sheet_t, ("margin", "alignment_hole_diameter"))
+    _check_keys(source, "[sheet]", sheet_t,
+                ("margin", "alignment_hole_diameter", "supports", "bridge_width", "relief_margin"))
+    supports = sheet_t.get("supports", Sheet().supports)
+    if not isinstance(supports, str) or supports not in SUPPORTS:
+        raise _fail(source, f"sheet supports {_shown(supports)} unknown (use one of {', '.join(SUPPORTS)})")
     sheet = Sheet(
         margin=_length(source, "sheet margin", sheet_t.get("margin", Sheet().margin / scale), scale),
         alignment_hole_diameter=_length(
             source, "sheet alignment_hole_diameter",
             sheet_t.get("alignment_hole_diameter", Sheet().alignment_hole_diameter / scale), scale),
+        supports=supports,
+        bridge_width=_length(source, "sheet bridge_width", sheet_t.get("bridge_width", Sheet().bridge_width / scale),
+                             scale),
+        relief_margin=_length(source, "sheet relief_margin",
+                              sheet_t.get("relief_margin", Sheet().relief_margin / scale), scale),
     )
     rivet_t = _table(source, "[rivets]", data.get("rivets", {}))
     _check_keys(source, "[rivets]", rivet_t, ("diameter", "head_diameter"))
@@ -383,6 +410,17 @@ def _fmt(p: Point2) -> str:
     return f"({p[0]:.3f}, {p[1]:.3f})"
 
 
+def hinge_lines(design: Design, tol: Tolerance = TOL) -> list[LineString]:
+    """:func:`hinge_line` of every hinge of ``design``, in order, the shared edges
+    found for all hinges at once (shapely's array functions)."""
+    if not design.hinges:
+        return []
+    a = [design.body(h.bodies[0]).outline for h in design.hinges]
+    b = [design.body(h.bodies[1]).outline for h in design.hinges]
+    edges = shared_edges(a, b, tol)
+    return [_hinge_line(h, ea, eb, edge, tol) for h, ea, eb, edge in zip(design.hinges, a, b, edges)]
+
+
 def hinge_line(design: Design, hinge: Hinge, tol: Tolerance = TOL) -> LineString:
     """The straight segment two hinged bodies share.
 
@@ -392,7 +430,10 @@ def hinge_line(design: Design, hinge: Hinge, tol: Tolerance = TOL) -> LineString
         If the bodies share no edge, or the shared edge is not one straight segment.
     """
     a, b = design.body(hinge.bodies[0]).outline, design.body(hinge.bodies[1]).outline
-    edge = shared_edge(a, b, tol)
+    return _hinge_line(hinge, a, b, shared_edge(a, b, tol), tol)
+
+
+def _hinge_line(hinge: Hinge, a: Polygon, b: Polygon, edge: BaseGeometry, tol: Tolerance) -> LineString:
     if edge.is_empty:
         raise DesignError(
             f"hinge {hinge.name}: the bodies share no edge "
@@ -580,6 +621,13 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
     DesignError
         The first rule broken, as one line naming the offending body, hinge or layer.
     """
+    if design._valid_for == tol:
+        return
+    _validate(design, tol)
+    object.__setattr__(design, "_valid_for", tol)
+
+
+def _validate(design: Design, tol: Tolerance) -> None:
     if not design.bodies:
         raise DesignError("the design has no bodies (add at least one [[bodies]] entry)")
     check_name("design", design.name)
@@ -594,6 +642,12 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
             f"sheet: alignment holes ({sheet.alignment_hole_diameter:g} mm) do not fit in the "
             f"{sheet.margin:g} mm margin; make the margin wider than the hole"
         )
+    if sheet.supports not in SUPPORTS:
+        raise DesignError(f"sheet: supports {sheet.supports!r} unknown (use one of {', '.join(SUPPORTS)})")
+    if not sheet.bridge_width > 0:
+        raise DesignError(f"sheet: bridge_width {sheet.bridge_width:g} mm must be positive")
+    if not sheet.relief_margin >= 0:
+        raise DesignError(f"sheet: relief_margin {sheet.relief_margin:g} mm must be zero or positive")
     if not spec.diameter > 0:
         raise DesignError(f"rivets: diameter {spec.diameter:g} mm must be positive")
     if spec.head_diameter < spec.diameter:
@@ -671,8 +725,7 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
                 f"add a [[hinges]] entry for them or move them apart"
             )
 
-    for hinge in design.hinges:
-        line = hinge_line(design, hinge, tol)
+    for hinge, line in zip(design.hinges, hinge_lines(design, tol)):
         if hinge.kind == "castellated":
             segments = max(1, round(line.length / hinge.pitch))
             if segments > LIMITS.hinge_segments:

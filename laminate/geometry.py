@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -37,8 +38,16 @@ class Circle:
         return 0.5 * self.diameter
 
     def polygon(self, tol: Tolerance = TOL) -> Polygon:
-        """The circle as a polygon whose chord error is under ``tol.chord``."""
-        return Point(self.center).buffer(self.radius, quad_segs=tol.quad_segs(self.radius))
+        """The circle as a polygon whose chord error is under ``tol.chord``: the
+        vertices shapely's ``buffer`` would give, made directly (several times faster)."""
+        n = 4 * tol.quad_segs(self.radius)
+        if self.radius <= 0:
+            return Point(self.center).buffer(self.radius)
+        t = np.linspace(0.0, -2.0 * math.pi, n + 1)  # clockwise from +x, as buffer does
+        t[-1] = 0.0
+        x = self.center[0] + self.radius * np.cos(t)
+        y = self.center[1] + self.radius * np.sin(t)
+        return shapely.polygons(np.column_stack([x, y]))
 
     def offset(self, distance: float) -> "Circle":
         """The circle grown (or shrunk, for negative ``distance``) radially."""
@@ -92,6 +101,22 @@ def hinge_strip(line: LineString, gap: float) -> Polygon:
     return line.buffer(0.5 * gap, cap_style="flat", join_style="mitre")
 
 
+def rects_along(v: np.ndarray, u: np.ndarray, a0: np.ndarray, a1: np.ndarray, c0: np.ndarray,
+                c1: np.ndarray) -> np.ndarray:
+    """Rectangles in line frames, made in one go: for each row, along ``[a0, a1]`` on the
+    unit vector ``u`` from the point ``v``, across ``[c0, c1]`` on ``u``'s left normal.
+
+    >>> import numpy as np
+    >>> r = rects_along(np.zeros((1, 2)), np.array([[1.0, 0.0]]), np.array([0.0]), np.array([10.0]),
+    ...                 np.array([-1.0]), np.array([1.0]))
+    >>> float(r[0].area)
+    20.0
+    """
+    n = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    corners = [v + a[:, None] * u + c[:, None] * n for a, c in ((a0, c0), (a1, c0), (a1, c1), (a0, c1), (a0, c0))]
+    return shapely.polygons(np.stack(corners, axis=1))
+
+
 def reflect_point(p: Point2, line: LineString) -> Point2:
     """Mirror image of ``p`` across the infinite line through ``line``'s ends."""
     (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
@@ -119,16 +144,26 @@ def clean_ring(coords: Sequence[Sequence[float]], tol: Tolerance = TOL) -> tuple
             out.append(p)
     if len(out) > 1 and math.dist(out[0], out[-1]) <= tol.merge:
         out.pop()
-    changed = True
-    while changed and len(out) > 3:
-        changed = False
-        for i in range(len(out)):
-            a, b, c = out[i - 1], out[i], out[(i + 1) % len(out)]
-            cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
-            if abs(cross) <= tol.merge * max(math.dist(a, c), tol.merge):
-                del out[i]
-                changed = True
-                break
+    # One pass with a stack (linear in the ring's size): drop a point while it is
+    # collinear with its neighbours; then the same at the seam where the ring closes.
+    def flat(a: Point2, b: Point2, c: Point2) -> bool:
+        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+        return abs(cross) <= tol.merge * max(math.dist(a, c), tol.merge)
+
+    stack: list[Point2] = []
+    for p in out:
+        while len(stack) >= 2 and flat(stack[-2], stack[-1], p):
+            stack.pop()
+        stack.append(p)
+    ring = deque(stack)
+    while len(ring) > 3:
+        if flat(ring[-2], ring[-1], ring[0]):
+            ring.pop()
+        elif flat(ring[-1], ring[0], ring[1]):
+            ring.popleft()
+        else:
+            break
+    out = list(ring)
     return tuple(out)
 
 
@@ -155,6 +190,28 @@ def shared_edge(a: Polygon, b: Polygon, tol: Tolerance = TOL) -> BaseGeometry:
     if not lines:
         return LineString()
     return shapely.line_merge(shapely.union_all(lines))
+
+
+def shared_edges(a: Sequence[Polygon], b: Sequence[Polygon], tol: Tolerance = TOL) -> list[BaseGeometry]:
+    """:func:`shared_edge` of each pair ``(a[i], b[i])``, the snapping and overlay done
+    for all pairs at once."""
+    if not a:
+        return []
+    snap = tol.merge * 10
+    ea = shapely.get_exterior_ring(np.asarray(a, dtype=object))
+    eb = shapely.get_exterior_ring(np.asarray(b, dtype=object))
+    a2 = shapely.snap(ea, eb, snap)
+    b2 = shapely.snap(eb, a2, snap)
+    out: list[BaseGeometry] = []
+    for common in shapely.intersection(a2, b2):
+        lines = [g for g in getattr(common, "geoms", [common]) if isinstance(g, LineString) and g.length > tol.merge]
+        if not lines:
+            out.append(LineString())
+        elif len(lines) == 1:
+            out.append(lines[0])
+        else:
+            out.append(shapely.line_merge(shapely.union_all(lines)))
+    return out
 
 
 def union(geoms: Iterable[BaseGeometry]) -> BaseGeometry:
@@ -237,9 +294,11 @@ __all__ = [
     "drop_slivers",
     "hinge_strip",
     "polygons",
+    "rects_along",
     "reflect_point",
     "round_hole",
     "rings_of",
     "shared_edge",
+    "shared_edges",
     "union",
 ]

@@ -59,36 +59,19 @@ def load_design(path: str | Path, **params: Any) -> Design:
 def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = DEFAULT_SNAP) -> Design:
     """:func:`load_design` with the drawing ``snap`` (mm) given."""
     path = Path(path)
-<<<<<<< HEAD
+    params = params or {}
     try:
         if not path.is_file():
             raise DesignError(f"{path}: no such design file")
-        if path.suffix == ".toml":
-            if params:
-                raise DesignError(f"{path}: a TOML design takes no --param (got {', '.join(params)})")
-            try:
-                data = tomllib.loads(path.read_text(encoding="utf-8"))
-            except tomllib.TOMLDecodeError as exc:
-                raise DesignError(f"{path}: not valid TOML: {exc}") from None
-            except UnicodeDecodeError as exc:
-                raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
-            return design_from_mapping(data, source=str(path))
         if path.suffix == ".py":
             return _load_python(path, params)
+        if params:
+            raise DesignError(f"{path}: a {path.suffix} design takes no --param (got {', '.join(params)})")
+        return design_from_mapping(design_mapping_of(path, snap), source=str(path))
     except OSError as exc:
         raise DesignError(f"{path}: cannot read the design: {exc.strerror or exc}") from None
     except RecursionError:
         raise DesignError(f"{path}: nested too deep to read (arrays or tables inside one another)") from None
-    raise DesignError(f"{path}: unknown design file type '{path.suffix}' (use .toml or .py)")
-=======
-    params = params or {}
-    if not path.is_file():
-        raise DesignError(f"{path}: no such design file")
-    if path.suffix == ".py":
-        return _load_python(path, params)
-    if params:
-        raise DesignError(f"{path}: a {path.suffix} design takes no --param (got {', '.join(params)})")
-    return design_from_mapping(design_mapping_of(path, snap), source=str(path))
 
 
 def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:
@@ -158,7 +141,6 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str,
             merged["notes"] = {"drawing_notes": list(notes), **merged.get("notes", {})}
         return merged
     return data
->>>>>>> i10-import
 
 
 def _user_code_error(path: Path, what: str, exc: BaseException) -> DesignError:

@@ -32,18 +32,21 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
+import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
-from laminate.design import Design, Hinge, hinge_gap_of, hinge_line, required_gap, validate
+from laminate.design import Design, Hinge, hinge_gap_of, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, Ring, drop_slivers, hinge_strip, polygons, reflect_point, rings_of, round_hole, union,
+    Circle, Point2, Ring, drop_slivers, polygons, rects_along, reflect_point, rings_of, round_hole,
+    union,
 )
 from laminate.hinges import castellated_cutout
 from laminate.layup import Layer, flexible_mid_plane
+from laminate.supports import Bridge, HingeSite, Relief, bridge_cutters, choose_bridges, reliefs_for
 from laminate.tolerance import TOL, Tolerance
 
 Cut = Ring | Circle
@@ -139,13 +142,15 @@ class Build:
     alignment_holes: tuple[Circle, ...]
     alignment_cuts: tuple[Circle, ...]
     layers: tuple[LayerBuild, ...]
-    release_cuts: tuple[Ring, ...]
+    release_cuts: tuple[Cut, ...]
     release_labels: tuple[Label, ...]
     hinges: tuple[HingeReport, ...]
     rivets: tuple[RivetHole, ...]
     clearance_holes: tuple[ClearanceHole, ...]
     outlines: Mapping[str, Polygon]
     tol: Tolerance = TOL
+    bridges: tuple[Bridge, ...] = ()
+    reliefs: tuple[Relief, ...] = ()
 
     def body_device(self, body: str, layer_index: int) -> BaseGeometry:
         """The share of layer ``layer_index``'s device material inside ``body``'s outline."""
@@ -153,7 +158,14 @@ class Build:
 
     @property
     def device(self) -> BaseGeometry:
-        """The released device seen from above: the union of every layer's device material."""
+        """The released device seen from above: the union of every layer's device material.
+
+        Every layer loses the through-holes and reliefs and the rigid and adhesive
+        layers lose the hinge gaps as well, so that union is a flexible layer's
+        device (the flexible layers keep the most)."""
+        flex = [lb.device for lb in self.layers if lb.layer.role == "flexible"]
+        if flex and all(lb.device.area <= flex[0].area + self.tol.area for lb in self.layers):
+            return drop_slivers(flex[0], self.tol)
         return drop_slivers(union(layer.device for layer in self.layers), self.tol)
 
 
@@ -194,7 +206,9 @@ def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance
                             f"{hinge.name} folds 180 deg; the heads would collide: move one rivet at least "
                             f"{spec.head_diameter:g} mm away from the other's mirror image"
                         )
-                geom = circle.polygon(tol).intersection(target.outline)
+                whole = circle.polygon(tol)
+                inside = target.outline.exterior.distance(Point(q)) >= circle.radius + tol.merge
+                geom = whole if inside else whole.intersection(target.outline)
                 out.append(ClearanceHole(dst, q, spec.head_diameter, src, hinge.name, geom))
     return out
 
@@ -239,19 +253,16 @@ def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tol
 
 
 def _islands_error(design: Design, index: int, lay: Layer, remaining: BaseGeometry,
-                   sheet: Polygon) -> DesignError:
+                   sheet: Polygon, outlines: Mapping[str, Polygon]) -> DesignError:
     boundary = sheet.exterior
     loose = [p for p in polygons(remaining) if not p.intersects(boundary)]
-    names = []
-    for piece in loose:
-        for body in design.bodies:
-            if piece.intersection(body.outline).area > 1e-3 and body.name not in names:
-                names.append(body.name)
-    what = ", ".join(f"'{n}'" for n in names) or "an island"
+    names = _bodies_in(design, outlines, loose)
+    what = ", ".join(f"'{n}'" for n in names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
     return DesignError(
-        f"layer '{lay.name}' ({index:02d}): the {lay.role} material of body {what} is cut free by hinge gaps "
-        f"and holes and would fall out before lamination ({len(loose)} loose piece(s)); leave part of "
-        f"its outline free of hinges so it stays joined to the web, or drop a hinge"
+        f"layer '{lay.name}' ({index:02d}): the {lay.role} material of body {what or 'an island'} is cut free by "
+        f"hinge gaps and holes and would fall out before lamination ({len(loose)} loose piece(s)); leave part of "
+        f"its outline free of hinges so it stays joined to the web, drop a hinge, or set [sheet] supports = "
+        f"\"bridges\""
     )
 
 
@@ -273,6 +284,130 @@ def _check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeomet
                 f"larger or the gaps narrower")
 
 
+def _bodies_in(design: Design, outlines: Mapping[str, Polygon], pieces: Sequence[BaseGeometry]) -> list[str]:
+    """Names of the bodies that hold material of ``pieces``, in the order met."""
+    names = list(outlines)
+    tree = STRtree([outlines[n] for n in names])
+    out: list[str] = []
+    for piece in pieces:
+        for k in tree.query(piece, predicate="intersects"):
+            if names[k] not in out and piece.intersection(outlines[names[k]]).area > 1e-3:
+                out.append(names[k])
+    return out
+
+
+def _minus(geoms: Sequence[BaseGeometry], cutters: Sequence[Polygon]) -> list[BaseGeometry]:
+    """Each of ``geoms`` less the ``cutters`` that touch it (a spatial index keeps it local)."""
+    if not cutters:
+        return list(geoms)
+    tree = STRtree(list(cutters))
+    out = list(geoms)
+    gi, ci = tree.query(list(geoms), predicate="intersects")
+    hits: dict[int, list[int]] = {}
+    for g, c in zip(gi.tolist(), ci.tolist()):
+        hits.setdefault(g, []).append(c)
+    for g, cs in hits.items():
+        out[g] = out[g].difference(shapely.union_all([cutters[c] for c in cs]))
+    return out
+
+
+def _minus_union(geom: BaseGeometry, cutters: Sequence[Polygon]) -> BaseGeometry:
+    """``geom`` less ``cutters``, touching only the polygons of ``geom`` they reach."""
+    if not cutters or geom.is_empty:
+        return geom
+    parts = polygons(geom)
+    cut = [p for p in _minus(parts, cutters)]
+    out = [q for p in cut for q in polygons(p)]
+    return out[0] if len(out) == 1 else shapely.MultiPolygon(out)
+
+
+def _hold_islands(design: Design, outlines: Mapping[str, Polygon], reports: Sequence[HingeReport],
+                  rigid_sides: Sequence[str], passes: dict, first_pass, footprint: Polygon, loose,
+                  tol: Tolerance) -> list[Bridge]:
+    """Bridges for every island the rigid and adhesive first passes cut free; the
+    same bridges go into every rigid and adhesive layer."""
+    names = [b.name for b in design.bodies]
+    index = {n: k for k, n in enumerate(names)}
+    sites = [
+        HingeSite(r.name, (index[r.bodies[0]], index[r.bodies[1]]), r.line.coords[0], r.line.coords[-1], r.gap,
+                  r.kind == "simple")
+        for r in reports
+    ]
+    width = design.sheet.bridge_width
+    bridges: list[Bridge] = []
+    used: set[tuple[int, int]] = set()
+    for side in rigid_sides:
+        _, _, device = passes[side]
+        if not loose(device):
+            continue
+        bridges += choose_bridges(sites, names, device, footprint.exterior, width, used, tol,
+                                  [outlines[n] for n in names])
+        cutters = bridge_cutters(bridges)
+        for s in rigid_sides:
+            passes[s] = first_pass(s, cutters)
+    return bridges
+
+
+def _check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Polygon],
+                   rivets: Sequence[RivetHole], outlines: Mapping[str, Polygon], passes: dict,
+                   tol: Tolerance) -> None:
+    """A relief may not cut into a rivet head, or split a body in any layer
+    (``passes``: the rigid and adhesive first passes without bridges)."""
+    head = design.rivets.head_diameter
+    if rivets:
+        c = np.asarray([r.center for r in reliefs])
+        p = np.asarray([rv.center for rv in rivets])
+        reach = 0.5 * (np.asarray([r.diameter for r in reliefs]) + head)
+        dist = np.hypot(c[:, None, 0] - p[None, :, 0], c[:, None, 1] - p[None, :, 1])
+        hit = np.argwhere(dist < reach[:, None] - tol.merge)
+        if len(hit):
+            k, j = hit[0]
+            r, rv = reliefs[k], rivets[j]
+            raise DesignError(
+                f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) cuts into the "
+                f"head ({head:g} mm) of the rivet of body '{rv.body}' at ({rv.center[0]:.3f}, {rv.center[1]:.3f}), "
+                f"{dist[k, j]:.3f} mm away; move the rivet at least {reach[k]:.3f} mm from the vertex"
+            )
+    names = list(outlines)
+    shapes = np.asarray([outlines[n] for n in names], dtype=object)
+    disks = np.asarray(list(geoms), dtype=object)
+    disk_tree = STRtree(disks)
+    body_tree = STRtree(shapes)
+
+    def split(pieces: np.ndarray) -> tuple[int, int, int] | None:
+        """The first piece the reliefs cut in two or more: (piece, disk, parts)."""
+        pi, di = disk_tree.query(pieces, predicate="intersects")
+        if len(pi) == 0:
+            return None
+        order = np.argsort(pi, kind="stable")
+        pi, di = pi[order], di[order]
+        first = np.r_[0, np.flatnonzero(np.diff(pi)) + 1]
+        cutters = [shapely.union_all(disks[di[a:b]]) for a, b in zip(first, np.r_[first[1:], len(pi)])]
+        left = shapely.difference(pieces[pi[first]], np.asarray(cutters, dtype=object))
+        parts = [sum(1 for q in polygons(g) if q.area > tol.area) for g in left]
+        for k, n in enumerate(parts):
+            if n > 1:
+                return int(pi[first[k]]), int(di[first[k]]), n
+        return None
+
+    checks = [np.asarray(polygons(device), dtype=object) for side, (_, _, device) in passes.items()
+              if side != "flexible"]
+    checks.append(shapes)  # the flexible layers: each body's whole outline
+    for pieces in checks:
+        found = split(pieces)
+        if found is None:
+            continue
+        k, d, n = found
+        rep = shapely.point_on_surface(pieces[k])
+        owner = next((names[b] for b in body_tree.query(rep, predicate="within")), "?")
+        r = reliefs[d]
+        raise DesignError(
+            f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) leaves body "
+            f"'{owner}' in {n} pieces; make [sheet] bridge_width or relief_margin smaller, or "
+            f"the body wider at that vertex"
+        )
+
+
 # --------------------------------------------------------------------------- build
 
 
@@ -280,20 +415,50 @@ def _strip_with_ends(line: LineString, gap: float, a: Polygon, b: Polygon, tol: 
     """The hinge strip clipped to the two bodies, continued past an end of the line
     where both bodies go on beyond it (an outline that bulges past the hinge line's
     end, like the inner arc of an annular sector, would otherwise leave rigid
-    slivers in the gap band that collide when the hinge folds)."""
-    core = hinge_strip(line, gap)
-    (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
-    ux, uy = (x1 - x0) / line.length, (y1 - y0) / line.length
-    e = 0.5 * gap
-    longer = LineString([(x0 - ux * e, y0 - uy * e), (x1 + ux * e, y1 + uy * e)])
-    parts = [core.intersection(a), core.intersection(b)]
-    for cap in polygons(hinge_strip(longer, gap).difference(core)):
-        pa, pb = cap.intersection(a), cap.intersection(b)
-        # Each body holds about half the cap where it goes on; a sliver (a drawn edge a
-        # hair off straight) is not going on.
-        if min(pa.area, pb.area) > max(tol.area, 1e-3 * cap.area):
-            parts += [pa, pb]
-    return shapely.union_all(parts)
+    slivers in the gap band that collide when the hinge folds).  Each end's cap
+    (``gap / 2`` long) is kept where it holds material of both bodies."""
+    return _strips(np.asarray([line.coords[0]], dtype=float), np.asarray([line.coords[-1]], dtype=float),
+                   np.asarray([gap], dtype=float), [a], [b], tol)[0]
+
+
+def _simple_strips(reports: Sequence[HingeReport], a: Sequence[Polygon], b: Sequence[Polygon],
+                   tol: Tolerance) -> list[BaseGeometry]:
+    """:func:`_strip_with_ends` for many simple hinges at once."""
+    if not reports:
+        return []
+    p0 = np.asarray([r.line.coords[0] for r in reports], dtype=float)
+    p1 = np.asarray([r.line.coords[-1] for r in reports], dtype=float)
+    return _strips(p0, p1, np.asarray([r.gap for r in reports], dtype=float), a, b, tol)
+
+
+def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon], b: Sequence[Polygon],
+            tol: Tolerance) -> list[BaseGeometry]:
+    """Strips of width ``g`` along ``p0``-``p1`` clipped to bodies ``a`` and ``b``, with
+    end caps where both bodies go on (shapely's array functions, no loop per hinge)."""
+    span = p1 - p0
+    length = np.hypot(span[:, 0], span[:, 1])
+    u = span / length[:, None]
+    A, B = np.asarray(a, dtype=object), np.asarray(b, dtype=object)
+    zero = np.zeros(len(g))
+    core = rects_along(p0, u, zero, length, -0.5 * g, 0.5 * g)
+    out = shapely.union(shapely.intersection(core, A), shapely.intersection(core, B))
+    extra: dict[int, list[BaseGeometry]] = {}
+    for a0, a1 in ((-0.5 * g, zero), (length, length + 0.5 * g)):
+        cap = rects_along(p0, u, a0, a1, -0.5 * g, 0.5 * g)
+        near = np.flatnonzero(shapely.intersects(cap, A) & shapely.intersects(cap, B))
+        if len(near) == 0:
+            continue
+        pa, pb = shapely.intersection(cap[near], A[near]), shapely.intersection(cap[near], B[near])
+        cap_area = shapely.area(cap[near])
+        for k, qa, qb, ca in zip(near.tolist(), pa, pb, cap_area.tolist()):
+            # Each body holds about half the cap where it goes on; a sliver (a drawn edge a
+            # hair off straight) is not going on.
+            if min(qa.area, qb.area) > max(tol.area, 1e-3 * ca):
+                extra.setdefault(k, []).extend([qa, qb])
+    result = list(out)
+    for k, parts in extra.items():
+        result[k] = shapely.union_all([result[k], *parts])
+    return result
 
 
 def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
@@ -357,7 +522,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     align_geom = union(c.polygon(tol) for c in align)
 
     # Hinges are keyed by position, never by name, so no hinge can shadow another.
-    lines = [hinge_line(design, h, tol) for h in design.hinges]
+    lines = hinge_lines(design, tol)
     reports = tuple(
         HingeReport(h.bodies, line, hinge_gap_of(design, h), h.range_rad, required_gap(design, h), h.kind, h.name)
         for h, line in zip(design.hinges, lines)
@@ -395,17 +560,73 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
             return region.intersection(pairs[i])
         return _strip_with_ends(rep.line, rep.gap, outlines[h.bodies[0]], outlines[h.bodies[1]], tol)
 
-    variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
-    for side in sorted(set(sides.values())):
+    # Gap regions per hinge and side; a simple hinge's is the same on both sides.
+    gap_cache: dict[tuple[int, str], BaseGeometry] = {}
+
+    simple = [i for i, h in enumerate(design.hinges) if h.kind != "castellated"]
+
+    def gap_of(i: int, side: str) -> BaseGeometry:
+        h = design.hinges[i]
+        key = (i, side if h.kind == "castellated" else "")
+        if key not in gap_cache:
+            if h.kind != "castellated" and simple:
+                # Every simple hinge's strip at once, the first time one is asked for.
+                strips = _simple_strips([reports[k] for k in simple],
+                                        [outlines[design.hinges[k].bodies[0]] for k in simple],
+                                        [outlines[design.hinges[k].bodies[1]] for k in simple], tol)
+                gap_cache.update({(k, ""): g for k, g in zip(simple, strips)})
+            else:
+                gap_cache[key] = gap_region(i, h, reports[i], side)
+        return gap_cache[key]
+
+    def first_pass(side: str, cutters: Sequence[Polygon]) -> tuple[list[_Feature], BaseGeometry, BaseGeometry]:
         feats = list(through)
         if side != "flexible":
-            feats += [_Feature(gap_region(i, h, rep, side), None, f"the gap of hinge {h.name}")
-                      for i, (h, rep) in enumerate(zip(design.hinges, reports))]
-        removed = drop_slivers(union(f.geometry for f in feats).intersection(footprint), tol)
+            gaps = [gap_of(i, side) for i in range(len(design.hinges))]
+            feats += [_Feature(g, None, f"the gap of hinge {h.name}")
+                      for h, g in zip(design.hinges, _minus(gaps, cutters))]
+        # Every feature lies inside the footprint already (holes and rivets are
+        # validated inside their bodies, gaps clipped to theirs).
+        removed = drop_slivers(union(f.geometry for f in feats), tol)
         device = drop_slivers(footprint.difference(removed), tol)
+        return feats, removed, device
+
+    def loose(device: BaseGeometry) -> bool:
+        """Whether a piece of ``device`` touches nothing of the web (the footprint's outline)."""
+        comps = polygons(device)
+        return bool(comps) and not shapely.intersects(np.asarray(comps, dtype=object), footprint.exterior).all()
+
+    # Below and above the flexible mid-plane differ only where a castellated hinge is.
+    same = not any(h.kind == "castellated" for h in design.hinges)
+    rigid_sides = sorted({s for s in sides.values() if s != "flexible"})
+    if same and len(rigid_sides) > 1:
+        sides = {i: (rigid_sides[0] if s != "flexible" else s) for i, s in sides.items()}
+        rigid_sides = rigid_sides[:1]
+    passes = {side: first_pass(side, ()) for side in sorted(set(sides.values()))}
+    bridges: list[Bridge] = []
+    unbridged = {s: passes[s] for s in rigid_sides}
+    if design.sheet.supports == "bridges" and any(loose(passes[s][2]) for s in rigid_sides):
+        bridges = _hold_islands(design, outlines, reports, rigid_sides, passes, first_pass, footprint, loose, tol)
+    reliefs = tuple(reliefs_for(bridges, design.sheet.relief_margin, tol))
+    relief_geoms = [Circle(r.center, r.diameter).polygon(tol) for r in reliefs]
+    if reliefs:
+        _check_reliefs(design, reliefs, relief_geoms, rivets, outlines, unbridged, tol)
+
+    variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
+    for side, (feats, removed, device) in passes.items():
         remaining = sheet.difference(union([removed, align_geom]))
+        if remaining.geom_type != "Polygon":
+            i = next(i for i, s in sides.items() if s == side)
+            raise _islands_error(design, i, design.layup.layers[i], remaining, sheet, outlines)
         cuts = _cuts(removed, feats, kerf, tol) if feats else ()
-        variants[side] = (removed, device, remaining, cuts)
+        freed = _minus_union(device, relief_geoms)
+        if side == "flexible" and reliefs and len(polygons(freed)) > len(polygons(device)):
+            raise DesignError(
+                f"the reliefs ({len(reliefs)}, up to {max(r.diameter for r in reliefs):.3f} mm) cut the flexible "
+                f"layers, and with them the released device, into {len(polygons(freed))} pieces; make [sheet] "
+                f"bridge_width or relief_margin smaller, or the hinges longer"
+            )
+        variants[side] = (removed, freed, remaining, cuts)
 
     label_h = min(0.35 * m, 3.0)
     label_x = sheet.bounds[0] + 0.5 * m + design.sheet.alignment_hole_diameter + label_h
@@ -424,14 +645,20 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
             checked.add(sides[i])
             _check_rigid_left(design, i, lay, device, outlines, reports, tol)
         if remaining.geom_type != "Polygon":
-            raise _islands_error(design, i, lay, remaining, sheet)
+            raise _islands_error(design, i, lay, remaining, sheet, outlines)
         labels = (Label(f"{i:02d} {lay.name} - {design.name}", (label_x, label_y), label_h),)
         if i == top_rigid:
             labels += note_labels
         layers.append(LayerBuild(i, lay, device, removed, remaining, cuts, labels))
 
-    grown = footprint.buffer(0.5 * kerf, join_style="mitre") if kerf > 0 else footprint
-    release = tuple(rings_of(grown, tol))
+    # The release follows the footprint, less the reliefs that reach its edge;
+    # reliefs inside it are round holes of their own.
+    inner = [k for k, g in enumerate(relief_geoms) if footprint.contains(g)]
+    edge = [g for k, g in enumerate(relief_geoms) if k not in set(inner)]
+    freed = footprint.difference(union(edge)) if edge else footprint
+    grown = freed.buffer(0.5 * kerf, join_style="mitre") if kerf > 0 else freed
+    release = tuple(rings_of(grown, tol)) + tuple(
+        Circle(reliefs[k].center, reliefs[k].diameter).offset(-0.5 * kerf) for k in inner)
     sheet_cut = rings_of(sheet.buffer(0.5 * kerf, join_style="mitre") if kerf > 0 else sheet, tol)[0]
     return Build(
         design=design,
@@ -449,4 +676,6 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         clearance_holes=tuple(clearance),
         outlines=MappingProxyType(outlines),
         tol=tol,
+        bridges=tuple(bridges),
+        reliefs=reliefs,
     )

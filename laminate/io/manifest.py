@@ -143,6 +143,11 @@ def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
              "hinge": c.hinge}
             for c in build.clearance_holes
         ],
+        "bridges": [
+            {"vertex": _pt(b.vertex), "bodies": list(b.bodies), "width": b.width, "hinge": b.hinge}
+            for b in build.bridges
+        ],
+        "reliefs": [{"center": _pt(r.center), "diameter": r.diameter} for r in build.reliefs],
         "release_file": release[0],
         "release_files": release,
         "overview": "overview.png",

@@ -1,79 +1,164 @@
 """``overview.png``: every layer's first-pass cuts and the release cut, side by side, to scale.
 
-matplotlib is imported here only, with the Agg backend, so no display is needed.
+Drawn with Pillow (``ImageDraw``), not matplotlib: importing matplotlib's figure
+and Agg backend costs more than a whole build of a 100-link chain, and the
+picture needs no axes.  It is drawn at twice its size and halved (antialiasing),
+every geometry's pixel coordinates come from numpy in one go, identical layers
+share them, and a scale bar stands for tick marks.  What the picture cannot show
+is skipped and said in the picture: a contour smaller than half a pixel would be
+a dot, so it is not drawn (the cut files hold it).
+
+Colours: device material in its material's colour, first-pass cuts red,
+alignment holes blue, the release cut dark red, bridges green, vertex reliefs
+purple (release panel).
 """
 
 from __future__ import annotations
 
 import io
 import math
+from collections.abc import Sequence
 
-from laminate.geometry import Circle, Ring, polygons
-from laminate.manufacture import Build
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from laminate.geometry import Circle, Ring
+from laminate.manufacture import Build, Cut
+
+#: Layout in inches: space beside and below each panel, for its two-line title
+#: above it, for the figure's title, and for the scale bar at the foot.
+_SIDE, _BELOW, _ABOVE, _TITLE, _FOOT = 0.12, 0.12, 0.36, 0.42, 0.22
+_PANEL = 3.2  # the longer side of a panel, inches
+_SS = 2  # supersampling factor
+_RED, _BLUE, _DARK_RED, _GREEN, _PURPLE = "#e00000", "#0000d0", "#8b0000", "#00a040", "#6a1b9a"
+
+
+def _nice_length(span: float) -> float:
+    """A round length (1, 2 or 5 times a power of ten) near a fifth of ``span``."""
+    raw = max(span / 5.0, 1e-9)
+    p = 10.0 ** math.floor(math.log10(raw))
+    return next(m * p for m in (1.0, 2.0, 5.0, 10.0) if m * p >= raw)
+
+
+def _rings(geom: BaseGeometry) -> list[tuple[np.ndarray, list[np.ndarray]]]:
+    """Each polygon of ``geom`` as (exterior, holes) coordinate arrays, largest first."""
+    parts = shapely.get_parts(np.asarray([geom], dtype=object))
+    parts = [p for p in parts if p.geom_type == "Polygon" and not p.is_empty]
+    parts.sort(key=lambda p: -p.area)
+    return [(shapely.get_coordinates(p.exterior), [shapely.get_coordinates(r) for r in p.interiors])
+            for p in parts]
+
+
+def _cut_lines(cuts: Sequence[Cut], min_size: float, circle_points: int = 48) -> tuple[list[np.ndarray], int]:
+    """Closed polylines (mm) for cut contours, circles as polygons; contours whose
+    bounding box is under ``min_size`` mm are left out and counted."""
+    lines: list[np.ndarray] = []
+    skipped = 0
+    unit = np.exp(1j * np.linspace(0.0, 2.0 * math.pi, circle_points + 1))
+    for c in cuts:
+        if isinstance(c, Circle):
+            if c.diameter < min_size:
+                skipped += 1
+                continue
+            z = complex(*c.center) + c.radius * unit
+            lines.append(np.column_stack([z.real, z.imag]))
+        elif isinstance(c, Ring):
+            pts = np.asarray(c.points + c.points[:1])
+            if float(np.max(pts.max(axis=0) - pts.min(axis=0))) < min_size:
+                skipped += 1
+                continue
+            lines.append(pts)
+    return lines, skipped
 
 
 def overview_png(build: Build, dpi: int = 110) -> bytes:
-    """A PNG of the layers (bottom first) and the release file, one panel each, all at one scale.
-
-    Device material is shaded in its material's colour, cuts are red, alignment
-    holes blue, the release cut dashed.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    from matplotlib.collections import LineCollection, PatchCollection
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Circle as CirclePatch
-    from matplotlib.patches import PathPatch
-    from matplotlib.path import Path as MplPath
+    """A PNG of the layers (bottom first) and the release file, one panel each, all at one scale."""
+    from PIL import Image, ImageDraw, ImageFont
 
     panels = len(build.layers) + 1
-    cols = min(panels, 4)
-    rows = math.ceil(panels / cols)
     x0, y0, x1, y1 = build.sheet.bounds
     w, h = x1 - x0, y1 - y0
-    scale = min(3.2 / w, 3.2 / h) * 1.0  # inches per mm, the same on every panel
-    fig = Figure(figsize=(cols * (w * scale + 0.3), rows * (h * scale + 0.6)))
+    scale = _PANEL / max(w, h)  # inches per mm, the same on every panel
+    cell_w, cell_h = 2 * _SIDE + w * scale, _ABOVE + _BELOW + h * scale  # inches
+    # Two to four panels a row, as many as keep the picture near 3:2 (the title needs two).
+    cols = min(range(min(panels, 2), min(panels, 4) + 1),
+               key=lambda n: abs(math.log(n * cell_w / (math.ceil(panels / n) * cell_h) / 1.5)))
+    rows = math.ceil(panels / cols)
+    px_in = dpi * _SS  # drawing pixels per inch
+    width, height = round(cols * cell_w * px_in), round((rows * cell_h + _TITLE + _FOOT) * px_in)
+    k = scale * px_in  # drawing pixels per mm
+    min_size = 0.5 / (dpi * scale)  # half an output pixel, mm
+    img = Image.new("RGB", (width, height), "white")
+    draw = ImageDraw.Draw(img)
+    font = ImageFont.load_default(size=round(8 / 72 * px_in))
+    big = ImageFont.load_default(size=round(9 / 72 * px_in))
 
-    def poly_patch(poly, **kw):
-        verts, codes = [], []
-        for ring in (poly.exterior, *poly.interiors):
-            pts = list(ring.coords)
-            verts += pts
-            codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(pts) - 2) + [MplPath.CLOSEPOLY]
-        return PathPatch(MplPath(verts, codes), **kw)
+    def to_px(xy: np.ndarray, ox: float, oy: float) -> list[tuple[float, float]]:
+        # Panel origin (ox, oy) in pixels is the sheet's lower-left corner; y grows downwards.
+        p = np.empty_like(xy)
+        p[:, 0] = ox + (xy[:, 0] - x0) * k
+        p[:, 1] = oy - (xy[:, 1] - y0) * k
+        return list(map(tuple, p.tolist()))
 
-    def draw_cuts(ax, cuts, color, ls="-"):
-        # Collections without autoscaling: one artist per kind, limits set by hand.
-        rings = [list(c.points + c.points[:1]) for c in cuts if isinstance(c, Ring)]
-        circles = [CirclePatch(c.center, c.radius) for c in cuts if isinstance(c, Circle)]
-        if rings:
-            ax.add_collection(LineCollection(rings, colors=color, linewidths=0.8, linestyles=ls), autolim=False)
-        if circles:
-            ax.add_collection(PatchCollection(circles, facecolors="none", edgecolors=color, linewidths=0.8,
-                                              linestyles=ls), autolim=False)
+    fills: dict[int, list] = {}
+    lines: dict[int, tuple[list[np.ndarray], int]] = {}
+    sheet_lines, _ = _cut_lines([build.sheet_cut], 0.0)
+    align_lines, _ = _cut_lines(build.alignment_cuts, min_size)
+    relief_lines, _ = _cut_lines([Circle(r.center, r.diameter) for r in build.reliefs], 0.0)
+    bridge_rings = _rings(shapely.MultiPolygon([b.geometry for b in build.bridges])) if build.bridges else []
+    lw = max(1, round(0.8 / 72 * px_in))
+    skipped_total = 0
 
     entries = [(f"{lb.index:02d} {lb.layer.name}\n{lb.layer.material.name}, {lb.layer.role}, "
-                f"{lb.layer.thickness:g} mm", lb.device, lb.layer.material.color, lb.cuts, False)
+                f"{lb.layer.thickness:g} mm", lb.device, lb.layer.material.color, lb.cuts, False,
+                lb.layer.role != "flexible")
                for lb in build.layers]
-    entries.append(("release cut\n(through the laminate)", build.device, "#cccccc", build.release_cuts, True))
-    for k, (title, device, color, cuts, dashed) in enumerate(entries):
-        ax = fig.add_subplot(rows, cols, k + 1)
-        patches = [poly_patch(poly) for poly in polygons(device)]
-        ax.add_collection(PatchCollection(patches, facecolors=color, edgecolors="none", alpha=0.85), autolim=False)
-        draw_cuts(ax, [build.sheet_cut], "red")
-        draw_cuts(ax, build.alignment_cuts, "blue")
-        draw_cuts(ax, cuts, "red", ls="--" if dashed else "-")
-        ax.set_xlim(x0 - 1, x1 + 1)
-        ax.set_ylim(y0 - 1, y1 + 1)
-        ax.set_aspect("equal")
-        ax.set_title(title, fontsize=8)
-        ax.tick_params(labelsize=6)
-    fig.suptitle(f"{build.design.name}: first-pass cuts per layer and release (mm, all panels to one scale)",
-                 fontsize=9)
-    # Fixed margins: tight_layout costs more than the drawing itself.
-    fig.subplots_adjust(left=0.04, right=0.99, bottom=0.06, top=0.86 if rows == 1 else 0.9, wspace=0.15,
-                        hspace=0.45)
+    entries.append(("release cut\n(through the laminate)", build.device, "#cccccc", build.release_cuts, True, False))
+    for n, (title, device, color, cuts, release, bridged) in enumerate(entries):
+        r, c = divmod(n, cols)
+        ox = (c * cell_w + _SIDE) * px_in
+        oy = (_TITLE + r * cell_h + _ABOVE + h * scale) * px_in
+        if id(device) not in fills:
+            fills[id(device)] = _rings(device)
+        for exterior, holes in fills[id(device)]:
+            draw.polygon(to_px(exterior, ox, oy), fill=color)
+            for hole in holes:
+                draw.polygon(to_px(hole, ox, oy), fill="white")
+        if id(cuts) not in lines:
+            lines[id(cuts)] = _cut_lines(cuts, min_size)
+        cut_lines, skipped = lines[id(cuts)]
+        skipped_total = max(skipped_total, skipped)
+        for pts in sheet_lines:
+            draw.line(to_px(pts, ox, oy), fill=_RED, width=lw)
+        for pts in align_lines:
+            draw.line(to_px(pts, ox, oy), fill=_BLUE, width=lw)
+        for pts in cut_lines:
+            draw.line(to_px(pts, ox, oy), fill=_DARK_RED if release else _RED, width=lw)
+        if bridged:
+            for exterior, _ in bridge_rings:
+                draw.polygon(to_px(exterior, ox, oy), fill=_GREEN, outline=_GREEN, width=lw)
+        if release:
+            for pts in relief_lines:
+                draw.line(to_px(pts, ox, oy), fill=_PURPLE, width=lw)
+        draw.multiline_text((ox + 0.5 * w * k, oy - h * k - 0.06 * px_in), title, fill="black", font=font,
+                            anchor="md", align="center")
+
+    note = f"{build.design.name}: first-pass cuts per layer and release (mm, all panels to one scale)"
+    extras = []
+    if build.bridges:
+        extras.append(f"{len(build.bridges)} bridges (green), {len(build.reliefs)} vertex reliefs (purple)")
+    if skipped_total:
+        extras.append(f"{skipped_total} contours under half a pixel not drawn (they are in the cut files)")
+    draw.multiline_text((0.5 * width, 0.08 * px_in), note + ("\n" + "; ".join(extras) if extras else ""),
+                        fill="black", font=big, anchor="ma", align="center")
+    # A scale bar at the foot stands for tick marks.
+    bar = _nice_length(w)
+    bx, by = _SIDE * px_in, height - 0.5 * _FOOT * px_in
+    draw.line([(bx, by), (bx + bar * k, by)], fill="black", width=2 * lw)
+    draw.text((bx + bar * k + 0.05 * px_in, by), f"{bar:g} mm", fill="black", font=font, anchor="lm")
+
+    out = img.reduce(_SS)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
+    out.save(buf, format="PNG", dpi=(dpi, dpi), compress_level=1)
     return buf.getvalue()

@@ -108,13 +108,14 @@ def check_build_rules(b: laminate.Build) -> None:
 
     # Release: one closed path around the footprint, never through device material,
     # freeing exactly each layer's device.
-    freed = union(Polygon(ring.points) for ring in b.release_cuts[:1]).difference(
-        union(Polygon(ring.points) for ring in b.release_cuts[1:]))
-    assert freed.symmetric_difference(footprint).area < 1e-3 + b.kerf * footprint.length
+    # Vertex reliefs (issue 12) are cut with the release, through the whole laminate.
+    reliefs = union(Circle(r.center, r.diameter).polygon() for r in b.reliefs)
+    freed = cut_polygon(b.release_cuts[0]).difference(union(cut_polygon(c) for c in b.release_cuts[1:]))
+    assert freed.symmetric_difference(footprint.difference(reliefs)).area < 1e-3 + b.kerf * footprint.length
     for lb in b.layers:
         for ring in b.release_cuts:
             assert not cut_line(ring).intersects(lb.device.buffer(-1e-4))
-        released = lb.remaining.intersection(footprint)
+        released = lb.remaining.intersection(footprint).difference(reliefs)
         assert released.symmetric_difference(lb.device).area < 1e-4
     assert b.device.geom_type == "Polygon"
 
@@ -178,8 +179,8 @@ def test_square_sheet_pattern_is_not_diagonal_symmetric():
 
 
 def test_enclosed_body_is_refused_naming_body_and_layer():
-    # A centre square hinged on all four sides to a frame of four bodies.
-    m = {"name": "enclosed", "layup": "paper", "bodies": [
+    # A centre square hinged on all four sides to a frame of four bodies, without supports.
+    m = {"name": "enclosed", "layup": "paper", "sheet": {"supports": "none"}, "bodies": [
         {"name": "centre", "outline": [[20, 20], [40, 20], [40, 40], [20, 40]]},
         {"name": "south", "outline": [[0, 0], [60, 0], [60, 20], [40, 20], [20, 20], [0, 20]]},
         {"name": "north", "outline": [[0, 40], [20, 40], [40, 40], [60, 40], [60, 60], [0, 60]]},
