@@ -45,8 +45,11 @@ class Circle:
             return Point(self.center).buffer(self.radius)
         t = np.linspace(0.0, -2.0 * math.pi, n + 1)  # clockwise from +x, as buffer does
         t[-1] = 0.0
-        x = self.center[0] + self.radius * np.cos(t)
-        y = self.center[1] + self.radius * np.sin(t)
+        c, s = np.cos(t), np.sin(t)
+        q = n // 4  # the quadrant points exact, as buffer gives them (a hinge line through them meets a vertex)
+        c[[q, 2 * q, 3 * q]], s[[q, 2 * q, 3 * q]] = (0.0, -1.0, 0.0), (-1.0, 0.0, 1.0)
+        x = self.center[0] + self.radius * c
+        y = self.center[1] + self.radius * s
         return shapely.polygons(np.column_stack([x, y]))
 
     def offset(self, distance: float) -> "Circle":

@@ -88,7 +88,7 @@ CASES: dict[str, tuple[dict[str, str], list[str], str]] = {
     "layers-5": (toml('name = "bad"\nlayers = 5\n', PAIR), ["build", "bad.toml"], r"layers must be an array, got 5"),
     "layers-entry-5": (toml('name = "bad"\nlayers = [5]\n', PAIR), ["build", "bad.toml"], r"layer 0 must be a table, got 5"),
     "layer-material-5": ({"bad.toml": 'name = "bad"\n' + layers().replace('"fiberglass"', "5", 1) + PAIR},
-                         ["build", "bad.toml"], r"unknown material 5"),
+                         ["build", "bad.toml"], r"material must be a name or a Material, got 5"),
     "bodies-5": (toml(HEAD, "bodies = 5\n"), ["build", "bad.toml"], r"bodies must be an array, got 5"),
     "bodies-entry-5": (toml(HEAD, "bodies = [5]\n"), ["build", "bad.toml"], r"body 0 must be a table, got 5"),
     "hinges-5": (toml(HEAD, "hinges = 5\n", A), ["build", "bad.toml"], r"hinges must be an array, got 5"),
