@@ -28,6 +28,7 @@ from dataclasses import replace
 from typing import Any
 
 from laminate.errors import DesignError
+from laminate.limits import check_name
 from laminate.layup import ALIASES, DEFAULT_COLOR, MATERIALS, PROPERTIES, Layer, Layup, Material, preset
 
 #: Keys of a ``[materials.NAME]`` table.
@@ -154,7 +155,10 @@ def _layer(source: str, i: int, table: Any, custom: Mapping[str, Material], scal
     for key in ("name", "material", "role", "thickness"):
         if key not in table:
             raise DesignError(f"{source}: {where} has no '{key}'")
-    name = str(table["name"])
+    try:
+        name = check_name(where, table["name"])  # layer names become file names
+    except DesignError as exc:
+        raise DesignError(f"{source}: {exc}") from None
     mat = table["material"]
     if isinstance(mat, Material):
         material = mat

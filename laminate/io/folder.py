@@ -283,17 +283,31 @@ def staging(out: Path, kind: str = "laminate build") -> Iterator[Path]:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise named(exc, out.parent) from None
+    signals = {signal.SIGTERM, signal.SIGINT}
     with _sigterm_raises():
+        # A signal between mkdtemp's return and the cleanup handler would leave the folder
+        # behind: hold signals until the handler is in place; one that came is delivered then.
+        blocked = threading.current_thread() is threading.main_thread()
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+        tmp: Path | None = None
         try:
-            tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-        except OSError as exc:  # name the destination, not the temporary name it never got
-            raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from None
-        try:
+            try:
+                tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+            except OSError as exc:  # name the destination, not the temporary name it never got
+                raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from None
             os.chmod(tmp, 0o777 & ~umask())
+            if blocked:
+                blocked = False
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)
             yield tmp
         except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
             raise
+        finally:
+            if blocked:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)
 
 
 def replace_folder(tmp: Path, out: Path, kind: str = "laminate build") -> None:

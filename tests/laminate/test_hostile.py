@@ -79,13 +79,13 @@ CASES: dict[str, tuple[dict[str, str], list[str], str]] = {
                                     ["build", "bad.toml"], r"is 121 characters, more than the limit of 100; .* name = \"\.\.\.\""),
     # 3. wrong TOML types
     "layup-datetime": (toml('name = "bad"\nlayup = 1979-05-27\n', PAIR), ["build", "bad.toml"],
-                       r"'layup' must be a preset name, got datetime\.date\(1979, 5, 27\)"),
+                       r"'layup' must be a preset name, a layup file or a Layup, got datetime\.date\(1979, 5, 27\)"),
     "sheet-5": (toml(HEAD, "sheet = 5\n", PAIR), ["build", "bad.toml"], r"\[sheet\] must be a table, got 5"),
     "rivets-5": (toml(HEAD, "rivets = 5\n", PAIR), ["build", "bad.toml"], r"\[rivets\] must be a table, got 5"),
     "holes-5": (toml(HEAD, A, "holes = 5\n", B, HINGE), ["build", "bad.toml"], r"body 'a' holes must be an array, got 5"),
     "body-rivets-5": (toml(HEAD, A, "rivets = 5\n", B, HINGE), ["build", "bad.toml"],
                       r"body 'a' rivets must be a list of \[x, y\] points, got 5"),
-    "layers-5": (toml('name = "bad"\nlayers = 5\n', PAIR), ["build", "bad.toml"], r"layers must be an array, got 5"),
+    "layers-5": (toml('name = "bad"\nlayers = 5\n', PAIR), ["build", "bad.toml"], r"\[\[layers\]\] must be a list of layer tables, got 5"),
     "layers-entry-5": (toml('name = "bad"\nlayers = [5]\n', PAIR), ["build", "bad.toml"], r"layer 0 must be a table, got 5"),
     "layer-material-5": ({"bad.toml": 'name = "bad"\n' + layers().replace('"fiberglass"', "5", 1) + PAIR},
                          ["build", "bad.toml"], r"material must be a name or a Material, got 5"),
@@ -188,7 +188,7 @@ CASES: dict[str, tuple[dict[str, str], list[str], str]] = {
     "kerf-negative": ({}, ["validate", THREE, "--kerf", "-1"], r"kerf -1 mm must be zero or positive"),
     # validate meeting an OSError
     "validate-oserror": ({"@mem.toml": "/proc/self/mem"}, ["validate", "mem.toml"],
-                         r"mem\.toml: cannot read the design: Input/output error"),
+                         r"mem\.toml: cannot read the design file \(Input/output error\)"),
     "build-oserror": ({"@mem.toml": "/proc/self/mem"}, ["build", "mem.toml"], r"mem\.toml: cannot read the design"),
     # output folders
     "out-is-a-file": ({"out": "a file"}, ["build", THREE, "--out", "out"], r"out: exists and is not a folder"),

@@ -238,7 +238,7 @@ def test_cli_build_of_an_enclosed_panel_lists_bridges_and_cuts_reliefs(tmp_path)
     (tmp_path / "grid.toml").write_text(_toml(grid_mapping(3, 3, 20.0, 0.0, 0)))
     r = subprocess.run([LAMINATE, "build", "grid.toml", "--out", "out"], cwd=tmp_path, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "1 bridges" in r.stdout and "1 vertex reliefs" in r.stdout
+    assert "1 bridge of" in r.stdout and "1 vertex relief in" in r.stdout
     man = json.loads((tmp_path / "out" / "manifest.json").read_text())
     assert len(man["bridges"]) == 1 and man["bridges"][0]["width"] == 0.5
     assert sorted(man["bridges"][0]["bodies"])[0].startswith("p")

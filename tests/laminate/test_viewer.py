@@ -54,7 +54,7 @@ class _Refs(HTMLParser):
 
 def test_page_is_self_contained(tmp_path):
     page = make_page(tmp_path, "--fold", "base-arm=90")
-    assert sorted(p.name for p in page.parent.iterdir()) == ["index.html"]
+    assert sorted(p.name for p in page.parent.iterdir()) == ["index.html", "manifest.json"]
     p = _Refs()
     p.feed(page.read_text(encoding="utf-8"))
     assert all(r.startswith("data:") for r in p.refs), [r[:40] for r in p.refs if not r.startswith("data:")]
@@ -102,7 +102,7 @@ def test_out_folder_of_someone_else_is_refused(tmp_path):
     theirs.mkdir()
     (theirs / "notes.txt").write_text("keep me")
     r = runner.invoke(app, ["view", str(DESIGNS / "three-link.toml"), "--out", str(theirs)])
-    assert r.exit_code == 2 and "is not an earlier viewer page (no index.html)" in r.output
+    assert r.exit_code == 2 and "is not an earlier viewer page (there is no manifest.json)" in r.output
     assert [p.name for p in theirs.iterdir()] == ["notes.txt"] and len(list(tmp_path.iterdir())) == 1
 
 
