@@ -25,12 +25,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--duration", type=float, default=5.0)
+    ap.add_argument("--payload", default="0.05", help="kg on the simulated plate (20 mm off the axis)")
+    ap.add_argument("--realtime", action="store_true", help="both processes at SCHED_FIFO (spm ... --realtime)")
     args = ap.parse_args()
+    rt = ["--realtime"] if args.realtime else []
     spm = str(Path(sys.executable).with_name("spm"))
     with open("/proc/cpuinfo") as fh:
         cpu = next((ln.split(":", 1)[1].strip() for ln in fh if ln.lower().startswith("model name")), "?")
     print(f"machine: {cpu}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
-    sim = subprocess.Popen([spm, "sim", "up", "--payload", "0.05", "--payload-offset", "20,0,0"],
+    sim = subprocess.Popen([spm, "sim", "up", "--payload", args.payload, "--payload-offset", "20,0,0", *rt],
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)  # fmt: skip
     try:
         info = json.loads(sim.stdout.readline())
@@ -43,10 +46,11 @@ def main() -> None:
                            check=True, capture_output=True)  # fmt: skip
             print(f"| loop | target (Hz) | rate (Hz) | overruns / cycles | period p99 (ms) | work p99 (ms) | pointing MAE (deg) | load |")
             print("|---|---|---|---|---|---|---|---|")
+            print(f"(real-time priority: {'yes' if rt else 'no'})")
             for extra in ([], ["--closed-loop"]):
                 t0 = time.perf_counter()
                 out = subprocess.run([spm, "track", "euler-sweep", "--model", str(model), *dev, "--rate", str(args.rate),
-                                      "--duration", str(args.duration), "--amplitude", "20", "--settle", "0.5", *extra],
+                                      "--duration", str(args.duration), "--amplitude", "20", "--settle", "0.5", *extra, *rt],
                                      capture_output=True, text=True)  # fmt: skip
                 if out.returncode != 0:
                     print(f"| {'closed' if extra else 'open'} | failed: {out.stderr.strip()[-200:]} |")

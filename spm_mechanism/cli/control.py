@@ -77,6 +77,22 @@ def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int,
         yield servos, client, handle
 
 
+def realtime_priority(priority: int = 10) -> bool:
+    """Put this process (and the threads it starts from now on) on SCHED_FIFO; warn and go on if not allowed.
+
+    A 1 kHz loop on a shared machine is late whenever the scheduler gives its core to
+    someone else; a real-time priority fixes that for a loop that sleeps between cycles.
+    """
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        typer.echo(f"warning: no real-time priority ({exc}); running at normal priority", err=True)
+        return False
+    return True
+
+
 def _servo_limits(servos: Any) -> list[tuple[float, float]]:
     """Per-servo (lo, hi) software limits in rad, from the driver."""
     lim = servos.limits
@@ -258,6 +274,7 @@ def track_cmd(
     max_gap: float = typer.Option(250.0, "--max-gap", min=1.0, help="--closed-loop: longest mocap gap before motion stops, ms."),
     payload: float = typer.Option(0.0, "--payload", min=0.0, max=2.0, help="With --sim: payload on the plate, kg."),
     payload_offset: str = typer.Option("0,0,20", "--payload-offset", help="With --sim: payload centre of mass X,Y,Z, mm, plate frame."),
+    realtime: bool = typer.Option(False, "--realtime", help="Run the loop (and its mocap thread) at a real-time priority (SCHED_FIFO; needs the privilege), as a rig's controller would."),
 ) -> None:
     """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing."""
     from spm_mechanism import control, identify
@@ -270,6 +287,8 @@ def track_cmd(
         _fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm")
     if (payload > 0.0) and not sim:
         _fail("--payload needs --sim (on the rig, put a real one on the plate)")
+    if realtime:
+        realtime_priority()
     with _user_errors():
         model = identify.load_model(model_path)
         traj = control.load_trajectory(trajectory, duration, amplitude)

@@ -71,6 +71,7 @@ def up_cmd(
     payload: float = typer.Option(0.0, "--payload", min=0.0, max=2.0, help="Payload on the plate, kg (sags it through the servos' and links' compliance)."),
     payload_offset: str = typer.Option("0,0,20", "--payload-offset", help="Payload centre of mass X,Y,Z in mm, plate frame."),
     disturbance: Optional[str] = typer.Option(None, "--disturbance", help="Torque on the plate: step:START_S,TX,TY,TZ or slow:PERIOD_S,TX,TY,TZ (N mm, chassis frame)."),
+    realtime: bool = typer.Option(False, "--realtime", help="Run the simulators at a real-time priority (SCHED_FIFO; needs the privilege)."),
 ) -> None:
     """Start the virtual servo bus and the mocap simulator; print the port and NatNet address.
 
@@ -98,6 +99,10 @@ def up_cmd(
     except ValueError as exc:
         _fail(f"--disturbance: {exc}")
 
+    if realtime:
+        from spm_mechanism.cli.control import realtime_priority
+
+        realtime_priority()
     plant = Plant(PlantErrors.typical(seed=seed), seed=seed)
     imperfections = plant_imperfections(plant, drop=mocap_drop, loss_rate=mocap_loss)
     try:

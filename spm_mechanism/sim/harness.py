@@ -35,6 +35,7 @@ Interface::
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -113,24 +114,54 @@ def rig_geometry(plant: Any, seed: int) -> dict[str, Any]:
     }
 
 
-def rigid_body_poses(plant: Any, truth: dict[str, Any], theta1: float, theta2: float) -> list[BodyPose]:
-    """True (noise-free) chassis and plate rigid-body poses in Motive's world for servo angles (rad)."""
+def _quat_of(R: Any) -> tuple[float, float, float, float]:
+    """Unit quaternion (w >= 0) of one rotation matrix in plain floats (largest pivot)."""
+    (a, b, c), (d, e, f), (g, h, i) = (tuple(float(v) for v in row) for row in R)
+    tr = a + e + i
+    if tr > max(a, e, i):
+        q = (1.0 + tr, h - f, c - g, d - b)
+    elif a >= e and a >= i:
+        q = (h - f, 1.0 + a - e - i, b + d, c + g)
+    elif e >= i:
+        q = (c - g, b + d, 1.0 - a + e - i, f + h)
+    else:
+        q = (d - b, c + g, f + h, 1.0 - a - e + i)
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    s = 1.0 / n if q[0] >= 0.0 else -1.0 / n
+    return (q[0] * s, q[1] * s, q[2] * s, q[3] * s)
+
+
+def rig_constants(truth: dict[str, Any]) -> dict[str, Any]:
+    """Constants of a rig derived once from ``truth`` (the mocap asks for poses at every frame)."""
     R_wc = quat_to_matrix(truth["q_world_chassis"])
-    origin = truth["chassis_origin_mm"]
+    origin = np.asarray(truth["chassis_origin_mm"], dtype=float)
     chassis = BodyPose(
         CHASSIS_ID,
         origin + R_wc @ truth["chassis_marker_offset_mm"],
         quat_from_matrix(R_wc @ quat_to_matrix(truth["q_chassis_marker"])),
     )
+    return {"R_wc": R_wc, "origin": origin, "chassis": chassis, "R_pm": quat_to_matrix(truth["q_plate_marker"])}
+
+
+def rigid_body_poses(
+    plant: Any, truth: dict[str, Any], theta1: float, theta2: float, constants: dict[str, Any] | None = None
+) -> list[BodyPose]:
+    """True (noise-free) chassis and plate rigid-body poses in Motive's world for servo angles (rad).
+
+    ``constants``: :func:`rig_constants` of ``truth``, when the caller keeps them.
+    """
+    c = rig_constants(truth) if constants is None else constants
+    chassis = c["chassis"]
     try:
         R_plate = np.asarray(plant.plate_rotation(theta1, theta2), dtype=float)
     except (ValueError, ArithmeticError):
         # outside what the mechanism can reach: the plate is not seen
         return [chassis, BodyPose(PLATE_ID, np.zeros(3), np.zeros(4), False, 0.0)]
+    R = c["R_wc"] @ R_plate
     plate = BodyPose(
         PLATE_ID,
-        origin + R_wc @ R_plate @ truth["plate_marker_offset_mm"],
-        quat_from_matrix(R_wc @ R_plate @ quat_to_matrix(truth["q_plate_marker"])),
+        c["origin"] + R @ truth["plate_marker_offset_mm"],
+        np.array(_quat_of(R @ c["R_pm"])),
     )
     return [chassis, plate]
 
@@ -183,12 +214,13 @@ def start(
     bus = VirtualServoBus(ids=ids, faults=faults)
 
     last: dict[str, Any] = {}
+    constants = rig_constants(truth)
 
     def source() -> list[BodyPose]:
         angles = tuple(float(a) for a in bus.angles()[:2])
         # The plant's loop closure is costly; a standing mechanism need not be re-solved.
         if last.get("angles") != angles or disturbance is not None:
-            last["angles"], last["poses"] = angles, rigid_body_poses(plant, truth, *angles)
+            last["angles"], last["poses"] = angles, rigid_body_poses(plant, truth, *angles, constants)
         return last["poses"]
 
     server = NatNetServer(source, rate=mocap_rate, imperfections=imperfections, seed=seed, port=mocap_port)

@@ -14,12 +14,13 @@ stops the stream for a while (a mocap outage).
 
 from __future__ import annotations
 
+import math
 import select
-from collections import deque
 import socket
 import struct
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -38,7 +39,6 @@ from spm_mechanism.mocap import (
     NAT_SERVERINFO,
     NAT_UNRECOGNIZED_REQUEST,
 )
-from spm_mechanism.rotations import quat_from_axis_angle, quat_mul, quat_normalize
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -338,9 +338,17 @@ class NatNetServer:
         q = np.asarray(b.quaternion, dtype=float)
         if imp.rotation_noise > 0:
             rv = rng.normal(0.0, imp.rotation_noise, size=3)  # small rotation vector
-            angle = float(np.linalg.norm(rv))
+            x, y, z = float(rv[0]), float(rv[1]), float(rv[2])
+            angle = math.sqrt(x * x + y * y + z * z)
             if angle > 0:
-                q = quat_normalize(quat_mul(quat_from_axis_angle(rv, angle), q))
+                # (cos a/2, sin a/2 axis) * q in plain floats: this runs per body and frame
+                s = math.sin(0.5 * angle) / angle
+                pw, px, py, pz = math.cos(0.5 * angle), x * s, y * s, z * s
+                qw, qx, qy, qz = (float(v) for v in q)
+                r = (pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+                     pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw)  # fmt: skip
+                n = 1.0 / math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3])
+                q = np.array([r[0] * n, r[1] * n, r[2] * n, r[3] * n])
         p = np.asarray(b.position, dtype=float)
         if imp.position_noise > 0:
             p = p + rng.normal(0.0, imp.position_noise, size=3)
