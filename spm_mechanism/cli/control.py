@@ -289,6 +289,8 @@ def track_cmd(
         _fail("--payload needs --sim (on the rig, put a real one on the plate)")
     if realtime:
         realtime_priority()
+    # The mocap client's thread must not keep the loop from the GIL for a whole 5 ms slice.
+    sys.setswitchinterval(min(sys.getswitchinterval(), 0.2 / rate))
     with _user_errors():
         model = identify.load_model(model_path)
         traj = control.load_trajectory(trajectory, duration, amplitude)

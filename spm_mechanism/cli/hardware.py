@@ -116,7 +116,7 @@ def up_cmd(
 
     # This process only simulates: a short thread switch interval lets the bus
     # thread answer while the mocap thread is solving the plant (which holds the GIL).
-    sys.setswitchinterval(0.0005)
+    sys.setswitchinterval(0.0001)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         typer.echo(json.dumps({"port": handle.port, "mocap": handle.mocap_address, "mocap_rate_hz": mocap_rate, "seed": seed,
