@@ -8,7 +8,7 @@ style, in-process simulators, seed 0); then a payload of ``--payload`` kg sits
 * a 20 deg step in pitch at t = 1 s, held for 3 s: overshoot beyond the step, settling.
 
     .venv/bin/python bench/bench_closed_loop.py                  # 50 g at 20 mm, 200 Hz loop
-    .venv/bin/python bench/bench_closed_loop.py --rate 1000
+    .venv/bin/python bench/bench_closed_loop.py --rate 1000 --realtime
 """
 
 from __future__ import annotations
@@ -51,7 +51,11 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--amplitude", type=float, default=20.0)
     ap.add_argument("--lookahead", type=float, default=0.02)
+    ap.add_argument("--max-gap", type=float, default=1.0, help="s; a loaded machine delays the in-process mocap")
+    ap.add_argument("--realtime", action="store_true", help="this process (loop and simulators) at SCHED_FIFO")
     args = ap.parse_args()
+    if args.realtime:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
     lim = [(-math.radians(45), math.radians(45))] * 2
     with sim.start(seed=0) as h, ServoPair(h.port) as servos, NatNetClient(h.mocap_address) as mc:
@@ -72,8 +76,9 @@ def main() -> None:
                 if loop == "open":
                     res = control.track(servos, mc, model, traj, rate=args.rate, settle=0.5, limits=limits, lookahead=la)
                 else:
+                    fb = closed_loop.Feedback(max_gap=args.max_gap)
                     res = closed_loop.track_closed(servos, mc, model, traj, rate=args.rate, settle=0.5, limits=limits,
-                                                   lookahead=la)  # fmt: skip
+                                                   lookahead=la, feedback=fb)  # fmt: skip
             st = res.stats()
             over, final = step_metrics(res) if traj.name == "step" else (float("nan"), float("nan"))
             rows.append((traj.name, loop, st["pointing_mae_deg"], over, final, st["timing"]["rate_hz"], st["timing"]["overruns"],

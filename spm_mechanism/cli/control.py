@@ -189,7 +189,8 @@ def identify_cmd(
     with _user_errors():
         data = dataset.read(data_path)
         paper = identify.MLPConfig(hidden=hidden or 2700, tol=tol, max_iter=max_iter or 1000, seed=seed)
-        net = NetConfig(hidden=hidden or NetConfig.hidden, max_iter=max_iter or NetConfig.max_iter, seed=seed)
+        default_net = NetConfig()
+        net = NetConfig(hidden=hidden or default_net.hidden, max_iter=max_iter or default_net.max_iter, seed=seed)
         kwargs = {"mlp": paper, "net": net, "calibrated": identify.CalibratedConfig(seed=seed)}
         splits = {"both": ["random", "paths"], "random": ["random"], "paths": ["paths"], "none": []}[split]
         total = paper.max_iter if method == "paper-mlp" else net.max_iter if method == "mlp" else None

@@ -57,7 +57,8 @@ def test_cli_identify_reports_heldout_mae_parameters_and_time(tmp_path, poe_data
     names = {p["name"] for p in s["parameters"]}
     assert "servo_zero_offset_1_rad" in names and all(p["std"] >= 0 for p in s["parameters"])
     assert s["identifiability"]["identified"] < s["identifiability"]["unknowns"]
-    res = runner.invoke(app, ["identify", str(csv_path), "--out", str(tmp_path / "m.npz"), "--method", "mlp",
-                              "--hidden", "8", "--max-iter", "50"])  # fmt: skip
+    res = runner.invoke(app, ["identify", str(csv_path), "--out", str(tmp_path / "m.npz"), "--method", "mlp", "--max-iter", "300"])
     assert res.exit_code == 0, res.output
-    assert isinstance(identify.load_model(tmp_path / "m.npz"), identify.MLPModel)
+    m = identify.load_model(tmp_path / "m.npz")
+    assert isinstance(m, identify.MLPModel) and m.W1.shape == (10, mlp.NetConfig().hidden)
+    assert max(json.loads(res.stdout)["heldout_paths_mae_deg"].values()) < 0.15
