@@ -389,7 +389,7 @@ class Plant:
 
     def plate_rotation(self, theta1: ArrayLike, theta2: ArrayLike, load: ArrayLike | None = None) -> Array:
         """True plate orientation (..., 3, 3) for reported servo angles; no noise."""
-        if load is None and np.ndim(theta1) == 0 and np.ndim(theta2) == 0:
+        if load is None and np.ndim(theta1) == 0 and np.ndim(theta2) == 0 and not self.errors._cache["ideal_lines"]:
             # one pose (the simulators, per frame): the plain-float path, same result
             from spm_mechanism.plant_fast import plate_rotation_one
 

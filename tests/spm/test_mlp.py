@@ -35,7 +35,7 @@ def test_mlp_is_reproducible_and_loads_as_the_paper_model_file(tmp_path, poe_dat
     cfg = mlp.NetConfig(hidden=8, max_iter=60)
     a = identify.fit(poe_data, "mlp", net=cfg)
     b = identify.fit(poe_data, "mlp", net=cfg)
-    pa, pb = identify.save_model(a, tmp_path / "a.npz"), identify.save_model(b, tmp_path / "b.npz")
+    pa = identify.save_model(a, tmp_path / "a.npz")
     assert np.array_equal(a.W1, b.W1) and np.array_equal(a.W2, b.W2)
     back = identify.load_model(pa)
     assert isinstance(back, identify.MLPModel)
@@ -43,7 +43,7 @@ def test_mlp_is_reproducible_and_loads_as_the_paper_model_file(tmp_path, poe_dat
     assert np.allclose(back.predict(q), a.predict(q), rtol=0, atol=1e-12)
     one = np.array([back.predict_one(*row) for row in q[:5].tolist()])
     assert np.allclose(one, back.predict(q[:5]), rtol=0, atol=1e-9)
-    assert pb.stat().st_size == pa.stat().st_size
+    assert a.info["best_iteration"] == b.info["best_iteration"]  # the same run (only its timing differs)
 
 
 def test_cli_identify_reports_heldout_mae_parameters_and_time(tmp_path, poe_data) -> None:
