@@ -56,7 +56,7 @@ class NetConfig:
 
     hidden: int = 32
     max_rows: int = 4000
-    max_iter: int = 2000
+    max_iter: int = 1500
     decay: float = 1e-7
     check_every: int = 25
     patience: int = 8

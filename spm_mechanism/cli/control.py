@@ -163,7 +163,7 @@ def identify_cmd(
     split: str = typer.Option("paths", "--split", help="Report: paths (held-out whole paths; one fit), random (paper's 80/20), both, none (train on all rows)."),
     validate: bool = typer.Option(False, "--validate", help="Both splits (two fits): the paper's random 80/20 and held-out paths."),
     hidden: Optional[int] = typer.Option(None, "--hidden", min=1, help="Hidden units (paper-mlp: 2700, mlp: 32)."),
-    max_iter: Optional[int] = typer.Option(None, "--max-iter", min=1, help="paper-mlp: maximum epochs (1000); mlp: maximum L-BFGS iterations (2000)."),
+    max_iter: Optional[int] = typer.Option(None, "--max-iter", min=1, help="paper-mlp: maximum epochs (1000); mlp: maximum L-BFGS iterations (1500)."),
     tol: float = typer.Option(1e-3, "--tol", min=0.0, help="paper-mlp: loss tolerance (paper: 0.001)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the splits and of the network's initial weights."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of predicted against measured angles."),
