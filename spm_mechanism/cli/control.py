@@ -145,6 +145,22 @@ def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int,
         yield servos, client, handle
 
 
+def realtime_priority(priority: int = 10) -> bool:
+    """Put this process (and the threads it starts from now on) on SCHED_FIFO; warn and go on if not allowed.
+
+    A 1 kHz loop on a shared machine is late whenever the scheduler gives its core to
+    someone else; a real-time priority fixes that for a loop that sleeps between cycles.
+    """
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        typer.echo(f"warning: no real-time priority ({exc}); running at normal priority", err=True)
+        return False
+    return True
+
+
 def _servo_limits(servos: Any) -> list[tuple[float, float]]:
     """Per-servo (lo, hi) software limits in rad, from the driver."""
     lim = servos.limits
@@ -227,7 +243,7 @@ def identify_cmd(
     split: str = typer.Option("paths", "--split", help="Report: paths (held-out whole paths; one fit), random (paper's 80/20), both, none (train on all rows)."),
     validate: bool = typer.Option(False, "--validate", help="Both splits (two fits): the paper's random 80/20 and held-out paths."),
     hidden: Optional[int] = typer.Option(None, "--hidden", min=1, max=_MAX_HIDDEN, help="Hidden units (paper-mlp: 2700, mlp: 32)."),
-    max_iter: Optional[int] = typer.Option(None, "--max-iter", min=1, max=100_000, help="paper-mlp: maximum epochs (1000); mlp: maximum L-BFGS iterations (2000)."),
+    max_iter: Optional[int] = typer.Option(None, "--max-iter", min=1, max=100_000, help="paper-mlp: maximum epochs (1000); mlp: maximum L-BFGS iterations (1500)."),
     tol: float = typer.Option(1e-3, "--tol", min=0.0, max=1e6, help="paper-mlp: loss tolerance (paper: 0.001)."),
     seed: int = typer.Option(0, "--seed", min=0, max=_MAX_SEED, help="Seed of the splits and of the network's initial weights."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of predicted against measured angles."),
@@ -257,7 +273,8 @@ def identify_cmd(
     with _user_errors():
         data = dataset.read(data_path)
         paper = identify.MLPConfig(hidden=hidden or 2700, tol=tol, max_iter=max_iter or 1000, seed=seed)
-        net = NetConfig(hidden=hidden or NetConfig.hidden, max_iter=max_iter or NetConfig.max_iter, seed=seed)
+        default_net = NetConfig()
+        net = NetConfig(hidden=hidden or default_net.hidden, max_iter=max_iter or default_net.max_iter, seed=seed)
         kwargs = {"mlp": paper, "net": net, "calibrated": identify.CalibratedConfig(seed=seed)}
         splits = {"both": ["random", "paths"], "random": ["random"], "paths": ["paths"], "none": []}[split]
         reports, saved, test_masks = [], None, {}
@@ -347,6 +364,7 @@ def track_cmd(
     max_gap: float = typer.Option(250.0, "--max-gap", min=1.0, max=60_000.0, help="--closed-loop: longest mocap gap before motion stops, ms."),
     payload: float = typer.Option(0.0, "--payload", min=0.0, max=2.0, help="With --sim: payload on the plate, kg."),
     payload_offset: str = typer.Option("0,0,20", "--payload-offset", help="With --sim: payload centre of mass X,Y,Z, mm, plate frame."),
+    realtime: bool = typer.Option(False, "--realtime", help="Run the loop (and its mocap thread) at a real-time priority (SCHED_FIFO; needs the privilege), as a rig's controller would."),
 ) -> None:
     """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing."""
     _out_folder(out, "--out")
@@ -360,6 +378,10 @@ def track_cmd(
         _fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm, each within +-1000")
     if (payload > 0.0) and not sim:
         _fail("--payload needs --sim (on the rig, put a real one on the plate)")
+    if realtime:
+        realtime_priority()
+    # The mocap client's thread must not keep the loop from the GIL for a whole 5 ms slice.
+    sys.setswitchinterval(min(sys.getswitchinterval(), 0.2 / rate))
     with _user_errors():
         model = identify.load_model(model_path)
         traj = control.load_trajectory(trajectory, duration, amplitude)
