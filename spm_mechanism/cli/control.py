@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -86,8 +87,6 @@ def _not_an_input(path: Optional[Path], option: str, *inputs: tuple[str, Optiona
     """Fail if the output ``path`` is one of the inputs (writing it would destroy what is being read)."""
     if path is None:
         return
-    import os
-
     for name, p in inputs:
         if p is not None and (os.path.abspath(p) == os.path.abspath(path) or (
                 p.exists() and path.exists() and os.path.samefile(p, path))):  # fmt: skip
