@@ -325,7 +325,9 @@ def read(csv_path: str | os.PathLike[str], *, require_theta: bool = True) -> Dat
     Raises
     ------
     DatasetError
-        Missing file, wrong header, a non-numeric or non-finite cell, a zero
+        Missing file, a folder or a zip archive (a model file) given instead,
+        not UTF-8, a field over the csv module's limit, wrong header, a
+        non-numeric, non-finite or out-of-bounds cell (:data:`BOUNDS`), a zero
         quaternion; the message names the file, line and column.
     """
     p = Path(csv_path)

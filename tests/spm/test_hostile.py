@@ -553,6 +553,18 @@ def test_fk_and_ik_warn_outside_the_limits_and_near_a_singularity() -> None:
     assert code == 0 and err == ""
 
 
+def test_the_mlp_progress_bar_has_no_eta_or_fraction_of_max_iter() -> None:
+    from rich.progress import TimeElapsedColumn, TimeRemainingColumn
+
+    from spm_mechanism.cli.control import _progress
+
+    mlp, timed = _progress(eta=False), _progress()
+    assert not any(isinstance(c, TimeRemainingColumn) for c in mlp.columns)
+    assert not any("percentage" in getattr(c, "text_format", "") for c in mlp.columns)
+    assert any(isinstance(c, TimeElapsedColumn) for c in mlp.columns)
+    assert any(isinstance(c, TimeRemainingColumn) for c in timed.columns)  # collect and track know their end
+
+
 def test_every_nth_uses_english_ordinals() -> None:
     from spm_mechanism.report import every_nth
 
