@@ -27,7 +27,9 @@ _NAMES = {int: "INTEGER", float: "FLOAT", str: "TEXT", bool: "BOOLEAN"}
 
 def placeholder(param: Any) -> str:
     """Click's classic placeholder of a typer parameter (``PATH``, ``INTEGER``, ``[a|b]``, ...)."""
-    desc = param.type_descriptor
+    desc = getattr(param, "type_descriptor", None)
+    if desc is None:  # a typer without type descriptors: its own placeholder is plain already
+        return getattr(getattr(param, "type", None), "name", "VALUE").upper()
     if desc.is_choice:
         return "[" + "|".join(str(getattr(c, "value", c)) for c in desc.choices or ()) + "]"
     if desc.is_path or desc.is_file:

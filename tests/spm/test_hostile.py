@@ -477,6 +477,39 @@ def test_any_mocap_port_is_refused_in_one_line_before_the_rig_opens(port) -> Non
         assert (NO_PORT in line) == (0 < port < 65536), line
 
 
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=20),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=12,
+)
+_META_KEYS = ["format", "version", "method", "features", "output_unit", "info", "arrays", "error_names"]
+
+
+@given(model=st.sampled_from(["mlp.npz", "cal.npz"]), key=st.sampled_from(_META_KEYS), value=_JSON,
+       where=st.sampled_from(["replace", "array-spec", "delete"]))  # fmt: skip
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_model_metadata_of_any_shape_loads_or_is_one_line(inputs: Path, tmp_path_factory, model, key, value, where) -> None:
+    def edit(meta: dict) -> None:
+        if where == "replace":
+            meta[key] = value
+        elif where == "delete":
+            meta.pop(key, None)
+        else:  # one array's spec replaced
+            name = sorted(meta["arrays"])[len(key) % len(meta["arrays"])]
+            meta["arrays"][name] = value
+
+    d = tmp_path_factory.mktemp("meta")
+    f = _rezip(model, edit)(inputs, d)
+    try:
+        m = identify.load_model(f)
+    except identify.ModelError as exc:
+        msg = str(exc)
+        assert "\n" not in msg and str(f) in msg and len(msg) < 400
+    else:  # only harmless edits load: info, or the name of an error group
+        q = np.array([[1.0, 0.0, 0.0, 0.0], [0.9, 0.1, -0.2, 0.3]])
+        assert np.all(np.isfinite(m.predict(q)))
+
+
 # --------------------------------------------------------------------------- the process: signals, modes
 
 
