@@ -219,6 +219,21 @@ def collect_cmd(
                            "dropped_frames": data.meta.get("dropped_frames")}))  # fmt: skip
 
 
+def _working_branch(data: Any, data_path: Path) -> None:
+    """The calibrated model is the mechanism's working branch, |theta| < 90 deg: refuse rows outside it.
+
+    (Outside it the fit has nothing to find, and its least squares would spend its
+    whole budget, minutes, finding it out.)
+    """
+    import numpy as np
+
+    bad = np.abs(data.theta) >= math.pi / 2
+    if bad.any():
+        i, j = (int(v) for v in np.argwhere(bad)[0])
+        _fail(f"{data_path}: data row {i + 1}: theta{j + 1} = {math.degrees(data.theta[i, j]):g} deg is outside the "
+              f"working branch (|theta| < 90 deg) that --method calibrated models")  # fmt: skip
+
+
 def identify_cmd(
     data_path: Path = typer.Argument(..., metavar="DATA.csv", help="Data set from `spm collect`."),
     out: Path = typer.Option(..., "--out", help="Model file to write (.npz: numpy arrays + JSON)."),
@@ -247,6 +262,8 @@ def identify_cmd(
 
     with _user_errors():
         data = dataset.read(data_path)
+        if method == "calibrated":
+            _working_branch(data, data_path)
         kwargs = {"mlp": identify.MLPConfig(hidden=hidden, tol=tol, max_iter=max_iter, seed=seed),
                   "calibrated": identify.CalibratedConfig(seed=seed)}  # fmt: skip
         splits = {"both": ["random", "paths"], "random": ["random"], "paths": ["paths"], "none": []}[split]

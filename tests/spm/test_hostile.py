@@ -219,6 +219,8 @@ CASES: list[Case] = [
     Case("csv-cell-1e300-t", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("t", "1e300"), want="column t"),
     Case("csv-cell-1e300-path", "identify {f} --out {out}/m.npz", _edit_csv("path", "1e300"), want="column path"),
     Case("csv-cell-1e300-theta", "identify {f} --out {out}/m.npz", _edit_csv("theta1", "1e300"), want="theta1"),
+    Case("calibrated-outside-the-branch", "identify {f} --out {out}/m.npz --method calibrated",
+         _edit_csv("theta1", "300"), want="working branch"),  # fmt: skip
     Case("csv-path-not-integer", "identify {f} --out {out}/m.npz", _edit_csv("path", "0.5"), want="not an integer"),
     Case("csv-cell-nan", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("q1x", "nan"), want="not finite"),
     Case("csv-cell-text", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("q1x", "x" * 5000), want="5000 characters"),
