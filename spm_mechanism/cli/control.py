@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -86,8 +87,6 @@ def _not_an_input(path: Optional[Path], option: str, *inputs: tuple[str, Optiona
     """Fail if the output ``path`` is one of the inputs (writing it would destroy what is being read)."""
     if path is None:
         return
-    import os
-
     for name, p in inputs:
         if p is not None and (os.path.abspath(p) == os.path.abspath(path) or (
                 p.exists() and path.exists() and os.path.samefile(p, path))):  # fmt: skip
@@ -236,6 +235,21 @@ def collect_cmd(
                            "dropped_frames": data.meta.get("dropped_frames")}))  # fmt: skip
 
 
+def _working_branch(data: Any, data_path: Path) -> None:
+    """The calibrated model is the mechanism's working branch, |theta| < 90 deg: refuse rows outside it.
+
+    (Outside it the fit has nothing to find, and its least squares would spend its
+    whole budget, minutes, finding it out.)
+    """
+    import numpy as np
+
+    bad = np.abs(data.theta) >= math.pi / 2
+    if bad.any():
+        i, j = (int(v) for v in np.argwhere(bad)[0])
+        _fail(f"{data_path}: data row {i + 1}: theta{j + 1} = {math.degrees(data.theta[i, j]):g} deg is outside the "
+              f"working branch (|theta| < 90 deg) that --method calibrated models")  # fmt: skip
+
+
 def identify_cmd(
     data_path: Path = typer.Argument(..., metavar="DATA.csv", help="Data set from `spm collect`."),
     out: Path = typer.Option(..., "--out", help="Model file to write (.npz: numpy arrays + JSON)."),
@@ -272,6 +286,8 @@ def identify_cmd(
 
     with _user_errors():
         data = dataset.read(data_path)
+        if method == "calibrated":
+            _working_branch(data, data_path)
         paper = identify.MLPConfig(hidden=hidden or 2700, tol=tol, max_iter=max_iter or 1000, seed=seed)
         default_net = NetConfig()
         net = NetConfig(hidden=hidden or default_net.hidden, max_iter=max_iter or default_net.max_iter, seed=seed)

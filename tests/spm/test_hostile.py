@@ -219,6 +219,8 @@ CASES: list[Case] = [
     Case("csv-cell-1e300-t", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("t", "1e300"), want="column t"),
     Case("csv-cell-1e300-path", "identify {f} --out {out}/m.npz", _edit_csv("path", "1e300"), want="column path"),
     Case("csv-cell-1e300-theta", "identify {f} --out {out}/m.npz", _edit_csv("theta1", "1e300"), want="theta1"),
+    Case("calibrated-outside-the-branch", "identify {f} --out {out}/m.npz --method calibrated",
+         _edit_csv("theta1", "300"), want="working branch"),  # fmt: skip
     Case("csv-path-not-integer", "identify {f} --out {out}/m.npz", _edit_csv("path", "0.5"), want="not an integer"),
     Case("csv-cell-nan", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("q1x", "nan"), want="not finite"),
     Case("csv-cell-text", "predict {in}/mlp.npz {f} --out {out}/p.csv", _edit_csv("q1x", "x" * 5000), want="5000 characters"),
@@ -427,10 +429,11 @@ def test_ik_answers_finite_angles_or_one_error_line(n: tuple[float, float, float
         assert math.isfinite(res["theta1"]) and math.isfinite(res["theta2"])
         assert abs(res["theta1"]) <= 90 and abs(res["theta2"]) <= 90  # the working branch (its edge by rounding)
         assert all(line.startswith("warning: ") for line in err.splitlines())
-        # the answer points the plate along the normal asked for
+        # the answer points the plate along the normal asked for, or says the pose is near a singularity
+        # (there, at the equator, the normal does not pin the angles down in floating point)
         R = kinematics.forward(math.radians(res["theta1"]), math.radians(res["theta2"]))
         v = np.array(n) / np.linalg.norm(n)
-        assert np.allclose(R[:, 2], v, atol=1e-6)
+        assert np.allclose(R[:, 2], v, atol=1e-6) or "near a parallel singularity" in err, err
     else:
         assert_one_line_error(code, out, err)
 
@@ -476,20 +479,57 @@ def test_any_mocap_port_is_refused_in_one_line_before_the_rig_opens(port) -> Non
         assert (NO_PORT in line) == (0 < port < 65536), line
 
 
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=20),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=12,
+)
+_META_KEYS = ["format", "version", "method", "features", "output_unit", "info", "arrays", "error_names"]
+
+
+@given(model=st.sampled_from(["mlp.npz", "cal.npz"]), key=st.sampled_from(_META_KEYS), value=_JSON,
+       where=st.sampled_from(["replace", "array-spec", "delete"]))  # fmt: skip
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_model_metadata_of_any_shape_loads_or_is_one_line(inputs: Path, tmp_path_factory, model, key, value, where) -> None:
+    def edit(meta: dict) -> None:
+        if where == "replace":
+            meta[key] = value
+        elif where == "delete":
+            meta.pop(key, None)
+        else:  # one array's spec replaced
+            name = sorted(meta["arrays"])[len(key) % len(meta["arrays"])]
+            meta["arrays"][name] = value
+
+    d = tmp_path_factory.mktemp("meta")
+    f = _rezip(model, edit)(inputs, d)
+    try:
+        m = identify.load_model(f)
+    except identify.ModelError as exc:
+        msg = str(exc)
+        assert "\n" not in msg and str(f) in msg and len(msg) < 400
+    else:  # only harmless edits load: info, or the name of an error group
+        q = np.array([[1.0, 0.0, 0.0, 0.0], [0.9, 0.1, -0.2, 0.3]])
+        assert np.all(np.isfinite(m.predict(q)))
+
+
 # --------------------------------------------------------------------------- the process: signals, modes
 
 
 def test_sigterm_during_a_run_leaves_no_temporary_folder(tmp_path: Path) -> None:
     out = tmp_path / "rep"
-    proc = subprocess.Popen(SPM + ["reproduce", "--quick", "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    argv = [sys.executable, "-X", "faulthandler", *SPM[1:], "reproduce", "--quick", "--out", str(out)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
         while not any(p.name.startswith(".rep.") for p in tmp_path.iterdir()):
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.05)
         proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=60)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:  # show where it hangs: faulthandler prints every thread on SIGABRT
+            proc.send_signal(signal.SIGABRT)
+            pytest.fail("spm did not exit on SIGTERM:\n" + proc.communicate(timeout=30)[1][-6000:])
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -546,6 +586,18 @@ def test_fk_and_ik_warn_outside_the_limits_and_near_a_singularity() -> None:
     assert "outside the servo limits" in err and "near a parallel singularity" in err
     code, out, err = run_spm(["fk", "10", "-20", "--strict"])
     assert code == 0 and err == ""
+
+
+def test_the_mlp_progress_bar_has_no_eta_or_fraction_of_max_iter() -> None:
+    from rich.progress import TimeElapsedColumn, TimeRemainingColumn
+
+    from spm_mechanism.cli.control import _progress
+
+    mlp, timed = _progress(eta=False), _progress()
+    assert not any(isinstance(c, TimeRemainingColumn) for c in mlp.columns)
+    assert not any("percentage" in getattr(c, "text_format", "") for c in mlp.columns)
+    assert any(isinstance(c, TimeElapsedColumn) for c in mlp.columns)
+    assert any(isinstance(c, TimeRemainingColumn) for c in timed.columns)  # collect and track know their end
 
 
 def test_every_nth_uses_english_ordinals() -> None:
