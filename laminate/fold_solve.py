@@ -414,6 +414,25 @@ def solve_fold(
         a driver set that under- or over-constrains the loops, or a pose that cannot
         close (residual above :data:`CLOSURE_TOL` mm), naming the hinges and residual.
     """
+    return _solve_path(build, drivers, model, root, guess, max_step, check_range, [1.0])[-1]
+
+
+def fold_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], model: Model = "arc",
+              root: str | None = None, frames: int = 24, guess: Mapping[str, float] | None = None,
+              max_step: float = _MAX_STEP) -> tuple[FoldState, ...]:
+    """``frames`` poses from the start (drivers at 0: flat, or a mounted design's zero
+    pose) to ``drivers``, evenly spaced in the driver angles, solved in one continuation
+    so that every frame lies on one branch; the last is :func:`solve_fold`'s pose."""
+    if frames < 2:
+        raise DesignError(f"a fold path needs at least 2 frames, got {frames}")
+    return _solve_path(build, drivers, model, root, guess, max_step, True,
+                       [i / (frames - 1) for i in range(frames)])
+
+
+def _solve_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], model: str,
+                root: str | None, guess: Mapping[str, float] | None, max_step: float, check_range: bool,
+                fractions: list[float]) -> list[FoldState]:
+    """The poses at ``fractions`` (0 to 1) of the way from the start to the drivers."""
     if model not in MODELS:
         raise DesignError(f"unknown hinge model '{model}' (models: {', '.join(MODELS)})")
     mech = build if isinstance(build, Mechanism) else fold_mechanism(build, root)
@@ -426,11 +445,27 @@ def solve_fold(
     goal = np.zeros(n)
     for k, v in target.items():
         goal[k] = v
+    out = []
     if not mech.loops:
-        q, err, dof = goal, 0.0, n
-    else:
-        q, err, jac = _continue(mech, g, goal, fixed, list(target), guess, max_step)
-        dof = n - rank(jac)
+        for f in fractions:
+            out.append(_state(mech, g, goal * f, 0.0, n, drivers, model, check_range))
+        return out
+    q, jac = _start(mech, g, goal, fixed, list(target), guess)
+    assembled = mech._starts[("assembled", g.arc, tuple(sorted((guess or {}).items())))][0]
+    for f in fractions:
+        if f == 0.0:  # the start itself: flat, or the assembled pose, before any step off it
+            out.append(_state(mech, g, assembled, 0.0, n - rank(closure(mech, g, assembled)[1]),  # type: ignore[arg-type]
+                              drivers, model, check_range))
+            continue
+        aim = goal * f  # the drivers' share of the way from 0
+        q, err, jac = _continue(mech, g, q, jac, aim, fixed, max_step)
+        out.append(_state(mech, g, q, err, n - rank(jac), drivers, model, check_range))
+    return out
+
+
+def _state(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, err: float, dof: int, drivers: Mapping[str, float],
+           model: str, check_range: bool) -> FoldState:
+    """The :class:`FoldState` of joint angles ``q``, refusing solved hinges past their range."""
     _, _, t = closure(mech, g, q, jacobian=False)
     past = [(j, q[k]) for k, j in enumerate(mech.joints) if abs(q[k]) > j.range_rad + 1e-9]
     if past and check_range:
@@ -445,17 +480,6 @@ def solve_fold(
         residual=float(err), dof=dof, drivers=tuple(drivers), model=model, root=mech.ground,
         loops=tuple(mech.joints[k].name for k in mech.loops),
     )
-
-
-def fold_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], model: Model = "arc",
-              root: str | None = None, frames: int = 24) -> tuple[FoldState, ...]:
-    """``frames`` poses from the start (drivers at 0: flat, or a mounted design's zero
-    pose) to ``drivers``, evenly spaced in the driver angles; the last is the solved pose."""
-    if frames < 2:
-        raise DesignError(f"a fold path needs at least 2 frames, got {frames}")
-    mech = build if isinstance(build, Mechanism) else fold_mechanism(build, root)
-    return tuple(solve_fold(mech, {k: v * i / (frames - 1) for k, v in drivers.items()}, model)
-                 for i in range(frames))
 
 
 def _assemble(mech: Mechanism, g: ClosureGeometry, guess: Mapping[str, float] | None) -> np.ndarray:
@@ -520,11 +544,10 @@ def _start(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np.ndar
     return q, jac
 
 
-def _continue(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
-              guess: Mapping[str, float] | None, max_step: float) -> tuple[np.ndarray, float, np.ndarray]:
-    """Continue the closed pose from the start to the driver goal in adaptive steps:
-    (angles, residual mm, closure Jacobian there)."""
-    q, jac = _start(mech, g, goal, fixed, given, guess)
+def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac: np.ndarray, goal: np.ndarray,
+              fixed: np.ndarray, max_step: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """Continue the closed pose ``q`` (closure Jacobian ``jac``) to the driver goal in adaptive
+    steps: (angles, residual mm, closure Jacobian there)."""
     free = np.flatnonzero(~fixed)
     drive = np.flatnonzero(fixed)
     start = q[fixed].copy()

@@ -248,3 +248,18 @@ def test_closure_jacobian_matches_finite_differences(qs, model):
             dq[k] = h
             numeric = (closure(mech, g, q + dq, jacobian=False)[0] - closure(mech, g, q - dq, jacobian=False)[0]) / (2 * h)
             assert jac[:, k] == pytest.approx(numeric, abs=1e-5, rel=1e-6), (model, mech.design, k)
+
+
+def test_fold_path_from_a_flat_vertex_starts_flat_and_stays_on_one_branch():
+    from laminate.fold_solve import fold_path
+
+    mech = fold_mechanism(vertex_design())
+    path = fold_path(mech, {"q2-q3": math.radians(-120)}, model="pin", frames=24)
+    assert all(np.allclose(t, np.eye(4)) for t in path[0].poses.values())
+    assert all(v == 0.0 for v in path[0].angles.values())
+    for s in path[1:]:
+        assert abs(s.angles["q4-q1"] - s.angles["q2-q3"]) < 1e-7  # the x line folds as one
+        assert abs(s.angles["q1-q2"]) < 1e-7 and abs(s.angles["q3-q4"]) < 1e-7
+    last = solve_fold(mech, {"q2-q3": math.radians(-120)}, model="pin")
+    for name, t in last.poses.items():
+        assert np.allclose(path[-1].poses[name], t, atol=1e-9)
