@@ -131,18 +131,19 @@ def fold_angles(theta1: ArrayLike, theta2: ArrayLike, geometry: Geometry | None 
     """Fold angle (rad, in ``(-pi, pi]``) of each flexure hinge; 0 is the flat pattern.
 
     The angle by which the second body of the hinge turns relative to the first about
-    the shared ray (pointing away from O), positive when it lifts towards +z of the
-    first body's flat pattern.  Keyed ``"a-b"`` as the laminate names hinges.
+    the shared ray, positive when it lifts towards +z of the first body's flat pattern
+    (the sign of ``laminate preview --fold``: positive closes the top faces).  Keyed
+    ``"a-b"`` as the laminate names hinges.
 
     >>> {k: round(math.degrees(float(v)), 6) + 0.0 for k, v in fold_angles(0.0, 0.0).items()}
-    {'crank1-coupler': 90.0, 'coupler-plate': -90.0, 'plate-crank2': 0.0}
+    {'crank1-coupler': -90.0, 'coupler-plate': 90.0, 'plate-crank2': 0.0}
     """
     R = link_rotations(theta1, theta2, geometry)
     out = {}
     for a, b, ray in HINGES:
         rel = np.swapaxes(R[a], -1, -2) @ R[b]
         h = flat_ray(ray, geometry)
-        e = np.array([-h[1], h[0], 0.0])  # in-plane normal to the ray
+        e = np.array([h[1], -h[0], 0.0])  # in-plane normal to the ray, into b (a lies counter-clockwise of it)
         re = rel @ e
         out[hinge_name(a, b)] = np.arctan2(re[..., 2], re @ e)
     return out

@@ -33,3 +33,14 @@ def test_spm_preview_poses_by_the_solver_as_the_closed_form(tmp_path, t1, t2):
         moved = pts @ m[:3, :3].T + m[:3, 3]
         expect = pts @ ref[body.name][:3, :3].T + ref[body.name][:3, 3]
         assert np.max(np.linalg.norm(moved - expect, axis=1)) < 0.01, body.name
+
+
+def test_linkage_fold_angles_have_the_sign_of_the_laminate_solver():
+    from laminate.fold_solve import fold_mechanism, solve_fold
+    from spm_mechanism.linkage import fold_angles
+
+    mech = fold_mechanism(load_design(default_design()))
+    for t1, t2 in [(0.0, 0.0), (0.5, -0.3), (-1.0, 1.0), (1.2, 1.2)]:
+        solved = solve_fold(mech, {"servo1": t1, "servo2": t2}, model="pin").angles
+        closed = fold_angles(t1, t2)
+        assert {k: float(v) for k, v in closed.items()} == pytest.approx(solved, abs=1e-9)
