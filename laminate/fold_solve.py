@@ -377,6 +377,11 @@ def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given
     if rank_free < len(free):
         null = spectrum(jac[:, free])[1]
         loose = [mech.joints[free[i]].name for i in np.flatnonzero(np.max(np.abs(null), axis=1) > 1e-6)]
+        loop_given = [k for k in given if k not in mech.bridges]
+        if len(loop_given) >= dof - sum(1 for k in mech.bridges):
+            raise DesignError(
+                f"--fold: drivers {', '.join(names)} do not determine hinges {', '.join(loose)} at the "
+                f"start pose (a singular choice there, {dof} degrees of freedom); drive other joints")
         raise DesignError(
             f"--fold under-constrains the mechanism ({dof} degrees of freedom, "
             f"{len(given)} driven: {', '.join(names) or 'none'}): hinges {', '.join(loose)} are free; "

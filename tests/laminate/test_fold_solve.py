@@ -263,3 +263,19 @@ def test_fold_path_from_a_flat_vertex_starts_flat_and_stays_on_one_branch():
     last = solve_fold(mech, {"q2-q3": math.radians(-120)}, model="pin")
     for name, t in last.poses.items():
         assert np.allclose(path[-1].poses[name], t, atol=1e-9)
+
+
+@SETTINGS
+@given(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
+def test_driving_a_passive_hinge_instead_of_a_servo_finds_the_same_pose(spm_mech, t1, t2):
+    s = solve_fold(spm_mech, {"servo1": t1, "servo2": t2}, model="pin")
+    other = solve_fold(spm_mech, {"servo1": t1, "coupler-plate": s.angles["coupler-plate"]}, model="pin")
+    assert other.mounts["servo2"] == pytest.approx(t2, abs=1e-7)
+    for name, t in s.poses.items():
+        assert np.allclose(other.poses[name], t, atol=1e-6)
+
+
+def test_a_driver_set_singular_at_the_start_is_named_as_such(spm_mech):
+    # At the zero pose plate and crank 2 are coplanar and plate-crank2 is stationary in servo 2.
+    with pytest.raises(laminate.DesignError, match="do not determine hinges .* singular choice"):
+        solve_fold(spm_mech, {"servo1": 0.3, "plate-crank2": 0.2}, model="pin")
