@@ -71,7 +71,10 @@ class Mechanism:
     ``tree`` lists the spanning-tree joints (indices into ``joints``) parents first;
     ``loops`` the joints that close loops.  ``ground`` is the body that stays put, or
     ``None`` when mounts hold the mechanism to the world.  ``dof`` counts its degrees
-    of freedom (pin hinges); ``bridges`` are joints on no loop (free on their own).
+    of freedom near the start (pin hinges); ``bridges`` are joints on no loop (free on
+    their own).  A joint's ``axis`` is its line in the parent's flat-pattern frame
+    (``origin`` at the flexible mid-plane, ``direction`` such that a positive angle turns
+    the child about it, right hand), so a simulator's hinge joint can be placed on it.
     """
 
     design: str
@@ -119,7 +122,8 @@ class FoldState:
     mounts:
         Mount driver name -> mount angle, rad.
     residual:
-        Largest closure gap over the loop joints, mm (0 for a tree).
+        Largest distance between where a loop joint's two bodies put one of its three
+        closure points (on and beside the joint's line), mm (0 for a tree).
     dof:
         Degrees of freedom at this pose: of the branch through it, off a singularity
         (:attr:`Mechanism.dof` counts them near the start).
@@ -453,25 +457,26 @@ def _solve_path(build: Build | Design | Mechanism, drivers: Mapping[str, float],
     out = []
     if not mech.loops:
         for f in fractions:
-            out.append(_state(mech, g, goal * f, 0.0, n, drivers, model, check_range))
+            out.append(_state(mech, g, goal * f, n, drivers, model, check_range))
         return out
     q, jac = _start(mech, g, goal, fixed, list(target), guess)
     assembled = mech._starts[("assembled", g.arc, tuple(sorted((guess or {}).items())))][0]
     for f in fractions:
         if f == 0.0:  # the start itself: flat, or the assembled pose, before any step off it
-            out.append(_state(mech, g, assembled, 0.0, n - rank(closure(mech, g, assembled)[1]),  # type: ignore[arg-type]
+            out.append(_state(mech, g, assembled, n - rank(closure(mech, g, assembled)[1]),  # type: ignore[arg-type]
                               drivers, model, check_range))
             continue
         aim = goal * f  # the drivers' share of the way from 0
-        q, err, jac = _continue(mech, g, q, jac, aim, fixed, max_step)
-        out.append(_state(mech, g, q, err, n - rank(jac), drivers, model, check_range))
+        q, _, jac = _continue(mech, g, q, jac, aim, fixed, max_step)
+        out.append(_state(mech, g, q, n - rank(jac), drivers, model, check_range))
     return out
 
 
-def _state(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, err: float, dof: int, drivers: Mapping[str, float],
+def _state(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, dof: int, drivers: Mapping[str, float],
            model: str, check_range: bool) -> FoldState:
     """The :class:`FoldState` of joint angles ``q``, refusing solved hinges past their range."""
-    _, _, t = closure(mech, g, q, jacobian=False)
+    res, _, t = closure(mech, g, q, jacobian=False)
+    err = float(np.max(np.linalg.norm(res.reshape(-1, 3), axis=1))) if res.size else 0.0  # mm, point to point
     past = [(j, q[k]) for k, j in enumerate(mech.joints) if abs(q[k]) > j.range_rad + 1e-9]
     if past and check_range:
         j, phi = past[0]
