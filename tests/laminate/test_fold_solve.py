@@ -279,3 +279,37 @@ def test_a_driver_set_singular_at_the_start_is_named_as_such(spm_mech):
     # At the zero pose plate and crank 2 are coplanar and plate-crank2 is stationary in servo 2.
     with pytest.raises(laminate.DesignError, match="do not determine hinges .* singular choice"):
         solve_fold(spm_mech, {"servo1": 0.3, "plate-crank2": 0.2}, model="pin")
+
+
+def _vertex_of(rays_deg: list[float], r: float = 30.0) -> laminate.Design:
+    """Four panels between four creases from the origin at ``rays_deg`` (sectors under 180 deg)."""
+    bodies, hinges = [], []
+    for i in range(4):
+        a0, a1 = math.radians(rays_deg[i]), math.radians(rays_deg[(i + 1) % 4] + (360.0 if i == 3 else 0.0))
+        mid = 0.5 * (a0 + a1)
+        pts = [[0.0, 0.0]] + [[r * math.cos(a), r * math.sin(a)] for a in (a0, mid, a1)]
+        bodies.append({"name": f"f{i}", "outline": pts})
+        hinges.append({"bodies": [f"f{i}", f"f{(i + 1) % 4}"], "name": f"c{(i + 1) % 4}"})
+    return laminate.design_from_mapping({"name": "v4", "layup": "paper", "bodies": bodies, "hinges": hinges})
+
+
+@SETTINGS
+@given(st.lists(st.floats(30.0, 150.0), min_size=4, max_size=4).filter(lambda s: abs(sum(s) - 360.0) < 300.0),
+       st.floats(5.0, 60.0), st.sampled_from(["c0", "c1"]))
+def test_any_degree4_vertex_folds_by_one_crease_and_closes(sectors, deg, driver):
+    total = sum(sectors)
+    sectors = [s * 360.0 / total for s in sectors]  # four sectors round the vertex
+    if max(sectors) >= 170.0:
+        return
+    rays = [sum(sectors[:i]) for i in range(4)]
+    d = _vertex_of(rays)
+    mech = fold_mechanism(d)
+    assert mech.dof == 1
+    s = solve_fold(mech, {driver: math.radians(deg)}, model="pin")
+    assert s.residual < 1e-6 and s.dof == 1
+    assert s.angles[driver] == pytest.approx(math.radians(deg))
+    mid = flexible_mid_plane(d.layup)
+    for h in d.hinges:  # every crease line where both of its panels put it
+        pts = np.array([[x, y, mid] for x, y in laminate.hinge_line(d, h).coords])
+        gap = np.linalg.norm(_moved(s.poses[h.bodies[0]], pts) - _moved(s.poses[h.bodies[1]], pts), axis=1)
+        assert gap.max() < 1e-6
