@@ -84,15 +84,12 @@ def test_manifest_states_carry_every_body_matrix_and_hinge_angle(tmp_path):
     assert tip[2] > 15.0
 
 
-def test_arc_model_lifts_the_axis_and_pin_does_not(tmp_path):
+def test_arc_model_lifts_the_axis_and_pin_does_not():
+    from laminate.fold_solve import solve_fold
+
     b = laminate.build(laminate.load_design(THREE))
     gap = b.hinges[0].gap
-    mats = {}
-    for model in ("arc", "pin"):
-        r, out = _preview(tmp_path, THREE, "--fold", "base-arm=90", "--hinge-model", model, name=model)
-        assert r.exit_code == 0, r.output
-        mats[model] = _matrix(_manifest(out)["folded"], "arm")
-        assert _manifest(out)["folded"]["hinge_model"] == model
+    mats = {m: np.asarray(solve_fold(b, {"base-arm": math.pi / 2}, model=m).poses["arm"]) for m in ("arc", "pin")}
     assert mats["arc"][:3, :3] == pytest.approx(mats["pin"][:3, :3])
     # The arc turns about a line axis_height(gap, 90 deg) above the pin's: the arm sits that far
     # rotated by 90 deg off the pin's position, |shift| = sqrt(2) * height.

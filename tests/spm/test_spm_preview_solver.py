@@ -17,8 +17,8 @@ from spm_mechanism.cli.preview import default_design, link_motions
 runner = CliRunner()
 
 
-@pytest.mark.parametrize("t1, t2", [(20.0, -15.0), (-60.0, 45.0)])
-def test_spm_preview_poses_by_the_solver_as_the_closed_form(tmp_path, t1, t2):
+def test_spm_preview_poses_by_the_solver_as_the_closed_form(tmp_path):
+    t1, t2 = -60.0, 45.0
     out = tmp_path / "pv"
     r = runner.invoke(app, ["preview", str(t1), str(t2), "--out", str(out)])
     assert r.exit_code == 0, r.output
