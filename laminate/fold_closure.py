@@ -58,6 +58,8 @@ class ClosureGeometry:
         k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
         k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = u[:, 2], -u[:, 1], u[:, 0]
         self.k, self.k2 = k, k @ k  # Rodrigues: R = I + sin q K + (1 - cos q) K^2
+        self.eye3 = np.eye(3)
+        self.identities = np.tile(np.eye(4), (len(mech.bodies) + 1, 1, 1))  # body poses start here
         loops = list(mech.loops)
         self.loops = np.asarray(loops, dtype=int)
         self.loop_parent = np.asarray([self.parent[k] for k in loops], dtype=int)
@@ -90,7 +92,7 @@ def joint_motions(g: ClosureGeometry, q: np.ndarray) -> tuple[np.ndarray, np.nda
         c[:, 2] += lift
         dc[:, 2] = dlift
     s, co = np.sin(q)[:, None, None], np.cos(q)[:, None, None]
-    r = np.eye(3) + s * g.k + (1.0 - co) * g.k2
+    r = g.eye3 + s * g.k + (1.0 - co) * g.k2
     m = np.zeros((n, 4, 4))
     m[:, :3, :3] = r
     m[:, :3, 3] = c - (r @ c[:, :, None])[:, :, 0]
@@ -104,8 +106,7 @@ def body_poses(mech: Mechanism, g: ClosureGeometry, q: np.ndarray) -> tuple[np.n
     """Body poses (bodies + 1 world, 4, 4), the joint motions (joints, 4, 4), the rotation
     centres and their velocities in the parent frames (joints, 3)."""
     m, c, dc = joint_motions(g, q)
-    t = np.empty((len(mech.bodies) + 1, 4, 4))
-    t[:] = np.eye(4)
+    t = g.identities.copy()
     for child, parent, k in g.tree:
         t[child] = t[parent] @ m[k]
     return t, m, c, dc
