@@ -322,7 +322,7 @@ def _generic(mech: Mechanism) -> tuple[np.ndarray, int]:
     if not mech.loops:
         return np.zeros(n), n
     g = closure_geometry(mech, "pin")
-    everything = np.arange(n)
+    everything = np.asarray([k for k in range(n) if k not in mech.bridges], dtype=int)  # the loops' joints
     q, err, _, _ = newton(mech, g, np.zeros(n), everything, 60)
     if err > CLOSURE_TOL:
         return q, n - rank(closure(mech, g, q)[1])  # type: ignore[arg-type]
@@ -335,6 +335,9 @@ def _generic(mech: Mechanism) -> tuple[np.ndarray, int]:
         if not null.shape[1]:
             return q, n - r
         v = null @ rng.standard_normal(null.shape[1])
+        v[list(mech.bridges)] = 0.0  # a joint on no loop changes no closure: leave it flat
+        if not np.any(v):
+            return q, n - r
         trial, err, _, _ = newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), everything, 60)
         if err <= CLOSURE_TOL:
             r = rank(closure(mech, g, trial)[1])  # type: ignore[arg-type]

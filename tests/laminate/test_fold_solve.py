@@ -313,3 +313,19 @@ def test_any_degree4_vertex_folds_by_one_crease_and_closes(sectors, deg, driver)
         pts = np.array([[x, y, mid] for x, y in laminate.hinge_line(d, h).coords])
         gap = np.linalg.norm(_moved(s.poses[h.bodies[0]], pts) - _moved(s.poses[h.bodies[1]], pts), axis=1)
         assert gap.max() < 1e-6
+
+
+def test_a_flap_on_no_loop_stays_flat_or_follows_its_driver():
+    base = vertex_design()
+    d = laminate.design_from_mapping({
+        "name": "vertex-flap", "layup": "paper",
+        "bodies": [{"name": b.name, "outline": [list(p) for p in b.outline.exterior.coords[:-1]]} for b in base.bodies]
+        + [{"name": "flap", "outline": _sq(20, 0)}],
+        "hinges": [{"bodies": list(h.bodies)} for h in base.hinges] + [{"bodies": ["q1", "flap"]}]})
+    mech = fold_mechanism(d)
+    assert mech.dof == 2 and len(mech.bridges) == 1
+    s = solve_fold(mech, {"q1-q2": 0.8}, model="pin")
+    assert s.angles["q1-flap"] == 0.0 and s.residual < 1e-6
+    assert np.allclose(s.poses["flap"], s.poses["q1"])  # flat on its body
+    s = solve_fold(mech, {"q1-q2": 0.8, "q1-flap": -1.0}, model="pin")
+    assert s.angles["q1-flap"] == -1.0 and s.angles["q3-q4"] == pytest.approx(0.8)
