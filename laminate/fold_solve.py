@@ -356,6 +356,13 @@ def degrees_of_freedom(build: Build | Design) -> int:
     return fold_mechanism(build).dof
 
 
+def _names(names: list[str], most: int = 8) -> str:
+    """``a, b, c`` or ``a, b, ... and 12 more``: one line stays readable for big sheets."""
+    if len(names) <= most:
+        return ", ".join(names) or "none"
+    return f"{', '.join(names[:most])} and {len(names) - most} more"
+
+
 def _fmt_deg(x: float) -> str:
     return f"{math.degrees(x):g}"
 
@@ -374,7 +381,8 @@ def _check_drivers(mech: Mechanism, drivers: Mapping[str, float]) -> dict[int, f
     return out
 
 
-def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given: list[int]) -> None:
+def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given: list[int], arc: bool = False
+                      ) -> None:
     """Refuse driver sets that leave loop joints free or fight the loops, judged by the
     closure Jacobian ``jac`` at a closed pose off any singularity."""
     free = np.flatnonzero(~fixed)
@@ -387,17 +395,19 @@ def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given
         loop_given = [k for k in given if k not in mech.bridges]
         if len(loop_given) >= dof - sum(1 for k in mech.bridges):
             raise DesignError(
-                f"--fold: drivers {', '.join(names)} do not determine hinges {', '.join(loose)} at the "
+                f"--fold: drivers {_names(names)} do not determine hinges {_names(loose)} at the "
                 f"start pose (a singular choice there, {dof} degrees of freedom); drive other joints")
         raise DesignError(
             f"--fold under-constrains the mechanism ({dof} degrees of freedom, "
-            f"{len(given)} driven: {', '.join(names) or 'none'}): hinges {', '.join(loose)} are free; "
+            f"{len(given)} driven: {_names(names)}): hinges {_names(loose)} are free; "
             f"fold {len(free) - rank_free} more of them")
     if rank_free < rank_all:
         loop_drivers = [n for k, n in zip(given, names) if k not in mech.bridges]
         raise DesignError(
             f"--fold over-constrains the mechanism ({dof} degrees of freedom): drivers "
-            f"{', '.join(loop_drivers)} cannot all be set; drop {rank_all - rank_free} of them")
+            f"{_names(loop_drivers)} cannot all be set; drop {rank_all - rank_free} of them"
+            + ("; arc hinges rise off their lines as they bend, which locks most loops: try --hinge-model pin"
+               if arc else ""))
 
 
 def solve_fold(
@@ -511,7 +521,7 @@ def _assemble(mech: Mechanism, g: ClosureGeometry, guess: Mapping[str, float] | 
     if err > SOLVE_TOL * 10:
         q, err, _, _ = newton(mech, g, q0, movable, 60)
     if err > CLOSURE_TOL:
-        names = ", ".join(mech.joints[k].name for k in mech.loops)
+        names = _names([mech.joints[k].name for k in mech.loops])
         raise DesignError(f"the loops closed by {names} cannot be assembled under the "
                           f"{'arc' if g.arc else 'pin'} model (residual {err:.4g} mm); try --hinge-model pin")
     return q
@@ -551,7 +561,7 @@ def _start(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np.ndar
             r = rank(jac)
     check = ("checked", key, tuple(np.flatnonzero(fixed)))  # per start pose: branches differ
     if r < generic_rank or check not in mech._starts:
-        _check_constraint(mech, jac, fixed, given)
+        _check_constraint(mech, jac, fixed, given, g.arc)
         if r >= generic_rank:
             mech._starts[check] = True  # a verdict at a generic pose holds for every call
     return q, jac
@@ -595,9 +605,9 @@ def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac: np.ndarra
     if err > 10 * SOLVE_TOL:
         q, err, _, jac = newton(mech, g, q, free, 20)
     if done < 1.0 or err > CLOSURE_TOL:
-        loops = ", ".join(mech.joints[k].name for k in mech.loops)
-        at = ", ".join(f"{mech.joints[k].name}={_fmt_deg(q[k])}" for k in np.flatnonzero(fixed)
-                       if k not in mech.bridges)
+        loops = _names([mech.joints[k].name for k in mech.loops])
+        at = _names([f"{mech.joints[k].name}={_fmt_deg(q[k])}" for k in np.flatnonzero(fixed)
+                     if k not in mech.bridges])
         raise DesignError(f"the loops closed by {loops} cannot close at this fold (residual {err:.4g} mm "
                           f"> {CLOSURE_TOL:g} mm, reached {at} deg)")
     return q, err, jac

@@ -329,3 +329,10 @@ def test_a_flap_on_no_loop_stays_flat_or_follows_its_driver():
     assert np.allclose(s.poses["flap"], s.poses["q1"])  # flat on its body
     s = solve_fold(mech, {"q1-q2": 0.8, "q1-flap": -1.0}, model="pin")
     assert s.angles["q1-flap"] == -1.0 and s.angles["q3-q4"] == pytest.approx(0.8)
+
+
+def test_arc_hinges_lock_a_generic_vertex_and_say_so():
+    d = _vertex_of([0.0, 70.0, 160.0, 250.0])  # not flat-foldable: its arc axes do not meet
+    assert solve_fold(d, {"c0": math.radians(50)}, model="pin").residual < 1e-6
+    with pytest.raises(laminate.DesignError, match="over-constrains.*try --hinge-model pin"):
+        solve_fold(d, {"c0": math.radians(50)}, model="arc")
