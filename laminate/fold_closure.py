@@ -1,7 +1,7 @@
 """Loop-closure kinematics of a fold mechanism: joint motions, body poses, the closure
 residual of every loop joint and its analytic Jacobian, and damped Gauss-Newton on it.
 
-Internal to :mod:`laminate.fold_solve`, which builds the :class:`~laminate.fold_solve.Mechanism`
+Internal to :mod:`laminate.fold_solve`; :mod:`laminate.fold_graph` builds the :class:`~laminate.fold_graph.Mechanism`
 these functions read and drives them.  Lengths mm, angles radians.  A joint's motion turns
 its child about the joint's axis (for the arc model, a line that rises with the fold, see
 :func:`laminate.fold.axis_height`); the velocity of a world point ``x`` under a unit rate of
@@ -22,8 +22,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from laminate.fold_solve import Mechanism
+    from laminate.fold_graph import Mechanism
 
+#: A closed pose must meet within this (mm); the solver aims far below it.
+CLOSURE_TOL = 1e-3
 SOLVE_TOL = 1e-8  # mm, Newton's target
 
 
@@ -211,5 +213,5 @@ def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray,
     return q, err, iterations, jac
 
 
-__all__ = ["ClosureGeometry", "SOLVE_TOL", "arc_lift", "body_poses", "closure", "closure_geometry",
+__all__ = ["CLOSURE_TOL", "ClosureGeometry", "SOLVE_TOL", "arc_lift", "body_poses", "closure", "closure_geometry",
            "joint_motions", "joint_twists", "newton", "rank", "spectrum"]
