@@ -40,12 +40,12 @@ import laminate  # noqa: E402
 from laminate.fold_solve import fold_mechanism, fold_path, solve_fold  # noqa: E402
 
 
-def _median_ms(fn: Callable[[], object], repeats: int) -> float:
+def _median_ms(fn: Callable[[], object], repeats: int, clock: Callable[[], float] = time.perf_counter) -> float:
     times = []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return 1e3 * statistics.median(times)
 
 
@@ -84,6 +84,7 @@ def bench_spm(repeats: int) -> list[tuple[str, str, float, str]]:
 
     per = _median_ms(ours, repeats) / len(poses)
     ref = _median_ms(peer, repeats) / len(poses)
+    cpu = _median_ms(ours, repeats, time.process_time) / len(poses)  # what a loaded machine's waits leave out
     worst = 0.0
     for t1, t2 in poses:
         s = solve_fold(mech, {"servo1": t1, "servo2": t2}, model="pin")
@@ -92,6 +93,7 @@ def bench_spm(repeats: int) -> list[tuple[str, str, float, str]]:
     return [
         ("spm", "fold_mechanism (once)", setup, f"{mech.dof} DOF, {len(mech.loops)} loop"),
         ("spm", "solve_fold, one pose", per, f"target < 5 ms; closed form {ref:.3f} ms, ratio {per / ref:.1f}x"),
+        ("spm", "solve_fold, CPU time", cpu, "time.process_time of the same loop"),
         ("spm", "largest matrix difference", worst, "to the closed form (not ms)"),
     ]
 
