@@ -1,7 +1,7 @@
 """Loop-closure kinematics of a fold mechanism: joint motions, body poses, the closure
 residual of every loop joint and its analytic Jacobian, and damped Gauss-Newton on it.
 
-Internal to :mod:`laminate.fold_solve`, which builds the :class:`~laminate.fold_solve.Mechanism`
+Internal to :mod:`laminate.fold_solve`; :mod:`laminate.fold_graph` builds the :class:`~laminate.fold_graph.Mechanism`
 these functions read and drives them.  Lengths mm, angles radians.  A joint's motion turns
 its child about the joint's axis (for the arc model, a line that rises with the fold, see
 :func:`laminate.fold.axis_height`); the velocity of a world point ``x`` under a unit rate of
@@ -22,8 +22,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from laminate.fold_solve import Mechanism
+    from laminate.fold_graph import Mechanism
 
+#: A closed pose must meet within this (mm); the solver aims far below it.
+CLOSURE_TOL = 1e-3
 SOLVE_TOL = 1e-8  # mm, Newton's target
 
 
@@ -58,6 +60,8 @@ class ClosureGeometry:
         k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
         k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = u[:, 2], -u[:, 1], u[:, 0]
         self.k, self.k2 = k, k @ k  # Rodrigues: R = I + sin q K + (1 - cos q) K^2
+        self.eye3 = np.eye(3)
+        self.identities = np.tile(np.eye(4), (len(mech.bodies) + 1, 1, 1))  # body poses start here
         loops = list(mech.loops)
         self.loops = np.asarray(loops, dtype=int)
         self.loop_parent = np.asarray([self.parent[k] for k in loops], dtype=int)
@@ -90,7 +94,7 @@ def joint_motions(g: ClosureGeometry, q: np.ndarray) -> tuple[np.ndarray, np.nda
         c[:, 2] += lift
         dc[:, 2] = dlift
     s, co = np.sin(q)[:, None, None], np.cos(q)[:, None, None]
-    r = np.eye(3) + s * g.k + (1.0 - co) * g.k2
+    r = g.eye3 + s * g.k + (1.0 - co) * g.k2
     m = np.zeros((n, 4, 4))
     m[:, :3, :3] = r
     m[:, :3, 3] = c - (r @ c[:, :, None])[:, :, 0]
@@ -104,8 +108,7 @@ def body_poses(mech: Mechanism, g: ClosureGeometry, q: np.ndarray) -> tuple[np.n
     """Body poses (bodies + 1 world, 4, 4), the joint motions (joints, 4, 4), the rotation
     centres and their velocities in the parent frames (joints, 3)."""
     m, c, dc = joint_motions(g, q)
-    t = np.empty((len(mech.bodies) + 1, 4, 4))
-    t[:] = np.eye(4)
+    t = g.identities.copy()
     for child, parent, k in g.tree:
         t[child] = t[parent] @ m[k]
     return t, m, c, dc
@@ -210,5 +213,5 @@ def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray,
     return q, err, iterations, jac
 
 
-__all__ = ["ClosureGeometry", "SOLVE_TOL", "arc_lift", "body_poses", "closure", "closure_geometry",
+__all__ = ["CLOSURE_TOL", "ClosureGeometry", "SOLVE_TOL", "arc_lift", "body_poses", "closure", "closure_geometry",
            "joint_motions", "joint_twists", "newton", "rank", "spectrum"]

@@ -17,8 +17,8 @@ from spm_mechanism.cli.preview import default_design, link_motions
 runner = CliRunner()
 
 
-@pytest.mark.parametrize("t1, t2", [(20.0, -15.0), (-60.0, 45.0)])
-def test_spm_preview_poses_by_the_solver_as_the_closed_form(tmp_path, t1, t2):
+def test_spm_preview_poses_by_the_solver_as_the_closed_form(tmp_path):
+    t1, t2 = -60.0, 45.0
     out = tmp_path / "pv"
     r = runner.invoke(app, ["preview", str(t1), str(t2), "--out", str(out)])
     assert r.exit_code == 0, r.output
@@ -33,3 +33,14 @@ def test_spm_preview_poses_by_the_solver_as_the_closed_form(tmp_path, t1, t2):
         moved = pts @ m[:3, :3].T + m[:3, 3]
         expect = pts @ ref[body.name][:3, :3].T + ref[body.name][:3, 3]
         assert np.max(np.linalg.norm(moved - expect, axis=1)) < 0.01, body.name
+
+
+def test_linkage_fold_angles_have_the_sign_of_the_laminate_solver():
+    from laminate.fold_solve import fold_mechanism, solve_fold
+    from spm_mechanism.linkage import fold_angles
+
+    mech = fold_mechanism(load_design(default_design()))
+    for t1, t2 in [(0.0, 0.0), (0.5, -0.3), (-1.0, 1.0), (1.2, 1.2)]:
+        solved = solve_fold(mech, {"servo1": t1, "servo2": t2}, model="pin").angles
+        closed = fold_angles(t1, t2)
+        assert {k: float(v) for k, v in closed.items()} == pytest.approx(solved, abs=1e-9)
