@@ -20,6 +20,7 @@ from laminate.drawing import Drawing, Stroke, Text, design_mapping, drawing_of
 from laminate.geometry import Circle
 from shapely.geometry import Polygon
 from laminate.io import dxf
+from laminate.io.drawing import read as read_drawing
 from laminate.io.toml import dumps
 from laminate.loading import load
 
@@ -259,7 +260,7 @@ def test_r12_polylines_splines_and_ellipses_read_within_the_flattening_tolerance
     msp.add_spline([(4, 2), (3, 2.5), (1, 2.5), (0, 2)], dxfattribs={"layer": "OUTLINE"})  # fit points
     msp.add_ellipse((1, 1), major_axis=(0.5, 0), ratio=0.5, dxfattribs={"layer": "HOLE"})
     doc.saveas(tmp_path / "curves.dxf")
-    m = design_mapping(__import__("laminate.io.drawing", fromlist=["read"]).read(tmp_path / "curves.dxf"))
+    m = design_mapping(read_drawing(tmp_path / "curves.dxf"))
     body = m["bodies"][0]
     outline = Polygon(body["outline"])
     spline = doc.modelspace().query("SPLINE")[0]
@@ -333,3 +334,19 @@ def test_hinge_lines_ending_on_an_edge_split_one_contour_into_faces(cuts, width,
     assert [round(b.outline.centroid.x, 6) for b in d.bodies] == sorted(round(b.outline.centroid.x, 6) for b in d.bodies)
     b = laminate.build(d)
     assert sorted(round(h.line.length, 3) for h in b.hinges) == pytest.approx([round(height, 3)] * len(xs), abs=2e-3)
+
+
+def test_shipped_gripper_dxf_is_clean_and_is_what_its_generator_draws(tmp_path):
+    import importlib.util
+
+    from ezdxf import recover
+
+    doc, auditor = recover.readfile(DESIGNS / "gripper.dxf")
+    assert not auditor.has_errors and doc.header["$INSUNITS"] == 4
+    spec = importlib.util.spec_from_file_location("gripper_dxf", ROOT / "tools" / "gripper_dxf.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    fresh = module.draw(tmp_path / "gripper.dxf")
+    a = design_mapping(read_drawing(DESIGNS / "gripper.dxf"))
+    b = design_mapping(read_drawing(fresh))
+    assert a == b
