@@ -103,8 +103,8 @@ def local_cluster(folder: Path, workers: int = 2) -> Iterator[tuple[str, list[su
                 p.terminate()
         for p in procs:
             try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:  # test processes: no need to wait for a graceful close
                 p.kill()
                 p.wait(timeout=10)
         for log in logs:
@@ -118,12 +118,12 @@ def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory: pytest.TempPathFactory, errors_file: Path) -> Path:
-    """The study on a one-worker LocalCluster: the rows every other run must reproduce."""
-    out = tmp_path_factory.mktemp("ref") / "one-worker"
-    r = CliRunner().invoke(app, ["study", "tolerance", "--samples", str(SAMPLES), "--seed", str(SEED),
-                                 "--errors", str(errors_file), "--workers", "1", "--out", str(out)])  # fmt: skip
-    assert r.exit_code == 0, r.output
+def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The rows computed one by one in this process, no dask: what every engine run must write, byte for byte."""
+    cfg = _fast_config()
+    out = tmp_path_factory.mktemp("ref")
+    rows = [study.evaluate_sample(cfg, SEED, i)[0] for i in range(SAMPLES)]
+    study_engine.write_rows(out / "samples.parquet", rows, study.columns())
     return out
 
 
@@ -136,11 +136,17 @@ def _rows(out: Path) -> list[dict]:
 
 
 def test_scheduler_rows_byte_identical_to_one_worker(cluster: str, reference: Path, errors_file: Path, tmp_path: Path) -> None:
+    one = tmp_path / "one-worker"
+    r = CliRunner().invoke(app, ["study", "tolerance", "--samples", str(SAMPLES), "--seed", str(SEED),
+                                 "--errors", str(errors_file), "--workers", "1", "--out", str(one)])  # fmt: skip
+    assert r.exit_code == 0, r.output
     out = tmp_path / "two-workers"
     r = CliRunner().invoke(app, ["study", "tolerance", "--samples", str(SAMPLES), "--seed", str(SEED), "--errors",
                                  str(errors_file), "--scheduler", cluster, "--out", str(out),
                                  "--batch-seconds", "0.1"])  # fmt: skip
     assert r.exit_code == 0, r.output
+    # other batch sizes (3 s batches on one worker, single samples on two), same bytes
+    assert (out / "samples.parquet").read_bytes() == (one / "samples.parquet").read_bytes()
     assert (out / "samples.parquet").read_bytes() == (reference / "samples.parquet").read_bytes()
     rows = _rows(out)
     assert [r["sample"] for r in rows] == list(range(SAMPLES))
