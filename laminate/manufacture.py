@@ -577,7 +577,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
 
     variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
     for side, (feats, removed, device) in passes.items():
-        remaining = sheet.difference(union([removed, align_geom]))
+        # Needles of no area (where cut edges meet at a point) are not pieces.
+        remaining = drop_slivers(sheet.difference(union([removed, align_geom])), tol)
         if remaining.geom_type != "Polygon":
             i = next(i for i, s in sides.items() if s == side)
             raise _islands_error(design, i, design.layup.layers[i], remaining, sheet, outlines)

@@ -5,9 +5,12 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Callable
 from typing import Any
 
+import shapely
 import shapely.geometry
+from shapely.geometry.base import BaseGeometry
 
 from laminate.manufacture import Build
 
@@ -18,8 +21,15 @@ def _pt(p: tuple[float, float]) -> list[float]:
     return [round(p[0], 6), round(p[1], 6)]
 
 
-def manifest(build: Build) -> dict[str, Any]:
-    """The manifest of ``build`` as a JSON-able dict (lengths mm, angles degrees)."""
+class _Raw(str):
+    """JSON text to be written as it is (a geometry already encoded)."""
+
+
+def manifest(build: Build, geometry: Callable[[BaseGeometry], Any] = shapely.geometry.mapping) -> dict[str, Any]:
+    """The manifest of ``build`` as a JSON-able dict (lengths mm, angles degrees).
+
+    ``geometry`` turns a device geometry into its GeoJSON (a mapping by default).
+    """
     d = build.design
     return {
         "format_version": FORMAT_VERSION,
@@ -36,7 +46,7 @@ def manifest(build: Build) -> dict[str, Any]:
                 "role": lb.layer.role,
                 "thickness": lb.layer.thickness,
                 "cut_file": f"layers/{lb.file_name}",
-                "device": shapely.geometry.mapping(lb.device),
+                "device": geometry(lb.device),
                 "device_area": lb.device.area,
             }
             for lb in build.layers
@@ -72,8 +82,18 @@ def manifest(build: Build) -> dict[str, Any]:
 
 
 def to_json(build: Build) -> str:
-    """The manifest as indented JSON text."""
-    return dumps(manifest(build))
+    """The manifest as indented JSON text.
+
+    Device geometries go through GEOS's own GeoJSON writer (full precision), once
+    for each distinct geometry (layers of one kind share theirs)."""
+    done: dict[int, _Raw] = {}
+
+    def geojson(geom: BaseGeometry) -> _Raw:
+        if id(geom) not in done:
+            done[id(geom)] = _Raw(shapely.to_geojson(geom))
+        return done[id(geom)]
+
+    return dumps(manifest(build, geojson))
 
 
 def dumps(data: Any) -> str:
@@ -86,6 +106,9 @@ def dumps(data: Any) -> str:
     blobs: list[str] = []
 
     def stash(obj: Any) -> Any:
+        if isinstance(obj, _Raw):
+            blobs.append(str(obj))
+            return f"\0{len(blobs) - 1}\0"
         if isinstance(obj, dict):
             if "coordinates" in obj and "type" in obj:
                 blobs.append(json.dumps(obj, default=float))

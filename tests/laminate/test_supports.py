@@ -15,12 +15,14 @@ from pathlib import Path
 
 import ezdxf
 import pytest
+import shapely
+import shapely.errors
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
 import laminate
-from laminate.geometry import Circle, union
+from laminate.geometry import Circle, drop_slivers, union
 from laminate.manufacture import _strip_with_ends
 
 from .conftest import DESIGNS, chain_mapping, cut_polygon
@@ -85,6 +87,17 @@ def reference(b: laminate.Build) -> tuple:
     return removed, b.footprint.difference(removed), b.footprint
 
 
+def outside(a, *others) -> float:
+    """Area of ``a`` outside every one of ``others``, on a 1e-7 mm grid: GEOS can
+    lose a whole face when two edges differ by an ulp, and the grid removes that."""
+    for o in others:
+        try:
+            a = shapely.difference(a, o, grid_size=1e-7)
+        except shapely.errors.GEOSException:  # the grid itself can fail to node; then plain
+            a = shapely.difference(a, o)
+    return a.area
+
+
 def check_supports(b: laminate.Build) -> None:
     relief_disks = [Circle(r.center, r.diameter).polygon() for r in b.reliefs]
     reliefs = union(relief_disks)
@@ -92,7 +105,8 @@ def check_supports(b: laminate.Build) -> None:
     # Every layer one piece after its first pass, seen from the cut contours themselves.
     align = union(c.polygon() for c in b.alignment_holes)
     for lb in b.layers:
-        left = b.sheet.difference(union([cut_polygon(c) for c in lb.cuts] + [align]))
+        # (needles of no area where cut contours meet at a point are not pieces)
+        left = drop_slivers(b.sheet.difference(union([cut_polygon(c) for c in lb.cuts] + [align])))
         assert left.geom_type == "Polygon", f"layer {lb.layer.name} falls apart"
     # Every bridge lies inside a relief, so the release severs it.
     for br in b.bridges:
@@ -112,13 +126,13 @@ def check_supports(b: laminate.Build) -> None:
     removed_ref, rigid_ref, flex_ref = reference(b)
     for lb in b.layers:
         if lb.layer.role == "flexible":
-            assert lb.device.difference(flex_ref).area < EPS
-            assert flex_ref.difference(lb.device).difference(reliefs).area < EPS
+            assert outside(lb.device, flex_ref) < EPS
+            assert outside(flex_ref, lb.device, reliefs) < EPS
             continue
-        assert lb.removed.difference(removed_ref).area < EPS
-        assert removed_ref.difference(lb.removed).difference(bridges).area < EPS
-        assert lb.device.difference(rigid_ref).area < EPS
-        assert rigid_ref.difference(lb.device).difference(reliefs).area < EPS
+        assert outside(lb.removed, removed_ref) < EPS
+        assert outside(removed_ref, lb.removed, bridges) < EPS
+        assert outside(lb.device, rigid_ref) < EPS
+        assert outside(rigid_ref, lb.device, reliefs) < EPS
     # One relief per vertex that carries bridges, no relief without one.
     assert {r.center for r in b.reliefs} == {br.vertex for br in b.bridges}
 
