@@ -8,6 +8,9 @@ from typing import Annotated, Optional
 import typer
 
 
+_MAX_ROWS = 40  # rows of the hinge and relief tables; the manifest has every one
+
+
 def _fail(message: str) -> typer.Exit:
     typer.echo(f"error: {message}", err=True)
     return typer.Exit(2)
@@ -39,9 +42,12 @@ def _summary(b) -> None:
         h = Table(title="hinges")
         for col in ("hinge", "range deg", "gap mm", "needs mm", "length mm"):
             h.add_column(col)
-        for r in b.hinges:
+        # A table of thousands of rows helps no one and takes seconds to lay out.
+        for r in b.hinges[:_MAX_ROWS]:
             h.add_row(r.name, f"+-{math.degrees(r.range_rad):g}", f"{r.gap:.3f}",
                       f"{r.required_gap:.3f}", f"{r.line.length:.2f}")
+        if len(b.hinges) > _MAX_ROWS:
+            h.add_row(f"... {len(b.hinges) - _MAX_ROWS} more", "", "", "", "(manifest.json lists all)")
         console.print(h)
     if b.bridges:
         s = Table(title=f"supports: {len(b.bridges)} bridges of {b.bridges[0].width:g} mm hold the islands in "
@@ -52,12 +58,12 @@ def _summary(b) -> None:
         for br in b.bridges:
             at.setdefault(br.vertex, []).append(br.hinge)
         rows = list(b.reliefs)
-        for r in rows[:20]:
+        for r in rows[:_MAX_ROWS]:
             hinges = at.get(r.center, [])
             s.add_row(f"({r.center[0]:.2f}, {r.center[1]:.2f})", f"{r.diameter:.3f}", str(len(hinges)),
                       ", ".join(hinges))
-        if len(rows) > 20:
-            s.add_row(f"... {len(rows) - 20} more (manifest.json lists all)", "", "", "")
+        if len(rows) > _MAX_ROWS:
+            s.add_row(f"... {len(rows) - _MAX_ROWS} more", "", "", "(manifest.json lists all)")
         console.print(s)
 
 
