@@ -46,22 +46,26 @@ MEMORY_GOAL_MB = 500.0
 def time_sheet(n: int, repeats: int) -> dict[str, float]:
     """Median seconds of build and DXF for an n x n sheet, with its counts."""
     design = laminate.load_design(ROOT / "designs" / "miura.py", rows=n, cols=n)
-    builds, dxfs = [], []
+    builds, dxfs, cpus = [], [], []
     b = None
     for i in range(repeats + 1):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         b = laminate.build(design)
         t1 = time.perf_counter()
         laminate.io.dxf.render(b)
         t2 = time.perf_counter()
+        c1 = time.process_time()
         if i:  # the first run warms caches and code paths
             builds.append(t1 - t0)
             dxfs.append(t2 - t1)
+            cpus.append(c1 - c0)
         # A fresh design value each time: validation is cached on the value.
         design = laminate.load_design(ROOT / "designs" / "miura.py", rows=n, cols=n)
     assert b is not None
     return {"n": n, "bodies": len(b.design.bodies), "hinges": len(b.hinges), "bridges": len(b.bridges),
-            "reliefs": len(b.reliefs), "build": statistics.median(builds), "dxf": statistics.median(dxfs)}
+            "reliefs": len(b.reliefs), "build": statistics.median(builds), "dxf": statistics.median(dxfs),
+            "cpu": statistics.median(cpus)}
 
 
 def process_runs(repeats: int) -> list[tuple[str, float, float]]:
@@ -103,23 +107,24 @@ def main() -> int:
     args = ap.parse_args()
     repeats = {10: 3, 20: 3, 40: 1} if args.quick else {10: 7, 20: 5, 40: 3}
     load = os.getloadavg()[0]
-    print(f"Miura-ori sheets, build + DXF (render) in-process; medians, s; load average {load:.1f} on "
-          f"{os.cpu_count()} cores")
+    print(f"Miura-ori sheets, build + DXF (render) in-process; medians, s (wall; cpu = this process's CPU "
+          f"time, the fairer figure on a loaded machine); load average {load:.1f} on {os.cpu_count()} cores")
     print(f"{'panels':>9} {'bodies':>7} {'hinges':>7} {'bridges':>8} {'reliefs':>8} {'build':>8} {'dxf':>7} "
-          f"{'total':>7}")
+          f"{'total':>7} {'cpu':>7}")
     rows = []
     for n in SIZES:
         r = time_sheet(n, repeats[n])
         rows.append(r)
         print(f"{n:>4}x{n:<4} {r['bodies']:>7} {r['hinges']:>7} {r['bridges']:>8} {r['reliefs']:>8} "
-              f"{r['build']:>8.3f} {r['dxf']:>7.3f} {r['build'] + r['dxf']:>7.3f}")
+              f"{r['build']:>8.3f} {r['dxf']:>7.3f} {r['build'] + r['dxf']:>7.3f} {r['cpu']:>7.3f}")
     totals = [r["build"] + r["dxf"] for r in rows]
     panels = [r["bodies"] for r in rows]
     ks = [math.log(totals[i + 1] / totals[i]) / math.log(panels[i + 1] / panels[i]) for i in range(len(rows) - 1)]
     print("growth k (time ~ panels^k) 10->20, 20->40: " + ", ".join(f"{k:.2f}" for k in ks)
           + f"  (goal k <= {GOAL_K:.2f}: at most 5x the time for 4x the panels)")
     t20 = totals[SIZES.index(20)]
-    print(f"20x20: {t20:.3f} s (goal < {GOAL_20:g} s)")
+    c20 = rows[SIZES.index(20)]["cpu"]
+    print(f"20x20: {t20:.3f} s wall, {c20:.3f} s cpu (goal < {GOAL_20:g} s)")
     missed = t20 >= GOAL_20 or any(k > GOAL_K for k in ks)
     if args.process:
         print(f"\nwhole `laminate build` processes (overview.png included); median wall s, peak RSS MB")

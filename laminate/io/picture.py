@@ -41,13 +41,27 @@ def _nice_length(span: float) -> float:
     return next(m * p for m in (1.0, 2.0, 5.0, 10.0) if m * p >= raw)
 
 
-def _rings(geom: BaseGeometry) -> list[tuple[np.ndarray, list[np.ndarray]]]:
-    """Each polygon of ``geom`` as (exterior, holes) coordinate arrays, largest first."""
+def _small(ring: np.ndarray, min_size: float) -> bool:
+    return float(np.max(ring.max(axis=0) - ring.min(axis=0))) < min_size
+
+
+def _rings(geom: BaseGeometry, min_size: float = 0.0) -> tuple[list[tuple[np.ndarray, list[np.ndarray]]], int]:
+    """Each polygon of ``geom`` as (exterior, holes) coordinate arrays, largest first,
+    without the rings under ``min_size`` mm (counted)."""
     parts = shapely.get_parts(np.asarray([geom], dtype=object))
     parts = [p for p in parts if p.geom_type == "Polygon" and not p.is_empty]
     parts.sort(key=lambda p: -p.area)
-    return [(shapely.get_coordinates(p.exterior), [shapely.get_coordinates(r) for r in p.interiors])
-            for p in parts]
+    out, skipped = [], 0
+    for p in parts:
+        ext = shapely.get_coordinates(p.exterior)
+        if _small(ext, min_size):
+            skipped += 1
+            continue
+        holes = [shapely.get_coordinates(r) for r in p.interiors]
+        kept = [h for h in holes if not _small(h, min_size)]
+        skipped += len(holes) - len(kept)
+        out.append((ext, kept))
+    return out, skipped
 
 
 def _cut_lines(cuts: Sequence[Cut], min_size: float, circle_points: int = 48) -> tuple[list[np.ndarray], int]:
@@ -94,19 +108,18 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
     font = ImageFont.load_default(size=round(8 / 72 * px_in))
     big = ImageFont.load_default(size=round(9 / 72 * px_in))
 
-    def to_px(xy: np.ndarray, ox: float, oy: float) -> list[tuple[float, float]]:
-        # Panel origin (ox, oy) in pixels is the sheet's lower-left corner; y grows downwards.
-        p = np.empty_like(xy)
-        p[:, 0] = ox + (xy[:, 0] - x0) * k
-        p[:, 1] = oy - (xy[:, 1] - y0) * k
-        return list(map(tuple, p.tolist()))
+    def to_px(xy: np.ndarray, ox: float, oy: float) -> list[float]:
+        # Panel origin (ox, oy) in pixels is the sheet's lower-left corner; y grows
+        # downwards.  A flat [x0, y0, x1, y1, ...] list is what ImageDraw reads fastest.
+        p = xy * (k, -k) + (ox - x0 * k, oy + y0 * k)
+        return p.ravel().tolist()
 
-    fills: dict[int, list] = {}
+    fills: dict[int, tuple[list, int]] = {}
     lines: dict[int, tuple[list[np.ndarray], int]] = {}
     sheet_lines, _ = _cut_lines([build.sheet_cut], 0.0)
     align_lines, _ = _cut_lines(build.alignment_cuts, min_size)
     relief_lines, _ = _cut_lines([Circle(r.center, r.diameter) for r in build.reliefs], 0.0)
-    bridge_rings = _rings(shapely.MultiPolygon([b.geometry for b in build.bridges])) if build.bridges else []
+    bridge_rings = _rings(shapely.MultiPolygon([b.geometry for b in build.bridges]))[0] if build.bridges else []
     lw = max(1, round(0.8 / 72 * px_in))
     skipped_total = 0
 
@@ -120,15 +133,17 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
         ox = (c * cell_w + _SIDE) * px_in
         oy = (_TITLE + r * cell_h + _ABOVE + h * scale) * px_in
         if id(device) not in fills:
-            fills[id(device)] = _rings(device)
-        for exterior, holes in fills[id(device)]:
+            fills[id(device)] = _rings(device, min_size)
+        rings, small = fills[id(device)]
+        skipped_total = max(skipped_total, small)
+        for exterior, holes in rings:
             draw.polygon(to_px(exterior, ox, oy), fill=color)
             for hole in holes:
                 draw.polygon(to_px(hole, ox, oy), fill="white")
         if id(cuts) not in lines:
             lines[id(cuts)] = _cut_lines(cuts, min_size)
         cut_lines, skipped = lines[id(cuts)]
-        skipped_total = max(skipped_total, skipped)
+        skipped_total = max(skipped_total, skipped + small)
         for pts in sheet_lines:
             draw.line(to_px(pts, ox, oy), fill=_RED, width=lw)
         for pts in align_lines:
