@@ -231,3 +231,108 @@ def test_a_guess_picks_the_miura_branch_of_a_flat_sheet():
     # Every crease folds in the Miura mode; the straight ones alternate along their line.
     assert all(abs(v) > math.radians(30) for v in s.angles.values())
     assert s.angles["h1-1"] == pytest.approx(-s.angles["h0-1"])
+
+
+@SETTINGS
+@given(st.lists(st.floats(-2.5, 2.5), min_size=5, max_size=5), st.sampled_from(["pin", "arc"]))
+def test_closure_jacobian_matches_finite_differences(qs, model):
+    from laminate.fold_closure import closure, closure_geometry
+
+    for mech in (fold_mechanism(laminate.load_design(DESIGNS / "spm.py")), fold_mechanism(vertex_design())):
+        g = closure_geometry(mech, model)
+        q = np.asarray(qs[: len(mech.joints)], dtype=float)
+        _, jac, _ = closure(mech, g, q)
+        h = 1e-6
+        for k in range(len(q)):
+            dq = np.zeros(len(q))
+            dq[k] = h
+            numeric = (closure(mech, g, q + dq, jacobian=False)[0] - closure(mech, g, q - dq, jacobian=False)[0]) / (2 * h)
+            assert jac[:, k] == pytest.approx(numeric, abs=1e-5, rel=1e-6), (model, mech.design, k)
+
+
+def test_fold_path_from_a_flat_vertex_starts_flat_and_stays_on_one_branch():
+    from laminate.fold_solve import fold_path
+
+    mech = fold_mechanism(vertex_design())
+    path = fold_path(mech, {"q2-q3": math.radians(-120)}, model="pin", frames=24)
+    assert all(np.allclose(t, np.eye(4)) for t in path[0].poses.values())
+    assert all(v == 0.0 for v in path[0].angles.values())
+    for s in path[1:]:
+        assert abs(s.angles["q4-q1"] - s.angles["q2-q3"]) < 1e-7  # the x line folds as one
+        assert abs(s.angles["q1-q2"]) < 1e-7 and abs(s.angles["q3-q4"]) < 1e-7
+    last = solve_fold(mech, {"q2-q3": math.radians(-120)}, model="pin")
+    for name, t in last.poses.items():
+        assert np.allclose(path[-1].poses[name], t, atol=1e-9)
+
+
+@SETTINGS
+@given(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
+def test_driving_a_passive_hinge_instead_of_a_servo_finds_the_same_pose(spm_mech, t1, t2):
+    s = solve_fold(spm_mech, {"servo1": t1, "servo2": t2}, model="pin")
+    other = solve_fold(spm_mech, {"servo1": t1, "coupler-plate": s.angles["coupler-plate"]}, model="pin")
+    assert other.mounts["servo2"] == pytest.approx(t2, abs=1e-7)
+    for name, t in s.poses.items():
+        assert np.allclose(other.poses[name], t, atol=1e-6)
+
+
+def test_a_driver_set_singular_at_the_start_is_named_as_such(spm_mech):
+    # At the zero pose plate and crank 2 are coplanar and plate-crank2 is stationary in servo 2.
+    with pytest.raises(laminate.DesignError, match="do not determine hinges .* singular choice"):
+        solve_fold(spm_mech, {"servo1": 0.3, "plate-crank2": 0.2}, model="pin")
+
+
+def _vertex_of(rays_deg: list[float], r: float = 30.0) -> laminate.Design:
+    """Four panels between four creases from the origin at ``rays_deg`` (sectors under 180 deg)."""
+    bodies, hinges = [], []
+    for i in range(4):
+        a0, a1 = math.radians(rays_deg[i]), math.radians(rays_deg[(i + 1) % 4] + (360.0 if i == 3 else 0.0))
+        mid = 0.5 * (a0 + a1)
+        pts = [[0.0, 0.0]] + [[r * math.cos(a), r * math.sin(a)] for a in (a0, mid, a1)]
+        bodies.append({"name": f"f{i}", "outline": pts})
+        hinges.append({"bodies": [f"f{i}", f"f{(i + 1) % 4}"], "name": f"c{(i + 1) % 4}"})
+    return laminate.design_from_mapping({"name": "v4", "layup": "paper", "bodies": bodies, "hinges": hinges})
+
+
+@SETTINGS
+@given(st.lists(st.floats(30.0, 150.0), min_size=4, max_size=4).filter(lambda s: abs(sum(s) - 360.0) < 300.0),
+       st.floats(5.0, 60.0), st.sampled_from(["c0", "c1"]))
+def test_any_degree4_vertex_folds_by_one_crease_and_closes(sectors, deg, driver):
+    total = sum(sectors)
+    sectors = [s * 360.0 / total for s in sectors]  # four sectors round the vertex
+    if max(sectors) >= 170.0:
+        return
+    rays = [sum(sectors[:i]) for i in range(4)]
+    d = _vertex_of(rays)
+    mech = fold_mechanism(d)
+    assert mech.dof == 1
+    s = solve_fold(mech, {driver: math.radians(deg)}, model="pin")
+    assert s.residual < 1e-6 and s.dof == 1
+    assert s.angles[driver] == pytest.approx(math.radians(deg))
+    mid = flexible_mid_plane(d.layup)
+    for h in d.hinges:  # every crease line where both of its panels put it
+        pts = np.array([[x, y, mid] for x, y in laminate.hinge_line(d, h).coords])
+        gap = np.linalg.norm(_moved(s.poses[h.bodies[0]], pts) - _moved(s.poses[h.bodies[1]], pts), axis=1)
+        assert gap.max() < 1e-6
+
+
+def test_a_flap_on_no_loop_stays_flat_or_follows_its_driver():
+    base = vertex_design()
+    d = laminate.design_from_mapping({
+        "name": "vertex-flap", "layup": "paper",
+        "bodies": [{"name": b.name, "outline": [list(p) for p in b.outline.exterior.coords[:-1]]} for b in base.bodies]
+        + [{"name": "flap", "outline": _sq(20, 0)}],
+        "hinges": [{"bodies": list(h.bodies)} for h in base.hinges] + [{"bodies": ["q1", "flap"]}]})
+    mech = fold_mechanism(d)
+    assert mech.dof == 2 and len(mech.bridges) == 1
+    s = solve_fold(mech, {"q1-q2": 0.8}, model="pin")
+    assert s.angles["q1-flap"] == 0.0 and s.residual < 1e-6
+    assert np.allclose(s.poses["flap"], s.poses["q1"])  # flat on its body
+    s = solve_fold(mech, {"q1-q2": 0.8, "q1-flap": -1.0}, model="pin")
+    assert s.angles["q1-flap"] == -1.0 and s.angles["q3-q4"] == pytest.approx(0.8)
+
+
+def test_arc_hinges_lock_a_generic_vertex_and_say_so():
+    d = _vertex_of([0.0, 70.0, 160.0, 250.0])  # not flat-foldable: its arc axes do not meet
+    assert solve_fold(d, {"c0": math.radians(50)}, model="pin").residual < 1e-6
+    with pytest.raises(laminate.DesignError, match="over-constrains.*try --hinge-model pin"):
+        solve_fold(d, {"c0": math.radians(50)}, model="arc")

@@ -84,15 +84,12 @@ def test_manifest_states_carry_every_body_matrix_and_hinge_angle(tmp_path):
     assert tip[2] > 15.0
 
 
-def test_arc_model_lifts_the_axis_and_pin_does_not(tmp_path):
+def test_arc_model_lifts_the_axis_and_pin_does_not():
+    from laminate.fold_solve import solve_fold
+
     b = laminate.build(laminate.load_design(THREE))
     gap = b.hinges[0].gap
-    mats = {}
-    for model in ("arc", "pin"):
-        r, out = _preview(tmp_path, THREE, "--fold", "base-arm=90", "--hinge-model", model, name=model)
-        assert r.exit_code == 0, r.output
-        mats[model] = _matrix(_manifest(out)["folded"], "arm")
-        assert _manifest(out)["folded"]["hinge_model"] == model
+    mats = {m: np.asarray(solve_fold(b, {"base-arm": math.pi / 2}, model=m).poses["arm"]) for m in ("arc", "pin")}
     assert mats["arc"][:3, :3] == pytest.approx(mats["pin"][:3, :3])
     # The arc turns about a line axis_height(gap, 90 deg) above the pin's: the arm sits that far
     # rotated by 90 deg off the pin's position, |shift| = sqrt(2) * height.
@@ -213,3 +210,17 @@ def test_validate_prints_the_degrees_of_freedom():
     assert "mechanism: 2 degrees of freedom (3 hinges, mounts servo1, servo2, 1 closed loop)" in r.output
     r = runner.invoke(app, ["validate", THREE])
     assert "mechanism: 2 degrees of freedom (2 hinges, 0 closed loops)" in r.output
+
+
+def test_named_hinges_key_the_fold_and_the_manifest(tmp_path):
+    text = (DESIGNS / "three-link.toml").read_text().replace(
+        'bodies = ["base", "arm"]', 'bodies = ["base", "arm"]\nname = "shoulder"')
+    path = tmp_path / "named.toml"
+    path.write_text(text)
+    r, out = _preview(tmp_path, str(path), "--fold", "shoulder=30")
+    assert r.exit_code == 0, r.output
+    hinges = _manifest(out)["folded"]["hinges"]
+    assert hinges["shoulder"] == {"angle_deg": pytest.approx(30.0), "bodies": ["base", "arm"]}
+    assert set(hinges) == {"shoulder", "arm-tip"}
+    r, _ = _preview(tmp_path, str(path), "--fold", "base-arm=30", name="old")
+    assert r.exit_code == 2 and "no hinge named 'base-arm' (hinges: shoulder, arm-tip)" in r.output
