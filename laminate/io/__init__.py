@@ -51,7 +51,7 @@ def write_build(build: Build, out_dir: str | os.PathLike[str]) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
         dxf.write(build, tmp)
-        (tmp / "manifest.json").write_text(manifest.to_json(build), encoding="utf-8")
+        manifest.write(build, tmp / "manifest.json")
         (tmp / "overview.png").write_bytes(picture.overview_png(build))
         replace_folder(tmp, out)
     except BaseException:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from collections.abc import Callable
 from typing import Any
@@ -82,7 +83,19 @@ def manifest(build: Build, geometry: Callable[[BaseGeometry], Any] = shapely.geo
 
 
 def to_json(build: Build) -> str:
-    """The manifest as indented JSON text.
+    """The manifest as indented JSON text."""
+    return "".join(parts(build))
+
+
+def write(build: Build, path: str | os.PathLike[str]) -> None:
+    """Write the manifest to ``path`` piece by piece (a large build's manifest is
+    tens of MB of geometry: no whole copy of it is made)."""
+    with open(path, "w", encoding="utf-8") as f:
+        f.writelines(parts(build))
+
+
+def parts(build: Build) -> list[str]:
+    """The manifest's JSON text in pieces that join to :func:`to_json`.
 
     Device geometries go through GEOS's own GeoJSON writer (full precision), once
     for each distinct geometry (layers of one kind share theirs)."""
@@ -93,15 +106,21 @@ def to_json(build: Build) -> str:
             done[id(geom)] = _Raw(shapely.to_geojson(geom))
         return done[id(geom)]
 
-    return dumps(manifest(build, geojson))
+    return dump_parts(manifest(build, geojson))
 
 
 def dumps(data: Any) -> str:
-    """Indented JSON in which each GeoJSON geometry is written on one line.
+    """Indented JSON in which each GeoJSON geometry is written on one line."""
+    return "".join(dump_parts(data))
+
+
+def dump_parts(data: Any) -> list[str]:
+    """:func:`dumps` in pieces.
 
     Python's indenting encoder is pure Python, about a hundred times slower than
     the compact C encoder on long coordinate arrays (and puts every number on a
-    line of its own); the geometries go through the C encoder and are spliced in.
+    line of its own); the geometries go through the C encoder (or come encoded)
+    and are spliced in between the pieces of the indented rest.
     """
     blobs: list[str] = []
 
@@ -119,7 +138,11 @@ def dumps(data: Any) -> str:
         return obj
 
     text = json.dumps(stash(data), indent=2, default=float)
-    return re.sub(r'"\\u0000(\d+)\\u0000"', lambda m: blobs[int(m.group(1))], text) + "\n"
+    pieces = re.split(r'"\\u0000(\d+)\\u0000"', text)
+    # re.split with a group: text, index, text, index, ..., text.
+    out = [blobs[int(p)] if i % 2 else p for i, p in enumerate(pieces)]
+    out.append("\n")
+    return out
 
 
-__all__ = ["FORMAT_VERSION", "dumps", "manifest", "to_json"]
+__all__ = ["FORMAT_VERSION", "dump_parts", "dumps", "manifest", "parts", "to_json", "write"]
