@@ -52,8 +52,14 @@ class _Refs(HTMLParser):
             self._in_map = False
 
 
-def test_page_is_self_contained(tmp_path):
-    page = make_page(tmp_path, "--fold", "base-arm=90")
+@pytest.fixture(scope="module")
+def folded_page(tmp_path_factory) -> Path:
+    """The three-link page folded to base-arm 90, arm-tip -60 (built once for the tests below)."""
+    return make_page(tmp_path_factory.mktemp("page"), "--fold", "base-arm=90", "--fold", "arm-tip=-60")
+
+
+def test_page_is_self_contained(folded_page):
+    page = folded_page
     assert sorted(p.name for p in page.parent.iterdir()) == ["index.html"]
     p = _Refs()
     p.feed(page.read_text(encoding="utf-8"))
@@ -69,7 +75,7 @@ def test_page_is_self_contained(tmp_path):
     assert base64.b64decode(glb)[:4] == b"glTF"
 
 
-@pytest.mark.parametrize("design", ["spm.py", "hinge-coupon.toml"])
+@pytest.mark.parametrize("design", ["spm.py", "three-link.toml"])
 def test_page_without_a_pose_shows_the_start(tmp_path, design):
     page = make_page(tmp_path, design=design)
     text = page.read_text(encoding="utf-8")
@@ -129,8 +135,8 @@ def _model_pixels(img: np.ndarray) -> np.ndarray:
     return np.any(np.abs(inner - np.array(BACKGROUND)) > 12, axis=2)
 
 
-def test_chromium_draws_the_model_and_the_slider_folds_it(tmp_path):
-    out = _browse(make_page(tmp_path, "--fold", "base-arm=90", "--fold", "arm-tip=-60"))
+def test_chromium_draws_the_model_and_the_slider_folds_it(folded_page):
+    out = _browse(folded_page)
     assert out["ready"] == "yes" and out["requests"] == []  # nothing fetched from the network
     assert out["hinge_rows"] == 2 and out["layer_toggles"] == 7 and out["slider_text"] == "0 %"
     pose, flat, hidden = (_pixels(out["shots"][k]) for k in ("pose", "flat", "layers_off"))
