@@ -79,8 +79,14 @@ def spm_model(build: Build, name: str = "spm", mesh_prefix: str | None = None) -
         "Chassis frame: O at the origin, servo 1 about +x, servo 2 about +y, metres; qpos0 is theta1 = theta2 = 0.",
         "Body frames are flat-pattern frames; hinge joints turn about the hinge lines in the flexible mid-plane.",
     ]
+    # A site on the plate whose frame is the kinematics' plate frame: its world rotation is `spm fk`'s.
+    plate = np.eye(4)
+    plate[:3, :3] = poses["plate"][:3, :3].T  # the plate's zero-pose rotation, undone in its own frame
+    plate[:3, 3] = np.linalg.inv(poses["plate"])[:3, 3]  # at O
+    comments.append("Site 'plate_frame' on the plate: its world rotation is `spm fk`'s plate rotation, "
+                    "at O.")
     return mjcf_model(build, poses=poses, world_joints=joints, servos=servos, name=name,
-                      mesh_prefix=mesh_prefix, comments=comments)
+                      mesh_prefix=mesh_prefix, comments=comments, sites={"plate_frame": ("plate", plate)})
 
 
 __all__ = ["XM430_KP", "XM430_KV", "XM430_STALL_TORQUE", "link_motions", "spm_model"]

@@ -42,6 +42,7 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from xml.etree import ElementTree as ET
 
 import numpy as np
@@ -331,6 +332,7 @@ def mjcf_model(
     loss_factor: float = LOSS_FACTOR,
     comments: Sequence[str] = (),
     timestep: float = 0.001,
+    sites: Mapping[str, tuple[str, np.ndarray]] = MappingProxyType({}),
 ) -> MjcfModel:
     """The MJCF model of ``build`` (see the module docs).
 
@@ -351,6 +353,8 @@ def mjcf_model(
         The model's name (default: the design's).
     mesh_prefix:
         Mesh files are ``<prefix>.<body>.stl`` (default: the model's name).
+    sites:
+        Extra sites: name -> (body, 4x4 frame in the body's flat-pattern frame, mm).
 
     Raises
     ------
@@ -383,6 +387,9 @@ def mjcf_model(
             extra_mounts.append(wj)
         else:
             held[wj.body] = wj
+    for site, (body, _frame) in sites.items():
+        if body not in names:
+            raise DesignError(f"site {site}: no body named '{body}' (bodies: {', '.join(names)})")
     root = root or names[0]
     if root not in names:
         raise DesignError(f"root body '{root}' is not in the design (bodies: {', '.join(names)})")
@@ -438,6 +445,11 @@ def mjcf_model(
         ET.SubElement(el, "inertial", pos=_fmt(i.com), mass=f"{i.mass:.12g}", quat=_fmt(_quat(vec)),
                       diaginertia=_fmt(np.maximum(ev, 1e-15)))
         ET.SubElement(el, "geom", name=n, type="mesh", mesh=n, contype="0", conaffinity="0", group="1")
+        for site, (body, frame) in sites.items():
+            if body == n:
+                f = np.asarray(frame, dtype=float)
+                ET.SubElement(el, "site", name=site, pos=_fmt(f[:3, 3] * MM), quat=_fmt(_quat(f[:3, :3])),
+                              size="0.002")
 
     visit = list(sources)
     k = 0

@@ -79,6 +79,9 @@ def test_preview_poses_close_the_loop_and_match_the_kinematics(spm):
             ours = corners @ data.xmat[k].reshape(3, 3).T + data.xpos[k] * 1e3
             assert np.max(np.linalg.norm(ours - (corners @ t[:3, :3].T + t[:3, 3]), axis=1)) < 0.01
         assert angle_deg(plate_rotation(m, data, mid), kinematics.forward(t1, t2)) < 1e-4  # acos resolves ~1e-6 deg
+        site = m.site("plate_frame").id
+        assert np.allclose(data.site_xmat[site].reshape(3, 3), kinematics.forward(t1, t2), atol=1e-9)
+        assert np.allclose(data.site_xpos[site], 0.0, atol=1e-12)  # at O
 
 
 def settle(m, ctrl, seconds=1.5):
