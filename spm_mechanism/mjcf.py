@@ -7,12 +7,13 @@ the y axis, both through O (the chassis origin, where every hinge line meets).  
 reference pose (``qpos0``) has both at 0, the zero pose of
 :func:`spm_mechanism.linkage.link_rotations`; the spanning tree grows from both cranks
 and one hinge closes the loop (two ``connect`` equalities on its line).  Position actuators
-``servo1`` and ``servo2`` act on the servo joints; the plate body is ``plate``.
+``servo1`` and ``servo2`` act on the servo joints; the plate body is ``plate``, and its site
+``plate_frame`` (at O) turns as :func:`spm_mechanism.kinematics.forward` says.
 
 XM430-W350-R at 12 V (ROBOTIS e-Manual): stall torque 4.1 N m, 353.5:1 gearbox,
 default position P gain 800 (``KPP = 800 / 128``, PWM per encoder tick; full PWM 885 at
 4096 ticks per turn), so the position loop's stiffness is
-``4.1 N m / (885 / 6.25 ticks * 2 pi / 4096) = 18.6 N m/rad``; its D gain defaults
+``4.1 N m / (885 / 6.25 ticks * 2 pi / 4096) = 18.9 N m/rad``; its D gain defaults
 to 0, the motor's back-EMF and gear friction damp it instead (``kv`` below).
 """
 
