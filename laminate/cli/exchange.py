@@ -1,6 +1,6 @@
 """``laminate export DESIGN --format FORMAT --out FILE``: the design in another tool's format.
 
-Each format is one entry of :data:`EXPORTERS`, a function ``(build, out, root) -> files``
+Each format is one entry of :data:`EXPORTERS`, a function ``(build, out, root, pose) -> files``
 whose work lives in its module of ``laminate.io``; this command only parses, builds and
 reports.
 """
@@ -13,17 +13,20 @@ from typing import Annotated, Callable, Optional
 import typer
 
 
-def _mjcf(build, out: Path, root: str | None) -> list[Path]:
+def _mjcf(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
     from laminate.io.mjcf import design_model, write_mjcf
 
-    model = design_model(build, root=root, mesh_prefix=out.stem)
+    model = design_model(build, root=root, mesh_prefix=out.stem, pose=pose)
     write_mjcf(model, out)
     return [out, *(out.parent / m for m in model.meshes)]
 
 
-def _urdf(build, out: Path, root: str | None) -> list[Path]:
+def _urdf(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
+    from laminate.errors import DesignError
     from laminate.io.urdf import urdf_model, write_urdf
 
+    if pose:
+        raise DesignError("--fold: URDF has no stored poses (give the joint angles to your ROS tools)")
     model = urdf_model(build, root=root, mesh_prefix=out.stem)
     write_urdf(model, out)
     return [out, *(out.parent / m for m in model.meshes)]
@@ -41,6 +44,11 @@ def export_cmd(
                                                      "meshes go beside it.")] = None,
     root: Annotated[Optional[str], typer.Option(help="Body fixed to the world when the design has no "
                                                      "mounts (default: the first).")] = None,
+    fold: Annotated[
+        Optional[list[str]],
+        typer.Option("--fold", help="NAME=DEG: a hinge or mount angle; mjcf stores the solved pose as "
+                                    "keyframe 'pose'; repeatable."),
+    ] = None,
     param: Annotated[
         Optional[list[str]],
         typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
@@ -48,6 +56,7 @@ def export_cmd(
 ) -> None:
     """Export the design for another tool: mjcf (a MuJoCo model with STL meshes) or urdf (tree mechanisms)."""
     from laminate.cli.build import _load
+    from laminate.cli.preview import parse_folds
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
@@ -58,11 +67,12 @@ def export_cmd(
     if format not in EXPORTERS:
         raise fail(f"--format '{format}' is unknown (formats: {', '.join(EXPORTERS)})")
     try:
+        pose = parse_folds(fold or [])
         d = _load(design, param or [])
         target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
         if target.is_dir():
             raise DesignError(f"--out {target} is a folder; give a file name such as {target / (d.name + '.xml')}")
-        files = EXPORTERS[format](build(d), target, root)
+        files = EXPORTERS[format](build(d), target, root, pose)
     except (DesignError, ValueError) as exc:
         raise fail(str(exc)) from None
     except OSError as exc:

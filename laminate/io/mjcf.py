@@ -333,6 +333,7 @@ def mjcf_model(
     comments: Sequence[str] = (),
     timestep: float = 0.001,
     sites: Mapping[str, tuple[str, np.ndarray]] = MappingProxyType({}),
+    keyframes: Mapping[str, Mapping[str, float]] = MappingProxyType({}),
 ) -> MjcfModel:
     """The MJCF model of ``build`` (see the module docs).
 
@@ -355,6 +356,9 @@ def mjcf_model(
         Mesh files are ``<prefix>.<body>.stl`` (default: the model's name).
     sites:
         Extra sites: name -> (body, 4x4 frame in the body's flat-pattern frame, mm).
+    keyframes:
+        Named ``<keyframe>`` poses: joint name -> qpos (rad); joints not named keep their ``ref``,
+        closing hinges (no joint) are passed over.
 
     Raises
     ------
@@ -500,6 +504,17 @@ def mjcf_model(
             for j in world.iter("joint"):
                 if j.get("name") == sv.joint and sv.armature > 0:
                     j.set("armature", f"{sv.armature:g}")
+    if keyframes:
+        order = [j for j in world.iter("joint")]  # qpos follows the joints in document order
+        known = {j.get("name") for j in order}
+        hinges = {h.name for h in build.hinges}  # a closing hinge has no joint: its angle follows
+        frames = ET.SubElement(mj, "keyframe")
+        for key, qpos in keyframes.items():
+            unknown = sorted(set(qpos) - known - hinges)
+            if unknown:
+                raise DesignError(f"keyframe {key}: no joint named '{unknown[0]}' (joints: {', '.join(sorted(known))})")
+            values = [float(qpos.get(j.get("name"), float(j.get("ref", "0")))) for j in order]
+            ET.SubElement(frames, "key", name=key, qpos=_fmt(values))
     ET.indent(mj)
     xml = ET.tostring(mj, encoding="utf-8", xml_declaration=True) + b"\n"
     mounts = [held[s].name for s in sources if s in held]
@@ -556,18 +571,31 @@ def mounted_reference(build: Build) -> tuple[dict[str, np.ndarray] | None, list[
     return {k: np.asarray(v, dtype=float) for k, v in state.poses.items()}, joints
 
 
-def design_model(build: Build, root: str | None = None, mesh_prefix: str | None = None) -> MjcfModel:
+def design_model(build: Build, root: str | None = None, mesh_prefix: str | None = None,
+                 pose: Mapping[str, float] | None = None) -> MjcfModel:
     """The MJCF model of a design as drawn: with no mounts, the flat pattern is the reference
     pose and ``root`` (default: the first body) is fixed to the world; with mounts, each is a
     world joint named by its driver and the reference pose has every mount at angle 0 (see
-    :func:`mounted_reference`).  Loops of hinges are closed by equalities."""
+    :func:`mounted_reference`).  Loops of hinges are closed by equalities.
+
+    ``pose`` (driver name -> rad, as ``--fold``) adds a keyframe ``pose``: the fold solver's
+    pin-hinge solution for those drivers, every joint's angle.
+    """
     poses, joints = mounted_reference(build)
     comments = [f"Design '{build.design.name}' exported by `laminate export` (format mjcf).",
                 "Body frames are flat-pattern frames (metres); hinge joints turn about the hinge lines in the "
                 "flexible mid-plane, positive closing the top faces; qpos = 0 is the flat pattern "
                 + ("(placed on the mount axes, mounts at angle 0)." if joints else "(root fixed to the world).")]
+    keyframes = {}
+    if pose:
+        from laminate.fold_solve import solve_fold
+
+        state = solve_fold(build, pose, model="pin", root=root)
+        keyframes["pose"] = {**state.angles, **state.mounts}
+        comments.append("Keyframe 'pose': " + ", ".join(f"{k} = {math.degrees(v):g} deg" for k, v in pose.items())
+                        + " (the fold solver's pin-hinge pose).")
     return mjcf_model(build, poses=poses, world_joints=joints, root=root, mesh_prefix=mesh_prefix,
-                      comments=comments)
+                      comments=comments, keyframes=keyframes)
 
 
 __all__ = ["LOSS_FACTOR", "MjcfModel", "PositionServo", "WorldJoint", "design_model", "hinge_angle", "hinge_angles", "hinge_stiffness",

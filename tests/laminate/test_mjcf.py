@@ -271,9 +271,33 @@ def test_cli_export_mjcf_writes_a_model_mujoco_loads(tmp_path):
     assert root.find("compiler").get("angle") == "radian"
 
 
+@pytest.mark.parametrize("design, folds", [
+    ("spm.py", ["servo1=30", "servo2=-20"]),
+    ("three-link.toml", ["base-arm=90", "arm-tip=-45"]),
+])
+def test_cli_export_stores_the_solved_pose_as_a_keyframe(tmp_path, design, folds):
+    from laminate.cli import app
+    from laminate.cli.preview import parse_folds
+    from laminate.fold_solve import solve_fold
+
+    out = tmp_path / "model.xml"
+    args = [a for f in folds for a in ("--fold", f)]
+    r = runner.invoke(app, ["export", str(DESIGNS / design), "-f", "mjcf", *args, "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    m = mujoco.MjModel.from_xml_path(str(out))
+    data = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, data, m.key("pose").id)
+    mujoco.mj_forward(m, data)
+    b = laminate.build(laminate.load_design(DESIGNS / design))
+    state = solve_fold(b, parse_folds(folds), model="pin")
+    assert body_error_mm(m, data, state.poses) < 0.01 and closure_error_mm(m, data) < 0.01
+
+
 @pytest.mark.parametrize("args, message", [
     (["--format", "step"], "--format 'step' is unknown"),
     (["--format", "mjcf", "--root", "nope"], "root body 'nope' is not in the design"),
+    (["--format", "mjcf", "--fold", "nope=10"], "no hinge named 'nope'"),
+    (["--format", "urdf", "--fold", "base-arm=10"], "URDF has no stored poses"),
 ])
 def test_cli_export_bad_input_exits_2_and_writes_nothing(tmp_path, args, message):
     from laminate.cli import app
