@@ -57,8 +57,27 @@ def link_motions(theta1: float, theta2: float, mid_plane: float, geometry: Geome
     return out
 
 
-def spm_model(build: Build, name: str = "spm", mesh_prefix: str | None = None) -> MjcfModel:
+def xm430_ki(position_i_gain: int) -> float:
+    """The integral gain (N m / (rad s)) of an XM430 Position I Gain register value.
+
+    ``KPI = value / 65536`` PWM per encoder tick of error summed each control cycle; taken
+    as a 1 kHz cycle (an assumption: the e-Manual does not give it), with full PWM (885)
+    giving the stall torque: ``ki = KPI * 1000 * (4096 / 2 pi) / 885 * 4.1``.
+
+    >>> round(xm430_ki(1000), 2)
+    46.08
+    """
+    if not 0 <= position_i_gain <= 16383:
+        raise DesignError(f"position I gain {position_i_gain} is outside the XM430's 0..16383")
+    return position_i_gain / 65536.0 * 1000.0 * (4096.0 / (2.0 * math.pi)) / 885.0 * XM430_STALL_TORQUE
+
+
+def spm_model(build: Build, name: str = "spm", mesh_prefix: str | None = None,
+              position_i_gain: int = 0) -> MjcfModel:
     """The MJCF model of the SPM flat pattern ``build`` (see the module docs).
+
+    ``position_i_gain`` is the servos' Position I Gain register (factory setting 0: a
+    ``<position>`` actuator, P only; otherwise a ``<pid>`` with :func:`xm430_ki`).
 
     Raises
     ------
@@ -71,9 +90,13 @@ def spm_model(build: Build, name: str = "spm", mesh_prefix: str | None = None) -
     if drivers != want:
         raise DesignError(f"{build.design.name}: the SPM needs mounts servo1 on crank1 and servo2 on crank2 "
                           f"(mounts: {', '.join(f'{k} on {v}' for k, v in drivers.items()) or 'none'})")
+    ki = xm430_ki(position_i_gain)
+    comment = SERVO_COMMENT + ("; integral ki {ki:.4g} N m/(rad s) from Position I Gain {gain} "
+                               "(1 kHz control cycle assumed)" if ki > 0 else "")
     servos = [PositionServo(j, kp=XM430_KP, kv=XM430_KV, torque=XM430_STALL_TORQUE, armature=XM430_ARMATURE,
-                            ctrl_range=0.5 * math.pi,
-                            comment=SERVO_COMMENT.format(name=j, kp=XM430_KP, kv=XM430_KV, arm=XM430_ARMATURE))
+                            ctrl_range=0.5 * math.pi, ki=ki,
+                            comment=comment.format(name=j, kp=XM430_KP, kv=XM430_KV, arm=XM430_ARMATURE, ki=ki,
+                                                   gain=position_i_gain))
               for j in want]
     comments = [
         "The laminated 2-DOF spherical parallel manipulator (designs/spm.py), exported by `spm export-mjcf`.",
@@ -90,4 +113,4 @@ def spm_model(build: Build, name: str = "spm", mesh_prefix: str | None = None) -
                       mesh_prefix=mesh_prefix, comments=comments, sites={"plate_frame": ("plate", plate)})
 
 
-__all__ = ["XM430_KP", "XM430_KV", "XM430_STALL_TORQUE", "link_motions", "spm_model"]
+__all__ = ["XM430_KP", "XM430_KV", "XM430_STALL_TORQUE", "link_motions", "spm_model", "xm430_ki"]

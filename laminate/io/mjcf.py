@@ -82,6 +82,8 @@ class PositionServo:
 
     ``armature`` (kg m^2) is the reflected rotor inertia added to the joint; ``ctrl_range``
     (rad) the commanded angles allowed; ``comment`` goes into the document beside it.
+    ``ki`` (N m / (rad s)) adds integral action: the actuator is then a ``<pid>`` whose
+    integral is clamped so that it alone cannot exceed ``torque``.
     """
 
     joint: str
@@ -91,6 +93,7 @@ class PositionServo:
     armature: float = 0.0
     ctrl_range: float = math.pi
     comment: str = ""
+    ki: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -498,8 +501,12 @@ def mjcf_model(
         for sv in servos:
             if sv.comment:
                 act.append(_comment(sv.comment))
-            ET.SubElement(act, "position", name=sv.joint, joint=sv.joint, kp=f"{sv.kp:g}", kv=f"{sv.kv:g}",
+            common = dict(name=sv.joint, joint=sv.joint, kp=f"{sv.kp:g}", kv=f"{sv.kv:g}",
                           forcerange=_fmt([-sv.torque, sv.torque]), ctrlrange=_fmt([-sv.ctrl_range, sv.ctrl_range]))
+            if sv.ki > 0.0:
+                ET.SubElement(act, "pid", **common, ki=f"{sv.ki:g}", imax=f"{sv.torque / sv.ki:g}")
+            else:
+                ET.SubElement(act, "position", **common)
         for sv in servos:  # the rotor inertia seen through the gearbox
             for j in world.iter("joint"):
                 if j.get("name") == sv.joint and sv.armature > 0:

@@ -12,6 +12,10 @@ def export_mjcf(
     out: Annotated[Path, typer.Option(help="MJCF file to write; the link meshes (STL) go beside it.")]
     = Path("output/spm-mjcf/spm.xml"),
     design: Annotated[Optional[Path], typer.Option(help="The SPM flat pattern (default designs/spm.py).")] = None,
+    position_i_gain: Annotated[
+        int, typer.Option(help="The servos' Position I Gain register (XM430 factory setting 0: P only, a "
+                               "<position> actuator; e.g. 1000: a <pid> that removes the droop under load).")
+    ] = 0,
     param: Annotated[
         Optional[list[str]],
         typer.Option("--param", "-p", help="key=value passed to the design's design(**params); repeatable."),
@@ -34,7 +38,7 @@ def export_mjcf(
         if out.is_dir():
             raise DesignError(f"--out {out} is a folder; give a file name such as {out / 'spm.xml'}")
         d = _load(design if design is not None else default_design(), param or [])
-        model = spm_model(build(d), mesh_prefix=out.stem)
+        model = spm_model(build(d), mesh_prefix=out.stem, position_i_gain=position_i_gain)
         write_mjcf(model, out)
     except (DesignError, ValueError, KeyError) as exc:
         raise fail(str(exc).strip("'\"")) from None

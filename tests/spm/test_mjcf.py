@@ -85,8 +85,11 @@ def test_preview_poses_close_the_loop_and_match_the_kinematics(spm):
 
 
 def settle(m, ctrl, seconds=1.5):
+    """Command servo1, servo2 to ``ctrl`` (rad) and step ``seconds``; a <pid> actuator has a
+    second control, the target velocity, left at 0."""
     data = mujoco.MjData(m)
-    data.ctrl[:] = ctrl
+    for name, target in zip(("servo1", "servo2"), ctrl):
+        data.ctrl[m.actuator_ctrladr[m.actuator(name).id]] = target
     for _ in range(int(seconds / m.opt.timestep)):
         mujoco.mj_step(m, data)
     return data
@@ -117,6 +120,13 @@ def test_servos_drive_the_plate_to_spm_fk(spm):
 def test_cli_export_mjcf(tmp_path):
     from spm_mechanism.cli import app
 
+    r = CliRunner().invoke(app, ["export-mjcf", "--out", str(tmp_path / "x.xml"), "--position-i-gain", "20000"])
+    assert r.exit_code == 2 and "position I gain 20000 is outside the XM430's 0..16383" in r.output
+
+
+def test_cli_export_mjcf_writes_a_model_mujoco_loads(tmp_path):
+    from spm_mechanism.cli import app
+
     out = tmp_path / "sim" / "spm.xml"
     r = CliRunner().invoke(app, ["export-mjcf", "--out", str(out)])
     assert r.exit_code == 0, r.output
@@ -124,3 +134,18 @@ def test_cli_export_mjcf(tmp_path):
     assert m.nu == 2 and m.body("plate").id > 0
     r = CliRunner().invoke(app, ["export-mjcf", "--out", str(tmp_path / "sim2" / "spm.xml"), "-p", "alpha_3=5"])
     assert r.exit_code == 2 and "alpha_3" in r.output and not (tmp_path / "sim2" / "spm.xml").exists()
+
+
+def test_with_integral_action_the_loaded_plate_settles_to_spm_fk(tmp_path):
+    """Position I Gain 1000 (a <pid> actuator): gravity and the hinge springs loaded, the servos
+    still reach their command, and the plate settles within 0.1 deg of `spm fk` of it."""
+    b = laminate.build(laminate.load_design(DESIGN))
+    model = spm_model(b, position_i_gain=1000)
+    assert b"<pid " in model.xml and b"Position I Gain 1000" in model.xml
+    m = mujoco.MjModel.from_xml_path(str(write_mjcf(model, tmp_path / "spm.xml")))
+    assert m.na == 2  # one integrator state per servo
+    mid = flexible_mid_plane(b.design.layup)
+    for t1, t2 in workspace_poses(20, seed=11):
+        data = settle(m, [t1, t2], seconds=3.0)
+        assert angle_deg(plate_rotation(m, data, mid), kinematics.forward(t1, t2)) < 0.1
+        assert np.max(np.abs(data.qvel)) < 1e-3
