@@ -51,10 +51,9 @@ from laminate.errors import DesignError
 from laminate.fold import HingeAxis, _axis
 from laminate.hinges import evaluate
 from laminate.layup import flexible_mid_plane
+from laminate.io.inertia import MM, about_line, body_meshes  # MJCF lengths are metres; the laminate works in mm
 from laminate.manufacture import Build
 
-#: MJCF lengths are metres; the laminate works in mm.
-MM = 1e-3
 #: Loss factor of the flexures' polymer (tan delta of PET/Kapton-like films at low frequency).
 LOSS_FACTOR = 0.05
 #: Gap between a reference pose's hinge line in its two bodies that is still "on the line", mm.
@@ -227,89 +226,6 @@ def hinge_angles(build: Build, poses: Mapping[str, np.ndarray]) -> dict[str, flo
     return out
 
 
-@dataclass(frozen=True, slots=True)
-class _Inertia:
-    mass: float  # kg
-    com: np.ndarray  # m, flat frame
-    tensor: np.ndarray  # kg m^2 about com
-
-
-def _triangles(solid) -> np.ndarray:
-    """The solid's triangles (n, 3, 3), mm, outward-facing."""
-    mesh = solid.manifold.to_mesh64()
-    verts = np.asarray(mesh.vert_properties, dtype=float)[:, :3]
-    return verts[np.asarray(mesh.tri_verts, dtype=np.int64)]
-
-
-def _mass_moments(tri: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Volume, first moment (3,) and second moment ``int x x^T dV`` (3, 3) of a closed mesh.
-
-    Sums over the tetrahedra from the origin to each triangle ``(a, b, c)``: volume
-    ``det / 6``, centroid ``(a + b + c) / 4``, ``int x x^T = V / 20 (a a^T + b b^T + c c^T + s s^T)``
-    with ``s = a + b + c``.
-    """
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
-    s = a + b + c
-    first = (vol[:, None] * s).sum(0) / 4.0
-    outer = (np.einsum("ni,nj->nij", a, a) + np.einsum("ni,nj->nij", b, b) + np.einsum("ni,nj->nij", c, c)
-             + np.einsum("ni,nj->nij", s, s))
-    second = np.einsum("n,nij->ij", vol, outer) / 20.0
-    return float(vol.sum()), first, second
-
-
-def _body_inertia(solids: Sequence, triangles: Mapping[int, np.ndarray] | None = None) -> _Inertia:
-    """Mass properties of one body's solids (mm, densities g/cm^3) in SI units."""
-    from laminate.layup import MATERIALS
-
-    mass, first, second = 0.0, np.zeros(3), np.zeros((3, 3))
-    for s in solids:
-        tri = _triangles(s) if triangles is None else triangles[id(s)]
-        rho = MATERIALS[s.material].density * 1e-6  # g/cm^3 -> kg/mm^3
-        v, f, q = _mass_moments(tri)
-        mass += v * rho
-        first += f * rho * MM  # kg m
-        second += q * rho * MM * MM  # kg m^2 (int x x^T dm)
-    if mass <= 0.0:
-        raise DesignError("a body has no material to simulate")
-    com = first / mass
-    about_origin = np.trace(second) * np.eye(3) - second
-    tensor = about_origin - mass * (float(com @ com) * np.eye(3) - np.outer(com, com))
-    return _Inertia(mass, com, 0.5 * (tensor + tensor.T))
-
-
-def binary_stl(triangles: Sequence[np.ndarray]) -> bytes:
-    """Binary STL of triangle arrays (n, 3, 3), mm, with their unit normals."""
-    tri = np.concatenate([np.asarray(t, dtype=float).reshape(-1, 3, 3) for t in triangles]) if triangles \
-        else np.zeros((0, 3, 3))
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-    rec = np.zeros(len(tri), dtype=[("normal", "<f4", 3), ("verts", "<f4", (3, 3)), ("attr", "<u2")])
-    rec["normal"], rec["verts"] = n, tri
-    return b"laminate binary STL, mm".ljust(80, b" ") + np.uint32(len(tri)).tobytes() + rec.tobytes()
-
-
-def _body_meshes(solids: Sequence, names: Sequence[str]) -> tuple[dict[str, _Inertia], dict[str, bytes]]:
-    """Inertia and STL bytes of every body, from one mesh of each solid."""
-    by_body: dict[str, list] = {n: [] for n in names}
-    for s in solids:
-        by_body[s.body].append(s)
-    inertia, stl = {}, {}
-    for n in names:
-        tris = {id(s): _triangles(s) for s in by_body[n]}
-        inertia[n] = _body_inertia(by_body[n], tris)
-        stl[n] = binary_stl(list(tris.values()))
-    return inertia, stl
-
-
-def _about_line(inertia: _Inertia, point: np.ndarray, direction: np.ndarray) -> float:
-    """Moment of inertia (kg m^2) about the line through ``point`` (m) along unit ``direction``."""
-    r = inertia.com - point
-    perp = r - (r @ direction) * direction
-    return float(direction @ inertia.tensor @ direction) + inertia.mass * float(perp @ perp)
-
-
 def hinge_stiffness(build: Build, index: int) -> float:
     """Bending stiffness of hinge ``index`` of ``build`` about its line, N m/rad."""
     rep = build.hinges[index]
@@ -403,7 +319,7 @@ def mjcf_model(
     sources = list(held) if held else [root]
     parent, edges, closing = _spanning_tree(build, sources)
 
-    inertia, stl = _body_meshes(flat_solids(build), names)
+    inertia, stl = body_meshes(flat_solids(build), names)
     meshes = {f"{prefix}.{n}.stl": stl[n] for n in names}
 
     mj = ET.Element("mujoco", model=model_name)
@@ -439,7 +355,7 @@ def mjcf_model(
             phi = hinge_angle(ax, rel)
             k = hinge_stiffness(build, e.index)
             o = np.asarray(ax.origin) * MM
-            moment = _about_line(inertia[n], o, np.asarray(ax.direction))
+            moment = about_line(inertia[n], o, np.asarray(ax.direction))
             r = ax.range_rad
             ET.SubElement(el, "joint", name=ax.name, type="hinge", pos=_fmt(o), axis=_fmt(ax.direction),
                           ref=f"{phi:.12g}", range=_fmt([-r, r]), stiffness=f"{k:.6g}", springref="0",

@@ -26,8 +26,8 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from laminate.errors import DesignError
-from laminate.io.mjcf import (LOSS_FACTOR, MM, MjcfModel, _about_line, _body_meshes, _comment, _fmt,
-                              _spanning_tree, hinge_stiffness, write_mjcf)
+from laminate.io.inertia import about_line, body_meshes
+from laminate.io.mjcf import LOSS_FACTOR, MM, MjcfModel, _comment, _fmt, _spanning_tree, hinge_stiffness, write_mjcf
 from laminate.manufacture import Build
 
 #: Joint speed limit written for every hinge, rad/s (URDF requires one; a flexure has none of its own).
@@ -70,7 +70,7 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
         raise DesignError(f"URDF holds trees only: hinge {build.hinges[closing[0]].name} closes a loop; "
                           f"use --format mjcf")
     prefix = mesh_prefix or d.name
-    inertia, stl = _body_meshes(flat_solids(build), names)
+    inertia, stl = body_meshes(flat_solids(build), names)
     origin = {root: np.zeros(3)}
     for e in edges:
         origin[e.axis.child] = np.asarray(e.axis.origin, dtype=float)
@@ -96,7 +96,7 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
     for e in edges:
         ax = e.axis
         k = hinge_stiffness(build, e.index)
-        moment = _about_line(inertia[ax.child], np.asarray(ax.origin) * MM, np.asarray(ax.direction))
+        moment = about_line(inertia[ax.child], np.asarray(ax.origin) * MM, np.asarray(ax.direction))
         robot.append(_comment(f"hinge {ax.name}: bending stiffness {k:.6g} N m/rad about the joint axis, at rest "
                               f"flat (URDF has no joint springs)"))
         j = ET.SubElement(robot, "joint", name=ax.name, type="revolute")

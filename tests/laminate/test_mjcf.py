@@ -128,11 +128,11 @@ def test_inertia_and_meshes_agree_with_trimesh(shipped):
 
     import trimesh
 
-    from laminate.io.mjcf import _body_meshes
+    from laminate.io.inertia import body_meshes
 
     b = shipped["three-link"]
     solids = flat_solids(b)
-    inertia, stl = _body_meshes(solids, [body.name for body in b.design.bodies])
+    inertia, stl = body_meshes(solids, [body.name for body in b.design.bodies])
     for body in b.design.bodies:
         mine = [s for s in solids if s.body == body.name]
         mass, first, second = 0.0, np.zeros(3), np.zeros((3, 3))
