@@ -71,7 +71,10 @@ class Mechanism:
     ``tree`` lists the spanning-tree joints (indices into ``joints``) parents first;
     ``loops`` the joints that close loops.  ``ground`` is the body that stays put, or
     ``None`` when mounts hold the mechanism to the world.  ``dof`` counts its degrees
-    of freedom (pin hinges); ``bridges`` are joints on no loop (free on their own).
+    of freedom near the start (pin hinges); ``bridges`` are joints on no loop (free on
+    their own).  A joint's ``axis`` is its line in the parent's flat-pattern frame
+    (``origin`` at the flexible mid-plane, ``direction`` such that a positive angle turns
+    the child about it, right hand), so a simulator's hinge joint can be placed on it.
     """
 
     design: str
@@ -119,7 +122,8 @@ class FoldState:
     mounts:
         Mount driver name -> mount angle, rad.
     residual:
-        Largest closure gap over the loop joints, mm (0 for a tree).
+        Largest distance between where a loop joint's two bodies put one of its three
+        closure points (on and beside the joint's line), mm (0 for a tree).
     dof:
         Degrees of freedom at this pose: of the branch through it, off a singularity
         (:attr:`Mechanism.dof` counts them near the start).
@@ -377,6 +381,11 @@ def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given
     if rank_free < len(free):
         null = spectrum(jac[:, free])[1]
         loose = [mech.joints[free[i]].name for i in np.flatnonzero(np.max(np.abs(null), axis=1) > 1e-6)]
+        loop_given = [k for k in given if k not in mech.bridges]
+        if len(loop_given) >= dof - sum(1 for k in mech.bridges):
+            raise DesignError(
+                f"--fold: drivers {', '.join(names)} do not determine hinges {', '.join(loose)} at the "
+                f"start pose (a singular choice there, {dof} degrees of freedom); drive other joints")
         raise DesignError(
             f"--fold under-constrains the mechanism ({dof} degrees of freedom, "
             f"{len(given)} driven: {', '.join(names) or 'none'}): hinges {', '.join(loose)} are free; "
@@ -414,6 +423,25 @@ def solve_fold(
         a driver set that under- or over-constrains the loops, or a pose that cannot
         close (residual above :data:`CLOSURE_TOL` mm), naming the hinges and residual.
     """
+    return _solve_path(build, drivers, model, root, guess, max_step, check_range, [1.0])[-1]
+
+
+def fold_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], model: Model = "arc",
+              root: str | None = None, frames: int = 24, guess: Mapping[str, float] | None = None,
+              max_step: float = _MAX_STEP) -> tuple[FoldState, ...]:
+    """``frames`` poses from the start (drivers at 0: flat, or a mounted design's zero
+    pose) to ``drivers``, evenly spaced in the driver angles, solved in one continuation
+    so that every frame lies on one branch; the last is :func:`solve_fold`'s pose."""
+    if frames < 2:
+        raise DesignError(f"a fold path needs at least 2 frames, got {frames}")
+    return _solve_path(build, drivers, model, root, guess, max_step, True,
+                       [i / (frames - 1) for i in range(frames)])
+
+
+def _solve_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], model: str,
+                root: str | None, guess: Mapping[str, float] | None, max_step: float, check_range: bool,
+                fractions: list[float]) -> list[FoldState]:
+    """The poses at ``fractions`` (0 to 1) of the way from the start to the drivers."""
     if model not in MODELS:
         raise DesignError(f"unknown hinge model '{model}' (models: {', '.join(MODELS)})")
     mech = build if isinstance(build, Mechanism) else fold_mechanism(build, root)
@@ -426,12 +454,29 @@ def solve_fold(
     goal = np.zeros(n)
     for k, v in target.items():
         goal[k] = v
+    out = []
     if not mech.loops:
-        q, err, dof = goal, 0.0, n
-    else:
-        q, err, jac = _continue(mech, g, goal, fixed, list(target), guess, max_step)
-        dof = n - rank(jac)
-    _, _, t = closure(mech, g, q, jacobian=False)
+        for f in fractions:
+            out.append(_state(mech, g, goal * f, n, drivers, model, check_range))
+        return out
+    q, jac = _start(mech, g, goal, fixed, list(target), guess)
+    assembled = mech._starts[("assembled", g.arc, tuple(sorted((guess or {}).items())))][0]
+    for f in fractions:
+        if f == 0.0:  # the start itself: flat, or the assembled pose, before any step off it
+            out.append(_state(mech, g, assembled, n - rank(closure(mech, g, assembled)[1]),  # type: ignore[arg-type]
+                              drivers, model, check_range))
+            continue
+        aim = goal * f  # the drivers' share of the way from 0
+        q, _, jac = _continue(mech, g, q, jac, aim, fixed, max_step)
+        out.append(_state(mech, g, q, n - rank(jac), drivers, model, check_range))
+    return out
+
+
+def _state(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, dof: int, drivers: Mapping[str, float],
+           model: str, check_range: bool) -> FoldState:
+    """The :class:`FoldState` of joint angles ``q``, refusing solved hinges past their range."""
+    res, _, t = closure(mech, g, q, jacobian=False)
+    err = float(np.max(np.linalg.norm(res.reshape(-1, 3), axis=1))) if res.size else 0.0  # mm, point to point
     past = [(j, q[k]) for k, j in enumerate(mech.joints) if abs(q[k]) > j.range_rad + 1e-9]
     if past and check_range:
         j, phi = past[0]
@@ -445,17 +490,6 @@ def solve_fold(
         residual=float(err), dof=dof, drivers=tuple(drivers), model=model, root=mech.ground,
         loops=tuple(mech.joints[k].name for k in mech.loops),
     )
-
-
-def fold_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], model: Model = "arc",
-              root: str | None = None, frames: int = 24) -> tuple[FoldState, ...]:
-    """``frames`` poses from the start (drivers at 0: flat, or a mounted design's zero
-    pose) to ``drivers``, evenly spaced in the driver angles; the last is the solved pose."""
-    if frames < 2:
-        raise DesignError(f"a fold path needs at least 2 frames, got {frames}")
-    mech = build if isinstance(build, Mechanism) else fold_mechanism(build, root)
-    return tuple(solve_fold(mech, {k: v * i / (frames - 1) for k, v in drivers.items()}, model)
-                 for i in range(frames))
 
 
 def _assemble(mech: Mechanism, g: ClosureGeometry, guess: Mapping[str, float] | None) -> np.ndarray:
@@ -520,11 +554,10 @@ def _start(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np.ndar
     return q, jac
 
 
-def _continue(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
-              guess: Mapping[str, float] | None, max_step: float) -> tuple[np.ndarray, float, np.ndarray]:
-    """Continue the closed pose from the start to the driver goal in adaptive steps:
-    (angles, residual mm, closure Jacobian there)."""
-    q, jac = _start(mech, g, goal, fixed, given, guess)
+def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac: np.ndarray, goal: np.ndarray,
+              fixed: np.ndarray, max_step: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """Continue the closed pose ``q`` (closure Jacobian ``jac``) to the driver goal in adaptive
+    steps: (angles, residual mm, closure Jacobian there)."""
     free = np.flatnonzero(~fixed)
     drive = np.flatnonzero(fixed)
     start = q[fixed].copy()

@@ -248,3 +248,68 @@ def test_closure_jacobian_matches_finite_differences(qs, model):
             dq[k] = h
             numeric = (closure(mech, g, q + dq, jacobian=False)[0] - closure(mech, g, q - dq, jacobian=False)[0]) / (2 * h)
             assert jac[:, k] == pytest.approx(numeric, abs=1e-5, rel=1e-6), (model, mech.design, k)
+
+
+def test_fold_path_from_a_flat_vertex_starts_flat_and_stays_on_one_branch():
+    from laminate.fold_solve import fold_path
+
+    mech = fold_mechanism(vertex_design())
+    path = fold_path(mech, {"q2-q3": math.radians(-120)}, model="pin", frames=24)
+    assert all(np.allclose(t, np.eye(4)) for t in path[0].poses.values())
+    assert all(v == 0.0 for v in path[0].angles.values())
+    for s in path[1:]:
+        assert abs(s.angles["q4-q1"] - s.angles["q2-q3"]) < 1e-7  # the x line folds as one
+        assert abs(s.angles["q1-q2"]) < 1e-7 and abs(s.angles["q3-q4"]) < 1e-7
+    last = solve_fold(mech, {"q2-q3": math.radians(-120)}, model="pin")
+    for name, t in last.poses.items():
+        assert np.allclose(path[-1].poses[name], t, atol=1e-9)
+
+
+@SETTINGS
+@given(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
+def test_driving_a_passive_hinge_instead_of_a_servo_finds_the_same_pose(spm_mech, t1, t2):
+    s = solve_fold(spm_mech, {"servo1": t1, "servo2": t2}, model="pin")
+    other = solve_fold(spm_mech, {"servo1": t1, "coupler-plate": s.angles["coupler-plate"]}, model="pin")
+    assert other.mounts["servo2"] == pytest.approx(t2, abs=1e-7)
+    for name, t in s.poses.items():
+        assert np.allclose(other.poses[name], t, atol=1e-6)
+
+
+def test_a_driver_set_singular_at_the_start_is_named_as_such(spm_mech):
+    # At the zero pose plate and crank 2 are coplanar and plate-crank2 is stationary in servo 2.
+    with pytest.raises(laminate.DesignError, match="do not determine hinges .* singular choice"):
+        solve_fold(spm_mech, {"servo1": 0.3, "plate-crank2": 0.2}, model="pin")
+
+
+def _vertex_of(rays_deg: list[float], r: float = 30.0) -> laminate.Design:
+    """Four panels between four creases from the origin at ``rays_deg`` (sectors under 180 deg)."""
+    bodies, hinges = [], []
+    for i in range(4):
+        a0, a1 = math.radians(rays_deg[i]), math.radians(rays_deg[(i + 1) % 4] + (360.0 if i == 3 else 0.0))
+        mid = 0.5 * (a0 + a1)
+        pts = [[0.0, 0.0]] + [[r * math.cos(a), r * math.sin(a)] for a in (a0, mid, a1)]
+        bodies.append({"name": f"f{i}", "outline": pts})
+        hinges.append({"bodies": [f"f{i}", f"f{(i + 1) % 4}"], "name": f"c{(i + 1) % 4}"})
+    return laminate.design_from_mapping({"name": "v4", "layup": "paper", "bodies": bodies, "hinges": hinges})
+
+
+@SETTINGS
+@given(st.lists(st.floats(30.0, 150.0), min_size=4, max_size=4).filter(lambda s: abs(sum(s) - 360.0) < 300.0),
+       st.floats(5.0, 60.0), st.sampled_from(["c0", "c1"]))
+def test_any_degree4_vertex_folds_by_one_crease_and_closes(sectors, deg, driver):
+    total = sum(sectors)
+    sectors = [s * 360.0 / total for s in sectors]  # four sectors round the vertex
+    if max(sectors) >= 170.0:
+        return
+    rays = [sum(sectors[:i]) for i in range(4)]
+    d = _vertex_of(rays)
+    mech = fold_mechanism(d)
+    assert mech.dof == 1
+    s = solve_fold(mech, {driver: math.radians(deg)}, model="pin")
+    assert s.residual < 1e-6 and s.dof == 1
+    assert s.angles[driver] == pytest.approx(math.radians(deg))
+    mid = flexible_mid_plane(d.layup)
+    for h in d.hinges:  # every crease line where both of its panels put it
+        pts = np.array([[x, y, mid] for x, y in laminate.hinge_line(d, h).coords])
+        gap = np.linalg.norm(_moved(s.poses[h.bodies[0]], pts) - _moved(s.poses[h.bodies[1]], pts), axis=1)
+        assert gap.max() < 1e-6
