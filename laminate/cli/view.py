@@ -37,6 +37,10 @@ def view_cmd(
         if hinge_model not in (None, "arc", "pin"):
             raise DesignError(f"--hinge-model '{hinge_model}' is unknown (use arc or pin)")
         d = _load(design, param or [])
+        from laminate.io import check_destination
+
+        folder = out if out is not None else Path("output") / f"{d.name}-view"
+        check_destination(folder, "index.html", "an earlier viewer page")  # before the work, not after
         b = build(d)
         from laminate.fold_solve import fold_mechanism, solve_fold
         from laminate.io.mesh import collisions, flat_solids, hinged_pairs, solved_solids
@@ -50,7 +54,7 @@ def view_cmd(
             found = collisions(solved_solids(flat_solids(b), mech, state), hinged_pairs(b))
         motion = solver_fold(b, angles, model=model, mech=mech)  # type: ignore[arg-type]
         page = viewer_page(b, motion, found)
-        path = write_view(page, out if out is not None else Path("output") / f"{d.name}-view")
+        path = write_view(page, folder)
     except (DesignError, ValueError) as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
