@@ -58,6 +58,9 @@ def test_model_has_the_servos_the_plate_and_one_loop(spm):
         assert data.xanchor[m.joint(k).id] == pytest.approx([0, 0, 0], abs=1e-12)  # through O
     assert len(model.closures) == 1 and m.neq == 2
     assert "XM430" in model.xml.decode()
+    import xml.etree.ElementTree as ET
+
+    ET.fromstring(model.xml)  # well-formed for every XML reader, not only MuJoCo's ("--" in a comment is not)
 
 
 def test_preview_poses_close_the_loop_and_match_the_kinematics(spm):
