@@ -13,7 +13,8 @@ two servos, one loop) and on chains of ``designs/chain.py`` (``n`` links, a tree
 * ``viewer_page`` -- the rest of the ``laminate view`` page (three.js inlined, animated
   GLB, overview PNG) and its size.
 
-Medians of repeats, printed as a table; files go to a temporary folder.
+Medians of repeats (wall and process CPU time), printed as a table; files go to a
+temporary folder.
 
     .venv/bin/python bench/bench_export.py             # 5 repeats
     .venv/bin/python bench/bench_export.py --repeats 9
@@ -39,13 +40,16 @@ from laminate.io.urdf import urdf_model  # noqa: E402
 from laminate.io.viewer import solver_fold, viewer_page  # noqa: E402
 
 
-def _median_ms(fn: Callable[[], object], repeats: int) -> float:
-    times = []
+def _median_ms(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Median wall time and median CPU time of this process (ms): on a loaded machine the CPU
+    time is the steadier figure."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t)
-    return 1e3 * statistics.median(times)
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return 1e3 * statistics.median(wall), 1e3 * statistics.median(cpu)
 
 
 def main() -> None:
@@ -68,8 +72,9 @@ def main() -> None:
         path = write_mjcf(model, tmp / f"{label.replace(' ', '_')}.xml")
         ours = _median_ms(lambda: export(b), args.repeats)
         peer = _median_ms(lambda: mujoco.MjModel.from_xml_path(str(path)), args.repeats)
-        rows.append((label, "mjcf_model", ours, f"mujoco compile {peer:.1f} ms, ratio {ours / peer:.2f}; "
-                                                 f"{len(model.joints)} joints, {len(model.closures)} loops"))
+        rows.append((label, "mjcf_model", ours, f"mujoco compile {peer[1]:.1f} ms CPU, CPU ratio "
+                                                 f"{ours[1] / peer[1]:.1f}; {len(model.joints)} joints, "
+                                                 f"{len(model.closures)} loops"))
         if label != "spm":
             rows.append((label, "urdf_model", _median_ms(lambda: urdf_model(b), args.repeats), ""))
         angles = {h.name: math.radians(90.0 if i % 2 == 0 else -60.0) for i, h in enumerate(b.hinges)}
@@ -84,9 +89,9 @@ def main() -> None:
                                                       max(1, args.repeats // 2)),
                      f"{len(page) / 1e6:.2f} MB"))
     w = max(len(r[0]) for r in rows)
-    print(f"{'case':<{w}}  {'step':<12} {'median ms':>10}  notes")
-    for label, step, ms, note in rows:
-        print(f"{label:<{w}}  {step:<12} {ms:>10.1f}  {note}")
+    print(f"{'case':<{w}}  {'step':<12} {'wall ms':>9} {'CPU ms':>9}  notes")
+    for label, step, (wall, cpu), note in rows:
+        print(f"{label:<{w}}  {step:<12} {wall:>9.1f} {cpu:>9.1f}  {note}")
 
 
 if __name__ == "__main__":
