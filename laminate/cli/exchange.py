@@ -1,8 +1,8 @@
 """``laminate import`` (a drawing to a plain TOML design) and ``laminate export DESIGN
 --format FORMAT --out FILE`` (the design in another tool's format).
 
-Each export format is one entry of :data:`EXPORTERS`, a function ``(build, out, root) ->
-files`` whose work lives in its module of ``laminate.io``; this command only parses,
+Each export format is one entry of :data:`EXPORTERS`, a function ``(build, out, root, pose)
+-> files`` whose work lives in its module of ``laminate.io``; this command only parses,
 builds and reports.  A format that lists a marker in :data:`_MARKERS` replaces an
 existing ``--out`` only when that file holds the marker (an earlier export of ours),
 never a file of the user's.
@@ -16,24 +16,30 @@ from typing import Annotated, Callable, Optional
 import typer
 
 
-def _fold(build, out: Path, root: str | None) -> list[Path]:
+def _fold(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
+    from laminate.errors import DesignError
     from laminate.io.fold import write
 
+    if pose:
+        raise DesignError("--fold: a FOLD export is the flat crease pattern (its fold angles are the hinges' ranges)")
     return [write(build.design, out)]
 
 
-def _mjcf(build, out: Path, root: str | None) -> list[Path]:
+def _mjcf(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
     from laminate.io.mjcf import design_model, write_mjcf
 
-    model = design_model(build, root=root, mesh_prefix=out.stem)
+    model = design_model(build, root=root, mesh_prefix=out.stem, pose=pose)
     _guard_beside(out, model.meshes, _MARKERS["mjcf"])
     write_mjcf(model, out)
     return [out, *(out.parent / m for m in model.meshes)]
 
 
-def _urdf(build, out: Path, root: str | None) -> list[Path]:
+def _urdf(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
+    from laminate.errors import DesignError
     from laminate.io.urdf import urdf_model, write_urdf
 
+    if pose:
+        raise DesignError("--fold: URDF has no stored poses (give the joint angles to your ROS tools)")
     model = urdf_model(build, root=root, mesh_prefix=out.stem)
     _guard_beside(out, model.meshes, _MARKERS["urdf"])
     write_urdf(model, out)
@@ -63,8 +69,9 @@ IMPORT_MARK = "written by laminate import"
 
 
 def _fail(message: str) -> typer.Exit:
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(2)
+    from laminate.cli._common import fail
+
+    return fail(message)
 
 
 def _guard(out: Path, mark: str | None) -> None:
@@ -130,32 +137,44 @@ def import_cmd(
 
 
 def export_cmd(
-    design: Annotated[Path, typer.Argument(help="A design: .toml, .py or a drawing (.dxf, .svg, .fold).")],
-    format: Annotated[str, typer.Option("--format", "-f", help=f"One of: {', '.join(EXPORTERS)}.")],
-    out: Annotated[Optional[Path], typer.Option(help="File to write (default output/<name>.<ext>).")] = None,
-    root: Annotated[Optional[str], typer.Option(help="Body fixed to the world, for formats that need one.")] = None,
+    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design: .toml, .py or a drawing (.dxf, .svg, .fold).")],
+    format: Annotated[str, typer.Option("--format", "-f", metavar="FORMAT", help=f"One of: {', '.join(EXPORTERS)}.")],
+    out: Annotated[Optional[Path], typer.Option(metavar="FILE", help="File to write (default output/<name>.<ext>); "
+                                                                     "mjcf and urdf meshes go beside it.")] = None,
+    root: Annotated[Optional[str], typer.Option(metavar="BODY", help="Body fixed to the world when the design has no "
+                                                                     "mounts (default: the first).")] = None,
+    fold: Annotated[
+        Optional[list[str]],
+        typer.Option("--fold", metavar="NAME=DEG", help="A hinge or mount angle; mjcf stores the solved pose as "
+                                                        "keyframe 'pose'; repeatable."),
+    ] = None,
     param: Annotated[
         Optional[list[str]],
-        typer.Option("--param", "-p", help="key=value passed to a Python design's design(**params); repeatable."),
+        typer.Option("--param", "-p", metavar="KEY=VALUE",
+                     help="key=value passed to a Python design's design(**params); repeatable."),
     ] = None,
 ) -> None:
     """Export the design for another tool: fold (FOLD 1.2 for Origami Simulator and Rabbit Ear), mjcf (a MuJoCo
     model with STL meshes beside it) or urdf (tree mechanisms, for ROS)."""
+    from laminate.cli._common import os_error
     from laminate.cli.build import _load
+    from laminate.cli.preview import parse_folds
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
     if format not in EXPORTERS:
         raise _fail(f"--format '{format}' is unknown (formats: {', '.join(EXPORTERS)})")
+    target: Path | None = None
     try:
+        pose = parse_folds(fold or [])
         d = _load(design, param or [])
         target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
         _guard_export(target, _SUFFIX.get(format), _MARKERS.get(format))
-        files = EXPORTERS[format](build(d), target, root)
+        files = EXPORTERS[format](build(d), target, root, pose)
     except (DesignError, ValueError) as exc:
         raise _fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
+        raise _fail(os_error(exc, target if target is not None else design)) from None
     extra = f" ({len(files) - 1} files beside it)" if len(files) > 1 else ""
     typer.echo(f"{d.name}: wrote {files[0]}{extra}")
 
@@ -164,7 +183,7 @@ def _guard_export(out: Path, suffix: str | None, marker: str | None) -> None:
     from laminate.errors import DesignError
 
     if out.is_dir():
-        raise DesignError(f"--out {out} is a folder; give a file name")
+        raise DesignError(f"--out {out} is a folder; give a file name such as {out / ('design' + (suffix or ''))}")
     if suffix and out.suffix != suffix:
         raise DesignError(f"{out}: an export in this format is a {suffix} file; name --out accordingly")
     if marker and out.exists() and marker not in out.read_bytes()[:4096].decode("utf-8", "replace"):

@@ -39,6 +39,10 @@ def view_cmd(
         if hinge_model not in (None, "arc", "pin"):
             raise DesignError(f"--hinge-model '{hinge_model}' is unknown (use arc or pin)")
         d = _load(design, param or [])
+        from laminate.io import check_destination
+
+        folder = out if out is not None else Path("output") / f"{d.name}-view"
+        check_destination(folder, "laminate view")  # before the work, not after
         b = build(d)
         from laminate.fold_solve import fold_mechanism, solve_fold
         from laminate.io.mesh import collisions, flat_solids, hinged_pairs, solved_solids
@@ -54,7 +58,6 @@ def view_cmd(
         page = viewer_page(b, motion, found)
         from laminate.io.manifest import header
 
-        folder = out if out is not None else Path("output") / f"{d.name}-view"
         path = write_view(page, folder, {**header("laminate view", design, _params(param or [])), "design": d.name})
     except (DesignError, ValueError) as exc:
         raise _fail(str(exc)) from None

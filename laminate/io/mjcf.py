@@ -42,6 +42,7 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from xml.etree import ElementTree as ET
 
 import numpy as np
@@ -50,10 +51,9 @@ from laminate.errors import DesignError
 from laminate.fold import HingeAxis, _axis
 from laminate.hinges import evaluate
 from laminate.layup import flexible_mid_plane
+from laminate.io.inertia import MM, about_line, body_meshes  # MJCF lengths are metres; the laminate works in mm
 from laminate.manufacture import Build
 
-#: MJCF lengths are metres; the laminate works in mm.
-MM = 1e-3
 #: Loss factor of the flexures' polymer (tan delta of PET/Kapton-like films at low frequency).
 LOSS_FACTOR = 0.05
 #: Gap between a reference pose's hinge line in its two bodies that is still "on the line", mm.
@@ -81,6 +81,8 @@ class PositionServo:
 
     ``armature`` (kg m^2) is the reflected rotor inertia added to the joint; ``ctrl_range``
     (rad) the commanded angles allowed; ``comment`` goes into the document beside it.
+    ``ki`` (N m / (rad s)) adds integral action: the actuator is then a ``<pid>`` whose
+    integral is clamped so that it alone cannot exceed ``torque``.
     """
 
     joint: str
@@ -90,6 +92,7 @@ class PositionServo:
     armature: float = 0.0
     ctrl_range: float = math.pi
     comment: str = ""
+    ki: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -223,89 +226,6 @@ def hinge_angles(build: Build, poses: Mapping[str, np.ndarray]) -> dict[str, flo
     return out
 
 
-@dataclass(frozen=True, slots=True)
-class _Inertia:
-    mass: float  # kg
-    com: np.ndarray  # m, flat frame
-    tensor: np.ndarray  # kg m^2 about com
-
-
-def _triangles(solid) -> np.ndarray:
-    """The solid's triangles (n, 3, 3), mm, outward-facing."""
-    mesh = solid.manifold.to_mesh64()
-    verts = np.asarray(mesh.vert_properties, dtype=float)[:, :3]
-    return verts[np.asarray(mesh.tri_verts, dtype=np.int64)]
-
-
-def _mass_moments(tri: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Volume, first moment (3,) and second moment ``int x x^T dV`` (3, 3) of a closed mesh.
-
-    Sums over the tetrahedra from the origin to each triangle ``(a, b, c)``: volume
-    ``det / 6``, centroid ``(a + b + c) / 4``, ``int x x^T = V / 20 (a a^T + b b^T + c c^T + s s^T)``
-    with ``s = a + b + c``.
-    """
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
-    s = a + b + c
-    first = (vol[:, None] * s).sum(0) / 4.0
-    outer = (np.einsum("ni,nj->nij", a, a) + np.einsum("ni,nj->nij", b, b) + np.einsum("ni,nj->nij", c, c)
-             + np.einsum("ni,nj->nij", s, s))
-    second = np.einsum("n,nij->ij", vol, outer) / 20.0
-    return float(vol.sum()), first, second
-
-
-def _body_inertia(solids: Sequence, triangles: Mapping[int, np.ndarray] | None = None) -> _Inertia:
-    """Mass properties of one body's solids (mm, densities g/cm^3) in SI units."""
-    from laminate.layup import MATERIALS
-
-    mass, first, second = 0.0, np.zeros(3), np.zeros((3, 3))
-    for s in solids:
-        tri = _triangles(s) if triangles is None else triangles[id(s)]
-        rho = MATERIALS[s.material].density * 1e-6  # g/cm^3 -> kg/mm^3
-        v, f, q = _mass_moments(tri)
-        mass += v * rho
-        first += f * rho * MM  # kg m
-        second += q * rho * MM * MM  # kg m^2 (int x x^T dm)
-    if mass <= 0.0:
-        raise DesignError("a body has no material to simulate")
-    com = first / mass
-    about_origin = np.trace(second) * np.eye(3) - second
-    tensor = about_origin - mass * (float(com @ com) * np.eye(3) - np.outer(com, com))
-    return _Inertia(mass, com, 0.5 * (tensor + tensor.T))
-
-
-def binary_stl(triangles: Sequence[np.ndarray]) -> bytes:
-    """Binary STL of triangle arrays (n, 3, 3), mm, with their unit normals."""
-    tri = np.concatenate([np.asarray(t, dtype=float).reshape(-1, 3, 3) for t in triangles]) if triangles \
-        else np.zeros((0, 3, 3))
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-    rec = np.zeros(len(tri), dtype=[("normal", "<f4", 3), ("verts", "<f4", (3, 3)), ("attr", "<u2")])
-    rec["normal"], rec["verts"] = n, tri
-    return b"laminate binary STL, mm".ljust(80, b" ") + np.uint32(len(tri)).tobytes() + rec.tobytes()
-
-
-def _body_meshes(solids: Sequence, names: Sequence[str]) -> tuple[dict[str, _Inertia], dict[str, bytes]]:
-    """Inertia and STL bytes of every body, from one mesh of each solid."""
-    by_body: dict[str, list] = {n: [] for n in names}
-    for s in solids:
-        by_body[s.body].append(s)
-    inertia, stl = {}, {}
-    for n in names:
-        tris = {id(s): _triangles(s) for s in by_body[n]}
-        inertia[n] = _body_inertia(by_body[n], tris)
-        stl[n] = binary_stl(list(tris.values()))
-    return inertia, stl
-
-
-def _about_line(inertia: _Inertia, point: np.ndarray, direction: np.ndarray) -> float:
-    """Moment of inertia (kg m^2) about the line through ``point`` (m) along unit ``direction``."""
-    r = inertia.com - point
-    perp = r - (r @ direction) * direction
-    return float(direction @ inertia.tensor @ direction) + inertia.mass * float(perp @ perp)
-
-
 def hinge_stiffness(build: Build, index: int) -> float:
     """Bending stiffness of hinge ``index`` of ``build`` about its line, N m/rad."""
     rep = build.hinges[index]
@@ -331,6 +251,8 @@ def mjcf_model(
     loss_factor: float = LOSS_FACTOR,
     comments: Sequence[str] = (),
     timestep: float = 0.001,
+    sites: Mapping[str, tuple[str, np.ndarray]] = MappingProxyType({}),
+    keyframes: Mapping[str, Mapping[str, float]] = MappingProxyType({}),
 ) -> MjcfModel:
     """The MJCF model of ``build`` (see the module docs).
 
@@ -351,6 +273,11 @@ def mjcf_model(
         The model's name (default: the design's).
     mesh_prefix:
         Mesh files are ``<prefix>.<body>.stl`` (default: the model's name).
+    sites:
+        Extra sites: name -> (body, 4x4 frame in the body's flat-pattern frame, mm).
+    keyframes:
+        Named ``<keyframe>`` poses: joint name -> qpos (rad); joints not named keep their ``ref``,
+        closing hinges (no joint) are passed over.
 
     Raises
     ------
@@ -383,13 +310,16 @@ def mjcf_model(
             extra_mounts.append(wj)
         else:
             held[wj.body] = wj
+    for site, (body, _frame) in sites.items():
+        if body not in names:
+            raise DesignError(f"site {site}: no body named '{body}' (bodies: {', '.join(names)})")
     root = root or names[0]
     if root not in names:
         raise DesignError(f"root body '{root}' is not in the design (bodies: {', '.join(names)})")
     sources = list(held) if held else [root]
     parent, edges, closing = _spanning_tree(build, sources)
 
-    inertia, stl = _body_meshes(flat_solids(build), names)
+    inertia, stl = body_meshes(flat_solids(build), names)
     meshes = {f"{prefix}.{n}.stl": stl[n] for n in names}
 
     mj = ET.Element("mujoco", model=model_name)
@@ -425,7 +355,7 @@ def mjcf_model(
             phi = hinge_angle(ax, rel)
             k = hinge_stiffness(build, e.index)
             o = np.asarray(ax.origin) * MM
-            moment = _about_line(inertia[n], o, np.asarray(ax.direction))
+            moment = about_line(inertia[n], o, np.asarray(ax.direction))
             r = ax.range_rad
             ET.SubElement(el, "joint", name=ax.name, type="hinge", pos=_fmt(o), axis=_fmt(ax.direction),
                           ref=f"{phi:.12g}", range=_fmt([-r, r]), stiffness=f"{k:.6g}", springref="0",
@@ -438,6 +368,11 @@ def mjcf_model(
         ET.SubElement(el, "inertial", pos=_fmt(i.com), mass=f"{i.mass:.12g}", quat=_fmt(_quat(vec)),
                       diaginertia=_fmt(np.maximum(ev, 1e-15)))
         ET.SubElement(el, "geom", name=n, type="mesh", mesh=n, contype="0", conaffinity="0", group="1")
+        for site, (body, frame) in sites.items():
+            if body == n:
+                f = np.asarray(frame, dtype=float)
+                ET.SubElement(el, "site", name=site, pos=_fmt(f[:3, 3] * MM), quat=_fmt(_quat(f[:3, :3])),
+                              size="0.002")
 
     visit = list(sources)
     k = 0
@@ -482,12 +417,27 @@ def mjcf_model(
         for sv in servos:
             if sv.comment:
                 act.append(_comment(sv.comment))
-            ET.SubElement(act, "position", name=sv.joint, joint=sv.joint, kp=f"{sv.kp:g}", kv=f"{sv.kv:g}",
+            common = dict(name=sv.joint, joint=sv.joint, kp=f"{sv.kp:g}", kv=f"{sv.kv:g}",
                           forcerange=_fmt([-sv.torque, sv.torque]), ctrlrange=_fmt([-sv.ctrl_range, sv.ctrl_range]))
+            if sv.ki > 0.0:
+                ET.SubElement(act, "pid", **common, ki=f"{sv.ki:g}", imax=f"{sv.torque / sv.ki:g}")
+            else:
+                ET.SubElement(act, "position", **common)
         for sv in servos:  # the rotor inertia seen through the gearbox
             for j in world.iter("joint"):
                 if j.get("name") == sv.joint and sv.armature > 0:
                     j.set("armature", f"{sv.armature:g}")
+    if keyframes:
+        order = [j for j in world.iter("joint")]  # qpos follows the joints in document order
+        known = {j.get("name") for j in order}
+        hinges = {h.name for h in build.hinges}  # a closing hinge has no joint: its angle follows
+        frames = ET.SubElement(mj, "keyframe")
+        for key, qpos in keyframes.items():
+            unknown = sorted(set(qpos) - known - hinges)
+            if unknown:
+                raise DesignError(f"keyframe {key}: no joint named '{unknown[0]}' (joints: {', '.join(sorted(known))})")
+            values = [float(qpos.get(j.get("name"), float(j.get("ref", "0")))) for j in order]
+            ET.SubElement(frames, "key", name=key, qpos=_fmt(values))
     ET.indent(mj)
     xml = ET.tostring(mj, encoding="utf-8", xml_declaration=True) + b"\n"
     mounts = [held[s].name for s in sources if s in held]
@@ -544,18 +494,31 @@ def mounted_reference(build: Build) -> tuple[dict[str, np.ndarray] | None, list[
     return {k: np.asarray(v, dtype=float) for k, v in state.poses.items()}, joints
 
 
-def design_model(build: Build, root: str | None = None, mesh_prefix: str | None = None) -> MjcfModel:
+def design_model(build: Build, root: str | None = None, mesh_prefix: str | None = None,
+                 pose: Mapping[str, float] | None = None) -> MjcfModel:
     """The MJCF model of a design as drawn: with no mounts, the flat pattern is the reference
     pose and ``root`` (default: the first body) is fixed to the world; with mounts, each is a
     world joint named by its driver and the reference pose has every mount at angle 0 (see
-    :func:`mounted_reference`).  Loops of hinges are closed by equalities."""
+    :func:`mounted_reference`).  Loops of hinges are closed by equalities.
+
+    ``pose`` (driver name -> rad, as ``--fold``) adds a keyframe ``pose``: the fold solver's
+    pin-hinge solution for those drivers, every joint's angle.
+    """
     poses, joints = mounted_reference(build)
     comments = [f"Design '{build.design.name}' exported by `laminate export` (format mjcf).",
                 "Body frames are flat-pattern frames (metres); hinge joints turn about the hinge lines in the "
                 "flexible mid-plane, positive closing the top faces; qpos = 0 is the flat pattern "
                 + ("(placed on the mount axes, mounts at angle 0)." if joints else "(root fixed to the world).")]
+    keyframes = {}
+    if pose:
+        from laminate.fold_solve import solve_fold
+
+        state = solve_fold(build, pose, model="pin", root=root)
+        keyframes["pose"] = {**state.angles, **state.mounts}
+        comments.append("Keyframe 'pose': " + ", ".join(f"{k} = {math.degrees(v):g} deg" for k, v in pose.items())
+                        + " (the fold solver's pin-hinge pose).")
     return mjcf_model(build, poses=poses, world_joints=joints, root=root, mesh_prefix=mesh_prefix,
-                      comments=comments)
+                      comments=comments, keyframes=keyframes)
 
 
 __all__ = ["LOSS_FACTOR", "MjcfModel", "PositionServo", "WorldJoint", "design_model", "hinge_angle", "hinge_angles", "hinge_stiffness",
