@@ -28,10 +28,11 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.strtree import STRtree
 
+from laminate.bounds import check_bounds
 from laminate.errors import DesignError
 from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge
 from laminate.layup import MATERIALS, Layer, Layup, hinge_gap, preset
-from laminate.limits import LIMITS, NAME_PATTERN, Limits, check_count, check_length, check_name
+from laminate.limits import LIMITS, NAME_PATTERN, check_length, check_name
 from laminate.tolerance import TOL, Tolerance
 from laminate.units import UNITS
 
@@ -423,116 +424,6 @@ def _check_body(body: Body, spec: RivetSpec, tol: Tolerance) -> None:
                 raise DesignError(f"body '{body.name}': rivet at {_fmt(p)} falls in hole {j}")
 
 
-def _check_notes(value: Any, where: str, depth: int, limits: Limits) -> None:
-    """``notes`` go into manifest.json as they are: JSON values only, bounded depth."""
-    if depth > limits.notes_depth:
-        raise DesignError(f"{where}: nested more than {limits.notes_depth} deep (the limit on notes)")
-    if isinstance(value, Mapping):
-        for k, v in value.items():
-            if not isinstance(k, str):
-                raise DesignError(f"{where}: key {k!r} must be a string")
-            _check_notes(v, f"{where}.{k}", depth + 1, limits)
-    elif isinstance(value, (list, tuple)):
-        for i, v in enumerate(value):
-            _check_notes(v, f"{where}[{i}]", depth + 1, limits)
-    elif isinstance(value, float):
-        if not math.isfinite(value):
-            raise DesignError(f"{where}: {value!r} is not a finite number")
-    elif not (value is None or isinstance(value, (str, bool, int))):
-        raise DesignError(f"{where}: a {type(value).__name__} cannot go into manifest.json "
-                          f"(use a string, number, boolean, array or table)")
-
-
-def _check_labels(labels: Any, limits: Limits) -> None:
-    """``notes.labels``: tables of text, x, y (mm) and an optional positive height."""
-    if not isinstance(labels, (list, tuple)):
-        raise DesignError(f"notes.labels must be an array of tables, got {type(labels).__name__}")
-    check_count("notes.labels", len(labels), limits.labels, "labels per design")
-    for i, lab in enumerate(labels):
-        where = f"notes.labels[{i}]"
-        if not isinstance(lab, Mapping):
-            raise DesignError(f"{where} must be a table with text, x, y, got {type(lab).__name__}")
-        for key in lab:
-            if key not in ("text", "x", "y", "height"):
-                raise DesignError(f"{where}: unknown key '{key}' (allowed: text, x, y, height)")
-        text = lab.get("text")
-        if not isinstance(text, str):
-            raise DesignError(f"{where}: text must be a string, got {type(text).__name__}")
-        if len(text) > limits.label_chars or any(c in text for c in "\r\n\x00"):
-            raise DesignError(f"{where}: text must be one line of at most {limits.label_chars} characters")
-        for key in ("x", "y", "height"):
-            if key not in lab:
-                if key == "height":
-                    continue
-                raise DesignError(f"{where} has no '{key}'")
-            v = lab[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise DesignError(f"{where}: {key} must be a finite number, got {v!r}")
-            check_length(f"{where} {key}", float(v), limits)
-        if "height" in lab and not lab["height"] > 0:
-            raise DesignError(f"{where}: height {lab['height']:g} mm must be positive")
-
-
-def _check_bounds(design: Design, limits: Limits) -> None:
-    """Types, names, counts and magnitudes, before any geometry work (Python designs
-    build :class:`Design` values directly, so the file parser's checks are repeated)."""
-    check_count("bodies", len(design.bodies), limits.bodies, "bodies per design")
-    check_count("hinges", len(design.hinges), limits.hinges, "hinges per design")
-    if not isinstance(design.layup, Layup):
-        raise DesignError(f"layup must be a laminate.Layup, got {type(design.layup).__name__}")
-    for layer in design.layup.layers:
-        check_name("layer", layer.name, limits)
-        check_length(f"layer '{layer.name}' thickness", layer.thickness, limits)
-    sheet, spec = design.sheet, design.rivets
-    for what, v in (("sheet margin", sheet.margin), ("sheet alignment_hole_diameter", sheet.alignment_hole_diameter),
-                    ("rivets diameter", spec.diameter), ("rivets head_diameter", spec.head_diameter)):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise DesignError(f"{what} must be a finite number, got {v!r}")
-        check_length(what, v, limits)
-    for body in design.bodies:
-        check_name("body", body.name, limits)
-        where = f"body '{body.name}'"
-        if not isinstance(body.outline, Polygon):
-            raise DesignError(f"{where}: outline must be a shapely Polygon, got {type(body.outline).__name__}")
-        check_count(f"{where} holes", len(body.holes), limits.holes, "holes per body")
-        check_count(f"{where} rivets", len(body.rivets), limits.rivets, "rivets per body")
-        for j, poly in enumerate((body.outline, *body.holes)):
-            part = "outline" if j == 0 else f"hole {j - 1}"
-            if not isinstance(poly, Polygon):
-                raise DesignError(f"{where}: {part} must be a shapely Polygon, got {type(poly).__name__}")
-            check_count(f"{where} {part} vertices", len(poly.exterior.coords) - 1, limits.vertices,
-                        "vertices per outline")
-            if poly.is_empty:
-                continue
-            x0, y0, x1, y1 = poly.bounds
-            if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
-                raise DesignError(f"{where}: {part} has a coordinate that is not a finite number")
-            check_length(f"{where} {part} coordinate", max(abs(x0), abs(y0), abs(x1), abs(y1)), limits)
-        for p in body.rivets:
-            if len(p) != 2 or not all(isinstance(c, (int, float)) and math.isfinite(c) for c in p):
-                raise DesignError(f"{where}: rivet {p!r} must be a finite (x, y) point")
-            check_length(f"{where} rivet coordinate", max(abs(p[0]), abs(p[1])), limits)
-    for hinge in design.hinges:
-        try:
-            check_name("hinge", hinge.name, limits)
-        except DesignError as exc:
-            raise DesignError(f"{exc}; give hinge {hinge.bodies[0]}/{hinge.bodies[1]} name = \"...\" "
-                              f"in [[hinges]]") from None
-        for what, v in (("gap_mm", hinge.gap), ("flex_length_mm", hinge.flex_length), ("pitch_mm", hinge.pitch)):
-            if v is None:
-                continue
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise DesignError(f"hinge {hinge.name}: {what} must be a finite number, got {v!r}")
-            check_length(f"hinge {hinge.name} {what}", v, limits)
-        if not isinstance(hinge.range_rad, (int, float)) or not math.isfinite(hinge.range_rad):
-            raise DesignError(f"hinge {hinge.name}: range {hinge.range_rad!r} must be a finite number")
-    if not isinstance(design.notes, Mapping):
-        raise DesignError(f"notes must be a table, got {type(design.notes).__name__}")
-    if "labels" in design.notes:
-        _check_labels(design.notes["labels"], limits)
-    _check_notes(design.notes, "notes", 0, limits)
-
-
 def validate(design: Design, tol: Tolerance = TOL) -> None:
     """Check every rule that needs no manufacturing geometry.
 
@@ -544,7 +435,7 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
     if not design.bodies:
         raise DesignError("the design has no bodies (add at least one [[bodies]] entry)")
     check_name("design", design.name)
-    _check_bounds(design, LIMITS)
+    check_bounds(design, LIMITS)
     sheet, spec = design.sheet, design.rivets
     if not sheet.margin > 0:
         raise DesignError(f"sheet: margin {sheet.margin:g} mm must be positive")
