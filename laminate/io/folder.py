@@ -252,26 +252,61 @@ def check_destination(out: Path, kind: str = "laminate build") -> None:
 # ------------------------------------------------------------------ staging and moving into place
 
 
+class _Interrupts:
+    """The SIGTERM and SIGINT handler while an output folder is written.
+
+    Outside a critical step a signal raises (:class:`Terminated` or
+    ``KeyboardInterrupt``) so the temporary folder is removed; inside one (making
+    the folder until its name is held, the final swap) it is held and raised when
+    the step ends.  Blocking signals would not do: a process-directed signal goes
+    to any thread that does not block it (numpy's worker threads), and Python
+    then runs the handler in the main thread anyway.
+    """
+
+    def __init__(self) -> None:
+        self.held = 0
+        self.pending: int | None = None
+
+    def __call__(self, signum: int, frame: object) -> None:
+        if self.held:
+            self.pending = signum
+            return
+        self._raise(signum)
+
+    @staticmethod
+    def _raise(signum: int) -> None:
+        if signum == signal.SIGTERM:
+            raise Terminated()
+        raise KeyboardInterrupt()
+
+    def hold(self) -> None:
+        self.held += 1
+
+    def release(self) -> None:
+        self.held -= 1
+        if not self.held and self.pending is not None:
+            signum, self.pending = self.pending, None
+            self._raise(signum)
+
+
 @contextmanager
-def _sigterm_raises() -> Iterator[None]:
-    """Turn SIGTERM into :class:`Terminated` (so cleanup runs, as for Ctrl-C) while writing."""
-    if threading.current_thread() is not threading.main_thread():
+def _critical() -> Iterator[None]:
+    """Hold SIGTERM and SIGINT for the duration (when a writer's handler is installed)."""
+    handler = signal.getsignal(signal.SIGTERM)
+    if not isinstance(handler, _Interrupts):
         yield
         return
-
-    def handler(signum: int, frame: object) -> None:
-        raise Terminated()
-
-    old = signal.signal(signal.SIGTERM, handler)
+    handler.hold()
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        handler.release()
 
 
 @contextmanager
 def staging(out: Path, kind: str = "laminate build") -> Iterator[Path]:
-    """A temporary folder beside ``out`` to write into; removed if anything fails.
+    """A temporary folder beside ``out`` to write into; removed if anything fails,
+    including Ctrl-C and SIGTERM (which then exits with status 143 after the cleanup).
 
     ``out`` is checked first (:func:`check_destination`); the folder gets the
     permissions the umask gives a new folder.  Call :func:`replace_folder` inside
@@ -282,27 +317,35 @@ def staging(out: Path, kind: str = "laminate build") -> Iterator[Path]:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise named(exc, out.parent) from None
-    with _sigterm_raises():
+    main = threading.current_thread() is threading.main_thread()
+    handler = _Interrupts()
+    handler.hold()  # until the folder's name is held inside the try that removes it
+    if main:
+        old = (signal.signal(signal.SIGTERM, handler), signal.signal(signal.SIGINT, handler))
+    try:
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
         except OSError as exc:  # name the destination, not the temporary name it never got
             raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from None
         try:
+            handler.release()  # a signal held so far is raised here, inside
             os.chmod(tmp, 0o777 & ~umask())
             yield tmp
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, old[0])
+            signal.signal(signal.SIGINT, old[1])
 
 
 def replace_folder(tmp: Path, out: Path, kind: str = "laminate build") -> None:
     """Move the finished folder ``tmp`` to ``out``, replacing an earlier output of
-    ``kind`` there (see :func:`check_destination`).  SIGTERM waits until the swap is done."""
+    ``kind`` there (see :func:`check_destination`).  SIGTERM and SIGINT wait until the
+    swap is done, so it never stops half way with the earlier output moved aside."""
     check_destination(out, kind)
-    can_block = threading.current_thread() is threading.main_thread()
-    if can_block:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
-    try:
+    with _critical():
         if out.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
             os.replace(out, old / out.name)
@@ -310,9 +353,6 @@ def replace_folder(tmp: Path, out: Path, kind: str = "laminate build") -> None:
             shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(tmp, out)
-    finally:
-        if can_block:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM, signal.SIGINT})
 
 
 __all__ = ["FORMAT_VERSION", "KINDS", "MANIFEST", "Terminated", "check_destination", "inside", "json_text", "listing",

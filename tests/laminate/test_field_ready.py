@@ -340,7 +340,11 @@ def test_sigterm_to_a_real_build_leaves_no_temporary_folder(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert "Traceback" not in err
     assert not [p.name for p in tmp_path.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
-    if sent and proc.returncode == 143:
-        assert not (tmp_path / "out").exists()
-    else:  # the write finished first: a whole build
-        assert proc.returncode == 0 and (tmp_path / "out/manifest.json").is_file()
+    from laminate.io.folder import output_problem
+
+    assert proc.returncode in ((0, 143) if sent else (0,)), err
+    # Either no output, or (the signal came during or after the final swap) a whole build.
+    out = tmp_path / "out"
+    assert not out.exists() or output_problem(out, "laminate build") is None
+    if proc.returncode == 0:
+        assert out.exists()
