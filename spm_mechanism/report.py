@@ -11,6 +11,7 @@ import json
 import math
 import os
 import platform
+import secrets
 import shutil
 import tempfile
 import time
@@ -177,9 +178,12 @@ def write_track(res: TrackResult, out: str | Path) -> Path:
 def _staged(out: Path) -> Iterator[Path]:
     """A temporary sibling folder that replaces ``out`` only if the block completes."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    os.chmod(tmp, shared_mode(folder=True))  # mkdtemp makes it private; the finished folder is for people to read
+    # The name is chosen before the folder exists and made inside the ``try``, so a signal
+    # at any moment (SIGTERM is an exception here) cannot leave it behind.
+    tmp = out.parent / f".{out.name}.{os.getpid()}.{secrets.token_hex(4)}"
     try:
+        tmp.mkdir()
+        os.chmod(tmp, shared_mode(folder=True))  # the finished folder is for people to read
         yield tmp
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -17,11 +17,8 @@ import typer
 
 
 def _fold(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
-    from laminate.errors import DesignError
     from laminate.io.fold import write
 
-    if pose:
-        raise DesignError("--fold: a FOLD export is the flat crease pattern (its fold angles are the hinges' ranges)")
     return [write(build.design, out)]
 
 
@@ -35,11 +32,8 @@ def _mjcf(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Pa
 
 
 def _urdf(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
-    from laminate.errors import DesignError
     from laminate.io.urdf import urdf_model, write_urdf
 
-    if pose:
-        raise DesignError("--fold: URDF has no stored poses (give the joint angles to your ROS tools)")
     model = urdf_model(build, root=root, mesh_prefix=out.stem)
     _guard_beside(out, model.meshes, _MARKERS["urdf"])
     write_urdf(model, out)
@@ -49,6 +43,9 @@ def _urdf(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Pa
 #: ``--format`` name -> exporter.
 EXPORTERS: dict[str, Callable[..., list[Path]]] = {"fold": _fold, "mjcf": _mjcf, "urdf": _urdf}
 _SUFFIX = {"fold": ".fold", "mjcf": ".xml", "urdf": ".urdf"}
+#: Formats that store no pose: why ``--fold`` is refused for them.
+_NO_POSE = {"fold": "--fold: a FOLD export is the flat crease pattern (its fold angles are the hinges' ranges)",
+            "urdf": "--fold: URDF has no stored poses (give the joint angles to your ROS tools)"}
 #: What an earlier export of ours holds in its first kilobyte.
 _MARKERS = {"fold": '"file_creator": "laminate export"', "mjcf": "exported by `laminate export` (format mjcf)",
             "urdf": "exported by `laminate export` (format urdf)"}
@@ -167,6 +164,8 @@ def export_cmd(
     target: Path | None = None
     try:
         pose = parse_folds(fold or [])
+        if pose and format in _NO_POSE:
+            raise DesignError(_NO_POSE[format])
         d = _load(design, param or [])
         target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
         _guard_export(target, _SUFFIX.get(format), _MARKERS.get(format))
