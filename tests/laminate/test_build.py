@@ -70,7 +70,9 @@ def check_build_rules(b: laminate.Build) -> None:
 
     # Hinge gaps: rigid and adhesive layers have none of the strip, flexible layers all of it.
     for lb in rigid:
-        assert lb.device.intersection(bare).area < EPS
+        # Measured as bare - (bare - device): GEOS's intersection of two polygons whose edges
+        # coincide to the last bits can return the whole strip (seen on a rotated chain).
+        assert bare.area - bare.difference(lb.device).area < EPS
     for lb in flexible:
         holes = union(polygons(footprint.difference(lb.device)))
         assert abs(lb.device.intersection(strips).area - strips.difference(holes).area) < 1e-4
