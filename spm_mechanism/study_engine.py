@@ -27,7 +27,7 @@ import logging
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -257,6 +257,7 @@ def run(
     record |= {"batches": 0, "samples": 0, "task_seconds": 0.0, "task_cpu_seconds": 0.0, "steps": {}, "hosts": {}}
     per_sample: list[float] = []
     with contextlib.ExitStack() as stack:
+        stack.enter_context(_quiet_sync_cancel())
         client, where = _client(scheduler, workers, stack)
         wait = 60 if scheduler is None else 900  # batch-queued workers (SLURM) may take a while to start
         try:
@@ -328,6 +329,26 @@ def run(
             record["wall_seconds"] = time.perf_counter() - t0
             record["run_seconds"] = time.perf_counter() - t_ready
     return record
+
+
+class _SyncCancelNoise(logging.Filter):
+    """Drops the error distributed's ``sync`` logs through tornado when Ctrl-C lands
+    while it waits (its ``cancel`` callback fails with a NameError of its own): the
+    study handles the interrupt, and the user should read one line, not a traceback."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "function sync.<locals>.cancel" not in record.getMessage()
+
+
+@contextlib.contextmanager
+def _quiet_sync_cancel() -> Iterator[None]:
+    log = logging.getLogger("tornado.application")
+    noise = _SyncCancelNoise()
+    log.addFilter(noise)
+    try:
+        yield
+    finally:
+        log.removeFilter(noise)
 
 
 # --------------------------------------------------------------------------- a whole study
