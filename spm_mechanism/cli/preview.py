@@ -203,8 +203,12 @@ def preview(
         pairs = hinged_pairs(b)
         found = collisions(posed, pairs, threshold, skip=pairs)
         overfolds = hinge_overfolds(b, t1, t2)
+        from laminate.cli.build import _params
+        from laminate.io.manifest import header
+
         manifest = {
-            "design": d.name, "kind": "spm preview", "flat": summary(flat),
+            **header("spm preview", design if design is not None else default_design(), _params(param or [])),
+            "design": d.name, "flat": summary(flat),
             "folded": {**summary(posed), "theta_deg": [theta1, theta2], "collisions": collision_records(found),
                        "hinges_past_range": overfolds,
                        "frame": "chassis: O at the origin, servo 1 about +x, servo 2 about +y",

@@ -145,3 +145,17 @@ def test_cli_bad_input(tmp_path, args, message):
     assert r.exit_code == 2, r.output
     assert message in r.output and len(r.output.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_spm_preview_manifest_names_the_tool_version_and_the_design_hash(tmp_path):
+    import hashlib
+
+    from spm_mechanism.cli import app
+    from spm_mechanism.cli.preview import default_design
+
+    r = CliRunner().invoke(app, ["preview", "20", "-15", "--out", str(tmp_path / "p")])
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "p" / "manifest.json").read_text())
+    assert m["kind"] == "spm preview" and m["format_version"] == 2
+    assert m["tool_version"] not in (None, "", "unknown")
+    assert m["design_sha256"] == hashlib.sha256(open(default_design(), "rb").read()).hexdigest()
