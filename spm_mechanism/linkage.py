@@ -165,3 +165,16 @@ def workspace_folds(limit: float, geometry: Geometry | None = None, n: int = 41)
     """
     t1, t2 = workspace_grid(limit, n)
     return {k: (float(np.min(v)), float(np.max(v))) for k, v in fold_angles(t1, t2, geometry).items()}
+
+
+def link_motions(theta1: float, theta2: float, mid_plane: float, geometry: Geometry | None = None) -> dict:
+    """4x4 motion (flat pattern -> chassis, mm) of every link for servo angles (rad):
+    ``x -> R (x - O)``, O = (0, 0, mid_plane)."""
+    o = np.array([0.0, 0.0, mid_plane])
+    out = {}
+    for body, r in link_rotations(theta1, theta2, geometry).items():
+        t = np.eye(4)
+        t[:3, :3] = r
+        t[:3, 3] = -r @ o
+        out[body] = t
+    return out

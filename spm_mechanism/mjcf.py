@@ -26,8 +26,7 @@ import numpy as np
 from laminate.errors import DesignError
 from laminate.io.mjcf import MjcfModel, PositionServo, mjcf_model, mounted_reference
 from laminate.manufacture import Build
-from spm_mechanism.kinematics import Geometry
-from spm_mechanism.linkage import SERVO_EDGES, link_rotations
+from spm_mechanism.linkage import SERVO_EDGES, link_motions
 
 #: XM430-W350 at 12 V: stall torque, N m.
 XM430_STALL_TORQUE = 4.1
@@ -43,18 +42,6 @@ SERVO_COMMENT = (
     "that saturates the PWM with the default position P gain 800 (KPP = 800/128); kv {kv:g} N m s/rad; "
     "torque limit +-4.1 N m (stall); armature {arm:g} kg m^2 (rotor through 353.5:1)"
 )
-
-
-def link_motions(theta1: float, theta2: float, mid_plane: float, geometry: Geometry | None = None) -> dict:
-    """4x4 motion (flat pattern -> chassis, mm) of every link: ``x -> R (x - O)``, O = (0, 0, mid_plane)."""
-    o = np.array([0.0, 0.0, mid_plane])
-    out = {}
-    for body, r in link_rotations(theta1, theta2, geometry).items():
-        t = np.eye(4)
-        t[:3, :3] = r
-        t[:3, 3] = -r @ o
-        out[body] = t
-    return out
 
 
 def xm430_ki(position_i_gain: int) -> float:

@@ -47,32 +47,26 @@ def _plain(params: list[Any]) -> None:
             p.__class__ = _PlainOption
 
 
-class PlainCommand(TyperCommand):
+class _PlainHelp:
+    """Plain placeholders for a command's or group's parameters and its help option."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        _plain(self.params)
+
+    def get_help_option(self, ctx: Any) -> Any:
+        opt = super().get_help_option(ctx)
+        if opt is not None:
+            _plain([opt])
+        return opt
+
+
+class PlainCommand(_PlainHelp, TyperCommand):
     """A typer command whose help shows plain placeholders."""
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        _plain(self.params)
 
-    def get_help_option(self, ctx: Any) -> Any:
-        opt = super().get_help_option(ctx)
-        if opt is not None:
-            _plain([opt])
-        return opt
-
-
-class PlainGroup(TyperGroup):
+class PlainGroup(_PlainHelp, TyperGroup):
     """The ``laminate`` group, with the same plain placeholders."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        _plain(self.params)
-
-    def get_help_option(self, ctx: Any) -> Any:
-        opt = super().get_help_option(ctx)
-        if opt is not None:
-            _plain([opt])
-        return opt
 
 
 def fail(message: str) -> typer.Exit:

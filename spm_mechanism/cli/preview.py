@@ -45,19 +45,10 @@ def default_design() -> Path:
 
 
 def link_motions(theta1: float, theta2: float, mid_plane: float, geometry=None) -> dict:
-    """4x4 motion of every link for servo angles (rad): ``x -> R (x - O)``, O = (0, 0, mid_plane)."""
-    import numpy as np
+    """:func:`spm_mechanism.linkage.link_motions` (imported here when called, so ``--help`` stays fast)."""
+    from spm_mechanism.linkage import link_motions as motions
 
-    from spm_mechanism.linkage import link_rotations
-
-    o = np.array([0.0, 0.0, mid_plane])
-    out = {}
-    for body, r in link_rotations(theta1, theta2, geometry).items():
-        t = np.eye(4)
-        t[:3, :3] = r
-        t[:3, 3] = -r @ o
-        out[body] = t
-    return out
+    return motions(theta1, theta2, mid_plane, geometry)
 
 
 def hinge_overfolds(build, theta1, theta2, geometry=None) -> list[dict]:
