@@ -30,6 +30,9 @@ import math
 import laminate
 
 
+#: A hinge's fold sign as its sense: +1 (a positive `--fold`) folds it as a valley.
+SENSE = {1: "valley", -1: "mountain"}
+
 def vertex(i: int, j: int, a: float, b: float, angle: float) -> tuple[float, float]:
     """Flat position of crease vertex ``(i, j)`` (``angle`` in radians), mm."""
     return (i * a * math.sin(angle), j * b + (i % 2) * a * math.cos(angle))
@@ -86,14 +89,14 @@ def design(
         for i in range(cols):
             if i + 1 < cols:  # straight crease x = (i + 1) a sin: sign flips with j
                 name = f"s{j:03d}-{i + 1:03d}"
-                hinges.append({"name": name, "bodies": [panel_name(i, j), panel_name(i + 1, j)],
-                               "range_deg": range_deg})
                 mv[name] = 1 if (i + j) % 2 == 1 else -1
+                hinges.append({"name": name, "bodies": [panel_name(i, j), panel_name(i + 1, j)],
+                               "range_deg": range_deg, "sense": SENSE[mv[name]]})
             if j + 1 < rows:  # zig-zag crease j + 1: sign alternates with j
                 name = f"z{j + 1:03d}-{i:03d}"
-                hinges.append({"name": name, "bodies": [panel_name(i, j), panel_name(i, j + 1)],
-                               "range_deg": range_deg})
                 mv[name] = 1 if j % 2 == 0 else -1
+                hinges.append({"name": name, "bodies": [panel_name(i, j), panel_name(i, j + 1)],
+                               "range_deg": range_deg, "sense": SENSE[mv[name]]})
     return laminate.design_from_mapping(
         {
             "name": f"miura-{rows}x{cols}",

@@ -340,7 +340,21 @@ def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac: np.ndarra
     return q, err, jac
 
 
-__all__ = [
+def sense_guess(design: Design, drivers: Mapping[str, float], magnitude: float = 0.3) -> dict[str, float] | None:
+    """A start for :func:`solve_fold` on the design's mountain/valley assignment: every
+    hinge with a ``sense`` a little folded its way (valley positive, as ``--fold``).
+
+    ``None`` when no hinge has a sense, or a driver folds against its own (the user
+    asked for another branch).  Near flat a sheet such as Miura-ori has more freedom
+    than it will have folded; the assignment picks the branch its designer drew.
+    """
+    signs = {h.name: 1.0 if h.sense == "valley" else -1.0 for h in design.hinges if h.sense}
+    if not signs or any(name in signs and value * signs[name] < 0 for name, value in drivers.items()):
+        return None
+    return {name: magnitude * sign for name, sign in signs.items()}
+
+
+__all__ = ["sense_guess", 
     "CLOSURE_TOL",
     "FoldState",
     "Joint",

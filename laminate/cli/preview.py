@@ -135,7 +135,7 @@ def preview_cmd(
             raise DesignError(f"--seconds {seconds:g}: give a length in (0, 3600] seconds")
         d = _load(design, param or [])
         b = build(d)
-        from laminate.fold_solve import fold_mechanism, fold_path, solve_fold
+        from laminate.fold_solve import fold_mechanism, fold_path, sense_guess, solve_fold
         from laminate.io.mesh import collisions, flat_solids, hinged_pairs, solved_solids, summary
         from laminate.io.poses import PREVIEW_FORMAT_VERSION, state_record
 
@@ -149,7 +149,9 @@ def preview_cmd(
                     "design": d.name, "dof": mech.dof, "flat": {**summary(flat), **state_record(mech, None)}}
         found, extra, highlight = None, {}, {}
         if angles:
-            state = solve_fold(mech, angles, model)  # type: ignore[arg-type]
+            # Loops start on the drawn mountain/valley assignment, where the design gives one.
+            guess = sense_guess(d, angles) if mech.loops else None
+            state = solve_fold(mech, angles, model, guess=guess)  # type: ignore[arg-type]
             folded = solved_solids(flat, mech, state)
             pairs = hinged_pairs(b)
             # A pin at the mid-plane folds the rigid layers of a real gap into each other near their
@@ -171,7 +173,7 @@ def preview_cmd(
             if animate:
                 from laminate.io.animation import animated_glb
 
-                path = fold_path(mech, angles, model, frames=frames)  # type: ignore[arg-type]
+                path = fold_path(mech, angles, model, frames=frames, guess=guess)  # type: ignore[arg-type]
                 times = [seconds * i / (frames - 1) for i in range(frames)]
                 extra["folded.glb"] = animated_glb(flat, [s.poses for s in path], times)
                 manifest["folded"]["animation"] = {"frames": frames, "seconds": seconds,

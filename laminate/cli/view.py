@@ -44,7 +44,7 @@ def view_cmd(
         folder = out if out is not None else Path("output") / f"{d.name}-view"
         check_destination(folder, "laminate view")  # before the work, not after
         b = build(d)
-        from laminate.fold_solve import fold_mechanism, solve_fold
+        from laminate.fold_solve import fold_mechanism, sense_guess, solve_fold
         from laminate.io.mesh import collisions, flat_solids, hinged_pairs, solved_solids
         from laminate.io.viewer import solver_fold, viewer_page, write_view
 
@@ -52,7 +52,7 @@ def view_cmd(
         model = hinge_model or ("pin" if mech.loops else "arc")  # as `laminate preview`
         found = ()
         if angles:
-            state = solve_fold(mech, angles, model)  # type: ignore[arg-type]
+            state = solve_fold(mech, angles, model, guess=sense_guess(d, angles) if mech.loops else None)  # type: ignore[arg-type]
             found = collisions(solved_solids(flat_solids(b), mech, state), hinged_pairs(b))
         motion = solver_fold(b, angles, model=model, mech=mech)  # type: ignore[arg-type]
         page = viewer_page(b, motion, found)

@@ -73,3 +73,34 @@ def test_design_parameters_are_checked():
         laminate.load_design(DESIGNS / "miura.py", rows=0)
     with pytest.raises(laminate.DesignError, match=r"miura: angle_deg = 120 must be in \(0, 90\]"):
         laminate.load_design(DESIGNS / "miura.py", angle_deg=120)
+
+
+def test_cli_preview_folds_the_whole_miura_sheet_from_one_hinge(tmp_path):
+    """`laminate preview designs/miura.py --fold <one hinge>=DEG` starts on the hinges'
+    mountain/valley senses, so the whole sheet folds (not a partial fold near flat)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from laminate.cli import app
+
+    out = tmp_path / "p"
+    r = CliRunner().invoke(app, ["preview", str(DESIGNS / "miura.py"), "-p", "rows=3", "-p", "cols=3",
+                                 "--fold", "z001-001=60", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    folded = json.loads((out / "manifest.json").read_text())["folded"]
+    d = laminate.load_design(DESIGNS / "miura.py", rows=3, cols=3)
+    mv, g = d.notes["mv"], math.radians(d.notes["angle_deg"])
+    rho_s = miura.straight_fold(math.radians(60.0), g)
+    for name, h in folded["hinges"].items():
+        want = rho_s if name.startswith("s") else math.radians(60.0)
+        assert math.radians(h["angle_deg"]) == pytest.approx(mv[name] * want, abs=1e-6), name
+
+
+def test_sense_guess_is_off_when_a_driver_folds_against_its_sense():
+    from laminate.fold_solve import sense_guess
+
+    d = laminate.load_design(DESIGNS / "miura.py", rows=3, cols=3)
+    mv = d.notes["mv"]
+    assert sense_guess(d, {"z001-001": 0.5 * mv["z001-001"]}) == {n: 0.3 * s for n, s in mv.items()}
+    assert sense_guess(d, {"z001-001": -0.5 * mv["z001-001"]}) is None
