@@ -281,16 +281,20 @@ def _number(t: dict[str, Any], key: str, where: str, prefix: str) -> float:
     return float(v)
 
 
-def load_config(path: str | Path) -> StudyConfig:
-    """Read an errors file (TOML; see :func:`config_from_dict`)."""
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """A study input file (errors or grid) as a TOML document; one-line errors."""
     p = Path(path)
     try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError as exc:
         raise StudyError(f"{p}: cannot read ({exc.strerror or exc})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise StudyError(f"{p}: invalid TOML ({exc})") from None
-    return config_from_dict(doc, str(p))
+
+
+def load_config(path: str | Path) -> StudyConfig:
+    """Read an errors file (TOML; see :func:`config_from_dict`)."""
+    return config_from_dict(read_toml(path), str(Path(path)))
 
 
 # --------------------------------------------------------------------------- draws -> plant

@@ -31,14 +31,13 @@ from __future__ import annotations
 import functools
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from spm_mechanism.study import RESULTS, StudyConfig, StudyError, config_from_dict, evaluate_sample
+from spm_mechanism.study import RESULTS, StudyConfig, StudyError, config_from_dict, evaluate_sample, read_toml
 
 #: Per-design figures in each row, after the design parameters.
 DESIGN_FIGURES: tuple[str, ...] = (
@@ -141,14 +140,7 @@ def grid_from_dict(doc: dict[str, Any], where: str = "grid file") -> Grid:
 
 def load_grid(path: str | Path) -> Grid:
     """Read a grid file."""
-    p = Path(path)
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise StudyError(f"{p}: cannot read ({exc.strerror or exc})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise StudyError(f"{p}: invalid TOML ({exc})") from None
-    return grid_from_dict(doc, str(p))
+    return grid_from_dict(read_toml(path), str(Path(path)))
 
 
 def columns() -> tuple[str, ...]:
