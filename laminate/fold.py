@@ -45,7 +45,7 @@ on column vectors in the frame of the flat pattern (z = 0 at the bottom face).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -130,6 +130,56 @@ def hinge_name(bodies: tuple[str, str]) -> str:
     return f"{bodies[0]}-{bodies[1]}"
 
 
+@dataclass(frozen=True, slots=True)
+class TreeEdge:
+    """One hinge of a spanning tree: ``index`` into ``build.hinges``, oriented parent -> child."""
+
+    index: int
+    parent: str
+    child: str
+    axis: HingeAxis
+
+
+def spanning_tree(
+    build: Build, sources: Sequence[str]
+) -> tuple[dict[str, str | None], list[TreeEdge], list[int]]:
+    """Breadth-first spanning forest of the hinge graph from ``sources``.
+
+    Returns ``parent`` of every body reached (``None`` for a source), the tree's
+    edges parent-first, and the indices of the hinges that close loops.  Bodies no
+    hinge reaches from a source are absent from ``parent``; callers decide whether
+    that is an error.
+    """
+    names = [b.name for b in build.design.bodies]
+    mid = flexible_mid_plane(build.design.layup)
+    adjacent: dict[str, list[int]] = {n: [] for n in names}
+    for i, rep in enumerate(build.hinges):
+        for n in rep.bodies:
+            adjacent[n].append(i)
+    parent: dict[str, str | None] = {s: None for s in sources}
+    order = list(sources)
+    edges: list[TreeEdge] = []
+    closing: list[int] = []
+    used: set[int] = set()
+    k = 0
+    while k < len(order):
+        body = order[k]
+        k += 1
+        for i in adjacent[body]:
+            if i in used:
+                continue
+            used.add(i)
+            rep = build.hinges[i]
+            other = rep.bodies[1] if rep.bodies[0] == body else rep.bodies[0]
+            if other in parent:
+                closing.append(i)
+                continue
+            parent[other] = body
+            order.append(other)
+            edges.append(TreeEdge(i, body, other, _axis(build, i, body, other, mid)))
+    return parent, edges, closing
+
+
 def fold_tree(build: Build, root: str | None = None) -> FoldTree:
     """The hinge tree of ``build`` from ``root`` (default: the design's first body).
 
@@ -145,33 +195,18 @@ def fold_tree(build: Build, root: str | None = None) -> FoldTree:
     if root not in names:
         raise DesignError(f"root body '{root}' is not in the design (bodies: {', '.join(names)})")
     mid = flexible_mid_plane(build.design.layup)
-    adjacent: dict[str, list[int]] = {n: [] for n in names}
-    for i, rep in enumerate(build.hinges):
-        for n in rep.bodies:
-            adjacent[n].append(i)
-    order, axes, used = [root], [], set()
-    seen = {root}
-    k = 0
-    while k < len(order):
-        body = order[k]
-        k += 1
-        for i in adjacent[body]:
-            if i in used:
-                continue
-            used.add(i)
-            rep = build.hinges[i]
-            other = rep.bodies[1] if rep.bodies[0] == body else rep.bodies[0]
-            if other in seen:
-                loop = [build.hinges[j].name for j in sorted(used)]
-                raise DesignError(
-                    f"hinge {rep.name} closes a loop of hinges (among {', '.join(loop)}); "
-                    f"--fold needs hinges that form a tree; pose a closed-loop mechanism with `spm preview`"
-                )
-            seen.add(other)
-            order.append(other)
-            axes.append(_axis(build, i, body, other, mid))
+    parent, edges, closing = spanning_tree(build, [root])
+    if closing:
+        rep = build.hinges[closing[0]]
+        loop = sorted([build.hinges[e.index].name for e in edges] + [rep.name])
+        raise DesignError(
+            f"hinge {rep.name} closes a loop of hinges (among {', '.join(loop)}); "
+            f"--fold needs hinges that form a tree; pose a closed-loop mechanism with `spm preview`"
+        )
+    order = [root] + [e.child for e in edges]
+    axes = [e.axis for e in edges]
     # Bodies no hinge reaches stay where they are (validate() rejects such designs).
-    order.extend(n for n in names if n not in seen)
+    order.extend(n for n in names if n not in parent)
     return FoldTree(root, tuple(order), tuple(axes), mid)
 
 

@@ -48,7 +48,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from laminate.errors import DesignError
-from laminate.fold import HingeAxis, _axis
+from laminate.fold import HingeAxis, TreeEdge, _axis, spanning_tree
 from laminate.hinges import evaluate
 from laminate.layup import flexible_mid_plane
 from laminate.io.inertia import MM, about_line, body_meshes  # MJCF lengths are metres; the laminate works in mm
@@ -111,40 +111,10 @@ class MjcfModel:
     closures: tuple[str, ...]
 
 
-@dataclass(frozen=True, slots=True)
-class _Edge:
-    index: int  # hinge index in the build
-    axis: HingeAxis  # oriented parent -> child
-
-
-def _spanning_tree(build: Build, sources: Sequence[str]) -> tuple[dict[str, str | None], list[_Edge], list[int]]:
+def _spanning_tree(build: Build, sources: Sequence[str]) -> tuple[dict[str, str | None], list[TreeEdge], list[int]]:
     """``parent`` of every body (None: a source), tree edges in parent-first order, closing hinges."""
-    names = [b.name for b in build.design.bodies]
-    mid = flexible_mid_plane(build.design.layup)
-    adjacent: dict[str, list[int]] = {n: [] for n in names}
-    for i, rep in enumerate(build.hinges):
-        for n in rep.bodies:
-            adjacent[n].append(i)
-    parent: dict[str, str | None] = {s: None for s in sources}
-    order = list(sources)
-    edges, closing, used = [], [], set()
-    k = 0
-    while k < len(order):
-        body = order[k]
-        k += 1
-        for i in adjacent[body]:
-            if i in used:
-                continue
-            used.add(i)
-            rep = build.hinges[i]
-            other = rep.bodies[1] if rep.bodies[0] == body else rep.bodies[0]
-            if other in parent:
-                closing.append(i)
-                continue
-            parent[other] = body
-            order.append(other)
-            edges.append(_Edge(i, _axis(build, i, body, other, mid)))
-    missing = [n for n in names if n not in parent]
+    parent, edges, closing = spanning_tree(build, sources)
+    missing = [b.name for b in build.design.bodies if b.name not in parent]
     if missing:
         raise DesignError(f"bodies {', '.join(missing)} are joined to no mounted or root body by hinges")
     return parent, edges, closing
