@@ -119,24 +119,71 @@ def _is_points(v: Any) -> bool:
             and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v[0]))
 
 
-def _emit(v: Any, level: int, out: list[str]) -> None:
-    if isinstance(v, dict) or (isinstance(v, (list, tuple)) and not _is_points(v)):
-        items = list(v.items()) if isinstance(v, dict) else list(v)
-        if not items:
-            out.append("{}" if isinstance(v, dict) else "[]")
+#: ``json.dumps(v, default=float)``, made once: the encoder is the C one either way.
+_ENCODER = json.JSONEncoder(default=float)
+_STR = json.encoder.encode_basestring_ascii  # what json.dumps does to a str (ensure_ascii)
+_FINITE = {"nan": "NaN", "inf": "Infinity", "-inf": "-Infinity"}
+
+
+def _scalar(v: Any) -> str:
+    """``json.dumps(v, default=float)``, without its per-call set-up for the common types."""
+    t = type(v)
+    if t is str:
+        return _STR(v)
+    if t is float:
+        r = float.__repr__(v)
+        return _FINITE.get(r, r)
+    if t is int:
+        return int.__repr__(v)
+    return _ENCODER.encode(v)
+
+
+_LEAF = (str, float, int, bool, type(None))  # exact types :func:`_scalar` writes without a walk
+
+
+def _emit(v: Any, level: int, out: list[str], memo: dict[int, tuple[Any, str]]) -> None:
+    """Append the text of the container ``v`` (at indent ``level``) to ``out``."""
+    pad = ",\n" + "  " * (level + 1)
+    if isinstance(v, dict):
+        if not v:
+            out.append("{}")
             return
-        pad = "  " * (level + 1)
-        out.append("{\n" if isinstance(v, dict) else "[\n")
-        for i, item in enumerate(items):
-            out.append(pad)
-            if isinstance(v, dict):
-                out.append(json.dumps(str(item[0])) + ": ")
-                item = item[1]
-            _emit(item, level + 1, out)
-            out.append(",\n" if i < len(items) - 1 else "\n")
-        out.append("  " * level + ("}" if isinstance(v, dict) else "]"))
+        out.append("{")
+        sep = pad[1:]
+        for key, item in v.items():
+            out.append(sep)
+            sep = pad
+            out.append(_STR(str(key)) + ": ")
+            _item(item, level + 1, out, memo)
+        out.append("\n" + "  " * level + "}")
+        return
+    if _is_points(v):
+        # One line; a ring that several layers share is encoded once (the memo
+        # holds ``v`` too, so its id cannot be reused while the memo lives).
+        seen = memo.get(id(v))
+        if seen is None:
+            seen = memo[id(v)] = (v, _ENCODER.encode(v))
+        out.append(seen[1])
+        return
+    if not v:
+        out.append("[]")
+        return
+    out.append("[")
+    sep = pad[1:]
+    for item in v:
+        out.append(sep)
+        sep = pad
+        _item(item, level + 1, out, memo)
+    out.append("\n" + "  " * level + "]")
+
+
+def _item(v: Any, level: int, out: list[str], memo: dict[int, tuple[Any, str]]) -> None:
+    if type(v) in _LEAF:
+        out.append(_scalar(v))
+    elif isinstance(v, (dict, list, tuple)):
+        _emit(v, level, out, memo)
     else:
-        out.append(json.dumps(v, default=float))
+        out.append(_ENCODER.encode(v))
 
 
 def json_text(value: Any) -> str:
@@ -154,7 +201,7 @@ def json_text(value: Any) -> str:
     }
     """
     out: list[str] = []
-    _emit(value, 0, out)
+    _item(value, 0, out, {})
     return "".join(out) + "\n"
 
 

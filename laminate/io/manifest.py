@@ -45,9 +45,17 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
 
 def rounded(value: Any, decimals: int = DECIMALS) -> Any:
     """``value`` with every float rounded to ``decimals`` (mappings, lists and tuples walked)."""
-    if isinstance(value, float):
+    t = type(value)  # the exact built-in types first: isinstance of an ABC is slow
+    if t is float:
         r = round(value, decimals)
         return 0.0 if r == 0 else r  # no -0.0
+    if t is str or t is int or t is bool or value is None:
+        return value
+    if t is dict:
+        return {k: rounded(v, decimals) for k, v in value.items()}
+    if isinstance(value, float):
+        r = round(value, decimals)
+        return 0.0 if r == 0 else r
     if isinstance(value, Mapping):
         return {k: rounded(v, decimals) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -77,12 +85,46 @@ def header(kind: str, design_file: str | os.PathLike[str] | None = None,
 
 
 def _geojson(geom: Any) -> dict[str, Any]:
-    """GeoJSON of ``geom`` with coordinates rounded to :data:`DECIMALS` (numpy: a walk
-    over every vertex in Python would cost more than the rest of the manifest)."""
+    """``shapely.geometry.mapping`` of ``geom`` with coordinates rounded to :data:`DECIMALS`.
+
+    A flat polygon or multipolygon is built from one numpy array of its coordinates
+    (``mapping`` makes a tuple per vertex in Python: most of a manifest's time);
+    anything else goes through ``mapping`` itself.  Same dict, same types.
+    """
     import numpy as np
 
-    snapped = shapely.transform(geom, lambda c: np.round(c, DECIMALS) + 0.0)  # + 0.0: no -0.0
-    return shapely.geometry.mapping(snapped)
+    kind = shapely.get_type_id(geom)
+    if kind not in (3, 6) or geom.is_empty or shapely.has_z(geom):
+        snapped = shapely.transform(geom, lambda c: np.round(c, DECIMALS) + 0.0)  # + 0.0: no -0.0
+        return shapely.geometry.mapping(snapped)
+    rings, part = shapely.get_rings(shapely.get_parts(geom), return_index=True)
+    pts = list(map(tuple, (np.round(shapely.get_coordinates(rings), DECIMALS) + 0.0).tolist()))
+    ends = np.cumsum(shapely.get_num_coordinates(rings)).tolist()
+    ring_coords = [tuple(pts[a:b]) for a, b in zip([0, *ends[:-1]], ends)]
+    if kind == 3:  # Polygon: (exterior, *holes)
+        return {"type": "Polygon", "coordinates": tuple(ring_coords)}
+    polys: list[list[tuple[Any, ...]]] = [[] for _ in range(len(geom.geoms))]
+    for i, ring in zip(part.tolist(), ring_coords):
+        polys[i].append(ring)
+    return {"type": "MultiPolygon", "coordinates": [tuple(p) for p in polys]}
+
+
+def _devices(build: Build) -> list[dict[str, Any]]:
+    """:func:`_geojson` of every layer's device; layers with the same geometry (the rigid
+    and adhesive layers of a face often are) share one (rounding rebuilds the outer lists)."""
+    by_id: dict[int, dict[str, Any]] = {}  # the build often shares one object: no need to compare
+    by_wkb: dict[bytes, dict[str, Any]] = {}
+    out = []
+    for lb in build.layers:
+        geo = by_id.get(id(lb.device))
+        if geo is None:
+            key = shapely.to_wkb(lb.device)
+            geo = by_wkb.get(key)
+            if geo is None:
+                geo = by_wkb[key] = _geojson(lb.device)
+            by_id[id(lb.device)] = geo
+        out.append(geo)
+    return out
 
 
 def _pt(p: tuple[float, float]) -> list[float]:
@@ -119,10 +161,10 @@ def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
                 "thickness": lb.layer.thickness,
                 "cut_file": files[0],
                 "cut_files": files,
-                "device": _geojson(lb.device),
+                "device": device,
                 "device_area": lb.device.area,
             }
-            for lb, files in zip(build.layers, layer_files)
+            for lb, files, device in zip(build.layers, layer_files, _devices(build))
         ],
         "alignment_holes": [{"center": _pt(c.center), "diameter": c.diameter} for c in build.alignment_holes],
         "hinges": [
