@@ -10,12 +10,44 @@ shapely and numpy; ``laminate.io`` turns results into DXF, JSON, meshes and pict
 7
 """
 
-from laminate.design import Body, Design, Hinge, Mount, RivetSpec, Sheet, design_from_mapping, hinge_line, validate
-from laminate.errors import DesignError
-from laminate.layup import MATERIALS, PRESETS, Layer, Layup, Material, preset
-from laminate.loading import load_design
-from laminate.manufacture import Build, HingeReport, LayerBuild, build
-from laminate.tolerance import TOL, Tolerance
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from laminate.design import Body, Design, Hinge, Mount, RivetSpec, Sheet, design_from_mapping, hinge_line, validate
+    from laminate.errors import DesignError
+    from laminate.layup import MATERIALS, PRESETS, Layer, Layup, Material, preset
+    from laminate.loading import load_design
+    from laminate.manufacture import Build, HingeReport, LayerBuild, build
+    from laminate.tolerance import TOL, Tolerance
+
+# The public names, imported on first use: ``laminate --help`` and ``--version`` (which
+# import ``laminate.cli``, hence this package) need neither numpy nor shapely.
+_EXPORTS = {
+    **dict.fromkeys(("Body", "Design", "Hinge", "Mount", "RivetSpec", "Sheet", "design_from_mapping", "hinge_line",
+                     "validate"), "laminate.design"),
+    "DesignError": "laminate.errors",
+    **dict.fromkeys(("MATERIALS", "PRESETS", "Layer", "Layup", "Material", "preset"), "laminate.layup"),
+    "load_design": "laminate.loading",
+    **dict.fromkeys(("Build", "HingeReport", "LayerBuild", "build"), "laminate.manufacture"),
+    **dict.fromkeys(("TOL", "Tolerance"), "laminate.tolerance"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'laminate' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # once: later lookups are plain attribute reads
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS})
+
 
 __all__ = [
     "Body",

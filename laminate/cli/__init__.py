@@ -1,44 +1,39 @@
 """The ``laminate`` command.
 
 Commands live in per-area modules of this package (``build``, ``study``, ``preview``),
-each defining ``register(app)``.  They import only the core at top level, never
-the I/O layer or plotting, so ``laminate --help`` always works and is fast.
+each defining ``register(app)``.  They import only typer at top level, never the
+core, the I/O layer or plotting, so ``laminate --help`` always works and is fast.
+
+``laminate NAME ...`` imports and registers only the area that defines ``NAME``
+(:data:`COMMANDS`); ``laminate --help``, an unknown name and :data:`app` (what tests
+and ``CliRunner`` use) have every area.
 """
 
 from __future__ import annotations
 
 import importlib
-from typing import Annotated
+import sys
+from collections.abc import Sequence
+from typing import Annotated, Any
 
 import typer
 import typer.core
 
 from laminate.cli._common import CONTEXT, PlainCommand, PlainGroup
 
-app = typer.Typer(
-    name="laminate",
-    help="Laminate designs to laser-ready cut files, hinge studies and 3D previews.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    context_settings=CONTEXT,
-    cls=PlainGroup,
-)
+_HELP = "Laminate designs to laser-ready cut files, hinge studies and 3D previews."
 
-_AREAS = ("build", "study", "preview", "exchange", "view", "materials")
-
-for _name in _AREAS:
-    try:
-        _module = importlib.import_module(f"{__name__}.{_name}")
-    except ModuleNotFoundError as exc:  # an area not written yet
-        if exc.name != f"{__name__}.{_name}":
-            raise
-        continue
-    _module.register(app)
-
-for _info in app.registered_commands:  # -h and plain help placeholders on every command
-    if _info.cls in (None, typer.core.TyperCommand):
-        _info.cls = PlainCommand
+#: The area module of each command, in the order ``laminate --help`` lists them.
+#: (A test checks it against what each area's ``register`` adds.)
+COMMANDS: dict[str, str] = {
+    "build": "build", "validate": "build", "layups": "build",
+    "hinge-study": "study",
+    "preview": "preview",
+    "import": "exchange", "export": "exchange",
+    "view": "view",
+    "materials": "materials",
+}
+AREAS = tuple(dict.fromkeys(COMMANDS.values()))
 
 
 def _version(value: bool) -> None:
@@ -53,7 +48,6 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
-@app.callback()
 def _root(
     show_version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
                                                help="Print the tool version and exit.")] = False,
@@ -61,6 +55,56 @@ def _root(
     """Laminate designs to laser-ready cut files, hinge studies and 3D previews."""
 
 
+def make_app(areas: Sequence[str] = AREAS) -> typer.Typer:
+    """The ``laminate`` group with the commands of ``areas`` (modules of this package)."""
+    out = typer.Typer(
+        name="laminate",
+        help=_HELP,
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+        context_settings=CONTEXT,
+        cls=PlainGroup,
+    )
+    out.callback()(_root)
+    for name in areas:
+        try:
+            module = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:  # an area not written yet
+            if exc.name != f"{__name__}.{name}":
+                raise
+            continue
+        module.register(out)
+    for info in out.registered_commands:  # -h and plain help placeholders on every command
+        if info.cls in (None, typer.core.TyperCommand):
+            info.cls = PlainCommand
+    return out
+
+
+def areas_for(args: Sequence[str]) -> tuple[str, ...]:
+    """The areas ``laminate ARGS`` needs: the one defining the command named, or all.
+
+    The group's own options (``--version``, ``-h``) take no value, so the command is
+    the first argument; after one of them, the group answers (help lists every command).
+
+    >>> areas_for(["build", "designs/chain.py"]), areas_for(["--version"]), len(areas_for(["-h", "build"]))
+    (('build',), (), 6)
+    """
+    if args and args[0] in COMMANDS:
+        return (COMMANDS[args[0]],)
+    if args and args[0] == "--version":  # eager: answered before any command is looked up
+        return ()
+    return AREAS
+
+
+def __getattr__(name: str) -> Any:
+    if name == "app":  # every command; made on first use (``main`` makes only what it needs)
+        global app
+        app = make_app()
+        return app
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def main() -> None:
     """Console entry point."""
-    app()
+    make_app(areas_for(sys.argv[1:]))()

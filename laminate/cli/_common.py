@@ -1,11 +1,15 @@
 """Small pieces every ``laminate`` command shares: ``-h``, plain help placeholders
 (``DIR``, ``MM``, ``FLOAT`` rather than ``<path>``, ``<list[str]>``, ``{design}``),
 the one-line error and a console whose tables are not cut to 80 columns when
-output goes to a file or a pipe.  Only typer is imported here."""
+output goes to a file or a pipe; and values of the plain types (``str``, ``int``,
+``float``, ``bool``, ``Path``, lists of them) turned from text without pydantic.  Only typer
+is imported here."""
 
 from __future__ import annotations
 
-from typing import Any
+import re
+from pathlib import Path
+from typing import Any, get_args, get_origin
 
 import typer
 from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
@@ -17,7 +21,122 @@ CONTEXT: dict[str, Any] = {"help_option_names": ["-h", "--help"]}
 _PLAIN = {"str": "TEXT", "int": "INTEGER"}
 
 
+# ------------------------------------------------------------------ values without pydantic
+#
+# typer 0.29 turns every parameter's text into its value with a pydantic TypeAdapter:
+# importing pydantic and building the adapters is a fifth of a small ``laminate build``.
+# For the plain types below, whose conversion is one call, the value is made here; any
+# other annotation or option, and any text not in the unambiguous forms below (where
+# typer's answer might differ, or it has an error to give), goes to typer's own
+# coercion, so values and error messages are typer's.  A test holds the two equal.
+
+_SLOW = object()  # "let typer decide"
+_INT = re.compile(r"[+-]?[0-9]{1,18}")
+_FLOAT = re.compile(r"[+-]?(?:[0-9]{1,30}(?:\.[0-9]{0,30})?|\.[0-9]{1,30})(?:[eE][+-]?[0-9]{1,3})?")
+
+
+def _leaf(kind: type, value: Any) -> Any:
+    """``value`` (text from the command line, or the default) as ``kind``, or ``_SLOW``."""
+    t = type(value)
+    if kind is str:
+        return value if t is str else _SLOW
+    if kind is bool:  # a flag's default (None when unset); text ("yes", "1") is typer's
+        return value if t is bool else _SLOW
+    if kind is float:
+        if t is float:
+            return value
+        return float(value) if t is str and _FLOAT.fullmatch(value) else _SLOW
+    if kind is int:
+        if t is int:
+            return value
+        return int(value) if t is str and _INT.fullmatch(value) else _SLOW
+    if kind is Path:
+        if t is str and value and "\x00" not in value:
+            return Path(value)
+        return value if t is Path or isinstance(value, Path) else _SLOW
+    return _SLOW
+
+
+def _plain_kind(descriptor: Any) -> tuple[type, bool] | None:
+    """``(leaf type, is a list)`` when the parameter's value can be made by :func:`_leaf`."""
+    info = descriptor.parameter_info
+    if info.parser is not None or getattr(info, "click_type", None) is not None or \
+            info.min is not None or info.max is not None or descriptor.file_annotation is not None:
+        return None
+    ann, is_list = descriptor.annotation, False
+    if get_origin(ann) is list and len(get_args(ann)) == 1:
+        ann, is_list = get_args(ann)[0], True
+    if ann is Path:
+        return ann, is_list
+    if ann in (str, int, float, bool) and not (info.allow_dash or info.path_type is not None or info.resolve_path):
+        return ann, is_list  # (path options would make typer treat a str as a path)
+    return None
+
+
+class _PlainValue:
+    """The coercion of one parameter of a plain type; typer's own for everything else."""
+
+    def __init__(self, kind: type, is_list: bool, descriptor: Any) -> None:
+        self.kind, self.is_list, self.descriptor = kind, is_list, descriptor
+        self._typer: Any = None
+
+    def coerce(self, value: Any, param: Any, ctx: Any) -> Any:
+        multi = param.multiple or param.nargs == -1
+        if value is None:
+            return () if multi else None
+        out: Any = _SLOW
+        if self.is_list and multi and isinstance(value, (list, tuple)):
+            items = [_leaf(self.kind, v) for v in value]
+            out = _SLOW if any(v is _SLOW for v in items) else items
+        elif not self.is_list and not multi:
+            out = _leaf(self.kind, value)
+        if out is not _SLOW and self.kind is Path:
+            out = self._path(out, param, ctx)
+        if out is _SLOW:
+            return self.typer().coerce(value, param=param, ctx=ctx)
+        return out
+
+    def _path(self, value: Any, param: Any, ctx: Any) -> Any:
+        """typer's checks of a path (exists, file_okay, ...) on a value that is a Path
+        already; ``_SLOW`` when they fail, so that typer gives its own message."""
+        from typer._click.exceptions import BadParameter
+        from typer._param_types import coerce_cli_path
+
+        info = self.descriptor.parameter_info
+        kind = info.path_type if info.path_type is not None else Path
+        try:
+            if isinstance(value, list):
+                return [coerce_cli_path(v, info, path_type=kind, param=param, ctx=ctx) for v in value]
+            return coerce_cli_path(value, info, path_type=kind, param=param, ctx=ctx)
+        except BadParameter:
+            return _SLOW
+
+    def typer(self) -> Any:
+        """typer's own coercion for this parameter (pydantic; built on first need)."""
+        if self._typer is None:
+            from typer._coercion import build_runtime_param
+
+            self._typer = build_runtime_param(self.descriptor)
+        return self._typer
+
+
+def _runtime_param(self: Any) -> Any:
+    """``get_runtime_param`` of the parameters below: plain-typed values skip pydantic
+    (see :class:`_PlainValue`); the rest is typer's."""
+    if self._runtime_param is None:
+        kind = _plain_kind(self.type_descriptor)
+        if kind is None:
+            from typer._coercion import build_runtime_param
+
+            self._runtime_param = build_runtime_param(self.type_descriptor)
+        else:
+            self._runtime_param = _PlainValue(kind[0], kind[1], self.type_descriptor)
+    return self._runtime_param
+
+
 class _PlainArgument(TyperArgument):
+    get_runtime_param = _runtime_param
+
     def display_type_rich(self, ctx: Any) -> str | None:
         return None  # the name column says it already (DESIGN)
 
@@ -28,6 +147,8 @@ class _PlainArgument(TyperArgument):
 
 
 class _PlainOption(TyperOption):
+    get_runtime_param = _runtime_param
+
     def display_type_rich(self, ctx: Any) -> str | None:
         if self.metavar is not None:
             return self.metavar

@@ -30,7 +30,7 @@ def write_build(build: Build, out_dir: str | os.PathLike[str], *, design_file: s
     with the file's sha256.
     """
     from laminate.errors import DesignError
-    from laminate.io import dxf, manifest, picture, svg
+    from laminate.io import manifest, picture
 
     if not formats:
         raise DesignError(f"no cut file format given (formats: {', '.join(CUT_FORMATS)})")
@@ -41,8 +41,12 @@ def write_build(build: Build, out_dir: str | os.PathLike[str], *, design_file: s
     check_destination(out, "laminate build")  # before the work, not only at the end
     files: dict[str, bytes] = {}
     if "dxf" in formats:
+        from laminate.io import dxf
+
         files.update(dxf.render(build))
     if "svg" in formats:
+        from laminate.io import svg
+
         files.update(svg.render(build))
     files["overview.png"] = picture.overview_png(build)
     doc = manifest.manifest(build, design_file=design_file, params=params, formats=formats)
