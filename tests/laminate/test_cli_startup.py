@@ -1,0 +1,155 @@
+"""What ``laminate`` imports to start, and the values it parses without pydantic.
+
+The command parses the plain types itself (``laminate.cli._common``) and registers
+only the invoked command's area (``laminate.cli.COMMANDS``); these tests hold both to
+typer's own answers, and hold ``laminate build`` to writing the same folder either way.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import typer.main
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from typer._coercion import build_runtime_param
+
+import laminate.cli
+from laminate.cli._common import _PlainValue
+
+ROOT = Path(__file__).resolve().parents[2]
+HEAVY = ("pydantic", "ezdxf", "PIL", "matplotlib", "mujoco", "dask", "trimesh", "manifold3d", "scipy", "rich")
+
+
+def _imports_after(args: list[str], tmp_path: Path) -> tuple[int, set[str]]:
+    """Run ``laminate ARGS`` in a fresh interpreter; its status and the top-level modules it imported."""
+    code = ("import sys; sys.argv = ['laminate', *sys.argv[1:]]\n"
+            "import laminate.cli\n"
+            "try:\n    laminate.cli.main()\nexcept SystemExit as e:\n    status = e.code or 0\n"
+            "print('\\n' + repr((status, sorted({m.split('.')[0] for m in sys.modules}), "
+            "sorted(m for m in sys.modules if m.startswith('laminate.')))))")
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, cwd=tmp_path)
+    status, top, ours = eval(proc.stdout.strip().splitlines()[-1])  # noqa: S307 (our own repr)
+    return status, set(top) | set(ours)
+
+
+@pytest.mark.parametrize("args", [["--version"], ["--help"], ["build", "--help"]])
+def test_help_and_version_import_no_io_nor_numerics(args, tmp_path):
+    status, mods = _imports_after(args, tmp_path)
+    assert status == 0
+    assert not mods & {*HEAVY[:-1], "numpy", "shapely", "laminate.io"}, mods & {*HEAVY, "numpy", "shapely"}
+
+
+def test_import_laminate_cli_imports_only_typer(tmp_path):
+    code = "import sys, laminate.cli; print(sorted({m.split('.')[0] for m in sys.modules}))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path)
+    mods = set(eval(out.stdout))  # noqa: S307
+    assert not mods & {*HEAVY, "numpy", "shapely"}
+
+
+def test_build_imports_neither_pydantic_nor_other_commands(tmp_path):
+    status, mods = _imports_after(
+        ["build", str(ROOT / "designs" / "chain.py"), "--param", "n=3", "--kerf", "0.05", "--out", "o"], tmp_path)
+    assert status == 0
+    assert "pydantic" not in mods
+    assert not {"laminate.cli.study", "laminate.cli.preview", "laminate.cli.exchange", "laminate.cli.view",
+                "laminate.io.svg", "matplotlib", "mujoco", "dask", "trimesh"} & mods
+    assert (tmp_path / "o" / "manifest.json").is_file()
+
+
+def test_commands_table_names_what_each_area_registers():
+    for area in laminate.cli.AREAS:
+        names = [c.name for c in laminate.cli.make_app([area]).registered_commands]
+        assert names == [n for n, a in laminate.cli.COMMANDS.items() if a == area]
+    full = [c.name for c in laminate.cli.app.registered_commands]
+    assert full == list(laminate.cli.COMMANDS)
+
+
+def test_build_writes_the_same_folder_as_through_typers_own_parsing(tmp_path, monkeypatch):
+    """The same manifest (every geometry and number) and the same files, with the
+    values parsed here and with typer's pydantic coercion for every parameter."""
+    from typer.testing import CliRunner
+
+    import laminate.cli._common as common
+
+    args = ["build", str(ROOT / "designs" / "chain.py"), "-p", "n=4", "--kerf", "0.1", "--snap", "0.002",
+            "--format", "dxf,svg"]
+    ours = CliRunner().invoke(laminate.cli.make_app(["build"]), [*args, "--out", str(tmp_path / "a")])
+    monkeypatch.setattr(common, "_plain_kind", lambda descriptor: None)
+    theirs = CliRunner().invoke(laminate.cli.make_app(["build"]), [*args, "--out", str(tmp_path / "b")])
+    assert ours.exit_code == theirs.exit_code == 0, (ours.output, theirs.output)
+    assert ours.output.replace(str(tmp_path / "a"), "") == theirs.output.replace(str(tmp_path / "b"), "")
+    a, b = (json.loads((tmp_path / d / "manifest.json").read_text()) for d in "ab")
+    assert a["kerf"] == 0.1 and a["params"] == {"n": 4}
+    assert a == b
+    for rel in a["files"]:
+        if rel.endswith(".dxf"):  # a DXF holds its creation time and a GUID: compare its entities
+            assert _entities(tmp_path / "a" / rel) == _entities(tmp_path / "b" / rel), rel
+        else:
+            assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
+
+
+def _entities(path: Path) -> list:
+    import ezdxf
+
+    out = []
+    for e in ezdxf.readfile(path).modelspace():
+        attribs = sorted((k, repr(v)) for k, v in e.dxfattribs().items() if k not in ("handle", "owner"))
+        out.append((e.dxftype(), attribs, list(e.get_points()) if e.dxftype() == "LWPOLYLINE" else None))
+    assert out
+    return out
+
+
+# ------------------------------------------------------------------ values, against typer's coercion
+
+
+def _params() -> list:
+    cmd = typer.main.get_command(laminate.cli.app)
+    return [p for sub in cmd.commands.values() for p in sub.params]
+
+
+def _kind(p) -> str:
+    info = p.type_descriptor.parameter_info
+    flags = ("exists", "file_okay", "dir_okay", "writable", "readable", "resolve_path", "allow_dash", "path_type")
+    return f"{p.type_descriptor.annotation!r} multiple={p.multiple} " + " ".join(
+        f"{f}={getattr(info, f)}" for f in flags)
+
+
+PARAMS = {_kind(p): p for p in _params()}  # one of each kind of parameter
+numberish = st.from_regex(r"\A\s?[+-]?[0-9_]{0,4}\.?[0-9]{0,4}([eE][+-]?[0-9]{0,4})?(inf|nan)?\s?\Z")
+texts = st.one_of(numberish, st.text(max_size=12), st.sampled_from(["", "-", ".", "1e400", "0x1A", "1_000", "007",
+                                                                    "-0", "+.5", "5.", "nan", "inf", "a\x00b"]))
+
+
+def _outcome(runtime, value, param):
+    try:
+        out = runtime.coerce(value, param=param, ctx=None)
+    except Exception as exc:  # noqa: BLE001 (the outcome is what is compared)
+        return ("error", type(exc).__name__, str(exc))
+    return ("value", type(out).__name__, [type(v).__name__ for v in out] if isinstance(out, list) else None, repr(out))
+
+
+def test_every_parameter_of_every_command_has_a_plain_type():
+    assert all(isinstance(p.get_runtime_param(), _PlainValue) for p in _params())
+
+
+@pytest.mark.parametrize("key", sorted(PARAMS), ids=str)
+@settings(max_examples=150, deadline=None)
+@given(value=texts, many=st.lists(texts, max_size=3))
+def test_values_and_errors_are_typers(key, value, many):
+    param = PARAMS[key]
+    ours, theirs = param.get_runtime_param(), build_runtime_param(param.type_descriptor)
+    given_value = tuple(many) if param.multiple else value
+    assert _outcome(ours, given_value, param) == _outcome(theirs, given_value, param)
+
+
+@pytest.mark.parametrize("key", sorted(PARAMS), ids=str)
+def test_defaults_and_missing_values_are_typers(key):
+    param = PARAMS[key]
+    ours, theirs = param.get_runtime_param(), build_runtime_param(param.type_descriptor)
+    for value in (None, param.default, (), 0, 1.5, True, Path("x")):
+        assert _outcome(ours, value, param) == _outcome(theirs, value, param), value
