@@ -39,10 +39,7 @@ from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
 from laminate.geometry import Point2
-from laminate.tolerance import TOL, Tolerance
-
-#: Default ``--snap``: segment ends closer than this are one point (mm).
-DEFAULT_SNAP = 0.001
+from laminate.tolerance import DEFAULT_SNAP, TOL, Tolerance
 #: What a stroke or a circle is.
 KINDS = ("outline", "hole", "hinge", "rivet")
 

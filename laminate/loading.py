@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from laminate.design import NAME_RE, Design, design_from_mapping, validate
-from laminate.drawing import DEFAULT_SNAP, design_mapping, merge_sidecar
 from laminate.errors import DesignError
+from laminate.tolerance import DEFAULT_SNAP
 from laminate.units import UNITS
 
 #: Drawing files a design can be read from (or a TOML design can point at).
@@ -98,6 +98,7 @@ def drawing_name(path: Path) -> str:
 
 
 def _drawing(path: Path, snap: float) -> tuple[dict[str, Any], tuple[str, ...]]:
+    from laminate.drawing import design_mapping  # drawings only: a .py or .toml design needs none of it
     from laminate.io.drawing import read  # the readers live at the edge (ezdxf, svgelements)
 
     drawing = read(path)
@@ -134,6 +135,8 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str,
             raise DesignError(f"{path}: drawing '{rel}' is not a {', '.join(DRAWING_SUFFIXES)} file")
         if not dp.is_file():
             raise DesignError(f"{path}: drawing '{rel}' not found (looked for {dp})")
+        from laminate.drawing import merge_sidecar
+
         drawn, notes = _drawing(dp, snap)
         scale = UNITS.get(data.get("units", "mm"), 1.0)
         merged = merge_sidecar(data, drawn, str(path), scale)

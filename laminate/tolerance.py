@@ -49,3 +49,6 @@ class Tolerance:
 
 #: The default tolerance.
 TOL = Tolerance()
+
+#: Default ``--snap`` of a drawing (:mod:`laminate.drawing`): segment ends closer than this are one point (mm).
+DEFAULT_SNAP = 0.001

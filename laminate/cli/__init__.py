@@ -38,13 +38,9 @@ AREAS = tuple(dict.fromkeys(COMMANDS.values()))
 
 def _version(value: bool) -> None:
     if value:
-        from importlib.metadata import PackageNotFoundError, version
+        from laminate import __version__  # = the installed metadata's (a test checks; see io.manifest)
 
-        try:
-            v = version("laminate-spm")
-        except PackageNotFoundError:
-            v = "unknown"
-        typer.echo(f"laminate {v}")
+        typer.echo(f"laminate {__version__}")
         raise typer.Exit()
 
 

@@ -25,13 +25,12 @@ DECIMALS = 9
 
 
 def tool_version() -> str:
-    """The installed version of this toolkit (package metadata)."""
-    from importlib.metadata import PackageNotFoundError, version
+    """The version of this toolkit: ``laminate.__version__``, which a test holds equal to
+    the installed package's metadata (reading that costs ``importlib.metadata``'s import,
+    a tenth of a small build's start)."""
+    from laminate import __version__
 
-    try:
-        return version("laminate-spm")
-    except PackageNotFoundError:
-        return "unknown"
+    return __version__
 
 
 def file_sha256(path: str | os.PathLike[str]) -> str:

@@ -18,6 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer._coercion import build_runtime_param
 
+import laminate
 import laminate.cli
 from laminate.cli._common import _PlainValue
 
@@ -153,3 +154,22 @@ def test_defaults_and_missing_values_are_typers(key):
     ours, theirs = param.get_runtime_param(), build_runtime_param(param.type_descriptor)
     for value in (None, param.default, (), 0, 1.5, True, Path("x")):
         assert _outcome(ours, value, param) == _outcome(theirs, value, param), value
+
+
+def test_the_version_manifests_and_version_print_is_the_installed_one():
+    from importlib.metadata import version
+
+    from laminate.io.manifest import tool_version
+
+    assert tool_version() == version("laminate-spm") == laminate.__version__
+    out = subprocess.run([sys.executable, "-c", "import laminate.cli; laminate.cli.main()", "--version"],
+                         capture_output=True, text=True)
+    assert out.stdout == f"laminate {version('laminate-spm')}\n"
+
+
+def test_a_python_design_loads_without_the_drawing_readers(tmp_path):
+    code = ("import sys, laminate\nlaminate.load_design(sys.argv[1], n=3)\n"
+            "print(sorted(m for m in sys.modules if 'drawing' in m))")
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT / "designs" / "chain.py")], capture_output=True,
+                         text=True, check=True, cwd=tmp_path)
+    assert out.stdout.strip() == "[]"
