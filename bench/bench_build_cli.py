@@ -44,6 +44,9 @@ GOALS = {"chain n=100": 0.5, "miura 20x20": 3.0}  # s, whole process (issue 12)
 PACKAGES = {"numpy": "numpy", "shapely": "shapely", "ezdxf": "ezdxf", "typer": "typer",
             "rich (console, table)": "rich.console, rich.table", "PIL (Image, ImageDraw)": "PIL.Image, PIL.ImageDraw",
             "pydantic (no longer)": "pydantic"}
+#: Ours, the same way: the core a build needs (numpy and shapely with it), the command alone.
+OURS = {"laminate core": "laminate.loading, laminate.manufacture", "laminate.cli": "laminate.cli",
+        "+ build's writers": "laminate.cli.build, laminate.loading, laminate.io.dxf, laminate.io.picture"}
 PROJECT = ("laminate", "spm_mechanism", "designs")
 
 
@@ -156,13 +159,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {'all imports':26s} {1e3 * total:8.1f}   (with the project's bytecode compiled)")
         start = _median_run([sys.executable, "-c", "pass"], args.repeats)
         print(f"  {'python -c pass':26s} {1e3 * start:8.1f}   (interpreter start and site, a process)")
+        print("  each alone, with what it imports, in a process (less python -c pass):")
         for label, mods in PACKAGES.items():
             t = _median_run([sys.executable, "-c", f"import {mods}"], args.repeats) - start
-            print(f"  {label + ' alone':26s} {1e3 * t:8.1f}   (a process, less python -c pass)")
-        for mod in ("laminate", "laminate.cli"):
-            for label, e in (("as installed", env), ("compiled", compiled)):
-                t = _median_run([sys.executable, "-c", f"import {mod}"], args.repeats, e) - start
-                print(f"  {'import ' + mod + ', ' + label:26s} {1e3 * t:8.1f}")
+            print(f"  {label:32s} {1e3 * t:8.1f}")
+        for label, mods in OURS.items():
+            for how, e in (("as installed", env), ("compiled", compiled)):
+                t = _median_run([sys.executable, "-c", f"import {mods}"], args.repeats, e) - start
+                print(f"  {label + ', ' + how:26s} {1e3 * t:8.1f}")
 
         # 3. whole processes
         print(f"\n3. whole processes (the installed console script), median wall of {args.repeats}, s")
