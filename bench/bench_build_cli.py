@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         for label, mods in OURS.items():
             for how, e in (("as installed", env), ("compiled", compiled)):
                 t = _median_run([sys.executable, "-c", f"import {mods}"], args.repeats, e) - start
-                print(f"  {label + ', ' + how:26s} {1e3 * t:8.1f}")
+                print(f"  {label + ', ' + how:32s} {1e3 * t:8.1f}")
 
         # 3. whole processes
         print(f"\n3. whole processes (the installed console script), median wall of {args.repeats}, s")
