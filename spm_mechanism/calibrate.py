@@ -83,7 +83,7 @@ def error_names() -> tuple[str, ...]:
 
 
 def _dot(a: Array, b: Array) -> Array:
-    return np.einsum("...i,...i->...", a, b)
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
 def _cross(a: Array, b: Array) -> Array:
@@ -99,11 +99,15 @@ def _unit(v: Array) -> Array:
 def _rot(axis: Array, angle: Array) -> Array:
     """Rotations (..., 3, 3) by ``angle`` (...) about unit ``axis`` (..., 3) (broadcast)."""
     axis = np.asarray(axis)
-    c, s = np.cos(angle)[..., None, None], np.sin(angle)[..., None, None]
+    c, s = np.cos(angle), np.sin(angle)
+    t = 1.0 - c
     x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
-    zero = np.zeros_like(x)
-    K = np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], -2)
-    return c * np.eye(3) + s * K + (1.0 - c) * (axis[..., :, None] * axis[..., None, :])
+    out = np.empty(np.broadcast_shapes(x.shape, c.shape) + (3, 3))
+    xs, ys, zs, xt, yt = x * s, y * s, z * s, x * t, y * t
+    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = c + x * xt, y * xt - zs, z * xt + ys
+    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = y * xt + zs, c + y * yt, z * yt - xs
+    out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = z * xt - ys, z * yt + xs, c + z * z * t
+    return out
 
 
 def _small_rotation(rv: Array) -> Array:
@@ -113,7 +117,7 @@ def _small_rotation(rv: Array) -> Array:
 
 
 def _mv(R: Array, v: Array) -> Array:
-    return np.einsum("...ij,...j->...i", R, v)
+    return R[..., :, 0] * v[..., None, 0] + R[..., :, 1] * v[..., None, 1] + R[..., :, 2] * v[..., None, 2]
 
 
 def _frame(p: Array, q: Array) -> Array:
@@ -315,7 +319,9 @@ def fit(
         X = state(x)[-1]
         return np.concatenate([_skew(Qt @ X).ravel(), w * x[6:]])
 
-    def jac(x: Array) -> Array:
+    lines: dict[str, Array] = {}
+
+    def jac(x: Array, fresh: bool = False) -> Array:
         e, d, p, th_eff, F, T, A, B, X = state(x)
         r0 = _skew(Qt @ X)
         Jm = np.zeros((n_rows, 3, len(x)))
@@ -326,14 +332,22 @@ def fit(
         dth = np.stack([th_eff + np.array([h, 0.0]), th_eff + np.array([0.0, h])])
         Fs = loop_plate(dth, d[None], p[None])
         cols_th = (_skew(Qt @ (A.T @ (T @ Fs) @ B)) - r0) / h  # (2, N, 3)
-        # hinge lines: every free line parameter perturbed at once
+        # hinge lines: every free line parameter perturbed at once, as the loop's turn in
+        # the plate frame, omega = vee(F^T dF); that changes little over the fit (the
+        # errors are small), so it is computed once and refreshed only for the
+        # uncertainties: the costliest part of the Jacobian, done twice instead of per step
         if geo_free:
-            G = np.repeat(e[None, 2:22], len(geo_free), 0)
-            for row, k in enumerate(geo_free):
-                G[row, free[k] - 2] += h * scale[k]
-            dg, pg = hinge_lines(G)
-            Fg = loop_plate(th_eff[None], dg, pg)
-            cols_g = (_skew(Qt @ (A.T @ (T @ Fg) @ B)) - r0) / h  # (K, N, 3)
+            if fresh or "omega" not in lines:
+                G = np.repeat(e[None, 2:22], len(geo_free), 0)
+                for row, k in enumerate(geo_free):
+                    G[row, free[k] - 2] += h * scale[k]
+                dg, pg = hinge_lines(G)
+                lines["omega"] = _skew(np.swapaxes(F, -1, -2) @ loop_plate(th_eff[None], dg, pg)) / h  # (K, N, 3)
+            # X' = X exp([B^T omega] h), and d skew(M exp([v] h)) / dh = (tr(M) I - M^T) v / 2
+            M = Qt @ X
+            half = 0.5 * (np.trace(M, axis1=-2, axis2=-1)[:, None, None] * np.eye(3) - np.swapaxes(M, -1, -2))
+            v = lines["omega"] @ B  # rows: (B^T omega)^T
+            cols_g = _mv(half, v)  # (K, N, 3)
         for k, i in enumerate(free):
             col = 6 + k
             if i < 2:
@@ -354,7 +368,7 @@ def fit(
     x0 = np.zeros(6 + len(free))
     sol = least_squares(resid, x0, jac=jac, method="lm", xtol=1e-10, ftol=1e-10, max_nfev=max_nfev)
     step("uncertainties")
-    Jf = jac(sol.x)
+    Jf = jac(sol.x, fresh=True)
     Jd = Jf[: 3 * n_rows]
     dof = max(3 * n_rows - len(sol.x), 1)
     rms2 = float(np.sum(sol.fun[: 3 * n_rows] ** 2) / dof)

@@ -52,6 +52,11 @@ class NetConfig:
         ``patience`` checks without improvement.
     seed : int
         Seeds the initial weights and the early-stopping split.
+    base : str
+        ``"ideal-inverse"``: the network learns the departure from the ideal closed-form
+        inverse in the fitted frames (small and smooth, so a small network fits it to the
+        noise floor); ``"none"``: the angles themselves.  Data outside the working
+        branch (|theta| >= 90 deg) fall back to ``"none"``.
     """
 
     hidden: int = 32
@@ -61,6 +66,7 @@ class NetConfig:
     check_every: int = 25
     patience: int = 8
     seed: int = 0
+    base: str = "ideal-inverse"
 
 
 def _quat_feature_to_matrix() -> Array:
@@ -126,11 +132,15 @@ def _fit_net(data: Any, config: NetConfig, on_epoch: Callable[[int, int], None] 
     from scipy.optimize import minimize
 
     from spm_mechanism.identify import IdentifyError, MLPModel, fit_frames
+    from spm_mechanism.kinematics import KinematicsError
+    from spm_mechanism.models import MLP_BASES, ideal_angles
 
     if data.theta is None:
         raise IdentifyError("training data has no theta1, theta2 columns")
     if len(data) < 20:
         raise IdentifyError(f"training data has {len(data)} rows, need at least 20")
+    if config.base not in MLP_BASES:
+        raise IdentifyError(f"mlp base {config.base!r}, expected one of {', '.join(MLP_BASES)}")
     t0 = time.perf_counter()
     q01 = data.q01
     frames = fit_frames(q01, data.theta, seed=config.seed)
@@ -141,7 +151,13 @@ def _fit_net(data: Any, config: NetConfig, on_epoch: Callable[[int, int], None] 
     P = F @ M
     mu, sd = P.mean(0), np.maximum(P.std(0), 0.05)  # entries that barely move are not blown up into noise
     X = (P - mu) / sd
+    base = config.base
     Yd = np.degrees(data.theta)
+    if base == "ideal-inverse":
+        try:
+            Yd = Yd - np.degrees(ideal_angles(frames, q01))
+        except KinematicsError:  # rows outside the working branch: learn the angles themselves
+            base = "none"
     ymu, ysd = Yd.mean(0), np.maximum(Yd.std(0), 1e-3)
     Y = (Yd - ymu) / ysd
     val = _split(data.path, config.seed)
@@ -203,10 +219,10 @@ def _fit_net(data: Any, config: NetConfig, on_epoch: Callable[[int, int], None] 
     b2f = b2 * ysd + ymu
     seconds = time.perf_counter() - t0
     info = {
-        "variant": "rotation-features-lbfgs", "hidden": h, "activation": "tanh", "solver": "L-BFGS-B",
+        "variant": "rotation-features-lbfgs", "base": base, "hidden": h, "activation": "tanh", "solver": "L-BFGS-B",
         "max_iter": config.max_iter, "decay": config.decay, "seed": config.seed, "iterations": state["it"],
         "best_iteration": best["it"], "train_rows": len(tr), "heldout_rows": len(va), "stop": stop,
         "heldout_rmse_deg": math.sqrt(best["loss"]) * float(np.mean(ysd)),
         "rows": len(data), "train_seconds": seconds,
     }  # fmt: skip
-    return MLPModel(np.ascontiguousarray(W1f), b1f, np.ascontiguousarray(W2f), b2f, frames, info)
+    return MLPModel(np.ascontiguousarray(W1f), b1f, np.ascontiguousarray(W2f), b2f, frames, info, base=base)

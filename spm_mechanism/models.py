@@ -40,7 +40,14 @@ from spm_mechanism.rotations import quat_to_matrix
 Array = NDArray[np.float64]
 
 MODEL_FORMAT = "spm-inverse-model"
-MODEL_VERSION = 1
+#: The newest file version written and read.  Version 2 extends 1 by the ``base`` of an
+#: ``mlp`` model; a model that needs nothing new is still written as version 1, so the
+#: files an older spm reads stay readable by it.
+MODEL_VERSION = 2
+READ_VERSIONS = (1, 2)
+#: What an MLP's output is added to: nothing (the paper's model), or the ideal
+#: closed-form inverse of the plate normal in the model's frames (``--method mlp``).
+MLP_BASES = ("none", "ideal-inverse")
 FEATURES_ID = "quat-outer-upper-v1"
 _META_NAME = "meta.json"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # fixed, so the same model always gives the same bytes
@@ -100,12 +107,47 @@ class InverseModel(Protocol):
         ...
 
 
+def ideal_angles(frames: Frames, q01: ArrayLike) -> Array:
+    """Servo angles (N, 2) of the ideal closed-form inverse of the plate normal ``A Q01 B^T e_z``."""
+    from spm_mechanism import kinematics
+
+    P = frames.to_mechanism(quat_to_matrix(np.atleast_2d(np.asarray(q01, dtype=float))))
+    t1, t2 = kinematics.inverse(P[..., :, 2])
+    return np.stack([np.asarray(t1, dtype=float), np.asarray(t2, dtype=float)], axis=-1)
+
+
+def _frames_fast(frames: Frames) -> tuple[list[list[float]], list[float]]:
+    """Plain-float ``A`` and ``B^T e_z`` (the plate normal in the plate marker frame) for :func:`_ideal_one`."""
+    return frames.chassis.tolist(), frames.plate[2].tolist()
+
+
+def _ideal_one(A: list[list[float]], b: list[float], w: float, x: float, y: float, z: float) -> tuple[float, float]:
+    """:func:`ideal_angles` for one quaternion, in plain floats (numpy's per-call overhead dominates one pose)."""
+    s = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w * s, x * s, y * s, z * s
+    # v = R(q) b = b + 2 w (u x b) + 2 u x (u x b), u = (x, y, z)
+    cx, cy, cz = y * b[2] - z * b[1], z * b[0] - x * b[2], x * b[1] - y * b[0]
+    ex, ey, ez = y * cz - z * cy, z * cx - x * cz, x * cy - y * cx
+    vx, vy, vz = b[0] + 2 * (w * cx + ex), b[1] + 2 * (w * cy + ey), b[2] + 2 * (w * cz + ez)
+    nx = A[0][0] * vx + A[0][1] * vy + A[0][2] * vz
+    ny = A[1][0] * vx + A[1][1] * vy + A[1][2] * vz
+    nz = A[2][0] * vx + A[2][1] * vy + A[2][2] * vz
+    if not nz > 0.0:
+        from spm_mechanism.kinematics import KinematicsError
+
+        raise KinematicsError(f"normal {[round(nx, 6), round(ny, 6), round(nz, 6)]} has Nz <= 0: outside the working branch")
+    return math.atan2(0.0 - ny * nz, nx * nx + nz * nz), math.atan2(nx, nz)  # kinematics.inverse, the working branch
+
+
 @dataclass(frozen=True, slots=True)
 class MLPModel:
-    """One-hidden-layer tanh network, ``theta_deg = tanh(f W1 + b1) W2 + b2``.
+    """One-hidden-layer tanh network, ``theta_deg = base + tanh(f W1 + b1) W2 + b2``.
 
-    Input scaling is folded into ``W1`` and ``b1``.  ``info`` holds the training
-    record (JSON-serialisable).
+    Input scaling is folded into ``W1`` and ``b1``.  ``base`` (one of
+    :data:`MLP_BASES`) is what the network's output is added to: ``"none"`` (the
+    paper's model) or ``"ideal-inverse"`` (:func:`ideal_angles`, in the model's
+    frames: the network then learns only the mechanism's small, smooth departure from
+    the ideal one).  ``info`` holds the training record (JSON-serialisable).
     """
 
     W1: Array
@@ -115,12 +157,20 @@ class MLPModel:
     frames: Frames
     info: dict[str, Any] = field(default_factory=dict)
     method: str = "mlp"
+    base: str = "none"
+    _fast: tuple[Any, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.base not in MLP_BASES:
+            raise ValueError(f"MLP base {self.base!r}, expected one of {', '.join(MLP_BASES)}")
+        object.__setattr__(self, "_fast", _frames_fast(self.frames))
 
     def predict(self, q01: ArrayLike) -> Array:
         """Servo angles (N, 2) in rad."""
-        f = features(np.atleast_2d(np.asarray(q01, dtype=float)))
-        h = np.tanh(f @ self.W1 + self.b1)
-        return np.radians(h @ self.W2 + self.b2)
+        q = np.atleast_2d(np.asarray(q01, dtype=float))
+        h = np.tanh(features(q) @ self.W1 + self.b1)
+        out = np.radians(h @ self.W2 + self.b2)
+        return out + ideal_angles(self.frames, q) if self.base == "ideal-inverse" else out
 
     def predict_one(self, w: float, x: float, y: float, z: float) -> tuple[float, float]:
         """Servo angles in rad for one relative quaternion."""
@@ -128,7 +178,11 @@ class MLPModel:
         h += self.b1
         np.tanh(h, out=h)
         out = np.dot(h, self.W2)
-        return math.radians(out[0] + self.b2[0]), math.radians(out[1] + self.b2[1])
+        t1, t2 = math.radians(out[0] + self.b2[0]), math.radians(out[1] + self.b2[1])
+        if self.base == "ideal-inverse":
+            i1, i2 = _ideal_one(*self._fast, w, x, y, z)
+            return i1 + t1, i2 + t2
+        return t1, t2
 
 
 @dataclass(frozen=True, slots=True)
@@ -154,39 +208,20 @@ class CalibratedModel:
 
     def __post_init__(self) -> None:
         # Plain-float copies for predict_one: numpy's per-call overhead dominates one pose.
-        A = self.frames.chassis.tolist()
-        b = self.frames.plate[2].tolist()  # B^T e_z: the plate normal in the plate marker frame
+        A, b = _frames_fast(self.frames)
         g1, g2 = self.grid1, self.grid2
         steps = (float(g1[-1] - g1[0]) / (len(g1) - 1), float(g2[-1] - g2[0]) / (len(g2) - 1))
         object.__setattr__(self, "_fast", (A, b, float(g1[0]), float(g2[0]), steps, len(g1), len(g2), self.delta.tolist()))
 
     def predict(self, q01: ArrayLike) -> Array:
         """Servo angles (N, 2) in rad."""
-        from spm_mechanism import kinematics
-
-        P = self.frames.to_mechanism(quat_to_matrix(np.atleast_2d(np.asarray(q01, dtype=float))))
-        t1, t2 = kinematics.inverse(P[..., :, 2])
-        th = np.stack([np.asarray(t1, dtype=float), np.asarray(t2, dtype=float)], axis=-1)
+        th = ideal_angles(self.frames, q01)
         return th + _bilinear(self.grid1, self.grid2, self.delta, th)
 
     def predict_one(self, w: float, x: float, y: float, z: float) -> tuple[float, float]:
         """Servo angles in rad for one relative quaternion (plain floats, same result as :meth:`predict`)."""
         A, b, lo1, lo2, (h1, h2), n1, n2, d = self._fast
-        s = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        w, x, y, z = w * s, x * s, y * s, z * s
-        # v = R(q) b = b + 2 w (u x b) + 2 u x (u x b), u = (x, y, z)
-        cx, cy, cz = y * b[2] - z * b[1], z * b[0] - x * b[2], x * b[1] - y * b[0]
-        ex, ey, ez = y * cz - z * cy, z * cx - x * cz, x * cy - y * cx
-        vx, vy, vz = b[0] + 2 * (w * cx + ex), b[1] + 2 * (w * cy + ey), b[2] + 2 * (w * cz + ez)
-        nx = A[0][0] * vx + A[0][1] * vy + A[0][2] * vz
-        ny = A[1][0] * vx + A[1][1] * vy + A[1][2] * vz
-        nz = A[2][0] * vx + A[2][1] * vy + A[2][2] * vz
-        if not nz > 0.0:
-            from spm_mechanism.kinematics import KinematicsError
-
-            raise KinematicsError(f"normal {[round(nx, 6), round(ny, 6), round(nz, 6)]} has Nz <= 0: outside the working branch")
-        t1 = math.atan2(0.0 - ny * nz, nx * nx + nz * nz)  # kinematics.inverse, the working branch
-        t2 = math.atan2(nx, nz)
+        t1, t2 = _ideal_one(A, b, w, x, y, z)
         u = min(max((t1 - lo1) / h1, 0.0), n1 - 1.0)
         v = min(max((t2 - lo2) / h2, 0.0), n2 - 1.0)
         i, j = min(int(u), n1 - 2), min(int(v), n2 - 2)
@@ -226,6 +261,8 @@ def _model_arrays(model: Model) -> tuple[dict[str, Any], dict[str, Array]]:
     if isinstance(model, MLPModel):
         arrays = {"mlp/W1": model.W1, "mlp/b1": model.b1, "mlp/W2": model.W2, "mlp/b2": model.b2}
         extra: dict[str, Any] = {"features": FEATURES_ID, "output_unit": "deg"}
+        if model.base != "none":
+            extra["base"] = model.base
     elif isinstance(model, CalibratedModel):
         arrays = {
             "calibrated/error_vector": model.error_vector,
@@ -239,7 +276,7 @@ def _model_arrays(model: Model) -> tuple[dict[str, Any], dict[str, Array]]:
     arrays = {**frames, **arrays}
     meta = {
         "format": MODEL_FORMAT,
-        "version": MODEL_VERSION,
+        "version": MODEL_VERSION if "base" in extra else 1,
         "method": model.method,
         **extra,
         "arrays": {k: {"dtype": str(v.dtype), "shape": list(v.shape)} for k, v in arrays.items()},
@@ -373,8 +410,9 @@ def _check_meta(p: Path, meta: Any) -> dict[str, tuple[str, list[int]]]:
     if meta.get("format") != MODEL_FORMAT:
         raise ModelError(f"{p}: format {_short(meta.get('format'))}, expected {MODEL_FORMAT!r}")
     version = meta.get("version")
-    if type(version) is not int or version != MODEL_VERSION:
-        raise ModelError(f"{p}: model file version {_short(version)}, this spm reads version {MODEL_VERSION}")
+    if type(version) is not int or version not in READ_VERSIONS:
+        raise ModelError(f"{p}: model file version {_short(version)}, this spm reads version "
+                         f"{' or '.join(str(v) for v in READ_VERSIONS)}")  # fmt: skip
     method = meta.get("method")
     if not isinstance(method, str) or method not in _OUTPUT_UNIT:
         raise ModelError(f"{p}: unknown method {_short(method)}, expected 'mlp' or 'calibrated'")
@@ -384,6 +422,9 @@ def _check_meta(p: Path, meta: Any) -> dict[str, tuple[str, list[int]]]:
         raise ModelError(f"{p}: info is {type(meta['info']).__name__}, expected a JSON object")
     if method == "mlp" and meta.get("features") != FEATURES_ID:
         raise ModelError(f"{p}: features {_short(meta.get('features'))}, expected {FEATURES_ID!r}")
+    if "base" in meta and (method != "mlp" or version < 2 or meta["base"] not in MLP_BASES):
+        raise ModelError(f"{p}: base {_short(meta['base'])} in a version {version} {method} model, expected one of "
+                         f"{', '.join(MLP_BASES)} in a version 2 mlp model")  # fmt: skip
     if method == "calibrated":
         names = meta.get("error_names", [])
         if not (isinstance(names, list) and all(isinstance(n, str) and len(n) <= 100 for n in names)):
@@ -471,7 +512,7 @@ def _model_from(p: Path, meta: dict[str, Any], arrays: Mapping[str, Array]) -> M
             raise ModelError(f"{p}: array mlp/W1 has no hidden units")
         return MLPModel(
             W1, _need(p, arrays, "mlp/b1", (h,)), _need(p, arrays, "mlp/W2", (h, 2)),
-            _need(p, arrays, "mlp/b2", (2,)), frames, info,
+            _need(p, arrays, "mlp/b2", (2,)), frames, info, base=str(meta.get("base", "none")),
         )  # fmt: skip
     if method == "calibrated":
         g1 = _regular_grid(p, "calibrated/grid1", _need(p, arrays, "calibrated/grid1", (None,)))
