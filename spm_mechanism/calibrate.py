@@ -427,9 +427,32 @@ def poly_terms(th: Array, degree: int) -> Array:
     return np.stack(cols, -1)
 
 
-def fit_residual(th_hat: Array, resid: Array, degree: int, ridge: float = 1e-6) -> Array:
-    """Ridge least-squares coefficients (terms, 2) of a polynomial in ``th_hat`` for ``resid`` (N, 2)."""
+def play_terms(th: Array, errors: Array, width: Array) -> Array:
+    """Smooth signs (N, 2) of the fitted servo compliance deflections at servo angles ``th`` (N, 2).
+
+    Where the payload's torque on a servo is clear of zero it holds the servo's
+    backlash to one side: a step over the workspace along the torque's zero line that
+    no polynomial follows, but a regressor ``tanh(dtheta_i / width_i)`` does (the
+    fitted deflection ``dtheta_i`` is proportional to that torque).
+    """
+    return np.tanh(servo_deflection(th, errors) / width)
+
+
+def servo_deflection(th: Array, errors: Array) -> Array:
+    """The compliance model's servo deflections (N, 2), rad, at servo angles ``th`` (N, 2)."""
+    b = basis(th)
+    c = np.asarray(errors, dtype=float)[22:49]
+    return np.stack([b.servo[:, 0] @ c[0:9], b.servo[:, 1] @ c[9:18]], -1)
+
+
+def fit_residual(th_hat: Array, resid: Array, degree: int, ridge: float = 1e-6, extra: Array | None = None) -> Array:
+    """Ridge least-squares coefficients (terms, 2) of a polynomial in ``th_hat`` for ``resid`` (N, 2).
+
+    ``extra`` (N, k): more regressors after the monomials (e.g. :func:`play_terms`).
+    """
     X = poly_terms(th_hat, degree)
+    if extra is not None:
+        X = np.concatenate([X, extra], axis=1)
     n = X.shape[1]
     lhs = X.T @ X + ridge * len(X) * np.eye(n)
     return np.linalg.solve(lhs, X.T @ resid)
@@ -498,9 +521,17 @@ def _fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None) 
         th_hat = ideal_inverse(res.chassis, res.plate, q01)
         r = data.theta - model.predict(q01)
         before = float(np.degrees(np.abs(r)).mean())
-        coef = fit_residual(th_hat, r, degree)
+        play, width = None, None
+        rms = np.sqrt(np.mean(servo_deflection(th_hat, res.errors) ** 2, axis=0))
+        if getattr(config, "play_terms", False) and np.all(rms > 0):
+            width = 0.1 * rms  # a step a tenth of the deflection's spread wide
+            play = play_terms(th_hat, res.errors, width)
+        coef = fit_residual(th_hat, r, degree, extra=play)
         G = np.stack(np.meshgrid(g1, g2, indexing="ij"), axis=-1).reshape(-1, 2)
-        delta = delta + (poly_terms(G, degree) @ coef).reshape(delta.shape)
+        terms = poly_terms(G, degree)
+        if play is not None:
+            terms = np.concatenate([terms, play_terms(G, res.errors, width)], axis=1)
+        delta = delta + (terms @ coef).reshape(delta.shape)
         model = CalibratedModel(frames, res.errors, names, g1, g2, delta, {})
         after = float(np.degrees(np.abs(data.theta - model.predict(q01))).mean())
     free = [i for g in GROUPS if g in config.params for i in range(N_ERRORS)[GROUPS[g]]]

@@ -249,6 +249,10 @@ class CalibratedConfig:
         Budget of model evaluations of the least-squares solver.
     residual_degree : int
         Degree of the smooth polynomial residual fitted on top (0: none).
+    play_terms : bool
+        Add to that residual a smooth sign of each servo's fitted load deflection:
+        servo backlash held to one side by the payload's torque (a step across the
+        torque's zero line).
     """
 
     params: tuple[str, ...] = ("servo_zero_offsets", "hinge_tilts", "hinge_offsets", "compliance")
@@ -258,6 +262,7 @@ class CalibratedConfig:
     max_nfev: int = 100
     seed: int = 0
     residual_degree: int = 4
+    play_terms: bool = True
 
 
 
