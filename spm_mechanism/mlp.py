@@ -119,6 +119,11 @@ def one_blas_thread() -> Any:
         import contextlib
 
         return contextlib.nullcontext()
+    # scipy brings its own OpenBLAS, loaded with scipy.linalg / scipy.optimize: load it
+    # first, or the limit misses it (L-BFGS-B's every step then waits on idle threads)
+    import scipy.linalg  # noqa: F401
+    import scipy.optimize  # noqa: F401
+
     return threadpool_limits(1, user_api="blas")
 
 
