@@ -97,3 +97,21 @@ def test_compliance_basis_moves_the_servos_as_a_payload_would() -> None:
     M[2, 2] = 1.0  # m along plate z, g along chassis z: (P m) x g vanishes at home
     dth = b.servo[:, 0] @ M.ravel()
     assert abs(dth[0]) < 1e-15 and abs(dth[1]) > 1e-3
+
+
+@pytest.mark.parametrize("seed", [2, 5])
+def test_play_terms_take_up_backlash_the_payload_holds_to_one_side(seed: int) -> None:
+    plant = dataclasses.replace(plant_poe.PoEPlant.family(seed, "hard"), mocap_noise=math.radians(0.02),
+                                backlash=np.radians([0.3, 0.3]))  # fmt: skip
+    profiles = control.make_profiles(7, 20.0, LIMITS, seed=seed, max_velocity=math.radians(60))
+    data = plant_poe.record(plant, profiles, 20.0, rate=20.0, seed=seed)  # paths that span the workspace
+    train, test = data.subset(data.path < 5), data.subset(data.path >= 5)
+    with_play = identify.mae_deg(identify.fit_calibrated(train), test)
+    without = identify.mae_deg(identify.fit_calibrated(train, identify.CalibratedConfig(play_terms=False)), test)
+    assert sum(with_play) < sum(without) - 0.003, (with_play, without)
+    # the terms are smooth signs of the fitted deflection: bounded, odd in it
+    e = np.zeros(calibrate.N_ERRORS)
+    e[22:40] = np.random.default_rng(seed).normal(0.0, 1e-3, 18)
+    th = np.random.default_rng(seed + 1).uniform(-0.8, 0.8, (100, 2))
+    t = calibrate.play_terms(th, e, np.array([1e-4, 1e-4]))
+    assert np.all(np.abs(t) <= 1.0) and np.allclose(calibrate.play_terms(th, -e, np.array([1e-4, 1e-4])), -t)

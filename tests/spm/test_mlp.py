@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import math
+import zipfile
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from spm_mechanism import control, dataset, identify, mlp, plant_poe
+from spm_mechanism import control, dataset, identify, kinematics, mlp, plant_poe
 from spm_mechanism.cli import app
 
 LIMITS = [(-math.radians(50), math.radians(50))] * 2
@@ -62,3 +64,71 @@ def test_cli_identify_reports_heldout_mae_parameters_and_time(tmp_path, poe_data
     m = identify.load_model(tmp_path / "m.npz")
     assert isinstance(m, identify.MLPModel) and m.W1.shape == (10, mlp.NetConfig().hidden)
     assert max(json.loads(res.stdout)["heldout_paths_mae_deg"].values()) < 0.15
+
+
+def _families_data(seed: int, severity: str) -> tuple[plant_poe.PoEPlant, dataset.Dataset, dataset.Dataset]:
+    """``spm collect``-shaped data (paths long enough to span the workspace), last 2 paths held out."""
+    plant = dataclasses.replace(plant_poe.PoEPlant.family(seed, severity), mocap_noise=math.radians(0.02))
+    profiles = control.make_profiles(7, 20.0, LIMITS, seed=seed, max_velocity=math.radians(60))
+    data = plant_poe.record(plant, profiles, 20.0, rate=20.0, seed=seed)
+    train = data.path < 5
+    return plant, data.subset(train), data.subset(~train)
+
+
+@pytest.mark.parametrize(("seed", "severity"), [(1, "typical"), (2, "hard"), (3, "hard")])
+def test_mlp_on_the_ideal_inverse_reaches_the_floor_on_held_out_paths(seed: int, severity: str) -> None:
+    plant, train, test = _families_data(seed, severity)
+    model = identify.fit(train, "mlp", net=mlp.NetConfig(hidden=16))
+    assert model.base == "ideal-inverse" and model.info["base"] == "ideal-inverse"
+    mae = np.asarray(identify.mae_deg(model, test))
+    floor = np.degrees(np.abs(plant_poe.oracle_inverse(plant, test.q01, test.theta) - test.theta)).mean(axis=0)
+    # within 15 % (plus the tick's 0.005 deg of rounding slack) of what the true mechanism gives
+    assert np.all(mae < 1.15 * floor + 0.005), (mae, floor)
+    # the base is what gets it there: the same network on the angles themselves does worse
+    bare = identify.fit(train, "mlp", net=mlp.NetConfig(hidden=16, base="none"))
+    assert bare.base == "none" and sum(identify.mae_deg(bare, test)) > sum(mae)
+
+
+def test_mlp_model_files_keep_version_1_unless_they_need_the_base(tmp_path, poe_data) -> None:
+    with_base = identify.fit(poe_data, "mlp", net=mlp.NetConfig(hidden=6, max_iter=30))
+    bare = identify.fit(poe_data, "mlp", net=mlp.NetConfig(hidden=6, max_iter=30, base="none"))
+    q = poe_data.q01[:50]
+    for model, version in ((with_base, 2), (bare, 1)):
+        path = identify.save_model(model, tmp_path / f"{model.base}.npz")
+        with zipfile.ZipFile(path) as zf:
+            meta = json.loads(zf.read("meta.json"))
+        assert meta["version"] == version and meta.get("base", "none") == model.base
+        back = identify.load_model(path)
+        assert back.base == model.base and np.allclose(back.predict(q), model.predict(q), rtol=0, atol=1e-12)
+        one = np.array([back.predict_one(*row) for row in q[:5].tolist()])
+        assert np.allclose(one, back.predict(q[:5]), rtol=0, atol=1e-9)
+    # the base changes the prediction by the ideal inverse: dropping it from a file is caught, not ignored
+    raw = (tmp_path / "ideal-inverse.npz").read_bytes()
+    for edit, want in ((lambda m: m.update(version=1), "base 'ideal-inverse' in a version 1"),
+                       (lambda m: m.update(base="calibrated"), "base 'calibrated'")):  # fmt: skip
+        (tmp_path / "bad.npz").write_bytes(_rewrite_meta(raw, edit))
+        with pytest.raises(identify.ModelError, match=want):
+            identify.load_model(tmp_path / "bad.npz")
+
+
+def test_mlp_outside_the_working_branch_learns_the_angles_themselves() -> None:
+    wide = [(-math.radians(100), math.radians(100))] * 2
+    profiles = control.make_profiles(6, 4.0, wide, seed=0, max_velocity=math.radians(720))
+    data = identify.synthetic_data(kinematics.forward, identify.Frames.identity(), profiles, 4.0, rate=50.0)
+    assert np.any(np.abs(data.theta) > math.pi / 2)
+    model = identify.fit(data, "mlp", net=mlp.NetConfig(hidden=8, max_iter=50))
+    assert model.base == "none" and model.info["base"] == "none"
+
+
+def _rewrite_meta(src: bytes, edit) -> bytes:
+    zin = zipfile.ZipFile(io.BytesIO(src))
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info.filename)
+            if info.filename == "meta.json":
+                meta = json.loads(data)
+                edit(meta)
+                data = json.dumps(meta).encode()
+            zout.writestr(info, data)
+    return buf.getvalue()
