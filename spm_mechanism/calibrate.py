@@ -319,35 +319,34 @@ def fit(
         X = state(x)[-1]
         return np.concatenate([_skew(Qt @ X).ravel(), w * x[6:]])
 
-    lines: dict[str, Array] = {}
+    frozen: dict[str, Array] = {}
 
     def jac(x: Array, fresh: bool = False) -> Array:
         e, d, p, th_eff, F, T, A, B, X = state(x)
-        r0 = _skew(Qt @ X)
         Jm = np.zeros((n_rows, 3, len(x)))
         Jm[:, :, 0:3] = -np.swapaxes(X, -1, -2)  # A = A0 exp([a])
         Jm[:, :, 3:6] = np.eye(3)  # B = B0 exp([b])
         PB = np.swapaxes(T @ F @ B, -1, -2)  # (P B)^T: a plate turn omega moves r by (P B)^T omega
-        # servo angles: both columns in one batched call
-        dth = np.stack([th_eff + np.array([h, 0.0]), th_eff + np.array([0.0, h])])
-        Fs = loop_plate(dth, d[None], p[None])
-        cols_th = (_skew(Qt @ (A.T @ (T @ Fs) @ B)) - r0) / h  # (2, N, 3)
-        # hinge lines: every free line parameter perturbed at once, as the loop's turn in
-        # the plate frame, omega = vee(F^T dF); that changes little over the fit (the
-        # errors are small), so it is computed once and refreshed only for the
-        # uncertainties: the costliest part of the Jacobian, done twice instead of per step
-        if geo_free:
-            if fresh or "omega" not in lines:
+        # The loop's derivatives by the servo angles and the free line parameters, as its
+        # turn in the plate frame, omega = vee(F^T dF) (batched forward differences): they
+        # change little over the fit (the errors are small), so they are computed once and
+        # refreshed only for the uncertainties, the costliest part of the Jacobian twice
+        # instead of at every step.  Each is mapped to the residual at the current point:
+        # X' = X exp([B^T omega] h), and d skew(M exp([v] h)) / dh = (tr(M) I - M^T) v / 2.
+        if fresh or not frozen:
+            dth = np.stack([th_eff + np.array([h, 0.0]), th_eff + np.array([0.0, h])])
+            Ft = np.swapaxes(F, -1, -2)
+            frozen["servo"] = _skew(Ft @ loop_plate(dth, d[None], p[None])) / h  # (2, N, 3)
+            if geo_free:
                 G = np.repeat(e[None, 2:22], len(geo_free), 0)
                 for row, k in enumerate(geo_free):
                     G[row, free[k] - 2] += h * scale[k]
                 dg, pg = hinge_lines(G)
-                lines["omega"] = _skew(np.swapaxes(F, -1, -2) @ loop_plate(th_eff[None], dg, pg)) / h  # (K, N, 3)
-            # X' = X exp([B^T omega] h), and d skew(M exp([v] h)) / dh = (tr(M) I - M^T) v / 2
-            M = Qt @ X
-            half = 0.5 * (np.trace(M, axis1=-2, axis2=-1)[:, None, None] * np.eye(3) - np.swapaxes(M, -1, -2))
-            v = lines["omega"] @ B  # rows: (B^T omega)^T
-            cols_g = _mv(half, v)  # (K, N, 3)
+                frozen["lines"] = _skew(Ft @ loop_plate(th_eff[None], dg, pg)) / h  # (K, N, 3)
+        M = Qt @ X
+        half = 0.5 * (np.trace(M, axis1=-2, axis2=-1)[:, None, None] * np.eye(3) - np.swapaxes(M, -1, -2))
+        cols_th = _mv(half, frozen["servo"] @ B)  # (2, N, 3); rows of omega @ B: (B^T omega)^T
+        cols_g = _mv(half, frozen["lines"] @ B) if geo_free else None  # (K, N, 3)
         for k, i in enumerate(free):
             col = 6 + k
             if i < 2:
@@ -396,6 +395,12 @@ def fit(
 # --------------------------------------------------------------------------- inverse table
 
 
+#: The inverse table's fixed point stops when no entry moves more than this (6e-8 deg: far
+#: below the tick and the noise; each further iteration, a forward pass over the grid,
+#: costs as much as a least-squares step).
+TABLE_TOL_RAD = 1e-9
+
+
 def correction_table(
     chassis: Array, plate: Array, errors: Array, lo: Array, hi: Array, step_deg: float = 1.0
 ) -> tuple[Array, Array, Array]:
@@ -416,7 +421,7 @@ def correction_table(
         t1, t2 = kinematics.inverse(P[..., :, 2])
         corr = G - np.stack([np.asarray(t1), np.asarray(t2)], -1)
         th = th + corr
-        if np.max(np.abs(corr)) < 1e-12:
+        if np.max(np.abs(corr)) < TABLE_TOL_RAD:
             break
     return g1, g2, (th - G).reshape(len(g1), len(g2), 2)
 

@@ -4,16 +4,21 @@ Where the paper's network (:func:`spm_mechanism.identify.fit_mlp`: 2700 tanh uni
 adam on quaternion features) spends its capacity learning the frames and the
 kinematics from scratch, this one is given the plate's orientation in the mechanism's
 frames: the nine entries of ``P = A Q01 B^T`` (``A``, ``B`` from
-:func:`spm_mechanism.identify.fit_frames`), standardised.  Those are linear in the
-quaternion features of :func:`spm_mechanism.dataset.features`, so the whole input
-transform folds into the first layer and the model file is the paper model's
-(``W1`` of shape (10, hidden)): :class:`~spm_mechanism.identify.MLPModel`, loaded and
-run exactly as before.
+:func:`spm_mechanism.identify.fit_frames`), standardised, and it learns only what the
+ideal mechanism does not explain: its output is added to the ideal closed-form inverse
+of the plate normal in those frames (``base="ideal-inverse"``), a departure of a
+fraction of a degree that varies smoothly over the workspace, so 32 units fit it to
+the noise floor.  The inputs are linear in the quaternion features of
+:func:`spm_mechanism.dataset.features`, so the whole input transform folds into the
+first layer and the model is the paper model's
+(:class:`~spm_mechanism.identify.MLPModel`, ``W1`` of shape (10, hidden)) plus its
+``base``: a version-2 model file (version 1 when ``base="none"``).
 
-Training: mean squared error on standardised angles plus a small weight decay,
-minimised full batch by :func:`scipy.optimize.minimize` (L-BFGS-B, analytic gradient);
-early stopping on held-out whole paths (or a random tenth when there are too few
-paths) keeps the parameters with the best held-out loss.  Seeded, so reproducible.
+Training: mean squared error on standardised targets plus a small weight decay,
+minimised full batch by :func:`scipy.optimize.minimize` (L-BFGS-B, analytic gradient,
+BLAS on one thread); early stopping on held-out whole paths (or a random tenth when
+there are too few paths) keeps the parameters with the best held-out loss.  Seeded,
+so reproducible.
 """
 
 from __future__ import annotations
