@@ -115,15 +115,16 @@ def main() -> None:
         rows[name] = (len(train), len(test))
         results[(name, "floor (true mechanism)")] = (floor(truth, train, test), None)
         for m in methods:
-            secs, mae = [], (math.nan, math.nan)
+            secs, cpu, mae = [], [], (math.nan, math.nan)
             for _ in range(1 if m == "paper-mlp" else args.repeats):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 model = identify.fit(train, m)
                 secs.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
                 mae = identify.mae_deg(model, test)
             results[(name, m)] = (mae, statistics.median(secs))
-            print(f"  {name:9s} {m:11s} {mae[0]:.4f} / {mae[1]:.4f} deg  {statistics.median(secs):6.2f} s  "
-                  f"(load {os.getloadavg()[0]:.1f})", flush=True)  # fmt: skip
+            print(f"  {name:9s} {m:11s} {mae[0]:.4f} / {mae[1]:.4f} deg  {statistics.median(secs):6.2f} s wall, "
+                  f"{statistics.median(cpu):6.2f} s CPU (all threads)  (load {os.getloadavg()[0]:.1f})", flush=True)  # fmt: skip
     if args.save_paper is not None and run_paper:
         args.save_paper.write_text(json.dumps(
             {f: {"mae_deg": list(results[(f, "paper-mlp")][0]), "seconds": results[(f, "paper-mlp")][1]}
@@ -142,6 +143,9 @@ def main() -> None:
             p = results.get((f, "paper-mlp"))
             cells.append(_cell(None if r is None else r[0], None if r is None else r[1], None if p is None else p[0]))
         print(f"| {m} | " + " | ".join(cells) + " |")
+    if all((f, "paper-mlp") in results for f in chosen):
+        third = [results[(f, "paper-mlp")][0] for f in chosen]
+        print("| goal: paper-mlp / 3 | " + " | ".join(f"{a / 3:.3f} / {b / 3:.3f} | - | 0.33 / 0.33" for a, b in third) + " |")
     if args.quick:
         return
     data = fams["poe"][0]
