@@ -34,6 +34,7 @@ import dataclasses
 import json
 import math
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -154,12 +155,14 @@ def main() -> None:
         csv, _ = dataset.write(data, Path(tmp) / "poe.csv")
         spm = str(Path(sys.executable).with_name("spm"))
         for extra in ([], ["--method", "calibrated"], ["--method", "mlp"]):
-            t0 = time.perf_counter()
+            t0, r0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
             subprocess.run([spm, "identify", str(csv), "--out", str(Path(tmp) / "m.npz"), *extra],
                            check=True, capture_output=True)  # fmt: skip
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
             label = " ".join(extra) or "(defaults)"
-            print(f"`spm identify DATA --out M {label}` on {len(data)} rows: {time.perf_counter() - t0:.1f} s wall "
-                  f"(load {os.getloadavg()[0]:.1f})", flush=True)  # fmt: skip
+            print(f"`spm identify DATA --out M {label}` on {len(data)} rows: {time.perf_counter() - t0:.1f} s wall, "
+                  f"{cpu:.1f} s CPU (load {os.getloadavg()[0]:.1f})", flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":
