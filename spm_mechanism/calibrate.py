@@ -465,9 +465,9 @@ def fit_residual(th_hat: Array, resid: Array, degree: int, ridge: float = 1e-6, 
 
 def ideal_inverse(chassis: Array, plate: Array, q01: ArrayLike) -> Array:
     """``theta_hat`` (N, 2): the ideal inverse of the plate normal in the mechanism frame."""
-    P = chassis @ quat_to_matrix(np.atleast_2d(np.asarray(q01, dtype=float))) @ plate.T
-    t1, t2 = kinematics.inverse(P[..., :, 2])
-    return np.stack([np.asarray(t1, dtype=float), np.asarray(t2, dtype=float)], -1)
+    from spm_mechanism.models import Frames, ideal_angles
+
+    return ideal_angles(Frames(chassis, plate), q01)
 
 
 def timer() -> float:
