@@ -83,7 +83,7 @@ def error_names() -> tuple[str, ...]:
 
 
 def _dot(a: Array, b: Array) -> Array:
-    return np.einsum("...i,...i->...", a, b)
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
 def _cross(a: Array, b: Array) -> Array:
@@ -99,11 +99,15 @@ def _unit(v: Array) -> Array:
 def _rot(axis: Array, angle: Array) -> Array:
     """Rotations (..., 3, 3) by ``angle`` (...) about unit ``axis`` (..., 3) (broadcast)."""
     axis = np.asarray(axis)
-    c, s = np.cos(angle)[..., None, None], np.sin(angle)[..., None, None]
+    c, s = np.cos(angle), np.sin(angle)
+    t = 1.0 - c
     x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
-    zero = np.zeros_like(x)
-    K = np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], -2)
-    return c * np.eye(3) + s * K + (1.0 - c) * (axis[..., :, None] * axis[..., None, :])
+    out = np.empty(np.broadcast_shapes(x.shape, c.shape) + (3, 3))
+    xs, ys, zs, xt, yt = x * s, y * s, z * s, x * t, y * t
+    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = c + x * xt, y * xt - zs, z * xt + ys
+    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = y * xt + zs, c + y * yt, z * yt - xs
+    out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = z * xt - ys, z * yt + xs, c + z * z * t
+    return out
 
 
 def _small_rotation(rv: Array) -> Array:
@@ -113,7 +117,7 @@ def _small_rotation(rv: Array) -> Array:
 
 
 def _mv(R: Array, v: Array) -> Array:
-    return np.einsum("...ij,...j->...i", R, v)
+    return R[..., :, 0] * v[..., None, 0] + R[..., :, 1] * v[..., None, 1] + R[..., :, 2] * v[..., None, 2]
 
 
 def _frame(p: Array, q: Array) -> Array:
@@ -315,25 +319,34 @@ def fit(
         X = state(x)[-1]
         return np.concatenate([_skew(Qt @ X).ravel(), w * x[6:]])
 
-    def jac(x: Array) -> Array:
+    frozen: dict[str, Array] = {}
+
+    def jac(x: Array, fresh: bool = False) -> Array:
         e, d, p, th_eff, F, T, A, B, X = state(x)
-        r0 = _skew(Qt @ X)
         Jm = np.zeros((n_rows, 3, len(x)))
         Jm[:, :, 0:3] = -np.swapaxes(X, -1, -2)  # A = A0 exp([a])
         Jm[:, :, 3:6] = np.eye(3)  # B = B0 exp([b])
         PB = np.swapaxes(T @ F @ B, -1, -2)  # (P B)^T: a plate turn omega moves r by (P B)^T omega
-        # servo angles: both columns in one batched call
-        dth = np.stack([th_eff + np.array([h, 0.0]), th_eff + np.array([0.0, h])])
-        Fs = loop_plate(dth, d[None], p[None])
-        cols_th = (_skew(Qt @ (A.T @ (T @ Fs) @ B)) - r0) / h  # (2, N, 3)
-        # hinge lines: every free line parameter perturbed at once
-        if geo_free:
-            G = np.repeat(e[None, 2:22], len(geo_free), 0)
-            for row, k in enumerate(geo_free):
-                G[row, free[k] - 2] += h * scale[k]
-            dg, pg = hinge_lines(G)
-            Fg = loop_plate(th_eff[None], dg, pg)
-            cols_g = (_skew(Qt @ (A.T @ (T @ Fg) @ B)) - r0) / h  # (K, N, 3)
+        # The loop's derivatives by the servo angles and the free line parameters, as its
+        # turn in the plate frame, omega = vee(F^T dF) (batched forward differences): they
+        # change little over the fit (the errors are small), so they are computed once and
+        # refreshed only for the uncertainties, the costliest part of the Jacobian twice
+        # instead of at every step.  Each is mapped to the residual at the current point:
+        # X' = X exp([B^T omega] h), and d skew(M exp([v] h)) / dh = (tr(M) I - M^T) v / 2.
+        if fresh or not frozen:
+            dth = np.stack([th_eff + np.array([h, 0.0]), th_eff + np.array([0.0, h])])
+            Ft = np.swapaxes(F, -1, -2)
+            frozen["servo"] = _skew(Ft @ loop_plate(dth, d[None], p[None])) / h  # (2, N, 3)
+            if geo_free:
+                G = np.repeat(e[None, 2:22], len(geo_free), 0)
+                for row, k in enumerate(geo_free):
+                    G[row, free[k] - 2] += h * scale[k]
+                dg, pg = hinge_lines(G)
+                frozen["lines"] = _skew(Ft @ loop_plate(th_eff[None], dg, pg)) / h  # (K, N, 3)
+        M = Qt @ X
+        half = 0.5 * (np.trace(M, axis1=-2, axis2=-1)[:, None, None] * np.eye(3) - np.swapaxes(M, -1, -2))
+        cols_th = _mv(half, frozen["servo"] @ B)  # (2, N, 3); rows of omega @ B: (B^T omega)^T
+        cols_g = _mv(half, frozen["lines"] @ B) if geo_free else None  # (K, N, 3)
         for k, i in enumerate(free):
             col = 6 + k
             if i < 2:
@@ -354,7 +367,7 @@ def fit(
     x0 = np.zeros(6 + len(free))
     sol = least_squares(resid, x0, jac=jac, method="lm", xtol=1e-10, ftol=1e-10, max_nfev=max_nfev)
     step("uncertainties")
-    Jf = jac(sol.x)
+    Jf = jac(sol.x, fresh=True)
     Jd = Jf[: 3 * n_rows]
     dof = max(3 * n_rows - len(sol.x), 1)
     rms2 = float(np.sum(sol.fun[: 3 * n_rows] ** 2) / dof)
@@ -382,6 +395,12 @@ def fit(
 # --------------------------------------------------------------------------- inverse table
 
 
+#: The inverse table's fixed point stops when no entry moves more than this (6e-8 deg: far
+#: below the tick and the noise; each further iteration, a forward pass over the grid,
+#: costs as much as a least-squares step).
+TABLE_TOL_RAD = 1e-9
+
+
 def correction_table(
     chassis: Array, plate: Array, errors: Array, lo: Array, hi: Array, step_deg: float = 1.0
 ) -> tuple[Array, Array, Array]:
@@ -402,7 +421,7 @@ def correction_table(
         t1, t2 = kinematics.inverse(P[..., :, 2])
         corr = G - np.stack([np.asarray(t1), np.asarray(t2)], -1)
         th = th + corr
-        if np.max(np.abs(corr)) < 1e-12:
+        if np.max(np.abs(corr)) < TABLE_TOL_RAD:
             break
     return g1, g2, (th - G).reshape(len(g1), len(g2), 2)
 
@@ -413,9 +432,32 @@ def poly_terms(th: Array, degree: int) -> Array:
     return np.stack(cols, -1)
 
 
-def fit_residual(th_hat: Array, resid: Array, degree: int, ridge: float = 1e-6) -> Array:
-    """Ridge least-squares coefficients (terms, 2) of a polynomial in ``th_hat`` for ``resid`` (N, 2)."""
+def play_terms(th: Array, errors: Array, width: Array) -> Array:
+    """Smooth signs (N, 2) of the fitted servo compliance deflections at servo angles ``th`` (N, 2).
+
+    Where the payload's torque on a servo is clear of zero it holds the servo's
+    backlash to one side: a step over the workspace along the torque's zero line that
+    no polynomial follows, but a regressor ``tanh(dtheta_i / width_i)`` does (the
+    fitted deflection ``dtheta_i`` is proportional to that torque).
+    """
+    return np.tanh(servo_deflection(th, errors) / width)
+
+
+def servo_deflection(th: Array, errors: Array) -> Array:
+    """The compliance model's servo deflections (N, 2), rad, at servo angles ``th`` (N, 2)."""
+    b = basis(th)
+    c = np.asarray(errors, dtype=float)[22:49]
+    return np.stack([b.servo[:, 0] @ c[0:9], b.servo[:, 1] @ c[9:18]], -1)
+
+
+def fit_residual(th_hat: Array, resid: Array, degree: int, ridge: float = 1e-6, extra: Array | None = None) -> Array:
+    """Ridge least-squares coefficients (terms, 2) of a polynomial in ``th_hat`` for ``resid`` (N, 2).
+
+    ``extra`` (N, k): more regressors after the monomials (e.g. :func:`play_terms`).
+    """
     X = poly_terms(th_hat, degree)
+    if extra is not None:
+        X = np.concatenate([X, extra], axis=1)
     n = X.shape[1]
     lhs = X.T @ X + ridge * len(X) * np.eye(n)
     return np.linalg.solve(lhs, X.T @ resid)
@@ -423,9 +465,9 @@ def fit_residual(th_hat: Array, resid: Array, degree: int, ridge: float = 1e-6) 
 
 def ideal_inverse(chassis: Array, plate: Array, q01: ArrayLike) -> Array:
     """``theta_hat`` (N, 2): the ideal inverse of the plate normal in the mechanism frame."""
-    P = chassis @ quat_to_matrix(np.atleast_2d(np.asarray(q01, dtype=float))) @ plate.T
-    t1, t2 = kinematics.inverse(P[..., :, 2])
-    return np.stack([np.asarray(t1, dtype=float), np.asarray(t2, dtype=float)], -1)
+    from spm_mechanism.models import Frames, ideal_angles
+
+    return ideal_angles(Frames(chassis, plate), q01)
 
 
 def timer() -> float:
@@ -484,9 +526,17 @@ def _fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None) 
         th_hat = ideal_inverse(res.chassis, res.plate, q01)
         r = data.theta - model.predict(q01)
         before = float(np.degrees(np.abs(r)).mean())
-        coef = fit_residual(th_hat, r, degree)
+        play, width = None, None
+        rms = np.sqrt(np.mean(servo_deflection(th_hat, res.errors) ** 2, axis=0))
+        if getattr(config, "play_terms", False) and np.all(rms > 0):
+            width = 0.1 * rms  # a step a tenth of the deflection's spread wide
+            play = play_terms(th_hat, res.errors, width)
+        coef = fit_residual(th_hat, r, degree, extra=play)
         G = np.stack(np.meshgrid(g1, g2, indexing="ij"), axis=-1).reshape(-1, 2)
-        delta = delta + (poly_terms(G, degree) @ coef).reshape(delta.shape)
+        terms = poly_terms(G, degree)
+        if play is not None:
+            terms = np.concatenate([terms, play_terms(G, res.errors, width)], axis=1)
+        delta = delta + (terms @ coef).reshape(delta.shape)
         model = CalibratedModel(frames, res.errors, names, g1, g2, delta, {})
         after = float(np.degrees(np.abs(data.theta - model.predict(q01))).mean())
     free = [i for g in GROUPS if g in config.params for i in range(N_ERRORS)[GROUPS[g]]]

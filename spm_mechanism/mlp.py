@@ -4,16 +4,21 @@ Where the paper's network (:func:`spm_mechanism.identify.fit_mlp`: 2700 tanh uni
 adam on quaternion features) spends its capacity learning the frames and the
 kinematics from scratch, this one is given the plate's orientation in the mechanism's
 frames: the nine entries of ``P = A Q01 B^T`` (``A``, ``B`` from
-:func:`spm_mechanism.identify.fit_frames`), standardised.  Those are linear in the
-quaternion features of :func:`spm_mechanism.dataset.features`, so the whole input
-transform folds into the first layer and the model file is the paper model's
-(``W1`` of shape (10, hidden)): :class:`~spm_mechanism.identify.MLPModel`, loaded and
-run exactly as before.
+:func:`spm_mechanism.identify.fit_frames`), standardised, and it learns only what the
+ideal mechanism does not explain: its output is added to the ideal closed-form inverse
+of the plate normal in those frames (``base="ideal-inverse"``), a departure of a
+fraction of a degree that varies smoothly over the workspace, so 32 units fit it to
+the noise floor.  The inputs are linear in the quaternion features of
+:func:`spm_mechanism.dataset.features`, so the whole input transform folds into the
+first layer and the model is the paper model's
+(:class:`~spm_mechanism.identify.MLPModel`, ``W1`` of shape (10, hidden)) plus its
+``base``: a version-2 model file (version 1 when ``base="none"``).
 
-Training: mean squared error on standardised angles plus a small weight decay,
-minimised full batch by :func:`scipy.optimize.minimize` (L-BFGS-B, analytic gradient);
-early stopping on held-out whole paths (or a random tenth when there are too few
-paths) keeps the parameters with the best held-out loss.  Seeded, so reproducible.
+Training: mean squared error on standardised targets plus a small weight decay,
+minimised full batch by :func:`scipy.optimize.minimize` (L-BFGS-B, analytic gradient,
+BLAS on one thread); early stopping on held-out whole paths (or a random tenth when
+there are too few paths) keeps the parameters with the best held-out loss.  Seeded,
+so reproducible.
 """
 
 from __future__ import annotations
@@ -52,6 +57,11 @@ class NetConfig:
         ``patience`` checks without improvement.
     seed : int
         Seeds the initial weights and the early-stopping split.
+    base : str
+        ``"ideal-inverse"``: the network learns the departure from the ideal closed-form
+        inverse in the fitted frames (small and smooth, so a small network fits it to the
+        noise floor); ``"none"``: the angles themselves.  Data outside the working
+        branch (|theta| >= 90 deg) fall back to ``"none"``.
     """
 
     hidden: int = 32
@@ -61,6 +71,7 @@ class NetConfig:
     check_every: int = 25
     patience: int = 8
     seed: int = 0
+    base: str = "ideal-inverse"
 
 
 def _quat_feature_to_matrix() -> Array:
@@ -113,6 +124,11 @@ def one_blas_thread() -> Any:
         import contextlib
 
         return contextlib.nullcontext()
+    # scipy brings its own OpenBLAS, loaded with scipy.linalg / scipy.optimize: load it
+    # first, or the limit misses it (L-BFGS-B's every step then waits on idle threads)
+    import scipy.linalg  # noqa: F401
+    import scipy.optimize  # noqa: F401
+
     return threadpool_limits(1, user_api="blas")
 
 
@@ -126,11 +142,15 @@ def _fit_net(data: Any, config: NetConfig, on_epoch: Callable[[int, int], None] 
     from scipy.optimize import minimize
 
     from spm_mechanism.identify import IdentifyError, MLPModel, fit_frames
+    from spm_mechanism.kinematics import KinematicsError
+    from spm_mechanism.models import MLP_BASES, ideal_angles
 
     if data.theta is None:
         raise IdentifyError("training data has no theta1, theta2 columns")
     if len(data) < 20:
         raise IdentifyError(f"training data has {len(data)} rows, need at least 20")
+    if config.base not in MLP_BASES:
+        raise IdentifyError(f"mlp base {config.base!r}, expected one of {', '.join(MLP_BASES)}")
     t0 = time.perf_counter()
     q01 = data.q01
     frames = fit_frames(q01, data.theta, seed=config.seed)
@@ -141,7 +161,13 @@ def _fit_net(data: Any, config: NetConfig, on_epoch: Callable[[int, int], None] 
     P = F @ M
     mu, sd = P.mean(0), np.maximum(P.std(0), 0.05)  # entries that barely move are not blown up into noise
     X = (P - mu) / sd
+    base = config.base
     Yd = np.degrees(data.theta)
+    if base == "ideal-inverse":
+        try:
+            Yd = Yd - np.degrees(ideal_angles(frames, q01))
+        except KinematicsError:  # rows outside the working branch: learn the angles themselves
+            base = "none"
     ymu, ysd = Yd.mean(0), np.maximum(Yd.std(0), 1e-3)
     Y = (Yd - ymu) / ysd
     val = _split(data.path, config.seed)
@@ -203,10 +229,10 @@ def _fit_net(data: Any, config: NetConfig, on_epoch: Callable[[int, int], None] 
     b2f = b2 * ysd + ymu
     seconds = time.perf_counter() - t0
     info = {
-        "variant": "rotation-features-lbfgs", "hidden": h, "activation": "tanh", "solver": "L-BFGS-B",
+        "variant": "rotation-features-lbfgs", "base": base, "hidden": h, "activation": "tanh", "solver": "L-BFGS-B",
         "max_iter": config.max_iter, "decay": config.decay, "seed": config.seed, "iterations": state["it"],
         "best_iteration": best["it"], "train_rows": len(tr), "heldout_rows": len(va), "stop": stop,
         "heldout_rmse_deg": math.sqrt(best["loss"]) * float(np.mean(ysd)),
         "rows": len(data), "train_seconds": seconds,
     }  # fmt: skip
-    return MLPModel(np.ascontiguousarray(W1f), b1f, np.ascontiguousarray(W2f), b2f, frames, info)
+    return MLPModel(np.ascontiguousarray(W1f), b1f, np.ascontiguousarray(W2f), b2f, frames, info, base=base)
