@@ -16,6 +16,9 @@ $(STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK)
 	$(PY) -m pip install --quiet --require-hashes -r $(BUILD_LOCK)
 	$(PY) -m pip install --quiet --require-hashes -r $(LOCK)
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	# An editable install leaves our modules uncompiled, and where PYTHONDONTWRITEBYTECODE is set
+	# every command would compile them again at start (~0.1 s); Python still reads a .pyc it finds.
+	$(PY) -m compileall -q laminate spm_mechanism
 	touch $(STAMP)
 
 # Regenerate the locks from pyproject.toml (needs PyPI); commit both files.
