@@ -37,19 +37,11 @@ from typing import Any
 
 import numpy as np
 
-from spm_mechanism.control import (
-    ControlError,
-    ServoLike,
-    MocapLike,
-    TrackResult,
-    Trajectory,
-    _arrival,
-    _frame_quats,
-    _qmul,
-    _stats_dict,
-    project_trajectory,
-)
-from spm_mechanism.rotations import quat_from_matrix, quat_to_matrix
+from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike
+from spm_mechanism.tracking import FrameWatch, Setup, TrackResult, _qmul, run
+from spm_mechanism.trajectory import Trajectory
+
+__all__ = ["ClosedLoop", "ControlError", "Feedback", "track_closed"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,6 +93,84 @@ def _pinv_jacobian(t1: float, t2: float) -> np.ndarray:
     return np.linalg.solve(J.T @ J, J.T)
 
 
+class ClosedLoop:
+    """The closed-loop policy for :func:`spm_mechanism.tracking.run` (see the module docstring)."""
+
+    suffix = "+closed-loop"
+
+    def __init__(self, feedback: Feedback = Feedback()) -> None:
+        self.fb = feedback
+        self.clipped = self.capped = self.held = self.used = 0
+        self.b = [0.0, 0.0]
+        self.p_term = [0.0, 0.0]
+        self.cmd = [0.0, 0.0]
+        self.history: deque[tuple[float, float, float]] = deque(maxlen=256)
+        self._s: Setup | None = None
+        self._q0: list[float] = [1.0, 0.0, 0.0, 0.0]
+        self._last_frame_t: float | None = None
+        self._watch: FrameWatch | None = None
+
+    def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
+        self._s = setup
+        self._q0 = list(q0_start)
+        g, _ = setup.goal(setup.desired(setup.lookahead), q0_start)
+        self.cmd = [g[0], g[1]]
+        self._step_max = self.fb.max_velocity * setup.period
+        self._kp_lim = math.radians(self.fb.kp_limit_deg)
+        return g
+
+    def command(self, tc: float, now: float, watch: FrameWatch) -> tuple[float, float]:
+        s, fb, b, cmd = self._s, self.fb, self.b, self.cmd
+        assert s is not None
+        self._watch = watch
+        t0 = now - tc
+        quats = watch.fresh
+        if quats is not None:
+            q0 = self._q0 = quats[0].tolist()
+            q1 = quats[1].tolist()
+            captured = watch.captured
+            w, x, y, z = _qmul((q0[0], -q0[1], -q0[2], -q0[3]), q1)
+            th_m = s.predict_one(w, x, y, z)
+            th_s = _servo_at(self.history, captured)
+            if th_s is not None:
+                last = self._last_frame_t
+                dt = s.period if last is None else max(captured - last, 1e-4)
+                alpha = 1.0 - math.exp(-dt / fb.tau)
+                for k in range(2):
+                    b[k] += alpha * ((th_s[k] - th_m[k]) - b[k])
+                self.used += 1
+            self._last_frame_t = captured
+            if fb.kp > 0.0:
+                self.p_term = _proportional(s, s.desired(captured - t0), (w, x, y, z), cmd, fb.kp, self._kp_lim)
+        hold = watch.untracked
+        if hold:
+            self.held += 1
+        if not (hold and fb.hold_command):
+            g = s.predict_one(*s.q01(s.desired(tc + s.lookahead), self._q0))
+            want = [g[0] + b[0] + self.p_term[0], g[1] + b[1] + self.p_term[1]]
+            c, was_clipped = s.clip(want)
+            self.clipped += was_clipped
+            want = [c[0], c[1]]
+            for k in range(2):
+                dlt = want[k] - cmd[k]
+                if abs(dlt) > self._step_max:
+                    want[k] = cmd[k] + math.copysign(self._step_max, dlt)
+                    self.capped += 1
+            self.cmd = cmd = want
+        return cmd[0], cmd[1]
+
+    def servo_state(self, t: float, pos: Sequence[float]) -> None:
+        self.history.append((t, float(pos[0]), float(pos[1])))
+
+    def report(self) -> dict[str, Any]:
+        fb, w = self.fb, self._watch
+        return {"closed_loop": {
+            "frames_used": self.used, "frames_lost": w.lost if w else 0, "longest_gap_ms": w.longest_gap * 1e3 if w else 0.0,
+            "held_cycles": self.held, "velocity_capped": self.capped, "adaptive_deg": [math.degrees(v) for v in self.b],
+            "tau_s": fb.tau, "kp": fb.kp, "max_gap_s": fb.max_gap,
+        }}  # fmt: skip
+
+
 def track_closed(
     servos: ServoLike,
     mocap: MocapLike,
@@ -121,183 +191,9 @@ def track_closed(
     ``result.io["closed_loop"]`` holds the feedback counters: frames used, frames lost,
     longest gap, the final adaptive term (deg), commands held and velocity-capped.
     """
-    if rate <= 0 or not math.isfinite(rate):
-        raise ValueError(f"loop rate {rate} Hz must be positive")
-    if not (lookahead >= 0.0 and math.isfinite(lookahead)):
-        raise ValueError(f"lookahead {lookahead} s must be >= 0")
-    fb = feedback
-    period = 1.0 / rate
-    proj, flags, dist = project_trajectory(traj)
-    qd_path = proj._q.tolist()
-    A, B = model.frames.chassis, model.frames.plate
-    qA = tuple(float(v) for v in quat_from_matrix(A))
-    qB = tuple(float(v) for v in quat_from_matrix(B))
-    qBc = (qB[0], -qB[1], -qB[2], -qB[3])
-    first = None
-    t_wait = clock()
-    while first is None:
-        frame = mocap.wait_frame(fb.max_gap)
-        first = _frame_quats(frame)
-        if first is None and clock() - t_wait > fb.max_gap:
-            raise ControlError(f"no valid chassis and plate frame from mocap in {fb.max_gap:.2f} s")
-    q0_start = tuple(float(v) for v in first[0])
-    q_world = _qmul(q0_start, (qA[0], -qA[1], -qA[2], -qA[3]))
-    lims = None if limits is None else [(float(lo), float(hi)) for lo, hi in limits]
-    predict_one = model.predict_one
-    index_at = proj.index_at
-
-    def desired(tc: float) -> tuple[float, float, float, float]:
-        i, a = index_at(tc)
-        p, q = qd_path[i], qd_path[i + 1]
-        b = 1.0 - a
-        w, x, y, z = b * p[0] + a * q[0], b * p[1] + a * q[1], b * p[2] + a * q[2], b * p[3] + a * q[3]
-        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        return w * n, x * n, y * n, z * n
-
-    def ff(qd: Sequence[float], q0: Sequence[float]) -> tuple[float, float]:
-        q1d = _qmul(_qmul(q_world, qd), qB)
-        return predict_one(*_qmul((q0[0], -q0[1], -q0[2], -q0[3]), q1d))
-
-    servos.configure(mode="position")
-    servos.enable()
-    cmd = list(ff(desired(lookahead), q0_start))
-    if lims is not None:
-        cmd = [min(max(cmd[k], lims[k][0]), lims[k][1]) for k in range(2)]
-    servos.write_positions(*cmd)
-    t_settle = clock()
-    history: deque[tuple[float, float, float]] = deque(maxlen=256)
-    while clock() - t_settle < settle:
-        pos, _ = servos.read_state()
-        history.append((clock(), float(pos[0]), float(pos[1])))
-        sleep(0.01)
-
-    n_max = int(math.ceil(traj.duration * rate)) + 2
-    T, W = [0.0] * n_max, [0.0] * n_max
-    G: list[tuple[float, float]] = [(0.0, 0.0)] * n_max
-    S: list[tuple[float, float]] = [(0.0, 0.0)] * n_max
-    QD: list[tuple[float, float, float, float]] = [(1.0, 0.0, 0.0, 0.0)] * n_max
-    Q0a: list[Any] = [None] * n_max
-    Q1a: list[Any] = [None] * n_max
-    Jn = [0] * n_max
-    b = [0.0, 0.0]
-    p_term = [0.0, 0.0]
-    clipped = capped = held = used = lost = 0
-    longest_gap = 0.0
-    last_fn: int | None = None
-    last_frame_t: float | None = None
-    q0 = list(q0_start)
-    t0 = clock()
-    last_ok = t0
-    deadline = t0
-    n = 0
-    step_max = fb.max_velocity * period
-    kp_lim = math.radians(fb.kp_limit_deg)
-    hold = False
-    offset = math.inf
-    while n < n_max:
-        start = clock()
-        tc = start - t0
-        if tc > traj.duration:
-            break
-        frame = mocap.latest()
-        fn = getattr(frame, "frame_number", None)
-        quats = None
-        if frame is not None and fn != last_fn:
-            if last_fn is not None and fn is not None and fn > last_fn + 1:
-                lost += fn - last_fn - 1  # datagrams that never came
-            last_fn = fn
-            quats = _frame_quats(frame)
-            if quats is None:
-                lost += 1
-                hold = True
-            else:
-                hold = False
-                arrival = _arrival(frame, clock)
-                # capture time: the frame's own timestamp on our clock, the offset being the
-                # smallest arrival - timestamp seen (a frame that came at once); a loaded
-                # machine delays arrivals, not captures
-                stamp = float(getattr(frame, "timestamp", 0.0) or 0.0)
-                if stamp > 0.0:
-                    offset = min(offset, arrival - stamp)
-                    captured = stamp + offset
-                else:
-                    captured = arrival - fb.latency
-                longest_gap = max(longest_gap, arrival - last_ok)
-                last_ok = max(last_ok, arrival)
-                q0 = quats[0].tolist()
-                q1 = quats[1].tolist()
-                w, x, y, z = _qmul((q0[0], -q0[1], -q0[2], -q0[3]), q1)
-                th_m = predict_one(w, x, y, z)
-                th_s = _servo_at(history, captured)
-                if th_s is not None:
-                    dt = period if last_frame_t is None else max(captured - last_frame_t, 1e-4)
-                    alpha = 1.0 - math.exp(-dt / fb.tau)
-                    for k in range(2):
-                        b[k] += alpha * ((th_s[k] - th_m[k]) - b[k])
-                    used += 1
-                last_frame_t = captured
-                if fb.kp > 0.0:
-                    p_term = _proportional(desired(captured - t0), (w, x, y, z), qA, qBc, q_world, q0, cmd, fb.kp, kp_lim)
-        if start - last_ok > fb.max_gap:
-            raise ControlError(
-                f"mocap lost for {start - last_ok:.3f} s (limit {fb.max_gap:.3f} s) at t = {tc:.2f} s: motion stopped"
-            )
-        qd = desired(tc)
-        if hold:
-            held += 1
-        if not (hold and fb.hold_command):
-            g = ff(desired(tc + lookahead) if lookahead else qd, q0)
-            want = [g[0] + b[0] + p_term[0], g[1] + b[1] + p_term[1]]
-            if lims is not None:
-                c = [min(max(want[k], lims[k][0]), lims[k][1]) for k in range(2)]
-                clipped += c != want
-                want = c
-            for k in range(2):
-                dlt = want[k] - cmd[k]
-                if abs(dlt) > step_max:
-                    want[k] = cmd[k] + math.copysign(step_max, dlt)
-                    capped += 1
-            cmd = want
-        servos.write_positions(cmd[0], cmd[1])
-        pos, _vel = servos.read_state()
-        end = clock()
-        history.append((end, float(pos[0]), float(pos[1])))
-        T[n], W[n], G[n], QD[n] = tc, end - start, (cmd[0], cmd[1]), qd
-        S[n] = (float(pos[0]), float(pos[1]))
-        if quats is not None:
-            Q0a[n], Q1a[n] = quats
-        i, a = index_at(tc)
-        Jn[n] = i + 1 if a >= 0.5 else i
-        n += 1
-        if on_progress is not None:
-            on_progress(tc)
-        deadline += period
-        now = clock()
-        if now < deadline:
-            sleep(deadline - now)
-        elif now - deadline > period:
-            deadline = now
-    io = _stats_dict(getattr(servos, "stats", None))
-    io["closed_loop"] = {
-        "frames_used": used, "frames_lost": lost, "longest_gap_ms": longest_gap * 1e3, "held_cycles": held,
-        "velocity_capped": capped, "adaptive_deg": [math.degrees(v) for v in b], "tau_s": fb.tau, "kp": fb.kp,
-        "max_gap_s": fb.max_gap,
-    }  # fmt: skip
-    ok = np.array([q is not None for q in Q1a[:n]], dtype=bool)
-    actual = np.full((n, 3, 3), np.nan)
-    if ok.any():
-        from spm_mechanism.dataset import relative_quaternion
-
-        q0s = np.array([q for q in Q0a[:n] if q is not None])
-        q1s = np.array([q for q in Q1a[:n] if q is not None])
-        actual[ok] = A @ quat_to_matrix(relative_quaternion(q0s, q1s)) @ B.T
-    desired_R = quat_to_matrix(np.array(QD[:n])) if n else np.zeros((0, 3, 3))
-    idx = np.array(Jn[:n], dtype=np.int64)
-    return TrackResult(
-        traj.name, getattr(model, "method", "?") + "+closed-loop", rate, np.array(T[:n]), desired_R, flags[idx],
-        dist[idx], np.array(G[:n]).reshape(n, 2), np.array(S[:n]).reshape(n, 2), actual, np.array(W[:n]),
-        clipped, lost, io, lookahead,
-    )  # fmt: skip
+    return run(servos, mocap, model, traj, ClosedLoop(feedback), rate=rate, settle=settle, limits=limits,
+               lookahead=lookahead, max_gap=feedback.max_gap, latency=feedback.latency, on_progress=on_progress,
+               clock=clock, sleep=sleep)  # fmt: skip
 
 
 def _servo_at(history: deque[tuple[float, float, float]], t: float) -> tuple[float, float] | None:
@@ -315,12 +211,10 @@ def _servo_at(history: deque[tuple[float, float, float]], t: float) -> tuple[flo
     return history[0][1], history[0][2]
 
 
-def _proportional(qd: Sequence[float], q01: Sequence[float], qA: Sequence[float], qBc: Sequence[float],
-                  q_world: Sequence[float], q0: Sequence[float], cmd: Sequence[float], kp: float,
+def _proportional(s: Setup, qd: Sequence[float], q01: Sequence[float], cmd: Sequence[float], kp: float,
                   limit: float) -> list[float]:  # fmt: skip
     """``kp J^+ log(P_d P_m^T)`` per servo, bounded by ``limit`` (rad)."""
-    # measured plate in the chassis frame: P_m = A Q01 B^T
-    pm = _qmul(_qmul(qA, q01), qBc)
+    pm = s.plate(q01)  # measured plate in the chassis frame
     w, x, y, z = _qmul(qd, (pm[0], -pm[1], -pm[2], -pm[3]))
     if w < 0:
         w, x, y, z = -w, -x, -y, -z

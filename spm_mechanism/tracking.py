@@ -1,0 +1,468 @@
+"""Orientation tracking: one control loop, open or closed by the policy plugged into it.
+
+:func:`run` is the loop.  It waits for a first mocap frame, puts the servos at the
+trajectory's start and lets them settle, then every cycle takes the latest mocap frame
+(:class:`FrameWatch`: new frames, lost ones counted, a gap longer than allowed stops the
+motion), asks the policy for the servo goals, writes them (one sync write), reads the
+state (one sync read) and waits for the next deadline (:class:`spm_mechanism.pacing.Pacer`).
+A policy turns the desired orientation into goals:
+
+- :class:`OpenLoop` (:func:`track`), the paper's: the desired plate orientation in the
+  world is fixed when tracking starts, ``Q1D = Q0_start A^T P_d B``, and every cycle it is
+  made relative to the present chassis orientation, ``Q01D = conj(Q0) Q1D``, and put
+  through the model to servo goals (``A``, ``B`` are the model's marker frames,
+  :class:`spm_mechanism.identify.Frames`);
+- :class:`spm_mechanism.closed_loop.ClosedLoop` (:func:`spm_mechanism.closed_loop.track_closed`)
+  adds mocap feedback on top of that feedforward.
+
+The pointing error is the angle between the desired and the actual plate normal (plate z
+axis); the virtual end-effector is the point :data:`VIRTUAL_POINT_MM` along that axis.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from spm_mechanism.pacing import Pacer
+from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
+from spm_mechanism.rotations import quat_from_matrix, quat_to_matrix
+from spm_mechanism.trajectory import Trajectory, euler, project_trajectory, wrap
+
+Array = NDArray[np.float64]
+Quat = tuple[float, float, float, float]
+
+VIRTUAL_POINT_MM = 100.0
+
+
+@dataclass(frozen=True, slots=True)
+class TrackResult:
+    """What one tracking run recorded, one row per control cycle.
+
+    ``desired`` is the (projected) desired plate frame in the chassis frame,
+    ``actual`` the measured one through the model's frames (NaN where no valid
+    mocap frame was at hand), ``goal`` the servo goals and ``servo`` the present
+    positions (rad); ``t`` and ``work`` the cycle start times and the time
+    each cycle's work took (s); ``frame_t`` when the mocap frame behind each row's
+    ``actual`` was captured (s on the same clock as ``t``; NaN where none).
+    """
+
+    trajectory: str
+    method: str
+    rate: float
+    t: Array
+    desired: Array
+    projected: NDArray[np.bool_]
+    projection_rad: Array
+    goal: Array
+    servo: Array
+    actual: Array
+    work: Array
+    clipped: int = 0
+    missing_frames: int = 0
+    io: dict[str, Any] = field(default_factory=dict)
+    lookahead: float = 0.0
+    frame_t: Array | None = None
+
+    def stats(self) -> dict[str, Any]:
+        """Timing and accuracy figures (degrees, Hz, ms)."""
+        return track_stats(self)
+
+
+def _qmul(p: Sequence[float], q: Sequence[float]) -> tuple[float, float, float, float]:
+    """Hamilton product of two quaternions as plain floats (the loop's fast path)."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return (
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
+    )
+
+
+
+def _conj(q: Sequence[float]) -> Quat:
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+class Setup:
+    """What a policy needs to turn a desired orientation into servo goals (fixed for one run).
+
+    ``desired(tc)`` is the projected trajectory's quaternion at ``tc`` s (plain floats);
+    ``goal(qd, q0)`` the model's servo goals for the desired plate ``qd`` (chassis frame)
+    seen from the chassis marker at ``q0`` (world), clipped to ``limits``, and whether it
+    was clipped.
+    """
+
+    def __init__(self, model: Any, proj: Trajectory, limits: Sequence[tuple[float, float]] | None, lookahead: float,
+                 period: float) -> None:  # fmt: skip
+        self.model = model
+        self.predict_one = model.predict_one
+        self.A, self.B = model.frames.chassis, model.frames.plate
+        self.qA: Quat = tuple(float(v) for v in quat_from_matrix(self.A))  # type: ignore[assignment]
+        self.qB: Quat = tuple(float(v) for v in quat_from_matrix(self.B))  # type: ignore[assignment]
+        self.lims = None if limits is None else [(float(lo), float(hi)) for lo, hi in limits]
+        self.lookahead = lookahead
+        self.period = period
+        self.duration = proj.duration
+        self.q_world: Quat = (1.0, 0.0, 0.0, 0.0)
+        self._path = proj._q.tolist()  # sign-aligned desired quaternions
+        self._index_at = proj.index_at
+
+    def start(self, q0_start: Sequence[float]) -> None:
+        """Fix the chassis frame in the world when tracking starts: ``Q0_start A^T``."""
+        self.q_world = _qmul(q0_start, _conj(self.qA))
+
+    def desired(self, tc: float) -> Quat:
+        """The desired plate quaternion (chassis frame) at ``tc`` s, interpolated."""
+        i, a = self._index_at(tc)
+        p, q = self._path[i], self._path[i + 1]
+        b = 1.0 - a
+        w, x, y, z = b * p[0] + a * q[0], b * p[1] + a * q[1], b * p[2] + a * q[2], b * p[3] + a * q[3]
+        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+        return w * n, x * n, y * n, z * n
+
+    def q01(self, qd: Sequence[float], q0: Sequence[float]) -> Quat:
+        """``Q01D = conj(Q0) Q1D`` with ``Q1D = (Q0_start A^T) P_d B``: the marker pair's desired relative pose."""
+        return _qmul(_conj(q0), _qmul(_qmul(self.q_world, qd), self.qB))
+
+    def plate(self, q01: Sequence[float]) -> Quat:
+        """The plate in the chassis frame, ``P = A Q01 B^T``, from a marker pair's relative pose."""
+        return _qmul(_qmul(self.qA, q01), _conj(self.qB))
+
+    def clip(self, g: Sequence[float]) -> tuple[tuple[float, float], bool]:
+        """``g`` inside the servo limits, and whether it had to be moved there."""
+        if self.lims is None:
+            return (g[0], g[1]), False
+        (l0, h0), (l1, h1) = self.lims
+        c = (min(max(g[0], l0), h0), min(max(g[1], l1), h1))
+        return c, c[0] != g[0] or c[1] != g[1]
+
+    def goal(self, qd: Sequence[float], q0: Sequence[float]) -> tuple[tuple[float, float], bool]:
+        """The model's servo goals for ``qd`` from the chassis at ``q0``, clipped; and whether clipped."""
+        return self.clip(self.predict_one(*self.q01(qd, q0)))
+
+
+class FrameWatch:
+    """The latest mocap frame, each cycle: which frames are new, which were lost, how long tracking has been gone.
+
+    Attributes after :meth:`take`: ``new`` (the frame was not seen before), ``quats``
+    (chassis and plate quaternions of the latest frame if valid, else None),
+    ``fresh`` (``quats`` of a new valid frame, else None), ``captured`` (when that
+    frame was captured, on the loop's clock: its own timestamp shifted by the smallest
+    ``arrival - timestamp`` seen, since a loaded machine delays arrivals, not captures;
+    ``arrival - latency`` for frames without one), ``untracked`` (the latest new frame
+    lacked a body), ``lost`` (frames lost: untracked, or frame numbers skipped).
+    """
+
+    def __init__(self, max_gap: float, clock: Callable[[], float], latency: float = 0.002) -> None:
+        self.max_gap = max_gap
+        self.latency = latency
+        self._clock = clock
+        self.lost = 0
+        self.longest_gap = 0.0
+        self.last_ok = clock()
+        self.new = False
+        self.untracked = False
+        self.quats: tuple[Array, Array] | None = None
+        self.fresh: tuple[Array, Array] | None = None
+        self.captured = 0.0
+        self._last_fn: Any = None
+        self._offset = math.inf
+
+    def reset(self, t: float) -> None:
+        """Count a gap from ``t`` (the loop's start)."""
+        self.last_ok = t
+
+    def take(self, frame: Any, now: float, tc: float) -> None:
+        """Take the cycle's latest frame; raise :class:`ControlError` after ``max_gap`` s without a valid one."""
+        fn = getattr(frame, "frame_number", None)
+        self.fresh = None
+        self.new = frame is not None and (fn is None or fn != self._last_fn)
+        if self.new:
+            if self._last_fn is not None and fn is not None and fn > self._last_fn + 1:
+                self.lost += fn - self._last_fn - 1  # datagrams that never came
+            self._last_fn = fn
+            self.quats = quats = _frame_quats(frame)
+            self.untracked = quats is None
+            if quats is None:
+                self.lost += 1
+            else:
+                arrival = _arrival(frame, self._clock)
+                stamp = float(getattr(frame, "timestamp", 0.0) or 0.0)
+                if stamp > 0.0:
+                    self._offset = min(self._offset, arrival - stamp)
+                    self.captured = stamp + self._offset
+                else:
+                    self.captured = arrival - self.latency
+                if arrival > self.last_ok:
+                    self.longest_gap = max(self.longest_gap, arrival - self.last_ok)
+                    self.last_ok = arrival
+                self.fresh = quats
+        elif frame is None:
+            self.quats = None
+        if now - self.last_ok > self.max_gap:  # no new valid frame: a stale one does not count
+            raise ControlError(
+                f"mocap lost for {now - self.last_ok:.3f} s (limit {self.max_gap:.3f} s) at t = {tc:.2f} s: motion stopped"
+            )
+
+
+class Policy(Protocol):
+    """How the loop turns the desired orientation into servo goals (see :class:`OpenLoop`)."""
+
+    suffix: str  # added to the model's method in the result
+    clipped: int  # goals clipped to the servo limits
+
+    def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
+        """The goals to settle at before the clock runs."""
+        ...
+
+    def command(self, tc: float, now: float, watch: FrameWatch) -> tuple[float, float]:
+        """This cycle's goals at ``tc`` s into the trajectory (``now`` on the loop's clock)."""
+        ...
+
+    def servo_state(self, t: float, pos: Sequence[float]) -> None:
+        """The servos' present angles (rad), read at ``t`` on the loop's clock."""
+        ...
+
+    def report(self) -> dict[str, Any]:
+        """Counters for ``result.io`` (empty for none)."""
+        ...
+
+
+class OpenLoop:
+    """The paper's open loop: the model's goals for the desired orientation, ``lookahead`` s ahead."""
+
+    suffix = ""
+
+    def __init__(self) -> None:
+        self.clipped = 0
+        self._s: Setup | None = None
+        self._q0: Sequence[float] = (1.0, 0.0, 0.0, 0.0)
+
+    def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
+        self._s, self._q0 = setup, q0_start
+        return setup.goal(setup.desired(setup.lookahead), q0_start)[0]
+
+    def command(self, tc: float, now: float, watch: FrameWatch) -> tuple[float, float]:
+        s = self._s
+        assert s is not None
+        if watch.fresh is not None:
+            self._q0 = watch.fresh[0].tolist()
+        g, was_clipped = s.goal(s.desired(tc + s.lookahead), self._q0)
+        self.clipped += was_clipped
+        return g
+
+    def servo_state(self, t: float, pos: Sequence[float]) -> None:
+        pass
+
+    def report(self) -> dict[str, Any]:
+        return {}
+
+
+def run(
+    servos: ServoLike,
+    mocap: MocapLike,
+    model: Any,
+    traj: Trajectory,
+    policy: Policy,
+    *,
+    rate: float = 200.0,
+    settle: float = 1.0,
+    limits: Sequence[tuple[float, float]] | None = None,
+    lookahead: float = 0.0,
+    max_gap: float = 0.5,
+    latency: float = 0.002,
+    on_progress: Callable[[float], None] | None = None,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> TrackResult:
+    """Track ``traj`` at ``rate`` Hz with ``policy`` (see the module docstring).
+
+    The cycle itself is plain-float arithmetic (quaternions), so its cost is the I/O,
+    the model's ``predict_one`` and the policy.  ``max_gap`` s without a valid mocap
+    frame (also while waiting for the first) stop the motion with a
+    :class:`ControlError`; ``latency`` (s) dates frames that carry no timestamp.
+    """
+    if not (lookahead >= 0.0 and math.isfinite(lookahead)):
+        raise ValueError(f"lookahead {lookahead} s must be >= 0")
+    if rate <= 0 or not math.isfinite(rate):
+        raise ValueError(f"loop rate {rate} Hz must be positive")
+    period = 1.0 / rate
+    proj, flags, dist = project_trajectory(traj)
+    setup = Setup(model, proj, limits, lookahead, period)
+    first = None
+    t_wait = clock()
+    while first is None:
+        first = _frame_quats(mocap.wait_frame(max_gap))
+        if first is None and clock() - t_wait > max_gap:
+            raise ControlError(f"no valid chassis and plate frame from mocap in {max_gap:.2f} s")
+    q0_start = tuple(float(v) for v in first[0])
+    setup.start(q0_start)
+
+    servos.configure(mode="position")
+    servos.enable()
+    servos.write_positions(*policy.begin(setup, q0_start))
+    t_settle = clock()
+    while clock() - t_settle < settle:
+        pos, _ = servos.read_state()
+        policy.servo_state(clock(), pos)
+        sleep(0.01)
+
+    n_max = int(math.ceil(traj.duration * rate)) + 2
+    T = [0.0] * n_max
+    W = [0.0] * n_max
+    C = [math.nan] * n_max
+    G: list[tuple[float, float]] = [(0.0, 0.0)] * n_max
+    S: list[tuple[float, float]] = [(0.0, 0.0)] * n_max
+    QD: list[Quat] = [(1.0, 0.0, 0.0, 0.0)] * n_max
+    Q0a: list[Any] = [None] * n_max
+    Q1a: list[Any] = [None] * n_max
+    J = [0] * n_max
+    watch = FrameWatch(max_gap, clock, latency)
+    pacer = Pacer(period, clock, sleep)
+    t0 = pacer.start()
+    watch.reset(t0)
+    index_at = proj.index_at
+    duration = traj.duration
+    n = 0
+    while n < n_max:
+        start = clock()
+        tc = start - t0
+        if tc > duration:
+            break
+        watch.take(mocap.latest(), start, tc)
+        g = policy.command(tc, start, watch)
+        servos.write_positions(g[0], g[1])
+        pos, _vel = servos.read_state()
+        end = clock()
+        policy.servo_state(end, pos)
+        T[n], W[n], G[n], QD[n] = tc, end - start, (g[0], g[1]), setup.desired(tc)
+        S[n] = (float(pos[0]), float(pos[1]))
+        if watch.quats is not None:
+            Q0a[n], Q1a[n] = watch.quats
+            C[n] = watch.captured - t0
+        i, a = index_at(tc)
+        J[n] = i + 1 if a >= 0.5 else i
+        n += 1
+        if on_progress is not None:
+            on_progress(tc)
+        pacer.wait()
+    io = _stats_dict(getattr(servos, "stats", None))
+    extra = policy.report()
+    if extra:
+        io.update(extra)
+    ok = np.array([q is not None for q in Q1a[:n]], dtype=bool)
+    actual = np.full((n, 3, 3), np.nan)
+    if ok.any():
+        from spm_mechanism.dataset import relative_quaternion
+
+        q0s = np.array([q for q in Q0a[:n] if q is not None])
+        q1s = np.array([q for q in Q1a[:n] if q is not None])
+        actual[ok] = setup.A @ quat_to_matrix(relative_quaternion(q0s, q1s)) @ setup.B.T
+    desired_R = quat_to_matrix(np.array(QD[:n])) if n else np.zeros((0, 3, 3))
+    idx = np.array(J[:n], dtype=np.int64)
+    return TrackResult(
+        traj.name, getattr(model, "method", "?") + policy.suffix, rate, np.array(T[:n]), desired_R, flags[idx], dist[idx],
+        np.array(G[:n]).reshape(n, 2), np.array(S[:n]).reshape(n, 2), actual, np.array(W[:n]), policy.clipped,
+        watch.lost, io, lookahead, np.array(C[:n]),
+    )  # fmt: skip
+
+
+def track(
+    servos: ServoLike,
+    mocap: MocapLike,
+    model: Any,
+    traj: Trajectory,
+    *,
+    rate: float = 200.0,
+    settle: float = 1.0,
+    limits: Sequence[tuple[float, float]] | None = None,
+    mocap_timeout: float = 0.5,
+    lookahead: float = 0.0,
+    on_progress: Callable[[float], None] | None = None,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> TrackResult:
+    """Open-loop tracking of ``traj`` at ``rate`` Hz through ``model`` (:class:`OpenLoop` in :func:`run`).
+
+    The servos first go to the trajectory's start and wait ``settle`` s.  Goals outside
+    ``limits`` (rad per servo) are clipped and counted; ``mocap_timeout`` s without a
+    valid frame stop the motion.  ``lookahead`` (s, default 0 as in the paper) commands
+    the desired orientation that far ahead, to make up for the servos' and the mocap's
+    lag (see :func:`estimate_lag`); the result still compares with the desired
+    orientation at each cycle's own time.
+    """
+    return run(servos, mocap, model, traj, OpenLoop(), rate=rate, settle=settle, limits=limits, lookahead=lookahead,
+               max_gap=mocap_timeout, on_progress=on_progress, clock=clock, sleep=sleep)  # fmt: skip
+
+
+def estimate_lag(res: TrackResult, max_lag: float = 0.06, step: float = 0.001) -> float:
+    """The delay (s) by which the actual plate normal best follows the desired one.
+
+    Minimises the mean pointing error between ``desired(t - lag)`` and
+    ``actual(t)`` over ``lag`` in ``[0, max_lag]``: the servos' response plus the
+    mocap's latency, to be fed back as :func:`track`'s ``lookahead``.
+    """
+    ok = ~np.isnan(res.actual[:, 0, 0])
+    t, nd, na = res.t, res.desired[:, :, 2], res.actual[ok][:, :, 2]
+    if ok.sum() < 10:
+        return 0.0
+    best, best_lag = math.inf, 0.0
+    for lag in np.arange(0.0, max_lag + 1e-12, step):
+        shifted = np.stack([np.interp(t[ok] - lag, t, nd[:, k]) for k in range(3)], axis=-1)
+        shifted /= np.linalg.norm(shifted, axis=1, keepdims=True)
+        err = float(np.mean(np.arccos(np.clip(np.sum(shifted * na, axis=1), -1.0, 1.0))))
+        if err < best:
+            best, best_lag = err, float(lag)
+    return best_lag
+
+
+def _stats_dict(stats: Any) -> dict[str, Any]:
+    """A driver's counters (a dataclass snapshot) as a JSON-ready dict; empty when it has none."""
+    import dataclasses
+
+    if stats is None or not dataclasses.is_dataclass(stats):
+        return {}
+    return {k: v for k, v in dataclasses.asdict(stats).items() if isinstance(v, (int, float, str, bool))}
+
+
+def track_stats(res: TrackResult) -> dict[str, Any]:
+    """Euler-angle and pointing MAE (deg), loop timing (Hz, ms), projection counts."""
+    period = 1.0 / res.rate
+    ok = ~np.isnan(res.actual[:, 0, 0])
+    out: dict[str, Any] = {"trajectory": res.trajectory, "method": res.method, "cycles": int(len(res.t)),
+                           "lookahead_ms": res.lookahead * 1e3}  # fmt: skip
+    if ok.any():
+        e = np.degrees(np.abs(wrap(euler(res.actual[ok]) - euler(res.desired[ok]))))
+        nd, na = res.desired[ok][:, :, 2], res.actual[ok][:, :, 2]
+        point = np.degrees(np.arccos(np.clip(np.sum(nd * na, axis=1), -1.0, 1.0)))
+        out["euler_mae_deg"] = {"roll": float(e[:, 0].mean()), "pitch": float(e[:, 1].mean()), "yaw": float(e[:, 2].mean())}
+        out["pointing_mae_deg"] = float(point.mean())
+        out["pointing_max_deg"] = float(point.max())
+    else:
+        out["euler_mae_deg"] = None
+        out["pointing_mae_deg"] = None
+    dt = np.diff(res.t)
+    out["timing"] = {
+        "target_hz": res.rate,
+        "rate_hz": float(1.0 / dt.mean()) if len(dt) else None,
+        "period_mean_ms": float(dt.mean() * 1e3) if len(dt) else None,
+        "period_p99_ms": float(np.percentile(dt, 99) * 1e3) if len(dt) else None,
+        "work_mean_ms": float(res.work.mean() * 1e3) if len(res.work) else None,
+        "work_p99_ms": float(np.percentile(res.work, 99) * 1e3) if len(res.work) else None,
+        "overruns": int(np.sum(res.work > period)),
+    }
+    out["projected"] = int(res.projected.sum())
+    out["projection_max_deg"] = float(np.degrees(res.projection_rad.max())) if len(res.projection_rad) else 0.0
+    out["clipped_goals"] = res.clipped
+    out["missing_frames"] = res.missing_frames
+    out["servo_io"] = dict(res.io)
+    return out
