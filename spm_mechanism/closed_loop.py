@@ -37,7 +37,9 @@ from typing import Any
 
 import numpy as np
 
+from spm_mechanism.adaptive import SagEstimator, regressors, rotation, servo_error
 from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike
+from spm_mechanism.rotations import quat_to_matrix
 from spm_mechanism.tracking import FrameWatch, Setup, TrackResult, _qmul, run
 from spm_mechanism.trajectory import Trajectory
 
@@ -51,7 +53,20 @@ class Feedback:
     Attributes
     ----------
     tau : float
-        Time constant (s) of the adaptive term.
+        Time constant (s) of the adaptive term's memory.
+    adaptive : str
+        ``"sag"`` (default): the model's error learnt per pose by recursive least squares
+        on the compliance model's gravity regressors (:mod:`spm_mechanism.adaptive`) and
+        evaluated at the pose being commanded; ``"offset"``: one low-passed servo offset
+        (the error where the plate is now).
+    up : str
+        The mocap world's up axis (``"y"``, Motive's default; ``"z"``, ``"-x"``, ...): gravity's
+        direction for ``"sag"``.
+    adapt_lead : bool
+        Learn the command's lead (starting from the run's ``lookahead``): from every frame,
+        the part of the plate's error along the reference's velocity is a lag, and the lead
+        moves by ``lead_gain`` of it (while the reference moves faster than
+        ``lead_min_speed`` rad/s per servo), within ``[0, max_lead]`` s.
     kp : float
         Gain of the proportional SO(3) term (0: off).
     kp_limit_deg : float
@@ -69,28 +84,40 @@ class Feedback:
         compared with a frame are those this long before its arrival.
     """
 
-    tau: float = 0.15
+    tau: float = 2.0
     kp: float = 0.0
     kp_limit_deg: float = 1.0
     max_velocity: float = math.radians(240.0)
     max_gap: float = 0.25
     latency: float = 0.002
     hold_command: bool = False
+    adaptive: str = "sag"
+    up: str = "y"
+    adapt_lead: bool = True
+    lead_gain: float = 0.02
+    lead_min_speed: float = 0.1
+    max_lead: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("tau", "max_velocity", "max_gap"):
+        for name in ("tau", "max_velocity", "max_gap", "lead_min_speed", "max_lead"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"closed-loop {name} = {v} must be positive")
+        if self.adaptive not in ("sag", "offset"):
+            raise ValueError(f"closed-loop adaptive {self.adaptive!r}: expected sag or offset")
+        if self.up.lstrip("+-") not in ("x", "y", "z") or len(self.up) > 2:
+            raise ValueError(f"closed-loop up axis {self.up!r}: expected x, y or z, optionally signed")
+        if not (self.lead_gain >= 0 and math.isfinite(self.lead_gain)):
+            raise ValueError(f"closed-loop lead_gain {self.lead_gain} must be >= 0")
         if not (self.kp >= 0 and self.latency >= 0 and self.kp_limit_deg >= 0):
             raise ValueError(f"closed-loop kp {self.kp}, kp_limit_deg {self.kp_limit_deg}, latency {self.latency} must be >= 0")
 
 
-def _pinv_jacobian(t1: float, t2: float) -> np.ndarray:
-    from spm_mechanism import kinematics
-
-    J = kinematics.jacobian(t1, t2)
-    return np.linalg.solve(J.T @ J, J.T)
+def gravity_in_chassis(q_world: Sequence[float], up: str = "y") -> list[float]:
+    """Gravity's unit direction in the chassis frame, given the chassis frame in the world (quaternion) and its up axis."""
+    axis = np.zeros(3)
+    axis["xyz".index(up[-1])] = -1.0 if up.startswith("-") else 1.0
+    return (quat_to_matrix(np.asarray(q_world, dtype=float)).T @ -axis).tolist()
 
 
 class ClosedLoop:
@@ -109,44 +136,37 @@ class ClosedLoop:
         self._q0: list[float] = [1.0, 0.0, 0.0, 0.0]
         self._last_frame_t: float | None = None
         self._watch: FrameWatch | None = None
+        self.sag: SagEstimator | None = None
+        self._g_hat = [0.0, 0.0, -1.0]
 
     def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
         self._s = setup
         self._q0 = list(q0_start)
+        self.lead = setup.lookahead
         g, _ = setup.goal(setup.desired(setup.lookahead), q0_start)
         self.cmd = [g[0], g[1]]
         self._step_max = self.fb.max_velocity * setup.period
         self._kp_lim = math.radians(self.fb.kp_limit_deg)
+        if self.fb.adaptive == "sag":
+            self.sag = SagEstimator(self.fb.tau)
+            self._g_hat = gravity_in_chassis(setup.q_world, self.fb.up)
         return g
 
     def command(self, tc: float, now: float, watch: FrameWatch) -> tuple[float, float]:
         s, fb, b, cmd = self._s, self.fb, self.b, self.cmd
         assert s is not None
         self._watch = watch
-        t0 = now - tc
         quats = watch.fresh
         if quats is not None:
-            q0 = self._q0 = quats[0].tolist()
-            q1 = quats[1].tolist()
-            captured = watch.captured
-            w, x, y, z = _qmul((q0[0], -q0[1], -q0[2], -q0[3]), q1)
-            th_m = s.predict_one(w, x, y, z)
-            th_s = _servo_at(self.history, captured)
-            if th_s is not None:
-                last = self._last_frame_t
-                dt = s.period if last is None else max(captured - last, 1e-4)
-                alpha = 1.0 - math.exp(-dt / fb.tau)
-                for k in range(2):
-                    b[k] += alpha * ((th_s[k] - th_m[k]) - b[k])
-                self.used += 1
-            self._last_frame_t = captured
-            if fb.kp > 0.0:
-                self.p_term = _proportional(s, s.desired(captured - t0), (w, x, y, z), cmd, fb.kp, self._kp_lim)
+            self._learn(s, quats, watch.captured, now - tc)
         hold = watch.untracked
         if hold:
             self.held += 1
         if not (hold and fb.hold_command):
-            g = s.predict_one(*s.q01(s.desired(tc + s.lookahead), self._q0))
+            qd = s.desired(tc + self.lead)
+            g = s.predict_one(*s.q01(qd, self._q0))
+            if self.sag is not None:
+                self.b = b = list(self.sag.predict(regressors(g, rotation(qd), self._g_hat)))
             want = [g[0] + b[0] + self.p_term[0], g[1] + b[1] + self.p_term[1]]
             c, was_clipped = s.clip(want)
             self.clipped += was_clipped
@@ -159,6 +179,42 @@ class ClosedLoop:
             self.cmd = cmd = want
         return cmd[0], cmd[1]
 
+    def _learn(self, s: Setup, quats: tuple[np.ndarray, np.ndarray], captured: float, t0: float) -> None:
+        """One new mocap frame: the model's error where the plate was when it was captured."""
+        fb = self.fb
+        q0 = self._q0 = quats[0].tolist()
+        q01 = _qmul((q0[0], -q0[1], -q0[2], -q0[3]), quats[1].tolist())
+        th_m = s.predict_one(*q01)
+        th_s = _servo_at(self.history, captured)
+        if th_s is not None:
+            last = self._last_frame_t
+            dt = s.period if last is None else max(captured - last, 1e-4)
+            d = (th_s[0] - th_m[0], th_s[1] - th_m[1])
+            if self.sag is not None:
+                self.sag.update(regressors(th_s, rotation(s.plate(q01)), self._g_hat), d, dt)
+            else:
+                alpha = 1.0 - math.exp(-dt / fb.tau)
+                for k in range(2):
+                    self.b[k] += alpha * (d[k] - self.b[k])
+            self.used += 1
+        self._last_frame_t = captured
+        if fb.kp > 0.0 or fb.adapt_lead:
+            tf = captured - t0
+            e = servo_error(th_m, s.desired(tf), s.plate(q01))  # what the plate missed by, in servo space
+            if fb.kp > 0.0:
+                lim = self._kp_lim
+                self.p_term = [min(max(fb.kp * v, -lim), lim) for v in e]
+            if fb.adapt_lead:
+                # the plate lags by L where e = L dr/dt: move the lead by a fraction of L
+                h = 0.01
+                ra = s.predict_one(*s.q01(s.desired(tf + h), q0))
+                rb = s.predict_one(*s.q01(s.desired(tf - h), q0))
+                v = ((ra[0] - rb[0]) / (2 * h), (ra[1] - rb[1]) / (2 * h))
+                vv = v[0] * v[0] + v[1] * v[1]
+                if vv > fb.lead_min_speed**2:
+                    lag = (e[0] * v[0] + e[1] * v[1]) / vv
+                    self.lead = min(max(self.lead + fb.lead_gain * lag, 0.0), fb.max_lead)
+
     def servo_state(self, t: float, pos: Sequence[float]) -> None:
         self.history.append((t, float(pos[0]), float(pos[1])))
 
@@ -167,7 +223,8 @@ class ClosedLoop:
         return {"closed_loop": {
             "frames_used": self.used, "frames_lost": w.lost if w else 0, "longest_gap_ms": w.longest_gap * 1e3 if w else 0.0,
             "held_cycles": self.held, "velocity_capped": self.capped, "adaptive_deg": [math.degrees(v) for v in self.b],
-            "tau_s": fb.tau, "kp": fb.kp, "max_gap_s": fb.max_gap,
+            "tau_s": fb.tau, "kp": fb.kp, "max_gap_s": fb.max_gap, "adaptive": fb.adaptive,
+            "lead_ms": self.lead * 1e3,
         }}  # fmt: skip
 
 
@@ -209,17 +266,3 @@ def _servo_at(history: deque[tuple[float, float, float]], t: float) -> tuple[flo
             return rec[1] + a * (prev[1] - rec[1]), rec[2] + a * (prev[2] - rec[2])
         prev = rec
     return history[0][1], history[0][2]
-
-
-def _proportional(s: Setup, qd: Sequence[float], q01: Sequence[float], cmd: Sequence[float], kp: float,
-                  limit: float) -> list[float]:  # fmt: skip
-    """``kp J^+ log(P_d P_m^T)`` per servo, bounded by ``limit`` (rad)."""
-    pm = s.plate(q01)  # measured plate in the chassis frame
-    w, x, y, z = _qmul(qd, (pm[0], -pm[1], -pm[2], -pm[3]))
-    if w < 0:
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    ang = 2.0 * math.atan2(s, w)
-    e = np.zeros(3) if s < 1e-12 else np.array([x, y, z]) * (ang / s)
-    d = kp * (_pinv_jacobian(cmd[0], cmd[1]) @ e)
-    return [min(max(float(v), -limit), limit) for v in d]

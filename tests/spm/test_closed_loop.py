@@ -83,6 +83,81 @@ class Rig:
         return self.latest()
 
 
+class LoadedRig:
+    """XM430 servo models behind a bus that costs ``io`` s per transfer, a 50 g payload 20 mm off
+    the axis sagging an ideal plant, and 300 Hz mocap with 0.03 deg noise, all on one fake clock.
+
+    The mocap world is Y up (as Motive's): the chassis z axis points along world +Y.
+    """
+
+    def __init__(self, clock: Clock, io: float = 3e-4, seed: int = 0, mass: float = 0.05) -> None:
+        from spm_mechanism.protocol import ADDR_GOAL_POSITION, ADDR_TORQUE_ENABLE, u32
+        from spm_mechanism.sim.servo_model import XM430
+
+        self.clock, self.io, self.t_last = clock, io, clock.t
+        self.servos = [XM430(1), XM430(2)]
+        for s in self.servos:
+            s.write(ADDR_TORQUE_ENABLE, bytes([1]))
+        self._goal = lambda s, ticks: s.write(ADDR_GOAL_POSITION, u32(ticks))
+        self.R_wc = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # chassis z -> world +Y
+        g = self.R_wc.T @ np.array([0.0, -9.81, 0.0])
+        ideal = type("Ideal", (), {"plate_rotation": staticmethod(kinematics.forward)})()
+        self.plant = LoadedPlant(ideal, mass, (20.0, 0.0, 0.0), g, clock=clock)
+        self.rng = np.random.default_rng(seed)
+        self.k = 0  # frames captured
+        self.frames: list[Frame] = []
+
+    def _advance(self) -> None:
+        # the servos move up to each mocap frame's capture, the frame shows them there, it arrives 1 ms later
+        t = self.clock.t
+        while (self.k + 1) / 300.0 <= t:
+            self.k += 1
+            tk = self.k / 300.0
+            for s in self.servos:
+                s.advance(tk - self.t_last)
+            self.t_last = tk
+            P = self.plant.plate_rotation(*(s.angle() for s in self.servos))
+            bodies = {1: RB(self._noisy(self.R_wc)), 2: RB(self._noisy(self.R_wc @ P))}
+            self.frames = [*self.frames[-3:], Frame(self.k, tk, bodies, tk + 0.001)]
+        for s in self.servos:
+            s.advance(t - self.t_last)
+        self.t_last = t
+
+    def _transfer(self) -> None:
+        self.clock.t += self.io
+        self._advance()
+
+    def configure(self, **_kw: object) -> None: ...
+    def enable(self) -> None: ...
+
+    def write_positions(self, t1: float, t2: float) -> None:
+        from spm_mechanism.protocol import rad_to_ticks
+
+        self._transfer()
+        for s, v in zip(self.servos, (t1, t2)):
+            self._goal(s, rad_to_ticks(v))
+
+    def read_state(self) -> tuple[np.ndarray, np.ndarray]:
+        from spm_mechanism.protocol import CENTER_TICK, RAD_PER_TICK
+
+        self._transfer()
+        return np.array([(s.present_position_ticks() - CENTER_TICK) * RAD_PER_TICK for s in self.servos]), np.zeros(2)
+
+    def _noisy(self, R: np.ndarray) -> np.ndarray:
+        from spm_mechanism.calibrate import _small_rotation
+
+        return quat_from_matrix(_small_rotation(self.rng.normal(0.0, math.radians(0.03), 3)) @ R)
+
+    def latest(self) -> Frame | None:
+        self._advance()
+        arrived = [f for f in self.frames if f.received <= self.clock.t]
+        return arrived[-1] if arrived else None
+
+    def wait_frame(self, timeout: float) -> Frame | None:
+        self.clock.t += 1.0 / 300.0
+        return self.latest()
+
+
 def _ideal_model() -> identify.CalibratedModel:
     g = np.radians(np.linspace(-60, 60, 5))
     return identify.CalibratedModel(identify.Frames.identity(), np.zeros(calibrate.N_ERRORS), calibrate.error_names(),
