@@ -1,28 +1,39 @@
 """Closed-loop tracking under load: mocap feedback on top of the model's feedforward.
 
-Each cycle (at the loop rate, 1 kHz is fine) commands::
+A policy (:class:`ClosedLoop`) for the one control loop :func:`spm_mechanism.tracking.run`
+(1 kHz is fine).  Each cycle commands::
 
-    theta_cmd = theta_ff(t + lookahead) + b
+    theta_cmd = theta_ff(t + lead) + b(theta_ff(t + lead), P_d(t + lead))
 
-``theta_ff`` is the model's inverse of the desired plate orientation (the open-loop
-command of :func:`spm_mechanism.control.track`).  ``b`` is the adaptive term, updated at
-the mocap rate: for every new valid frame, the orientation error between where the
-model puts the plate for the servos' present angles and where mocap sees it, taken into
-servo space through the model's inverse,
+``theta_ff`` is the model's inverse of the desired plate orientation (the open loop's
+command, :func:`spm_mechanism.control.track`).  ``b`` is the adaptive term: for every new
+valid mocap frame, the model's error where the plate was when the frame was captured,
 
-    d = theta_servo(t_frame) - model^-1(Q01_measured)    (~ J^+ log(F(theta) P_m^T)),
+    d = theta_servo(t_capture) - model^-1(Q01_measured)    (~ -J^+ log(P_m F(theta)^T)),
 
 an error on SO(3) (the model's inverse sees the whole measured rotation, not Euler
-angles) and free of the servos' lag (both sides describe the same instant).  ``b``
-integrates it, ``b += (1 - exp(-dt / tau)) (d - b)``: it learns the slowly varying error
-(a payload's sag, the model's own error, a slow disturbance torque) and leaves the
-servo's dynamics alone, so a step does not overshoot.  A proportional term on the
-pointing error ``J^+ log(P_d P_m^T)`` (``kp``, off by default) can be added where the
-servos lag.
+angles) and free of the servos' lag (both sides describe the same instant; the servo
+angles are interpolated between the loop's reads to the frame's capture time, which the
+frame's own timestamp gives, so latency and a loaded machine's late arrivals drop out).
+With ``adaptive="sag"`` (the default) ``b`` is a recursive least-squares fit of ``d``
+on the compliance model's gravity regressors (:mod:`spm_mechanism.adaptive`: payload,
+disturbance torque and offsets, 14 numbers, forgetting with time constant ``tau``),
+evaluated at the pose about to be commanded: on a fast trajectory the correction is the
+one for where the plate is going, not a low-passed copy of where it was.
+``adaptive="offset"`` low-passes ``d`` into one offset instead,
+``b += (1 - exp(-dt / tau)) (d - b)``.  Neither acts on the servos' dynamics, so a step
+does not overshoot.
 
-Servo limits clip the command; a velocity cap limits its change per cycle.  A lost
-mocap frame (a body untracked, or a frame number skipped) is counted and holds the last
-correction (or, with ``hold_command``, the whole last command) until tracking is back; no valid frame for more than ``max_gap`` s stops the motion with a
+``lead`` starts at the run's ``lookahead`` and, with ``adapt_lead``, is learnt: the part
+of the pointing error at capture time ``J^+ log(P_d P_m^T)`` along the reference's
+servo-space velocity is a lag (the servos' response, the bus, the loop's hold between
+cycles), and the lead moves by a fraction of it per frame.  A proportional term ``kp``
+on the same error (off by default) can be added where the servos lag more.
+
+Servo limits clip the command; a velocity cap limits its change per cycle.  A lost mocap
+frame (a body untracked, or a frame number skipped) is counted and holds the learnt
+correction (or, with ``hold_command``, the whole last command) until tracking is back;
+no valid frame for more than ``max_gap`` s stops the motion with a
 :class:`~spm_mechanism.control.ControlError` (the driver then turns the torque off).
 """
 
@@ -43,7 +54,7 @@ from spm_mechanism.rotations import quat_to_matrix
 from spm_mechanism.tracking import FrameWatch, Setup, TrackResult, _qmul, run
 from spm_mechanism.trajectory import Trajectory
 
-__all__ = ["ClosedLoop", "ControlError", "Feedback", "track_closed"]
+__all__ = ["ClosedLoop", "ControlError", "Feedback", "gravity_in_chassis", "track_closed"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,7 +77,8 @@ class Feedback:
         Learn the command's lead (starting from the run's ``lookahead``): from every frame,
         the part of the plate's error along the reference's velocity is a lag, and the lead
         moves by ``lead_gain`` of it (while the reference moves faster than
-        ``lead_min_speed`` rad/s per servo), within ``[0, max_lead]`` s.
+        ``lead_min_speed`` rad/s and slower than half ``max_velocity``, so a step teaches
+        nothing), within ``[0, max_lead]`` s.
     kp : float
         Gain of the proportional SO(3) term (0: off).
     kp_limit_deg : float
@@ -211,9 +223,11 @@ class ClosedLoop:
                 rb = s.predict_one(*s.q01(s.desired(tf - h), q0))
                 v = ((ra[0] - rb[0]) / (2 * h), (ra[1] - rb[1]) / (2 * h))
                 vv = v[0] * v[0] + v[1] * v[1]
-                if vv > fb.lead_min_speed**2:
+                # only while the reference is one the servos can follow (not a step)
+                if fb.lead_min_speed**2 < vv < (0.5 * fb.max_velocity) ** 2:
                     lag = (e[0] * v[0] + e[1] * v[1]) / vv
-                    self.lead = min(max(self.lead + fb.lead_gain * lag, 0.0), fb.max_lead)
+                    if abs(lag) < fb.max_lead:
+                        self.lead = min(max(self.lead + fb.lead_gain * lag, 0.0), fb.max_lead)
 
     def servo_state(self, t: float, pos: Sequence[float]) -> None:
         self.history.append((t, float(pos[0]), float(pos[1])))

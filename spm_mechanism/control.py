@@ -37,6 +37,7 @@ from spm_mechanism.tracking import (
     _qmul,
     _stats_dict,
     estimate_lag,
+    pointing_synced_deg,
     run,
     track,
     track_stats,
@@ -61,7 +62,7 @@ __all__ = [
     "BUILTIN_TRAJECTORIES", "CHASSIS_ID", "PLATE_ID", "PROJECTION_TOL", "TRAJECTORY_BOUNDS", "VIRTUAL_POINT_MM",
     "ControlError", "FrameWatch", "MocapLike", "OpenLoop", "Pacer", "Policy", "Profile", "ServoLike", "Setup",
     "TrackResult", "Trajectory", "TrajectoryError", "builtin_trajectory", "collect", "estimate_lag", "euler",
-    "from_euler", "load_trajectory", "make_profiles", "orientation_with_normal", "project_trajectory", "run", "track",
+    "from_euler", "load_trajectory", "make_profiles", "orientation_with_normal", "pointing_synced_deg", "project_trajectory", "run", "track",
     "track_stats", "trajectory_from_csv", "wrap", "_arrival", "_body", "_frame_quats", "_move_to", "_qmul",
     "_sample_times", "_stats_dict",
 ]  # fmt: skip

@@ -229,7 +229,7 @@ class Policy(Protocol):
         ...
 
     def servo_state(self, t: float, pos: Sequence[float]) -> None:
-        """The servos' present angles (rad), read at ``t`` on the loop's clock."""
+        """The servos' present angles (rad), read at ``t`` on the loop's clock (the read's mid-time)."""
         ...
 
     def report(self) -> dict[str, Any]:
@@ -312,8 +312,9 @@ def run(
     servos.write_positions(*policy.begin(setup, q0_start))
     t_settle = clock()
     while clock() - t_settle < settle:
+        read = clock()
         pos, _ = servos.read_state()
-        policy.servo_state(clock(), pos)
+        policy.servo_state(0.5 * (read + clock()), pos)
         sleep(0.01)
 
     n_max = int(math.ceil(traj.duration * rate)) + 2
@@ -341,9 +342,10 @@ def run(
         watch.take(mocap.latest(), start, tc)
         g = policy.command(tc, start, watch)
         servos.write_positions(g[0], g[1])
+        read = clock()
         pos, _vel = servos.read_state()
         end = clock()
-        policy.servo_state(end, pos)
+        policy.servo_state(0.5 * (read + end), pos)  # the servos answered about mid-read
         T[n], W[n], G[n], QD[n] = tc, end - start, (g[0], g[1]), setup.desired(tc)
         S[n] = (float(pos[0]), float(pos[1]))
         if watch.quats is not None:
@@ -434,8 +436,27 @@ def _stats_dict(stats: Any) -> dict[str, Any]:
     return {k: v for k, v in dataclasses.asdict(stats).items() if isinstance(v, (int, float, str, bool))}
 
 
+def pointing_synced_deg(res: TrackResult) -> Array | None:
+    """Pointing error (deg) of each recorded frame against the desired normal at the frame's capture time.
+
+    ``pointing_mae_deg`` compares each cycle's desired orientation with the latest frame,
+    which is older by the mocap's latency and up to a frame period: on a moving
+    trajectory that adds ``speed x age`` however well the plate follows.  This compares
+    like with like (None when the record has no capture times).
+    """
+    if res.frame_t is None or len(res.t) < 2:
+        return None
+    ok = ~np.isnan(res.actual[:, 0, 0]) & np.isfinite(res.frame_t)
+    if not ok.any():
+        return None
+    nd = np.stack([np.interp(res.frame_t[ok], res.t, res.desired[:, k, 2]) for k in range(3)], axis=-1)
+    nd /= np.linalg.norm(nd, axis=1, keepdims=True)
+    return np.degrees(np.arccos(np.clip(np.sum(nd * res.actual[ok][:, :, 2], axis=1), -1.0, 1.0)))
+
+
 def track_stats(res: TrackResult) -> dict[str, Any]:
-    """Euler-angle and pointing MAE (deg), loop timing (Hz, ms), projection counts."""
+    """Euler-angle and pointing MAE (deg; also against the desired at each frame's capture), loop timing (Hz, ms),
+    projection counts."""
     period = 1.0 / res.rate
     ok = ~np.isnan(res.actual[:, 0, 0])
     out: dict[str, Any] = {"trajectory": res.trajectory, "method": res.method, "cycles": int(len(res.t)),
@@ -447,6 +468,10 @@ def track_stats(res: TrackResult) -> dict[str, Any]:
         out["euler_mae_deg"] = {"roll": float(e[:, 0].mean()), "pitch": float(e[:, 1].mean()), "yaw": float(e[:, 2].mean())}
         out["pointing_mae_deg"] = float(point.mean())
         out["pointing_max_deg"] = float(point.max())
+        synced = pointing_synced_deg(res)
+        if synced is not None:
+            out["pointing_mae_synced_deg"] = float(synced.mean())
+            out["frame_age_mean_ms"] = float(np.mean(res.t[ok] - res.frame_t[ok]) * 1e3)  # type: ignore[index]
     else:
         out["euler_mae_deg"] = None
         out["pointing_mae_deg"] = None
