@@ -7,8 +7,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
-from spm_mechanism import calibrate, closed_loop, control, identify, kinematics
+from spm_mechanism import adaptive, calibrate, closed_loop, control, identify, kinematics
 from spm_mechanism.rotations import quat_from_matrix
 from spm_mechanism.sim.payload import Disturbance, LoadedPlant
 
@@ -235,3 +237,107 @@ def test_payload_sags_the_simulated_plate_and_a_step_disturbance_adds_to_it() ->
     assert 0.0 < sag(light) < before < sag(heavy)
     with pytest.raises(ValueError, match="disturbance"):
         Disturbance.parse("ramp:1,2,3")
+
+
+# --------------------------------------------------------------------------- under a payload, on simulated time
+
+
+def _run_loaded(closed: bool, traj: control.Trajectory, fb: closed_loop.Feedback = closed_loop.Feedback(),
+                **kw: object) -> control.TrackResult:  # fmt: skip
+    clock = Clock()
+    rig = LoadedRig(clock, **kw)
+    args = dict(rate=200.0, settle=0.3, clock=clock, sleep=clock.sleep, lookahead=0.005)
+    if closed:
+        return closed_loop.track_closed(rig, rig, _ideal_model(), traj, feedback=fb, **args)
+    return control.track(rig, rig, _ideal_model(), traj, **args)
+
+
+@pytest.mark.parametrize(("name", "duration"), [("euler-sweep", 8.0), ("normal-circle", 4.0)])
+def test_closed_loop_under_payload_beats_a_third_of_open_loop(name: str, duration: float) -> None:
+    # 50 g at 20 mm sags the plate by about half a degree, which the (ideal) model knows nothing of
+    traj = control.builtin_trajectory(name, duration=duration, amplitude_deg=20.0)
+    o = _run_loaded(False, traj).stats()
+    c = _run_loaded(True, traj).stats()
+    assert o["pointing_mae_deg"] > 0.3  # the payload is felt
+    for key in ("pointing_mae_deg", "pointing_mae_synced_deg"):
+        assert c[key] < o[key] / 3, (key, o[key], c[key])
+
+
+def test_closed_loop_step_under_payload_settles_without_overshoot() -> None:
+    t = np.arange(0.0, 3.0, 0.005)
+    pitch = np.where(t >= 1.0, math.radians(20.0), 0.0)
+    traj = control.Trajectory("step", t, control.from_euler(np.zeros_like(t), pitch, np.zeros_like(t)))
+
+    def reached(res: control.TrackResult) -> tuple[np.ndarray, np.ndarray]:
+        ok = ~np.isnan(res.actual[:, 0, 0])
+        n = res.actual[ok][:, :, 2]
+        return res.t[ok], np.degrees(np.arctan2(n[:, 0], n[:, 2]))
+
+    to, po = reached(_run_loaded(False, traj))
+    tc, pc = reached(_run_loaded(True, traj))
+    assert pc[tc >= 1.0].max() < 21.0  # no overshoot beyond 1 deg
+    final_open = abs(po[to >= 2.5].mean() - 20.0)
+    final_closed = abs(pc[tc >= 2.5].mean() - 20.0)
+    assert final_closed < final_open / 3, (final_open, final_closed)
+
+
+@given(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1))
+@settings(max_examples=30, deadline=None)
+def test_sag_regressors_match_their_definition(t1: float, t2: float, gx: float, gy: float, gz: float) -> None:
+    g = np.array([gx, gy, gz])
+    assume(np.linalg.norm(g) > 0.1)
+    g /= np.linalg.norm(g)
+    P = kinematics.forward(t1, t2)
+    got = adaptive.regressors((t1, t2), P.tolist(), g.tolist())
+    assert np.allclose(got, adaptive.regressors_reference((t1, t2), P, g), atol=1e-12)
+    assert np.allclose(np.array(adaptive.rotation(quat_from_matrix(P))), P, atol=1e-12)
+
+
+def test_sag_regressors_span_the_simulated_payloads_error() -> None:
+    # what the model's inverse reads of a loaded plate, over the workspace, is linear in the 14 unknowns
+    rng = np.random.default_rng(3)
+    R_wc = LoadedRig(Clock()).R_wc
+    g = R_wc.T @ np.array([0.0, -9.81, 0.0])
+    ideal = type("Ideal", (), {"plate_rotation": staticmethod(kinematics.forward)})()
+    loaded = LoadedPlant(ideal, 0.08, (15.0, -5.0, 30.0), g, disturbance=Disturbance("step", (3.0, -2.0, 1.0)))
+    g_hat = closed_loop.gravity_in_chassis(quat_from_matrix(R_wc), "y")
+    assert np.allclose(g_hat, g / 9.81)
+    rows, ds, scale = [], [], []
+    for th in rng.uniform(-0.7, 0.7, (60, 2)):
+        P = loaded.plate_rotation(*th)
+        d = th - np.asarray(kinematics.inverse_orientation(P), dtype=float)
+        rows.append(adaptive.regressors(th, P.tolist(), g_hat))
+        ds.append(d)
+        scale.append(np.abs(d).max())
+    A, b = np.vstack(rows), np.concatenate(ds)
+    w, *_ = np.linalg.lstsq(A, b, rcond=None)
+    assert max(scale) > math.radians(0.3)  # a sizeable sag
+    assert np.abs(A @ w - b).max() < 0.05 * max(scale)  # one step of the compliance model: within a few percent
+
+
+def test_feedback_settings_are_checked() -> None:
+    with pytest.raises(ValueError, match="adaptive"):
+        closed_loop.Feedback(adaptive="pid")
+    with pytest.raises(ValueError, match="up axis"):
+        closed_loop.Feedback(up="w")
+    assert np.allclose(closed_loop.gravity_in_chassis((1.0, 0.0, 0.0, 0.0), "-z"), [0.0, 0.0, 1.0])
+
+
+def test_pacer_sleeps_to_each_deadline_and_drops_cycles_it_missed() -> None:
+    from spm_mechanism.pacing import Pacer
+
+    clock = Clock()
+    pacer = Pacer(0.01, clock, clock.sleep)
+    t0 = pacer.start()
+    clock.t += 0.004  # a cycle's work
+    pacer.wait()
+    assert clock.t == pytest.approx(t0 + 0.01)
+    clock.t += 0.013  # an overrun: the next cycle starts at once
+    pacer.wait()
+    assert clock.t == pytest.approx(t0 + 0.023)
+    clock.t += 0.05  # far behind: the missed deadlines are dropped, not burst through
+    pacer.wait()
+    now = clock.t
+    clock.t += 0.002
+    pacer.wait()
+    assert clock.t == pytest.approx(now + 0.01)
