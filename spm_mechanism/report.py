@@ -393,6 +393,9 @@ def _report_md(r: dict[str, Any], **cfg: Any) -> str:
         ("Euler MAE, yaw (deg)", "1.96 (theta)", *eul("yaw")),
         ("Pointing error MAE, Euler sweep (deg)", "not reported", *[_f(te[m].get("pointing_mae_deg")) for m in labels]),
         ("Pointing error MAE, normal circle (deg)", "not reported", *[_f(tc[m].get("pointing_mae_deg")) for m in labels]),
+        ("Same, against the desired at each frame's capture, Euler sweep (deg)", "not reported",
+         *[_f(te[m].get("pointing_mae_synced_deg")) for m in labels]),
+        ("Same, normal circle (deg)", "not reported", *[_f(tc[m].get("pointing_mae_synced_deg")) for m in labels]),
     ]  # fmt: skip
     table = [
         "| Quantity | Paper (hardware, MLP) | Ours: mlp (paper's method) | Ours: calibrated | Ours: calibrated + lookahead "
@@ -445,7 +448,9 @@ def _report_md(r: dict[str, Any], **cfg: Any) -> str:
         "of the real device's flexure hysteresis, load-dependent compliance (the sim runs without load) or "
         "mocap-servo clock skew, which is why the paper's MLP errors are several times ours.  The closed-loop "
         "column adds mocap feedback to the lookahead run (`spm track --closed-loop`: an adaptive term learns the "
-        "model's error from every mocap frame).  Timing was measured with the simulators in the same process on "
+        "model's error per pose from every mocap frame, and the command's lead is learnt too).  The 'against the "
+        "desired at each frame's capture' rows compare like with like: the other pointing rows pair each cycle's "
+        "desired orientation with the latest mocap frame, older by the mocap's latency and up to a frame period.  Timing was measured with the simulators in the same process on "
         f"{r.get('machine', 'an unrecorded machine')}.",
         "",
         *table,

@@ -374,7 +374,9 @@ def track_cmd(
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism (use the one the model came from)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Folder for track.csv, track.json and the plots."),
     closed_loop: bool = typer.Option(False, "--closed-loop", help="Mocap feedback: the model's feedforward plus an adaptive term learning its error (see spm_mechanism.closed_loop)."),
-    tau: float = typer.Option(0.15, "--tau", min=0.001, max=60.0, help="--closed-loop: time constant of the adaptive term, s."),
+    tau: float = typer.Option(2.0, "--tau", min=0.001, max=600.0, help="--closed-loop: time constant of the adaptive term's memory, s."),
+    adaptive: str = typer.Option("sag", "--adaptive", help="--closed-loop: sag (the model's error per pose, least squares on gravity regressors) or offset (one low-passed offset; try --tau 0.15)."),
+    fixed_lead: bool = typer.Option(False, "--fixed-lead", help="--closed-loop: keep the command's lead at --lookahead instead of learning it from the mocap."),
     kp: float = typer.Option(0.0, "--kp", min=0.0, max=2.0, help="--closed-loop: gain of the proportional SO(3) term (0: off)."),
     max_velocity: float = typer.Option(240.0, "--max-velocity", min=1.0, max=10_000.0, help="--closed-loop: velocity cap on the command, deg/s."),
     max_gap: float = typer.Option(250.0, "--max-gap", min=1.0, max=60_000.0, help="--closed-loop: longest mocap gap before motion stops, ms."),
@@ -392,6 +394,8 @@ def track_cmd(
             raise ValueError
     except ValueError:
         _fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm, each within +-1000")
+    if adaptive not in ("sag", "offset"):
+        _fail(f"--adaptive {adaptive!r}: expected sag or offset")
     if (payload > 0.0) and not sim:
         _fail("--payload needs --sim (on the rig, put a real one on the plate)")
     if realtime:
@@ -409,7 +413,8 @@ def track_cmd(
                 if closed_loop:
                     from spm_mechanism import closed_loop as cl
 
-                    fb = cl.Feedback(tau=tau, kp=kp, max_velocity=math.radians(max_velocity), max_gap=max_gap / 1e3)
+                    fb = cl.Feedback(tau=tau, kp=kp, max_velocity=math.radians(max_velocity), max_gap=max_gap / 1e3,
+                                     adaptive=adaptive, adapt_lead=not fixed_lead)  # fmt: skip
                     res = cl.track_closed(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
                                           lookahead=lookahead / 1e3, feedback=fb, on_progress=progress)  # fmt: skip
                 else:

@@ -218,6 +218,26 @@ def test_estimate_lag_finds_a_known_delay(lag: float) -> None:
     assert abs(control.estimate_lag(res) - lag) <= 0.0011
 
 
+def test_machine_description_names_the_cpu_model_and_cores(monkeypatch, tmp_path) -> None:
+    from pathlib import Path
+
+    from spm_mechanism import report
+
+    text = report.machine_description()
+    assert f"{os.cpu_count()} cores" in text
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        names = [ln.split(":", 1)[1].strip() for ln in cpuinfo.read_text().splitlines() if ln.lower().startswith("model name")]
+        if names:
+            assert text.startswith(names[0])
+    # the CPU model comes from the machine, not a fixed phrase
+    fake = tmp_path / "cpuinfo"
+    fake.write_text("processor\t: 0\nmodel name\t: Example CPU 9000 @ 1.00GHz\n")
+    real_path = report.Path
+    monkeypatch.setattr(report, "Path", lambda p: fake if str(p) == "/proc/cpuinfo" else real_path(p))
+    assert report.machine_description().startswith("Example CPU 9000 @ 1.00GHz, ")
+
+
 def test_reproduce_writes_a_complete_report(tmp_path) -> None:
     # The whole experiment at toy size: collect, identify both ways, track three ways.
     from spm_mechanism import report
@@ -231,5 +251,6 @@ def test_reproduce_writes_a_complete_report(tmp_path) -> None:
     assert results["rows"] == len(dataset.read(md.parent / "data.csv"))
     # the closed-loop row, and the machine the timings came from (not a fixed phrase)
     assert "closed loop (mocap feedback)" in text and results["track_calibrated-closed-loop_euler-sweep"]["cycles"] > 50
+    assert "pointing_mae_synced_deg" in results["track_calibrated-closed-loop_euler-sweep"]
     assert f"{os.cpu_count()} cores" in text and results["machine"] in text
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left
