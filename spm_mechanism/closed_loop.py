@@ -150,6 +150,7 @@ class ClosedLoop:
         self._watch: FrameWatch | None = None
         self.sag: SagEstimator | None = None
         self._g_hat = [0.0, 0.0, -1.0]
+        self.lead = 0.0
 
     def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
         self._s = setup
