@@ -129,12 +129,14 @@ class SagEstimator:
     def update(self, phi: Array, d: Sequence[float], dt: float) -> None:
         """One measurement ``d`` (2,) of the servo-space error with regressor ``phi`` (2, 14), ``dt`` s after the last."""
         lam = math.exp(-max(dt, 0.0) / self.tau)
-        Pc = self.cov / lam
-        tr = float(np.trace(Pc))
+        Pc = self.cov * (1.0 / lam)
+        tr = float(Pc.trace())
         if tr > self._trace0:
             Pc *= self._trace0 / tr
-        PhT = Pc @ phi.T
-        K = np.linalg.solve(phi @ PhT + self.R, PhT.T).T  # (14, 2)
+        PhT = Pc @ phi.T  # (14, 2)
+        (a, b), (c, e) = (phi @ PhT + self.R).tolist()
+        det = a * e - b * c
+        K = PhT @ np.array([[e, -b], [-c, a]]) * (1.0 / det)  # (14, 2): P phi^T (phi P phi^T + R)^-1
         self.w = self.w + K @ (np.asarray(d, dtype=float) - phi @ self.w)
         self.cov = Pc - K @ PhT.T
         self.updates += 1
