@@ -159,14 +159,22 @@ class FrameWatch:
     frame was captured, on the loop's clock: its own timestamp shifted by the smallest
     ``arrival - timestamp`` seen, since a loaded machine delays arrivals, not captures;
     ``arrival - latency`` for frames without one), ``untracked`` (the latest new frame
-    lacked a body), ``lost`` (frames lost: untracked, or frame numbers skipped).
+    lacked a body), ``lost`` (frames lost: untracked, or never received).
+
+    A loop slower than the mocap sees only every other frame or so; the frames in
+    between were received, not lost.  With the client's counters (``stats``, a
+    :class:`~spm_mechanism.mocap.ClientStats`: frames it never received and invalid
+    ones) those count; without, the skipped frame numbers and the untracked frames
+    the loop saw do.
     """
 
-    def __init__(self, max_gap: float, clock: Callable[[], float], latency: float = 0.002) -> None:
+    def __init__(self, max_gap: float, clock: Callable[[], float], latency: float = 0.002, stats: Any = None) -> None:
         self.max_gap = max_gap
         self.latency = latency
         self._clock = clock
-        self.lost = 0
+        self._seen_lost = 0
+        self._stats = stats if stats is not None and hasattr(stats, "missed_frames") and hasattr(stats, "invalid_frames") else None
+        self._base = (stats.missed_frames, stats.invalid_frames) if self._stats is not None else (0, 0)
         self.longest_gap = 0.0
         self.last_ok = clock()
         self.new = False
@@ -177,9 +185,20 @@ class FrameWatch:
         self._last_fn: Any = None
         self._offset = math.inf
 
+    @property
+    def lost(self) -> int:
+        """Frames lost since the watch began (see the class docstring)."""
+        st = self._stats
+        if st is None:
+            return self._seen_lost
+        return int(st.missed_frames - self._base[0] + st.invalid_frames - self._base[1])
+
     def reset(self, t: float) -> None:
-        """Count a gap from ``t`` (the loop's start)."""
+        """Count a gap from ``t`` (the loop's start), and lost frames from now."""
         self.last_ok = t
+        self._seen_lost = 0
+        if self._stats is not None:
+            self._base = (self._stats.missed_frames, self._stats.invalid_frames)
 
     def take(self, frame: Any, now: float, tc: float) -> None:
         """Take the cycle's latest frame; raise :class:`ControlError` after ``max_gap`` s without a valid one."""
@@ -188,12 +207,12 @@ class FrameWatch:
         self.new = frame is not None and (fn is None or fn != self._last_fn)
         if self.new:
             if self._last_fn is not None and fn is not None and fn > self._last_fn + 1:
-                self.lost += fn - self._last_fn - 1  # datagrams that never came
+                self._seen_lost += fn - self._last_fn - 1  # never came, or came and were superseded
             self._last_fn = fn
             self.quats = quats = _frame_quats(frame)
             self.untracked = quats is None
             if quats is None:
-                self.lost += 1
+                self._seen_lost += 1
             else:
                 arrival = _arrival(frame, self._clock)
                 stamp = float(getattr(frame, "timestamp", 0.0) or 0.0)
@@ -327,7 +346,7 @@ def run(
     Q0a: list[Any] = [None] * n_max
     Q1a: list[Any] = [None] * n_max
     J = [0] * n_max
-    watch = FrameWatch(max_gap, clock, latency)
+    watch = FrameWatch(max_gap, clock, latency, getattr(mocap, "stats", None))
     pacer = Pacer(period, clock, sleep)
     t0 = pacer.start()
     watch.reset(t0)
