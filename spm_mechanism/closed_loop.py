@@ -49,12 +49,14 @@ from typing import Any
 import numpy as np
 
 from spm_mechanism.adaptive import SagEstimator, regressors, rotation, servo_error
-from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike
+from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
 from spm_mechanism.rotations import quat_to_matrix
-from spm_mechanism.tracking import FrameWatch, Setup, TrackResult, _qmul, run
-from spm_mechanism.trajectory import Trajectory
+from spm_mechanism.tracking import FrameWatch, Setup, TrackResult, _qmul, _stats_dict, run
+from spm_mechanism.trajectory import Trajectory, project_trajectory
 
-__all__ = ["ClosedLoop", "ControlError", "Feedback", "gravity_in_chassis", "track_closed"]
+# (the names after track_closed were importable from here before the split; they stay)
+__all__ = ["ClosedLoop", "Feedback", "gravity_in_chassis", "track_closed", "ControlError", "MocapLike", "ServoLike",
+           "TrackResult", "Trajectory", "project_trajectory", "_arrival", "_frame_quats", "_qmul", "_stats_dict"]
 
 
 @dataclass(frozen=True, slots=True)

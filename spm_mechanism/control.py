@@ -28,6 +28,7 @@ from spm_mechanism.rig_io import (
     _frame_quats,
 )
 from spm_mechanism.tracking import (
+    Array,
     VIRTUAL_POINT_MM,
     FrameWatch,
     OpenLoop,
@@ -59,7 +60,7 @@ from spm_mechanism.trajectory import (
 )
 
 __all__ = [
-    "BUILTIN_TRAJECTORIES", "CHASSIS_ID", "PLATE_ID", "PROJECTION_TOL", "TRAJECTORY_BOUNDS", "VIRTUAL_POINT_MM",
+    "Array", "BUILTIN_TRAJECTORIES", "CHASSIS_ID", "PLATE_ID", "PROJECTION_TOL", "TRAJECTORY_BOUNDS", "VIRTUAL_POINT_MM",
     "ControlError", "FrameWatch", "MocapLike", "OpenLoop", "Pacer", "Policy", "Profile", "ServoLike", "Setup",
     "TrackResult", "Trajectory", "TrajectoryError", "builtin_trajectory", "collect", "estimate_lag", "euler",
     "from_euler", "load_trajectory", "make_profiles", "orientation_with_normal", "pointing_synced_deg", "project_trajectory", "run", "track",
