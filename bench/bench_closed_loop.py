@@ -26,6 +26,7 @@ import argparse
 import math
 import os
 import statistics
+import sys
 
 import numpy as np
 
@@ -72,6 +73,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.realtime:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    # as `spm track` does: the mocap client's thread must not wait a whole 5 ms slice for the GIL
+    sys.setswitchinterval(min(sys.getswitchinterval(), 0.2 / args.rate))
     print(f"machine: {machine_description()}")
     lim = [(-math.radians(45), math.radians(45))] * 2
     with sim.start(seed=0) as h, ServoPair(h.port) as servos, NatNetClient(h.mocap_address) as mc:

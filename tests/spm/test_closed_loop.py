@@ -177,10 +177,11 @@ def _run(closed: bool, traj: control.Trajectory, fb: closed_loop.Feedback = clos
     return control.track(rig, rig, _ideal_model(), traj, **args), rig
 
 
-def test_closed_loop_removes_the_error_the_model_does_not_know() -> None:
+@pytest.mark.parametrize("fb", [closed_loop.Feedback(), closed_loop.Feedback(adaptive="offset", tau=0.15)])
+def test_closed_loop_removes_the_error_the_model_does_not_know(fb: closed_loop.Feedback) -> None:
     traj = control.builtin_trajectory("normal-circle", duration=3.0, amplitude_deg=15.0)
     open_, _ = _run(False, traj)
-    closed, _ = _run(True, traj)
+    closed, _ = _run(True, traj, fb)
     o, c = open_.stats()["pointing_mae_deg"], closed.stats()["pointing_mae_deg"]
     assert c < o / 3, (o, c)
     learnt = np.radians(closed.io["closed_loop"]["adaptive_deg"])
