@@ -250,7 +250,9 @@ def test_reproduce_writes_a_complete_report(tmp_path) -> None:
     results = json.loads((md.parent / "results.json").read_text())
     assert results["rows"] == len(dataset.read(md.parent / "data.csv"))
     # the closed-loop row, and the machine the timings came from (not a fixed phrase)
-    assert "closed loop (mocap feedback)" in text and results["track_calibrated-closed-loop_euler-sweep"]["cycles"] > 50
-    assert "pointing_mae_synced_deg" in results["track_calibrated-closed-loop_euler-sweep"]
+    # (cycles only need to show the loop ran: how many fit in its 1 s depends on the machine's load)
+    closed = results["track_calibrated-closed-loop_euler-sweep"]
+    assert "closed loop (mocap feedback)" in text and closed["cycles"] > 10 and closed["pointing_mae_deg"] is not None
+    assert "pointing_mae_synced_deg" in closed
     assert f"{os.cpu_count()} cores" in text and results["machine"] in text
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left
