@@ -1,28 +1,39 @@
 """Closed-loop tracking under load: mocap feedback on top of the model's feedforward.
 
-Each cycle (at the loop rate, 1 kHz is fine) commands::
+A policy (:class:`ClosedLoop`) for the one control loop :func:`spm_mechanism.tracking.run`
+(1 kHz is fine).  Each cycle commands::
 
-    theta_cmd = theta_ff(t + lookahead) + b
+    theta_cmd = theta_ff(t + lead) + b(theta_ff(t + lead), P_d(t + lead))
 
-``theta_ff`` is the model's inverse of the desired plate orientation (the open-loop
-command of :func:`spm_mechanism.control.track`).  ``b`` is the adaptive term, updated at
-the mocap rate: for every new valid frame, the orientation error between where the
-model puts the plate for the servos' present angles and where mocap sees it, taken into
-servo space through the model's inverse,
+``theta_ff`` is the model's inverse of the desired plate orientation (the open loop's
+command, :func:`spm_mechanism.control.track`).  ``b`` is the adaptive term: for every new
+valid mocap frame, the model's error where the plate was when the frame was captured,
 
-    d = theta_servo(t_frame) - model^-1(Q01_measured)    (~ J^+ log(F(theta) P_m^T)),
+    d = theta_servo(t_capture) - model^-1(Q01_measured)    (~ -J^+ log(P_m F(theta)^T)),
 
 an error on SO(3) (the model's inverse sees the whole measured rotation, not Euler
-angles) and free of the servos' lag (both sides describe the same instant).  ``b``
-integrates it, ``b += (1 - exp(-dt / tau)) (d - b)``: it learns the slowly varying error
-(a payload's sag, the model's own error, a slow disturbance torque) and leaves the
-servo's dynamics alone, so a step does not overshoot.  A proportional term on the
-pointing error ``J^+ log(P_d P_m^T)`` (``kp``, off by default) can be added where the
-servos lag.
+angles) and free of the servos' lag (both sides describe the same instant; the servo
+angles are interpolated between the loop's reads to the frame's capture time, which the
+frame's own timestamp gives, so latency and a loaded machine's late arrivals drop out).
+With ``adaptive="sag"`` (the default) ``b`` is a recursive least-squares fit of ``d``
+on the compliance model's gravity regressors (:mod:`spm_mechanism.adaptive`: payload,
+disturbance torque and offsets, 14 numbers, forgetting with time constant ``tau``),
+evaluated at the pose about to be commanded: on a fast trajectory the correction is the
+one for where the plate is going, not a low-passed copy of where it was.
+``adaptive="offset"`` low-passes ``d`` into one offset instead,
+``b += (1 - exp(-dt / tau)) (d - b)``.  Neither acts on the servos' dynamics, so a step
+does not overshoot.
 
-Servo limits clip the command; a velocity cap limits its change per cycle.  A lost
-mocap frame (a body untracked, or a frame number skipped) is counted and holds the last
-correction (or, with ``hold_command``, the whole last command) until tracking is back; no valid frame for more than ``max_gap`` s stops the motion with a
+``lead`` starts at the run's ``lookahead`` and, with ``adapt_lead``, is learnt: the part
+of the pointing error at capture time ``J^+ log(P_d P_m^T)`` along the reference's
+servo-space velocity is a lag (the servos' response, the bus, the loop's hold between
+cycles), and the lead moves by a fraction of it per frame.  A proportional term ``kp``
+on the same error (off by default) can be added where the servos lag more.
+
+Servo limits clip the command; a velocity cap limits its change per cycle.  A lost mocap
+frame (a body untracked, or a frame number skipped) is counted and holds the learnt
+correction (or, with ``hold_command``, the whole last command) until tracking is back;
+no valid frame for more than ``max_gap`` s stops the motion with a
 :class:`~spm_mechanism.control.ControlError` (the driver then turns the torque off).
 """
 
@@ -37,19 +48,15 @@ from typing import Any
 
 import numpy as np
 
-from spm_mechanism.control import (
-    ControlError,
-    ServoLike,
-    MocapLike,
-    TrackResult,
-    Trajectory,
-    _arrival,
-    _frame_quats,
-    _qmul,
-    _stats_dict,
-    project_trajectory,
-)
-from spm_mechanism.rotations import quat_from_matrix, quat_to_matrix
+from spm_mechanism.adaptive import SagEstimator, regressors, rotation, servo_error
+from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
+from spm_mechanism.rotations import quat_to_matrix
+from spm_mechanism.tracking import FrameWatch, Setup, TrackResult, _qmul, _stats_dict, run
+from spm_mechanism.trajectory import Trajectory, project_trajectory
+
+# (the names after track_closed were importable from here before the split; they stay)
+__all__ = ["ClosedLoop", "Feedback", "gravity_in_chassis", "track_closed", "ControlError", "MocapLike", "ServoLike",
+           "TrackResult", "Trajectory", "project_trajectory", "_arrival", "_frame_quats", "_qmul", "_stats_dict"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,7 +66,21 @@ class Feedback:
     Attributes
     ----------
     tau : float
-        Time constant (s) of the adaptive term.
+        Time constant (s) of the adaptive term's memory.
+    adaptive : str
+        ``"sag"`` (default): the model's error learnt per pose by recursive least squares
+        on the compliance model's gravity regressors (:mod:`spm_mechanism.adaptive`) and
+        evaluated at the pose being commanded; ``"offset"``: one low-passed servo offset
+        (the error where the plate is now).
+    up : str
+        The mocap world's up axis (``"y"``, Motive's default; ``"z"``, ``"-x"``, ...): gravity's
+        direction for ``"sag"``.
+    adapt_lead : bool
+        Learn the command's lead (starting from the run's ``lookahead``): from every frame,
+        the part of the plate's error along the reference's velocity is a lag, and the lead
+        moves by ``lead_gain`` of it (while the reference moves faster than
+        ``lead_min_speed`` rad/s and slower than half ``max_velocity``, so a step teaches
+        nothing), within ``[0, max_lead]`` s.
     kp : float
         Gain of the proportional SO(3) term (0: off).
     kp_limit_deg : float
@@ -77,28 +98,151 @@ class Feedback:
         compared with a frame are those this long before its arrival.
     """
 
-    tau: float = 0.15
+    tau: float = 2.0
     kp: float = 0.0
     kp_limit_deg: float = 1.0
     max_velocity: float = math.radians(240.0)
     max_gap: float = 0.25
     latency: float = 0.002
     hold_command: bool = False
+    adaptive: str = "sag"
+    up: str = "y"
+    adapt_lead: bool = True
+    lead_gain: float = 0.02
+    lead_min_speed: float = 0.1
+    max_lead: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("tau", "max_velocity", "max_gap"):
+        for name in ("tau", "max_velocity", "max_gap", "lead_min_speed", "max_lead"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"closed-loop {name} = {v} must be positive")
+        if self.adaptive not in ("sag", "offset"):
+            raise ValueError(f"closed-loop adaptive {self.adaptive!r}: expected sag or offset")
+        if self.up.lstrip("+-") not in ("x", "y", "z") or len(self.up) > 2:
+            raise ValueError(f"closed-loop up axis {self.up!r}: expected x, y or z, optionally signed")
+        if not (self.lead_gain >= 0 and math.isfinite(self.lead_gain)):
+            raise ValueError(f"closed-loop lead_gain {self.lead_gain} must be >= 0")
         if not (self.kp >= 0 and self.latency >= 0 and self.kp_limit_deg >= 0):
             raise ValueError(f"closed-loop kp {self.kp}, kp_limit_deg {self.kp_limit_deg}, latency {self.latency} must be >= 0")
 
 
-def _pinv_jacobian(t1: float, t2: float) -> np.ndarray:
-    from spm_mechanism import kinematics
+def gravity_in_chassis(q_world: Sequence[float], up: str = "y") -> list[float]:
+    """Gravity's unit direction in the chassis frame, given the chassis frame in the world (quaternion) and its up axis."""
+    axis = np.zeros(3)
+    axis["xyz".index(up[-1])] = -1.0 if up.startswith("-") else 1.0
+    return (quat_to_matrix(np.asarray(q_world, dtype=float)).T @ -axis).tolist()
 
-    J = kinematics.jacobian(t1, t2)
-    return np.linalg.solve(J.T @ J, J.T)
+
+class ClosedLoop:
+    """The closed-loop policy for :func:`spm_mechanism.tracking.run` (see the module docstring)."""
+
+    suffix = "+closed-loop"
+
+    def __init__(self, feedback: Feedback = Feedback()) -> None:
+        self.fb = feedback
+        self.clipped = self.capped = self.held = self.used = 0
+        self.b = [0.0, 0.0]
+        self.p_term = [0.0, 0.0]
+        self.cmd = [0.0, 0.0]
+        self.history: deque[tuple[float, float, float]] = deque(maxlen=256)
+        self._s: Setup | None = None
+        self._q0: list[float] = [1.0, 0.0, 0.0, 0.0]
+        self._last_frame_t: float | None = None
+        self._watch: FrameWatch | None = None
+        self.sag: SagEstimator | None = None
+        self._g_hat = [0.0, 0.0, -1.0]
+        self.lead = 0.0
+
+    def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
+        self._s = setup
+        self._q0 = list(q0_start)
+        self.lead = setup.lookahead
+        g, _ = setup.goal(setup.desired(setup.lookahead), q0_start)
+        self.cmd = [g[0], g[1]]
+        self._step_max = self.fb.max_velocity * setup.period
+        self._kp_lim = math.radians(self.fb.kp_limit_deg)
+        if self.fb.adaptive == "sag":
+            self.sag = SagEstimator(self.fb.tau)
+            self._g_hat = gravity_in_chassis(setup.q_world, self.fb.up)
+        return g
+
+    def command(self, tc: float, now: float, watch: FrameWatch) -> tuple[float, float]:
+        s, fb, b, cmd = self._s, self.fb, self.b, self.cmd
+        assert s is not None
+        self._watch = watch
+        quats = watch.fresh
+        if quats is not None:
+            self._learn(s, quats, watch.captured, now - tc)
+        hold = watch.untracked
+        if hold:
+            self.held += 1
+        if not (hold and fb.hold_command):
+            qd = s.desired(tc + self.lead)
+            g = s.predict_one(*s.q01(qd, self._q0))
+            if self.sag is not None:
+                self.b = b = list(self.sag.predict(regressors(g, rotation(qd), self._g_hat)))
+            want = [g[0] + b[0] + self.p_term[0], g[1] + b[1] + self.p_term[1]]
+            c, was_clipped = s.clip(want)
+            self.clipped += was_clipped
+            want = [c[0], c[1]]
+            for k in range(2):
+                dlt = want[k] - cmd[k]
+                if abs(dlt) > self._step_max:
+                    want[k] = cmd[k] + math.copysign(self._step_max, dlt)
+                    self.capped += 1
+            self.cmd = cmd = want
+        return cmd[0], cmd[1]
+
+    def _learn(self, s: Setup, quats: tuple[np.ndarray, np.ndarray], captured: float, t0: float) -> None:
+        """One new mocap frame: the model's error where the plate was when it was captured."""
+        fb = self.fb
+        q0 = self._q0 = quats[0].tolist()
+        q01 = _qmul((q0[0], -q0[1], -q0[2], -q0[3]), quats[1].tolist())
+        th_m = s.predict_one(*q01)
+        th_s = _servo_at(self.history, captured)
+        if th_s is not None:
+            last = self._last_frame_t
+            dt = s.period if last is None else max(captured - last, 1e-4)
+            d = (th_s[0] - th_m[0], th_s[1] - th_m[1])
+            if self.sag is not None:
+                self.sag.update(regressors(th_s, rotation(s.plate(q01)), self._g_hat), d, dt)
+            else:
+                alpha = 1.0 - math.exp(-dt / fb.tau)
+                for k in range(2):
+                    self.b[k] += alpha * (d[k] - self.b[k])
+            self.used += 1
+        self._last_frame_t = captured
+        if fb.kp > 0.0 or fb.adapt_lead:
+            tf = captured - t0
+            e = servo_error(th_m, s.desired(tf), s.plate(q01))  # what the plate missed by, in servo space
+            if fb.kp > 0.0:
+                lim = self._kp_lim
+                self.p_term = [min(max(fb.kp * v, -lim), lim) for v in e]
+            if fb.adapt_lead:
+                # the plate lags by L where e = L dr/dt: move the lead by a fraction of L
+                h = 0.01
+                ra = s.predict_one(*s.q01(s.desired(tf + h), q0))
+                rb = s.predict_one(*s.q01(s.desired(tf - h), q0))
+                v = ((ra[0] - rb[0]) / (2 * h), (ra[1] - rb[1]) / (2 * h))
+                vv = v[0] * v[0] + v[1] * v[1]
+                # only while the reference is one the servos can follow (not a step)
+                if fb.lead_min_speed**2 < vv < (0.5 * fb.max_velocity) ** 2:
+                    lag = (e[0] * v[0] + e[1] * v[1]) / vv
+                    if abs(lag) < fb.max_lead:
+                        self.lead = min(max(self.lead + fb.lead_gain * lag, 0.0), fb.max_lead)
+
+    def servo_state(self, t: float, pos: Sequence[float]) -> None:
+        self.history.append((t, float(pos[0]), float(pos[1])))
+
+    def report(self) -> dict[str, Any]:
+        fb, w = self.fb, self._watch
+        return {"closed_loop": {
+            "frames_used": self.used, "frames_lost": w.lost if w else 0, "longest_gap_ms": w.longest_gap * 1e3 if w else 0.0,
+            "held_cycles": self.held, "velocity_capped": self.capped, "adaptive_deg": [math.degrees(v) for v in self.b],
+            "tau_s": fb.tau, "kp": fb.kp, "max_gap_s": fb.max_gap, "adaptive": fb.adaptive,
+            "lead_ms": self.lead * 1e3,
+        }}  # fmt: skip
 
 
 def track_closed(
@@ -121,183 +265,9 @@ def track_closed(
     ``result.io["closed_loop"]`` holds the feedback counters: frames used, frames lost,
     longest gap, the final adaptive term (deg), commands held and velocity-capped.
     """
-    if rate <= 0 or not math.isfinite(rate):
-        raise ValueError(f"loop rate {rate} Hz must be positive")
-    if not (lookahead >= 0.0 and math.isfinite(lookahead)):
-        raise ValueError(f"lookahead {lookahead} s must be >= 0")
-    fb = feedback
-    period = 1.0 / rate
-    proj, flags, dist = project_trajectory(traj)
-    qd_path = proj._q.tolist()
-    A, B = model.frames.chassis, model.frames.plate
-    qA = tuple(float(v) for v in quat_from_matrix(A))
-    qB = tuple(float(v) for v in quat_from_matrix(B))
-    qBc = (qB[0], -qB[1], -qB[2], -qB[3])
-    first = None
-    t_wait = clock()
-    while first is None:
-        frame = mocap.wait_frame(fb.max_gap)
-        first = _frame_quats(frame)
-        if first is None and clock() - t_wait > fb.max_gap:
-            raise ControlError(f"no valid chassis and plate frame from mocap in {fb.max_gap:.2f} s")
-    q0_start = tuple(float(v) for v in first[0])
-    q_world = _qmul(q0_start, (qA[0], -qA[1], -qA[2], -qA[3]))
-    lims = None if limits is None else [(float(lo), float(hi)) for lo, hi in limits]
-    predict_one = model.predict_one
-    index_at = proj.index_at
-
-    def desired(tc: float) -> tuple[float, float, float, float]:
-        i, a = index_at(tc)
-        p, q = qd_path[i], qd_path[i + 1]
-        b = 1.0 - a
-        w, x, y, z = b * p[0] + a * q[0], b * p[1] + a * q[1], b * p[2] + a * q[2], b * p[3] + a * q[3]
-        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        return w * n, x * n, y * n, z * n
-
-    def ff(qd: Sequence[float], q0: Sequence[float]) -> tuple[float, float]:
-        q1d = _qmul(_qmul(q_world, qd), qB)
-        return predict_one(*_qmul((q0[0], -q0[1], -q0[2], -q0[3]), q1d))
-
-    servos.configure(mode="position")
-    servos.enable()
-    cmd = list(ff(desired(lookahead), q0_start))
-    if lims is not None:
-        cmd = [min(max(cmd[k], lims[k][0]), lims[k][1]) for k in range(2)]
-    servos.write_positions(*cmd)
-    t_settle = clock()
-    history: deque[tuple[float, float, float]] = deque(maxlen=256)
-    while clock() - t_settle < settle:
-        pos, _ = servos.read_state()
-        history.append((clock(), float(pos[0]), float(pos[1])))
-        sleep(0.01)
-
-    n_max = int(math.ceil(traj.duration * rate)) + 2
-    T, W = [0.0] * n_max, [0.0] * n_max
-    G: list[tuple[float, float]] = [(0.0, 0.0)] * n_max
-    S: list[tuple[float, float]] = [(0.0, 0.0)] * n_max
-    QD: list[tuple[float, float, float, float]] = [(1.0, 0.0, 0.0, 0.0)] * n_max
-    Q0a: list[Any] = [None] * n_max
-    Q1a: list[Any] = [None] * n_max
-    Jn = [0] * n_max
-    b = [0.0, 0.0]
-    p_term = [0.0, 0.0]
-    clipped = capped = held = used = lost = 0
-    longest_gap = 0.0
-    last_fn: int | None = None
-    last_frame_t: float | None = None
-    q0 = list(q0_start)
-    t0 = clock()
-    last_ok = t0
-    deadline = t0
-    n = 0
-    step_max = fb.max_velocity * period
-    kp_lim = math.radians(fb.kp_limit_deg)
-    hold = False
-    offset = math.inf
-    while n < n_max:
-        start = clock()
-        tc = start - t0
-        if tc > traj.duration:
-            break
-        frame = mocap.latest()
-        fn = getattr(frame, "frame_number", None)
-        quats = None
-        if frame is not None and fn != last_fn:
-            if last_fn is not None and fn is not None and fn > last_fn + 1:
-                lost += fn - last_fn - 1  # datagrams that never came
-            last_fn = fn
-            quats = _frame_quats(frame)
-            if quats is None:
-                lost += 1
-                hold = True
-            else:
-                hold = False
-                arrival = _arrival(frame, clock)
-                # capture time: the frame's own timestamp on our clock, the offset being the
-                # smallest arrival - timestamp seen (a frame that came at once); a loaded
-                # machine delays arrivals, not captures
-                stamp = float(getattr(frame, "timestamp", 0.0) or 0.0)
-                if stamp > 0.0:
-                    offset = min(offset, arrival - stamp)
-                    captured = stamp + offset
-                else:
-                    captured = arrival - fb.latency
-                longest_gap = max(longest_gap, arrival - last_ok)
-                last_ok = max(last_ok, arrival)
-                q0 = quats[0].tolist()
-                q1 = quats[1].tolist()
-                w, x, y, z = _qmul((q0[0], -q0[1], -q0[2], -q0[3]), q1)
-                th_m = predict_one(w, x, y, z)
-                th_s = _servo_at(history, captured)
-                if th_s is not None:
-                    dt = period if last_frame_t is None else max(captured - last_frame_t, 1e-4)
-                    alpha = 1.0 - math.exp(-dt / fb.tau)
-                    for k in range(2):
-                        b[k] += alpha * ((th_s[k] - th_m[k]) - b[k])
-                    used += 1
-                last_frame_t = captured
-                if fb.kp > 0.0:
-                    p_term = _proportional(desired(captured - t0), (w, x, y, z), qA, qBc, q_world, q0, cmd, fb.kp, kp_lim)
-        if start - last_ok > fb.max_gap:
-            raise ControlError(
-                f"mocap lost for {start - last_ok:.3f} s (limit {fb.max_gap:.3f} s) at t = {tc:.2f} s: motion stopped"
-            )
-        qd = desired(tc)
-        if hold:
-            held += 1
-        if not (hold and fb.hold_command):
-            g = ff(desired(tc + lookahead) if lookahead else qd, q0)
-            want = [g[0] + b[0] + p_term[0], g[1] + b[1] + p_term[1]]
-            if lims is not None:
-                c = [min(max(want[k], lims[k][0]), lims[k][1]) for k in range(2)]
-                clipped += c != want
-                want = c
-            for k in range(2):
-                dlt = want[k] - cmd[k]
-                if abs(dlt) > step_max:
-                    want[k] = cmd[k] + math.copysign(step_max, dlt)
-                    capped += 1
-            cmd = want
-        servos.write_positions(cmd[0], cmd[1])
-        pos, _vel = servos.read_state()
-        end = clock()
-        history.append((end, float(pos[0]), float(pos[1])))
-        T[n], W[n], G[n], QD[n] = tc, end - start, (cmd[0], cmd[1]), qd
-        S[n] = (float(pos[0]), float(pos[1]))
-        if quats is not None:
-            Q0a[n], Q1a[n] = quats
-        i, a = index_at(tc)
-        Jn[n] = i + 1 if a >= 0.5 else i
-        n += 1
-        if on_progress is not None:
-            on_progress(tc)
-        deadline += period
-        now = clock()
-        if now < deadline:
-            sleep(deadline - now)
-        elif now - deadline > period:
-            deadline = now
-    io = _stats_dict(getattr(servos, "stats", None))
-    io["closed_loop"] = {
-        "frames_used": used, "frames_lost": lost, "longest_gap_ms": longest_gap * 1e3, "held_cycles": held,
-        "velocity_capped": capped, "adaptive_deg": [math.degrees(v) for v in b], "tau_s": fb.tau, "kp": fb.kp,
-        "max_gap_s": fb.max_gap,
-    }  # fmt: skip
-    ok = np.array([q is not None for q in Q1a[:n]], dtype=bool)
-    actual = np.full((n, 3, 3), np.nan)
-    if ok.any():
-        from spm_mechanism.dataset import relative_quaternion
-
-        q0s = np.array([q for q in Q0a[:n] if q is not None])
-        q1s = np.array([q for q in Q1a[:n] if q is not None])
-        actual[ok] = A @ quat_to_matrix(relative_quaternion(q0s, q1s)) @ B.T
-    desired_R = quat_to_matrix(np.array(QD[:n])) if n else np.zeros((0, 3, 3))
-    idx = np.array(Jn[:n], dtype=np.int64)
-    return TrackResult(
-        traj.name, getattr(model, "method", "?") + "+closed-loop", rate, np.array(T[:n]), desired_R, flags[idx],
-        dist[idx], np.array(G[:n]).reshape(n, 2), np.array(S[:n]).reshape(n, 2), actual, np.array(W[:n]),
-        clipped, lost, io, lookahead,
-    )  # fmt: skip
+    return run(servos, mocap, model, traj, ClosedLoop(feedback), rate=rate, settle=settle, limits=limits,
+               lookahead=lookahead, max_gap=feedback.max_gap, latency=feedback.latency, on_progress=on_progress,
+               clock=clock, sleep=sleep)  # fmt: skip
 
 
 def _servo_at(history: deque[tuple[float, float, float]], t: float) -> tuple[float, float] | None:
@@ -313,19 +283,3 @@ def _servo_at(history: deque[tuple[float, float, float]], t: float) -> tuple[flo
             return rec[1] + a * (prev[1] - rec[1]), rec[2] + a * (prev[2] - rec[2])
         prev = rec
     return history[0][1], history[0][2]
-
-
-def _proportional(qd: Sequence[float], q01: Sequence[float], qA: Sequence[float], qBc: Sequence[float],
-                  q_world: Sequence[float], q0: Sequence[float], cmd: Sequence[float], kp: float,
-                  limit: float) -> list[float]:  # fmt: skip
-    """``kp J^+ log(P_d P_m^T)`` per servo, bounded by ``limit`` (rad)."""
-    # measured plate in the chassis frame: P_m = A Q01 B^T
-    pm = _qmul(_qmul(qA, q01), qBc)
-    w, x, y, z = _qmul(qd, (pm[0], -pm[1], -pm[2], -pm[3]))
-    if w < 0:
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    ang = 2.0 * math.atan2(s, w)
-    e = np.zeros(3) if s < 1e-12 else np.array([x, y, z]) * (ang / s)
-    d = kp * (_pinv_jacobian(cmd[0], cmd[1]) @ e)
-    return [min(max(float(v), -limit), limit) for v in d]
