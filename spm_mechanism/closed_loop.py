@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from spm_mechanism import looptimer
 from spm_mechanism.control import (
     ControlError,
     ServoLike,
@@ -186,16 +187,16 @@ def track_closed(
     last_fn: int | None = None
     last_frame_t: float | None = None
     q0 = list(q0_start)
-    t0 = clock()
+    timer = looptimer.for_loop(period, clock, sleep, n_max)
+    t0 = timer.start()
     last_ok = t0
-    deadline = t0
     n = 0
     step_max = fb.max_velocity * period
     kp_lim = math.radians(fb.kp_limit_deg)
     hold = False
     offset = math.inf
     while n < n_max:
-        start = clock()
+        start = timer.wait()
         tc = start - t0
         if tc > traj.duration:
             break
@@ -271,13 +272,8 @@ def track_closed(
         n += 1
         if on_progress is not None:
             on_progress(tc)
-        deadline += period
-        now = clock()
-        if now < deadline:
-            sleep(deadline - now)
-        elif now - deadline > period:
-            deadline = now
     io = _stats_dict(getattr(servos, "stats", None))
+    io["loop"] = timer.timing(n).to_json()
     io["closed_loop"] = {
         "frames_used": used, "frames_lost": lost, "longest_gap_ms": longest_gap * 1e3, "held_cycles": held,
         "velocity_capped": capped, "adaptive_deg": [math.degrees(v) for v in b], "tau_s": fb.tau, "kp": fb.kp,

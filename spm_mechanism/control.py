@@ -38,6 +38,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from spm_mechanism import looptimer
 from spm_mechanism.dataset import Dataset, csv_rows, numeric_rows, read_csv_text
 from spm_mechanism.rotations import quat_from_matrix, quat_to_matrix, rot_x, rot_y, rot_z
 
@@ -570,10 +571,10 @@ def track(
     The servos first go to the trajectory's start and wait ``settle`` s; then each
     cycle takes the latest mocap frame, makes the desired orientation relative to
     the present chassis, predicts the servo goals, writes them (one sync write),
-    reads the state (one sync read) and sleeps to the next deadline.  A cycle
-    whose work passes its period is an overrun; the next cycle then starts at
-    once, and a loop more than a cycle behind drops the missed cycles rather
-    than bursting.  Goals outside ``limits`` (rad per servo) are clipped
+    reads the state (one sync read) and waits for the next release of a fixed
+    grid (:class:`spm_mechanism.looptimer.LoopTimer`: a cycle more than half a
+    period late is an overrun, and a loop a period or more behind misses the
+    slots it passed rather than bursting; both count as overruns).  Goals outside ``limits`` (rad per servo) are clipped
     and counted.  The cycle itself is plain-float arithmetic (quaternions), so
     its cost is the I/O and the model's ``predict_one``.
 
@@ -644,12 +645,12 @@ def track(
     clipped = missing = 0
     q0 = q0_start
     last_ok = clock()
-    t0 = clock()
-    deadline = t0
+    timer = looptimer.for_loop(period, clock, sleep, n_max)
+    t0 = timer.start()
     n = 0
     duration = traj.duration
     while n < n_max:
-        start = clock()
+        start = timer.wait()
         tc = start - t0
         if tc > duration:
             break
@@ -677,13 +678,8 @@ def track(
         n += 1
         if on_progress is not None:
             on_progress(tc)
-        deadline += period
-        now = clock()
-        if now < deadline:
-            sleep(deadline - now)  # sleeping, not spinning: the I/O threads need the GIL
-        elif now - deadline > period:  # more than a cycle behind: drop the missed cycles, don't burst
-            deadline = now
     io = _stats_dict(getattr(servos, "stats", None))
+    io["loop"] = timer.timing(n).to_json()
     ok = np.array([q is not None for q in Q1a[:n]], dtype=bool)
     actual = np.full((n, 3, 3), np.nan)
     if ok.any():
@@ -747,6 +743,7 @@ def track_stats(res: TrackResult) -> dict[str, Any]:
         out["euler_mae_deg"] = None
         out["pointing_mae_deg"] = None
     dt = np.diff(res.t)
+    loop = res.io.get("loop")
     out["timing"] = {
         "target_hz": res.rate,
         "rate_hz": float(1.0 / dt.mean()) if len(dt) else None,
@@ -755,10 +752,13 @@ def track_stats(res: TrackResult) -> dict[str, Any]:
         "work_mean_ms": float(res.work.mean() * 1e3) if len(res.work) else None,
         "work_p99_ms": float(np.percentile(res.work, 99) * 1e3) if len(res.work) else None,
         "overruns": int(np.sum(res.work > period)),
+        "work_over_period": int(np.sum(res.work > period)),
     }
+    if isinstance(loop, dict):  # the loop timer's honest figures (spm_mechanism.looptimer)
+        out["timing"].update(loop)
     out["projected"] = int(res.projected.sum())
     out["projection_max_deg"] = float(np.degrees(res.projection_rad.max())) if len(res.projection_rad) else 0.0
     out["clipped_goals"] = res.clipped
     out["missing_frames"] = res.missing_frames
-    out["servo_io"] = dict(res.io)
+    out["servo_io"] = {k: v for k, v in res.io.items() if k != "loop"}
     return out
