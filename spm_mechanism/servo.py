@@ -56,6 +56,8 @@ from __future__ import annotations
 import math
 import os
 import select
+import stat as statmod
+import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -156,6 +158,10 @@ class ServoStats:
     ``timeouts`` (no status packet) or ``crc_errors`` (corrupt: CRC mismatch or
     truncated) or ``other_errors``.  ``refused`` counts goals rejected by the
     software limits, ``capped`` velocity goals reduced to the speed cap.
+    ``late_answers`` counts status packets that came after their attempt had timed
+    out and were taken as the answer of the same transaction's retry (a slow answer,
+    not a lost one); ``stale`` counts status packets that answered an older
+    transaction and were discarded.
     """
 
     reads: int
@@ -166,6 +172,8 @@ class ServoStats:
     other_errors: int
     refused: int
     capped: int
+    late_answers: int = 0
+    stale: int = 0
 
 
 def _sdk() -> Any:
@@ -199,7 +207,12 @@ def _make_port(name: str, latency_timer_ms: float, timeout_margin_ms: float) -> 
     sdk = _sdk()
 
     class _Port(sdk.PortHandler):
-        """PortHandler whose packet timeout uses this adapter's latency timer, not the SDK's global 16 ms."""
+        """PortHandler whose packet timeout uses this adapter's latency timer, not the SDK's global 16 ms.
+
+        A port whose other end is gone raises :class:`ServoCommError` (and stays failed).
+        """
+
+        disconnected = False
 
         def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 (SDK name)
             self.packet_start_time = self.getCurrentTime()
@@ -210,7 +223,10 @@ def _make_port(name: str, latency_timer_ms: float, timeout_margin_ms: float) -> 
             # select() (up to the packet timeout) instead.  That saves a CPU core and,
             # in one process with a simulator thread, releases the GIL so the
             # simulator can answer at once instead of after the 5 ms switch interval.
-            data = self.ser.read(length)
+            try:
+                data = self.ser.read(length)
+            except _port_errors() as exc:  # the peer closed: an unplugged adapter, a stopped emulator
+                raise self._gone(exc) from exc
             if not data:
                 remaining_ms = self.packet_timeout - self.getTimeSinceStart()
                 if remaining_ms > 0:
@@ -218,32 +234,105 @@ def _make_port(name: str, latency_timer_ms: float, timeout_margin_ms: float) -> 
                         select.select([self.ser.fileno()], [], [], min(remaining_ms, 50.0) / 1000.0)
                     except (OSError, ValueError, AttributeError):
                         return data
-                    data = self.ser.read(length)
+                    try:
+                        data = self.ser.read(length)
+                    except _port_errors() as exc:
+                        raise self._gone(exc) from exc
             return data
+
+        def _gone(self, exc: BaseException) -> ServoCommError:
+            self.disconnected, self.is_using = True, False
+            return ServoCommError(f"servo port {name} disconnected: {exc}")
+
+        def writePort(self, packet: list[int]) -> int:  # noqa: N802 (SDK name)
+            try:
+                return super().writePort(packet)
+            except _port_errors() as exc:
+                raise self._gone(exc) from exc
+
+        def clearPort(self) -> None:  # noqa: N802 (SDK name)
+            if self.disconnected:  # every transaction starts here: fail at once, no retries
+                raise ServoCommError(f"servo port {name} is disconnected")
+            try:
+                super().clearPort()
+            except _port_errors() as exc:
+                raise self._gone(exc) from exc
 
     return _Port(name)
 
 
-def _make_sync_read(port: Any, ph: Any, address: int, length: int) -> Any:
+def _port_errors() -> tuple[type[BaseException], ...]:
+    """What a serial port raises when the other end is gone (pyserial, termios, the OS)."""
+    import termios
+
+    import serial
+
+    return (OSError, serial.SerialException, termios.error)
+
+
+def is_pseudo_terminal(port: str) -> bool:
+    """Whether ``port`` is a pty slave (``/dev/pts/N``: a program on this machine, e.g. ``spm sim up``).
+
+    >>> is_pseudo_terminal("/dev/null")
+    False
+    """
+    try:
+        st = os.stat(port)
+    except OSError:
+        return False
+    return statmod.S_ISCHR(st.st_mode) and 136 <= os.major(st.st_rdev) <= 143  # Unix98 pty slaves
+
+
+#: Least total time (ms) a transaction on a pseudo-terminal keeps retrying before it fails.
+#: The peer of a pty is a program on this machine (``spm sim up``): its answers come late
+#: when the machine is loaded (it may not be scheduled for tens of ms) but a pty never loses
+#: a byte, so a missing answer there is CPU load before it is a fault.
+PTY_ANSWER_BUDGET_MS = 1000.0
+#: Extra bytes a retried sync-read may ask for (0..3), so each attempt's answer has its own length.
+_TAGS = 4
+
+
+def _status_length(txpacket: list[int]) -> int | None:
+    """The LENGTH field of the status packet that answers ``txpacket`` (None: no status expected)."""
+    inst = txpacket[7]
+    if inst == P.INST_READ:
+        return (txpacket[10] | txpacket[11] << 8) + 4
+    if inst == P.INST_PING:
+        return 7
+    if inst in (P.INST_WRITE, P.INST_REG_WRITE, P.INST_REBOOT, P.INST_FACTORY_RESET, P.INST_ACTION):
+        return 4
+    return None
+
+
+def _make_packet_handler(stale: Callable[[], None]) -> Any:
     sdk = _sdk()
 
-    class _SyncRead(sdk.GroupSyncRead):
-        """GroupSyncRead that keeps each status packet's error byte (the SDK drops it)."""
+    class _Handler(sdk.Protocol2PacketHandler):
+        """Protocol 2.0 handler that matches a status packet to its instruction by length, not by id alone.
 
-        errors: dict[int, int]
+        Status packets carry no sequence number: a late answer to an earlier transaction
+        with the same id (say a PING's, or a 1-byte READ's) would otherwise be taken as the
+        answer to this one.  A status of the wrong length is counted (``stale``) and skipped.
+        """
 
-        def rxPacket(self) -> int:  # noqa: N802 (SDK name)
-            self.last_result = False
-            self.errors = {}
-            result = sdk.COMM_RX_FAIL
-            for dxl_id in self.data_dict:
-                self.data_dict[dxl_id], result, self.errors[dxl_id] = self.ph.readRx(self.port, dxl_id, self.data_length)
+        def txRxPacket(self, port: Any, txpacket: list[int]) -> tuple[Any, int, int]:  # noqa: N802 (SDK name)
+            want = _status_length(txpacket)
+            if want is None or txpacket[4] == sdk.BROADCAST_ID:
+                return super().txRxPacket(port, txpacket)
+            result = self.txPacket(port, txpacket)
+            if result != sdk.COMM_SUCCESS:
+                return None, result, 0
+            port.setPacketTimeout(want + 7)
+            while True:
+                rxpacket, result = self.rxPacket(port, False)
                 if result != sdk.COMM_SUCCESS:
-                    return result
-            self.last_result = True
-            return result
+                    return rxpacket, result, 0
+                if rxpacket[4] == txpacket[4] and (rxpacket[5] | rxpacket[6] << 8) == want:
+                    return rxpacket, result, rxpacket[8]
+                stale()
+                port.is_using = True  # rxPacket released the port; this transaction goes on
 
-    return _SyncRead(port, ph, address, length)
+    return _Handler()
 
 
 class ServoPair:
@@ -258,6 +347,7 @@ class ServoPair:
         latency_timer_ms: float | None = None,
         timeout_margin_ms: float = 2.0,
         max_retries: int = 5,
+        answer_budget_ms: float | None = None,
     ) -> None:
         if len(ids) != 2 or ids[0] == ids[1]:
             raise ValueError(f"ServoPair needs two distinct ids, got {ids}")
@@ -272,12 +362,17 @@ class ServoPair:
         self.baudrate = baudrate
         self.limits = limits if limits is not None else ServoLimits.from_workspace()
         self.max_retries = max_retries
-        # A virtual bus on a pty (spm sim up) answers from a thread of a process that a
-        # loaded machine may not schedule for tens of ms: a missing reply there is CPU
-        # load, not a fault, so it gets a longer budget (about 0.7 s at the default
-        # timeout).  Real adapters (and explicit latency settings) keep max_retries.
-        virtual = self.port_name.startswith("/dev/pts/") and latency_timer_ms is None
-        self._attempts = max(max_retries, 20) + 1 if virtual else max_retries + 1
+        # A transaction fails after max_retries + 1 attempts AND answer_budget_ms.  By
+        # default a virtual bus on a pty (spm sim up; its answers are late under CPU load,
+        # never lost on the wire) gets PTY_ANSWER_BUDGET_MS; a real adapter (and explicit
+        # latency settings) only the attempts, so a real fault stops motion at once.
+        if answer_budget_ms is None:
+            virtual = isinstance(port, str) and latency_timer_ms is None and is_pseudo_terminal(port)
+            answer_budget_ms = PTY_ANSWER_BUDGET_MS if virtual else 0.0
+        if not (answer_budget_ms >= 0 and math.isfinite(answer_budget_ms)):
+            raise ValueError(f"answer_budget_ms={answer_budget_ms} must be finite and >= 0")
+        self.answer_budget_ms = float(answer_budget_ms)
+        self._attempts = max_retries + 1
         self._latency = _latency(self.port_name, latency_timer_ms)
         self._margin = timeout_margin_ms
         self._port: Any = None
@@ -287,7 +382,10 @@ class ServoPair:
         self._last_positions: np.ndarray | None = None
         self._stopping = False  # torque-off in progress: an alert bit must not recurse
         self._velocity_cap = 0.0
-        self._n = dict(reads=0, writes=0, retries=0, crc_errors=0, timeouts=0, other_errors=0, refused=0, capped=0)
+        self._n = dict(reads=0, writes=0, retries=0, crc_errors=0, timeouts=0, other_errors=0, refused=0, capped=0,
+                       late_answers=0, stale=0)  # fmt: skip
+        # sync-read tags whose answers may still come: tag -> (status packets owed, until when)
+        self._owed: dict[int, tuple[int, float]] = {}
 
     # -- lifecycle ----------------------------------------------------------
     def open(self) -> ServoPair:
@@ -299,7 +397,7 @@ class ServoPair:
             raise ServoCommError(f"cannot open serial port {self.port_name}: {exc}") from exc
         if not ok:
             raise ServoCommError(f"cannot open serial port {self.port_name} at {self.baudrate} baud")
-        self._port, self._ph = port, sdk.PacketHandler(2.0)
+        self._port, self._ph = port, _make_packet_handler(self._count_stale)
         try:
             for dxl_id in self.ids:
                 model = self._retry(f"ping id {dxl_id}", lambda i=dxl_id: self._ph.ping(self._port, i))
@@ -310,10 +408,6 @@ class ServoPair:
             for dxl_id in self.ids:
                 self._sync_pos.addParam(dxl_id, [0, 0, 0, 0])
                 self._sync_vel.addParam(dxl_id, [0, 0, 0, 0])
-            # Present Velocity (128, 4 bytes) and Present Position (132, 4 bytes) in one read.
-            self._sync_read = _make_sync_read(self._port, self._ph, P.ADDR_PRESENT_VELOCITY, 8)
-            for dxl_id in self.ids:
-                self._sync_read.addParam(dxl_id)
         except BaseException:
             port.closePort()
             self._port = None
@@ -327,7 +421,12 @@ class ServoPair:
         try:
             # A Ctrl-C in the middle of a transaction leaves the SDK's port marked busy.
             self._port.is_using = False
-            self._torque_all(0, raise_errors=False)
+            if getattr(self._port, "disconnected", False):
+                warnings.warn(f"could not turn the torque off: servo port {self.port_name} is disconnected", stacklevel=2)
+            else:
+                # the attempts only: a bus that stopped answering must not hold the exit for the answer budget
+                self.answer_budget_ms = 0.0
+                self._torque_all(0, raise_errors=False)
         finally:
             self._port.closePort()
             self._port = None
@@ -353,20 +452,54 @@ class ServoPair:
         else:
             self._n["other_errors"] += 1
 
+    def _count_stale(self) -> None:
+        self._n["stale"] += 1
+
+    def _exhausted(self, attempts: int, t_start: float) -> bool:
+        """The retry budget: ``max_retries + 1`` attempts and ``answer_budget_ms`` both spent."""
+        return attempts >= self._attempts and (time.monotonic() - t_start) * 1e3 >= self.answer_budget_ms
+
+    def _settle(self) -> None:
+        """After a transaction with failed attempts: discard answers still arriving for them.
+
+        Waits until the line has been quiet for one packet timeout (bounded by the answer
+        budget), so the next transaction starts on a clean line.
+        """
+        port = self._port
+        quiet_ms = 2.0 * self._latency + self._margin
+        t_end = time.monotonic() + max(self.answer_budget_ms, quiet_ms) / 1e3
+        while time.monotonic() < t_end:
+            port.setPacketTimeoutMillis(quiet_ms)
+            if not port.readPort(4096):
+                return
+            self._n["stale"] += 1
+
     def _retry(self, what: str, call: Callable[[], tuple]) -> Any:
         """Run an SDK call returning ``(..., result, error)`` until it succeeds or the budget runs out."""
         sdk = _sdk()
         result = sdk.COMM_TX_FAIL
-        for attempt in range(self._attempts):
-            if attempt:
-                self._n["retries"] += 1
-            out = call()  # SDK calls return (result, error) or (value, result, error)
-            value, result, error = out if len(out) == 3 else (None, *out)
-            if result == sdk.COMM_SUCCESS:
-                self._check_error(what, error)
-                return value
-            self._count_failure(result)
-        raise ServoCommError(f"{what} on {self.port_name} failed after {self._attempts} attempts: {self._ph.getTxRxResult(result)}")
+        t_start = time.monotonic()
+        attempt = 0
+        try:
+            while True:
+                if attempt:
+                    self._n["retries"] += 1
+                out = call()  # SDK calls return (result, error) or (value, result, error)
+                value, result, error = out if len(out) == 3 else (None, *out)
+                if result == sdk.COMM_SUCCESS:
+                    self._check_error(what, error)
+                    return value
+                self._count_failure(result)
+                attempt += 1
+                if self._exhausted(attempt, t_start):
+                    break
+        finally:
+            if attempt and self._port is not None:
+                self._settle()
+        raise ServoCommError(
+            f"{what} on {self.port_name} failed after {attempt} attempts in {(time.monotonic() - t_start) * 1e3:.0f} ms: "
+            f"{self._ph.getTxRxResult(result)}"
+        )
 
     def _check_error(self, what: str, error: int, dxl_id: int | None = None) -> None:
         if error & P.ERR_ALERT and not self._stopping:
@@ -537,31 +670,97 @@ class ServoPair:
         units = tuple(int(math.trunc(v / P.RAD_S_PER_VELOCITY_UNIT)) for v in w)  # trunc: never above the cap
         self._sync_write(self._sync_vel, units, "Goal Velocity")  # type: ignore[arg-type]
 
+    def _free_tag(self, now: float) -> int:
+        """A sync-read tag with no answers owed (or, if every one has some, the one owed longest)."""
+        owed = self._owed
+        for tag in [t for t, (_, until) in owed.items() if until < now]:
+            del owed[tag]  # so late it was lost, or flushed before it was read
+        for tag in range(_TAGS):
+            if tag not in owed:
+                return tag
+        return min(owed, key=lambda t: owed[t][1])
+
+    def _sync_read_attempt(self, tag: int, used: dict[int, set[int]], got: dict[int, tuple[list[int], int]]) -> int:
+        """Send one sync-read of ``8 + tag`` bytes and collect status packets until every id has one.
+
+        A status whose length is one of this transaction's tags is an answer (a late one
+        for an earlier attempt is as good: it was read after this transaction began);
+        any other status answers an older transaction and is discarded.
+        """
+        sdk = _sdk()
+        ph, port = self._ph, self._port
+        length = 8 + tag
+        used[tag] = set()
+        param = list(self.ids)
+        result = ph.syncReadTx(port, P.ADDR_PRESENT_VELOCITY, length, param, len(param), False)
+        if result != sdk.COMM_SUCCESS:
+            return result
+        while len(got) < len(self.ids):
+            rx, result = ph.rxPacket(port, False)
+            if result != sdk.COMM_SUCCESS:
+                return result
+            port.is_using = True  # rxPacket releases the port after each packet
+            dxl_id, t = rx[4], (rx[5] | rx[6] << 8) - 4 - 8
+            if dxl_id in self.ids and t in used:
+                used[t].add(dxl_id)
+                if dxl_id not in got:
+                    got[dxl_id] = (rx[9 : 9 + 8], rx[8])
+                    if t != tag:
+                        self._n["late_answers"] += 1
+                continue
+            self._n["stale"] += 1
+            if t in self._owed:
+                n, until = self._owed[t]
+                if n <= 1:
+                    del self._owed[t]
+                else:
+                    self._owed[t] = (n - 1, until)
+        port.is_using = False
+        return result
+
     def read_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Present positions (rad) and velocities (rad/s) of both servos: one sync-read (retried)."""
+        """Present positions (rad) and velocities (rad/s) of both servos: one sync-read (retried).
+
+        A retry asks for a different number of bytes (8 to 11; the first 8 are the state),
+        so a late status for an earlier sync-read is told from this one's by its length,
+        and one for an earlier attempt of this same read is taken (it is slow, not lost).
+        """
         self._require_open()
         sdk = _sdk()
-        group = self._sync_read
         result = sdk.COMM_TX_FAIL
-        for attempt in range(self._attempts):
-            if attempt:
-                self._n["retries"] += 1
-            result = group.txRxPacket()
-            if result == sdk.COMM_SUCCESS:
-                break
-            self._count_failure(result)
-        else:
-            raise ServoCommError(
-                f"sync-read of present state on {self.port_name} failed after {self._attempts} attempts: "
-                f"{self._ph.getTxRxResult(result)}"
-            )
+        t_start = time.monotonic()
+        used: dict[int, set[int]] = {}
+        got: dict[int, tuple[list[int], int]] = {}
+        attempt = 0
+        try:
+            while True:
+                if attempt:
+                    self._n["retries"] += 1
+                result = self._sync_read_attempt(self._free_tag(time.monotonic()), used, got)
+                if result == sdk.COMM_SUCCESS:
+                    break
+                self._port.is_using = False
+                self._count_failure(result)
+                attempt += 1
+                if self._exhausted(attempt, t_start):
+                    raise ServoCommError(
+                        f"sync-read of present state on {self.port_name} failed after {attempt} attempts in "
+                        f"{(time.monotonic() - t_start) * 1e3:.0f} ms: {self._ph.getTxRxResult(result)}"
+                    )
+        finally:
+            # Every attempt whose answers did not all come still owes them.
+            until = time.monotonic() + max(self.answer_budget_ms, 1000.0) / 1e3
+            for tag, seen in used.items():
+                if len(seen) < len(self.ids):
+                    n = self._owed.get(tag, (0, 0.0))[0]
+                    self._owed[tag] = (n + len(self.ids) - len(seen), until)
         self._n["reads"] += 1
         for dxl_id in self.ids:
-            self._check_error(f"sync-read from id {dxl_id}", group.errors.get(dxl_id, 0), dxl_id)
+            self._check_error(f"sync-read from id {dxl_id}", got[dxl_id][1], dxl_id)
         pos = np.empty(2)
         vel = np.empty(2)
         for k, dxl_id in enumerate(self.ids):
-            d = group.data_dict[dxl_id]
+            d = got[dxl_id][0]
             vel[k] = P.signed32(d[0] | d[1] << 8 | d[2] << 16 | d[3] << 24) * P.RAD_S_PER_VELOCITY_UNIT
             pos[k] = P.ticks_to_rad(P.signed32(d[4] | d[5] << 8 | d[6] << 16 | d[7] << 24))
         self._last_positions = pos

@@ -178,7 +178,7 @@ def test_ten_thousand_cycles_with_faults(bus: VirtualServoBus) -> None:
         sp.enable()
         bus.faults = Faults(drop=0.05, corrupt=0.01, seed=11)
         before = sp.stats
-        refused_expected = 0
+        refused_expected = retried = 0
         for _ in range(n_cycles):
             goal = rng.uniform(-1.4, 1.4, size=2)
             if LIMITS.contains(*goal):
@@ -187,7 +187,9 @@ def test_ten_thousand_cycles_with_faults(bus: VirtualServoBus) -> None:
                 refused_expected += 1
                 with pytest.raises(LimitError):
                     sp.write_positions(*goal)
+            r0 = sp.stats.retries
             pos, vel = sp.read_state()
+            retried += sp.stats.retries > r0
             assert np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
         after, faults = sp.stats, bus.stats
         bus.faults = Faults()
@@ -195,9 +197,10 @@ def test_ten_thousand_cycles_with_faults(bus: VirtualServoBus) -> None:
     assert after.reads - before.reads == n_cycles
     assert after.other_errors == 0
     assert faults.dropped > 0.04 * n_cycles and faults.corrupted > 0.005 * n_cycles
-    # Each instruction with a dropped or corrupted status costs exactly one failed
-    # attempt; a loaded machine may add a few genuine timeouts on top, never fewer.
-    assert failures >= faults.faulted_instructions
+    # Each instruction with a dropped or corrupted status costs one failed attempt,
+    # except the last attempt of a retried read, whose missing status an earlier
+    # attempt's may stand in for; a loaded machine may add a few genuine timeouts.
+    assert failures >= faults.faulted_instructions - retried
     assert failures - faults.faulted_instructions <= 0.01 * n_cycles
     assert after.retries - before.retries == failures
     assert after.crc_errors - before.crc_errors >= faults.corrupted - (faults.dropped + faults.corrupted - faults.faulted_instructions)
