@@ -213,6 +213,7 @@ def _make_port(name: str, latency_timer_ms: float, timeout_margin_ms: float) -> 
         """
 
         disconnected = False
+        flushed: Callable[[bytes], None] | None = None
 
         def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 (SDK name)
             self.packet_start_time = self.getCurrentTime()
@@ -254,6 +255,8 @@ def _make_port(name: str, latency_timer_ms: float, timeout_margin_ms: float) -> 
             if self.disconnected:  # every transaction starts here: fail at once, no retries
                 raise ServoCommError(f"servo port {name} is disconnected")
             try:
+                if self.flushed is not None and self.ser.in_waiting:
+                    self.flushed(self.ser.read(self.ser.in_waiting))  # late answers: let the driver count them
                 super().clearPort()
             except _port_errors() as exc:
                 raise self._gone(exc) from exc
@@ -398,6 +401,8 @@ class ServoPair:
         if not ok:
             raise ServoCommError(f"cannot open serial port {self.port_name} at {self.baudrate} baud")
         self._port, self._ph = port, _make_packet_handler(self._count_stale)
+        if hasattr(port, "flushed"):
+            port.flushed = self._discard_flushed
         try:
             for dxl_id in self.ids:
                 model = self._retry(f"ping id {dxl_id}", lambda i=dxl_id: self._ph.ping(self._port, i))
@@ -454,6 +459,25 @@ class ServoPair:
 
     def _count_stale(self) -> None:
         self._n["stale"] += 1
+
+    def _paid(self, tag: int) -> None:
+        """One status owed for sync-read ``tag`` has come (and is discarded)."""
+        self._n["stale"] += 1
+        if tag in self._owed:
+            n, until = self._owed[tag]
+            if n <= 1:
+                del self._owed[tag]
+            else:
+                self._owed[tag] = (n - 1, until)
+
+    def _discard_flushed(self, data: bytes) -> None:
+        """Status packets the port flushes before a transaction: count the sync-read answers among them."""
+        i = data.find(b"\xff\xff\xfd\x00")
+        while 0 <= i and i + 8 <= len(data):
+            length = data[i + 5] | data[i + 6] << 8
+            if data[i + 7] == 0x55 and data[i + 4] in self.ids:
+                self._paid(length - 4 - 8)
+            i = data.find(b"\xff\xff\xfd\x00", i + 7 + length)
 
     def _exhausted(self, attempts: int, t_start: float) -> bool:
         """The retry budget: ``max_retries + 1`` attempts and ``answer_budget_ms`` both spent."""
@@ -670,29 +694,49 @@ class ServoPair:
         units = tuple(int(math.trunc(v / P.RAD_S_PER_VELOCITY_UNIT)) for v in w)  # trunc: never above the cap
         self._sync_write(self._sync_vel, units, "Goal Velocity")  # type: ignore[arg-type]
 
-    def _free_tag(self, now: float) -> int:
-        """A sync-read tag with no answers owed (or, if every one has some, the one owed longest)."""
+    def _free_tag(self, now: float, mine: dict[int, int]) -> int:
+        """A sync-read tag for the next attempt.
+
+        One with no answers owed by older reads and unused by this one if there is any;
+        else one this read used already (its answers are this read's, whichever attempt
+        they answer); else the one owed longest.
+        """
         owed = self._owed
         for tag in [t for t, (_, until) in owed.items() if until < now]:
             del owed[tag]  # so late it was lost, or flushed before it was read
         for tag in range(_TAGS):
+            if tag not in owed and tag not in mine:
+                return tag
+        for tag in range(_TAGS):
             if tag not in owed:
                 return tag
-        return min(owed, key=lambda t: owed[t][1])
+        # Every tag is owed answers: they come before any new one, so read them off first
+        # (for at most one attempt's timeout: what has not come by then was lost).
+        sdk = _sdk()
+        port = self._port
+        port.setPacketTimeoutMillis(2.0 * self._latency + self._margin)
+        while len(owed) == _TAGS:
+            rx, result = self._ph.rxPacket(port, False)
+            if result != sdk.COMM_SUCCESS:
+                owed.clear()
+                break
+            self._paid((rx[5] | rx[6] << 8) - 4 - 8)
+        port.is_using = False
+        return next(t for t in range(_TAGS) if t not in owed)
 
-    def _sync_read_attempt(self, tag: int, used: dict[int, set[int]], got: dict[int, tuple[list[int], int]]) -> int:
+    def _sync_read_attempt(self, tag: int, pending: dict[int, int], got: dict[int, tuple[list[int], int]]) -> int:
         """Send one sync-read of ``8 + tag`` bytes and collect status packets until every id has one.
 
-        A status whose length is one of this transaction's tags is an answer (a late one
-        for an earlier attempt is as good: it was read after this transaction began);
-        any other status answers an older transaction and is discarded.
+        ``pending`` counts, per tag this read has used, the status packets still to come.
+        A status with one of those tags is an answer (a late one for an earlier attempt
+        is as good: it was read after this read began); any other answers an older read
+        and is discarded.
         """
         sdk = _sdk()
         ph, port = self._ph, self._port
-        length = 8 + tag
-        used[tag] = set()
+        pending[tag] = pending.get(tag, 0) + len(self.ids)
         param = list(self.ids)
-        result = ph.syncReadTx(port, P.ADDR_PRESENT_VELOCITY, length, param, len(param), False)
+        result = ph.syncReadTx(port, P.ADDR_PRESENT_VELOCITY, 8 + tag, param, len(param), False)
         if result != sdk.COMM_SUCCESS:
             return result
         while len(got) < len(self.ids):
@@ -701,20 +745,14 @@ class ServoPair:
                 return result
             port.is_using = True  # rxPacket releases the port after each packet
             dxl_id, t = rx[4], (rx[5] | rx[6] << 8) - 4 - 8
-            if dxl_id in self.ids and t in used:
-                used[t].add(dxl_id)
+            if dxl_id in self.ids and t in pending:
+                pending[t] = max(0, pending[t] - 1)
                 if dxl_id not in got:
                     got[dxl_id] = (rx[9 : 9 + 8], rx[8])
                     if t != tag:
                         self._n["late_answers"] += 1
                 continue
-            self._n["stale"] += 1
-            if t in self._owed:
-                n, until = self._owed[t]
-                if n <= 1:
-                    del self._owed[t]
-                else:
-                    self._owed[t] = (n - 1, until)
+            self._paid(t)
         port.is_using = False
         return result
 
@@ -729,14 +767,14 @@ class ServoPair:
         sdk = _sdk()
         result = sdk.COMM_TX_FAIL
         t_start = time.monotonic()
-        used: dict[int, set[int]] = {}
+        pending: dict[int, int] = {}
         got: dict[int, tuple[list[int], int]] = {}
         attempt = 0
         try:
             while True:
                 if attempt:
                     self._n["retries"] += 1
-                result = self._sync_read_attempt(self._free_tag(time.monotonic()), used, got)
+                result = self._sync_read_attempt(self._free_tag(time.monotonic(), pending), pending, got)
                 if result == sdk.COMM_SUCCESS:
                     break
                 self._port.is_using = False
@@ -748,12 +786,11 @@ class ServoPair:
                         f"{(time.monotonic() - t_start) * 1e3:.0f} ms: {self._ph.getTxRxResult(result)}"
                     )
         finally:
-            # Every attempt whose answers did not all come still owes them.
+            # The answers still to come are owed: the next reads will not take them.
             until = time.monotonic() + max(self.answer_budget_ms, 1000.0) / 1e3
-            for tag, seen in used.items():
-                if len(seen) < len(self.ids):
-                    n = self._owed.get(tag, (0, 0.0))[0]
-                    self._owed[tag] = (n + len(self.ids) - len(seen), until)
+            for tag, n in pending.items():
+                if n:
+                    self._owed[tag] = (self._owed.get(tag, (0, 0.0))[0] + n, until)
         self._n["reads"] += 1
         for dxl_id in self.ids:
             self._check_error(f"sync-read from id {dxl_id}", got[dxl_id][1], dxl_id)

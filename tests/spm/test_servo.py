@@ -5,7 +5,11 @@ from __future__ import annotations
 import math
 import os
 import signal
+import subprocess
+import sys
 import time
+import warnings
+from typing import Any
 
 import numpy as np
 import pytest
@@ -21,6 +25,7 @@ from spm_mechanism.servo import (
     scan,
 )
 from spm_mechanism.sim import Faults, VirtualServoBus
+from spm_mechanism.sim.servo_model import XM430
 
 LIMITS = ServoLimits(lower=(-1.2, -1.0), upper=(1.0, 1.2), max_velocity=2.5)
 # Short timeouts so an injected drop costs ~8 ms, not the SDK's 34 ms (and yet a
@@ -240,3 +245,97 @@ def test_latency_timer_is_read_from_sysfs(tmp_path) -> None:
     (tmp_path / "ttyUSB0" / "latency_timer").write_text("16\n")
     assert read_latency_timer("/dev/ttyUSB0", sysfs=str(tmp_path)) == 16.0
     assert read_latency_timer("/dev/ttyUSB1", sysfs=str(tmp_path)) is None
+
+
+class _CountingXM430(XM430):
+    """An XM430 whose Present Position is the number of state reads it has answered."""
+
+    reads = 0
+
+    def read(self, address: int, length: int) -> tuple[int, bytes]:
+        if address == P.ADDR_PRESENT_VELOCITY:
+            self.reads += 1
+        return super().read(address, length)
+
+    def present_position_ticks(self) -> int:
+        return P.CENTER_TICK + self.reads
+
+
+def _busy_processes(n: int) -> list[subprocess.Popen]:
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+
+
+def test_virtual_bus_under_cpu_load_never_fails_nor_takes_a_stale_answer() -> None:
+    """Busy processes on every core and an emulator thread that stalls past the attempt timeout.
+
+    Every read must succeed, and every answer must be to a request of its own read
+    (a late status for an earlier read would carry a count from before it started).
+    """
+    bus = VirtualServoBus(ids=(1, 2))
+    bus.servos = {i: _CountingXM430(i, 0.0) for i in (1, 2)}
+    busy = _busy_processes((os.cpu_count() or 1) + 1)
+    try:
+        with bus, ServoPair(bus.port, limits=LIMITS) as sp:  # the defaults: a pty's answer budget
+            assert sp.answer_budget_ms > 0
+            # 60 ms stalls: longer than an attempt's timeout (2 x 16 ms + 2 ms), so they are retried
+            bus.faults = Faults(late=0.1, late_delay=0.06, seed=5)
+            for s in bus.servos.values():
+                s.reads = 0
+            base = sp.stats
+            last = 0
+            for _ in range(150):
+                st = sp.stats
+                sent_before = (st.reads - base.reads) + (st.retries - base.retries)
+                pos, _vel = sp.read_state()
+                count = round(pos[0] / P.RAD_PER_TICK)
+                assert count > sent_before, (count, sent_before)  # answers a request sent by this read
+                assert count > last
+                last = count
+            after = sp.stats
+            bus.faults = Faults()
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    assert bus.stats.late > 0 and after.timeouts > 0
+    assert after.late_answers > 0  # slow answers were waited for and taken, not lost
+    assert after.reads - base.reads == 150
+
+
+def _ideal_model() -> Any:
+    from spm_mechanism import calibrate, identify
+
+    g = np.radians(np.linspace(-60, 60, 5))
+    return identify.CalibratedModel(identify.Frames.identity(), np.zeros(calibrate.N_ERRORS), calibrate.error_names(),
+                                    g, g, np.zeros((5, 5, 2)))  # fmt: skip
+
+
+@pytest.mark.parametrize("fault", ["stops answering", "disconnects"])
+def test_a_real_bus_fault_stops_the_tracking_loop_with_a_message(fault: str) -> None:
+    from spm_mechanism import control, sim
+    from spm_mechanism.mocap import NatNetClient
+
+    traj = control.builtin_trajectory("euler-sweep", duration=3.0, amplitude_deg=10.0)
+    with sim.start(seed=0) as h:
+        # what a rig with a real adapter gets: the attempts, no answer budget
+        budget = {"answer_budget_ms": 0.0} if fault == "stops answering" else {}
+        with pytest.raises(ServoCommError) as info, warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with ServoPair(h.port, **budget) as servos, NatNetClient(h.mocap_address) as mc:
+
+                def inject(tc: float) -> None:
+                    if tc > 0.3 and h.bus.faults.drop == 0.0 and h.bus._thread is not None:
+                        if fault == "stops answering":
+                            h.bus.faults = Faults(drop=1.0)  # instructions still act, no status comes back
+                        else:
+                            h.bus.stop()
+
+                lim = [(float(servos.limits.lower[i]), float(servos.limits.upper[i])) for i in range(2)]
+                control.track(servos, mc, _ideal_model(), traj, rate=200.0, settle=0.1, limits=lim, on_progress=inject)
+        msg = str(info.value)
+        assert any("torque" in str(w.message) for w in caught)  # the way out says what it could not do
+        if fault == "stops answering":
+            assert "sync-read of present state" in msg and "failed after 6 attempts" in msg
+            assert [s.mem[P.ADDR_TORQUE_ENABLE] for s in h.bus.servos.values()] == [0, 0]  # torque off on the way out
+        else:
+            assert "disconnected" in msg and h.port in msg
