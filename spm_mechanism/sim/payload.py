@@ -105,6 +105,48 @@ class LoadedPlant:
 
     def plate_rotation(self, theta1: float, theta2: float, load: ArrayLike | None = None) -> Array:
         """The loaded plate's rotation for the servos' angles (rad)."""
+        if load is None and np.ndim(theta1) == 0 and np.ndim(theta2) == 0:
+            # one pose (the mocap simulator, every frame): plain floats, the same result
+            return np.array(self._one(float(theta1), float(theta2)))
+        return self._vectorised(theta1, theta2, load)
+
+    def _one(self, t1: float, t2: float) -> list[list[float]]:
+        """:meth:`plate_rotation` of one pose in plain floats (a few times cheaper than the numpy path).
+
+        The mocap simulator runs this for every frame while the bus thread of the same
+        process waits for the interpreter; the tests hold it to the numpy path.
+        """
+        from spm_mechanism import kinematics
+
+        P = [[float(v) for v in row] for row in np.asarray(self.plant.plate_rotation(t1, t2), dtype=float)]
+        o = self.offset
+        r = [P[i][0] * o[0] + P[i][1] * o[1] + P[i][2] * o[2] for i in range(3)]
+        f = [self.mass * float(g) for g in self.gravity]
+        tau = [r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]]
+        if self.disturbance is not None:
+            tau = [a + float(b) for a, b in zip(tau, self.disturbance.at(self._clock() - self._t0))]
+        if not any(tau):
+            return P
+        # kinematics.jacobian's right-angled closed form (the default geometry it is called with)
+        s1, c1, s2, c2 = math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2)
+        d2 = s1 * s1 + (c1 * c2) ** 2
+        p1, p2 = c2 / d2, s1 * c1 * s2 / d2
+        J = [[p1 * c2, p2 * c2], [0.0, 1.0], [-p1 * s2, -p2 * s2]]
+        jt = [J[0][k] * tau[0] + J[1][k] * tau[1] + J[2][k] * tau[2] for k in range(2)]
+        lc, sc = self.link_compliance, self.servo_compliance
+        d = [lc * tau[i] + sc * (J[i][0] * jt[0] + J[i][1] * jt[1]) for i in range(3)]
+        ang = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        if ang == 0.0:
+            return P
+        x, y, z = d[0] / ang, d[1] / ang, d[2] / ang
+        c, sn = math.cos(ang), math.sin(ang)
+        k = 1.0 - c
+        R = [[c + k * x * x, k * x * y - sn * z, k * x * z + sn * y],
+             [k * x * y + sn * z, c + k * y * y, k * y * z - sn * x],
+             [k * x * z - sn * y, k * y * z + sn * x, c + k * z * z]]  # fmt: skip
+        return [[R[i][0] * P[0][j] + R[i][1] * P[1][j] + R[i][2] * P[2][j] for j in range(3)] for i in range(3)]
+
+    def _vectorised(self, theta1: float, theta2: float, load: ArrayLike | None = None) -> Array:
         from spm_mechanism import kinematics
         from spm_mechanism.calibrate import _small_rotation
 

@@ -13,6 +13,7 @@ import time
 from collections.abc import Iterator
 
 import dynamixel_sdk as sdk
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -345,3 +346,15 @@ def test_wire_timing_takes_the_bytes_time_at_the_baud_rate() -> None:
             ph.closePort()
     # 16-byte instruction and two 19-byte status packets, 10 bits a byte at 1 Mbit/s
     assert per >= (16 + 2 * 19) * 10e-6
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-1.2, 1.2), st.floats(-1.2, 1.2), st.floats(0.0, 0.2), st.sampled_from([None, "step:0,30,-20,10"]))
+def test_loaded_plant_one_pose_path_equals_the_vectorised_one(t1: float, t2: float, mass: float, dist: str | None) -> None:
+    from spm_mechanism.plant import Plant, PlantErrors
+    from spm_mechanism.sim.payload import Disturbance, LoadedPlant
+
+    d = None if dist is None else Disturbance.parse(dist)
+    lp = LoadedPlant(Plant(PlantErrors.typical(3), seed=3), mass, (20.0, -5.0, 15.0), (0.0, -9.81, 0.0),
+                     disturbance=d, clock=lambda: 1.0)  # fmt: skip
+    assert np.allclose(lp.plate_rotation(t1, t2), lp._vectorised(t1, t2), atol=1e-12)
