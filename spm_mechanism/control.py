@@ -644,8 +644,8 @@ def track(
     J = [0] * n_max
     clipped = missing = 0
     q0 = q0_start
+    timer = looptimer.for_loop(period, clock, sleep, n_max)  # (its one garbage collection may take a while)
     last_ok = clock()
-    timer = looptimer.for_loop(period, clock, sleep, n_max)
     t0 = timer.start()
     n = 0
     duration = traj.duration

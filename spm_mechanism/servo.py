@@ -8,7 +8,8 @@ USB adapter (``/dev/ttyUSB0``) and the virtual bus of :mod:`spm_mechanism.sim`
 Interface (kept stable for the identification and control code)::
 
     ServoPair(port, ids=(1, 2), baudrate=1_000_000, limits=None,   # port: path or PortHandler
-              latency_timer_ms=None, timeout_margin_ms=2.0, max_retries=5)
+              latency_timer_ms=None, timeout_margin_ms=2.0, max_retries=5,
+              answer_budget_ms=None)   # None: PTY_ANSWER_BUDGET_MS on a pty, else 0
         context manager: opens the port, pings every id (model number must be
         1020) and on exit (normal, exception, Ctrl-C/KeyboardInterrupt) disables
         the torque of both servos.
@@ -22,9 +23,23 @@ Interface (kept stable for the identification and control code)::
       .write_velocities(w1, w2)            rad/s; ONE sync-write of Goal Velocity
       .read_state() -> (positions (2,) rad, velocities (2,) rad/s)
                                            ONE sync-read of Present Velocity+Position
-      .stats -> ServoStats                 retries, crc_errors, timeouts, ...
+      .stats -> ServoStats                 retries, crc_errors, timeouts, late_answers, stale, ...
     ServoLimits(lower=(lo1, lo2), upper=(hi1, hi2), max_velocity)   rad, rad/s
     scan(port, baudrate=1_000_000) -> {id: (model_number, firmware)}
+
+Slow or lost answers
+--------------------
+A transaction is retried after each attempt's timeout (below) until ``max_retries + 1``
+attempts *and* ``answer_budget_ms`` are spent; on a pty (``spm sim up``, whose answers
+are late under CPU load but never lost) the budget is 1 s by default, on a real adapter
+0 (the attempts alone: a real fault stops motion within them).  Protocol 2.0 status
+packets carry no sequence number, so a late answer is matched to its request by its
+length: a retried sync-read asks for 8 to 11 bytes (the state is the first 8), and a
+late status of an earlier attempt of the same read is taken (slow, not lost:
+``stats.late_answers``), one of an older read discarded (``stats.stale``); other
+transactions skip statuses of the wrong length and, after a failed attempt, wait for
+the line to fall quiet.  A port whose other end is gone (unplugged adapter, stopped
+emulator) raises :class:`ServoCommError` at once.
 
 Errors: :class:`LimitError` (a goal outside the software limits: raised before
 anything reaches the bus), :class:`ServoCommError` (retry budget exhausted, port
@@ -330,7 +345,9 @@ def _make_packet_handler(stale: Callable[[], None]) -> Any:
                 rxpacket, result = self.rxPacket(port, False)
                 if result != sdk.COMM_SUCCESS:
                     return rxpacket, result, 0
-                if rxpacket[4] == txpacket[4] and (rxpacket[5] | rxpacket[6] << 8) == want:
+                n = rxpacket[5] | rxpacket[6] << 8
+                # the expected length, or an error status (which carries no data)
+                if rxpacket[4] == txpacket[4] and (n == want or (n == 4 and rxpacket[8] & ~P.ERR_ALERT)):
                     return rxpacket, result, rxpacket[8]
                 stale()
                 port.is_using = True  # rxPacket released the port; this transaction goes on
@@ -745,6 +762,10 @@ class ServoPair:
                 return result
             port.is_using = True  # rxPacket releases the port after each packet
             dxl_id, t = rx[4], (rx[5] | rx[6] << 8) - 4 - 8
+            if dxl_id in self.ids and t == -8 and rx[8] & ~P.ERR_ALERT and dxl_id not in got:
+                got[dxl_id] = ([], rx[8])  # an error status, no data: read_state raises it
+                pending[tag] = max(0, pending[tag] - 1)
+                continue
             if dxl_id in self.ids and t in pending:
                 pending[t] = max(0, pending[t] - 1)
                 if dxl_id not in got:
