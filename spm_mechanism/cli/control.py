@@ -166,11 +166,13 @@ def _servo_limits(servos: Any) -> list[tuple[float, float]]:
     return [(float(lim.lower[i]), float(lim.upper[i])) for i in range(2)]
 
 
-def _progress(eta: bool = True) -> Any:
+def _progress(eta: bool = True, refresh_per_second: float = 10.0) -> Any:
     """A transient progress bar on stderr; ``eta=False`` where the end is not known in advance.
 
     (The MLP stops early once its loss settles, often after a few percent of
     ``--max-iter``: an estimate from the epoch count would be off by that factor.)
+    A refresh renders in rich's own thread for about a millisecond with the GIL held,
+    so a fast control loop asks for few of them.
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
@@ -181,7 +183,8 @@ def _progress(eta: bool = True) -> Any:
         columns += [TimeElapsedColumn()]
     console = _console()
     # Only on a terminal: piped or logged stderr gets the errors and nothing else.
-    return Progress(*columns, transient=True, console=console, disable=not console.is_terminal)
+    return Progress(*columns, transient=True, console=console, disable=not console.is_terminal,
+                    refresh_per_second=refresh_per_second)
 
 
 def _console() -> Any:
@@ -403,7 +406,8 @@ def track_cmd(
         traj = control.load_trajectory(trajectory, duration, amplitude)
         with _device(sim, port, mocap, sim_seed, payload=payload, payload_offset=offset) as (servos, client, _handle):
             limits = _servo_limits(servos)
-            with _progress() as bar:
+            # one refresh a second: each stalls the loop for about a millisecond (see _progress)
+            with _progress(refresh_per_second=1.0 if rate > 100 else 10.0) as bar:
                 task = bar.add_task(f"tracking {traj.name}", total=traj.duration)
                 progress = lambda tc: bar.update(task, completed=tc)  # noqa: E731
                 if closed_loop:
