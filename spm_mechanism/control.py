@@ -574,8 +574,8 @@ def track(
     reads the state (one sync read) and waits for the next release of a fixed
     grid (:class:`spm_mechanism.looptimer.LoopTimer`: a cycle more than half a
     period late is an overrun, and a loop a period or more behind misses the
-    slots it passed rather than bursting; both count as overruns).  Goals outside ``limits`` (rad per servo) are clipped
-    and counted.  The cycle itself is plain-float arithmetic (quaternions), so
+    slots it passed rather than bursting; both count as overruns).  Goals
+    outside ``limits`` (rad per servo) are clipped and counted.  The cycle itself is plain-float arithmetic (quaternions), so
     its cost is the I/O and the model's ``predict_one``.
 
     ``lookahead`` (s, default 0 as in the paper) commands the desired orientation
