@@ -6,7 +6,8 @@ loop and `--closed-loop`, without and with `--realtime` (SCHED_FIFO, both proces
 back-to-back, and prints the achieved rate, overruns (spm_mechanism.looptimer: a slot
 whose cycle started more than half a period late, or was missed), the period's
 p50/p99/max, the bus's retries and late answers, and the machine's load before and
-after each run (the machine is shared: the load is part of the figure).
+after each run (the machine is shared: the load is part of the figure).  First it times a
+bare pty round trip (no Python on either side): the transport's own floor right now.
 
     .venv/bin/python bench/bench_loop_rate.py
     .venv/bin/python bench/bench_loop_rate.py --realtime yes --repeats 3
@@ -37,6 +38,54 @@ def _row(loop: str, rt: bool, args: argparse.Namespace, tm: dict, st: dict, load
             f"{load_before} -> {_load()} |")  # fmt: skip
 
 
+def pty_floor(n: int = 5000, realtime: bool = False) -> dict[str, float]:
+    """Round trips of 14 bytes through a bare pty to an echoing child process (no Python stack).
+
+    What the transport alone costs on this machine now: the kernel hands pty data over
+    through a kernel worker thread at normal priority, so under CPU load the round trip
+    has a tail no SCHED_FIFO of ours removes.
+    """
+    import tty
+
+    import numpy as np
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    pid = os.fork()
+    if pid == 0:  # the echo
+        try:
+            if realtime:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            os.close(slave)
+            while (d := os.read(master, 64)) != b"q":
+                os.write(master, d)
+        finally:
+            os._exit(0)
+    os.close(master)
+    was = os.sched_getscheduler(0), os.sched_getparam(0)
+    if realtime:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    ts = []
+    try:
+        for _ in range(n):
+            t0 = time.perf_counter()
+            os.write(slave, b"x" * 14)
+            got = 0
+            while got < 14:
+                got += len(os.read(slave, 64))
+            ts.append(time.perf_counter() - t0)
+            time.sleep(0.0005)
+    finally:
+        os.write(slave, b"q")
+        os.waitpid(pid, 0)
+        os.close(slave)
+        if realtime:
+            os.sched_setscheduler(0, was[0], was[1])
+    a = np.array(ts) * 1e3
+    return {"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max()),
+            "over_1ms_pct": float(100 * np.mean(a > 1.0))}  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=1000.0)
@@ -53,6 +102,10 @@ def main() -> None:
     print(f"machine: {cpu}, {os.cpu_count()} cores, load average (1/5/15 min) {_load()}")
     print("overrun: a release slot whose cycle started more than half a period late, or never ran (missed);"
           " rate = cycles / time")
+    for rt in variants:
+        f = pty_floor(realtime=rt)
+        print(f"pty round trip alone (real-time {'yes' if rt else 'no'}): p50 {f['p50']:.3f} ms, p99 {f['p99']:.3f} ms, "
+              f"max {f['max']:.1f} ms, {f['over_1ms_pct']:.1f} % over 1 ms (load {_load()})")  # fmt: skip
     print()
     print("| loop | real-time | target (Hz) | rate (Hz) | overruns / slots | late / missed | period p50 / p99 / max (ms) "
           "| work p99 (ms) | retries / late answers | pointing MAE (deg) | load before -> after |")
