@@ -8,7 +8,8 @@ USB adapter (``/dev/ttyUSB0``) and the virtual bus of :mod:`spm_mechanism.sim`
 Interface (kept stable for the identification and control code)::
 
     ServoPair(port, ids=(1, 2), baudrate=1_000_000, limits=None,   # port: path or PortHandler
-              latency_timer_ms=None, timeout_margin_ms=2.0, max_retries=5)
+              latency_timer_ms=None, timeout_margin_ms=2.0, max_retries=5,
+              answer_budget_ms=None)   # None: PTY_ANSWER_BUDGET_MS on a pty, else 0
         context manager: opens the port, pings every id (model number must be
         1020) and on exit (normal, exception, Ctrl-C/KeyboardInterrupt) disables
         the torque of both servos.
@@ -22,9 +23,23 @@ Interface (kept stable for the identification and control code)::
       .write_velocities(w1, w2)            rad/s; ONE sync-write of Goal Velocity
       .read_state() -> (positions (2,) rad, velocities (2,) rad/s)
                                            ONE sync-read of Present Velocity+Position
-      .stats -> ServoStats                 retries, crc_errors, timeouts, ...
+      .stats -> ServoStats                 retries, crc_errors, timeouts, late_answers, stale, ...
     ServoLimits(lower=(lo1, lo2), upper=(hi1, hi2), max_velocity)   rad, rad/s
     scan(port, baudrate=1_000_000) -> {id: (model_number, firmware)}
+
+Slow or lost answers
+--------------------
+A transaction is retried after each attempt's timeout (below) until ``max_retries + 1``
+attempts *and* ``answer_budget_ms`` are spent; on a pty (``spm sim up``, whose answers
+are late under CPU load but never lost) the budget is 1 s by default, on a real adapter
+0 (the attempts alone: a real fault stops motion within them).  Protocol 2.0 status
+packets carry no sequence number, so a late answer is matched to its request by its
+length: a retried sync-read asks for 8 to 11 bytes (the state is the first 8), and a
+late status of an earlier attempt of the same read is taken (slow, not lost:
+``stats.late_answers``), one of an older read discarded (``stats.stale``); other
+transactions skip statuses of the wrong length and, after a failed attempt, wait for
+the line to fall quiet.  A port whose other end is gone (unplugged adapter, stopped
+emulator) raises :class:`ServoCommError` at once.
 
 Errors: :class:`LimitError` (a goal outside the software limits: raised before
 anything reaches the bus), :class:`ServoCommError` (retry budget exhausted, port
@@ -54,8 +69,7 @@ Time (default 250 = 500 us) is set to 0 by :meth:`ServoPair.configure`.
 from __future__ import annotations
 
 import math
-import os
-import select
+import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -65,6 +79,16 @@ from typing import Any
 import numpy as np
 
 from spm_mechanism import protocol as P
+from spm_mechanism.servo_link import (  # noqa: F401 (read_latency_timer, _make_port: part of this module's API)
+    _TAGS,
+    PTY_ANSWER_BUDGET_MS,
+    _latency,
+    _make_packet_handler,
+    _make_port,
+    _sdk,
+    is_pseudo_terminal,
+    read_latency_timer,
+)
 
 MODES = {"position": P.OPERATING_MODE_POSITION, "velocity": P.OPERATING_MODE_VELOCITY}
 
@@ -156,6 +180,10 @@ class ServoStats:
     ``timeouts`` (no status packet) or ``crc_errors`` (corrupt: CRC mismatch or
     truncated) or ``other_errors``.  ``refused`` counts goals rejected by the
     software limits, ``capped`` velocity goals reduced to the speed cap.
+    ``late_answers`` counts status packets that came after their attempt had timed
+    out and were taken as the answer of the same transaction's retry (a slow answer,
+    not a lost one); ``stale`` counts status packets that answered an older
+    transaction and were discarded.
     """
 
     reads: int
@@ -166,84 +194,8 @@ class ServoStats:
     other_errors: int
     refused: int
     capped: int
-
-
-def _sdk() -> Any:
-    import dynamixel_sdk as sdk
-
-    return sdk
-
-
-def read_latency_timer(port: str, sysfs: str = "/sys/bus/usb-serial/devices") -> float | None:
-    """The USB-serial latency timer (ms) of ``port`` from sysfs, or ``None`` if it has none.
-
-    >>> read_latency_timer("/dev/no-such-port") is None
-    True
-    """
-    name = os.path.basename(os.path.realpath(port))
-    try:
-        with open(os.path.join(sysfs, name, "latency_timer"), encoding="ascii") as fh:
-            return float(fh.read().strip())
-    except (OSError, ValueError):
-        return None
-
-
-def _latency(port: str, latency_timer_ms: float | None) -> float:
-    if latency_timer_ms is not None:
-        return latency_timer_ms
-    found = read_latency_timer(port)
-    return 16.0 if found is None else found
-
-
-def _make_port(name: str, latency_timer_ms: float, timeout_margin_ms: float) -> Any:
-    sdk = _sdk()
-
-    class _Port(sdk.PortHandler):
-        """PortHandler whose packet timeout uses this adapter's latency timer, not the SDK's global 16 ms."""
-
-        def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 (SDK name)
-            self.packet_start_time = self.getCurrentTime()
-            self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * latency_timer_ms + timeout_margin_ms
-
-        def readPort(self, length: int) -> bytes:  # noqa: N802 (SDK name)
-            # The SDK polls readPort in a tight loop; when nothing is there, block in
-            # select() (up to the packet timeout) instead.  That saves a CPU core and,
-            # in one process with a simulator thread, releases the GIL so the
-            # simulator can answer at once instead of after the 5 ms switch interval.
-            data = self.ser.read(length)
-            if not data:
-                remaining_ms = self.packet_timeout - self.getTimeSinceStart()
-                if remaining_ms > 0:
-                    try:
-                        select.select([self.ser.fileno()], [], [], min(remaining_ms, 50.0) / 1000.0)
-                    except (OSError, ValueError, AttributeError):
-                        return data
-                    data = self.ser.read(length)
-            return data
-
-    return _Port(name)
-
-
-def _make_sync_read(port: Any, ph: Any, address: int, length: int) -> Any:
-    sdk = _sdk()
-
-    class _SyncRead(sdk.GroupSyncRead):
-        """GroupSyncRead that keeps each status packet's error byte (the SDK drops it)."""
-
-        errors: dict[int, int]
-
-        def rxPacket(self) -> int:  # noqa: N802 (SDK name)
-            self.last_result = False
-            self.errors = {}
-            result = sdk.COMM_RX_FAIL
-            for dxl_id in self.data_dict:
-                self.data_dict[dxl_id], result, self.errors[dxl_id] = self.ph.readRx(self.port, dxl_id, self.data_length)
-                if result != sdk.COMM_SUCCESS:
-                    return result
-            self.last_result = True
-            return result
-
-    return _SyncRead(port, ph, address, length)
+    late_answers: int = 0
+    stale: int = 0
 
 
 class ServoPair:
@@ -258,6 +210,7 @@ class ServoPair:
         latency_timer_ms: float | None = None,
         timeout_margin_ms: float = 2.0,
         max_retries: int = 5,
+        answer_budget_ms: float | None = None,
     ) -> None:
         if len(ids) != 2 or ids[0] == ids[1]:
             raise ValueError(f"ServoPair needs two distinct ids, got {ids}")
@@ -272,12 +225,17 @@ class ServoPair:
         self.baudrate = baudrate
         self.limits = limits if limits is not None else ServoLimits.from_workspace()
         self.max_retries = max_retries
-        # A virtual bus on a pty (spm sim up) answers from a thread of a process that a
-        # loaded machine may not schedule for tens of ms: a missing reply there is CPU
-        # load, not a fault, so it gets a longer budget (about 0.7 s at the default
-        # timeout).  Real adapters (and explicit latency settings) keep max_retries.
-        virtual = self.port_name.startswith("/dev/pts/") and latency_timer_ms is None
-        self._attempts = max(max_retries, 20) + 1 if virtual else max_retries + 1
+        # A transaction fails after max_retries + 1 attempts AND answer_budget_ms.  By
+        # default a virtual bus on a pty (spm sim up; its answers are late under CPU load,
+        # never lost on the wire) gets PTY_ANSWER_BUDGET_MS; a real adapter (and explicit
+        # latency settings) only the attempts, so a real fault stops motion at once.
+        if answer_budget_ms is None:
+            virtual = isinstance(port, str) and latency_timer_ms is None and is_pseudo_terminal(port)
+            answer_budget_ms = PTY_ANSWER_BUDGET_MS if virtual else 0.0
+        if not (answer_budget_ms >= 0 and math.isfinite(answer_budget_ms)):
+            raise ValueError(f"answer_budget_ms={answer_budget_ms} must be finite and >= 0")
+        self.answer_budget_ms = float(answer_budget_ms)
+        self._attempts = max_retries + 1
         self._latency = _latency(self.port_name, latency_timer_ms)
         self._margin = timeout_margin_ms
         self._port: Any = None
@@ -287,7 +245,10 @@ class ServoPair:
         self._last_positions: np.ndarray | None = None
         self._stopping = False  # torque-off in progress: an alert bit must not recurse
         self._velocity_cap = 0.0
-        self._n = dict(reads=0, writes=0, retries=0, crc_errors=0, timeouts=0, other_errors=0, refused=0, capped=0)
+        self._n = dict(reads=0, writes=0, retries=0, crc_errors=0, timeouts=0, other_errors=0, refused=0, capped=0,
+                       late_answers=0, stale=0)  # fmt: skip
+        # sync-read tags whose answers may still come: tag -> (status packets owed, until when)
+        self._owed: dict[int, tuple[int, float]] = {}
 
     # -- lifecycle ----------------------------------------------------------
     def open(self) -> ServoPair:
@@ -299,7 +260,9 @@ class ServoPair:
             raise ServoCommError(f"cannot open serial port {self.port_name}: {exc}") from exc
         if not ok:
             raise ServoCommError(f"cannot open serial port {self.port_name} at {self.baudrate} baud")
-        self._port, self._ph = port, sdk.PacketHandler(2.0)
+        self._port, self._ph = port, _make_packet_handler(self._count_stale)
+        if hasattr(port, "flushed"):
+            port.flushed = self._discard_flushed
         try:
             for dxl_id in self.ids:
                 model = self._retry(f"ping id {dxl_id}", lambda i=dxl_id: self._ph.ping(self._port, i))
@@ -310,10 +273,6 @@ class ServoPair:
             for dxl_id in self.ids:
                 self._sync_pos.addParam(dxl_id, [0, 0, 0, 0])
                 self._sync_vel.addParam(dxl_id, [0, 0, 0, 0])
-            # Present Velocity (128, 4 bytes) and Present Position (132, 4 bytes) in one read.
-            self._sync_read = _make_sync_read(self._port, self._ph, P.ADDR_PRESENT_VELOCITY, 8)
-            for dxl_id in self.ids:
-                self._sync_read.addParam(dxl_id)
         except BaseException:
             port.closePort()
             self._port = None
@@ -327,7 +286,12 @@ class ServoPair:
         try:
             # A Ctrl-C in the middle of a transaction leaves the SDK's port marked busy.
             self._port.is_using = False
-            self._torque_all(0, raise_errors=False)
+            if getattr(self._port, "disconnected", False):
+                warnings.warn(f"could not turn the torque off: servo port {self.port_name} is disconnected", stacklevel=2)
+            else:
+                # the attempts only: a bus that stopped answering must not hold the exit for the answer budget
+                self.answer_budget_ms = 0.0
+                self._torque_all(0, raise_errors=False)
         finally:
             self._port.closePort()
             self._port = None
@@ -353,20 +317,73 @@ class ServoPair:
         else:
             self._n["other_errors"] += 1
 
+    def _count_stale(self) -> None:
+        self._n["stale"] += 1
+
+    def _paid(self, tag: int) -> None:
+        """One status owed for sync-read ``tag`` has come (and is discarded)."""
+        self._n["stale"] += 1
+        if tag in self._owed:
+            n, until = self._owed[tag]
+            if n <= 1:
+                del self._owed[tag]
+            else:
+                self._owed[tag] = (n - 1, until)
+
+    def _discard_flushed(self, data: bytes) -> None:
+        """Status packets the port flushes before a transaction: count the sync-read answers among them."""
+        i = data.find(b"\xff\xff\xfd\x00")
+        while 0 <= i and i + 8 <= len(data):
+            length = data[i + 5] | data[i + 6] << 8
+            if data[i + 7] == 0x55 and data[i + 4] in self.ids:
+                self._paid(length - 4 - 8)
+            i = data.find(b"\xff\xff\xfd\x00", i + 7 + length)
+
+    def _exhausted(self, attempts: int, t_start: float) -> bool:
+        """The retry budget: ``max_retries + 1`` attempts and ``answer_budget_ms`` both spent."""
+        return attempts >= self._attempts and (time.monotonic() - t_start) * 1e3 >= self.answer_budget_ms
+
+    def _settle(self) -> None:
+        """After a transaction with failed attempts: discard answers still arriving for them.
+
+        Waits until the line has been quiet for one packet timeout (bounded by the answer
+        budget), so the next transaction starts on a clean line.
+        """
+        port = self._port
+        quiet_ms = 2.0 * self._latency + self._margin
+        t_end = time.monotonic() + max(self.answer_budget_ms, quiet_ms) / 1e3
+        while time.monotonic() < t_end:
+            port.setPacketTimeoutMillis(quiet_ms)
+            if not port.readPort(4096):
+                return
+            self._n["stale"] += 1
+
     def _retry(self, what: str, call: Callable[[], tuple]) -> Any:
         """Run an SDK call returning ``(..., result, error)`` until it succeeds or the budget runs out."""
         sdk = _sdk()
         result = sdk.COMM_TX_FAIL
-        for attempt in range(self._attempts):
-            if attempt:
-                self._n["retries"] += 1
-            out = call()  # SDK calls return (result, error) or (value, result, error)
-            value, result, error = out if len(out) == 3 else (None, *out)
-            if result == sdk.COMM_SUCCESS:
-                self._check_error(what, error)
-                return value
-            self._count_failure(result)
-        raise ServoCommError(f"{what} on {self.port_name} failed after {self._attempts} attempts: {self._ph.getTxRxResult(result)}")
+        t_start = time.monotonic()
+        attempt = 0
+        try:
+            while True:
+                if attempt:
+                    self._n["retries"] += 1
+                out = call()  # SDK calls return (result, error) or (value, result, error)
+                value, result, error = out if len(out) == 3 else (None, *out)
+                if result == sdk.COMM_SUCCESS:
+                    self._check_error(what, error)
+                    return value
+                self._count_failure(result)
+                attempt += 1
+                if self._exhausted(attempt, t_start):
+                    break
+        finally:
+            if attempt and self._port is not None:
+                self._settle()
+        raise ServoCommError(
+            f"{what} on {self.port_name} failed after {attempt} attempts in {(time.monotonic() - t_start) * 1e3:.0f} ms: "
+            f"{self._ph.getTxRxResult(result)}"
+        )
 
     def _check_error(self, what: str, error: int, dxl_id: int | None = None) -> None:
         if error & P.ERR_ALERT and not self._stopping:
@@ -537,31 +554,114 @@ class ServoPair:
         units = tuple(int(math.trunc(v / P.RAD_S_PER_VELOCITY_UNIT)) for v in w)  # trunc: never above the cap
         self._sync_write(self._sync_vel, units, "Goal Velocity")  # type: ignore[arg-type]
 
+    def _free_tag(self, now: float, mine: dict[int, int]) -> int:
+        """A sync-read tag for the next attempt.
+
+        One with no answers owed by older reads and unused by this one if there is any;
+        else one this read used already (its answers are this read's, whichever attempt
+        they answer); else the one owed longest.
+        """
+        owed = self._owed
+        for tag in [t for t, (_, until) in owed.items() if until < now]:
+            del owed[tag]  # so late it was lost, or flushed before it was read
+        for tag in range(_TAGS):
+            if tag not in owed and tag not in mine:
+                return tag
+        for tag in range(_TAGS):
+            if tag not in owed:
+                return tag
+        # Every tag is owed answers: they come before any new one, so read them off first
+        # (for at most one attempt's timeout: what has not come by then was lost).
+        sdk = _sdk()
+        port = self._port
+        port.setPacketTimeoutMillis(2.0 * self._latency + self._margin)
+        while len(owed) == _TAGS:
+            rx, result = self._ph.rxPacket(port, False)
+            if result != sdk.COMM_SUCCESS:
+                owed.clear()
+                break
+            self._paid((rx[5] | rx[6] << 8) - 4 - 8)
+        port.is_using = False
+        return next(t for t in range(_TAGS) if t not in owed)
+
+    def _sync_read_attempt(self, tag: int, pending: dict[int, int], got: dict[int, tuple[list[int], int]]) -> int:
+        """Send one sync-read of ``8 + tag`` bytes and collect status packets until every id has one.
+
+        ``pending`` counts, per tag this read has used, the status packets still to come.
+        A status with one of those tags is an answer (a late one for an earlier attempt
+        is as good: it was read after this read began); any other answers an older read
+        and is discarded.
+        """
+        sdk = _sdk()
+        ph, port = self._ph, self._port
+        pending[tag] = pending.get(tag, 0) + len(self.ids)
+        param = list(self.ids)
+        result = ph.syncReadTx(port, P.ADDR_PRESENT_VELOCITY, 8 + tag, param, len(param), False)
+        if result != sdk.COMM_SUCCESS:
+            return result
+        while len(got) < len(self.ids):
+            rx, result = ph.rxPacket(port, False)
+            if result != sdk.COMM_SUCCESS:
+                return result
+            port.is_using = True  # rxPacket releases the port after each packet
+            dxl_id, t = rx[4], (rx[5] | rx[6] << 8) - 4 - 8
+            if dxl_id in self.ids and t == -8 and rx[8] & ~P.ERR_ALERT and dxl_id not in got:
+                got[dxl_id] = ([], rx[8])  # an error status, no data: read_state raises it
+                pending[tag] = max(0, pending[tag] - 1)
+                continue
+            if dxl_id in self.ids and t in pending:
+                pending[t] = max(0, pending[t] - 1)
+                if dxl_id not in got:
+                    got[dxl_id] = (rx[9 : 9 + 8], rx[8])
+                    if t != tag:
+                        self._n["late_answers"] += 1
+                continue
+            self._paid(t)
+        port.is_using = False
+        return result
+
     def read_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Present positions (rad) and velocities (rad/s) of both servos: one sync-read (retried)."""
+        """Present positions (rad) and velocities (rad/s) of both servos: one sync-read (retried).
+
+        A retry asks for a different number of bytes (8 to 11; the first 8 are the state),
+        so a late status for an earlier sync-read is told from this one's by its length,
+        and one for an earlier attempt of this same read is taken (it is slow, not lost).
+        """
         self._require_open()
         sdk = _sdk()
-        group = self._sync_read
         result = sdk.COMM_TX_FAIL
-        for attempt in range(self._attempts):
-            if attempt:
-                self._n["retries"] += 1
-            result = group.txRxPacket()
-            if result == sdk.COMM_SUCCESS:
-                break
-            self._count_failure(result)
-        else:
-            raise ServoCommError(
-                f"sync-read of present state on {self.port_name} failed after {self._attempts} attempts: "
-                f"{self._ph.getTxRxResult(result)}"
-            )
+        t_start = time.monotonic()
+        pending: dict[int, int] = {}
+        got: dict[int, tuple[list[int], int]] = {}
+        attempt = 0
+        try:
+            while True:
+                if attempt:
+                    self._n["retries"] += 1
+                result = self._sync_read_attempt(self._free_tag(time.monotonic(), pending), pending, got)
+                if result == sdk.COMM_SUCCESS:
+                    break
+                self._port.is_using = False
+                self._count_failure(result)
+                attempt += 1
+                if self._exhausted(attempt, t_start):
+                    raise ServoCommError(
+                        f"sync-read of present state on {self.port_name} failed after {attempt} attempts in "
+                        f"{(time.monotonic() - t_start) * 1e3:.0f} ms: {self._ph.getTxRxResult(result)}"
+                    )
+        finally:
+            # The answers still to come are owed: the next reads will not take them.
+            until = time.monotonic() + max(self.answer_budget_ms, 1000.0) / 1e3
+            for tag, n in pending.items():
+                if n:
+                    self._owed[tag] = (self._owed.get(tag, (0, 0.0))[0] + n, until)
         self._n["reads"] += 1
         for dxl_id in self.ids:
-            self._check_error(f"sync-read from id {dxl_id}", group.errors.get(dxl_id, 0), dxl_id)
+            self._check_error(f"sync-read from id {dxl_id}", got[dxl_id][1], dxl_id)
         pos = np.empty(2)
         vel = np.empty(2)
         for k, dxl_id in enumerate(self.ids):
-            d = group.data_dict[dxl_id]
+            d = got[dxl_id][0]
             vel[k] = P.signed32(d[0] | d[1] << 8 | d[2] << 16 | d[3] << 24) * P.RAD_S_PER_VELOCITY_UNIT
             pos[k] = P.ticks_to_rad(P.signed32(d[4] | d[5] << 8 | d[6] << 16 | d[7] << 24))
         self._last_positions = pos

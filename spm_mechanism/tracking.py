@@ -4,7 +4,9 @@
 trajectory's start and lets them settle, then every cycle takes the latest mocap frame
 (:class:`FrameWatch`: new frames, lost ones counted, a gap longer than allowed stops the
 motion), asks the policy for the servo goals, writes them (one sync write), reads the
-state (one sync read) and waits for the next deadline (:class:`spm_mechanism.pacing.Pacer`).
+state (one sync read) and waits for the next release of a fixed grid (:class:`spm_mechanism.looptimer.LoopTimer`: a
+cycle more than half a period late is an overrun, and a loop a period or more behind misses the
+slots it passed rather than bursting; both count as overruns).
 A policy turns the desired orientation into goals:
 
 - :class:`OpenLoop` (:func:`track`), the paper's: the desired plate orientation in the
@@ -30,7 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from spm_mechanism.pacing import Pacer
+from spm_mechanism import looptimer
 from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
 from spm_mechanism.rotations import quat_from_matrix, quat_to_matrix
 from spm_mechanism.trajectory import Trajectory, euler, project_trajectory, wrap
@@ -347,14 +349,14 @@ def run(
     Q1a: list[Any] = [None] * n_max
     J = [0] * n_max
     watch = FrameWatch(max_gap, clock, latency, getattr(mocap, "stats", None))
-    pacer = Pacer(period, clock, sleep)
-    t0 = pacer.start()
+    timer = looptimer.for_loop(period, clock, sleep, n_max)
+    t0 = timer.start()
     watch.reset(t0)
     index_at = proj.index_at
     duration = traj.duration
     n = 0
     while n < n_max:
-        start = clock()
+        start = timer.wait()
         tc = start - t0
         if tc > duration:
             break
@@ -375,8 +377,8 @@ def run(
         n += 1
         if on_progress is not None:
             on_progress(tc)
-        pacer.wait()
     io = _stats_dict(getattr(servos, "stats", None))
+    io["loop"] = timer.timing(n).to_json()
     extra = policy.report()
     if extra:
         io.update(extra)
@@ -503,10 +505,14 @@ def track_stats(res: TrackResult) -> dict[str, Any]:
         "work_mean_ms": float(res.work.mean() * 1e3) if len(res.work) else None,
         "work_p99_ms": float(np.percentile(res.work, 99) * 1e3) if len(res.work) else None,
         "overruns": int(np.sum(res.work > period)),
+        "work_over_period": int(np.sum(res.work > period)),
     }
+    loop = res.io.get("loop")
+    if isinstance(loop, dict):  # the loop timer's honest figures (spm_mechanism.looptimer)
+        out["timing"].update(loop)
     out["projected"] = int(res.projected.sum())
     out["projection_max_deg"] = float(np.degrees(res.projection_rad.max())) if len(res.projection_rad) else 0.0
     out["clipped_goals"] = res.clipped
     out["missing_frames"] = res.missing_frames
-    out["servo_io"] = dict(res.io)
+    out["servo_io"] = {k: v for k, v in res.io.items() if k != "loop"}
     return out

@@ -322,23 +322,3 @@ def test_feedback_settings_are_checked() -> None:
     with pytest.raises(ValueError, match="up axis"):
         closed_loop.Feedback(up="w")
     assert np.allclose(closed_loop.gravity_in_chassis((1.0, 0.0, 0.0, 0.0), "-z"), [0.0, 0.0, 1.0])
-
-
-def test_pacer_sleeps_to_each_deadline_and_drops_cycles_it_missed() -> None:
-    from spm_mechanism.pacing import Pacer
-
-    clock = Clock()
-    pacer = Pacer(0.01, clock, clock.sleep)
-    t0 = pacer.start()
-    clock.t += 0.004  # a cycle's work
-    pacer.wait()
-    assert clock.t == pytest.approx(t0 + 0.01)
-    clock.t += 0.013  # an overrun: the next cycle starts at once
-    pacer.wait()
-    assert clock.t == pytest.approx(t0 + 0.023)
-    clock.t += 0.05  # far behind: the missed deadlines are dropped, not burst through
-    pacer.wait()
-    now = clock.t
-    clock.t += 0.002
-    pacer.wait()
-    assert clock.t == pytest.approx(now + 0.01)
