@@ -33,6 +33,16 @@ Last, a low-order polynomial in the servo angles, fitted by ridge regression to 
 model leaves in the training data, takes up smooth effects no parameter describes
 (backlash held to one side by the load, flexure pivots that drift); it is folded into
 the inverse's correction table, so prediction costs the same.
+
+Link angles other than right angles: every function that needs the nominal mechanism
+takes ``geometry`` (a :class:`spm_mechanism.kinematics.Geometry`, default right angles).
+The nominal lines and their tilt axes are
+:func:`spm_mechanism.plant.nominal_lines`'s, the compliance basis uses that geometry's
+kinematics, and the plate frame is the geometry's zero-pose frame carried by the
+plate's motion (:func:`loop_plate` gives the motion; :func:`fit` folds the zero-pose
+frame into the plate marker frame while it iterates).  The inverse table starts from
+that geometry's inverse (:func:`spm_mechanism.kinematics.inverse` with ``geometry``),
+and the model keeps the geometry to predict with.
 """
 
 from __future__ import annotations
@@ -126,18 +136,32 @@ def _signed_angle(a: Array, b: Array, axis: Array) -> Array:
     return np.arctan2(_dot(axis, _cross(a, b)), _dot(a, b) - _dot(a, axis) * _dot(b, axis))
 
 
-def hinge_lines(geo: ArrayLike) -> tuple[Array, Array]:
-    """Directions and points (..., 5, 3) of the hinge lines for line parameters (..., 20)."""
+def hinge_lines(geo: ArrayLike, nominal: tuple[Array, Array] | None = None) -> tuple[Array, Array]:
+    """Directions and points (..., 5, 3) of the hinge lines for line parameters (..., 20).
+
+    ``nominal``: the zero-pose directions (5, 3) and tilt axes (5, 2, 3) of the design
+    (:func:`spm_mechanism.plant.nominal_lines`; default the right-angled ones).
+    """
+    nom, normals = (_NOMINAL, _NORMALS) if nominal is None else nominal
     g = np.asarray(geo, dtype=float)
     t = g[..., :10].reshape(g.shape[:-1] + (5, 2))
     o = g[..., 10:].reshape(g.shape[:-1] + (5, 2))
-    rv = t[..., :1] * _NORMALS[:, 0] + t[..., 1:] * _NORMALS[:, 1]
+    rv = t[..., :1] * normals[:, 0] + t[..., 1:] * normals[:, 1]
     ang = np.linalg.norm(rv, axis=-1, keepdims=True)
     k = np.where(ang > 0, rv / np.where(ang > 0, ang, 1.0), 0.0)
     # the tilt axis is normal to the nominal direction: Rodrigues without the k k^T term
-    d = np.cos(ang) * _NOMINAL + np.sin(ang) * _cross(k, _NOMINAL)
-    p = o[..., :1] * _NORMALS[:, 0] + o[..., 1:] * _NORMALS[:, 1]
+    d = np.cos(ang) * nom + np.sin(ang) * _cross(k, nom)
+    p = o[..., :1] * normals[:, 0] + o[..., 1:] * normals[:, 1]
     return d, p
+
+
+def _nominal(geometry: kinematics.Geometry | None) -> tuple[tuple[Array, Array] | None, Array | None]:
+    """The design's nominal lines and zero-pose plate frame; ``(None, None)`` for right angles."""
+    if geometry is None or geometry.right_angled:
+        return None, None
+    from spm_mechanism.plant import nominal_lines
+
+    return nominal_lines(geometry), kinematics.forward(0.0, 0.0, geometry)
 
 
 def loop_plate(theta: Array, d: Array, p: Array, iterations: int = 4) -> Array:
@@ -205,11 +229,11 @@ class Basis:
     n: Array  # (N, 3): the direction the servos cannot turn the plate
 
 
-def basis(theta: ArrayLike) -> Basis:
+def basis(theta: ArrayLike, geometry: kinematics.Geometry | None = None) -> Basis:
     """The compliance basis from the ideal plate rotation and Jacobian at ``theta`` (N, 2)."""
     th = np.asarray(theta, dtype=float)
-    P0 = kinematics.forward(th[:, 0], th[:, 1])
-    J = kinematics.jacobian(th[:, 0], th[:, 1])
+    P0 = kinematics.forward(th[:, 0], th[:, 1], geometry)
+    J = kinematics.jacobian(th[:, 0], th[:, 1], geometry)
     cols = np.swapaxes(P0, -1, -2)  # (N, 3 j, 3): P e_j
     # J_i . ((P e_j) x e_k) = ((J_i x P e_j))_k
     servo = np.stack([_cross(J[:, None, :, i], cols).reshape(-1, 9) for i in range(2)], 1)
@@ -218,14 +242,17 @@ def basis(theta: ArrayLike) -> Basis:
     return Basis(servo, flexure, n)
 
 
-def plate_rotation(errors: ArrayLike, theta: ArrayLike, b: Basis | None = None) -> Array:
+def plate_rotation(errors: ArrayLike, theta: ArrayLike, b: Basis | None = None,
+                   geometry: kinematics.Geometry | None = None) -> Array:  # fmt: skip
     """Plate rotations (N, 3, 3) of the mechanism ``errors`` (49) at reported servo angles (N, 2)."""
     e = np.asarray(errors, dtype=float)
     th = np.asarray(theta, dtype=float)
-    b = basis(th) if b is None else b
-    d, p = hinge_lines(e[2:22])
+    b = basis(th, geometry) if b is None else b
+    nominal, home = _nominal(geometry)
+    d, p = hinge_lines(e[2:22], nominal)
     th_eff, turn = _compliance(e, th, b)
-    return _small_rotation(turn) @ loop_plate(th_eff, d, p)
+    R = _small_rotation(turn) @ loop_plate(th_eff, d, p)
+    return R if home is None else R @ home
 
 
 def _compliance(e: Array, th: Array, b: Basis) -> tuple[Array, Array]:
@@ -273,10 +300,12 @@ def fit(
     prior: float = 1e-4,
     max_nfev: int = 100,
     on_step: Callable[[str], None] | None = None,
+    geometry: kinematics.Geometry | None = None,
 ) -> Fit:
     """Least squares for the frames and the ``groups`` of errors from measured ``Q01`` (N, 3, 3).
 
-    ``chassis0``, ``plate0``: starting frames (e.g. the ideal-kinematics fit).
+    ``chassis0``, ``plate0``: starting frames (e.g. the ideal-kinematics fit);
+    ``geometry``: the nominal link angles (default right angles).
     """
     from scipy.optimize import least_squares
 
@@ -286,7 +315,10 @@ def fit(
     geo_free = [k for k, i in enumerate(free) if 2 <= i < 22]
     n_rows = len(Q)
     Qt = np.swapaxes(Q, -1, -2)
-    b = basis(theta)
+    b = basis(theta, geometry)
+    nominal, home = _nominal(geometry)
+    if home is not None:  # iterate on the plate's motion: its zero-pose frame joins the plate marker frame
+        plate0 = home @ plate0
     w = prior * math.sqrt(n_rows)
     h = 1e-6
 
@@ -302,7 +334,7 @@ def fit(
         if key not in cache:
             cache.clear()
             e = errors_of(x)
-            d, p = hinge_lines(e[2:22])
+            d, p = hinge_lines(e[2:22], nominal)
             th_eff, turn = _compliance(e, theta, b)
             F = loop_plate(th_eff, d, p)
             T = _small_rotation(turn)
@@ -331,7 +363,7 @@ def fit(
             G = np.repeat(e[None, 2:22], len(geo_free), 0)
             for row, k in enumerate(geo_free):
                 G[row, free[k] - 2] += h * scale[k]
-            dg, pg = hinge_lines(G)
+            dg, pg = hinge_lines(G, nominal)
             Fg = loop_plate(th_eff[None], dg, pg)
             cols_g = (_skew(Qt @ (A.T @ (T @ Fg) @ B)) - r0) / h  # (K, N, 3)
         for k, i in enumerate(free):
@@ -372,8 +404,10 @@ def fit(
         weak.append({"singular_value": float(s[k]), "combination": {names[j]: round(float(v[j]), 3) for j in top}})
     std = np.zeros(N_ERRORS)
     std[free] = sd[6:] * scale
+    plate = plate0 @ _from_rotvec(sol.x[3:6])
     return Fit(
-        chassis=chassis0 @ _from_rotvec(sol.x[:3]), plate=plate0 @ _from_rotvec(sol.x[3:6]), errors=errors_of(sol.x), std=std,
+        chassis=chassis0 @ _from_rotvec(sol.x[:3]), plate=plate if home is None else home.T @ plate,
+        errors=errors_of(sol.x), std=std,
         frame_std_rad=sd[:6], singular_values=s, weak=weak, rms_rad=math.sqrt(rms2), nfev=int(sol.nfev),
         njev=int(sol.njev or 0), message=str(sol.message),
     )  # fmt: skip
@@ -383,7 +417,8 @@ def fit(
 
 
 def correction_table(
-    chassis: Array, plate: Array, errors: Array, lo: Array, hi: Array, step_deg: float = 1.0
+    chassis: Array, plate: Array, errors: Array, lo: Array, hi: Array, step_deg: float = 1.0,
+    geometry: kinematics.Geometry | None = None,
 ) -> tuple[Array, Array, Array]:
     """``(grid1, grid2, delta)``: ``theta = theta_hat + delta(theta_hat)`` over ``[lo, hi]`` + 3 deg.
 
@@ -398,8 +433,8 @@ def correction_table(
     G = np.stack(np.meshgrid(g1, g2, indexing="ij"), axis=-1).reshape(-1, 2)
     th = G.copy()
     for _ in range(15):
-        P = plate_rotation(errors, th)
-        t1, t2 = kinematics.inverse(P[..., :, 2])
+        P = plate_rotation(errors, th, geometry=geometry)
+        t1, t2 = kinematics.inverse(P[..., :, 2], geometry)
         corr = G - np.stack([np.asarray(t1), np.asarray(t2)], -1)
         th = th + corr
         if np.max(np.abs(corr)) < 1e-12:
@@ -421,10 +456,10 @@ def fit_residual(th_hat: Array, resid: Array, degree: int, ridge: float = 1e-6) 
     return np.linalg.solve(lhs, X.T @ resid)
 
 
-def ideal_inverse(chassis: Array, plate: Array, q01: ArrayLike) -> Array:
+def ideal_inverse(chassis: Array, plate: Array, q01: ArrayLike, geometry: kinematics.Geometry | None = None) -> Array:
     """``theta_hat`` (N, 2): the ideal inverse of the plate normal in the mechanism frame."""
     P = chassis @ quat_to_matrix(np.atleast_2d(np.asarray(q01, dtype=float))) @ plate.T
-    t1, t2 = kinematics.inverse(P[..., :, 2])
+    t1, t2 = kinematics.inverse(P[..., :, 2], geometry)
     return np.stack([np.asarray(t1, dtype=float), np.asarray(t2, dtype=float)], -1)
 
 
@@ -467,27 +502,30 @@ def _fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None) 
     step = on_step or (lambda _s: None)
     step("frames")
     q01 = data.q01
-    f0 = fit_frames(q01, data.theta, max_rows=min(config.max_rows, 2000), seed=config.seed)
+    geometry = getattr(config, "geometry", None)
+    f0 = fit_frames(q01, data.theta, max_rows=min(config.max_rows, 2000), seed=config.seed, geometry=geometry)
     idx = _subsample(len(data), config.max_rows)
     res = fit(quat_to_matrix(q01[idx]), data.theta[idx], f0.chassis, f0.plate, groups=tuple(config.params),
-              prior=config.prior, max_nfev=config.max_nfev, on_step=step)  # fmt: skip
+              prior=config.prior, max_nfev=config.max_nfev, on_step=step, geometry=geometry)  # fmt: skip
     step("inverse table")
     lo, hi = data.theta.min(axis=0), data.theta.max(axis=0)
-    g1, g2, delta = correction_table(res.chassis, res.plate, res.errors, lo, hi, config.grid_step_deg)
+    if geometry is not None and geometry.right_angled:
+        geometry = None
+    g1, g2, delta = correction_table(res.chassis, res.plate, res.errors, lo, hi, config.grid_step_deg, geometry)
     frames = Frames(res.chassis, res.plate)
     names = error_names()
-    model = CalibratedModel(frames, res.errors, names, g1, g2, delta, {})
+    model = CalibratedModel(frames, res.errors, names, g1, g2, delta, {}, geometry=geometry)
     degree = int(getattr(config, "residual_degree", 0))
     before = after = None
     if degree > 0 and len(data) >= 20 * (degree + 1) * (degree + 2) // 2:
         step("residual")
-        th_hat = ideal_inverse(res.chassis, res.plate, q01)
+        th_hat = ideal_inverse(res.chassis, res.plate, q01, geometry)
         r = data.theta - model.predict(q01)
         before = float(np.degrees(np.abs(r)).mean())
         coef = fit_residual(th_hat, r, degree)
         G = np.stack(np.meshgrid(g1, g2, indexing="ij"), axis=-1).reshape(-1, 2)
         delta = delta + (poly_terms(G, degree) @ coef).reshape(delta.shape)
-        model = CalibratedModel(frames, res.errors, names, g1, g2, delta, {})
+        model = CalibratedModel(frames, res.errors, names, g1, g2, delta, {}, geometry=geometry)
         after = float(np.degrees(np.abs(data.theta - model.predict(q01))).mean())
     free = [i for g in GROUPS if g in config.params for i in range(N_ERRORS)[GROUPS[g]]]
     params = []
@@ -508,5 +546,7 @@ def _fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None) 
         "identified": int(np.sum(s > 1e-3 * s[0])) if len(s) else 0, "unknowns": len(s),
         "weak_directions": res.weak,
     }  # fmt: skip
+    if geometry is not None:
+        info["link_angles_deg"] = [math.degrees(a) for a in geometry.as_tuple()]
     info["train_seconds"] = timer() - t0
-    return CalibratedModel(frames, res.errors, names, g1, g2, delta, info)
+    return CalibratedModel(frames, res.errors, names, g1, g2, delta, info, geometry=geometry)

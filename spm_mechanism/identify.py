@@ -156,7 +156,9 @@ class CalibratedModel:
     inverse gives ``theta_hat``; the identified mechanism needs
     ``theta = theta_hat + delta(theta_hat)``, with ``delta`` bilinear on a regular
     grid (``grid1``, ``grid2`` in rad, ``delta`` of shape (n1, n2, 2) in rad) built
-    by inverting the identified forward model.
+    by inverting the identified forward model.  ``geometry``: the nominal link angles
+    (a :class:`spm_mechanism.kinematics.Geometry`; None for right angles), whose
+    inverse gives ``theta_hat``; model files keep it as ``info["link_angles_deg"]``.
     """
 
     frames: Frames
@@ -167,6 +169,7 @@ class CalibratedModel:
     delta: Array
     info: dict[str, Any] = field(default_factory=dict)
     method: str = "calibrated"
+    geometry: Any = None
     _fast: tuple[Any, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -182,12 +185,15 @@ class CalibratedModel:
         from spm_mechanism import kinematics
 
         P = self.frames.to_mechanism(quat_to_matrix(np.atleast_2d(np.asarray(q01, dtype=float))))
-        t1, t2 = kinematics.inverse(P[..., :, 2])
+        t1, t2 = kinematics.inverse(P[..., :, 2], self.geometry)
         th = np.stack([np.asarray(t1, dtype=float), np.asarray(t2, dtype=float)], axis=-1)
         return th + _bilinear(self.grid1, self.grid2, self.delta, th)
 
     def predict_one(self, w: float, x: float, y: float, z: float) -> tuple[float, float]:
         """Servo angles in rad for one relative quaternion (plain floats, same result as :meth:`predict`)."""
+        if self.geometry is not None:  # other link angles: no closed-form inverse
+            t = self.predict(np.array([[w, x, y, z]]))[0]
+            return float(t[0]), float(t[1])
         A, b, lo1, lo2, (h1, h2), n1, n2, d = self._fast
         s = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
         w, x, y, z = w * s, x * s, y * s, z * s
@@ -496,9 +502,26 @@ def _model_from(p: Path, meta: dict[str, Any], arrays: Mapping[str, Array]) -> M
         names = tuple(str(n) for n in meta.get("error_names", []))
         vec = _need(p, arrays, "calibrated/error_vector", (len(names),))
         return CalibratedModel(
-            frames, vec, names, g1, g2, _need(p, arrays, "calibrated/delta", (len(g1), len(g2), 2)), info
+            frames, vec, names, g1, g2, _need(p, arrays, "calibrated/delta", (len(g1), len(g2), 2)), info,
+            geometry=_link_angles(p, info),
         )
     raise ModelError(f"{p}: unknown method {method!r}, expected 'mlp' or 'calibrated'")
+
+
+def _link_angles(p: Path, info: dict[str, Any]) -> Any:
+    """The nominal geometry a calibrated model's ``info`` names (None: right angles)."""
+    if "link_angles_deg" not in info:
+        return None
+    from spm_mechanism.kinematics import Geometry, KinematicsError
+
+    a = info["link_angles_deg"]
+    if not (isinstance(a, list) and len(a) == 5 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in a)):
+        raise ModelError(f"{p}: info.link_angles_deg {_short(a)}, expected 5 link angles in degrees")
+    try:
+        g = Geometry(*(math.radians(x) for x in a))
+    except KinematicsError as exc:
+        raise ModelError(f"{p}: info.link_angles_deg: {exc}") from None
+    return None if g.right_angled else g
 
 
 # --------------------------------------------------------------------------- fitting helpers
@@ -560,8 +583,11 @@ def _subsample(n: int, k: int) -> NDArray[np.int64]:
     return np.unique(np.linspace(0, n - 1, min(n, k)).round().astype(np.int64))
 
 
-def fit_frames(q01: ArrayLike, theta: ArrayLike, *, max_rows: int = 4000, seed: int = 0) -> Frames:
+def fit_frames(q01: ArrayLike, theta: ArrayLike, *, max_rows: int = 4000, seed: int = 0, geometry: Any = None) -> Frames:
     """Marker frames under the ideal kinematics (no plant errors), least squares.
+
+    ``geometry``: the link angles of that kinematics (a
+    :class:`spm_mechanism.kinematics.Geometry`; default right angles).
 
     The ``mlp`` model does not need them to predict; the controller does, to
     turn a desired plate orientation in the chassis frame into a desired ``Q01``.
@@ -574,7 +600,7 @@ def fit_frames(q01: ArrayLike, theta: ArrayLike, *, max_rows: int = 4000, seed: 
     th = np.asarray(theta, dtype=float)
     idx = _subsample(len(Q), max_rows)
     Q, th = Q[idx], th[idx]
-    P = kinematics.forward(th[:, 0], th[:, 1])
+    P = kinematics.forward(th[:, 0], th[:, 1], geometry)
     f0 = initial_frames(Q, P, seed=seed)
 
     def resid(x: Array) -> Array:
@@ -690,6 +716,8 @@ class CalibratedConfig:
         Budget of model evaluations of the least-squares solver.
     residual_degree : int
         Degree of the smooth polynomial residual fitted on top (0: none).
+    geometry : spm_mechanism.kinematics.Geometry or None
+        The nominal link angles the errors are relative to (None: right angles).
     """
 
     params: tuple[str, ...] = ("servo_zero_offsets", "hinge_tilts", "hinge_offsets", "compliance")
@@ -699,6 +727,7 @@ class CalibratedConfig:
     max_nfev: int = 100
     seed: int = 0
     residual_degree: int = 4
+    geometry: Any = None
 
 
 

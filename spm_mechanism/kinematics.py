@@ -70,6 +70,7 @@ True
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -334,16 +335,19 @@ def _normal(normal: ArrayLike) -> Array:
     return n / norm
 
 
-def inverse(normal: ArrayLike) -> tuple[Array, Array]:
+def inverse(normal: ArrayLike, geometry: Geometry | None = None) -> tuple[Array, Array]:
     """Servo angles ``(theta1, theta2)`` of the working branch for plate normals (..., 3).
 
     The working branch is ``|theta1|, |theta2| < pi/2``, the hemisphere ``Nz > 0``; a
     normal with ``Nz <= 0`` raises :class:`KinematicsError`.  The normal need not be unit.
+    Other link angles than right angles (``geometry``): :func:`_inverse_general`.
 
     >>> t1, t2 = inverse([0.0, 0.0, 1.0])
     >>> float(t1), float(t2)
     (0.0, 0.0)
     """
+    if not _right(geometry):
+        return _inverse_general(normal, geometry)  # type: ignore[arg-type]
     if isinstance(normal, (list, tuple, np.ndarray)) and np.shape(normal) == (3,):
         # Single-normal fast path in plain floats (the control loop's case).
         x, y, z = (float(c) for c in normal)
@@ -362,6 +366,61 @@ def inverse(normal: ArrayLike) -> tuple[Array, Array]:
         )
     # theta2 = atan(Nx / Nz); tan(theta1) = -Ny Nz / (Nx^2 + Nz^2) (the paper's, sign flipped).
     return np.arctan2(0.0 - ny * nz, nx * nx + nz * nz), np.arctan2(nx, nz)
+
+
+@functools.cache
+def _coarse_normals(g: Geometry) -> tuple[Array, Array]:
+    """Servo angles (n, 2) every 2.5 degrees and their plate normals (n, 3): where Newton starts.
+
+    The square shrinks from +-85 degrees until the loop closes all over it.
+    """
+    for limit in (85.0, 80.0, 75.0, 70.0, 65.0, 60.0, 55.0, 50.0, 45.0, 40.0, 30.0, 20.0):
+        a = np.radians(np.arange(-limit, limit + 1e-9, 2.5))
+        t1, t2 = (x.ravel() for x in np.meshgrid(a, a, indexing="ij"))
+        try:
+            return np.stack([t1, t2], -1), forward(t1, t2, g)[:, :, 2]
+        except KinematicsError:
+            continue
+    return np.zeros((1, 2)), forward(np.zeros(1), np.zeros(1), g)[:, :, 2]
+
+
+def _inverse_general(normal: ArrayLike, g: Geometry, iterations: int = 40) -> tuple[Array, Array]:
+    """The working-branch inverse for any link angles: Gauss-Newton on the normal.
+
+    Starts from the nearest normal of a coarse servo grid (:func:`_coarse_normals`),
+    steps of at most 0.2 rad, the normal's change ``(J e_i) x N`` from :func:`jacobian`.  Raises :class:`KinematicsError`
+    where it does not converge (a normal the design does not reach) or the loop does not
+    close on the way.
+
+    >>> g = Geometry(alpha2=1.4, alpha5=1.4)
+    >>> t1, t2 = inverse(forward(0.5, -0.3, g)[:, 2], g)
+    >>> bool(np.allclose([t1, t2], [0.5, -0.3]))
+    True
+    """
+    want = _normal(normal)
+    shape = want.shape[:-1]
+    want = want.reshape(-1, 3)
+    grid, normals = _coarse_normals(g)
+    t = grid[np.argmax(want @ normals.T, axis=-1)].copy()
+    for _ in range(iterations):
+        n = forward(t[:, 0], t[:, 1], g)[..., :, 2]
+        J = jacobian(t[:, 0], t[:, 1], g)
+        A = np.stack([np.cross(J[..., 0], n), np.cross(J[..., 1], n)], -1)  # (N, 3, 2): dn / dtheta
+        r = want - n
+        AtA = np.swapaxes(A, -1, -2) @ A
+        step = np.linalg.solve(AtA + 1e-12 * np.eye(2), (np.swapaxes(A, -1, -2) @ r[..., None]))[..., 0]
+        big = np.max(np.abs(step), axis=-1, keepdims=True)
+        t = np.clip(t + step * np.minimum(1.0, 0.2 / np.maximum(big, 1e-300)), -WORKSPACE_LIMIT + 1e-6, WORKSPACE_LIMIT - 1e-6)
+        if float(np.max(big, initial=0.0)) < 1e-13:
+            break
+    miss = np.linalg.norm(forward(t[:, 0], t[:, 1], g)[..., :, 2] - want, axis=-1)
+    if np.any(~(miss < 1e-9)):
+        i = int(np.argmax(~(miss < 1e-9)))
+        raise KinematicsError(
+            f"normal {np.round(want[i], 6).tolist()} is not reached by link angles "
+            f"{[round(math.degrees(a), 3) for a in g.as_tuple()]} deg on the working branch ({int(np.sum(~(miss < 1e-9)))} normals)"
+        )
+    return t[:, 0].reshape(shape), t[:, 1].reshape(shape)
 
 
 def inverse_all(normal: ArrayLike) -> tuple[Array, Array]:

@@ -30,8 +30,16 @@ not pin joints, link compliance).  :class:`PlantErrors` describes it:
 * **Mocap noise** (rad): the std of each component of a random small rotation that
   :meth:`Plant.observe` puts on the true orientation, as a tracking system would.
 
+* **Link angles** ``geometry`` (a :class:`spm_mechanism.kinematics.Geometry`): the
+  design the errors are relative to.  For other than right angles the nominal lines
+  are the zero-pose axes of :func:`spm_mechanism.kinematics.axes` (see its "General
+  link angles"), each tilt's two normal axes are the right-angled ones projected normal
+  to that line (so they reduce to the above at right angles), and the plate frame is
+  that of :func:`spm_mechanism.kinematics.forward` for the geometry (the zero-pose
+  frame carried by the plate's motion).
+
 With :meth:`PlantErrors.none` the plant is :func:`spm_mechanism.kinematics.forward`
-exactly; :meth:`PlantErrors.typical` (0.3 deg tilts, 0.1 mm offsets, 0.3 deg zero
+exactly (for the errors' ``geometry``, too); :meth:`PlantErrors.typical` (0.3 deg tilts, 0.1 mm offsets, 0.3 deg zero
 offsets) moves the plate by a fraction of a degree to about a degree (median over the
 +-60 deg servo square 0.25 to 1 deg for seeds 0-5).  Tilts and zero offsets carry
 nearly all of it: a near-spherical loop feels offsets only to second order (0.1 mm
@@ -70,6 +78,26 @@ Pair = tuple[float, float]
 Five = tuple[Pair, Pair, Pair, Pair, Pair]
 
 
+def nominal_lines(geometry: kinematics.Geometry | None = None) -> tuple[Array, Array]:
+    """Nominal hinge directions (5, 3) at the zero pose and each one's tilt axes (5, 2, 3).
+
+    Right angles (or ``None``): ``x, z, y, x, y`` and their cyclic successors.  Other
+    link angles: the zero-pose axes of the geometry; the tilt axes are the right-angled
+    ones made normal to each line (``a`` projected, ``b = d x a``).
+
+    >>> d, n = nominal_lines(kinematics.Geometry(alpha2=1.4))
+    >>> bool(np.allclose(np.einsum("hi,hki->hk", d, n), 0.0))
+    True
+    """
+    if geometry is None or geometry.right_angled:
+        return _NOMINAL, _NORMALS
+    ax = kinematics.axes(0.0, 0.0, geometry)
+    d = np.array([np.asarray(ax[h], dtype=float) for h in HINGES])
+    a = _NORMALS[:, 0] - np.sum(_NORMALS[:, 0] * d, -1, keepdims=True) * d
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    return d, np.stack([a, np.cross(d, a)], 1)
+
+
 def _pairs(name: str, value: object, n: int) -> tuple[Pair, ...]:
     a = np.asarray(value, dtype=float)
     if a.shape != (n, 2):
@@ -97,6 +125,8 @@ class PlantErrors:
         rad, std per axis of the orientation noise of :meth:`Plant.observe` (>= 0).
     link_radius:
         mm, the length that weighs distance against angle in the loop closure (> 0).
+    geometry:
+        The link angles of the design the errors are relative to (default: right angles).
     """
 
     servo_zero_offsets: tuple[float, float] = (0.0, 0.0)
@@ -105,6 +135,7 @@ class PlantErrors:
     link_compliance: float = 0.0
     mocap_noise: float = 0.0
     link_radius: float = 30.0
+    geometry: kinematics.Geometry = kinematics.Geometry()
     # Derived once (the plant is evaluated per servo sample): hinge lines and their
     # Rodrigues matrices.  Not part of the value.
     _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
@@ -126,6 +157,11 @@ class PlantErrors:
         if not (float(self.link_radius) > 0.0 and math.isfinite(self.link_radius)):
             raise ValueError(f"PlantErrors.link_radius = {self.link_radius} mm must be finite and > 0")
         object.__setattr__(self, "link_radius", float(self.link_radius))
+        if not isinstance(self.geometry, kinematics.Geometry):
+            raise ValueError(f"PlantErrors.geometry needs a kinematics.Geometry, got {type(self.geometry).__name__}")
+        right = self.geometry.right_angled
+        self._cache.update(nominal=nominal_lines(self.geometry), right=right,
+                           home=None if right else kinematics.forward(0.0, 0.0, self.geometry))
         d, p = self.hinge_lines()
         K = np.zeros((5, 3, 3))
         K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -d[:, 2], d[:, 1], -d[:, 0]
@@ -206,11 +242,12 @@ class PlantErrors:
         """Real hinge lines in the reference pose: unit directions (5, 3) and points (5, 3) mm."""
         t = np.asarray(self.hinge_tilts)
         o = np.asarray(self.hinge_offsets)
-        rv = t[:, :1] * _NORMALS[:, 0] + t[:, 1:] * _NORMALS[:, 1]
+        nominal, normals = self._cache["nominal"]
+        rv = t[:, :1] * normals[:, 0] + t[:, 1:] * normals[:, 1]
         ang = np.linalg.norm(rv, axis=-1)
-        axis = np.where(ang[:, None] > 0, rv / np.where(ang > 0, ang, 1.0)[:, None], _NOMINAL)
-        d = np.einsum("hij,hj->hi", axis_angle_to_matrix(axis, ang), _NOMINAL)
-        p = o[:, :1] * _NORMALS[:, 0] + o[:, 1:] * _NORMALS[:, 1]
+        axis = np.where(ang[:, None] > 0, rv / np.where(ang > 0, ang, 1.0)[:, None], nominal)
+        d = np.einsum("hij,hj->hi", axis_angle_to_matrix(axis, ang), nominal)
+        p = o[:, :1] * normals[:, 0] + o[:, 1:] * normals[:, 1]
         return d, p
 
 
@@ -286,9 +323,11 @@ def plate_rotation_with(
     t1 = t1 + errors.servo_zero_offsets[0]
     t2 = t2 + errors.servo_zero_offsets[1]
     if errors._cache["ideal_lines"]:
-        R = kinematics.forward(t1, t2)
+        R = kinematics.forward(t1, t2, errors.geometry)
     else:
         R = _closed_loop(errors, t1, t2, iterations)
+        if not errors._cache["right"]:  # the motion from the zero pose, onto the design's plate frame
+            R = R @ errors._cache["home"]
     if load is not None and errors.link_compliance > 0.0:
         tau = np.asarray(load, dtype=float)
         if tau.shape[-1:] != (3,):
@@ -389,7 +428,8 @@ class Plant:
 
     def plate_rotation(self, theta1: ArrayLike, theta2: ArrayLike, load: ArrayLike | None = None) -> Array:
         """True plate orientation (..., 3, 3) for reported servo angles; no noise."""
-        if load is None and np.ndim(theta1) == 0 and np.ndim(theta2) == 0 and not self.errors._cache["ideal_lines"]:
+        c = self.errors._cache
+        if load is None and np.ndim(theta1) == 0 and np.ndim(theta2) == 0 and not c["ideal_lines"] and c["right"]:
             # one pose (the simulators, per frame): the plain-float path, same result
             from spm_mechanism.plant_fast import plate_rotation_one
 

@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from spm_mechanism.kinematics import Geometry
 from spm_mechanism.plant import HINGES, PlantErrors
 
 Array = NDArray[np.float64]
@@ -337,12 +338,12 @@ def draw_errors(model: ErrorModel, seed: int, sample: int) -> dict[str, float]:
 
 
 @functools.cache
-def _flexure_frames() -> tuple[Array, Array, Array]:
+def _flexure_frames(geometry: Geometry | None = None) -> tuple[Array, Array, Array]:
     """Per flexure: flat in-sheet normal (2,), 3D in-sheet normal (3,), 3D sheet normal (3,) at the zero pose."""
     from spm_mechanism import linkage
 
-    rot = linkage.link_rotations(0.0, 0.0)
-    ang = linkage.flat_ray_angles()
+    rot = linkage.link_rotations(0.0, 0.0, geometry)
+    ang = linkage.flat_ray_angles(geometry)
     flat, n_in, n_sheet = [], [], []
     for ray, body in FLEXURES:
         a = ang[ray]
@@ -354,14 +355,20 @@ def _flexure_frames() -> tuple[Array, Array, Array]:
     return np.array(flat), np.array(n_in), np.array(n_sheet)
 
 
-def plant_errors(model: ErrorModel, draws: dict[str, float], mocap_noise_deg: float = 0.0) -> PlantErrors:
-    """The :class:`PlantErrors` of a sample's draws (see the module docstring for the mapping)."""
-    from spm_mechanism.plant import _NORMALS
+def plant_errors(model: ErrorModel, draws: dict[str, float], mocap_noise_deg: float = 0.0,
+                 geometry: Geometry | None = None) -> PlantErrors:  # fmt: skip
+    """The :class:`PlantErrors` of a sample's draws (see the module docstring for the mapping).
 
+    ``geometry``: the design's link angles (default right angles); the draws are relative
+    to its nominal hinge lines and flat pattern.
+    """
+    from spm_mechanism.plant import nominal_lines
+
+    _, normals = nominal_lines(geometry)
     zero = np.radians([draws["servo_zero_1_deg"], draws["servo_zero_2_deg"]])
     tilt = np.radians([[draws[f"tilt_{h}_{ab}_deg"] for ab in "ab"] for h in HINGES])
     off = np.array([[draws[f"offset_{h}_{ab}_mm"] for ab in "ab"] for h in HINGES])
-    flat, n_in, n_sheet = _flexure_frames()
+    flat, n_in, n_sheet = _flexure_frames(geometry)
     shift = np.array([draws["misalignment_x_mm"], draws["misalignment_y_mm"]])
     r_in, r_out = model.inner_radius_mm, model.outer_radius_mm
     for k, (ray, _) in enumerate(FLEXURES):
@@ -370,13 +377,14 @@ def plant_errors(model: ErrorModel, draws: dict[str, float], mocap_noise_deg: fl
         s_out = draws[f"kerf_{ray}_outer_mm"] + 0.5 * float(flat[k] @ shift)
         turn = (s_out - s_in) / (r_out - r_in)  # in the sheet: about the sheet normal
         at_o = s_in - r_in * turn  # where the line passes O, across it in the sheet
-        off[h] += at_o * (_NORMALS[h] @ n_in[k])
-        tilt[h] += turn * (_NORMALS[h] @ n_sheet[k])
+        off[h] += at_o * (normals[h] @ n_in[k])
+        tilt[h] += turn * (normals[h] @ n_sheet[k])
     return PlantErrors(
         servo_zero_offsets=(float(zero[0]), float(zero[1])),
         hinge_tilts=tilt,  # type: ignore[arg-type]
         hinge_offsets=off,  # type: ignore[arg-type]
         mocap_noise=mocap_noise_deg * DEG,
+        geometry=Geometry() if geometry is None else geometry,
     )
 
 
@@ -400,15 +408,32 @@ def source_magnitudes(draws: dict[str, float]) -> dict[str, float]:
 
 
 @functools.cache
-def _targets(range_deg: float, grid: int) -> tuple[Array, Array]:
-    """Plate orientations (n, 3, 3) the ideal mechanism reaches on the servo grid, and their quaternions."""
+def _targets(range_deg: float, grid: int, geometry: Geometry | None = None) -> tuple[Array, Array, Array]:
+    """Plate orientations (n, 3, 3) the ideal mechanism reaches on the servo grid, their quaternions, the grid (n, 2).
+
+    Raises :class:`spm_mechanism.kinematics.KinematicsError` where the design's loop does not close.
+    """
     from spm_mechanism import kinematics
     from spm_mechanism.rotations import quat_from_matrix
 
     g = np.radians(np.linspace(-range_deg, range_deg, grid))
     t1, t2 = np.meshgrid(g, g, indexing="ij")
-    P = kinematics.forward(t1.ravel(), t2.ravel())
-    return P, quat_from_matrix(P)
+    P = kinematics.forward(t1.ravel(), t2.ravel(), geometry)
+    return P, quat_from_matrix(P), np.stack([t1.ravel(), t2.ravel()], -1)
+
+
+@functools.cache
+def check_closes(range_deg: float, geometry: Geometry) -> None:
+    """Raise :class:`spm_mechanism.kinematics.KinematicsError` unless the loop closes over the servo square.
+
+    The simulated plant takes the nearest pose where it cannot close; data recorded
+    there would not be a mechanism's.
+    """
+    from spm_mechanism import kinematics
+
+    g = np.radians(np.linspace(-range_deg, range_deg, 41))
+    t1, t2 = np.meshgrid(g, g, indexing="ij")
+    kinematics.forward(t1, t2, geometry)
 
 
 def _angle_deg(a: Array, b: Array) -> Array:
@@ -433,35 +458,49 @@ def record(config: StudyConfig, errors: PlantErrors, seed: int, sample: int) -> 
 
 
 def pointing_errors(config: StudyConfig, errors: PlantErrors, model: Any) -> tuple[Array, Array]:
-    """Pointing errors (deg) over the workspace grid with the ideal kinematics and with ``model``."""
+    """Pointing errors (deg) over the workspace grid with the ideal kinematics and with ``model``.
+
+    The ideal kinematics are those of ``errors.geometry``: for right angles the closed-form
+    inverse, otherwise the servo grid itself (what the exact inverse of its poses gives).
+    """
     from spm_mechanism import kinematics
     from spm_mechanism.plant import plate_rotation_with
 
-    P, q = _targets(config.workspace.range_deg, config.workspace.grid)
+    right = errors.geometry.right_angled
+    P, q, grid = _targets(config.workspace.range_deg, config.workspace.grid, None if right else errors.geometry)
     want = P[:, :, 2]
-    t1, t2 = kinematics.inverse(want)
+    t1, t2 = kinematics.inverse(want) if right else (grid[:, 0], grid[:, 1])
     ideal = plate_rotation_with(errors, t1, t2)[:, :, 2]
     th = model.predict(q)
     cal = plate_rotation_with(errors, th[:, 0], th[:, 1])[:, :, 2]
     return _angle_deg(ideal, want), _angle_deg(cal, want)
 
 
-def evaluate_sample(config: StudyConfig, seed: int, sample: int) -> tuple[dict[str, float | int], dict[str, float]]:
+def evaluate_sample(config: StudyConfig, seed: int, sample: int,
+                    geometry: Geometry | None = None) -> tuple[dict[str, float | int], dict[str, float]]:  # fmt: skip
     """One row of the study and the seconds each of :data:`STEPS` took.
 
-    The row holds no timings: it is a function of ``(config, seed, sample)`` alone.
+    The row holds no timings: it is a function of ``(config, seed, sample)`` (and the
+    design's link angles ``geometry``, default right angles) alone.  For other than right
+    angles the loop must close over the data's and the workspace's servo squares
+    (:class:`spm_mechanism.kinematics.KinematicsError` otherwise).
     """
     from spm_mechanism import identify
 
+    if geometry is not None and geometry.right_angled:
+        geometry = None
+    if geometry is not None:
+        check_closes(max(config.data.range_deg, config.workspace.range_deg), geometry)
     clock = time.perf_counter
     t = [clock()]
     draws = draw_errors(config.errors, seed, sample)
     t.append(clock())
-    errors = plant_errors(config.errors, draws, config.data.mocap_noise_deg)
+    errors = plant_errors(config.errors, draws, config.data.mocap_noise_deg, geometry)
     t.append(clock())
     data = record(config, errors, seed, sample)
     t.append(clock())
-    model = identify.fit(data, "calibrated", calibrated=identify.CalibratedConfig(max_rows=config.data.fit_rows, seed=0))
+    cal = identify.CalibratedConfig(max_rows=config.data.fit_rows, seed=0, geometry=geometry)
+    model = identify.fit(data, "calibrated", calibrated=cal)
     t.append(clock())
     e_ideal, e_cal = pointing_errors(config, errors, model)
     t.append(clock())
