@@ -8,22 +8,31 @@ Cartesian product::
     hinge_width_mm = [20.0, 30.0]     # flexure length along its line, centred on the links' mid radius
     layup = ["paper", "one-sided"]    # presets of `laminate layups`
     samples_per_design = 20           # optional; --samples-per-design overrides
+    collision_grid = 9                # optional; poses per servo of the collision sweep (0: off)
     # [errors], [data], [workspace]: as in the errors file of `spm study tolerance`
 
 Per design it computes, once: the singularity-free workspace (solid angle of plate
 normals over the servo square +-89 deg where both singularity measures exceed 0.05),
 the singularity margin over the study's workspace, the largest fold a hinge makes there,
-and the hinge model's figures (:func:`laminate.hinges.evaluate`: range, bending stiffness,
-twist ratio, worst strain ratio at that fold).  Each sample then runs the tolerance
+the hinge model's figures (:func:`laminate.hinges.evaluate`: range, bending stiffness,
+twist ratio, worst strain ratio at that fold), and the collision sweep of ``spm preview
+--sweep`` (:func:`spm_mechanism.cli.preview.sweep`) over the study's workspace square on
+a ``collision_grid`` x ``collision_grid`` servo grid: the fraction of its poses where links
+collide (``collision_fraction``) and the largest overlap (``collision_overlap_mm3``), on
+the flat pattern ``designs/spm.py`` builds for the design's link angles, layup and
+hinge width (links from radius ``30 - width/2`` to ``30 + width/2``; its hinge gaps are
+sized by the layup for a 180 degree fold, not by ``hinge_gap_mm``).  A design that
+pattern cannot be built for (crank edges overlapping, rivets or horn holes that do not
+fit) gets NaN there.  Each sample then runs the tolerance
 evaluation with that hinge width (uneven kerf turns a short hinge more).  Sample ``s`` is
 replicate ``s % M`` of design ``s // M`` and draws its fabrication errors from
 ``(seed, s % M)``: every design meets the same fabricated errors (common random numbers),
 so differences between designs are the designs'.
 
-Limits: the simulated plant (:mod:`spm_mechanism.plant`) and the calibrated model are
-built on right-angled links, so designs with other link angles get their kinematic and
-hinge figures but no tolerance figures (NaN, and ranked after the others); the collision
-sweep of ``spm preview --sweep`` is not run here (it needs each design's meshes).
+The simulated plant (:mod:`spm_mechanism.plant`) and the calibrated model take the
+design's link angles.  Where its loop does not close over the data's or the
+workspace's servo square, or a workspace normal is not reached, a sample gets NaN
+tolerance figures and ``tolerance_evaluated`` 0, and its design is ranked last.
 """
 
 from __future__ import annotations
@@ -43,12 +52,14 @@ from spm_mechanism.study import RESULTS, StudyConfig, StudyError, config_from_di
 DESIGN_FIGURES: tuple[str, ...] = (
     "workspace_sr", "singularity_margin", "max_fold_deg", "hinge_range_deg", "hinge_range_ok",
     "bending_stiffness_nmm_per_rad", "twist_ratio", "worst_strain_ratio", "tolerance_evaluated",
+    "collision_fraction", "collision_overlap_mm3",
 )  # fmt: skip
 DESIGN_PARAMS: tuple[str, ...] = (
     "alpha1_deg", "alpha2_deg", "alpha3_deg", "alpha4_deg", "alpha5_deg", "hinge_gap_mm", "hinge_width_mm", "layup",
 )  # fmt: skip
 #: Mid radius of the links of ``designs/spm.py`` (15 to 45 mm): the hinge's centre.
 MID_RADIUS_MM = 30.0
+_MAX_COLLISION_GRID = 201  # as spm preview --sweep
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,8 +73,15 @@ class Design:
 
     @property
     def right_angled(self) -> bool:
-        """True when every link angle is 90 degrees (what the plant models)."""
+        """True when every link angle is 90 degrees (the closed-form kinematics)."""
         return all(abs(a - 90.0) < 1e-9 for a in self.alpha_deg)
+
+    @property
+    def geometry(self) -> Any:
+        """The link angles as a :class:`spm_mechanism.kinematics.Geometry` (radians)."""
+        from spm_mechanism.kinematics import Geometry
+
+        return Geometry(*(math.radians(a) for a in self.alpha_deg))
 
     def params(self) -> dict[str, Any]:
         """The row's design columns."""
@@ -79,11 +97,12 @@ class Grid:
     designs: tuple[Design, ...]
     samples_per_design: int
     config: StudyConfig
+    collision_grid: int = 9
 
     def to_json(self) -> dict[str, Any]:
         """Settings record for ``study.json`` (what ``--resume`` checks)."""
         return {"designs": [d.params() for d in self.designs], "samples_per_design": self.samples_per_design,
-                **self.config.to_json()}  # fmt: skip
+                "collision_grid": self.collision_grid, **self.config.to_json()}  # fmt: skip
 
 
 def _list(doc: dict[str, Any], key: str, default: list[Any], where: str) -> list[Any]:
@@ -98,7 +117,8 @@ def grid_from_dict(doc: dict[str, Any], where: str = "grid file") -> Grid:
     from laminate.layup import preset
     from spm_mechanism.kinematics import Geometry, KinematicsError
 
-    known = {"alpha_deg", "hinge_gap_mm", "hinge_width_mm", "layup", "samples_per_design", "errors", "data", "workspace"}
+    known = {"alpha_deg", "hinge_gap_mm", "hinge_width_mm", "layup", "samples_per_design", "collision_grid", "errors",
+             "data", "workspace"}  # fmt: skip
     extra = sorted(set(doc) - known)
     if extra:
         raise StudyError(f"{where}: unknown key {extra[0]!r}, expected some of {sorted(known)}")
@@ -130,12 +150,15 @@ def grid_from_dict(doc: dict[str, Any], where: str = "grid file") -> Grid:
     m = doc.get("samples_per_design", 10)
     if isinstance(m, bool) or not isinstance(m, int) or m < 1:
         raise StudyError(f"{where}: samples_per_design = {m!r} must be a whole number >= 1")
+    n = doc.get("collision_grid", 9)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0 or n == 1 or n > _MAX_COLLISION_GRID:
+        raise StudyError(f"{where}: collision_grid = {n!r}: give 0 (off) or 2 to {_MAX_COLLISION_GRID} poses per servo")
     config = config_from_dict({k: doc[k] for k in ("errors", "data", "workspace") if k in doc}, where)
     designs = tuple(Design(a, g, w, str(lay)) for a, g, w, lay in
                     itertools.product(alphas, nums["hinge_gap_mm"], nums["hinge_width_mm"], layups))  # fmt: skip
     if len(designs) > 10_000:
         raise StudyError(f"{where}: {len(designs)} designs; split a grid of more than 10000 designs")
-    return Grid(designs, m, config)
+    return Grid(designs, m, config, n)
 
 
 def load_grid(path: str | Path) -> Grid:
@@ -151,8 +174,43 @@ def columns() -> tuple[str, ...]:
 
 
 @functools.cache
-def design_figures(design: Design, range_deg: float) -> dict[str, float]:
-    """Kinematic and hinge figures of one design (cached per process: every replicate shares them)."""
+def collision_figures(design: Design, range_deg: float, n: int) -> dict[str, float]:
+    """``collision_fraction`` and ``collision_overlap_mm3`` of the sweep over ``+-range_deg`` (``n`` x ``n``).
+
+    The flat pattern is ``designs/spm.py`` for the design (see the module docstring);
+    NaN when it cannot be built for it, or when ``n`` is 0.
+
+    >>> f = collision_figures(Design((90.0,) * 5, 3.0, 30.0, "paper"), 50.0, 3)
+    >>> f["collision_fraction"], f["collision_overlap_mm3"]
+    (0.0, 0.0)
+    """
+    from laminate.errors import DesignError
+    from laminate.io.mesh import default_min_volume, flat_solids
+    from laminate.loading import load
+    from laminate.manufacture import build
+    from spm_mechanism.cli.preview import default_design, sweep
+
+    nan = {"collision_fraction": math.nan, "collision_overlap_mm3": math.nan}
+    if n == 0:
+        return nan
+    half = 0.5 * design.hinge_width_mm
+    params: dict[str, Any] = {f"alpha_{i + 1}": float(a) for i, a in enumerate(design.alpha_deg)}
+    params.update(layup=design.layup, inner_radius=MID_RADIUS_MM - half, outer_radius=MID_RADIUS_MM + half,
+                  workspace_deg=float(range_deg))  # fmt: skip
+    try:
+        b = build(load(default_design(), params))
+    except (DesignError, ValueError):  # this pattern cannot be cut for the design
+        return nan
+    flat = flat_solids(b)
+    found = sweep(b, flat, math.radians(range_deg), n, default_min_volume(flat), design.geometry)
+    poses = {(r["theta1_deg"], r["theta2_deg"]) for r in found}
+    return {"collision_fraction": len(poses) / (n * n),
+            "collision_overlap_mm3": max((r.get("volume_mm3", 0.0) for r in found), default=0.0)}  # fmt: skip
+
+
+@functools.cache
+def design_figures(design: Design, range_deg: float, collision_grid: int = 0) -> dict[str, float]:
+    """Kinematic, hinge and collision figures of one design (cached per process: every replicate shares them)."""
     from laminate import hinges
     from laminate.layup import preset
     from spm_mechanism import kinematics, linkage
@@ -186,7 +244,8 @@ def design_figures(design: Design, range_deg: float) -> dict[str, float]:
         "bending_stiffness_nmm_per_rad": float(np.asarray(f.bending_stiffness)),
         "twist_ratio": float(np.asarray(f.twist_ratio)),
         "worst_strain_ratio": float(np.asarray(f.worst_strain_ratio)),
-        "tolerance_evaluated": float(design.right_angled),
+        "tolerance_evaluated": 1.0,  # per sample: see evaluate_design_sample
+        **collision_figures(design, range_deg, collision_grid),
     }
 
 
@@ -198,16 +257,19 @@ def evaluate_design_sample(grid: Grid, seed: int, sample: int) -> tuple[dict[str
     half = 0.5 * design.hinge_width_mm
     cfg = replace(cfg, errors=replace(cfg.errors, inner_radius_mm=MID_RADIUS_MM - half, outer_radius_mm=MID_RADIUS_MM + half))
     row: dict[str, Any] = {"sample": int(sample), "design": j, "replicate": k, **design.params(),
-                           **design_figures(design, cfg.workspace.range_deg)}  # fmt: skip
-    if design.right_angled:
-        tol, steps = evaluate_sample(cfg, seed, k)
-    else:
+                           **design_figures(design, cfg.workspace.range_deg, grid.collision_grid)}  # fmt: skip
+    from spm_mechanism.kinematics import KinematicsError
+
+    try:
+        tol, steps = evaluate_sample(cfg, seed, k, None if design.right_angled else design.geometry)
+    except KinematicsError:  # the loop does not close where the study needs it: no tolerance figures
         from spm_mechanism import study
 
         tol = {c: math.nan for c in study.columns()}
         tol.update(study.draw_errors(cfg.errors, seed, k))
         tol.update(study.source_magnitudes(tol))
         steps = dict.fromkeys(study.STEPS, 0.0)
+        row["tolerance_evaluated"] = 0.0
     tol.pop("sample")
     row.update(tol)
     return row, steps
@@ -224,8 +286,10 @@ def ranking(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Designs ranked by robustness: 95th percentile of the calibrated error over their samples.
 
     Designs whose hinges cannot make the folds their workspace needs come after those
-    that can, then those whose flexible layers strain past their limit there; designs
-    without tolerance figures last.  Ties go to the larger workspace.
+    that can, then those whose links collide somewhere in the workspace (or could not be
+    swept), then those whose flexible layers strain past their limit there; designs
+    without tolerance figures last.  Ties go to the fewer colliding poses, then the
+    larger workspace.
     """
     by: dict[int, list[dict[str, Any]]] = {}
     for r in rows:
@@ -238,6 +302,7 @@ def ranking(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         ok = np.isfinite(cal)
         entry = {"design": j, "samples": len(rs), **{k: first[k] for k in DESIGN_PARAMS},
                  **{k: first[k] for k in DESIGN_FIGURES}}  # fmt: skip
+        entry["tolerance_evaluated"] = float(np.mean([r["tolerance_evaluated"] for r in rs]))
         for name, v in (("calibrated", cal), ("ideal", ideal)):
             entry[f"{name}_p50_deg"] = float(np.percentile(v[ok], 50)) if ok.any() else math.nan
             entry[f"{name}_p95_deg"] = float(np.percentile(v[ok], 95)) if ok.any() else math.nan
@@ -245,8 +310,9 @@ def ranking(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     def key(e: dict[str, Any]) -> tuple[Any, ...]:
         p95 = e["calibrated_p95_deg"]
-        return (not math.isfinite(p95), not e["hinge_range_ok"], e["worst_strain_ratio"] > 1.0,
-                p95 if math.isfinite(p95) else 0.0, -e["workspace_sr"])
+        hit = e["collision_fraction"]
+        return (not math.isfinite(p95), not e["hinge_range_ok"], not hit == 0.0, e["worst_strain_ratio"] > 1.0,
+                p95 if math.isfinite(p95) else 0.0, hit if math.isfinite(hit) else 1.0, -e["workspace_sr"])
 
     table.sort(key=key)
     for i, e in enumerate(table):
@@ -254,5 +320,5 @@ def ranking(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return table
 
 
-__all__ = ["DESIGN_FIGURES", "DESIGN_PARAMS", "Design", "Grid", "RESULTS", "columns", "design_figures",
+__all__ = ["DESIGN_FIGURES", "DESIGN_PARAMS", "Design", "Grid", "RESULTS", "collision_figures", "columns", "design_figures",
            "evaluate_design_batch", "evaluate_design_sample", "grid_from_dict", "load_grid", "ranking"]  # fmt: skip

@@ -219,11 +219,13 @@ def write_report(out: Path, rows: Sequence[dict[str, Any]], summary: dict[str, A
 def _ranking_lines(table: list[dict[str, Any]]) -> list[str]:
     lines = ["## Designs ranked by robustness", "",
              "By the 95th percentile of the calibrated model's pointing error over each design's samples (deg); designs "
-             "whose hinges cannot make their workspace's folds come after, then those straining their flexible layers past the limit, and designs the plant cannot model "
-             "(link angles other than 90 deg) last, with their kinematic and hinge figures only.", "",
+             "whose hinges cannot make their workspace's folds come after, then those whose links collide in the workspace (or could not be swept), "
+             "then those straining their flexible layers past the limit, and designs whose loop does not close over the study's servo squares "
+             "last, with their kinematic and hinge figures only.", "",
              "| rank | design | alpha1..5 (deg) | gap (mm) | width (mm) | layup | calibrated p50 / p95 | ideal p50 / p95 "
-             "| workspace (sr) | singularity margin | max fold / hinge range (deg) | bending (N mm/rad) | strain ratio |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "| workspace (sr) | singularity margin | max fold / hinge range (deg) | bending (N mm/rad) | strain ratio "
+             "| poses colliding |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for e in table:
         alphas = "/".join(f"{e[f'alpha{i}_deg']:g}" for i in range(1, 6))
         pair = lambda a, b: f"{a:.3g} / {b:.3g}" if math.isfinite(a) else "n/a"  # noqa: E731
@@ -232,9 +234,14 @@ def _ranking_lines(table: list[dict[str, Any]]) -> list[str]:
             f"| {pair(e['calibrated_p50_deg'], e['calibrated_p95_deg'])} | {pair(e['ideal_p50_deg'], e['ideal_p95_deg'])} "
             f"| {e['workspace_sr']:.3f} | {e['singularity_margin']:.3f} | {e['max_fold_deg']:.0f} / {e['hinge_range_deg']:.0f}"
             f"{'' if e['hinge_range_ok'] else ' (short)'} | {e['bending_stiffness_nmm_per_rad']:.3g} "
-            f"| {e['worst_strain_ratio']:.2f}{' (over limit)' if e['worst_strain_ratio'] > 1 else ''} |"
+            f"| {e['worst_strain_ratio']:.2f}{' (over limit)' if e['worst_strain_ratio'] > 1 else ''} "
+            f"| {_share(e.get('collision_fraction', math.nan))} |"
         )
     return [*lines, ""]
+
+
+def _share(v: float) -> str:
+    return f"{100.0 * v:.0f} %" if v is not None and math.isfinite(v) else "n/a"
 
 
 def write_summary(out: Path, summary: dict[str, Any]) -> Path:

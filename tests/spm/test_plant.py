@@ -173,3 +173,64 @@ def test_one_pose_fast_path_equals_the_vectorised_plant(seed: int, t1: float, t2
     for errors in (PlantErrors.typical(seed), PlantErrors.none()):
         one = Plant(errors).plate_rotation(t1, t2)
         assert np.allclose(one, plate_rotation_with(errors, np.array([t1]), np.array([t2]))[0], rtol=0, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- other link angles
+
+GEOMETRIES = [k.Geometry(*np.radians(a)) for a in ([90, 80, 90, 90, 80], [100, 90, 85, 95, 90], [90, 75, 90, 90, 75])]
+
+
+def test_nominal_lines_are_the_right_angled_constants_and_normal_to_their_lines():
+    d, n = pl.nominal_lines(None)
+    assert np.array_equal(d, pl._NOMINAL) and np.array_equal(n, pl._NORMALS)
+    assert pl.nominal_lines(k.Geometry())[0] is pl._NOMINAL
+    for g in GEOMETRIES:
+        d, n = pl.nominal_lines(g)
+        ax = k.axes(0.0, 0.0, g)
+        assert np.allclose(d, [ax[h] for h in pl.HINGES], atol=1e-15)
+        frame = np.concatenate([d[:, None], n], 1)  # (5, 3, 3): line, tilt axes a and b
+        assert np.allclose(frame @ np.swapaxes(frame, -1, -2), np.eye(3), atol=1e-12)
+        assert np.allclose(np.linalg.det(frame), 1.0)
+
+
+@pytest.mark.parametrize("g", GEOMETRIES)
+def test_other_link_angles_without_errors_are_their_kinematics_exactly(g):
+    t1, t2 = grid(15, 50.0)
+    e = pl.PlantErrors(geometry=g)
+    assert np.array_equal(pl.plate_rotation_with(e, t1, t2), k.forward(t1, t2, g))
+    # one pose (the simulators' path) agrees too
+    assert np.allclose(pl.Plant(e).plate_rotation(0.3, -0.2), k.forward(0.3, -0.2, g), atol=1e-15)
+
+
+@pytest.mark.parametrize("g", GEOMETRIES)
+@pytest.mark.parametrize("seed", [0, 3])
+def test_other_link_angles_with_tilts_close_their_loop(g, seed):
+    e = pl.PlantErrors(hinge_tilts=np.asarray(tilted(seed, 3.0).hinge_tilts), geometry=g)  # type: ignore[arg-type]
+    t1, t2 = grid(21, 50.0)
+    Rp = pl.plate_rotation_with(e, t1, t2)
+    motion = Rp @ k.forward(0.0, 0.0, g).T  # the plate's motion from the zero pose
+    d, _ = e.hinge_lines()
+    R1 = r.axis_angle_to_matrix(d[0], t1)
+    R2 = r.axis_angle_to_matrix(d[4], t2)
+    assert np.allclose(motion @ d[3], R2 @ d[3], atol=1e-12)
+    assert np.allclose(np.einsum("ni,ni->n", motion @ d[2], R1 @ d[1]), d[1] @ d[2], atol=1e-12)
+    moved = angle_between(Rp, k.forward(t1, t2, g))
+    assert 0.1 * DEG < np.max(moved) < 5.0 * DEG
+
+
+@pytest.mark.parametrize("g", GEOMETRIES)
+def test_other_link_angles_with_offsets_converge_to_a_small_rotation(g):
+    e = pl.PlantErrors(hinge_offsets=pl.PlantErrors.typical(4).hinge_offsets, geometry=g)
+    t1, t2 = grid(15, 50.0)
+    R = pl.plate_rotation_with(e, t1, t2)
+    assert 0 < np.max(angle_between(R, k.forward(t1, t2, g))) < 0.05 * DEG
+    assert np.allclose(R, pl.plate_rotation_with(e, t1, t2, iterations=40), atol=1e-11)
+
+
+@pytest.mark.parametrize("g", GEOMETRIES)
+def test_inverse_for_other_link_angles_round_trips_the_workspace(g):
+    t1, t2 = grid(21, 55.0)
+    a, b = k.inverse(k.forward(t1, t2, g)[:, :, 2], g)
+    assert np.allclose(a, t1, atol=1e-12) and np.allclose(b, t2, atol=1e-12)
+    with pytest.raises(k.KinematicsError, match="not reached"):
+        k.inverse([[0.0, 0.0, -1.0]], g)

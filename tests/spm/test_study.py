@@ -379,8 +379,11 @@ def test_design_study_ranks_designs_with_common_draws(cluster: str, tmp_path: Pa
     assert [x["design"] for x in rows] == [0, 0, 1, 1, 2, 2, 3, 3]
     right = [x for x in rows if x["alpha2_deg"] == 90.0]
     other = [x for x in rows if x["alpha2_deg"] != 90.0]
-    assert all(x["calibrated_mae_deg"] < x["ideal_mae_deg"] for x in right)
-    assert all(math.isnan(x["calibrated_mae_deg"]) and x["tolerance_evaluated"] == 0.0 for x in other)
+    # every design is evaluated, the 75 degree links as well as the right-angled ones
+    assert all(x["tolerance_evaluated"] == 1.0 and 0 < x["calibrated_mae_deg"] < x["ideal_mae_deg"] for x in rows)
+    assert all(x["ideal_mae_deg"] != y["ideal_mae_deg"] for x, y in zip(right, other))
+    # the 8 mm hinge's links (26 to 34 mm) hold no servo horn holes: no pattern to sweep
+    assert all(math.isnan(x["collision_fraction"]) == (x["hinge_width_mm"] == 8.0) for x in rows)
     # common random numbers: replicate k draws the same errors in every design
     for k in (0, 1):
         draws = {tuple(x[c] for c in study.DRAW_NAMES) for x in rows if x["replicate"] == k}
@@ -397,8 +400,10 @@ def test_design_study_ranks_designs_with_common_draws(cluster: str, tmp_path: Pa
     summary = json.loads((out / "summary.json").read_text())
     ranking = summary["ranking"]
     assert [e["rank"] for e in ranking] == [1, 2, 3, 4]
-    assert all(math.isfinite(e["calibrated_p95_deg"]) for e in ranking[:2])  # evaluated designs first
-    assert all(e["calibrated_p95_deg"] is None for e in ranking[2:])
+    assert all(math.isfinite(e["calibrated_p95_deg"]) for e in ranking)
+    # swept designs free of collisions first (the 8 mm hinges could not be swept)
+    assert [e["collision_fraction"] for e in ranking[:2]] == [0.0, 0.0]
+    assert [e["collision_fraction"] for e in ranking[2:]] == [None, None]
     assert "Designs ranked by robustness" in (out / "report.md").read_text()
 
 
@@ -443,3 +448,46 @@ def test_terminal_ctrl_c_on_local_cluster_is_quiet(errors_file: Path, tmp_path: 
     assert b"Traceback" not in err and b"KeyboardInterrupt" not in err, err.decode()[-2000:]
     rows = _rows(out)
     assert 0 < len(rows) < 40
+
+
+def test_other_link_angles_calibrate_below_their_ideal_error(tmp_path: Path) -> None:
+    """A design with 80 degree cranks: its own plant, calibration and ideal inverse; no NaN."""
+    from spm_mechanism import identify
+    from spm_mechanism.kinematics import Geometry
+
+    cfg = _fast_config()
+    g = Geometry(*np.radians([90.0, 80.0, 90.0, 90.0, 80.0]))
+    for i in range(2):
+        row, _ = study.evaluate_sample(cfg, SEED, i, g)
+        assert all(math.isfinite(v) for v in row.values()), row
+        assert 0 < row["calibrated_mae_deg"] < 0.5 * row["ideal_mae_deg"], row
+        right, _ = study.evaluate_sample(cfg, SEED, i)
+        assert row["ideal_mae_deg"] != right["ideal_mae_deg"]
+        assert {n: row[n] for n in study.DRAW_NAMES} == {n: right[n] for n in study.DRAW_NAMES}
+    # the model keeps its link angles through a model file
+    errors = study.plant_errors(cfg.errors, study.draw_errors(cfg.errors, SEED, 0), 0.0, g)
+    data = study.record(cfg, errors, SEED, 0)
+    model = identify.fit(data, "calibrated", calibrated=identify.CalibratedConfig(max_rows=300, geometry=g))
+    back = identify.load_model(identify.save_model(model, tmp_path / "model.npz"))
+    assert back.geometry == g
+    q = data.q01[::50]
+    assert np.array_equal(back.predict(q), model.predict(q))
+    assert np.allclose(model.predict_one(*q[3]), model.predict(q[3:4])[0], atol=1e-12)
+
+
+def test_collision_sweep_tells_a_colliding_design_from_a_free_one() -> None:
+    from spm_mechanism import study_design as sd
+
+    free = sd.collision_figures(sd.Design((90.0,) * 5, 3.0, 30.0, "paper"), 60.0, 7)
+    near = sd.collision_figures(sd.Design((45.0, 90.0, 90.0, 90.0, 90.0), 3.0, 30.0, "paper"), 60.0, 7)
+    assert free == {"collision_fraction": 0.0, "collision_overlap_mm3": 0.0}
+    # servo axes 45 degrees apart: crank 2 runs into crank 1 and the coupler at the workspace's edge
+    assert 0.0 < near["collision_fraction"] < 0.5 and near["collision_overlap_mm3"] > 1.0
+    # a collision-free design ranks before one that collides, though its error is larger
+    base = {**{k: 90.0 for k in sd.DESIGN_PARAMS}, "layup": "paper", "workspace_sr": 5.0, "singularity_margin": 0.5,
+            "max_fold_deg": 90.0, "hinge_range_deg": 180.0, "hinge_range_ok": 1.0, "bending_stiffness_nmm_per_rad": 1.0,
+            "twist_ratio": 1.0, "worst_strain_ratio": 0.5, "tolerance_evaluated": 1.0}  # fmt: skip
+    rows = [{**base, **near, "design": 0, "calibrated_mae_deg": 0.01, "ideal_mae_deg": 0.5},
+            {**base, **free, "design": 1, "calibrated_mae_deg": 0.05, "ideal_mae_deg": 0.5}]  # fmt: skip
+    assert [e["design"] for e in sd.ranking(rows)] == [1, 0]
+    assert [e["design"] for e in sd.ranking([{**r, **free} for r in rows])] == [0, 1]
