@@ -244,7 +244,9 @@ def run(
     Returns the engine record for ``summary.json`` (timings, hosts), kept up to date in
     ``record`` when one is given (so an interrupted run still has it).  On
     ``KeyboardInterrupt`` the outstanding futures are cancelled and the interrupt
-    re-raised after the rows received so far went to ``on_rows``.
+    re-raised after the rows received so far went to ``on_rows``; while batches run, a
+    Ctrl-C (SIGINT, in the main thread) is taken between batches, within 20 ms
+    (:func:`_sigint_as_flag`).
     """
     import contextlib
     import statistics
@@ -288,39 +290,48 @@ def run(
         done_samples = 0
         ac = as_completed(live, with_results=False)
         try:
-            for fut in ac:
-                try:
-                    res = fut.result()
-                except Exception as exc:
-                    raise EngineError(f"study task {fut.key} failed: {exc.__class__.__name__}: {' '.join(str(exc).split())[:200]}") from None
-                finally:
-                    live.remove(fut)
-                rows = res["rows"]
-                on_rows(rows)
-                done_samples += len(rows)
-                per_sample.append(res["seconds"] / max(1, len(rows)))
-                record["batches"] += 1
-                record["samples"] += len(rows)
-                record["task_seconds"] += res["seconds"]
-                record["task_cpu_seconds"] += res.get("cpu_seconds", 0.0)
-                for k, v in res["steps"].items():
-                    record["steps"][k] = record["steps"].get(k, 0.0) + v
-                host = f"{res['host']}:{res['pid']}"
-                record["hosts"][host] = record["hosts"].get(host, 0) + len(rows)
-                if res.get("malloc_trim_threshold") is not None:  # a nanny-started remote worker: slow, say so
-                    record.setdefault("hosts_with_malloc_trim_threshold", {})[host] = res["malloc_trim_threshold"]
-                if on_progress is not None:
-                    on_progress(done_samples)
-                if time.monotonic() - checked > 2.0:  # workers come and go: keep two batches per thread in flight
-                    threads = max(1, sum(client.nthreads().values()))
-                    record["worker_threads_max"] = max(record["worker_threads_max"], threads)
-                    checked = time.monotonic()
-                for _ in range(max(1, 2 * threads - len(live))):
-                    if not queue:
-                        break
-                    f = submit()
-                    live.append(f)
-                    ac.add(f)
+            with _sigint_as_flag() as interrupted:
+                while live:
+                    if interrupted[0]:
+                        raise KeyboardInterrupt
+                    if not ac.has_ready():
+                        time.sleep(0.02)
+                        continue
+                    fut = next(ac)
+                    try:
+                        res = fut.result()
+                    except Exception as exc:
+                        raise EngineError(f"study task {fut.key} failed: {exc.__class__.__name__}: {' '.join(str(exc).split())[:200]}") from None
+                    finally:
+                        live.remove(fut)
+                    rows = res["rows"]
+                    on_rows(rows)
+                    done_samples += len(rows)
+                    per_sample.append(res["seconds"] / max(1, len(rows)))
+                    record["batches"] += 1
+                    record["samples"] += len(rows)
+                    record["task_seconds"] += res["seconds"]
+                    record["task_cpu_seconds"] += res.get("cpu_seconds", 0.0)
+                    for k, v in res["steps"].items():
+                        record["steps"][k] = record["steps"].get(k, 0.0) + v
+                    host = f"{res['host']}:{res['pid']}"
+                    record["hosts"][host] = record["hosts"].get(host, 0) + len(rows)
+                    if res.get("malloc_trim_threshold") is not None:  # a nanny-started remote worker: slow, say so
+                        record.setdefault("hosts_with_malloc_trim_threshold", {})[host] = res["malloc_trim_threshold"]
+                    if on_progress is not None:
+                        on_progress(done_samples)
+                    if time.monotonic() - checked > 2.0:  # workers come and go: keep two batches per thread in flight
+                        threads = max(1, sum(client.nthreads().values()))
+                        record["worker_threads_max"] = max(record["worker_threads_max"], threads)
+                        checked = time.monotonic()
+                    for _ in range(max(1, 2 * threads - len(live))):
+                        if not queue:
+                            break
+                        f = submit()
+                        live.append(f)
+                        ac.add(f)
+            if interrupted[0]:  # it came with the last batch: every row is in, say so anyway
+                raise KeyboardInterrupt
         except BaseException:
             if live:
                 client.cancel(live, force=True)
@@ -329,6 +340,35 @@ def run(
             record["wall_seconds"] = time.perf_counter() - t0
             record["run_seconds"] = time.perf_counter() - t_ready
     return record
+
+
+@contextlib.contextmanager
+def _sigint_as_flag() -> Iterator[list[bool]]:
+    """While the study waits for batches, SIGINT sets ``flag[0]``, which the loop checks.
+
+    A ``KeyboardInterrupt`` raised wherever the main thread happens to be can land inside
+    distributed's code: between taking a lock and the ``with`` that releases it (the
+    ``as_completed`` lock its event-loop callbacks need: the loop stalls and so does the
+    cancel), in a finaliser (printed as "Exception ignored" and lost), in ``sync``.  The
+    loop raises it itself, at one known point.  Elsewhere (another thread; SIGINT
+    ignored, as under ``nohup``) nothing changes.
+    """
+    import signal
+    import threading
+
+    flag = [False]
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        yield flag
+        return
+
+    def note(_signum: int, _frame: Any) -> None:
+        flag[0] = True
+
+    old = signal.signal(signal.SIGINT, note)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 class _SyncCancelNoise(logging.Filter):
