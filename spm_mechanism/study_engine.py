@@ -208,11 +208,18 @@ def _client(scheduler: str | None, workers: int | None, stack: Any) -> tuple[Any
     # sample costs twice the CPU (page faults). Unset it for our workers (None = not set).
     import dask
 
-    stack.enter_context(dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}))
+    stack.enter_context(dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                                         # the workers' own logging, set before they import distributed (see below)
+                                         "distributed.nanny.pre-spawn-environ.DASK_LOGGING__DISTRIBUTED": "critical"}))
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
+        # Logs at CRITICAL only, here and in the workers: what goes wrong in a task comes back with
+        # its future (EngineError), a dead worker's tasks are re-run, and a loaded machine tearing
+        # the cluster down after a Ctrl-C has workers whose heartbeat finds the scheduler gone
+        # first, which distributed logs with a traceback at ERROR (silence_logs sets only the
+        # nanny's logger in a worker process, hence DASK_LOGGING__DISTRIBUTED above).
         cluster = stack.enter_context(LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.CRITICAL,
             # no dashboard, and the scheduler's health/metrics server on a free port, not 8787
             scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, host="127.0.0.1",
         ))  # fmt: skip
