@@ -491,3 +491,28 @@ def test_collision_sweep_tells_a_colliding_design_from_a_free_one() -> None:
             {**base, **free, "design": 1, "calibrated_mae_deg": 0.05, "ideal_mae_deg": 0.5}]  # fmt: skip
     assert [e["design"] for e in sd.ranking(rows)] == [1, 0]
     assert [e["design"] for e in sd.ranking([{**r, **free} for r in rows])] == [0, 1]
+
+
+def test_ctrl_c_while_batches_run_only_sets_the_flag() -> None:
+    """SIGINT in the wait for batches raises nothing where it lands (distributed's locks, finalisers); the loop reads it."""
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signal handlers are the main thread's")
+    before = signal.getsignal(signal.SIGINT)
+    if before is signal.SIG_IGN:
+        pytest.skip("SIGINT is ignored in this test process")
+    with study_engine._sigint_as_flag() as interrupted:
+        assert interrupted == [False]
+        os.kill(os.getpid(), signal.SIGINT)
+        deadline = time.monotonic() + 5
+        while not interrupted[0]:  # the handler runs between bytecodes of this thread
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+    assert interrupted == [True]
+    assert signal.getsignal(signal.SIGINT) is before
+    # SIGINT ignored (nohup, a background job): it stays ignored
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with study_engine._sigint_as_flag() as interrupted:
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
