@@ -42,6 +42,11 @@ One sample (:func:`evaluate_sample`)
    the plant then has and the one asked for.  The marker frames coincide with the
    mechanism frames in these data sets, so the two models answer the same question.
 
+A design with other link angles (``geometry``, from ``spm study design``) has its own
+nominal hinge lines, flat pattern, plant (``PlantErrors.geometry``), calibration
+(``CalibratedConfig.geometry``) and ideal inverse (its servo grid: the exact inverse of
+the poses it reaches there); the draws are the same.
+
 >>> cfg = StudyConfig.default()
 >>> draw_errors(cfg.errors, seed=1, sample=4) == draw_errors(cfg.errors, seed=1, sample=4)
 True
