@@ -434,7 +434,7 @@ def correction_table(
     th = G.copy()
     for _ in range(15):
         P = plate_rotation(errors, th, geometry=geometry)
-        t1, t2 = kinematics.inverse(P[..., :, 2], geometry)
+        t1, t2 = kinematics.inverse(P[..., :, 2], geometry, start=th)  # theta_hat lies near theta
         corr = G - np.stack([np.asarray(t1), np.asarray(t2)], -1)
         th = th + corr
         if np.max(np.abs(corr)) < 1e-12:

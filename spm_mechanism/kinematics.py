@@ -335,19 +335,20 @@ def _normal(normal: ArrayLike) -> Array:
     return n / norm
 
 
-def inverse(normal: ArrayLike, geometry: Geometry | None = None) -> tuple[Array, Array]:
+def inverse(normal: ArrayLike, geometry: Geometry | None = None, start: ArrayLike | None = None) -> tuple[Array, Array]:
     """Servo angles ``(theta1, theta2)`` of the working branch for plate normals (..., 3).
 
     The working branch is ``|theta1|, |theta2| < pi/2``, the hemisphere ``Nz > 0``; a
     normal with ``Nz <= 0`` raises :class:`KinematicsError`.  The normal need not be unit.
-    Other link angles than right angles (``geometry``): :func:`_inverse_general`.
+    Other link angles than right angles (``geometry``): :func:`_inverse_general`, from
+    servo angles ``start`` (..., 2) near the answer when given.
 
     >>> t1, t2 = inverse([0.0, 0.0, 1.0])
     >>> float(t1), float(t2)
     (0.0, 0.0)
     """
     if not _right(geometry):
-        return _inverse_general(normal, geometry)  # type: ignore[arg-type]
+        return _inverse_general(normal, geometry, start=start)  # type: ignore[arg-type]
     if isinstance(normal, (list, tuple, np.ndarray)) and np.shape(normal) == (3,):
         # Single-normal fast path in plain floats (the control loop's case).
         x, y, z = (float(c) for c in normal)
@@ -384,10 +385,10 @@ def _coarse_normals(g: Geometry) -> tuple[Array, Array]:
     return np.zeros((1, 2)), forward(np.zeros(1), np.zeros(1), g)[:, :, 2]
 
 
-def _inverse_general(normal: ArrayLike, g: Geometry, iterations: int = 40) -> tuple[Array, Array]:
+def _inverse_general(normal: ArrayLike, g: Geometry, iterations: int = 40, start: ArrayLike | None = None) -> tuple[Array, Array]:
     """The working-branch inverse for any link angles: Gauss-Newton on the normal.
 
-    Starts from the nearest normal of a coarse servo grid (:func:`_coarse_normals`),
+    Starts from ``start`` or else the nearest normal of a coarse servo grid (:func:`_coarse_normals`),
     steps of at most 0.2 rad, the normal's change ``(J e_i) x N`` from :func:`jacobian`.  Raises :class:`KinematicsError`
     where it does not converge (a normal the design does not reach) or the loop does not
     close on the way.
@@ -400,8 +401,11 @@ def _inverse_general(normal: ArrayLike, g: Geometry, iterations: int = 40) -> tu
     want = _normal(normal)
     shape = want.shape[:-1]
     want = want.reshape(-1, 3)
-    grid, normals = _coarse_normals(g)
-    t = grid[np.argmax(want @ normals.T, axis=-1)].copy()
+    if start is not None:
+        t = np.array(start, dtype=float).reshape(-1, 2)
+    else:
+        grid, normals = _coarse_normals(g)
+        t = grid[np.argmax(want @ normals.T, axis=-1)].copy()
     for _ in range(iterations):
         n = forward(t[:, 0], t[:, 1], g)[..., :, 2]
         J = jacobian(t[:, 0], t[:, 1], g)
