@@ -122,8 +122,11 @@ def _subsample(n: int, k: int) -> NDArray[np.int64]:
     return np.unique(np.linspace(0, n - 1, min(n, k)).round().astype(np.int64))
 
 
-def fit_frames(q01: ArrayLike, theta: ArrayLike, *, max_rows: int = 4000, seed: int = 0) -> Frames:
+def fit_frames(q01: ArrayLike, theta: ArrayLike, *, max_rows: int = 4000, seed: int = 0, geometry: Any = None) -> Frames:
     """Marker frames under the ideal kinematics (no plant errors), least squares.
+
+    ``geometry``: the link angles of that kinematics (a
+    :class:`spm_mechanism.kinematics.Geometry`; default right angles).
 
     The ``mlp`` model does not need them to predict; the controller does, to
     turn a desired plate orientation in the chassis frame into a desired ``Q01``.
@@ -136,7 +139,7 @@ def fit_frames(q01: ArrayLike, theta: ArrayLike, *, max_rows: int = 4000, seed: 
     th = np.asarray(theta, dtype=float)
     idx = _subsample(len(Q), max_rows)
     Q, th = Q[idx], th[idx]
-    P = kinematics.forward(th[:, 0], th[:, 1])
+    P = kinematics.forward(th[:, 0], th[:, 1], geometry)
     f0 = initial_frames(Q, P, seed=seed)
 
     def resid(x: Array) -> Array:
@@ -256,6 +259,8 @@ class CalibratedConfig:
         Add to that residual a smooth sign of each servo's fitted load deflection:
         servo backlash held to one side by the payload's torque (a step across the
         torque's zero line).
+    geometry : spm_mechanism.kinematics.Geometry or None
+        The nominal link angles the errors are relative to (None: right angles).
     """
 
     params: tuple[str, ...] = ("servo_zero_offsets", "hinge_tilts", "hinge_offsets", "compliance")
@@ -266,6 +271,7 @@ class CalibratedConfig:
     seed: int = 0
     residual_degree: int = 4
     play_terms: bool = True
+    geometry: Any = None
 
 
 

@@ -107,12 +107,16 @@ class InverseModel(Protocol):
         ...
 
 
-def ideal_angles(frames: Frames, q01: ArrayLike) -> Array:
-    """Servo angles (N, 2) of the ideal closed-form inverse of the plate normal ``A Q01 B^T e_z``."""
+def ideal_angles(frames: Frames, q01: ArrayLike, geometry: Any = None) -> Array:
+    """Servo angles (N, 2) of the ideal inverse of the plate normal ``A Q01 B^T e_z``.
+
+    ``geometry``: the nominal link angles (a :class:`spm_mechanism.kinematics.Geometry`);
+    None for right angles, whose inverse is in closed form.
+    """
     from spm_mechanism import kinematics
 
     P = frames.to_mechanism(quat_to_matrix(np.atleast_2d(np.asarray(q01, dtype=float))))
-    t1, t2 = kinematics.inverse(P[..., :, 2])
+    t1, t2 = kinematics.inverse(P[..., :, 2], geometry)
     return np.stack([np.asarray(t1, dtype=float), np.asarray(t2, dtype=float)], axis=-1)
 
 
@@ -193,7 +197,9 @@ class CalibratedModel:
     inverse gives ``theta_hat``; the identified mechanism needs
     ``theta = theta_hat + delta(theta_hat)``, with ``delta`` bilinear on a regular
     grid (``grid1``, ``grid2`` in rad, ``delta`` of shape (n1, n2, 2) in rad) built
-    by inverting the identified forward model.
+    by inverting the identified forward model.  ``geometry``: the nominal link angles
+    (a :class:`spm_mechanism.kinematics.Geometry`; None for right angles), whose
+    inverse gives ``theta_hat``; model files keep it as ``info["link_angles_deg"]``.
     """
 
     frames: Frames
@@ -204,6 +210,7 @@ class CalibratedModel:
     delta: Array
     info: dict[str, Any] = field(default_factory=dict)
     method: str = "calibrated"
+    geometry: Any = None
     _fast: tuple[Any, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -215,11 +222,14 @@ class CalibratedModel:
 
     def predict(self, q01: ArrayLike) -> Array:
         """Servo angles (N, 2) in rad."""
-        th = ideal_angles(self.frames, q01)
+        th = ideal_angles(self.frames, q01, self.geometry)
         return th + _bilinear(self.grid1, self.grid2, self.delta, th)
 
     def predict_one(self, w: float, x: float, y: float, z: float) -> tuple[float, float]:
         """Servo angles in rad for one relative quaternion (plain floats, same result as :meth:`predict`)."""
+        if self.geometry is not None:  # other link angles: no closed-form inverse
+            t = self.predict(np.array([[w, x, y, z]]))[0]
+            return float(t[0]), float(t[1])
         A, b, lo1, lo2, (h1, h2), n1, n2, d = self._fast
         t1, t2 = _ideal_one(A, b, w, x, y, z)
         u = min(max((t1 - lo1) / h1, 0.0), n1 - 1.0)
@@ -520,6 +530,23 @@ def _model_from(p: Path, meta: dict[str, Any], arrays: Mapping[str, Array]) -> M
         names = tuple(str(n) for n in meta.get("error_names", []))
         vec = _need(p, arrays, "calibrated/error_vector", (len(names),))
         return CalibratedModel(
-            frames, vec, names, g1, g2, _need(p, arrays, "calibrated/delta", (len(g1), len(g2), 2)), info
+            frames, vec, names, g1, g2, _need(p, arrays, "calibrated/delta", (len(g1), len(g2), 2)), info,
+            geometry=_link_angles(p, info),
         )
     raise ModelError(f"{p}: unknown method {method!r}, expected 'mlp' or 'calibrated'")
+
+
+def _link_angles(p: Path, info: dict[str, Any]) -> Any:
+    """The nominal geometry a calibrated model's ``info`` names (None: right angles)."""
+    if "link_angles_deg" not in info:
+        return None
+    from spm_mechanism.kinematics import Geometry, KinematicsError
+
+    a = info["link_angles_deg"]
+    if not (isinstance(a, list) and len(a) == 5 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in a)):
+        raise ModelError(f"{p}: info.link_angles_deg {_short(a)}, expected 5 link angles in degrees")
+    try:
+        g = Geometry(*(math.radians(x) for x in a))
+    except KinematicsError as exc:
+        raise ModelError(f"{p}: info.link_angles_deg: {exc}") from None
+    return None if g.right_angled else g
