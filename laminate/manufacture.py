@@ -270,11 +270,25 @@ def _at(p: Point2) -> str:
     return f"({p[0]:.3f}, {p[1]:.3f})"
 
 
+def _areas_within(geom: BaseGeometry, shapes: Sequence[Polygon]) -> np.ndarray:
+    """Area of ``geom`` inside each of ``shapes``: the pieces of ``geom`` are disjoint,
+    so each shape meets only the few a spatial index finds, not all of ``geom``
+    (one overlay of the whole layer per body is quadratic in a long chain)."""
+    comps = np.asarray(polygons(geom), dtype=object)
+    out = np.zeros(len(shapes))
+    if len(comps) == 0 or len(shapes) == 0:
+        return out
+    shapes_arr = np.asarray(shapes, dtype=object)
+    si, ci = STRtree(comps).query(shapes_arr, predicate="intersects")
+    np.add.at(out, si, shapely.area(shapely.intersection(shapes_arr[si], comps[ci])))
+    return out
+
+
 def _check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeometry,
                       outlines: Mapping[str, Polygon], reports: Sequence[HingeReport], tol: Tolerance) -> None:
     """Every body keeps some rigid material: a gap wider than the body makes it an empty link."""
     names = [b.name for b in design.bodies]
-    areas = shapely.area(shapely.intersection(device, [outlines[n] for n in names]))
+    areas = _areas_within(device, [outlines[n] for n in names])
     for name, area in zip(names, areas):
         if area <= tol.area:
             gaps = [f"{r.name} {r.gap:.3f} mm" for r in reports if name in r.bodies]
