@@ -150,10 +150,12 @@ class Design:
     rivets: RivetSpec = RivetSpec()
     notes: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
     mounts: tuple[Mount, ...] = ()
-    # Caches of pure functions of this (immutable) value: bodies by name, and the
-    # tolerance :func:`validate` last passed it with (so a build does not check twice).
+    # Caches of pure functions of this (immutable) value: bodies by name, the
+    # tolerance :func:`validate` last passed it with (so a build does not check twice),
+    # and (tolerance, hinge lines) from :func:`hinge_lines` (validation and build both need them).
     _by_name: Mapping[str, Body] = field(default_factory=dict, init=False, repr=False, compare=False)
     _valid_for: Any = field(default=None, init=False, repr=False, compare=False)
+    _lines_for: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         index: dict[str, Body] = {}
@@ -416,10 +418,15 @@ def hinge_lines(design: Design, tol: Tolerance = TOL) -> list[LineString]:
     found for all hinges at once (shapely's array functions)."""
     if not design.hinges:
         return []
+    cached = design._lines_for
+    if cached is not None and cached[0] == tol:
+        return list(cached[1])
     a = [design.body(h.bodies[0]).outline for h in design.hinges]
     b = [design.body(h.bodies[1]).outline for h in design.hinges]
     edges = shared_edges(a, b, tol)
-    return [_hinge_line(h, ea, eb, edge, tol) for h, ea, eb, edge in zip(design.hinges, a, b, edges)]
+    lines = [_hinge_line(h, ea, eb, edge, tol) for h, ea, eb, edge in zip(design.hinges, a, b, edges)]
+    object.__setattr__(design, "_lines_for", (tol, tuple(lines)))
+    return lines
 
 
 def hinge_line(design: Design, hinge: Hinge, tol: Tolerance = TOL) -> LineString:

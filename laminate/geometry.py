@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from collections.abc import Iterable, Sequence
@@ -40,21 +41,44 @@ class Circle:
     def polygon(self, tol: Tolerance = TOL) -> Polygon:
         """The circle as a polygon whose chord error is under ``tol.chord``: the
         vertices shapely's ``buffer`` would give, made directly (several times faster)."""
-        n = 4 * tol.quad_segs(self.radius)
         if self.radius <= 0:
             return Point(self.center).buffer(self.radius)
-        t = np.linspace(0.0, -2.0 * math.pi, n + 1)  # clockwise from +x, as buffer does
-        t[-1] = 0.0
-        c, s = np.cos(t), np.sin(t)
-        q = n // 4  # the quadrant points exact, as buffer gives them (a hinge line through them meets a vertex)
-        c[[q, 2 * q, 3 * q]], s[[q, 2 * q, 3 * q]] = (0.0, -1.0, 0.0), (-1.0, 0.0, 1.0)
-        x = self.center[0] + self.radius * c
-        y = self.center[1] + self.radius * s
-        return shapely.polygons(np.column_stack([x, y]))
+        return circle_polygons([self], tol)[0]
 
     def offset(self, distance: float) -> "Circle":
         """The circle grown (or shrunk, for negative ``distance``) radially."""
         return Circle(self.center, self.diameter + 2.0 * distance)
+
+
+@functools.lru_cache(maxsize=256)
+def _unit_circle(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cosines and sines of ``n`` steps clockwise from +x (closed), the quadrant
+    points exact, as shapely's ``buffer`` gives them (a hinge line through them
+    meets a vertex).  Read-only: shared by every circle of ``n`` segments."""
+    t = np.linspace(0.0, -2.0 * math.pi, n + 1)
+    t[-1] = 0.0
+    c, s = np.cos(t), np.sin(t)
+    q = n // 4
+    c[[q, 2 * q, 3 * q]], s[[q, 2 * q, 3 * q]] = (0.0, -1.0, 0.0), (-1.0, 0.0, 1.0)
+    c.flags.writeable = s.flags.writeable = False
+    return c, s
+
+
+def circle_polygons(circles: Sequence[Circle], tol: Tolerance = TOL) -> list[Polygon]:
+    """:meth:`Circle.polygon` of many circles (positive radius), made in one go per
+    segment count: the same vertices, bit for bit, without a numpy round per circle."""
+    out: list[Polygon | None] = [None] * len(circles)
+    groups: dict[int, list[int]] = {}
+    for k, circle in enumerate(circles):
+        groups.setdefault(4 * tol.quad_segs(circle.radius), []).append(k)
+    for n, ks in groups.items():
+        c, s = _unit_circle(n)
+        centers = np.asarray([circles[k].center for k in ks], dtype=float)
+        radii = np.asarray([circles[k].radius for k in ks], dtype=float)[:, None]
+        xy = np.stack([centers[:, :1] + radii * c, centers[:, 1:] + radii * s], axis=2)
+        for k, poly in zip(ks, shapely.polygons(xy)):
+            out[k] = poly
+    return out  # type: ignore[return-value]
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,15 +112,26 @@ def drop_slivers(geom: BaseGeometry, tol: Tolerance = TOL) -> BaseGeometry:
     >>> drop_slivers(box(0, 0, 1, 1).union(box(2, 0, 2 + 1e-9, 1))).area
     1.0
     """
+    parts = polygons(geom)
+    if not parts:
+        return Polygon()
+    arr = np.asarray(parts, dtype=object)
+    # Areas and hole counts for all polygons at once; only polygons with holes are walked.
+    areas = shapely.area(arr)
+    counts = shapely.get_num_interior_rings(arr)
     keep = []
-    for poly in polygons(geom):
-        if poly.area <= tol.area:
+    for poly, area, count in zip(parts, areas.tolist(), counts.tolist()):
+        if area <= tol.area:
             continue
-        holes = [r for r in poly.interiors if Polygon(r).area > tol.area]
-        keep.append(Polygon(poly.exterior, holes) if len(holes) != len(poly.interiors) else poly)
+        if count:
+            rings = shapely.get_interior_ring(poly, np.arange(count))
+            big = shapely.area(shapely.polygons(rings)) > tol.area
+            if not big.all():
+                poly = Polygon(poly.exterior, list(rings[big]))
+        keep.append(poly)
     if len(keep) == 1:
         return keep[0]
-    return MultiPolygon(keep) if keep else Polygon()
+    return shapely.multipolygons(keep) if keep else Polygon()
 
 
 def hinge_strip(line: LineString, gap: float) -> Polygon:
@@ -249,13 +284,26 @@ def union(geoms: Iterable[BaseGeometry]) -> BaseGeometry:
     groups: dict[int, list[BaseGeometry]] = {}
     for i, g in enumerate(geoms):
         groups.setdefault(find(i), []).append(g)
+    # Groups of one size are merged in one call (``union_all`` along an axis runs the
+    # same GEOS union per row as a call per group would, without the Python round trip).
+    by_size: dict[int, list[int]] = {}
+    members_of = list(groups.values())
+    for k, members in enumerate(members_of):
+        if len(members) > 1:
+            by_size.setdefault(len(members), []).append(k)
+    merged: list[BaseGeometry] = [members[0] for members in members_of]
+    for size, ks in by_size.items():
+        rows = np.empty((len(ks), size), dtype=object)
+        for r, k in enumerate(ks):
+            rows[r, :] = members_of[k]
+        for k, g in zip(ks, shapely.union_all(rows, axis=1)):
+            merged[k] = g
     parts: list[Polygon] = []
-    for members in groups.values():
-        merged = members[0] if len(members) == 1 else shapely.union_all(members)
-        parts.extend(polygons(merged))
+    for g in merged:
+        parts.extend(polygons(g))
     if len(parts) == 1:
         return parts[0]
-    return MultiPolygon(parts)
+    return shapely.multipolygons(parts)
 
 
 def round_hole(poly: Polygon, tol: Tolerance = TOL) -> Circle | None:
@@ -292,6 +340,7 @@ __all__ = [
     "Point2",
     "Ring",
     "as_ring_polygon",
+    "circle_polygons",
     "clean_ring",
     "distance_to_line",
     "drop_slivers",

@@ -34,14 +34,14 @@ from types import MappingProxyType
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, Polygon, box
+from shapely.geometry import LineString, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
 from laminate.design import Design, Hinge, hinge_gap_of, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, Ring, drop_slivers, polygons, rects_along, reflect_point, rings_of, round_hole,
+    Circle, Point2, Ring, circle_polygons, drop_slivers, polygons, rects_along, rings_of, round_hole,
     union,
 )
 from laminate.hinges import castellated_cutout
@@ -187,29 +187,50 @@ def _alignment_holes(sheet: Polygon, margin: float, diameter: float) -> tuple[Ci
 
 def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance) -> list[ClearanceHole]:
     spec = design.rivets
-    out: list[ClearanceHole] = []
-    for hinge, line in zip(design.hinges, lines):
+    # Every rivet mirrored across every full-range hinge of its body, in hinge order,
+    # in one go (the reflection is :func:`reflect_point`'s arithmetic on arrays).
+    cand: list[tuple[int, str, str, Point2]] = []
+    ends: list[tuple[float, float, float, float]] = []
+    for k, (hinge, line) in enumerate(zip(design.hinges, lines)):
         if hinge.range_rad < math.pi - 1e-6:
             continue  # heads only land on the neighbour at a full 180 deg fold
+        (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
         for src, dst in (hinge.bodies, hinge.bodies[::-1]):
-            target = design.body(dst)
             for p in design.body(src).rivets:
-                q = reflect_point(p, line)
-                if not target.outline.contains(Point(q)):
-                    continue
-                circle = Circle(q, spec.head_diameter)
-                for r in target.rivets:
-                    if math.dist(q, r) < spec.head_diameter - tol.merge:
-                        raise DesignError(
-                            f"body '{dst}': rivet at ({r[0]:.3f}, {r[1]:.3f}) is {math.dist(q, r):.3f} mm from where "
-                            f"the head of the rivet of '{src}' at ({p[0]:.3f}, {p[1]:.3f}) lands when hinge "
-                            f"{hinge.name} folds 180 deg; the heads would collide: move one rivet at least "
-                            f"{spec.head_diameter:g} mm away from the other's mirror image"
-                        )
-                whole = circle.polygon(tol)
-                inside = target.outline.exterior.distance(Point(q)) >= circle.radius + tol.merge
-                geom = whole if inside else whole.intersection(target.outline)
-                out.append(ClearanceHole(dst, q, spec.head_diameter, src, hinge.name, geom))
+                cand.append((k, src, dst, p))
+                ends.append((x0, y0, x1, y1))
+    if not cand:
+        return []
+    e = np.asarray(ends, dtype=float)
+    pts = np.asarray([c[3] for c in cand], dtype=float)
+    dx, dy = e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]
+    t = ((pts[:, 0] - e[:, 0]) * dx + (pts[:, 1] - e[:, 1]) * dy) / (dx * dx + dy * dy)
+    qx = 2.0 * (e[:, 0] + t * dx) - pts[:, 0]
+    qy = 2.0 * (e[:, 1] + t * dy) - pts[:, 1]
+    targets = np.asarray([design.body(c[2]).outline for c in cand], dtype=object)
+    lands = shapely.contains_xy(targets, qx, qy)
+    keep = np.flatnonzero(lands)
+    if len(keep) == 0:
+        return []
+    radius = 0.5 * spec.head_diameter
+    inside = shapely.distance(shapely.get_exterior_ring(targets[keep]), shapely.points(qx[keep], qy[keep]))
+    inside = inside >= radius + tol.merge
+    circles = [Circle((float(qx[k]), float(qy[k])), spec.head_diameter) for k in keep.tolist()]
+    wholes = circle_polygons(circles, tol)
+    out: list[ClearanceHole] = []
+    for k, circle, whole, full in zip(keep.tolist(), circles, wholes, inside.tolist()):
+        hk, src, dst, p = cand[k]
+        hinge, q = design.hinges[hk], circle.center
+        for r in design.body(dst).rivets:
+            if math.dist(q, r) < spec.head_diameter - tol.merge:
+                raise DesignError(
+                    f"body '{dst}': rivet at ({r[0]:.3f}, {r[1]:.3f}) is {math.dist(q, r):.3f} mm from where "
+                    f"the head of the rivet of '{src}' at ({p[0]:.3f}, {p[1]:.3f}) lands when hinge "
+                    f"{hinge.name} folds 180 deg; the heads would collide: move one rivet at least "
+                    f"{spec.head_diameter:g} mm away from the other's mirror image"
+                )
+        geom = whole if full else whole.intersection(design.body(dst).outline)
+        out.append(ClearanceHole(dst, q, spec.head_diameter, src, hinge.name, geom))
     return out
 
 
@@ -549,12 +570,11 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     for body in design.bodies:
         # A hole that is a circle's polygon (a drawn circle, a round hole table) cuts as a CIRCLE.
         through.extend(_Feature(h, round_hole(h, tol), f"hole {j} of body '{body.name}'") for j, h in enumerate(body.holes))
-    for r in rivets:
-        c = Circle(r.center, r.diameter)
-        through.append(_Feature(c.polygon(tol), c, f"the rivet hole of body '{r.body}' at {_at(r.center)}"))
-    for ch in clearance:
-        c = Circle(ch.center, ch.diameter)
-        whole = c.polygon(tol)
+    rivet_circles = [Circle(r.center, r.diameter) for r in rivets]
+    for r, c, poly in zip(rivets, rivet_circles, circle_polygons(rivet_circles, tol)):
+        through.append(_Feature(poly, c, f"the rivet hole of body '{r.body}' at {_at(r.center)}"))
+    clear_circles = [Circle(ch.center, ch.diameter) for ch in clearance]
+    for ch, c, whole in zip(clearance, clear_circles, circle_polygons(clear_circles, tol)):
         full = ch.geometry.area >= whole.area - tol.area
         through.append(_Feature(whole if full else ch.geometry, c if full else None,
                                 f"the clearance hole of body '{ch.body}' at {_at(ch.center)}"))
@@ -566,7 +586,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         i: "flexible" if lay.role == "flexible" else ("below" if z1 <= mid else "above")
         for i, (lay, (z0, z1)) in enumerate(zip(design.layup.layers, design.layup.z_bounds()))
     }
-    pairs = [shapely.union_all([outlines[n] for n in h.bodies]) for h in design.hinges]
+    pairs = {i: shapely.union_all([outlines[n] for n in h.bodies])  # castellated hinges' cut-outs are clipped to them
+             for i, h in enumerate(design.hinges) if h.kind == "castellated"}
 
     def gap_region(i: int, h: Hinge, rep: HingeReport, side: str) -> BaseGeometry:
         if h.kind == "castellated":
