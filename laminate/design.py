@@ -17,6 +17,7 @@ geometry (:func:`laminate.build` checks the rest).
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -474,7 +475,12 @@ def required_gap(design: Design, hinge: Hinge) -> float:
             return castellated_gap(design.layup, hinge.range_rad, hinge.flex_length)
         except DesignError as exc:
             raise DesignError(f"hinge {hinge.name}: {exc}") from None
-    return hinge_gap(design.layup, hinge.range_rad)
+    return _hinge_gap(design.layup, hinge.range_rad)
+
+
+#: :func:`laminate.layup.hinge_gap`, remembered: a sheet of thousands of hinges asks it
+#: for a few (layup, range) pairs, and each answer walks the whole layup.
+_hinge_gap = functools.lru_cache(maxsize=256)(hinge_gap)
 
 
 def hinge_gap_of(design: Design, hinge: Hinge) -> float:

@@ -246,8 +246,14 @@ def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tol
     geoms = [f.geometry for f in features]
     tree = STRtree(geoms)
     out: list[Cut] = []
-    for comp in polygons(removed):
-        hits = tree.query(comp, predicate="intersects")
+    comps = polygons(removed)
+    # One bulk query: the hits of component k are found[1][starts[k]:starts[k + 1]], in
+    # the order a query of that component alone gives.
+    found = tree.query(np.asarray(comps, dtype=object), predicate="intersects")
+    starts = np.searchsorted(found[0], np.arange(len(comps) + 1)).tolist()
+    hit_lists = found[1].tolist()
+    for k, comp in enumerate(comps):
+        hits = hit_lists[starts[k]:starts[k + 1]]
         circles = [features[h].circle for h in hits]
         # One round hole, or the same hole twice (two rivet heads landing on one spot).
         what = " and ".join(dict.fromkeys(features[h].what for h in hits)) or "a cut-out"
@@ -507,14 +513,25 @@ def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
     for h in design.hinges:
         neighbours[h.bodies[0]].append(h.bodies[1])
         neighbours[h.bodies[1]].append(h.bodies[0])
-    out: dict[str, Polygon] = {}
-    for body in design.bodies:
-        poly = body.outline
-        if neighbours[body.name]:
-            others = shapely.union_all([design.body(n).outline.exterior for n in neighbours[body.name]])
-            snapped = shapely.snap(poly, others, 10 * tol.merge)
-            poly = snapped if snapped.is_valid and abs(snapped.area - poly.area) <= tol.area else poly
-        out[body.name] = poly
+    # The same unions and snaps as one body at a time, made in array calls: bodies
+    # with k neighbours share one (bodies, k) union along the rows.
+    hinged = [b for b in design.bodies if neighbours[b.name]]
+    others = np.empty(len(hinged), dtype=object)
+    by_count: dict[int, list[int]] = {}
+    for k, body in enumerate(hinged):
+        by_count.setdefault(len(neighbours[body.name]), []).append(k)
+    for count, ks in by_count.items():
+        rows = np.empty((len(ks), count), dtype=object)
+        for r, k in enumerate(ks):
+            rows[r, :] = [design.body(n).outline.exterior for n in neighbours[hinged[k].name]]
+        others[ks] = shapely.union_all(rows, axis=1)
+    polys = np.asarray([b.outline for b in hinged], dtype=object)
+    snapped = shapely.snap(polys, others, 10 * tol.merge)
+    good = shapely.is_valid(snapped) & (np.abs(shapely.area(snapped) - shapely.area(polys)) <= tol.area)
+    out: dict[str, Polygon] = {b.name: b.outline for b in design.bodies}
+    for body, snap, ok in zip(hinged, snapped, good.tolist()):
+        if ok:
+            out[body.name] = snap
     return out
 
 
