@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
@@ -615,14 +616,19 @@ def _validate(design: Design, tol: Tolerance) -> None:
     # Overlaps and contacts, pairwise through a spatial index.
     outlines = [b.outline for b in design.bodies]
     tree = STRtree(outlines)
-    for i, j in zip(*tree.query(outlines, predicate="intersects")):
-        if i >= j:
-            continue
+    left, right = tree.query(outlines, predicate="intersects")
+    pairs = [(i, j) for i, j in zip(left.tolist(), right.tolist()) if i < j]
+    # Overlaps and shared edges of all touching pairs in array calls; checked in the
+    # order the pairs come, so the first rule broken is the one reported.
+    shapes = np.asarray(outlines, dtype=object)
+    pi = np.asarray([p[0] for p in pairs], dtype=int)
+    pj = np.asarray([p[1] for p in pairs], dtype=int)
+    overlaps = shapely.area(shapely.intersection(shapes[pi], shapes[pj])).tolist() if pairs else []
+    edges = shared_edges(list(shapes[pi]), list(shapes[pj]), tol)
+    for (i, j), overlap, edge in zip(pairs, overlaps, edges):
         a, b = design.bodies[i], design.bodies[j]
-        overlap = a.outline.intersection(b.outline).area
         if overlap > tol.area:
             raise DesignError(f"bodies '{a.name}' and '{b.name}' overlap by {overlap:.3f} mm^2")
-        edge = shared_edge(a.outline, b.outline, tol)
         if not edge.is_empty and frozenset((a.name, b.name)) not in hinged:
             raise DesignError(
                 f"bodies '{a.name}' and '{b.name}' touch along {edge.length:.3f} mm but have no hinge; "
@@ -640,8 +646,11 @@ def _validate(design: Design, tol: Tolerance) -> None:
         gap = hinge_gap_of(design, hinge)
         keep = 0.5 * gap + 0.5 * spec.head_diameter
         for n in hinge.bodies:
-            for p in names[n].rivets:
-                d = line.distance(Point(p))
+            rivets = names[n].rivets
+            if not rivets:
+                continue
+            near = shapely.distance(line, shapely.points(np.asarray(rivets, dtype=float))).tolist()
+            for p, d in zip(rivets, near):
                 if d < keep - tol.merge:
                     raise DesignError(
                         f"body '{n}': rivet at {_fmt(p)} is {d:.3f} mm from hinge {hinge.name}; its head "

@@ -174,10 +174,7 @@ def clean_ring(coords: Sequence[Sequence[float]], tol: Tolerance = TOL) -> tuple
     """Vertices of a closed ring without the closing repeat, duplicate points or
     collinear middle points, so no zero-length or overlapping segment remains."""
     if isinstance(coords, np.ndarray):
-        xy = coords[:, :2]
-        if _plain_ring(xy, tol):
-            return tuple(map(tuple, xy[:-1].tolist()))
-        pts = [tuple(p) for p in xy.tolist()]
+        pts = list(map(tuple, coords[:, :2].tolist()))
     else:
         pts = [(float(x), float(y)) for x, y, *_ in coords]
     if len(pts) > 1 and math.dist(pts[0], pts[-1]) <= tol.merge:
@@ -209,21 +206,6 @@ def clean_ring(coords: Sequence[Sequence[float]], tol: Tolerance = TOL) -> tuple
             break
     out = list(ring)
     return tuple(out)
-
-
-def _plain_ring(xy: np.ndarray, tol: Tolerance) -> bool:
-    """Whether the closed ring ``xy`` (first point repeated last) is clean already, by
-    a margin that float rounding cannot cross: no two neighbours within ``tol.merge``
-    and no point collinear with its neighbours.  Then :func:`clean_ring` would only
-    drop the closing repeat; a ring near either threshold takes the exact walk."""
-    if len(xy) < 4 or not (xy[0] == xy[-1]).all():
-        return False
-    p = xy[:-1]
-    a, b, c = np.roll(p, 1, axis=0), p, np.roll(p, -1, axis=0)
-    step = np.hypot(*(c - b).T)
-    cross = np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - b[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - b[:, 0]))
-    reach = tol.merge * np.maximum(np.hypot(*(c - a).T), tol.merge)
-    return bool((step > 2.0 * tol.merge).all() and (cross > 2.0 * reach).all())
 
 
 def rings_of(geom: BaseGeometry, tol: Tolerance = TOL) -> list[Ring]:

@@ -337,6 +337,21 @@ def _bodies_in(design: Design, outlines: Mapping[str, Polygon], pieces: Sequence
     return out
 
 
+def _sheet_less(sheet: Polygon, cut: BaseGeometry, tol: Tolerance) -> BaseGeometry:
+    """``sheet`` less ``cut``, needles dropped: what a layer keeps after its first pass.
+
+    When every polygon of ``cut`` is free of holes and lies strictly inside the sheet
+    (the usual case: no island), the answer is the sheet with those outlines as holes,
+    made directly: the polygons of a :func:`laminate.geometry.union` meet at most at a
+    point, so they are valid holes, and an overlay of the whole sheet (the costliest
+    step of a long chain's build) is not needed.  Otherwise the overlay decides.
+    """
+    parts = np.asarray(polygons(cut), dtype=object)
+    if len(parts) and not shapely.get_num_interior_rings(parts).any() and shapely.contains_properly(sheet, parts).all():
+        return shapely.polygons(sheet.exterior, holes=shapely.get_exterior_ring(parts))
+    return drop_slivers(sheet.difference(cut), tol)
+
+
 def _minus(geoms: Sequence[BaseGeometry], cutters: Sequence[Polygon]) -> list[BaseGeometry]:
     """Each of ``geoms`` less the ``cutters`` that touch it (a spatial index keeps it local)."""
     if not cutters:
@@ -667,7 +682,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
     for side, (feats, removed, device) in passes.items():
         # Needles of no area (where cut edges meet at a point) are not pieces.
-        remaining = drop_slivers(sheet.difference(union([removed, align_geom])), tol)
+        remaining = _sheet_less(sheet, union([removed, align_geom]), tol)
         if remaining.geom_type != "Polygon":
             i = next(i for i, s in sides.items() if s == side)
             raise _islands_error(design, i, design.layup.layers[i], remaining, sheet, outlines)
