@@ -15,9 +15,10 @@ from pathlib import Path
 
 import ezdxf
 from ezdxf.document import Drawing
-from ezdxf.entities import DXFGraphic
+from ezdxf.entities import DXFGraphic, factory
 from ezdxf.enums import TextEntityAlignment
 from ezdxf.lldxf.tagwriter import TagWriter
+from ezdxf.math import Vec3
 
 from laminate.geometry import Circle, Ring
 from laminate.manufacture import Build, Label
@@ -38,16 +39,25 @@ def _new_document() -> Drawing:
     return doc
 
 
-def _add(doc: Drawing, item: Ring | Circle | Label, layer: str) -> DXFGraphic:
-    """One entity for a cut contour (closed LWPOLYLINE or CIRCLE) or a label (TEXT)."""
-    msp = doc.modelspace()
+def _entity(doc: Drawing, owner: str, item: Ring | Circle | Label, layer: str) -> DXFGraphic:
+    """One entity for a cut contour (closed LWPOLYLINE or CIRCLE) or a label (TEXT), as
+    ``msp.add_circle``/``add_lwpolyline``/``add_text`` make it (next handle of ``doc``,
+    owned by its modelspace) but kept out of the document's database and layout: it
+    is exported once and dropped, and adding it to the modelspace only to delete it
+    again was a quarter of the DXF time."""
+    attribs: dict = {"layer": layer, "handle": doc.entitydb.next_handle(), "owner": owner}
     if isinstance(item, Circle):
-        return msp.add_circle(item.center, item.radius, dxfattribs={"layer": layer})
-    if isinstance(item, Ring):
-        return msp.add_lwpolyline(item.points, format="xy", close=True, dxfattribs={"layer": layer})
-    text = msp.add_text(item.text, height=item.height, dxfattribs={"layer": layer})
-    text.set_placement(item.position, align=TextEntityAlignment.BOTTOM_LEFT)
-    return text
+        entity = factory.new("CIRCLE", {**attribs, "center": Vec3(item.center), "radius": float(item.radius)})
+    elif isinstance(item, Ring):
+        entity = factory.new("LWPOLYLINE", attribs)
+        entity.set_points(item.points, format="xy")
+        entity.closed = True
+    else:
+        entity = factory.new("TEXT", {**attribs, "text": str(item.text), "height": float(item.height),
+                                      "insert": Vec3()})
+        entity.set_placement(item.position, align=TextEntityAlignment.BOTTOM_LEFT)
+    entity.doc = doc
+    return entity
 
 
 def _contents(build: Build) -> list[tuple[str, list[Ring | Circle], list[Label]]]:
@@ -68,18 +78,19 @@ def render(build: Build) -> dict[str, bytes]:
     all below the frame's ``$HANDSEED``) and exported with ezdxf's tag writer.
     """
     doc = _new_document()
-    msp = doc.modelspace()
+    owner = doc.modelspace().layout_key
     exported: dict[tuple[str, Ring | Circle | Label], str] = {}
+    buf = io.StringIO()
+    writer = TagWriter(buf, write_handles=True, dxfversion=doc.dxfversion)
 
     def tags(item: Ring | Circle | Label, layer: str) -> str:
         # The sheet edge, pin holes and through-holes recur in every file: export
         # each once (handles need only be unique within a file).
         key = (layer, item)
         if key not in exported:
-            entity = _add(doc, item, layer)
-            buf = io.StringIO()
-            entity.export_dxf(TagWriter(buf, write_handles=True, dxfversion=doc.dxfversion))
-            msp.delete_entity(entity)
+            buf.seek(0)
+            buf.truncate()
+            _entity(doc, owner, item, layer).export_dxf(writer)
             exported[key] = buf.getvalue()
         return exported[key]
 
