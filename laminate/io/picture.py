@@ -114,6 +114,15 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
         p = xy * (k, -k) + (ox - x0 * k, oy + y0 * k)
         return p.ravel().tolist()
 
+    def all_px(rings: Sequence[np.ndarray], ox: float, oy: float) -> list[list[float]]:
+        # :func:`to_px` of many rings in one numpy pass: one transform and one list,
+        # sliced per ring (a numpy round trip per ring cost more than drawing it).
+        if not rings:
+            return []
+        flat = to_px(np.concatenate(rings), ox, oy)
+        ends = np.cumsum([2 * len(r) for r in rings]).tolist()
+        return [flat[a:b] for a, b in zip([0, *ends[:-1]], ends)]
+
     fills: dict[int, tuple[list, int]] = {}
     lines: dict[int, tuple[list[np.ndarray], int]] = {}
     sheet_lines, _ = _cut_lines([build.sheet_cut], 0.0)
@@ -136,26 +145,24 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
             fills[id(device)] = _rings(device, min_size)
         rings, small = fills[id(device)]
         skipped_total = max(skipped_total, small)
-        for exterior, holes in rings:
-            draw.polygon(to_px(exterior, ox, oy), fill=color)
-            for hole in holes:
-                draw.polygon(to_px(hole, ox, oy), fill="white")
+        # Each polygon, then its holes in white: the order the fill needs.
+        order = [ring for exterior, holes in rings for ring in (exterior, *holes)]
+        white = [colour for exterior, holes in rings for colour in (color, *["white"] * len(holes))]
+        for xy, fill in zip(all_px(order, ox, oy), white):
+            draw.polygon(xy, fill=fill)
         if id(cuts) not in lines:
             lines[id(cuts)] = _cut_lines(cuts, min_size)
         cut_lines, skipped = lines[id(cuts)]
         skipped_total = max(skipped_total, skipped + small)
-        for pts in sheet_lines:
-            draw.line(to_px(pts, ox, oy), fill=_RED, width=lw)
-        for pts in align_lines:
-            draw.line(to_px(pts, ox, oy), fill=_BLUE, width=lw)
-        for pts in cut_lines:
-            draw.line(to_px(pts, ox, oy), fill=_DARK_RED if release else _RED, width=lw)
+        for group, ink in ((sheet_lines, _RED), (align_lines, _BLUE), (cut_lines, _DARK_RED if release else _RED)):
+            for xy in all_px(group, ox, oy):
+                draw.line(xy, fill=ink, width=lw)
         if bridged:
-            for exterior, _ in bridge_rings:
-                draw.polygon(to_px(exterior, ox, oy), fill=_GREEN, outline=_GREEN, width=lw)
+            for xy in all_px([exterior for exterior, _ in bridge_rings], ox, oy):
+                draw.polygon(xy, fill=_GREEN, outline=_GREEN, width=lw)
         if release:
-            for pts in relief_lines:
-                draw.line(to_px(pts, ox, oy), fill=_PURPLE, width=lw)
+            for xy in all_px(relief_lines, ox, oy):
+                draw.line(xy, fill=_PURPLE, width=lw)
         draw.multiline_text((ox + 0.5 * w * k, oy - h * k - 0.06 * px_in), title, fill="black", font=font,
                             anchor="md", align="center")
 
