@@ -41,26 +41,38 @@ def _nice_length(span: float) -> float:
     return next(m * p for m in (1.0, 2.0, 5.0, 10.0) if m * p >= raw)
 
 
-def _small(ring: np.ndarray, min_size: float) -> bool:
-    return float(np.max(ring.max(axis=0) - ring.min(axis=0))) < min_size
-
-
 def _rings(geom: BaseGeometry, min_size: float = 0.0) -> tuple[list[tuple[np.ndarray, list[np.ndarray]]], int]:
     """Each polygon of ``geom`` as (exterior, holes) coordinate arrays, largest first,
-    without the rings under ``min_size`` mm (counted)."""
+    without the rings under ``min_size`` mm (counted; a polygon whose exterior is
+    under it counts once, its holes with it).  Sizes and coordinates of every ring
+    come from shapely's array functions in one go."""
     parts = shapely.get_parts(np.asarray([geom], dtype=object))
-    parts = [p for p in parts if p.geom_type == "Polygon" and not p.is_empty]
-    parts.sort(key=lambda p: -p.area)
-    out, skipped = [], 0
-    for p in parts:
-        ext = shapely.get_coordinates(p.exterior)
-        if _small(ext, min_size):
-            skipped += 1
-            continue
-        holes = [shapely.get_coordinates(r) for r in p.interiors]
-        kept = [h for h in holes if not _small(h, min_size)]
-        skipped += len(holes) - len(kept)
-        out.append((ext, kept))
+    parts = parts[(shapely.get_type_id(parts) == 3) & ~shapely.is_empty(parts)]
+    parts = parts[np.argsort(-shapely.area(parts), kind="stable")]
+    if len(parts) == 0:
+        return [], 0
+    rings, owner = shapely.get_rings(parts, return_index=True)  # each polygon's exterior, then its holes
+    b = shapely.bounds(rings)
+    small = (np.maximum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]) < min_size).tolist()
+    ends = np.cumsum(shapely.get_num_coordinates(rings)).tolist()
+    coords = shapely.get_coordinates(rings)
+    starts = [0, *ends[:-1]]
+    first = np.r_[True, owner[1:] != owner[:-1]].tolist()  # where each polygon's exterior is
+    out: list[tuple[np.ndarray, list[np.ndarray]]] = []
+    skipped = 0
+    drop = False
+    for k in range(len(rings)):
+        if first[k]:
+            drop = small[k]
+            if drop:
+                skipped += 1
+            else:
+                out.append((coords[starts[k]:ends[k]], []))
+        elif not drop:
+            if small[k]:
+                skipped += 1
+            else:
+                out[-1][1].append(coords[starts[k]:ends[k]])
     return out, skipped
 
 
