@@ -255,6 +255,28 @@ def shared_edges(a: Sequence[Polygon], b: Sequence[Polygon], tol: Tolerance = TO
     return out
 
 
+def union_rows(groups: Sequence[Sequence[BaseGeometry]]) -> list[BaseGeometry]:
+    """``[shapely.union_all(g) for g in groups]``, with one call per group size:
+    ``union_all`` along an axis runs the same GEOS union per row as a call per group
+    would (the same result, bit for bit) without a Python round trip per group.
+
+    >>> from shapely.geometry import box
+    >>> [g.area for g in union_rows([[box(0, 0, 2, 2), box(1, 1, 3, 3)], [box(0, 0, 1, 1)]])]
+    [7.0, 1.0]
+    """
+    out: list[BaseGeometry] = [Polygon()] * len(groups)
+    by_size: dict[int, list[int]] = {}
+    for k, g in enumerate(groups):
+        by_size.setdefault(len(g), []).append(k)
+    for size, ks in by_size.items():
+        rows = np.empty((len(ks), size), dtype=object)
+        for r, k in enumerate(ks):
+            rows[r, :] = list(groups[k])
+        for k, g in zip(ks, shapely.union_all(rows, axis=1)):
+            out[k] = g
+    return out
+
+
 def union(geoms: Iterable[BaseGeometry]) -> BaseGeometry:
     """Union of many polygonal geometries (empty input gives an empty polygon).
 
@@ -287,20 +309,11 @@ def union(geoms: Iterable[BaseGeometry]) -> BaseGeometry:
     groups: dict[int, list[BaseGeometry]] = {}
     for i, g in enumerate(geoms):
         groups.setdefault(find(i), []).append(g)
-    # Groups of one size are merged in one call (``union_all`` along an axis runs the
-    # same GEOS union per row as a call per group would, without the Python round trip).
-    by_size: dict[int, list[int]] = {}
     members_of = list(groups.values())
-    for k, members in enumerate(members_of):
-        if len(members) > 1:
-            by_size.setdefault(len(members), []).append(k)
+    several = [k for k, members in enumerate(members_of) if len(members) > 1]
     merged: list[BaseGeometry] = [members[0] for members in members_of]
-    for size, ks in by_size.items():
-        rows = np.empty((len(ks), size), dtype=object)
-        for r, k in enumerate(ks):
-            rows[r, :] = members_of[k]
-        for k, g in zip(ks, shapely.union_all(rows, axis=1)):
-            merged[k] = g
+    for k, g in zip(several, union_rows([members_of[k] for k in several])):
+        merged[k] = g
     parts: list[Polygon] = []
     for g in merged:
         parts.extend(polygons(g))
@@ -356,4 +369,5 @@ __all__ = [
     "shared_edge",
     "shared_edges",
     "union",
+    "union_rows",
 ]

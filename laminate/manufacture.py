@@ -42,7 +42,7 @@ from laminate.design import Design, Hinge, hinge_gap_of, hinge_lines, required_g
 from laminate.errors import DesignError
 from laminate.geometry import (
     Circle, Point2, Ring, circle_polygons, drop_slivers, polygons, rects_along, rings_of, round_hole,
-    union,
+    union, union_rows,
 )
 from laminate.hinges import castellated_cutout
 from laminate.layup import Layer, flexible_mid_plane
@@ -362,8 +362,12 @@ def _minus(geoms: Sequence[BaseGeometry], cutters: Sequence[Polygon]) -> list[Ba
     hits: dict[int, list[int]] = {}
     for g, c in zip(gi.tolist(), ci.tolist()):
         hits.setdefault(g, []).append(c)
-    for g, cs in hits.items():
-        out[g] = out[g].difference(shapely.union_all([cutters[c] for c in cs]))
+    if hits:
+        gs = list(hits)
+        cut = union_rows([[cutters[c] for c in hits[g]] for g in gs])
+        less = shapely.difference(np.asarray([out[g] for g in gs], dtype=object), np.asarray(cut, dtype=object))
+        for g, geom in zip(gs, less):
+            out[g] = geom
     return out
 
 
@@ -438,7 +442,7 @@ def _check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Po
         order = np.argsort(pi, kind="stable")
         pi, di = pi[order], di[order]
         first = np.r_[0, np.flatnonzero(np.diff(pi)) + 1]
-        cutters = [shapely.union_all(disks[di[a:b]]) for a, b in zip(first, np.r_[first[1:], len(pi)])]
+        cutters = union_rows([disks[di[a:b]] for a, b in zip(first, np.r_[first[1:], len(pi)])])
         left = shapely.difference(pieces[pi[first]], np.asarray(cutters, dtype=object))
         parts = [sum(1 for q in polygons(g) if q.area > tol.area) for g in left]
         for k, n in enumerate(parts):
@@ -512,8 +516,8 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
             if min(qa.area, qb.area) > max(tol.area, 1e-3 * ca):
                 extra.setdefault(k, []).extend([qa, qb])
     result = list(out)
-    for k, parts in extra.items():
-        result[k] = shapely.union_all([result[k], *parts])
+    for k, geom in zip(extra, union_rows([[result[k], *parts] for k, parts in extra.items()])):
+        result[k] = geom
     return result
 
 
@@ -532,14 +536,7 @@ def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
     # with k neighbours share one (bodies, k) union along the rows.
     hinged = [b for b in design.bodies if neighbours[b.name]]
     others = np.empty(len(hinged), dtype=object)
-    by_count: dict[int, list[int]] = {}
-    for k, body in enumerate(hinged):
-        by_count.setdefault(len(neighbours[body.name]), []).append(k)
-    for count, ks in by_count.items():
-        rows = np.empty((len(ks), count), dtype=object)
-        for r, k in enumerate(ks):
-            rows[r, :] = [design.body(n).outline.exterior for n in neighbours[hinged[k].name]]
-        others[ks] = shapely.union_all(rows, axis=1)
+    others[:] = union_rows([[design.body(n).outline.exterior for n in neighbours[b.name]] for b in hinged])
     polys = np.asarray([b.outline for b in hinged], dtype=object)
     snapped = shapely.snap(polys, others, 10 * tol.merge)
     good = shapely.is_valid(snapped) & (np.abs(shapely.area(snapped) - shapely.area(polys)) <= tol.area)
