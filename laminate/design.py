@@ -17,6 +17,7 @@ geometry (:func:`laminate.build` checks the rest).
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -24,6 +25,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
@@ -150,10 +152,12 @@ class Design:
     rivets: RivetSpec = RivetSpec()
     notes: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
     mounts: tuple[Mount, ...] = ()
-    # Caches of pure functions of this (immutable) value: bodies by name, and the
-    # tolerance :func:`validate` last passed it with (so a build does not check twice).
+    # Caches of pure functions of this (immutable) value: bodies by name, the
+    # tolerance :func:`validate` last passed it with (so a build does not check twice),
+    # and (tolerance, hinge lines) from :func:`hinge_lines` (validation and build both need them).
     _by_name: Mapping[str, Body] = field(default_factory=dict, init=False, repr=False, compare=False)
     _valid_for: Any = field(default=None, init=False, repr=False, compare=False)
+    _lines_for: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         index: dict[str, Body] = {}
@@ -416,10 +420,15 @@ def hinge_lines(design: Design, tol: Tolerance = TOL) -> list[LineString]:
     found for all hinges at once (shapely's array functions)."""
     if not design.hinges:
         return []
+    cached = design._lines_for
+    if cached is not None and cached[0] == tol:
+        return list(cached[1])
     a = [design.body(h.bodies[0]).outline for h in design.hinges]
     b = [design.body(h.bodies[1]).outline for h in design.hinges]
     edges = shared_edges(a, b, tol)
-    return [_hinge_line(h, ea, eb, edge, tol) for h, ea, eb, edge in zip(design.hinges, a, b, edges)]
+    lines = [_hinge_line(h, ea, eb, edge, tol) for h, ea, eb, edge in zip(design.hinges, a, b, edges)]
+    object.__setattr__(design, "_lines_for", (tol, tuple(lines)))
+    return lines
 
 
 def hinge_line(design: Design, hinge: Hinge, tol: Tolerance = TOL) -> LineString:
@@ -467,7 +476,12 @@ def required_gap(design: Design, hinge: Hinge) -> float:
             return castellated_gap(design.layup, hinge.range_rad, hinge.flex_length)
         except DesignError as exc:
             raise DesignError(f"hinge {hinge.name}: {exc}") from None
-    return hinge_gap(design.layup, hinge.range_rad)
+    return _hinge_gap(design.layup, hinge.range_rad)
+
+
+#: :func:`laminate.layup.hinge_gap`, remembered: a sheet of thousands of hinges asks it
+#: for a few (layup, range) pairs, and each answer walks the whole layup.
+_hinge_gap = functools.lru_cache(maxsize=256)(hinge_gap)
 
 
 def hinge_gap_of(design: Design, hinge: Hinge) -> float:
@@ -602,14 +616,19 @@ def _validate(design: Design, tol: Tolerance) -> None:
     # Overlaps and contacts, pairwise through a spatial index.
     outlines = [b.outline for b in design.bodies]
     tree = STRtree(outlines)
-    for i, j in zip(*tree.query(outlines, predicate="intersects")):
-        if i >= j:
-            continue
+    left, right = tree.query(outlines, predicate="intersects")
+    pairs = [(i, j) for i, j in zip(left.tolist(), right.tolist()) if i < j]
+    # Overlaps and shared edges of all touching pairs in array calls; checked in the
+    # order the pairs come, so the first rule broken is the one reported.
+    shapes = np.asarray(outlines, dtype=object)
+    pi = np.asarray([p[0] for p in pairs], dtype=int)
+    pj = np.asarray([p[1] for p in pairs], dtype=int)
+    overlaps = shapely.area(shapely.intersection(shapes[pi], shapes[pj])).tolist() if pairs else []
+    edges = shared_edges(list(shapes[pi]), list(shapes[pj]), tol)
+    for (i, j), overlap, edge in zip(pairs, overlaps, edges):
         a, b = design.bodies[i], design.bodies[j]
-        overlap = a.outline.intersection(b.outline).area
         if overlap > tol.area:
             raise DesignError(f"bodies '{a.name}' and '{b.name}' overlap by {overlap:.3f} mm^2")
-        edge = shared_edge(a.outline, b.outline, tol)
         if not edge.is_empty and frozenset((a.name, b.name)) not in hinged:
             raise DesignError(
                 f"bodies '{a.name}' and '{b.name}' touch along {edge.length:.3f} mm but have no hinge; "
@@ -627,8 +646,11 @@ def _validate(design: Design, tol: Tolerance) -> None:
         gap = hinge_gap_of(design, hinge)
         keep = 0.5 * gap + 0.5 * spec.head_diameter
         for n in hinge.bodies:
-            for p in names[n].rivets:
-                d = line.distance(Point(p))
+            rivets = names[n].rivets
+            if not rivets:
+                continue
+            near = shapely.distance(line, shapely.points(np.asarray(rivets, dtype=float))).tolist()
+            for p, d in zip(rivets, near):
                 if d < keep - tol.merge:
                     raise DesignError(
                         f"body '{n}': rivet at {_fmt(p)} is {d:.3f} mm from hinge {hinge.name}; its head "

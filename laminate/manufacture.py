@@ -34,15 +34,15 @@ from types import MappingProxyType
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, Polygon, box
+from shapely.geometry import LineString, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
 from laminate.design import Design, Hinge, hinge_gap_of, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, Ring, drop_slivers, polygons, rects_along, reflect_point, rings_of, round_hole,
-    union,
+    Circle, Point2, Ring, circle_polygons, drop_slivers, polygons, rects_along, rings_of, round_hole,
+    union, union_rows,
 )
 from laminate.hinges import castellated_cutout
 from laminate.layup import Layer, flexible_mid_plane
@@ -187,29 +187,50 @@ def _alignment_holes(sheet: Polygon, margin: float, diameter: float) -> tuple[Ci
 
 def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance) -> list[ClearanceHole]:
     spec = design.rivets
-    out: list[ClearanceHole] = []
-    for hinge, line in zip(design.hinges, lines):
+    # Every rivet mirrored across every full-range hinge of its body, in hinge order,
+    # in one go (the reflection is :func:`reflect_point`'s arithmetic on arrays).
+    cand: list[tuple[int, str, str, Point2]] = []
+    ends: list[tuple[float, float, float, float]] = []
+    for k, (hinge, line) in enumerate(zip(design.hinges, lines)):
         if hinge.range_rad < math.pi - 1e-6:
             continue  # heads only land on the neighbour at a full 180 deg fold
+        (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
         for src, dst in (hinge.bodies, hinge.bodies[::-1]):
-            target = design.body(dst)
             for p in design.body(src).rivets:
-                q = reflect_point(p, line)
-                if not target.outline.contains(Point(q)):
-                    continue
-                circle = Circle(q, spec.head_diameter)
-                for r in target.rivets:
-                    if math.dist(q, r) < spec.head_diameter - tol.merge:
-                        raise DesignError(
-                            f"body '{dst}': rivet at ({r[0]:.3f}, {r[1]:.3f}) is {math.dist(q, r):.3f} mm from where "
-                            f"the head of the rivet of '{src}' at ({p[0]:.3f}, {p[1]:.3f}) lands when hinge "
-                            f"{hinge.name} folds 180 deg; the heads would collide: move one rivet at least "
-                            f"{spec.head_diameter:g} mm away from the other's mirror image"
-                        )
-                whole = circle.polygon(tol)
-                inside = target.outline.exterior.distance(Point(q)) >= circle.radius + tol.merge
-                geom = whole if inside else whole.intersection(target.outline)
-                out.append(ClearanceHole(dst, q, spec.head_diameter, src, hinge.name, geom))
+                cand.append((k, src, dst, p))
+                ends.append((x0, y0, x1, y1))
+    if not cand:
+        return []
+    e = np.asarray(ends, dtype=float)
+    pts = np.asarray([c[3] for c in cand], dtype=float)
+    dx, dy = e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]
+    t = ((pts[:, 0] - e[:, 0]) * dx + (pts[:, 1] - e[:, 1]) * dy) / (dx * dx + dy * dy)
+    qx = 2.0 * (e[:, 0] + t * dx) - pts[:, 0]
+    qy = 2.0 * (e[:, 1] + t * dy) - pts[:, 1]
+    targets = np.asarray([design.body(c[2]).outline for c in cand], dtype=object)
+    lands = shapely.contains_xy(targets, qx, qy)
+    keep = np.flatnonzero(lands)
+    if len(keep) == 0:
+        return []
+    radius = 0.5 * spec.head_diameter
+    inside = shapely.distance(shapely.get_exterior_ring(targets[keep]), shapely.points(qx[keep], qy[keep]))
+    inside = inside >= radius + tol.merge
+    circles = [Circle((float(qx[k]), float(qy[k])), spec.head_diameter) for k in keep.tolist()]
+    wholes = circle_polygons(circles, tol)
+    out: list[ClearanceHole] = []
+    for k, circle, whole, full in zip(keep.tolist(), circles, wholes, inside.tolist()):
+        hk, src, dst, p = cand[k]
+        hinge, q = design.hinges[hk], circle.center
+        for r in design.body(dst).rivets:
+            if math.dist(q, r) < spec.head_diameter - tol.merge:
+                raise DesignError(
+                    f"body '{dst}': rivet at ({r[0]:.3f}, {r[1]:.3f}) is {math.dist(q, r):.3f} mm from where "
+                    f"the head of the rivet of '{src}' at ({p[0]:.3f}, {p[1]:.3f}) lands when hinge "
+                    f"{hinge.name} folds 180 deg; the heads would collide: move one rivet at least "
+                    f"{spec.head_diameter:g} mm away from the other's mirror image"
+                )
+        geom = whole if full else whole.intersection(design.body(dst).outline)
+        out.append(ClearanceHole(dst, q, spec.head_diameter, src, hinge.name, geom))
     return out
 
 
@@ -225,8 +246,14 @@ def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tol
     geoms = [f.geometry for f in features]
     tree = STRtree(geoms)
     out: list[Cut] = []
-    for comp in polygons(removed):
-        hits = tree.query(comp, predicate="intersects")
+    comps = polygons(removed)
+    # One bulk query: the hits of component k are found[1][starts[k]:starts[k + 1]], in
+    # the order a query of that component alone gives.
+    found = tree.query(np.asarray(comps, dtype=object), predicate="intersects")
+    starts = np.searchsorted(found[0], np.arange(len(comps) + 1)).tolist()
+    hit_lists = found[1].tolist()
+    for k, comp in enumerate(comps):
+        hits = hit_lists[starts[k]:starts[k + 1]]
         circles = [features[h].circle for h in hits]
         # One round hole, or the same hole twice (two rivet heads landing on one spot).
         what = " and ".join(dict.fromkeys(features[h].what for h in hits)) or "a cut-out"
@@ -270,11 +297,25 @@ def _at(p: Point2) -> str:
     return f"({p[0]:.3f}, {p[1]:.3f})"
 
 
+def _areas_within(geom: BaseGeometry, shapes: Sequence[Polygon]) -> np.ndarray:
+    """Area of ``geom`` inside each of ``shapes``: the pieces of ``geom`` are disjoint,
+    so each shape meets only the few a spatial index finds, not all of ``geom``
+    (one overlay of the whole layer per body is quadratic in a long chain)."""
+    comps = np.asarray(polygons(geom), dtype=object)
+    out = np.zeros(len(shapes))
+    if len(comps) == 0 or len(shapes) == 0:
+        return out
+    shapes_arr = np.asarray(shapes, dtype=object)
+    si, ci = STRtree(comps).query(shapes_arr, predicate="intersects")
+    np.add.at(out, si, shapely.area(shapely.intersection(shapes_arr[si], comps[ci])))
+    return out
+
+
 def _check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeometry,
                       outlines: Mapping[str, Polygon], reports: Sequence[HingeReport], tol: Tolerance) -> None:
     """Every body keeps some rigid material: a gap wider than the body makes it an empty link."""
     names = [b.name for b in design.bodies]
-    areas = shapely.area(shapely.intersection(device, [outlines[n] for n in names]))
+    areas = _areas_within(device, [outlines[n] for n in names])
     for name, area in zip(names, areas):
         if area <= tol.area:
             gaps = [f"{r.name} {r.gap:.3f} mm" for r in reports if name in r.bodies]
@@ -296,6 +337,21 @@ def _bodies_in(design: Design, outlines: Mapping[str, Polygon], pieces: Sequence
     return out
 
 
+def _sheet_less(sheet: Polygon, cut: BaseGeometry, tol: Tolerance) -> BaseGeometry:
+    """``sheet`` less ``cut``, needles dropped: what a layer keeps after its first pass.
+
+    When every polygon of ``cut`` is free of holes and lies strictly inside the sheet
+    (the usual case: no island), the answer is the sheet with those outlines as holes,
+    made directly: the polygons of a :func:`laminate.geometry.union` meet at most at a
+    point, so they are valid holes, and an overlay of the whole sheet (the costliest
+    step of a long chain's build) is not needed.  Otherwise the overlay decides.
+    """
+    parts = np.asarray(polygons(cut), dtype=object)
+    if len(parts) and not shapely.get_num_interior_rings(parts).any() and shapely.contains_properly(sheet, parts).all():
+        return shapely.polygons(sheet.exterior, holes=shapely.get_exterior_ring(parts))
+    return drop_slivers(sheet.difference(cut), tol)
+
+
 def _minus(geoms: Sequence[BaseGeometry], cutters: Sequence[Polygon]) -> list[BaseGeometry]:
     """Each of ``geoms`` less the ``cutters`` that touch it (a spatial index keeps it local)."""
     if not cutters:
@@ -306,8 +362,12 @@ def _minus(geoms: Sequence[BaseGeometry], cutters: Sequence[Polygon]) -> list[Ba
     hits: dict[int, list[int]] = {}
     for g, c in zip(gi.tolist(), ci.tolist()):
         hits.setdefault(g, []).append(c)
-    for g, cs in hits.items():
-        out[g] = out[g].difference(shapely.union_all([cutters[c] for c in cs]))
+    if hits:
+        gs = list(hits)
+        cut = union_rows([[cutters[c] for c in hits[g]] for g in gs])
+        less = shapely.difference(np.asarray([out[g] for g in gs], dtype=object), np.asarray(cut, dtype=object))
+        for g, geom in zip(gs, less):
+            out[g] = geom
     return out
 
 
@@ -382,7 +442,7 @@ def _check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Po
         order = np.argsort(pi, kind="stable")
         pi, di = pi[order], di[order]
         first = np.r_[0, np.flatnonzero(np.diff(pi)) + 1]
-        cutters = [shapely.union_all(disks[di[a:b]]) for a, b in zip(first, np.r_[first[1:], len(pi)])]
+        cutters = union_rows([disks[di[a:b]] for a, b in zip(first, np.r_[first[1:], len(pi)])])
         left = shapely.difference(pieces[pi[first]], np.asarray(cutters, dtype=object))
         parts = [sum(1 for q in polygons(g) if q.area > tol.area) for g in left]
         for k, n in enumerate(parts):
@@ -456,8 +516,8 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
             if min(qa.area, qb.area) > max(tol.area, 1e-3 * ca):
                 extra.setdefault(k, []).extend([qa, qb])
     result = list(out)
-    for k, parts in extra.items():
-        result[k] = shapely.union_all([result[k], *parts])
+    for k, geom in zip(extra, union_rows([[result[k], *parts] for k, parts in extra.items()])):
+        result[k] = geom
     return result
 
 
@@ -472,14 +532,18 @@ def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
     for h in design.hinges:
         neighbours[h.bodies[0]].append(h.bodies[1])
         neighbours[h.bodies[1]].append(h.bodies[0])
-    out: dict[str, Polygon] = {}
-    for body in design.bodies:
-        poly = body.outline
-        if neighbours[body.name]:
-            others = shapely.union_all([design.body(n).outline.exterior for n in neighbours[body.name]])
-            snapped = shapely.snap(poly, others, 10 * tol.merge)
-            poly = snapped if snapped.is_valid and abs(snapped.area - poly.area) <= tol.area else poly
-        out[body.name] = poly
+    # The same unions and snaps as one body at a time, made in array calls: bodies
+    # with k neighbours share one (bodies, k) union along the rows.
+    hinged = [b for b in design.bodies if neighbours[b.name]]
+    others = np.empty(len(hinged), dtype=object)
+    others[:] = union_rows([[design.body(n).outline.exterior for n in neighbours[b.name]] for b in hinged])
+    polys = np.asarray([b.outline for b in hinged], dtype=object)
+    snapped = shapely.snap(polys, others, 10 * tol.merge)
+    good = shapely.is_valid(snapped) & (np.abs(shapely.area(snapped) - shapely.area(polys)) <= tol.area)
+    out: dict[str, Polygon] = {b.name: b.outline for b in design.bodies}
+    for body, snap, ok in zip(hinged, snapped, good.tolist()):
+        if ok:
+            out[body.name] = snap
     return out
 
 
@@ -535,12 +599,11 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     for body in design.bodies:
         # A hole that is a circle's polygon (a drawn circle, a round hole table) cuts as a CIRCLE.
         through.extend(_Feature(h, round_hole(h, tol), f"hole {j} of body '{body.name}'") for j, h in enumerate(body.holes))
-    for r in rivets:
-        c = Circle(r.center, r.diameter)
-        through.append(_Feature(c.polygon(tol), c, f"the rivet hole of body '{r.body}' at {_at(r.center)}"))
-    for ch in clearance:
-        c = Circle(ch.center, ch.diameter)
-        whole = c.polygon(tol)
+    rivet_circles = [Circle(r.center, r.diameter) for r in rivets]
+    for r, c, poly in zip(rivets, rivet_circles, circle_polygons(rivet_circles, tol)):
+        through.append(_Feature(poly, c, f"the rivet hole of body '{r.body}' at {_at(r.center)}"))
+    clear_circles = [Circle(ch.center, ch.diameter) for ch in clearance]
+    for ch, c, whole in zip(clearance, clear_circles, circle_polygons(clear_circles, tol)):
         full = ch.geometry.area >= whole.area - tol.area
         through.append(_Feature(whole if full else ch.geometry, c if full else None,
                                 f"the clearance hole of body '{ch.body}' at {_at(ch.center)}"))
@@ -552,7 +615,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         i: "flexible" if lay.role == "flexible" else ("below" if z1 <= mid else "above")
         for i, (lay, (z0, z1)) in enumerate(zip(design.layup.layers, design.layup.z_bounds()))
     }
-    pairs = [shapely.union_all([outlines[n] for n in h.bodies]) for h in design.hinges]
+    pairs = {i: shapely.union_all([outlines[n] for n in h.bodies])  # castellated hinges' cut-outs are clipped to them
+             for i, h in enumerate(design.hinges) if h.kind == "castellated"}
 
     def gap_region(i: int, h: Hinge, rep: HingeReport, side: str) -> BaseGeometry:
         if h.kind == "castellated":
@@ -615,7 +679,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     variants: dict[str, tuple[BaseGeometry, BaseGeometry, BaseGeometry, tuple[Cut, ...]]] = {}
     for side, (feats, removed, device) in passes.items():
         # Needles of no area (where cut edges meet at a point) are not pieces.
-        remaining = drop_slivers(sheet.difference(union([removed, align_geom])), tol)
+        remaining = _sheet_less(sheet, union([removed, align_geom]), tol)
         if remaining.geom_type != "Polygon":
             i = next(i for i, s in sides.items() if s == side)
             raise _islands_error(design, i, design.layup.layers[i], remaining, sheet, outlines)
