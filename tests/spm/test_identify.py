@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import subprocess
@@ -90,30 +89,16 @@ def test_model_file_round_trip_is_bit_for_bit(tmp_path, ideal_data, mlp_model) -
         assert np.array_equal(npz["mlp/W1"], mlp_model.W1)
 
 
-def _rewrite_meta(src: bytes, edit) -> bytes:
-    zin = zipfile.ZipFile(io.BytesIO(src))
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as zout:
-        for info in zin.infolist():
-            data = zin.read(info.filename)
-            if info.filename == "meta.json":
-                meta = json.loads(data)
-                edit(meta)
-                data = json.dumps(meta).encode()
-            zout.writestr(info, data)
-    return buf.getvalue()
-
-
 @pytest.mark.parametrize(
     ("damage", "match"),
     [
         (lambda b: b[: len(b) // 2], "corrupt model file"),
         (lambda b: b[:200] + bytes([b[200] ^ 0xFF]) + b[201:], "corrupt|not an spm model|not valid JSON"),
         (lambda b: b"not a zip at all", "corrupt model file"),
-        (lambda b: _rewrite_meta(b, lambda m: m.update(version=99)), "version 99, this spm reads version 1"),
-        (lambda b: _rewrite_meta(b, lambda m: m.update(format="other")), "format 'other'"),
-        (lambda b: _rewrite_meta(b, lambda m: m.update(method="svm")), "unknown method 'svm'"),
-        (lambda b: _rewrite_meta(b, lambda m: m["arrays"]["mlp/W1"].update(shape=[3, 3])), "mlp/W1 has"),
+        (lambda b: rewrite_meta(b, lambda m: m.update(version=99)), "version 99, this spm reads version 1"),
+        (lambda b: rewrite_meta(b, lambda m: m.update(format="other")), "format 'other'"),
+        (lambda b: rewrite_meta(b, lambda m: m.update(method="svm")), "unknown method 'svm'"),
+        (lambda b: rewrite_meta(b, lambda m: m["arrays"]["mlp/W1"].update(shape=[3, 3])), "mlp/W1 has"),
     ],
 )
 def test_damaged_model_files_give_a_clear_error(tmp_path, mlp_model, damage, match) -> None:
@@ -192,6 +177,8 @@ def test_cli_errors_are_one_line_exit_2(tmp_path) -> None:
 # --------------------------------------------------------------------------- calibrated
 
 from spm_mechanism.plant import PlantErrors, plate_rotation_with  # noqa: E402
+
+from .modelfiles import rewrite_meta
 
 
 def _plant_data(errors: PlantErrors, *, noise: float = 0.0, tick: float = 0.0, seed: int = 0) -> dataset.Dataset:

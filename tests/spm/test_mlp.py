@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import math
 import zipfile
@@ -14,6 +13,8 @@ from typer.testing import CliRunner
 
 from spm_mechanism import control, dataset, identify, kinematics, mlp, plant_poe
 from spm_mechanism.cli import app
+
+from .modelfiles import rewrite_meta
 
 LIMITS = [(-math.radians(50), math.radians(50))] * 2
 
@@ -106,7 +107,7 @@ def test_mlp_model_files_keep_version_1_unless_they_need_the_base(tmp_path, poe_
     raw = (tmp_path / "ideal-inverse.npz").read_bytes()
     for edit, want in ((lambda m: m.update(version=1), "base 'ideal-inverse' in a version 1"),
                        (lambda m: m.update(base="calibrated"), "base 'calibrated'")):  # fmt: skip
-        (tmp_path / "bad.npz").write_bytes(_rewrite_meta(raw, edit))
+        (tmp_path / "bad.npz").write_bytes(rewrite_meta(raw, edit))
         with pytest.raises(identify.ModelError, match=want):
             identify.load_model(tmp_path / "bad.npz")
 
@@ -120,15 +121,3 @@ def test_mlp_outside_the_working_branch_learns_the_angles_themselves() -> None:
     assert model.base == "none" and model.info["base"] == "none"
 
 
-def _rewrite_meta(src: bytes, edit) -> bytes:
-    zin = zipfile.ZipFile(io.BytesIO(src))
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as zout:
-        for info in zin.infolist():
-            data = zin.read(info.filename)
-            if info.filename == "meta.json":
-                meta = json.loads(data)
-                edit(meta)
-                data = json.dumps(meta).encode()
-            zout.writestr(info, data)
-    return buf.getvalue()
