@@ -49,7 +49,7 @@ def write_build(build: Build, out_dir: str | os.PathLike[str], *, design_file: s
 
         files.update(svg.render(build))
     files["overview.png"] = picture.overview_png(build)
-    doc = manifest.manifest(build, design_file=design_file, params=params, formats=formats)
+    doc = manifest.manifest(build, design_file=design_file, params=params, formats=formats, encoded=True)
     with staging(out, "laminate build") as tmp:
         for rel, data in files.items():
             write_file(tmp, rel, data)

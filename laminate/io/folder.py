@@ -25,7 +25,7 @@ import shutil
 import signal
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -85,13 +85,28 @@ def named(exc: OSError, path: Path) -> OSError:
     return out
 
 
-def write_file(folder: Path, rel: str, data: bytes) -> Path:
-    """Write ``data`` to ``folder/rel`` (made inside ``folder``, parents created)."""
+def write_file(folder: Path, rel: str, data: bytes | Iterable[str]) -> Path:
+    """Write ``data`` to ``folder/rel`` (made inside ``folder``, parents created).
+
+    ``data`` is bytes, or text as an iterable of ``str`` chunks (UTF-8), written as
+    they come so a large file (a long chain's manifest) is never whole in memory.
+    """
     path = inside(folder, rel)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(path, "wb") as fh:
-            fh.write(data)
+            if isinstance(data, (bytes, bytearray, memoryview)):
+                fh.write(data)
+            else:
+                batch: list[str] = []
+                size = 0
+                for chunk in data:  # joined into ~1 MB writes: fewer, larger system calls
+                    batch.append(chunk)
+                    size += len(chunk)
+                    if size >= 1 << 20:
+                        fh.write("".join(batch).encode())
+                        batch, size = [], 0
+                fh.write("".join(batch).encode())
     except OSError as exc:
         raise named(exc, path) from None
     return path
@@ -141,6 +156,16 @@ def _scalar(v: Any) -> str:
 _LEAF = (str, float, int, bool, type(None))  # exact types :func:`_scalar` writes without a walk
 
 
+class Encoded:
+    """A value that writes its own JSON text, in chunks (a layer's device as GeoJSON,
+    from its coordinate arrays): :func:`json_chunks` and :func:`json_text` ask it for
+    the text at its indent ``level`` instead of walking a container.  The text must be
+    what :func:`json_text` would write for the value it stands for."""
+
+    def json_chunks(self, level: int) -> Iterable[str]:
+        raise NotImplementedError
+
+
 def _emit(v: Any, level: int, out: list[str], memo: dict[int, tuple[Any, str]]) -> None:
     """Append the text of the container ``v`` (at indent ``level``) to ``out``."""
     pad = ",\n" + "  " * (level + 1)
@@ -182,8 +207,52 @@ def _item(v: Any, level: int, out: list[str], memo: dict[int, tuple[Any, str]]) 
         out.append(_scalar(v))
     elif isinstance(v, (dict, list, tuple)):
         _emit(v, level, out, memo)
+    elif isinstance(v, Encoded):
+        out.extend(v.json_chunks(level))
     else:
         out.append(_ENCODER.encode(v))
+
+
+#: Containers this shallow are streamed item by item; deeper ones are written whole
+#: (a hinge's record, a rivet's), which costs no generator frame per small value.
+_STREAM_DEPTH = 2
+
+
+def _stream(v: Any, level: int, memo: dict[int, tuple[Any, str]]) -> Iterator[str]:
+    """The text of ``v`` at indent ``level`` in chunks, as :func:`_item` writes it."""
+    if isinstance(v, Encoded):
+        yield from v.json_chunks(level)
+        return
+    items = v.values() if isinstance(v, dict) else v if isinstance(v, (list, tuple)) else None
+    if (items is None or not v or _is_points(v)
+            or (level >= _STREAM_DEPTH and not any(isinstance(x, Encoded) for x in items))):
+        out: list[str] = []
+        _item(v, level, out, memo)
+        yield "".join(out)
+        return
+    pad = ",\n" + "  " * (level + 1)
+    sep = pad[1:]
+    if isinstance(v, dict):
+        yield "{"
+        for key, item in v.items():
+            yield sep + _STR(str(key)) + ": "
+            sep = pad
+            yield from _stream(item, level + 1, memo)
+        yield "\n" + "  " * level + "}"
+    else:
+        yield "["
+        for item in v:
+            yield sep
+            sep = pad
+            yield from _stream(item, level + 1, memo)
+        yield "\n" + "  " * level + "]"
+
+
+def json_chunks(value: Any) -> Iterator[str]:
+    """:func:`json_text` of ``value`` in chunks, for :func:`write_file` to write as they
+    come: the text of a large manifest is never whole in memory."""
+    yield from _stream(value, 0, {})
+    yield "\n"
 
 
 def json_text(value: Any) -> str:
@@ -200,9 +269,7 @@ def json_text(value: Any) -> str:
       "ring": [[0.0, 0.0], [1.0, 0.5]]
     }
     """
-    out: list[str] = []
-    _item(value, 0, out, {})
-    return "".join(out) + "\n"
+    return "".join(json_chunks(value))
 
 
 def write_manifest(folder: Path, manifest: dict[str, Any]) -> Path:
@@ -210,7 +277,7 @@ def write_manifest(folder: Path, manifest: dict[str, Any]) -> Path:
     files, _ = listing(folder)
     files.discard(MANIFEST)
     data = {**manifest, "files": sorted(files)}
-    return write_file(folder, MANIFEST, json_text(data).encode())
+    return write_file(folder, MANIFEST, json_chunks(data))
 
 
 # ------------------------------------------------------------------ recognising earlier outputs
@@ -403,5 +470,6 @@ def replace_folder(tmp: Path, out: Path, kind: str = "laminate build") -> None:
             os.replace(tmp, out)
 
 
-__all__ = ["FORMAT_VERSION", "KINDS", "MANIFEST", "Terminated", "check_destination", "inside", "json_text", "listing",
+__all__ = ["FORMAT_VERSION", "KINDS", "MANIFEST", "Encoded", "Terminated", "check_destination", "inside", "json_chunks",
+           "json_text", "listing",
            "named", "output_problem", "replace_folder", "staging", "umask", "write_file", "write_manifest"]

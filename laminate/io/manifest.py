@@ -10,14 +10,14 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import shapely
 import shapely.geometry
 
-from laminate.io.folder import FORMAT_VERSION
+from laminate.io.folder import FORMAT_VERSION, Encoded
 from laminate.manufacture import Build
 
 #: Decimals every float of a manifest keeps (1e-9 mm for lengths).
@@ -108,11 +108,68 @@ def _geojson(geom: Any) -> dict[str, Any]:
     return {"type": "MultiPolygon", "coordinates": [tuple(p) for p in polys]}
 
 
-def _devices(build: Build) -> list[dict[str, Any]]:
-    """:func:`_geojson` of every layer's device; layers with the same geometry (the rigid
-    and adhesive layers of a face often are) share one (rounding rebuilds the outer lists)."""
-    by_id: dict[int, dict[str, Any]] = {}  # the build often shares one object: no need to compare
-    by_wkb: dict[bytes, dict[str, Any]] = {}
+class GeoJSON(Encoded):
+    """A device's :func:`_geojson`, written as JSON text straight from its coordinate
+    arrays (``repr`` of a list of float pairs is ``json.dumps`` of it: both write
+    ``float.__repr__`` with ``", "`` between).  The text is what :func:`json_text
+    <laminate.io.folder.json_text>` writes for :func:`_geojson`'s dict, without the
+    tuple per vertex that dict costs; it is made once and kept, for the layers that
+    share the geometry."""
+
+    __slots__ = ("geometry", "_text")
+
+    def __init__(self, geometry: Any) -> None:
+        self.geometry = geometry
+        self._text: dict[int, list[str]] = {}
+
+    def value(self) -> dict[str, Any]:
+        """The GeoJSON dict this stands for (:func:`_geojson`)."""
+        return _geojson(self.geometry)
+
+    def json_chunks(self, level: int) -> Iterable[str]:
+        text = self._text.get(level)
+        if text is None:
+            text = self._text[level] = _geojson_text(self.geometry, level)
+        return text
+
+
+def _geojson_text(geom: Any, level: int) -> list[str]:
+    """The JSON text of :func:`_geojson` of ``geom`` at indent ``level``, in chunks."""
+    import numpy as np
+
+    from laminate.io.folder import json_text
+
+    kind = shapely.get_type_id(geom)
+    coords = None
+    if kind in (3, 6) and not geom.is_empty and not shapely.has_z(geom):
+        rings, part = shapely.get_rings(shapely.get_parts(geom), return_index=True)
+        coords = np.round(shapely.get_coordinates(rings), DECIMALS) + 0.0  # + 0.0: no -0.0
+    if coords is None or not np.isfinite(coords).all():  # json writes NaN, repr nan: the walk
+        body = json_text(_geojson(geom))[:-1]
+        return [body.replace("\n", "\n" + "  " * level)]
+    ends = np.cumsum(shapely.get_num_coordinates(rings)).tolist()
+    texts = [repr(coords[a:b].tolist()) for a, b in zip([0, *ends[:-1]], ends)]
+    pad = "\n" + "  " * (level + 1)
+    out = ["{" + pad + '"type": ' + ('"Polygon"' if kind == 3 else '"MultiPolygon"') + "," + pad + '"coordinates": [']
+    if kind == 3:  # Polygon: (exterior, *holes), one ring a line
+        inner = "," + pad + "  "
+        out.append(pad + "  " + inner.join(texts))
+    else:  # MultiPolygon: a list of rings per polygon
+        inner = "," + pad + "    "
+        by_part: list[list[str]] = [[] for _ in range(len(geom.geoms))]
+        for i, t in zip(part.tolist(), texts):
+            by_part[i].append(t)
+        out.append(",".join(pad + "  [" + pad + "    " + inner.join(p) + pad + "  ]" for p in by_part))
+    out.append(pad + "]" + "\n" + "  " * level + "}")
+    return out
+
+
+def _devices(build: Build, encoded: bool = False) -> list[Any]:
+    """:func:`_geojson` of every layer's device (a :class:`GeoJSON` with ``encoded``);
+    layers with the same geometry (the rigid and adhesive layers of a face often are)
+    share one (rounding rebuilds the outer lists of a dict)."""
+    by_id: dict[int, Any] = {}  # the build often shares one object: no need to compare
+    by_wkb: dict[bytes, Any] = {}
     out = []
     for lb in build.layers:
         geo = by_id.get(id(lb.device))
@@ -120,7 +177,7 @@ def _devices(build: Build) -> list[dict[str, Any]]:
             key = shapely.to_wkb(lb.device)
             geo = by_wkb.get(key)
             if geo is None:
-                geo = by_wkb[key] = _geojson(lb.device)
+                geo = by_wkb[key] = GeoJSON(lb.device) if encoded else _geojson(lb.device)
             by_id[id(lb.device)] = geo
         out.append(geo)
     return out
@@ -135,11 +192,14 @@ def _named(name: str, fmt: str) -> str:
 
 
 def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
-             params: Mapping[str, Any] | None = None, formats: tuple[str, ...] = ("dxf",)) -> dict[str, Any]:
+             params: Mapping[str, Any] | None = None, formats: tuple[str, ...] = ("dxf",), *,
+             encoded: bool = False) -> dict[str, Any]:
     """The manifest of ``build`` as a JSON-able dict (lengths mm, angles degrees).
 
     ``cut_file`` and ``release_file`` name the first of ``formats``; ``cut_files`` and
     ``release_files`` list every cut file (the folder writer adds ``files``, all of them).
+    With ``encoded`` each layer's ``device`` is a :class:`GeoJSON` that writes its own
+    text (the same bytes; what :func:`write_build <laminate.io.write_build>` streams).
     """
     d = build.design
     layer_files = [[f"layers/{_named(lb.file_name, f)}" for f in formats] for lb in build.layers]
@@ -163,7 +223,7 @@ def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
                 "device": device,
                 "device_area": lb.device.area,
             }
-            for lb, files, device in zip(build.layers, layer_files, _devices(build))
+            for lb, files, device in zip(build.layers, layer_files, _devices(build, encoded))
         ],
         "alignment_holes": [{"center": _pt(c.center), "diameter": c.diameter} for c in build.alignment_holes],
         "hinges": [
@@ -204,4 +264,4 @@ def to_json(build: Build, design_file: str | os.PathLike[str] | None = None,
     return json_text(manifest(build, design_file, params, formats))
 
 
-__all__ = ["DECIMALS", "FORMAT_VERSION", "file_sha256", "header", "manifest", "rounded", "to_json", "tool_version"]
+__all__ = ["DECIMALS", "FORMAT_VERSION", "GeoJSON", "file_sha256", "header", "manifest", "rounded", "to_json", "tool_version"]

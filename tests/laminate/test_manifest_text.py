@@ -135,3 +135,56 @@ def test_layers_sharing_one_geometry_get_the_manifest_of_separate_ones():
     first, *rest = [i for v in by_id.values() if len(v) > 1 for i in v][:2]
     shared["layers"][first]["device"]["coordinates"].clear()
     assert all(shared["layers"][i]["device"]["coordinates"] for i in rest)
+
+
+# ------------------------------------------------------------------ the streaming writer
+
+
+@settings(max_examples=200, deadline=None)
+@given(value=values)
+def test_json_chunks_join_to_json_text_and_write_file_writes_them(tmp_path_factory, value):
+    from laminate.io.folder import json_chunks, write_file
+
+    chunks = list(json_chunks(value))
+    assert all(isinstance(c, str) for c in chunks)
+    assert "".join(chunks) == _oracle(value)
+    folder = tmp_path_factory.mktemp("stream")
+    path = write_file(folder, "x/m.json", json_chunks(value))
+    assert path.read_bytes() == _oracle(value).encode()
+
+
+@settings(max_examples=150, deadline=None)
+@given(polygons(), st.integers(0, 4))
+def test_encoded_device_writes_the_text_of_its_geojson(geom, depth):
+    """A :class:`manifest.GeoJSON` writes what the dict of :func:`_geojson` would, at any depth
+    and in both writers (the streamed one and ``json_text``)."""
+    from laminate.io.folder import json_chunks
+
+    def nest(device):
+        doc = {"device": device, "area": 1.5}
+        for _ in range(depth):
+            doc = {"layers": [doc, {"k": 1}]}
+        return doc
+
+    want = _oracle(nest(_slow_geojson(geom)))
+    assert json_text(nest(manifest.GeoJSON(geom))) == want
+    assert "".join(json_chunks(nest(manifest.GeoJSON(geom)))) == want
+
+
+def test_encoded_device_of_other_geometries_writes_their_mapping():
+    for geom in (Polygon(), MultiPolygon(), Polygon([(0, 0, 1), (1, 0, 2), (1, 1, 3)]),
+                 shapely.geometry.LineString([(0, -1e-12), (1, 2)]), Polygon([(0, 0), (1, 0), (1, 1e-5)])):
+        doc = {"layers": [{"device": manifest.GeoJSON(geom)}]}
+        assert json_text(doc) == _oracle({"layers": [{"device": _slow_geojson(geom)}]})
+
+
+def test_written_build_manifest_is_the_text_of_the_plain_manifest(tmp_path):
+    from laminate.io import write_build
+    from laminate.io.folder import MANIFEST
+
+    b = laminate.build(laminate.design_from_mapping(chain_mapping([20, 25, 30], [15, 15, 15])))
+    out = write_build(b, tmp_path / "out")
+    doc = manifest.manifest(b)
+    want = _oracle({**doc, "files": sorted(json.loads((out / MANIFEST).read_text())["files"])})
+    assert (out / MANIFEST).read_text() == want
+    assert json.loads(want)["layers"][0]["device"] == json.loads(json.dumps(doc["layers"][0]["device"]))
