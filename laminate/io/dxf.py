@@ -70,30 +70,91 @@ def _contents(build: Build) -> list[tuple[str, list[Ring | Circle], list[Label]]
     return out
 
 
-def render(build: Build) -> dict[str, bytes]:
+def _values(item: Ring | Circle) -> tuple[float, ...]:
+    """The numbers ezdxf writes for a contour, as the floats it holds them in."""
+    if isinstance(item, Circle):
+        return (float(item.center[0]), float(item.center[1]), float(item.radius))
+    return tuple(float(v) for p in item.points for v in p)
+
+
+def _template(text: str, handle: str, item: Ring | Circle) -> str | None:
+    """``text`` (ezdxf's export of ``item``) with its handle and numbers made ``%s``
+    slots (a ring's vertex tags become one ``%s`` for :func:`_fill`), or ``None`` when
+    the text is not laid out as expected."""
+    head = f"  5\n{handle}\n"
+    vals = [repr(v) for v in _values(item)]
+    if isinstance(item, Circle):
+        body = f" 10\n{vals[0]}\n 20\n{vals[1]}\n 30\n0.0\n 40\n{vals[2]}\n"
+        slot = " 10\n%s\n 20\n%s\n 30\n0.0\n 40\n%s\n"
+    else:
+        n = len(item.points)
+        body = f" 90\n{n}\n 70\n1\n" + "".join(f" 10\n{x}\n 20\n{y}\n" for x, y in zip(vals[::2], vals[1::2]))
+        slot = " 90\n%d\n 70\n1\n%s"
+    if text.count(head) != 1 or text.count(body) != 1:
+        return None
+    return text.replace("%", "%%").replace(head, "  5\n%s\n").replace(body, slot)
+
+
+def _fill(template: str, handle: str, item: Ring | Circle) -> str:
+    """The export of ``item`` with ``handle`` from a :func:`_template` of its kind and layer."""
+    vals = _values(item)
+    if isinstance(item, Circle):
+        return template % (handle, *vals)
+    n = len(item.points)
+    return template % (handle, n, (" 10\n%r\n 20\n%r\n" * n) % vals)
+
+
+def render(build: Build, *, templates: bool = True) -> dict[str, bytes]:
     """Every cut file of ``build`` as DXF bytes, by path relative to the output folder.
 
     All files share one header, tables and objects, so ezdxf writes that frame
     once; each file's entities are made in the same document (unique handles,
     all below the frame's ``$HANDSEED``) and exported with ezdxf's tag writer.
+    With ``templates`` (the default) the circles and polylines of one layer after
+    the first two are written into the text ezdxf wrote for the first (handle and
+    numbers filled in, as ``%s`` of a float is the ``str`` ezdxf writes), once the
+    second, exported by ezdxf too, has proved the template: a long chain's tens of
+    thousands of holes cost a string format each instead of an ezdxf entity.
+    ``templates=False`` exports every entity through ezdxf (the same bytes).
     """
     doc = _new_document()
     owner = doc.modelspace().layout_key
     exported: dict[tuple[str, Ring | Circle | Label], str] = {}
     buf = io.StringIO()
     writer = TagWriter(buf, write_handles=True, dxfversion=doc.dxfversion)
+    # (kind, layer) -> the template, the number of ezdxf exports seen, or None: not templated
+    shapes: dict[tuple[type, str], str | int | None] = {}
+
+    def export(item: Ring | Circle | Label, layer: str) -> tuple[str, str]:
+        entity = _entity(doc, owner, item, layer)
+        buf.seek(0)
+        buf.truncate()
+        entity.export_dxf(writer)
+        return buf.getvalue(), entity.dxf.handle
 
     def tags(item: Ring | Circle | Label, layer: str) -> str:
         # The sheet edge, pin holes and through-holes recur in every file: export
         # each once (handles need only be unique within a file).
         key = (layer, item)
-        if key not in exported:
-            buf.seek(0)
-            buf.truncate()
-            _entity(doc, owner, item, layer).export_dxf(writer)
-            exported[key] = buf.getvalue()
-        return exported[key]
+        if key in exported:
+            return exported[key]
+        kind = type(item)
+        state = shapes.get((kind, layer), 0) if templates and kind in (Circle, Ring) else None
+        if isinstance(state, str):
+            text = _fill(state, doc.entitydb.next_handle(), item)
+        else:
+            text, handle = export(item, layer)
+            if state == 0:
+                shapes[(kind, layer)] = _template(text, handle, item) and 1
+                first[(kind, layer)] = (text, handle, item)
+            elif state == 1:
+                t0 = _template(*first[(kind, layer)])
+                ok = t0 is not None and _fill(t0, handle, item) == text
+                shapes[(kind, layer)] = t0 if ok else None
+        exported[key] = text
+        return text
 
+    first: dict[tuple[type, str], tuple[str, str, Ring | Circle]] = {}
     bodies: dict[str, str] = {}
     for rel, cuts, labels in _contents(build):
         parts = [tags(cuts[0], CUT)]

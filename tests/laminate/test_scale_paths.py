@@ -245,3 +245,48 @@ def test_overview_rings_in_array_calls_skip_what_the_loop_skips(builds, min_size
             for (ge, gh), (we, wh) in zip(got, want):
                 assert np.array_equal(ge, we) and len(gh) == len(wh)
                 assert all(np.array_equal(a, c) for a, c in zip(gh, wh))
+
+
+def _entities(data: bytes) -> str:
+    """The ENTITIES section of a DXF file (the header's GUIDs and times differ per run)."""
+    text = data.decode()
+    start = text.index("  2\nENTITIES\n")
+    return text[start:text.index("  0\nENDSEC\n", start)]
+
+
+@pytest.mark.parametrize("kerf", [0.0, 0.1])
+def test_dxf_templates_write_what_ezdxf_writes_entity_by_entity(builds, kerf):
+    for b in builds + [laminate.build(b.design, kerf=kerf) for b in builds]:
+        fast, plain = dxf.render(b), dxf.render(b, templates=False)
+        assert list(fast) == list(plain)
+        for rel in fast:
+            assert _entities(fast[rel]) == _entities(plain[rel]), rel
+            assert fast[rel].count(b"\n") == plain[rel].count(b"\n")
+
+
+wild = st.one_of(coord, st.sampled_from([0.0, -0.0, 1e-7, -5e-5, 1e16, 123456789.123456789, 2.0 ** 60]))
+
+
+@SETTINGS
+@given(st.lists(st.one_of(
+    st.builds(lambda x, y, d: Circle((x, y), d), wild, wild, st.floats(0.01, 1e6)),
+    st.builds(lambda pts: laminate.geometry.Ring(tuple(pts)), st.lists(st.tuples(wild, wild), min_size=2, max_size=9)),
+), min_size=2, max_size=12))
+def test_dxf_template_of_one_contour_fills_in_any_other_as_ezdxf_exports_it(items):
+    doc = dxf._new_document()
+    owner = doc.modelspace().layout_key
+
+    def export(item):
+        entity = dxf._entity(doc, owner, item, dxf.CUT)
+        out = io.StringIO()
+        entity.export_dxf(TagWriter(out, write_handles=True))
+        return out.getvalue(), entity.dxf.handle
+
+    templates = {}
+    for item in items:
+        text, handle = export(item)
+        kind = type(item)
+        if kind not in templates:
+            templates[kind] = dxf._template(text, handle, item)
+            assert templates[kind] is not None
+        assert dxf._fill(templates[kind], handle, item) == text
