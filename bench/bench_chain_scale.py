@@ -3,8 +3,10 @@
 Two tables.  The first times each phase of the build in this interpreter (CPU time,
 ``time.process_time``: the fairer figure on a shared machine; median of repeats):
 loading the design, ``laminate.build``, the DXF bytes (``laminate.io.dxf.render``),
-``overview.png`` (``laminate.io.picture.overview_png``), the manifest dict, its JSON
-text and the whole folder write (``write_build``: DXF, picture, manifest and files
+``overview.png`` (``laminate.io.picture.overview_png``), the manifest dict as the folder
+writer takes it (``manifest(..., encoded=True)``: devices as GeoJSON that write their own
+text), its JSON text streamed in chunks (``json_chunks``, as ``write_manifest`` writes it)
+and the whole folder write (``write_build``: DXF, picture, manifest and files
 again, as the command does).  The second runs whole ``laminate build`` processes
 (imports, table, every file) under ``/usr/bin/time``: wall seconds, peak resident
 memory, and the growth exponent k (time ~ n^k) between neighbouring n.
@@ -59,7 +61,7 @@ def phases(n: int, repeats: int) -> dict[str, float]:
     """Median CPU seconds of each phase for an ``n``-link chain."""
     import laminate
     from laminate.io import dxf, manifest, picture, write_build
-    from laminate.io.folder import json_text
+    from laminate.io.folder import json_chunks
 
     names = ("load", "build", "dxf", "overview", "manifest", "json", "write_build")
     got: dict[str, list[float]] = {k: [] for k in names}
@@ -73,9 +75,9 @@ def phases(n: int, repeats: int) -> dict[str, float]:
         t.append(time.process_time())
         picture.overview_png(b)
         t.append(time.process_time())
-        doc = manifest.manifest(b)
+        doc = manifest.manifest(b, encoded=True)
         t.append(time.process_time())
-        json_text(doc)
+        sum(map(len, json_chunks(doc)))
         t.append(time.process_time())
         tmp = Path(tempfile.mkdtemp(prefix="bench-chain-"))
         try:
