@@ -277,12 +277,15 @@ def union_rows(groups: Sequence[Sequence[BaseGeometry]]) -> list[BaseGeometry]:
     return out
 
 
-def union(geoms: Iterable[BaseGeometry]) -> BaseGeometry:
+def union(geoms: Iterable[BaseGeometry],
+          memo: dict[tuple[int, ...], tuple[list[BaseGeometry], BaseGeometry]] | None = None) -> BaseGeometry:
     """Union of many polygonal geometries (empty input gives an empty polygon).
 
     Only the groups of mutually overlapping inputs go through an overlay; the
     many disjoint ones (rivet and clearance holes) are collected as they are,
-    which keeps a build near-linear in the number of features.
+    which keeps a build near-linear in the number of features.  ``memo`` keeps
+    each overlapping group's union by its members (the same objects in the same
+    order), for calls that share groups (a build's layers share their holes).
 
     >>> from shapely.geometry import box
     >>> union([box(0, 0, 2, 2), box(1, 1, 3, 3), box(5, 5, 6, 6)]).area
@@ -312,8 +315,16 @@ def union(geoms: Iterable[BaseGeometry]) -> BaseGeometry:
     members_of = list(groups.values())
     several = [k for k, members in enumerate(members_of) if len(members) > 1]
     merged: list[BaseGeometry] = [members[0] for members in members_of]
+    if memo is not None:
+        hits = {k: memo.get(tuple(map(id, members_of[k]))) for k in several}
+        for k, hit in hits.items():
+            if hit is not None:
+                merged[k] = hit[1]
+        several = [k for k in several if hits[k] is None]
     for k, g in zip(several, union_rows([members_of[k] for k in several])):
         merged[k] = g
+        if memo is not None:  # the members are kept too, so their ids stay theirs
+            memo[tuple(map(id, members_of[k]))] = (members_of[k], g)
     parts: list[Polygon] = []
     for g in merged:
         parts.extend(polygons(g))

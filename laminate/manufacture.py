@@ -643,6 +643,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
                 gap_cache[key] = gap_region(i, h, reports[i], side)
         return gap_cache[key]
 
+    unions: dict[tuple[int, ...], tuple[list[BaseGeometry], BaseGeometry]] = {}  # the holes' groups, shared by passes
+
     def first_pass(side: str, cutters: Sequence[Polygon]) -> tuple[list[_Feature], BaseGeometry, BaseGeometry]:
         feats = list(through)
         if side != "flexible":
@@ -651,7 +653,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
                       for h, g in zip(design.hinges, _minus(gaps, cutters))]
         # Every feature lies inside the footprint already (holes and rivets are
         # validated inside their bodies, gaps clipped to theirs).
-        removed = drop_slivers(union(f.geometry for f in feats), tol)
+        removed = drop_slivers(union((f.geometry for f in feats), unions), tol)
         device = drop_slivers(footprint.difference(removed), tol)
         return feats, removed, device
 
