@@ -114,13 +114,16 @@ class GeoJSON(Encoded):
     ``float.__repr__`` with ``", "`` between).  The text is what :func:`json_text
     <laminate.io.folder.json_text>` writes for :func:`_geojson`'s dict, without the
     tuple per vertex that dict costs; it is made once and kept, for the layers that
-    share the geometry."""
+    share the geometry.  ``rings`` is a cache of ring texts by coordinate bytes that
+    several devices may share (a build's rigid and flexible layers have the same holes).
+    """
 
-    __slots__ = ("geometry", "_text")
+    __slots__ = ("geometry", "_text", "_rings")
 
-    def __init__(self, geometry: Any) -> None:
+    def __init__(self, geometry: Any, rings: dict[bytes, str] | None = None) -> None:
         self.geometry = geometry
         self._text: dict[int, list[str]] = {}
+        self._rings = {} if rings is None else rings
 
     def value(self) -> dict[str, Any]:
         """The GeoJSON dict this stands for (:func:`_geojson`)."""
@@ -129,12 +132,13 @@ class GeoJSON(Encoded):
     def json_chunks(self, level: int) -> Iterable[str]:
         text = self._text.get(level)
         if text is None:
-            text = self._text[level] = _geojson_text(self.geometry, level)
+            text = self._text[level] = _geojson_text(self.geometry, level, self._rings)
         return text
 
 
-def _geojson_text(geom: Any, level: int) -> list[str]:
-    """The JSON text of :func:`_geojson` of ``geom`` at indent ``level``, in chunks."""
+def _geojson_text(geom: Any, level: int, rings_text: dict[bytes, str]) -> list[str]:
+    """The JSON text of :func:`_geojson` of ``geom`` at indent ``level``, in chunks
+    (each ring's text looked up in, or added to, ``rings_text`` by its coordinates)."""
     import numpy as np
 
     from laminate.io.folder import json_text
@@ -148,7 +152,14 @@ def _geojson_text(geom: Any, level: int) -> list[str]:
         body = json_text(_geojson(geom))[:-1]
         return [body.replace("\n", "\n" + "  " * level)]
     ends = np.cumsum(shapely.get_num_coordinates(rings)).tolist()
-    texts = [repr(coords[a:b].tolist()) for a, b in zip([0, *ends[:-1]], ends)]
+    texts = []
+    for a, b in zip([0, *ends[:-1]], ends):
+        ring = coords[a:b]
+        key = ring.tobytes()  # equal bytes, equal floats (no -0.0, no NaN): equal text
+        text = rings_text.get(key)
+        if text is None:
+            text = rings_text[key] = repr(ring.tolist())
+        texts.append(text)
     pad = "\n" + "  " * (level + 1)
     out = ["{" + pad + '"type": ' + ('"Polygon"' if kind == 3 else '"MultiPolygon"') + "," + pad + '"coordinates": [']
     if kind == 3:  # Polygon: (exterior, *holes), one ring a line
@@ -170,6 +181,7 @@ def _devices(build: Build, encoded: bool = False) -> list[Any]:
     share one (rounding rebuilds the outer lists of a dict)."""
     by_id: dict[int, Any] = {}  # the build often shares one object: no need to compare
     by_wkb: dict[bytes, Any] = {}
+    rings: dict[bytes, str] = {}
     out = []
     for lb in build.layers:
         geo = by_id.get(id(lb.device))
@@ -177,7 +189,7 @@ def _devices(build: Build, encoded: bool = False) -> list[Any]:
             key = shapely.to_wkb(lb.device)
             geo = by_wkb.get(key)
             if geo is None:
-                geo = by_wkb[key] = GeoJSON(lb.device) if encoded else _geojson(lb.device)
+                geo = by_wkb[key] = GeoJSON(lb.device, rings) if encoded else _geojson(lb.device)
             by_id[id(lb.device)] = geo
         out.append(geo)
     return out

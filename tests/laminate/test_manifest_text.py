@@ -11,6 +11,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 import shapely
 import shapely.geometry
 from hypothesis import given, settings
@@ -21,7 +22,7 @@ import laminate
 from laminate.io import manifest
 from laminate.io.folder import _is_points, json_text
 
-from .conftest import chain_mapping
+from .conftest import DESIGNS, chain_mapping
 
 # ------------------------------------------------------------------ json_text
 
@@ -178,11 +179,18 @@ def test_encoded_device_of_other_geometries_writes_their_mapping():
         assert json_text(doc) == _oracle({"layers": [{"device": _slow_geojson(geom)}]})
 
 
-def test_written_build_manifest_is_the_text_of_the_plain_manifest(tmp_path):
+@pytest.mark.parametrize("which", ["plain chain", "riveted chain", "miura"])
+def test_written_build_manifest_is_the_text_of_the_plain_manifest(tmp_path, which):
+    """What ``write_build`` streams (devices written from their arrays, ring texts shared
+    between layers: the riveted chain's layers share their holes) is the plain manifest."""
     from laminate.io import write_build
     from laminate.io.folder import MANIFEST
 
-    b = laminate.build(laminate.design_from_mapping(chain_mapping([20, 25, 30], [15, 15, 15])))
+    if which == "plain chain":
+        b = laminate.build(laminate.design_from_mapping(chain_mapping([20, 25, 30], [15, 15, 15])))
+    else:
+        path, kw = ("chain.py", {"n": 9}) if which == "riveted chain" else ("miura.py", {"rows": 3, "cols": 4})
+        b = laminate.build(laminate.load_design(DESIGNS / path, **kw), kerf=0.05)
     out = write_build(b, tmp_path / "out")
     doc = manifest.manifest(b)
     want = _oracle({**doc, "files": sorted(json.loads((out / MANIFEST).read_text())["files"])})
