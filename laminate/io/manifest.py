@@ -125,10 +125,6 @@ class GeoJSON(Encoded):
         self._text: dict[int, list[str]] = {}
         self._rings = {} if rings is None else rings
 
-    def value(self) -> dict[str, Any]:
-        """The GeoJSON dict this stands for (:func:`_geojson`)."""
-        return _geojson(self.geometry)
-
     def json_chunks(self, level: int) -> Iterable[str]:
         text = self._text.get(level)
         if text is None:
@@ -170,7 +166,8 @@ def _geojson_text(geom: Any, level: int, rings_text: dict[bytes, str]) -> list[s
         by_part: list[list[str]] = [[] for _ in range(len(geom.geoms))]
         for i, t in zip(part.tolist(), texts):
             by_part[i].append(t)
-        out.append(",".join(pad + "  [" + pad + "    " + inner.join(p) + pad + "  ]" for p in by_part))
+        out.append(",".join(pad + "  " + ("[" + pad + "    " + inner.join(p) + pad + "  ]" if p else "[]")
+                            for p in by_part))
     out.append(pad + "]" + "\n" + "  " * level + "}")
     return out
 
@@ -276,4 +273,5 @@ def to_json(build: Build, design_file: str | os.PathLike[str] | None = None,
     return json_text(manifest(build, design_file, params, formats))
 
 
-__all__ = ["DECIMALS", "FORMAT_VERSION", "GeoJSON", "file_sha256", "header", "manifest", "rounded", "to_json", "tool_version"]
+__all__ = ["DECIMALS", "FORMAT_VERSION", "GeoJSON", "file_sha256", "header", "manifest", "rounded", "to_json",
+           "tool_version"]

@@ -174,9 +174,13 @@ def test_encoded_device_writes_the_text_of_its_geojson(geom, depth):
 
 def test_encoded_device_of_other_geometries_writes_their_mapping():
     for geom in (Polygon(), MultiPolygon(), Polygon([(0, 0, 1), (1, 0, 2), (1, 1, 3)]),
-                 shapely.geometry.LineString([(0, -1e-12), (1, 2)]), Polygon([(0, 0), (1, 0), (1, 1e-5)])):
+                 shapely.geometry.LineString([(0, -1e-12), (1, 2)]), Polygon([(0, 0), (1, 0), (1, 1e-5)]),
+                 MultiPolygon([Polygon([(0, 0), (1, 0), (1, 1)])]).union(Polygon()),
+                 shapely.from_wkt("MULTIPOLYGON (((0 0, 1 0, 1 1, 0 0)), EMPTY)")):
+        # The text of the dict the plain manifest has (``_geojson``: ``mapping`` but for
+        # a multipolygon's empty part, which it writes as ``[]``).
         doc = {"layers": [{"device": manifest.GeoJSON(geom)}]}
-        assert json_text(doc) == _oracle({"layers": [{"device": _slow_geojson(geom)}]})
+        assert json_text(doc) == _oracle({"layers": [{"device": manifest._geojson(geom)}]})
 
 
 @pytest.mark.parametrize("which", ["plain chain", "riveted chain", "miura"])
