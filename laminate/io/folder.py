@@ -91,6 +91,8 @@ def write_file(folder: Path, rel: str, data: bytes | Iterable[str]) -> Path:
     ``data`` is bytes, or text as an iterable of ``str`` chunks (UTF-8), written as
     they come so a large file (a long chain's manifest) is never whole in memory.
     """
+    if isinstance(data, str):  # one str would be written a character at a time
+        raise TypeError(f"write_file({rel!r}): give bytes or an iterable of str chunks, not a str")
     path = inside(folder, rel)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
