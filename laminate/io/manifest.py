@@ -270,7 +270,7 @@ def to_json(build: Build, design_file: str | os.PathLike[str] | None = None,
     """The manifest as indented JSON text (without the ``files`` the folder writer adds)."""
     from laminate.io.folder import json_text
 
-    return json_text(manifest(build, design_file, params, formats))
+    return json_text(manifest(build, design_file, params, formats, encoded=True))
 
 
 __all__ = ["DECIMALS", "FORMAT_VERSION", "GeoJSON", "file_sha256", "header", "manifest", "rounded", "to_json",
