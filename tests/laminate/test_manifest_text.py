@@ -11,6 +11,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 import shapely
 import shapely.geometry
 from hypothesis import given, settings
@@ -21,7 +22,7 @@ import laminate
 from laminate.io import manifest
 from laminate.io.folder import _is_points, json_text
 
-from .conftest import chain_mapping
+from .conftest import DESIGNS, chain_mapping
 
 # ------------------------------------------------------------------ json_text
 
@@ -135,3 +136,67 @@ def test_layers_sharing_one_geometry_get_the_manifest_of_separate_ones():
     first, *rest = [i for v in by_id.values() if len(v) > 1 for i in v][:2]
     shared["layers"][first]["device"]["coordinates"].clear()
     assert all(shared["layers"][i]["device"]["coordinates"] for i in rest)
+
+
+# ------------------------------------------------------------------ the streaming writer
+
+
+@settings(max_examples=200, deadline=None)
+@given(value=values)
+def test_json_chunks_join_to_json_text_and_write_file_writes_them(tmp_path_factory, value):
+    from laminate.io.folder import json_chunks, write_file
+
+    chunks = list(json_chunks(value))
+    assert all(isinstance(c, str) for c in chunks)
+    assert "".join(chunks) == _oracle(value)
+    folder = tmp_path_factory.mktemp("stream")
+    path = write_file(folder, "x/m.json", json_chunks(value))
+    assert path.read_bytes() == _oracle(value).encode()
+
+
+@settings(max_examples=150, deadline=None)
+@given(polygons(), st.integers(0, 4))
+def test_encoded_device_writes_the_text_of_its_geojson(geom, depth):
+    """A :class:`manifest.GeoJSON` writes what the dict of :func:`_geojson` would, at any depth
+    and in both writers (the streamed one and ``json_text``)."""
+    from laminate.io.folder import json_chunks
+
+    def nest(device):
+        doc = {"device": device, "area": 1.5}
+        for _ in range(depth):
+            doc = {"layers": [doc, {"k": 1}]}
+        return doc
+
+    want = _oracle(nest(_slow_geojson(geom)))
+    assert json_text(nest(manifest.GeoJSON(geom))) == want
+    assert "".join(json_chunks(nest(manifest.GeoJSON(geom)))) == want
+
+
+def test_encoded_device_of_other_geometries_writes_their_mapping():
+    for geom in (Polygon(), MultiPolygon(), Polygon([(0, 0, 1), (1, 0, 2), (1, 1, 3)]),
+                 shapely.geometry.LineString([(0, -1e-12), (1, 2)]), Polygon([(0, 0), (1, 0), (1, 1e-5)]),
+                 MultiPolygon([Polygon([(0, 0), (1, 0), (1, 1)])]).union(Polygon()),
+                 shapely.from_wkt("MULTIPOLYGON (((0 0, 1 0, 1 1, 0 0)), EMPTY)")):
+        # The text of the dict the plain manifest has (``_geojson``: ``mapping`` but for
+        # a multipolygon's empty part, which it writes as ``[]``).
+        doc = {"layers": [{"device": manifest.GeoJSON(geom)}]}
+        assert json_text(doc) == _oracle({"layers": [{"device": manifest._geojson(geom)}]})
+
+
+@pytest.mark.parametrize("which", ["plain chain", "riveted chain", "miura"])
+def test_written_build_manifest_is_the_text_of_the_plain_manifest(tmp_path, which):
+    """What ``write_build`` streams (devices written from their arrays, ring texts shared
+    between layers: the riveted chain's layers share their holes) is the plain manifest."""
+    from laminate.io import write_build
+    from laminate.io.folder import MANIFEST
+
+    if which == "plain chain":
+        b = laminate.build(laminate.design_from_mapping(chain_mapping([20, 25, 30], [15, 15, 15])))
+    else:
+        path, kw = ("chain.py", {"n": 9}) if which == "riveted chain" else ("miura.py", {"rows": 3, "cols": 4})
+        b = laminate.build(laminate.load_design(DESIGNS / path, **kw), kerf=0.05)
+    out = write_build(b, tmp_path / "out")
+    doc = manifest.manifest(b)
+    want = _oracle({**doc, "files": sorted(json.loads((out / MANIFEST).read_text())["files"])})
+    assert (out / MANIFEST).read_text() == want
+    assert json.loads(want)["layers"][0]["device"] == json.loads(json.dumps(doc["layers"][0]["device"]))
