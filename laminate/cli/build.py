@@ -8,6 +8,7 @@ from typing import Annotated, Any, Optional
 import typer
 
 from laminate.cli._common import console, fail, os_error, plural
+from laminate.cli._table import TableSpec, print_tables
 
 
 _MAX_ROWS = 40  # rows of the hinge and relief tables; the manifest has every one
@@ -67,48 +68,46 @@ def _formats(text: str) -> tuple[str, ...]:
     return out
 
 
-def _summary(b, formats: tuple[str, ...] = ("dxf",)) -> None:
+def summary_tables(b, formats: tuple[str, ...] = ("dxf",)) -> list[TableSpec]:
+    """The tables ``laminate build`` prints: layers, hinges and supports (at most
+    :data:`_MAX_ROWS` rows each; the manifest has every one)."""
     import math
 
-    from rich.table import Table
-
-    con = console()
-    t = Table(title=f"{b.design.name}: {plural(len(b.layers), 'layer')}, {plural(len(b.design.bodies), 'body')}, "
-                    f"{plural(len(b.hinges), 'hinge')}, kerf {b.kerf:g} mm")
-    for col in ("layer", "material", "role", "mm", "cut file", "device mm^2"):
-        t.add_column(col)
-    for lb in b.layers:
-        t.add_row(f"{lb.index:02d} {lb.layer.name}", lb.layer.material.name, lb.layer.role,
-                  f"{lb.layer.thickness:g}", "layers/" + lb.file_name[:-4] + "." + "/".join(formats),
-                  f"{lb.device.area:.1f}")
-    con.print(t)
+    out = [TableSpec(
+        title=f"{b.design.name}: {plural(len(b.layers), 'layer')}, {plural(len(b.design.bodies), 'body')}, "
+              f"{plural(len(b.hinges), 'hinge')}, kerf {b.kerf:g} mm",
+        columns=("layer", "material", "role", "mm", "cut file", "device mm^2"),
+        rows=tuple((f"{lb.index:02d} {lb.layer.name}", lb.layer.material.name, lb.layer.role,
+                    f"{lb.layer.thickness:g}", "layers/" + lb.file_name[:-4] + "." + "/".join(formats),
+                    f"{lb.device.area:.1f}") for lb in b.layers))]
     if b.hinges:
-        h = Table(title="hinges")
-        for col in ("hinge", "range deg", "gap mm", "needs mm", "length mm"):
-            h.add_column(col)
         # A table of thousands of rows helps no one and takes seconds to lay out.
-        for r in b.hinges[:_MAX_ROWS]:
-            h.add_row(r.name, f"+-{math.degrees(r.range_rad):g}", f"{r.gap:.3f}",
-                      f"{r.required_gap:.3f}", f"{r.line.length:.2f}")
+        rows = [(r.name, f"+-{math.degrees(r.range_rad):g}", f"{r.gap:.3f}", f"{r.required_gap:.3f}",
+                 f"{r.line.length:.2f}") for r in b.hinges[:_MAX_ROWS]]
         if len(b.hinges) > _MAX_ROWS:
-            h.add_row(f"... {len(b.hinges) - _MAX_ROWS} more", "", "", "", "(manifest.json lists all)")
-        con.print(h)
+            rows.append((f"... {len(b.hinges) - _MAX_ROWS} more", "", "", "", "(manifest.json lists all)"))
+        out.append(TableSpec("hinges", ("hinge", "range deg", "gap mm", "needs mm", "length mm"), tuple(rows)))
     if b.bridges:
-        s = Table(title=f"supports: {plural(len(b.bridges), 'bridge')} of {b.bridges[0].width:g} mm hold the islands in "
-                        f"the first pass; {plural(len(b.reliefs), 'vertex relief')} in the release cut free them")
-        for col in ("relief at", "diameter mm", "bridges", "across hinges"):
-            s.add_column(col)
         at: dict = {}
         for br in b.bridges:
             at.setdefault(br.vertex, []).append(br.hinge)
-        rows = list(b.reliefs)
-        for r in rows[:_MAX_ROWS]:
+        reliefs = list(b.reliefs)
+        rows = []
+        for r in reliefs[:_MAX_ROWS]:
             hinges = at.get(r.center, [])
-            s.add_row(f"({r.center[0]:.2f}, {r.center[1]:.2f})", f"{r.diameter:.3f}", str(len(hinges)),
-                      ", ".join(hinges))
-        if len(rows) > _MAX_ROWS:
-            s.add_row(f"... {len(rows) - _MAX_ROWS} more", "", "", "(manifest.json lists all)")
-        con.print(s)
+            rows.append((f"({r.center[0]:.2f}, {r.center[1]:.2f})", f"{r.diameter:.3f}", str(len(hinges)),
+                         ", ".join(hinges)))
+        if len(reliefs) > _MAX_ROWS:
+            rows.append((f"... {len(reliefs) - _MAX_ROWS} more", "", "", "(manifest.json lists all)"))
+        out.append(TableSpec(
+            f"supports: {plural(len(b.bridges), 'bridge')} of {b.bridges[0].width:g} mm hold the islands in "
+            f"the first pass; {plural(len(b.reliefs), 'vertex relief')} in the release cut free them",
+            ("relief at", "diameter mm", "bridges", "across hinges"), tuple(rows)))
+    return out
+
+
+def _summary(b, formats: tuple[str, ...] = ("dxf",)) -> None:
+    print_tables(summary_tables(b, formats))
 
 
 SnapOpt = Annotated[
