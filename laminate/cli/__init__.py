@@ -11,6 +11,7 @@ and ``CliRunner`` use) have every area.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import sys
 from collections.abc import Sequence
@@ -101,6 +102,22 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+#: Areas whose commands run for a moment and end: their process runs without the cyclic
+#: garbage collector.  A build makes some hundred thousand objects and few cycles; the
+#: collector's passes over them were a tenth of ``laminate build designs/chain.py
+#: --param n=100`` (110 ms of 0.9 s) and freed next to nothing (peak memory of a 20x20
+#: Miura sheet: 98 MB with it, 99 MB without).  Long-running commands keep it.
+NO_GC_AREAS = frozenset({"build"})
+
+
 def main() -> None:
     """Console entry point."""
-    make_app(areas_for(sys.argv[1:]))()
+    areas = areas_for(sys.argv[1:])
+    if not (areas and set(areas) <= NO_GC_AREAS and gc.isenabled()):
+        make_app(areas)()
+        return
+    gc.disable()
+    try:
+        make_app(areas)()
+    finally:
+        gc.enable()

@@ -173,3 +173,45 @@ def test_a_python_design_loads_without_the_drawing_readers(tmp_path):
     out = subprocess.run([sys.executable, "-c", code, str(ROOT / "designs" / "chain.py")], capture_output=True,
                          text=True, check=True, cwd=tmp_path)
     assert out.stdout.strip() == "[]"
+
+
+def test_build_runs_without_the_cycle_collector_and_restores_it(tmp_path, monkeypatch):
+    """``laminate build`` (through ``main``, the console script) makes no collector pass
+    while the command runs (with :data:`NO_GC_AREAS` empty it makes some); the collector
+    is on again afterwards, and ``--version`` keeps it."""
+    import gc
+
+    passes: list[int] = []
+
+    def record(phase: str, info: dict) -> None:
+        frame = sys._getframe(1)
+        while frame is not None:
+            if frame.f_code.co_name == "build_cmd":
+                passes.append(info["generation"])
+                return
+            frame = frame.f_back
+
+    def build(out: str) -> None:
+        argv = ["laminate", "build", str(ROOT / "designs" / "chain.py"), "--param", "n=30", "--out", out]
+        monkeypatch.setattr(sys, "argv", argv)
+        with pytest.raises(SystemExit) as exc:
+            laminate.cli.main()
+        assert exc.value.code in (0, None)
+
+    monkeypatch.chdir(tmp_path)
+    assert gc.isenabled()
+    gc.callbacks.append(record)
+    try:
+        build("a")
+        assert passes == [] and gc.isenabled()
+        with monkeypatch.context() as m:
+            m.setattr(laminate.cli, "NO_GC_AREAS", frozenset())
+            build("b")
+        assert passes and gc.isenabled()  # (the check above can fail)
+        monkeypatch.setattr(sys, "argv", ["laminate", "--version"])
+        with pytest.raises(SystemExit):
+            laminate.cli.main()
+        assert gc.isenabled()
+    finally:
+        gc.callbacks.remove(record)
+    assert (tmp_path / "a" / "manifest.json").is_file()
