@@ -91,3 +91,21 @@ def _env() -> dict[str, str]:
     import os
 
     return {k: v for k, v in os.environ.items() if k not in ("TTY_COMPATIBLE", "FORCE_COLOR")}
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_plain_stream_is_what_rich_calls_not_a_terminal(monkeypatch):
+    """The plain writer is used exactly where rich would print no styles."""
+    for compatible in (None, "", "0", "1", "x"):
+        for force in (None, "", "1"):
+            for stream in (io.StringIO(), _Tty()):
+                for name, value in (("TTY_COMPATIBLE", compatible), ("FORCE_COLOR", force)):
+                    if value is None:
+                        monkeypatch.delenv(name, raising=False)
+                    else:
+                        monkeypatch.setenv(name, value)
+                assert _table._plain_stream(stream) is (not Console(file=stream).is_terminal), (compatible, force)
