@@ -19,6 +19,7 @@ Every output folder (a build, a hinge study, a preview) is written the same way:
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -301,6 +302,18 @@ def _legacy_files(data: dict[str, Any], kind: str, folder: Path) -> set[str] | s
             f"expected kind {kind!r}")
 
 
+@functools.lru_cache(maxsize=4)
+def _manifest_of(path: str, ino: int, size: int, mtime_ns: int) -> object:
+    """The parsed manifest at ``path``, read once per version of the file.
+
+    A build checks its destination three times (before the work, when staging, before
+    the swap), and the manifest of a large earlier build is megabytes of JSON; the
+    file's inode, size and mtime key the cache, so a changed file is read again.
+    """
+    with open(path, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
 def _expected(folder: Path, kind: str) -> set[str] | str:
     """The files ``folder`` must hold to be an earlier output of ``kind``, or why it is not one."""
     mf = folder / MANIFEST
@@ -316,7 +329,8 @@ def _expected(folder: Path, kind: str) -> set[str] | str:
             return files
         return f"there is no {MANIFEST}"
     try:
-        data = json.loads(mf.read_text(encoding="utf-8"))
+        st = mf.stat()
+        data = _manifest_of(str(mf), st.st_ino, st.st_size, st.st_mtime_ns)
     except (OSError, ValueError) as exc:
         return f"its {MANIFEST} cannot be read as JSON ({type(exc).__name__})"
     if not isinstance(data, dict):

@@ -109,6 +109,22 @@ def test_an_earlier_build_is_replaced_and_one_from_format_1_too(tmp_path):
     assert json.loads((out / "manifest.json").read_text())["format_version"] == 2
 
 
+def test_a_manifest_changed_after_a_check_is_read_again(tmp_path):
+    """The destination check reads an earlier manifest once per version of the file."""
+    from laminate.io.folder import check_destination
+
+    out = tmp_path / "out"
+    assert invoke("build", str(THREE), "--out", str(out)).exit_code == 0
+    check_destination(out)  # an earlier build: fine, and its manifest is now cached
+    mf = out / "manifest.json"
+    text = mf.read_text()
+    st = mf.stat()
+    mf.write_text(text.replace('"laminate build"', '"laminate bxild"'))  # same size
+    os.utime(mf, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    with pytest.raises(DesignError, match="kind 'laminate bxild'"):
+        check_destination(out)
+
+
 def test_outputs_of_one_kind_do_not_replace_another(tmp_path):
     b, s = tmp_path / "b", tmp_path / "s"
     assert invoke("build", str(THREE), "--out", str(b)).exit_code == 0
