@@ -5,8 +5,8 @@ chassis marker body frame) to the servo angles ``theta1, theta2``:
 
 ``paper-mlp``
     The paper's model: a scikit-learn ``MLPRegressor`` (2700 tanh units, adam,
-    ``tol=1e-3``, ``max_iter=1000``) from sign-independent features of ``Q01``
-    (:func:`spm_mechanism.dataset.features`) to the angles in degrees (``tol`` is
+    ``tol=1e-3``, ``max_iter=1000``) from the relative quaternion ``Q01`` itself
+    (sign fixed to ``w >= 0``, unscaled) to the angles in degrees (``tol`` is
     an absolute loss threshold, so the output unit matters).  Inference is plain
     numpy.
 ``mlp``
@@ -34,11 +34,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism.dataset import Dataset, features, path_split, random_split
+from spm_mechanism.dataset import Dataset, path_split, random_split
 from spm_mechanism.models import (  # noqa: F401  (re-exported: the public names of identification)
     FEATURES_ID,
     MAX_MODEL_BYTES,
     MLP_BASES,
+    MLP_INPUTS,
     MODEL_FORMAT,
     MODEL_VERSION,
     READ_VERSIONS,
@@ -52,6 +53,7 @@ from spm_mechanism.models import (  # noqa: F401  (re-exported: the public names
     load_model,
     looks_like_model,
     model_bytes,
+    quaternion_inputs,
     save_model,
 )
 from spm_mechanism.rotations import quat_to_matrix
@@ -172,6 +174,11 @@ def fit_mlp(
 ) -> MLPModel:
     """Train the paper's MLP on all rows of ``data`` (scikit-learn needed here only).
 
+    The paper's input and settings: the relative quaternion Q01 itself, four inputs
+    ``(w, x, y, z)`` (:func:`~spm_mechanism.models.quaternion_inputs`: the sign fixed to
+    ``w >= 0``, our one choice the paper leaves open), not standardised (the paper
+    names no scaling), into scikit-learn's ``MLPRegressor`` with ``config``'s sizes.
+
     ``on_epoch(epochs_done, max_iter)`` is called about twice a second while
     training runs (scikit-learn trains in a worker thread; its BLAS calls release
     the GIL).
@@ -188,10 +195,8 @@ def fit_mlp(
         raise IdentifyError("training data has no theta1, theta2 columns")
     if len(data) < 10:
         raise IdentifyError(f"training data has {len(data)} rows, need at least 10")
-    X = features(data.q01)
+    X = quaternion_inputs(data.q01)
     y = np.degrees(data.theta)
-    mean, scale = X.mean(axis=0), X.std(axis=0)
-    scale = np.where(scale > 1e-9, scale, 1.0)
     reg = MLPRegressor(
         hidden_layer_sizes=(config.hidden,), activation="tanh", solver="adam",
         tol=config.tol, max_iter=config.max_iter, random_state=config.seed,
@@ -202,7 +207,7 @@ def fit_mlp(
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ConvergenceWarning)
-                reg.fit((X - mean) / scale, y)
+                reg.fit(X, y)
         except BaseException as exc:  # re-raised in the caller's thread
             failure.append(exc)
 
@@ -218,16 +223,13 @@ def fit_mlp(
     seconds = time.perf_counter() - t0
     W1, W2 = reg.coefs_
     b1, b2 = reg.intercepts_
-    # Fold the input standardisation into the first layer.
-    W1f = W1 / scale[:, None]
-    b1f = b1 - (mean / scale) @ W1
     frames = fit_frames(data.q01, data.theta, seed=config.seed)
     info = {
         "hidden": config.hidden, "activation": "tanh", "solver": "adam", "tol": config.tol,
         "max_iter": config.max_iter, "seed": config.seed, "epochs": int(reg.n_iter_),
         "final_loss": float(reg.loss_), "rows": len(data), "train_seconds": seconds,
     }  # fmt: skip
-    return MLPModel(W1f, b1f, W2.copy(), b2.copy(), frames, info)
+    return MLPModel(W1.copy(), b1.copy(), W2.copy(), b2.copy(), frames, info, inputs="quaternion")
 
 
 # --------------------------------------------------------------------------- calibrated

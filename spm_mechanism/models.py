@@ -40,15 +40,22 @@ from spm_mechanism.rotations import quat_to_matrix
 Array = NDArray[np.float64]
 
 MODEL_FORMAT = "spm-inverse-model"
-#: The newest file version written and read.  Version 2 extends 1 by the ``base`` of an
-#: ``mlp`` model; a model that needs nothing new is still written as version 1, so the
-#: files an older spm reads stay readable by it.
+#: The newest file version written and read.  Version 2 extends 1 by the ``base`` and the
+#: ``inputs`` of an ``mlp`` model; a model that needs nothing new is still written as
+#: version 1, so the files an older spm reads stay readable by it.
 MODEL_VERSION = 2
 READ_VERSIONS = (1, 2)
 #: What an MLP's output is added to: nothing (the paper's model), or the ideal
 #: closed-form inverse of the plate normal in the model's frames (``--method mlp``).
 MLP_BASES = ("none", "ideal-inverse")
+#: What an MLP's first layer reads: :func:`~spm_mechanism.dataset.features` of Q01 (10
+#: inputs; what every version-1 file means), or Q01 itself with its sign fixed to
+#: ``w >= 0`` (4 inputs; the paper's model input).
+MLP_INPUTS = ("rotation-features", "quaternion")
 FEATURES_ID = "quat-outer-upper-v1"
+#: The ``features`` id a model file names for each of :data:`MLP_INPUTS`.
+INPUT_FEATURES = {"rotation-features": FEATURES_ID, "quaternion": "quat-w-nonneg-v1"}
+_INPUT_SIZE = {"rotation-features": 10, "quaternion": 4}
 _META_NAME = "meta.json"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # fixed, so the same model always gives the same bytes
 
@@ -147,7 +154,10 @@ def _ideal_one(A: list[list[float]], b: list[float], w: float, x: float, y: floa
 class MLPModel:
     """One-hidden-layer tanh network, ``theta_deg = base + tanh(f W1 + b1) W2 + b2``.
 
-    Input scaling is folded into ``W1`` and ``b1``.  ``base`` (one of
+    Input scaling is folded into ``W1`` and ``b1``.  ``inputs`` (one of
+    :data:`MLP_INPUTS`) is what ``f`` is: ``"rotation-features"`` (the 10 sign-free
+    :func:`~spm_mechanism.dataset.features` of Q01) or ``"quaternion"`` (Q01 itself,
+    ``(w, x, y, z)`` with the sign fixed to ``w >= 0``: the paper's input).  ``base`` (one of
     :data:`MLP_BASES`) is what the network's output is added to: ``"none"`` (the
     paper's model) or ``"ideal-inverse"`` (:func:`ideal_angles`, in the model's
     frames: the network then learns only the mechanism's small, smooth departure from
@@ -162,23 +172,30 @@ class MLPModel:
     info: dict[str, Any] = field(default_factory=dict)
     method: str = "mlp"
     base: str = "none"
+    inputs: str = "rotation-features"
     _fast: tuple[Any, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.base not in MLP_BASES:
             raise ValueError(f"MLP base {self.base!r}, expected one of {', '.join(MLP_BASES)}")
+        if self.inputs not in MLP_INPUTS:
+            raise ValueError(f"MLP inputs {self.inputs!r}, expected one of {', '.join(MLP_INPUTS)}")
+        if self.W1.shape[0] != _INPUT_SIZE[self.inputs]:
+            raise ValueError(f"MLP W1 has {self.W1.shape[0]} rows, {self.inputs} inputs need {_INPUT_SIZE[self.inputs]}")
         object.__setattr__(self, "_fast", _frames_fast(self.frames))
 
     def predict(self, q01: ArrayLike) -> Array:
         """Servo angles (N, 2) in rad."""
         q = np.atleast_2d(np.asarray(q01, dtype=float))
-        h = np.tanh(features(q) @ self.W1 + self.b1)
+        f = features(q) if self.inputs == "rotation-features" else quaternion_inputs(q)
+        h = np.tanh(f @ self.W1 + self.b1)
         out = np.radians(h @ self.W2 + self.b2)
         return out + ideal_angles(self.frames, q) if self.base == "ideal-inverse" else out
 
     def predict_one(self, w: float, x: float, y: float, z: float) -> tuple[float, float]:
         """Servo angles in rad for one relative quaternion."""
-        h = np.dot(features_one(w, x, y, z), self.W1)
+        f = features_one(w, x, y, z) if self.inputs == "rotation-features" else ([-w, -x, -y, -z] if w < 0 else [w, x, y, z])
+        h = np.dot(f, self.W1)
         h += self.b1
         np.tanh(h, out=h)
         out = np.dot(h, self.W2)
@@ -244,6 +261,18 @@ class CalibratedModel:
         )
 
 
+def quaternion_inputs(q: ArrayLike) -> Array:
+    """The paper's MLP input: the relative quaternions ``(N, 4)`` as given, negated where ``w < 0``.
+
+    The paper feeds the network "the relative quaternion (Q01)" and leaves its sign
+    open; fixing it to ``w >= 0`` is our one choice (``q`` and ``-q`` are one rotation,
+    so the network must not see both).  No normalisation and no scaling: the paper's
+    sklearn defaults.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    return np.where(q[:, :1] < 0, -q, q)
+
+
 def _bilinear(g1: Array, g2: Array, values: Array, pts: Array) -> Array:
     """Bilinear interpolation of ``values`` (n1, n2, k) on a regular grid at ``pts`` (N, 2); clamped."""
     n1, n2 = len(g1), len(g2)
@@ -270,9 +299,11 @@ def _model_arrays(model: Model) -> tuple[dict[str, Any], dict[str, Array]]:
     frames = {"frames/chassis": model.frames.chassis, "frames/plate": model.frames.plate}
     if isinstance(model, MLPModel):
         arrays = {"mlp/W1": model.W1, "mlp/b1": model.b1, "mlp/W2": model.W2, "mlp/b2": model.b2}
-        extra: dict[str, Any] = {"features": FEATURES_ID, "output_unit": "deg"}
+        extra: dict[str, Any] = {"features": INPUT_FEATURES[model.inputs], "output_unit": "deg"}
         if model.base != "none":
             extra["base"] = model.base
+        if model.inputs != "rotation-features":
+            extra["inputs"] = model.inputs
     elif isinstance(model, CalibratedModel):
         arrays = {
             "calibrated/error_vector": model.error_vector,
@@ -286,7 +317,7 @@ def _model_arrays(model: Model) -> tuple[dict[str, Any], dict[str, Array]]:
     arrays = {**frames, **arrays}
     meta = {
         "format": MODEL_FORMAT,
-        "version": MODEL_VERSION if "base" in extra else 1,
+        "version": MODEL_VERSION if "base" in extra or "inputs" in extra else 1,
         "method": model.method,
         **extra,
         "arrays": {k: {"dtype": str(v.dtype), "shape": list(v.shape)} for k, v in arrays.items()},
@@ -430,8 +461,12 @@ def _check_meta(p: Path, meta: Any) -> dict[str, tuple[str, list[int]]]:
         raise ModelError(f"{p}: output_unit {_short(meta.get('output_unit'))}, a {method} model gives {_OUTPUT_UNIT[method]!r}")
     if not isinstance(meta.get("info", {}), dict):
         raise ModelError(f"{p}: info is {type(meta['info']).__name__}, expected a JSON object")
-    if method == "mlp" and meta.get("features") != FEATURES_ID:
-        raise ModelError(f"{p}: features {_short(meta.get('features'))}, expected {FEATURES_ID!r}")
+    if "inputs" in meta and (method != "mlp" or version < 2 or meta["inputs"] not in MLP_INPUTS):
+        raise ModelError(f"{p}: inputs {_short(meta['inputs'])} in a version {version} {method} model, expected one of "
+                         f"{', '.join(MLP_INPUTS)} in a version 2 mlp model")  # fmt: skip
+    want = INPUT_FEATURES[meta.get("inputs", "rotation-features")]
+    if method == "mlp" and meta.get("features") != want:
+        raise ModelError(f"{p}: features {_short(meta.get('features'))}, expected {want!r}")
     if "base" in meta and (method != "mlp" or version < 2 or meta["base"] not in MLP_BASES):
         raise ModelError(f"{p}: base {_short(meta['base'])} in a version {version} {method} model, expected one of "
                          f"{', '.join(MLP_BASES)} in a version 2 mlp model")  # fmt: skip
@@ -514,15 +549,17 @@ def _model_from(p: Path, meta: dict[str, Any], arrays: Mapping[str, Array]) -> M
     info = dict(meta.get("info", {}))
     method = meta.get("method")
     if method == "mlp":
-        if meta.get("features") != FEATURES_ID:
-            raise ModelError(f"{p}: features {meta.get('features')!r}, expected {FEATURES_ID!r}")
-        W1 = _need(p, arrays, "mlp/W1", (10, None))
+        inputs = str(meta.get("inputs", "rotation-features"))
+        if meta.get("features") != INPUT_FEATURES[inputs]:
+            raise ModelError(f"{p}: features {meta.get('features')!r}, expected {INPUT_FEATURES[inputs]!r}")
+        W1 = _need(p, arrays, "mlp/W1", (_INPUT_SIZE[inputs], None))
         h = W1.shape[1]
         if h < 1:
             raise ModelError(f"{p}: array mlp/W1 has no hidden units")
         return MLPModel(
             W1, _need(p, arrays, "mlp/b1", (h,)), _need(p, arrays, "mlp/W2", (h, 2)),
             _need(p, arrays, "mlp/b2", (2,)), frames, info, base=str(meta.get("base", "none")),
+            inputs=inputs,
         )  # fmt: skip
     if method == "calibrated":
         g1 = _regular_grid(p, "calibrated/grid1", _need(p, arrays, "calibrated/grid1", (None,)))

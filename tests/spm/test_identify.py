@@ -56,7 +56,7 @@ def test_mlp_learns_the_inverse_kinematics(ideal_data, mlp_model) -> None:
     spread = np.degrees(ideal_data.theta.std(axis=0))
     # a small network, a few hundred epochs: far better than guessing the mean, not paper-grade
     assert mae[0] < 0.1 * spread[0] and mae[1] < 0.1 * spread[1]
-    assert mlp_model.info["hidden"] == 48 and mlp_model.W1.shape == (10, 48)
+    assert mlp_model.info["hidden"] == 48 and mlp_model.W1.shape == (4, 48) and mlp_model.inputs == "quaternion"
 
 
 def test_predict_one_equals_predict(ideal_data, mlp_model) -> None:

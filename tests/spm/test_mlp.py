@@ -5,10 +5,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import warnings
 import zipfile
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from spm_mechanism import control, dataset, identify, kinematics, mlp, plant_poe
@@ -121,3 +124,74 @@ def test_mlp_outside_the_working_branch_learns_the_angles_themselves() -> None:
     assert model.base == "none" and model.info["base"] == "none"
 
 
+
+
+def _random_net(inputs: str, hidden: int, seed: int) -> identify.MLPModel:
+    rng = np.random.default_rng(seed)
+    n = 4 if inputs == "quaternion" else 10
+    return identify.MLPModel(rng.normal(size=(n, hidden)), rng.normal(size=hidden), rng.normal(size=(hidden, 2)),
+                             rng.normal(size=2), identify.Frames.identity(), inputs=inputs)  # fmt: skip
+
+
+def test_paper_mlp_reads_the_relative_quaternion_unscaled(poe_data) -> None:
+    from sklearn.neural_network import MLPRegressor
+
+    cfg = identify.MLPConfig(hidden=16, max_iter=20)
+    model = identify.fit(poe_data, "paper-mlp", mlp=cfg)
+    assert model.inputs == "quaternion" and model.base == "none" and model.W1.shape == (4, 16)
+    # the paper's network on Q01 itself (w >= 0), no standardisation: the same weights as sklearn alone
+    reg = MLPRegressor(hidden_layer_sizes=(16,), activation="tanh", solver="adam", tol=cfg.tol, max_iter=20, random_state=cfg.seed)
+    q = np.where(poe_data.q01[:, :1] < 0, -poe_data.q01, poe_data.q01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reg.fit(q, np.degrees(poe_data.theta))
+    assert np.array_equal(model.W1, reg.coefs_[0]) and np.array_equal(model.b1, reg.intercepts_[0])
+    assert np.allclose(np.degrees(model.predict(poe_data.q01[:50])), reg.predict(q[:50]), rtol=0, atol=1e-9)
+
+
+def test_quaternion_input_model_files_round_trip_and_are_checked(tmp_path) -> None:
+    model = _random_net("quaternion", 7, 0)
+    path = identify.save_model(model, tmp_path / "q.npz")
+    with zipfile.ZipFile(path) as zf:
+        meta = json.loads(zf.read("meta.json"))
+    assert meta["version"] == 2 and meta["inputs"] == "quaternion" and "base" not in meta
+    back = identify.load_model(path)
+    assert back.inputs == "quaternion" and identify.model_bytes(back) == path.read_bytes()
+    q = np.random.default_rng(1).normal(size=(40, 4))
+    assert np.array_equal(back.predict(q), model.predict(q))
+    raw = path.read_bytes()
+    for edit, want in ((lambda m: m.update(inputs="pixels"), "inputs 'pixels' in a version 2 mlp model, expected one of"),
+                       (lambda m: m.update(version=1), "inputs 'quaternion' in a version 1"),
+                       (lambda m: m.pop("inputs"), "features 'quat-w-nonneg-v1', expected 'quat-outer-upper-v1'"),
+                       (lambda m: m.update(features=identify.FEATURES_ID), "features 'quat-outer-upper-v1', expected")):  # fmt: skip
+        (tmp_path / "bad.npz").write_bytes(rewrite_meta(raw, edit))
+        with pytest.raises(identify.ModelError, match=want) as err:
+            identify.load_model(tmp_path / "bad.npz")
+        assert "\n" not in str(err.value)
+
+
+def test_version_1_mlp_files_still_mean_rotation_features(tmp_path) -> None:
+    model = _random_net("rotation-features", 5, 2)
+    path = identify.save_model(model, tmp_path / "old.npz")
+    with zipfile.ZipFile(path) as zf:
+        meta = json.loads(zf.read("meta.json"))
+    assert meta["version"] == 1 and "inputs" not in meta and meta["features"] == identify.FEATURES_ID
+    back = identify.load_model(path)
+    q = np.random.default_rng(3).normal(size=(30, 4))
+    old = np.radians(np.tanh(dataset.features(q) @ model.W1 + model.b1) @ model.W2 + model.b2)  # the version-1 formula
+    assert back.inputs == "rotation-features" and np.array_equal(back.predict(q), old)
+
+
+_coord = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@given(st.lists(st.tuples(_coord, _coord, _coord, _coord).filter(lambda c: sum(v * v for v in c) > 1e-4), min_size=1, max_size=8),
+       st.sampled_from(identify.MLP_INPUTS))  # fmt: skip
+@settings(max_examples=60, deadline=None)
+def test_predict_one_equals_predict_for_either_input(rows, inputs) -> None:
+    model = _random_net(inputs, 6, 4)
+    q = np.array(rows)
+    one = np.array([model.predict_one(*r) for r in rows])
+    assert np.allclose(one, model.predict(q), rtol=0, atol=1e-12)
+    # q and -q are one rotation: the sign fix makes them one input
+    assert np.allclose(model.predict(-q[q[:, 0] != 0]), model.predict(q[q[:, 0] != 0]), rtol=0, atol=1e-12)
