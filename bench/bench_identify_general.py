@@ -15,8 +15,9 @@ easier problem than the workspace the issue measured.)  Three plant families:
   to 0.2 deg), 0.02 deg.
 
 Methods: ``calibrated`` (general error model), ``mlp`` (rotation features, L-BFGS,
-residual on the nominal inverse), ``paper-mlp`` (sklearn, 2700 tanh units, adam, tol
-1e-3, max_iter 1000).  The floor is the true mechanism's inverse (``plant``:
+residual on the nominal inverse), ``paper-mlp`` (the paper's input, the relative
+quaternion Q01 with w >= 0, unscaled; sklearn, 2700 tanh units, adam, tol 1e-3,
+max_iter 1000).  The floor is the true mechanism's inverse (``plant``:
 ``identify.calibrated_model`` of the truth; ``poe``: ``plant_poe.oracle_inverse``).
 Also times ``spm identify`` (the CLI in a subprocess, its defaults: one held-out-path
 fit) on the ``poe`` data, for its default method and for ``--method calibrated``.

@@ -1,7 +1,7 @@
 """``--method mlp``: a small network on rotation features, full-batch L-BFGS, early stopping.
 
 Where the paper's network (:func:`spm_mechanism.identify.fit_mlp`: 2700 tanh units,
-adam on quaternion features) spends its capacity learning the frames and the
+adam on the relative quaternion itself) spends its capacity learning the frames and the
 kinematics from scratch, this one is given the plate's orientation in the mechanism's
 frames: the nine entries of ``P = A Q01 B^T`` (``A``, ``B`` from
 :func:`spm_mechanism.identify.fit_frames`), standardised, and it learns only what the
