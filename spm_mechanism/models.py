@@ -154,7 +154,7 @@ def _ideal_one(A: list[list[float]], b: list[float], w: float, x: float, y: floa
 class MLPModel:
     """One-hidden-layer tanh network, ``theta_deg = base + tanh(f W1 + b1) W2 + b2``.
 
-    Input scaling is folded into ``W1`` and ``b1``.  ``inputs`` (one of
+    Any input scaling is folded into ``W1`` and ``b1``.  ``inputs`` (one of
     :data:`MLP_INPUTS`) is what ``f`` is: ``"rotation-features"`` (the 10 sign-free
     :func:`~spm_mechanism.dataset.features` of Q01) or ``"quaternion"`` (Q01 itself,
     ``(w, x, y, z)`` with the sign fixed to ``w >= 0``: the paper's input).  ``base`` (one of
@@ -194,7 +194,10 @@ class MLPModel:
 
     def predict_one(self, w: float, x: float, y: float, z: float) -> tuple[float, float]:
         """Servo angles in rad for one relative quaternion."""
-        f = features_one(w, x, y, z) if self.inputs == "rotation-features" else ([-w, -x, -y, -z] if w < 0 else [w, x, y, z])
+        if self.inputs == "rotation-features":
+            f = features_one(w, x, y, z)
+        else:  # quaternion_inputs of one row
+            f = [-w, -x, -y, -z] if w < 0 else [w, x, y, z]
         h = np.dot(f, self.W1)
         h += self.b1
         np.tanh(h, out=h)
