@@ -14,18 +14,9 @@ from spm_mechanism import adaptive, calibrate, closed_loop, control, identify, k
 from spm_mechanism.rotations import quat_from_matrix
 from spm_mechanism.sim.payload import Disturbance, LoadedPlant
 
+from .clocks import Clock
+
 BIAS = np.array([0.012, -0.009])  # rad: what the model does not know (a payload's sag, say)
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def __call__(self) -> float:
-        return self.t
-
-    def sleep(self, dt: float) -> None:
-        self.t += max(dt, 0.0)
 
 
 @dataclass

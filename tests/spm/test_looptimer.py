@@ -11,20 +11,11 @@ from hypothesis import strategies as st
 
 from spm_mechanism.looptimer import LoopTimer
 
-
-class Clock:
-    def __init__(self) -> None:
-        self.t = 100.0
-
-    def __call__(self) -> float:
-        return self.t
-
-    def sleep(self, dt: float) -> None:
-        self.t += max(dt, 0.0)
+from .clocks import Clock
 
 
 def _run(work: list[float], period: float = 1e-3, oversleep: float = 0.0) -> tuple[LoopTimer, list[float]]:
-    clock = Clock()
+    clock = Clock(100.0)
 
     def sleep(dt: float) -> None:
         clock.sleep(dt + oversleep)
