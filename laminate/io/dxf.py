@@ -122,8 +122,9 @@ def render(build: Build, *, templates: bool = True) -> dict[str, bytes]:
     exported: dict[tuple[str, Ring | Circle | Label], str] = {}
     buf = io.StringIO()
     writer = TagWriter(buf, write_handles=True, dxfversion=doc.dxfversion)
-    # (kind, layer) -> the template, the number of ezdxf exports seen, or None: not templated
-    shapes: dict[tuple[type, str], str | int | None] = {}
+    # (kind, layer) -> the template the second ezdxf export proved, or None: not templated
+    shapes: dict[tuple[type, str], str | None] = {}
+    pending: dict[tuple[type, str], str] = {}  # the first export's template, not yet proved
 
     def export(item: Ring | Circle | Label, layer: str) -> tuple[str, str]:
         entity = _entity(doc, owner, item, layer)
@@ -138,23 +139,26 @@ def render(build: Build, *, templates: bool = True) -> dict[str, bytes]:
         key = (layer, item)
         if key in exported:
             return exported[key]
-        kind = type(item)
-        state = shapes.get((kind, layer), 0) if templates and kind in (Circle, Ring) else None
-        if isinstance(state, str):
-            text = _fill(state, doc.entitydb.next_handle(), item)
+        shape = (type(item), layer)
+        templated = templates and shape[0] in (Circle, Ring)
+        proven = shapes.get(shape) if templated else None
+        if proven is not None:
+            text = _fill(proven, doc.entitydb.next_handle(), item)
         else:
             text, handle = export(item, layer)
-            if state == 0:
-                shapes[(kind, layer)] = _template(text, handle, item) and 1
-                first[(kind, layer)] = (text, handle, item)
-            elif state == 1:
-                t0 = _template(*first[(kind, layer)])
-                ok = t0 is not None and _fill(t0, handle, item) == text
-                shapes[(kind, layer)] = t0 if ok else None
+            if templated and shape not in shapes:
+                if shape not in pending:  # the first: a template, unless its text is unexpected
+                    t0 = _template(text, handle, item)
+                    if t0 is None:
+                        shapes[shape] = None
+                    else:
+                        pending[shape] = t0
+                else:  # the second proves it: filled in, it must be ezdxf's text exactly
+                    t0 = pending.pop(shape)
+                    shapes[shape] = t0 if _fill(t0, handle, item) == text else None
         exported[key] = text
         return text
 
-    first: dict[tuple[type, str], tuple[str, str, Ring | Circle]] = {}
     bodies: dict[str, str] = {}
     for rel, cuts, labels in _contents(build):
         parts = [tags(cuts[0], CUT)]

@@ -83,6 +83,21 @@ def header(kind: str, design_file: str | os.PathLike[str] | None = None,
     }
 
 
+def _flat_rings(geom: Any) -> tuple[int, Any, list[tuple[int, int]], list[int]] | None:
+    """``(type id, coordinates, ring spans, polygon of each ring)`` of a flat, non-empty
+    polygon or multipolygon, coordinates rounded to :data:`DECIMALS` (no -0.0) in one
+    numpy array and each ring ``coordinates[a:b]``; ``None`` for anything else."""
+    import numpy as np
+
+    kind = shapely.get_type_id(geom)
+    if kind not in (3, 6) or geom.is_empty or shapely.has_z(geom):
+        return None
+    rings, part = shapely.get_rings(shapely.get_parts(geom), return_index=True)
+    coords = np.round(shapely.get_coordinates(rings), DECIMALS) + 0.0  # + 0.0: no -0.0
+    ends = np.cumsum(shapely.get_num_coordinates(rings)).tolist()
+    return int(kind), coords, list(zip([0, *ends[:-1]], ends)), part.tolist()
+
+
 def _geojson(geom: Any) -> dict[str, Any]:
     """``shapely.geometry.mapping`` of ``geom`` with coordinates rounded to :data:`DECIMALS`.
 
@@ -92,18 +107,17 @@ def _geojson(geom: Any) -> dict[str, Any]:
     """
     import numpy as np
 
-    kind = shapely.get_type_id(geom)
-    if kind not in (3, 6) or geom.is_empty or shapely.has_z(geom):
+    flat = _flat_rings(geom)
+    if flat is None:
         snapped = shapely.transform(geom, lambda c: np.round(c, DECIMALS) + 0.0)  # + 0.0: no -0.0
         return shapely.geometry.mapping(snapped)
-    rings, part = shapely.get_rings(shapely.get_parts(geom), return_index=True)
-    pts = list(map(tuple, (np.round(shapely.get_coordinates(rings), DECIMALS) + 0.0).tolist()))
-    ends = np.cumsum(shapely.get_num_coordinates(rings)).tolist()
-    ring_coords = [tuple(pts[a:b]) for a, b in zip([0, *ends[:-1]], ends)]
+    kind, coords, spans, part = flat
+    pts = list(map(tuple, coords.tolist()))
+    ring_coords = [tuple(pts[a:b]) for a, b in spans]
     if kind == 3:  # Polygon: (exterior, *holes)
         return {"type": "Polygon", "coordinates": tuple(ring_coords)}
     polys: list[list[tuple[Any, ...]]] = [[] for _ in range(len(geom.geoms))]
-    for i, ring in zip(part.tolist(), ring_coords):
+    for i, ring in zip(part, ring_coords):
         polys[i].append(ring)
     return {"type": "MultiPolygon", "coordinates": [tuple(p) for p in polys]}
 
@@ -139,17 +153,13 @@ def _geojson_text(geom: Any, level: int, rings_text: dict[bytes, str]) -> list[s
 
     from laminate.io.folder import json_text
 
-    kind = shapely.get_type_id(geom)
-    coords = None
-    if kind in (3, 6) and not geom.is_empty and not shapely.has_z(geom):
-        rings, part = shapely.get_rings(shapely.get_parts(geom), return_index=True)
-        coords = np.round(shapely.get_coordinates(rings), DECIMALS) + 0.0  # + 0.0: no -0.0
-    if coords is None or not np.isfinite(coords).all():  # json writes NaN, repr nan: the walk
+    flat = _flat_rings(geom)
+    if flat is None or not np.isfinite(flat[1]).all():  # json writes NaN, repr nan: the walk
         body = json_text(_geojson(geom))[:-1]
         return [body.replace("\n", "\n" + "  " * level)]
-    ends = np.cumsum(shapely.get_num_coordinates(rings)).tolist()
+    kind, coords, spans, part = flat
     texts = []
-    for a, b in zip([0, *ends[:-1]], ends):
+    for a, b in spans:
         ring = coords[a:b]
         key = ring.tobytes()  # equal bytes, equal floats (no -0.0, no NaN): equal text
         text = rings_text.get(key)
@@ -164,7 +174,7 @@ def _geojson_text(geom: Any, level: int, rings_text: dict[bytes, str]) -> list[s
     else:  # MultiPolygon: a list of rings per polygon
         inner = "," + pad + "    "
         by_part: list[list[str]] = [[] for _ in range(len(geom.geoms))]
-        for i, t in zip(part.tolist(), texts):
+        for i, t in zip(part, texts):
             by_part[i].append(t)
         out.append(",".join(pad + "  " + ("[" + pad + "    " + inner.join(p) + pad + "  ]" if p else "[]")
                             for p in by_part))
