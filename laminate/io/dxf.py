@@ -11,17 +11,17 @@ from __future__ import annotations
 
 import io
 import os
+import re
+from collections.abc import Callable
 from pathlib import Path
-
-import ezdxf
-from ezdxf.document import Drawing
-from ezdxf.entities import DXFGraphic, factory
-from ezdxf.enums import TextEntityAlignment
-from ezdxf.lldxf.tagwriter import TagWriter
-from ezdxf.math import Vec3
+from typing import TYPE_CHECKING
 
 from laminate.geometry import Circle, Ring
 from laminate.manufacture import Build, Label
+
+if TYPE_CHECKING:  # ezdxf is imported where a file is made with it, not to write one from the recording
+    from ezdxf.document import Drawing
+    from ezdxf.entities import DXFGraphic
 
 CUT, ALIGN, ENGRAVE = "CUT", "ALIGN", "ENGRAVE"
 _ENTITIES = "  0\nSECTION\n  2\nENTITIES\n"
@@ -30,6 +30,8 @@ _COLORS = {CUT: 1, ALIGN: 5, ENGRAVE: 7}  # ACI red, blue, black/white
 
 
 def _new_document() -> Drawing:
+    import ezdxf
+
     doc = ezdxf.new("R2010", setup=False)
     doc.units = ezdxf.units.MM
     doc.header["$INSUNITS"] = 4
@@ -45,6 +47,10 @@ def _entity(doc: Drawing, owner: str, item: Ring | Circle | Label, layer: str) -
     owned by its modelspace) but kept out of the document's database and layout: it
     is exported once and dropped, and adding it to the modelspace only to delete it
     again was a quarter of the DXF time."""
+    from ezdxf.entities import factory
+    from ezdxf.enums import TextEntityAlignment
+    from ezdxf.math import Vec3
+
     attribs: dict = {"layer": layer, "handle": doc.entitydb.next_handle(), "owner": owner}
     if isinstance(item, Circle):
         entity = factory.new("CIRCLE", {**attribs, "center": Vec3(item.center), "radius": float(item.radius)})
@@ -70,22 +76,35 @@ def _contents(build: Build) -> list[tuple[str, list[Ring | Circle], list[Label]]
     return out
 
 
-def _values(item: Ring | Circle) -> tuple[float, ...]:
-    """The numbers ezdxf writes for a contour, as the floats it holds them in."""
+def _values(item: Ring | Circle | Label) -> tuple[float | str, ...]:
+    """The values ezdxf writes for a contour or label, as the floats (and text) it holds."""
     if isinstance(item, Circle):
         return (float(item.center[0]), float(item.center[1]), float(item.radius))
+    if isinstance(item, Label):
+        x, y = float(item.position[0]), float(item.position[1])
+        return (x, y, float(item.height), str(item.text), x, y)
     return tuple(float(v) for p in item.points for v in p)
 
 
-def _template(text: str, handle: str, item: Ring | Circle) -> str | None:
-    """``text`` (ezdxf's export of ``item``) with its handle and numbers made ``%s``
+#: Label text a TEXT template is proved for: printable ASCII, written as it is.
+PLAIN_TEXT = re.compile(r"[ -~]*")
+
+
+def _template(text: str, handle: str, item: Ring | Circle | Label) -> str | None:
+    """``text`` (ezdxf's export of ``item``) with its handle and values made ``%s``
     slots (a ring's vertex tags become one ``%s`` for :func:`_fill`), or ``None`` when
     the text is not laid out as expected."""
     head = f"  5\n{handle}\n"
-    vals = [repr(v) for v in _values(item)]
+    vals = [v if isinstance(v, str) else repr(v) for v in _values(item)]
     if isinstance(item, Circle):
         body = f" 10\n{vals[0]}\n 20\n{vals[1]}\n 30\n0.0\n 40\n{vals[2]}\n"
         slot = " 10\n%s\n 20\n%s\n 30\n0.0\n 40\n%s\n"
+    elif isinstance(item, Label):
+        if not PLAIN_TEXT.fullmatch(vals[3]):
+            return None
+        body = (f" 10\n{vals[0]}\n 20\n{vals[1]}\n 30\n0.0\n 40\n{vals[2]}\n  1\n{vals[3]}\n"
+                f" 11\n{vals[4]}\n 21\n{vals[5]}\n 31\n0.0\n")
+        slot = " 10\n%s\n 20\n%s\n 30\n0.0\n 40\n%s\n  1\n%s\n 11\n%s\n 21\n%s\n 31\n0.0\n"
     else:
         n = len(item.points)
         body = f" 90\n{n}\n 70\n1\n" + "".join(f" 10\n{x}\n 20\n{y}\n" for x, y in zip(vals[::2], vals[1::2]))
@@ -95,31 +114,92 @@ def _template(text: str, handle: str, item: Ring | Circle) -> str | None:
     return text.replace("%", "%%").replace(head, "  5\n%s\n").replace(body, slot)
 
 
-def _fill(template: str, handle: str, item: Ring | Circle) -> str:
+def _fill(template: str, handle: str, item: Ring | Circle | Label) -> str:
     """The export of ``item`` with ``handle`` from a :func:`_template` of its kind and layer."""
     vals = _values(item)
-    if isinstance(item, Circle):
+    if not isinstance(item, Ring):
         return template % (handle, *vals)
     n = len(item.points)
     return template % (handle, n, (" 10\n%r\n 20\n%r\n" * n) % vals)
 
 
+def _bodies(build: Build, tags: Callable[[Ring | Circle | Label, str], str | None]) -> dict[str, str] | None:
+    """The ENTITIES text of every file, each entity's text from ``tags`` (item, layer),
+    in the files' order: the sheet edge, the alignment holes, the cuts, the labels.
+    The sheet edge, pin holes and through-holes recur in every file: each is asked
+    for once (handles need only be unique within a file).  ``None`` as soon as
+    ``tags`` gives ``None``."""
+    exported: dict[tuple[str, Ring | Circle | Label], str] = {}
+    bodies: dict[str, str] = {}
+    for rel, cuts, labels in _contents(build):
+        parts = []
+        for item, layer in [(cuts[0], CUT), *((c, ALIGN) for c in build.alignment_cuts),
+                            *((c, CUT) for c in cuts[1:]), *((label, ENGRAVE) for label in labels)]:
+            key = (layer, item)
+            text = exported.get(key)
+            if text is None:
+                text = tags(item, layer)
+                if text is None:
+                    return None
+                exported[key] = text
+            parts.append(text)
+        bodies[rel] = "".join(parts)
+    return bodies
+
+
 def render(build: Build, *, templates: bool = True) -> dict[str, bytes]:
     """Every cut file of ``build`` as DXF bytes, by path relative to the output folder.
 
-    All files share one header, tables and objects, so ezdxf writes that frame
-    once; each file's entities are made in the same document (unique handles,
-    all below the frame's ``$HANDSEED``) and exported with ezdxf's tag writer.
-    With ``templates`` (the default) the circles and polylines of one layer after
-    the first two are written into the text ezdxf wrote for the first (handle and
-    numbers filled in, as ``%s`` of a float is the ``str`` ezdxf writes), once the
-    second, exported by ezdxf too, has proved the template: a long chain's tens of
-    thousands of holes cost a string format each instead of an ezdxf entity.
-    ``templates=False`` exports every entity through ezdxf (the same bytes).
+    All files share one frame (header, tables and objects); each file's entities
+    have unique handles, all below the frame's ``$HANDSEED``.  With ``templates``
+    (the default) the files are written from ezdxf's recorded frame and entity
+    templates (:mod:`laminate.io.dxf_recording`, when it was made with the
+    installed ezdxf and every label is plain text), without importing ezdxf; else
+    ezdxf writes the frame and the first two entities of each kind and layer, and
+    the rest are filled into the text it wrote for the first once the second has
+    proved it.  ``templates=False`` exports every entity through ezdxf.  All three
+    give the same text but for the times and GUIDs of the moment.
     """
+    if templates:
+        from laminate.io import dxf_recording
+
+        rec = dxf_recording.current()
+        if rec is not None:
+            files = _render_recorded(build, rec)
+            if files is not None:
+                return files
+    return _render_ezdxf(build, templates=templates)
+
+
+def _render_recorded(build: Build, rec) -> dict[str, bytes] | None:
+    """:func:`render` from a :class:`~laminate.io.dxf_recording.Recording`, or ``None``
+    when an entity has no recorded template (a label that is not plain text)."""
+    from laminate.io.dxf_recording import frame_text
+
+    handle = rec.first_handle
+    names = {Circle: "CIRCLE", Ring: "LWPOLYLINE", Label: "TEXT"}
+
+    def tags(item: Ring | Circle | Label, layer: str) -> str | None:
+        nonlocal handle
+        template = rec.templates.get(f"{names[type(item)]}/{layer}")
+        if template is None or (isinstance(item, Label) and not PLAIN_TEXT.fullmatch(str(item.text))):
+            return None
+        text = _fill(template, "%X" % handle, item)
+        handle += 1
+        return text
+
+    bodies = _bodies(build, tags)
+    if bodies is None:
+        return None
+    return {rel: frame_text(rec, body, handle).encode("utf-8") for rel, body in bodies.items()}
+
+
+def _render_ezdxf(build: Build, *, templates: bool) -> dict[str, bytes]:
+    """:func:`render` with ezdxf: its frame, and its entities or their proved templates."""
+    from ezdxf.lldxf.tagwriter import TagWriter
+
     doc = _new_document()
     owner = doc.modelspace().layout_key
-    exported: dict[tuple[str, Ring | Circle | Label], str] = {}
     buf = io.StringIO()
     writer = TagWriter(buf, write_handles=True, dxfversion=doc.dxfversion)
     # (kind, layer) -> the template the second ezdxf export proved, or None: not templated
@@ -134,38 +214,26 @@ def render(build: Build, *, templates: bool = True) -> dict[str, bytes]:
         return buf.getvalue(), entity.dxf.handle
 
     def tags(item: Ring | Circle | Label, layer: str) -> str:
-        # The sheet edge, pin holes and through-holes recur in every file: export
-        # each once (handles need only be unique within a file).
-        key = (layer, item)
-        if key in exported:
-            return exported[key]
         shape = (type(item), layer)
         templated = templates and shape[0] in (Circle, Ring)
         proven = shapes.get(shape) if templated else None
         if proven is not None:
-            text = _fill(proven, doc.entitydb.next_handle(), item)
-        else:
-            text, handle = export(item, layer)
-            if templated and shape not in shapes:
-                if shape not in pending:  # the first: a template, unless its text is unexpected
-                    t0 = _template(text, handle, item)
-                    if t0 is None:
-                        shapes[shape] = None
-                    else:
-                        pending[shape] = t0
-                else:  # the second proves it: filled in, it must be ezdxf's text exactly
-                    t0 = pending.pop(shape)
-                    shapes[shape] = t0 if _fill(t0, handle, item) == text else None
-        exported[key] = text
+            return _fill(proven, doc.entitydb.next_handle(), item)
+        text, handle = export(item, layer)
+        if templated and shape not in shapes:
+            if shape not in pending:  # the first: a template, unless its text is unexpected
+                t0 = _template(text, handle, item)
+                if t0 is None:
+                    shapes[shape] = None
+                else:
+                    pending[shape] = t0
+            else:  # the second proves it: filled in, it must be ezdxf's text exactly
+                t0 = pending.pop(shape)
+                shapes[shape] = t0 if _fill(t0, handle, item) == text else None
         return text
 
-    bodies: dict[str, str] = {}
-    for rel, cuts, labels in _contents(build):
-        parts = [tags(cuts[0], CUT)]
-        parts += [tags(c, ALIGN) for c in build.alignment_cuts]
-        parts += [tags(c, CUT) for c in cuts[1:]]
-        parts += [tags(label, ENGRAVE) for label in labels]
-        bodies[rel] = "".join(parts)
+    bodies = _bodies(build, tags)
+    assert bodies is not None  # ezdxf writes every entity
     frame = io.StringIO()
     doc.write(frame)
     head, sep, tail = frame.getvalue().partition(_ENTITIES)
@@ -176,6 +244,8 @@ def render(build: Build, *, templates: bool = True) -> dict[str, bytes]:
 
 def documents(build: Build) -> dict[str, Drawing]:
     """Every cut file of ``build`` as an ezdxf document, by relative path."""
+    import ezdxf
+
     return {rel: ezdxf.read(io.StringIO(data.decode("utf-8"))) for rel, data in render(build).items()}
 
 

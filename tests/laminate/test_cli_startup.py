@@ -60,6 +60,11 @@ def test_build_imports_neither_pydantic_nor_other_commands(tmp_path):
     assert not {"laminate.cli.study", "laminate.cli.preview", "laminate.cli.exchange", "laminate.cli.view",
                 "laminate.io.svg", "matplotlib", "mujoco", "dask", "trimesh"} & mods
     assert (tmp_path / "o" / "manifest.json").is_file()
+    # The cut files come from ezdxf's recording when it speaks for the installed ezdxf
+    # (tests/laminate/test_dxf_recording.py holds them to ezdxf's own files).
+    from laminate.io import dxf_recording
+
+    assert ("ezdxf" in mods) == (dxf_recording.current() is None), "ezdxf imported beside a current recording"
 
 
 def test_commands_table_names_what_each_area_registers():
