@@ -86,8 +86,9 @@ def _values(item: Ring | Circle | Label) -> tuple[float | str, ...]:
     return tuple(float(v) for p in item.points for v in p)
 
 
-#: Label text a TEXT template is proved for: printable ASCII, written as it is.
-PLAIN_TEXT = re.compile(r"[ -~]*")
+#: Label text a TEXT template is proved for: printable ASCII but the caret (which
+#: ezdxf escapes, as DXF reads ``^J`` as a control character), written as it is.
+PLAIN_TEXT = re.compile(r"[\x20-\x5d\x5f-\x7e]*")
 
 
 def _template(text: str, handle: str, item: Ring | Circle | Label) -> str | None:

@@ -77,8 +77,8 @@ class Recording:
     ezdxf_version: str
     first_handle: int
     late_handles: int
-    frame: tuple[str, ...]
-    templates: dict[str, str]
+    frame: tuple[str, ...] = dataclasses.field(repr=False)
+    templates: dict[str, str] = dataclasses.field(repr=False)
 
     def to_json(self) -> str:
         return json.dumps({"format": FORMAT, "ezdxf_version": self.ezdxf_version,

@@ -29,7 +29,7 @@ from laminate.manufacture import Label
 
 from .conftest import DESIGNS
 
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 wild = st.one_of(st.floats(-1e6, 1e6, allow_nan=False), st.sampled_from([0.0, -0.0, 1e-7, -5e-5, 1e16, 2.0 ** 60]))
 
 
@@ -116,7 +116,7 @@ def test_guid_is_a_version_4_uuid_as_ezdxf_writes_it(raw):
 item = st.one_of(
     st.builds(lambda x, y, d: Circle((x, y), d), wild, wild, st.floats(0.01, 1e6)),
     st.builds(lambda pts: Ring(tuple(pts)), st.lists(st.tuples(wild, wild), min_size=2, max_size=9)),
-    st.builds(lambda t, x, y, h: Label(t, (x, y), h), st.text(st.characters(min_codepoint=32, max_codepoint=126)),
+    st.builds(lambda t, x, y, h: Label(t, (x, y), h), st.text(st.characters(min_codepoint=32, max_codepoint=126)) | st.text(),
               wild, wild, st.floats(0.1, 100)),
 )
 
@@ -128,6 +128,8 @@ def test_recorded_templates_fill_in_what_ezdxf_exports(recording, items):
     owner = doc.modelspace().layout_key
     names = {Circle: "CIRCLE", Ring: "LWPOLYLINE", Label: "TEXT"}
     for it, layer in items:
+        if isinstance(it, Label) and not dxf.PLAIN_TEXT.fullmatch(it.text):
+            continue  # written by ezdxf (test_a_label_that_is_not_plain_text_is_written_by_ezdxf)
         layer = dxf.ENGRAVE if isinstance(it, Label) else (dxf.ALIGN if layer == dxf.ENGRAVE else layer)
         entity = dxf._entity(doc, owner, it, layer)
         out = io.StringIO()
