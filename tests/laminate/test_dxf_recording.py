@@ -188,4 +188,6 @@ def test_the_recording_is_of_the_locked_ezdxf():
 
     lock = (Path(__file__).resolve().parents[2] / "requirements.lock").read_text()
     locked = re.search(r"^ezdxf==(\S+)", lock, re.MULTILINE).group(1)
-    assert json.loads(dxf_recording.RECORDING.read_text())["ezdxf_version"] == locked
+    recorded = json.loads(dxf_recording.RECORDING.read_text())["ezdxf_version"]
+    assert recorded == locked, (f"the DXF recording is of ezdxf {recorded}, the lock has {locked}: "
+                                "after `make`, run `.venv/bin/python -m laminate.io.dxf_recording`")
