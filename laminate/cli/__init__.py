@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import gc
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from typing import Annotated, Any
@@ -109,6 +110,12 @@ def __getattr__(name: str) -> Any:
 #: Miura sheet: 98 MB with it, 99 MB without).  Long-running commands keep it.
 NO_GC_AREAS = frozenset({"build"})
 
+#: What those commands' process also sets, unless the user has: OpenBLAS starts a thread
+#: per core as numpy loads, for matrix work a build never does (its numerics are
+#: shapely's and small arrays); alone, numpy loads 20-60 ms sooner on two busy cores.
+#: Read by OpenBLAS when it loads, and put back when the command ends.
+SHORT_LIVED_ENV = {"OPENBLAS_NUM_THREADS": "1"}
+
 
 def main() -> None:
     """Console entry point."""
@@ -116,8 +123,12 @@ def main() -> None:
     if not (areas and set(areas) <= NO_GC_AREAS and gc.isenabled()):
         make_app(areas)()
         return
+    added = [k for k in SHORT_LIVED_ENV if k not in os.environ]
+    os.environ.update({k: SHORT_LIVED_ENV[k] for k in added})
     gc.disable()
     try:
         make_app(areas)()
     finally:
         gc.enable()
+        for k in added:
+            os.environ.pop(k, None)

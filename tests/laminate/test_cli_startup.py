@@ -220,3 +220,26 @@ def test_build_runs_without_the_cycle_collector_and_restores_it(tmp_path, monkey
     finally:
         gc.callbacks.remove(record)
     assert (tmp_path / "a" / "manifest.json").is_file()
+
+
+@pytest.mark.parametrize("user", [None, "2"])
+def test_build_loads_openblas_with_one_thread_unless_the_user_says(tmp_path, user):
+    """``laminate build`` has OpenBLAS start one thread (``SHORT_LIVED_ENV``), not one per
+    core, unless the user set ``OPENBLAS_NUM_THREADS``; the environment is as it was after."""
+    import os
+
+    code = ("import os, sys; sys.argv = ['laminate', 'build', sys.argv[1], '--param', 'n=3', '--out', 'o']\n"
+            "import laminate.cli\n"
+            "try:\n    laminate.cli.main()\nexcept SystemExit:\n    pass\n"
+            "import threadpoolctl\n"
+            "blas = [p['num_threads'] for p in threadpoolctl.threadpool_info() if p['internal_api'] == 'openblas']\n"
+            "print(blas, os.environ.get('OPENBLAS_NUM_THREADS'))")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if user is not None:
+        env["OPENBLAS_NUM_THREADS"] = user
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT / "designs" / "chain.py")], capture_output=True,
+                         text=True, check=True, cwd=tmp_path, env=env).stdout.strip().splitlines()[-1]
+    blas, after = out.rsplit(" ", 1)
+    assert eval(blas) and set(eval(blas)) == {int(user or 1)}  # noqa: S307
+    assert after == str(user)
+    assert (tmp_path / "o" / "manifest.json").is_file()
