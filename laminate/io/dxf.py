@@ -23,6 +23,8 @@ if TYPE_CHECKING:  # ezdxf is imported where a file is made with it, not to writ
     from ezdxf.document import Drawing
     from ezdxf.entities import DXFGraphic
 
+    from laminate.io.dxf_recording import Recording
+
 CUT, ALIGN, ENGRAVE = "CUT", "ALIGN", "ENGRAVE"
 _ENTITIES = "  0\nSECTION\n  2\nENTITIES\n"
 _ENDSEC = "  0\nENDSEC\n"
@@ -172,7 +174,7 @@ def render(build: Build, *, templates: bool = True) -> dict[str, bytes]:
     return _render_ezdxf(build, templates=templates)
 
 
-def _render_recorded(build: Build, rec) -> dict[str, bytes] | None:
+def _render_recorded(build: Build, rec: Recording) -> dict[str, bytes] | None:
     """:func:`render` from a :class:`~laminate.io.dxf_recording.Recording`, or ``None``
     when an entity has no recorded template (a label that is not plain text)."""
     from laminate.io.dxf_recording import frame_text
