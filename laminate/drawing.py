@@ -39,6 +39,7 @@ from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
 from laminate.geometry import Point2
+from laminate.limits import check_snap
 from laminate.tolerance import DEFAULT_SNAP, TOL, Tolerance
 #: What a stroke or a circle is.
 KINDS = ("outline", "hole", "hinge", "rivet")
@@ -269,8 +270,7 @@ def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance 
         rivets of different diameters, no outline at all.
     """
     src = drawing.source
-    if not (snap >= 0 and math.isfinite(snap)):
-        raise DesignError(f"{src}: --snap {snap:g} mm must be zero or positive")
+    check_snap(snap, src)
     segs = snapped_segments(drawing, snap)
     strokes = drawing.strokes
     boundary = [(p, q) for p, q, s in segs if strokes[s].kind in ("outline", "hole")]

@@ -13,6 +13,7 @@ memory; the error names the limit.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -112,10 +113,26 @@ def check_length(what: str, value: float, limits: Limits = LIMITS) -> float:
     return value
 
 
+def check_snap(snap: float, where: str = "", limits: Limits = LIMITS) -> float:
+    """``snap`` (mm, the drawing ``--snap``) if it is a length from zero to ``limits.length_mm``.
+
+    Checked for every design, drawing or not, so a ``--snap nan`` never passes
+    silently; ``where`` (a file) starts the message when given.
+
+    >>> check_snap(0.001)
+    0.001
+    """
+    lead = f"{where}: " if where else ""
+    if not (snap >= 0 and math.isfinite(snap)):
+        raise DesignError(f"{lead}--snap {snap:g} mm must be zero or positive")
+    return check_length(lead + "--snap", snap, limits)
+
+
 def check_count(what: str, n: int, limit: int, name: str) -> None:
     """A :class:`DesignError` when ``n`` items exceed ``limit`` (the limit called ``name``)."""
     if n > limit:
         raise DesignError(f"{what}: {n} is more than the limit of {limit} ({name})")
 
 
-__all__ = ["LIMITS", "Limits", "NAME_PATTERN", "check_count", "check_length", "check_name", "name_problem"]
+__all__ = ["LIMITS", "Limits", "NAME_PATTERN", "check_count", "check_length", "check_name", "check_snap",
+           "name_problem"]

@@ -18,6 +18,7 @@ from typing import Any
 
 from laminate.design import NAME_RE, Design, design_from_mapping, validate
 from laminate.errors import DesignError
+from laminate.limits import check_snap
 from laminate.tolerance import DEFAULT_SNAP
 from laminate.units import UNITS
 
@@ -57,9 +58,10 @@ def load_design(path: str | Path, **params: Any) -> Design:
 
 
 def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = DEFAULT_SNAP) -> Design:
-    """:func:`load_design` with the drawing ``snap`` (mm) given."""
+    """:func:`load_design` with the drawing ``snap`` (mm) given (checked whatever the design's kind)."""
     path = Path(path)
     params = params or {}
+    check_snap(snap)
     try:
         if not path.is_file():
             raise DesignError(f"{path}: no such design file")
@@ -83,6 +85,21 @@ def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:
         raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:
         raise DesignError(f"{path}: cannot read the {what} file ({exc.strerror})") from None
+
+
+def reads_drawing(path: str | Path) -> bool:
+    """Whether the design at ``path`` is a drawing or a TOML design that names one
+    (``drawing = ...``): the designs ``--snap`` applies to.  ``False`` for a file that
+    cannot be read as either."""
+    path = Path(path)
+    if path.suffix.lower() in DRAWING_SUFFIXES:
+        return True
+    if path.suffix != ".toml":
+        return False
+    try:
+        return "drawing" in _read_toml(path)
+    except DesignError:
+        return False
 
 
 def drawing_name(path: Path) -> str:
@@ -109,6 +126,7 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str,
     """The design mapping a ``.toml`` design or a drawing file holds, with its layup
     file and drawing read in (what ``laminate import`` writes out as plain TOML)."""
     path = Path(path)
+    check_snap(snap)
     if path.suffix.lower() in DRAWING_SUFFIXES:
         drawn, notes = _drawing(path, snap)
         out: dict[str, Any] = {"name": drawing_name(path), "layup": "paper", **drawn}

@@ -1,7 +1,7 @@
 """Small pieces every ``laminate`` command shares: ``-h``, plain help placeholders
 (``DIR``, ``MM``, ``FLOAT`` rather than ``<path>``, ``<list[str]>``, ``{design}``),
-the one-line error and a console whose tables are not cut to 80 columns when
-output goes to a file or a pipe; and values of the plain types (``str``, ``int``,
+the one-line error (ours, :func:`fail`, and click's own usage errors) and a console
+whose tables are not cut to 80 columns when output goes to a file or a pipe; and values of the plain types (``str``, ``int``,
 ``float``, ``bool``, ``Path``, lists of them) turned from text without pydantic.  Only typer
 is imported here."""
 
@@ -13,6 +13,8 @@ from typing import Any, get_args, get_origin
 
 import typer
 from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
+
+from laminate.cli._usage import OneLineErrors
 
 #: ``-h`` as well as ``--help`` on every command.
 CONTEXT: dict[str, Any] = {"help_option_names": ["-h", "--help"]}
@@ -186,14 +188,34 @@ class PlainCommand(_PlainHelp, TyperCommand):
     """A typer command whose help shows plain placeholders."""
 
 
-class PlainGroup(_PlainHelp, TyperGroup):
-    """The ``laminate`` group, with the same plain placeholders."""
+class PlainGroup(OneLineErrors, _PlainHelp, TyperGroup):
+    """The ``laminate`` group, with the same plain placeholders; usage errors are one line
+    (:mod:`laminate.cli._usage`, shared with ``spm``)."""
 
 
 def fail(message: str) -> typer.Exit:
     """Print ``error: message`` (one line) on stderr; the exit to raise (status 2)."""
     typer.echo("error: " + " ".join(str(message).split()), err=True)
     return typer.Exit(2)
+
+
+def warn_unused_snap(design: Path, snap: float) -> None:
+    """A one-line ``warning:`` on stderr when ``--snap`` was given for a design that reads no
+    drawing (a Python design, a TOML design without ``drawing = ...``): it changes nothing
+    there, which the user who typed it would want to know; the command goes on."""
+    from typer._click.core import ParameterSource
+    from typer._click.globals import get_current_context
+
+    ctx = get_current_context(silent=True)
+    source = ctx.get_parameter_source("snap") if ctx is not None else None
+    if source not in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT):
+        return
+    from laminate.loading import DRAWING_SUFFIXES, reads_drawing
+
+    if not reads_drawing(design):
+        kinds = ", ".join(DRAWING_SUFFIXES[:-1]) + " and " + DRAWING_SUFFIXES[-1]
+        typer.echo(f"warning: --snap {snap:g} mm ignored: {design} reads no drawing "
+                   f"(--snap joins segment ends in {kinds} drawings)", err=True)
 
 
 def os_error(exc: OSError, fallback: object = "") -> str:

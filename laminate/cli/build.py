@@ -7,7 +7,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from laminate.cli._common import console, fail, os_error, plural
+from laminate.cli._common import console, fail, os_error, plural, warn_unused_snap
 from laminate.cli._table import TableSpec, print_tables
 
 
@@ -28,6 +28,7 @@ def _load(design: Path, params: list[str], snap: float = 0.001):
     from laminate.loading import load
 
     d = load(design, _params(params), snap=snap)
+    warn_unused_snap(design, snap)
     for note in d.notes.get("drawing_notes", ()) if hasattr(d.notes, "get") else ():
         typer.echo(f"note: {note}", err=True)
     return d

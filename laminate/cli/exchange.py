@@ -118,8 +118,11 @@ def import_cmd(
     from laminate.io.toml import dumps
     from laminate.loading import design_mapping_of
 
+    from laminate.cli._common import warn_unused_snap
+
     try:
         mapping = design_mapping_of(drawing, snap)
+        warn_unused_snap(drawing, snap)
         d = design_from_mapping(mapping, source=str(drawing))
         for note in mapping.get("notes", {}).get("drawing_notes", ()):
             typer.echo(f"note: {note}", err=True)

@@ -6,18 +6,20 @@ Help is typer's plain (non-Rich) layout with click's classic placeholders:
 (unknown option, a value of the wrong type, a missing argument) is one line on
 stderr, ``error: ...``, with exit status 2, like every other bad input.
 
-Only typer at top level (this module loads for ``spm --help``).
+Only typer at top level (this module loads for ``spm --help``); the one-line errors are
+shared with ``laminate`` (:mod:`laminate.cli._usage`).
 """
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 from typing import Any
 
 import typer
 from typer import _click as click
 from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
+
+from laminate.cli._usage import OneLineErrors
 
 HELP_NAMES = ["-h", "--help"]
 CONTEXT = {"help_option_names": HELP_NAMES}
@@ -88,46 +90,14 @@ class PlainCommand(TyperCommand):
                 formatter.write_dl(opts)
 
 
-class PlainGroup(TyperGroup):
-    """A typer group whose usage errors are one line (``error: ...``, exit 2) and whose help is plain."""
+class PlainGroup(OneLineErrors, TyperGroup):
+    """A typer group whose usage errors are one line (``error: ...``, exit 2; :mod:`laminate.cli._usage`)
+    and whose help is plain."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs["rich_markup_mode"] = None
         super().__init__(*args, **kwargs)
         _plain_params(self.params)
-
-    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None, complete_var: str | None = None,
-             standalone_mode: bool = True, **extra: Any) -> Any:  # fmt: skip
-        if not standalone_mode:
-            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        try:
-            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        except click.exceptions.NoArgsIsHelpError as exc:  # ``spm`` or ``spm servo`` alone: the help
-            typer.echo(exc.format_message())
-            sys.exit(2)
-        except click.exceptions.ClickException as exc:
-            sys.exit(_one_line(exc))
-        except typer.Abort:
-            typer.echo("error: aborted", err=True)
-            sys.exit(1)
-        sys.exit(rv if isinstance(rv, int) else 0)
-
-
-def _one_line(exc: click.exceptions.ClickException) -> int:
-    msg = " ".join(exc.format_message().split())
-    cause = exc.__cause__
-    errors = getattr(cause, "errors", None)
-    if callable(errors):  # typer coerces through pydantic, whose error keeps the offending text
-        try:
-            got = errors()[0].get("input")
-        except (IndexError, TypeError, AttributeError):  # pragma: no cover - another pydantic shape
-            got = None
-        if got is not None:
-            msg = f"{msg} (got {got!r})"
-    ctx = getattr(exc, "ctx", None)
-    hint = f" (see '{ctx.command_path} -h')" if ctx is not None and isinstance(exc, click.exceptions.UsageError) else ""
-    typer.echo(f"error: {msg}{hint}", err=True)
-    return exc.exit_code
 
 
 def version_callback(value: bool) -> None:
