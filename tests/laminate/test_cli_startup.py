@@ -45,6 +45,14 @@ def test_help_and_version_import_no_io_nor_numerics(args, tmp_path):
     assert not mods & {*HEAVY[:-1], "numpy", "shapely", "laminate.io"}, mods & {*HEAVY, "numpy", "shapely"}
 
 
+@pytest.mark.parametrize("args", [["build", "d.toml", "--kerff", "1"], ["biuld"], ["build"], ["--bogus"]])
+def test_usage_errors_import_neither_rich_nor_the_core(args, tmp_path):
+    """A usage error is one plain line (:mod:`laminate.cli._usage`): no rich panel to draw."""
+    status, mods = _imports_after(args, tmp_path)
+    assert status == 2
+    assert not mods & {*HEAVY, "numpy", "shapely", "laminate.io", "laminate.loading"}, mods & {*HEAVY, "numpy"}
+
+
 def test_import_laminate_cli_imports_only_typer(tmp_path):
     code = "import sys, laminate.cli; print(sorted({m.split('.')[0] for m in sys.modules}))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path)

@@ -30,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 LAMINATE = str(Path(sys.executable).parent / "laminate")
 THREE = str(ROOT / "designs/three-link.toml")
 CHAIN = str(ROOT / "designs/chain.py")
+GRIPPER = str(ROOT / "designs/gripper.dxf")
 
 HEAD = 'name = "bad"\nlayup = "paper"\n'
 A = '[[bodies]]\nname = "a"\noutline = [[0, 0], [20, 0], [20, 20], [0, 20]]\n'
@@ -210,6 +211,31 @@ CASES: dict[str, tuple[dict[str, str], list[str], str]] = {
     "build-out-under-a-file": ({"f": "x"}, ["build", THREE, "--out", "f/out"], r"^error: f: (Not a directory|File exists)"),
     "study-foreign-out": ({"mine/thesis.txt": "precious"}, ["hinge-study", "--gap", "1,2", "--out", "mine"],
                           r"mine: exists and is not an earlier hinge study"),
+    # usage errors click and typer raise themselves: one line too, naming the option and the text given
+    "usage-kerf-not-a-number": ({}, ["build", THREE, "--kerf", "abc"],
+                                r"^error: Invalid value for '--kerf': .* \(got 'abc'\) \(see 'laminate build -h'\)$"),
+    "usage-frames-not-a-whole-number": ({}, ["preview", THREE, "--frames", "2.5"],
+                                        r"Invalid value for '--frames': .* \(got '2\.5'\)"),
+    "usage-snap-not-a-number": ({}, ["validate", CHAIN, "--snap", "1mm"], r"Invalid value for '--snap': .* \(got '1mm'\)"),
+    "usage-unknown-option": ({}, ["build", THREE, "--kerff", "0.1"], r"No such option: --kerff"),
+    "usage-unknown-group-option": ({}, ["--verbose", "build", THREE], r"No such option: --verbose .*\(see 'laminate -h'\)$"),
+    "usage-missing-argument": ({}, ["build", "--kerf", "0.1"], r"Missing argument 'DESIGN'"),
+    "usage-option-without-value": ({}, ["build", THREE, "--param"], r"Option '--param' requires an argument"),
+    "usage-extra-argument": ({}, ["validate", THREE, THREE], r"Got unexpected extra argument\(s\) \(.*three-link\.toml\)"),
+    "usage-unknown-command": ({}, ["biuld", THREE], r"No such command 'biuld'"),
+    "param-empty-key": ({}, ["build", CHAIN, "--param", "=3"], r"--param '=3' must look like key=value"),
+    # --snap is checked whatever the design's kind (it only acts on drawings)
+    "snap-nan-toml": ({}, ["build", THREE, "--snap", "nan"], r"^error: --snap nan mm must be zero or positive$"),
+    "snap-nan-python": ({}, ["build", CHAIN, "-p", "n=3", "--snap", "nan"], r"--snap nan mm must be zero or positive"),
+    "snap-inf-validate": ({}, ["validate", THREE, "--snap", "inf"], r"--snap inf mm must be zero or positive"),
+    "snap-negative-python": ({}, ["validate", CHAIN, "--snap", "-0.5"], r"--snap -0\.5 mm must be zero or positive"),
+    "snap-negative-drawing": ({}, ["build", GRIPPER, "--snap", "-1"], r"--snap -1 mm must be zero or positive"),
+    "snap-nan-drawing": ({}, ["validate", GRIPPER, "--snap", "nan"], r"--snap nan mm must be zero or positive"),
+    "snap-1e308": ({}, ["build", THREE, "--snap", "1e308"], r"--snap 1e\+308 mm is beyond the 10000 mm a laser bed holds"),
+    "snap-1e308-drawing": ({}, ["build", GRIPPER, "--snap", "1e308"], r"--snap 1e\+308 mm is beyond"),
+    "import-snap-nan": ({}, ["import", THREE, "--out", "x.toml", "--snap", "nan"], r"--snap nan mm must be zero or positive"),
+    "import-snap-negative-drawing": ({}, ["import", GRIPPER, "--out", "x.toml", "--snap", "-inf"],
+                                     r"--snap -inf mm must be zero or positive"),
 }
 
 #: Cases run as their own process: sys.exit in a design must not end the tool silently.
@@ -219,6 +245,11 @@ SUBPROCESS: dict[str, tuple[dict[str, str], list[str], str]] = {
                               r"bad\.py: design\(\) called sys\.exit\('bye'\)"),
     "py-os-exit-free-keyboard": (py("def design():\n    raise KeyError('k')\n"), ["build", "bad.py"],
                                  r"design\(\) raised KeyError: 'k'"),
+    # the console script registers only the command's area: its usage errors are one line all the same
+    "usage-process-bad-float": ({}, ["build", THREE, "--kerf", "abc"], r"Invalid value for '--kerf': .* \(got 'abc'\)"),
+    "usage-process-unknown-command": ({}, ["frobnicate"], r"^error: No such command 'frobnicate'\. \(see 'laminate -h'\)$"),
+    "usage-process-unknown-option": ({}, ["hinge-study", "--gapp", "1"], r"No such option: --gapp"),
+    "snap-process-nan": ({}, ["build", CHAIN, "--snap", "nan"], r"--snap nan mm must be zero or positive"),
 }
 
 
@@ -280,6 +311,31 @@ def test_hostile_python_design_in_its_own_process(case, tmp_path):
 def test_campaign_size():
     """The campaign holds every case the issue lists (and stays held)."""
     assert len(CASES) + len(SUBPROCESS) >= 70
+
+
+@pytest.mark.parametrize("design, reads_drawing", [(CHAIN, False), (THREE, False), (GRIPPER, True),
+                                                    (str(ROOT / "designs/gripper.toml"), True)],
+                         ids=["python", "toml", "drawing", "toml-naming-a-drawing"])
+def test_valid_snap_on_a_design_without_a_drawing_warns_and_builds_the_same(design, reads_drawing, tmp_path,
+                                                                            monkeypatch):
+    """``--snap`` only joins a drawing's segment ends: for a design that reads no drawing
+    a valid value is a one-line warning (the build goes on, unchanged), for a drawing none."""
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    given = CliRunner().invoke(app, ["build", design, "--snap", "0.01", "--out", "a"])
+    default = CliRunner().invoke(app, ["build", design, "--out", "b"])
+    assert given.exit_code == default.exit_code == 0, (given.output, default.output)
+    extra = [ln for ln in given.stderr.splitlines() if ln not in default.stderr.splitlines()]
+    assert "warning" not in default.stderr
+    if reads_drawing:
+        assert extra == [], extra
+        return
+    assert len(extra) == 1 and re.fullmatch(r"warning: --snap 0\.01 mm ignored: .* reads no drawing "
+                                            r"\(--snap joins segment ends in \.dxf, \.svg and \.fold drawings\)",
+                                            extra[0]), extra
+    a, b = (json.loads((tmp_path / d / "manifest.json").read_text()) for d in "ab")
+    assert a == b
 
 
 # ------------------------------------------------------------------ numbers, under hypothesis

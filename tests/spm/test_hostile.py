@@ -171,6 +171,10 @@ CASES: list[Case] = [
     Case("missing-argument", "ik 0 0", want="'NZ'"),
     Case("extra-argument", "fk 1 2 3", want="extra argument"),
     Case("usage-as-a-process", "fk 1 2 3", want="extra argument", process=True),
+    Case("option-without-value", "identify {in}/data.csv --out {out}/m.npz --hidden", want="'--hidden' requires"),
+    Case("subgroup-unknown-option", f"servo scan --port {NO_PORT} --bogus", want="--bogus"),
+    Case("subgroup-unknown-command", "servo frobnicate", want="frobnicate"),
+    Case("usage-wrong-type-as-a-process", "fk abc 0", want="'abc'", process=True),
     # numbers out of range or not numbers
     Case("fk-huge", "fk 1e308 0", want="theta1 = 1e+308"),
     Case("fk-nan", "fk nan 0", want="theta1 = nan"),
@@ -387,6 +391,16 @@ def test_hostile_input_is_one_line_exit_2_nothing_written(case: Case, inputs: Pa
     code, stdout, stderr = run_spm(argv, case.process, cwd=tmp_path)
     assert_one_line_error(code, stdout, stderr, case.want)
     assert _tree(tmp_path) == before and _tree(inputs) == before_in, "the case wrote something"
+
+
+def test_usage_errors_are_laminates_one_line_errors_not_a_copy() -> None:
+    """``spm`` and ``laminate`` print click's own usage errors through one piece of code."""
+    from laminate.cli._common import PlainGroup as LaminateGroup
+    from laminate.cli._usage import OneLineErrors
+    from spm_mechanism.cli._plain import PlainGroup
+
+    assert issubclass(PlainGroup, OneLineErrors) and issubclass(LaminateGroup, OneLineErrors)
+    assert PlainGroup.main is LaminateGroup.main is OneLineErrors.main
 
 
 def test_the_campaign_is_large_and_names_are_unique() -> None:
