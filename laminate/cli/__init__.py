@@ -20,8 +20,6 @@ from typing import Annotated, Any
 import typer
 import typer.core
 
-from laminate.cli._common import CONTEXT, PlainCommand, PlainGroup
-
 _HELP = "Laminate designs to laser-ready cut files, hinge studies and 3D previews."
 
 #: The area module of each command, in the order ``laminate --help`` lists them.
@@ -54,6 +52,9 @@ def _root(
 
 def make_app(areas: Sequence[str] = AREAS) -> typer.Typer:
     """The ``laminate`` group with the commands of ``areas`` (modules of this package)."""
+    # (here, not at the top: ``spm`` imports this package for :mod:`._usage` alone)
+    from laminate.cli._common import CONTEXT, PlainCommand, PlainGroup
+
     out = typer.Typer(
         name="laminate",
         help=_HELP,
