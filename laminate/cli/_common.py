@@ -1,9 +1,9 @@
 """Small pieces every ``laminate`` command shares: ``-h``, plain help placeholders
 (``DIR``, ``MM``, ``FLOAT`` rather than ``<path>``, ``<list[str]>``, ``{design}``),
 the one-line error (ours, :func:`fail`, and click's own usage errors) and a console
-whose tables are not cut to 80 columns when output goes to a file or a pipe; and values of the plain types (``str``, ``int``,
-``float``, ``bool``, ``Path``, lists of them) turned from text without pydantic.  Only typer
-is imported here."""
+whose tables are not cut to 80 columns when output goes to a file or a pipe; and values
+of the plain types (``str``, ``int``, ``float``, ``bool``, ``Path``, lists of them) turned
+from text without pydantic.  Only typer is imported here."""
 
 from __future__ import annotations
 

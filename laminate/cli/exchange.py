@@ -113,12 +113,11 @@ def import_cmd(
     snap: Annotated[float, typer.Option(help="Segment ends closer than this (mm) are joined.")] = 0.001,
 ) -> None:
     """Write a drawing's design as plain TOML: bodies with outlines, holes and rivets; hinges with ranges."""
+    from laminate.cli._common import warn_unused_snap
     from laminate.design import design_from_mapping
     from laminate.errors import DesignError
     from laminate.io.toml import dumps
     from laminate.loading import design_mapping_of
-
-    from laminate.cli._common import warn_unused_snap
 
     try:
         mapping = design_mapping_of(drawing, snap)
