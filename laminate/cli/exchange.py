@@ -113,6 +113,7 @@ def import_cmd(
     snap: Annotated[float, typer.Option(help="Segment ends closer than this (mm) are joined.")] = 0.001,
 ) -> None:
     """Write a drawing's design as plain TOML: bodies with outlines, holes and rivets; hinges with ranges."""
+    from laminate.cli._common import warn_unused_snap
     from laminate.design import design_from_mapping
     from laminate.errors import DesignError
     from laminate.io.toml import dumps
@@ -120,6 +121,7 @@ def import_cmd(
 
     try:
         mapping = design_mapping_of(drawing, snap)
+        warn_unused_snap(drawing, snap)
         d = design_from_mapping(mapping, source=str(drawing))
         for note in mapping.get("notes", {}).get("drawing_notes", ()):
             typer.echo(f"note: {note}", err=True)
