@@ -12,7 +12,6 @@ from __future__ import annotations
 import importlib.util
 import inspect
 import sys
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +35,15 @@ def parse_param(text: str) -> tuple[str, Any]:
     key = key.strip()
     if not sep or not key:
         raise DesignError(f"--param '{text}' must look like key=value")
+    # The commonest values, a plain decimal integer or a boolean, read as TOML reads
+    # them without importing the TOML parser (a tenth of a small build's start).
+    digits = value[1:] if value[:1] in ("+", "-") else value
+    if digits.isascii() and digits.isdigit() and (digits == "0" or digits[0] != "0"):
+        return key, int(value)
+    if value in ("true", "false"):
+        return key, value == "true"
+    import tomllib
+
     try:
         return key, tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
@@ -75,6 +83,8 @@ def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = D
 
 
 def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:
+    import tomllib  # TOML designs and layups only: a .py design needs no parser
+
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

@@ -31,6 +31,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -44,10 +45,15 @@ from laminate.geometry import (
     Circle, Point2, Ring, circle_polygons, drop_slivers, polygons, rects_along, rings_of, round_hole,
     union, union_rows,
 )
-from laminate.hinges import castellated_cutout
 from laminate.layup import Layer, flexible_mid_plane
-from laminate.supports import Bridge, HingeSite, Relief, bridge_cutters, choose_bridges, reliefs_for
 from laminate.tolerance import TOL, Tolerance
+
+if TYPE_CHECKING:
+    from laminate.supports import Bridge, Relief
+
+# Castellated hinges (laminate.hinges) and bridges with their reliefs (laminate.supports)
+# are imported where a design has them: most builds need neither, and making their
+# dataclasses costs every start a few milliseconds.
 
 Cut = Ring | Circle
 
@@ -386,6 +392,8 @@ def _hold_islands(design: Design, outlines: Mapping[str, Polygon], reports: Sequ
                   tol: Tolerance) -> list[Bridge]:
     """Bridges for every island the rigid and adhesive first passes cut free; the
     same bridges go into every rigid and adhesive layer."""
+    from laminate.supports import HingeSite, bridge_cutters, choose_bridges
+
     names = [b.name for b in design.bodies]
     index = {n: k for k, n in enumerate(names)}
     sites = [
@@ -620,6 +628,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
 
     def gap_region(i: int, h: Hinge, rep: HingeReport, side: str) -> BaseGeometry:
         if h.kind == "castellated":
+            from laminate.hinges import castellated_cutout
+
             region = castellated_cutout(rep.line, rep.gap, side, flex_length=h.flex_length, pitch=h.pitch)
             return region.intersection(pairs[i])
         return _strip_with_ends(rep.line, rep.gap, outlines[h.bodies[0]], outlines[h.bodies[1]], tol)
@@ -673,7 +683,12 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     unbridged = {s: passes[s] for s in rigid_sides}
     if design.sheet.supports == "bridges" and any(loose(passes[s][2]) for s in rigid_sides):
         bridges = _hold_islands(design, outlines, reports, rigid_sides, passes, first_pass, footprint, loose, tol)
-    reliefs = tuple(reliefs_for(bridges, design.sheet.relief_margin, tol))
+    if bridges:
+        from laminate.supports import reliefs_for
+
+        reliefs = tuple(reliefs_for(bridges, design.sheet.relief_margin, tol))
+    else:
+        reliefs = ()
     relief_geoms = [Circle(r.center, r.diameter).polygon(tol) for r in reliefs]
     if reliefs:
         _check_reliefs(design, reliefs, relief_geoms, rivets, outlines, unbridged, tol)
