@@ -33,7 +33,9 @@ from shapely.strtree import STRtree
 
 from laminate.bounds import check_bounds
 from laminate.errors import DesignError
-from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge, shared_edges
+from laminate.geometry import (
+    Point2, as_ring_polygon, as_ring_polygons, distance_to_line_through, shared_edge, shared_edges,
+)
 from laminate.layup import Layup, hinge_gap
 from laminate.limits import LIMITS, NAME_PATTERN, check_length, check_name
 from laminate.materials import layup_of, short
@@ -228,19 +230,33 @@ def _points(source: str, where: str, value: Any, scale: float, limit: int = LIMI
     if len(value) > limit:
         raise _fail(source, f"{where}: {len(value)} points, more than the limit of {limit} ({limit_name})")
     out = []
+    bound = LIMITS.length_mm
     for i, p in enumerate(value):
         if not isinstance(p, (list, tuple)) or len(p) != 2:
             raise _fail(source, f"{where}: point {i} must be [x, y], got {_shown(p)}")
-        out.append((_length(source, f"{where} point {i}", p[0], scale),
-                    _length(source, f"{where} point {i}", p[1], scale)))
+        x, y = p
+        # The common case, two finite numbers within bounds, without the messages the
+        # checks would name the point with (what a long chain's parsing spent its time on).
+        if (type(x) is float or type(x) is int) and (type(y) is float or type(y) is int):
+            fx, fy = float(x) * scale, float(y) * scale
+            if abs(fx) <= bound and abs(fy) <= bound:  # (false for inf and nan)
+                out.append((fx, fy))
+                continue
+        out.append((_length(source, f"{where} point {i}", x, scale),
+                    _length(source, f"{where} point {i}", y, scale)))
     return out
 
 
 def _polygon(source: str, where: str, value: Any, scale: float) -> Polygon:
+    return as_ring_polygon(_ring(source, where, value, scale))
+
+
+def _ring(source: str, where: str, value: Any, scale: float) -> list[Point2]:
+    """The points of a polygon's outline (at least 3), checked as :func:`_points` checks them."""
     pts = _points(source, where, value, scale)
     if len(pts) < 3:
         raise _fail(source, f"{where} needs at least 3 points, got {len(pts)}")
-    return as_ring_polygon(pts)
+    return pts
 
 
 def _hole(source: str, where: str, value: Any, scale: float, tol: Tolerance) -> Polygon:
@@ -310,7 +326,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
                               rivet_t.get("head_diameter", RivetSpec().head_diameter / scale), scale),
     )
 
-    bodies = []
+    parsed: list[tuple[str, list[Point2], tuple[Polygon, ...], tuple[Point2, ...]]] = []
     for i, table in enumerate(_array(source, "bodies", data.get("bodies", []), LIMITS.bodies, "bodies per design")):
         table = _table(source, f"body {i}", table)
         _check_keys(source, f"body {i}", table, ("name", "outline", "holes", "rivets"))
@@ -323,7 +339,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
             raise _fail(source, str(exc)) from None
         if "outline" not in table:
             raise _fail(source, f"body '{bname}' has no outline")
-        outline = _polygon(source, f"body '{bname}' outline", table["outline"], scale)
+        outline = _ring(source, f"body '{bname}' outline", table["outline"], scale)
         holes = tuple(
             _hole(source, f"body '{bname}' hole {j}", h, scale, tol)
             for j, h in enumerate(_array(source, f"body '{bname}' holes", table.get("holes", []),
@@ -331,7 +347,10 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
         )
         rivet_pts = tuple(_points(source, f"body '{bname}' rivets", table.get("rivets", []), scale,
                                   LIMITS.rivets, "rivets per body"))
-        bodies.append(Body(bname, outline, holes, rivet_pts))
+        parsed.append((bname, outline, holes, rivet_pts))
+    # Every outline made in array calls once all are read (making one cannot fail).
+    outlines = as_ring_polygons([outline for _, outline, _, _ in parsed])
+    bodies = [Body(bname, poly, holes, rivet_pts) for (bname, _, holes, rivet_pts), poly in zip(parsed, outlines)]
 
     hinges = []
     for i, table in enumerate(_array(source, "hinges", data.get("hinges", []), LIMITS.hinges, "hinges per design")):
@@ -425,8 +444,19 @@ def hinge_lines(design: Design, tol: Tolerance = TOL) -> list[LineString]:
         return list(cached[1])
     a = [design.body(h.bodies[0]).outline for h in design.hinges]
     b = [design.body(h.bodies[1]).outline for h in design.hinges]
-    edges = shared_edges(a, b, tol)
-    lines = [_hinge_line(h, ea, eb, edge, tol) for h, ea, eb, edge in zip(design.hinges, a, b, edges)]
+    edges = np.asarray(shared_edges(a, b, tol), dtype=object)
+    # Every edge's kind and vertices in array calls; each hinge is then checked in
+    # order, as :func:`hinge_line` checks one, and the chords are made together.
+    plain = (shapely.get_type_id(edges) == 1) & ~shapely.is_empty(edges)  # one LineString
+    coords, owner = shapely.get_coordinates(edges, return_index=True)
+    starts = np.searchsorted(owner, np.arange(len(edges) + 1)).tolist()
+    pts = coords.tolist()
+    ends = []
+    for k, (h, ea, eb, edge, ok) in enumerate(zip(design.hinges, a, b, edges, plain.tolist())):
+        if not ok:
+            _hinge_line(h, ea, eb, edge, tol)  # raises the error that names the hinge
+        ends.append(_chord_ends(h, pts[starts[k]:starts[k + 1]], tol))
+    lines = shapely.linestrings(np.asarray(ends, dtype=float)).tolist()
     object.__setattr__(design, "_lines_for", (tol, tuple(lines)))
     return lines
 
@@ -452,16 +482,19 @@ def _hinge_line(hinge: Hinge, a: Polygon, b: Polygon, edge: BaseGeometry, tol: T
     if edge.geom_type != "LineString":
         parts = len(edge.geoms)
         raise DesignError(f"hinge {hinge.name}: the shared boundary is {parts} separate pieces, not one edge")
-    coords = list(edge.coords)
-    p0, p1 = coords[0], coords[-1]
-    chord = LineString([p0, p1])
-    worst = max(distance_to_line(p, chord) for p in coords)
+    return LineString(_chord_ends(hinge, list(edge.coords), tol))
+
+
+def _chord_ends(hinge: Hinge, coords: Sequence[Sequence[float]], tol: Tolerance) -> tuple[Point2, Point2]:
+    """The ends of a shared edge (its vertices ``coords``), which must lie on one straight line."""
+    p0, p1 = tuple(coords[0]), tuple(coords[-1])
+    worst = max(distance_to_line_through(p, p0, p1) for p in coords)
     if worst > 10 * tol.merge:
         raise DesignError(
             f"hinge {hinge.name}: the shared edge bends ({worst:.3f} mm off the straight line "
             f"{_fmt(p0)}-{_fmt(p1)}); a hinge line must be straight"
         )
-    return chord
+    return p0, p1
 
 
 def required_gap(design: Design, hinge: Hinge) -> float:

@@ -100,7 +100,9 @@ def polygons(geom: BaseGeometry) -> list[Polygon]:
     if isinstance(geom, Polygon):
         return [geom]
     if isinstance(geom, MultiPolygon):
-        return [g for g in geom.geoms if not g.is_empty]
+        # The parts in one array call (``geom.geoms`` makes them one Python round trip each).
+        parts = shapely.get_parts(geom)
+        return parts[~shapely.is_empty(parts)].tolist()
     return [g for part in getattr(geom, "geoms", []) for g in polygons(part)]
 
 
@@ -166,7 +168,12 @@ def reflect_point(p: Point2, line: LineString) -> Point2:
 
 def distance_to_line(p: Point2, line: LineString) -> float:
     """Distance from ``p`` to the infinite line through ``line``'s ends."""
-    (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
+    return distance_to_line_through(p, line.coords[0], line.coords[-1])
+
+
+def distance_to_line_through(p: Sequence[float], a: Sequence[float], b: Sequence[float]) -> float:
+    """Distance from ``p`` to the infinite line through the points ``a`` and ``b``."""
+    (x0, y0), (x1, y1) = a, b
     return abs((x1 - x0) * (p[1] - y0) - (y1 - y0) * (p[0] - x0)) / math.hypot(x1 - x0, y1 - y0)
 
 
@@ -361,15 +368,35 @@ def as_ring_polygon(points: Sequence[Sequence[float]]) -> Polygon:
     return shapely.geometry.polygon.orient(Polygon([(float(x), float(y)) for x, y in points]), 1.0)
 
 
+def as_ring_polygons(rings: Sequence[Sequence[Sequence[float]]]) -> list[Polygon]:
+    """:func:`as_ring_polygon` of many point lists (at least 3 points each), made in
+    array calls, one per point count: the same polygons, vertex for vertex.
+
+    >>> [p.area for p in as_ring_polygons([[(0, 0), (0, 1), (1, 0)], [(0, 0), (2, 0), (2, 2), (0, 2)]])]
+    [0.5, 4.0]
+    """
+    out: list[Polygon | None] = [None] * len(rings)
+    by_count: dict[int, list[int]] = {}
+    for k, pts in enumerate(rings):
+        by_count.setdefault(len(pts), []).append(k)
+    for ks in by_count.values():
+        xy = np.asarray([rings[k] for k in ks], dtype=float)  # (polygons, points, 2)
+        for k, poly in zip(ks, shapely.orient_polygons(shapely.polygons(xy)).tolist()):
+            out[k] = poly
+    return out  # type: ignore[return-value]
+
+
 __all__ = [
     "Circle",
     "LinearRing",
     "Point2",
     "Ring",
     "as_ring_polygon",
+    "as_ring_polygons",
     "circle_polygons",
     "clean_ring",
     "distance_to_line",
+    "distance_to_line_through",
     "drop_slivers",
     "hinge_strip",
     "polygons",

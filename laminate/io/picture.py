@@ -78,29 +78,41 @@ def _rings(geom: BaseGeometry, min_size: float = 0.0) -> tuple[list[tuple[np.nda
 
 def _cut_lines(cuts: Sequence[Cut], min_size: float, circle_points: int = 48) -> tuple[list[np.ndarray], int]:
     """Closed polylines (mm) for cut contours, circles as polygons; contours whose
-    bounding box is under ``min_size`` mm are left out and counted."""
-    lines: list[np.ndarray] = []
+    bounding box is under ``min_size`` mm are left out and counted.
+
+    Every circle's polygon is ``center + radius * unit`` in complex numbers, made for
+    all circles in one numpy pass (the same arithmetic, element by element, as one
+    circle at a time: a real radius times a unit vector has no rounding to share)."""
+    lines: list[np.ndarray | None] = []
     skipped = 0
-    unit = np.exp(1j * np.linspace(0.0, 2.0 * math.pi, circle_points + 1))
+    circles: list[tuple[int, Circle]] = []
     for c in cuts:
         if isinstance(c, Circle):
             if c.diameter < min_size:
                 skipped += 1
                 continue
-            z = complex(*c.center) + c.radius * unit
-            lines.append(np.column_stack([z.real, z.imag]))
+            circles.append((len(lines), c))
+            lines.append(None)  # filled below, in the order of the cuts
         elif isinstance(c, Ring):
             pts = np.asarray(c.points + c.points[:1])
             if float(np.max(pts.max(axis=0) - pts.min(axis=0))) < min_size:
                 skipped += 1
                 continue
             lines.append(pts)
-    return lines, skipped
+    if circles:
+        unit = np.exp(1j * np.linspace(0.0, 2.0 * math.pi, circle_points + 1))
+        centers = np.asarray([complex(*c.center) for _, c in circles])
+        radii = np.asarray([c.radius for _, c in circles])
+        z = centers[:, None] + radii[:, None] * unit
+        xy = np.stack([z.real, z.imag], axis=2)
+        for (k, _), polyline in zip(circles, xy):
+            lines[k] = polyline
+    return lines, skipped  # type: ignore[return-value]
 
 
 def overview_png(build: Build, dpi: int = 110) -> bytes:
     """A PNG of the layers (bottom first) and the release file, one panel each, all at one scale."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageColor, ImageDraw, ImageFont
 
     panels = len(build.layers) + 1
     x0, y0, x1, y1 = build.sheet.bounds
@@ -120,27 +132,39 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
     font = ImageFont.load_default(size=round(8 / 72 * px_in))
     big = ImageFont.load_default(size=round(9 / 72 * px_in))
 
-    def to_px(xy: np.ndarray, ox: float, oy: float) -> list[float]:
-        # Panel origin (ox, oy) in pixels is the sheet's lower-left corner; y grows
-        # downwards.  A flat [x0, y0, x1, y1, ...] list is what ImageDraw reads fastest.
-        p = xy * (k, -k) + (ox - x0 * k, oy + y0 * k)
-        return p.ravel().tolist()
+    # Pixel coordinates: the panel origin (ox, oy) in pixels is the sheet's lower-left
+    # corner; y grows downwards.  Each group of rings is stacked and scaled once (one
+    # numpy pass, sliced per ring: a numpy round trip per ring cost more than drawing
+    # it) and only moved per panel; a flat [x0, y0, x1, y1, ...] list is what ImageDraw
+    # reads fastest.
+    stacks: dict[int, tuple[Sequence[np.ndarray], np.ndarray, list[int]]] = {}
 
     def all_px(rings: Sequence[np.ndarray], ox: float, oy: float) -> list[list[float]]:
-        # :func:`to_px` of many rings in one numpy pass: one transform and one list,
-        # sliced per ring (a numpy round trip per ring cost more than drawing it).
         if not rings:
             return []
-        flat = to_px(np.concatenate(rings), ox, oy)
-        ends = np.cumsum([2 * len(r) for r in rings]).tolist()
+        hit = stacks.get(id(rings))
+        if hit is None or hit[0] is not rings:  # (the group is kept, so its id stays its own)
+            ends = np.cumsum([2 * len(r) for r in rings]).tolist()
+            hit = stacks[id(rings)] = (rings, np.concatenate(rings) * (k, -k), ends)
+        _, scaled, ends = hit
+        flat = (scaled + (ox - x0 * k, oy + y0 * k)).ravel().tolist()
         return [flat[a:b] for a, b in zip([0, *ends[:-1]], ends)]
 
-    fills: dict[int, tuple[list, int]] = {}
+    # Colours resolved once, as ImageDraw resolves a colour name at every call.
+    ink: dict[str, tuple[int, ...]] = {}
+
+    def colour(name: str) -> tuple[int, ...]:
+        if name not in ink:
+            ink[name] = ImageColor.getcolor(name, img.mode)  # type: ignore[assignment]
+        return ink[name]
+
+    fills: dict[int, tuple[list, int, list[np.ndarray]]] = {}
     lines: dict[int, tuple[list[np.ndarray], int]] = {}
     sheet_lines, _ = _cut_lines([build.sheet_cut], 0.0)
     align_lines, _ = _cut_lines(build.alignment_cuts, min_size)
     relief_lines, _ = _cut_lines([Circle(r.center, r.diameter) for r in build.reliefs], 0.0)
     bridge_rings = _rings(shapely.MultiPolygon([b.geometry for b in build.bridges]))[0] if build.bridges else []
+    bridge_outlines = [exterior for exterior, _ in bridge_rings]
     lw = max(1, round(0.8 / 72 * px_in))
     skipped_total = 0
 
@@ -154,27 +178,27 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
         ox = (c * cell_w + _SIDE) * px_in
         oy = (_TITLE + r * cell_h + _ABOVE + h * scale) * px_in
         if id(device) not in fills:
-            fills[id(device)] = _rings(device, min_size)
-        rings, small = fills[id(device)]
+            found, small = _rings(device, min_size)
+            # Each polygon, then its holes in white: the order the fill needs.
+            fills[id(device)] = (found, small, [ring for exterior, holes in found for ring in (exterior, *holes)])
+        rings, small, order = fills[id(device)]
         skipped_total = max(skipped_total, small)
-        # Each polygon, then its holes in white: the order the fill needs.
-        order = [ring for exterior, holes in rings for ring in (exterior, *holes)]
-        white = [colour for exterior, holes in rings for colour in (color, *["white"] * len(holes))]
+        white = [colour(name) for exterior, holes in rings for name in (color, *["white"] * len(holes))]
         for xy, fill in zip(all_px(order, ox, oy), white):
             draw.polygon(xy, fill=fill)
         if id(cuts) not in lines:
             lines[id(cuts)] = _cut_lines(cuts, min_size)
         cut_lines, skipped = lines[id(cuts)]
         skipped_total = max(skipped_total, skipped + small)
-        for group, ink in ((sheet_lines, _RED), (align_lines, _BLUE), (cut_lines, _DARK_RED if release else _RED)):
+        for group, name in ((sheet_lines, _RED), (align_lines, _BLUE), (cut_lines, _DARK_RED if release else _RED)):
             for xy in all_px(group, ox, oy):
-                draw.line(xy, fill=ink, width=lw)
+                draw.line(xy, fill=colour(name), width=lw)
         if bridged:
-            for xy in all_px([exterior for exterior, _ in bridge_rings], ox, oy):
-                draw.polygon(xy, fill=_GREEN, outline=_GREEN, width=lw)
+            for xy in all_px(bridge_outlines, ox, oy):
+                draw.polygon(xy, fill=colour(_GREEN), outline=colour(_GREEN), width=lw)
         if release:
             for xy in all_px(relief_lines, ox, oy):
-                draw.line(xy, fill=_PURPLE, width=lw)
+                draw.line(xy, fill=colour(_PURPLE), width=lw)
         draw.multiline_text((ox + 0.5 * w * k, oy - h * k - 0.06 * px_in), title, fill="black", font=font,
                             anchor="md", align="center")
 
