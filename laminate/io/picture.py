@@ -15,9 +15,11 @@ purple (release panel).
 
 from __future__ import annotations
 
-import io
 import math
+import struct
+import zlib
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import shapely
@@ -216,7 +218,32 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
     draw.line([(bx, by), (bx + bar * k, by)], fill="black", width=2 * lw)
     draw.text((bx + bar * k + 0.05 * px_in, by), f"{bar:g} mm", fill="black", font=font, anchor="lm")
 
-    out = img.reduce(_SS)
-    buf = io.BytesIO()
-    out.save(buf, format="PNG", dpi=(dpi, dpi), compress_level=1)
-    return buf.getvalue()
+    return png_bytes(img.reduce(_SS), dpi)
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+def png_bytes(img: Any, dpi: int, compress_level: int = 1) -> bytes:
+    """An RGB Pillow image as PNG bytes: the very file ``img.save(buf, format="PNG",
+    dpi=(dpi, dpi), compress_level=compress_level)`` writes (a test holds them equal).
+
+    Pillow encodes the pixels (its PNG "zip" encoder: row filters and deflate, in the
+    blocks its writer puts one per IDAT chunk); the four chunks around them are framed
+    here, because ``Image.save`` first loads the BMP, GIF, JPEG and PPM plugins as well
+    (``Image.preinit``), about 10 ms of every ``laminate build``.
+    """
+    if img.mode != "RGB":
+        raise ValueError(f"png_bytes: an RGB image, not {img.mode}")
+    width, height = img.size
+    data = img.tobytes("zip", "RGB", False, compress_level, -1, b"")
+    block = max(65536, 4 * width)  # the writer's buffer (PIL.ImageFile.MAXBLOCK, or a row of 4-byte pixels)
+    per_m = int(dpi / 0.0254 + 0.5)
+    return b"".join([
+        b"\x89PNG\r\n\x1a\n",
+        _chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)),  # 8-bit RGB, no interlace
+        _chunk(b"pHYs", struct.pack(">IIB", per_m, per_m, 1)),  # pixels per metre
+        *(_chunk(b"IDAT", data[a:a + block]) for a in range(0, max(len(data), 1), block)),
+        _chunk(b"IEND", b""),
+    ])

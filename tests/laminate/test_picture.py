@@ -7,10 +7,13 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from PIL import Image
 
 import laminate
-from laminate.io.picture import overview_png
+from laminate.io.picture import overview_png, png_bytes
 
 from .conftest import DESIGNS
 
@@ -43,3 +46,31 @@ def test_building_the_overview_does_not_import_matplotlib():
             "print('matplotlib' in sys.modules)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == "False"
+
+
+@settings(max_examples=40, deadline=None)
+@given(width=st.integers(1, 20_000), height=st.integers(1, 12), dpi=st.integers(1, 600), level=st.integers(0, 9),
+       seed=st.integers(0, 2**32 - 1), flat=st.floats(0.0, 1.0))
+def test_png_bytes_are_the_file_pillow_writes(width, height, dpi, level, seed, flat):
+    # Random pixels with a flat part (as a drawing has), wide enough for several IDAT blocks.
+    rng = np.random.default_rng(seed)
+    pixels = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
+    pixels[:, : int(flat * width)] = 255
+    img = Image.fromarray(pixels, "RGB")
+    buf = io.BytesIO()
+    img.save(buf, format="PNG", dpi=(dpi, dpi), compress_level=level)
+    assert png_bytes(img, dpi, level) == buf.getvalue()
+
+
+def test_png_bytes_refuses_other_modes():
+    with pytest.raises(ValueError, match="RGB"):
+        png_bytes(Image.new("L", (3, 3)), 110)
+
+
+def test_building_the_overview_loads_no_other_image_format():
+    # Image.save would load the BMP, GIF, JPEG and PPM writers too (Image.preinit).
+    code = ("import sys, laminate; from laminate.io.picture import overview_png; "
+            f"overview_png(laminate.build(laminate.load_design({str(DESIGNS / 'chain.py')!r}, n=3))); "
+            "print(sorted(m for m in sys.modules if m.startswith('PIL.') and m.endswith('ImagePlugin')))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "[]"
