@@ -613,6 +613,7 @@ def _validate(design: Design, tol: Tolerance) -> None:
 
     # Which pairs are hinged, and which hinge lines they use.
     hinged: dict[frozenset[str], Hinge] = {}
+    needs: list[float] = []
     for hinge in design.hinges:
         a, b = hinge.bodies
         for n in (a, b):
@@ -637,6 +638,7 @@ def _validate(design: Design, tol: Tolerance) -> None:
             if not hinge.pitch > 0:
                 raise DesignError(f"hinge {hinge.name}: pitch_mm {hinge.pitch:g} must be positive")
         need = required_gap(design, hinge)
+        needs.append(need)
         if hinge.gap is not None:
             if not hinge.gap > 0:
                 raise DesignError(f"hinge {hinge.name}: gap_mm {hinge.gap:g} must be positive")
@@ -668,7 +670,7 @@ def _validate(design: Design, tol: Tolerance) -> None:
                 f"add a [[hinges]] entry for them or move them apart"
             )
 
-    for hinge, line in zip(design.hinges, hinge_lines(design, tol)):
+    for hinge, line, need in zip(design.hinges, hinge_lines(design, tol), needs):
         if hinge.kind == "castellated":
             segments = max(1, round(line.length / hinge.pitch))
             if segments > LIMITS.hinge_segments:
@@ -676,7 +678,7 @@ def _validate(design: Design, tol: Tolerance) -> None:
                     f"hinge {hinge.name}: pitch_mm {hinge.pitch:g} makes {segments} castellations along its "
                     f"{line.length:.3f} mm line, more than the limit of {LIMITS.hinge_segments} (segments per "
                     f"hinge); use a pitch of at least {line.length / LIMITS.hinge_segments:.4g} mm")
-        gap = hinge_gap_of(design, hinge)
+        gap = need if hinge.gap is None else hinge.gap  # hinge_gap_of
         keep = 0.5 * gap + 0.5 * spec.head_diameter
         for n in hinge.bodies:
             rivets = names[n].rivets

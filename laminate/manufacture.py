@@ -39,7 +39,7 @@ from shapely.geometry import LineString, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
-from laminate.design import Design, Hinge, hinge_gap_of, hinge_lines, required_gap, validate
+from laminate.design import Design, Hinge, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
     Circle, Point2, Ring, circle_polygons, drop_slivers, polygons, rects_along, rings_of, round_hole,
@@ -247,6 +247,11 @@ class _Feature:
     what: str = "a cut-out"  # how an error names it
 
 
+def _named_features(features: Sequence[_Feature], hits: Sequence[int]) -> str:
+    """How an error names the features ``hits`` of one cut-out."""
+    return " and ".join(dict.fromkeys(features[h].what for h in hits)) or "a cut-out"
+
+
 def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tolerance) -> tuple[Cut, ...]:
     """Cut contours of ``removed``: a CIRCLE where a component is one round hole."""
     geoms = [f.geometry for f in features]
@@ -262,12 +267,12 @@ def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tol
         hits = hit_lists[starts[k]:starts[k + 1]]
         circles = [features[h].circle for h in hits]
         # One round hole, or the same hole twice (two rivet heads landing on one spot).
-        what = " and ".join(dict.fromkeys(features[h].what for h in hits)) or "a cut-out"
         if circles and all(c is not None for c in circles) and all(
             math.dist(c.center, circles[0].center) <= tol.merge and abs(c.diameter - circles[0].diameter) <= tol.merge
             for c in circles
         ):
             if circles[0].diameter - kerf <= tol.merge:
+                what = _named_features(features, hits)
                 raise DesignError(
                     f"kerf {kerf:g} mm closes {what} (diameter {circles[0].diameter:g} mm); the kerf must be "
                     f"smaller than the smallest hole: use a smaller --kerf")
@@ -277,6 +282,7 @@ def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tol
         if shrunk.is_empty or len(polygons(shrunk)) != 1:
             x, y = comp.representative_point().coords[0]
             how = "closes" if shrunk.is_empty else "splits"
+            what = _named_features(features, hits)
             raise DesignError(
                 f"kerf {kerf:g} mm {how} {what} (the cut-out at ({x:.3f}, {y:.3f}) is narrower than the kerf "
                 f"somewhere); the kerf must be smaller than the smallest feature: use a smaller --kerf"
@@ -321,8 +327,17 @@ def _check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeomet
                       outlines: Mapping[str, Polygon], reports: Sequence[HingeReport], tol: Tolerance) -> None:
     """Every body keeps some rigid material: a gap wider than the body makes it an empty link."""
     names = [b.name for b in design.bodies]
-    areas = _areas_within(device, [outlines[n] for n in names])
-    for name, area in zip(names, areas):
+    shapes = np.asarray([outlines[n] for n in names], dtype=object)
+    # A body that holds a whole piece of the material (more than ``tol.area``) keeps
+    # some: a predicate says so, and only the other bodies need their overlay.
+    comps = np.asarray(polygons(device), dtype=object)
+    held = np.zeros(len(names), dtype=bool)
+    if len(comps) and len(shapes):
+        si, ci = STRtree(comps).query(shapes, predicate="contains")
+        held[si[shapely.area(comps)[ci] > tol.area]] = True
+    rest = np.flatnonzero(~held).tolist()
+    areas = _areas_within(device, [shapes[k] for k in rest])
+    for name, area in zip([names[k] for k in rest], areas):
         if area <= tol.area:
             gaps = [f"{r.name} {r.gap:.3f} mm" for r in reports if name in r.bodies]
             raise DesignError(
@@ -595,9 +610,10 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
 
     # Hinges are keyed by position, never by name, so no hinge can shadow another.
     lines = hinge_lines(design, tol)
+    needs = [required_gap(design, h) for h in design.hinges]  # (a layup walk behind a cache keyed by the layup)
     reports = tuple(
-        HingeReport(h.bodies, line, hinge_gap_of(design, h), h.range_rad, required_gap(design, h), h.kind, h.name)
-        for h, line in zip(design.hinges, lines)
+        HingeReport(h.bodies, line, need if h.gap is None else h.gap, h.range_rad, need, h.kind, h.name)  # hinge_gap_of
+        for h, line, need in zip(design.hinges, lines, needs)
     )
 
     rivets = tuple(RivetHole(b.name, p, spec.diameter) for b in design.bodies for p in b.rivets)
