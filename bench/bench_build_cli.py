@@ -78,11 +78,11 @@ def _importtime(cmd: list[str], env: dict[str, str]) -> dict[str, float]:
 def _phases(n: int, repeats: int) -> dict[str, float]:
     import laminate
     from laminate.io import dxf, manifest, picture, write_build
-    from laminate.io.folder import json_text
+    from laminate.io.folder import json_chunks, json_text
 
     chain = str(ROOT / "designs" / "chain.py")
     names = ("load design", "build", "DXF render", "overview.png", "manifest dict", "manifest JSON text",
-             "write_build (all of it)")
+             "manifest as written", "write_build (all of it)")
     phases: dict[str, list[float]] = {k: [] for k in names}
     for i in range(repeats + 1):
         t0 = time.perf_counter()
@@ -98,6 +98,9 @@ def _phases(n: int, repeats: int) -> dict[str, float]:
         t5 = time.perf_counter()
         json_text(doc)
         t6 = time.perf_counter()
+        # What write_build does: each device a GeoJSON that writes its own text, streamed.
+        "".join(json_chunks(manifest.manifest(b, design_file=chain, params={"n": n}, encoded=True))).encode()
+        t6b = time.perf_counter()
         tmp = Path(tempfile.mkdtemp(prefix="bench-cli-"))
         try:
             t7 = time.perf_counter()
@@ -107,7 +110,7 @@ def _phases(n: int, repeats: int) -> dict[str, float]:
             shutil.rmtree(tmp, ignore_errors=True)
         if i == 0:
             continue  # warm-up
-        for k, v in zip(phases, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5, t8 - t7)):
+        for k, v in zip(phases, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5, t6b - t6, t8 - t7)):
             phases[k].append(v)
     return {k: statistics.median(v) for k, v in phases.items()}
 
@@ -129,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'phase':28s} {'ms':>9s}")
     for k, v in _phases(args.n, args.repeats).items():
         print(f"{k:28s} {1e3 * v:9.1f}")
+    print("(manifest dict / JSON text: the plain dict and its text; \"as written\": manifest(encoded=True) and\n"
+          " its streamed text, what write_build does, the device GeoJSON written from coordinate arrays)")
 
     work = Path(tempfile.mkdtemp(prefix="bench-cli-"))
     try:

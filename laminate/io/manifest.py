@@ -50,8 +50,20 @@ def rounded(value: Any, decimals: int = DECIMALS) -> Any:
         return 0.0 if r == 0 else r  # no -0.0
     if t is str or t is int or t is bool or value is None:
         return value
-    if t is dict:
-        return {k: rounded(v, decimals) for k, v in value.items()}
+    if t is dict or (t is list and not (value and isinstance(value[0], tuple) and isinstance(value[0][0], float))):
+        # Floats and plain values inline, containers by recursion (a call per float
+        # was most of the walk over a long chain's hinges, rivets and holes).
+        out = []
+        for v in (value.values() if t is dict else value):
+            tv = type(v)
+            if tv is float:
+                r = round(v, decimals)
+                out.append(0.0 if r == 0 else r)
+            elif tv is str or tv is int or tv is bool or v is None:
+                out.append(v)
+            else:
+                out.append(rounded(v, decimals))
+        return out if t is list else dict(zip(value, out))
     if isinstance(value, float):
         r = round(value, decimals)
         return 0.0 if r == 0 else r
