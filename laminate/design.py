@@ -437,14 +437,32 @@ def _fmt(p: Point2) -> str:
 def hinge_lines(design: Design, tol: Tolerance = TOL) -> list[LineString]:
     """:func:`hinge_line` of every hinge of ``design``, in order, the shared edges
     found for all hinges at once (shapely's array functions)."""
+    return _hinge_lines(design, tol)
+
+
+def _hinge_lines(design: Design, tol: Tolerance,
+                 known: Mapping[tuple[str, str], BaseGeometry] | None = None) -> list[LineString]:
+    """:func:`hinge_lines`, taking the :func:`shared_edge` of a pair ``(first, second)``
+    from ``known`` where it was found already (validation finds those of touching bodies)."""
     if not design.hinges:
         return []
     cached = design._lines_for
     if cached is not None and cached[0] == tol:
         return list(cached[1])
+    known = known or {}
+    edges = np.empty(len(design.hinges), dtype=object)
+    todo = []
+    for k, h in enumerate(design.hinges):
+        found = known.get(h.bodies)
+        if found is None:
+            todo.append(k)
+        else:
+            edges[k] = found
+    if todo:
+        edges[todo] = shared_edges([design.body(design.hinges[k].bodies[0]).outline for k in todo],
+                                   [design.body(design.hinges[k].bodies[1]).outline for k in todo], tol)
     a = [design.body(h.bodies[0]).outline for h in design.hinges]
     b = [design.body(h.bodies[1]).outline for h in design.hinges]
-    edges = np.asarray(shared_edges(a, b, tol), dtype=object)
     # Every edge's kind and vertices in array calls; each hinge is then checked in
     # order, as :func:`hinge_line` checks one, and the chords are made together.
     plain = (shapely.get_type_id(edges) == 1) & ~shapely.is_empty(edges)  # one LineString
@@ -670,7 +688,9 @@ def _validate(design: Design, tol: Tolerance) -> None:
                 f"add a [[hinges]] entry for them or move them apart"
             )
 
-    for hinge, line, need in zip(design.hinges, hinge_lines(design, tol), needs):
+    # The hinges' shared edges were just found for the touching pairs (same order of the two bodies).
+    known = {(design.bodies[i].name, design.bodies[j].name): e for (i, j), e in zip(pairs, edges)}
+    for hinge, line, need in zip(design.hinges, _hinge_lines(design, tol, known), needs):
         if hinge.kind == "castellated":
             segments = max(1, round(line.length / hinge.pitch))
             if segments > LIMITS.hinge_segments:
