@@ -157,6 +157,19 @@ def rects_along(v: np.ndarray, u: np.ndarray, a0: np.ndarray, a1: np.ndarray, c0
     return shapely.polygons(np.stack(corners, axis=1))
 
 
+def line_ends(lines: Sequence[LineString]) -> tuple[np.ndarray, np.ndarray]:
+    """The first and the last vertex of each of ``lines`` (non-empty), as two ``(n, 2)``
+    arrays read in one call (``line.coords[0]`` costs a shapely round trip a line).
+
+    >>> a, b = line_ends([LineString([(0, 0), (1, 0), (2, 5)])])
+    >>> a.tolist(), b.tolist()
+    ([[0.0, 0.0]], [[2.0, 5.0]])
+    """
+    coords, owner = shapely.get_coordinates(np.asarray(lines, dtype=object), return_index=True)
+    k = np.arange(len(lines))
+    return coords[np.searchsorted(owner, k)], coords[np.searchsorted(owner, k, side="right") - 1]
+
+
 def reflect_point(p: Point2, line: LineString) -> Point2:
     """Mirror image of ``p`` across the infinite line through ``line``'s ends."""
     (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
@@ -181,6 +194,8 @@ def clean_ring(coords: Sequence[Sequence[float]], tol: Tolerance = TOL) -> tuple
     """Vertices of a closed ring without the closing repeat, duplicate points or
     collinear middle points, so no zero-length or overlapping segment remains."""
     if isinstance(coords, np.ndarray):
+        if len(coords) >= 4 and _plainly_clean(coords[:, :2], tol):
+            return tuple(map(tuple, coords[:-1, :2].tolist()))
         pts = list(map(tuple, coords[:, :2].tolist()))
     else:
         pts = [(float(x), float(y)) for x, y, *_ in coords]
@@ -213,6 +228,21 @@ def clean_ring(coords: Sequence[Sequence[float]], tol: Tolerance = TOL) -> tuple
             break
     out = list(ring)
     return tuple(out)
+
+
+def _plainly_clean(xy: np.ndarray, tol: Tolerance) -> bool:
+    """Whether :func:`clean_ring` would keep every vertex of the closed ring ``xy`` (its
+    last point the first again): each side longer than ``tol.merge`` and each corner
+    (the cross product of its sides) far from flat, both with a factor of two to spare,
+    so the arrays' rounding (``np.hypot``, not ``math.dist``) cannot tip one test."""
+    if not (xy[0] == xy[-1]).all():
+        return False
+    b = xy[:-1]
+    a, c = np.roll(b, 1, axis=0), np.roll(b, -1, axis=0)
+    side = np.hypot(c[:, 0] - b[:, 0], c[:, 1] - b[:, 1])
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - b[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - b[:, 0])
+    span = np.maximum(np.hypot(c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]), tol.merge)
+    return bool((side > 2.0 * tol.merge).all() and (np.abs(cross) > 2.0 * tol.merge * span).all())
 
 
 def rings_of(geom: BaseGeometry, tol: Tolerance = TOL) -> list[Ring]:
@@ -399,6 +429,7 @@ __all__ = [
     "distance_to_line_through",
     "drop_slivers",
     "hinge_strip",
+    "line_ends",
     "polygons",
     "rects_along",
     "reflect_point",

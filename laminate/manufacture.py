@@ -42,7 +42,7 @@ from shapely.strtree import STRtree
 from laminate.design import Design, Hinge, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, Ring, circle_polygons, drop_slivers, polygons, rects_along, rings_of, round_hole,
+    Circle, Point2, Ring, circle_polygons, drop_slivers, line_ends, polygons, rects_along, rings_of, round_hole,
     union, union_rows,
 )
 from laminate.layup import Layer, flexible_mid_plane
@@ -196,18 +196,17 @@ def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance
     # Every rivet mirrored across every full-range hinge of its body, in hinge order,
     # in one go (the reflection is :func:`reflect_point`'s arithmetic on arrays).
     cand: list[tuple[int, str, str, Point2]] = []
-    ends: list[tuple[float, float, float, float]] = []
-    for k, (hinge, line) in enumerate(zip(design.hinges, lines)):
+    for k, hinge in enumerate(design.hinges):
         if hinge.range_rad < math.pi - 1e-6:
             continue  # heads only land on the neighbour at a full 180 deg fold
-        (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
         for src, dst in (hinge.bodies, hinge.bodies[::-1]):
             for p in design.body(src).rivets:
                 cand.append((k, src, dst, p))
-                ends.append((x0, y0, x1, y1))
     if not cand:
         return []
-    e = np.asarray(ends, dtype=float)
+    p0, p1 = line_ends(lines)
+    of = [c[0] for c in cand]
+    e = np.concatenate([p0[of], p1[of]], axis=1)  # (x0, y0, x1, y1) of each candidate's hinge line
     pts = np.asarray([c[3] for c in cand], dtype=float)
     dx, dy = e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]
     t = ((pts[:, 0] - e[:, 0]) * dx + (pts[:, 1] - e[:, 1]) * dy) / (dx * dx + dy * dy)
@@ -509,8 +508,7 @@ def _simple_strips(reports: Sequence[HingeReport], a: Sequence[Polygon], b: Sequ
     """:func:`_strip_with_ends` for many simple hinges at once."""
     if not reports:
         return []
-    p0 = np.asarray([r.line.coords[0] for r in reports], dtype=float)
-    p1 = np.asarray([r.line.coords[-1] for r in reports], dtype=float)
+    p0, p1 = line_ends([r.line for r in reports])
     return _strips(p0, p1, np.asarray([r.gap for r in reports], dtype=float), a, b, tol)
 
 
