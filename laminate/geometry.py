@@ -194,8 +194,6 @@ def clean_ring(coords: Sequence[Sequence[float]], tol: Tolerance = TOL) -> tuple
     """Vertices of a closed ring without the closing repeat, duplicate points or
     collinear middle points, so no zero-length or overlapping segment remains."""
     if isinstance(coords, np.ndarray):
-        if len(coords) >= 4 and _plainly_clean(coords[:, :2], tol):
-            return tuple(map(tuple, coords[:-1, :2].tolist()))
         pts = list(map(tuple, coords[:, :2].tolist()))
     else:
         pts = [(float(x), float(y)) for x, y, *_ in coords]
@@ -228,21 +226,6 @@ def clean_ring(coords: Sequence[Sequence[float]], tol: Tolerance = TOL) -> tuple
             break
     out = list(ring)
     return tuple(out)
-
-
-def _plainly_clean(xy: np.ndarray, tol: Tolerance) -> bool:
-    """Whether :func:`clean_ring` would keep every vertex of the closed ring ``xy`` (its
-    last point the first again): each side longer than ``tol.merge`` and each corner
-    (the cross product of its sides) far from flat, both with a factor of two to spare,
-    so the arrays' rounding (``np.hypot``, not ``math.dist``) cannot tip one test."""
-    if not (xy[0] == xy[-1]).all():
-        return False
-    b = xy[:-1]
-    a, c = np.roll(b, 1, axis=0), np.roll(b, -1, axis=0)
-    side = np.hypot(c[:, 0] - b[:, 0], c[:, 1] - b[:, 1])
-    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - b[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - b[:, 0])
-    span = np.maximum(np.hypot(c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]), tol.merge)
-    return bool((side > 2.0 * tol.merge).all() and (np.abs(cross) > 2.0 * tol.merge * span).all())
 
 
 def rings_of(geom: BaseGeometry, tol: Tolerance = TOL) -> list[Ring]:

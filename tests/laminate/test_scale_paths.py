@@ -116,19 +116,6 @@ def test_clean_ring_of_a_coordinate_array_is_clean_ring_of_its_points(builds):
                     assert clean_ring(shapely.get_coordinates(ring)) == clean_ring(ring.coords)
 
 
-_NEAR = st.sampled_from([0.0, 1e-7, 5e-7, 1e-6, 2e-6, 3e-6, 1.0, 1.0000005, 3.0, 10.0])
-
-
-@settings(max_examples=300, deadline=None)
-@given(st.lists(st.tuples(_NEAR, _NEAR), min_size=3, max_size=9), st.floats(-50, 50), st.floats(0.5, 100))
-def test_clean_ring_keeps_or_drops_near_duplicate_and_near_flat_vertices_as_the_points_walk_does(pts, shift, scale):
-    # Points a tolerance apart or a tolerance off a line: the array path's shortcut
-    # (every vertex plainly kept) must never take a ring the walk would change.
-    ring = [(shift + scale * x, scale * y) for x, y in pts]
-    closed = np.asarray(ring + ring[:1], dtype=float)
-    assert clean_ring(closed) == clean_ring([tuple(p) for p in closed.tolist()])
-
-
 def test_rigid_left_areas_from_the_pieces_match_the_whole_layer_overlay(builds):
     for b in builds:
         names = [body.name for body in b.design.bodies]
