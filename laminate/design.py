@@ -453,7 +453,7 @@ def _hinge_lines(design: Design, tol: Tolerance,
     edges = np.empty(len(design.hinges), dtype=object)
     todo = []
     for k, h in enumerate(design.hinges):
-        found = known.get(h.bodies)
+        found = known.get(tuple(h.bodies))  # (a Python design may give a list)
         if found is None:
             todo.append(k)
         else:

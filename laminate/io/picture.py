@@ -83,8 +83,8 @@ def _cut_lines(cuts: Sequence[Cut], min_size: float, circle_points: int = 48) ->
     bounding box is under ``min_size`` mm are left out and counted.
 
     Every circle's polygon is ``center + radius * unit`` in complex numbers, made for
-    all circles in one numpy pass (the same arithmetic, element by element, as one
-    circle at a time: a real radius times a unit vector has no rounding to share)."""
+    all circles in one numpy pass: the same products and sums, element by element, so
+    the same floats as one circle at a time."""
     lines: list[np.ndarray | None] = []
     skipped = 0
     circles: list[tuple[int, Circle]] = []
