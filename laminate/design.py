@@ -690,7 +690,18 @@ def _validate(design: Design, tol: Tolerance) -> None:
 
     # The hinges' shared edges were just found for the touching pairs (same order of the two bodies).
     known = {(design.bodies[i].name, design.bodies[j].name): e for (i, j), e in zip(pairs, edges)}
-    for hinge, line, need in zip(design.hinges, _hinge_lines(design, tol, known), needs):
+    lines = _hinge_lines(design, tol, known)
+    # Each rivet's distance to every hinge line of its body, in one call; checked in order below.
+    line_of: list[int] = []
+    rivet_xy: list[Point2] = []
+    for k, hinge in enumerate(design.hinges):
+        for n in hinge.bodies:
+            line_of.extend([k] * len(names[n].rivets))
+            rivet_xy.extend(names[n].rivets)
+    near = (shapely.distance(np.asarray(lines, dtype=object)[line_of],
+                             shapely.points(np.asarray(rivet_xy, dtype=float))).tolist() if rivet_xy else [])
+    at = 0
+    for hinge, line, need in zip(design.hinges, lines, needs):
         if hinge.kind == "castellated":
             segments = max(1, round(line.length / hinge.pitch))
             if segments > LIMITS.hinge_segments:
@@ -702,16 +713,14 @@ def _validate(design: Design, tol: Tolerance) -> None:
         keep = 0.5 * gap + 0.5 * spec.head_diameter
         for n in hinge.bodies:
             rivets = names[n].rivets
-            if not rivets:
-                continue
-            near = shapely.distance(line, shapely.points(np.asarray(rivets, dtype=float))).tolist()
-            for p, d in zip(rivets, near):
+            for p, d in zip(rivets, near[at:at + len(rivets)]):
                 if d < keep - tol.merge:
                     raise DesignError(
                         f"body '{n}': rivet at {_fmt(p)} is {d:.3f} mm from hinge {hinge.name}; its head "
                         f"({spec.head_diameter:g} mm) would reach into the {gap:.3f} mm gap "
                         f"(keep it at least {keep:.3f} mm away)"
                     )
+            at += len(rivets)
 
     _check_mounts(design, named, tol)
     _check_connected(design)
