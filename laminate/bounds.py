@@ -12,6 +12,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+import shapely
 from shapely.geometry import Polygon
 
 from laminate.errors import DesignError
@@ -69,6 +71,21 @@ def _check_labels(labels: Any, limits: Limits) -> None:
             raise DesignError(f"{where}: height {lab['height']:g} mm must be positive")
 
 
+def _shape_facts(design: Any) -> tuple[list[int], list[bool], list[list[float]]] | None:
+    """Vertex counts, emptiness and bounds of every outline and hole, in body order, read
+    in array calls; ``None`` when a body's shapes are not all polygons (the checks then
+    read them one by one and name the first wrong one)."""
+    try:
+        polys = [p for body in design.bodies for p in (body.outline, *body.holes)]
+    except (AttributeError, TypeError):
+        return None
+    if not all(isinstance(p, Polygon) for p in polys):
+        return None
+    arr = np.asarray(polys, dtype=object)
+    return ((shapely.get_num_coordinates(shapely.get_exterior_ring(arr)) - 1).tolist(),
+            shapely.is_empty(arr).tolist(), shapely.bounds(arr).tolist())
+
+
 def check_bounds(design: Any, limits: Limits = LIMITS) -> None:
     """Types, names, counts and magnitudes, before any geometry work (Python designs
     build :class:`Design` values directly, so the file parser's checks are repeated)."""
@@ -85,6 +102,8 @@ def check_bounds(design: Any, limits: Limits = LIMITS) -> None:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise DesignError(f"{what} must be a finite number, got {v!r}")
         check_length(what, v, limits)
+    shapes = _shape_facts(design)
+    m = 0
     for body in design.bodies:
         check_name("body", body.name, limits)
         where = f"body '{body.name}'"
@@ -96,11 +115,15 @@ def check_bounds(design: Any, limits: Limits = LIMITS) -> None:
             part = "outline" if j == 0 else f"hole {j - 1}"
             if not isinstance(poly, Polygon):
                 raise DesignError(f"{where}: {part} must be a shapely Polygon, got {type(poly).__name__}")
-            check_count(f"{where} {part} vertices", len(poly.exterior.coords) - 1, limits.vertices,
-                        "vertices per outline")
-            if poly.is_empty:
+            if shapes is None:
+                vertices, empty, box = len(poly.exterior.coords) - 1, poly.is_empty, None
+            else:
+                vertices, empty, box = shapes[0][m], shapes[1][m], shapes[2][m]
+                m += 1
+            check_count(f"{where} {part} vertices", vertices, limits.vertices, "vertices per outline")
+            if empty:
                 continue
-            x0, y0, x1, y1 = poly.bounds
+            x0, y0, x1, y1 = poly.bounds if box is None else box
             if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
                 raise DesignError(f"{where}: {part} has a coordinate that is not a finite number")
             check_length(f"{where} {part} coordinate", max(abs(x0), abs(y0), abs(x1), abs(y1)), limits)
