@@ -540,13 +540,37 @@ def hinge_gap_of(design: Design, hinge: Hinge) -> float:
     return required_gap(design, hinge) if hinge.gap is None else hinge.gap
 
 
-def _check_body(body: Body, spec: RivetSpec, tol: Tolerance) -> None:
+def _body_facts(bodies: Sequence[Body]) -> tuple[list[bool], list[float], list[bool], list[float]]:
+    """What :func:`_check_body` asks of every body, in array calls: whether each outline
+    is valid, its area, and for every rivet (in body order) whether the outline contains
+    it and its distance to the outline's edge."""
+    outlines = np.asarray([b.outline for b in bodies], dtype=object)
+    valid = shapely.is_valid(outlines)
+    owner = np.asarray([k for k, b in enumerate(bodies) for _ in b.rivets], dtype=int)
+    points = shapely.points(np.asarray([p for b in bodies for p in b.rivets], dtype=float).reshape(-1, 2))
+    # Rivets are asked of valid outlines only (an invalid one is reported before its rivets).
+    ok = valid[owner]
+    inside = np.zeros(len(owner), dtype=bool)
+    edge = np.zeros(len(owner))
+    inside[ok] = shapely.contains(outlines[owner[ok]], points[ok])
+    edge[ok] = shapely.distance(shapely.get_exterior_ring(outlines[owner[ok]]), points[ok])
+    return valid.tolist(), shapely.area(outlines).tolist(), inside.tolist(), edge.tolist()
+
+
+def _check_body(body: Body, spec: RivetSpec, tol: Tolerance,
+                facts: tuple[bool, float, Sequence[bool], Sequence[float]] | None = None) -> None:
+    """The rules of one body; ``facts`` (valid, area, rivets inside, rivets' distances to
+    the edge) as :func:`_body_facts` gives them, or ``None`` to ask the geometry here."""
     outline = body.outline
-    if not outline.is_valid:
+    if facts is None:
+        facts = (outline.is_valid, outline.area, [outline.contains(Point(p)) for p in body.rivets],
+                 [outline.exterior.distance(Point(p)) for p in body.rivets])
+    valid, area, inside, edge = facts
+    if not valid:
         reason = shapely.is_valid_reason(outline)
         raise DesignError(f"body '{body.name}': outline is not a simple polygon ({reason})")
-    if outline.area <= tol.area:
-        raise DesignError(f"body '{body.name}': outline has no area ({outline.area:g} mm^2)")
+    if area <= tol.area:
+        raise DesignError(f"body '{body.name}': outline has no area ({area:g} mm^2)")
     for j, hole in enumerate(body.holes):
         if not hole.is_valid:
             raise DesignError(f"body '{body.name}': hole {j} is not a simple polygon ({shapely.is_valid_reason(hole)})")
@@ -557,12 +581,12 @@ def _check_body(body: Body, spec: RivetSpec, tol: Tolerance) -> None:
                 f"({outside:.3f} mm^2 outside, {hole.exterior.distance(outline.exterior):.3f} mm from the edge)"
             )
     r = 0.5 * spec.diameter
-    for p in body.rivets:
+    for p, within, dist in zip(body.rivets, inside, edge):
         pt = Point(p)
-        if not outline.contains(pt) or outline.exterior.distance(pt) < r - tol.merge:
+        if not within or dist < r - tol.merge:
             raise DesignError(
                 f"body '{body.name}': rivet at {_fmt(p)} (diameter {spec.diameter:g} mm) is not inside the body "
-                f"({outline.exterior.distance(pt):.3f} mm from its outline)"
+                f"({dist:.3f} mm from its outline)"
             )
         for j, hole in enumerate(body.holes):
             if hole.distance(pt) < r - tol.merge:
@@ -612,11 +636,15 @@ def _validate(design: Design, tol: Tolerance) -> None:
         )
 
     names: dict[str, Body] = {}
-    for body in design.bodies:
+    valid, area, inside, edge = _body_facts(design.bodies)
+    at = 0
+    for k, body in enumerate(design.bodies):
         if body.name in names:
             raise DesignError(f"body '{body.name}' is defined twice")
         names[body.name] = body
-        _check_body(body, spec, tol)
+        n = len(body.rivets)
+        _check_body(body, spec, tol, (valid[k], area[k], inside[at:at + n], edge[at:at + n]))
+        at += n
 
     # Names key hinges in reports, files and --fold; two hinges may not share one.
     named: dict[str, Hinge] = {}
