@@ -33,7 +33,9 @@ from shapely.strtree import STRtree
 
 from laminate.bounds import check_bounds
 from laminate.errors import DesignError
-from laminate.geometry import Point2, as_ring_polygon, distance_to_line, shared_edge, shared_edges
+from laminate.geometry import (
+    Point2, as_ring_polygon, as_ring_polygons, distance_to_line_through, shared_edge, shared_edges,
+)
 from laminate.layup import Layup, hinge_gap
 from laminate.limits import LIMITS, NAME_PATTERN, check_length, check_name
 from laminate.materials import layup_of, short
@@ -228,19 +230,33 @@ def _points(source: str, where: str, value: Any, scale: float, limit: int = LIMI
     if len(value) > limit:
         raise _fail(source, f"{where}: {len(value)} points, more than the limit of {limit} ({limit_name})")
     out = []
+    bound = LIMITS.length_mm
     for i, p in enumerate(value):
         if not isinstance(p, (list, tuple)) or len(p) != 2:
             raise _fail(source, f"{where}: point {i} must be [x, y], got {_shown(p)}")
-        out.append((_length(source, f"{where} point {i}", p[0], scale),
-                    _length(source, f"{where} point {i}", p[1], scale)))
+        x, y = p
+        # The common case, two finite numbers within bounds, without the messages the
+        # checks would name the point with (what a long chain's parsing spent its time on).
+        if (type(x) is float or type(x) is int) and (type(y) is float or type(y) is int):
+            fx, fy = float(x) * scale, float(y) * scale
+            if abs(fx) <= bound and abs(fy) <= bound:  # (false for inf and nan)
+                out.append((fx, fy))
+                continue
+        out.append((_length(source, f"{where} point {i}", x, scale),
+                    _length(source, f"{where} point {i}", y, scale)))
     return out
 
 
 def _polygon(source: str, where: str, value: Any, scale: float) -> Polygon:
+    return as_ring_polygon(_ring(source, where, value, scale))
+
+
+def _ring(source: str, where: str, value: Any, scale: float) -> list[Point2]:
+    """The points of a polygon's outline (at least 3), checked as :func:`_points` checks them."""
     pts = _points(source, where, value, scale)
     if len(pts) < 3:
         raise _fail(source, f"{where} needs at least 3 points, got {len(pts)}")
-    return as_ring_polygon(pts)
+    return pts
 
 
 def _hole(source: str, where: str, value: Any, scale: float, tol: Tolerance) -> Polygon:
@@ -310,7 +326,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
                               rivet_t.get("head_diameter", RivetSpec().head_diameter / scale), scale),
     )
 
-    bodies = []
+    parsed: list[tuple[str, list[Point2], tuple[Polygon, ...], tuple[Point2, ...]]] = []
     for i, table in enumerate(_array(source, "bodies", data.get("bodies", []), LIMITS.bodies, "bodies per design")):
         table = _table(source, f"body {i}", table)
         _check_keys(source, f"body {i}", table, ("name", "outline", "holes", "rivets"))
@@ -323,7 +339,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
             raise _fail(source, str(exc)) from None
         if "outline" not in table:
             raise _fail(source, f"body '{bname}' has no outline")
-        outline = _polygon(source, f"body '{bname}' outline", table["outline"], scale)
+        outline = _ring(source, f"body '{bname}' outline", table["outline"], scale)
         holes = tuple(
             _hole(source, f"body '{bname}' hole {j}", h, scale, tol)
             for j, h in enumerate(_array(source, f"body '{bname}' holes", table.get("holes", []),
@@ -331,7 +347,10 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
         )
         rivet_pts = tuple(_points(source, f"body '{bname}' rivets", table.get("rivets", []), scale,
                                   LIMITS.rivets, "rivets per body"))
-        bodies.append(Body(bname, outline, holes, rivet_pts))
+        parsed.append((bname, outline, holes, rivet_pts))
+    # Every outline made in array calls once all are read (making one cannot fail).
+    outlines = as_ring_polygons([outline for _, outline, _, _ in parsed])
+    bodies = [Body(bname, poly, holes, rivet_pts) for (bname, _, holes, rivet_pts), poly in zip(parsed, outlines)]
 
     hinges = []
     for i, table in enumerate(_array(source, "hinges", data.get("hinges", []), LIMITS.hinges, "hinges per design")):
@@ -418,15 +437,44 @@ def _fmt(p: Point2) -> str:
 def hinge_lines(design: Design, tol: Tolerance = TOL) -> list[LineString]:
     """:func:`hinge_line` of every hinge of ``design``, in order, the shared edges
     found for all hinges at once (shapely's array functions)."""
+    return _hinge_lines(design, tol)
+
+
+def _hinge_lines(design: Design, tol: Tolerance,
+                 known: Mapping[tuple[str, str], BaseGeometry] | None = None) -> list[LineString]:
+    """:func:`hinge_lines`, taking the :func:`shared_edge` of a pair ``(first, second)``
+    from ``known`` where it was found already (validation finds those of touching bodies)."""
     if not design.hinges:
         return []
     cached = design._lines_for
     if cached is not None and cached[0] == tol:
         return list(cached[1])
+    known = known or {}
+    edges = np.empty(len(design.hinges), dtype=object)
+    todo = []
+    for k, h in enumerate(design.hinges):
+        found = known.get(tuple(h.bodies))  # (a Python design may give a list)
+        if found is None:
+            todo.append(k)
+        else:
+            edges[k] = found
+    if todo:
+        edges[todo] = shared_edges([design.body(design.hinges[k].bodies[0]).outline for k in todo],
+                                   [design.body(design.hinges[k].bodies[1]).outline for k in todo], tol)
     a = [design.body(h.bodies[0]).outline for h in design.hinges]
     b = [design.body(h.bodies[1]).outline for h in design.hinges]
-    edges = shared_edges(a, b, tol)
-    lines = [_hinge_line(h, ea, eb, edge, tol) for h, ea, eb, edge in zip(design.hinges, a, b, edges)]
+    # Every edge's kind and vertices in array calls; each hinge is then checked in
+    # order, as :func:`hinge_line` checks one, and the chords are made together.
+    plain = (shapely.get_type_id(edges) == 1) & ~shapely.is_empty(edges)  # one LineString
+    coords, owner = shapely.get_coordinates(edges, return_index=True)
+    starts = np.searchsorted(owner, np.arange(len(edges) + 1)).tolist()
+    pts = coords.tolist()
+    ends = []
+    for k, (h, ea, eb, edge, ok) in enumerate(zip(design.hinges, a, b, edges, plain.tolist())):
+        if not ok:
+            _hinge_line(h, ea, eb, edge, tol)  # raises the error that names the hinge
+        ends.append(_chord_ends(h, pts[starts[k]:starts[k + 1]], tol))
+    lines = shapely.linestrings(np.asarray(ends, dtype=float)).tolist()
     object.__setattr__(design, "_lines_for", (tol, tuple(lines)))
     return lines
 
@@ -452,16 +500,19 @@ def _hinge_line(hinge: Hinge, a: Polygon, b: Polygon, edge: BaseGeometry, tol: T
     if edge.geom_type != "LineString":
         parts = len(edge.geoms)
         raise DesignError(f"hinge {hinge.name}: the shared boundary is {parts} separate pieces, not one edge")
-    coords = list(edge.coords)
-    p0, p1 = coords[0], coords[-1]
-    chord = LineString([p0, p1])
-    worst = max(distance_to_line(p, chord) for p in coords)
+    return LineString(_chord_ends(hinge, list(edge.coords), tol))
+
+
+def _chord_ends(hinge: Hinge, coords: Sequence[Sequence[float]], tol: Tolerance) -> tuple[Point2, Point2]:
+    """The ends of a shared edge (its vertices ``coords``), which must lie on one straight line."""
+    p0, p1 = tuple(coords[0]), tuple(coords[-1])
+    worst = max(distance_to_line_through(p, p0, p1) for p in coords)
     if worst > 10 * tol.merge:
         raise DesignError(
             f"hinge {hinge.name}: the shared edge bends ({worst:.3f} mm off the straight line "
             f"{_fmt(p0)}-{_fmt(p1)}); a hinge line must be straight"
         )
-    return chord
+    return p0, p1
 
 
 def required_gap(design: Design, hinge: Hinge) -> float:
@@ -489,13 +540,37 @@ def hinge_gap_of(design: Design, hinge: Hinge) -> float:
     return required_gap(design, hinge) if hinge.gap is None else hinge.gap
 
 
-def _check_body(body: Body, spec: RivetSpec, tol: Tolerance) -> None:
+def _body_facts(bodies: Sequence[Body]) -> tuple[list[bool], list[float], list[bool], list[float]]:
+    """What :func:`_check_body` asks of every body, in array calls: whether each outline
+    is valid, its area, and for every rivet (in body order) whether the outline contains
+    it and its distance to the outline's edge."""
+    outlines = np.asarray([b.outline for b in bodies], dtype=object)
+    valid = shapely.is_valid(outlines)
+    owner = np.asarray([k for k, b in enumerate(bodies) for _ in b.rivets], dtype=int)
+    points = shapely.points(np.asarray([p for b in bodies for p in b.rivets], dtype=float).reshape(-1, 2))
+    # Rivets are asked of valid outlines only (an invalid one is reported before its rivets).
+    ok = valid[owner]
+    inside = np.zeros(len(owner), dtype=bool)
+    edge = np.zeros(len(owner))
+    inside[ok] = shapely.contains(outlines[owner[ok]], points[ok])
+    edge[ok] = shapely.distance(shapely.get_exterior_ring(outlines[owner[ok]]), points[ok])
+    return valid.tolist(), shapely.area(outlines).tolist(), inside.tolist(), edge.tolist()
+
+
+def _check_body(body: Body, spec: RivetSpec, tol: Tolerance,
+                facts: tuple[bool, float, Sequence[bool], Sequence[float]] | None = None) -> None:
+    """The rules of one body; ``facts`` (valid, area, rivets inside, rivets' distances to
+    the edge) as :func:`_body_facts` gives them, or ``None`` to ask the geometry here."""
     outline = body.outline
-    if not outline.is_valid:
+    if facts is None:
+        facts = (outline.is_valid, outline.area, [outline.contains(Point(p)) for p in body.rivets],
+                 [outline.exterior.distance(Point(p)) for p in body.rivets])
+    valid, area, inside, edge = facts
+    if not valid:
         reason = shapely.is_valid_reason(outline)
         raise DesignError(f"body '{body.name}': outline is not a simple polygon ({reason})")
-    if outline.area <= tol.area:
-        raise DesignError(f"body '{body.name}': outline has no area ({outline.area:g} mm^2)")
+    if area <= tol.area:
+        raise DesignError(f"body '{body.name}': outline has no area ({area:g} mm^2)")
     for j, hole in enumerate(body.holes):
         if not hole.is_valid:
             raise DesignError(f"body '{body.name}': hole {j} is not a simple polygon ({shapely.is_valid_reason(hole)})")
@@ -506,12 +581,12 @@ def _check_body(body: Body, spec: RivetSpec, tol: Tolerance) -> None:
                 f"({outside:.3f} mm^2 outside, {hole.exterior.distance(outline.exterior):.3f} mm from the edge)"
             )
     r = 0.5 * spec.diameter
-    for p in body.rivets:
+    for p, within, dist in zip(body.rivets, inside, edge):
         pt = Point(p)
-        if not outline.contains(pt) or outline.exterior.distance(pt) < r - tol.merge:
+        if not within or dist < r - tol.merge:
             raise DesignError(
                 f"body '{body.name}': rivet at {_fmt(p)} (diameter {spec.diameter:g} mm) is not inside the body "
-                f"({outline.exterior.distance(pt):.3f} mm from its outline)"
+                f"({dist:.3f} mm from its outline)"
             )
         for j, hole in enumerate(body.holes):
             if hole.distance(pt) < r - tol.merge:
@@ -561,11 +636,15 @@ def _validate(design: Design, tol: Tolerance) -> None:
         )
 
     names: dict[str, Body] = {}
-    for body in design.bodies:
+    valid, area, inside, edge = _body_facts(design.bodies)
+    at = 0
+    for k, body in enumerate(design.bodies):
         if body.name in names:
             raise DesignError(f"body '{body.name}' is defined twice")
         names[body.name] = body
-        _check_body(body, spec, tol)
+        n = len(body.rivets)
+        _check_body(body, spec, tol, (valid[k], area[k], inside[at:at + n], edge[at:at + n]))
+        at += n
 
     # Names key hinges in reports, files and --fold; two hinges may not share one.
     named: dict[str, Hinge] = {}
@@ -580,6 +659,7 @@ def _validate(design: Design, tol: Tolerance) -> None:
 
     # Which pairs are hinged, and which hinge lines they use.
     hinged: dict[frozenset[str], Hinge] = {}
+    needs: list[float] = []
     for hinge in design.hinges:
         a, b = hinge.bodies
         for n in (a, b):
@@ -604,6 +684,7 @@ def _validate(design: Design, tol: Tolerance) -> None:
             if not hinge.pitch > 0:
                 raise DesignError(f"hinge {hinge.name}: pitch_mm {hinge.pitch:g} must be positive")
         need = required_gap(design, hinge)
+        needs.append(need)
         if hinge.gap is not None:
             if not hinge.gap > 0:
                 raise DesignError(f"hinge {hinge.name}: gap_mm {hinge.gap:g} must be positive")
@@ -635,7 +716,20 @@ def _validate(design: Design, tol: Tolerance) -> None:
                 f"add a [[hinges]] entry for them or move them apart"
             )
 
-    for hinge, line in zip(design.hinges, hinge_lines(design, tol)):
+    # The hinges' shared edges were just found for the touching pairs (same order of the two bodies).
+    known = {(design.bodies[i].name, design.bodies[j].name): e for (i, j), e in zip(pairs, edges)}
+    lines = _hinge_lines(design, tol, known)
+    # Each rivet's distance to every hinge line of its body, in one call; checked in order below.
+    line_of: list[int] = []
+    rivet_xy: list[Point2] = []
+    for k, hinge in enumerate(design.hinges):
+        for n in hinge.bodies:
+            line_of.extend([k] * len(names[n].rivets))
+            rivet_xy.extend(names[n].rivets)
+    near = (shapely.distance(np.asarray(lines, dtype=object)[line_of],
+                             shapely.points(np.asarray(rivet_xy, dtype=float))).tolist() if rivet_xy else [])
+    at = 0
+    for hinge, line, need in zip(design.hinges, lines, needs):
         if hinge.kind == "castellated":
             segments = max(1, round(line.length / hinge.pitch))
             if segments > LIMITS.hinge_segments:
@@ -643,20 +737,18 @@ def _validate(design: Design, tol: Tolerance) -> None:
                     f"hinge {hinge.name}: pitch_mm {hinge.pitch:g} makes {segments} castellations along its "
                     f"{line.length:.3f} mm line, more than the limit of {LIMITS.hinge_segments} (segments per "
                     f"hinge); use a pitch of at least {line.length / LIMITS.hinge_segments:.4g} mm")
-        gap = hinge_gap_of(design, hinge)
+        gap = need if hinge.gap is None else hinge.gap  # hinge_gap_of
         keep = 0.5 * gap + 0.5 * spec.head_diameter
         for n in hinge.bodies:
             rivets = names[n].rivets
-            if not rivets:
-                continue
-            near = shapely.distance(line, shapely.points(np.asarray(rivets, dtype=float))).tolist()
-            for p, d in zip(rivets, near):
+            for p, d in zip(rivets, near[at:at + len(rivets)]):
                 if d < keep - tol.merge:
                     raise DesignError(
                         f"body '{n}': rivet at {_fmt(p)} is {d:.3f} mm from hinge {hinge.name}; its head "
                         f"({spec.head_diameter:g} mm) would reach into the {gap:.3f} mm gap "
                         f"(keep it at least {keep:.3f} mm away)"
                     )
+            at += len(rivets)
 
     _check_mounts(design, named, tol)
     _check_connected(design)

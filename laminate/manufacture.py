@@ -31,6 +31,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -38,16 +39,21 @@ from shapely.geometry import LineString, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
-from laminate.design import Design, Hinge, hinge_gap_of, hinge_lines, required_gap, validate
+from laminate.design import Design, Hinge, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, Ring, circle_polygons, drop_slivers, polygons, rects_along, rings_of, round_hole,
+    Circle, Point2, Ring, circle_polygons, drop_slivers, line_ends, polygons, rects_along, rings_of, round_hole,
     union, union_rows,
 )
-from laminate.hinges import castellated_cutout
 from laminate.layup import Layer, flexible_mid_plane
-from laminate.supports import Bridge, HingeSite, Relief, bridge_cutters, choose_bridges, reliefs_for
 from laminate.tolerance import TOL, Tolerance
+
+if TYPE_CHECKING:
+    from laminate.supports import Bridge, Relief
+
+# Castellated hinges (laminate.hinges) and bridges with their reliefs (laminate.supports)
+# are imported where a design has them: most builds need neither, and making their
+# dataclasses costs every start a few milliseconds.
 
 Cut = Ring | Circle
 
@@ -190,18 +196,17 @@ def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance
     # Every rivet mirrored across every full-range hinge of its body, in hinge order,
     # in one go (the reflection is :func:`reflect_point`'s arithmetic on arrays).
     cand: list[tuple[int, str, str, Point2]] = []
-    ends: list[tuple[float, float, float, float]] = []
-    for k, (hinge, line) in enumerate(zip(design.hinges, lines)):
+    for k, hinge in enumerate(design.hinges):
         if hinge.range_rad < math.pi - 1e-6:
             continue  # heads only land on the neighbour at a full 180 deg fold
-        (x0, y0), (x1, y1) = line.coords[0], line.coords[-1]
         for src, dst in (hinge.bodies, hinge.bodies[::-1]):
             for p in design.body(src).rivets:
                 cand.append((k, src, dst, p))
-                ends.append((x0, y0, x1, y1))
     if not cand:
         return []
-    e = np.asarray(ends, dtype=float)
+    p0, p1 = line_ends(lines)
+    of = [c[0] for c in cand]
+    e = np.concatenate([p0[of], p1[of]], axis=1)  # (x0, y0, x1, y1) of each candidate's hinge line
     pts = np.asarray([c[3] for c in cand], dtype=float)
     dx, dy = e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]
     t = ((pts[:, 0] - e[:, 0]) * dx + (pts[:, 1] - e[:, 1]) * dy) / (dx * dx + dy * dy)
@@ -241,6 +246,11 @@ class _Feature:
     what: str = "a cut-out"  # how an error names it
 
 
+def _named_features(features: Sequence[_Feature], hits: Sequence[int]) -> str:
+    """How an error names the features ``hits`` of one cut-out."""
+    return " and ".join(dict.fromkeys(features[h].what for h in hits)) or "a cut-out"
+
+
 def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tolerance) -> tuple[Cut, ...]:
     """Cut contours of ``removed``: a CIRCLE where a component is one round hole."""
     geoms = [f.geometry for f in features]
@@ -256,12 +266,12 @@ def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tol
         hits = hit_lists[starts[k]:starts[k + 1]]
         circles = [features[h].circle for h in hits]
         # One round hole, or the same hole twice (two rivet heads landing on one spot).
-        what = " and ".join(dict.fromkeys(features[h].what for h in hits)) or "a cut-out"
         if circles and all(c is not None for c in circles) and all(
             math.dist(c.center, circles[0].center) <= tol.merge and abs(c.diameter - circles[0].diameter) <= tol.merge
             for c in circles
         ):
             if circles[0].diameter - kerf <= tol.merge:
+                what = _named_features(features, hits)
                 raise DesignError(
                     f"kerf {kerf:g} mm closes {what} (diameter {circles[0].diameter:g} mm); the kerf must be "
                     f"smaller than the smallest hole: use a smaller --kerf")
@@ -271,6 +281,7 @@ def _cuts(removed: BaseGeometry, features: list[_Feature], kerf: float, tol: Tol
         if shrunk.is_empty or len(polygons(shrunk)) != 1:
             x, y = comp.representative_point().coords[0]
             how = "closes" if shrunk.is_empty else "splits"
+            what = _named_features(features, hits)
             raise DesignError(
                 f"kerf {kerf:g} mm {how} {what} (the cut-out at ({x:.3f}, {y:.3f}) is narrower than the kerf "
                 f"somewhere); the kerf must be smaller than the smallest feature: use a smaller --kerf"
@@ -315,8 +326,17 @@ def _check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeomet
                       outlines: Mapping[str, Polygon], reports: Sequence[HingeReport], tol: Tolerance) -> None:
     """Every body keeps some rigid material: a gap wider than the body makes it an empty link."""
     names = [b.name for b in design.bodies]
-    areas = _areas_within(device, [outlines[n] for n in names])
-    for name, area in zip(names, areas):
+    shapes = np.asarray([outlines[n] for n in names], dtype=object)
+    # A body that holds a whole piece of the material (more than ``tol.area``) keeps
+    # some: a predicate says so, and only the other bodies need their overlay.
+    comps = np.asarray(polygons(device), dtype=object)
+    held = np.zeros(len(names), dtype=bool)
+    if len(comps) and len(shapes):
+        si, ci = STRtree(comps).query(shapes, predicate="contains")
+        held[si[shapely.area(comps)[ci] > tol.area]] = True
+    rest = np.flatnonzero(~held).tolist()
+    areas = _areas_within(device, [shapes[k] for k in rest])
+    for name, area in zip([names[k] for k in rest], areas):
         if area <= tol.area:
             gaps = [f"{r.name} {r.gap:.3f} mm" for r in reports if name in r.bodies]
             raise DesignError(
@@ -386,6 +406,8 @@ def _hold_islands(design: Design, outlines: Mapping[str, Polygon], reports: Sequ
                   tol: Tolerance) -> list[Bridge]:
     """Bridges for every island the rigid and adhesive first passes cut free; the
     same bridges go into every rigid and adhesive layer."""
+    from laminate.supports import HingeSite, bridge_cutters, choose_bridges
+
     names = [b.name for b in design.bodies]
     index = {n: k for k, n in enumerate(names)}
     sites = [
@@ -486,8 +508,7 @@ def _simple_strips(reports: Sequence[HingeReport], a: Sequence[Polygon], b: Sequ
     """:func:`_strip_with_ends` for many simple hinges at once."""
     if not reports:
         return []
-    p0 = np.asarray([r.line.coords[0] for r in reports], dtype=float)
-    p1 = np.asarray([r.line.coords[-1] for r in reports], dtype=float)
+    p0, p1 = line_ends([r.line for r in reports])
     return _strips(p0, p1, np.asarray([r.gap for r in reports], dtype=float), a, b, tol)
 
 
@@ -587,9 +608,10 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
 
     # Hinges are keyed by position, never by name, so no hinge can shadow another.
     lines = hinge_lines(design, tol)
+    needs = [required_gap(design, h) for h in design.hinges]  # (a layup walk behind a cache keyed by the layup)
     reports = tuple(
-        HingeReport(h.bodies, line, hinge_gap_of(design, h), h.range_rad, required_gap(design, h), h.kind, h.name)
-        for h, line in zip(design.hinges, lines)
+        HingeReport(h.bodies, line, need if h.gap is None else h.gap, h.range_rad, need, h.kind, h.name)  # hinge_gap_of
+        for h, line, need in zip(design.hinges, lines, needs)
     )
 
     rivets = tuple(RivetHole(b.name, p, spec.diameter) for b in design.bodies for p in b.rivets)
@@ -620,6 +642,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
 
     def gap_region(i: int, h: Hinge, rep: HingeReport, side: str) -> BaseGeometry:
         if h.kind == "castellated":
+            from laminate.hinges import castellated_cutout
+
             region = castellated_cutout(rep.line, rep.gap, side, flex_length=h.flex_length, pitch=h.pitch)
             return region.intersection(pairs[i])
         return _strip_with_ends(rep.line, rep.gap, outlines[h.bodies[0]], outlines[h.bodies[1]], tol)
@@ -673,7 +697,12 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     unbridged = {s: passes[s] for s in rigid_sides}
     if design.sheet.supports == "bridges" and any(loose(passes[s][2]) for s in rigid_sides):
         bridges = _hold_islands(design, outlines, reports, rigid_sides, passes, first_pass, footprint, loose, tol)
-    reliefs = tuple(reliefs_for(bridges, design.sheet.relief_margin, tol))
+    if bridges:
+        from laminate.supports import reliefs_for
+
+        reliefs = tuple(reliefs_for(bridges, design.sheet.relief_margin, tol))
+    else:
+        reliefs = ()
     relief_geoms = [Circle(r.center, r.diameter).polygon(tol) for r in reliefs]
     if reliefs:
         _check_reliefs(design, reliefs, relief_geoms, rivets, outlines, unbridged, tol)
