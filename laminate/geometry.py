@@ -136,6 +136,20 @@ def drop_slivers(geom: BaseGeometry, tol: Tolerance = TOL) -> BaseGeometry:
     return shapely.multipolygons(keep) if keep else Polygon()
 
 
+def held_by(pieces: Sequence[BaseGeometry], web: BaseGeometry, tol: Tolerance = TOL) -> np.ndarray:
+    """Which of ``pieces`` reach ``web`` (the footprint's outline), within ``tol.merge``.
+
+    A piece's edge along the outline is made by an overlay and can lie a few bits
+    inside it, where an exact ``intersects`` says no (a link of a rotated chain was
+    taken for an island and given a bridge and a relief it did not need).
+
+    >>> from shapely.geometry import box
+    >>> held_by([box(0, 1e-15, 1, 1), box(0, 2, 1, 3)], box(0, 0, 5, 5).exterior.intersection(box(-1, -1, 6, 0.5)))
+    array([ True, False])
+    """
+    return shapely.dwithin(np.asarray(pieces, dtype=object), web, tol.merge)
+
+
 def hinge_strip(line: LineString, gap: float) -> Polygon:
     """The rectangle of width ``gap`` centred on the straight segment ``line``."""
     return line.buffer(0.5 * gap, cap_style="flat", join_style="mitre")

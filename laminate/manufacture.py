@@ -42,7 +42,7 @@ from shapely.strtree import STRtree
 from laminate.design import Design, Hinge, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, Ring, circle_polygons, drop_slivers, line_ends, polygons, rects_along, rings_of, round_hole,
+    Circle, Point2, Ring, circle_polygons, drop_slivers, held_by, line_ends, polygons, rects_along, rings_of, round_hole,
     union, union_rows,
 )
 from laminate.layup import Layer, flexible_mid_plane
@@ -522,8 +522,18 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
     A, B = np.asarray(a, dtype=object), np.asarray(b, dtype=object)
     zero = np.zeros(len(g))
     core = rects_along(p0, u, zero, length, -0.5 * g, 0.5 * g)
-    out = shapely.union(shapely.intersection(core, A), shapely.intersection(core, B))
-    extra: dict[int, list[BaseGeometry]] = {}
+    in_a, in_b = shapely.intersection(core, A), shapely.intersection(core, B)
+    out = shapely.union(in_a, in_b)
+    # The two halves meet along the hinge line, each cut there by its own overlay, so
+    # their shared edge can differ in the last bits; GEOS's union of such a pair can
+    # then lose a half (a rotated chain left half its gap in the rigid layers).  The
+    # halves are disjoint, so the union has their summed area; where it has not, clip
+    # the strip to the two bodies' union instead (their shared edge is the same
+    # vertices, noded by _noded_outlines).
+    lost = np.abs(shapely.area(out) - shapely.area(in_a) - shapely.area(in_b)) > tol.area
+    if lost.any():
+        out[lost] = shapely.intersection(core[lost], shapely.union(A[lost], B[lost]))
+    extra: dict[int, list[tuple[Polygon, BaseGeometry, BaseGeometry]]] = {}  # (cap, in a, in b)
     for a0, a1 in ((-0.5 * g, zero), (length, length + 0.5 * g)):
         cap = rects_along(p0, u, a0, a1, -0.5 * g, 0.5 * g)
         near = np.flatnonzero(shapely.intersects(cap, A) & shapely.intersects(cap, B))
@@ -531,13 +541,17 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
             continue
         pa, pb = shapely.intersection(cap[near], A[near]), shapely.intersection(cap[near], B[near])
         cap_area = shapely.area(cap[near])
-        for k, qa, qb, ca in zip(near.tolist(), pa, pb, cap_area.tolist()):
+        for k, c, qa, qb, ca in zip(near.tolist(), cap[near], pa, pb, cap_area.tolist()):
             # Each body holds about half the cap where it goes on; a sliver (a drawn edge a
             # hair off straight) is not going on.
             if min(qa.area, qb.area) > max(tol.area, 1e-3 * ca):
-                extra.setdefault(k, []).extend([qa, qb])
+                extra.setdefault(k, []).append((c, qa, qb))
     result = list(out)
-    for k, geom in zip(extra, union_rows([[result[k], *parts] for k, parts in extra.items()])):
+    rows = [[result[k], *(q for _, qa, qb in caps for q in (qa, qb))] for k, caps in extra.items()]
+    for (k, caps), row, geom in zip(extra.items(), rows, union_rows(rows)):
+        if abs(geom.area - sum(p.area for p in row)) > tol.area:  # a lost piece, as above
+            both = shapely.union(A[k], B[k])
+            geom = shapely.union_all([result[k], *(shapely.intersection(c, both) for c, _, _ in caps)])
         result[k] = geom
     return result
 
@@ -684,7 +698,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     def loose(device: BaseGeometry) -> bool:
         """Whether a piece of ``device`` touches nothing of the web (the footprint's outline)."""
         comps = polygons(device)
-        return bool(comps) and not shapely.intersects(np.asarray(comps, dtype=object), footprint.exterior).all()
+        return bool(comps) and not held_by(comps, footprint.exterior, tol).all()
 
     # Below and above the flexible mid-plane differ only where a castellated hinge is.
     same = not any(h.kind == "castellated" for h in design.hinges)

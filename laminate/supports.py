@@ -37,7 +37,7 @@ from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
-from laminate.geometry import Point2, polygons, rects_along
+from laminate.geometry import Point2, held_by, polygons, rects_along
 from laminate.tolerance import TOL, Tolerance
 
 
@@ -225,7 +225,7 @@ def choose_bridges(
     comps = np.asarray(polygons(device), dtype=object)
     if len(comps) == 0:
         return []
-    held_mask = shapely.intersects(comps, boundary)
+    held_mask = held_by(comps, boundary, tol)
     if held_mask.all():
         return []
     # Which body each device piece belongs to; the held pieces are one node, the web.

@@ -210,7 +210,39 @@ def chains(draw):
 @given(chains(), st.sampled_from([0.0, 0.0, 0.15]))
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_generated_chains_follow_the_rules(mapping, kerf):
-    check_build_rules(laminate.build(laminate.design_from_mapping(mapping), kerf=kerf))
+    design = laminate.design_from_mapping(mapping)
+    try:
+        b = laminate.build(design, kerf=kerf)
+    except laminate.DesignError as exc:
+        # Two rivets' clearance holes a hair from a wide gap (cardboard) can leave a neck of
+        # cut-out narrower than the kerf: refused by name, and the design builds without kerf.
+        assert kerf > 0 and "narrower than the kerf" in str(exc), exc
+        b = laminate.build(design)
+    check_build_rules(b)
+
+
+def test_rotated_chain_keeps_no_rigid_material_in_its_hinge_gap():
+    """The strip's halves (each clipped to its body) meet on the hinge line with ends a
+    few bits apart; GEOS's union of the pair returned one half, and this chain kept
+    18 mm2 of fiberglass across its gap (found by the drawn-chain property)."""
+    m = chain_mapping([28.0, 28.0], [12.0, 12.0], angle=0.10847381370024145, origin=(5.0, -3.0))
+    b = laminate.build(laminate.design_from_mapping(m))
+    check_build_rules(b)
+    h = b.hinges[0]
+    band = hinge_strip(h.line, h.gap)
+    for lb in b.layers:
+        if lb.layer.role != "flexible":
+            assert band.area - band.difference(lb.device).area < EPS, lb.layer.name
+
+
+def test_a_link_whose_edge_lies_bits_inside_the_outline_is_held_not_an_island():
+    """A rigid piece's side along the footprint's outline came out of the overlay a few
+    bits inside it, so an exact ``intersects`` took a link for an island: the chain got
+    a bridge and a 3.7 mm relief through every layer (found by the drawn-chain property)."""
+    m = chain_mapping([16.375] * 5, [10.0] * 5, angle=2.0, origin=(5.0, -3.0))
+    b = laminate.build(laminate.design_from_mapping(m))
+    assert b.bridges == () and b.reliefs == ()
+    check_build_rules(b)
 
 
 def test_body_device_splits_a_layer_by_body(three_link):
