@@ -556,6 +556,15 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
     return result
 
 
+def _neighbours(design: Design) -> dict[str, list[str]]:
+    """Each body's hinged neighbours."""
+    neighbours: dict[str, list[str]] = {b.name: [] for b in design.bodies}
+    for h in design.hinges:
+        neighbours[h.bodies[0]].append(h.bodies[1])
+        neighbours[h.bodies[1]].append(h.bodies[0])
+    return neighbours
+
+
 def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
     """Body outlines with every hinged neighbour's vertices inserted into their edges.
 
@@ -563,10 +572,7 @@ def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
     leave it a hair off that edge and the union a slit; snapping the edge to the
     corner makes the shared part of the two outlines identical.
     """
-    neighbours: dict[str, list[str]] = {b.name: [] for b in design.bodies}
-    for h in design.hinges:
-        neighbours[h.bodies[0]].append(h.bodies[1])
-        neighbours[h.bodies[1]].append(h.bodies[0])
+    neighbours = _neighbours(design)
     # The same unions and snaps as one body at a time, made in array calls: bodies
     # with k neighbours share one (bodies, k) union along the rows.
     hinged = [b for b in design.bodies if neighbours[b.name]]
@@ -579,6 +585,22 @@ def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
     for body, snap, ok in zip(hinged, snapped, good.tolist()):
         if ok:
             out[body.name] = snap
+    return out
+
+
+def _noded_in_turn(design: Design, tol: Tolerance) -> dict[str, Polygon]:
+    """:func:`_noded_outlines` one body at a time, each snapped to its neighbours as
+    already noded.  Snapped all at once, two bodies whose shared corners differ in the
+    last bits each take the other's and still differ (a rotated chain's footprint came
+    apart at a T-junction); in turn, the later takes the earlier's exactly."""
+    neighbours = _neighbours(design)
+    out: dict[str, Polygon] = {b.name: b.outline for b in design.bodies}
+    for body in design.bodies:
+        if neighbours[body.name]:
+            ref = shapely.union_all([out[n].exterior for n in neighbours[body.name]])
+            snap = shapely.snap(body.outline, ref, 10 * tol.merge)
+            if snap.is_valid and abs(snap.area - body.outline.area) <= tol.area:  # as above
+                out[body.name] = snap
     return out
 
 
@@ -608,9 +630,12 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     spec = design.rivets
 
     outlines = _noded_outlines(design, tol)
-    # Noded outlines share their hinge edges vertex for vertex; snapping to the
-    # merge grid closes any hairline slit that rounding still leaves.
+    # Noded outlines share their hinge edges vertex for vertex, so their union is one
+    # polygon; where it is not, the bodies are noded again one at a time.
     footprint_geom = shapely.union_all(list(outlines.values()))
+    if footprint_geom.geom_type != "Polygon":
+        outlines = _noded_in_turn(design, tol)
+        footprint_geom = shapely.union_all(list(outlines.values()))
     if footprint_geom.geom_type != "Polygon":
         raise DesignError("the bodies do not form one connected outline; join them by hinges along shared edges")
     footprint: Polygon = footprint_geom

@@ -245,6 +245,27 @@ def test_a_link_whose_edge_lies_bits_inside_the_outline_is_held_not_an_island():
     check_build_rules(b)
 
 
+def test_rotated_t_junction_chain_is_one_outline():
+    """Snapped all at once, two bodies whose shared corner differs in the last bits each
+    took the other's, and the footprint of this valid chain came apart (found by the
+    generated-chain property)."""
+    corners = [[0.0, 0.0], [10.806046117362795, 16.82941969615793], [21.61209223472559, 33.65883939231586],
+               [32.418138352088384, 50.48825908847379], [43.22418446945118, 67.31767878463172]]
+    tops = [[-25.24412954423689, 16.209069176044192], [-14.438083426874096, 33.03848887220212],
+            [-3.632037309511304, 49.86790856836005]]
+    narrow = [[13.197382386646625, 39.06186245099726], [24.00342850400942, 55.89128214715519],
+              [34.80947462137222, 72.72070184331312]]
+    outlines = [[corners[0], corners[1], tops[1], tops[0]],
+                [corners[1], corners[2], tops[2], [-14.4380834268741, 33.03848887220212]],
+                [corners[2], corners[3], narrow[1], narrow[0]], [corners[3], corners[4], narrow[2], narrow[1]]]
+    m = {"name": "gen-chain", "layup": "cardboard",
+         "bodies": [{"name": f"b{i}", "outline": o} for i, o in enumerate(outlines)],
+         "hinges": [{"bodies": [f"b{i}", f"b{i + 1}"]} for i in range(3)]}
+    b = laminate.build(laminate.design_from_mapping(m))
+    assert b.footprint.area == pytest.approx(2 * 600.0 + 2 * 200.0)
+    check_build_rules(b)
+
+
 def test_body_device_splits_a_layer_by_body(three_link):
     b = laminate.build(three_link)
     for lb in b.layers:
