@@ -40,12 +40,17 @@ def test_overview_panels_keep_one_scale_and_a_readable_shape():
     assert w >= 700 and 0.3 < h / w < 3.0
 
 
-def test_building_the_overview_does_not_import_matplotlib():
+def _modules_after_an_overview() -> set[str]:
+    """The modules a fresh interpreter holds after drawing a small chain's overview."""
     code = ("import sys, laminate; from laminate.io.picture import overview_png; "
             f"overview_png(laminate.build(laminate.load_design({str(DESIGNS / 'chain.py')!r}, n=3))); "
-            "print('matplotlib' in sys.modules)")
+            "print(' '.join(sys.modules))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert r.stdout.strip() == "False"
+    return set(r.stdout.split())
+
+
+def test_building_the_overview_does_not_import_matplotlib():
+    assert "matplotlib" not in _modules_after_an_overview()
 
 
 @settings(max_examples=40, deadline=None)
@@ -69,8 +74,6 @@ def test_png_bytes_refuses_other_modes():
 
 def test_building_the_overview_loads_no_other_image_format():
     # Image.save would load the BMP, GIF, JPEG and PPM writers too (Image.preinit).
-    code = ("import sys, laminate; from laminate.io.picture import overview_png; "
-            f"overview_png(laminate.build(laminate.load_design({str(DESIGNS / 'chain.py')!r}, n=3))); "
-            "print(sorted(m for m in sys.modules if m.startswith('PIL.') and m.endswith('ImagePlugin')))")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert r.stdout.strip() == "[]"
+    mods = _modules_after_an_overview()
+    assert "PIL.Image" in mods
+    assert not [m for m in mods if m.startswith("PIL.") and m.endswith("ImagePlugin")]
