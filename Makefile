@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+NODE_STAMP := tools/node_modules/.package-lock.json
+CHROMIUM   := /usr/bin/chromium
 
 .PHONY: demo test test-latest lock bench clean
 
@@ -33,7 +35,7 @@ lock:
 # The newest release of every dependency, in a venv of its own: tells whether the next `make lock`
 # is safe and whether pyproject's bounds still hold. Not part of CI.
 LATEST := .venv-latest
-test-latest: $(NODE_STAMP)
+test-latest: $(NODE_STAMP) $(CHROMIUM)
 	rm -rf $(LATEST)
 	$(PYTHON) -m venv $(LATEST)
 	$(LATEST)/bin/python -m pip install --quiet --upgrade pip
@@ -45,15 +47,14 @@ demo: $(STAMP)
 	$(VENV)/bin/laminate build designs/three-link.toml
 	@echo "cut files, manifest and overview.png are in output/three-link/"
 
-# The Khronos glTF validator (npm) that the preview tests run on every GLB.
-NODE_STAMP := tools/node_modules/.package-lock.json
+# The Khronos glTF validator (npm) that the preview tests run on every GLB (NODE_STAMP is set at
+# the top: a prerequisite is expanded where its rule is read).
 
 $(NODE_STAMP): tools/package.json tools/package-lock.json
 	@if command -v npm >/dev/null 2>&1; then cd tools && npm ci --no-audit --no-fund; \
 	else echo "npm not found: the glTF validator test is skipped outside CI"; fi
 
 # Debian's chromium: the viewer page tests draw `laminate view` pages in it (headless, SwiftShader WebGL).
-CHROMIUM := /usr/bin/chromium
 
 $(CHROMIUM):
 	@if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
