@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+import shapely.errors
 from shapely.geometry import LinearRing, LineString, MultiPolygon, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
@@ -134,6 +135,43 @@ def drop_slivers(geom: BaseGeometry, tol: Tolerance = TOL) -> BaseGeometry:
     if len(keep) == 1:
         return keep[0]
     return shapely.multipolygons(keep) if keep else Polygon()
+
+
+def split_needles(geom: BaseGeometry, tol: Tolerance = TOL) -> BaseGeometry:
+    """``geom`` with every polygon that a needle joins split into the pieces it joins.
+
+    Where an overlay's edge runs along another's to the last bits (a hinge strip's end
+    along a body's side where the other body goes on past the hinge line), the
+    difference can keep a needle of 1e-16 mm between them that joins two pieces into
+    one polygon: two links' rigid material came out as one piece, and an island so
+    joined would be taken for held.  Such a polygon's minimum clearance is below
+    ``tol.merge``; snap-rounding it to a grid a thousandth of that (vertices move by
+    less than 1e-9 mm) collapses the needle.  A polygon that this leaves in one
+    piece, and every other polygon, is returned as it was.
+
+    >>> from shapely.geometry import Polygon
+    >>> joined = Polygon([(0, 0), (1, 0), (1, 0.5), (2, 0.5), (2, 0), (3, 0), (3, 1), (2, 1),
+    ...                   (2, 0.5 + 1e-15), (1, 0.5 + 1e-15), (1, 1), (0, 1)])
+    >>> [round(p.area, 6) for p in polygons(split_needles(joined))]
+    [1.0, 1.0]
+    """
+    parts = polygons(geom)
+    if not parts:
+        return geom
+    thin = np.flatnonzero(shapely.minimum_clearance(np.asarray(parts, dtype=object)) < tol.merge)
+    pieces: dict[int, list[Polygon]] = {}
+    for k in thin.tolist():
+        try:
+            snapped = shapely.set_precision(parts[k], 1e-3 * tol.merge)
+        except shapely.errors.GEOSException:
+            continue
+        split = [q for q in polygons(snapped) if q.area > tol.area]
+        if len(split) > 1:
+            pieces[k] = split
+    if not pieces:
+        return geom
+    out = [q for k, p in enumerate(parts) for q in pieces.get(k, [p])]
+    return shapely.multipolygons(out)
 
 
 def held_by(pieces: Sequence[BaseGeometry], web: BaseGeometry, tol: Tolerance = TOL) -> np.ndarray:
@@ -434,6 +472,7 @@ __all__ = [
     "rings_of",
     "shared_edge",
     "shared_edges",
+    "split_needles",
     "union",
     "union_rows",
 ]

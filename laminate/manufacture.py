@@ -43,7 +43,7 @@ from laminate.design import Design, Hinge, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
     Circle, Point2, Ring, circle_polygons, drop_slivers, held_by, line_ends, polygons, rects_along, rings_of, round_hole,
-    union, union_rows,
+    split_needles, union, union_rows,
 )
 from laminate.layup import Layer, flexible_mid_plane
 from laminate.tolerance import TOL, Tolerance
@@ -692,7 +692,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         # Every feature lies inside the footprint already (holes and rivets are
         # validated inside their bodies, gaps clipped to theirs).
         removed = drop_slivers(union((f.geometry for f in feats), unions), tol)
-        device = drop_slivers(footprint.difference(removed), tol)
+        # (split_needles: a gap's end along a body's side can leave a needle joining two pieces)
+        device = drop_slivers(split_needles(footprint.difference(removed), tol), tol)
         return feats, removed, device
 
     def loose(device: BaseGeometry) -> bool:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
+import shapely.errors
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
@@ -30,6 +31,18 @@ def _disk_samples(center, radius, n=15):
     xs, ys = np.meshgrid(g, g)
     keep = xs**2 + ys**2 <= radius**2
     return xs[keep] + center[0], ys[keep] + center[1]
+
+
+def area_inside(a, b) -> float:
+    """Area of ``a`` inside ``b``, overlaid on a 1e-7 mm grid.  The exact overlays of
+    polygons whose edges coincide to the last bits are not to be trusted here: an
+    intersection returned a whole hinge strip, and ``a - (a - b)`` came out at
+    313 mm^2 for a strip of 22 mm^2 (the difference had a negative area) on rotated
+    chains; snap rounding on the grid cannot lose or invent a face."""
+    try:
+        return shapely.intersection(a, b, grid_size=1e-7).area
+    except shapely.errors.GEOSException:  # the grid itself can fail to node; then exact
+        return a.area - a.difference(b).area
 
 
 def check_build_rules(b: laminate.Build) -> None:
@@ -70,9 +83,7 @@ def check_build_rules(b: laminate.Build) -> None:
 
     # Hinge gaps: rigid and adhesive layers have none of the strip, flexible layers all of it.
     for lb in rigid:
-        # Measured as bare - (bare - device): GEOS's intersection of two polygons whose edges
-        # coincide to the last bits can return the whole strip (seen on a rotated chain).
-        assert bare.area - bare.difference(lb.device).area < EPS
+        assert area_inside(bare, lb.device) < EPS
     for lb in flexible:
         holes = union(polygons(footprint.difference(lb.device)))
         assert abs(lb.device.intersection(strips).area - strips.difference(holes).area) < 1e-4
