@@ -256,6 +256,22 @@ def test_a_link_whose_edge_lies_bits_inside_the_outline_is_held_not_an_island():
     check_build_rules(b)
 
 
+def test_a_gap_ending_along_a_wider_links_edge_leaves_each_link_its_own_rigid_piece():
+    """The strip's end runs along the narrower link's side to the last bits, where the
+    wider link goes on past the hinge line; the difference kept a needle of 1e-16 mm
+    there joining the two links' rigid material into one polygon (found by rotating
+    chains of unequal widths; an island so joined would be taken for held)."""
+    m = chain_mapping([20.0, 20.0], [13.0, 12.0], angle=1.933, origin=(5.0, -3.0), rivets=False)
+    b = laminate.build(laminate.design_from_mapping(m))
+    check_build_rules(b)
+    for lb in b.layers:
+        if lb.layer.role != "flexible":
+            pieces = polygons(lb.device)
+            assert len(pieces) == 2, (lb.layer.name, [p.area for p in pieces])
+            assert sorted(p.area for p in pieces) == pytest.approx(
+                sorted(lb.device.intersection(o).area for o in b.outlines.values()), abs=EPS)
+
+
 def test_body_device_splits_a_layer_by_body(three_link):
     b = laminate.build(three_link)
     for lb in b.layers:
