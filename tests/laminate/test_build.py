@@ -7,6 +7,7 @@ hypothesis-generated chains all go through the same checks.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from shapely.geometry import Point, Polygon
 import laminate
 from laminate.geometry import Circle, hinge_strip, polygons, union
 from laminate.layup import hinge_gap
+from laminate.tolerance import TOL
 
 from .conftest import chain_mapping, cut_line, cut_polygon
 
@@ -230,6 +232,42 @@ def test_generated_chains_follow_the_rules(mapping, kerf):
         assert kerf > 0 and "narrower than the kerf" in str(exc), exc
         b = laminate.build(design)
     check_build_rules(b)
+
+
+@given(n=st.integers(1, 5), lengths=st.lists(st.floats(16, 40), min_size=5, max_size=5),
+       widths=st.lists(st.floats(10, 30), min_size=5, max_size=5), rivets=st.booleans(),
+       layup=st.sampled_from(sorted(laminate.PRESETS)), angle=st.floats(-math.pi, math.pi),
+       far=st.sampled_from([0.0, 1e3, 5e3]), kerf=st.sampled_from([0.0, 0.1]))
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_a_chain_builds_the_same_wherever_it_lies(n, lengths, widths, rivets, layup, angle, far, kerf):
+    """The same chain turned and moved (up to 5 m out) keeps every layer's areas, its
+    pieces and its cuts: near-coincident edges that an overlay misjudges show up here as
+    a lost half strip, a needle joining two links, or a bridge that a held link got."""
+    kw = dict(rivets=rivets, layup=layup)
+    try:
+        flat = laminate.design_from_mapping(chain_mapping(lengths[:n], widths[:n], **kw))
+    except laminate.DesignError:  # rivets too near a gap for this layup: not a chain to move
+        return
+    moved = laminate.design_from_mapping(chain_mapping(lengths[:n], widths[:n], angle=angle, origin=(far, -far), **kw))
+    try:
+        b0 = laminate.build(flat, kerf=kerf)
+    except laminate.DesignError as exc:  # (rivet heads colliding, a kerf neck): refused wherever it lies
+        with pytest.raises(laminate.DesignError, match=re.escape(str(exc).rsplit(";", 1)[-1].strip())):
+            laminate.build(moved, kerf=kerf)
+        return
+    b1 = laminate.build(moved, kerf=kerf)
+    assert b1.bridges == () and b1.reliefs == ()
+    # A hole's polygon keeps its vertices' directions as the chain turns, so where it meets
+    # a gap or a body's side the areas differ by up to its chord error along its rim.
+    rims = sum(math.pi * c.diameter for c in [*b0.rivets, *b0.clearance_holes])
+    for l0, l1 in zip(b0.layers, b1.layers):
+        assert l1.device.area == pytest.approx(l0.device.area, rel=1e-6, abs=TOL.chord * rims), l0.layer.name
+        assert l1.removed.area == pytest.approx(l0.removed.area, rel=1e-6, abs=TOL.chord * rims), l0.layer.name
+        assert len(polygons(l1.device)) == len(polygons(l0.device)), l0.layer.name
+        assert len(l1.cuts) == len(l0.cuts), l0.layer.name
+    assert len(b1.release_cuts) == len(b0.release_cuts)
+    assert len(b1.clearance_holes) == len(b0.clearance_holes)
+    check_build_rules(b1)
 
 
 def test_rotated_chain_keeps_no_rigid_material_in_its_hinge_gap():
