@@ -144,7 +144,7 @@ def split_needles(geom: BaseGeometry, tol: Tolerance = TOL) -> BaseGeometry:
     along a body's side where the other body goes on past the hinge line), the
     difference can keep a needle of 1e-16 mm between them that joins two pieces into
     one polygon: two links' rigid material came out as one piece, and an island so
-    joined would be taken for held.  Such a polygon's minimum clearance is below
+    joined would be taken for held.  Such a polygon's exterior has a minimum clearance below
     ``tol.merge``; snap-rounding it to a grid a thousandth of that (vertices move by
     less than 1e-9 mm) collapses the needle.  A polygon that this leaves in one
     piece, and every other polygon, is returned as it was.
@@ -158,7 +158,10 @@ def split_needles(geom: BaseGeometry, tol: Tolerance = TOL) -> BaseGeometry:
     parts = polygons(geom)
     if not parts:
         return geom
-    thin = np.flatnonzero(shapely.minimum_clearance(np.asarray(parts, dtype=object)) < tol.merge)
+    # The exteriors alone: a needle joining two pieces is in one (and the rivet holes'
+    # many vertices would make this the costliest step of a long chain's build).
+    rings = shapely.get_exterior_ring(np.asarray(parts, dtype=object))
+    thin = np.flatnonzero(shapely.minimum_clearance(shapely.polygons(rings)) < tol.merge)
     pieces: dict[int, list[Polygon]] = {}
     for k in thin.tolist():
         try:
