@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -31,6 +32,24 @@ def chain_mapping(lengths, widths, angle=0.0, origin=(0.0, 0.0), rivets=True, ra
         x += L
     hinges = [{"bodies": [f"b{i}", f"b{i + 1}"], "range_deg": range_deg} for i in range(len(lengths) - 1)]
     return {"name": "gen-chain", "layup": layup, "bodies": bodies, "hinges": hinges}
+
+
+def turned(design: laminate.Design, angle: float, shift: tuple[float, float]) -> laminate.Design:
+    """``design`` turned by ``angle`` (rad) about the origin, then moved by ``shift`` (mm):
+    every outline, hole and rivet, vertex by vertex (shared vertices stay shared)."""
+    c, s = math.cos(angle), math.sin(angle)
+
+    def pt(p):
+        return (c * p[0] - s * p[1] + shift[0], s * p[0] + c * p[1] + shift[1])
+
+    def poly(p: Polygon) -> Polygon:
+        return Polygon([pt(q) for q in p.exterior.coords])
+
+    bodies = tuple(dataclasses.replace(b, outline=poly(b.outline), holes=tuple(poly(h) for h in b.holes),
+                                       rivets=tuple(pt(r) for r in b.rivets)) for b in design.bodies)
+    mounts = tuple(dataclasses.replace(m, line=(pt(m.line[0]), pt(m.line[1]))) for m in design.mounts)
+    return laminate.Design(design.name, design.layup, bodies, design.hinges, design.sheet, design.rivets,
+                           design.notes, mounts)
 
 
 def cut_polygon(cut) -> Polygon:

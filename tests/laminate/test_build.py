@@ -23,7 +23,7 @@ from laminate.geometry import Circle, hinge_strip, polygons, union
 from laminate.layup import hinge_gap
 from laminate.tolerance import TOL
 
-from .conftest import chain_mapping, cut_line, cut_polygon
+from .conftest import DESIGNS, chain_mapping, cut_line, cut_polygon, turned
 
 EPS = 1e-4  # mm^2: grid snapping moves edges by < 1e-6 mm
 
@@ -308,6 +308,22 @@ def test_a_gap_ending_along_a_wider_links_edge_leaves_each_link_its_own_rigid_pi
             assert len(pieces) == 2, (lb.layer.name, [p.area for p in pieces])
             assert sorted(p.area for p in pieces) == pytest.approx(
                 sorted(lb.device.intersection(o).area for o in b.outlines.values()), abs=EPS)
+
+
+def test_a_turned_spm_cuts_each_hinge_gap_as_one_contour():
+    """An SPM link's gap goes on past the hinge line's ends (caps, where the annular
+    sectors bulge past them); the caps and the strip were each clipped to the bodies by
+    their own overlay and, turned and moved, their union kept a hairline between them: a
+    gap cut as two contours, a 0.05 mm^2 one beside the rest (found by moving designs)."""
+    d = laminate.load_design(DESIGNS / "spm.py")
+    flat = laminate.build(d)
+    b = laminate.build(turned(d, -1.0170174607502824, (2247.0485096124366, -17.8414519204152)))
+    for l0, l1 in zip(flat.layers, b.layers):
+        assert len(l1.cuts) == len(l0.cuts), l1.layer.name
+        for h in b.hinges:
+            if l1.layer.role != "flexible":
+                gap = [p for p in polygons(l1.removed) if p.intersects(h.line)]
+                assert len(gap) == 1, (l1.layer.name, h.name, [p.area for p in gap])
 
 
 def test_body_device_splits_a_layer_by_body(three_link):
