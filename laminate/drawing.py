@@ -527,10 +527,9 @@ def drawing_of(design, tol: Tolerance = TOL) -> Drawing:
     """
     from laminate.design import hinge_line
     from laminate.geometry import polygons, round_hole
-    from laminate.manufacture import _noded_outlines
+    from laminate.manufacture import _footprint_of
 
-    outlines = _noded_outlines(design, tol)
-    footprint = shapely.union_all(list(outlines.values()))
+    outlines, footprint = _footprint_of(design, tol)
     strokes: list[Stroke] = []
     for poly in polygons(footprint):
         for ring in (poly.exterior, *poly.interiors):

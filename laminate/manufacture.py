@@ -531,6 +531,11 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
     # the strip to the two bodies' union instead (their shared edge is the same
     # vertices, noded by _noded_outlines).
     lost = np.abs(shapely.area(out) - shapely.area(in_a) - shapely.area(in_b)) > tol.area
+    # Or it can keep the two apart, a hairline between them along the line: the gap cut
+    # as two contours that both run along the hinge line (a generated SPM).  Meeting
+    # there, the halves make no more pieces together than either has alone.
+    count = shapely.get_num_geometries
+    lost |= count(out) > np.maximum(count(in_a), count(in_b))
     if lost.any():
         out[lost] = shapely.intersection(core[lost], shapely.union(A[lost], B[lost]))
     extra: dict[int, list[tuple[int, Polygon, BaseGeometry, BaseGeometry]]] = {}  # (end, cap, in a, in b)
@@ -595,6 +600,36 @@ def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
     return out
 
 
+def _footprint_of(design: Design, tol: Tolerance) -> tuple[dict[str, Polygon], BaseGeometry]:
+    """The noded outlines (:func:`_noded_outlines`) and their union, the footprint.
+
+    Every body is snapped to its neighbours' outlines as drawn, all at once; where two
+    hinged bodies' shared ends differ in the last bits both ways, each takes the
+    other's and the two still differ (a slit: a generated SPM was refused as "not
+    one connected outline").  Where the union is not one polygon, the bodies are
+    snapped again one after the other, each to its neighbours as already snapped, so
+    a shared end is the first body's on both sides.
+    """
+    outlines = _noded_outlines(design, tol)
+    footprint = shapely.union_all(list(outlines.values()))
+    if footprint.geom_type == "Polygon":
+        return outlines, footprint
+    neighbours: dict[str, list[str]] = {b.name: [] for b in design.bodies}
+    for h in design.hinges:
+        neighbours[h.bodies[0]].append(h.bodies[1])
+        neighbours[h.bodies[1]].append(h.bodies[0])
+    turn: dict[str, Polygon] = {b.name: b.outline for b in design.bodies}
+    for body in design.bodies:
+        if not neighbours[body.name]:
+            continue
+        others = shapely.union_all([turn[n].exterior for n in neighbours[body.name]])
+        snap = shapely.snap(body.outline, others, 10 * tol.merge)
+        if snap.is_valid and abs(snap.area - body.outline.area) <= tol.area:
+            turn[body.name] = snap
+    again = shapely.union_all(list(turn.values()))
+    return (turn, again) if again.geom_type == "Polygon" else (outlines, footprint)
+
+
 
 def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     """Compute every layer's first pass, the alignment holes and the release cut.
@@ -620,10 +655,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
             f"the kerf must be smaller than the smallest hole: use a smaller --kerf")
     spec = design.rivets
 
-    outlines = _noded_outlines(design, tol)
-    # Noded outlines share their hinge edges vertex for vertex; snapping to the
-    # merge grid closes any hairline slit that rounding still leaves.
-    footprint_geom = shapely.union_all(list(outlines.values()))
+    # Noded outlines share their hinge edges vertex for vertex.
+    outlines, footprint_geom = _footprint_of(design, tol)
     if footprint_geom.geom_type != "Polygon":
         raise DesignError("the bodies do not form one connected outline; join them by hinges along shared edges")
     footprint: Polygon = footprint_geom

@@ -10,6 +10,7 @@ import pytest
 from shapely.geometry import LineString, Point
 
 import laminate
+from laminate.geometry import polygons
 from spm_mechanism import linkage as lk
 
 DESIGN = Path(__file__).resolve().parents[2] / "designs" / "spm.py"
@@ -155,3 +156,31 @@ def test_rivets_keep_off_the_hinge_gaps(default):
         for name in hinge.bodies:
             for p in default.body(name).rivets:
                 assert hinge.line.distance(Point(p)) >= 0.5 * hinge.gap + 0.5 * default.rivets.head_diameter
+
+
+def test_an_spm_whose_hinge_ends_differ_in_the_last_bits_both_ways_is_one_outline():
+    """Each sector computes its rays' ends itself; here crank1's and the coupler's differ
+    in the last bits at both ends, each body snapped to the other's as drawn, the two
+    swapped ends and the union kept a slit: refused as not one connected outline
+    (found by generating SPMs)."""
+    d = load(inner_radius=11.301747147871943, outer_radius=35.03413616310441, alpha_3=84.32663775357443,
+             alpha_4=87.59315206873896, workspace_deg=56.18548459659495, layup="five-layer")
+    b = laminate.build(d)
+    assert b.footprint.geom_type == "Polygon"
+    assert b.footprint.area == pytest.approx(sum(body.outline.area for body in d.bodies), abs=1e-6)
+    assert laminate.build(d, kerf=0.1).footprint.geom_type == "Polygon"
+
+
+def test_an_spm_cuts_each_hinge_gap_as_one_contour():
+    """The two halves of a strip (each clipped to its body) meet on the hinge line;
+    here GEOS's union kept them apart by a hairline, and the gap was cut as two
+    contours along the line (found by generating SPMs)."""
+    d = load(inner_radius=16.100136916161233, outer_radius=54.51745180012939, alpha_3=87.0508189473084,
+             alpha_4=90.03565990084712, workspace_deg=43.25714259959974, rivets=False)
+    b = laminate.build(d)
+    for lb in b.layers:
+        if lb.layer.role == "flexible":
+            continue
+        for h in b.hinges:
+            gap = [p for p in polygons(lb.removed) if p.intersects(h.line)]
+            assert len(gap) == 1, (lb.layer.name, h.name, [p.area for p in gap])
