@@ -144,7 +144,7 @@ def split_needles(geom: BaseGeometry, tol: Tolerance = TOL) -> BaseGeometry:
     along a body's side where the other body goes on past the hinge line), the
     difference can keep a needle of 1e-16 mm between them that joins two pieces into
     one polygon: two links' rigid material came out as one piece, and an island so
-    joined would be taken for held.  Such a polygon's exterior has a minimum clearance below
+    joined would be taken for held.  Such a polygon's minimum clearance is below
     ``tol.merge``; snap-rounding it to a grid a thousandth of that (vertices move by
     less than 1e-9 mm) collapses the needle.  A polygon that this leaves in one
     piece, and every other polygon, is returned as it was.
@@ -158,10 +158,23 @@ def split_needles(geom: BaseGeometry, tol: Tolerance = TOL) -> BaseGeometry:
     parts = polygons(geom)
     if not parts:
         return geom
-    # The exteriors alone: a needle joining two pieces is in one (and the rivet holes'
-    # many vertices would make this the costliest step of a long chain's build).
-    rings = shapely.get_exterior_ring(np.asarray(parts, dtype=object))
-    thin = np.flatnonzero(shapely.minimum_clearance(shapely.polygons(rings)) < tol.merge)
+    # A needle is in an exterior, or between it and a hole (a gap that should reach the
+    # outline at both ends came out a hole of the two pieces joined around it).  The
+    # exteriors' clearance and the holes' distance to them, not the whole polygons'
+    # clearance: the rivet holes' many vertices would make that the costliest step of
+    # a long chain's build.
+    arr = np.asarray(parts, dtype=object)
+    exteriors = shapely.get_exterior_ring(arr)
+    thin = shapely.minimum_clearance(shapely.polygons(exteriors)) < tol.merge
+    rings, owner = shapely.get_rings(arr, return_index=True)
+    inner = np.ones(len(rings), dtype=bool)
+    inner[np.searchsorted(owner, np.arange(len(arr)))] = False  # each polygon's first ring is its exterior
+    if inner.any():
+        shapely.prepare(exteriors)
+        near = shapely.dwithin(exteriors[owner[inner]], rings[inner], tol.merge)
+        thin[owner[inner][near]] = True
+        shapely.destroy_prepared(exteriors)
+    thin = np.flatnonzero(thin)
     pieces: dict[int, list[Polygon]] = {}
     for k in thin.tolist():
         try:

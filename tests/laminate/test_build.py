@@ -326,6 +326,18 @@ def test_a_turned_spm_cuts_each_hinge_gap_as_one_contour():
                 assert len(gap) == 1, (l1.layer.name, h.name, [p.area for p in gap])
 
 
+def test_a_turned_coupon_keeps_its_castellated_tab_apart_from_the_spine():
+    """Turned, the castellated cut-out's ends along the outline came out a few bits
+    inside it: the cut-out a hole, and the tab's and the spine's rigid material one
+    piece joined around it by needles (found by moving the shipped designs)."""
+    d = laminate.load_design(DESIGNS / "hinge-coupon.toml")
+    flat = laminate.build(d)
+    b = laminate.build(turned(d, 2.4246532289833356, (0.0, 0.0)))
+    check_build_rules(b)
+    for l0, l1 in zip(flat.layers, b.layers):
+        assert len(polygons(l1.device)) == len(polygons(l0.device)), l1.layer.name
+
+
 def test_body_device_splits_a_layer_by_body(three_link):
     b = laminate.build(three_link)
     for lb in b.layers:
