@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 import shapely
 import shapely.errors
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
 import laminate
-from laminate.geometry import Circle, hinge_strip, polygons, union
+from laminate.geometry import Circle, hinge_strip, polygons, reflect_point, union
+from laminate.design import hinge_lines
 from laminate.layup import hinge_gap
 from laminate.tolerance import TOL
 
@@ -249,6 +250,11 @@ def test_a_chain_builds_the_same_wherever_it_lies(n, lengths, widths, rivets, la
     except laminate.DesignError:  # rivets too near a gap for this layup: not a chain to move
         return
     moved = laminate.design_from_mapping(chain_mapping(lengths[:n], widths[:n], angle=angle, origin=(far, -far), **kw))
+    # A head mirrored exactly onto a body's edge lands or not by rounding (a half
+    # clearance hole, or none): a knife edge of the design, not of the overlays.
+    heads = [reflect_point(p, line) for h, line in zip(flat.hinges, hinge_lines(flat)) if h.range_rad >= math.pi - 1e-9
+             for name in h.bodies for p in flat.body(name).rivets]
+    assume(all(body.outline.exterior.distance(Point(q)) > 1e-6 for q in heads for body in flat.bodies))
     try:
         b0 = laminate.build(flat, kerf=kerf)
     except laminate.DesignError as exc:  # (rivet heads colliding, a kerf neck): refused wherever it lies
