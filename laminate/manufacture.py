@@ -43,7 +43,7 @@ from laminate.design import Design, Hinge, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
     Circle, Point2, Ring, circle_polygons, drop_slivers, held_by, line_ends, polygons, rects_along, rings_of, round_hole,
-    union, union_rows,
+    split_needles, union, union_rows,
 )
 from laminate.layup import Layer, flexible_mid_plane
 from laminate.tolerance import TOL, Tolerance
@@ -531,10 +531,15 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
     # the strip to the two bodies' union instead (their shared edge is the same
     # vertices, noded by _noded_outlines).
     lost = np.abs(shapely.area(out) - shapely.area(in_a) - shapely.area(in_b)) > tol.area
+    # Or it can keep the two apart, a hairline between them along the line: the gap cut
+    # as two contours that both run along the hinge line (a generated SPM).  Meeting
+    # there, the halves make no more pieces together than either has alone.
+    count = shapely.get_num_geometries
+    lost |= count(out) > np.maximum(count(in_a), count(in_b))
     if lost.any():
         out[lost] = shapely.intersection(core[lost], shapely.union(A[lost], B[lost]))
-    extra: dict[int, list[tuple[Polygon, BaseGeometry, BaseGeometry]]] = {}  # (cap, in a, in b)
-    for a0, a1 in ((-0.5 * g, zero), (length, length + 0.5 * g)):
+    extra: dict[int, list[tuple[int, Polygon, BaseGeometry, BaseGeometry]]] = {}  # (end, cap, in a, in b)
+    for end, (a0, a1) in enumerate(((-0.5 * g, zero), (length, length + 0.5 * g))):
         cap = rects_along(p0, u, a0, a1, -0.5 * g, 0.5 * g)
         near = np.flatnonzero(shapely.intersects(cap, A) & shapely.intersects(cap, B))
         if len(near) == 0:
@@ -545,13 +550,26 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
             # Each body holds about half the cap where it goes on; a sliver (a drawn edge a
             # hair off straight) is not going on.
             if min(qa.area, qb.area) > max(tol.area, 1e-3 * ca):
-                extra.setdefault(k, []).append((c, qa, qb))
+                extra.setdefault(k, []).append((end, c, qa, qb))
     result = list(out)
-    rows = [[result[k], *(q for _, qa, qb in caps for q in (qa, qb))] for k, caps in extra.items()]
+    rows = [[result[k], *(q for _, _, qa, qb in caps for q in (qa, qb))] for k, caps in extra.items()]
     for (k, caps), row, geom in zip(extra.items(), rows, union_rows(rows)):
         if abs(geom.area - sum(p.area for p in row)) > tol.area:  # a lost piece, as above
             both = shapely.union(A[k], B[k])
-            geom = shapely.union_all([result[k], *(shapely.intersection(c, both) for c, _, _ in caps)])
+            geom = shapely.union_all([result[k], *(shapely.intersection(c, both) for _, c, _, _ in caps)])
+        if len(polygons(geom)) > len(polygons(result[k])):
+            # A cap meets the strip along the strip's end, and each was clipped to the bodies
+            # by its own overlay, so where a body's edge crosses that end the two can differ
+            # in the last bits and their union keep a hairline between them: the gap came
+            # out as two cut-outs (a turned SPM's link).  The caps lie against the strip, so
+            # they never add a piece; where they do, clip the strip and its caps as one
+            # rectangle to the bodies' union.
+            ends = {e for e, _, _, _ in caps}
+            a0 = -0.5 * g[k] if 0 in ends else 0.0
+            a1 = length[k] + (0.5 * g[k] if 1 in ends else 0.0)
+            rect = rects_along(p0[k:k + 1], u[k:k + 1], np.array([a0]), np.array([a1]),
+                               np.array([-0.5 * g[k]]), np.array([0.5 * g[k]]))[0]
+            geom = shapely.intersection(rect, shapely.union(A[k], B[k]))
         result[k] = geom
     return result
 
@@ -590,9 +608,7 @@ def _noded_outlines(design: Design, tol: Tolerance) -> dict[str, Polygon]:
 
 def _noded_in_turn(design: Design, tol: Tolerance) -> dict[str, Polygon]:
     """:func:`_noded_outlines` one body at a time, each snapped to its neighbours as
-    already noded.  Snapped all at once, two bodies whose shared corners differ in the
-    last bits each take the other's and still differ (a rotated chain's footprint came
-    apart at a T-junction); in turn, the later takes the earlier's exactly."""
+    already noded, so a shared end is the first body's on both sides."""
     neighbours = _neighbours(design)
     out: dict[str, Polygon] = {b.name: b.outline for b in design.bodies}
     for body in design.bodies:
@@ -602,6 +618,24 @@ def _noded_in_turn(design: Design, tol: Tolerance) -> dict[str, Polygon]:
             if snap.is_valid and abs(snap.area - body.outline.area) <= tol.area:  # as above
                 out[body.name] = snap
     return out
+
+
+def _footprint_of(design: Design, tol: Tolerance) -> tuple[dict[str, Polygon], BaseGeometry]:
+    """The noded outlines (:func:`_noded_outlines`) and their union, the footprint.
+
+    Every body is snapped to its neighbours' outlines as drawn, all at once; where two
+    hinged bodies' shared ends differ in the last bits both ways, each takes the
+    other's and the two still differ (a slit: a generated SPM and a rotated T-junction
+    chain were refused as "not one connected outline").  Where the union is not one
+    polygon, the bodies are snapped again one after the other (:func:`_noded_in_turn`).
+    """
+    outlines = _noded_outlines(design, tol)
+    footprint = shapely.union_all(list(outlines.values()))
+    if footprint.geom_type == "Polygon":
+        return outlines, footprint
+    turn = _noded_in_turn(design, tol)
+    again = shapely.union_all(list(turn.values()))
+    return (turn, again) if again.geom_type == "Polygon" else (outlines, footprint)
 
 
 
@@ -629,13 +663,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
             f"the kerf must be smaller than the smallest hole: use a smaller --kerf")
     spec = design.rivets
 
-    outlines = _noded_outlines(design, tol)
-    # Noded outlines share their hinge edges vertex for vertex, so their union is one
-    # polygon; where it is not, the bodies are noded again one at a time.
-    footprint_geom = shapely.union_all(list(outlines.values()))
-    if footprint_geom.geom_type != "Polygon":
-        outlines = _noded_in_turn(design, tol)
-        footprint_geom = shapely.union_all(list(outlines.values()))
+    # Noded outlines share their hinge edges vertex for vertex.
+    outlines, footprint_geom = _footprint_of(design, tol)
     if footprint_geom.geom_type != "Polygon":
         raise DesignError("the bodies do not form one connected outline; join them by hinges along shared edges")
     footprint: Polygon = footprint_geom
@@ -717,7 +746,8 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         # Every feature lies inside the footprint already (holes and rivets are
         # validated inside their bodies, gaps clipped to theirs).
         removed = drop_slivers(union((f.geometry for f in feats), unions), tol)
-        device = drop_slivers(footprint.difference(removed), tol)
+        # (split_needles: a gap's end along a body's side can leave a needle joining two pieces)
+        device = drop_slivers(split_needles(footprint.difference(removed), tol), tol)
         return feats, removed, device
 
     def loose(device: BaseGeometry) -> bool:

@@ -7,20 +7,24 @@ hypothesis-generated chains all go through the same checks.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+import shapely.errors
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
 import laminate
-from laminate.geometry import Circle, hinge_strip, polygons, union
+from laminate.geometry import Circle, hinge_strip, polygons, reflect_point, union
+from laminate.design import hinge_lines
 from laminate.layup import hinge_gap
+from laminate.tolerance import TOL
 
-from .conftest import chain_mapping, cut_line, cut_polygon
+from .conftest import DESIGNS, chain_mapping, cut_line, cut_polygon, turned
 
 EPS = 1e-4  # mm^2: grid snapping moves edges by < 1e-6 mm
 
@@ -30,6 +34,18 @@ def _disk_samples(center, radius, n=15):
     xs, ys = np.meshgrid(g, g)
     keep = xs**2 + ys**2 <= radius**2
     return xs[keep] + center[0], ys[keep] + center[1]
+
+
+def area_inside(a, b) -> float:
+    """Area of ``a`` inside ``b``, overlaid on a 1e-7 mm grid.  The exact overlays of
+    polygons whose edges coincide to the last bits are not to be trusted here: an
+    intersection returned a whole hinge strip, and ``a - (a - b)`` came out at
+    313 mm^2 for a strip of 22 mm^2 (the difference had a negative area) on rotated
+    chains; snap rounding on the grid cannot lose or invent a face."""
+    try:
+        return shapely.intersection(a, b, grid_size=1e-7).area
+    except shapely.errors.GEOSException:  # the grid itself can fail to node; then exact
+        return a.area - a.difference(b).area
 
 
 def check_build_rules(b: laminate.Build) -> None:
@@ -70,9 +86,7 @@ def check_build_rules(b: laminate.Build) -> None:
 
     # Hinge gaps: rigid and adhesive layers have none of the strip, flexible layers all of it.
     for lb in rigid:
-        # Measured as bare - (bare - device): GEOS's intersection of two polygons whose edges
-        # coincide to the last bits can return the whole strip (seen on a rotated chain).
-        assert bare.area - bare.difference(lb.device).area < EPS
+        assert area_inside(bare, lb.device) < EPS
     for lb in flexible:
         holes = union(polygons(footprint.difference(lb.device)))
         assert abs(lb.device.intersection(strips).area - strips.difference(holes).area) < 1e-4
@@ -221,6 +235,47 @@ def test_generated_chains_follow_the_rules(mapping, kerf):
     check_build_rules(b)
 
 
+@given(n=st.integers(1, 5), lengths=st.lists(st.floats(16, 40), min_size=5, max_size=5),
+       widths=st.lists(st.floats(10, 30), min_size=5, max_size=5), rivets=st.booleans(),
+       layup=st.sampled_from(sorted(laminate.PRESETS)), angle=st.floats(-math.pi, math.pi),
+       far=st.sampled_from([0.0, 1e3, 5e3]), kerf=st.sampled_from([0.0, 0.1]))
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_a_chain_builds_the_same_wherever_it_lies(n, lengths, widths, rivets, layup, angle, far, kerf):
+    """The same chain turned and moved (up to 5 m out) keeps every layer's areas, its
+    pieces and its cuts: near-coincident edges that an overlay misjudges show up here as
+    a lost half strip, a needle joining two links, or a bridge that a held link got."""
+    kw = dict(rivets=rivets, layup=layup)
+    try:
+        flat = laminate.design_from_mapping(chain_mapping(lengths[:n], widths[:n], **kw))
+    except laminate.DesignError:  # rivets too near a gap for this layup: not a chain to move
+        return
+    moved = laminate.design_from_mapping(chain_mapping(lengths[:n], widths[:n], angle=angle, origin=(far, -far), **kw))
+    # A head mirrored exactly onto a body's edge lands or not by rounding (a half
+    # clearance hole, or none): a knife edge of the design, not of the overlays.
+    heads = [reflect_point(p, line) for h, line in zip(flat.hinges, hinge_lines(flat)) if h.range_rad >= math.pi - 1e-9
+             for name in h.bodies for p in flat.body(name).rivets]
+    assume(all(body.outline.exterior.distance(Point(q)) > 1e-6 for q in heads for body in flat.bodies))
+    try:
+        b0 = laminate.build(flat, kerf=kerf)
+    except laminate.DesignError as exc:  # (rivet heads colliding, a kerf neck): refused wherever it lies
+        with pytest.raises(laminate.DesignError, match=re.escape(str(exc).rsplit(";", 1)[-1].strip())):
+            laminate.build(moved, kerf=kerf)
+        return
+    b1 = laminate.build(moved, kerf=kerf)
+    assert b1.bridges == () and b1.reliefs == ()
+    # A hole's polygon keeps its vertices' directions as the chain turns, so where it meets
+    # a gap or a body's side the areas differ by up to its chord error along its rim.
+    rims = sum(math.pi * c.diameter for c in [*b0.rivets, *b0.clearance_holes])
+    for l0, l1 in zip(b0.layers, b1.layers):
+        assert l1.device.area == pytest.approx(l0.device.area, rel=1e-6, abs=TOL.chord * rims), l0.layer.name
+        assert l1.removed.area == pytest.approx(l0.removed.area, rel=1e-6, abs=TOL.chord * rims), l0.layer.name
+        assert len(polygons(l1.device)) == len(polygons(l0.device)), l0.layer.name
+        assert len(l1.cuts) == len(l0.cuts), l0.layer.name
+    assert len(b1.release_cuts) == len(b0.release_cuts)
+    assert len(b1.clearance_holes) == len(b0.clearance_holes)
+    check_build_rules(b1)
+
+
 def test_rotated_chain_keeps_no_rigid_material_in_its_hinge_gap():
     """The strip's halves (each clipped to its body) meet on the hinge line with ends a
     few bits apart; GEOS's union of the pair returned one half, and this chain kept
@@ -264,6 +319,50 @@ def test_rotated_t_junction_chain_is_one_outline():
     b = laminate.build(laminate.design_from_mapping(m))
     assert b.footprint.area == pytest.approx(2 * 600.0 + 2 * 200.0)
     check_build_rules(b)
+
+
+def test_a_gap_ending_along_a_wider_links_edge_leaves_each_link_its_own_rigid_piece():
+    """The strip's end runs along the narrower link's side to the last bits, where the
+    wider link goes on past the hinge line; the difference kept a needle of 1e-16 mm
+    there joining the two links' rigid material into one polygon (found by rotating
+    chains of unequal widths; an island so joined would be taken for held)."""
+    m = chain_mapping([20.0, 20.0], [13.0, 12.0], angle=1.933, origin=(5.0, -3.0), rivets=False)
+    b = laminate.build(laminate.design_from_mapping(m))
+    check_build_rules(b)
+    for lb in b.layers:
+        if lb.layer.role != "flexible":
+            pieces = polygons(lb.device)
+            assert len(pieces) == 2, (lb.layer.name, [p.area for p in pieces])
+            assert sorted(p.area for p in pieces) == pytest.approx(
+                sorted(lb.device.intersection(o).area for o in b.outlines.values()), abs=EPS)
+
+
+def test_a_turned_spm_cuts_each_hinge_gap_as_one_contour():
+    """An SPM link's gap goes on past the hinge line's ends (caps, where the annular
+    sectors bulge past them); the caps and the strip were each clipped to the bodies by
+    their own overlay and, turned and moved, their union kept a hairline between them: a
+    gap cut as two contours, a 0.05 mm^2 one beside the rest (found by moving designs)."""
+    d = laminate.load_design(DESIGNS / "spm.py")
+    flat = laminate.build(d)
+    b = laminate.build(turned(d, -1.0170174607502824, (2247.0485096124366, -17.8414519204152)))
+    for l0, l1 in zip(flat.layers, b.layers):
+        assert len(l1.cuts) == len(l0.cuts), l1.layer.name
+        for h in b.hinges:
+            if l1.layer.role != "flexible":
+                gap = [p for p in polygons(l1.removed) if p.intersects(h.line)]
+                assert len(gap) == 1, (l1.layer.name, h.name, [p.area for p in gap])
+
+
+def test_a_turned_coupon_keeps_its_castellated_tab_apart_from_the_spine():
+    """Turned, the castellated cut-out's ends along the outline came out a few bits
+    inside it: the cut-out a hole, and the tab's and the spine's rigid material one
+    piece joined around it by needles (found by moving the shipped designs)."""
+    d = laminate.load_design(DESIGNS / "hinge-coupon.toml")
+    flat = laminate.build(d)
+    b = laminate.build(turned(d, 2.4246532289833356, (0.0, 0.0)))
+    check_build_rules(b)
+    for l0, l1 in zip(flat.layers, b.layers):
+        assert len(polygons(l1.device)) == len(polygons(l0.device)), l1.layer.name
 
 
 def test_body_device_splits_a_layer_by_body(three_link):
