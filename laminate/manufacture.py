@@ -538,7 +538,7 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
     lost |= count(out) > np.maximum(count(in_a), count(in_b))
     if lost.any():
         out[lost] = shapely.intersection(core[lost], shapely.union(A[lost], B[lost]))
-    extra: dict[int, list[tuple[int, Polygon, BaseGeometry, BaseGeometry]]] = {}  # (end, cap, in a, in b)
+    extra: dict[int, list[tuple[int, BaseGeometry, BaseGeometry]]] = {}  # (end, in a, in b)
     for end, (a0, a1) in enumerate(((-0.5 * g, zero), (length, length + 0.5 * g))):
         cap = rects_along(p0, u, a0, a1, -0.5 * g, 0.5 * g)
         near = np.flatnonzero(shapely.intersects(cap, A) & shapely.intersects(cap, B))
@@ -546,25 +546,23 @@ def _strips(p0: np.ndarray, p1: np.ndarray, g: np.ndarray, a: Sequence[Polygon],
             continue
         pa, pb = shapely.intersection(cap[near], A[near]), shapely.intersection(cap[near], B[near])
         cap_area = shapely.area(cap[near])
-        for k, c, qa, qb, ca in zip(near.tolist(), cap[near], pa, pb, cap_area.tolist()):
+        for k, qa, qb, ca in zip(near.tolist(), pa, pb, cap_area.tolist()):
             # Each body holds about half the cap where it goes on; a sliver (a drawn edge a
             # hair off straight) is not going on.
             if min(qa.area, qb.area) > max(tol.area, 1e-3 * ca):
-                extra.setdefault(k, []).append((end, c, qa, qb))
+                extra.setdefault(k, []).append((end, qa, qb))
     result = list(out)
-    rows = [[result[k], *(q for _, _, qa, qb in caps for q in (qa, qb))] for k, caps in extra.items()]
+    rows = [[result[k], *(q for _, qa, qb in caps for q in (qa, qb))] for k, caps in extra.items()]
     for (k, caps), row, geom in zip(extra.items(), rows, union_rows(rows)):
-        if abs(geom.area - sum(p.area for p in row)) > tol.area:  # a lost piece, as above
-            both = shapely.union(A[k], B[k])
-            geom = shapely.union_all([result[k], *(shapely.intersection(c, both) for _, c, _, _ in caps)])
-        if len(polygons(geom)) > len(polygons(result[k])):
-            # A cap meets the strip along the strip's end, and each was clipped to the bodies
-            # by its own overlay, so where a body's edge crosses that end the two can differ
-            # in the last bits and their union keep a hairline between them: the gap came
-            # out as two cut-outs (a turned SPM's link).  The caps lie against the strip, so
-            # they never add a piece; where they do, clip the strip and its caps as one
-            # rectangle to the bodies' union.
-            ends = {e for e, _, _, _ in caps}
+        # As for the halves: a cap meets the strip along the strip's end, each clipped to
+        # the bodies by its own overlay, so where a body's edge crosses that end their
+        # union can lose a piece (the area is not the sum) or keep a hairline between
+        # them (the gap came out as two cut-outs: a turned SPM's link; caps lie against
+        # the strip and never add a piece).  Then clip the strip and its caps as one
+        # rectangle to the bodies' union.
+        if (abs(geom.area - sum(p.area for p in row)) > tol.area
+                or len(polygons(geom)) > len(polygons(result[k]))):
+            ends = {e for e, _, _ in caps}
             a0 = -0.5 * g[k] if 0 in ends else 0.0
             a1 = length[k] + (0.5 * g[k] if 1 in ends else 0.0)
             rect = rects_along(p0[k:k + 1], u[k:k + 1], np.array([a0]), np.array([a1]),
