@@ -68,6 +68,16 @@ def _entity(doc: Drawing, owner: str, item: Ring | Circle | Label, layer: str) -
     return entity
 
 
+def _export(doc: Drawing, owner: str, item: Ring | Circle | Label, layer: str) -> tuple[str, str]:
+    """ezdxf's text for :func:`_entity` of ``item``, and the handle it took."""
+    from ezdxf.lldxf.tagwriter import TagWriter
+
+    entity = _entity(doc, owner, item, layer)
+    buf = io.StringIO()
+    entity.export_dxf(TagWriter(buf, write_handles=True, dxfversion=doc.dxfversion))
+    return buf.getvalue(), entity.dxf.handle
+
+
 def _contents(build: Build) -> list[tuple[str, list[Ring | Circle], list[Label]]]:
     """Every file of the build: its path, its cut contours and its labels."""
     out = [
@@ -177,7 +187,7 @@ def render(build: Build, *, templates: bool = True) -> dict[str, bytes]:
 def _render_recorded(build: Build, rec: Recording) -> dict[str, bytes] | None:
     """:func:`render` from a :class:`~laminate.io.dxf_recording.Recording`, or ``None``
     when an entity has no recorded template (a label that is not plain text)."""
-    from laminate.io.dxf_recording import frame_text
+    from laminate.io.dxf_recording import frame_around
 
     handle = rec.first_handle
     names = {Circle: "CIRCLE", Ring: "LWPOLYLINE", Label: "TEXT"}
@@ -194,27 +204,17 @@ def _render_recorded(build: Build, rec: Recording) -> dict[str, bytes] | None:
     bodies = _bodies(build, tags)
     if bodies is None:
         return None
-    return {rel: frame_text(rec, body, handle).encode("utf-8") for rel, body in bodies.items()}
+    head, tail = frame_around(rec, handle)
+    return {rel: (head + body + tail).encode("utf-8") for rel, body in bodies.items()}
 
 
 def _render_ezdxf(build: Build, *, templates: bool) -> dict[str, bytes]:
     """:func:`render` with ezdxf: its frame, and its entities or their proved templates."""
-    from ezdxf.lldxf.tagwriter import TagWriter
-
     doc = _new_document()
     owner = doc.modelspace().layout_key
-    buf = io.StringIO()
-    writer = TagWriter(buf, write_handles=True, dxfversion=doc.dxfversion)
     # (kind, layer) -> the template the second ezdxf export proved, or None: not templated
     shapes: dict[tuple[type, str], str | None] = {}
     pending: dict[tuple[type, str], str] = {}  # the first export's template, not yet proved
-
-    def export(item: Ring | Circle | Label, layer: str) -> tuple[str, str]:
-        entity = _entity(doc, owner, item, layer)
-        buf.seek(0)
-        buf.truncate()
-        entity.export_dxf(writer)
-        return buf.getvalue(), entity.dxf.handle
 
     def tags(item: Ring | Circle | Label, layer: str) -> str:
         shape = (type(item), layer)
@@ -222,7 +222,7 @@ def _render_ezdxf(build: Build, *, templates: bool) -> dict[str, bytes]:
         proven = shapes.get(shape) if templated else None
         if proven is not None:
             return _fill(proven, doc.entitydb.next_handle(), item)
-        text, handle = export(item, layer)
+        text, handle = _export(doc, owner, item, layer)
         if templated and shape not in shapes:
             if shape not in pending:  # the first: a template, unless its text is unexpected
                 t0 = _template(text, handle, item)

@@ -40,7 +40,7 @@ from typing import Any
 RECORDING = Path(__file__).with_name("dxf_recording.json")
 FORMAT = 1
 
-#: Header variables whose values :func:`frame_text` fills in: the times and GUIDs of
+#: Header variables whose values :func:`frame_around` fills in: the times and GUIDs of
 #: the moment, and the next handle after the file's entities.
 _HEADER_SLOTS = {"$TDCREATE": "tdcreate", "$TDUPDATE": "tdupdate", "$FINGERPRINTGUID": "fingerprint",
                  "$VERSIONGUID": "version", "$HANDSEED": "handseed"}
@@ -128,21 +128,23 @@ def guid(raw: bytes | None = None) -> str:
     return f"{{{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:]}}}"
 
 
-def frame_text(rec: Recording, entities: str, next_handle: int, *, now: datetime | None = None) -> str:
-    """One cut file: the recorded frame around ``entities``, whose handles end below
-    ``next_handle``; the times, GUIDs and trailing handles filled in as ezdxf's
-    :meth:`Drawing.write` sets them (what it makes as it writes takes ``next_handle``
-    on, and ``$HANDSEED`` is the handle after those)."""
+def frame_around(rec: Recording, next_handle: int, *, now: datetime | None = None) -> tuple[str, str]:
+    """The recorded frame's text before and after the entities, for files whose
+    handles end below ``next_handle``: the times, GUIDs and trailing handles filled in
+    as ezdxf's :meth:`Drawing.write` sets them (what it makes as it writes takes
+    ``next_handle`` on, and ``$HANDSEED`` is the handle after those).  Like ezdxf's
+    one document, one frame serves every file of a build."""
     now = datetime.now() if now is None else now
     julian = repr(juliandate(now))
     utc = now.astimezone(timezone.utc).isoformat()
     values = {"tdcreate": julian, "tdupdate": julian, "fingerprint": guid(), "version": guid(),
               "handseed": "%X" % (next_handle + rec.late_handles), "created": f"{rec.ezdxf_version} @ {utc}",
-              "written": f"{rec.ezdxf_version} @ {utc}", "entities": entities}
+              "written": f"{rec.ezdxf_version} @ {utc}", "entities": ""}
     values.update({f"after+{i}": "%X" % (next_handle + i) for i in range(rec.late_handles)})
     parts = list(rec.frame)
     parts[1::2] = [values[name] for name in rec.frame[1::2]]
-    return "".join(parts)
+    at = 2 * rec.frame[1::2].index("entities") + 1
+    return "".join(parts[:at]), "".join(parts[at + 1:])
 
 
 def installed_ezdxf_version() -> str | None:
@@ -274,10 +276,7 @@ def record() -> Recording:
     """Have ezdxf write the frame and one entity of each kind and layer, and keep them
     as templates once each is proved (the frame by a second document whose entities
     took 4,096 handles, each entity by a second of other values)."""
-    import io
-
     import ezdxf
-    from ezdxf.lldxf.tagwriter import TagWriter
 
     from laminate.io import dxf
 
@@ -290,12 +289,7 @@ def record() -> Recording:
     templates: dict[str, str] = {}
     for key, (one, two) in _samples().items():
         layer = key.split("/")[1]
-        texts = []
-        for item in (one, two):
-            entity = dxf._entity(doc, owner, item, layer)
-            buf = io.StringIO()
-            entity.export_dxf(TagWriter(buf, write_handles=True, dxfversion=doc.dxfversion))
-            texts.append((buf.getvalue(), entity.dxf.handle))
+        texts = [dxf._export(doc, owner, item, layer) for item in (one, two)]
         template = dxf._template(texts[0][0], texts[0][1], one)
         if template is None or dxf._fill(template, texts[1][1], two) != texts[1][0]:
             raise RuntimeError(f"ezdxf's {key} export does not fit a template")

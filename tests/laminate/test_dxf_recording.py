@@ -17,7 +17,6 @@ from datetime import datetime, timedelta, timezone
 import ezdxf
 import pytest
 from ezdxf import recover
-from ezdxf.lldxf.tagwriter import TagWriter
 from ezdxf.tools.juliandate import juliandate as ezdxf_juliandate
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -84,7 +83,8 @@ def test_files_from_the_recording_are_ezdxf_files(builds, recording):
 
 
 def test_the_values_of_the_moment_are_ezdxfs(recording):
-    text = dxf_recording.frame_text(recording, "", 0x1234, now=datetime(2026, 12, 22, 5, 41, 7, 250000))
+    head, tail = dxf_recording.frame_around(recording, 0x1234, now=datetime(2026, 12, 22, 5, 41, 7, 250000))
+    text = head + tail
     header = dict(re.findall(r"  9\n(\$\w+)\n *\d+\n([^\n]*)\n", text))  # as written (ezdxf.read resets times)
     jd = ezdxf_juliandate(datetime(2026, 12, 22, 5, 41, 7))
     assert float(header["$TDCREATE"]) == float(header["$TDUPDATE"]) == jd
@@ -131,11 +131,9 @@ def test_recorded_templates_fill_in_what_ezdxf_exports(recording, items):
         if isinstance(it, Label) and not dxf.PLAIN_TEXT.fullmatch(it.text):
             continue  # written by ezdxf (test_a_label_that_is_not_plain_text_is_written_by_ezdxf)
         layer = dxf.ENGRAVE if isinstance(it, Label) else (dxf.ALIGN if layer == dxf.ENGRAVE else layer)
-        entity = dxf._entity(doc, owner, it, layer)
-        out = io.StringIO()
-        entity.export_dxf(TagWriter(out, write_handles=True, dxfversion=doc.dxfversion))
+        text, handle = dxf._export(doc, owner, it, layer)
         template = recording.templates[f"{names[type(it)]}/{layer}"]
-        assert dxf._fill(template, entity.dxf.handle, it) == out.getvalue()
+        assert dxf._fill(template, handle, it) == text
 
 
 def test_a_label_that_is_not_plain_text_is_written_by_ezdxf(builds, recording):

@@ -275,16 +275,9 @@ wild = st.one_of(coord, st.sampled_from([0.0, -0.0, 1e-7, -5e-5, 1e16, 123456789
 def test_dxf_template_of_one_contour_fills_in_any_other_as_ezdxf_exports_it(items):
     doc = dxf._new_document()
     owner = doc.modelspace().layout_key
-
-    def export(item):
-        entity = dxf._entity(doc, owner, item, dxf.CUT)
-        out = io.StringIO()
-        entity.export_dxf(TagWriter(out, write_handles=True))
-        return out.getvalue(), entity.dxf.handle
-
     templates = {}
     for item in items:
-        text, handle = export(item)
+        text, handle = dxf._export(doc, owner, item, dxf.CUT)
         kind = type(item)
         if kind not in templates:
             templates[kind] = dxf._template(text, handle, item)
