@@ -67,13 +67,7 @@ def make_app(areas: Sequence[str] = AREAS) -> typer.Typer:
     )
     out.callback()(_root)
     for name in areas:
-        try:
-            module = importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:  # an area not written yet
-            if exc.name != f"{__name__}.{name}":
-                raise
-            continue
-        module.register(out)
+        importlib.import_module(f"{__name__}.{name}").register(out)
     for info in out.registered_commands:  # -h and plain help placeholders on every command
         if info.cls in (None, typer.core.TyperCommand):
             info.cls = PlainCommand

@@ -38,13 +38,7 @@ def _spm(
 _AREAS = ("kinematics", "hardware", "control", "preview", "study", "export")
 
 for _name in _AREAS:
-    try:
-        _module = importlib.import_module(f"{__name__}.{_name}")
-    except ModuleNotFoundError as exc:  # an area not written yet
-        if exc.name != f"{__name__}.{_name}":
-            raise
-        continue
-    _module.register(app)
+    importlib.import_module(f"{__name__}.{_name}").register(app)
 
 
 def _plain(t: typer.Typer) -> None:
