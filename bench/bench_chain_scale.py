@@ -92,28 +92,33 @@ def phases(n: int, repeats: int) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in got.items()}
 
 
-def process(n: int, repeats: int, bed_mm: float) -> tuple[float, float]:
-    """Median wall seconds and the largest peak RSS (MB) of whole ``laminate build`` runs."""
+def whole_builds(command: list[str], args: list[str], repeats: int, cwd: str | Path) -> tuple[float, float]:
+    """Median wall seconds (after a warm-up, unless ``repeats`` is 0) and the largest peak
+    RSS (MB, ``/usr/bin/time``) of ``COMMAND build ARGS --out <a fresh folder>`` runs."""
     timer = "/usr/bin/time" if os.path.exists("/usr/bin/time") else shutil.which("time")
-    launcher = _LAUNCHER.format(bed_mm=bed_mm)
     walls, peaks = [], []
     for i in range(repeats + 1):
-        folder = Path(tempfile.mkdtemp(prefix="bench-chain-"))
+        folder = Path(tempfile.mkdtemp(prefix="bench-build-"))
         try:
-            cmd = [timer, "-f", "%e s %M KB", sys.executable, "-c", launcher, "build", str(CHAIN),
-                   "--param", f"n={n}", "--out", str(folder / "out")]
+            cmd = [timer, "-f", "%e s %M KB", *command, "build", *args, "--out", str(folder / "out")]
             t0 = time.perf_counter()
-            r = subprocess.run(cmd, capture_output=True, text=True, cwd=tempfile.gettempdir())
+            r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
             wall = time.perf_counter() - t0
         finally:
             shutil.rmtree(folder, ignore_errors=True)
         if r.returncode != 0:
-            raise SystemExit(f"bench: n={n} failed: {r.stderr.strip().splitlines()[-2:]}")
+            raise SystemExit(f"bench: {' '.join(args)} failed: {r.stderr.strip().splitlines()[-2:]}")
         m = re.findall(r"([\d.]+) s (\d+) KB", r.stderr)
-        if i or repeats == 0:
+        if i or repeats == 0:  # the first run warms caches
             walls.append(wall)
             peaks.append(int(m[-1][1]) / 1024.0 if m else float("nan"))
     return statistics.median(walls), max(peaks)
+
+
+def process(n: int, repeats: int, bed_mm: float) -> tuple[float, float]:
+    """Median wall seconds and the largest peak RSS (MB) of whole ``laminate build`` runs."""
+    launcher = [sys.executable, "-c", _LAUNCHER.format(bed_mm=bed_mm)]
+    return whole_builds(launcher, [str(CHAIN), "--param", f"n={n}"], repeats, tempfile.gettempdir())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,7 +9,7 @@ count (time ~ panels^k).  Goals (issue 12): 20x20 under 1 s, growth at most 5x f
 
 With ``--process`` it also times whole ``laminate build`` processes (imports, build,
 DXF, manifest and overview.png included) of the 100-link chain, the 20x20 sheet and
-the 5,000-link chain, with the peak resident memory of each (``/usr/bin/time -v``); the
+the 5,000-link chain, with the peak resident memory of each (``/usr/bin/time``); the
 5,000-link chain is 100 m long, beyond the 10 m laser bed ``laminate build`` accepts, so it
 runs through ``bench_chain_scale.py``'s launcher, which raises that one bound for the run.
 
@@ -25,12 +25,8 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import re
-import shutil
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -72,7 +68,7 @@ def time_sheet(n: int, repeats: int) -> dict[str, float]:
 
 def process_runs(repeats: int) -> list[tuple[str, float, float]]:
     """Whole ``laminate build`` processes: (case, median wall s, peak RSS MB)."""
-    from bench_chain_scale import _LAUNCHER  # the 5,000-link chain (100 m) is longer than the 10 m bed
+    from bench_chain_scale import _LAUNCHER, whole_builds  # the 5,000-link chain (100 m) is longer than the 10 m bed
 
     exe = [str(Path(sys.executable).parent / "laminate")]
     long_chain = [sys.executable, "-c", _LAUNCHER.format(bed_mm=1e6)]
@@ -81,27 +77,7 @@ def process_runs(repeats: int) -> list[tuple[str, float, float]]:
         "miura 20x20": (exe, ["designs/miura.py", "-p", "rows=20", "-p", "cols=20"]),
         "chain n=5000": (long_chain, ["designs/chain.py", "-p", "n=5000"]),
     }
-    timer = shutil.which("time") or "/usr/bin/time"
-    out = []
-    for name, (command, args) in cases.items():
-        walls, peaks = [], []
-        for i in range(repeats + 1):
-            folder = Path(tempfile.mkdtemp(prefix="bench-miura-"))
-            try:
-                cmd = [timer, "-v", *command, "build", *args, "--out", str(folder / "out")]
-                t0 = time.perf_counter()
-                r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-                wall = time.perf_counter() - t0
-            finally:
-                shutil.rmtree(folder, ignore_errors=True)
-            if r.returncode != 0:
-                raise SystemExit(f"bench: {name} failed: {r.stderr.strip().splitlines()[-1:]}")
-            m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", r.stderr)
-            if i:
-                walls.append(wall)
-                peaks.append(int(m.group(1)) / 1024.0 if m else float("nan"))
-        out.append((name, statistics.median(walls), max(peaks)))
-    return out
+    return [(name, *whole_builds(command, args, repeats, ROOT)) for name, (command, args) in cases.items()]
 
 
 def main() -> int:
