@@ -213,13 +213,17 @@ def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance
     qx = 2.0 * (e[:, 0] + t * dx) - pts[:, 0]
     qy = 2.0 * (e[:, 1] + t * dy) - pts[:, 1]
     targets = np.asarray([design.body(c[2]).outline for c in cand], dtype=object)
-    lands = shapely.contains_xy(targets, qx, qy)
-    keep = np.flatnonzero(lands)
+    # A head lands where its disc overlaps the neighbour, not only where its centre
+    # does: a centre on (or just past) the neighbour's edge still puts up to half a
+    # head on it, and which side of the edge rounding puts the centre must not decide
+    # whether the hole is cut (the hole shrinks to nothing as the head moves off).
+    radius = 0.5 * spec.head_diameter
+    heads = shapely.points(qx, qy)
+    keep = np.flatnonzero(shapely.distance(targets, heads) < radius - tol.merge)
     if len(keep) == 0:
         return []
-    radius = 0.5 * spec.head_diameter
-    inside = shapely.distance(shapely.get_exterior_ring(targets[keep]), shapely.points(qx[keep], qy[keep]))
-    inside = inside >= radius + tol.merge
+    inside = shapely.contains_xy(targets[keep], qx[keep], qy[keep])
+    inside &= shapely.distance(shapely.get_exterior_ring(targets[keep]), heads[keep]) >= radius + tol.merge
     circles = [Circle((float(qx[k]), float(qy[k])), spec.head_diameter) for k in keep.tolist()]
     wholes = circle_polygons(circles, tol)
     out: list[ClearanceHole] = []
@@ -235,6 +239,8 @@ def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance
                     f"{spec.head_diameter:g} mm away from the other's mirror image"
                 )
         geom = whole if full else whole.intersection(design.body(dst).outline)
+        if geom.area < tol.area:
+            continue  # a graze along the neighbour's edge: nothing to clear
         out.append(ClearanceHole(dst, q, spec.head_diameter, src, hinge.name, geom))
     return out
 

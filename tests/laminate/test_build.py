@@ -14,13 +14,12 @@ import numpy as np
 import pytest
 import shapely
 import shapely.errors
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
 import laminate
-from laminate.geometry import Circle, hinge_strip, polygons, reflect_point, union
-from laminate.design import hinge_lines
+from laminate.geometry import Circle, hinge_strip, polygons, union
 from laminate.layup import hinge_gap
 from laminate.tolerance import TOL
 
@@ -99,8 +98,9 @@ def check_build_rules(b: laminate.Build) -> None:
         for lb in b.layers:
             assert not lb.device.contains(Point(rivet.center))
     for ch in b.clearance_holes:
+        centre_on_body = d.body(ch.body).outline.contains(Point(ch.center))  # (else a part of a head)
         for lb in b.layers:
-            assert not lb.device.contains(Point(ch.center))
+            assert not (centre_on_body and lb.device.contains(Point(ch.center)))
             # Sample the hole (point-in-polygon is exact where overlays of nearly
             # coincident edges are not): no device material inside it.
             xs, ys = _disk_samples(ch.center, 0.45 * ch.diameter)
@@ -115,7 +115,9 @@ def check_build_rules(b: laminate.Build) -> None:
                     ux, uy = (x1 - x0) / h.line.length, (y1 - y0) / h.line.length
                     t = (p[0] - x0) * ux + (p[1] - y0) * uy
                     q = (2 * (x0 + t * ux) - p[0], 2 * (y0 + t * uy) - p[1])
-                    if d.body(dst).outline.contains(Point(q)):
+                    # Any head that overlaps the neighbour is cleared, its centre on it or not.
+                    on = Circle(q, d.rivets.head_diameter).polygon().intersection(d.body(dst).outline).area
+                    if on > 1e-3:
                         assert any(math.dist(q, c.center) < 1e-9 and c.body == dst for c in b.clearance_holes)
 
     # Gaps are at least what the range needs.
@@ -250,11 +252,6 @@ def test_a_chain_builds_the_same_wherever_it_lies(n, lengths, widths, rivets, la
     except laminate.DesignError:  # rivets too near a gap for this layup: not a chain to move
         return
     moved = laminate.design_from_mapping(chain_mapping(lengths[:n], widths[:n], angle=angle, origin=(far, -far), **kw))
-    # A head mirrored exactly onto a body's edge lands or not by rounding (a half
-    # clearance hole, or none): a knife edge of the design, not of the overlays.
-    heads = [reflect_point(p, line) for h, line in zip(flat.hinges, hinge_lines(flat)) if h.range_rad >= math.pi - 1e-9
-             for name in h.bodies for p in flat.body(name).rivets]
-    assume(all(body.outline.exterior.distance(Point(q)) > 1e-6 for q in heads for body in flat.bodies))
     try:
         b0 = laminate.build(flat, kerf=kerf)
     except laminate.DesignError as exc:  # (rivet heads colliding, a kerf neck): refused wherever it lies
@@ -274,6 +271,40 @@ def test_a_chain_builds_the_same_wherever_it_lies(n, lengths, widths, rivets, la
     assert len(b1.release_cuts) == len(b0.release_cuts)
     assert len(b1.clearance_holes) == len(b0.clearance_holes)
     check_build_rules(b1)
+
+
+@pytest.mark.parametrize("angle, origin", [(0.0, (0.0, 0.0)), (0.3, (1e3, -1e3)), (-2.1, (5e3, -5e3))])
+def test_a_head_mirrored_onto_a_neighbours_edge_is_half_cleared(angle, origin):
+    """b0's rivet (x = 5) mirrored across the hinge at x = 20 lands on x = 35, b1's far
+    edge: half the head is over b1.  The hole was cut only when rounding put the
+    centre inside b1, so the flat chain had none (the head would have hit b1)."""
+    m = chain_mapping([20.0, 15.0, 20.0], [12.0, 12.0, 12.0], angle=angle, origin=origin)
+    d = laminate.design_from_mapping(m)
+    b = laminate.build(d)
+    check_build_rules(b)
+    onto_b1 = [c for c in b.clearance_holes if (c.body, c.rivet_body) == ("b1", "b0")]
+    assert len(onto_b1) == 1
+    head = Circle(onto_b1[0].center, d.rivets.head_diameter).polygon()
+    assert onto_b1[0].geometry.area == pytest.approx(0.5 * head.area, rel=1e-3)
+    assert onto_b1[0].geometry.difference(d.body("b1").outline).area < 1e-6
+    for lb in b.layers:  # every layer is open where the half head lands on b1
+        assert lb.device.intersection(onto_b1[0].geometry).area < 1e-6, lb.layer.name
+
+
+@pytest.mark.parametrize("longer", [0.0, 1e-7, 1e-4, 0.5, 2.0, 2.6, 3.0])
+def test_a_head_moving_off_a_neighbour_shrinks_its_hole_to_nothing(longer):
+    """As b0 grows its head lands 0.75 mm further per mm past b1's far edge: the hole is
+    what is left of the head on b1, down to none once it is off (2.67 mm for a 4 mm
+    head). The cut follows the head; it does not jump."""
+    L0 = 20.0 + longer
+    d = laminate.design_from_mapping(chain_mapping([L0, 15.0, 20.0], [12.0, 12.0, 12.0]))
+    b = laminate.build(d)
+    check_build_rules(b)
+    head = Circle((1.75 * L0, 6.0), d.rivets.head_diameter).polygon()
+    expected = head.intersection(d.body("b1").outline).area
+    got = sum(c.geometry.area for c in b.clearance_holes if (c.body, c.rivet_body) == ("b1", "b0"))
+    assert got == pytest.approx(expected, abs=1e-3)
+    assert (got > 0) == (0.75 * longer < 0.5 * d.rivets.head_diameter)
 
 
 def test_rotated_chain_keeps_no_rigid_material_in_its_hinge_gap():
