@@ -12,8 +12,10 @@ every bridge there with ``relief_margin`` to spare.
 The bridges chosen are a spanning forest over the islands rooted at the held
 material (the web and every island joined to it): a breadth-first search from
 the web, so each island hangs by the shortest chain of bridges there is and the
-count is the least possible (one per island).  Among equally short choices,
-vertices that already carry a relief are preferred, so reliefs are shared.
+count is the least possible (one per island).  Among equally short choices the
+bridges of one ring of the search go to as few vertices as a greedy cover finds,
+those that already carry a relief first, so reliefs are shared; ties are broken
+by bodies and hinges, so a design turned or moved gets the same bridges.
 
 The work is vectorised over candidate bridges (shapely's array functions), so a
 sheet of thousands of panels stays near-linear.
@@ -25,6 +27,7 @@ True
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections import defaultdict
 from collections.abc import Sequence
@@ -192,6 +195,34 @@ def _vertex_key(p: np.ndarray, tol: Tolerance) -> tuple[int, int]:
     return (round(float(p[0]) / q), round(float(p[1]) / q))
 
 
+def _fewest_vertices(offers: dict[int, list[int]], keys: Sequence[tuple[int, int]],
+                     rank: dict[int, tuple], used: set[tuple[int, int]]) -> dict[int, int]:
+    """One bridge (a candidate) for each island in ``offers``, on as few vertices as
+    a greedy cover finds: the vertex serving the most islands still waiting goes next,
+    one in ``used`` before one that is not; ties by the islands' and candidates'
+    order.  ``used`` gains the vertices taken."""
+    serve: dict[tuple[int, int], dict[int, int]] = defaultdict(dict)  # vertex -> {island: candidate}
+    for island, options in offers.items():
+        for c in sorted(options):
+            serve[keys[c]].setdefault(island, c)
+    order = {v: min(rank[i] for i in isl) for v, isl in serve.items()}
+    first = {v: min(isl.values()) for v, isl in serve.items()}
+    heap = [(v not in used, -len(isl), order[v], first[v], v) for v, isl in serve.items()]
+    heapq.heapify(heap)
+    picks: dict[int, int] = {}
+    while heap and len(picks) < len(offers):
+        fresh, neg, _, _, v = heapq.heappop(heap)
+        waiting = {i: c for i, c in serve[v].items() if i not in picks}
+        if not waiting:
+            continue
+        if len(waiting) != -neg:  # stale: some of its islands went to another vertex
+            heapq.heappush(heap, (fresh, -len(waiting), min(rank[i] for i in waiting), min(waiting.values()), v))
+            continue
+        picks.update(waiting)
+        used.add(v)
+    return picks
+
+
 def choose_bridges(
     sites: Sequence[HingeSite],
     body_names: Sequence[str],
@@ -246,7 +277,14 @@ def choose_bridges(
         edges[int(node_a[c])].append((int(node_b[c]), int(c)))
         edges[int(node_b[c])].append((int(node_a[c]), int(c)))
 
-    # Breadth first from the web: shortest chains, one bridge per island.
+    # Breadth first from the web: shortest chains, one bridge per island.  Within one
+    # ring of the search the bridges go to as few vertices as will serve it (each
+    # vertex carrying a bridge costs a relief), vertices with a relief already first.
+    # Every tie is broken by the islands' bodies and the hinges' order, never by the
+    # order GEOS returns the pieces in: that changes as the sheet is turned or moved,
+    # and so would the bridges.
+    rank = {k: (int(comp_body[k]), -round(float(shapely.area(comps[k])), 6), k) for k in rem}
+    keys = [_vertex_key(v, tol) for v in cand.vertex]
     seen = {held}
     frontier = [held]
     chosen: list[int] = []
@@ -256,15 +294,10 @@ def choose_bridges(
             for other, c in edges.get(node, ()):
                 if other not in seen:
                     offers[other].append(c)
-        nxt = []
-        for other in sorted(offers):
-            options = offers[other]
-            pick = next((c for c in options if _vertex_key(cand.vertex[c], tol) in used), options[0])
-            used.add(_vertex_key(cand.vertex[pick], tol))
-            chosen.append(pick)
-            seen.add(other)
-            nxt.append(other)
-        frontier = nxt
+        picks = _fewest_vertices(offers, keys, rank, used)
+        chosen.extend(picks[k] for k in sorted(picks, key=rank.__getitem__))
+        seen.update(picks)
+        frontier = sorted(picks, key=rank.__getitem__)
     if len(seen) < len(rem) + 1:
         lost = [k for k in rem if k not in seen]
         names = []

@@ -25,7 +25,7 @@ import laminate
 from laminate.geometry import Circle, drop_slivers, union
 from laminate.manufacture import _strip_with_ends
 
-from .conftest import DESIGNS, chain_mapping, cut_polygon
+from .conftest import DESIGNS, chain_mapping, cut_polygon, turned
 from .test_build import check_build_rules
 
 EPS = 1e-4  # mm^2
@@ -158,6 +158,43 @@ def test_miura_sheets_are_held_by_bridges_and_freed_by_reliefs(rows, cols, angle
     check_supports(b)
     # Interior panels are the islands; a spanning forest has one bridge for each.
     assert len(b.bridges) == (rows - 2) * (cols - 2)
+
+
+def _bridges_in_place(b: laminate.Build, angle: float = 0.0, shift: tuple[float, float] = (0.0, 0.0)) -> set:
+    """Each bridge as (hinge, bodies, vertex), the vertex turned back by ``angle``
+    about the origin after taking ``shift`` away, rounded to 1e-6 mm."""
+    c, s = math.cos(-angle), math.sin(-angle)
+    out = set()
+    for br in b.bridges:
+        x, y = br.vertex[0] - shift[0], br.vertex[1] - shift[1]
+        out.add((br.hinge, br.bodies, round(c * x - s * y, 6) + 0.0, round(s * x + c * y, 6) + 0.0))
+    return out
+
+
+@given(tessellations(), st.floats(-math.pi, math.pi), st.sampled_from([0.0, 37.5, 1e3]))
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_a_tessellation_turned_or_moved_gets_the_same_bridges(mapping, angle, far):
+    """The bridges are chosen by bodies and hinges, not by the order GEOS returns a
+    layer's pieces in (which changes as the sheet turns): the same design anywhere
+    gets the same bridges and as many reliefs."""
+    d = laminate.design_from_mapping(mapping)
+    b0 = laminate.build(d)
+    b1 = laminate.build(turned(d, angle, (far, -far)))
+    check_supports(b1)
+    assert _bridges_in_place(b1, angle, (far, -far)) == _bridges_in_place(b0)
+    assert len(b1.reliefs) == len(b0.reliefs)
+
+
+@pytest.mark.parametrize("rows, cols", [(4, 4), (6, 6), (7, 5), (12, 12)])
+def test_miura_bridges_share_reliefs(rows, cols):
+    """Each relief weakens the sheet at its vertex, so one ring of the search puts its
+    bridges on as few vertices as it can: on a Miura sheet every relief but at most
+    one carries two bridges (the old visit order, by GEOS's pieces, left 190 reliefs
+    for the 324 bridges of a 20x20 sheet where 162 do)."""
+    b = laminate.build(laminate.load_design(DESIGNS / "miura.py", rows=rows, cols=cols))
+    check_supports(b)
+    assert len(b.bridges) == (rows - 2) * (cols - 2)
+    assert len(b.reliefs) == math.ceil(len(b.bridges) / 2)
 
 
 @given(st.lists(st.floats(20, 30), min_size=1, max_size=5), st.floats(-3, 3))
