@@ -39,6 +39,7 @@ from shapely.geometry import LineString, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
+from laminate.clearance import ClearanceHole, clearance_holes
 from laminate.design import Design, Hinge, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
@@ -91,18 +92,6 @@ class RivetHole:
     body: str
     center: Point2
     diameter: float
-
-
-@dataclass(frozen=True, slots=True)
-class ClearanceHole:
-    """A hole in ``body`` where the head of a rivet of ``rivet_body`` lands at a 180 deg fold."""
-
-    body: str
-    center: Point2
-    diameter: float
-    rivet_body: str
-    hinge: str
-    geometry: Polygon
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,60 +178,6 @@ def _alignment_holes(sheet: Polygon, margin: float, diameter: float) -> tuple[Ci
         Circle((x1 - a, y0 + a), diameter),
         Circle((x0 + (x1 - x0) / 3.0, y1 - a), diameter),
     )
-
-
-def _clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance) -> list[ClearanceHole]:
-    spec = design.rivets
-    # Every rivet mirrored across every full-range hinge of its body, in hinge order,
-    # in one go (the reflection is :func:`reflect_point`'s arithmetic on arrays).
-    cand: list[tuple[int, str, str, Point2]] = []
-    for k, hinge in enumerate(design.hinges):
-        if hinge.range_rad < math.pi - 1e-6:
-            continue  # heads only land on the neighbour at a full 180 deg fold
-        for src, dst in (hinge.bodies, hinge.bodies[::-1]):
-            for p in design.body(src).rivets:
-                cand.append((k, src, dst, p))
-    if not cand:
-        return []
-    p0, p1 = line_ends(lines)
-    of = [c[0] for c in cand]
-    e = np.concatenate([p0[of], p1[of]], axis=1)  # (x0, y0, x1, y1) of each candidate's hinge line
-    pts = np.asarray([c[3] for c in cand], dtype=float)
-    dx, dy = e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]
-    t = ((pts[:, 0] - e[:, 0]) * dx + (pts[:, 1] - e[:, 1]) * dy) / (dx * dx + dy * dy)
-    qx = 2.0 * (e[:, 0] + t * dx) - pts[:, 0]
-    qy = 2.0 * (e[:, 1] + t * dy) - pts[:, 1]
-    targets = np.asarray([design.body(c[2]).outline for c in cand], dtype=object)
-    # A head lands where its disc overlaps the neighbour, not only where its centre
-    # does: a centre on (or just past) the neighbour's edge still puts up to half a
-    # head on it, and which side of the edge rounding puts the centre must not decide
-    # whether the hole is cut (the hole shrinks to nothing as the head moves off).
-    radius = 0.5 * spec.head_diameter
-    heads = shapely.points(qx, qy)
-    keep = np.flatnonzero(shapely.distance(targets, heads) < radius - tol.merge)
-    if len(keep) == 0:
-        return []
-    inside = shapely.contains_xy(targets[keep], qx[keep], qy[keep])
-    inside &= shapely.distance(shapely.get_exterior_ring(targets[keep]), heads[keep]) >= radius + tol.merge
-    circles = [Circle((float(qx[k]), float(qy[k])), spec.head_diameter) for k in keep.tolist()]
-    wholes = circle_polygons(circles, tol)
-    out: list[ClearanceHole] = []
-    for k, circle, whole, full in zip(keep.tolist(), circles, wholes, inside.tolist()):
-        hk, src, dst, p = cand[k]
-        hinge, q = design.hinges[hk], circle.center
-        for r in design.body(dst).rivets:
-            if math.dist(q, r) < spec.head_diameter - tol.merge:
-                raise DesignError(
-                    f"body '{dst}': rivet at ({r[0]:.3f}, {r[1]:.3f}) is {math.dist(q, r):.3f} mm from where "
-                    f"the head of the rivet of '{src}' at ({p[0]:.3f}, {p[1]:.3f}) lands when hinge "
-                    f"{hinge.name} folds 180 deg; the heads would collide: move one rivet at least "
-                    f"{spec.head_diameter:g} mm away from the other's mirror image"
-                )
-        geom = whole if full else whole.intersection(design.body(dst).outline)
-        if geom.area < tol.area:
-            continue  # a graze along the neighbour's edge: nothing to clear
-        out.append(ClearanceHole(dst, q, spec.head_diameter, src, hinge.name, geom))
-    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -687,7 +622,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     )
 
     rivets = tuple(RivetHole(b.name, p, spec.diameter) for b in design.bodies for p in b.rivets)
-    clearance = _clearance_holes(design, lines, tol)
+    clearance = clearance_holes(design, lines, tol)
 
     through: list[_Feature] = []
     for body in design.bodies:
