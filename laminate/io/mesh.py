@@ -384,6 +384,32 @@ def hinged_pairs(build: Build) -> tuple[tuple[str, str], ...]:
     return tuple(h.bodies for h in build.hinges)
 
 
+def sheet_pairs(build: Build) -> tuple[tuple[str, str], ...]:
+    """The body pairs whose flexible layers are one sheet: every hinged pair, and
+    every pair whose outlines meet elsewhere, as the panels around a tessellation's
+    vertex meet at its corner.
+
+    Passed as ``hinged`` to :func:`collisions`, their flexible solids are not
+    compared: folded, panels that share a corner overlap there by the sheet's
+    thickness (the pin model turns each about the vertex at the mid-plane) though
+    the sheet only bends.  Their rigid layers still are; the rigid material is cut
+    back from every hinge, so a real collision of two such panels shows there.
+    """
+    import shapely
+
+    names = list(build.outlines)
+    geoms = [build.outlines[n] for n in names]
+    i, j = shapely.STRtree(geoms).query(geoms, predicate="intersects")
+    seen = {frozenset(p) for p in hinged_pairs(build)}
+    out = list(hinged_pairs(build))
+    for a, b in zip(i.tolist(), j.tolist()):
+        pair = frozenset((names[a], names[b]))
+        if a < b and pair not in seen:
+            seen.add(pair)
+            out.append((names[a], names[b]))
+    return tuple(out)
+
+
 # --------------------------------------------------------------------------- export
 
 
@@ -451,6 +477,7 @@ __all__ = [
     "posed_solids",
     "scene",
     "shape_collisions",
+    "sheet_pairs",
     "solved_solids",
     "summary",
     "to_glb",

@@ -81,19 +81,19 @@ def sweep(build, solids, limit: float, n: int, min_volume: float, geometry=None)
     One record per colliding pose and body pair: angles in degrees, and the overlap
     in mm^3 (links without a common hinge) or the fold against the range (hinged links).
     """
-    from laminate.io.mesh import body_shapes, hinged_pairs, shape_collisions
+    from laminate.io.mesh import body_shapes, hinged_pairs, shape_collisions, sheet_pairs
     from laminate.layup import flexible_mid_plane
     from spm_mechanism.linkage import workspace_grid
 
     shapes = body_shapes(solids)
     mid = flexible_mid_plane(build.design.layup)
-    pairs = hinged_pairs(build)
+    pairs, sheet = hinged_pairs(build), sheet_pairs(build)
     t1s, t2s = workspace_grid(limit, n)
     out = hinge_overfolds(build, t1s, t2s, geometry)
     for t1, t2 in zip(t1s.tolist(), t2s.tolist()):
         motions = link_motions(t1, t2, mid, geometry)
         posed = {b: s.moved(motions[b]) if b in motions else s for b, s in shapes.items()}
-        for (a, b), v in shape_collisions(posed, pairs, min_volume, skip=pairs):
+        for (a, b), v in shape_collisions(posed, sheet, min_volume, skip=pairs):
             out.append({"theta1_deg": round(math.degrees(t1), 6), "theta2_deg": round(math.degrees(t2), 6),
                         "bodies": [a, b], "volume_mm3": round(v, 6)})
     return out
@@ -167,7 +167,9 @@ def preview(
 
         d = _load(design if design is not None else default_design(), param or [])
         b = build(d)
-        from laminate.io.mesh import collisions, default_min_volume, flat_solids, hinged_pairs, posed_solids, summary
+        from laminate.io.mesh import (
+            collisions, default_min_volume, flat_solids, hinged_pairs, posed_solids, sheet_pairs, summary,
+        )
 
         flat = flat_solids(b)
         threshold = default_min_volume(flat) if min_volume is None else min_volume
@@ -192,7 +194,7 @@ def preview(
             raise KinematicsError(f"theta1 = {theta1:g} deg, theta2 = {theta2:g} deg has no pose (a singularity)")
         posed = posed_solids(flat, motions)
         pairs = hinged_pairs(b)
-        found = collisions(posed, pairs, threshold, skip=pairs)
+        found = collisions(posed, sheet_pairs(b), threshold, skip=pairs)  # (corner-sharing links: as laminate's)
         overfolds = hinge_overfolds(b, t1, t2)
         from laminate.cli.build import _params
         from laminate.io.manifest import header

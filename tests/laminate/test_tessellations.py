@@ -104,3 +104,41 @@ def test_sense_guess_is_off_when_a_driver_folds_against_its_sense():
     mv = d.notes["mv"]
     assert sense_guess(d, {"z001-001": 0.5 * mv["z001-001"]}) == {n: 0.3 * s for n, s in mv.items()}
     assert sense_guess(d, {"z001-001": -0.5 * mv["z001-001"]}) is None
+
+
+def test_sheet_pairs_are_the_hinged_pairs_and_the_panels_meeting_at_a_corner():
+    from laminate.io.mesh import hinged_pairs, sheet_pairs
+
+    b = laminate.build(laminate.load_design(DESIGNS / "miura.py", rows=4, cols=4))
+    pairs = sheet_pairs(b)
+    assert pairs[:len(b.hinges)] == hinged_pairs(b)
+    assert len({frozenset(p) for p in pairs}) == len(pairs)
+    # 24 hinges of a 4x4 grid, and 2 diagonals in each of its 3x3 inner corners.
+    assert len(pairs) == 24 + 2 * 3 * 3
+    for a, c in pairs[len(b.hinges):]:
+        meet = b.outlines[a].intersection(b.outlines[c])
+        assert meet.area == 0 and meet.length == 0 and not meet.is_empty, (a, c)
+
+
+@pytest.mark.parametrize("deg, collide", [(60.0, False), (120.0, False), (170.0, True)])
+def test_a_folded_miura_collides_only_where_its_rigid_panels_do(tmp_path, deg, collide):
+    """Folded on pins, panels that share only a corner overlapped there by the
+    flexible sheet's thickness: `preview --fold z001-001=60` printed 14 collisions of
+    0.000 mm^3 (and --strict failed).  Near flat, the thick panels really do run into
+    each other, rigid layers included, and that is still reported."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from laminate.cli import app
+
+    out = tmp_path / "p"
+    r = CliRunner().invoke(app, ["preview", str(DESIGNS / "miura.py"), "--fold", f"z001-001={deg:g}",
+                                 "--out", str(out), "--strict"])
+    found = json.loads((out / "manifest.json").read_text())["folded"]["collisions"] if out.exists() else None
+    if not collide:
+        assert r.exit_code == 0, r.output
+        assert found == [] and "no collisions" in r.output
+    else:
+        assert r.exit_code == 3, r.output
+        assert found and all(any("rigid" in layer for pair in c["layers"] for layer in pair) for c in found)
