@@ -136,7 +136,7 @@ def preview_cmd(
         d = _load(design, param or [])
         b = build(d)
         from laminate.fold_solve import fold_mechanism, fold_path, sense_guess, solve_fold
-        from laminate.io.mesh import collisions, flat_solids, hinged_pairs, sheet_pairs, solved_solids, summary
+        from laminate.io.mesh import flat_solids, fold_collisions, solved_solids, summary
         from laminate.io.poses import PREVIEW_FORMAT_VERSION, state_record
 
         mech = fold_mechanism(b, root)
@@ -153,11 +153,9 @@ def preview_cmd(
             guess = sense_guess(d, angles) if mech.loops else None
             state = solve_fold(mech, angles, model, guess=guess)  # type: ignore[arg-type]
             folded = solved_solids(flat, mech, state)
-            pairs = hinged_pairs(b)
-            # A pin at the mid-plane folds the rigid layers of a real gap into each other near their
-            # hinge (the arc is what the gap is sized for), so under it hinged pairs are held to their
-            # range by the solver instead, as `spm preview` does.
-            found = collisions(folded, sheet_pairs(b), skip=pairs if model == "pin" else ())
+            # (Under pin, hinged pairs are held to their range by the solver, as `spm preview` does,
+            # and overlaps near folded hinges are the pin's: fold_collisions.)
+            found = fold_collisions(folded, b, state)
             pose = ", ".join(f"{k} {math.degrees(v):g}" for k, v in angles.items())
             states["folded"] = (folded, f"{d.name}: {pose} deg")
             highlight["folded"] = sorted({n for c in found for n in c.bodies})

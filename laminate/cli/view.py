@@ -45,7 +45,7 @@ def view_cmd(
         check_destination(folder, "laminate view")  # before the work, not after
         b = build(d)
         from laminate.fold_solve import fold_mechanism, sense_guess, solve_fold
-        from laminate.io.mesh import collisions, flat_solids, sheet_pairs, solved_solids
+        from laminate.io.mesh import flat_solids, fold_collisions, solved_solids
         from laminate.io.viewer import solver_fold, viewer_page, write_view
 
         mech = fold_mechanism(b, root)
@@ -53,7 +53,7 @@ def view_cmd(
         found = ()
         if angles:
             state = solve_fold(mech, angles, model, guess=sense_guess(d, angles) if mech.loops else None)  # type: ignore[arg-type]
-            found = collisions(solved_solids(flat_solids(b), mech, state), sheet_pairs(b))
+            found = fold_collisions(solved_solids(flat_solids(b), mech, state), b, state)  # as `laminate preview`
         motion = solver_fold(b, angles, model=model, mech=mech)  # type: ignore[arg-type]
         page = viewer_page(b, motion, found)
         from laminate.io.manifest import header

@@ -40,7 +40,7 @@ b'glTF'
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import manifold3d
@@ -51,6 +51,7 @@ from shapely.geometry.base import BaseGeometry
 from laminate.fold import FoldTree, HingeAxis, Model, bend, check_angles, fold_transforms, fold_tree
 from laminate.fold_solve import FoldState, Mechanism
 from laminate.geometry import polygons
+from laminate.layup import flexible_mid_plane
 from laminate.manufacture import Build
 from laminate.tolerance import TOL, Tolerance
 
@@ -279,6 +280,7 @@ def collisions(
     min_volume: float | None = None,
     tol: Tolerance = TOL,
     skip: Iterable[tuple[str, str]] = (),
+    allowance: Callable[[str, str], manifold3d.Manifold] | None = None,
 ) -> tuple[Collision, ...]:
     """Pairs of bodies whose solids overlap by more than ``min_volume`` mm^3.
 
@@ -286,6 +288,8 @@ def collisions(
     they are one sheet across the hinge, split at the hinge line, and a rigid pose
     of the two halves overlaps near the hinge without any real collision.  Every
     other pair of layers counts.  Pairs in ``skip`` are not checked at all.
+    ``allowance(a, b)``, where given, is space whose overlap of ``a`` and ``b``
+    does not count (:func:`pin_allowance`); it is asked only of pairs that overlap.
     """
     limit = default_min_volume(solids, tol) if min_volume is None else min_volume
     pairs = {frozenset(p) for p in hinged}
@@ -309,7 +313,10 @@ def collisions(
                     # Solids whose boxes share less than the limit cannot overlap by more.
                     if _box_overlap(box[id(sa)], box[id(sb)]) <= limit:
                         continue
-                    v = float((sa.manifold ^ sb.manifold).volume())
+                    both = sa.manifold ^ sb.manifold
+                    v = float(both.volume())
+                    if v > limit and allowance is not None:
+                        v = float((both - allowance(a, b)).volume())
                     if v > limit:
                         total += v
                         where.append((sa.layer, sb.layer))
@@ -377,6 +384,80 @@ def shape_collisions(
             if total > limit:
                 out.append(((a, b), total))
     return tuple(out)
+
+
+def pin_allowance(build: Build, state: FoldState) -> Callable[[str, str], manifold3d.Manifold]:
+    """Where a pin pose is not to be believed, for :func:`collisions`' ``allowance``.
+
+    A pin turns each body about its hinge line at the flexible mid-plane; the real
+    sheet bends along the gap (the arc the gap is sized for), which puts the body up
+    to a laminate's thickness elsewhere near the hinge.  So around the axis of every
+    folded hinge of either body, within ``gap / 2`` plus the laminate's thickness of
+    it, an overlap is the pin's, not the design's: the pop-up box's walls, erected
+    on pins, met by 0.21 mm along each corner where under the arc they just touch.
+    Panels stacked into each other far from their hinges still count.
+    """
+    mid = flexible_mid_plane(build.design.layup)
+    reach = build.design.layup.thickness
+    by_body: dict[str, list[int]] = {}
+    for i, h in enumerate(build.hinges):
+        for n in h.bodies:
+            by_body.setdefault(n, []).append(i)
+    zones: dict[int, manifold3d.Manifold] = {}
+
+    def zone(i: int) -> manifold3d.Manifold:
+        if i not in zones:
+            h = build.hinges[i]
+            pose = np.asarray(state.poses[h.bodies[0]], dtype=float)
+            (x0, y0), (x1, y1) = h.line.coords[0], h.line.coords[-1]
+            p0 = (pose @ np.array([x0, y0, mid, 1.0]))[:3]
+            p1 = (pose @ np.array([x1, y1, mid, 1.0]))[:3]
+            zones[i] = _around(p0, p1, 0.5 * h.gap + reach)
+        return zones[i]
+
+    def allowance(a: str, b: str) -> manifold3d.Manifold:
+        folded = [i for n in (a, b) for i in by_body.get(n, ())
+                  if abs(state.angles.get(build.hinges[i].name, 0.0)) > 1e-9]
+        if not folded:
+            return manifold3d.Manifold()
+        return manifold3d.Manifold.batch_boolean([zone(i) for i in dict.fromkeys(folded)], manifold3d.OpType.Add)
+
+    return allowance
+
+
+def _around(p0: np.ndarray, p1: np.ndarray, r: float, segments: int = 48) -> manifold3d.Manifold:
+    """A round bar of radius ``r`` (its polygon outside the circle) along ``p0``-``p1``,
+    reaching ``r`` past both ends."""
+    v = p1 - p0
+    length = float(np.linalg.norm(v))
+    u = v / length
+    outer = r / math.cos(math.pi / segments)  # the polygon's sides touch the circle, never cut into it
+    bar = manifold3d.Manifold.cylinder(length + 2 * r, outer, outer, segments).translate((0.0, 0.0, -r))
+    # The rotation taking +z to u (Rodrigues), then the move to p0.
+    z = np.array([0.0, 0.0, 1.0])
+    k = np.cross(z, u)
+    sin, cos = float(np.linalg.norm(k)), float(z @ u)
+    if sin < 1e-12:
+        rot = np.eye(3) if cos > 0 else np.diag([1.0, -1.0, -1.0])
+    else:
+        k = k / sin
+        kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        rot = np.eye(3) + sin * kx + (1.0 - cos) * kx @ kx
+    return bar.transform(np.hstack([rot, p0[:, None]]).tolist())
+
+
+def fold_collisions(solids: Sequence[Solid], build: Build, state: FoldState,
+                    min_volume: float | None = None, tol: Tolerance = TOL) -> tuple[Collision, ...]:
+    """The collision check of a solved fold, as ``laminate preview`` and ``laminate
+    view`` make it: bodies that form one flexible sheet (:func:`sheet_pairs`) do not
+    compare their flexible layers; under the pin model hinged pairs are held to their
+    range by the solver instead of checked solid against solid (a pin folds the rigid
+    layers of a real gap into each other near the hinge), and overlaps near folded
+    hinges are the pin's (:func:`pin_allowance`)."""
+    sheet = sheet_pairs(build)
+    if state.model != "pin":
+        return collisions(solids, sheet, min_volume, tol)
+    return collisions(solids, sheet, min_volume, tol, skip=hinged_pairs(build), allowance=pin_allowance(build, state))
 
 
 def hinged_pairs(build: Build) -> tuple[tuple[str, str], ...]:
@@ -472,8 +553,10 @@ __all__ = [
     "default_min_volume",
     "extrude",
     "flat_solids",
+    "fold_collisions",
     "folded_solids",
     "hinged_pairs",
+    "pin_allowance",
     "posed_solids",
     "scene",
     "shape_collisions",

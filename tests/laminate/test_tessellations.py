@@ -120,12 +120,13 @@ def test_sheet_pairs_are_the_hinged_pairs_and_the_panels_meeting_at_a_corner():
         assert meet.area == 0 and meet.length == 0 and not meet.is_empty, (a, c)
 
 
-@pytest.mark.parametrize("deg, collide", [(60.0, False), (120.0, False), (170.0, True)])
+@pytest.mark.parametrize("deg, collide", [(60.0, False), (120.0, False), (160.0, False), (179.0, True)])
 def test_a_folded_miura_collides_only_where_its_rigid_panels_do(tmp_path, deg, collide):
     """Folded on pins, panels that share only a corner overlapped there by the
     flexible sheet's thickness: `preview --fold z001-001=60` printed 14 collisions of
-    0.000 mm^3 (and --strict failed).  Near flat, the thick panels really do run into
-    each other, rigid layers included, and that is still reported."""
+    0.000 mm^3 (and --strict failed); at 160 deg the pins' offset near the hinges
+    added 0.16 mm^3 ones.  Folded nearly flat, the thick panels really run into each
+    other, by hundreds of mm^3, and that is still reported."""
     import json
 
     from typer.testing import CliRunner
@@ -141,4 +142,23 @@ def test_a_folded_miura_collides_only_where_its_rigid_panels_do(tmp_path, deg, c
         assert found == [] and "no collisions" in r.output
     else:
         assert r.exit_code == 3, r.output
-        assert found and all(any("rigid" in layer for pair in c["layers"] for layer in pair) for c in found)
+        assert max(c["volume_mm3"] for c in found) > 100
+        assert all(any("rigid" in layer for pair in c["layers"] for layer in pair) for c in found)
+
+
+@pytest.mark.parametrize("deg", [60.0, 85.0, 90.0])
+def test_the_popup_box_erects_without_collisions(deg):
+    """Its walls erected on pins met by 0.21 mm along each corner (1 mm^3 at 90 deg):
+    the pin's offset from the arc its 1.53 mm gaps are sized for, under which they
+    just touch.  Overlaps that near a folded hinge are the pin's (pin_allowance)."""
+    from laminate.fold_solve import fold_mechanism, solve_fold
+    from laminate.io.mesh import collisions, flat_solids, fold_collisions, hinged_pairs, sheet_pairs, solved_solids
+
+    b = laminate.build(laminate.load_design(DESIGNS / "popup-box.py"))
+    mech = fold_mechanism(b, None)
+    state = solve_fold(mech, {f"floor-{side}": math.radians(deg) for side in ("south", "north", "east", "west")}, "pin")
+    folded = solved_solids(flat_solids(b), mech, state)
+    assert fold_collisions(folded, b, state) == ()
+    if deg == 90.0:  # without the allowance: the four corners
+        raw = collisions(folded, sheet_pairs(b), skip=hinged_pairs(b))
+        assert len(raw) == 4 and all(0.5 < c.volume < 2.0 for c in raw)
