@@ -7,16 +7,28 @@ arc-model bends; SPM: the links posed by ``spm_mechanism.linkage``), the collisi
 check, GLB and STL export, the PNG render, and for the SPM one workspace sweep pose.
 Medians of repeats, printed as a table; no files are written.
 
+``--miura 4,10,20`` adds Miura-ori sheets folded on pins by one hinge (``laminate
+preview designs/miura.py -p rows=N -p cols=N --fold z001-001=60``): the mechanism and
+its solve, the collision check, the two PNGs in-process (one run each), and the whole
+command as a process with its peak memory (``/usr/bin/time``; it writes to a
+temporary folder, removed after).
+
     .venv/bin/python bench/bench_preview.py            # 5 repeats
     .venv/bin/python bench/bench_preview.py --repeats 11
+    .venv/bin/python bench/bench_preview.py --repeats 1 --miura 4,10,20
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
+import shutil
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -95,11 +107,58 @@ def bench_spm(repeats: int) -> list[tuple[str, str, float, str]]:
     return rows
 
 
+def _whole_preview(args: list[str]) -> tuple[float, float]:
+    """Wall seconds and peak RSS (MB) of one ``laminate preview ARGS`` process."""
+    timer = "/usr/bin/time" if os.path.exists("/usr/bin/time") else shutil.which("time")
+    folder = Path(tempfile.mkdtemp(prefix="bench-preview-"))
+    try:
+        cmd = [timer, "-f", "%e s %M KB", str(Path(sys.executable).parent / "laminate"), "preview", *args,
+               "--out", str(folder / "out")]
+        t0 = time.perf_counter()
+        r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+        wall = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    if r.returncode != 0:
+        raise SystemExit(f"bench: preview {' '.join(args)} failed: {r.stderr.strip().splitlines()[-2:]}")
+    m = re.findall(r"([\d.]+) s (\d+) KB", r.stderr)
+    return wall, (int(m[-1][1]) / 1024.0 if m else float("nan"))
+
+
+def bench_miura(sizes: list[int]) -> list[tuple[str, str, float, str]]:
+    from laminate.fold_solve import fold_mechanism, sense_guess, solve_fold
+
+    rows = []
+    for n in sizes:
+        name = f"miura {n}x{n}"
+        d = laminate.load_design(ROOT / "designs" / "miura.py", rows=n, cols=n)
+        b = laminate.build(d)
+        angles = {"z001-001": math.radians(60.0)}
+        flat = mesh.flat_solids(b)
+        t = time.perf_counter()
+        mech = fold_mechanism(b, None)
+        state = solve_fold(mech, angles, "pin", guess=sense_guess(d, angles))
+        solve_ms = 1e3 * (time.perf_counter() - t)
+        folded = mesh.solved_solids(flat, mech, state)
+        _force(folded)
+        rows.append((name, "mechanism + solve", solve_ms, f"{len(b.hinges)} hinges, {mech.dof} dof"))
+        rows.append((name, "collisions", _median_ms(lambda: mesh.fold_collisions(folded, b, state), 1),
+                     f"{len(d.bodies)} bodies, {len(folded)} solids"))
+        rows.append((name, "PNG flat + folded", _median_ms(lambda: (render.render_png(flat), render.render_png(folded)), 1),
+                     "matplotlib Agg"))
+        wall, peak = _whole_preview([str(ROOT / "designs" / "miura.py"), "-p", f"rows={n}", "-p", f"cols={n}",
+                                     "--fold", "z001-001=60"])
+        rows.append((name, "whole process", 1e3 * wall, f"peak {peak:.0f} MB"))
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--miura", default="", help="comma-separated Miura sheet sizes N (N x N panels), e.g. 4,10,20")
     args = ap.parse_args()
     rows = bench_spm(args.repeats) + bench_three_link(args.repeats)
+    rows += bench_miura([int(x) for x in args.miura.split(",") if x.strip()])
     print(f"preview build times, median of {args.repeats} (PNG and sweep: {max(1, args.repeats // 2)})")
     print(f"{'design':<11} {'stage':<24} {'ms':>9}  note")
     for design, stage, ms, note in rows:

@@ -73,6 +73,11 @@ class ClosureGeometry:
         self.on_a = paths[self.loop_parent].copy()  # joints moving a loop's parent side ...
         self.on_a[np.arange(len(loops)), self.loops] = True  # ... and the loop joint itself
         self.on_b = paths[self.loop_child]
+        # A loop moves with only the joints on its two paths: the Jacobian is filled at
+        # those (loop, joint) entries alone (a 20x20 Miura sheet: about 5% of them).
+        self.nz_loop, self.nz_joint = np.nonzero(self.on_a | self.on_b)
+        self.nz_a = self.on_a[self.nz_loop, self.nz_joint].astype(float)[:, None, None]
+        self.nz_b = self.on_b[self.nz_loop, self.nz_joint].astype(float)[:, None, None]
 
 
 def closure_geometry(mech: Mechanism, model: str) -> ClosureGeometry:
@@ -143,19 +148,20 @@ def closure(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jacobian: bool =
     if not jacobian:
         return res, None, t
     omega, centre, extra = joint_twists(g, t, m, c, dc)
+    li, ji = g.nz_loop, g.nz_joint
+    w, o, e = omega[ji][:, None, :], centre[ji][:, None, :], extra[ji][:, None, :]
 
-    def velocity(x: np.ndarray) -> np.ndarray:  # (L, 3, 3) points -> (L, 3, joints, 3)
-        r = x[:, :, None, :] - centre[None, None]
+    def velocity(x: np.ndarray) -> np.ndarray:  # (K, 3, 3) points of the entries' loops -> their velocities
+        r = x - o
         out = np.empty(r.shape)
-        out[..., 0] = omega[:, 1] * r[..., 2] - omega[:, 2] * r[..., 1]
-        out[..., 1] = omega[:, 2] * r[..., 0] - omega[:, 0] * r[..., 2]
-        out[..., 2] = omega[:, 0] * r[..., 1] - omega[:, 1] * r[..., 0]
-        return out + extra
+        out[..., 0] = w[..., 1] * r[..., 2] - w[..., 2] * r[..., 1]
+        out[..., 1] = w[..., 2] * r[..., 0] - w[..., 0] * r[..., 2]
+        out[..., 2] = w[..., 0] * r[..., 1] - w[..., 1] * r[..., 0]
+        return out + e
 
-    va, vb = velocity(xa), velocity(xb)
-    jac = va * g.on_a[:, None, :, None] - vb * g.on_b[:, None, :, None]
-    jac = np.transpose(jac, (0, 1, 3, 2)).reshape(-1, len(q))
-    return res, jac, t
+    jac = np.zeros((len(loops), 3, 3, len(q)))  # (loop, point, xyz, joint), rows as the residuals
+    jac[li, :, :, ji] = velocity(xa[li]) * g.nz_a - velocity(xb[li]) * g.nz_b
+    return res, jac.reshape(-1, len(q)), t
 
 
 def spectrum(jac: np.ndarray) -> tuple[int, np.ndarray]:

@@ -267,6 +267,27 @@ def _box_overlap(a: tuple, b: tuple) -> float:
     return math.prod(max(0.0, min(a[i + 3], b[i + 3]) - max(a[i], b[i])) for i in range(3))
 
 
+def _near_bodies(boxes: Sequence[Sequence[tuple]], limit: float) -> list[tuple[int, int]]:
+    """The pairs ``(i, j)``, ``i < j`` in order, of bodies whose bounding boxes (each
+    the hull of its solids' ``boxes``) share more than ``limit`` mm^3: no other pair's
+    solids can overlap by more.  A 2D tree finds the boxes that meet in plan, so a
+    sheet of hundreds of panels asks a few per panel, not every pair."""
+    import shapely
+
+    if len(boxes) < 2:
+        return []
+    per = [np.asarray(b, dtype=float).reshape(-1, 6) for b in boxes]
+    hull = np.array([np.concatenate([b[:, :3].min(axis=0), b[:, 3:].max(axis=0)]) for b in per])
+    tree = shapely.STRtree(shapely.box(hull[:, 0], hull[:, 1], hull[:, 3], hull[:, 4]))
+    i, j = tree.query(shapely.box(hull[:, 0], hull[:, 1], hull[:, 3], hull[:, 4]))  # (envelopes that meet)
+    keep = i < j
+    i, j = i[keep], j[keep]
+    side = np.minimum(hull[i, 3:], hull[j, 3:]) - np.maximum(hull[i, :3], hull[j, :3])
+    near = np.prod(np.maximum(side, 0.0), axis=1) > limit
+    order = np.lexsort((j[near], i[near]))
+    return list(zip(i[near][order].tolist(), j[near][order].tolist()))
+
+
 def default_min_volume(solids: Sequence[Solid], tol: Tolerance = TOL) -> float:
     """Overlaps below this (mm^3) are contact, not collision: ``tol.area`` through the
     thinnest layer, far above the rounding of faces that merely touch."""
@@ -300,28 +321,28 @@ def collisions(
     names = list(by_body)
     box = {id(s): s.manifold.bounding_box() for s in solids}
     out = []
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            if frozenset((a, b)) in skipped:
-                continue
-            skip_flex = frozenset((a, b)) in pairs
-            total, where = 0.0, []
-            for sa in by_body[a]:
-                for sb in by_body[b]:
-                    if skip_flex and sa.role == "flexible" and sb.role == "flexible":
-                        continue
-                    # Solids whose boxes share less than the limit cannot overlap by more.
-                    if _box_overlap(box[id(sa)], box[id(sb)]) <= limit:
-                        continue
-                    both = sa.manifold ^ sb.manifold
-                    v = float(both.volume())
-                    if v > limit and allowance is not None:
-                        v = float((both - allowance(a, b)).volume())
-                    if v > limit:
-                        total += v
-                        where.append((sa.layer, sb.layer))
-            if where:
-                out.append(Collision((a, b), total, tuple(where)))
+    for i, j in _near_bodies([[box[id(s)] for s in by_body[n]] for n in names], limit):
+        a, b = names[i], names[j]
+        if frozenset((a, b)) in skipped:
+            continue
+        skip_flex = frozenset((a, b)) in pairs
+        total, where = 0.0, []
+        for sa in by_body[a]:
+            for sb in by_body[b]:
+                if skip_flex and sa.role == "flexible" and sb.role == "flexible":
+                    continue
+                # Solids whose boxes share less than the limit cannot overlap by more.
+                if _box_overlap(box[id(sa)], box[id(sb)]) <= limit:
+                    continue
+                both = sa.manifold ^ sb.manifold
+                v = float(both.volume())
+                if v > limit and allowance is not None:
+                    v = float((both - allowance(a, b)).volume())
+                if v > limit:
+                    total += v
+                    where.append((sa.layer, sb.layer))
+        if where:
+            out.append(Collision((a, b), total, tuple(where)))
     return tuple(out)
 
 

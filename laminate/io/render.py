@@ -39,9 +39,13 @@ def _by_body(solids: Sequence[Solid]) -> list[list[Solid]]:
     return list(groups.values())
 
 
-def _surface(group: Sequence[Solid]) -> tuple[np.ndarray, np.ndarray]:
+def _surface(group: Sequence[Solid], floor: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The outer surface of one body (its layers united, so faces between layers
-    vanish), in short triangles so depth sorting works, with each triangle's colour."""
+    vanish), in short triangles so depth sorting works, with each triangle's colour.
+
+    Triangles are a 24th of the body's size, or ``floor`` (mm) where that is longer:
+    in a picture of hundreds of bodies a 24th of one is a pixel or two, and only
+    costs the sort."""
     import manifold3d
 
     parts = [s.manifold.as_original() for s in group]
@@ -50,7 +54,7 @@ def _surface(group: Sequence[Solid]) -> tuple[np.ndarray, np.ndarray]:
     if whole.is_empty():
         return np.zeros((0, 3, 3)), np.zeros((0, 3))
     lo, hi = np.array(whole.bounding_box()[:3]), np.array(whole.bounding_box()[3:])
-    mesh = whole.refine_to_length(float(np.max(hi - lo)) / 24.0).to_mesh64()
+    mesh = whole.refine_to_length(max(float(np.max(hi - lo)) / 24.0, floor)).to_mesh64()
     verts = np.asarray(mesh.vert_properties, dtype=float)[:, :3]
     faces = np.asarray(mesh.tri_verts, dtype=np.int64)
     colours = np.empty((len(faces), 3))
@@ -88,8 +92,10 @@ def render_png(
     light /= np.linalg.norm(light)
     marked = set(highlight)
     surfaces = []
+    boxes = np.array([s.manifold.bounding_box() for s in solids]).reshape(-1, 6)
+    scene = float(np.max(boxes[:, 3:].max(axis=0) - boxes[:, :3].min(axis=0))) if len(boxes) else 0.0
     for group in _by_body(solids):
-        tris_g, colours_g = _surface(group)
+        tris_g, colours_g = _surface(group, scene / 96.0)
         if group[0].body in marked:
             colours_g = np.tile(HIGHLIGHT, (len(colours_g), 1))
         surfaces.append((tris_g, colours_g))

@@ -336,3 +336,37 @@ def test_arc_hinges_lock_a_generic_vertex_and_say_so():
     assert solve_fold(d, {"c0": math.radians(50)}, model="pin").residual < 1e-6
     with pytest.raises(laminate.DesignError, match="over-constrains.*try --hinge-model pin"):
         solve_fold(d, {"c0": math.radians(50)}, model="arc")
+
+
+def _dense_closure_jacobian(mech, g, q):
+    """The closure Jacobian as it was first written: every joint's velocity at every
+    loop's points, masked by the loops' paths (the reference for the sparse fill)."""
+    from laminate import fold_closure as fc
+
+    t, m, c, dc = fc.body_poses(mech, g, q)
+    xa = np.swapaxes((t[g.loop_parent] @ m[g.loops])[:, :3, :] @ g.anchors_t, 1, 2)
+    xb = np.swapaxes(t[g.loop_child][:, :3, :] @ g.anchors_t, 1, 2)
+    omega, centre, extra = fc.joint_twists(g, t, m, c, dc)
+
+    def velocity(x):
+        r = x[:, :, None, :] - centre[None, None]
+        return np.cross(omega, r) + extra
+
+    jac = velocity(xa) * g.on_a[:, None, :, None] - velocity(xb) * g.on_b[:, None, :, None]
+    return np.transpose(jac, (0, 1, 3, 2)).reshape(-1, len(q))
+
+
+@pytest.mark.parametrize("name, params", [("miura.py", dict(rows=5, cols=4)), ("popup-box.py", {}),
+                                          ("yoshimura.py", {}), ("spm.py", {})])
+@given(seed=st.integers(0, 2**32 - 1), model=st.sampled_from(["pin", "arc"]))
+@settings(max_examples=6, deadline=None)
+def test_closure_jacobian_filled_at_the_loops_joints_is_the_dense_one(name, params, seed, model):
+    """closure() fills its Jacobian only where a joint lies on a loop's paths (5% of the
+    entries on a 20x20 Miura sheet, where the dense velocities took 5 of its 8 s)."""
+    from laminate import fold_closure as fc
+
+    mech = fold_mechanism(laminate.build(laminate.load_design(DESIGNS / name, **params)), None)
+    g = fc.closure_geometry(mech, model)
+    q = np.random.default_rng(seed).uniform(-1.2, 1.2, len(mech.joints))
+    _, jac, _ = fc.closure(mech, g, q)
+    np.testing.assert_allclose(jac, _dense_closure_jacobian(mech, g, q), rtol=0, atol=1e-12)

@@ -350,3 +350,39 @@ def test_castellated_hinge_bends_only_its_free_flexure():
         for s in folded:
             _check_solid(s)
         assert collisions(folded, hinged_pairs(b)) == ()
+
+
+@given(st.lists(st.tuples(st.integers(0, 5), st.sampled_from(["rigid", "flexible"]),
+                          st.tuples(*[st.floats(0, 12, allow_nan=False)] * 3),
+                          st.tuples(*[st.floats(0.5, 6, allow_nan=False)] * 3)), min_size=1, max_size=14),
+       st.lists(st.tuples(st.integers(0, 5), st.integers(0, 5)), max_size=4))
+@settings(max_examples=40, deadline=None)
+def test_collisions_find_every_pair_a_check_of_all_pairs_finds(cubes, hinged):
+    """collisions() asks only the bodies whose boxes meet (a tree over their plans):
+    it finds what comparing every pair of bodies and layers finds, in the same order."""
+    import manifold3d
+
+    from laminate.io.mesh import Solid, default_min_volume
+
+    solids = [Solid(f"b{k}", f"{role}-{n}", n, role, "m", "#808080", size[2],
+                    manifold3d.Manifold.cube(size).translate(at))
+              for n, (k, role, at, size) in enumerate(cubes)]
+    hinged = [(f"b{a}", f"b{b}") for a, b in hinged if a != b]
+    limit = default_min_volume(solids)
+    names = list(dict.fromkeys(s.body for s in solids))
+    pairs = {frozenset(p) for p in hinged}
+    want = []
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            total, where = 0.0, []
+            for sa in (s for s in solids if s.body == a):
+                for sb in (s for s in solids if s.body == b):
+                    if frozenset((a, b)) in pairs and sa.role == sb.role == "flexible":
+                        continue
+                    v = float((sa.manifold ^ sb.manifold).volume())
+                    if v > limit:
+                        total, where = total + v, [*where, (sa.layer, sb.layer)]
+            if where:
+                want.append(((a, b), pytest.approx(total), tuple(where)))
+    got = [(c.bodies, c.volume, c.layers) for c in collisions(solids, hinged)]
+    assert got == want
