@@ -92,15 +92,16 @@ def phases(n: int, repeats: int) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in got.items()}
 
 
-def whole_builds(command: list[str], args: list[str], repeats: int, cwd: str | Path) -> tuple[float, float]:
+def whole_builds(command: list[str], args: list[str], repeats: int, cwd: str | Path,
+                 subcommand: str = "build") -> tuple[float, float]:
     """Median wall seconds (after a warm-up, unless ``repeats`` is 0) and the largest peak
-    RSS (MB, ``/usr/bin/time``) of ``COMMAND build ARGS --out <a fresh folder>`` runs."""
+    RSS (MB, ``/usr/bin/time``) of ``COMMAND SUBCOMMAND ARGS --out <a fresh folder>`` runs."""
     timer = "/usr/bin/time" if os.path.exists("/usr/bin/time") else shutil.which("time")
     walls, peaks = [], []
     for i in range(repeats + 1):
         folder = Path(tempfile.mkdtemp(prefix="bench-build-"))
         try:
-            cmd = [timer, "-f", "%e s %M KB", *command, "build", *args, "--out", str(folder / "out")]
+            cmd = [timer, "-f", "%e s %M KB", *command, subcommand, *args, "--out", str(folder / "out")]
             t0 = time.perf_counter()
             r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
             wall = time.perf_counter() - t0

@@ -22,13 +22,8 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import re
-import shutil
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -107,25 +102,9 @@ def bench_spm(repeats: int) -> list[tuple[str, str, float, str]]:
     return rows
 
 
-def _whole_preview(args: list[str]) -> tuple[float, float]:
-    """Wall seconds and peak RSS (MB) of one ``laminate preview ARGS`` process."""
-    timer = "/usr/bin/time" if os.path.exists("/usr/bin/time") else shutil.which("time")
-    folder = Path(tempfile.mkdtemp(prefix="bench-preview-"))
-    try:
-        cmd = [timer, "-f", "%e s %M KB", str(Path(sys.executable).parent / "laminate"), "preview", *args,
-               "--out", str(folder / "out")]
-        t0 = time.perf_counter()
-        r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-        wall = time.perf_counter() - t0
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
-    if r.returncode != 0:
-        raise SystemExit(f"bench: preview {' '.join(args)} failed: {r.stderr.strip().splitlines()[-2:]}")
-    m = re.findall(r"([\d.]+) s (\d+) KB", r.stderr)
-    return wall, (int(m[-1][1]) / 1024.0 if m else float("nan"))
-
-
 def bench_miura(sizes: list[int]) -> list[tuple[str, str, float, str]]:
+    from bench_chain_scale import whole_builds
+
     from laminate.fold_solve import fold_mechanism, sense_guess, solve_fold
 
     rows = []
@@ -146,8 +125,9 @@ def bench_miura(sizes: list[int]) -> list[tuple[str, str, float, str]]:
                      f"{len(d.bodies)} bodies, {len(folded)} solids"))
         rows.append((name, "PNG flat + folded", _median_ms(lambda: (render.render_png(flat), render.render_png(folded)), 1),
                      "matplotlib Agg"))
-        wall, peak = _whole_preview([str(ROOT / "designs" / "miura.py"), "-p", f"rows={n}", "-p", f"cols={n}",
-                                     "--fold", "z001-001=60"])
+        wall, peak = whole_builds([str(Path(sys.executable).parent / "laminate")],
+                                  [str(ROOT / "designs" / "miura.py"), "-p", f"rows={n}", "-p", f"cols={n}",
+                                   "--fold", "z001-001=60"], 0, ROOT, subcommand="preview")
         rows.append((name, "whole process", 1e3 * wall, f"peak {peak:.0f} MB"))
     return rows
 
