@@ -16,6 +16,7 @@ import pytest
 
 from spm_mechanism import protocol as P
 from spm_mechanism.servo import (
+    PTY_ANSWER_BUDGET_MS,
     LimitError,
     ServoCommError,
     ServoError,
@@ -34,7 +35,13 @@ FAST = dict(latency_timer_ms=0.0, timeout_margin_ms=8.0)
 
 
 def _pair(bus: VirtualServoBus, **kw) -> ServoPair:
-    return ServoPair(bus.port, limits=LIMITS, **{**FAST, **kw})
+    """A pair on the emulator with a pty's answer budget, as ``spm sim up`` gives it.
+
+    The emulator is a thread of this process; on a loaded machine it may not answer for
+    ~100 ms (9 attempts of a 10,000-cycle fault campaign timed out in a row under
+    ``make test-latest``).  A test that counts attempts passes ``answer_budget_ms=0``.
+    """
+    return ServoPair(bus.port, limits=LIMITS, **{**FAST, "answer_budget_ms": PTY_ANSWER_BUDGET_MS, **kw})
 
 
 def _torques(bus: VirtualServoBus) -> list[int]:
@@ -162,7 +169,7 @@ def test_alert_bit_reads_hardware_error_and_stops(bus: VirtualServoBus) -> None:
 
 
 def test_retry_budget_exhausted_raises(bus: VirtualServoBus) -> None:
-    with _pair(bus, max_retries=3) as sp:
+    with _pair(bus, max_retries=3, answer_budget_ms=0.0) as sp:
         bus.faults = Faults(drop=1.0)
         with pytest.raises(ServoCommError, match="after 4 attempts"):
             sp.read_state()
