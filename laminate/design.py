@@ -558,13 +558,10 @@ def _body_facts(bodies: Sequence[Body]) -> tuple[list[bool], list[float], list[b
 
 
 def _check_body(body: Body, spec: RivetSpec, tol: Tolerance,
-                facts: tuple[bool, float, Sequence[bool], Sequence[float]] | None = None) -> None:
+                facts: tuple[bool, float, Sequence[bool], Sequence[float]]) -> None:
     """The rules of one body; ``facts`` (valid, area, rivets inside, rivets' distances to
-    the edge) as :func:`_body_facts` gives them, or ``None`` to ask the geometry here."""
+    the edge) as :func:`_body_facts` gives them."""
     outline = body.outline
-    if facts is None:
-        facts = (outline.is_valid, outline.area, [outline.contains(Point(p)) for p in body.rivets],
-                 [outline.exterior.distance(Point(p)) for p in body.rivets])
     valid, area, inside, edge = facts
     if not valid:
         reason = shapely.is_valid_reason(outline)

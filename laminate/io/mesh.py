@@ -278,8 +278,8 @@ def _near_bodies(boxes: Sequence[Sequence[tuple]], limit: float) -> list[tuple[i
         return []
     per = [np.asarray(b, dtype=float).reshape(-1, 6) for b in boxes]
     hull = np.array([np.concatenate([b[:, :3].min(axis=0), b[:, 3:].max(axis=0)]) for b in per])
-    tree = shapely.STRtree(shapely.box(hull[:, 0], hull[:, 1], hull[:, 3], hull[:, 4]))
-    i, j = tree.query(shapely.box(hull[:, 0], hull[:, 1], hull[:, 3], hull[:, 4]))  # (envelopes that meet)
+    plans = shapely.box(hull[:, 0], hull[:, 1], hull[:, 3], hull[:, 4])
+    i, j = shapely.STRtree(plans).query(plans)  # (envelopes that meet)
     keep = i < j
     i, j = i[keep], j[keep]
     side = np.minimum(hull[i, 3:], hull[j, 3:]) - np.maximum(hull[i, :3], hull[j, :3])
@@ -502,8 +502,8 @@ def sheet_pairs(build: Build) -> tuple[tuple[str, str], ...]:
     names = list(build.outlines)
     geoms = [build.outlines[n] for n in names]
     i, j = shapely.STRtree(geoms).query(geoms, predicate="intersects")
-    seen = {frozenset(p) for p in hinged_pairs(build)}
     out = list(hinged_pairs(build))
+    seen = {frozenset(p) for p in out}
     for a, b in zip(i.tolist(), j.tolist()):
         pair = frozenset((names[a], names[b]))
         if a < b and pair not in seen:
