@@ -30,21 +30,23 @@ import sys
 
 import numpy as np
 
-from spm_mechanism import closed_loop, control, identify, sim
-from spm_mechanism.mocap import NatNetClient
+from spm_mechanism import sim
+from spm_mechanism.control import closed_loop, collect, tracking, trajectory
+from spm_mechanism.hardware.mocap import NatNetClient
+from spm_mechanism.hardware.servo import ServoPair
+from spm_mechanism.identification import identify
 from spm_mechanism.report import machine_description
-from spm_mechanism.servo import ServoPair
 
 GOAL, AIM, OVERSHOOT_GOAL = 1 / 3, 0.25, 1.0
 
 
-def step_trajectory(step_deg: float = 20.0, at: float = 1.0, hold: float = 3.0) -> control.Trajectory:
+def step_trajectory(step_deg: float = 20.0, at: float = 1.0, hold: float = 3.0) -> trajectory.Trajectory:
     t = np.arange(0.0, at + hold, 0.005)
     pitch = np.where(t >= at, math.radians(step_deg), 0.0)
-    return control.Trajectory("step", t, control.from_euler(np.zeros_like(t), pitch, np.zeros_like(t)))
+    return trajectory.Trajectory("step", t, trajectory.from_euler(np.zeros_like(t), pitch, np.zeros_like(t)))
 
 
-def step_metrics(res: control.TrackResult, step_deg: float = 20.0, at: float = 1.0) -> tuple[float, float]:
+def step_metrics(res: tracking.TrackResult, step_deg: float = 20.0, at: float = 1.0) -> tuple[float, float]:
     """Overshoot (deg, along the step) and final error (deg, mean over the last second)."""
     ok = ~np.isnan(res.actual[:, 0, 0])
     n = res.actual[ok][:, :, 2]
@@ -78,15 +80,15 @@ def main() -> None:
     print(f"machine: {machine_description()}")
     lim = [(-math.radians(45), math.radians(45))] * 2
     with sim.start(seed=0) as h, ServoPair(h.port) as servos, NatNetClient(h.mocap_address) as mc:
-        profiles = control.make_profiles(6, 5.0, lim, seed=0, max_velocity=math.radians(60))
-        data = control.collect(servos, mc, profiles, 5.0, max_velocity=math.radians(60))
+        profiles = collect.make_profiles(6, 5.0, lim, seed=0, max_velocity=math.radians(60))
+        data = collect.collect(servos, mc, profiles, 5.0, max_velocity=math.radians(60))
     model = identify.fit_calibrated(data)
     print(f"model: calibrated on {len(data)} unloaded rows")
     fb_kw: dict = {"max_gap": args.max_gap, "adaptive": args.adaptive, "adapt_lead": not args.fixed_lead}
     if args.tau is not None:
         fb_kw["tau"] = args.tau
     fb = closed_loop.Feedback(**fb_kw)
-    trajs = [control.builtin_trajectory(n, args.duration, args.amplitude) for n in ("euler-sweep", "normal-circle")]
+    trajs = [trajectory.builtin_trajectory(n, args.duration, args.amplitude) for n in ("euler-sweep", "normal-circle")]
     trajs.append(step_trajectory())
     offset = (args.offset, 0.0, 0.0)
     med: dict[tuple[str, str], dict[str, float]] = {}
@@ -100,7 +102,7 @@ def main() -> None:
                     la = 0.0 if traj.name == "step" else args.lookahead
                     kw = dict(rate=args.rate, settle=0.5, limits=limits, lookahead=la)
                     if loop == "open":
-                        res = control.track(servos, mc, model, traj, **kw)
+                        res = tracking.track(servos, mc, model, traj, **kw)
                     else:
                         res = closed_loop.track_closed(servos, mc, model, traj, feedback=fb, **kw)
                 st = res.stats()

@@ -64,7 +64,8 @@ def square_grid(n: int, w: float = 10.0) -> laminate.Design:
 
 
 def bench_spm(repeats: int) -> list[tuple[str, str, float, str]]:
-    from spm_mechanism.cli.preview import default_design, link_motions
+    from spm_mechanism.cli.preview import link_motions
+    from spm_mechanism.pattern import default_design
 
     b = laminate.build(laminate.load_design(default_design()))
     t = time.perf_counter()

@@ -26,14 +26,15 @@ from functools import partial
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from spm_mechanism import control, identify
+from spm_mechanism.control import collect
+from spm_mechanism.identification import identify, models
+from spm_mechanism.plants.plant import PlantErrors, plate_rotation_with
 from spm_mechanism.report import predict_latency_us
-from spm_mechanism.plant import PlantErrors, plate_rotation_with
 
 
 
 
-def batch_us(model: identify.Model, q: np.ndarray, repeats: int) -> float:
+def batch_us(model: models.Model, q: np.ndarray, repeats: int) -> float:
     runs = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -59,9 +60,9 @@ def main() -> None:
 
     errors = PlantErrors.typical(seed=args.seed)
     rot = Rotation.random(3, random_state=args.seed + 11).as_matrix()
-    frames = identify.Frames(rot[0], rot[1])
+    frames = models.Frames(rot[0], rot[1])
     lim = [(-math.radians(60), math.radians(60))] * 2
-    profiles = control.make_profiles(args.paths, args.duration, lim, seed=args.seed, max_velocity=math.radians(60))
+    profiles = collect.make_profiles(args.paths, args.duration, lim, seed=args.seed, max_velocity=math.radians(60))
     # Per body, as the NatNet simulator does: the relative rotation then has the plant's mocap_noise.
     noise = float(errors.mocap_noise) / math.sqrt(2.0)
     data = identify.synthetic_data(
@@ -72,7 +73,7 @@ def main() -> None:
           f"servo tick 0.088 deg, plant errors PlantErrors.typical(seed={args.seed})")  # fmt: skip
 
     rows = []
-    models = {}
+    fitted = {}
     cfg = {"mlp": identify.MLPConfig(hidden=args.hidden, seed=args.seed), "calibrated": identify.CalibratedConfig(seed=args.seed)}
     for method in ("calibrated", "mlp", "paper-mlp"):
         res = {}
@@ -81,7 +82,7 @@ def main() -> None:
             model, rep, _ = identify.evaluate_split(data, method, split, seed=args.seed, mlp=cfg["mlp"], calibrated=cfg["calibrated"])
             res[split] = (rep, time.perf_counter() - t0)
             if split == "random":
-                models[method] = model
+                fitted[method] = model
             print(f"  {method:10s} {split:6s}: {rep.train_seconds:7.2f} s, MAE {rep.mae_deg[0]:.4f} / {rep.mae_deg[1]:.4f} deg", flush=True)
         rows.append((method, res))
 
@@ -98,7 +99,7 @@ def main() -> None:
     print("| method | one prediction, predict_one (us) | batch predict, per row (us) | paper |")
     print("|---|---|---|---|")
     q = data.q01
-    for method, model in models.items():
+    for method, model in fitted.items():
         one = predict_latency_us(model, q[123], args.repeats, n=2000)
         bat = batch_us(model, q[:10000], args.repeats)
         print(f"| {method} | {one:.2f} | {bat:.3f} | 500 |")

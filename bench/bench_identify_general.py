@@ -7,9 +7,9 @@ and 3 other, distinct paths held out, at a 30 Hz mocap rate (9,900 training rows
 3 s at 300 Hz, the same row count, hit the velocity cap and span only +-20 deg: an
 easier problem than the workspace the issue measured.)  Three plant families:
 
-* ``plant``: :mod:`spm_mechanism.plant` (``PlantErrors.typical``, the error model the
+* ``plant``: :mod:`spm_mechanism.plants.plant` (``PlantErrors.typical``, the error model the
   old calibration was shaped around), 0.035 deg/axis per body;
-* ``poe``: :mod:`spm_mechanism.plant_poe` ``typical`` (product of exponentials, 50 g
+* ``poe``: :mod:`spm_mechanism.plants.plant_poe` ``typical`` (product of exponentials, 50 g
   payload at 20 mm under gravity in a Y-up world, backlash up to 0.1 deg), 0.02 deg;
 * ``poe-hard``: ``hard`` (0.6 deg tilts, 0.3 mm offsets, 80 g, Z-up world, backlash up
   to 0.2 deg), 0.02 deg.
@@ -47,8 +47,11 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from spm_mechanism import control, dataset, identify, plant_poe
-from spm_mechanism.plant import PlantErrors, plate_rotation_with
+from spm_mechanism import dataset
+from spm_mechanism.control import collect
+from spm_mechanism.identification import identify, models
+from spm_mechanism.plants import plant_poe
+from spm_mechanism.plants.plant import PlantErrors, plate_rotation_with
 
 LIM = [(-math.radians(55), math.radians(55))] * 2
 TICK = 2 * math.pi / 4096
@@ -56,11 +59,11 @@ FAMILIES = ("plant", "poe", "poe-hard")
 
 
 def families(paths: int, duration: float, rate: float, seed: int) -> dict[str, tuple[dataset.Dataset, object]]:
-    profiles = control.make_profiles(paths, duration, LIM, seed=seed, max_velocity=math.radians(60))
+    profiles = collect.make_profiles(paths, duration, LIM, seed=seed, max_velocity=math.radians(60))
     out = {}
     errors = PlantErrors.typical(seed)
     rot = Rotation.random(3, random_state=seed + 11).as_matrix()
-    frames = identify.Frames(rot[0], rot[1])
+    frames = models.Frames(rot[0], rot[1])
     data = identify.synthetic_data(partial(plate_rotation_with, errors), frames, profiles, duration, rate=rate,
                                    noise_rad=math.radians(0.035), quantum_rad=TICK, world=rot[2], seed=seed)  # fmt: skip
     out["plant"] = (data, ("plant", errors, frames))

@@ -24,8 +24,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from spm_mechanism import kinematics
-from spm_mechanism.plant import Plant, PlantErrors, plate_rotation_with
+from spm_mechanism.kinematics import five_bar
+from spm_mechanism.plants.plant import Plant, PlantErrors, plate_rotation_with
 
 
 def median_time(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     lim = np.radians(80.0)
     n_big = 1_000_000
     T1, T2 = rng.uniform(-lim, lim, n_big), rng.uniform(-lim, lim, n_big)
-    Nbig = kinematics.forward(T1, T2)[:, :, 2].copy()
+    Nbig = five_bar.forward(T1, T2)[:, :, 2].copy()
     t1, t2 = float(T1[0]), float(T2[0])
     n1 = Nbig[0].copy()
     plant = Plant(PlantErrors.typical(0), seed=0)
@@ -67,11 +67,11 @@ def main(argv: list[str] | None = None) -> int:
     I1, I2 = T1[:n_id].copy(), T2[:n_id].copy()
 
     rows: list[tuple[str, str, float, float | None]] = [
-        ("forward", "1 pose", median_time(lambda: kinematics.forward(t1, t2), repeats, 2000), 20e-6),
-        ("forward", "1e6 poses", median_time(lambda: kinematics.forward(T1, T2), repeats), 1.0),
-        ("inverse", "1 pose", median_time(lambda: kinematics.inverse(n1), repeats, 2000), 20e-6),
-        ("inverse", "1e6 poses", median_time(lambda: kinematics.inverse(Nbig), repeats), 1.0),
-        ("jacobian", "1e6 poses", median_time(lambda: kinematics.jacobian(T1, T2), repeats), None),
+        ("forward", "1 pose", median_time(lambda: five_bar.forward(t1, t2), repeats, 2000), 20e-6),
+        ("forward", "1e6 poses", median_time(lambda: five_bar.forward(T1, T2), repeats), 1.0),
+        ("inverse", "1 pose", median_time(lambda: five_bar.inverse(n1), repeats, 2000), 20e-6),
+        ("inverse", "1e6 poses", median_time(lambda: five_bar.inverse(Nbig), repeats), 1.0),
+        ("jacobian", "1e6 poses", median_time(lambda: five_bar.jacobian(T1, T2), repeats), None),
         ("plant step (observe)", "1 pose", median_time(lambda: plant.observe(t1, t2), repeats, 200), 1 / 300),
         ("plate_rotation_with", "1e5 poses", median_time(lambda: plate_rotation_with(errs, I1, I2), repeats), None),
     ]

@@ -3,7 +3,7 @@
 Starts `spm sim up` (its own process), collects a short data set and identifies a
 calibrated model through it (once), then runs `spm track euler-sweep --rate 1000` open
 loop and `--closed-loop`, without and with `--realtime` (SCHED_FIFO, both processes)
-back-to-back, and prints the achieved rate, overruns (spm_mechanism.looptimer: a slot
+back-to-back, and prints the achieved rate, overruns (spm_mechanism.control.looptimer: a slot
 whose cycle started more than half a period late, or was missed), the period's
 p50/p99/max, the bus's retries and late answers, and the machine's load before and
 after each run (the machine is shared: the load is part of the figure).  First it times a

@@ -3,7 +3,7 @@
 Times each stage of ``laminate preview`` / ``spm preview`` on the spherical five-bar
 (``designs/spm.py``) and the three-link chain (``designs/three-link.toml``): the
 flat solids (manifold3d extrusion per body and layer), a folded state (three-link:
-arc-model bends; SPM: the links posed by ``spm_mechanism.linkage``), the collision
+arc-model bends; SPM: the links posed by ``spm_mechanism.kinematics.linkage``), the collision
 check, GLB and STL export, the PNG render, and for the SPM one workspace sweep pose.
 Medians of repeats, printed as a table; no files are written.
 
@@ -72,7 +72,8 @@ def bench_three_link(repeats: int) -> list[tuple[str, str, float, str]]:
 
 
 def bench_spm(repeats: int) -> list[tuple[str, str, float, str]]:
-    from spm_mechanism.cli.preview import default_design, link_motions, sweep
+    from spm_mechanism.cli.preview import link_motions
+    from spm_mechanism.pattern import default_design, sweep
 
     b = laminate.build(laminate.load_design(default_design()))
     mid = flexible_mid_plane(b.design.layup)

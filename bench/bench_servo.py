@@ -26,8 +26,8 @@ import time
 import dynamixel_sdk as sdk
 import numpy as np
 
-from spm_mechanism import mocap
-from spm_mechanism.servo import ServoLimits, ServoPair
+from spm_mechanism.hardware import mocap
+from spm_mechanism.hardware.servo import ServoLimits, ServoPair
 from spm_mechanism.sim import BodyPose, VirtualServoBus
 from spm_mechanism.sim.natnet import encode_frame
 

@@ -1,6 +1,6 @@
 """Study benchmark: one sample's time split into its steps, and samples per second on 1 and 2 local workers.
 
-Part 1 runs :func:`spm_mechanism.study.evaluate_sample` in this process on the default
+Part 1 runs :func:`spm_mechanism.studies.study.evaluate_sample` in this process on the default
 settings of ``spm study tolerance`` (3 paths x 10 s x 100 Hz = 3000 rows, calibrated fit
 on all of them, a 15 x 15 workspace grid) and prints the median time of each step.
 Part 2 runs the same study through the dask engine (``study_engine.run_study``, the code
@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from spm_mechanism import study, study_engine
+from spm_mechanism.studies import study, study_engine
 
 TARGET_SPEEDUP = 1.7
 

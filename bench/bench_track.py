@@ -17,10 +17,11 @@ import math
 import statistics
 import time
 
-from spm_mechanism import control, identify
 from spm_mechanism import sim as simmod
-from spm_mechanism.mocap import NatNetClient
-from spm_mechanism.servo import ServoPair
+from spm_mechanism.control import collect, tracking, trajectory
+from spm_mechanism.hardware.mocap import NatNetClient
+from spm_mechanism.hardware.servo import ServoPair
+from spm_mechanism.identification import identify
 
 
 def main() -> None:
@@ -35,9 +36,9 @@ def main() -> None:
 
     with simmod.start(seed=args.sim_seed) as h, ServoPair(h.port) as servos, NatNetClient(h.mocap_address) as mc:
         lim = [(max(lo, -math.radians(60)), min(hi, math.radians(60))) for lo, hi in zip(servos.limits.lower, servos.limits.upper)]
-        profiles = control.make_profiles(6, 5.0, lim, seed=0, max_velocity=math.radians(60))
+        profiles = collect.make_profiles(6, 5.0, lim, seed=0, max_velocity=math.radians(60))
         t0 = time.perf_counter()
-        data = control.collect(servos, mc, profiles, 5.0, max_velocity=math.radians(60))
+        data = collect.collect(servos, mc, profiles, 5.0, max_velocity=math.radians(60))
         print(f"collected {len(data)} rows through the simulators in {time.perf_counter() - t0:.1f} s")
     models = {
         "calibrated": identify.fit_calibrated(data),
@@ -50,10 +51,10 @@ def main() -> None:
         for rate in (float(r) for r in args.rates.split(",")):
             runs = []
             for _ in range(args.repeats):
-                traj = control.builtin_trajectory("euler-sweep", args.duration, args.amplitude)
+                traj = trajectory.builtin_trajectory("euler-sweep", args.duration, args.amplitude)
                 with simmod.start(seed=args.sim_seed) as h, ServoPair(h.port) as servos, NatNetClient(h.mocap_address) as mc:
                     lim2 = list(zip(servos.limits.lower, servos.limits.upper))
-                    res = control.track(servos, mc, model, traj, rate=rate, settle=0.5, limits=lim2)
+                    res = tracking.track(servos, mc, model, traj, rate=rate, settle=0.5, limits=lim2)
                 runs.append(res.stats())
             med = lambda f: statistics.median(f(s) for s in runs)  # noqa: E731
             tm = lambda k: med(lambda s: s["timing"][k])  # noqa: E731

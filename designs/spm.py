@@ -4,7 +4,7 @@
 and so on change it.  The four moving links (crank 1, coupler, plate, crank 2) are
 annular sectors around one point O, so every hinge line passes through O: the laser
 fixes the spherical property.  The layout of the rays and the map to 3D are in
-:mod:`spm_mechanism.linkage`; the fold each hinge goes through over the servo
+:mod:`spm_mechanism.kinematics.linkage`; the fold each hinge goes through over the servo
 workspace is computed from the kinematics, checked against the hinge range, and
 recorded in the design's notes (the build copies them into manifest.json).
 """
@@ -16,8 +16,8 @@ import math
 from shapely.geometry import LineString, Point, Polygon
 
 import laminate
-from spm_mechanism import linkage
-from spm_mechanism.kinematics import Geometry, KinematicsError
+from spm_mechanism.kinematics import linkage
+from spm_mechanism.kinematics.five_bar import Geometry, KinematicsError
 
 #: Which radius (of two) each body's rivets use, alternating along the chain, so a
 #: rivet's mirror image across a hinge never lands on the neighbour's rivet.

@@ -4,6 +4,20 @@ Kinematics (pure numpy), the flat pattern <-> 3D linkage map, a simulated non-id
 plant, servo and motion-capture I/O with simulators that speak the real wire
 protocols, identification and open-loop control.  Angles are radians inside;
 degrees only at the command line and in files that say so.
+
+Layout, top to bottom; a part imports only parts on rows below its own (which ones: its
+``__init__`` or module docstring; ``tests/spm/test_layout.py`` holds the same rules)::
+
+    cli                     the ``spm`` command
+    studies, report         tolerance and design studies; figures and ``spm reproduce``
+    control                 collection, trajectories, the loop and its policies
+    identification, sim     inverse models and their files; the wire-level simulators
+    plants, hardware        simulated mechanisms; servo and mocap I/O
+    pattern, mjcf           the flat pattern ``designs/spm.py``: collisions; its MuJoCo model
+    dataset                 recorded data sets (CSV and JSON sidecar)
+    kinematics, files       the five-bar and rotations; files written whole
+
+The laminate core is imported only by pattern, mjcf, studies and cli.
 """
 
 __version__ = "0.1.0"

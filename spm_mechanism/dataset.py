@@ -1,4 +1,4 @@
-"""Identification data sets: the CSV of ``spm collect`` and its JSON sidecar.
+"""Data sets of the rig for identification: the CSV of ``spm collect`` and its JSON sidecar.
 
 The CSV has exactly the columns :data:`COLUMNS` (angles in degrees, quaternions
 Hamilton, scalar first)::
@@ -15,6 +15,9 @@ In memory everything is radians.  The model input is the relative rotation
 ``Q01 = conj(Q0) * Q1``; :func:`features` makes it independent of the sign a
 mocap system happens to send (``q`` and ``-q`` are the same rotation).
 
+A ground-floor module (plants, identification and control all read or write data sets):
+may import kinematics and files.
+
 >>> import numpy as np
 >>> q = np.array([0.9, 0.1, -0.3, 0.2]); q /= np.linalg.norm(q)
 >>> bool(np.array_equal(features(q), features(-q)))
@@ -24,12 +27,10 @@ True
 from __future__ import annotations
 
 import csv
-import errno
 import io
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism.rotations import quat_conj, quat_mul, quat_normalize
+from spm_mechanism.files import atomic_write_text
+from spm_mechanism.kinematics.rotations import quat_conj, quat_mul, quat_normalize
 
 Array = NDArray[np.float64]
 
@@ -147,69 +149,6 @@ def sidecar_path(csv_path: str | os.PathLike[str]) -> Path:
     """The JSON metadata file next to ``csv_path`` (``DATA.csv`` -> ``DATA.csv.json``)."""
     p = Path(csv_path)
     return p.with_name(p.name + SIDECAR_SUFFIX)
-
-
-def _umask() -> int:
-    """The process umask (read without changing it where Linux allows)."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    mask = os.umask(0o022)  # elsewhere: the classic set-and-restore
-    os.umask(mask)
-    return mask
-
-
-def shared_mode(folder: bool = False) -> int:
-    """The mode ``open``/``mkdir`` would give a new file or folder: 0o666/0o777 less the umask.
-
-    ``mkstemp``/``mkdtemp`` make temporaries private (0o600/0o700); a finished output
-    is for people (and the laser PC reading a share) to open, so it gets this mode.
-    """
-    return (0o777 if folder else 0o666) & ~_umask()
-
-
-def check_output_file(path: str | os.PathLike[str], what: str = "output file") -> Path:
-    """``path`` as a file to (over)write: an ``OSError`` naming it if it is a folder or its parent is a file."""
-    p = Path(path)
-    if p.is_dir():
-        raise IsADirectoryError(errno.EISDIR, f"is a folder, expected the name of the {what}", str(p))
-    for parent in p.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise NotADirectoryError(errno.ENOTDIR, "is not a folder", str(parent))
-            break
-    return p
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder (never half-written).
-
-    The file gets the mode a plain ``open`` would (umask honoured); the temporary is
-    removed on any exception, including the ``SystemExit`` the ``spm`` command raises on SIGTERM.
-    """
-    path = check_output_file(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:  # name the file asked for, not the temporary
-        raise OSError(exc.errno, f"cannot write ({exc.strerror})", str(path)) from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, shared_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` (UTF-8, newlines as given) to ``path`` atomically."""
-    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def to_csv_text(data: Dataset) -> str:

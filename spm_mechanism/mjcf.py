@@ -5,16 +5,18 @@ The flat pattern of ``designs/spm.py`` (built by the laminate core) is exported 
 world joints: ``servo1`` holds crank 1 on the chassis x axis, ``servo2`` crank 2 on
 the y axis, both through O (the chassis origin, where every hinge line meets).  The
 reference pose (``qpos0``) has both at 0, the zero pose of
-:func:`spm_mechanism.linkage.link_rotations`; the spanning tree grows from both cranks
+:func:`spm_mechanism.kinematics.linkage.link_rotations`; the spanning tree grows from both cranks
 and one hinge closes the loop (two ``connect`` equalities on its line).  Position actuators
 ``servo1`` and ``servo2`` act on the servo joints; the plate body is ``plate``, and its site
-``plate_frame`` (at O) turns as :func:`spm_mechanism.kinematics.forward` says.
+``plate_frame`` (at O) turns as :func:`spm_mechanism.kinematics.five_bar.forward` says.
 
 XM430-W350-R at 12 V (ROBOTIS e-Manual): stall torque 4.1 N m, 353.5:1 gearbox,
 default position P gain 800 (``KPP = 800 / 128``, PWM per encoder tick; full PWM 885 at
 4096 ticks per turn), so the position loop's stiffness is
 ``4.1 N m / (885 / 6.25 ticks * 2 pi / 4096) = 18.9 N m/rad``; its D gain defaults
 to 0, the motor's back-EMF and gear friction damp it instead (``kv`` below).
+
+May import kinematics and the laminate core.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import numpy as np
 from laminate.errors import DesignError
 from laminate.io.mjcf import MjcfModel, PositionServo, mjcf_model, mounted_reference
 from laminate.manufacture import Build
-from spm_mechanism.linkage import SERVO_EDGES, link_motions
+from spm_mechanism.kinematics.linkage import SERVO_EDGES, link_motions
 
 #: XM430-W350 at 12 V: stall torque, N m.
 XM430_STALL_TORQUE = 4.1

@@ -1,7 +1,8 @@
 """Figures and the ``spm reproduce`` report (matplotlib, Agg, imported lazily).
 
 Nothing here is needed to identify or control the mechanism; it only draws and
-writes what :mod:`spm_mechanism.identify` and :mod:`spm_mechanism.control` computed.
+writes what :mod:`spm_mechanism.identification` and :mod:`spm_mechanism.control` computed.
+May import control, identification, sim, hardware, kinematics, dataset and files.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ import os
 import platform
 import secrets
 import shutil
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -21,8 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from spm_mechanism.control import VIRTUAL_POINT_MM, TrackResult, euler
-from spm_mechanism.dataset import Dataset, shared_mode
+from spm_mechanism.control.tracking import VIRTUAL_POINT_MM, TrackResult
+from spm_mechanism.control.trajectory import euler
+from spm_mechanism.dataset import Dataset
+from spm_mechanism.files import save_figure, shared_mode
 
 #: The paper's figures (section "Experimental Identification & Open-loop Control").
 PAPER = {
@@ -59,18 +61,6 @@ def _pyplot() -> Any:
     return plt
 
 
-def _save(fig: Any, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.chmod(tmp, shared_mode())
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
-
-
 def plot_prediction(model: Any, data: Dataset, path: str | Path, *, title: str = "", samples: int = 600) -> Path:
     """Predicted against measured servo angles for a stretch of test data (the paper's figure).
 
@@ -103,7 +93,7 @@ def plot_prediction(model: Any, data: Dataset, path: str | Path, *, title: str =
     axes[1, 0].set_xlabel(f"{every_nth(max(1, len(meas) // len(show)))} test row, in time order")
     fig.suptitle(title or f"{model.method}: prediction on test data")
     p = Path(path)
-    _save(fig, p)
+    save_figure(fig, p)
     plt.close(fig)
     return p
 
@@ -128,7 +118,7 @@ def plot_track(res: TrackResult, euler_png: str | Path, point_png: str | Path) -
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(f"open-loop tracking, {res.trajectory}, model {res.method} (z-y'-x'' Euler angles)")
     p1 = Path(euler_png)
-    _save(fig, p1)
+    save_figure(fig, p1)
     plt.close(fig)
 
     fig = plt.figure(figsize=(6.5, 6))
@@ -143,7 +133,7 @@ def plot_track(res: TrackResult, euler_png: str | Path, point_png: str | Path) -
     ax.set_title(f"virtual end-effector, {VIRTUAL_POINT_MM:.0f} mm along the plate z axis", fontsize=9)
     ax.legend(fontsize=8)
     p2 = Path(point_png)
-    _save(fig, p2)
+    save_figure(fig, p2)
     plt.close(fig)
     return p1, p2
 
@@ -222,10 +212,12 @@ def reproduce(
     progress_factory: Callable[[], Any] | None = None,
 ) -> Path:
     """Collect, identify with both methods, track, and write ``OUT/report.md`` with its figures."""
-    from spm_mechanism import control, dataset, identify
-    from spm_mechanism import sim as simmod
-    from spm_mechanism.mocap import NatNetClient
-    from spm_mechanism.servo import ServoPair
+    from spm_mechanism import dataset, sim as simmod
+    from spm_mechanism.control import collect, tracking, trajectory
+    from spm_mechanism.hardware.mocap import NatNetClient
+    from spm_mechanism.hardware.servo import ServoPair
+    from spm_mechanism.identification import identify
+    from spm_mechanism.identification.models import Frames, save_model
 
     out = Path(out)
     bar_cm = progress_factory() if progress_factory is not None else contextlib.nullcontext(None)
@@ -244,17 +236,17 @@ def reproduce(
             lim = servos.limits
             r = math.radians(60.0)
             limits = [(max(lim.lower[i], -r), min(lim.upper[i], r)) for i in range(2)]
-            profiles = control.make_profiles(paths, duration, limits, seed=seed, max_velocity=math.radians(60.0))
+            profiles = collect.make_profiles(paths, duration, limits, seed=seed, max_velocity=math.radians(60.0))
             meta = {"source": "sim", "seed": seed, "sim_seed": sim_seed, "mocap_rate_hz": getattr(handle, "mocap_rate", None)}
             t0 = time.perf_counter()
-            data = control.collect(servos, mc, profiles, duration, max_velocity=math.radians(60.0), meta=meta,
+            data = collect.collect(servos, mc, profiles, duration, max_velocity=math.radians(60.0), meta=meta,
                                    on_progress=lambda k, tp: upd(completed=k * duration + tp,
                                                                  description=f"collect path {k + 1}/{paths}"))  # fmt: skip
             results["collect_s"] = time.perf_counter() - t0
-            from spm_mechanism.rotations import quat_to_matrix
+            from spm_mechanism.kinematics.rotations import quat_to_matrix
 
-            truth_frames = identify.Frames(quat_to_matrix(handle.truth["q_chassis_marker"]),
-                                           quat_to_matrix(handle.truth["q_plate_marker"]))  # fmt: skip
+            truth_frames = Frames(quat_to_matrix(handle.truth["q_chassis_marker"]),
+                                  quat_to_matrix(handle.truth["q_plate_marker"]))  # fmt: skip
             truth_errors = handle.plant.errors
         dataset.write(data, tmp / "data.csv")
         results["rows"] = len(data)
@@ -281,7 +273,7 @@ def reproduce(
                 test_masks[split] = test
                 if split == "random":
                     models[method] = model
-                    identify.save_model(model, tmp / f"model_{method}.npz")
+                    save_model(model, tmp / f"model_{method}.npz")
                     plot_prediction(model, data.subset(test), tmp / f"prediction_{method}.png",
                                     title=f"{method}: random 80/20 split, test rows")  # fmt: skip
                 else:
@@ -302,24 +294,24 @@ def reproduce(
         for label, method in (("mlp", "mlp"), ("calibrated", "calibrated"), ("calibrated-lookahead", "calibrated"),
                               ("calibrated-closed-loop", "calibrated")):  # fmt: skip
             if label == "calibrated-lookahead":
-                lag = control.estimate_lag(first_cal)
+                lag = tracking.estimate_lag(first_cal)
                 results["lookahead_ms"] = lag * 1e3
             for name in ("euler-sweep", "normal-circle"):
-                traj = control.builtin_trajectory(name, track_duration, track_amplitude)
+                traj = trajectory.builtin_trajectory(name, track_duration, track_amplitude)
                 upd = task(f"track {name} ({label})", traj.duration)
                 with simmod.start(seed=sim_seed) as handle, ServoPair(handle.port) as servos, NatNetClient(handle.mocap_address) as mc:
                     lim = servos.limits
                     limits = [(lim.lower[i], lim.upper[i]) for i in range(2)]
                     if label == "calibrated-closed-loop":
-                        from spm_mechanism import closed_loop
+                        from spm_mechanism.control import closed_loop
 
                         res = closed_loop.track_closed(servos, mc, models[method], traj, rate=200.0, settle=1.0,
                                                        limits=limits, lookahead=lag,
                                                        on_progress=lambda tc: upd(completed=tc))  # fmt: skip
                     else:
-                        res = control.track(servos, mc, models[method], traj, rate=200.0, settle=1.0, limits=limits,
-                                            lookahead=lag if label == "calibrated-lookahead" else 0.0,
-                                            on_progress=lambda tc: upd(completed=tc))  # fmt: skip
+                        res = tracking.track(servos, mc, models[method], traj, rate=200.0, settle=1.0, limits=limits,
+                                             lookahead=lag if label == "calibrated-lookahead" else 0.0,
+                                             on_progress=lambda tc: upd(completed=tc))  # fmt: skip
                 if label == "calibrated" and name == "euler-sweep":
                     first_cal = res
                 results[f"track_{label}_{name}"] = res.stats()

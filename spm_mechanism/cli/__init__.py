@@ -3,6 +3,7 @@
 Each area of the stack registers its own commands from its own module in this
 package (``kinematics``, ``hardware``, ``control``); a module imports only typer at
 top level and the heavy parts inside its commands, so ``spm --help`` is fast.
+May import any part of spm_mechanism; none imports it.
 """
 
 from __future__ import annotations

@@ -36,14 +36,17 @@ def _fail(msg: str) -> None:
 
 def _expected_errors() -> tuple[type[BaseException], ...]:
     """The exception types a user can cause; anything else is a bug and keeps its traceback."""
-    from spm_mechanism.control import ControlError, TrajectoryError
+    from spm_mechanism.control.rig_io import ControlError
+    from spm_mechanism.control.trajectory import TrajectoryError
     from spm_mechanism.dataset import DatasetError
-    from spm_mechanism.identify import IdentifyError, ModelError
-    from spm_mechanism.kinematics import KinematicsError
+    from spm_mechanism.identification.fitting import IdentifyError
+    from spm_mechanism.identification.models import ModelError
+    from spm_mechanism.kinematics.five_bar import KinematicsError
 
     errs: list[type[BaseException]] = [DatasetError, ModelError, IdentifyError, TrajectoryError, ControlError,
                                        KinematicsError, OSError]  # fmt: skip
-    for mod, names in (("spm_mechanism.servo", ("ServoError",)), ("spm_mechanism.mocap", ("MocapError",))):
+    for mod, names in (("spm_mechanism.hardware.servo_errors", ("ServoError",)),
+                       ("spm_mechanism.hardware.mocap", ("MocapError",))):
         try:
             m = __import__(mod, fromlist=list(names))
         except ImportError:
@@ -75,7 +78,7 @@ def _out_file(path: Optional[Path], option: str) -> None:
     """Fail now (before any work) if ``path`` cannot be the file ``option`` names."""
     if path is None:
         return
-    from spm_mechanism.dataset import check_output_file
+    from spm_mechanism.files import check_output_file
 
     try:
         check_output_file(path, f"file {option} writes")
@@ -108,7 +111,7 @@ def _mocap_address(mocap: str) -> None:
     """Fail now on a malformed or unresolvable ``--mocap HOST:PORT`` (before the servos are opened)."""
     import socket
 
-    from spm_mechanism.mocap import parse_address
+    from spm_mechanism.hardware.mocap import parse_address
 
     try:
         host, port = parse_address(mocap)
@@ -129,8 +132,8 @@ def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int,
         _fail("give --sim, or both --port PORT and --mocap HOST:PORT")
     if mocap:
         _mocap_address(mocap)
-    from spm_mechanism.mocap import NatNetClient
-    from spm_mechanism.servo import ServoPair
+    from spm_mechanism.hardware.mocap import NatNetClient
+    from spm_mechanism.hardware.servo import ServoPair
 
     with contextlib.ExitStack() as stack:
         handle = None
@@ -207,7 +210,8 @@ def collect_cmd(
 ) -> None:
     """Drive the servos along sinusoidal velocity profiles and record mocap and servo angles."""
     _out_file(out, "--out")
-    from spm_mechanism import control, dataset
+    from spm_mechanism import dataset
+    from spm_mechanism.control import collect
 
     _out_file(dataset.sidecar_path(out), "--out")
 
@@ -216,7 +220,7 @@ def collect_cmd(
             r = math.radians(span)
             limits = [(max(lo, -r), min(hi, r)) for lo, hi in _servo_limits(servos)]
             vmax = math.radians(max_velocity)
-            profiles = control.make_profiles(paths, duration, limits, seed=seed, max_velocity=vmax)
+            profiles = collect.make_profiles(paths, duration, limits, seed=seed, max_velocity=vmax)
             meta = {
                 "source": "sim" if sim else "hardware", "port": None if sim else port,
                 "mocap": None if sim else mocap, "seed": seed, "sim_seed": sim_seed if sim else None,
@@ -225,7 +229,7 @@ def collect_cmd(
             }  # fmt: skip
             with _progress() as bar:
                 task = bar.add_task("collecting", total=paths * duration)
-                data = control.collect(
+                data = collect.collect(
                     servos, client, profiles, duration, max_velocity=vmax, meta=meta,
                     on_progress=lambda k, tp: bar.update(task, completed=k * duration + tp,
                                                          description=f"path {k + 1}/{paths}"),
@@ -272,7 +276,7 @@ def identify_cmd(
     with --split none, on all rows.  Prints held-out MAE, training time and, for
     calibrated, the parameter estimates with their uncertainties.
     """
-    from spm_mechanism import identify
+    from spm_mechanism.identification import identify, models
 
     if method not in identify.METHODS:
         _fail(f"--method {method!r}: expected one of {', '.join(identify.METHODS)}")
@@ -285,7 +289,7 @@ def identify_cmd(
     _not_an_input(out, "--out", ("the data set DATA.csv", data_path))
     _not_an_input(plot, "--plot", ("the data set DATA.csv", data_path), ("the model file --out", out))
     from spm_mechanism import dataset
-    from spm_mechanism.mlp import NetConfig
+    from spm_mechanism.identification.mlp import NetConfig
 
     with _user_errors():
         data = dataset.read(data_path)
@@ -317,7 +321,7 @@ def identify_cmd(
                     saved = model
                 bar.remove_task(task)
         assert saved is not None
-        identify.save_model(saved, out)
+        models.save_model(saved, out)
         if plot is not None:
             from spm_mechanism import report
 
@@ -348,18 +352,19 @@ def predict_cmd(
     _not_an_input(out, "--out", ("MODEL", model_path), ("DATA.csv", data_path))
     import numpy as np
 
-    from spm_mechanism import dataset, identify
+    from spm_mechanism import dataset, files
+    from spm_mechanism.identification import models
 
-    if not identify.looks_like_model(model_path) and identify.looks_like_model(data_path):
+    if not models.looks_like_model(model_path) and models.looks_like_model(data_path):
         _fail(f"{model_path} is not a model file but {data_path} is: the model comes first, "
               f"spm predict MODEL DATA.csv")  # fmt: skip
 
     with _user_errors():
-        model = identify.load_model(model_path)
+        model = models.load_model(model_path)
         data = dataset.read(data_path, require_theta=False)
         theta = np.degrees(model.predict(data.q01))
         lines = ["theta1,theta2"] + [f"{a!r},{b!r}" for a, b in theta.tolist()]
-        dataset.atomic_write_text(Path(out), "\n".join(lines) + "\n")
+        files.atomic_write_text(Path(out), "\n".join(lines) + "\n")
     typer.echo(json.dumps({"out": str(out), "rows": len(data), "method": model.method}))
 
 
@@ -376,7 +381,7 @@ def track_cmd(
     lookahead: float = typer.Option(0.0, "--lookahead", min=0.0, max=200.0, help="Command the trajectory this many ms ahead to make up for servo and mocap lag (paper: 0)."),
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism (use the one the model came from)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Folder for track.csv, track.json and the plots."),
-    closed_loop: bool = typer.Option(False, "--closed-loop", help="Mocap feedback: the model's feedforward plus an adaptive term learning its error (see spm_mechanism.closed_loop)."),
+    closed_loop: bool = typer.Option(False, "--closed-loop", help="Mocap feedback: the model's feedforward plus an adaptive term learning its error (see spm_mechanism.control.closed_loop)."),
     tau: float = typer.Option(2.0, "--tau", min=0.001, max=600.0, help="--closed-loop: time constant of the adaptive term's memory, s."),
     adaptive: str = typer.Option("sag", "--adaptive", help="--closed-loop: sag (the model's error per pose, least squares on gravity regressors) or offset (one low-passed offset; try --tau 0.15)."),
     fixed_lead: bool = typer.Option(False, "--fixed-lead", help="--closed-loop: keep the command's lead at --lookahead instead of learning it from the mocap."),
@@ -389,7 +394,9 @@ def track_cmd(
 ) -> None:
     """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing."""
     _out_folder(out, "--out")
-    from spm_mechanism import control, identify
+    from spm_mechanism.control import tracking
+    from spm_mechanism.control.trajectory import load_trajectory
+    from spm_mechanism.identification import models
 
     try:
         offset = tuple(float(v) for v in payload_offset.split(","))
@@ -406,8 +413,8 @@ def track_cmd(
     # The mocap client's thread must not keep the loop from the GIL for a whole 5 ms slice.
     sys.setswitchinterval(min(sys.getswitchinterval(), 0.2 / rate))
     with _user_errors():
-        model = identify.load_model(model_path)
-        traj = control.load_trajectory(trajectory, duration, amplitude)
+        model = models.load_model(model_path)
+        traj = load_trajectory(trajectory, duration, amplitude)
         with _device(sim, port, mocap, sim_seed, payload=payload, payload_offset=offset) as (servos, client, _handle):
             limits = _servo_limits(servos)
             # one refresh a second: each stalls the loop for about a millisecond (see _progress)
@@ -415,17 +422,17 @@ def track_cmd(
                 task = bar.add_task(f"tracking {traj.name}", total=traj.duration)
                 progress = lambda tc: bar.update(task, completed=tc)  # noqa: E731
                 if closed_loop:
-                    from spm_mechanism import closed_loop as cl
+                    from spm_mechanism.control import closed_loop as cl
 
                     fb = cl.Feedback(tau=tau, kp=kp, max_velocity=math.radians(max_velocity), max_gap=max_gap / 1e3,
                                      adaptive=adaptive, adapt_lead=not fixed_lead)  # fmt: skip
                     res = cl.track_closed(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
                                           lookahead=lookahead / 1e3, feedback=fb, on_progress=progress)  # fmt: skip
                 else:
-                    res = control.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
-                                        lookahead=lookahead / 1e3, on_progress=progress)  # fmt: skip
+                    res = tracking.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
+                                         lookahead=lookahead / 1e3, on_progress=progress)  # fmt: skip
         stats = res.stats()
-        stats["lag_estimate_ms"] = control.estimate_lag(res) * 1e3
+        stats["lag_estimate_ms"] = tracking.estimate_lag(res) * 1e3
         if "closed_loop" in res.io:
             stats["closed_loop"] = res.io["closed_loop"]
         if out is not None:

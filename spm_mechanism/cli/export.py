@@ -27,8 +27,8 @@ def export_mjcf(
     from laminate.errors import DesignError
     from laminate.io.mjcf import write_mjcf
     from laminate.manufacture import build
-    from spm_mechanism.cli.preview import default_design
     from spm_mechanism.mjcf import spm_model
+    from spm_mechanism.pattern import default_design
 
     def fail(message: str) -> typer.Exit:
         typer.echo(f"error: {message}", err=True)

@@ -34,7 +34,9 @@ def scan_cmd(
     latency_ms: Optional[float] = typer.Option(None, "--latency-ms", min=0.0, max=255.0, help="USB adapter latency timer, ms (the FTDI range is 0-255; default: read from sysfs, else 16)."),
 ) -> None:
     """List the ids and models that answer a broadcast ping."""
-    from spm_mechanism.servo import ServoError, read_latency_timer, scan
+    from spm_mechanism.hardware.servo import scan
+    from spm_mechanism.hardware.servo_errors import ServoError
+    from spm_mechanism.hardware.servo_link import read_latency_timer
 
     timer = read_latency_timer(port)
     if timer is not None and timer > 1:
@@ -84,7 +86,7 @@ def up_cmd(
         faults = sim.Faults(drop=drop, corrupt=corrupt, late=late, overload_after=overload_after, seed=fault_seed)
     except ValueError as exc:
         _fail(str(exc))
-    from spm_mechanism.plant import Plant, PlantErrors
+    from spm_mechanism.plants.plant import Plant, PlantErrors
     from spm_mechanism.sim.harness import plant_imperfections
     from spm_mechanism.sim.payload import Disturbance
 

@@ -48,12 +48,12 @@ def _angle(name: str, value: float) -> float:
 def pose_warnings(theta1: float, theta2: float) -> list[str]:
     """What a user should know about servo angles (rad): outside the servo limits, near a singularity.
 
-    The limits are the default software limits of :class:`spm_mechanism.servo.ServoLimits`
+    The limits are the default software limits of :class:`spm_mechanism.hardware.servo.ServoLimits`
     (the working branch less a margin); the singularity measure is
-    :func:`spm_mechanism.kinematics.singularity`.
+    :func:`spm_mechanism.kinematics.five_bar.singularity`.
     """
-    from spm_mechanism import kinematics
-    from spm_mechanism.servo import ServoLimits
+    from spm_mechanism.hardware.servo import ServoLimits
+    from spm_mechanism.kinematics import five_bar
 
     lim = ServoLimits.from_workspace()
     out = []
@@ -61,7 +61,7 @@ def pose_warnings(theta1: float, theta2: float) -> list[str]:
         if not lim.lower[i] <= t <= lim.upper[i]:
             out.append(f"theta{i + 1} = {math.degrees(t):.6g} deg is outside the servo limits "
                        f"[{math.degrees(lim.lower[i]):g}, {math.degrees(lim.upper[i]):g}] deg")  # fmt: skip
-    s = kinematics.singularity(theta1, theta2)
+    s = five_bar.singularity(theta1, theta2)
     serial, parallel = float(s.serial), float(s.parallel)
     if min(serial, parallel) < NEAR_SINGULAR:
         which = "serial" if serial <= parallel else "parallel"
@@ -86,20 +86,20 @@ def fk(
     """Plate orientation for servo angles: rotation, quaternion (w, x, y, z), normal, passive angles (deg)."""
     import numpy as np
 
-    from spm_mechanism import kinematics
-    from spm_mechanism.rotations import quat_from_matrix
+    from spm_mechanism.kinematics import five_bar
+    from spm_mechanism.kinematics.rotations import quat_from_matrix
 
     t1 = math.radians(_angle("theta1", theta1))
     t2 = math.radians(_angle("theta2", theta2))
-    R = kinematics.forward(t1, t2)
-    if not (np.all(np.isfinite(R)) and float(kinematics.singularity(t1, t2).parallel) > 1e-9):
+    R = five_bar.forward(t1, t2)
+    if not (np.all(np.isfinite(R)) and float(five_bar.singularity(t1, t2).parallel) > 1e-9):
         _fail(f"theta1 = {theta1} deg, theta2 = {theta2} deg is a parallel singularity (w1 parallel to w2)")
     _warn(pose_warnings(t1, t2), strict)
     out = {
         "rotation": R.tolist(),
         "quaternion": quat_from_matrix(R).tolist(),
         "normal": R[:, 2].tolist(),
-        "passive": np.degrees(kinematics.passive_angles(t1, t2)).tolist(),
+        "passive": np.degrees(five_bar.passive_angles(t1, t2)).tolist(),
     }
     typer.echo(json.dumps(out))
 
@@ -111,7 +111,7 @@ def ik(
     strict: bool = typer.Option(False, "--strict", help=_STRICT_HELP),
 ) -> None:
     """Servo angles (deg) of the working branch that point the plate normal along (NX, NY, NZ)."""
-    from spm_mechanism import kinematics
+    from spm_mechanism.kinematics import five_bar
 
     for name, value in (("nx", nx), ("ny", ny), ("nz", nz)):
         _finite(name, value)
@@ -122,8 +122,8 @@ def ik(
         _fail(f"normal ({nx:g}, {ny:g}, {nz:g}): give components within +-{MAX_NORMAL:g} and not all below "
               f"{1 / MAX_NORMAL:g} (any length in between; it need not be unit)")  # fmt: skip
     try:
-        t1, t2 = kinematics.inverse([nx, ny, nz])
-    except kinematics.KinematicsError as exc:
+        t1, t2 = five_bar.inverse([nx, ny, nz])
+    except five_bar.KinematicsError as exc:
         _fail(str(exc))
     _warn(pose_warnings(float(t1), float(t2)), strict)
     typer.echo(json.dumps({"theta1": math.degrees(float(t1)), "theta2": math.degrees(float(t2))}))
@@ -148,7 +148,7 @@ def workspace(
     if n > _MAX_GRID:
         _fail(f"--step {step:g} deg over +-{limit:g} deg is a {n} x {n} grid; at most {_MAX_GRID} x {_MAX_GRID} "
               f"(--step >= {2 * limit / (_MAX_GRID - 1):.3g} deg)")  # fmt: skip
-    from spm_mechanism.dataset import check_output_file, shared_mode
+    from spm_mechanism.files import check_output_file, shared_mode
 
     try:
         check_output_file(out, "PNG --out writes")
@@ -161,12 +161,12 @@ def workspace(
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from spm_mechanism import kinematics
+    from spm_mechanism.kinematics import five_bar
 
     t = np.radians(np.linspace(-limit, limit, n))
     T1, T2 = np.meshgrid(t, t, indexing="ij")
-    N = kinematics.forward(T1, T2)[..., :, 2]
-    s = kinematics.singularity(T1, T2)
+    N = five_bar.forward(T1, T2)[..., :, 2]
+    s = five_bar.singularity(T1, T2)
     m = s.minimum
 
     fig = plt.figure(figsize=(12, 5.5))
@@ -177,10 +177,10 @@ def workspace(
     X, Y = np.meshgrid(g, g)
     inside = X * X + Y * Y < 1.0 - 1e-9
     normals = np.stack([X[inside], Y[inside], np.sqrt(1.0 - X[inside] ** 2 - Y[inside] ** 2)], -1)
-    a1, a2 = kinematics.inverse(normals)
+    a1, a2 = five_bar.inverse(normals)
     img = np.full(X.shape, np.nan)
     reach = (np.abs(a1) <= math.radians(limit)) & (np.abs(a2) <= math.radians(limit))
-    vals = kinematics.singularity(a1, a2).minimum
+    vals = five_bar.singularity(a1, a2).minimum
     img[inside] = np.where(reach, vals, np.nan)
     pm = ax.imshow(img, origin="lower", extent=(-1, 1, -1, 1), cmap="viridis", vmin=0.0, vmax=1.0,
                    interpolation="nearest")  # fmt: skip

@@ -4,7 +4,7 @@ The flat pattern is ``designs/spm.py`` built by the laminate core.  It declares 
 two servos as ``[[mounts]]`` (``servo1``, ``servo2``), so the general fold solver
 (:func:`laminate.fold_solve.solve_fold`, pin hinges) poses the links, closing the
 loop through the chassis; a design without those mounts is posed by the closed form,
-each link turned by its rotation from :func:`spm_mechanism.linkage.link_rotations`
+each link turned by its rotation from :func:`spm_mechanism.kinematics.linkage.link_rotations`
 about O (the flat pattern's origin, in the flexible layers' mid-plane, where every
 hinge line meets), which lands at the chassis origin.  The two agree within 1e-9 mm
 over the workspace; the ``--sweep`` uses the closed form (faster per pose).  Links move rigidly: the flexible
@@ -15,7 +15,7 @@ Collisions: links that share no hinge are checked solid against solid
 (manifold3d).  Two hinged links turn about their common hinge line like a pin,
 which is not how the flexure folds (its gap is sized so that the rigid layers
 meet only at the hinge's range, see :mod:`laminate.fold`), so for them the fold
-angle (:func:`spm_mechanism.linkage.fold_angles`) is checked against the hinge's
+angle (:func:`spm_mechanism.kinematics.linkage.fold_angles`) is checked against the hinge's
 range instead.  ``--sweep N`` checks an N x N grid of the servo workspace and
 maps it in ``sweep.png``.
 """
@@ -37,66 +37,11 @@ def _fail(msg: str) -> typer.Exit:
     return typer.Exit(2)
 
 
-def default_design() -> Path:
-    """``designs/spm.py`` of this repository."""
-    import spm_mechanism
-
-    return Path(spm_mechanism.__file__).resolve().parents[1] / "designs" / "spm.py"
-
-
 def link_motions(theta1: float, theta2: float, mid_plane: float, geometry=None) -> dict:
-    """:func:`spm_mechanism.linkage.link_motions` (imported here when called, so ``--help`` stays fast)."""
-    from spm_mechanism.linkage import link_motions as motions
+    """:func:`spm_mechanism.kinematics.linkage.link_motions` (imported here when called, so ``--help`` stays fast)."""
+    from spm_mechanism.kinematics.linkage import link_motions as motions
 
     return motions(theta1, theta2, mid_plane, geometry)
-
-
-def hinge_overfolds(build, theta1, theta2, geometry=None) -> list[dict]:
-    """Hinges folded past their range at servo angles (rad, scalars or arrays of poses).
-
-    One record per pose and hinge: angles in degrees.
-    """
-    import numpy as np
-
-    from spm_mechanism.linkage import fold_angles
-
-    t1, t2 = np.atleast_1d(np.asarray(theta1, dtype=float)), np.atleast_1d(np.asarray(theta2, dtype=float))
-    folds = fold_angles(t1, t2, geometry)
-    out = []
-    for h in build.hinges:
-        name = f"{h.bodies[0]}-{h.bodies[1]}"
-        if name not in folds:
-            continue
-        phi = np.asarray(folds[name])
-        for k in np.flatnonzero(np.abs(phi) > h.range_rad + build.tol.angle):
-            out.append({"theta1_deg": round(math.degrees(t1[k]), 6), "theta2_deg": round(math.degrees(t2[k]), 6),
-                        "bodies": list(h.bodies), "fold_deg": round(math.degrees(phi[k]), 6),
-                        "range_deg": round(math.degrees(h.range_rad), 6)})
-    return out
-
-
-def sweep(build, solids, limit: float, n: int, min_volume: float, geometry=None) -> list[dict]:
-    """Collisions over an ``n`` x ``n`` grid of servo angles ``|theta| <= limit`` (rad).
-
-    One record per colliding pose and body pair: angles in degrees, and the overlap
-    in mm^3 (links without a common hinge) or the fold against the range (hinged links).
-    """
-    from laminate.io.mesh import body_shapes, hinged_pairs, shape_collisions, sheet_pairs
-    from laminate.layup import flexible_mid_plane
-    from spm_mechanism.linkage import workspace_grid
-
-    shapes = body_shapes(solids)
-    mid = flexible_mid_plane(build.design.layup)
-    pairs, sheet = hinged_pairs(build), sheet_pairs(build)
-    t1s, t2s = workspace_grid(limit, n)
-    out = hinge_overfolds(build, t1s, t2s, geometry)
-    for t1, t2 in zip(t1s.tolist(), t2s.tolist()):
-        motions = link_motions(t1, t2, mid, geometry)
-        posed = {b: s.moved(motions[b]) if b in motions else s for b, s in shapes.items()}
-        for (a, b), v in shape_collisions(posed, sheet, min_volume, skip=pairs):
-            out.append({"theta1_deg": round(math.degrees(t1), 6), "theta2_deg": round(math.degrees(t2), 6),
-                        "bodies": [a, b], "volume_mm3": round(v, 6)})
-    return out
 
 
 def _angle(name: str, text: str) -> float:
@@ -147,6 +92,8 @@ def preview(
     from laminate.layup import flexible_mid_plane
     from laminate.manufacture import build
 
+    from spm_mechanism.pattern import default_design, hinge_overfolds, sweep
+
     theta1, theta2 = _angle("THETA1", theta1_text), _angle("THETA2", theta2_text)
     for name, value in (("--limit", limit), ("--min-volume", min_volume)):
         if value is not None and not math.isfinite(value):
@@ -163,7 +110,7 @@ def preview(
                 raise _fail(f"{p}: exists and is not a folder; choose another --out")
             break
     try:
-        from spm_mechanism.kinematics import KinematicsError
+        from spm_mechanism.kinematics.five_bar import KinematicsError
 
         d = _load(design if design is not None else default_design(), param or [])
         b = build(d)
@@ -174,7 +121,7 @@ def preview(
         flat = flat_solids(b)
         threshold = default_min_volume(flat) if min_volume is None else min_volume
         t1, t2 = math.radians(theta1), math.radians(theta2)
-        posed_by, record = "spm_mechanism.linkage (closed form)", {}
+        posed_by, record = "spm_mechanism.kinematics.linkage (closed form)", {}
         if {"servo1", "servo2"} <= {m.driver for m in d.mounts}:
             # The design declares its servos as mounts: the general fold solver poses it.
             from laminate.fold_solve import fold_mechanism, solve_fold
@@ -210,7 +157,7 @@ def preview(
         swept, extra = None, {}
         if sweep_n:
             from laminate.io.render import sweep_png
-            from spm_mechanism.linkage import workspace_grid
+            from spm_mechanism.kinematics.linkage import workspace_grid
 
             half = math.radians(limit if limit is not None else float(d.notes.get("workspace_deg", 60.0)))
             swept = sweep(b, flat, half, sweep_n, threshold)

@@ -47,7 +47,7 @@ def _engine_options(scheduler: Optional[str], workers: Optional[int]) -> None:
 
 
 def _run(out: Path, samples: int, **kw: Any) -> None:
-    from spm_mechanism import study_engine
+    from spm_mechanism.studies import study_engine
 
     with _progress() as bar:
         tid = bar.add_task("samples", total=samples)
@@ -92,7 +92,7 @@ def tolerance(
 ) -> None:
     """Draw fabrication errors, build each plant, record, calibrate and measure pointing error over the workspace."""
     _engine_options(scheduler, workers)
-    from spm_mechanism import study
+    from spm_mechanism.studies import study
 
     try:
         config = study.load_config(errors) if errors is not None else study.StudyConfig.default()
@@ -120,7 +120,7 @@ def design(
     _engine_options(scheduler, workers)
     from dataclasses import replace
 
-    from spm_mechanism import study, study_design
+    from spm_mechanism.studies import study, study_design
 
     try:
         g = study_design.load_grid(grid)

@@ -18,6 +18,8 @@ Interface (kept stable for identification and control)::
 Modules: :mod:`~spm_mechanism.sim.servo_model` (XM430 control table and motion),
 :mod:`~spm_mechanism.sim.bus` (the pty bus), :mod:`~spm_mechanism.sim.natnet`
 (NatNet encoder and server), :mod:`~spm_mechanism.sim.harness` (the rig).
+
+May import hardware (the wire formats it answers in), plants and kinematics.
 """
 
 from spm_mechanism.sim.bus import BusStats, VirtualServoBus

@@ -3,7 +3,7 @@
 The bus owns a pty pair (``os.openpty``, raw mode); any serial client, the
 official ``dynamixel_sdk`` ``PortHandler`` included, opens :attr:`VirtualServoBus.port`
 and speaks Protocol 2.0 to it.  A background thread parses instruction packets
-(:class:`spm_mechanism.protocol.StreamParser`) and answers PING, READ, WRITE,
+(:class:`spm_mechanism.hardware.protocol.StreamParser`) and answers PING, READ, WRITE,
 REG_WRITE/ACTION, SYNC_READ, SYNC_WRITE, BULK_READ, BULK_WRITE, REBOOT and
 FACTORY_RESET with status packets carrying the protocol's error numbers, honours
 Status Return Level and Return Delay Time, refuses EEPROM writes while the torque
@@ -34,11 +34,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spm_mechanism.protocol import (
+from spm_mechanism.hardware.protocol import (
+    ADDR_BAUD_RATE,
     ADDR_GOAL_POSITION,
     ADDR_GOAL_VELOCITY,
     ADDR_MODEL_NUMBER,
-    ADDR_BAUD_RATE,
     ADDR_RETURN_DELAY_TIME,
     ADDR_STATUS_RETURN_LEVEL,
     BAUD_RATE_CODES,

@@ -41,8 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from spm_mechanism.mocap import CHASSIS_ID, PLATE_ID
-from spm_mechanism.rotations import quat_from_axis_angle, quat_from_matrix, quat_to_matrix, rot_x, rot_y
+from spm_mechanism.hardware.mocap import CHASSIS_ID, PLATE_ID
+from spm_mechanism.kinematics.rotations import quat_from_axis_angle, quat_from_matrix, quat_to_matrix, rot_x, rot_y
 from spm_mechanism.sim.bus import VirtualServoBus
 from spm_mechanism.sim.faults import Faults
 from spm_mechanism.sim.natnet import BodyPose, MocapImperfections, NatNetServer
@@ -86,7 +86,7 @@ def _small_rotation(rng: np.random.Generator, max_deg: float) -> np.ndarray:
 
 
 def _default_plant(seed: int) -> Any:
-    from spm_mechanism.plant import Plant, PlantErrors
+    from spm_mechanism.plants.plant import Plant, PlantErrors
 
     return Plant(PlantErrors.typical(seed=seed), seed=seed)
 

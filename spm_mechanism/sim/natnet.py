@@ -1,7 +1,7 @@
 """A NatNet server simulator (what Motive sends), on loopback UDP, unicast.
 
 The encoder writes NatNet 4.1 (or 3.x / 4.0) packets byte for byte per the layout
-in :mod:`spm_mechanism.mocap`; the server answers NAT_CONNECT with
+in :mod:`spm_mechanism.hardware.mocap`; the server answers NAT_CONNECT with
 NAT_SERVERINFO, NAT_REQUEST_MODELDEF with the rigid-body descriptions, keeps
 clients alive on NAT_KEEPALIVE, forgets them on NAT_DISCONNECT, and streams
 NAT_FRAMEOFDATA to every connected client at ``rate`` Hz.
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spm_mechanism.mocap import (
+from spm_mechanism.hardware.mocap import (
     NAT_CONNECT,
     NAT_DISCONNECT,
     NAT_FRAMEOFDATA,

@@ -116,7 +116,7 @@ class LoadedPlant:
         The mocap simulator runs this for every frame while the bus thread of the same
         process waits for the interpreter; the tests hold it to the numpy path.
         """
-        from spm_mechanism import kinematics
+        from spm_mechanism.kinematics import five_bar
 
         P = [[float(v) for v in row] for row in np.asarray(self.plant.plate_rotation(t1, t2), dtype=float)]
         o = self.offset
@@ -147,13 +147,13 @@ class LoadedPlant:
         return [[R[i][0] * P[0][j] + R[i][1] * P[1][j] + R[i][2] * P[2][j] for j in range(3)] for i in range(3)]
 
     def _vectorised(self, theta1: float, theta2: float, load: ArrayLike | None = None) -> Array:
-        from spm_mechanism import kinematics
-        from spm_mechanism.calibrate import _small_rotation
+        from spm_mechanism.kinematics import five_bar
+        from spm_mechanism.kinematics.rotations import matrix_from_rotvec
 
         P = np.asarray(self.plant.plate_rotation(theta1, theta2), dtype=float)
         tau = self.torque(P) if load is None else np.asarray(load, dtype=float)
         if not np.any(tau):
             return P
-        J = kinematics.jacobian(theta1, theta2)
+        J = five_bar.jacobian(theta1, theta2)
         delta = self.link_compliance * tau + self.servo_compliance * (J @ (J.T @ tau))
-        return _small_rotation(delta) @ P
+        return matrix_from_rotvec(delta) @ P

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from spm_mechanism.protocol import (
+from spm_mechanism.hardware.protocol import (
     ADDR_GOAL_POSITION,
     ADDR_GOAL_VELOCITY,
     ADDR_HARDWARE_ERROR_STATUS,

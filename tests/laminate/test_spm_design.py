@@ -11,7 +11,7 @@ from shapely.geometry import LineString, Point
 
 import laminate
 from laminate.geometry import polygons
-from spm_mechanism import linkage as lk
+from spm_mechanism.kinematics import five_bar, linkage as lk
 
 DESIGN = Path(__file__).resolve().parents[2] / "designs" / "spm.py"
 
@@ -47,7 +47,7 @@ def line_to_origin(line: LineString) -> float:
 )
 def test_hinge_lines_pass_through_o_at_the_link_angles(params):
     d = load(**params)
-    g = lk.Geometry(*(math.radians(params.get(f"alpha_{i}", 90.0)) for i in range(1, 6)))
+    g = five_bar.Geometry(*(math.radians(params.get(f"alpha_{i}", 90.0)) for i in range(1, 6)))
     ang = lk.flat_ray_angles(g)
     rays = {(a, b): ray for a, b, ray in lk.HINGES}
     assert [b.name for b in d.bodies] == list(lk.BODIES)

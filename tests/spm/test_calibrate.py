@@ -11,14 +11,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spm_mechanism import calibrate, control, identify, kinematics, plant_poe
-from spm_mechanism.plant import PlantErrors, plate_rotation_with
+from spm_mechanism.control import collect
+from spm_mechanism.identification import calibrate, identify
+from spm_mechanism.kinematics import five_bar
+from spm_mechanism.plants import plant_poe
+from spm_mechanism.plants.plant import PlantErrors, plate_rotation_with
 
 LIMITS = [(-math.radians(50), math.radians(50))] * 2
 
 
 def _data(plant: plant_poe.PoEPlant, paths: int = 9, seed: int = 1) -> tuple[object, object]:
-    profiles = control.make_profiles(paths, 2.5, LIMITS, seed=seed, max_velocity=math.radians(60))
+    profiles = collect.make_profiles(paths, 2.5, LIMITS, seed=seed, max_velocity=math.radians(60))
     data = plant_poe.record(plant, profiles, 2.5, rate=160.0, seed=seed)
     train = data.path < paths - 2
     return data.subset(train), data.subset(~train)
@@ -32,9 +35,9 @@ def test_poe_plant_without_errors_is_the_ideal_mechanism() -> None:
     p = plant_poe.PoEPlant.family(3)
     ideal = dataclasses.replace(p, w=plant_poe._NOMINAL.copy(), q=np.zeros((5, 3)))
     th = np.random.default_rng(0).uniform(-1.0, 1.0, (200, 2))
-    assert np.max(_angle_deg(ideal.geometric_plate(th), kinematics.forward(th[:, 0], th[:, 1]))) < 1e-9
+    assert np.max(_angle_deg(ideal.geometric_plate(th), five_bar.forward(th[:, 0], th[:, 1]))) < 1e-9
     # the real one is off by a fraction of a degree, more under its payload
-    geo = np.median(_angle_deg(p.geometric_plate(th), kinematics.forward(th[:, 0], th[:, 1])))
+    geo = np.median(_angle_deg(p.geometric_plate(th), five_bar.forward(th[:, 0], th[:, 1])))
     assert 0.05 < geo < 2.0
 
 
@@ -103,7 +106,7 @@ def test_compliance_basis_moves_the_servos_as_a_payload_would() -> None:
 def test_play_terms_take_up_backlash_the_payload_holds_to_one_side(seed: int) -> None:
     plant = dataclasses.replace(plant_poe.PoEPlant.family(seed, "hard"), mocap_noise=math.radians(0.02),
                                 backlash=np.radians([0.3, 0.3]))  # fmt: skip
-    profiles = control.make_profiles(7, 20.0, LIMITS, seed=seed, max_velocity=math.radians(60))
+    profiles = collect.make_profiles(7, 20.0, LIMITS, seed=seed, max_velocity=math.radians(60))
     data = plant_poe.record(plant, profiles, 20.0, rate=20.0, seed=seed)  # paths that span the workspace
     train, test = data.subset(data.path < 5), data.subset(data.path >= 5)
     with_play = identify.mae_deg(identify.fit_calibrated(train), test)

@@ -10,8 +10,10 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from spm_mechanism import adaptive, calibrate, closed_loop, control, identify, kinematics
-from spm_mechanism.rotations import quat_from_matrix
+from spm_mechanism.control import adaptive, closed_loop, rig_io, tracking, trajectory
+from spm_mechanism.identification import calibrate, models
+from spm_mechanism.kinematics import five_bar
+from spm_mechanism.kinematics.rotations import quat_from_matrix
 from spm_mechanism.sim.payload import Disturbance, LoadedPlant
 
 from .clocks import Clock
@@ -67,7 +69,7 @@ class Rig:
         self._advance()
         k = int(self.clock.t * 300.0)
         tk = k / 300.0
-        P = kinematics.forward(*(self.pos + BIAS))
+        P = five_bar.forward(*(self.pos + BIAS))
         lost = self.lose[0] <= tk < self.lose[1]
         bodies = {1: RB(np.array([1.0, 0, 0, 0])), 2: RB(quat_from_matrix(P), not lost)}
         return Frame(k + 1, tk, bodies, tk + 0.001)
@@ -84,7 +86,7 @@ class LoadedRig:
     """
 
     def __init__(self, clock: Clock, io: float = 3e-4, seed: int = 0, mass: float = 0.05) -> None:
-        from spm_mechanism.protocol import ADDR_GOAL_POSITION, ADDR_TORQUE_ENABLE, u32
+        from spm_mechanism.hardware.protocol import ADDR_GOAL_POSITION, ADDR_TORQUE_ENABLE, u32
         from spm_mechanism.sim.servo_model import XM430
 
         self.clock, self.io, self.t_last = clock, io, clock.t
@@ -94,7 +96,7 @@ class LoadedRig:
         self._goal = lambda s, ticks: s.write(ADDR_GOAL_POSITION, u32(ticks))
         self.R_wc = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # chassis z -> world +Y
         g = self.R_wc.T @ np.array([0.0, -9.81, 0.0])
-        ideal = type("Ideal", (), {"plate_rotation": staticmethod(kinematics.forward)})()
+        ideal = type("Ideal", (), {"plate_rotation": staticmethod(five_bar.forward)})()
         self.plant = LoadedPlant(ideal, mass, (20.0, 0.0, 0.0), g, clock=clock)
         self.rng = np.random.default_rng(seed)
         self.k = 0  # frames captured
@@ -124,22 +126,22 @@ class LoadedRig:
     def enable(self) -> None: ...
 
     def write_positions(self, t1: float, t2: float) -> None:
-        from spm_mechanism.protocol import rad_to_ticks
+        from spm_mechanism.hardware.protocol import rad_to_ticks
 
         self._transfer()
         for s, v in zip(self.servos, (t1, t2)):
             self._goal(s, rad_to_ticks(v))
 
     def read_state(self) -> tuple[np.ndarray, np.ndarray]:
-        from spm_mechanism.protocol import CENTER_TICK, RAD_PER_TICK
+        from spm_mechanism.hardware.protocol import CENTER_TICK, RAD_PER_TICK
 
         self._transfer()
         return np.array([(s.present_position_ticks() - CENTER_TICK) * RAD_PER_TICK for s in self.servos]), np.zeros(2)
 
     def _noisy(self, R: np.ndarray) -> np.ndarray:
-        from spm_mechanism.calibrate import _small_rotation
+        from spm_mechanism.kinematics.rotations import matrix_from_rotvec
 
-        return quat_from_matrix(_small_rotation(self.rng.normal(0.0, math.radians(0.03), 3)) @ R)
+        return quat_from_matrix(matrix_from_rotvec(self.rng.normal(0.0, math.radians(0.03), 3)) @ R)
 
     def latest(self) -> Frame | None:
         self._advance()
@@ -151,26 +153,26 @@ class LoadedRig:
         return self.latest()
 
 
-def _ideal_model() -> identify.CalibratedModel:
+def _ideal_model() -> models.CalibratedModel:
     g = np.radians(np.linspace(-60, 60, 5))
-    return identify.CalibratedModel(identify.Frames.identity(), np.zeros(calibrate.N_ERRORS), calibrate.error_names(),
-                                    g, g, np.zeros((5, 5, 2)))  # fmt: skip
+    return models.CalibratedModel(models.Frames.identity(), np.zeros(calibrate.N_ERRORS), calibrate.error_names(),
+                                  g, g, np.zeros((5, 5, 2)))  # fmt: skip
 
 
-def _run(closed: bool, traj: control.Trajectory, fb: closed_loop.Feedback = closed_loop.Feedback(),
-         **kw: object) -> tuple[control.TrackResult, Rig]:  # fmt: skip
+def _run(closed: bool, traj: trajectory.Trajectory, fb: closed_loop.Feedback = closed_loop.Feedback(),
+         **kw: object) -> tuple[tracking.TrackResult, Rig]:  # fmt: skip
     clock = Clock()
     rig = Rig(clock, **kw)
     # the lookahead makes up for the servos' lag, so what is left is the model's error
     args = dict(rate=500.0, settle=0.2, clock=clock, sleep=clock.sleep, lookahead=0.02)
     if closed:
         return closed_loop.track_closed(rig, rig, _ideal_model(), traj, feedback=fb, **args), rig
-    return control.track(rig, rig, _ideal_model(), traj, **args), rig
+    return tracking.track(rig, rig, _ideal_model(), traj, **args), rig
 
 
 @pytest.mark.parametrize("fb", [closed_loop.Feedback(), closed_loop.Feedback(adaptive="offset", tau=0.15)])
 def test_closed_loop_removes_the_error_the_model_does_not_know(fb: closed_loop.Feedback) -> None:
-    traj = control.builtin_trajectory("normal-circle", duration=3.0, amplitude_deg=15.0)
+    traj = trajectory.builtin_trajectory("normal-circle", duration=3.0, amplitude_deg=15.0)
     open_, _ = _run(False, traj)
     closed, _ = _run(True, traj, fb)
     o, c = open_.stats()["pointing_mae_deg"], closed.stats()["pointing_mae_deg"]
@@ -182,7 +184,7 @@ def test_closed_loop_removes_the_error_the_model_does_not_know(fb: closed_loop.F
 def test_closed_loop_step_of_20_deg_does_not_overshoot() -> None:
     t = np.arange(0.0, 2.5, 0.005)
     pitch = np.where(t >= 0.5, math.radians(20.0), 0.0)
-    traj = control.Trajectory("step", t, control.from_euler(np.zeros_like(t), pitch, np.zeros_like(t)))
+    traj = trajectory.Trajectory("step", t, trajectory.from_euler(np.zeros_like(t), pitch, np.zeros_like(t)))
     res, _ = _run(True, traj)
     ok = ~np.isnan(res.actual[:, 0, 0])
     n = res.actual[ok][:, :, 2]
@@ -194,7 +196,7 @@ def test_closed_loop_step_of_20_deg_does_not_overshoot() -> None:
 
 
 def test_lost_frames_hold_the_command_and_a_long_gap_stops_motion() -> None:
-    traj = control.builtin_trajectory("normal-circle", duration=2.0, amplitude_deg=15.0)
+    traj = trajectory.builtin_trajectory("normal-circle", duration=2.0, amplitude_deg=15.0)
     res, _ = _run(True, traj, closed_loop.Feedback(hold_command=True), lose=(1.0, 1.05))  # 15 frames untracked
     cl = res.io["closed_loop"]
     assert 14 <= cl["frames_lost"] <= 16 and cl["held_cycles"] >= 20
@@ -206,12 +208,12 @@ def test_lost_frames_hold_the_command_and_a_long_gap_stops_motion() -> None:
     same = np.all(np.diff(res.goal, axis=0) == 0.0, axis=1)
     runs = max(len(r) for r in "".join("1" if v else "0" for v in same).split("0"))
     assert res.io["closed_loop"]["held_cycles"] >= 20 and runs < 5
-    with pytest.raises(control.ControlError, match="mocap lost for .* motion stopped"):
+    with pytest.raises(rig_io.ControlError, match="mocap lost for .* motion stopped"):
         _run(True, traj, lose=(1.0, 1.5))
 
 
 def test_payload_sags_the_simulated_plate_and_a_step_disturbance_adds_to_it() -> None:
-    from spm_mechanism.plant import Plant, PlantErrors
+    from spm_mechanism.plants.plant import Plant, PlantErrors
 
     base = Plant(PlantErrors.none())
     t = [0.0]
@@ -234,20 +236,20 @@ def test_payload_sags_the_simulated_plate_and_a_step_disturbance_adds_to_it() ->
 # --------------------------------------------------------------------------- under a payload, on simulated time
 
 
-def _run_loaded(closed: bool, traj: control.Trajectory, fb: closed_loop.Feedback = closed_loop.Feedback(),
-                **kw: object) -> control.TrackResult:  # fmt: skip
+def _run_loaded(closed: bool, traj: trajectory.Trajectory, fb: closed_loop.Feedback = closed_loop.Feedback(),
+                **kw: object) -> tracking.TrackResult:  # fmt: skip
     clock = Clock()
     rig = LoadedRig(clock, **kw)
     args = dict(rate=200.0, settle=0.3, clock=clock, sleep=clock.sleep, lookahead=0.005)
     if closed:
         return closed_loop.track_closed(rig, rig, _ideal_model(), traj, feedback=fb, **args)
-    return control.track(rig, rig, _ideal_model(), traj, **args)
+    return tracking.track(rig, rig, _ideal_model(), traj, **args)
 
 
 @pytest.mark.parametrize(("name", "duration"), [("euler-sweep", 8.0), ("normal-circle", 4.0)])
 def test_closed_loop_under_payload_beats_a_third_of_open_loop(name: str, duration: float) -> None:
     # 50 g at 20 mm sags the plate by about half a degree, which the (ideal) model knows nothing of
-    traj = control.builtin_trajectory(name, duration=duration, amplitude_deg=20.0)
+    traj = trajectory.builtin_trajectory(name, duration=duration, amplitude_deg=20.0)
     o = _run_loaded(False, traj).stats()
     c = _run_loaded(True, traj).stats()
     assert o["pointing_mae_deg"] > 0.3  # the payload is felt
@@ -258,9 +260,9 @@ def test_closed_loop_under_payload_beats_a_third_of_open_loop(name: str, duratio
 def test_closed_loop_step_under_payload_settles_without_overshoot() -> None:
     t = np.arange(0.0, 3.0, 0.005)
     pitch = np.where(t >= 1.0, math.radians(20.0), 0.0)
-    traj = control.Trajectory("step", t, control.from_euler(np.zeros_like(t), pitch, np.zeros_like(t)))
+    traj = trajectory.Trajectory("step", t, trajectory.from_euler(np.zeros_like(t), pitch, np.zeros_like(t)))
 
-    def reached(res: control.TrackResult) -> tuple[np.ndarray, np.ndarray]:
+    def reached(res: tracking.TrackResult) -> tuple[np.ndarray, np.ndarray]:
         ok = ~np.isnan(res.actual[:, 0, 0])
         n = res.actual[ok][:, :, 2]
         return res.t[ok], np.degrees(np.arctan2(n[:, 0], n[:, 2]))
@@ -279,7 +281,7 @@ def test_sag_regressors_match_their_definition(t1: float, t2: float, gx: float, 
     g = np.array([gx, gy, gz])
     assume(np.linalg.norm(g) > 0.1)
     g /= np.linalg.norm(g)
-    P = kinematics.forward(t1, t2)
+    P = five_bar.forward(t1, t2)
     got = adaptive.regressors((t1, t2), P.tolist(), g.tolist())
     assert np.allclose(got, adaptive.regressors_reference((t1, t2), P, g), atol=1e-12)
     assert np.allclose(np.array(adaptive.rotation(quat_from_matrix(P))), P, atol=1e-12)
@@ -290,14 +292,14 @@ def test_sag_regressors_span_the_simulated_payloads_error() -> None:
     rng = np.random.default_rng(3)
     R_wc = LoadedRig(Clock()).R_wc
     g = R_wc.T @ np.array([0.0, -9.81, 0.0])
-    ideal = type("Ideal", (), {"plate_rotation": staticmethod(kinematics.forward)})()
+    ideal = type("Ideal", (), {"plate_rotation": staticmethod(five_bar.forward)})()
     loaded = LoadedPlant(ideal, 0.08, (15.0, -5.0, 30.0), g, disturbance=Disturbance("step", (3.0, -2.0, 1.0)))
     g_hat = closed_loop.gravity_in_chassis(quat_from_matrix(R_wc), "y")
     assert np.allclose(g_hat, g / 9.81)
     rows, ds, scale = [], [], []
     for th in rng.uniform(-0.7, 0.7, (60, 2)):
         P = loaded.plate_rotation(*th)
-        d = th - np.asarray(kinematics.inverse_orientation(P), dtype=float)
+        d = th - np.asarray(five_bar.inverse_orientation(P), dtype=float)
         rows.append(adaptive.regressors(th, P.tolist(), g_hat))
         ds.append(d)
         scale.append(np.abs(d).max())

@@ -11,38 +11,39 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spm_mechanism import control, kinematics
-from spm_mechanism.control import TrajectoryError
+from spm_mechanism.control import collect, tracking, trajectory
+from spm_mechanism.control.trajectory import TrajectoryError
+from spm_mechanism.kinematics import five_bar
 
 angle = st.floats(-3.0, 3.0)
 
 
 @given(st.floats(-3.0, 3.0), st.floats(-1.5, 1.5), st.floats(-3.0, 3.0))
 def test_euler_round_trip(roll: float, pitch: float, yaw: float) -> None:
-    R = control.from_euler(roll, pitch, yaw)
-    assert np.allclose(control.from_euler(*control.euler(R)), R, atol=1e-9)
+    R = trajectory.from_euler(roll, pitch, yaw)
+    assert np.allclose(trajectory.from_euler(*trajectory.euler(R)), R, atol=1e-9)
     assert np.allclose(R @ R.T, np.eye(3), atol=1e-12)
 
 
 @given(st.floats(-1.4, 1.4), st.floats(-1.4, 1.4))
 def test_reachable_set_is_yaw_zero(t1: float, t2: float) -> None:
     # the module's documented convention: the mechanism reaches exactly yaw = 0
-    assert abs(control.euler(kinematics.forward(t1, t2))[2]) < 1e-9
+    assert abs(trajectory.euler(five_bar.forward(t1, t2))[2]) < 1e-9
 
 
-@pytest.mark.parametrize("name", control.BUILTIN_TRAJECTORIES)
+@pytest.mark.parametrize("name", trajectory.BUILTIN_TRAJECTORIES)
 def test_builtin_trajectories_are_reachable_and_start_home(name: str) -> None:
-    traj = control.builtin_trajectory(name, duration=6.0, amplitude_deg=25.0)
+    traj = trajectory.builtin_trajectory(name, duration=6.0, amplitude_deg=25.0)
     assert np.allclose(traj.R[0], np.eye(3), atol=1e-12)
-    assert np.max(kinematics.reachable_residual(traj.R)) < 1e-12
-    proj, flags, dist = control.project_trajectory(traj)
+    assert np.max(five_bar.reachable_residual(traj.R)) < 1e-12
+    proj, flags, dist = trajectory.project_trajectory(traj)
     assert not flags.any() and np.max(dist) < 1e-6
     tilt = np.degrees(np.arccos(np.clip(traj.R[:, 2, 2], -1, 1)))
     assert 20.0 < tilt.max() < 25.0 * math.sqrt(2) + 1e-6
 
 
 def test_trajectory_interpolates_between_samples() -> None:
-    traj = control.builtin_trajectory("euler-sweep", duration=3.0, amplitude_deg=20.0, dt=0.01)
+    traj = trajectory.builtin_trajectory("euler-sweep", duration=3.0, amplitude_deg=20.0, dt=0.01)
     for k in (0, 17, 150, len(traj.t) - 1):
         assert np.allclose(traj.at(float(traj.t[k])), traj.R[k], atol=1e-12)
     mid = traj.at(0.5 * float(traj.t[17] + traj.t[18]))
@@ -56,13 +57,13 @@ def test_csv_trajectory_with_yaw_is_projected_and_counted(tmp_path) -> None:
     t = np.linspace(0, 2, 21)
     lines = ["t,roll,pitch,yaw"] + [f"{ti},{10 * math.sin(ti)},{5.0},{20 * ti}" for ti in t]
     p.write_text("\n".join(lines) + "\n")
-    traj = control.load_trajectory(str(p))
-    proj, flags, dist = control.project_trajectory(traj)
+    traj = trajectory.load_trajectory(str(p))
+    proj, flags, dist = trajectory.project_trajectory(traj)
     assert flags.sum() == 20 and not flags[0]  # every sample but yaw = 0 at t = 0
-    assert np.max(kinematics.reachable_residual(proj.R)) < 1e-9
+    assert np.max(five_bar.reachable_residual(proj.R)) < 1e-9
     # the geodesic projection is never farther than the yaw-free orientation with the same roll and pitch
-    e = control.euler(traj.R)
-    alt = control.from_euler(e[:, 0], e[:, 1], 0 * e[:, 2])
+    e = trajectory.euler(traj.R)
+    alt = trajectory.from_euler(e[:, 0], e[:, 1], 0 * e[:, 2])
     alt_dist = np.arccos(np.clip((np.einsum("nij,nij->n", traj.R, alt) - 1) / 2, -1, 1))
     assert np.all(dist <= alt_dist + 1e-9)
 
@@ -70,9 +71,9 @@ def test_csv_trajectory_with_yaw_is_projected_and_counted(tmp_path) -> None:
 def test_csv_quaternion_trajectory(tmp_path) -> None:
     p = tmp_path / "q.csv"
     p.write_text("t,qw,qx,qy,qz\n0,1,0,0,0\n1,-0.9961946980917455,-0.08715574274765817,0,0\n")
-    traj = control.load_trajectory(str(p))
-    assert np.allclose(control.euler(traj.at(1.0)), [math.radians(10), 0, 0], atol=1e-12)
-    assert np.allclose(control.euler(traj.at(0.5)), [math.radians(5), 0, 0], atol=1e-3)
+    traj = trajectory.load_trajectory(str(p))
+    assert np.allclose(trajectory.euler(traj.at(1.0)), [math.radians(10), 0, 0], atol=1e-12)
+    assert np.allclose(trajectory.euler(traj.at(0.5)), [math.radians(5), 0, 0], atol=1e-3)
 
 
 @pytest.mark.parametrize(
@@ -89,19 +90,19 @@ def test_bad_trajectory_files(tmp_path, text: str, match: str) -> None:
     p = tmp_path / "bad.csv"
     p.write_text(text)
     with pytest.raises(TrajectoryError, match=match):
-        control.load_trajectory(str(p))
+        trajectory.load_trajectory(str(p))
 
 
 def test_unknown_trajectory_name() -> None:
     with pytest.raises(TrajectoryError, match="unknown trajectory 'spiral'"):
-        control.load_trajectory("spiral")
+        trajectory.load_trajectory("spiral")
 
 
 @given(st.integers(1, 12), st.floats(0.5, 60.0), st.integers(0, 10_000), st.floats(0.2, 3.0))
 @settings(max_examples=40)
 def test_profiles_stay_inside_limits_and_speed(n: int, duration: float, seed: int, vmax: float) -> None:
     limits = [(-1.0, 0.9), (-0.8, 1.1)]
-    profiles = control.make_profiles(n, duration, limits, seed=seed, max_velocity=vmax)
+    profiles = collect.make_profiles(n, duration, limits, seed=seed, max_velocity=vmax)
     t = np.linspace(0, duration, 400)
     for prof in profiles:
         pos = np.array([prof.position(ti) for ti in t])
@@ -121,20 +122,21 @@ def test_profiles_stay_inside_limits_and_speed(n: int, duration: float, seed: in
 
 # --------------------------------------------------------------------------- through the simulators
 
-from spm_mechanism import dataset, identify  # noqa: E402
+from spm_mechanism import dataset  # noqa: E402
+from spm_mechanism.identification import identify
 
 
 @pytest.fixture(scope="module")
 def sim_data():
     """Three 1.5 s paths collected through the virtual bus and the NatNet simulator."""
     from spm_mechanism import sim
-    from spm_mechanism.mocap import NatNetClient
-    from spm_mechanism.servo import ServoPair
+    from spm_mechanism.hardware.mocap import NatNetClient
+    from spm_mechanism.hardware.servo import ServoPair
 
     with sim.start(seed=0) as h, ServoPair(h.port) as servos, NatNetClient(h.mocap_address) as mc:
         lim = [(-0.6, 0.6), (-0.6, 0.6)]
-        profiles = control.make_profiles(3, 1.5, lim, seed=5, max_velocity=1.0)
-        data = control.collect(servos, mc, profiles, 1.5, max_velocity=1.0, meta={"source": "sim"})
+        profiles = collect.make_profiles(3, 1.5, lim, seed=5, max_velocity=1.0)
+        data = collect.collect(servos, mc, profiles, 1.5, max_velocity=1.0, meta={"source": "sim"})
         truth = h.truth
     return data, truth
 
@@ -154,7 +156,7 @@ def test_collect_through_the_simulators(sim_data, tmp_path) -> None:
 
 
 def test_calibrated_model_from_sim_data_finds_the_hidden_marker_frames(sim_data) -> None:
-    from spm_mechanism.rotations import quat_to_matrix
+    from spm_mechanism.kinematics.rotations import quat_to_matrix
 
     data, truth = sim_data
     model = identify.fit_calibrated(data)
@@ -167,15 +169,15 @@ def test_calibrated_model_from_sim_data_finds_the_hidden_marker_frames(sim_data)
 
 def test_track_through_the_simulators(sim_data, tmp_path) -> None:
     from spm_mechanism import report, sim
-    from spm_mechanism.mocap import NatNetClient
-    from spm_mechanism.servo import ServoPair
+    from spm_mechanism.hardware.mocap import NatNetClient
+    from spm_mechanism.hardware.servo import ServoPair
 
     data, _ = sim_data
     model = identify.fit_calibrated(data)
-    traj = control.builtin_trajectory("normal-circle", duration=2.0, amplitude_deg=15.0)
+    traj = trajectory.builtin_trajectory("normal-circle", duration=2.0, amplitude_deg=15.0)
     with sim.start(seed=0) as h, ServoPair(h.port) as servos, NatNetClient(h.mocap_address) as mc:
         lim = list(zip(servos.limits.lower, servos.limits.upper))
-        res = control.track(servos, mc, model, traj, rate=200.0, settle=0.3, limits=lim, lookahead=0.005)
+        res = tracking.track(servos, mc, model, traj, rate=200.0, settle=0.3, limits=lim, lookahead=0.005)
     st = res.stats()
     assert st["lookahead_ms"] == pytest.approx(5.0)
     assert st["cycles"] == len(res.t) > 50
@@ -208,14 +210,14 @@ def test_cli_device_errors_exit_2(tmp_path) -> None:
 @given(st.floats(0.0, 0.05))
 @settings(max_examples=15, deadline=None)
 def test_estimate_lag_finds_a_known_delay(lag: float) -> None:
-    traj = control.builtin_trajectory("normal-circle", duration=4.0, amplitude_deg=20.0, dt=0.001)
+    traj = trajectory.builtin_trajectory("normal-circle", duration=4.0, amplitude_deg=20.0, dt=0.001)
     t = np.arange(0.5, 3.5, 0.005)
     desired = np.stack([traj.at(float(ti)) for ti in t])
     actual = np.stack([traj.at(float(ti - lag)) for ti in t])
     n = len(t)
-    res = control.TrackResult("normal-circle", "test", 200.0, t, desired, np.zeros(n, bool), np.zeros(n),
-                              np.zeros((n, 2)), np.zeros((n, 2)), actual, np.zeros(n))  # fmt: skip
-    assert abs(control.estimate_lag(res) - lag) <= 0.0011
+    res = tracking.TrackResult("normal-circle", "test", 200.0, t, desired, np.zeros(n, bool), np.zeros(n),
+                               np.zeros((n, 2)), np.zeros((n, 2)), actual, np.zeros(n))  # fmt: skip
+    assert abs(tracking.estimate_lag(res) - lag) <= 0.0011
 
 
 def test_machine_description_names_the_cpu_model_and_cores(monkeypatch, tmp_path) -> None:

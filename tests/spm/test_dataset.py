@@ -10,7 +10,7 @@ from hypothesis.extra.numpy import arrays
 
 from spm_mechanism import dataset
 from spm_mechanism.dataset import COLUMNS, Dataset, DatasetError
-from spm_mechanism.rotations import quat_mul, quat_normalize, quat_to_matrix
+from spm_mechanism.kinematics.rotations import quat_mul, quat_normalize, quat_to_matrix
 
 quats = arrays(np.float64, 4, elements=st.floats(-1, 1)).filter(lambda q: np.linalg.norm(q) > 0.1)
 

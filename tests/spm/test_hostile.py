@@ -29,8 +29,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from spm_mechanism import control, dataset, identify, kinematics
+from spm_mechanism import dataset
 from spm_mechanism.cli import app
+from spm_mechanism.control import collect, trajectory
+from spm_mechanism.identification import identify, models
+from spm_mechanism.kinematics import five_bar
 
 SPM = [sys.executable, "-c", "from spm_mechanism.cli import main; main()"]
 LIMITS = [(-math.radians(55), math.radians(55))] * 2
@@ -44,11 +47,11 @@ NO_PORT = "/dev/spm-no-such-port"  # device cases must fail on their inputs befo
 def inputs(tmp_path_factory) -> Path:
     """A folder of good inputs: a data set, an MLP and a calibrated model, a trajectory."""
     d = tmp_path_factory.mktemp("inputs")
-    profiles = control.make_profiles(3, 2.0, LIMITS, seed=1)
-    data = identify.synthetic_data(kinematics.forward, identify.Frames.identity(), profiles, 2.0, rate=50.0)
+    profiles = collect.make_profiles(3, 2.0, LIMITS, seed=1)
+    data = identify.synthetic_data(five_bar.forward, models.Frames.identity(), profiles, 2.0, rate=50.0)
     dataset.write(data, d / "data.csv")
-    identify.save_model(identify.fit_mlp(data, identify.MLPConfig(hidden=8, max_iter=20)), d / "mlp.npz")
-    identify.save_model(identify.fit(data, "calibrated"), d / "cal.npz")
+    models.save_model(identify.fit_mlp(data, identify.MLPConfig(hidden=8, max_iter=20)), d / "mlp.npz")
+    models.save_model(identify.fit(data, "calibrated"), d / "cal.npz")
     (d / "traj.csv").write_text("t,roll,pitch,yaw\n0,0,0,0\n1,10,0,0\n2,0,0,0\n")
     return d
 
@@ -431,7 +434,7 @@ def test_fk_answers_finite_numbers_or_one_error_line(t1: float, t2: float) -> No
     else:
         assert_one_line_error(code, out, err)
         takes = math.isfinite(t1) and math.isfinite(t2) and max(abs(t1), abs(t2)) <= 360
-        assert not takes or float(kinematics.singularity(math.radians(t1), math.radians(t2)).parallel) <= 1e-9
+        assert not takes or float(five_bar.singularity(math.radians(t1), math.radians(t2)).parallel) <= 1e-9
 
 
 @given(n=st.tuples(_NUMBERS, _NUMBERS, _NUMBERS))
@@ -445,7 +448,7 @@ def test_ik_answers_finite_angles_or_one_error_line(n: tuple[float, float, float
         assert all(line.startswith("warning: ") for line in err.splitlines())
         # the answer points the plate along the normal asked for, or says the pose is near a singularity
         # (there, at the equator, the normal does not pin the angles down in floating point)
-        R = kinematics.forward(math.radians(res["theta1"]), math.radians(res["theta2"]))
+        R = five_bar.forward(math.radians(res["theta1"]), math.radians(res["theta2"]))
         v = np.array(n) / np.linalg.norm(n)
         assert np.allclose(R[:, 2], v, atol=1e-6) or "near a parallel singularity" in err, err
     else:
@@ -476,12 +479,12 @@ def test_any_time_in_a_trajectory_is_bounded_or_one_error_line(tmp_path_factory,
     d = tmp_path_factory.mktemp("traj")
     (d / "t.csv").write_text(f"t,roll,pitch,yaw\n0,0,0,0\n{t!r},10,0,0\n")
     try:
-        traj = control.load_trajectory(str(d / "t.csv"))
-    except control.TrajectoryError as exc:
+        traj = trajectory.load_trajectory(str(d / "t.csv"))
+    except trajectory.TrajectoryError as exc:
         assert "\n" not in str(exc) and "t.csv" in str(exc)
-        assert not (math.isfinite(t) and 0 < t <= control.TRAJECTORY_BOUNDS["t"])
+        assert not (math.isfinite(t) and 0 < t <= trajectory.TRAJECTORY_BOUNDS["t"])
     else:
-        assert 0 < traj.duration <= control.TRAJECTORY_BOUNDS["t"]
+        assert 0 < traj.duration <= trajectory.TRAJECTORY_BOUNDS["t"]
 
 
 @given(port=st.one_of(st.integers(-(10**30), 10**30), st.text(min_size=0, max_size=12)))
@@ -517,8 +520,8 @@ def test_model_metadata_of_any_shape_loads_or_is_one_line(inputs: Path, tmp_path
     d = tmp_path_factory.mktemp("meta")
     f = _rezip(model, edit)(inputs, d)
     try:
-        m = identify.load_model(f)
-    except identify.ModelError as exc:
+        m = models.load_model(f)
+    except models.ModelError as exc:
         msg = str(exc)
         assert "\n" not in msg and str(f) in msg and len(msg) < 400
     else:  # only harmless edits load: info, or the name of an error group

@@ -16,9 +16,12 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
-from spm_mechanism import control, dataset, identify, kinematics
+from spm_mechanism import dataset
 from spm_mechanism.cli import app
-from spm_mechanism.identify import Frames, ModelError
+from spm_mechanism.control import collect
+from spm_mechanism.identification import fitting, identify, models
+from spm_mechanism.identification.models import Frames, ModelError
+from spm_mechanism.kinematics import five_bar, rotations
 
 LIMITS = [(-math.radians(55), math.radians(55))] * 2
 
@@ -31,23 +34,23 @@ def _frames(seed: int) -> Frames:
 @pytest.fixture(scope="module")
 def ideal_data() -> dataset.Dataset:
     """Six short paths of the ideal mechanism seen through arbitrary marker frames."""
-    profiles = control.make_profiles(6, 4.0, LIMITS, seed=1)
+    profiles = collect.make_profiles(6, 4.0, LIMITS, seed=1)
     world = Rotation.random(random_state=7).as_matrix()
-    return identify.synthetic_data(kinematics.forward, _frames(3), profiles, 4.0, rate=100.0, world=world, seed=2)
+    return identify.synthetic_data(five_bar.forward, _frames(3), profiles, 4.0, rate=100.0, world=world, seed=2)
 
 
 @pytest.fixture(scope="module")
-def mlp_model(ideal_data) -> identify.MLPModel:
+def mlp_model(ideal_data) -> models.MLPModel:
     return identify.fit_mlp(ideal_data, identify.MLPConfig(hidden=48, max_iter=300, seed=0))
 
 
 def test_initial_frames_are_exact_without_noise(ideal_data) -> None:
     truth = _frames(3)
-    Q = kinematics.forward(*ideal_data.theta.T)
-    f0 = identify.initial_frames(identify.quat_to_matrix(ideal_data.q01), Q)
+    Q = five_bar.forward(*ideal_data.theta.T)
+    f0 = fitting.initial_frames(rotations.quat_to_matrix(ideal_data.q01), Q)
     assert np.allclose(f0.chassis, truth.chassis, atol=1e-8)
     assert np.allclose(f0.plate, truth.plate, atol=1e-8)
-    f = identify.fit_frames(ideal_data.q01, ideal_data.theta)
+    f = fitting.fit_frames(ideal_data.q01, ideal_data.theta)
     assert np.allclose(f.chassis, truth.chassis, atol=1e-9) and np.allclose(f.plate, truth.plate, atol=1e-9)
 
 
@@ -77,14 +80,14 @@ def test_quaternion_sign_flips_do_not_change_predictions(ideal_data, mlp_model, 
 
 
 def test_model_file_round_trip_is_bit_for_bit(tmp_path, ideal_data, mlp_model) -> None:
-    p = identify.save_model(mlp_model, tmp_path / "m.npz")
-    back = identify.load_model(p)
-    assert isinstance(back, identify.MLPModel)
+    p = models.save_model(mlp_model, tmp_path / "m.npz")
+    back = models.load_model(p)
+    assert isinstance(back, models.MLPModel)
     for name in ("W1", "b1", "W2", "b2"):
         assert np.array_equal(getattr(back, name), getattr(mlp_model, name))
     assert np.array_equal(back.frames.chassis, mlp_model.frames.chassis)
     assert np.array_equal(back.predict(ideal_data.q01), mlp_model.predict(ideal_data.q01))
-    assert identify.model_bytes(back) == p.read_bytes()  # deterministic file: same model, same bytes
+    assert models.model_bytes(back) == p.read_bytes()  # deterministic file: same model, same bytes
     with np.load(p, allow_pickle=False) as npz:  # a plain .npz to numpy
         assert np.array_equal(npz["mlp/W1"], mlp_model.W1)
 
@@ -102,31 +105,31 @@ def test_model_file_round_trip_is_bit_for_bit(tmp_path, ideal_data, mlp_model) -
     ],
 )
 def test_damaged_model_files_give_a_clear_error(tmp_path, mlp_model, damage, match) -> None:
-    good = identify.model_bytes(mlp_model)
+    good = models.model_bytes(mlp_model)
     p = tmp_path / "bad.npz"
     p.write_bytes(damage(good))
     with pytest.raises(ModelError, match=match) as err:
-        identify.load_model(p)
+        models.load_model(p)
     assert "\n" not in str(err.value) and str(p) in str(err.value)
 
 
 def test_flipped_array_byte_is_caught_by_the_zip_crc(tmp_path, mlp_model) -> None:
-    good = bytearray(identify.model_bytes(mlp_model))
+    good = bytearray(models.model_bytes(mlp_model))
     # flip a byte inside the W1 payload (well past the headers)
     start = good.find(b"mlp/W1.npy") + 400
     good[start] ^= 0x01
     p = tmp_path / "flip.npz"
     p.write_bytes(bytes(good))
     with pytest.raises(ModelError, match="corrupt"):
-        identify.load_model(p)
+        models.load_model(p)
 
 
 def test_models_load_and_predict_without_scikit_learn(tmp_path, mlp_model) -> None:
-    p = identify.save_model(mlp_model, tmp_path / "m.npz")
+    p = models.save_model(mlp_model, tmp_path / "m.npz")
     code = (
         "import sys; sys.modules['sklearn'] = None\n"
-        "from spm_mechanism import identify\n"
-        f"m = identify.load_model({str(p)!r})\n"
+        "from spm_mechanism.identification import identify, models\n"
+        f"m = models.load_model({str(p)!r})\n"
         "print(m.predict([[1.0, 0.0, 0.0, 0.0]]).shape)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -155,7 +158,7 @@ def test_cli_identify_and_predict(tmp_path, ideal_data) -> None:
     lines = out.read_text().splitlines()
     assert lines[0] == "theta1,theta2" and len(lines) == 51
     got = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
-    want = np.degrees(identify.load_model(model).predict(ideal_data.q01[order - 1]))
+    want = np.degrees(models.load_model(model).predict(ideal_data.q01[order - 1]))
     assert np.allclose(got, want, rtol=0, atol=1e-9)
 
 
@@ -176,13 +179,13 @@ def test_cli_errors_are_one_line_exit_2(tmp_path) -> None:
 
 # --------------------------------------------------------------------------- calibrated
 
-from spm_mechanism.plant import PlantErrors, plate_rotation_with  # noqa: E402
+from spm_mechanism.plants.plant import PlantErrors, plate_rotation_with  # noqa: E402
 
 from .modelfiles import rewrite_meta
 
 
 def _plant_data(errors: PlantErrors, *, noise: float = 0.0, tick: float = 0.0, seed: int = 0) -> dataset.Dataset:
-    profiles = control.make_profiles(6, 4.0, LIMITS, seed=seed)
+    profiles = collect.make_profiles(6, 4.0, LIMITS, seed=seed)
     world = Rotation.random(random_state=seed + 7).as_matrix()
     return identify.synthetic_data(partial(plate_rotation_with, errors), _frames(seed + 3), profiles, 4.0,
                                    rate=100.0, noise_rad=noise, quantum_rad=tick, world=world, seed=seed)  # fmt: skip
@@ -210,7 +213,7 @@ def test_calibrated_recovers_the_mechanism_with_all_its_errors() -> None:
     errors = PlantErrors.typical(seed=2)
     data = _plant_data(errors, seed=2)
     model = identify.fit_calibrated(data, identify.CalibratedConfig(prior=1e-5, max_rows=800))
-    from spm_mechanism import calibrate
+    from spm_mechanism.identification import calibrate
 
     th = data.theta[::7]
     want = _frames(5).to_markers(plate_rotation_with(errors, th[:, 0], th[:, 1]))
@@ -233,16 +236,16 @@ def test_calibrated_meets_its_target_on_noisy_quantised_data() -> None:
 
 
 @pytest.fixture(scope="module")
-def calibrated_model() -> identify.CalibratedModel:
+def calibrated_model() -> models.CalibratedModel:
     return identify.fit_calibrated(_plant_data(PlantErrors.typical(seed=4), seed=4))
 
 
 def test_calibrated_file_round_trip_and_sign_independence(tmp_path, calibrated_model) -> None:
     data = _plant_data(PlantErrors.typical(seed=4), seed=4)
-    p = identify.save_model(calibrated_model, tmp_path / "c.npz")
-    back = identify.load_model(p)
-    assert isinstance(back, identify.CalibratedModel)
-    assert identify.model_bytes(back) == p.read_bytes()
+    p = models.save_model(calibrated_model, tmp_path / "c.npz")
+    back = models.load_model(p)
+    assert isinstance(back, models.CalibratedModel)
+    assert models.model_bytes(back) == p.read_bytes()
     assert back.error_names[:22] == PlantErrors.vector_names()
     q = data.q01[:200]
     assert np.array_equal(back.predict(q), calibrated_model.predict(q))

@@ -10,8 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spm_mechanism import kinematics as k
-from spm_mechanism import rotations as r
+from spm_mechanism.kinematics import five_bar as k, rotations as r
 
 LIM = math.radians(85.0)
 angle = st.floats(-LIM, LIM, allow_nan=False)

@@ -11,9 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import laminate
-from spm_mechanism import kinematics as k
-from spm_mechanism import linkage as lk
-from spm_mechanism import rotations as r
+from spm_mechanism.kinematics import five_bar as k, linkage as lk, rotations as r
 
 DESIGN = Path(__file__).resolve().parents[2] / "designs" / "spm.py"
 AXIS_OF_RAY = {"w1": "w1", "v": "v", "w2": "w2"}

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spm_mechanism.looptimer import LoopTimer
+from spm_mechanism.control.looptimer import LoopTimer
 
 from .clocks import Clock
 

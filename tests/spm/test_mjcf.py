@@ -13,8 +13,9 @@ from typer.testing import CliRunner
 import laminate
 from laminate.io.mjcf import hinge_angles, write_mjcf
 from laminate.layup import flexible_mid_plane
-from spm_mechanism import kinematics
-from spm_mechanism.mjcf import XM430_KP, XM430_STALL_TORQUE, link_motions, spm_model
+from spm_mechanism.kinematics import five_bar
+from spm_mechanism.kinematics.linkage import link_motions
+from spm_mechanism.mjcf import XM430_KP, XM430_STALL_TORQUE, spm_model
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -81,9 +82,9 @@ def test_preview_poses_close_the_loop_and_match_the_kinematics(spm):
             k = m.body(body).id
             ours = corners @ data.xmat[k].reshape(3, 3).T + data.xpos[k] * 1e3
             assert np.max(np.linalg.norm(ours - (corners @ t[:3, :3].T + t[:3, 3]), axis=1)) < 0.01
-        assert angle_deg(plate_rotation(m, data, mid), kinematics.forward(t1, t2)) < 1e-4  # acos resolves ~1e-6 deg
+        assert angle_deg(plate_rotation(m, data, mid), five_bar.forward(t1, t2)) < 1e-4  # acos resolves ~1e-6 deg
         site = m.site("plate_frame").id
-        assert np.allclose(data.site_xmat[site].reshape(3, 3), kinematics.forward(t1, t2), atol=1e-9)
+        assert np.allclose(data.site_xmat[site].reshape(3, 3), five_bar.forward(t1, t2), atol=1e-9)
         assert np.allclose(data.site_xpos[site], 0.0, atol=1e-12)  # at O
 
 
@@ -111,10 +112,10 @@ def test_servos_drive_the_plate_to_spm_fk(spm):
     for t1, t2 in workspace_poses(20, seed=11):
         data = settle(free, [t1, t2])
         assert np.max(np.abs(data.qvel)) < 1e-4
-        assert angle_deg(plate_rotation(free, data, mid), kinematics.forward(t1, t2)) < 0.1
+        assert angle_deg(plate_rotation(free, data, mid), five_bar.forward(t1, t2)) < 0.1
         data = settle(m, [t1, t2])
         held = data.qpos[s1], data.qpos[s2]
-        assert angle_deg(plate_rotation(m, data, mid), kinematics.forward(*held)) < 0.1
+        assert angle_deg(plate_rotation(m, data, mid), five_bar.forward(*held)) < 0.1
         torque = np.abs(data.actuator_force).max()
         assert abs(held[0] - t1) <= torque / XM430_KP + 1e-4 and abs(held[1] - t2) <= torque / XM430_KP + 1e-4
         assert np.max(np.abs([held[0] - t1, held[1] - t2])) < math.radians(1.0)
@@ -150,5 +151,5 @@ def test_with_integral_action_the_loaded_plate_settles_to_spm_fk(tmp_path):
     mid = flexible_mid_plane(b.design.layup)
     for t1, t2 in workspace_poses(20, seed=11):
         data = settle(m, [t1, t2], seconds=3.0)
-        assert angle_deg(plate_rotation(m, data, mid), kinematics.forward(t1, t2)) < 0.1
+        assert angle_deg(plate_rotation(m, data, mid), five_bar.forward(t1, t2)) < 0.1
         assert np.max(np.abs(data.qvel)) < 1e-3

@@ -14,8 +14,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from spm_mechanism import control, dataset, identify, kinematics, mlp, plant_poe
+from spm_mechanism import dataset
 from spm_mechanism.cli import app
+from spm_mechanism.control import collect
+from spm_mechanism.identification import identify, mlp, models
+from spm_mechanism.kinematics import five_bar
+from spm_mechanism.plants import plant_poe
 
 from .modelfiles import rewrite_meta
 
@@ -25,7 +29,7 @@ LIMITS = [(-math.radians(50), math.radians(50))] * 2
 @pytest.fixture(scope="module")
 def poe_data() -> dataset.Dataset:
     plant = dataclasses.replace(plant_poe.PoEPlant.family(5), mocap_noise=math.radians(0.02))
-    profiles = control.make_profiles(8, 2.5, LIMITS, seed=3, max_velocity=math.radians(60))
+    profiles = collect.make_profiles(8, 2.5, LIMITS, seed=3, max_velocity=math.radians(60))
     return plant_poe.record(plant, profiles, 2.5, rate=120.0, seed=3)
 
 
@@ -41,10 +45,10 @@ def test_mlp_is_reproducible_and_loads_as_the_paper_model_file(tmp_path, poe_dat
     cfg = mlp.NetConfig(hidden=8, max_iter=60)
     a = identify.fit(poe_data, "mlp", net=cfg)
     b = identify.fit(poe_data, "mlp", net=cfg)
-    pa = identify.save_model(a, tmp_path / "a.npz")
+    pa = models.save_model(a, tmp_path / "a.npz")
     assert np.array_equal(a.W1, b.W1) and np.array_equal(a.W2, b.W2)
-    back = identify.load_model(pa)
-    assert isinstance(back, identify.MLPModel)
+    back = models.load_model(pa)
+    assert isinstance(back, models.MLPModel)
     q = poe_data.q01[:100]
     assert np.allclose(back.predict(q), a.predict(q), rtol=0, atol=1e-12)
     one = np.array([back.predict_one(*row) for row in q[:5].tolist()])
@@ -65,15 +69,15 @@ def test_cli_identify_reports_heldout_mae_parameters_and_time(tmp_path, poe_data
     assert s["identifiability"]["identified"] < s["identifiability"]["unknowns"]
     res = runner.invoke(app, ["identify", str(csv_path), "--out", str(tmp_path / "m.npz"), "--method", "mlp", "--max-iter", "300"])
     assert res.exit_code == 0, res.output
-    m = identify.load_model(tmp_path / "m.npz")
-    assert isinstance(m, identify.MLPModel) and m.W1.shape == (10, mlp.NetConfig().hidden)
+    m = models.load_model(tmp_path / "m.npz")
+    assert isinstance(m, models.MLPModel) and m.W1.shape == (10, mlp.NetConfig().hidden)
     assert max(json.loads(res.stdout)["heldout_paths_mae_deg"].values()) < 0.15
 
 
 def _families_data(seed: int, severity: str) -> tuple[plant_poe.PoEPlant, dataset.Dataset, dataset.Dataset]:
     """``spm collect``-shaped data (paths long enough to span the workspace), last 2 paths held out."""
     plant = dataclasses.replace(plant_poe.PoEPlant.family(seed, severity), mocap_noise=math.radians(0.02))
-    profiles = control.make_profiles(7, 20.0, LIMITS, seed=seed, max_velocity=math.radians(60))
+    profiles = collect.make_profiles(7, 20.0, LIMITS, seed=seed, max_velocity=math.radians(60))
     data = plant_poe.record(plant, profiles, 20.0, rate=20.0, seed=seed)
     train = data.path < 5
     return plant, data.subset(train), data.subset(~train)
@@ -98,11 +102,11 @@ def test_mlp_model_files_keep_version_1_unless_they_need_the_base(tmp_path, poe_
     bare = identify.fit(poe_data, "mlp", net=mlp.NetConfig(hidden=6, max_iter=30, base="none"))
     q = poe_data.q01[:50]
     for model, version in ((with_base, 2), (bare, 1)):
-        path = identify.save_model(model, tmp_path / f"{model.base}.npz")
+        path = models.save_model(model, tmp_path / f"{model.base}.npz")
         with zipfile.ZipFile(path) as zf:
             meta = json.loads(zf.read("meta.json"))
         assert meta["version"] == version and meta.get("base", "none") == model.base
-        back = identify.load_model(path)
+        back = models.load_model(path)
         assert back.base == model.base and np.allclose(back.predict(q), model.predict(q), rtol=0, atol=1e-12)
         one = np.array([back.predict_one(*row) for row in q[:5].tolist()])
         assert np.allclose(one, back.predict(q[:5]), rtol=0, atol=1e-9)
@@ -111,14 +115,14 @@ def test_mlp_model_files_keep_version_1_unless_they_need_the_base(tmp_path, poe_
     for edit, want in ((lambda m: m.update(version=1), "base 'ideal-inverse' in a version 1"),
                        (lambda m: m.update(base="calibrated"), "base 'calibrated'")):  # fmt: skip
         (tmp_path / "bad.npz").write_bytes(rewrite_meta(raw, edit))
-        with pytest.raises(identify.ModelError, match=want):
-            identify.load_model(tmp_path / "bad.npz")
+        with pytest.raises(models.ModelError, match=want):
+            models.load_model(tmp_path / "bad.npz")
 
 
 def test_mlp_outside_the_working_branch_learns_the_angles_themselves() -> None:
     wide = [(-math.radians(100), math.radians(100))] * 2
-    profiles = control.make_profiles(6, 4.0, wide, seed=0, max_velocity=math.radians(720))
-    data = identify.synthetic_data(kinematics.forward, identify.Frames.identity(), profiles, 4.0, rate=50.0)
+    profiles = collect.make_profiles(6, 4.0, wide, seed=0, max_velocity=math.radians(720))
+    data = identify.synthetic_data(five_bar.forward, models.Frames.identity(), profiles, 4.0, rate=50.0)
     assert np.any(np.abs(data.theta) > math.pi / 2)
     model = identify.fit(data, "mlp", net=mlp.NetConfig(hidden=8, max_iter=50))
     assert model.base == "none" and model.info["base"] == "none"
@@ -126,11 +130,11 @@ def test_mlp_outside_the_working_branch_learns_the_angles_themselves() -> None:
 
 
 
-def _random_net(inputs: str, hidden: int, seed: int) -> identify.MLPModel:
+def _random_net(inputs: str, hidden: int, seed: int) -> models.MLPModel:
     rng = np.random.default_rng(seed)
     n = 4 if inputs == "quaternion" else 10
-    return identify.MLPModel(rng.normal(size=(n, hidden)), rng.normal(size=hidden), rng.normal(size=(hidden, 2)),
-                             rng.normal(size=2), identify.Frames.identity(), inputs=inputs)  # fmt: skip
+    return models.MLPModel(rng.normal(size=(n, hidden)), rng.normal(size=hidden), rng.normal(size=(hidden, 2)),
+                           rng.normal(size=2), models.Frames.identity(), inputs=inputs)  # fmt: skip
 
 
 def test_paper_mlp_reads_the_relative_quaternion_unscaled(poe_data) -> None:
@@ -151,32 +155,32 @@ def test_paper_mlp_reads_the_relative_quaternion_unscaled(poe_data) -> None:
 
 def test_quaternion_input_model_files_round_trip_and_are_checked(tmp_path) -> None:
     model = _random_net("quaternion", 7, 0)
-    path = identify.save_model(model, tmp_path / "q.npz")
+    path = models.save_model(model, tmp_path / "q.npz")
     with zipfile.ZipFile(path) as zf:
         meta = json.loads(zf.read("meta.json"))
     assert meta["version"] == 2 and meta["inputs"] == "quaternion" and "base" not in meta
-    back = identify.load_model(path)
-    assert back.inputs == "quaternion" and identify.model_bytes(back) == path.read_bytes()
+    back = models.load_model(path)
+    assert back.inputs == "quaternion" and models.model_bytes(back) == path.read_bytes()
     q = np.random.default_rng(1).normal(size=(40, 4))
     assert np.array_equal(back.predict(q), model.predict(q))
     raw = path.read_bytes()
     for edit, want in ((lambda m: m.update(inputs="pixels"), "inputs 'pixels' in a version 2 mlp model, expected one of"),
                        (lambda m: m.update(version=1), "inputs 'quaternion' in a version 1"),
                        (lambda m: m.pop("inputs"), "features 'quat-w-nonneg-v1', expected 'quat-outer-upper-v1'"),
-                       (lambda m: m.update(features=identify.FEATURES_ID), "features 'quat-outer-upper-v1', expected")):  # fmt: skip
+                       (lambda m: m.update(features=models.FEATURES_ID), "features 'quat-outer-upper-v1', expected")):  # fmt: skip
         (tmp_path / "bad.npz").write_bytes(rewrite_meta(raw, edit))
-        with pytest.raises(identify.ModelError, match=want) as err:
-            identify.load_model(tmp_path / "bad.npz")
+        with pytest.raises(models.ModelError, match=want) as err:
+            models.load_model(tmp_path / "bad.npz")
         assert "\n" not in str(err.value)
 
 
 def test_version_1_mlp_files_still_mean_rotation_features(tmp_path) -> None:
     model = _random_net("rotation-features", 5, 2)
-    path = identify.save_model(model, tmp_path / "old.npz")
+    path = models.save_model(model, tmp_path / "old.npz")
     with zipfile.ZipFile(path) as zf:
         meta = json.loads(zf.read("meta.json"))
-    assert meta["version"] == 1 and "inputs" not in meta and meta["features"] == identify.FEATURES_ID
-    back = identify.load_model(path)
+    assert meta["version"] == 1 and "inputs" not in meta and meta["features"] == models.FEATURES_ID
+    back = models.load_model(path)
     q = np.random.default_rng(3).normal(size=(30, 4))
     old = np.radians(np.tanh(dataset.features(q) @ model.W1 + model.b1) @ model.W2 + model.b2)  # the version-1 formula
     assert back.inputs == "rotation-features" and np.array_equal(back.predict(q), old)
@@ -186,7 +190,7 @@ _coord = st.floats(-1.0, 1.0, allow_nan=False)
 
 
 @given(st.lists(st.tuples(_coord, _coord, _coord, _coord).filter(lambda c: sum(v * v for v in c) > 1e-4), min_size=1, max_size=8),
-       st.sampled_from(identify.MLP_INPUTS))  # fmt: skip
+       st.sampled_from(models.MLP_INPUTS))  # fmt: skip
 @settings(max_examples=60, deadline=None)
 def test_predict_one_equals_predict_for_either_input(rows, inputs) -> None:
     model = _random_net(inputs, 6, 4)

@@ -12,10 +12,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spm_mechanism import mocap as M
-from spm_mechanism.rotations import quat_angle, quat_from_axis_angle, quat_from_matrix, quat_mul, quat_to_matrix
-from spm_mechanism.sim import BodyPose, MocapImperfections, NatNetServer
-from spm_mechanism.sim import natnet as N
+from spm_mechanism.hardware import mocap as M
+from spm_mechanism.kinematics.rotations import (
+    quat_angle,
+    quat_from_axis_angle,
+    quat_from_matrix,
+    quat_mul,
+    quat_to_matrix,
+)
+from spm_mechanism.sim import BodyPose, MocapImperfections, NatNetServer, natnet as N
 
 QUIET = MocapImperfections(rotation_noise=0.0, position_noise=0.0, drop=0.0, loss_rate=0.0)
 
@@ -240,8 +245,8 @@ def test_bad_address() -> None:
 
 def test_rig_mocap_sees_the_servos_move() -> None:
     from spm_mechanism import sim
-    from spm_mechanism.plant import Plant, PlantErrors
-    from spm_mechanism.servo import ServoPair
+    from spm_mechanism.hardware.servo import ServoPair
+    from spm_mechanism.plants.plant import Plant, PlantErrors
 
     plant = Plant(PlantErrors.typical(seed=2), seed=2)
     with sim.start(plant=plant, seed=2, imperfections=MocapImperfections(drop=0.0, loss_rate=0.0)) as rig:
@@ -272,7 +277,7 @@ def test_rig_mocap_sees_the_servos_move() -> None:
 
 
 def test_rig_geometry_is_seeded() -> None:
-    from spm_mechanism.plant import Plant, PlantErrors
+    from spm_mechanism.plants.plant import Plant, PlantErrors
     from spm_mechanism.sim.harness import rig_geometry
 
     p = Plant(PlantErrors.none())

@@ -9,9 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spm_mechanism import kinematics as k
-from spm_mechanism import plant as pl
-from spm_mechanism import rotations as r
+from spm_mechanism.kinematics import five_bar as k, rotations as r
+from spm_mechanism.plants import plant as pl
 
 DEG = math.pi / 180
 
@@ -168,7 +167,7 @@ def test_any_seed_and_pose_gives_a_nearby_rotation(seed, t1, t2):
 @settings(max_examples=8, deadline=None)
 @given(st.integers(0, 10_000), st.floats(-1.2, 1.2), st.floats(-1.2, 1.2))
 def test_one_pose_fast_path_equals_the_vectorised_plant(seed: int, t1: float, t2: float) -> None:
-    from spm_mechanism.plant import Plant, PlantErrors, plate_rotation_with
+    from spm_mechanism.plants.plant import Plant, PlantErrors, plate_rotation_with
 
     for errors in (PlantErrors.typical(seed), PlantErrors.none()):
         one = Plant(errors).plate_rotation(t1, t2)

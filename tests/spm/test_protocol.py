@@ -9,7 +9,7 @@ from dynamixel_sdk import Protocol2PacketHandler
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spm_mechanism import protocol as P
+from spm_mechanism.hardware import protocol as P
 
 SDK = Protocol2PacketHandler()
 

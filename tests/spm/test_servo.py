@@ -14,17 +14,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from spm_mechanism import protocol as P
-from spm_mechanism.servo import (
-    PTY_ANSWER_BUDGET_MS,
-    LimitError,
-    ServoCommError,
-    ServoError,
-    ServoHardwareError,
-    ServoLimits,
-    ServoPair,
-    scan,
-)
+from spm_mechanism.hardware import protocol as P
+from spm_mechanism.hardware.servo import ServoLimits, ServoPair, scan
+from spm_mechanism.hardware.servo_errors import LimitError, ServoCommError, ServoError, ServoHardwareError
+from spm_mechanism.hardware.servo_link import PTY_ANSWER_BUDGET_MS
 from spm_mechanism.sim import Faults, VirtualServoBus
 from spm_mechanism.sim.servo_model import XM430
 
@@ -246,7 +239,7 @@ def test_configure_rewrites_eeprom_only_when_it_changes(bus: VirtualServoBus) ->
 
 
 def test_latency_timer_is_read_from_sysfs(tmp_path) -> None:
-    from spm_mechanism.servo import read_latency_timer
+    from spm_mechanism.hardware.servo_link import read_latency_timer
 
     (tmp_path / "ttyUSB0").mkdir()
     (tmp_path / "ttyUSB0" / "latency_timer").write_text("16\n")
@@ -310,19 +303,20 @@ def test_virtual_bus_under_cpu_load_never_fails_nor_takes_a_stale_answer() -> No
 
 
 def _ideal_model() -> Any:
-    from spm_mechanism import calibrate, identify
+    from spm_mechanism.identification import calibrate, models
 
     g = np.radians(np.linspace(-60, 60, 5))
-    return identify.CalibratedModel(identify.Frames.identity(), np.zeros(calibrate.N_ERRORS), calibrate.error_names(),
-                                    g, g, np.zeros((5, 5, 2)))  # fmt: skip
+    return models.CalibratedModel(models.Frames.identity(), np.zeros(calibrate.N_ERRORS), calibrate.error_names(),
+                                  g, g, np.zeros((5, 5, 2)))  # fmt: skip
 
 
 @pytest.mark.parametrize("fault", ["stops answering", "disconnects"])
 def test_a_real_bus_fault_stops_the_tracking_loop_with_a_message(fault: str) -> None:
-    from spm_mechanism import control, sim
-    from spm_mechanism.mocap import NatNetClient
+    from spm_mechanism import sim
+    from spm_mechanism.control import tracking, trajectory
+    from spm_mechanism.hardware.mocap import NatNetClient
 
-    traj = control.builtin_trajectory("euler-sweep", duration=3.0, amplitude_deg=10.0)
+    traj = trajectory.builtin_trajectory("euler-sweep", duration=3.0, amplitude_deg=10.0)
     with sim.start(seed=0) as h:
         # what a rig with a real adapter gets: the attempts, no answer budget
         budget = {"answer_budget_ms": 0.0} if fault == "stops answering" else {}
@@ -338,7 +332,7 @@ def test_a_real_bus_fault_stops_the_tracking_loop_with_a_message(fault: str) -> 
                             h.bus.stop()
 
                 lim = [(float(servos.limits.lower[i]), float(servos.limits.upper[i])) for i in range(2)]
-                control.track(servos, mc, _ideal_model(), traj, rate=200.0, settle=0.1, limits=lim, on_progress=inject)
+                tracking.track(servos, mc, _ideal_model(), traj, rate=200.0, settle=0.1, limits=lim, on_progress=inject)
         msg = str(info.value)
         assert any("torque" in str(w.message) for w in caught)  # the way out says what it could not do
         if fault == "stops answering":

@@ -18,8 +18,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spm_mechanism import protocol as P
-from spm_mechanism.servo import _make_port
+from spm_mechanism.hardware import protocol as P
+from spm_mechanism.hardware.servo_link import _make_port
 from spm_mechanism.sim import Faults, VirtualServoBus
 from spm_mechanism.sim.servo_model import TICKS_S2_PER_ACC_UNIT, TICKS_S_PER_VEL_UNIT, XM430
 
@@ -351,7 +351,7 @@ def test_wire_timing_takes_the_bytes_time_at_the_baud_rate() -> None:
 @settings(max_examples=60, deadline=None)
 @given(st.floats(-1.2, 1.2), st.floats(-1.2, 1.2), st.floats(0.0, 0.2), st.sampled_from([None, "step:0,30,-20,10"]))
 def test_loaded_plant_one_pose_path_equals_the_vectorised_one(t1: float, t2: float, mass: float, dist: str | None) -> None:
-    from spm_mechanism.plant import Plant, PlantErrors
+    from spm_mechanism.plants.plant import Plant, PlantErrors
     from spm_mechanism.sim.payload import Disturbance, LoadedPlant
 
     d = None if dist is None else Disturbance.parse(dist)

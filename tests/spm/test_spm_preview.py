@@ -24,8 +24,9 @@ from laminate.io.mesh import (
 )
 from laminate.layup import flexible_mid_plane
 from spm_mechanism.cli import app
-from spm_mechanism.cli.preview import default_design, hinge_overfolds, link_motions, sweep
-from spm_mechanism.linkage import fold_angles, workspace_grid
+from spm_mechanism.cli.preview import link_motions
+from spm_mechanism.kinematics.linkage import fold_angles, workspace_grid
+from spm_mechanism.pattern import default_design, hinge_overfolds, sweep
 
 from ..laminate.test_preview import _check_solid, _validate
 
@@ -151,7 +152,7 @@ def test_spm_preview_manifest_names_the_tool_version_and_the_design_hash(tmp_pat
     import hashlib
 
     from spm_mechanism.cli import app
-    from spm_mechanism.cli.preview import default_design
+    from spm_mechanism.pattern import default_design
 
     r = CliRunner().invoke(app, ["preview", "20", "-15", "--out", str(tmp_path / "p")])
     assert r.exit_code == 0, r.output

@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 from laminate.layup import flexible_mid_plane
 from laminate.loading import load_design
 from spm_mechanism.cli import app
-from spm_mechanism.cli.preview import default_design, link_motions
+from spm_mechanism.cli.preview import link_motions
+from spm_mechanism.pattern import default_design
 
 runner = CliRunner()
 
@@ -37,7 +38,7 @@ def test_spm_preview_poses_by_the_solver_as_the_closed_form(tmp_path):
 
 def test_linkage_fold_angles_have_the_sign_of_the_laminate_solver():
     from laminate.fold_solve import fold_mechanism, solve_fold
-    from spm_mechanism.linkage import fold_angles
+    from spm_mechanism.kinematics.linkage import fold_angles
 
     mech = fold_mechanism(load_design(default_design()))
     for t1, t2 in [(0.0, 0.0), (0.5, -0.3), (-1.0, 1.0), (1.2, 1.2)]:

@@ -26,9 +26,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from spm_mechanism import study, study_engine
 from spm_mechanism.cli import app
-from spm_mechanism.plant import HINGES
+from spm_mechanism.plants.plant import HINGES
+from spm_mechanism.studies import study, study_engine
 
 BIN = Path(sys.executable).parent
 # Tiny data sets: a sample takes a fraction of a second, still calibrates well.
@@ -296,7 +296,7 @@ def test_misalignment_moves_the_flexure_lines_across_their_width() -> None:
 
 
 def test_bootstrap_interval_contains_the_statistic() -> None:
-    from spm_mechanism.study_report import bootstrap_percentiles
+    from spm_mechanism.studies.study_report import bootstrap_percentiles
 
     x = np.random.default_rng(0).lognormal(size=300)
     s = bootstrap_percentiles(x, seed=1)
@@ -420,7 +420,7 @@ def test_bad_grid_is_one_line_exit_2(tmp_path: Path) -> None:
 def test_shipped_study_files_parse_to_the_defaults() -> None:
     root = Path(__file__).resolve().parents[2] / "studies"
     assert study.load_config(root / "laser-errors.toml") == study.StudyConfig.default()
-    from spm_mechanism import study_design
+    from spm_mechanism.studies import study_design
 
     g = study_design.load_grid(root / "design-grid.toml")
     assert len(g.designs) == 16 and g.samples_per_design == 20
@@ -452,8 +452,8 @@ def test_terminal_ctrl_c_on_local_cluster_is_quiet(errors_file: Path, tmp_path: 
 
 def test_other_link_angles_calibrate_below_their_ideal_error(tmp_path: Path) -> None:
     """A design with 80 degree cranks: its own plant, calibration and ideal inverse; no NaN."""
-    from spm_mechanism import identify
-    from spm_mechanism.kinematics import Geometry
+    from spm_mechanism.identification import identify, models
+    from spm_mechanism.kinematics.five_bar import Geometry
 
     cfg = _fast_config()
     g = Geometry(*np.radians([90.0, 80.0, 90.0, 90.0, 80.0]))
@@ -468,7 +468,7 @@ def test_other_link_angles_calibrate_below_their_ideal_error(tmp_path: Path) -> 
     errors = study.plant_errors(cfg.errors, study.draw_errors(cfg.errors, SEED, 0), 0.0, g)
     data = study.record(cfg, errors, SEED, 0)
     model = identify.fit(data, "calibrated", calibrated=identify.CalibratedConfig(max_rows=300, geometry=g))
-    back = identify.load_model(identify.save_model(model, tmp_path / "model.npz"))
+    back = models.load_model(models.save_model(model, tmp_path / "model.npz"))
     assert back.geometry == g
     q = data.q01[::50]
     assert np.array_equal(back.predict(q), model.predict(q))
@@ -476,7 +476,7 @@ def test_other_link_angles_calibrate_below_their_ideal_error(tmp_path: Path) -> 
 
 
 def test_collision_sweep_tells_a_colliding_design_from_a_free_one() -> None:
-    from spm_mechanism import study_design as sd
+    from spm_mechanism.studies import study_design as sd
 
     free = sd.collision_figures(sd.Design((90.0,) * 5, 3.0, 30.0, "paper"), 60.0, 7)
     near = sd.collision_figures(sd.Design((45.0, 90.0, 90.0, 90.0, 90.0), 3.0, 30.0, "paper"), 60.0, 7)

@@ -1,6 +1,6 @@
-"""One pose of :mod:`spm_mechanism.plant` in plain floats: the simulators' per-frame path.
+"""One pose of :mod:`spm_mechanism.plants.plant` in plain floats: the simulators' per-frame path.
 
-:func:`spm_mechanism.plant.plate_rotation_with` is vectorised numpy; for one pose its
+:func:`spm_mechanism.plants.plant.plate_rotation_with` is vectorised numpy; for one pose its
 hundreds of small array operations cost about a millisecond, which the mocap simulator
 pays on every frame (300 Hz) while its bus thread waits for the GIL.  This is the same
 computation (the spherical closed form, then Gauss-Newton on the passive angles of chain A

@@ -3,7 +3,7 @@ identification, control) runs against.
 
 Error model
 -----------
-The real device is not the ideal spherical five-bar of :mod:`spm_mechanism.kinematics`
+The real device is not the ideal spherical five-bar of :mod:`spm_mechanism.kinematics.five_bar`
 (paper, "Experimental Identification": construction imperfections, flexures that are
 not pin joints, link compliance).  :class:`PlantErrors` describes it:
 
@@ -30,15 +30,15 @@ not pin joints, link compliance).  :class:`PlantErrors` describes it:
 * **Mocap noise** (rad): the std of each component of a random small rotation that
   :meth:`Plant.observe` puts on the true orientation, as a tracking system would.
 
-* **Link angles** ``geometry`` (a :class:`spm_mechanism.kinematics.Geometry`): the
+* **Link angles** ``geometry`` (a :class:`spm_mechanism.kinematics.five_bar.Geometry`): the
   design the errors are relative to.  For other than right angles the nominal lines
-  are the zero-pose axes of :func:`spm_mechanism.kinematics.axes` (see its "General
+  are the zero-pose axes of :func:`spm_mechanism.kinematics.five_bar.axes` (see its "General
   link angles"), each tilt's two normal axes are the right-angled ones projected normal
   to that line (so they reduce to the above at right angles), and the plate frame is
-  that of :func:`spm_mechanism.kinematics.forward` for the geometry (the zero-pose
+  that of :func:`spm_mechanism.kinematics.five_bar.forward` for the geometry (the zero-pose
   frame carried by the plate's motion).
 
-With :meth:`PlantErrors.none` the plant is :func:`spm_mechanism.kinematics.forward`
+With :meth:`PlantErrors.none` the plant is :func:`spm_mechanism.kinematics.five_bar.forward`
 exactly (for the errors' ``geometry``, too); :meth:`PlantErrors.typical` (0.3 deg tilts, 0.1 mm offsets, 0.3 deg zero
 offsets) moves the plate by a fraction of a degree to about a degree (median over the
 +-60 deg servo square 0.25 to 1 deg for seeds 0-5).  Tilts and zero offsets carry
@@ -46,9 +46,9 @@ nearly all of it: a near-spherical loop feels offsets only to second order (0.1 
 moves the plate by under 0.01 deg), so identification sees them only weakly.
 
 >>> import numpy as np
->>> from spm_mechanism import kinematics
+>>> from spm_mechanism.kinematics import five_bar
 >>> ideal = Plant(PlantErrors.none())
->>> bool(np.array_equal(ideal.plate_rotation(0.2, 0.1), kinematics.forward(0.2, 0.1)))
+>>> bool(np.array_equal(ideal.plate_rotation(0.2, 0.1), five_bar.forward(0.2, 0.1)))
 True
 """
 
@@ -61,8 +61,8 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism import kinematics
-from spm_mechanism.rotations import axis_angle_to_matrix
+from spm_mechanism.kinematics import five_bar
+from spm_mechanism.kinematics.rotations import axis_angle_to_matrix
 
 Array = NDArray[np.float64]
 
@@ -78,20 +78,20 @@ Pair = tuple[float, float]
 Five = tuple[Pair, Pair, Pair, Pair, Pair]
 
 
-def nominal_lines(geometry: kinematics.Geometry | None = None) -> tuple[Array, Array]:
+def nominal_lines(geometry: five_bar.Geometry | None = None) -> tuple[Array, Array]:
     """Nominal hinge directions (5, 3) at the zero pose and each one's tilt axes (5, 2, 3).
 
     Right angles (or ``None``): ``x, z, y, x, y`` and their cyclic successors.  Other
     link angles: the zero-pose axes of the geometry; the tilt axes are the right-angled
     ones made normal to each line (``a`` projected, ``b = d x a``).
 
-    >>> d, n = nominal_lines(kinematics.Geometry(alpha2=1.4))
+    >>> d, n = nominal_lines(five_bar.Geometry(alpha2=1.4))
     >>> bool(np.allclose(np.einsum("hi,hki->hk", d, n), 0.0))
     True
     """
     if geometry is None or geometry.right_angled:
         return _NOMINAL, _NORMALS
-    ax = kinematics.axes(0.0, 0.0, geometry)
+    ax = five_bar.axes(0.0, 0.0, geometry)
     d = np.array([np.asarray(ax[h], dtype=float) for h in HINGES])
     a = _NORMALS[:, 0] - np.sum(_NORMALS[:, 0] * d, -1, keepdims=True) * d
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
@@ -135,7 +135,7 @@ class PlantErrors:
     link_compliance: float = 0.0
     mocap_noise: float = 0.0
     link_radius: float = 30.0
-    geometry: kinematics.Geometry = kinematics.Geometry()
+    geometry: five_bar.Geometry = five_bar.Geometry()
     # Derived once (the plant is evaluated per servo sample): hinge lines and their
     # Rodrigues matrices.  Not part of the value.
     _cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
@@ -157,11 +157,11 @@ class PlantErrors:
         if not (float(self.link_radius) > 0.0 and math.isfinite(self.link_radius)):
             raise ValueError(f"PlantErrors.link_radius = {self.link_radius} mm must be finite and > 0")
         object.__setattr__(self, "link_radius", float(self.link_radius))
-        if not isinstance(self.geometry, kinematics.Geometry):
+        if not isinstance(self.geometry, five_bar.Geometry):
             raise ValueError(f"PlantErrors.geometry needs a kinematics.Geometry, got {type(self.geometry).__name__}")
         right = self.geometry.right_angled
         self._cache.update(nominal=nominal_lines(self.geometry), right=right,
-                           home=None if right else kinematics.forward(0.0, 0.0, self.geometry))
+                           home=None if right else five_bar.forward(0.0, 0.0, self.geometry))
         d, p = self.hinge_lines()
         K = np.zeros((5, 3, 3))
         K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -d[:, 2], d[:, 1], -d[:, 0]
@@ -310,7 +310,7 @@ def plate_rotation_with(
     """True plate orientation (..., 3, 3) for the servos' reported angles (rad).
 
     Pure and vectorised; ``load`` is a torque (..., 3) on the plate in N mm, chassis
-    frame.  The plate frame is that of :func:`spm_mechanism.kinematics.forward`, which
+    frame.  The plate frame is that of :func:`spm_mechanism.kinematics.five_bar.forward`, which
     this equals exactly for :meth:`PlantErrors.none`.
 
     >>> import numpy as np
@@ -323,7 +323,7 @@ def plate_rotation_with(
     t1 = t1 + errors.servo_zero_offsets[0]
     t2 = t2 + errors.servo_zero_offsets[1]
     if errors._cache["ideal_lines"]:
-        R = kinematics.forward(t1, t2, errors.geometry)
+        R = five_bar.forward(t1, t2, errors.geometry)
     else:
         R = _closed_loop(errors, t1, t2, iterations)
         if not errors._cache["right"]:  # the motion from the zero pose, onto the design's plate frame
@@ -431,7 +431,7 @@ class Plant:
         c = self.errors._cache
         if load is None and np.ndim(theta1) == 0 and np.ndim(theta2) == 0 and not c["ideal_lines"] and c["right"]:
             # one pose (the simulators, per frame): the plain-float path, same result
-            from spm_mechanism.plant_fast import plate_rotation_one
+            from spm_mechanism.plants.plant_fast import plate_rotation_one
 
             return np.array(plate_rotation_one(self.errors, float(theta1), float(theta2)))
         return plate_rotation_with(self.errors, theta1, theta2, load)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from spm_mechanism.study import RESULTS, SOURCE_COLUMNS
+from spm_mechanism.studies.study import RESULTS, SOURCE_COLUMNS
 
 PERCENTILES: tuple[float, ...] = (5.0, 50.0, 95.0)
 BOOTSTRAP = 1000
@@ -86,7 +86,7 @@ def summarize(rows: Sequence[dict[str, Any]], *, seed: int, requested: int, engi
         out["calibrated_better_fraction"] = float(np.mean(cal < ideal))
         out["sensitivity_spearman"] = {t: sensitivity(rows, t) for t in ("ideal_mae_deg", "calibrated_mae_deg")}
     if rows and "design" in rows[0]:
-        from spm_mechanism.study_design import ranking
+        from spm_mechanism.studies.study_design import ranking
 
         out["ranking"] = ranking(list(rows))
     if engine is not None:
@@ -112,9 +112,9 @@ def _pyplot() -> Any:
 
 
 def _save(fig: Any, path: Path) -> None:
-    from spm_mechanism.report import _save as save
+    from spm_mechanism.files import save_figure
 
-    save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_histograms(rows: Sequence[dict[str, Any]], path: Path) -> Path:
@@ -169,7 +169,7 @@ def _stat(s: dict[str, Any], key: str) -> str:
 
 def write_report(out: Path, rows: Sequence[dict[str, Any]], summary: dict[str, Any], *, title: str) -> Path:
     """``OUT/report.md`` with ``OUT/histogram.png`` and ``OUT/sensitivity.png`` beside it."""
-    from spm_mechanism.dataset import atomic_write_text
+    from spm_mechanism.files import atomic_write_text
 
     lines = [f"# {title}", ""]
     n, req = summary["samples_done"], summary["samples_requested"]
@@ -246,7 +246,7 @@ def _share(v: float) -> str:
 
 def write_summary(out: Path, summary: dict[str, Any]) -> Path:
     """``OUT/summary.json``, atomically."""
-    from spm_mechanism.dataset import atomic_write_text
+    from spm_mechanism.files import atomic_write_text
 
     path = out / "summary.json"
     atomic_write_text(path, json.dumps(_clean(summary), indent=2, sort_keys=True, allow_nan=False) + "\n")

@@ -1,12 +1,12 @@
 """Closed-loop tracking under load: mocap feedback on top of the model's feedforward.
 
-A policy (:class:`ClosedLoop`) for the one control loop :func:`spm_mechanism.tracking.run`
+A policy (:class:`ClosedLoop`) for the one control loop :func:`spm_mechanism.control.tracking.run`
 (1 kHz is fine).  Each cycle commands::
 
     theta_cmd = theta_ff(t + lead) + b(theta_ff(t + lead), P_d(t + lead))
 
 ``theta_ff`` is the model's inverse of the desired plate orientation (the open loop's
-command, :func:`spm_mechanism.control.track`).  ``b`` is the adaptive term: for every new
+command, :func:`spm_mechanism.control.tracking.track`).  ``b`` is the adaptive term: for every new
 valid mocap frame, the model's error where the plate was when the frame was captured,
 
     d = theta_servo(t_capture) - model^-1(Q01_measured)    (~ -J^+ log(P_m F(theta)^T)),
@@ -16,7 +16,7 @@ angles) and free of the servos' lag (both sides describe the same instant; the s
 angles are interpolated between the loop's reads to the frame's capture time, which the
 frame's own timestamp gives, so latency and a loaded machine's late arrivals drop out).
 With ``adaptive="sag"`` (the default) ``b`` is a recursive least-squares fit of ``d``
-on the compliance model's gravity regressors (:mod:`spm_mechanism.adaptive`: payload,
+on the compliance model's gravity regressors (:mod:`spm_mechanism.control.adaptive`: payload,
 disturbance torque and offsets, 14 numbers, forgetting with time constant ``tau``),
 evaluated at the pose about to be commanded: on a fast trajectory the correction is the
 one for where the plate is going, not a low-passed copy of where it was.
@@ -34,7 +34,7 @@ Servo limits clip the command; a velocity cap limits its change per cycle.  A lo
 frame (a body untracked, or a frame number skipped) is counted and holds the learnt
 correction (or, with ``hold_command``, the whole last command) until tracking is back;
 no valid frame for more than ``max_gap`` s stops the motion with a
-:class:`~spm_mechanism.control.ControlError` (the driver then turns the torque off).
+:class:`~spm_mechanism.control.rig_io.ControlError` (the driver then turns the torque off).
 """
 
 from __future__ import annotations
@@ -48,11 +48,11 @@ from typing import Any
 
 import numpy as np
 
-from spm_mechanism.adaptive import SagEstimator, regressors, rotation, servo_error
-from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
-from spm_mechanism.rotations import quat_to_matrix
-from spm_mechanism.tracking import FrameWatch, Setup, TrackResult, _qmul, _stats_dict, run
-from spm_mechanism.trajectory import Trajectory, project_trajectory
+from spm_mechanism.control.adaptive import SagEstimator, regressors, rotation, servo_error
+from spm_mechanism.control.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
+from spm_mechanism.control.tracking import FrameWatch, Setup, TrackResult, _qmul, _stats_dict, run
+from spm_mechanism.control.trajectory import Trajectory, project_trajectory
+from spm_mechanism.kinematics.rotations import quat_to_matrix
 
 # (the names after track_closed were importable from here before the split; they stay)
 __all__ = ["ClosedLoop", "Feedback", "gravity_in_chassis", "track_closed", "ControlError", "MocapLike", "ServoLike",
@@ -69,7 +69,7 @@ class Feedback:
         Time constant (s) of the adaptive term's memory.
     adaptive : str
         ``"sag"`` (default): the model's error learnt per pose by recursive least squares
-        on the compliance model's gravity regressors (:mod:`spm_mechanism.adaptive`) and
+        on the compliance model's gravity regressors (:mod:`spm_mechanism.control.adaptive`) and
         evaluated at the pose being commanded; ``"offset"``: one low-passed servo offset
         (the error where the plate is now).
     up : str
@@ -135,7 +135,7 @@ def gravity_in_chassis(q_world: Sequence[float], up: str = "y") -> list[float]:
 
 
 class ClosedLoop:
-    """The closed-loop policy for :func:`spm_mechanism.tracking.run` (see the module docstring)."""
+    """The closed-loop policy for :func:`spm_mechanism.control.tracking.run` (see the module docstring)."""
 
     suffix = "+closed-loop"
 

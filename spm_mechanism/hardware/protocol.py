@@ -3,7 +3,7 @@
 This module is the wire format only (no I/O): CRC-16 (polynomial 0x8005, the
 CRC-16/BUYPASS variant: initial value 0, no reflection, no final xor), byte
 stuffing, instruction and status packet encoding, a one-shot decoder and an
-incremental stream parser.  The servo driver (:mod:`spm_mechanism.servo`) talks
+incremental stream parser.  The servo driver (:mod:`spm_mechanism.hardware.servo`) talks
 through the official ``dynamixel_sdk``; the virtual bus (:mod:`spm_mechanism.sim`)
 uses this module to answer it, so the two sides are independent implementations
 of the same specification.

@@ -4,7 +4,7 @@ A payload of ``m`` (plate frame, times its weight) under gravity ``g`` (unit vec
 chassis frame) puts the torque ``tau = (P m) x g`` on the plate; a disturbance adds a
 torque ``tau_d``.  Through the servos' stiffness and the links' and flexures' compliance
 the plate turns by ``delta = (c I + k J J^T) tau`` (the compliance model of
-:mod:`spm_mechanism.calibrate` and :mod:`spm_mechanism.sim.payload`), which the model's
+:mod:`spm_mechanism.identification.calibrate` and :mod:`spm_mechanism.sim.payload`), which the model's
 inverse reads as the servo-space error
 
     d = theta_servo - model^-1(Q01_measured) = -J^+ delta
@@ -32,7 +32,7 @@ N_PARAMS = 14
 
 
 def _jacobian(t1: float, t2: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """The columns of :func:`spm_mechanism.kinematics.jacobian` (right-angled links) as plain floats."""
+    """The columns of :func:`spm_mechanism.kinematics.five_bar.jacobian` (right-angled links) as plain floats."""
     s1, c1, s2, c2 = math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2)
     d2 = s1 * s1 + (c1 * c2) ** 2
     p1, p2 = c2 / d2, s1 * c1 * s2 / d2
@@ -99,10 +99,10 @@ def regressors(theta: Sequence[float], P: Sequence[Sequence[float]], g_hat: Sequ
 
 
 def regressors_reference(theta: Sequence[float], P: Array, g_hat: Array) -> Array:
-    """:func:`regressors` from :mod:`spm_mechanism.kinematics` and numpy (the definition, for tests)."""
-    from spm_mechanism import kinematics
+    """:func:`regressors` from :mod:`spm_mechanism.kinematics.five_bar` and numpy (the definition, for tests)."""
+    from spm_mechanism.kinematics import five_bar
 
-    J = kinematics.jacobian(float(theta[0]), float(theta[1]))
+    J = five_bar.jacobian(float(theta[0]), float(theta[1]))
     Jp = np.linalg.solve(J.T @ J, J.T)
     g = np.asarray(g_hat, dtype=float)
     X = np.array([[0.0, -g[2], g[1]], [g[2], 0.0, -g[0]], [-g[1], g[0], 0.0]]) @ np.asarray(P, dtype=float)

@@ -11,15 +11,17 @@ chassis marker body frame) to the servo angles ``theta1, theta2``:
     numpy.
 ``mlp``
     A small network on rotation features, full-batch L-BFGS, as a residual on the
-    nominal inverse (:mod:`spm_mechanism.mlp`).
+    nominal inverse (:mod:`spm_mechanism.identification.mlp`).
 ``calibrated``
     Identify the mechanism instead of a black box: the marker frames and a general
     error model (hinge lines, servo zeros, compliance under payload gravity) by
-    nonlinear least squares (:mod:`spm_mechanism.calibrate`).  Its inverse is the
+    nonlinear least squares (:mod:`spm_mechanism.identification.calibrate`).  Its inverse is the
     ideal closed-form inverse plus a correction table over the workspace.
 
 The models themselves, their frames convention and their files are in
-:mod:`spm_mechanism.models`; every name there is importable from here too.
+:mod:`spm_mechanism.identification.models`; what the three fitters share (the marker
+frames, :class:`~spm_mechanism.identification.fitting.IdentifyError`) in
+:mod:`spm_mechanism.identification.fitting`.
 """
 
 from __future__ import annotations
@@ -35,122 +37,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from spm_mechanism.dataset import Dataset, path_split, random_split
-from spm_mechanism.models import (  # noqa: F401  (re-exported: the public names of identification)
-    FEATURES_ID,
-    MAX_MODEL_BYTES,
-    MLP_BASES,
-    MLP_INPUTS,
-    MODEL_FORMAT,
-    MODEL_VERSION,
-    READ_VERSIONS,
-    CalibratedModel,
-    Frames,
-    InverseModel,
-    MLPModel,
-    Model,
-    ModelError,
-    ideal_angles,
-    load_model,
-    looks_like_model,
-    model_bytes,
-    quaternion_inputs,
-    save_model,
-)
-from spm_mechanism.rotations import quat_to_matrix
+from spm_mechanism.identification.fitting import IdentifyError, _from_rotvec, fit_frames
+from spm_mechanism.identification.models import CalibratedModel, Frames, MLPModel, Model, quaternion_inputs
 
 Array = NDArray[np.float64]
-
-
-class IdentifyError(ValueError):
-    """Training data or options that cannot give a model."""
-
-
-# --------------------------------------------------------------------------- fitting helpers
-
-
-def _rotvec(R: Array) -> Array:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(R.shape[:-2] + (3,))
-
-
-def _from_rotvec(v: ArrayLike) -> Array:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_rotvec(np.asarray(v, dtype=float)).as_matrix()
-
-
-def _skew_residual(M: Array) -> Array:
-    """``vee(M - M^T) / 2`` (= sin(angle) * axis), a cheap smooth rotation residual."""
-    return 0.5 * np.stack([M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]], -1)
-
-
-def _kabsch(a: Array, b: Array) -> Array:
-    """Rotation ``R`` minimising ``sum |R a_k - b_k|^2`` for vectors (K, 3)."""
-    H = a.T @ b
-    U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(Vt.T @ U.T))
-    return Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
-
-
-def initial_frames(Q: Array, P: Array, seed: int = 0, pairs: int = 2000) -> Frames:
-    """Closed-form estimate of the marker frames from measured ``Q = A^T P B`` matrices.
-
-    ``Q_i^T Q_j = B^T (P_i^T P_j) B`` and ``Q_i Q_j^T = A^T (P_i P_j^T) A``, so the
-    rotation vectors of those products are related by ``B^T`` and ``A^T``: two
-    Kabsch problems over random pairs of samples.
-    """
-    rng = np.random.default_rng(seed)
-    n = len(Q)
-    i, j = rng.integers(0, n, pairs), rng.integers(0, n, pairs)
-    keep = i != j
-    i, j = i[keep], j[keep]
-    rb_q = _rotvec(np.swapaxes(Q[i], -1, -2) @ Q[j])
-    rb_p = _rotvec(np.swapaxes(P[i], -1, -2) @ P[j])
-    ra_q = _rotvec(Q[i] @ np.swapaxes(Q[j], -1, -2))
-    ra_p = _rotvec(P[i] @ np.swapaxes(P[j], -1, -2))
-    # Small relative rotations carry little direction information; large ones
-    # (near pi) have an ambiguous sign.  Keep the middle.
-    ang = np.linalg.norm(rb_p, axis=1)
-    ok = (ang > 0.05) & (ang < 2.5)
-    if ok.sum() < 3:
-        raise IdentifyError(f"data span too little motion to find the marker frames ({int(ok.sum())} usable pairs)")
-    B = _kabsch(rb_p[ok], rb_q[ok]).T  # rb_q = B^T rb_p
-    A = _kabsch(ra_p[ok], ra_q[ok]).T
-    return Frames(A, B)
-
-
-def _subsample(n: int, k: int) -> NDArray[np.int64]:
-    return np.unique(np.linspace(0, n - 1, min(n, k)).round().astype(np.int64))
-
-
-def fit_frames(q01: ArrayLike, theta: ArrayLike, *, max_rows: int = 4000, seed: int = 0, geometry: Any = None) -> Frames:
-    """Marker frames under the ideal kinematics (no plant errors), least squares.
-
-    ``geometry``: the link angles of that kinematics (a
-    :class:`spm_mechanism.kinematics.Geometry`; default right angles).
-
-    The ``mlp`` model does not need them to predict; the controller does, to
-    turn a desired plate orientation in the chassis frame into a desired ``Q01``.
-    """
-    from scipy.optimize import least_squares
-
-    from spm_mechanism import kinematics
-
-    Q = quat_to_matrix(np.asarray(q01, dtype=float))
-    th = np.asarray(theta, dtype=float)
-    idx = _subsample(len(Q), max_rows)
-    Q, th = Q[idx], th[idx]
-    P = kinematics.forward(th[:, 0], th[:, 1], geometry)
-    f0 = initial_frames(Q, P, seed=seed)
-
-    def resid(x: Array) -> Array:
-        A, B = _from_rotvec(x[:3]), _from_rotvec(x[3:])
-        return _skew_residual(np.swapaxes(Q, -1, -2) @ (A.T @ P @ B)).ravel()
-
-    x0 = np.concatenate([_rotvec(f0.chassis), _rotvec(f0.plate)])
-    sol = least_squares(resid, x0, method="lm", x_scale=1.0)
-    return Frames(_from_rotvec(sol.x[:3]), _from_rotvec(sol.x[3:]))
 
 
 # --------------------------------------------------------------------------- mlp
@@ -175,7 +65,7 @@ def fit_mlp(
     """Train the paper's MLP on all rows of ``data`` (scikit-learn needed here only).
 
     The paper's input and settings: the relative quaternion Q01 itself, four inputs
-    ``(w, x, y, z)`` (:func:`~spm_mechanism.models.quaternion_inputs`: the sign fixed to
+    ``(w, x, y, z)`` (:func:`~spm_mechanism.identification.models.quaternion_inputs`: the sign fixed to
     ``w >= 0``, our one choice the paper leaves open), not standardised (the paper
     names no scaling), into scikit-learn's ``MLPRegressor`` with ``config``'s sizes.
 
@@ -242,7 +132,7 @@ class CalibratedConfig:
     Attributes
     ----------
     params : tuple of str
-        The error groups of :mod:`spm_mechanism.calibrate` to identify
+        The error groups of :mod:`spm_mechanism.identification.calibrate` to identify
         (``servo_zero_offsets``, ``hinge_tilts``, ``hinge_offsets``, ``compliance``);
         the rest stay zero.  The marker frames are always identified.
     max_rows : int
@@ -261,7 +151,7 @@ class CalibratedConfig:
         Add to that residual a smooth sign of each servo's fitted load deflection:
         servo backlash held to one side by the payload's torque (a step across the
         torque's zero line).
-    geometry : spm_mechanism.kinematics.Geometry or None
+    geometry : spm_mechanism.kinematics.five_bar.Geometry or None
         The nominal link angles the errors are relative to (None: right angles).
     """
 
@@ -286,13 +176,13 @@ def fit_calibrated(
 ) -> CalibratedModel:
     """Identify frames and the general error model by least squares, then build the inverse table.
 
-    See :mod:`spm_mechanism.calibrate`: hinge lines (4 parameters each), servo zero
+    See :mod:`spm_mechanism.identification.calibrate`: hinge lines (4 parameters each), servo zero
     offsets, both marker frames and the compliance under payload gravity, fitted by
     Levenberg-Marquardt with an analytic / batched Jacobian and a weak prior; a smooth
     polynomial residual on top; parameter uncertainties and the Jacobian's singular
     values in ``info``.
     """
-    from spm_mechanism import calibrate
+    from spm_mechanism.identification import calibrate
 
     return calibrate.fit_dataset(data, config, on_step)
 
@@ -312,8 +202,8 @@ def calibrated_model(
     simulator's hidden truth it gives the best any model can do on that data
     (the floor set by mocap noise and servo ticks).
     """
-    from spm_mechanism import kinematics
-    from spm_mechanism.plant import PlantErrors, plate_rotation_with
+    from spm_mechanism.kinematics import five_bar
+    from spm_mechanism.plants.plant import PlantErrors, plate_rotation_with
 
     lo = np.asarray(theta_lo, dtype=float) - math.radians(3.0)
     hi = np.asarray(theta_hi, dtype=float) + math.radians(3.0)
@@ -324,7 +214,7 @@ def calibrated_model(
     th_true = G.copy()
     for _ in range(12):  # fixed point theta <- theta + (target - theta_hat(theta)): the map is near identity
         P = plate_rotation_with(errors, th_true[:, 0], th_true[:, 1])
-        t1, t2 = kinematics.inverse(P[..., :, 2])
+        t1, t2 = five_bar.inverse(P[..., :, 2])
         corr = G - np.stack([np.asarray(t1, dtype=float), np.asarray(t2, dtype=float)], axis=-1)
         th_true = th_true + corr
         if np.max(np.abs(corr)) < 1e-12:
@@ -373,8 +263,8 @@ def fit(data: Dataset, method: str, *, mlp: MLPConfig = MLPConfig(), calibrated:
         progress: Callable[[str, int, int], None] | None = None, net: Any = None) -> Model:  # fmt: skip
     """Fit ``method`` on all of ``data``.
 
-    ``"mlp"``: the small rotation-feature network of :mod:`spm_mechanism.mlp` (settings
-    ``net``, a :class:`~spm_mechanism.mlp.NetConfig`); ``"paper-mlp"``: the paper's
+    ``"mlp"``: the small rotation-feature network of :mod:`spm_mechanism.identification.mlp` (settings
+    ``net``, a :class:`~spm_mechanism.identification.mlp.NetConfig`); ``"paper-mlp"``: the paper's
     scikit-learn network (settings ``mlp``); ``"calibrated"``: the general error model
     (settings ``calibrated``).
     """
@@ -382,7 +272,7 @@ def fit(data: Dataset, method: str, *, mlp: MLPConfig = MLPConfig(), calibrated:
         cb = None if progress is None else (lambda k, n: progress("epochs", k, n))
         return fit_mlp(data, mlp, on_epoch=cb)
     if method == "mlp":
-        from spm_mechanism import mlp as mlpmod
+        from spm_mechanism.identification import mlp as mlpmod
 
         cb = None if progress is None else (lambda k, n: progress("iterations", k, n))
         return mlpmod.fit_net(data, net if net is not None else mlpmod.NetConfig(seed=mlp.seed), on_epoch=cb)
@@ -431,9 +321,9 @@ def synthetic_data(
 ) -> Dataset:
     """A data set straight from a kinematic model, without the servo and mocap I/O.
 
-    Each profile (:class:`spm_mechanism.control.Profile`) is sampled at ``rate``
+    Each profile (:class:`spm_mechanism.control.collect.Profile`) is sampled at ``rate``
     for ``duration`` s; the plate comes from ``plate_rotation(theta1, theta2)``
-    (e.g. :func:`spm_mechanism.kinematics.forward` or
+    (e.g. :func:`spm_mechanism.kinematics.five_bar.forward` or
     ``functools.partial(plate_rotation_with, errors)``), the mocap quaternions
     from ``frames`` and a chassis pose ``world`` in the mocap world, with
     isotropic orientation noise of ``noise_rad`` per axis and random signs (as a
@@ -442,7 +332,7 @@ def synthetic_data(
     tests and benchmarks.
     """
     rng = np.random.default_rng(seed)
-    from spm_mechanism.rotations import quat_from_matrix
+    from spm_mechanism.kinematics.rotations import quat_from_matrix
 
     W = np.eye(3) if world is None else np.asarray(world, dtype=float)
     t = np.arange(0.0, duration, 1.0 / rate)

@@ -6,7 +6,7 @@ What a laminated SPM gets wrong, parametrised without reference to any one simul
   in the zero pose, its direction the nominal axis turned by a small rotation vector
   ``(ta, tb)`` about the two axes normal to it, its position shifted off O by
   ``(oa, ob)`` mm along those axes (the layout of
-  :meth:`spm_mechanism.plant.PlantErrors.to_vector`, so the first 22 entries of a model's
+  :meth:`spm_mechanism.plants.plant.PlantErrors.to_vector`, so the first 22 entries of a model's
   error vector read as a ``PlantErrors``).  The spatial loop with offset lines is
   over-constrained; the flexures close it (least mismatch of the plate - crank 2 line,
   Gauss-Newton from the spherical solution).
@@ -35,13 +35,13 @@ model leaves in the training data, takes up smooth effects no parameter describe
 the inverse's correction table, so prediction costs the same.
 
 Link angles other than right angles: every function that needs the nominal mechanism
-takes ``geometry`` (a :class:`spm_mechanism.kinematics.Geometry`, default right angles).
+takes ``geometry`` (a :class:`spm_mechanism.kinematics.five_bar.Geometry`, default right angles).
 The nominal lines and their tilt axes are
-:func:`spm_mechanism.plant.nominal_lines`'s, the compliance basis uses that geometry's
+:func:`spm_mechanism.plants.plant.nominal_lines`'s, the compliance basis uses that geometry's
 kinematics, and the plate frame is the geometry's zero-pose frame carried by the
 plate's motion (:func:`loop_plate` gives the motion; :func:`fit` folds the zero-pose
 frame into the plate marker frame while it iterates).  The inverse table starts from
-that geometry's inverse (:func:`spm_mechanism.kinematics.inverse` with ``geometry``),
+that geometry's inverse (:func:`spm_mechanism.kinematics.five_bar.inverse` with ``geometry``),
 and the model keeps the geometry to predict with.
 """
 
@@ -56,8 +56,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism import kinematics
-from spm_mechanism.rotations import quat_to_matrix
+from spm_mechanism.kinematics import five_bar
+from spm_mechanism.kinematics.rotations import matrix_from_rotvec, quat_to_matrix, rotation_about
 
 Array = NDArray[np.float64]
 
@@ -106,26 +106,6 @@ def _unit(v: Array) -> Array:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def _rot(axis: Array, angle: Array) -> Array:
-    """Rotations (..., 3, 3) by ``angle`` (...) about unit ``axis`` (..., 3) (broadcast)."""
-    axis = np.asarray(axis)
-    c, s = np.cos(angle), np.sin(angle)
-    t = 1.0 - c
-    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
-    out = np.empty(np.broadcast_shapes(x.shape, c.shape) + (3, 3))
-    xs, ys, zs, xt, yt = x * s, y * s, z * s, x * t, y * t
-    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = c + x * xt, y * xt - zs, z * xt + ys
-    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = y * xt + zs, c + y * yt, z * yt - xs
-    out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = z * xt - ys, z * yt + xs, c + z * z * t
-    return out
-
-
-def _small_rotation(rv: Array) -> Array:
-    ang = np.linalg.norm(rv, axis=-1)
-    axis = np.where(ang[..., None] > 0, rv / np.where(ang > 0, ang, 1.0)[..., None], np.array([1.0, 0.0, 0.0]))
-    return _rot(axis, ang)
-
-
 def _mv(R: Array, v: Array) -> Array:
     return R[..., :, 0] * v[..., None, 0] + R[..., :, 1] * v[..., None, 1] + R[..., :, 2] * v[..., None, 2]
 
@@ -144,7 +124,7 @@ def hinge_lines(geo: ArrayLike, nominal: tuple[Array, Array] | None = None) -> t
     """Directions and points (..., 5, 3) of the hinge lines for line parameters (..., 20).
 
     ``nominal``: the zero-pose directions (5, 3) and tilt axes (5, 2, 3) of the design
-    (:func:`spm_mechanism.plant.nominal_lines`; default the right-angled ones).
+    (:func:`spm_mechanism.plants.plant.nominal_lines`; default the right-angled ones).
     """
     nom, normals = (_NOMINAL, _NORMALS) if nominal is None else nominal
     g = np.asarray(geo, dtype=float)
@@ -159,13 +139,13 @@ def hinge_lines(geo: ArrayLike, nominal: tuple[Array, Array] | None = None) -> t
     return d, p
 
 
-def _nominal(geometry: kinematics.Geometry | None) -> tuple[tuple[Array, Array] | None, Array | None]:
+def _nominal(geometry: five_bar.Geometry | None) -> tuple[tuple[Array, Array] | None, Array | None]:
     """The design's nominal lines and zero-pose plate frame; ``(None, None)`` for right angles."""
     if geometry is None or geometry.right_angled:
         return None, None
-    from spm_mechanism.plant import nominal_lines
+    from spm_mechanism.plants.plant import nominal_lines
 
-    return nominal_lines(geometry), kinematics.forward(0.0, 0.0, geometry)
+    return nominal_lines(geometry), five_bar.forward(0.0, 0.0, geometry)
 
 
 def loop_plate(theta: Array, d: Array, p: Array, iterations: int = 4) -> Array:
@@ -176,8 +156,8 @@ def loop_plate(theta: Array, d: Array, p: Array, iterations: int = 4) -> Array:
     """
     D = [d[..., h, None, :] for h in range(5)]
     Pp = [p[..., h, None, :] for h in range(5)]
-    R1 = _rot(D[0], theta[..., 0])
-    R2 = _rot(D[4], theta[..., 1])
+    R1 = rotation_about(D[0], theta[..., 0])
+    R2 = rotation_about(D[4], theta[..., 1])
     a1 = _mv(R1, D[1])
     dB = _mv(R2, D[3])
     c12, c23 = _dot(D[1], D[2]), _dot(D[2], D[3])
@@ -193,7 +173,7 @@ def loop_plate(theta: Array, d: Array, p: Array, iterations: int = 4) -> Array:
         return _frame(a2, dB) @ ref
     R1T = np.swapaxes(R1, -1, -2)
     b1 = _signed_angle(D[2], _mv(R1T, a2), D[1])
-    Rc = R1 @ _rot(D[1], b1)
+    Rc = R1 @ rotation_about(D[1], b1)
     b2 = _signed_angle(D[3], _mv(np.swapaxes(Rc, -1, -2), dB), D[2])
     q1 = _mv(R1, Pp[1]) + Pp[0] - _mv(R1, Pp[0])
     pB = _mv(R2, Pp[3]) + Pp[4] - _mv(R2, Pp[4])
@@ -203,8 +183,8 @@ def loop_plate(theta: Array, d: Array, p: Array, iterations: int = 4) -> Array:
 
     L = 30.0  # mm: a distance L e weighs as an angle e
     for _ in range(iterations):
-        Rc = R1 @ _rot(D[1], b1)
-        Rp = Rc @ _rot(D[2], b2)
+        Rc = R1 @ rotation_about(D[1], b1)
+        Rp = Rc @ rotation_about(D[2], b2)
         q2 = q1 - _mv(Rc, Pp[1]) + _mv(Rc, Pp[2])
         a2c = _mv(Rc, D[2])
         dA = _mv(Rp, D[3])
@@ -221,7 +201,7 @@ def loop_plate(theta: Array, d: Array, p: Array, iterations: int = 4) -> Array:
         det = np.where(np.abs(det) > 1e-300, det, 1e-300)
         b1 = b1 - (g22 * h1 - g12 * h2) / det
         b2 = b2 - (g11 * h2 - g12 * h1) / det
-    return R1 @ _rot(D[1], b1) @ _rot(D[2], b2)
+    return R1 @ rotation_about(D[1], b1) @ rotation_about(D[2], b2)
 
 
 @dataclass(frozen=True, slots=True)
@@ -233,11 +213,11 @@ class Basis:
     n: Array  # (N, 3): the direction the servos cannot turn the plate
 
 
-def basis(theta: ArrayLike, geometry: kinematics.Geometry | None = None) -> Basis:
+def basis(theta: ArrayLike, geometry: five_bar.Geometry | None = None) -> Basis:
     """The compliance basis from the ideal plate rotation and Jacobian at ``theta`` (N, 2)."""
     th = np.asarray(theta, dtype=float)
-    P0 = kinematics.forward(th[:, 0], th[:, 1], geometry)
-    J = kinematics.jacobian(th[:, 0], th[:, 1], geometry)
+    P0 = five_bar.forward(th[:, 0], th[:, 1], geometry)
+    J = five_bar.jacobian(th[:, 0], th[:, 1], geometry)
     cols = np.swapaxes(P0, -1, -2)  # (N, 3 j, 3): P e_j
     # J_i . ((P e_j) x e_k) = ((J_i x P e_j))_k
     servo = np.stack([_cross(J[:, None, :, i], cols).reshape(-1, 9) for i in range(2)], 1)
@@ -247,7 +227,7 @@ def basis(theta: ArrayLike, geometry: kinematics.Geometry | None = None) -> Basi
 
 
 def plate_rotation(errors: ArrayLike, theta: ArrayLike, b: Basis | None = None,
-                   geometry: kinematics.Geometry | None = None) -> Array:  # fmt: skip
+                   geometry: five_bar.Geometry | None = None) -> Array:  # fmt: skip
     """Plate rotations (N, 3, 3) of the mechanism ``errors`` (49) at reported servo angles (N, 2)."""
     e = np.asarray(errors, dtype=float)
     th = np.asarray(theta, dtype=float)
@@ -255,7 +235,7 @@ def plate_rotation(errors: ArrayLike, theta: ArrayLike, b: Basis | None = None,
     nominal, home = _nominal(geometry)
     d, p = hinge_lines(e[2:22], nominal)
     th_eff, turn = _compliance(e, th, b)
-    R = _small_rotation(turn) @ loop_plate(th_eff, d, p)
+    R = matrix_from_rotvec(turn) @ loop_plate(th_eff, d, p)
     return R if home is None else R @ home
 
 
@@ -291,7 +271,7 @@ def _skew(M: Array) -> Array:
 
 
 def _from_rotvec(v: Array) -> Array:
-    return _small_rotation(np.asarray(v, dtype=float))
+    return matrix_from_rotvec(np.asarray(v, dtype=float))
 
 
 def fit(
@@ -304,7 +284,7 @@ def fit(
     prior: float = 1e-4,
     max_nfev: int = 100,
     on_step: Callable[[str], None] | None = None,
-    geometry: kinematics.Geometry | None = None,
+    geometry: five_bar.Geometry | None = None,
 ) -> Fit:
     """Least squares for the frames and the ``groups`` of errors from measured ``Q01`` (N, 3, 3).
 
@@ -341,7 +321,7 @@ def fit(
             d, p = hinge_lines(e[2:22], nominal)
             th_eff, turn = _compliance(e, theta, b)
             F = loop_plate(th_eff, d, p)
-            T = _small_rotation(turn)
+            T = matrix_from_rotvec(turn)
             A, B = chassis0 @ _from_rotvec(x[:3]), plate0 @ _from_rotvec(x[3:6])
             X = A.T @ (T @ F) @ B
             cache[key] = (e, d, p, th_eff, F, T, A, B, X)
@@ -437,7 +417,7 @@ TABLE_TOL_RAD = 1e-9
 
 def correction_table(
     chassis: Array, plate: Array, errors: Array, lo: Array, hi: Array, step_deg: float = 1.0,
-    geometry: kinematics.Geometry | None = None,
+    geometry: five_bar.Geometry | None = None,
 ) -> tuple[Array, Array, Array]:
     """``(grid1, grid2, delta)``: ``theta = theta_hat + delta(theta_hat)`` over ``[lo, hi]`` + 3 deg.
 
@@ -453,7 +433,7 @@ def correction_table(
     th = G.copy()
     for _ in range(15):
         P = plate_rotation(errors, th, geometry=geometry)
-        t1, t2 = kinematics.inverse(P[..., :, 2], geometry, start=th)  # theta_hat lies near theta
+        t1, t2 = five_bar.inverse(P[..., :, 2], geometry, start=th)  # theta_hat lies near theta
         corr = G - np.stack([np.asarray(t1), np.asarray(t2)], -1)
         th = th + corr
         if np.max(np.abs(corr)) < TABLE_TOL_RAD:
@@ -467,7 +447,7 @@ def poly_terms(th: Array, degree: int) -> Array:
     return np.stack(cols, -1)
 
 
-def play_terms(th: Array, errors: Array, width: Array, geometry: kinematics.Geometry | None = None) -> Array:
+def play_terms(th: Array, errors: Array, width: Array, geometry: five_bar.Geometry | None = None) -> Array:
     """Smooth signs (N, 2) of the fitted servo compliance deflections at servo angles ``th`` (N, 2).
 
     Where the payload's torque on a servo is clear of zero it holds the servo's
@@ -478,7 +458,7 @@ def play_terms(th: Array, errors: Array, width: Array, geometry: kinematics.Geom
     return np.tanh(servo_deflection(th, errors, geometry) / width)
 
 
-def servo_deflection(th: Array, errors: Array, geometry: kinematics.Geometry | None = None) -> Array:
+def servo_deflection(th: Array, errors: Array, geometry: five_bar.Geometry | None = None) -> Array:
     """The compliance model's servo deflections (N, 2), rad, at servo angles ``th`` (N, 2)
     of the mechanism with link angles ``geometry`` (None: right angles)."""
     b = basis(th, geometry)
@@ -499,9 +479,9 @@ def fit_residual(th_hat: Array, resid: Array, degree: int, ridge: float = 1e-6, 
     return np.linalg.solve(lhs, X.T @ resid)
 
 
-def ideal_inverse(chassis: Array, plate: Array, q01: ArrayLike, geometry: kinematics.Geometry | None = None) -> Array:
+def ideal_inverse(chassis: Array, plate: Array, q01: ArrayLike, geometry: five_bar.Geometry | None = None) -> Array:
     """``theta_hat`` (N, 2): the ideal inverse of the plate normal in the mechanism frame."""
-    from spm_mechanism.models import Frames, ideal_angles
+    from spm_mechanism.identification.models import Frames, ideal_angles
 
     return ideal_angles(Frames(chassis, plate), q01, geometry)
 
@@ -521,18 +501,19 @@ def _display(name: str, value: float) -> tuple[float, str]:
 
 
 def fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None = None) -> Any:
-    """:func:`spm_mechanism.identify.fit_calibrated`'s work: frames, errors, inverse table, residual.
+    """:func:`spm_mechanism.identification.identify.fit_calibrated`'s work: frames, errors, inverse table, residual.
 
-    ``config`` is an :class:`spm_mechanism.identify.CalibratedConfig`.
+    ``config`` is an :class:`spm_mechanism.identification.identify.CalibratedConfig`.
     """
-    from spm_mechanism.mlp import one_blas_thread
+    from spm_mechanism.identification.fitting import one_blas_thread
 
     with one_blas_thread():
         return _fit_dataset(data, config, on_step)
 
 
 def _fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None) -> Any:
-    from spm_mechanism.identify import CalibratedModel, Frames, IdentifyError, _subsample, fit_frames
+    from spm_mechanism.identification.fitting import IdentifyError, _subsample, fit_frames
+    from spm_mechanism.identification.models import CalibratedModel, Frames
 
     if data.theta is None:
         raise IdentifyError("training data has no theta1, theta2 columns")

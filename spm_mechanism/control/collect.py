@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from spm_mechanism.control.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
 from spm_mechanism.dataset import Dataset
-from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
 
 Array = NDArray[np.float64]
 

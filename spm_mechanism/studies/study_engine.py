@@ -1,7 +1,7 @@
 """Runs a study's samples on dask.distributed and keeps its rows on disk as they arrive.
 
 The engine knows nothing of what a sample is: it hands out batches of sample indices to
-a task function (:func:`spm_mechanism.study.evaluate_batch` for a tolerance study) and
+a task function (:func:`spm_mechanism.studies.study.evaluate_batch` for a tolerance study) and
 writes each batch's rows as they come back.  With no scheduler address it starts a
 ``dask.distributed.LocalCluster`` of one single-threaded worker process per core; with
 one it joins a running cluster (``dask scheduler`` and ``dask worker`` processes, a
@@ -468,7 +468,7 @@ def run_study(
 def _finish(out: Path, done: dict[int, dict[str, Any]], columns: Sequence[str], csv: bool, seed: int, samples: int,
             record: dict[str, Any], settings: dict[str, Any], title: str) -> list[dict[str, Any]]:  # fmt: skip
     """Rows into the samples file, then ``summary.json`` and ``report.md``; the rows, sorted."""
-    from spm_mechanism import study_report
+    from spm_mechanism.studies import study_report
 
     consolidate(out, done, columns, csv)
     rows = [done[k] for k in sorted(done)]

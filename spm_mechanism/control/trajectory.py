@@ -1,7 +1,7 @@
 """Desired plate orientations over time: Euler convention, built-in paths, CSV files, projection.
 
 Trajectories give the desired plate frame ``P_d`` in the mechanism's chassis frame (the
-:mod:`spm_mechanism.kinematics` convention).  Euler angles are intrinsic z-y'-x'' (yaw,
+:mod:`spm_mechanism.kinematics.five_bar` convention).  Euler angles are intrinsic z-y'-x'' (yaw,
 pitch, roll): ``P = Rz(yaw) Ry(pitch) Rx(roll)``, reported as ``(roll, pitch, yaw)``.  In
 this convention the mechanism's reachable set is ``yaw = 0``, ``P = Ry(pitch) Rx(roll)``
 (the plate x axis stays in the chassis x-z plane).
@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from spm_mechanism.dataset import csv_rows, numeric_rows, read_csv_text
-from spm_mechanism.rotations import quat_from_matrix, quat_to_matrix, rot_x, rot_y, rot_z
+from spm_mechanism.kinematics.rotations import quat_from_matrix, quat_to_matrix, rot_x, rot_y, rot_z
 
 Array = NDArray[np.float64]
 
@@ -209,9 +209,9 @@ def project_trajectory(traj: Trajectory) -> tuple[Trajectory, NDArray[np.bool_],
     Returns the projected trajectory, which samples moved by more than
     :data:`PROJECTION_TOL`, and by how much (rad).
     """
-    from spm_mechanism import kinematics
+    from spm_mechanism.kinematics import five_bar
 
-    Rp = np.asarray(kinematics.project(traj.R, method="geodesic"), dtype=float)
+    Rp = np.asarray(five_bar.project(traj.R, method="geodesic"), dtype=float)
     if Rp.shape[-1] == 4:  # a quaternion came back
         Rp = quat_to_matrix(Rp)
     cos = np.clip((np.einsum("nij,nij->n", traj.R, Rp) - 1.0) / 2.0, -1.0, 1.0)

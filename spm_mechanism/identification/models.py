@@ -3,7 +3,7 @@
 :class:`MLPModel` (a one-hidden-layer tanh network, the paper's model and ``--method
 mlp``) and :class:`CalibratedModel` (an identified mechanism: frames, plant errors and
 a correction table over the ideal closed-form inverse) are what
-:mod:`spm_mechanism.identify` fits and what the controller runs.
+:mod:`spm_mechanism.identification.identify` fits and what the controller runs.
 
 Frames.  The mocap reports ``Q0 = R_wc A`` and ``Q1 = R_wc P(theta) B`` where
 ``R_wc`` is the chassis frame in the world, ``P`` the plate frame in the chassis
@@ -34,8 +34,9 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism.dataset import atomic_write_bytes, features, features_one
-from spm_mechanism.rotations import quat_to_matrix
+from spm_mechanism.dataset import features, features_one
+from spm_mechanism.files import atomic_write_bytes
+from spm_mechanism.kinematics.rotations import quat_to_matrix
 
 Array = NDArray[np.float64]
 
@@ -117,13 +118,13 @@ class InverseModel(Protocol):
 def ideal_angles(frames: Frames, q01: ArrayLike, geometry: Any = None) -> Array:
     """Servo angles (N, 2) of the ideal inverse of the plate normal ``A Q01 B^T e_z``.
 
-    ``geometry``: the nominal link angles (a :class:`spm_mechanism.kinematics.Geometry`);
+    ``geometry``: the nominal link angles (a :class:`spm_mechanism.kinematics.five_bar.Geometry`);
     None for right angles, whose inverse is in closed form.
     """
-    from spm_mechanism import kinematics
+    from spm_mechanism.kinematics import five_bar
 
     P = frames.to_mechanism(quat_to_matrix(np.atleast_2d(np.asarray(q01, dtype=float))))
-    t1, t2 = kinematics.inverse(P[..., :, 2], geometry)
+    t1, t2 = five_bar.inverse(P[..., :, 2], geometry)
     return np.stack([np.asarray(t1, dtype=float), np.asarray(t2, dtype=float)], axis=-1)
 
 
@@ -144,7 +145,7 @@ def _ideal_one(A: list[list[float]], b: list[float], w: float, x: float, y: floa
     ny = A[1][0] * vx + A[1][1] * vy + A[1][2] * vz
     nz = A[2][0] * vx + A[2][1] * vy + A[2][2] * vz
     if not nz > 0.0:
-        from spm_mechanism.kinematics import KinematicsError
+        from spm_mechanism.kinematics.five_bar import KinematicsError
 
         raise KinematicsError(f"normal {[round(nx, 6), round(ny, 6), round(nz, 6)]} has Nz <= 0: outside the working branch")
     return math.atan2(0.0 - ny * nz, nx * nx + nz * nz), math.atan2(nx, nz)  # kinematics.inverse, the working branch
@@ -218,7 +219,7 @@ class CalibratedModel:
     ``theta = theta_hat + delta(theta_hat)``, with ``delta`` bilinear on a regular
     grid (``grid1``, ``grid2`` in rad, ``delta`` of shape (n1, n2, 2) in rad) built
     by inverting the identified forward model.  ``geometry``: the nominal link angles
-    (a :class:`spm_mechanism.kinematics.Geometry`; None for right angles), whose
+    (a :class:`spm_mechanism.kinematics.five_bar.Geometry`; None for right angles), whose
     inverse gives ``theta_hat``; model files keep it as ``info["link_angles_deg"]``.
     """
 
@@ -580,7 +581,7 @@ def _link_angles(p: Path, info: dict[str, Any]) -> Any:
     """The nominal geometry a calibrated model's ``info`` names (None: right angles)."""
     if "link_angles_deg" not in info:
         return None
-    from spm_mechanism.kinematics import Geometry, KinematicsError
+    from spm_mechanism.kinematics.five_bar import Geometry, KinematicsError
 
     a = info["link_angles_deg"]
     if not (isinstance(a, list) and len(a) == 5 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in a)):

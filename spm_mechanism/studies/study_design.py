@@ -1,4 +1,4 @@
-"""Design studies: the tolerance evaluation of :mod:`spm_mechanism.study` over a grid of designs.
+"""Design studies: the tolerance evaluation of :mod:`spm_mechanism.studies.study` over a grid of designs.
 
 A grid file (TOML) lists values of the design parameters; the designs are their
 Cartesian product::
@@ -16,7 +16,7 @@ normals over the servo square +-89 deg where both singularity measures exceed 0.
 the singularity margin over the study's workspace, the largest fold a hinge makes there,
 the hinge model's figures (:func:`laminate.hinges.evaluate`: range, bending stiffness,
 twist ratio, worst strain ratio at that fold), and the collision sweep of ``spm preview
---sweep`` (:func:`spm_mechanism.cli.preview.sweep`) over the study's workspace square on
+--sweep`` (:func:`spm_mechanism.pattern.sweep`) over the study's workspace square on
 a ``collision_grid`` x ``collision_grid`` servo grid: the fraction of its poses where links
 collide (``collision_fraction``) and the largest overlap (``collision_overlap_mm3``), on
 the flat pattern ``designs/spm.py`` builds for the design's link angles, layup and
@@ -29,7 +29,7 @@ replicate ``s % M`` of design ``s // M`` and draws its fabrication errors from
 ``(seed, s % M)``: every design meets the same fabricated errors (common random numbers),
 so differences between designs are the designs'.
 
-The simulated plant (:mod:`spm_mechanism.plant`) and the calibrated model take the
+The simulated plant (:mod:`spm_mechanism.plants.plant`) and the calibrated model take the
 design's link angles.  Where its loop does not close over the data's or the
 workspace's servo square, or a workspace normal is not reached, a sample gets NaN
 tolerance figures and ``tolerance_evaluated`` 0, and its design is ranked last.
@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from spm_mechanism.study import RESULTS, StudyConfig, StudyError, config_from_dict, evaluate_sample, read_toml
+from spm_mechanism.studies.study import RESULTS, StudyConfig, StudyError, config_from_dict, evaluate_sample, read_toml
 
 #: Per-design figures in each row, after the design parameters.
 DESIGN_FIGURES: tuple[str, ...] = (
@@ -78,8 +78,8 @@ class Design:
 
     @property
     def geometry(self) -> Any:
-        """The link angles as a :class:`spm_mechanism.kinematics.Geometry` (radians)."""
-        from spm_mechanism.kinematics import Geometry
+        """The link angles as a :class:`spm_mechanism.kinematics.five_bar.Geometry` (radians)."""
+        from spm_mechanism.kinematics.five_bar import Geometry
 
         return Geometry(*(math.radians(a) for a in self.alpha_deg))
 
@@ -115,7 +115,7 @@ def _list(doc: dict[str, Any], key: str, default: list[Any], where: str) -> list
 def grid_from_dict(doc: dict[str, Any], where: str = "grid file") -> Grid:
     """A :class:`Grid` from a parsed grid file (see the module docstring)."""
     from laminate.layup import preset
-    from spm_mechanism.kinematics import Geometry, KinematicsError
+    from spm_mechanism.kinematics.five_bar import Geometry, KinematicsError
 
     known = {"alpha_deg", "hinge_gap_mm", "hinge_width_mm", "layup", "samples_per_design", "collision_grid", "errors",
              "data", "workspace"}  # fmt: skip
@@ -168,7 +168,7 @@ def load_grid(path: str | Path) -> Grid:
 
 def columns() -> tuple[str, ...]:
     """Column names of a design study's rows."""
-    from spm_mechanism import study
+    from spm_mechanism.studies import study
 
     return ("sample", "design", "replicate", *DESIGN_PARAMS, *DESIGN_FIGURES, *study.columns()[1:])
 
@@ -188,7 +188,7 @@ def collision_figures(design: Design, range_deg: float, n: int) -> dict[str, flo
     from laminate.io.mesh import default_min_volume, flat_solids
     from laminate.loading import load
     from laminate.manufacture import build
-    from spm_mechanism.cli.preview import default_design, sweep
+    from spm_mechanism.pattern import default_design, sweep
 
     nan = {"collision_fraction": math.nan, "collision_overlap_mm3": math.nan}
     if n == 0:
@@ -213,16 +213,16 @@ def design_figures(design: Design, range_deg: float, collision_grid: int = 0) ->
     """Kinematic, hinge and collision figures of one design (cached per process: every replicate shares them)."""
     from laminate import hinges
     from laminate.layup import preset
-    from spm_mechanism import kinematics, linkage
+    from spm_mechanism.kinematics import five_bar, linkage
 
-    g = kinematics.Geometry(*(math.radians(a) for a in design.alpha_deg))
+    g = five_bar.Geometry(*(math.radians(a) for a in design.alpha_deg))
     # Singularity-free solid angle over the servo square +-89 deg: cells of a grid of normals.
     n = 121
     t = np.radians(np.linspace(-89.0, 89.0, n))
     T1, T2 = np.meshgrid(t, t, indexing="ij")
     with np.errstate(all="ignore"):
-        N = kinematics.forward(T1, T2, g)[..., :, 2]
-        s = kinematics.singularity(T1, T2, g).minimum
+        N = five_bar.forward(T1, T2, g)[..., :, 2]
+        s = five_bar.singularity(T1, T2, g).minimum
     # solid angle of each grid cell: the parallelogram of its two edges on the sphere
     cell = np.linalg.norm(np.cross(N[1:, :-1] - N[:-1, :-1], N[:-1, 1:] - N[:-1, :-1]), axis=-1)
     s = np.minimum.reduce([s[:-1, :-1], s[1:, :-1], s[:-1, 1:], s[1:, 1:]])
@@ -230,7 +230,7 @@ def design_figures(design: Design, range_deg: float, collision_grid: int = 0) ->
     r = math.radians(range_deg)
     w1, w2 = linkage.workspace_grid(r, 31)
     with np.errstate(all="ignore"):
-        margin = float(np.nanmin(kinematics.singularity(w1, w2, g).minimum))
+        margin = float(np.nanmin(five_bar.singularity(w1, w2, g).minimum))
         folds = linkage.workspace_folds(r, g, 31)
     max_fold = max(max(abs(lo), abs(hi)) for lo, hi in folds.values())
     f = hinges.evaluate(preset(design.layup), design.hinge_gap_mm, design.hinge_width_mm, fold=max_fold)
@@ -258,12 +258,12 @@ def evaluate_design_sample(grid: Grid, seed: int, sample: int) -> tuple[dict[str
     cfg = replace(cfg, errors=replace(cfg.errors, inner_radius_mm=MID_RADIUS_MM - half, outer_radius_mm=MID_RADIUS_MM + half))
     row: dict[str, Any] = {"sample": int(sample), "design": j, "replicate": k, **design.params(),
                            **design_figures(design, cfg.workspace.range_deg, grid.collision_grid)}  # fmt: skip
-    from spm_mechanism.kinematics import KinematicsError
+    from spm_mechanism.kinematics.five_bar import KinematicsError
 
     try:
         tol, steps = evaluate_sample(cfg, seed, k, None if design.right_angled else design.geometry)
     except KinematicsError:  # the loop does not close where the study needs it: no tolerance figures
-        from spm_mechanism import study
+        from spm_mechanism.studies import study
 
         tol = {c: math.nan for c in study.columns()}
         tol.update(study.draw_errors(cfg.errors, seed, k))
@@ -276,8 +276,8 @@ def evaluate_design_sample(grid: Grid, seed: int, sample: int) -> tuple[dict[str
 
 
 def evaluate_design_batch(grid: Grid, seed: int, samples: tuple[int, ...]) -> dict[str, Any]:
-    """A batch of design-study rows, in the shape :func:`spm_mechanism.study.evaluate_batch` returns."""
-    from spm_mechanism.study import batch_of
+    """A batch of design-study rows, in the shape :func:`spm_mechanism.studies.study.evaluate_batch` returns."""
+    from spm_mechanism.studies.study import batch_of
 
     return batch_of(lambda s: evaluate_design_sample(grid, seed, s), samples)
 

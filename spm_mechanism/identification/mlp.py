@@ -1,17 +1,17 @@
 """``--method mlp``: a small network on rotation features, full-batch L-BFGS, early stopping.
 
-Where the paper's network (:func:`spm_mechanism.identify.fit_mlp`: 2700 tanh units,
+Where the paper's network (:func:`spm_mechanism.identification.identify.fit_mlp`: 2700 tanh units,
 adam on the relative quaternion itself) spends its capacity learning the frames and the
 kinematics from scratch, this one is given the plate's orientation in the mechanism's
 frames: the nine entries of ``P = A Q01 B^T`` (``A``, ``B`` from
-:func:`spm_mechanism.identify.fit_frames`), standardised, and it learns only what the
+:func:`spm_mechanism.identification.fitting.fit_frames`), standardised, and it learns only what the
 ideal mechanism does not explain: its output is added to the ideal closed-form inverse
 of the plate normal in those frames (``base="ideal-inverse"``), a departure of a
 fraction of a degree that varies smoothly over the workspace, so 32 units fit it to
 the noise floor.  The inputs are linear in the quaternion features of
 :func:`spm_mechanism.dataset.features`, so the whole input transform folds into the
 first layer and the model is the paper model's
-(:class:`~spm_mechanism.identify.MLPModel`, ``W1`` of shape (10, hidden)) plus its
+(:class:`~spm_mechanism.identification.models.MLPModel`, ``W1`` of shape (10, hidden)) plus its
 ``base``: a version-2 model file (version 1 when ``base="none"``).
 
 Training: mean squared error on standardised targets plus a small weight decay,
@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from spm_mechanism.dataset import features
+from spm_mechanism.identification.fitting import one_blas_thread
 
 Array = NDArray[np.float64]
 
@@ -76,7 +77,7 @@ class NetConfig:
 
 def _quat_feature_to_matrix() -> Array:
     """``L`` (10, 9) with ``R(q).ravel() = features(q) @ L`` (exact: ``R`` is linear in ``q q^T``)."""
-    from spm_mechanism.rotations import quat_to_matrix
+    from spm_mechanism.kinematics.rotations import quat_to_matrix
 
     rng = np.random.default_rng(0)
     q = rng.normal(size=(40, 4))
@@ -115,25 +116,8 @@ def _loss_grad(theta: Array, X: Array, Y: Array, h: int, decay: float) -> tuple[
     return loss, g
 
 
-def one_blas_thread() -> Any:
-    """A context that keeps BLAS on one thread: on a shared, loaded machine a BLAS thread
-    pool spinning for cores it does not get makes small products 100x slower."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - comes with scikit-learn
-        import contextlib
-
-        return contextlib.nullcontext()
-    # scipy brings its own OpenBLAS, loaded with scipy.linalg / scipy.optimize: load it
-    # first, or the limit misses it (L-BFGS-B's every step then waits on idle threads)
-    import scipy.linalg  # noqa: F401
-    import scipy.optimize  # noqa: F401
-
-    return threadpool_limits(1, user_api="blas")
-
-
 def fit_net(data: Any, config: NetConfig = NetConfig(), *, on_epoch: Callable[[int, int], None] | None = None) -> Any:
-    """Train the ``mlp`` network on ``data``; an :class:`~spm_mechanism.identify.MLPModel`."""
+    """Train the ``mlp`` network on ``data``; an :class:`~spm_mechanism.identification.models.MLPModel`."""
     with one_blas_thread():
         return _fit_net(data, config, on_epoch)
 
@@ -141,9 +125,9 @@ def fit_net(data: Any, config: NetConfig = NetConfig(), *, on_epoch: Callable[[i
 def _fit_net(data: Any, config: NetConfig, on_epoch: Callable[[int, int], None] | None) -> Any:
     from scipy.optimize import minimize
 
-    from spm_mechanism.identify import IdentifyError, MLPModel, fit_frames
-    from spm_mechanism.kinematics import KinematicsError
-    from spm_mechanism.models import MLP_BASES, ideal_angles
+    from spm_mechanism.identification.fitting import IdentifyError, fit_frames
+    from spm_mechanism.identification.models import MLP_BASES, MLPModel, ideal_angles
+    from spm_mechanism.kinematics.five_bar import KinematicsError
 
     if data.theta is None:
         raise IdentifyError("training data has no theta1, theta2 columns")

@@ -59,6 +59,41 @@ def axis_angle_to_matrix(axis: ArrayLike, angle: ArrayLike) -> Array:
     return eye + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
 
 
+def rotation_about(axis: ArrayLike, angle: ArrayLike) -> Array:
+    """Rotations (..., 3, 3) by ``angle`` (...) about unit ``axis`` (..., 3), broadcast, entry by entry.
+
+    :func:`axis_angle_to_matrix` for an axis already of unit length, without normalising it
+    or forming ``K @ K``: the calibration's forward model calls it for every hinge of every
+    sample at each least-squares step.
+
+    >>> bool(np.allclose(rotation_about([0.0, 0.0, 1.0], 0.3), rot_z(0.3)))
+    True
+    """
+    axis = np.asarray(axis)
+    c, s = np.cos(angle), np.sin(angle)
+    t = 1.0 - c
+    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
+    out = np.empty(np.broadcast_shapes(x.shape, c.shape) + (3, 3))
+    xs, ys, zs, xt, yt = x * s, y * s, z * s, x * t, y * t
+    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = c + x * xt, y * xt - zs, z * xt + ys
+    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = y * xt + zs, c + y * yt, z * yt - xs
+    out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = z * xt - ys, z * yt + xs, c + z * z * t
+    return out
+
+
+def matrix_from_rotvec(rv: Array) -> Array:
+    """Rotations (..., 3, 3) of rotation vectors ``rv`` (..., 3) (angle times unit axis; zero: identity).
+
+    >>> bool(np.allclose(matrix_from_rotvec(np.array([0.0, 0.2, 0.0])), rot_y(0.2)))
+    True
+    >>> bool(np.array_equal(matrix_from_rotvec(np.zeros(3)), np.eye(3)))
+    True
+    """
+    ang = np.linalg.norm(rv, axis=-1)
+    axis = np.where(ang[..., None] > 0, rv / np.where(ang > 0, ang, 1.0)[..., None], np.array([1.0, 0.0, 0.0]))
+    return rotation_about(axis, ang)
+
+
 def quat_from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Array:
     """Unit quaternion ``(w, x, y, z)`` for a rotation by ``angle`` about ``axis``."""
     k = np.asarray(axis, dtype=float)

@@ -1,4 +1,4 @@
-"""The serial link under :class:`spm_mechanism.servo.ServoPair`: port, timeouts, packet matching.
+"""The serial link under :class:`spm_mechanism.hardware.servo.ServoPair`: port, timeouts, packet matching.
 
 The official ``dynamixel_sdk`` ``PortHandler`` and ``Protocol2PacketHandler``, subclassed
 where a fast loop on a loaded machine needs it: a packet timeout from this adapter's latency
@@ -15,7 +15,8 @@ import stat as statmod
 from collections.abc import Callable
 from typing import Any
 
-from spm_mechanism import protocol as P
+from spm_mechanism.hardware import protocol as P
+from spm_mechanism.hardware.servo_errors import ServoCommError
 
 
 def _sdk() -> Any:
@@ -51,7 +52,8 @@ def _make_port(name: str, latency_timer_ms: float, timeout_margin_ms: float) -> 
     class _Port(sdk.PortHandler):
         """PortHandler whose packet timeout uses this adapter's latency timer, not the SDK's global 16 ms.
 
-        A port whose other end is gone raises :class:`~spm_mechanism.servo.ServoCommError` (and stays failed).
+        A port whose other end is gone raises
+        :class:`~spm_mechanism.hardware.servo_errors.ServoCommError` (and stays failed).
         """
 
         disconnected = False
@@ -84,8 +86,6 @@ def _make_port(name: str, latency_timer_ms: float, timeout_margin_ms: float) -> 
             return data
 
         def _gone(self, exc: BaseException) -> Exception:
-            from spm_mechanism.servo import ServoCommError
-
             self.disconnected, self.is_using = True, False
             return ServoCommError(f"servo port {name} disconnected: {exc}")
 
@@ -97,8 +97,6 @@ def _make_port(name: str, latency_timer_ms: float, timeout_margin_ms: float) -> 
 
         def clearPort(self) -> None:  # noqa: N802 (SDK name)
             if self.disconnected:  # every transaction starts here: fail at once, no retries
-                from spm_mechanism.servo import ServoCommError
-
                 raise ServoCommError(f"servo port {name} is disconnected")
             try:
                 if self.flushed is not None and self.ser.in_waiting:

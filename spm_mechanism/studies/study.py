@@ -1,19 +1,19 @@
 """Tolerance studies of the laminated SPM: one fabricated-then-calibrated mechanism per sample.
 
 Pure numpy/scipy and the rest of :mod:`spm_mechanism`; no dask here (the engine that
-spreads samples over a cluster is :mod:`spm_mechanism.study_engine`), no matplotlib
-(the report is :mod:`spm_mechanism.study_report`).
+spreads samples over a cluster is :mod:`spm_mechanism.studies.study_engine`), no matplotlib
+(the report is :mod:`spm_mechanism.studies.study_report`).
 
 One sample (:func:`evaluate_sample`)
 ------------------------------------
 1. **Draw** fabrication errors from the :class:`ErrorModel` with the generator
    ``numpy.random.default_rng([seed, sample])``, in a fixed order, so a row depends only
    on ``(seed, sample)`` and never on which worker ran it or in which batch.
-2. **Build the plant**: map the draws onto :class:`spm_mechanism.plant.PlantErrors`.
+2. **Build the plant**: map the draws onto :class:`spm_mechanism.plants.plant.PlantErrors`.
 
    * ``servo_zero_deg``: the two servo zero offsets.
    * ``hinge_tilt_deg``, ``hinge_offset_mm``: per hinge line (all five, in
-     :data:`spm_mechanism.plant.HINGES` order) a small rotation and a shift off O,
+     :data:`spm_mechanism.plants.plant.HINGES` order) a small rotation and a shift off O,
      2-vectors whose rms magnitude is the distribution's ``rms`` (assembly and the
      fold not following its line).
    * ``kerf_mm``: the laser's kerf deviation on each edge of a flexure hinge's gap,
@@ -26,15 +26,15 @@ One sample (:func:`evaluate_sample`)
      half the shift's component across the line.
 
    The three flexure hinges ``w1``, ``v``, ``w2`` lie in the links of the flat pattern
-   (:mod:`spm_mechanism.linkage`); their in-sheet normal and sheet normal at the zero
+   (:mod:`spm_mechanism.kinematics.linkage`); their in-sheet normal and sheet normal at the zero
    pose come from the link rotations, so a flat-pattern shift lands on the right plant
    components.
 3. **Record** a short simulated data set: seeded sinusoidal profiles
-   (:func:`spm_mechanism.control.make_profiles`) sampled at once through the plant
-   (:func:`spm_mechanism.identify.synthetic_data`), with mocap noise and servo ticks;
+   (:func:`spm_mechanism.control.collect.make_profiles`) sampled at once through the plant
+   (:func:`spm_mechanism.identification.identify.synthetic_data`), with mocap noise and servo ticks;
    no simulator clocks, no waits.
 4. **Calibrate** with ``spm identify``'s calibrated method,
-   ``spm_mechanism.identify.fit(data, "calibrated")``.
+   ``spm_mechanism.identification.identify.fit(data, "calibrated")``.
 5. **Measure** the pointing error over the workspace: for a grid of plate normals
    (those the ideal mechanism reaches on a servo grid of +-``workspace.range_deg``),
    the servo angles the ideal inverse kinematics gives and those the calibrated model
@@ -65,8 +65,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from spm_mechanism.kinematics import Geometry
-from spm_mechanism.plant import HINGES, PlantErrors
+from spm_mechanism.kinematics.five_bar import Geometry
+from spm_mechanism.plants.plant import HINGES, PlantErrors
 
 Array = NDArray[np.float64]
 
@@ -345,7 +345,7 @@ def draw_errors(model: ErrorModel, seed: int, sample: int) -> dict[str, float]:
 @functools.cache
 def _flexure_frames(geometry: Geometry | None = None) -> tuple[Array, Array, Array]:
     """Per flexure: flat in-sheet normal (2,), 3D in-sheet normal (3,), 3D sheet normal (3,) at the zero pose."""
-    from spm_mechanism import linkage
+    from spm_mechanism.kinematics import linkage
 
     rot = linkage.link_rotations(0.0, 0.0, geometry)
     ang = linkage.flat_ray_angles(geometry)
@@ -367,7 +367,7 @@ def plant_errors(model: ErrorModel, draws: dict[str, float], mocap_noise_deg: fl
     ``geometry``: the design's link angles (default right angles); the draws are relative
     to its nominal hinge lines and flat pattern.
     """
-    from spm_mechanism.plant import nominal_lines
+    from spm_mechanism.plants.plant import nominal_lines
 
     _, normals = nominal_lines(geometry)
     zero = np.radians([draws["servo_zero_1_deg"], draws["servo_zero_2_deg"]])
@@ -416,29 +416,29 @@ def source_magnitudes(draws: dict[str, float]) -> dict[str, float]:
 def _targets(range_deg: float, grid: int, geometry: Geometry | None = None) -> tuple[Array, Array, Array]:
     """Plate orientations (n, 3, 3) the ideal mechanism reaches on the servo grid, their quaternions, the grid (n, 2).
 
-    Raises :class:`spm_mechanism.kinematics.KinematicsError` where the design's loop does not close.
+    Raises :class:`spm_mechanism.kinematics.five_bar.KinematicsError` where the design's loop does not close.
     """
-    from spm_mechanism import kinematics
-    from spm_mechanism.rotations import quat_from_matrix
+    from spm_mechanism.kinematics import five_bar
+    from spm_mechanism.kinematics.rotations import quat_from_matrix
 
     g = np.radians(np.linspace(-range_deg, range_deg, grid))
     t1, t2 = np.meshgrid(g, g, indexing="ij")
-    P = kinematics.forward(t1.ravel(), t2.ravel(), geometry)
+    P = five_bar.forward(t1.ravel(), t2.ravel(), geometry)
     return P, quat_from_matrix(P), np.stack([t1.ravel(), t2.ravel()], -1)
 
 
 @functools.cache
 def check_closes(range_deg: float, geometry: Geometry) -> None:
-    """Raise :class:`spm_mechanism.kinematics.KinematicsError` unless the loop closes over the servo square.
+    """Raise :class:`spm_mechanism.kinematics.five_bar.KinematicsError` unless the loop closes over the servo square.
 
     The simulated plant takes the nearest pose where it cannot close; data recorded
     there would not be a mechanism's.
     """
-    from spm_mechanism import kinematics
+    from spm_mechanism.kinematics import five_bar
 
     g = np.radians(np.linspace(-range_deg, range_deg, 41))
     t1, t2 = np.meshgrid(g, g, indexing="ij")
-    kinematics.forward(t1, t2, geometry)
+    five_bar.forward(t1, t2, geometry)
 
 
 def _angle_deg(a: Array, b: Array) -> Array:
@@ -448,16 +448,17 @@ def _angle_deg(a: Array, b: Array) -> Array:
 
 def record(config: StudyConfig, errors: PlantErrors, seed: int, sample: int) -> Any:
     """The simulated identification data set of one sample (a :class:`spm_mechanism.dataset.Dataset`)."""
-    from spm_mechanism import control, identify
-    from spm_mechanism.plant import plate_rotation_with
+    from spm_mechanism.control import collect
+    from spm_mechanism.identification import identify, models
+    from spm_mechanism.plants.plant import plate_rotation_with
 
     d = config.data
     r = d.range_deg * DEG
     # Profiles and noise from their own streams of (seed, sample), apart from the draws.
-    profiles = control.make_profiles(d.paths, d.duration_s, [(-r, r), (-r, r)], seed=[int(seed), int(sample), 1],  # type: ignore[arg-type]
+    profiles = collect.make_profiles(d.paths, d.duration_s, [(-r, r), (-r, r)], seed=[int(seed), int(sample), 1],  # type: ignore[arg-type]
                                      max_velocity=d.max_velocity_deg_s * DEG)  # fmt: skip
     return identify.synthetic_data(
-        functools.partial(plate_rotation_with, errors), identify.Frames.identity(), profiles, d.duration_s,
+        functools.partial(plate_rotation_with, errors), models.Frames.identity(), profiles, d.duration_s,
         rate=d.rate_hz, noise_rad=errors.mocap_noise, quantum_rad=SERVO_TICK, seed=[int(seed), int(sample), 2],  # type: ignore[arg-type]
     )  # fmt: skip
 
@@ -468,13 +469,13 @@ def pointing_errors(config: StudyConfig, errors: PlantErrors, model: Any) -> tup
     The ideal kinematics are those of ``errors.geometry``: for right angles the closed-form
     inverse, otherwise the servo grid itself (what the exact inverse of its poses gives).
     """
-    from spm_mechanism import kinematics
-    from spm_mechanism.plant import plate_rotation_with
+    from spm_mechanism.kinematics import five_bar
+    from spm_mechanism.plants.plant import plate_rotation_with
 
     right = errors.geometry.right_angled
     P, q, grid = _targets(config.workspace.range_deg, config.workspace.grid, None if right else errors.geometry)
     want = P[:, :, 2]
-    t1, t2 = kinematics.inverse(want) if right else (grid[:, 0], grid[:, 1])
+    t1, t2 = five_bar.inverse(want) if right else (grid[:, 0], grid[:, 1])
     ideal = plate_rotation_with(errors, t1, t2)[:, :, 2]
     th = model.predict(q)
     cal = plate_rotation_with(errors, th[:, 0], th[:, 1])[:, :, 2]
@@ -488,9 +489,9 @@ def evaluate_sample(config: StudyConfig, seed: int, sample: int,
     The row holds no timings: it is a function of ``(config, seed, sample)`` (and the
     design's link angles ``geometry``, default right angles) alone.  For other than right
     angles the loop must close over the data's and the workspace's servo squares
-    (:class:`spm_mechanism.kinematics.KinematicsError` otherwise).
+    (:class:`spm_mechanism.kinematics.five_bar.KinematicsError` otherwise).
     """
-    from spm_mechanism import identify
+    from spm_mechanism.identification import identify
 
     if geometry is not None and geometry.right_angled:
         geometry = None

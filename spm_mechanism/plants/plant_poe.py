@@ -1,6 +1,6 @@
 """A second, independent simulated SPM family: product of exponentials over hinge lines.
 
-Written apart from :mod:`spm_mechanism.plant` (whose error model the calibration grew up
+Written apart from :mod:`spm_mechanism.plants.plant` (whose error model the calibration grew up
 with), so that identification can be tested on a mechanism it was not shaped around:
 
 * **Hinge lines** as unit twists ``(w, q)`` in the zero pose: each direction is the nominal
@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism import kinematics
+from spm_mechanism.kinematics import five_bar
 
 Array = NDArray[np.float64]
 
@@ -171,7 +171,7 @@ class PoEPlant:
     def geometric_plate(self, theta_out: ArrayLike) -> Array:
         """Plate rotations (N, 3, 3) for servo output angles (N, 2), no load."""
         t = np.atleast_2d(np.asarray(theta_out, dtype=float))
-        beta = kinematics.passive_angles(t[:, 0], t[:, 1])
+        beta = five_bar.passive_angles(t[:, 0], t[:, 1])
         h = 1e-7
         for _ in range(8):
             r = self._mismatch(t, beta)
@@ -191,7 +191,7 @@ class PoEPlant:
 
     def servo_torque(self, theta_out: Array, P: Array) -> Array:
         """Load torque on each servo (N, 2), N mm: ``J^T tau``."""
-        J = kinematics.jacobian(theta_out[:, 0], theta_out[:, 1])
+        J = five_bar.jacobian(theta_out[:, 0], theta_out[:, 1])
         return np.einsum("nij,ni->nj", J, self.load_torque(P))
 
     def output_angles(self, reported: ArrayLike) -> Array:
@@ -227,7 +227,7 @@ def record(plant: PoEPlant, profiles: Any, duration: float, *, rate: float = 300
     world with noise and arbitrary quaternion signs.
     """
     from spm_mechanism.dataset import Dataset
-    from spm_mechanism.rotations import quat_from_matrix
+    from spm_mechanism.kinematics.rotations import quat_from_matrix
 
     rng = np.random.default_rng([seed, 77])
     t = np.arange(0.0, duration, 1.0 / rate)
@@ -260,7 +260,7 @@ def oracle_inverse(plant: PoEPlant, q01: ArrayLike, theta0: ArrayLike, iteration
     the backlash to its loaded side or, where the load leaves the play free, to its
     middle, and keeps the angles continuous (no ticks).  Gauss-Newton from ``theta0``.
     """
-    from spm_mechanism.rotations import quat_to_matrix
+    from spm_mechanism.kinematics.rotations import quat_to_matrix
 
     target = plant.chassis_marker @ quat_to_matrix(np.asarray(q01, dtype=float)) @ plant.plate_marker.T
     th = np.array(theta0, dtype=float)

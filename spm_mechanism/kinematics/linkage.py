@@ -3,7 +3,7 @@
 The four moving links are annular sectors around O in the flat pattern (plane z = 0,
 O at the origin, mm), each between two hinge rays.  Flat angles of the rays
 (counter-clockwise from +x), with the link angles ``alpha2..alpha5`` of
-:class:`spm_mechanism.kinematics.Geometry`:
+:class:`spm_mechanism.kinematics.five_bar.Geometry`:
 
 ========  ==================================  ========================
 ray        flat angle                          3D ray at the zero pose
@@ -17,16 +17,16 @@ ray        flat angle                          3D ray at the zero pose
 
 Links: plate ``[w2, v]``, coupler ``[v, w1]``, crank 1 ``[w1, u1]``, crank 2
 ``[u2, w2]``.  With right angles the plate lies flat at the zero pose (its link
-rotation is :func:`~spm_mechanism.kinematics.forward`), crank 2 is coplanar with it
+rotation is :func:`~spm_mechanism.kinematics.five_bar.forward`), crank 2 is coplanar with it
 (fold 0), and the coupler and crank 1 stand up at 90 degrees.  A link's rotation maps
 its flat-pattern coordinates into the chassis frame: it takes the link's two flat hinge
 rays onto their 3D rays from the kinematics, so both links of a hinge put the shared
 hinge line on the same 3D axis, and each crank's servo edge on its servo axis.
 
 >>> import numpy as np
->>> from spm_mechanism import kinematics
+>>> from spm_mechanism.kinematics import five_bar
 >>> R = link_rotations(0.3, -0.2)
->>> bool(np.allclose(R["plate"], kinematics.forward(0.3, -0.2)))
+>>> bool(np.allclose(R["plate"], five_bar.forward(0.3, -0.2)))
 True
 """
 
@@ -37,8 +37,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism import kinematics
-from spm_mechanism.kinematics import Geometry
+from spm_mechanism.kinematics import five_bar
+from spm_mechanism.kinematics.five_bar import Geometry
 
 Array = NDArray[np.float64]
 
@@ -95,10 +95,10 @@ def flat_ray(name: str, geometry: Geometry | None = None) -> Array:
 def rays(theta1: ArrayLike, theta2: ArrayLike, geometry: Geometry | None = None) -> dict[str, Array]:
     """3D rays (..., 3) of the hinge lines on which the links lie, chassis frame.
 
-    The hinge axes of :func:`spm_mechanism.kinematics.axes`, with the servo rays
+    The hinge axes of :func:`spm_mechanism.kinematics.five_bar.axes`, with the servo rays
     pointing along ``-u1`` and ``-u2`` (where the cranks lie).
     """
-    ax = kinematics.axes(theta1, theta2, geometry)
+    ax = five_bar.axes(theta1, theta2, geometry)
     return {"u1": -ax["u1"], "w1": ax["w1"], "v": ax["v"], "w2": ax["w2"], "u2": -ax["u2"]}
 
 

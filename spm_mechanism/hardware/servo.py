@@ -78,8 +78,9 @@ from typing import Any
 
 import numpy as np
 
-from spm_mechanism import protocol as P
-from spm_mechanism.servo_link import (  # noqa: F401 (read_latency_timer, _make_port: part of this module's API)
+from spm_mechanism.hardware import protocol as P
+from spm_mechanism.hardware.servo_errors import LimitError, ServoCommError, ServoError, ServoHardwareError
+from spm_mechanism.hardware.servo_link import (
     _TAGS,
     PTY_ANSWER_BUDGET_MS,
     _latency,
@@ -87,30 +88,9 @@ from spm_mechanism.servo_link import (  # noqa: F401 (read_latency_timer, _make_
     _make_port,
     _sdk,
     is_pseudo_terminal,
-    read_latency_timer,
 )
 
 MODES = {"position": P.OPERATING_MODE_POSITION, "velocity": P.OPERATING_MODE_VELOCITY}
-
-
-class ServoError(RuntimeError):
-    """Any servo problem."""
-
-
-class LimitError(ServoError, ValueError):
-    """A goal outside the software limits (nothing was sent)."""
-
-
-class ServoCommError(ServoError):
-    """Communication failed beyond the retry budget, or the port could not be used."""
-
-
-class ServoHardwareError(ServoError):
-    """A servo raised its alert bit; ``.status`` maps id -> Hardware Error Status."""
-
-    def __init__(self, message: str, status: dict[int, int]) -> None:
-        super().__init__(message)
-        self.status = status
 
 
 def describe_hardware_error(bits: int) -> str:
@@ -152,7 +132,7 @@ class ServoLimits:
 
     @classmethod
     def from_workspace(cls, margin: float = math.radians(10.0), max_velocity: float = 3.0) -> ServoLimits:
-        """``|theta| <= WORKSPACE_LIMIT - margin`` for both servos (:mod:`spm_mechanism.kinematics`).
+        """``|theta| <= WORKSPACE_LIMIT - margin`` for both servos (:mod:`spm_mechanism.kinematics.five_bar`).
 
         The working branch is the open square ``|theta1|, |theta2| < pi/2``; its edge is
         singular, so the limits keep ``margin`` (rad) away from it.
@@ -161,7 +141,7 @@ class ServoLimits:
         >>> round(math.degrees(lim.upper[0]), 6), lim.max_velocity
         (80.0, 3.0)
         """
-        from spm_mechanism.kinematics import WORKSPACE_LIMIT
+        from spm_mechanism.kinematics.five_bar import WORKSPACE_LIMIT
 
         edge = float(WORKSPACE_LIMIT) - margin
         if not edge > 0:

@@ -4,17 +4,18 @@
 trajectory's start and lets them settle, then every cycle takes the latest mocap frame
 (:class:`FrameWatch`: new frames, lost ones counted, a gap longer than allowed stops the
 motion), asks the policy for the servo goals, writes them (one sync write), reads the
-state (one sync read) and waits for the next release of a fixed grid (:class:`spm_mechanism.looptimer.LoopTimer`: a
-cycle more than half a period late is an overrun, and a loop a period or more behind misses the
-slots it passed rather than bursting; both count as overruns).
+state (one sync read) and waits for the next release of a fixed grid
+(:class:`spm_mechanism.control.looptimer.LoopTimer`: a cycle more than half a period late is
+an overrun, and a loop a period or more behind misses the slots it passed rather than
+bursting; both count as overruns).
 A policy turns the desired orientation into goals:
 
 - :class:`OpenLoop` (:func:`track`), the paper's: the desired plate orientation in the
   world is fixed when tracking starts, ``Q1D = Q0_start A^T P_d B``, and every cycle it is
   made relative to the present chassis orientation, ``Q01D = conj(Q0) Q1D``, and put
   through the model to servo goals (``A``, ``B`` are the model's marker frames,
-  :class:`spm_mechanism.identify.Frames`);
-- :class:`spm_mechanism.closed_loop.ClosedLoop` (:func:`spm_mechanism.closed_loop.track_closed`)
+  :class:`spm_mechanism.identification.models.Frames`);
+- :class:`spm_mechanism.control.closed_loop.ClosedLoop` (:func:`spm_mechanism.control.closed_loop.track_closed`)
   adds mocap feedback on top of that feedforward.
 
 The pointing error is the angle between the desired and the actual plate normal (plate z
@@ -32,10 +33,10 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from spm_mechanism import looptimer
-from spm_mechanism.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
-from spm_mechanism.rotations import quat_from_matrix, quat_to_matrix
-from spm_mechanism.trajectory import Trajectory, euler, project_trajectory, wrap
+from spm_mechanism.control import looptimer
+from spm_mechanism.control.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
+from spm_mechanism.control.trajectory import Trajectory, euler, project_trajectory, wrap
+from spm_mechanism.kinematics.rotations import quat_from_matrix, quat_to_matrix
 
 Array = NDArray[np.float64]
 Quat = tuple[float, float, float, float]
@@ -165,7 +166,7 @@ class FrameWatch:
 
     A loop slower than the mocap sees only every other frame or so; the frames in
     between were received, not lost.  With the client's counters (``stats``, a
-    :class:`~spm_mechanism.mocap.ClientStats`: frames it never received and invalid
+    :class:`~spm_mechanism.hardware.mocap.ClientStats`: frames it never received and invalid
     ones) those count; without, the skipped frame numbers and the untracked frames
     the loop saw do.
     """
@@ -508,7 +509,7 @@ def track_stats(res: TrackResult) -> dict[str, Any]:
         "work_over_period": int(np.sum(res.work > period)),
     }
     loop = res.io.get("loop")
-    if isinstance(loop, dict):  # the loop timer's honest figures (spm_mechanism.looptimer)
+    if isinstance(loop, dict):  # the loop timer's honest figures (spm_mechanism.control.looptimer)
         out["timing"].update(loop)
     out["projected"] = int(res.projected.sum())
     out["projection_max_deg"] = float(np.degrees(res.projection_rad.max())) if len(res.projection_rad) else 0.0

@@ -1,6 +1,6 @@
 """Kinematics of the laminated 2-DOF spherical parallel manipulator (a spherical five-bar).
 
-Pure numpy (and the shared :mod:`spm_mechanism.rotations`), vectorised over leading
+Pure numpy (and the shared :mod:`spm_mechanism.kinematics.rotations`), vectorised over leading
 array dimensions.  Angles are radians.
 
 Conventions
@@ -78,7 +78,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism.rotations import axis_angle_to_matrix, quat_from_matrix, quat_to_matrix
+from spm_mechanism.kinematics.rotations import axis_angle_to_matrix, quat_from_matrix, quat_to_matrix
 
 Array = NDArray[np.float64]
 

@@ -2,9 +2,9 @@
 
 The same code drives the real XM430 pair and OptiTrack system or their simulators:
 
-- a servo pair (:class:`spm_mechanism.servo.ServoPair`): ``configure``, ``enable``,
+- a servo pair (:class:`spm_mechanism.hardware.servo.ServoPair`): ``configure``, ``enable``,
   ``write_positions``, ``write_velocities``, ``read_state``;
-- a mocap client (:class:`spm_mechanism.mocap.NatNetClient`): ``latest`` and
+- a mocap client (:class:`spm_mechanism.hardware.mocap.NatNetClient`): ``latest`` and
   ``wait_frame`` returning frames with ``rigid_bodies[id]`` (chassis id 1, plate id 2),
   quaternions ``(w, x, y, z)``.
 """
