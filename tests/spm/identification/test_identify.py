@@ -181,7 +181,7 @@ def test_cli_errors_are_one_line_exit_2(tmp_path) -> None:
 
 from spm_mechanism.plants.plant import PlantErrors, plate_rotation_with  # noqa: E402
 
-from .modelfiles import rewrite_meta
+from ..modelfiles import rewrite_meta
 
 
 def _plant_data(errors: PlantErrors, *, noise: float = 0.0, tick: float = 0.0, seed: int = 0) -> dataset.Dataset:

@@ -418,7 +418,7 @@ def test_bad_grid_is_one_line_exit_2(tmp_path: Path) -> None:
 
 
 def test_shipped_study_files_parse_to_the_defaults() -> None:
-    root = Path(__file__).resolve().parents[2] / "studies"
+    root = Path(__file__).resolve().parents[3] / "studies"
     assert study.load_config(root / "laser-errors.toml") == study.StudyConfig.default()
     from spm_mechanism.studies import study_design
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from spm_mechanism.control.looptimer import LoopTimer
 
-from .clocks import Clock
+from ..clocks import Clock
 
 
 def _run(work: list[float], period: float = 1e-3, oversleep: float = 0.0) -> tuple[LoopTimer, list[float]]:

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 import laminate
 from spm_mechanism.kinematics import five_bar as k, linkage as lk, rotations as r
 
-DESIGN = Path(__file__).resolve().parents[2] / "designs" / "spm.py"
+DESIGN = Path(__file__).resolve().parents[3] / "designs" / "spm.py"
 AXIS_OF_RAY = {"w1": "w1", "v": "v", "w2": "w2"}
 
 

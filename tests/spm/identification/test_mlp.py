@@ -21,7 +21,7 @@ from spm_mechanism.identification import identify, mlp, models
 from spm_mechanism.kinematics import five_bar
 from spm_mechanism.plants import plant_poe
 
-from .modelfiles import rewrite_meta
+from ..modelfiles import rewrite_meta
 
 LIMITS = [(-math.radians(50), math.radians(50))] * 2
 

@@ -16,7 +16,7 @@ from spm_mechanism.kinematics import five_bar
 from spm_mechanism.kinematics.rotations import quat_from_matrix
 from spm_mechanism.sim.payload import Disturbance, LoadedPlant
 
-from .clocks import Clock
+from ..clocks import Clock
 
 BIAS = np.array([0.012, -0.009])  # rad: what the model does not know (a payload's sag, say)
 
