@@ -12,8 +12,18 @@ other tag (entities, tables, blocks, handles) byte for byte.  Stdout is compared
 the output folder's path replaced.  A speed change must leave every output alone;
 this is the check.
 
+``--blank-handles`` also blanks every handle value (:data:`HANDLE_CODES`: the
+entity's own handle, 5 and 105, ``$HANDSEED`` with it, and every pointer to one,
+320-369, 390-399, 480-481 and 1005), for a change of how the documents are made
+that moves the numbers ezdxf hands out but nothing else (issue 19: every cut file
+is its own ezdxf document, where the hand-written recorder numbered one build's
+files from one counter).  What the numbers point at is then no longer compared,
+so each of the candidate's DXF files must also read back through ezdxf's
+``recover`` with no error from its auditor (no dangling or doubled handle).
+
     .venv/bin/python bench/compare_builds.py --ref /path/to/main/checkout
     .venv/bin/python bench/compare_builds.py --ref /tmp/ref --cand . --only chain-100,miura-6x6
+    .venv/bin/python bench/compare_builds.py --ref /path/to/main/checkout --blank-handles
 
 Exit 0 when every case matches, 1 otherwise (each difference is named).
 """
@@ -68,10 +78,15 @@ def _files(folder: Path) -> set[str]:
 _VOLATILE = {"$TDCREATE", "$TDUCREATE", "$TDUPDATE", "$TDUUPDATE", "$TDINDWG", "$TDUSRTIMER",
              "$FINGERPRINTGUID", "$VERSIONGUID"}
 _STAMP = re.compile(r"^(\d+\.\d+\.\d+) @ \d{4}-\d\d-\d\dT[0-9:.+]+$")
+#: DXF group codes whose value is a handle: an object's own (5; 105 in DIMSTYLE), and
+#: the pointers (320-329 object handles, 330-339 soft, 340-349 hard, 350-359 soft-owner,
+#: 360-369 hard-owner, 390-399 plot style, 480-481 hard, 1005 in extended data).
+HANDLE_CODES = frozenset({"5", "105", "480", "481", "1005", *map(str, range(320, 370)), *map(str, range(390, 400))})
 
 
-def _dxf_key(data: bytes) -> tuple[list[tuple[str, str]], list[tuple[tuple[str, str], ...]]]:
-    """A DXF's tags with the volatile values blanked: (all other tags, CLASSES and OBJECTS records sorted)."""
+def _dxf_key(data: bytes, blank_handles: bool = False) -> tuple[list[tuple[str, str]], list[tuple[tuple[str, str], ...]]]:
+    """A DXF's tags with the volatile values blanked (and, with ``blank_handles``, every
+    handle value): (all other tags, CLASSES and OBJECTS records sorted)."""
     lines = data.decode("utf-8", "surrogateescape").splitlines()
     tags = [(lines[i].strip(), lines[i + 1]) for i in range(0, len(lines) - 1, 2)]
     out: list[tuple[str, str]] = []
@@ -85,6 +100,8 @@ def _dxf_key(data: bytes) -> tuple[list[tuple[str, str]], list[tuple[tuple[str, 
         if code == "9":
             blank_next = value in _VOLATILE
         value = _STAMP.sub(r"\1 @ <time>", value)
+        if blank_handles and code in HANDLE_CODES:
+            value = "<handle>"
         if code == "2" and k > 0 and tags[k - 1] == ("0", "SECTION"):
             section = value
         if section in ("CLASSES", "OBJECTS") and (code, value) != ("0", "ENDSEC") and tags[k - 1] != ("0", "SECTION"):
@@ -100,13 +117,25 @@ def _dxf_key(data: bytes) -> tuple[list[tuple[str, str]], list[tuple[tuple[str, 
     return out, sorted(objects)
 
 
+def _audit_problems(data: bytes) -> list[str]:
+    """What ezdxf's ``recover`` and auditor find wrong in a DXF file (empty when clean)."""
+    import io
+
+    from ezdxf import recover
+
+    _, auditor = recover.read(io.BytesIO(data))
+    return [str(e.message) for e in auditor.errors]
+
+
 def _same_png(a: Path, b: Path) -> bool:
     with Image.open(a) as ia, Image.open(b) as ib:
         return ia.size == ib.size and ia.mode == ib.mode and ia.tobytes() == ib.tobytes()
 
 
-def compare(ref: Path, cand: Path, names: list[str], keep: Path | None) -> list[str]:
-    """Differences between the two checkouts' builds of ``names`` (empty when all match)."""
+def compare(ref: Path, cand: Path, names: list[str], keep: Path | None, blank_handles: bool = False) -> list[str]:
+    """Differences between the two checkouts' builds of ``names`` (empty when all match);
+    ``blank_handles``: DXF handle values are not compared, and the candidate's files
+    must pass ezdxf's auditor instead."""
     problems: list[str] = []
     work = keep or Path(tempfile.mkdtemp(prefix="compare-builds-"))
     try:
@@ -133,7 +162,9 @@ def compare(ref: Path, cand: Path, names: list[str], keep: Path | None) -> list[
                 if f.endswith(".png"):
                     same = _same_png(a, b)
                 elif f.endswith(".dxf"):
-                    same = _dxf_key(a.read_bytes()) == _dxf_key(b.read_bytes())
+                    same = _dxf_key(a.read_bytes(), blank_handles) == _dxf_key(b.read_bytes(), blank_handles)
+                    if blank_handles and (audit := _audit_problems(b.read_bytes())):
+                        bad.append(f"{f} fails ezdxf's audit: {audit[:3]}")
                 else:
                     same = a.read_bytes() == b.read_bytes()
                 if not same:
@@ -155,13 +186,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cand", type=Path, default=ROOT, help="the candidate checkout (default: this one)")
     p.add_argument("--only", default="", help="comma-separated case names (default: all)")
     p.add_argument("--keep", type=Path, default=None, help="keep the outputs in this folder")
+    p.add_argument("--blank-handles", action="store_true",
+                   help="do not compare DXF handle values (group codes in HANDLE_CODES); audit the candidate's instead")
     args = p.parse_args(argv)
     names = [n for n in args.only.split(",") if n] or list(CASES)
     unknown = [n for n in names if n not in CASES]
     if unknown:
         print(f"compare_builds: unknown case(s) {unknown}; known: {', '.join(CASES)}", file=sys.stderr)
         return 2
-    problems = compare(args.ref.resolve(), args.cand.resolve(), names, args.keep)
+    problems = compare(args.ref.resolve(), args.cand.resolve(), names, args.keep, args.blank_handles)
     print("all outputs identical" if not problems else f"{len(problems)} difference(s)")
     return 0 if not problems else 1
 

@@ -68,11 +68,21 @@ def test_build_imports_neither_pydantic_nor_other_commands(tmp_path):
     assert not {"laminate.cli.study", "laminate.cli.preview", "laminate.cli.exchange", "laminate.cli.view",
                 "laminate.io.svg", "matplotlib", "mujoco", "dask", "trimesh"} & mods
     assert (tmp_path / "o" / "manifest.json").is_file()
-    # The cut files come from ezdxf's recording when it speaks for the installed ezdxf
-    # (tests/laminate/test_dxf_recording.py holds them to ezdxf's own files).
-    from laminate.io import dxf_recording
 
-    assert ("ezdxf" in mods) == (dxf_recording.current() is None), "ezdxf imported beside a current recording"
+
+@pytest.mark.parametrize(("args", "writes_dxf"), [
+    (["validate", str(ROOT / "designs" / "chain.py"), "--param", "n=3"], False),
+    (["preview", str(ROOT / "designs" / "three-link.toml"), "--out", "p"], False),
+    (["build", str(ROOT / "designs" / "chain.py"), "--param", "n=3", "--format", "svg", "--out", "s"], False),
+    (["build", str(ROOT / "designs" / "chain.py"), "--param", "n=3", "--out", "d"], True),
+], ids=["validate", "preview", "build-svg", "build-dxf"])
+def test_only_a_command_that_writes_dxf_imports_ezdxf(args, writes_dxf, tmp_path):
+    """ezdxf writes every cut file, and its import (about a quarter of a second) is paid
+    by the commands that write one, not by the others (``laminate.io.dxf`` imports it
+    inside the functions that make a document)."""
+    status, mods = _imports_after(args, tmp_path)
+    assert status == 0
+    assert ("ezdxf" in mods) == writes_dxf
 
 
 def test_commands_table_names_what_each_area_registers():

@@ -1,18 +1,27 @@
 """DXF cut files read back with ezdxf: audit clean, mm units, closed contours, and the
-same geometry as the build (compared by area, not by file text)."""
+same geometry as the build (compared by area, not by file text); every number and
+label text ezdxf wrote reads back as it was given."""
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import json
 import math
 
+import ezdxf
 import pytest
 from ezdxf import recover
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon, shape
 
 import laminate
-from laminate.geometry import union
+from laminate.geometry import Circle, Ring, union
 from laminate.io import dxf, write_build
+from laminate.manufacture import Label
+
+from .conftest import DESIGNS
 
 
 def read_back(path):
@@ -136,3 +145,108 @@ def test_inch_units_scale_every_length(tmp_path):
     d = laminate.load_design(text)
     assert d.body("a").outline.area == pytest.approx(25.4**2)
     assert d.sheet.margin == pytest.approx(12.7) and d.sheet.alignment_hole_diameter == pytest.approx(3.175)
+
+
+@pytest.fixture(scope="module")
+def several():
+    """A chain with a kerf, a bridged Miura sheet, a pop-up and the three-link arm."""
+    return [
+        laminate.build(laminate.load_design(DESIGNS / "chain.py", n=12), kerf=0.1),
+        laminate.build(laminate.load_design(DESIGNS / "miura.py", rows=4, cols=5)),
+        laminate.build(laminate.load_design(DESIGNS / "popup-box.py")),
+        laminate.build(laminate.load_design(DESIGNS / "three-link.toml")),
+    ]
+
+
+def test_every_file_is_a_clean_ezdxf_document_with_the_conventions(several):
+    """ezdxf's auditor finds nothing to fix; units, layers and their colours as the
+    README states; the entities are the file's contours and labels, each once, and
+    ``$HANDSEED`` is past every handle (a CAD program adding to the file needs that)."""
+    for b in several:
+        files = dxf.render(b)
+        assert list(files) == [*(f"layers/{lb.file_name}" for lb in b.layers), "release.dxf"]
+        contents = [(lb.cuts, lb.labels) for lb in b.layers] + [(b.release_cuts, b.release_labels)]
+        for (rel, data), (cuts, labels) in zip(files.items(), contents):
+            doc, auditor = recover.read(io.BytesIO(data))
+            assert not auditor.has_errors and not auditor.has_fixes, (rel, auditor.errors, auditor.fixes)
+            assert doc.header["$INSUNITS"] == 4 and doc.header["$MEASUREMENT"] == 1 and doc.units == 4
+            assert {n: doc.layers.get(n).color for n in (dxf.CUT, dxf.ALIGN, dxf.ENGRAVE)} == {"CUT": 1, "ALIGN": 5,
+                                                                                              "ENGRAVE": 7}
+            msp = doc.modelspace()
+            layers = [(e.dxftype(), e.dxf.layer) for e in msp]
+            assert layers.count(("CIRCLE", dxf.ALIGN)) == len(b.alignment_cuts) == 3
+            assert sum(layer == dxf.CUT for _, layer in layers) == 1 + len(cuts)
+            assert layers.count(("TEXT", dxf.ENGRAVE)) == len(labels) == len(layers) - 4 - len(cuts)
+            assert all(e.closed for e in msp.query("LWPOLYLINE"))
+            handles = [int(e.dxf.handle, 16) for e in msp]
+            assert len(set(handles)) == len(handles) and int(doc.header["$HANDSEED"], 16) > max(handles)
+
+
+wild = st.one_of(st.floats(-1e6, 1e6, allow_nan=False), st.sampled_from([0.0, -0.0, 1e-7, -5e-5, 1e16, 2.0 ** 60,
+                                                                           123456789.123456789]))
+contour = st.one_of(
+    st.builds(lambda x, y, d: Circle((x, y), d), wild, wild, st.floats(0.01, 1e6)),
+    st.builds(lambda pts: Ring(tuple(pts)), st.lists(st.tuples(wild, wild), min_size=2, max_size=9)),
+)
+# Any printable text: DXF holds one tag value a line, so no control characters.
+label = st.builds(Label, st.text(st.characters(blacklist_categories=("Cc", "Cs")), max_size=20),
+                  st.tuples(wild, wild), st.floats(0.1, 100))
+
+
+def _values(item: Ring | Circle | Label) -> tuple:
+    if isinstance(item, Circle):
+        return ("CIRCLE", float(item.center[0]), float(item.center[1]), float(item.radius))
+    if isinstance(item, Ring):
+        return ("LWPOLYLINE", tuple((float(x), float(y)) for x, y in item.points))
+    return ("TEXT", item.text, float(item.position[0]), float(item.position[1]), float(item.height))
+
+
+def _read_values(e) -> tuple:
+    if e.dxftype() == "CIRCLE":
+        return ("CIRCLE", e.dxf.center.x, e.dxf.center.y, e.dxf.radius)
+    if e.dxftype() == "LWPOLYLINE":
+        return ("LWPOLYLINE", tuple((x, y) for x, y in e.get_points("xy")))
+    align, p1, _ = e.get_placement()
+    assert align == ezdxf.enums.TextEntityAlignment.BOTTOM_LEFT
+    return ("TEXT", e.dxf.text, p1.x, p1.y, e.dxf.height)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cuts=st.lists(contour, max_size=8), labels=st.lists(label, max_size=3))
+def test_every_number_and_label_reads_back_as_given(several, cuts, labels):
+    """Whatever the contours' floats (tiny, huge, negative zero) and the labels' text
+    (any printable character, a caret, non-ASCII), the file ezdxf writes reads back to
+    the same values, float for float, in the file's order."""
+    b = several[3]
+    layer = dataclasses.replace(b.layers[0], cuts=tuple(cuts), labels=tuple(labels))
+    data = dxf.render(dataclasses.replace(b, layers=(layer,)))[f"layers/{layer.file_name}"]
+    doc = ezdxf.read(io.StringIO(data.decode("utf-8")))
+    want = [_values(i) for i in (b.sheet_cut, *b.alignment_cuts, *cuts, *labels)]
+    assert [_read_values(e) for e in doc.modelspace()] == want
+
+
+def test_a_label_that_is_not_plain_ascii_is_written_as_it_is(several):
+    """The recorder this replaced sent such labels down a second path; ezdxf writes them
+    as UTF-8 text (R2010), caret and all."""
+    b = several[3]
+    texts = ["Gelenk \u00e4 \u2013 \U0001f600", "a^J^b", "100%s"]
+    layer = dataclasses.replace(b.layers[0], labels=tuple(Label(t, (0.0, 0.0), 3.0) for t in texts))
+    data = dxf.render(dataclasses.replace(b, layers=(layer, *b.layers[1:])))[f"layers/{layer.file_name}"]
+    assert "Gelenk \u00e4".encode() in data
+    doc = ezdxf.read(io.StringIO(data.decode("utf-8")))
+    assert [t.dxf.text for t in doc.modelspace().query("TEXT")] == texts
+
+
+def test_the_documents_are_the_files_render_writes(several):
+    """:func:`dxf.documents`, :func:`dxf.layer_document` and :func:`dxf.release_document`
+    hold the entities the written files hold."""
+    b = several[0]
+    files = dxf.render(b)
+    docs = dxf.documents(b)
+    assert list(docs) == list(files)
+    singles = {f"layers/{lb.file_name}": dxf.layer_document(b, i) for i, lb in enumerate(b.layers)}
+    singles["release.dxf"] = dxf.release_document(b)
+    for rel, data in files.items():
+        written = [_read_values(e) for e in ezdxf.read(io.StringIO(data.decode("utf-8"))).modelspace()]
+        assert [_read_values(e) for e in docs[rel].modelspace()] == written
+        assert [_read_values(e) for e in singles[rel].modelspace()] == written

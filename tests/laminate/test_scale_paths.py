@@ -1,18 +1,16 @@
 """The array-call paths that keep a build near-linear (issue 12, "Scale") give what the
 one-at-a-time definitions give: each test is named after the shortcut it guards and
 checks it against the plain definition, bit for bit where the output is written to a
-file (DXF, manifest) and as geometry where it is not."""
+file (the manifest) and as geometry where it is not."""
 
 from __future__ import annotations
 
 import dataclasses
-import io
 import math
 
 import numpy as np
 import pytest
 import shapely
-from ezdxf.lldxf.tagwriter import TagWriter
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon, Point, Polygon, box
@@ -22,7 +20,7 @@ from laminate.design import design_from_mapping, hinge_lines
 from laminate.geometry import (
     Circle, circle_polygons, clean_ring, drop_slivers, polygons, reflect_point, union,
 )
-from laminate.io import dxf, picture
+from laminate.io import picture
 from laminate.manufacture import _areas_within, _noded_outlines
 from laminate.tolerance import TOL, Tolerance
 
@@ -184,35 +182,6 @@ def test_hinge_lines_are_remembered_per_tolerance_and_not_across_copies():
     assert dataclasses.replace(d, name="other")._lines_for is None
 
 
-def test_dxf_entities_made_for_export_match_modelspace_entities(builds):
-    """The factory-made entity exports the same tags as the modelspace's ``add_*``
-    (handle, owner, layer, geometry), so the cut files keep their text."""
-    b = builds[1]
-    doc = dxf._new_document()
-    msp = doc.modelspace()
-    items = [b.sheet_cut, *b.layers[0].cuts[:20], *b.release_cuts[:5], *b.layers[0].labels]
-    for item in items:
-        layer = dxf.ENGRAVE if isinstance(item, laminate.manufacture.Label) else dxf.CUT
-        seed = doc.entitydb.handles.next()
-        doc.entitydb.handles.reset(seed)
-        ours = io.StringIO()
-        dxf._entity(doc, msp.layout_key, item, layer).export_dxf(TagWriter(ours, write_handles=True))
-        doc.entitydb.handles.reset(seed)
-        if isinstance(item, Circle):
-            ref = msp.add_circle(item.center, item.radius, dxfattribs={"layer": layer})
-        elif isinstance(item, laminate.geometry.Ring):
-            ref = msp.add_lwpolyline(item.points, format="xy", close=True, dxfattribs={"layer": layer})
-        else:
-            from ezdxf.enums import TextEntityAlignment
-
-            ref = msp.add_text(item.text, height=item.height, dxfattribs={"layer": layer})
-            ref.set_placement(item.position, align=TextEntityAlignment.BOTTOM_LEFT)
-        theirs = io.StringIO()
-        ref.export_dxf(TagWriter(theirs, write_handles=True))
-        msp.delete_entity(ref)
-        assert ours.getvalue() == theirs.getvalue()
-
-
 def _rings_one_by_one(geom, min_size):
     parts = [p for p in shapely.get_parts(np.asarray([geom], dtype=object))
              if p.geom_type == "Polygon" and not p.is_empty]
@@ -247,39 +216,3 @@ def test_overview_rings_in_array_calls_skip_what_the_loop_skips(builds, min_size
                 assert all(np.array_equal(a, c) for a, c in zip(gh, wh))
 
 
-def _entities(data: bytes) -> str:
-    """The ENTITIES section of a DXF file (the header's GUIDs and times differ per run)."""
-    text = data.decode()
-    start = text.index("  2\nENTITIES\n")
-    return text[start:text.index("  0\nENDSEC\n", start)]
-
-
-@pytest.mark.parametrize("kerf", [0.0, 0.1])
-def test_dxf_templates_write_what_ezdxf_writes_entity_by_entity(builds, kerf):
-    for b in builds + [laminate.build(b.design, kerf=kerf) for b in builds]:
-        fast, plain = dxf.render(b), dxf.render(b, templates=False)
-        assert list(fast) == list(plain)
-        for rel in fast:
-            assert _entities(fast[rel]) == _entities(plain[rel]), rel
-            assert fast[rel].count(b"\n") == plain[rel].count(b"\n")
-
-
-wild = st.one_of(coord, st.sampled_from([0.0, -0.0, 1e-7, -5e-5, 1e16, 123456789.123456789, 2.0 ** 60]))
-
-
-@SETTINGS
-@given(st.lists(st.one_of(
-    st.builds(lambda x, y, d: Circle((x, y), d), wild, wild, st.floats(0.01, 1e6)),
-    st.builds(lambda pts: laminate.geometry.Ring(tuple(pts)), st.lists(st.tuples(wild, wild), min_size=2, max_size=9)),
-), min_size=2, max_size=12))
-def test_dxf_template_of_one_contour_fills_in_any_other_as_ezdxf_exports_it(items):
-    doc = dxf._new_document()
-    owner = doc.modelspace().layout_key
-    templates = {}
-    for item in items:
-        text, handle = dxf._export(doc, owner, item, dxf.CUT)
-        kind = type(item)
-        if kind not in templates:
-            templates[kind] = dxf._template(text, handle, item)
-            assert templates[kind] is not None
-        assert dxf._fill(templates[kind], handle, item) == text
