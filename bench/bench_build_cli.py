@@ -9,9 +9,9 @@ JSON text) and the folder write.  Three tables:
    of the command itself, its modules' own times summed by top-level package (numpy,
    shapely, ezdxf, typer, ...), median over repeats; and Python's own start
    (``python -c pass``) and each heavy package imported alone;
-3. whole processes (the installed ``laminate`` console script) against issue 12's
-   goals: the 100-link chain under 0.5 s and a 20x20 Miura sheet under 3 s, each
-   with ``overview.png``; ``laminate --help`` and ``--version`` too.
+3. whole processes (the installed ``laminate`` console script) against the goals:
+   the 100-link chain under 1 s (issue 19; issue 12 had 0.5 s) and a 20x20 Miura
+   sheet under 3 s, each with ``overview.png``; ``laminate --help`` and ``--version`` too.
 
 Whole processes run twice: as the environment has them (``PYTHONDONTWRITEBYTECODE=1``
 here, so the project's own modules, an editable install, are compiled from source at
@@ -39,7 +39,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAMINATE = Path(sys.executable).parent / "laminate"
-GOALS = {"chain n=100": 0.5, "miura 20x20": 3.0}  # s, whole process (issue 12)
+GOALS = {"chain n=100": 1.0, "miura 20x20": 3.0}  # s, whole process (issues 12 and 19)
 #: What the command imports that is not ours, each imported alone in a process.
 PACKAGES = {"numpy": "numpy", "shapely": "shapely", "ezdxf": "ezdxf", "typer": "typer",
             "rich (console, table)": "rich.console, rich.table", "PIL (Image, ImageDraw)": "PIL.Image, PIL.ImageDraw",

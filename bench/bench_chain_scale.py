@@ -21,7 +21,8 @@ run (``--bed-m``); the design, the build and every file are the command's own.
     .venv/bin/python bench/bench_chain_scale.py --ns 100,1000 --repeats 3
     .venv/bin/python bench/bench_chain_scale.py --no-phases      # whole processes only
 
-Goals (issue 12): n = 5,000 under 10 s and 500 MB as a whole process; n = 100 under 0.5 s.
+Goals: n = 5,000 under 10 s and 500 MB as a whole process (issue 12); n = 100 under 1 s (issue 19;
+it was 0.5 s before the cut files went back to being written by ezdxf itself).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAIN = ROOT / "designs" / "chain.py"
-GOALS = {100: (0.5, None), 5000: (10.0, 500.0)}  # n: (wall s, peak MB)
+GOALS = {100: (1.0, None), 5000: (10.0, 500.0)}  # n: (wall s, peak MB)
 
 _LAUNCHER = """\
 import sys, laminate.limits as L

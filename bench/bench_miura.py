@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SIZES = (10, 20, 40)
 GOAL_20 = 1.0  # s, build + DXF of 20x20
 GOAL_K = math.log(5.0) / math.log(4.0)  # at most 5x the time for 4x the panels
-PROCESS_GOALS = {"chain n=100": 0.5, "miura 20x20": 3.0, "chain n=5000": 10.0}
+PROCESS_GOALS = {"chain n=100": 1.0, "miura 20x20": 3.0, "chain n=5000": 10.0}  # n=100: issue 19
 MEMORY_GOAL_MB = 500.0
 
 
