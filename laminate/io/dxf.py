@@ -9,8 +9,8 @@ Every file is an ezdxf document, its entities added through the modelspace and i
 text written by ezdxf's own writer: :func:`documents` makes them, :func:`render`
 has ezdxf write each as bytes, :func:`write` saves them (a separate step).  ezdxf
 is imported inside the functions that make a document, so only the commands that
-write or read DXF pay for its import (about a quarter of a second); ``laminate
-validate``, ``preview`` and ``--help`` never load it.
+write or read DXF pay for its import (about 0.2 s): ``laminate validate`` and
+``preview`` of a TOML or Python design, and ``--help``, never load it.
 """
 
 from __future__ import annotations

@@ -77,7 +77,7 @@ def test_build_imports_neither_pydantic_nor_other_commands(tmp_path):
     (["build", str(ROOT / "designs" / "chain.py"), "--param", "n=3", "--out", "d"], True),
 ], ids=["validate", "preview", "build-svg", "build-dxf"])
 def test_only_a_command_that_writes_dxf_imports_ezdxf(args, writes_dxf, tmp_path):
-    """ezdxf writes every cut file, and its import (about a quarter of a second) is paid
+    """ezdxf writes every cut file, and its import (about 0.2 s) is paid
     by the commands that write one, not by the others (``laminate.io.dxf`` imports it
     inside the functions that make a document)."""
     status, mods = _imports_after(args, tmp_path)
