@@ -4,7 +4,7 @@ Rows:
 
 - ``spm``: ``designs/spm.py`` held by its two servo mounts (one spherical loop, 2 DOF),
   one ``solve_fold`` per pose (pin hinges) at poses spread over the workspace, from a
-  ready :func:`laminate.fold_solve.fold_mechanism` (built once, timed on its own).  The
+  ready :func:`laminate.fold.graph.fold_mechanism` (built once, timed on its own).  The
   peer is the SPM's closed-form kinematics, ``spm_mechanism.cli.preview.link_motions``
   (what ``spm preview`` poses the links by); the ratio is solver / closed form.  The
   target is under 5 ms per pose.
@@ -37,7 +37,8 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 import laminate  # noqa: E402
-from laminate.fold_solve import fold_mechanism, fold_path, solve_fold  # noqa: E402
+from laminate.fold.graph import fold_mechanism  # noqa: E402
+from laminate.fold.solve import fold_path, solve_fold  # noqa: E402
 
 
 def _median_ms(fn: Callable[[], object], repeats: int, clock: Callable[[], float] = time.perf_counter) -> float:

@@ -105,7 +105,8 @@ def bench_spm(repeats: int) -> list[tuple[str, str, float, str]]:
 def bench_miura(sizes: list[int]) -> list[tuple[str, str, float, str]]:
     from bench_chain_scale import whole_builds
 
-    from laminate.fold_solve import fold_mechanism, sense_guess, solve_fold
+    from laminate.fold.graph import fold_mechanism
+    from laminate.fold.solve import sense_guess, solve_fold
 
     rows = []
     for n in sizes:

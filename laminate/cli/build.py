@@ -171,7 +171,7 @@ def validate_cmd(
 
     try:
         b = build(_load(design, param or [], snap), kerf=kerf)
-        from laminate.fold_solve import fold_mechanism
+        from laminate.fold.graph import fold_mechanism
 
         mech = fold_mechanism(b)
     except DesignError as exc:

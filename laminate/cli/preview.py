@@ -135,7 +135,8 @@ def preview_cmd(
             raise DesignError(f"--seconds {seconds:g}: give a length in (0, 3600] seconds")
         d = _load(design, param or [])
         b = build(d)
-        from laminate.fold_solve import fold_mechanism, fold_path, sense_guess, solve_fold
+        from laminate.fold.graph import fold_mechanism
+        from laminate.fold.solve import fold_path, sense_guess, solve_fold
         from laminate.io.mesh import flat_solids, fold_collisions, solved_solids, summary
         from laminate.io.poses import PREVIEW_FORMAT_VERSION, state_record
 

@@ -44,7 +44,8 @@ def view_cmd(
         folder = out if out is not None else Path("output") / f"{d.name}-view"
         check_destination(folder, "laminate view")  # before the work, not after
         b = build(d)
-        from laminate.fold_solve import fold_mechanism, sense_guess, solve_fold
+        from laminate.fold.graph import fold_mechanism
+        from laminate.fold.solve import sense_guess, solve_fold
         from laminate.io.mesh import flat_solids, fold_collisions, solved_solids
         from laminate.io.viewer import solver_fold, viewer_page, write_view
 

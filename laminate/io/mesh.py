@@ -5,7 +5,7 @@ body (:meth:`laminate.Build.body_device`: the flexible material in a hinge gap i
 split at the hinge line) and extruded with manifold3d between the layer's faces,
 holes included, so every solid is a closed, oriented 2-manifold.
 
-Folded states move each body rigidly (:mod:`laminate.fold`).  With the ``"arc"``
+Folded states move each body rigidly (:mod:`laminate.fold.tree`).  With the ``"arc"``
 hinge model the flexible material of each free flexure is bent along the arc too
 (cut out with a box over its half of the strip, refined, mapped point by point and
 united again with the rest); rigid and adhesive layers never reach into the free
@@ -48,8 +48,9 @@ import numpy as np
 import trimesh
 from shapely.geometry.base import BaseGeometry
 
-from laminate.fold import FoldTree, HingeAxis, Model, bend, check_angles, fold_transforms, fold_tree
-from laminate.fold_solve import FoldState, Mechanism
+from laminate.fold.mechanism import Mechanism
+from laminate.fold.solve import FoldState
+from laminate.fold.tree import FoldTree, HingeAxis, Model, bend, check_angles, fold_transforms, fold_tree
 from laminate.geometry import polygons
 from laminate.layup import flexible_mid_plane
 from laminate.manufacture import Build
@@ -214,7 +215,7 @@ def folded_solids(
 
 def solved_solids(flat: Sequence[Solid], mech: Mechanism, state: FoldState, tol: Tolerance = TOL
                   ) -> tuple[Solid, ...]:
-    """The flat solids posed as a solved fold (:func:`laminate.fold_solve.solve_fold`).
+    """The flat solids posed as a solved fold (:func:`laminate.fold.solve.solve_fold`).
 
     Under the pin model every body moves rigidly; under the arc model each hinge's
     flexible half-strips bend along the arc from their parent body's pose (loop joints

@@ -14,7 +14,7 @@ The model
   which is fixed to the world).
 * One ``hinge`` joint per spanning-tree hinge, named by the hinge, through the
   hinge line at the flexible layers' mid-plane (the ``pin`` hinge model of
-  :mod:`laminate.fold`), oriented so that ``qpos`` is the fold angle with the
+  :mod:`laminate.fold.tree`), oriented so that ``qpos`` is the fold angle with the
   preview's sign (positive closes the top faces).  ``qpos = 0`` is flat.
   Joint ``ref`` holds the angle at the reference pose, so ``qpos0`` is that pose.
 * Every other hinge closes a loop: two ``connect`` equalities between sites at the
@@ -48,7 +48,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from laminate.errors import DesignError
-from laminate.fold import HingeAxis, TreeEdge, _axis, spanning_tree
+from laminate.fold.tree import HingeAxis, TreeEdge, _axis, spanning_tree
 from laminate.hinges import evaluate
 from laminate.layup import flexible_mid_plane
 from laminate.io.inertia import MM, about_line, body_meshes  # MJCF lengths are metres; the laminate works in mm
@@ -456,7 +456,7 @@ def mounted_reference(build: Build) -> tuple[dict[str, np.ndarray] | None, list[
     mounts = tuple(getattr(build.design, "mounts", ()))
     if not mounts:
         return None, []
-    from laminate.fold_solve import solve_fold
+    from laminate.fold.solve import solve_fold
 
     state = solve_fold(build, {m.driver: 0.0 for m in mounts}, model="pin")
     joints = [WorldJoint(m.body, m.driver, tuple(map(float, m.point)), tuple(map(float, m.direction)), 0.0)
@@ -481,7 +481,7 @@ def design_model(build: Build, root: str | None = None, mesh_prefix: str | None 
                 + ("(placed on the mount axes, mounts at angle 0)." if joints else "(root fixed to the world).")]
     keyframes = {}
     if pose:
-        from laminate.fold_solve import solve_fold
+        from laminate.fold.solve import solve_fold
 
         state = solve_fold(build, pose, model="pin", root=root)
         keyframes["pose"] = {**state.angles, **state.mounts}

@@ -2,7 +2,8 @@
 
 >>> from laminate.design import design_from_mapping
 >>> from laminate.manufacture import build
->>> from laminate.fold_solve import fold_mechanism, solve_fold
+>>> from laminate.fold.graph import fold_mechanism
+>>> from laminate.fold.solve import solve_fold
 >>> d = design_from_mapping({"name": "pair", "layup": "paper",
 ...     "bodies": [{"name": "a", "outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
 ...                {"name": "b", "outline": [[20, 0], [40, 0], [40, 20], [20, 20]]}],
@@ -20,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from laminate.fold_solve import FoldState, Mechanism
+from laminate.fold.mechanism import Mechanism
+from laminate.fold.solve import FoldState
 
 #: The version of a preview manifest's layout (``format_version``); 2 adds the fold states.
 PREVIEW_FORMAT_VERSION = 2

@@ -5,7 +5,7 @@ three.js (``tools/node_modules/three``, installed from npm by the Makefile) is
 inlined as ``data:`` modules behind an import map, and the model is an animated GLB
 (:func:`laminate.io.animation.animated_glb`: a node per body over its layers' nodes,
 rotation and translation channels through the keyframes of the fold solver's path
-from the start to the pose, :func:`laminate.fold_solve.fold_path`) in base64.  An
+from the start to the pose, :func:`laminate.fold.solve.fold_path`) in base64.  An
 ``<input type="range">`` scrubs that animation from the start (0: flat, or a mounted
 design with its mounts at 0) to the pose (1).  Beside the model: per-layer
 visibility toggles, the hinge (and mount) table, the collisions of the pose (their
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from laminate.fold import Model
+from laminate.fold.tree import Model
 from laminate.manufacture import Build
 
 #: Keyframes from flat to the pose (the slider interpolates between them).
@@ -87,9 +87,10 @@ def import_map(folder: Path | None = None) -> dict[str, dict[str, str]]:
 def solver_fold(build: Build, drivers: Mapping[str, float], root: str | None = None, model: Model = "arc",
                 frames: int = KEYFRAMES, mech=None) -> Fold:
     """Keyframes of the fold solver's path from the start to ``drivers`` (joint name -> rad),
-    the drivers moving in proportion (:func:`laminate.fold_solve.fold_path`); with no drivers,
+    the drivers moving in proportion (:func:`laminate.fold.solve.fold_path`); with no drivers,
     the start pose in every frame."""
-    from laminate.fold_solve import fold_mechanism, fold_path
+    from laminate.fold.graph import fold_mechanism
+    from laminate.fold.solve import fold_path
 
     mech = fold_mechanism(build, root) if mech is None else mech
     times = tuple(float(t) for t in np.linspace(0.0, 1.0, frames))

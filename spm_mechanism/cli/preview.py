@@ -2,7 +2,7 @@
 
 The flat pattern is ``designs/spm.py`` built by the laminate core.  It declares its
 two servos as ``[[mounts]]`` (``servo1``, ``servo2``), so the general fold solver
-(:func:`laminate.fold_solve.solve_fold`, pin hinges) poses the links, closing the
+(:func:`laminate.fold.solve.solve_fold`, pin hinges) poses the links, closing the
 loop through the chassis; a design without those mounts is posed by the closed form,
 each link turned by its rotation from :func:`spm_mechanism.linkage.link_rotations`
 about O (the flat pattern's origin, in the flexible layers' mid-plane, where every
@@ -14,7 +14,7 @@ their links (the bend of the flexure is not drawn).
 Collisions: links that share no hinge are checked solid against solid
 (manifold3d).  Two hinged links turn about their common hinge line like a pin,
 which is not how the flexure folds (its gap is sized so that the rigid layers
-meet only at the hinge's range, see :mod:`laminate.fold`), so for them the fold
+meet only at the hinge's range, see :mod:`laminate.fold.tree`), so for them the fold
 angle (:func:`spm_mechanism.linkage.fold_angles`) is checked against the hinge's
 range instead.  ``--sweep N`` checks an N x N grid of the servo workspace and
 maps it in ``sweep.png``.
@@ -177,13 +177,14 @@ def preview(
         posed_by, record = "spm_mechanism.linkage (closed form)", {}
         if {"servo1", "servo2"} <= {m.driver for m in d.mounts}:
             # The design declares its servos as mounts: the general fold solver poses it.
-            from laminate.fold_solve import fold_mechanism, solve_fold
+            from laminate.fold.graph import fold_mechanism
+            from laminate.fold.solve import solve_fold
             from laminate.io.poses import state_record
 
             mech = fold_mechanism(b)
             state = solve_fold(mech, {"servo1": t1, "servo2": t2}, model="pin", check_range=False)  # reported below
             motions = dict(state.poses)
-            posed_by, record = "laminate.fold_solve (servo1, servo2 mounts; pin hinges)", state_record(mech, state)
+            posed_by, record = "laminate.fold.solve (servo1, servo2 mounts; pin hinges)", state_record(mech, state)
         else:
             motions = link_motions(t1, t2, flexible_mid_plane(d.layup))
         missing = sorted({body.name for body in d.bodies} - set(motions))

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import laminate
-from laminate.fold import (
+from laminate.fold.tree import (
     axis_height,
     bend,
     check_angles,

@@ -10,8 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import laminate
-from laminate.fold import fold_transforms, fold_tree
-from laminate.fold_solve import CLOSURE_TOL, fold_mechanism, solve_fold
+from laminate.fold.closure import CLOSURE_TOL
+from laminate.fold.graph import fold_mechanism
+from laminate.fold.solve import solve_fold
+from laminate.fold.tree import fold_transforms, fold_tree
 from laminate.layup import flexible_mid_plane
 
 from .conftest import DESIGNS
@@ -183,7 +185,7 @@ def test_a_solved_hinge_past_its_range_is_refused_by_name():
 
 def test_loop_closure_is_continuous_along_the_path():
     # Poses along a fold path move by small steps: the solver never jumps branches between frames.
-    from laminate.fold_solve import fold_path
+    from laminate.fold.solve import fold_path
 
     b = laminate.build(laminate.load_design(DESIGNS / "spm.py"))
     path = fold_path(b, {"servo1": math.radians(70), "servo2": math.radians(-70)}, model="pin", frames=30)
@@ -236,7 +238,7 @@ def test_a_guess_picks_the_miura_branch_of_a_flat_sheet():
 @SETTINGS
 @given(st.lists(st.floats(-2.5, 2.5), min_size=5, max_size=5), st.sampled_from(["pin", "arc"]))
 def test_closure_jacobian_matches_finite_differences(qs, model):
-    from laminate.fold_closure import closure, closure_geometry
+    from laminate.fold.closure import closure, closure_geometry
 
     for mech in (fold_mechanism(laminate.load_design(DESIGNS / "spm.py")), fold_mechanism(vertex_design())):
         g = closure_geometry(mech, model)
@@ -251,7 +253,7 @@ def test_closure_jacobian_matches_finite_differences(qs, model):
 
 
 def test_fold_path_from_a_flat_vertex_starts_flat_and_stays_on_one_branch():
-    from laminate.fold_solve import fold_path
+    from laminate.fold.solve import fold_path
 
     mech = fold_mechanism(vertex_design())
     path = fold_path(mech, {"q2-q3": math.radians(-120)}, model="pin", frames=24)
@@ -341,7 +343,7 @@ def test_arc_hinges_lock_a_generic_vertex_and_say_so():
 def _dense_closure_jacobian(mech, g, q):
     """The closure Jacobian as it was first written: every joint's velocity at every
     loop's points, masked by the loops' paths (the reference for the sparse fill)."""
-    from laminate import fold_closure as fc
+    from laminate.fold import closure as fc
 
     t, m, c, dc = fc.body_poses(mech, g, q)
     xa = np.swapaxes((t[g.loop_parent] @ m[g.loops])[:, :3, :] @ g.anchors_t, 1, 2)
@@ -363,7 +365,7 @@ def _dense_closure_jacobian(mech, g, q):
 def test_closure_jacobian_filled_at_the_loops_joints_is_the_dense_one(name, params, seed, model):
     """closure() fills its Jacobian only where a joint lies on a loop's paths (5% of the
     entries on a 20x20 Miura sheet, where the dense velocities took 5 of its 8 s)."""
-    from laminate import fold_closure as fc
+    from laminate.fold import closure as fc
 
     mech = fold_mechanism(laminate.build(laminate.load_design(DESIGNS / name, **params)), None)
     g = fc.closure_geometry(mech, model)

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 import laminate
-from laminate.fold import fold_transforms, fold_tree, turn_about
+from laminate.fold.tree import fold_transforms, fold_tree, turn_about
 from laminate.io.mesh import flat_solids
 from laminate.io.mjcf import design_model, hinge_angles, hinge_stiffness, mjcf_model, write_mjcf
 from laminate.layup import flexible_mid_plane
@@ -218,7 +218,7 @@ def test_loop_closes_by_equalities_and_folds_along_a_line(tmp_path):
 
 
 def test_solver_poses_of_a_loop_close_in_mujoco(tmp_path):
-    from laminate.fold_solve import solve_fold
+    from laminate.fold.solve import solve_fold
 
     b = laminate.build(generic_vertex_design())
     m = load(design_model(b), tmp_path)
@@ -234,7 +234,7 @@ def test_solver_poses_of_a_loop_close_in_mujoco(tmp_path):
 
 
 def test_mounted_spm_design_matches_the_fold_solver(tmp_path):
-    from laminate.fold_solve import solve_fold
+    from laminate.fold.solve import solve_fold
 
     b = laminate.build(laminate.load_design(DESIGNS / "spm.py"))
     model = design_model(b)
@@ -278,7 +278,7 @@ def test_cli_export_mjcf_writes_a_model_mujoco_loads(tmp_path):
 def test_cli_export_stores_the_solved_pose_as_a_keyframe(tmp_path, design, folds):
     from laminate.cli import app
     from laminate.cli.preview import parse_folds
-    from laminate.fold_solve import solve_fold
+    from laminate.fold.solve import solve_fold
 
     out = tmp_path / "model.xml"
     args = [a for f in folds for a in ("--fold", f)]

@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 
 import laminate
 from laminate.cli import app
-from laminate.fold import fold_tree
+from laminate.fold.tree import fold_tree
 from laminate.geometry import polygons
 from laminate.io.mesh import (
     GLTF_SCALE,

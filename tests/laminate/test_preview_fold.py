@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 import laminate
 from laminate.cli import app
-from laminate.fold import axis_height
+from laminate.fold.tree import axis_height
 from laminate.layup import flexible_mid_plane
 
 from .conftest import DESIGNS
@@ -85,7 +85,7 @@ def test_manifest_states_carry_every_body_matrix_and_hinge_angle(tmp_path):
 
 
 def test_arc_model_lifts_the_axis_and_pin_does_not():
-    from laminate.fold_solve import solve_fold
+    from laminate.fold.solve import solve_fold
 
     b = laminate.build(laminate.load_design(THREE))
     gap = b.hinges[0].gap

@@ -11,7 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import laminate
-from laminate.fold_solve import fold_mechanism, solve_fold
+from laminate.fold.graph import fold_mechanism
+from laminate.fold.solve import solve_fold
 
 from .conftest import DESIGNS
 from .test_supports import check_supports
@@ -98,7 +99,7 @@ def test_cli_preview_folds_the_whole_miura_sheet_from_one_hinge(tmp_path):
 
 
 def test_sense_guess_is_off_when_a_driver_folds_against_its_sense():
-    from laminate.fold_solve import sense_guess
+    from laminate.fold.solve import sense_guess
 
     d = laminate.load_design(DESIGNS / "miura.py", rows=3, cols=3)
     mv = d.notes["mv"]
@@ -151,7 +152,8 @@ def test_the_popup_box_erects_without_collisions(deg):
     """Its walls erected on pins met by 0.21 mm along each corner (1 mm^3 at 90 deg):
     the pin's offset from the arc its 1.53 mm gaps are sized for, under which they
     just touch.  Overlaps that near a folded hinge are the pin's (pin_allowance)."""
-    from laminate.fold_solve import fold_mechanism, solve_fold
+    from laminate.fold.graph import fold_mechanism
+    from laminate.fold.solve import solve_fold
     from laminate.io.mesh import collisions, flat_solids, fold_collisions, hinged_pairs, sheet_pairs, solved_solids
 
     b = laminate.build(laminate.load_design(DESIGNS / "popup-box.py"))

@@ -7,7 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 import laminate
-from laminate.fold import fold_transforms, fold_tree
+from laminate.fold.tree import fold_transforms, fold_tree
 from laminate.io.mesh import flat_solids
 from laminate.io.urdf import urdf_model, write_urdf
 

@@ -83,7 +83,7 @@ def test_page_without_a_pose_shows_the_start(tmp_path, design):
     assert data["collisions"] == []
     b = laminate.build(laminate.load_design(DESIGNS / design))
     if design == "spm.py":  # mounted: the start is the mounts at 0, the loop closed by the solver
-        from laminate.fold_solve import solve_fold
+        from laminate.fold.solve import solve_fold
 
         start = solve_fold(b, {"servo1": 0.0, "servo2": 0.0}, model="pin").angles
     else:

@@ -23,7 +23,7 @@ def test_spm_preview_poses_by_the_solver_as_the_closed_form(tmp_path):
     r = runner.invoke(app, ["preview", str(t1), str(t2), "--out", str(out)])
     assert r.exit_code == 0, r.output
     folded = json.loads((out / "manifest.json").read_text())["folded"]
-    assert "laminate.fold_solve" in folded["posed_by"]
+    assert "laminate.fold.solve" in folded["posed_by"]
     assert folded["mounts"]["servo2"]["angle_deg"] == pytest.approx(t2)
     d = load_design(default_design())
     ref = link_motions(math.radians(t1), math.radians(t2), flexible_mid_plane(d.layup))
@@ -36,7 +36,8 @@ def test_spm_preview_poses_by_the_solver_as_the_closed_form(tmp_path):
 
 
 def test_linkage_fold_angles_have_the_sign_of_the_laminate_solver():
-    from laminate.fold_solve import fold_mechanism, solve_fold
+    from laminate.fold.graph import fold_mechanism
+    from laminate.fold.solve import solve_fold
     from spm_mechanism.linkage import fold_angles
 
     mech = fold_mechanism(load_design(default_design()))

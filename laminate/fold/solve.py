@@ -3,15 +3,15 @@
 A design's bodies and joints (its hinges, and its ``[[mounts]]``: a body turning about a
 fixed world axis) form a graph.  A spanning tree of it from the ground (the root body,
 or the world when the design has mounts) places every body from the angles of the tree
-joints (:mod:`laminate.fold` gives each joint's motion).  Every joint left over closes
+joints (:mod:`laminate.fold.tree` gives each joint's motion).  Every joint left over closes
 a loop: its two bodies must meet there as the joint allows, which is written as three
 points of the joint's line frame agreeing in both bodies (mm).  Given the angles of
 some joints (the *drivers*), the other angles solve these closure equations by damped
 Gauss-Newton with an analytic Jacobian, continued in small steps of the drivers from
 the flat (or first assembled) state, so the pose is the one continuous from there.
 
-The joint graph and its degrees of freedom are :mod:`laminate.fold_graph`'s, the
-closure kinematics :mod:`laminate.fold_closure`'s; this module continues the drivers.
+The joint graph and its degrees of freedom are :mod:`laminate.fold.graph`'s, the
+closure kinematics :mod:`laminate.fold.closure`'s; this module continues the drivers.
 
 >>> from laminate.design import design_from_mapping
 >>> from laminate.manufacture import build
@@ -34,11 +34,12 @@ import numpy as np
 
 from laminate.design import Design
 from laminate.errors import DesignError
-from laminate.fold import MODELS, Model
-from laminate.fold_closure import (
+from laminate.fold.closure import (
     CLOSURE_TOL, SOLVE_TOL, ClosureGeometry, closure, closure_geometry, newton, rank, spectrum,
 )
-from laminate.fold_graph import Joint, Mechanism, degrees_of_freedom, fold_mechanism, mount_zero
+from laminate.fold.graph import fold_mechanism
+from laminate.fold.mechanism import Mechanism
+from laminate.fold.tree import MODELS, Model
 from laminate.manufacture import Build
 
 _MAX_STEP = 0.5  # rad, the largest driver step of the continuation
@@ -354,14 +355,4 @@ def sense_guess(design: Design, drivers: Mapping[str, float], magnitude: float =
     return {name: magnitude * sign for name, sign in signs.items()}
 
 
-__all__ = ["sense_guess", 
-    "CLOSURE_TOL",
-    "FoldState",
-    "Joint",
-    "Mechanism",
-    "degrees_of_freedom",
-    "fold_mechanism",
-    "fold_path",
-    "mount_zero",
-    "solve_fold",
-]
+__all__ = ["FoldState", "fold_path", "sense_guess", "solve_fold"]

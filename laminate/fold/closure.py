@@ -1,13 +1,14 @@
 """Loop-closure kinematics of a fold mechanism: joint motions, body poses, the closure
 residual of every loop joint and its analytic Jacobian, and damped Gauss-Newton on it.
 
-Internal to :mod:`laminate.fold_solve`; :mod:`laminate.fold_graph` builds the :class:`~laminate.fold_graph.Mechanism`
-these functions read and drives them.  Lengths mm, angles radians.  A joint's motion turns
-its child about the joint's axis (for the arc model, a line that rises with the fold, see
-:func:`laminate.fold.axis_height`); the velocity of a world point ``x`` under a unit rate of
-joint ``j`` is ``omega_j x (x - centre_j) + extra_j`` (the twist), from which the Jacobian
-of each closure point follows by the joints on the paths from the ground to the loop
-joint's two bodies.
+Internal to :mod:`laminate.fold.solve`; :mod:`laminate.fold.graph` builds the
+:class:`~laminate.fold.mechanism.Mechanism` these functions read and drives them.
+Lengths mm, angles radians.  A joint's motion turns its child about the joint's axis
+(for the arc model, a line that rises with the fold, see
+:func:`laminate.fold.tree.axis_height`); the velocity of a world point ``x`` under a unit
+rate of joint ``j`` is ``omega_j x (x - centre_j) + extra_j`` (the twist), from which the
+Jacobian of each closure point follows by the joints on the paths from the ground to the
+loop joint's two bodies.
 
 >>> import numpy as np
 >>> lift, slope = arc_lift(np.array([2.0]), np.array([1e-3]))
@@ -22,7 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from laminate.fold_graph import Mechanism
+    from laminate.fold.mechanism import Mechanism
 
 #: A closed pose must meet within this (mm); the solver aims far below it.
 CLOSURE_TOL = 1e-3

@@ -4,9 +4,10 @@ A design's bodies and joints (its hinges, and its ``[[mounts]]``: a body turning
 fixed world axis) form a graph.  :func:`fold_mechanism` orients it as a spanning tree from
 the ground (the root body, or the world when the design has mounts); every joint left
 over closes a loop.  It also counts the degrees of freedom: the loops' joints less the
-rank of the closure Jacobian (:mod:`laminate.fold_closure`) at a generic closed pose near
+rank of the closure Jacobian (:mod:`laminate.fold.closure`) at a generic closed pose near
 the start (the flat state itself is singular for origami vertices, whose creases lie in
-one plane).  :mod:`laminate.fold_solve` solves it.
+one plane).  :mod:`laminate.fold.solve` solves it; the :class:`Mechanism` value itself is
+:mod:`laminate.fold.mechanism`'s.
 
 >>> from laminate.design import design_from_mapping
 >>> sq = lambda x, y: [[x, y], [x + 20, y], [x + 20, y + 20], [x, y + 20]]
@@ -21,82 +22,19 @@ one plane).  :mod:`laminate.fold_solve` solves it.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from laminate.design import Design, Mount, hinge_gap_of, hinge_line, required_gap
 from laminate.errors import DesignError
-from laminate.fold import HingeAxis, _axis
-from laminate.fold_closure import CLOSURE_TOL, closure, closure_geometry, newton, rank, spectrum
+from laminate.fold.closure import CLOSURE_TOL, closure, closure_geometry, newton, rank, spectrum
+from laminate.fold.mechanism import Joint, Mechanism
+from laminate.fold.tree import HingeAxis, _axis
 from laminate.layup import flexible_mid_plane
 from laminate.manufacture import Build, HingeReport
 
 _NUDGE = 0.02  # rad, how far off a singular start the generic configuration lies
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class Joint:
-    """One joint of the mechanism, oriented from ``parent`` to ``child``.
-
-    ``parent`` is ``None`` for a mount (the world).  ``axis`` is the hinge line in the
-    parent's flat-pattern frame (for a mount: the world axis); ``zero`` is a mount's
-    placement of its body at angle 0 (identity for hinges).
-    """
-
-    name: str
-    kind: str  # "hinge" or "mount"
-    parent: str | None
-    child: str
-    axis: HingeAxis
-    range_rad: float
-    zero: np.ndarray = field(repr=False)
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class Mechanism:
-    """The joint graph of a build, ready to solve (see :func:`fold_mechanism`).
-
-    ``tree`` lists the spanning-tree joints (indices into ``joints``) parents first;
-    ``loops`` the joints that close loops.  ``ground`` is the body that stays put, or
-    ``None`` when mounts hold the mechanism to the world.  ``dof`` counts its degrees
-    of freedom near the start (pin hinges); ``bridges`` are joints on no loop (free on
-    their own).  A joint's ``axis`` is its line in the parent's flat-pattern frame
-    (``origin`` at the flexible mid-plane, ``direction`` such that a positive angle turns
-    the child about it, right hand), so a simulator's hinge joint can be placed on it.
-    """
-
-    design: str
-    bodies: tuple[str, ...]
-    ground: str | None
-    joints: tuple[Joint, ...]
-    tree: tuple[int, ...]
-    loops: tuple[int, ...]
-    bridges: frozenset[int]
-    mid_plane: float
-    dof: int
-    generic: np.ndarray = field(repr=False)  # joint angles of a generic closed configuration
-    _paths: np.ndarray = field(repr=False)  # (bodies + 1, joints): tree joints from the ground to each body
-    _anchors: np.ndarray = field(repr=False)  # (loops, 3, 4): closure points in the loop child's flat frame
-    hinge_bodies: Mapping[str, tuple[str, str]] = field(default_factory=dict)  # hinge -> bodies, design order
-    _starts: dict = field(default_factory=dict, repr=False)  # start configurations solved so far
-
-    def index(self, name: str) -> int:
-        """The index of the joint called ``name``."""
-        for i, j in enumerate(self.joints):
-            if j.name == name:
-                return i
-        hinges = ", ".join(j.name for j in self.joints if j.kind == "hinge") or "none"
-        mounts = ", ".join(j.name for j in self.joints if j.kind == "mount")
-        if mounts:
-            raise DesignError(f"--fold: no hinge or mount named '{name}' (hinges: {hinges}; mounts: {mounts})")
-        raise DesignError(f"--fold: no hinge named '{name}' (hinges: {hinges})")
-
-    @property
-    def drivers(self) -> tuple[str, ...]:
-        """Names a fold may drive: every hinge and mount."""
-        return tuple(j.name for j in self.joints)
 
 
 # --------------------------------------------------------------------------- structure
@@ -308,4 +246,4 @@ def degrees_of_freedom(build: Build | Design) -> int:
     return fold_mechanism(build).dof
 
 
-__all__ = ["Joint", "Mechanism", "degrees_of_freedom", "fold_mechanism", "mount_zero"]
+__all__ = ["degrees_of_freedom", "fold_mechanism", "mount_zero"]
