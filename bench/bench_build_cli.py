@@ -45,7 +45,7 @@ PACKAGES = {"numpy": "numpy", "shapely": "shapely", "ezdxf": "ezdxf", "typer": "
             "rich (console, table)": "rich.console, rich.table", "PIL (Image, ImageDraw)": "PIL.Image, PIL.ImageDraw",
             "pydantic (no longer)": "pydantic"}
 #: Ours, the same way: the core a build needs (numpy and shapely with it), the command alone.
-OURS = {"laminate core": "laminate.loading, laminate.manufacture", "laminate.cli": "laminate.cli",
+OURS = {"laminate core": "laminate.loading, laminate.manufacture.process", "laminate.cli": "laminate.cli",
         "+ build's writers": "laminate.cli.build, laminate.loading, laminate.io.dxf, laminate.io.picture"}
 PROJECT = ("laminate", "spm_mechanism", "designs")
 

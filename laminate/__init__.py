@@ -16,22 +16,22 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from laminate.design import Body, Design, Hinge, Mount, RivetSpec, Sheet, design_from_mapping, hinge_line, validate
+    from laminate.design.validation import Body, Design, Hinge, Mount, RivetSpec, Sheet, design_from_mapping, hinge_line, validate
     from laminate.errors import DesignError
     from laminate.layup import MATERIALS, PRESETS, Layer, Layup, Material, preset
     from laminate.loading import load_design
-    from laminate.manufacture import Build, HingeReport, LayerBuild, build
+    from laminate.manufacture.process import Build, HingeReport, LayerBuild, build
     from laminate.tolerance import TOL, Tolerance
 
 # The public names, imported on first use: ``laminate --help`` and ``--version`` (which
 # import ``laminate.cli``, hence this package) need neither numpy nor shapely.
 _EXPORTS = {
     **dict.fromkeys(("Body", "Design", "Hinge", "Mount", "RivetSpec", "Sheet", "design_from_mapping", "hinge_line",
-                     "validate"), "laminate.design"),
+                     "validate"), "laminate.design.validation"),
     "DesignError": "laminate.errors",
     **dict.fromkeys(("MATERIALS", "PRESETS", "Layer", "Layup", "Material", "preset"), "laminate.layup"),
     "load_design": "laminate.loading",
-    **dict.fromkeys(("Build", "HingeReport", "LayerBuild", "build"), "laminate.manufacture"),
+    **dict.fromkeys(("Build", "HingeReport", "LayerBuild", "build"), "laminate.manufacture.process"),
     **dict.fromkeys(("TOL", "Tolerance"), "laminate.tolerance"),
 }
 

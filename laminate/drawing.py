@@ -525,9 +525,9 @@ def drawing_of(design, tol: Tolerance = TOL) -> Drawing:
     ones circles), every hinge line a hinge stroke with its sense and range, every
     body's name a text inside it, every rivet a rivet circle.
     """
-    from laminate.design import hinge_line
+    from laminate.design.validation import hinge_line
     from laminate.geometry import polygons, round_hole
-    from laminate.manufacture import _footprint_of
+    from laminate.manufacture.process import _footprint_of
 
     outlines, footprint = _footprint_of(design, tol)
     strokes: list[Stroke] = []

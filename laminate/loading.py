@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from laminate.design import NAME_RE, Design, design_from_mapping, validate
+from laminate.design.validation import Design, NAME_RE, design_from_mapping, validate
 from laminate.errors import DesignError
 from laminate.limits import check_snap
 from laminate.tolerance import DEFAULT_SNAP

@@ -187,7 +187,7 @@ def collision_figures(design: Design, range_deg: float, n: int) -> dict[str, flo
     from laminate.errors import DesignError
     from laminate.io.mesh import default_min_volume, flat_solids
     from laminate.loading import load
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
     from spm_mechanism.cli.preview import default_design, sweep
 
     nan = {"collision_fraction": math.nan, "collision_overlap_mm3": math.nan}

@@ -134,7 +134,7 @@ def build_cmd(
 ) -> None:
     """Build a design into per-layer DXF (or SVG) cut files, release.dxf, manifest.json and overview.png."""
     from laminate.errors import DesignError
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
 
     folder: Path | None = None
     try:
@@ -167,7 +167,7 @@ def validate_cmd(
 ) -> None:
     """Run every check of a build without writing anything."""
     from laminate.errors import DesignError
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
 
     try:
         b = build(_load(design, param or [], snap), kerf=kerf)

@@ -114,7 +114,7 @@ def import_cmd(
 ) -> None:
     """Write a drawing's design as plain TOML: bodies with outlines, holes and rivets; hinges with ranges."""
     from laminate.cli._common import warn_unused_snap
-    from laminate.design import design_from_mapping
+    from laminate.design.validation import design_from_mapping
     from laminate.errors import DesignError
     from laminate.io.toml import dumps
     from laminate.loading import design_mapping_of
@@ -159,7 +159,7 @@ def export_cmd(
     from laminate.cli.build import _load
     from laminate.cli.preview import parse_folds
     from laminate.errors import DesignError
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
 
     if format not in EXPORTERS:
         raise _fail(f"--format '{format}' is unknown (formats: {', '.join(EXPORTERS)})")

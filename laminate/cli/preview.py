@@ -120,7 +120,7 @@ def preview_cmd(
     bodies red in folded.png); manifest.json holds every body's matrix and hinge's angle."""
     from laminate.cli.build import _load, _params
     from laminate.errors import DesignError
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
 
     folder: Path | None = None
     try:

@@ -391,7 +391,7 @@ def _coupon_writer(hinges, study, lays, thick, targets: bool):
 
     import numpy as np
 
-    from laminate.design import HINGE_KINDS
+    from laminate.design.validation import HINGE_KINDS
 
     if len(lays) != 1 or (thick is not None and len(thick) != 1):
         raise StudyInputError(
@@ -425,7 +425,7 @@ def _coupon_writer(hinges, study, lays, thick, targets: bool):
         from laminate.io import write_build
         from laminate.io.study import toml_text
         from laminate.loading import load_design
-        from laminate.manufacture import build
+        from laminate.manufacture.process import build
 
         from laminate.io.folder import write_file
 

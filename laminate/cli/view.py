@@ -31,7 +31,7 @@ def view_cmd(
     from laminate.cli.build import _load, _params
     from laminate.cli.preview import _fail, parse_folds, print_collisions
     from laminate.errors import DesignError
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
 
     folder: Path | None = None
     try:

@@ -9,7 +9,7 @@ the start (the flat state itself is singular for origami vertices, whose creases
 one plane).  :mod:`laminate.fold.solve` solves it; the :class:`Mechanism` value itself is
 :mod:`laminate.fold.mechanism`'s.
 
->>> from laminate.design import design_from_mapping
+>>> from laminate.design.validation import design_from_mapping
 >>> sq = lambda x, y: [[x, y], [x + 20, y], [x + 20, y + 20], [x, y + 20]]
 >>> d = design_from_mapping({"name": "pair", "layup": "paper",
 ...     "bodies": [{"name": "a", "outline": sq(0, 0)}, {"name": "b", "outline": sq(20, 0)}],
@@ -26,13 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from laminate.design import Design, Mount, hinge_gap_of, hinge_line, required_gap
+from laminate.design.validation import Design, Mount, hinge_gap_of, hinge_line, required_gap
 from laminate.errors import DesignError
 from laminate.fold.closure import CLOSURE_TOL, closure, closure_geometry, newton, rank, spectrum
 from laminate.fold.mechanism import Joint, Mechanism
 from laminate.fold.tree import HingeAxis, _axis
 from laminate.layup import flexible_mid_plane
-from laminate.manufacture import Build, HingeReport
+from laminate.manufacture.process import Build, HingeReport
 
 _NUDGE = 0.02  # rad, how far off a singular start the generic configuration lies
 

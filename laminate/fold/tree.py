@@ -25,8 +25,8 @@ castellations the flexible layers stay bonded to a rigid layer.
 Lengths are mm, angles radians; transforms are 4x4 homogeneous matrices acting
 on column vectors in the frame of the flat pattern (z = 0 at the bottom face).
 
->>> from laminate.design import design_from_mapping
->>> from laminate.manufacture import build
+>>> from laminate.design.validation import design_from_mapping
+>>> from laminate.manufacture.process import build
 >>> d = design_from_mapping({"name": "pair", "layup": "paper",
 ...     "bodies": [{"name": "a", "outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
 ...                {"name": "b", "outline": [[20, 0], [40, 0], [40, 20], [20, 20]]}],
@@ -53,7 +53,7 @@ import numpy as np
 
 from laminate.errors import DesignError
 from laminate.layup import flexible_mid_plane
-from laminate.manufacture import Build
+from laminate.manufacture.process import Build
 from laminate.tolerance import TOL, Tolerance
 
 Model = Literal["arc", "pin"]

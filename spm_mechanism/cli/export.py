@@ -26,7 +26,7 @@ def export_mjcf(
     from laminate.cli.build import _load
     from laminate.errors import DesignError
     from laminate.io.mjcf import write_mjcf
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
     from spm_mechanism.cli.preview import default_design
     from spm_mechanism.mjcf import spm_model
 

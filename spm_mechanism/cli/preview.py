@@ -145,7 +145,7 @@ def preview(
     from laminate.cli.preview import collision_records, print_collisions, write_preview
     from laminate.errors import DesignError
     from laminate.layup import flexible_mid_plane
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
 
     theta1, theta2 = _angle("THETA1", theta1_text), _angle("THETA2", theta2_text)
     for name, value in (("--limit", limit), ("--min-volume", min_volume)):

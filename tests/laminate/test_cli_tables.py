@@ -79,7 +79,7 @@ def test_piped_build_prints_richs_tables_without_importing_rich(tmp_path):
 
     from laminate.cli.build import summary_tables
     from laminate.loading import load
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
 
     tables = summary_tables(build(load(ROOT / "designs" / "popup-box.py", {})))
     assert len(tables) == 3  # layers, hinges, supports (a wrapped title)

@@ -18,12 +18,12 @@ from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon, Point, Polygon, box
 
 import laminate
-from laminate.design import design_from_mapping, hinge_lines
+from laminate.design.validation import design_from_mapping, hinge_lines
 from laminate.geometry import (
     Circle, circle_polygons, clean_ring, drop_slivers, polygons, reflect_point, union,
 )
 from laminate.io import dxf, picture
-from laminate.manufacture import _areas_within, _noded_outlines
+from laminate.manufacture.process import _areas_within, _noded_outlines
 from laminate.tolerance import TOL, Tolerance
 
 from .conftest import DESIGNS, chain_mapping
@@ -192,7 +192,7 @@ def test_dxf_entities_made_for_export_match_modelspace_entities(builds):
     msp = doc.modelspace()
     items = [b.sheet_cut, *b.layers[0].cuts[:20], *b.release_cuts[:5], *b.layers[0].labels]
     for item in items:
-        layer = dxf.ENGRAVE if isinstance(item, laminate.manufacture.Label) else dxf.CUT
+        layer = dxf.ENGRAVE if isinstance(item, laminate.manufacture.process.Label) else dxf.CUT
         seed = doc.entitydb.handles.next()
         doc.entitydb.handles.reset(seed)
         ours = io.StringIO()

@@ -23,7 +23,7 @@ from shapely.geometry import Point, Polygon
 
 import laminate
 from laminate.geometry import Circle, drop_slivers, union
-from laminate.manufacture import _strip_with_ends
+from laminate.manufacture.process import _strip_with_ends
 
 from .conftest import DESIGNS, chain_mapping, cut_polygon, turned
 from .test_build import check_build_rules

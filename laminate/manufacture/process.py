@@ -14,7 +14,7 @@ laminate frees the device.
 - With a kerf, every contour moves half a kerf towards the scrap side, so parts
   come out at their drawn size.
 
->>> from laminate.design import design_from_mapping
+>>> from laminate.design.validation import design_from_mapping
 >>> d = design_from_mapping({"name": "pair", "layup": "paper",
 ...     "bodies": [{"name": "a", "outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
 ...                {"name": "b", "outline": [[20, 0], [40, 0], [40, 20], [20, 20]]}],
@@ -39,8 +39,8 @@ from shapely.geometry import LineString, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
-from laminate.clearance import ClearanceHole, clearance_holes
-from laminate.design import Design, Hinge, hinge_lines, required_gap, validate
+from laminate.manufacture.clearance import ClearanceHole, clearance_holes
+from laminate.design.validation import Design, Hinge, hinge_lines, required_gap, validate
 from laminate.errors import DesignError
 from laminate.geometry import (
     Circle, Point2, Ring, circle_polygons, drop_slivers, held_by, line_ends, polygons, rects_along, rings_of, round_hole,
@@ -50,7 +50,7 @@ from laminate.layup import Layer, flexible_mid_plane
 from laminate.tolerance import TOL, Tolerance
 
 if TYPE_CHECKING:
-    from laminate.supports import Bridge, Relief
+    from laminate.manufacture.supports import Bridge, Relief
 
 # Castellated hinges (laminate.hinges) and bridges with their reliefs (laminate.supports)
 # are imported where a design has them: most builds need neither, and making their
@@ -347,7 +347,7 @@ def _hold_islands(design: Design, outlines: Mapping[str, Polygon], reports: Sequ
                   tol: Tolerance) -> list[Bridge]:
     """Bridges for every island the rigid and adhesive first passes cut free; the
     same bridges go into every rigid and adhesive layer."""
-    from laminate.supports import HingeSite, bridge_cutters, choose_bridges
+    from laminate.manufacture.supports import HingeSite, bridge_cutters, choose_bridges
 
     names = [b.name for b in design.bodies]
     index = {n: k for k, n in enumerate(names)}
@@ -706,7 +706,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     if design.sheet.supports == "bridges" and any(loose(passes[s][2]) for s in rigid_sides):
         bridges = _hold_islands(design, outlines, reports, rigid_sides, passes, first_pass, footprint, loose, tol)
     if bridges:
-        from laminate.supports import reliefs_for
+        from laminate.manufacture.supports import reliefs_for
 
         reliefs = tuple(reliefs_for(bridges, design.sheet.relief_margin, tol))
     else:

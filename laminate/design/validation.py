@@ -31,7 +31,7 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
-from laminate.bounds import check_bounds
+from laminate.design.bounds import check_bounds
 from laminate.errors import DesignError
 from laminate.geometry import (
     Point2, as_ring_polygon, as_ring_polygons, distance_to_line_through, shared_edge, shared_edges,

@@ -1,0 +1,1 @@
+"""Designs: values, parsing and validation."""

@@ -1,0 +1,1 @@
+"""Manufacture: from a design to what the laser cuts."""
