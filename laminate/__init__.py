@@ -16,22 +16,29 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from laminate.design.validation import Body, Design, Hinge, Mount, RivetSpec, Sheet, design_from_mapping, hinge_line, validate
+    from laminate.design.lines import hinge_line
+    from laminate.design.parse import design_from_mapping
+    from laminate.design.validation import validate
+    from laminate.design.values import Body, Design, Hinge, Mount, RivetSpec, Sheet
     from laminate.errors import DesignError
     from laminate.layup import MATERIALS, PRESETS, Layer, Layup, Material, preset
     from laminate.loading import load_design
-    from laminate.manufacture.process import Build, HingeReport, LayerBuild, build
+    from laminate.manufacture.process import build
+    from laminate.manufacture.values import Build, HingeReport, LayerBuild
     from laminate.tolerance import TOL, Tolerance
 
 # The public names, imported on first use: ``laminate --help`` and ``--version`` (which
 # import ``laminate.cli``, hence this package) need neither numpy nor shapely.
 _EXPORTS = {
-    **dict.fromkeys(("Body", "Design", "Hinge", "Mount", "RivetSpec", "Sheet", "design_from_mapping", "hinge_line",
-                     "validate"), "laminate.design.validation"),
+    **dict.fromkeys(("Body", "Design", "Hinge", "Mount", "RivetSpec", "Sheet"), "laminate.design.values"),
+    "design_from_mapping": "laminate.design.parse",
+    "hinge_line": "laminate.design.lines",
+    "validate": "laminate.design.validation",
     "DesignError": "laminate.errors",
     **dict.fromkeys(("MATERIALS", "PRESETS", "Layer", "Layup", "Material", "preset"), "laminate.layup"),
     "load_design": "laminate.loading",
-    **dict.fromkeys(("Build", "HingeReport", "LayerBuild", "build"), "laminate.manufacture.process"),
+    **dict.fromkeys(("Build", "HingeReport", "LayerBuild"), "laminate.manufacture.values"),
+    "build": "laminate.manufacture.process",
     **dict.fromkeys(("TOL", "Tolerance"), "laminate.tolerance"),
 }
 

@@ -525,11 +525,11 @@ def drawing_of(design, tol: Tolerance = TOL) -> Drawing:
     ones circles), every hinge line a hinge stroke with its sense and range, every
     body's name a text inside it, every rivet a rivet circle.
     """
-    from laminate.design.validation import hinge_line
+    from laminate.design.lines import hinge_line
     from laminate.geometry import polygons, round_hole
-    from laminate.manufacture.process import _footprint_of
+    from laminate.manufacture.footprint import footprint_of
 
-    outlines, footprint = _footprint_of(design, tol)
+    outlines, footprint = footprint_of(design, tol)
     strokes: list[Stroke] = []
     for poly in polygons(footprint):
         for ring in (poly.exterior, *poly.interiors):

@@ -845,7 +845,7 @@ COUPON_MAX = 30
 
 def coupon_mapping(layup: Layup, variants: Sequence[dict[str, object]], *, name: str = "hinge-study-coupon",
                    tab_length: float = 20.0, spacing: float = 5.0, margin: float = 8.0) -> dict[str, object]:
-    """A test-coupon design (the TOML-shaped mapping of :mod:`laminate.design`).
+    """A test-coupon design (the TOML-shaped mapping of :mod:`laminate.design.parse`).
 
     A spine with one tab per variant, alternately above and below it (half the
     strip's length), each hinged to the spine along its edge: the tab is the

@@ -15,7 +15,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from laminate.design.validation import Design, NAME_RE, design_from_mapping, validate
+from laminate.design.parse import design_from_mapping
+from laminate.design.validation import validate
+from laminate.design.values import NAME_RE, Design
 from laminate.errors import DesignError
 from laminate.limits import check_snap
 from laminate.tolerance import DEFAULT_SNAP

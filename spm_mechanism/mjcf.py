@@ -25,7 +25,7 @@ import numpy as np
 
 from laminate.errors import DesignError
 from laminate.io.mjcf import MjcfModel, PositionServo, mjcf_model, mounted_reference
-from laminate.manufacture.process import Build
+from laminate.manufacture.values import Build
 from spm_mechanism.linkage import SERVO_EDGES, link_motions
 
 #: XM430-W350 at 12 V: stall torque, N m.

@@ -114,7 +114,7 @@ def import_cmd(
 ) -> None:
     """Write a drawing's design as plain TOML: bodies with outlines, holes and rivets; hinges with ranges."""
     from laminate.cli._common import warn_unused_snap
-    from laminate.design.validation import design_from_mapping
+    from laminate.design.parse import design_from_mapping
     from laminate.errors import DesignError
     from laminate.io.toml import dumps
     from laminate.loading import design_mapping_of

@@ -391,7 +391,7 @@ def _coupon_writer(hinges, study, lays, thick, targets: bool):
 
     import numpy as np
 
-    from laminate.design.validation import HINGE_KINDS
+    from laminate.design.values import HINGE_KINDS
 
     if len(lays) != 1 or (thick is not None and len(thick) != 1):
         raise StudyInputError(

@@ -1,9 +1,12 @@
-"""Types, names, counts and magnitudes of a design, checked before any geometry work.
+"""The bounds of a design: what it may ask for, and the rules on its values, before any geometry.
 
-The file parser (:func:`laminate.design.design_from_mapping`) checks what it
-reads as it reads it; Python designs build :class:`laminate.Design` values
-directly, so :func:`laminate.design.validate` runs :func:`check_bounds` on every
-design, whatever made it, against :data:`laminate.limits.LIMITS`.
+The first stage of :func:`laminate.design.validation.validate`: types, names, counts
+and magnitudes against :data:`laminate.limits.LIMITS` (:func:`check_bounds`; the file
+parser, :func:`laminate.design.parse.design_from_mapping`, checks what it reads as it
+reads it, but Python designs build :class:`~laminate.design.values.Design` values
+directly, so every design is checked here, whatever made it), then the rules on those
+values that need no geometry: the sheet's and the rivets' sizes, unique names, and what
+each hinge joins and how wide its gap must be.
 """
 
 from __future__ import annotations
@@ -16,9 +19,13 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from laminate.design.gaps import required_gap
+from laminate.design.values import HINGE_KINDS, SENSES, SUPPORTS, Design, Hinge, RivetSpec, Sheet
 from laminate.errors import DesignError
 from laminate.layup import Layup
 from laminate.limits import LIMITS, Limits, check_count, check_length, check_name
+from laminate.materials import short
+from laminate.tolerance import Tolerance
 
 
 def _check_notes(value: Any, where: str, depth: int, limits: Limits) -> None:
@@ -89,6 +96,9 @@ def _shape_facts(design: Any) -> tuple[list[int], list[bool], list[list[float]]]
 def check_bounds(design: Any, limits: Limits = LIMITS) -> None:
     """Types, names, counts and magnitudes, before any geometry work (Python designs
     build :class:`Design` values directly, so the file parser's checks are repeated)."""
+    if not design.bodies:
+        raise DesignError("the design has no bodies (add at least one [[bodies]] entry)")
+    check_name("design", design.name, limits)
     check_count("bodies", len(design.bodies), limits.bodies, "bodies per design")
     check_count("hinges", len(design.hinges), limits.hinges, "hinges per design")
     if not isinstance(design.layup, Layup):
@@ -152,4 +162,107 @@ def check_bounds(design: Any, limits: Limits = LIMITS) -> None:
     _check_notes(design.notes, "notes", 0, limits)
 
 
-__all__ = ["check_bounds"]
+def check_sheet(sheet: Sheet) -> None:
+    """The sheet's margin holds the alignment holes, its supports are known and its
+    bridges and reliefs have sizes."""
+    if not sheet.margin > 0:
+        raise DesignError(f"sheet: margin {sheet.margin:g} mm must be positive")
+    if not sheet.alignment_hole_diameter > 0:
+        raise DesignError(f"sheet: alignment_hole_diameter {sheet.alignment_hole_diameter:g} mm must be positive")
+    if sheet.alignment_hole_diameter >= sheet.margin:
+        raise DesignError(
+            f"sheet: alignment holes ({sheet.alignment_hole_diameter:g} mm) do not fit in the "
+            f"{sheet.margin:g} mm margin; make the margin wider than the hole"
+        )
+    if sheet.supports not in SUPPORTS:
+        raise DesignError(f"sheet: supports {sheet.supports!r} unknown (use one of {', '.join(SUPPORTS)})")
+    if not sheet.bridge_width > 0:
+        raise DesignError(f"sheet: bridge_width {sheet.bridge_width:g} mm must be positive")
+    if not sheet.relief_margin >= 0:
+        raise DesignError(f"sheet: relief_margin {sheet.relief_margin:g} mm must be zero or positive")
+
+
+def check_rivet_sizes(spec: RivetSpec) -> None:
+    """Rivet holes have a size and the heads cover them."""
+    if not spec.diameter > 0:
+        raise DesignError(f"rivets: diameter {spec.diameter:g} mm must be positive")
+    if spec.head_diameter < spec.diameter:
+        raise DesignError(
+            f"rivets: head_diameter {spec.head_diameter:g} mm is smaller than the hole ({spec.diameter:g} mm)"
+        )
+
+
+def check_unique_names(design: Design) -> None:
+    """No two bodies share a name, nor two hinges (names key hinges in reports, files and --fold)."""
+    seen: set[str] = set()
+    for body in design.bodies:
+        if body.name in seen:
+            raise DesignError(f"body '{body.name}' is defined twice")
+        seen.add(body.name)
+    named: dict[str, Hinge] = {}
+    for hinge in design.hinges:
+        if hinge.name in named:
+            other = named[hinge.name]
+            raise DesignError(
+                f"hinges {other.bodies[0]}/{other.bodies[1]} and {hinge.bodies[0]}/{hinge.bodies[1]} are both "
+                f"named '{hinge.name}'; give one of them name = \"...\" in [[hinges]]"
+            )
+        named[hinge.name] = hinge
+
+
+def check_hinges(design: Design, tol: Tolerance) -> list[float]:
+    """Each hinge joins two bodies of the design, once; its type, sense and range are known;
+    its gap, if given, is long enough for its range.
+
+    Returns every hinge's required gap (:func:`~laminate.design.gaps.required_gap`), in order.
+    """
+    names = [b.name for b in design.bodies]
+    bodies = set(names)
+    hinged: set[frozenset[str]] = set()
+    needs: list[float] = []
+    for hinge in design.hinges:
+        a, b = hinge.bodies
+        for n in (a, b):
+            if n not in bodies:
+                raise DesignError(f"hinge {hinge.name}: no body named '{n}' (bodies: {', '.join(names)})")
+        if a == b:
+            raise DesignError(f"hinge {hinge.name}: joins body '{a}' to itself")
+        key = frozenset((a, b))
+        if key in hinged:
+            raise DesignError(f"hinge {hinge.name} is defined twice")
+        hinged.add(key)
+        _check_hinge_settings(hinge, tol)
+        needs.append(_check_hinge_gap(design, hinge, tol))
+    return needs
+
+
+def _check_hinge_settings(hinge: Hinge, tol: Tolerance) -> None:
+    """A known type and sense, a range in (0, 180] deg, and a castellated hinge's sizes positive."""
+    if hinge.kind not in HINGE_KINDS:
+        raise DesignError(f"hinge {hinge.name}: unknown type '{hinge.kind}' (types: {', '.join(HINGE_KINDS)})")
+    if hinge.sense not in SENSES:
+        raise DesignError(f"hinge {hinge.name}: unknown sense {short(hinge.sense)} (use mountain or valley)")
+    if not 0.0 < hinge.range_rad <= math.pi + tol.angle:
+        raise DesignError(f"hinge {hinge.name}: range_deg {math.degrees(hinge.range_rad):g} is outside (0, 180]")
+    if hinge.kind == "castellated":
+        if hinge.flex_length is not None and not hinge.flex_length > 0:
+            raise DesignError(f"hinge {hinge.name}: flex_length_mm {hinge.flex_length:g} must be positive")
+        if not hinge.pitch > 0:
+            raise DesignError(f"hinge {hinge.name}: pitch_mm {hinge.pitch:g} must be positive")
+
+
+def _check_hinge_gap(design: Design, hinge: Hinge, tol: Tolerance) -> float:
+    """The gap the hinge's range needs, having checked that a given gap is positive and no shorter."""
+    need = required_gap(design, hinge)
+    if hinge.gap is not None:
+        if not hinge.gap > 0:
+            raise DesignError(f"hinge {hinge.name}: gap_mm {hinge.gap:g} must be positive")
+        if hinge.gap < need - tol.merge:
+            raise DesignError(
+                f"hinge {hinge.name}: gap_mm {hinge.gap:.3f} is too short for +-{math.degrees(hinge.range_rad):g} "
+                f"deg in layup '{design.layup.name}' (needs {need:.3f} mm = range x h)"
+            )
+    return need
+
+
+__all__ = ["check_bounds", "check_hinges", "check_rivet_sizes", "check_sheet", "check_unique_names"]

@@ -9,7 +9,7 @@ the start (the flat state itself is singular for origami vertices, whose creases
 one plane).  :mod:`laminate.fold.solve` solves it; the :class:`Mechanism` value itself is
 :mod:`laminate.fold.mechanism`'s.
 
->>> from laminate.design.validation import design_from_mapping
+>>> from laminate.design.parse import design_from_mapping
 >>> sq = lambda x, y: [[x, y], [x + 20, y], [x + 20, y + 20], [x, y + 20]]
 >>> d = design_from_mapping({"name": "pair", "layup": "paper",
 ...     "bodies": [{"name": "a", "outline": sq(0, 0)}, {"name": "b", "outline": sq(20, 0)}],
@@ -26,13 +26,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from laminate.design.validation import Design, Mount, hinge_gap_of, hinge_line, required_gap
+from laminate.design.gaps import hinge_gap_of, required_gap
+from laminate.design.lines import hinge_line
+from laminate.design.values import Design, Mount
 from laminate.errors import DesignError
 from laminate.fold.closure import CLOSURE_TOL, closure, closure_geometry, newton, rank, spectrum
 from laminate.fold.mechanism import Joint, Mechanism
 from laminate.fold.tree import HingeAxis, _axis
 from laminate.layup import flexible_mid_plane
-from laminate.manufacture.process import Build, HingeReport
+from laminate.manufacture.values import Build, HingeReport
 
 _NUDGE = 0.02  # rad, how far off a singular start the generic configuration lies
 
@@ -91,7 +93,7 @@ def _hinges_of(design: Design) -> _Hinges:
 def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
     """The joint graph of ``build``: a spanning tree from the ground and its loop joints.
 
-    ``build`` may be a :class:`~laminate.design.Design`: the hinge lines and gaps come
+    ``build`` may be a :class:`~laminate.design.values.Design`: the hinge lines and gaps come
     straight from it (the same as its build's), so a design the manufacturing rules
     would still refuse can be folded.
 

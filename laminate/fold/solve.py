@@ -13,7 +13,7 @@ the flat (or first assembled) state, so the pose is the one continuous from ther
 The joint graph and its degrees of freedom are :mod:`laminate.fold.graph`'s, the
 closure kinematics :mod:`laminate.fold.closure`'s; this module continues the drivers.
 
->>> from laminate.design.validation import design_from_mapping
+>>> from laminate.design.parse import design_from_mapping
 >>> from laminate.manufacture.process import build
 >>> sq = lambda x, y: [[x, y], [x + 20, y], [x + 20, y + 20], [x, y + 20]]
 >>> d = design_from_mapping({"name": "pair", "layup": "paper",
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from laminate.design.validation import Design
+from laminate.design.values import Design
 from laminate.errors import DesignError
 from laminate.fold.closure import (
     CLOSURE_TOL, SOLVE_TOL, ClosureGeometry, closure, closure_geometry, newton, rank, spectrum,
@@ -40,7 +40,7 @@ from laminate.fold.closure import (
 from laminate.fold.graph import fold_mechanism
 from laminate.fold.mechanism import Mechanism
 from laminate.fold.tree import MODELS, Model
-from laminate.manufacture.process import Build
+from laminate.manufacture.values import Build
 
 _MAX_STEP = 0.5  # rad, the largest driver step of the continuation
 _NUDGE = 0.02  # rad, how far off a singular start the first step goes

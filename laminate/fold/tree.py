@@ -25,7 +25,7 @@ castellations the flexible layers stay bonded to a rigid layer.
 Lengths are mm, angles radians; transforms are 4x4 homogeneous matrices acting
 on column vectors in the frame of the flat pattern (z = 0 at the bottom face).
 
->>> from laminate.design.validation import design_from_mapping
+>>> from laminate.design.parse import design_from_mapping
 >>> from laminate.manufacture.process import build
 >>> d = design_from_mapping({"name": "pair", "layup": "paper",
 ...     "bodies": [{"name": "a", "outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
@@ -53,7 +53,7 @@ import numpy as np
 
 from laminate.errors import DesignError
 from laminate.layup import flexible_mid_plane
-from laminate.manufacture.process import Build
+from laminate.manufacture.values import Build
 from laminate.tolerance import TOL, Tolerance
 
 Model = Literal["arc", "pin"]

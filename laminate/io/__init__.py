@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from laminate.io.folder import check_destination, replace_folder, staging, write_file, write_manifest
-from laminate.manufacture.process import Build
+from laminate.manufacture.values import Build
 
 
 #: Cut file formats ``laminate build --format`` writes.

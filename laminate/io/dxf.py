@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from laminate.geometry import Circle, Ring
-from laminate.manufacture.process import Build, Label
+from laminate.manufacture.values import Build, Label
 
 if TYPE_CHECKING:  # ezdxf is imported where a file is made with it, not to write one from the recording
     from ezdxf.document import Drawing

@@ -261,7 +261,7 @@ def _samples() -> dict[str, list[Any]]:
     second to prove the template of the first."""
     from laminate.geometry import Circle, Ring
     from laminate.io.dxf import ALIGN, CUT, ENGRAVE
-    from laminate.manufacture.process import Label
+    from laminate.manufacture.values import Label
 
     rings = [Ring(((0.5, -1.25), (31.0, 0.0), (7.125, 12.0))),
              Ring(((1e-05, 2.0), (-3.5, 1e16), (4.0, 5.0), (123456.789, -0.25)))]

@@ -20,7 +20,7 @@ from shapely.geometry import LineString
 from shapely.geometry.polygon import orient
 from shapely.strtree import STRtree
 
-from laminate.design.validation import Design
+from laminate.design.values import Design
 from laminate.drawing import Stroke, drawing_of, snapped_segments
 from laminate.geometry import Circle
 from laminate.tolerance import TOL, Tolerance

@@ -5,7 +5,7 @@ moments come from one sum over the tetrahedra between the origin and its triangl
 the same triangles make the body's binary STL.  Results are SI (kg, m, kg m^2), as
 simulators take them.
 
->>> from laminate.design.validation import design_from_mapping
+>>> from laminate.design.parse import design_from_mapping
 >>> from laminate.manufacture.process import build
 >>> from laminate.io.mesh import flat_solids
 >>> d = design_from_mapping({"name": "one", "layup": "paper",

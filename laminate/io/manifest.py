@@ -18,7 +18,7 @@ import shapely
 import shapely.geometry
 
 from laminate.io.folder import FORMAT_VERSION, Encoded
-from laminate.manufacture.process import Build
+from laminate.manufacture.values import Build
 
 #: Decimals every float of a manifest keeps (1e-9 mm for lengths).
 DECIMALS = 9

@@ -20,7 +20,7 @@ Exporters return bytes: GLB (one node per solid named ``body/layer``, one
 material per laminate material, coordinates in metres as glTF requires) and
 binary STL (everything, mm).
 
->>> from laminate.design.validation import design_from_mapping
+>>> from laminate.design.parse import design_from_mapping
 >>> from laminate.manufacture.process import build
 >>> d = design_from_mapping({"name": "pair", "layup": "paper",
 ...     "bodies": [{"name": "a", "outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
@@ -53,7 +53,7 @@ from laminate.fold.solve import FoldState
 from laminate.fold.tree import FoldTree, HingeAxis, Model, bend, check_angles, fold_transforms, fold_tree
 from laminate.geometry import polygons
 from laminate.layup import flexible_mid_plane
-from laminate.manufacture.process import Build
+from laminate.manufacture.values import Build
 from laminate.tolerance import TOL, Tolerance
 
 #: glTF lengths are metres; the laminate works in mm.

@@ -52,7 +52,7 @@ from laminate.fold.tree import HingeAxis, TreeEdge, _axis, spanning_tree
 from laminate.hinges import evaluate
 from laminate.layup import flexible_mid_plane
 from laminate.io.inertia import MM, about_line, body_meshes  # MJCF lengths are metres; the laminate works in mm
-from laminate.manufacture.process import Build
+from laminate.manufacture.values import Build
 
 #: Loss factor of the flexures' polymer (tan delta of PET/Kapton-like films at low frequency).
 LOSS_FACTOR = 0.05

@@ -26,7 +26,7 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from laminate.geometry import Circle, Ring
-from laminate.manufacture.process import Build, Cut
+from laminate.manufacture.values import Build, Cut
 
 #: Layout in inches: space beside and below each panel, for its two-line title
 #: above it, for the figure's title, and for the scale bar at the foot.

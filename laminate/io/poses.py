@@ -1,6 +1,6 @@
 """Fold states as JSON: every body's matrix and every hinge's angle, for a preview's manifest.
 
->>> from laminate.design.validation import design_from_mapping
+>>> from laminate.design.parse import design_from_mapping
 >>> from laminate.manufacture.process import build
 >>> from laminate.fold.graph import fold_mechanism
 >>> from laminate.fold.solve import solve_fold

@@ -4,7 +4,7 @@ Faces are filled in their material's colour, shaded by the angle to a fixed ligh
 and depth-sorted by matplotlib (a painter's algorithm: good enough for a preview,
 not exact where thin layers cross).  The axes keep the part's true proportions.
 
->>> from laminate.design.validation import design_from_mapping
+>>> from laminate.design.parse import design_from_mapping
 >>> from laminate.manufacture.process import build
 >>> from laminate.io.mesh import flat_solids
 >>> d = design_from_mapping({"name": "one", "layup": "paper",

@@ -14,7 +14,7 @@ from pathlib import Path
 from xml.sax.saxutils import escape
 
 from laminate.geometry import Circle, Ring
-from laminate.manufacture.process import Build, Label
+from laminate.manufacture.values import Build, Label
 
 HAIRLINE = 0.01  # mm
 COLOURS = {"CUT": "#ff0000", "ALIGN": "#0000ff"}

@@ -28,7 +28,7 @@ import numpy as np
 from laminate.errors import DesignError
 from laminate.io.inertia import about_line, body_meshes
 from laminate.io.mjcf import LOSS_FACTOR, MM, MjcfModel, _comment, _fmt, _spanning_tree, hinge_stiffness, write_mjcf
-from laminate.manufacture.process import Build
+from laminate.manufacture.values import Build
 
 #: Joint speed limit written for every hinge, rad/s (URDF requires one; a flexure has none of its own).
 VELOCITY_LIMIT = 10.0

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from laminate.fold.tree import Model
-from laminate.manufacture.process import Build
+from laminate.manufacture.values import Build
 
 #: Keyframes from flat to the pose (the slider interpolates between them).
 KEYFRAMES = 25

@@ -30,7 +30,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Polygon
 
-from laminate.design.validation import Design
+from laminate.design.values import Design
 from laminate.errors import DesignError
 from laminate.geometry import Circle, Point2, circle_polygons, line_ends
 from laminate.tolerance import Tolerance

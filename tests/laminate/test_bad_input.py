@@ -157,7 +157,7 @@ def test_build_twice_replaces_the_earlier_output(tmp_path):
 
 def test_hinges_sharing_a_default_name_are_refused_not_left_uncut():
     """Bodies a, b-c, a-b, c in a row: hinges a|b-c and a-b|c both default to 'a-b-c'."""
-    from laminate.design.validation import design_from_mapping
+    from laminate.design.parse import design_from_mapping
     from laminate.errors import DesignError
 
     sq = lambda x: [[x, 0], [x + 20, 0], [x + 20, 20], [x, 20]]  # noqa: E731

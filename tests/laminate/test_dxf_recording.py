@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 import laminate
 from laminate.geometry import Circle, Ring
 from laminate.io import dxf, dxf_recording
-from laminate.manufacture.process import Label
+from laminate.manufacture.values import Label
 
 from .conftest import DESIGNS
 

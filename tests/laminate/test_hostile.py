@@ -51,7 +51,7 @@ def toml(*parts: str) -> dict[str, str]:
 
 
 def py(body: str) -> dict[str, str]:
-    return {"bad.py": "import sys\nimport laminate\nfrom laminate.design.validation import Body, Design\n"
+    return {"bad.py": "import sys\nimport laminate\nfrom laminate.design.values import Body, Design\n"
                       "from laminate.layup import preset\n" + body}
 
 

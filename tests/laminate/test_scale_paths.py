@@ -18,12 +18,14 @@ from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon, Point, Polygon, box
 
 import laminate
-from laminate.design.validation import design_from_mapping, hinge_lines
+from laminate.design.lines import hinge_lines
+from laminate.design.parse import design_from_mapping
 from laminate.geometry import (
     Circle, circle_polygons, clean_ring, drop_slivers, polygons, reflect_point, union,
 )
 from laminate.io import dxf, picture
-from laminate.manufacture.process import _areas_within, _noded_outlines
+from laminate.manufacture.footprint import noded_outlines
+from laminate.manufacture.layer_checks import areas_within
 from laminate.tolerance import TOL, Tolerance
 
 from .conftest import DESIGNS, chain_mapping
@@ -121,7 +123,7 @@ def test_rigid_left_areas_from_the_pieces_match_the_whole_layer_overlay(builds):
         names = [body.name for body in b.design.bodies]
         shapes = [b.outlines[n] for n in names]
         for lb in b.layers:
-            got = _areas_within(lb.device, shapes)
+            got = areas_within(lb.device, shapes)
             want = shapely.area(shapely.intersection(lb.device, shapes))
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
 
@@ -164,7 +166,7 @@ def test_clearance_holes_are_the_rivets_mirrored_across_their_hinges(builds):
 @given(st.lists(st.floats(8, 30), min_size=2, max_size=6), st.floats(-math.pi, math.pi))
 def test_noded_outlines_in_array_calls_match_one_body_at_a_time(lengths, angle):
     d = design_from_mapping(chain_mapping(lengths, [20.0] * len(lengths), angle=angle, rivets=False))
-    got = _noded_outlines(d, TOL)
+    got = noded_outlines(d, TOL)
     for body in d.bodies:
         others = [d.body(h.bodies[1] if h.bodies[0] == body.name else h.bodies[0]).outline.exterior
                   for h in d.hinges if body.name in h.bodies]
@@ -192,7 +194,7 @@ def test_dxf_entities_made_for_export_match_modelspace_entities(builds):
     msp = doc.modelspace()
     items = [b.sheet_cut, *b.layers[0].cuts[:20], *b.release_cuts[:5], *b.layers[0].labels]
     for item in items:
-        layer = dxf.ENGRAVE if isinstance(item, laminate.manufacture.process.Label) else dxf.CUT
+        layer = dxf.ENGRAVE if isinstance(item, laminate.manufacture.values.Label) else dxf.CUT
         seed = doc.entitydb.handles.next()
         doc.entitydb.handles.reset(seed)
         ours = io.StringIO()

@@ -23,7 +23,7 @@ from shapely.geometry import Point, Polygon
 
 import laminate
 from laminate.geometry import Circle, drop_slivers, union
-from laminate.manufacture.process import _strip_with_ends
+from laminate.manufacture.strips import strip_with_ends
 
 from .conftest import DESIGNS, chain_mapping, cut_polygon, turned
 from .test_build import check_build_rules
@@ -81,7 +81,7 @@ def reference(b: laminate.Build) -> tuple:
     these designs)."""
     # The gap of each hinge as the build defines it without supports (the strip
     # clipped to its bodies, continued past an end where both bodies go on).
-    strips = [_strip_with_ends(h.line, h.gap, b.outlines[h.bodies[0]], b.outlines[h.bodies[1]], b.tol)
+    strips = [strip_with_ends(h.line, h.gap, b.outlines[h.bodies[0]], b.outlines[h.bodies[1]], b.tol)
               for h in b.hinges]
     removed = union(strips).intersection(b.footprint)
     return removed, b.footprint.difference(removed), b.footprint

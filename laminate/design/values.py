@@ -1,0 +1,165 @@
+"""The values of a design: bodies, hinges and mounts on a layup, with its sheet and rivets.
+
+A design is a flat pattern in the plane (mm).  Bodies are polygons that touch one
+another only along hinge lines; a hinge joins two bodies along the straight edge
+their outlines share.  These are plain immutable values: :mod:`laminate.design.parse`
+makes them from a design file's mapping, a Python design makes them directly, and
+:func:`laminate.design.validation.validate` checks them.
+
+>>> from laminate.layup import preset
+>>> d = Design("one", preset("paper"), (Body("a", Polygon([(0, 0), (10, 0), (10, 10)])),))
+>>> d.body("a").outline.area, d.hinges
+(50.0, ())
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+from shapely.geometry import Polygon
+
+from laminate.errors import DesignError
+from laminate.geometry import Point2
+from laminate.layup import Layup
+from laminate.limits import NAME_PATTERN
+
+#: Design names (and every name that becomes a file name): see :func:`laminate.limits.check_name`.
+NAME_RE = re.compile(NAME_PATTERN + r"\Z")
+HINGE_KINDS = ("simple", "castellated")
+SENSES = ("", "mountain", "valley")
+SUPPORTS = ("bridges", "none")
+
+
+@dataclass(frozen=True, slots=True)
+class Body:
+    """A rigid link of the flat pattern.
+
+    Parameters
+    ----------
+    name:
+        Unique name.
+    outline:
+        Its outer contour (a polygon without holes), mm.
+    holes:
+        Cut-outs through every layer.
+    rivets:
+        Rivet centres; each gets a hole of the design's rivet diameter through every layer.
+    """
+
+    name: str
+    outline: Polygon
+    holes: tuple[Polygon, ...] = ()
+    rivets: tuple[Point2, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Hinge:
+    """A flexure hinge between two bodies along their shared edge.
+
+    ``range_rad`` is the fold it must allow each way; ``gap`` an explicit gap (mm) or
+    ``None`` for the shortest gap the layup needs for that range.  ``kind`` is
+    ``"simple"`` (a straight strip) or ``"castellated"`` (Doshi et al.: rigid tabs
+    interleave across a short flexure of ``flex_length``, cut back by ``gap / 2`` in
+    alternating ``pitch``-long segments on opposite sides; stiffer in twist, less range).
+    """
+
+    bodies: tuple[str, str]
+    range_rad: float = math.pi
+    gap: float | None = None
+    kind: str = "simple"
+    flex_length: float | None = None  # castellated: free flexure length across the line, mm
+    pitch: float = 4.0  # castellated: length of one castellation along the line, mm
+    name: str = ""  # empty: the default name ``first-second``
+    sense: str = ""  # "mountain", "valley" or "" (either): the fold a drawing gave it
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            object.__setattr__(self, "name", f"{self.bodies[0]}-{self.bodies[1]}")
+
+
+@dataclass(frozen=True, slots=True)
+class Mount:
+    """A bearing that holds a body on a fixed world axis (a servo shaft, a pivot pin).
+
+    The body's line ``line`` (two points of its flat pattern, at the flexible layers'
+    mid-plane) lies on the world axis through ``point`` along ``direction`` (mm), ``line[0]``
+    at ``point``, ``line[0] -> line[1]`` along ``direction``.  At mount angle 0 the body's
+    top face (+z of its flat pattern) faces ``up`` (made perpendicular to the axis); the
+    angle turns the body about ``direction`` (right hand, radians).  ``driver`` names the
+    angle for ``--fold`` (default ``<body>-mount``).
+    """
+
+    body: str
+    line: tuple[Point2, Point2]
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    direction: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    up: tuple[float, float, float] | None = None  # None: as close to world +z as the axis allows
+    driver: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.driver:
+            object.__setattr__(self, "driver", f"{self.body}-mount")
+
+
+@dataclass(frozen=True, slots=True)
+class Sheet:
+    """The sheet around the device: ``margin`` of web (mm), alignment pin holes, and how
+    islands that hinge gaps cut free are held (``supports``: ``"bridges"`` of
+    ``bridge_width`` mm, freed by vertex reliefs ``relief_margin`` mm beyond them, or
+    ``"none"``: such an island is an error)."""
+
+    margin: float = 10.0
+    alignment_hole_diameter: float = 3.175
+    supports: str = "bridges"
+    bridge_width: float = 0.5
+    relief_margin: float = 0.2
+
+
+@dataclass(frozen=True, slots=True)
+class RivetSpec:
+    """Sizes for every rivet of a design (mm)."""
+
+    diameter: float = 2.0
+    head_diameter: float = 4.0
+
+
+@dataclass(frozen=True, slots=True)
+class Design:
+    """A complete flat-pattern design.  Build it with :func:`laminate.build`."""
+
+    name: str
+    layup: Layup
+    bodies: tuple[Body, ...]
+    hinges: tuple[Hinge, ...] = ()
+    sheet: Sheet = Sheet()
+    rivets: RivetSpec = RivetSpec()
+    notes: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
+    mounts: tuple[Mount, ...] = ()
+    # Caches of pure functions of this (immutable) value: bodies by name, the
+    # tolerance :func:`laminate.design.validation.validate` last passed it with (so a build
+    # does not check twice), and (tolerance, hinge lines) from
+    # :func:`laminate.design.lines.hinge_lines` (validation and build both need them).
+    _by_name: Mapping[str, Body] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _valid_for: Any = field(default=None, init=False, repr=False, compare=False)
+    _lines_for: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        index: dict[str, Body] = {}
+        for b in self.bodies:
+            index.setdefault(b.name, b)
+        object.__setattr__(self, "_by_name", MappingProxyType(index))
+
+    def body(self, name: str) -> Body:
+        """The body called ``name``."""
+        found = self._by_name.get(name)
+        if found is None:
+            raise DesignError(f"design '{self.name}': no body named '{name}'")
+        return found
+
+
+__all__ = ["Body", "Design", "HINGE_KINDS", "Hinge", "Mount", "NAME_RE", "RivetSpec", "SENSES", "SUPPORTS", "Sheet"]
