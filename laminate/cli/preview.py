@@ -120,7 +120,7 @@ def preview_cmd(
     bodies red in folded.png); manifest.json holds every body's matrix and hinge's angle."""
     from laminate.cli.build import _load, _params
     from laminate.errors import DesignError
-    from laminate.manufacture import build
+    from laminate.manufacture.process import build
 
     folder: Path | None = None
     try:
@@ -135,7 +135,8 @@ def preview_cmd(
             raise DesignError(f"--seconds {seconds:g}: give a length in (0, 3600] seconds")
         d = _load(design, param or [])
         b = build(d)
-        from laminate.fold_solve import fold_mechanism, fold_path, sense_guess, solve_fold
+        from laminate.fold.graph import fold_mechanism
+        from laminate.fold.solve import fold_path, sense_guess, solve_fold
         from laminate.io.mesh import flat_solids, fold_collisions, solved_solids, summary
         from laminate.io.poses import PREVIEW_FORMAT_VERSION, state_record
 

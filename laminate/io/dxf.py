@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from laminate.geometry import Circle, Ring
-from laminate.manufacture import Build, Label
+from laminate.manufacture.values import Build, Label
 
 if TYPE_CHECKING:  # ezdxf is imported where a document is made, not with this module
     from ezdxf.document import Drawing

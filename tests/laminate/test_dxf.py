@@ -19,7 +19,7 @@ from shapely.geometry import Point, Polygon, shape
 import laminate
 from laminate.geometry import Circle, Ring, union
 from laminate.io import dxf, write_build
-from laminate.manufacture import Label
+from laminate.manufacture.values import Label
 
 from .conftest import DESIGNS
 
