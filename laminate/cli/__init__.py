@@ -16,10 +16,9 @@ import importlib
 import os
 import sys
 from collections.abc import Sequence
-from typing import Annotated, Any
+from typing import Any
 
 import typer
-import typer.core
 
 _HELP = "Laminate designs to laser-ready cut files, hinge studies and 3D previews."
 
@@ -36,41 +35,15 @@ COMMANDS: dict[str, str] = {
 AREAS = tuple(dict.fromkeys(COMMANDS.values()))
 
 
-def _version(value: bool) -> None:
-    if value:
-        from laminate import __version__  # = the installed metadata's (a test checks; see io.manifest)
-
-        typer.echo(f"laminate {__version__}")
-        raise typer.Exit()
-
-
-def _root(
-    show_version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
-                                               help="Print the tool version and exit.")] = False,
-) -> None:
-    """Laminate designs to laser-ready cut files, hinge studies and 3D previews."""
-
-
 def make_app(areas: Sequence[str] = AREAS) -> typer.Typer:
     """The ``laminate`` group with the commands of ``areas`` (modules of this package)."""
-    # (here, not at the top: ``spm`` imports this package for :mod:`._usage` alone)
-    from laminate.cli._common import CONTEXT, PlainCommand, PlainGroup
+    # (here, not at the top: ``spm`` imports this package for :mod:`.style` alone)
+    from laminate.cli.style import make_group, plain_commands
 
-    out = typer.Typer(
-        name="laminate",
-        help=_HELP,
-        no_args_is_help=True,
-        add_completion=False,
-        pretty_exceptions_enable=False,
-        context_settings=CONTEXT,
-        cls=PlainGroup,
-    )
-    out.callback()(_root)
+    out = make_group("laminate", _HELP)
     for name in areas:
         importlib.import_module(f"{__name__}.{name}").register(out)
-    for info in out.registered_commands:  # -h and plain help placeholders on every command
-        if info.cls in (None, typer.core.TyperCommand):
-            info.cls = PlainCommand
+    plain_commands(out)  # -h and plain help on every command
     return out
 
 

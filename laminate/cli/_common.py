@@ -1,9 +1,9 @@
-"""Small pieces every ``laminate`` command shares: ``-h``, plain help placeholders
-(``DIR``, ``MM``, ``FLOAT`` rather than ``<path>``, ``<list[str]>``, ``{design}``),
-the one-line error (ours, :func:`fail`, and click's own usage errors) and a console
-whose tables are not cut to 80 columns when output goes to a file or a pipe; and values
-of the plain types (``str``, ``int``, ``float``, ``bool``, ``Path``, lists of them) turned
-from text without pydantic.  Only typer is imported here."""
+"""Small pieces the commands of both tools share: values of the plain types (``str``,
+``int``, ``float``, ``bool``, ``Path``, lists of them) turned from text without pydantic,
+the one-line error (:func:`fail`), an OSError as one line, and a console whose tables
+are not cut to 80 columns when output goes to a file or a pipe.  How commands present
+themselves (help, ``-h``, ``--version``) is :mod:`laminate.cli.style`; the option shapes
+both tools share are :mod:`laminate.cli.options`.  Only typer is imported here."""
 
 from __future__ import annotations
 
@@ -12,16 +12,6 @@ from pathlib import Path
 from typing import Any, get_args, get_origin
 
 import typer
-from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
-
-from laminate.cli._usage import OneLineErrors
-
-#: ``-h`` as well as ``--help`` on every command.
-CONTEXT: dict[str, Any] = {"help_option_names": ["-h", "--help"]}
-
-
-_PLAIN = {"str": "TEXT", "int": "INTEGER"}
-
 
 # ------------------------------------------------------------------ values without pydantic
 #
@@ -134,63 +124,6 @@ def _runtime_param(self: Any) -> Any:
         else:
             self._runtime_param = _PlainValue(kind[0], kind[1], self.type_descriptor)
     return self._runtime_param
-
-
-class _PlainArgument(TyperArgument):
-    get_runtime_param = _runtime_param
-
-    def display_type_rich(self, ctx: Any) -> str | None:
-        return None  # the name column says it already (DESIGN)
-
-    def _usage_display_name(self) -> str:
-        name = self.display_name_raw.upper()
-        name = name if self.required else f"[{name}]"
-        return name + ("..." if self.nargs != 1 else "")
-
-
-class _PlainOption(TyperOption):
-    get_runtime_param = _runtime_param
-
-    def display_type_rich(self, ctx: Any) -> str | None:
-        if self.metavar is not None:
-            return self.metavar
-        if self.is_flag or self.count:
-            return None
-        label = self.display_type(ctx).strip("<>")
-        if label.startswith("list[") and label.endswith("]"):
-            label = label[5:-1]
-        return _PLAIN.get(label, label.upper())
-
-
-def _plain(params: list[Any]) -> None:
-    for p in params:
-        if type(p) is TyperArgument:
-            p.__class__ = _PlainArgument
-        elif type(p) is TyperOption:
-            p.__class__ = _PlainOption
-
-
-class _PlainHelp:
-    """Plain placeholders for a command's or group's parameters and its help option."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        _plain(self.params)
-
-    def get_help_option(self, ctx: Any) -> Any:
-        opt = super().get_help_option(ctx)
-        if opt is not None:
-            _plain([opt])
-        return opt
-
-
-class PlainCommand(_PlainHelp, TyperCommand):
-    """A typer command whose help shows plain placeholders."""
-
-
-class PlainGroup(OneLineErrors, _PlainHelp, TyperGroup):
-    """The ``laminate`` group, with the same plain placeholders; usage errors are one line
-    (:mod:`laminate.cli._usage`, shared with ``spm``)."""
 
 
 def fail(message: str) -> typer.Exit:

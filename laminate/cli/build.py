@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import typer
 
 from laminate.cli._common import console, fail, os_error, plural, warn_unused_snap
 from laminate.cli._table import TableSpec, print_tables
+from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, json_flag, out_dir
 
 
 _MAX_ROWS = 40  # rows of the hinge and relief tables; the manifest has every one
-
-
-def _fail(message: str) -> typer.Exit:
-    return fail(message)
 
 
 def _params(params: list[str]) -> dict[str, Any]:
@@ -111,24 +108,16 @@ def _summary(b, formats: tuple[str, ...] = ("dxf",)) -> None:
     print_tables(summary_tables(b, formats))
 
 
-SnapOpt = Annotated[
-    float, typer.Option("--snap", metavar="MM", help="Drawings: segment ends closer than this (mm) are joined.")]
-ParamOpt = Annotated[
-    Optional[list[str]],
-    typer.Option("--param", "-p", metavar="KEY=VALUE",
-                 help="key=value passed to a Python design's design(**params); repeatable."),
-]
-DesignArg = Annotated[Path, typer.Argument(metavar="DESIGN",
-                                           help="A design file: designs/NAME.toml or designs/NAME.py.")]
+OutOpt = out_dir("output/<name>/")
+KerfOpt = Annotated[float, typer.Option(metavar="MM", help="Laser kerf in mm; contours move half of it to the scrap side.")]
 
 
 def build_cmd(
-    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design file: NAME.toml, NAME.py, or a drawing .dxf/.svg/.fold.")],
-    out: Annotated[Optional[Path], typer.Option(metavar="DIR", help="Output folder (default output/<name>/).")] = None,
-    kerf: Annotated[float, typer.Option(metavar="MM",
-                                        help="Laser kerf in mm; contours move half of it to the scrap side.")] = 0.0,
+    design: DesignArg,
+    out: OutOpt = None,
+    kerf: KerfOpt = 0.0,
     param: ParamOpt = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the build summary as JSON on stdout.")] = False,
+    json_out: json_flag("the build summary") = False,
     format: Annotated[str, typer.Option("--format", metavar="FORMATS", help="Cut files: dxf, svg or dxf,svg.")] = "dxf",
     snap: SnapOpt = 0.001,
 ) -> None:
@@ -147,9 +136,9 @@ def build_cmd(
         folder = out if out is not None else Path("output") / d.name
         folder = write_build(b, folder, design_file=design, params=params, formats=formats)
     except DesignError as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(os_error(exc, folder if folder is not None else design)) from None
+        raise fail(os_error(exc, folder if folder is not None else design)) from None
     if json_out:
         import json
 
@@ -160,8 +149,8 @@ def build_cmd(
 
 
 def validate_cmd(
-    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design file: .toml, .py, or a drawing .dxf/.svg/.fold.")],
-    kerf: Annotated[float, typer.Option(metavar="MM", help="Laser kerf in mm.")] = 0.0,
+    design: DesignArg,
+    kerf: KerfOpt = 0.0,
     param: ParamOpt = None,
     snap: SnapOpt = 0.001,
 ) -> None:
@@ -175,9 +164,9 @@ def validate_cmd(
 
         mech = fold_mechanism(b)
     except DesignError as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(os_error(exc, design)) from None
+        raise fail(os_error(exc, design)) from None
     typer.echo(f"ok: {b.design.name}: {plural(len(b.design.bodies), 'body')}, {plural(len(b.hinges), 'hinge')}, "
                f"{plural(len(b.layers), 'layer')}, each one piece after its first pass")
     mounts = ", ".join(j.name for j in mech.joints if j.kind == "mount")

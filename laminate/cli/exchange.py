@@ -15,6 +15,9 @@ from typing import Annotated, Callable, Optional
 
 import typer
 
+from laminate.cli._common import fail
+from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, fold_opt
+
 
 def _fold(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
     from laminate.io.fold import write
@@ -65,12 +68,6 @@ def _guard_beside(out: Path, names, marker: str) -> None:
 IMPORT_MARK = "written by laminate import"
 
 
-def _fail(message: str) -> typer.Exit:
-    from laminate.cli._common import fail
-
-    return fail(message)
-
-
 def _guard(out: Path, mark: str | None) -> None:
     """Refuse an ``out`` that exists and is not a file this command wrote."""
     from laminate.errors import DesignError
@@ -110,7 +107,7 @@ def _umask() -> int:
 def import_cmd(
     drawing: Annotated[Path, typer.Argument(help="A drawing (.dxf, .svg, .fold) or a TOML design pointing at one.")],
     out: Annotated[Path, typer.Option(help="The TOML design to write.")],
-    snap: Annotated[float, typer.Option(help="Segment ends closer than this (mm) are joined.")] = 0.001,
+    snap: SnapOpt = 0.001,
 ) -> None:
     """Write a drawing's design as plain TOML: bodies with outlines, holes and rivets; hinges with ranges."""
     from laminate.cli._common import warn_unused_snap
@@ -129,29 +126,21 @@ def import_cmd(
         _guard(out, IMPORT_MARK)
         _atomic_write(out, text)
     except DesignError as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(f"{exc.filename or out}: {exc.strerror}") from None
+        raise fail(f"{exc.filename or out}: {exc.strerror}") from None
     typer.echo(f"wrote {out}: {len(d.bodies)} bodies, {len(d.hinges)} hinges")
 
 
 def export_cmd(
-    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design: .toml, .py or a drawing (.dxf, .svg, .fold).")],
+    design: DesignArg,
     format: Annotated[str, typer.Option("--format", "-f", metavar="FORMAT", help=f"One of: {', '.join(EXPORTERS)}.")],
     out: Annotated[Optional[Path], typer.Option(metavar="FILE", help="File to write (default output/<name>.<ext>); "
                                                                      "mjcf and urdf meshes go beside it.")] = None,
     root: Annotated[Optional[str], typer.Option(metavar="BODY", help="Body fixed to the world when the design has no "
                                                                      "mounts (default: the first).")] = None,
-    fold: Annotated[
-        Optional[list[str]],
-        typer.Option("--fold", metavar="NAME=DEG", help="A hinge or mount angle; mjcf stores the solved pose as "
-                                                        "keyframe 'pose'; repeatable."),
-    ] = None,
-    param: Annotated[
-        Optional[list[str]],
-        typer.Option("--param", "-p", metavar="KEY=VALUE",
-                     help="key=value passed to a Python design's design(**params); repeatable."),
-    ] = None,
+    fold: fold_opt("A hinge or mount angle; mjcf stores the solved pose as keyframe 'pose'; repeatable.") = None,
+    param: ParamOpt = None,
 ) -> None:
     """Export the design for another tool: fold (FOLD 1.2 for Origami Simulator and Rabbit Ear), mjcf (a MuJoCo
     model with STL meshes beside it) or urdf (tree mechanisms, for ROS)."""
@@ -162,7 +151,7 @@ def export_cmd(
     from laminate.manufacture import build
 
     if format not in EXPORTERS:
-        raise _fail(f"--format '{format}' is unknown (formats: {', '.join(EXPORTERS)})")
+        raise fail(f"--format '{format}' is unknown (formats: {', '.join(EXPORTERS)})")
     target: Path | None = None
     try:
         pose = parse_folds(fold or [])
@@ -173,9 +162,9 @@ def export_cmd(
         _guard_export(target, _SUFFIX.get(format), _MARKERS.get(format))
         files = EXPORTERS[format](build(d), target, root, pose)
     except (DesignError, ValueError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(os_error(exc, target if target is not None else design)) from None
+        raise fail(os_error(exc, target if target is not None else design)) from None
     extra = f" ({len(files) - 1} files beside it)" if len(files) > 1 else ""
     typer.echo(f"{d.name}: wrote {files[0]}{extra}")
 

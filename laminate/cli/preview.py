@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
 from laminate.cli._common import fail, os_error
-
-
-def _fail(message: str) -> typer.Exit:
-    return fail(message)
+from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, fold_opt, out_dir
 
 
 def parse_folds(specs: list[str]) -> dict[str, float]:
@@ -87,28 +84,17 @@ def print_collisions(found, what: str) -> None:
                    f"over {len(c.layers)} layer pair(s), e.g. {c.layers[0][0]} / {c.layers[0][1]}")
 
 
+FoldOpt = fold_opt("NAME=DEG: fold a hinge (named first-second body, or its name) or turn a mount's driver by "
+                   "DEG degrees; positive closes the top faces; repeatable. Closed loops solve their other hinges.")
+
+
 def preview_cmd(
-    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design file: designs/NAME.toml or designs/NAME.py.")],
-    out: Annotated[Optional[Path], typer.Option(
-        metavar="DIR", help="Output folder (default output/<name>-preview/).")] = None,
-    fold: Annotated[
-        Optional[list[str]],
-        typer.Option("--fold", metavar="NAME=DEG", help="NAME=DEG: fold a hinge (named first-second body, or its name) or turn a "
-                                    "mount's driver by DEG degrees; positive closes the top faces; repeatable. "
-                                    "Closed loops solve their other hinges."),
-    ] = None,
-    root: Annotated[Optional[str], typer.Option(help="Body that stays put when folding (default: the first; "
-                                                     "a design with mounts is held by them).")] = None,
-    hinge_model: Annotated[
-        Optional[str], typer.Option(help="'arc': the flexure bends along a circular arc (the gap sizing's model; "
-                                         "default for trees); 'pin': an ideal pin in the flexible mid-plane "
-                                         "(default where hinges close loops, which arcs generally cannot).")
-    ] = None,
-    param: Annotated[
-        Optional[list[str]],
-        typer.Option("--param", "-p", metavar="KEY=VALUE",
-                     help="key=value passed to a Python design's design(**params); repeatable."),
-    ] = None,
+    design: DesignArg,
+    out: out_dir("output/<name>-preview/") = None,
+    fold: FoldOpt = None,
+    root: RootOpt = None,
+    hinge_model: HingeModelOpt = None,
+    param: ParamOpt = None,
     animate: Annotated[bool, typer.Option(help="folded.glb carries an animation from the start (flat) to the "
                                                "pose.")] = False,
     frames: Annotated[int, typer.Option(help="Keyframes of --animate (at least 24).")] = 24,
@@ -179,12 +165,12 @@ def preview_cmd(
         folder = out if out is not None else Path("output") / f"{d.name}-preview"
         folder = write_preview(folder, states, rounded(manifest), extra, highlight)
     except (DesignError, ValueError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(os_error(exc, folder if folder is not None else design)) from None
+        raise fail(os_error(exc, folder if folder is not None else design)) from None
     except (RuntimeError, ArithmeticError, TypeError, IndexError, KeyError, MemoryError) as exc:
         # Mesh and render libraries fail in their own ways; the user still reads one line.
-        raise _fail(f"{design}: the preview failed: {type(exc).__name__}: {exc}") from None
+        raise fail(f"{design}: the preview failed: {type(exc).__name__}: {exc}") from None
     typer.echo(f"{d.name}: {len(flat)} solids, {manifest['flat']['volume_mm3']:.1f} mm^3, "
                f"{mech.dof} degrees of freedom")
     if angles:

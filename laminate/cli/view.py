@@ -3,33 +3,26 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
 
 import typer
 
+from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, fold_opt, out_dir
+
 
 def view_cmd(
-    design: Annotated[Path, typer.Argument(metavar="DESIGN", help="A design file: designs/NAME.toml or designs/NAME.py.")],
-    out: Annotated[Optional[Path], typer.Option(metavar="DIR", help="Output folder (default output/<name>-view/).")] = None,
-    fold: Annotated[
-        Optional[list[str]],
-        typer.Option("--fold", metavar="NAME=DEG", help="NAME=DEG: a hinge or mount angle of the pose the slider folds to, as for `laminate preview`; repeatable."),
-    ] = None,
-    root: Annotated[Optional[str], typer.Option(help="Body that stays put when folding (default: the first).")] = None,
-    hinge_model: Annotated[
-        Optional[str], typer.Option(help="'arc' or 'pin', as for `laminate preview` (default: arc for trees, "
-                                         "pin for loops).")
-    ] = None,
-    param: Annotated[
-        Optional[list[str]],
-        typer.Option("--param", "-p", metavar="KEY=VALUE", help="key=value passed to a Python design's design(**params); repeatable."),
-    ] = None,
+    design: DesignArg,
+    out: out_dir("output/<name>-view/") = None,
+    fold: fold_opt("NAME=DEG: a hinge or mount angle of the pose the slider folds to, as for `laminate "
+                   "preview`; repeatable.") = None,
+    root: RootOpt = None,
+    hinge_model: HingeModelOpt = None,
+    param: ParamOpt = None,
 ) -> None:
     """Write DIR/index.html: the model folding from flat to the pose under a slider, layer toggles, the
     hinge table, collisions of the pose and the cut files' overview, in one page that needs no network."""
-    from laminate.cli._common import os_error
+    from laminate.cli._common import fail, os_error
     from laminate.cli.build import _load, _params
-    from laminate.cli.preview import _fail, parse_folds, print_collisions
+    from laminate.cli.preview import parse_folds, print_collisions
     from laminate.errors import DesignError
     from laminate.manufacture import build
 
@@ -60,9 +53,9 @@ def view_cmd(
 
         path = write_view(page, folder, {**header("laminate view", design, _params(param or [])), "design": d.name})
     except (DesignError, ValueError) as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(os_error(exc, folder if folder is not None else design)) from None
+        raise fail(os_error(exc, folder if folder is not None else design)) from None
     if angles:
         print_collisions(found, "pose")
     typer.echo(f"wrote {path} ({len(page) / 1e6:.1f} MB, opens from disk)")

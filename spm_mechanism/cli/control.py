@@ -18,6 +18,8 @@ from typing import Any, Optional
 
 import typer
 
+from laminate.cli._common import fail
+
 _SIM_HELP = "Run against the simulated servo bus and mocap, started in-process."
 _PORT_HELP = "Serial port of the Dynamixel bus (hardware or `spm sim up`)."
 _MOCAP_HELP = "NatNet server address HOST:PORT (hardware or `spm sim up`)."
@@ -28,10 +30,6 @@ _MAX_PATHS = 1000
 _MAX_SEED = 2**32 - 1
 _MAX_HIDDEN = 100_000
 
-
-def _fail(msg: str) -> None:
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(2)
 
 
 def _expected_errors() -> tuple[type[BaseException], ...]:
@@ -71,7 +69,7 @@ def _user_errors() -> Iterator[None]:
     try:
         yield
     except errs as exc:  # one line, exit status 2, no traceback
-        _fail(_message(exc))
+        raise fail(_message(exc))
 
 
 def _out_file(path: Optional[Path], option: str) -> None:
@@ -83,7 +81,7 @@ def _out_file(path: Optional[Path], option: str) -> None:
     try:
         check_output_file(path, f"file {option} writes")
     except OSError as exc:
-        _fail(f"{option} {_message(exc)}")
+        raise fail(f"{option} {_message(exc)}")
 
 
 def _not_an_input(path: Optional[Path], option: str, *inputs: tuple[str, Optional[Path]]) -> None:
@@ -93,7 +91,7 @@ def _not_an_input(path: Optional[Path], option: str, *inputs: tuple[str, Optiona
     for name, p in inputs:
         if p is not None and (os.path.abspath(p) == os.path.abspath(path) or (
                 p.exists() and path.exists() and os.path.samefile(p, path))):  # fmt: skip
-            _fail(f"{option} {path} is also {name}: writing it would destroy it; choose another name")
+            raise fail(f"{option} {path} is also {name}: writing it would destroy it; choose another name")
 
 
 def _out_folder(path: Optional[Path], option: str) -> None:
@@ -103,7 +101,7 @@ def _out_folder(path: Optional[Path], option: str) -> None:
     for p in (path, *path.parents):
         if p.exists():
             if not p.is_dir():
-                _fail(f"{option} {p}: is a file, expected a folder")
+                raise fail(f"{option} {p}: is a file, expected a folder")
             break
 
 
@@ -116,20 +114,20 @@ def _mocap_address(mocap: str) -> None:
     try:
         host, port = parse_address(mocap)
     except ValueError as exc:
-        _fail(str(exc))
+        raise fail(str(exc))
     try:
         socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
     except (OSError, UnicodeError) as exc:
-        _fail(f"--mocap {mocap!r}: cannot resolve host {host!r} ({getattr(exc, 'strerror', None) or exc})")
+        raise fail(f"--mocap {mocap!r}: cannot resolve host {host!r} ({getattr(exc, 'strerror', None) or exc})")
 
 
 @contextlib.contextmanager
 def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int, **sim_kw: Any) -> Iterator[tuple[Any, Any, Any]]:
     """``(servos, mocap_client, sim_handle_or_None)`` for hardware or the in-process simulators."""
     if sim and (port or mocap):
-        _fail("give either --sim or --port and --mocap, not both")
+        raise fail("give either --sim or --port and --mocap, not both")
     if not sim and not (port and mocap):
-        _fail("give --sim, or both --port PORT and --mocap HOST:PORT")
+        raise fail("give --sim, or both --port PORT and --mocap HOST:PORT")
     if mocap:
         _mocap_address(mocap)
     from spm_mechanism.hardware.mocap import NatNetClient
@@ -253,7 +251,7 @@ def _working_branch(data: Any, data_path: Path) -> None:
     bad = np.abs(data.theta) >= math.pi / 2
     if bad.any():
         i, j = (int(v) for v in np.argwhere(bad)[0])
-        _fail(f"{data_path}: data row {i + 1}: theta{j + 1} = {math.degrees(data.theta[i, j]):g} deg is outside the "
+        raise fail(f"{data_path}: data row {i + 1}: theta{j + 1} = {math.degrees(data.theta[i, j]):g} deg is outside the "
               f"working branch (|theta| < 90 deg) that --method calibrated models")  # fmt: skip
 
 
@@ -279,11 +277,11 @@ def identify_cmd(
     from spm_mechanism.identification import identify, models
 
     if method not in identify.METHODS:
-        _fail(f"--method {method!r}: expected one of {', '.join(identify.METHODS)}")
+        raise fail(f"--method {method!r}: expected one of {', '.join(identify.METHODS)}")
     if validate:
         split = "both"
     if split not in ("both", "random", "paths", "none"):
-        _fail(f"--split {split!r}: expected both, random, paths or none")
+        raise fail(f"--split {split!r}: expected both, random, paths or none")
     _out_file(out, "--out")
     _out_file(plot, "--plot")
     _not_an_input(out, "--out", ("the data set DATA.csv", data_path))
@@ -356,7 +354,7 @@ def predict_cmd(
     from spm_mechanism.identification import models
 
     if not models.looks_like_model(model_path) and models.looks_like_model(data_path):
-        _fail(f"{model_path} is not a model file but {data_path} is: the model comes first, "
+        raise fail(f"{model_path} is not a model file but {data_path} is: the model comes first, "
               f"spm predict MODEL DATA.csv")  # fmt: skip
 
     with _user_errors():
@@ -403,11 +401,11 @@ def track_cmd(
         if len(offset) != 3 or not all(math.isfinite(v) and abs(v) <= 1000.0 for v in offset):
             raise ValueError
     except ValueError:
-        _fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm, each within +-1000")
+        raise fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm, each within +-1000")
     if adaptive not in ("sag", "offset"):
-        _fail(f"--adaptive {adaptive!r}: expected sag or offset")
+        raise fail(f"--adaptive {adaptive!r}: expected sag or offset")
     if (payload > 0.0) and not sim:
-        _fail("--payload needs --sim (on the rig, put a real one on the plate)")
+        raise fail("--payload needs --sim (on the rig, put a real one on the plate)")
     if realtime:
         realtime_priority()
     # The mocap client's thread must not keep the loop from the GIL for a whole 5 ms slice.

@@ -3,23 +3,23 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
+
+from laminate.cli._common import fail
+from laminate.cli.options import ParamOpt, SpmDesignOpt
 
 
 def export_mjcf(
     out: Annotated[Path, typer.Option(help="MJCF file to write; the link meshes (STL) go beside it.")]
     = Path("output/spm-mjcf/spm.xml"),
-    design: Annotated[Optional[Path], typer.Option(help="The SPM flat pattern (default designs/spm.py).")] = None,
+    design: SpmDesignOpt = None,
     position_i_gain: Annotated[
         int, typer.Option(help="The servos' Position I Gain register (XM430 factory setting 0: P only, a "
                                "<position> actuator; e.g. 1000: a <pid> that removes the droop under load).")
     ] = 0,
-    param: Annotated[
-        Optional[list[str]],
-        typer.Option("--param", "-p", help="key=value passed to the design's design(**params); repeatable."),
-    ] = None,
+    param: ParamOpt = None,
 ) -> None:
     """Write the SPM as a MuJoCo model: links crank1, coupler, plate, crank2 on their hinge joints, the loop
     closed by equalities, position actuators servo1 (about +x) and servo2 (about +y) on XM430 gains."""
@@ -29,10 +29,6 @@ def export_mjcf(
     from laminate.manufacture import build
     from spm_mechanism.mjcf import spm_model
     from spm_mechanism.pattern import default_design
-
-    def fail(message: str) -> typer.Exit:
-        typer.echo(f"error: {message}", err=True)
-        return typer.Exit(2)
 
     try:
         if out.is_dir():

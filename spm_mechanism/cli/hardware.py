@@ -16,15 +16,13 @@ from typing import Optional
 
 import typer
 
+from laminate.cli._common import fail
+
 servo_app = typer.Typer(help="Dynamixel servos (Protocol 2.0).", no_args_is_help=True, add_completion=False)
 sim_app = typer.Typer(help="Simulated rig: virtual servo bus (pty) and NatNet mocap server.", no_args_is_help=True, add_completion=False)
 
 _MODEL_NAMES = {1020: "XM430-W350", 1030: "XM430-W210", 1060: "XL430-W250", 1200: "XM540-W270"}
 
-
-def _fail(msg: str) -> None:
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(2)
 
 
 @servo_app.command("scan")
@@ -48,7 +46,7 @@ def scan_cmd(
     try:
         found = scan(port, baudrate=baudrate, latency_timer_ms=latency_ms)
     except ServoError as exc:
-        _fail(" ".join(str(exc).split()))
+        raise fail(" ".join(str(exc).split()))
     if not found:
         typer.echo(f"no servo answered on {port} at {baudrate} bit/s", err=True)
         raise typer.Exit(1)
@@ -85,7 +83,7 @@ def up_cmd(
     try:
         faults = sim.Faults(drop=drop, corrupt=corrupt, late=late, overload_after=overload_after, seed=fault_seed)
     except ValueError as exc:
-        _fail(str(exc))
+        raise fail(str(exc))
     from spm_mechanism.plants.plant import Plant, PlantErrors
     from spm_mechanism.sim.harness import plant_imperfections
     from spm_mechanism.sim.payload import Disturbance
@@ -95,11 +93,11 @@ def up_cmd(
         if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
             raise ValueError
     except ValueError:
-        _fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm")
+        raise fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm")
     try:
         dist = None if disturbance is None else Disturbance.parse(disturbance)
     except ValueError as exc:
-        _fail(f"--disturbance: {exc}")
+        raise fail(f"--disturbance: {exc}")
 
     if realtime:
         from spm_mechanism.cli.control import realtime_priority
@@ -111,7 +109,7 @@ def up_cmd(
         handle = sim.start(plant=plant, seed=seed, faults=faults, mocap_rate=mocap_rate, mocap_port=mocap_port,
                            imperfections=imperfections, payload=payload, payload_offset=offset, disturbance=dist)  # fmt: skip
     except OSError as exc:
-        _fail(f"cannot start the simulators (mocap port {mocap_port}): {exc}")
+        raise fail(f"cannot start the simulators (mocap port {mocap_port}): {exc}")
 
     def _terminate(signum: int, frame: object) -> None:
         raise KeyboardInterrupt

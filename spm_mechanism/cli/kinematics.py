@@ -13,6 +13,8 @@ from pathlib import Path
 
 import typer
 
+from laminate.cli._common import fail
+
 # Negative numbers are arguments here, not options (options such as --strict may come anywhere).
 _NUMERIC = {"ignore_unknown_options": True}
 
@@ -27,21 +29,17 @@ MAX_NORMAL = 1e6
 _STRICT_HELP = "Exit with status 2 (and print no result) when there is a warning."
 
 
-def _fail(msg: str) -> None:
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(2)
-
 
 def _finite(name: str, value: float) -> float:
     if not math.isfinite(value):
-        _fail(f"{name} = {value} is not a finite number")
+        raise fail(f"{name} = {value} is not a finite number")
     return value
 
 
 def _angle(name: str, value: float) -> float:
     _finite(name, value)
     if abs(value) > MAX_ANGLE_DEG:
-        _fail(f"{name} = {value:g} deg is not a servo angle (|{name}| <= {MAX_ANGLE_DEG:g} deg, one turn each way)")
+        raise fail(f"{name} = {value:g} deg is not a servo angle (|{name}| <= {MAX_ANGLE_DEG:g} deg, one turn each way)")
     return value
 
 
@@ -73,7 +71,7 @@ def pose_warnings(theta1: float, theta2: float) -> list[str]:
 def _warn(warnings: list[str], strict: bool) -> None:
     """Warnings on stderr, one line each; with ``--strict`` one ``error:`` line and exit 2."""
     if warnings and strict:
-        _fail("; ".join(warnings) + " (--strict)")
+        raise fail("; ".join(warnings) + " (--strict)")
     for w in warnings:
         typer.echo(f"warning: {w}", err=True)
 
@@ -93,7 +91,7 @@ def fk(
     t2 = math.radians(_angle("theta2", theta2))
     R = five_bar.forward(t1, t2)
     if not (np.all(np.isfinite(R)) and float(five_bar.singularity(t1, t2).parallel) > 1e-9):
-        _fail(f"theta1 = {theta1} deg, theta2 = {theta2} deg is a parallel singularity (w1 parallel to w2)")
+        raise fail(f"theta1 = {theta1} deg, theta2 = {theta2} deg is a parallel singularity (w1 parallel to w2)")
     _warn(pose_warnings(t1, t2), strict)
     out = {
         "rotation": R.tolist(),
@@ -117,14 +115,14 @@ def ik(
         _finite(name, value)
     big = max(abs(nx), abs(ny), abs(nz))
     if big == 0.0:
-        _fail("normal (0, 0, 0) has zero length: no direction")
+        raise fail("normal (0, 0, 0) has zero length: no direction")
     if not 1.0 / MAX_NORMAL <= big <= MAX_NORMAL:
-        _fail(f"normal ({nx:g}, {ny:g}, {nz:g}): give components within +-{MAX_NORMAL:g} and not all below "
+        raise fail(f"normal ({nx:g}, {ny:g}, {nz:g}): give components within +-{MAX_NORMAL:g} and not all below "
               f"{1 / MAX_NORMAL:g} (any length in between; it need not be unit)")  # fmt: skip
     try:
         t1, t2 = five_bar.inverse([nx, ny, nz])
     except five_bar.KinematicsError as exc:
-        _fail(str(exc))
+        raise fail(str(exc))
     _warn(pose_warnings(float(t1), float(t2)), strict)
     typer.echo(json.dumps({"theta1": math.degrees(float(t1)), "theta2": math.degrees(float(t2))}))
 
@@ -139,21 +137,21 @@ def workspace(
 ) -> None:
     """Draw the reachable plate normals on the sphere, coloured by the singularity measure."""
     if not (0.0 < step <= 45.0):
-        _fail(f"--step {step} deg must be in (0, 45]")
+        raise fail(f"--step {step} deg must be in (0, 45]")
     if not (0.0 < limit < 90.0):
-        _fail(f"--limit {limit} deg must be in (0, 90)")
+        raise fail(f"--limit {limit} deg must be in (0, 90)")
     if out.suffix.lower() != ".png":
-        _fail(f"--out {out} must end in .png")
+        raise fail(f"--out {out} must end in .png")
     n = int(math.floor(2 * limit / step)) + 1
     if n > _MAX_GRID:
-        _fail(f"--step {step:g} deg over +-{limit:g} deg is a {n} x {n} grid; at most {_MAX_GRID} x {_MAX_GRID} "
+        raise fail(f"--step {step:g} deg over +-{limit:g} deg is a {n} x {n} grid; at most {_MAX_GRID} x {_MAX_GRID} "
               f"(--step >= {2 * limit / (_MAX_GRID - 1):.3g} deg)")  # fmt: skip
     from spm_mechanism.files import check_output_file, shared_mode
 
     try:
         check_output_file(out, "PNG --out writes")
     except OSError as exc:
-        _fail(f"--out {exc.filename}: {exc.strerror}")
+        raise fail(f"--out {exc.filename}: {exc.strerror}")
 
     import matplotlib
 
@@ -219,14 +217,14 @@ def workspace(
         fd, tmp = tempfile.mkstemp(suffix=".png", dir=out.parent, prefix=".workspace-")
     except OSError as exc:
         plt.close(fig)
-        _fail(f"cannot write {out}: {exc.strerror or exc}")
+        raise fail(f"cannot write {out}: {exc.strerror or exc}")
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=110)
         os.chmod(tmp, shared_mode())  # mkstemp makes it private
         os.replace(tmp, out)
     except OSError as exc:
-        _fail(f"cannot write {out}: {exc.strerror or exc}")
+        raise fail(f"cannot write {out}: {exc.strerror or exc}")
     finally:
         plt.close(fig)
         if os.path.exists(tmp):

@@ -28,13 +28,11 @@ from typing import Annotated, Optional
 
 import typer
 
+from laminate.cli._common import fail
+from laminate.cli.options import ParamOpt, SpmDesignOpt, out_dir
+
 # Negative angles are arguments, not options.
 _NUMERIC = {"ignore_unknown_options": True}
-
-
-def _fail(msg: str) -> typer.Exit:
-    typer.echo(f"error: {msg}", err=True)
-    return typer.Exit(2)
 
 
 def link_motions(theta1: float, theta2: float, mid_plane: float, geometry=None) -> dict:
@@ -48,11 +46,11 @@ def _angle(name: str, text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise _fail(f"{name} '{text}' is not a number of degrees") from None
+        raise fail(f"{name} '{text}' is not a number of degrees") from None
     if not math.isfinite(value):
-        raise _fail(f"{name} = {text} is not a finite number")
+        raise fail(f"{name} = {text} is not a finite number")
     if abs(value) > 360.0:
-        raise _fail(f"{name} = {value:g} deg is not a servo angle (|{name}| <= 360 deg, one turn each way)")
+        raise fail(f"{name} = {value:g} deg is not a servo angle (|{name}| <= 360 deg, one turn each way)")
     return value
 
 
@@ -62,12 +60,9 @@ _MAX_SWEEP = 201  # poses per servo in --sweep: 40,401 collision checks at most
 def preview(
     theta1_text: Annotated[str, typer.Argument(metavar="THETA1", help="Servo 1 angle about +x, degrees.")],
     theta2_text: Annotated[str, typer.Argument(metavar="THETA2", help="Servo 2 angle about +y, degrees.")],
-    out: Annotated[Optional[Path], typer.Option(help="Output folder (default output/spm-preview/).")] = None,
-    design: Annotated[Optional[Path], typer.Option(help="The SPM flat pattern (default designs/spm.py).")] = None,
-    param: Annotated[
-        Optional[list[str]],
-        typer.Option("--param", "-p", help="key=value passed to the design's design(**params); repeatable."),
-    ] = None,
+    out: out_dir("output/spm-preview/") = None,
+    design: SpmDesignOpt = None,
+    param: ParamOpt = None,
     sweep_n: Annotated[
         int, typer.Option("--sweep", help="Also check an N x N grid of the servo workspace for collisions "
                                           "and map it in sweep.png (0: off).")
@@ -97,17 +92,17 @@ def preview(
     theta1, theta2 = _angle("THETA1", theta1_text), _angle("THETA2", theta2_text)
     for name, value in (("--limit", limit), ("--min-volume", min_volume)):
         if value is not None and not math.isfinite(value):
-            raise _fail(f"{name} = {value} is not a finite number")
+            raise fail(f"{name} = {value} is not a finite number")
     if sweep_n < 0 or sweep_n == 1 or sweep_n > _MAX_SWEEP:
-        raise _fail(f"--sweep {sweep_n}: give 0 (off) or at least 2 angles per servo (at most {_MAX_SWEEP})")
+        raise fail(f"--sweep {sweep_n}: give 0 (off) or at least 2 angles per servo (at most {_MAX_SWEEP})")
     if limit is not None and not 0.0 < limit < 90.0:
-        raise _fail(f"--limit {limit:g} deg must be in (0, 90): the working branch is |theta| < 90 deg")
+        raise fail(f"--limit {limit:g} deg must be in (0, 90): the working branch is |theta| < 90 deg")
     if min_volume is not None and min_volume < 0:
-        raise _fail(f"--min-volume {min_volume:g} mm^3 must be zero or positive")
+        raise fail(f"--min-volume {min_volume:g} mm^3 must be zero or positive")
     for p in [out] + list(out.parents) if out is not None else []:  # before the build, which takes seconds
         if p.exists():
             if not p.is_dir():
-                raise _fail(f"{p}: exists and is not a folder; choose another --out")
+                raise fail(f"{p}: exists and is not a folder; choose another --out")
             break
     try:
         from spm_mechanism.kinematics.five_bar import KinematicsError
@@ -173,9 +168,9 @@ def preview(
                   "folded": (posed, f"{d.name}: theta1 {theta1:g}, theta2 {theta2:g} deg")}
         folder = write_preview(out if out is not None else Path("output") / "spm-preview", states, manifest, extra)
     except (DesignError, ValueError) as exc:  # KinematicsError is a ValueError
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     except OSError as exc:
-        raise _fail(f"{exc.filename or ''}: {exc.strerror}") from None
+        raise fail(f"{exc.filename or ''}: {exc.strerror}") from None
     print_collisions(found, f"theta ({theta1:g}, {theta2:g}) deg")
     for r in overfolds:
         typer.echo(f"theta ({theta1:g}, {theta2:g}) deg: hinge {r['bodies'][0]}-{r['bodies'][1]} folds "

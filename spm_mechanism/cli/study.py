@@ -12,6 +12,8 @@ from typing import Any, Optional
 
 import typer
 
+from laminate.cli._common import fail
+
 study_app = typer.Typer(
     name="study",
     help="Tolerance and design studies: thousands of fabricated-then-calibrated mechanisms, on Dask.",
@@ -22,11 +24,6 @@ study_app = typer.Typer(
 
 _SCHED_HELP = "Address of a running dask scheduler (tcp://HOST:PORT); default: a LocalCluster on this machine."
 _WORKERS_HELP = "Worker processes of the LocalCluster (default: one per core); not with --scheduler."
-
-
-def _fail(msg: str, code: int = 2) -> typer.Exit:
-    typer.echo(f"error: {msg}", err=True)
-    return typer.Exit(code)
 
 
 def _progress() -> Any:
@@ -41,9 +38,9 @@ def _progress() -> Any:
 
 def _engine_options(scheduler: Optional[str], workers: Optional[int]) -> None:
     if scheduler and workers:
-        raise _fail("give either --scheduler or --workers, not both")
+        raise fail("give either --scheduler or --workers, not both")
     if scheduler and not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")):
-        raise _fail(f"--scheduler {scheduler!r} needs a protocol, e.g. tcp://HOST:8786")
+        raise fail(f"--scheduler {scheduler!r} needs a protocol, e.g. tcp://HOST:8786")
 
 
 def _run(out: Path, samples: int, **kw: Any) -> None:
@@ -65,7 +62,7 @@ def _run(out: Path, samples: int, **kw: Any) -> None:
                        "--resume continues", err=True)  # fmt: skip
             raise typer.Exit(130) from None
         except (study_engine.EngineError, ValueError) as exc:
-            raise _fail(" ".join(str(exc).split())) from None
+            raise fail(" ".join(str(exc).split())) from None
     rows = outcome.rows
     path = study_engine.samples_path(out, kw.get("csv", False))
     import numpy as np
@@ -97,7 +94,7 @@ def tolerance(
     try:
         config = study.load_config(errors) if errors is not None else study.StudyConfig.default()
     except study.StudyError as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     _run(out, samples, kind="tolerance", task=study.evaluate_batch, task_args=(config, seed), columns=study.columns(),
          seed=seed, settings=config.to_json(), title="Tolerance study of the laminated SPM", csv=csv, resume=resume,
          scheduler=scheduler, workers=workers, batch_seconds=batch_seconds)  # fmt: skip
@@ -125,7 +122,7 @@ def design(
     try:
         g = study_design.load_grid(grid)
     except study.StudyError as exc:
-        raise _fail(str(exc)) from None
+        raise fail(str(exc)) from None
     if samples_per_design is not None:
         g = replace(g, samples_per_design=samples_per_design)
     n = len(g.designs) * g.samples_per_design

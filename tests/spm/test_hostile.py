@@ -398,9 +398,9 @@ def test_hostile_input_is_one_line_exit_2_nothing_written(case: Case, inputs: Pa
 
 def test_usage_errors_are_laminates_one_line_errors_not_a_copy() -> None:
     """``spm`` and ``laminate`` print click's own usage errors through one piece of code."""
-    from laminate.cli._common import PlainGroup as LaminateGroup
+    from laminate.cli.style import PlainGroup as LaminateGroup
     from laminate.cli._usage import OneLineErrors
-    from spm_mechanism.cli._plain import PlainGroup
+    from laminate.cli.style import PlainGroup
 
     assert issubclass(PlainGroup, OneLineErrors) and issubclass(LaminateGroup, OneLineErrors)
     assert PlainGroup.main is LaminateGroup.main is OneLineErrors.main

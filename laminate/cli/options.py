@@ -1,0 +1,60 @@
+"""The argument and option shapes the commands of both tools share, defined once.
+
+Each is an ``Annotated`` type a command puts on its parameter (the default stays on the
+parameter, as typer reads it); where commands differ only in words (the folder an
+``--out`` defaults to, what ``--json`` prints), a function makes the shape.  A change to
+what ``--param`` means or how ``--out`` reads is made here, for every command at once.
+Only typer is imported (this module loads for ``--help``).
+
+>>> out_dir("output/<name>/").__metadata__[0].metavar
+'DIR'
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import typer
+
+#: A design: TOML, Python, or a drawing (``laminate build``, ``validate``, ``preview``, ``view``, ``export``).
+DesignArg = Annotated[Path, typer.Argument(
+    metavar="DESIGN", help="A design file: NAME.toml, NAME.py, or a drawing .dxf/.svg/.fold.")]
+
+#: ``-p KEY=VALUE``, repeatable: a Python design's parameters (both tools).
+ParamOpt = Annotated[Optional[list[str]], typer.Option(
+    "--param", "-p", metavar="KEY=VALUE", help="key=value passed to a Python design's design(**params); repeatable.")]
+
+#: ``--snap MM``: how close drawn ends must be to join.
+SnapOpt = Annotated[float, typer.Option(
+    "--snap", metavar="MM", help="Drawings: segment ends closer than this (mm) are joined.")]
+
+#: ``--root BODY``: the body that stays put when a design folds.
+RootOpt = Annotated[Optional[str], typer.Option(
+    "--root", metavar="BODY", help="Body that stays put when folding (default: the first; a design with "
+                                   "mounts is held by them).")]
+
+#: ``--hinge-model arc|pin``.
+HingeModelOpt = Annotated[Optional[str], typer.Option(
+    "--hinge-model", metavar="MODEL",
+    help="'arc': the flexure bends along a circular arc (the gap sizing's model; default for trees); 'pin': an "
+         "ideal pin in the flexible mid-plane (default where hinges close loops, which arcs generally cannot).")]
+
+#: ``--design DESIGN`` of the ``spm`` commands that build the SPM's flat pattern.
+SpmDesignOpt = Annotated[Optional[Path], typer.Option(
+    "--design", metavar="DESIGN", help="The SPM flat pattern (default designs/spm.py).")]
+
+
+def out_dir(default: str, what: str = "Output folder") -> Any:
+    """``--out DIR``, an output folder defaulting to ``default`` (words only: the command picks it)."""
+    return Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help=f"{what} (default {default}).")]
+
+
+def json_flag(what: str) -> Any:
+    """``--json``: print ``what`` as JSON on stdout."""
+    return Annotated[bool, typer.Option("--json", help=f"Print {what} as JSON on stdout.")]
+
+
+def fold_opt(help: str) -> Any:
+    """``--fold NAME=DEG``, repeatable: a hinge or mount angle (what it is for: ``help``)."""
+    return Annotated[Optional[list[str]], typer.Option("--fold", metavar="NAME=DEG", help=help)]
