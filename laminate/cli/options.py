@@ -40,6 +40,13 @@ HingeModelOpt = Annotated[Optional[str], typer.Option(
     help="'arc': the flexure bends along a circular arc (the gap sizing's model; default for trees); 'pin': an "
          "ideal pin in the flexible mid-plane (default where hinges close loops, which arcs generally cannot).")]
 
+#: ``--mode N``: which branch a fold takes where several leave the start (``preview``, ``view``).
+ModeOpt = Annotated[Optional[int], typer.Option(
+    "--mode", metavar="N", min=1, max=64,
+    help="Where several branches leave the flat state (an origami vertex folds in two modes), fold along the "
+         "N-th: 1 (default) folds the hinges as their sense asks, else with the least motion of the undriven "
+         "hinges; 2 the next.")]
+
 #: ``--design DESIGN`` of the ``spm`` commands that build the SPM's flat pattern.
 SpmDesignOpt = Annotated[Optional[Path], typer.Option(
     "--design", metavar="DESIGN", help="The SPM flat pattern (default designs/spm.py).")]

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from laminate.cli._common import fail, os_error
-from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, fold_opt, out_dir
+from laminate.cli.options import DesignArg, HingeModelOpt, ModeOpt, ParamOpt, RootOpt, fold_opt, out_dir
 
 
 def parse_folds(specs: list[str]) -> dict[str, float]:
@@ -42,9 +42,11 @@ def write_preview(out: Path, states: dict[str, tuple], manifest: dict, extra: di
                   highlight: dict[str, list[str]] | None = None) -> Path:
     """Write ``<state>.glb/.stl/.png`` for every state, ``extra`` files and manifest.json, atomically.
 
-    ``states`` maps a file stem to ``(solids, title)``; ``extra`` files replace generated
-    ones of the same name (an animated ``folded.glb``); ``highlight`` maps a stem to the
-    bodies its PNG draws in red.
+    ``states`` maps a file stem to ``(solids, title)``, or ``(solids, title, (base, motions))``
+    when the solids are ``base`` moved rigidly by ``motions`` (body -> 4x4: a pin pose),
+    whose GLB is then ``base``'s meshes with a matrix per node; ``extra`` files replace
+    generated ones of the same name (an animated ``folded.glb``); ``highlight`` maps a stem
+    to the bodies its PNG draws in red.
     """
     from laminate.io.folder import FORMAT_VERSION, replace_folder, staging, write_file, write_manifest
     from laminate.io.mesh import to_glb, to_stl
@@ -52,9 +54,10 @@ def write_preview(out: Path, states: dict[str, tuple], manifest: dict, extra: di
 
     files = {}
     extra = extra or {}
-    for stem, (solids, title) in states.items():  # everything computed before anything is written
+    meshes: dict = {}  # the GLB meshes made, shared by the states drawn from the same solids
+    for stem, (solids, title, *rigid) in states.items():  # everything computed before anything is written
         if f"{stem}.glb" not in extra:
-            files[f"{stem}.glb"] = to_glb(solids)
+            files[f"{stem}.glb"] = to_glb(*rigid[0], cache=meshes) if rigid else to_glb(solids, cache=meshes)
         files[f"{stem}.stl"] = to_stl(solids)
         files[f"{stem}.png"] = render_png(solids, title=title, highlight=(highlight or {}).get(stem, ()))
     files.update(extra)
@@ -94,6 +97,7 @@ def preview_cmd(
     fold: FoldOpt = None,
     root: RootOpt = None,
     hinge_model: HingeModelOpt = None,
+    mode: ModeOpt = None,
     param: ParamOpt = None,
     animate: Annotated[bool, typer.Option(help="folded.glb carries an animation from the start (flat) to the "
                                                "pose.")] = False,
@@ -122,7 +126,7 @@ def preview_cmd(
         d = _load(design, param or [])
         b = build(d)
         from laminate.fold.graph import fold_mechanism
-        from laminate.fold.solve import fold_path, sense_guess, solve_fold
+        from laminate.fold.solve import fold_path, solve_fold
         from laminate.io.mesh import flat_solids, fold_collisions, solved_solids, summary
         from laminate.io.poses import PREVIEW_FORMAT_VERSION, state_record
 
@@ -136,15 +140,17 @@ def preview_cmd(
                     "design": d.name, "dof": mech.dof, "flat": {**summary(flat), **state_record(mech, None)}}
         found, extra, highlight = None, {}, {}
         if angles:
-            # Loops start on the drawn mountain/valley assignment, where the design gives one.
-            guess = sense_guess(d, angles) if mech.loops else None
-            state = solve_fold(mech, angles, model, guess=guess)  # type: ignore[arg-type]
+            # Loops leave the flat state on the drawn mountain/valley assignment where the design
+            # gives one (the solver reads the hinges' senses), else on --mode's branch.
+            state = solve_fold(mech, angles, model, mode=mode)  # type: ignore[arg-type]
             folded = solved_solids(flat, mech, state)
             # (Under pin, hinged pairs are held to their range by the solver, as `spm preview` does,
             # and overlaps near folded hinges are the pin's: fold_collisions.)
             found = fold_collisions(folded, b, state)
             pose = ", ".join(f"{k} {math.degrees(v):g}" for k, v in angles.items())
-            states["folded"] = (folded, f"{d.name}: {pose} deg")
+            title = f"{d.name}: {pose} deg"
+            # Pin hinges move every body rigidly: its GLB is the flat meshes under the poses.
+            states["folded"] = (folded, title, (flat, state.poses)) if model == "pin" else (folded, title)
             highlight["folded"] = sorted({n for c in found for n in c.bodies})
             manifest["folded"] = {
                 **summary(folded),
@@ -153,12 +159,13 @@ def preview_cmd(
                 "hinge_model": model,
                 "fold_deg": {k: math.degrees(v) for k, v in angles.items()},
                 "collisions": collision_records(found),
+                "branch": {"index": state.branch, "of": state.branches},
                 "hinged_pairs_checked_by": "range" if model == "pin" else "solids",
             }
             if animate:
                 from laminate.io.animation import animated_glb
 
-                path = fold_path(mech, angles, model, frames=frames, guess=guess)  # type: ignore[arg-type]
+                path = fold_path(mech, angles, model, frames=frames, mode=mode)  # type: ignore[arg-type]
                 times = [seconds * i / (frames - 1) for i in range(frames)]
                 extra["folded.glb"] = animated_glb(flat, [s.poses for s in path], times)
                 manifest["folded"]["animation"] = {"frames": frames, "seconds": seconds,
@@ -175,7 +182,9 @@ def preview_cmd(
     typer.echo(f"{d.name}: {len(flat)} solids, {manifest['flat']['volume_mm3']:.1f} mm^3, "
                f"{mech.dof} degrees of freedom")
     if angles:
-        typer.echo(f"folded ({model} hinges): closure residual {state.residual:.2g} mm")
+        branch = (f", branch {state.branch} of {state.branches} leaving the start (--mode)"
+                  if state.branches > 1 else "")
+        typer.echo(f"folded ({model} hinges{branch}): closure residual {state.residual:.2g} mm")
     if found is not None:
         print_collisions(found, "folded")
     typer.echo(f"wrote {folder}/ ({', '.join(f'{s}.glb/.stl/.png' for s in states)})")

@@ -79,6 +79,7 @@ class ClosureGeometry:
         self.nz_loop, self.nz_joint = np.nonzero(self.on_a | self.on_b)
         self.nz_a = self.on_a[self.nz_loop, self.nz_joint].astype(float)[:, None, None]
         self.nz_b = self.on_b[self.nz_loop, self.nz_joint].astype(float)[:, None, None]
+        self.sparse_order: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # see closure_sparse
 
 
 def closure_geometry(mech: Mechanism, model: str) -> ClosureGeometry:
@@ -135,12 +136,13 @@ def joint_twists(g: ClosureGeometry, t: np.ndarray, m: np.ndarray, c: np.ndarray
     return omega, centre, extra
 
 
-def closure(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jacobian: bool = True
+def _entries(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jacobian: bool = True
              ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-    """Closure residuals (loops * 9, mm), their Jacobian in all joint angles, and the poses."""
+    """Closure residuals (loops * 9, mm), the Jacobian's filled entries (at ``g.nz_loop``,
+    ``g.nz_joint``: (K, 3 points, 3 coordinates)) and the poses."""
     t, m, c, dc = body_poses(mech, g, q)
     if not mech.loops:
-        return np.zeros(0), np.zeros((0, len(q))), t
+        return np.zeros(0), np.zeros((0, 3, 3)), t
     loops, a, b = g.loops, g.loop_parent, g.loop_child
     pt = g.anchors_t  # (L, 4, 3): closure points in b's flat frame
     xa = np.swapaxes((t[a] @ m[loops])[:, :3, :] @ pt, 1, 2)  # through the loop joint
@@ -160,58 +162,175 @@ def closure(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jacobian: bool =
         out[..., 2] = w[..., 0] * r[..., 1] - w[..., 1] * r[..., 0]
         return out + e
 
-    jac = np.zeros((len(loops), 3, 3, len(q)))  # (loop, point, xyz, joint), rows as the residuals
-    jac[li, :, :, ji] = velocity(xa[li]) * g.nz_a - velocity(xb[li]) * g.nz_b
+    return res, velocity(xa[li]) * g.nz_a - velocity(xb[li]) * g.nz_b, t
+
+
+def closure(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jacobian: bool = True
+             ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Closure residuals (loops * 9, mm), their Jacobian in all joint angles, and the poses."""
+    res, vals, t = _entries(mech, g, q, jacobian)
+    if vals is None:
+        return res, None, t
+    jac = np.zeros((len(mech.loops), 3, 3, len(q)))  # (loop, point, xyz, joint), rows as the residuals
+    jac[g.nz_loop, :, :, g.nz_joint] = vals
     return res, jac.reshape(-1, len(q)), t
 
 
-def spectrum(jac: np.ndarray) -> tuple[int, np.ndarray]:
-    """Rank of ``jac`` and an orthonormal basis (columns) of its null space.
+def closure_sparse(mech: Mechanism, g: ClosureGeometry, q: np.ndarray):
+    """As :func:`closure`, the Jacobian as a ``scipy.sparse`` CSR matrix: a loop moves with
+    the joints on its two paths only, a few percent of a big sheet's entries."""
+    from scipy.sparse import csr_matrix
+
+    res, vals, t = _entries(mech, g, q)
+    assert vals is not None
+    n = len(q)
+    if not len(res):
+        return res, csr_matrix((0, n)), t
+    if g.sparse_order is None:  # the CSR layout of the filled entries, found once
+        rows = (9 * g.nz_loop[:, None] + np.arange(9)[None, :]).reshape(-1)
+        cols = np.repeat(g.nz_joint, 9)
+        order = np.lexsort((cols, rows))
+        indptr = np.searchsorted(rows[order], np.arange(len(res) + 1))
+        g.sparse_order = (order, cols[order], indptr)
+    order, indices, indptr = g.sparse_order
+    return res, csr_matrix((vals.reshape(-1)[order], indices, indptr), shape=(len(res), n)), t
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis (3), broadcast: numpy's ``cross`` costs more in its checks."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def second_derivatives(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """``F''(n_i, n_j)`` for ``i <= j`` (rows x k(k+1)/2 in ``numpy.triu_indices`` order,
+    mm/rad^2) of the closure residuals at ``q`` for the columns ``n_i`` of ``basis``
+    (joints x k), pin model (``g`` without arc lifts).
+
+    A joint's rate moves a point ``x`` of a body beyond it by ``omega x (x - c)``; along
+    another motion ``w`` its axis turns with its parent body (``omega`` by ``Omega_w(P) x
+    omega``, ``c`` by the parent's velocity there) and ``x`` moves with its own body, so
+
+        d/dw [omega x (x - c)] = (Omega_w(P) x omega) x (x - c)
+                                 + omega x (v_w(x on its body) - v_w(c on P)),
+
+    with each body's twist ``(Omega_w, T_w)`` the sum of the rates of the joints on its
+    path.  Summed over a loop's joints as the Jacobian is, one sparse matrix per ``w``.
+    """
+    if g.arc:
+        raise ValueError("second_derivatives is for the pin model (arc axes rise with the fold)")
+    res, _, t = _entries(mech, g, q, jacobian=False)
+    k = basis.shape[1]
+    rows = len(res)
+    if rows == 0 or k == 0:
+        return np.zeros((rows, k * (k + 1) // 2))
+    m, c, dc = joint_motions(g, q)
+    omega, centre, _ = joint_twists(g, t, m, c, dc)
+    xa = np.swapaxes((t[g.loop_parent] @ m[g.loops])[:, :3, :] @ g.anchors_t, 1, 2)  # (L, 3, 3)
+    xb = np.swapaxes(t[g.loop_child][:, :3, :] @ g.anchors_t, 1, 2)
+    li, ji = g.nz_loop, g.nz_joint
+    w_e, c_e = omega[ji][:, None, :], centre[ji][:, None, :]  # (K, 1, 3)
+    par = g.parent_idx[ji]
+    paths = mech._paths.astype(float)  # (bodies + 1, joints); the world's row is zero
+    ta, tb = g.nz_a[:, :, 0, None], g.nz_b[:, :, 0, None]  # (K, 1, 1)
+    lw, lc = omega[g.loops][:, None, :], centre[g.loops][:, None, :]
+    arm = -cross(omega, centre)  # a unit rate's velocity at the origin
+    xa_e, xb_e = xa[li][:, None], xb[li][:, None]  # (K, 1, 3 points, 3)
+    out = np.empty((rows, k * (k + 1) // 2))
+    _, pattern, _ = closure_sparse(mech, g, q)  # the layout; its values are replaced below
+    order = g.sparse_order[0]
+    iu, ju = np.triu_indices(k)
+    slot = np.full((k, k), -1)
+    slot[iu, ju] = np.arange(len(iu))
+    for j0 in range(0, k, 8):  # eight directions at a time: arrays of (entries, 8, 3, 3) stay small
+        part = basis[:, j0:j0 + 8]
+        # Every body's twist along these directions at once: (bodies + 1, m, 3).
+        m_ = part.shape[1]
+        om = (paths @ (part[:, :, None] * omega[:, None, :]).reshape(len(omega), -1)).reshape(-1, m_, 3)
+        tr = (paths @ (part[:, :, None] * arm[:, None, :]).reshape(len(omega), -1)).reshape(-1, m_, 3)
+        lr = part[g.loops][:, :, None]
+        om_a = om[g.loop_parent] + lr * lw  # the loop joint's far side A' (through the loop joint)
+        tr_a = tr[g.loop_parent] - lr * cross(lw, lc)
+        om_b, tr_b = om[g.loop_child], tr[g.loop_child]
+        # Velocities of the closure points on either side (L, m, 3 points, 3).
+        va = cross(om_a[:, :, None, :], xa[:, None]) + tr_a[:, :, None, :]
+        vb = cross(om_b[:, :, None, :], xb[:, None]) + tr_b[:, :, None, :]
+        om_p, tr_p = om[par], tr[par]  # (K, m, 3): each entry's joint's parent body
+        turned = cross(om_p, w_e)  # how each joint's axis turns, and how its centre moves
+        axis_v = cross(om_p, c_e) + tr_p
+        common = -cross(turned, c_e) - cross(w_e, axis_v)  # (K, m, 3), the same on either side
+        t3, w3 = turned[:, :, None, :], w_e[:, :, None, :]
+        vals = ((ta - tb) * common)[:, :, None, :] + ta[:, :, None] * (cross(t3, xa_e) + cross(w3, va[li])) \
+            - tb[:, :, None] * (cross(t3, xb_e) + cross(w3, vb[li]))
+        for j in range(part.shape[1]):
+            pattern.data = vals[:, j].reshape(-1)[order]
+            jj = j0 + j
+            out[:, slot[:jj + 1, jj]] = np.asarray(pattern @ basis[:, :jj + 1])  # F''(n_i, n_jj), i <= jj
+    return out
+
+
+def gram(jac) -> np.ndarray:
+    """``jac^T jac`` as a dense array, for a dense or a ``scipy.sparse`` Jacobian."""
+    out = jac.T @ jac
+    return out.toarray() if hasattr(out, "toarray") else np.asarray(out)
+
+
+def spectrum(jac) -> tuple[int, np.ndarray]:
+    """Rank of ``jac`` (dense or sparse) and an orthonormal basis (columns) of its null space.
 
     Through the eigenvalues of ``jac^T jac`` (joints x joints, small beside the rows),
     with singular values below ``1e-6`` of the largest (and of 1 mm/rad) counted as zero.
     """
     n = jac.shape[1]
-    if jac.size == 0:
+    if jac.shape[0] == 0 or n == 0:
         return 0, np.eye(n)
-    w, v = np.linalg.eigh(jac.T @ jac)
+    w, v = np.linalg.eigh(gram(jac))
     sv = np.sqrt(np.clip(w, 0.0, None))
     small = sv <= 1e-6 * max(float(sv[-1]), 1.0)
     return int(n - np.sum(small)), v[:, small]
 
 
-def rank(jac: np.ndarray) -> int:
+def rank(jac) -> int:
     """Rank of ``jac`` as :func:`spectrum` counts it (eigenvalues only: cheaper)."""
-    if jac.size == 0:
+    if jac.shape[0] == 0 or jac.shape[1] == 0:
         return 0
-    sv = np.sqrt(np.clip(np.linalg.eigvalsh(jac.T @ jac), 0.0, None))
+    sv = np.sqrt(np.clip(np.linalg.eigvalsh(gram(jac)), 0.0, None))
     return int(np.sum(sv > 1e-6 * max(float(sv[-1]), 1.0)))
 
 
+def damped_solve(jtj: np.ndarray, rhs: np.ndarray, lam: float, ridge: float = 0.0) -> np.ndarray:
+    """``(jtj + lam (diag(jtj) + 1e-9) + ridge) x = rhs`` by Cholesky (the damped matrix is
+    positive definite), falling back on LU should rounding make it not quite so."""
+    from scipy.linalg import LinAlgError, cho_factor, cho_solve
+
+    a = jtj.copy()
+    a[np.diag_indices_from(a)] += lam * (np.diagonal(jtj) + 1e-9) + ridge
+    try:
+        return cho_solve(cho_factor(a, check_finite=False), rhs, check_finite=False)
+    except LinAlgError:
+        return np.linalg.solve(a, rhs)
+
+
 def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray, iterations: int = 30,
-            tol: float = SOLVE_TOL) -> tuple[np.ndarray, float, int, np.ndarray]:
+            tol: float = SOLVE_TOL) -> tuple[np.ndarray, float, int, object]:
     """Damped Gauss-Newton on the free joints from ``q``: (angles, residual mm, iterations,
-    the closure Jacobian there)."""
+    the closure Jacobian there, sparse)."""
     q = q.copy()
-    res, jac, _ = closure(mech, g, q)
-    assert jac is not None
+    res, jac, _ = closure_sparse(mech, g, q)
     err = float(np.max(np.abs(res))) if res.size else 0.0
     lam = 1e-6
-    floor = 1e-9 * np.eye(len(free))
     for it in range(iterations):
         if err <= tol:
             return q, err, it, jac
         jf = jac[:, free]
-        jtj = jf.T @ jf
-        damp = floor.copy()
-        damp[np.diag_indices_from(damp)] += np.diagonal(jtj)
-        step = -np.linalg.solve(jtj + lam * damp, jf.T @ res)
+        step = -damped_solve(gram(jf), np.asarray(jf.T @ res), lam)
         trial = q.copy()
         trial[free] += step
-        res2, jac2, _ = closure(mech, g, trial)
+        res2, jac2, _ = closure_sparse(mech, g, trial)
         err2 = float(np.max(np.abs(res2)))
         if err2 < err or float(res2 @ res2) < float(res @ res):
-            q, res, jac, err = trial, res2, jac2, err2  # type: ignore[assignment]
+            q, res, jac, err = trial, res2, jac2, err2
             lam = max(lam * 0.1, 1e-12)
         else:
             lam *= 10.0
@@ -220,5 +339,5 @@ def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray,
     return q, err, iterations, jac
 
 
-__all__ = ["CLOSURE_TOL", "ClosureGeometry", "SOLVE_TOL", "arc_lift", "body_poses", "closure", "closure_geometry",
-           "joint_motions", "joint_twists", "newton", "rank", "spectrum"]
+__all__ = ["CLOSURE_TOL", "ClosureGeometry", "SOLVE_TOL", "arc_lift", "body_poses", "closure", "closure_geometry", "closure_sparse",
+           "cross", "damped_solve", "gram", "joint_motions", "second_derivatives", "joint_twists", "newton", "rank", "spectrum"]

@@ -30,13 +30,12 @@ from laminate.design.gaps import hinge_gap_of, required_gap
 from laminate.design.lines import hinge_line
 from laminate.design.values import Design, Mount
 from laminate.errors import DesignError
-from laminate.fold.closure import CLOSURE_TOL, closure, closure_geometry, newton, rank, spectrum
+from laminate.fold.closure import closure_geometry, newton, rank
 from laminate.fold.mechanism import Joint, Mechanism
 from laminate.fold.tree import HingeAxis, _axis
 from laminate.layup import flexible_mid_plane
 from laminate.manufacture.values import Build, HingeReport
 
-_NUDGE = 0.02  # rad, how far off a singular start the generic configuration lies
 
 
 # --------------------------------------------------------------------------- structure
@@ -181,8 +180,10 @@ def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
         for p, pt in enumerate((o, o + length * dirn, o + length * n)):
             anchors[li, p] = (*pt, 1.0)
     bridges = _bridges(raw, names)
+    sense = {h.name: {"valley": 1, "mountain": -1}.get(h.sense, 0) for h in d.hinges}
     mech = Mechanism(d.name, tuple(names), ground, tuple(joints), tuple(order), loops, bridges, mid, 0,
-                     np.zeros(len(joints)), paths, anchors, {rep.name: rep.bodies for rep in build.hinges})
+                     np.zeros(len(joints)), paths, anchors, {rep.name: rep.bodies for rep in build.hinges},
+                     senses=tuple(sense.get(j.name, 0) if j.kind == "hinge" else 0 for j in joints))
     generic, dof = _generic(mech)
     object.__setattr__(mech, "generic", generic)
     object.__setattr__(mech, "dof", dof)
@@ -190,57 +191,86 @@ def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
 
 
 def _bridges(raw: list, names: list[str]) -> frozenset[int]:
-    """Joints on no cycle of the joint graph (removing one splits the graph)."""
-    out = set()
-    nodes = [None, *names]
-    for k in range(len(raw)):
-        adj: dict[str | None, list[str | None]] = {n: [] for n in nodes}
-        for m, (_, _, a, b, _) in enumerate(raw):
-            if m != k:
-                adj[a].append(b)
-                adj[b].append(a)
-        start, goal = raw[k][2], raw[k][3]
-        seen, todo = {start}, [start]
-        while todo:
-            for nxt in adj[todo.pop()]:
-                if nxt not in seen:
-                    seen.add(nxt)
-                    todo.append(nxt)
-        if goal not in seen:
-            out.add(k)
+    """Joints on no cycle of the joint graph (removing one splits the graph).
+
+    Tarjan's bridge search, iterative (a sheet of hundreds of panels would overflow
+    Python's stack): a joint is a bridge when nothing below it in the depth-first tree
+    reaches above it by another joint.  Parallel joints between one pair of bodies form a
+    cycle, so edges are told apart by index, never by their ends.
+    """
+    nodes: list[str | None] = [None, *names]
+    index = {n: i for i, n in enumerate(nodes)}
+    adj: list[list[tuple[int, int]]] = [[] for _ in nodes]  # node -> [(other node, joint)]
+    for k, (_, _, a, b, _) in enumerate(raw):
+        adj[index[a]].append((index[b], k))
+        adj[index[b]].append((index[a], k))
+    order = [-1] * len(nodes)
+    low = [0] * len(nodes)
+    out: set[int] = set()
+    counter = 0
+    for root in range(len(nodes)):
+        if order[root] >= 0:
+            continue
+        order[root] = low[root] = counter
+        counter += 1
+        stack = [(root, -1, 0)]  # (node, joint it was reached by, next neighbour to visit)
+        while stack:
+            node, via, i = stack[-1]
+            if i < len(adj[node]):
+                stack[-1] = (node, via, i + 1)
+                other, k = adj[node][i]
+                if k == via:
+                    continue
+                if order[other] < 0:
+                    order[other] = low[other] = counter
+                    counter += 1
+                    stack.append((other, k, 0))
+                else:
+                    low[node] = min(low[node], order[other])
+                continue
+            stack.pop()
+            if stack:
+                parent = stack[-1][0]
+                low[parent] = min(low[parent], low[node])
+                if low[node] > order[parent]:
+                    out.add(via)
     return frozenset(out)
 
 
 def _generic(mech: Mechanism) -> tuple[np.ndarray, int]:
-    """A closed configuration near the start, off any singularity there, and the DOF there."""
+    """The start (pin hinges) and the degrees of freedom there, off any singularity.
+
+    At a singular start (the flat state of an origami vertex) the count is that of a
+    branch through it: the one the drawn mountain/valley assignment takes where the
+    design gives one, else the fewest of a few the tangent cone shows
+    (:func:`laminate.fold.branch.branch_freedom`; a sheet of Miura-ori also folds along
+    its straight lines alone, a branch of more freedom than the Miura mode's one).
+    """
     n = len(mech.joints)
     if not mech.loops:
         return np.zeros(n), n
+    from laminate.fold.branch import branch_freedom, cone_point
+    from laminate.fold.start import senses_of, start_cone
+
     g = closure_geometry(mech, "pin")
-    everything = np.asarray([k for k in range(n) if k not in mech.bridges], dtype=int)  # the loops' joints
-    q, err, _, _ = newton(mech, g, np.zeros(n), everything, 60)
-    if err > CLOSURE_TOL:
-        return q, n - rank(closure(mech, g, q)[1])  # type: ignore[arg-type]
-    rng = np.random.default_rng(7)  # deterministic: the same DOF every run
-    best_rank, best = -1, q
-    for _ in range(3):
-        jac = closure(mech, g, q)[1]
-        assert jac is not None
-        r, null = spectrum(jac)
-        if not null.shape[1]:
-            return q, n - r
-        v = null @ rng.standard_normal(null.shape[1])
-        v[list(mech.bridges)] = 0.0  # a joint on no loop changes no closure: leave it flat
-        if not np.any(v):
-            return q, n - r
-        trial, err, _, _ = newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), everything, 60)
-        if err <= CLOSURE_TOL:
-            r = rank(closure(mech, g, trial)[1])  # type: ignore[arg-type]
-            if r > best_rank:
-                best_rank, best = r, trial
-    if best_rank < 0:
-        return q, n - rank(closure(mech, g, q)[1])  # type: ignore[arg-type]
-    return best, n - best_rank
+    try:
+        qa, ja, cone = start_cone(mech, g, None)
+    except DesignError:  # no closed pose to count at: as the loops stand at the nearest try
+        everything = np.asarray([k for k in range(n) if k not in mech.bridges], dtype=int)
+        q, _, _, jac = newton(mech, g, np.zeros(n), everything, 60)
+        return q, n - rank(jac)
+    if not cone.singular:
+        return qa, n - rank(ja)
+    bridges = len(mech.bridges)
+    senses = senses_of(mech, None)[cone.movable]
+    seeds = []
+    if np.any(senses):
+        seeds.append(cone.null.T @ senses)
+    if np.count_nonzero(senses) < len(senses):  # no full assignment: a few fixed directions too
+        rng = np.random.default_rng(7)  # deterministic: the same count every run
+        seeds += [rng.standard_normal(cone.null.shape[1]) for _ in range(3)]
+    counts = [branch_freedom(cone, c) for c in (cone_point(cone, s) for s in seeds if np.any(s)) if c is not None]
+    return qa, bridges + (min(counts) if counts else cone.null.shape[1])
 
 
 def degrees_of_freedom(build: Build | Design) -> int:

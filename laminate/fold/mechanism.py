@@ -61,6 +61,7 @@ class Mechanism:
     _paths: np.ndarray = field(repr=False)  # (bodies + 1, joints): tree joints from the ground to each body
     _anchors: np.ndarray = field(repr=False)  # (loops, 3, 4): closure points in the loop child's flat frame
     hinge_bodies: Mapping[str, tuple[str, str]] = field(default_factory=dict)  # hinge -> bodies, design order
+    senses: tuple[int, ...] = ()  # per joint: +1 valley, -1 mountain, 0 either (the drawn assignment)
     _starts: dict = field(default_factory=dict, repr=False)  # start configurations solved so far
 
     def index(self, name: str) -> int:

@@ -35,15 +35,15 @@ import numpy as np
 from laminate.design.values import Design
 from laminate.errors import DesignError
 from laminate.fold.closure import (
-    CLOSURE_TOL, SOLVE_TOL, ClosureGeometry, closure, closure_geometry, newton, rank, spectrum,
+    CLOSURE_TOL, SOLVE_TOL, ClosureGeometry, closure, closure_geometry, damped_solve, gram, newton, rank,
 )
 from laminate.fold.graph import fold_mechanism
 from laminate.fold.mechanism import Mechanism
+from laminate.fold.start import Start, fmt_deg as _fmt_deg, leave_start, names as _names
 from laminate.fold.tree import MODELS, Model
 from laminate.manufacture.values import Build
 
 _MAX_STEP = 0.5  # rad, the largest driver step of the continuation
-_NUDGE = 0.02  # rad, how far off a singular start the first step goes
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -68,6 +68,12 @@ class FoldState:
         The joints whose angles were given.
     model, root:
         The hinge model, and the ground body (``None``: the world, through mounts).
+    loops:
+        The joints that close loops.
+    branch, branches:
+        Which of the branches leaving a singular start (the flat state of an origami
+        vertex) the pose lies on, 1 first (:func:`solve_fold`'s order), and how many there
+        are for these drivers; both 0 when the start is regular.
     """
 
     poses: Mapping[str, np.ndarray]
@@ -79,20 +85,11 @@ class FoldState:
     model: str
     root: str | None
     loops: tuple[str, ...] = ()
+    branch: int = 0
+    branches: int = 0
 
 
 # --------------------------------------------------------------------------- solving
-
-
-def _names(names: list[str], most: int = 8) -> str:
-    """``a, b, c`` or ``a, b, ... and 12 more``: one line stays readable for big sheets."""
-    if len(names) <= most:
-        return ", ".join(names) or "none"
-    return f"{', '.join(names[:most])} and {len(names) - most} more"
-
-
-def _fmt_deg(x: float) -> str:
-    return f"{math.degrees(x):g}"
 
 
 def _check_drivers(mech: Mechanism, drivers: Mapping[str, float]) -> dict[int, float]:
@@ -109,35 +106,6 @@ def _check_drivers(mech: Mechanism, drivers: Mapping[str, float]) -> dict[int, f
     return out
 
 
-def _check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given: list[int], arc: bool = False
-                      ) -> None:
-    """Refuse driver sets that leave loop joints free or fight the loops, judged by the
-    closure Jacobian ``jac`` at a closed pose off any singularity."""
-    free = np.flatnonzero(~fixed)
-    rank_all, rank_free = rank(jac), rank(jac[:, free])
-    dof = len(mech.joints) - rank_all  # on the branch the fold starts along
-    names = [mech.joints[k].name for k in given]
-    if rank_free < len(free):
-        null = spectrum(jac[:, free])[1]
-        loose = [mech.joints[free[i]].name for i in np.flatnonzero(np.max(np.abs(null), axis=1) > 1e-6)]
-        loop_given = [k for k in given if k not in mech.bridges]
-        if len(loop_given) >= dof - sum(1 for k in mech.bridges):
-            raise DesignError(
-                f"--fold: drivers {_names(names)} do not determine hinges {_names(loose)} at the "
-                f"start pose (a singular choice there, {dof} degrees of freedom); drive other joints")
-        raise DesignError(
-            f"--fold under-constrains the mechanism ({dof} degrees of freedom, "
-            f"{len(given)} driven: {_names(names)}): hinges {_names(loose)} are free; "
-            f"fold {len(free) - rank_free} more of them")
-    if rank_free < rank_all:
-        loop_drivers = [n for k, n in zip(given, names) if k not in mech.bridges]
-        raise DesignError(
-            f"--fold over-constrains the mechanism ({dof} degrees of freedom): drivers "
-            f"{_names(loop_drivers)} cannot all be set; drop {rank_all - rank_free} of them"
-            + ("; arc hinges rise off their lines as they bend, which locks most loops: try --hinge-model pin"
-               if arc else ""))
-
-
 def solve_fold(
     build: Build | Design | Mechanism,
     drivers: Mapping[str, float],
@@ -146,45 +114,54 @@ def solve_fold(
     guess: Mapping[str, float] | None = None,
     max_step: float = _MAX_STEP,
     check_range: bool = True,
+    mode: int | None = None,
 ) -> FoldState:
     """Pose every body of ``build`` for the driver angles ``drivers`` (joint name -> rad).
 
     Joints on no loop that are not driven stay at 0 (flat, or a mount's zero).  The
     loops' other joints are solved, continuing in steps of at most ``max_step`` from the
     flat state (or, for a mounted design, the first assembled pose near ``guess`` or
-    flat), so the result is on the branch continuous from there.  ``build`` may be a
-    :class:`Mechanism` from :func:`fold_mechanism` to skip analysing it again.  With
-    ``check_range`` False a solved hinge may end past its range (the caller reports it);
-    driven angles are always checked.
+    flat), so the result is on the branch continuous from there.  Where several branches
+    leave the start (the flat state of an origami vertex, a branch point), the one taken
+    folds the hinges as their ``sense`` (or the signs of ``guess``) ask, else with the
+    least motion of the undriven joints; ``mode`` (1, 2, ...) takes the branches in that
+    order (see :mod:`laminate.fold.branch`).  ``build`` may be a :class:`Mechanism` from
+    :func:`fold_mechanism` to skip analysing it again.  With ``check_range`` False a
+    solved hinge may end past its range (the caller reports it); driven angles are
+    always checked.
 
     Raises
     ------
     DesignError
         One line: an unknown joint, an angle past a hinge's range (driven or solved),
-        a driver set that under- or over-constrains the loops, or a pose that cannot
-        close (residual above :data:`CLOSURE_TOL` mm), naming the hinges and residual.
+        a driver set that under- or over-constrains the loops, a direction no branch
+        from the start takes, a fold the branch does not reach (naming the hinge and the
+        angle it reached), or a pose that cannot close (residual above
+        :data:`CLOSURE_TOL` mm).
     """
-    return _solve_path(build, drivers, model, root, guess, max_step, check_range, [1.0])[-1]
+    return _solve_path(build, drivers, model, root, guess, max_step, check_range, [1.0], mode)[-1]
 
 
 def fold_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], model: Model = "arc",
               root: str | None = None, frames: int = 24, guess: Mapping[str, float] | None = None,
-              max_step: float = _MAX_STEP) -> tuple[FoldState, ...]:
+              max_step: float = _MAX_STEP, mode: int | None = None) -> tuple[FoldState, ...]:
     """``frames`` poses from the start (drivers at 0: flat, or a mounted design's zero
     pose) to ``drivers``, evenly spaced in the driver angles, solved in one continuation
     so that every frame lies on one branch; the last is :func:`solve_fold`'s pose."""
     if frames < 2:
         raise DesignError(f"a fold path needs at least 2 frames, got {frames}")
     return _solve_path(build, drivers, model, root, guess, max_step, True,
-                       [i / (frames - 1) for i in range(frames)])
+                       [i / (frames - 1) for i in range(frames)], mode)
 
 
 def _solve_path(build: Build | Design | Mechanism, drivers: Mapping[str, float], model: str,
                 root: str | None, guess: Mapping[str, float] | None, max_step: float, check_range: bool,
-                fractions: list[float]) -> list[FoldState]:
+                fractions: list[float], mode: int | None = None) -> list[FoldState]:
     """The poses at ``fractions`` (0 to 1) of the way from the start to the drivers."""
     if model not in MODELS:
         raise DesignError(f"unknown hinge model '{model}' (models: {', '.join(MODELS)})")
+    if mode is not None and not (isinstance(mode, int) and 1 <= mode <= 64):
+        raise DesignError(f"--mode {mode}: give the number of a branch from the start, 1 or more")
     mech = build if isinstance(build, Mechanism) else fold_mechanism(build, root)
     target = _check_drivers(mech, drivers)
     n = len(mech.joints)
@@ -200,21 +177,22 @@ def _solve_path(build: Build | Design | Mechanism, drivers: Mapping[str, float],
         for f in fractions:
             out.append(_state(mech, g, goal * f, n, drivers, model, check_range))
         return out
-    q, jac = _start(mech, g, goal, fixed, list(target), guess)
-    assembled = mech._starts[("assembled", g.arc, tuple(sorted((guess or {}).items())))][0]
+    first = min((f for f in fractions if f > 0.0), default=1.0)
+    begun = leave_start(mech, g, goal, fixed, list(target), guess, mode, first)
+    q, jac = begun.q, begun.jac
     for f in fractions:
         if f == 0.0:  # the start itself: flat, or the assembled pose, before any step off it
-            out.append(_state(mech, g, assembled, n - rank(closure(mech, g, assembled)[1]),  # type: ignore[arg-type]
-                              drivers, model, check_range))
+            out.append(_state(mech, g, begun.start, n - rank(begun.start_jac), drivers, model, check_range, begun))
             continue
         aim = goal * f  # the drivers' share of the way from 0
         q, _, jac = _continue(mech, g, q, jac, aim, fixed, max_step)
-        out.append(_state(mech, g, q, n - rank(jac), drivers, model, check_range))
+        # The degrees of freedom are the branch's, counted where the fold left the start.
+        out.append(_state(mech, g, q, begun.dof, drivers, model, check_range, begun))
     return out
 
 
 def _state(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, dof: int, drivers: Mapping[str, float],
-           model: str, check_range: bool) -> FoldState:
+           model: str, check_range: bool, begun: Start | None = None) -> FoldState:
     """The :class:`FoldState` of joint angles ``q``, refusing solved hinges past their range."""
     res, _, t = closure(mech, g, q, jacobian=False)
     err = float(np.max(np.linalg.norm(res.reshape(-1, 3), axis=1))) if res.size else 0.0  # mm, point to point
@@ -230,73 +208,12 @@ def _state(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, dof: int, drivers
         mounts={j.name: float(q[k]) for k, j in enumerate(mech.joints) if j.kind == "mount"},
         residual=float(err), dof=dof, drivers=tuple(drivers), model=model, root=mech.ground,
         loops=tuple(mech.joints[k].name for k in mech.loops),
+        branch=begun.branch if begun is not None else 0, branches=begun.branches if begun is not None else 0,
     )
 
 
-def _assemble(mech: Mechanism, g: ClosureGeometry, guess: Mapping[str, float] | None) -> np.ndarray:
-    """A closed configuration to start from: flat if flat closes, else the nearest closed
-    pose to ``guess`` (or flat) that least-squares steps find."""
-    n = len(mech.joints)
-    q0 = np.zeros(n)
-    for name, v in (guess or {}).items():
-        q0[mech.index(name)] = v
-    movable = np.flatnonzero(~np.isin(np.arange(n), list(mech.bridges)))
-    # Mounts at their zero first (the pose a mounted design's drivers start from), else anywhere.
-    hinges = np.asarray([k for k in movable if mech.joints[k].kind == "hinge"], dtype=int)
-    q, err = q0, math.inf
-    if len(hinges) < len(movable) and len(hinges):
-        q, err, _, _ = newton(mech, g, q0, hinges, 60)
-    if err > SOLVE_TOL * 10:
-        q, err, _, _ = newton(mech, g, q0, movable, 60)
-    if err > CLOSURE_TOL:
-        names = _names([mech.joints[k].name for k in mech.loops])
-        raise DesignError(f"the loops closed by {names} cannot be assembled under the "
-                          f"{'arc' if g.arc else 'pin'} model (residual {err:.4g} mm); try --hinge-model pin")
-    return q
-
-
-def _start(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np.ndarray, given: list[int],
-           guess: Mapping[str, float] | None) -> tuple[np.ndarray, np.ndarray]:
-    """The closed pose to continue from and its closure Jacobian, with the driver set checked there.
-
-    At a singular start (a flat origami vertex, where every crease lies in one plane,
-    admits more first-order motions than real ones) the pose steps off it first, along
-    the first-order motion that best moves the drivers towards ``goal``, onto the
-    branch that motion starts.
-    """
-    key = ("assembled", g.arc, tuple(sorted((guess or {}).items())))
-    if key not in mech._starts:  # the assembled pose depends on the model and guess only
-        qa = _assemble(mech, g, guess)
-        ja = closure(mech, g, qa)[1]
-        assert ja is not None
-        mech._starts[key] = (qa, ja, rank(ja))
-    qa, jac, r = mech._starts[key]
-    q = qa.copy()
-    generic_rank = len(mech.joints) - mech.dof
-    if r < generic_rank:
-        movable = np.flatnonzero(~np.isin(np.arange(len(q)), list(mech.bridges)))
-        null = spectrum(jac[:, movable])[1]  # first-order motions
-        drive = [i for i, k in enumerate(movable) if fixed[k]]
-        want = (goal - q)[movable][drive]
-        if len(drive) and np.linalg.norm(want) > 0:
-            c = np.linalg.lstsq(null[drive], want / np.linalg.norm(want), rcond=None)[0]
-        else:
-            c = np.ones(null.shape[1])
-        v = np.zeros(len(q))
-        v[movable] = null @ c
-        if np.linalg.norm(v) > 0:
-            q, _, _, jac = newton(mech, g, q + _NUDGE * v / np.linalg.norm(v), movable, 60)
-            r = rank(jac)
-    check = ("checked", key, tuple(np.flatnonzero(fixed)))  # per start pose: branches differ
-    if r < generic_rank or check not in mech._starts:
-        _check_constraint(mech, jac, fixed, given, g.arc)
-        if r >= generic_rank:
-            mech._starts[check] = True  # a verdict at a generic pose holds for every call
-    return q, jac
-
-
-def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac: np.ndarray, goal: np.ndarray,
-              fixed: np.ndarray, max_step: float) -> tuple[np.ndarray, float, np.ndarray]:
+def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac, goal: np.ndarray,
+              fixed: np.ndarray, max_step: float) -> tuple[np.ndarray, float, object]:
     """Continue the closed pose ``q`` (closure Jacobian ``jac``) to the driver goal in adaptive
     steps: (angles, residual mm, closure Jacobian there)."""
     free = np.flatnonzero(~fixed)
@@ -313,11 +230,11 @@ def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac: np.ndarra
         dd = (s - done) * (goal[fixed] - start)
         trial = q.copy()
         trial[fixed] = start + s * (goal[fixed] - start)
-        if len(free) and jac.size:
+        if len(free) and jac.shape[0]:
             jf = jac[:, free]
-            jtj = jf.T @ jf
-            trial[free] -= np.linalg.solve(jtj + 1e-9 * (np.trace(jtj) / len(free) + 1.0) * np.eye(len(free)),
-                                           jf.T @ (jac[:, drive] @ dd))
+            jtj = gram(jf)
+            rhs = np.asarray(jf.T @ np.asarray(jac[:, drive] @ dd).reshape(-1))
+            trial[free] -= damped_solve(jtj, rhs, 0.0, 1e-9 * (np.trace(jtj) / len(free) + 1.0))
         last = s >= 1.0
         aim = SOLVE_TOL if last else 1e-4  # on the way, near the curve is enough
         new, err, its, jac_new = newton(mech, g, trial, free, 12, aim)
@@ -330,14 +247,26 @@ def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac: np.ndarra
             step *= 0.5
             if step * span < 1e-5:
                 break
-    if err > 10 * SOLVE_TOL:
+    if done >= 1.0 and err > 10 * SOLVE_TOL:
         q, err, _, jac = newton(mech, g, q, free, 20)
-    if done < 1.0 or err > CLOSURE_TOL:
-        loops = _names([mech.joints[k].name for k in mech.loops])
-        at = _names([f"{mech.joints[k].name}={_fmt_deg(q[k])}" for k in np.flatnonzero(fixed)
-                     if k not in mech.bridges])
+    loops = _names([mech.joints[k].name for k in mech.loops])
+    if done < 1.0:
+        # Stopped short at a closed pose (every accepted step closes): the branch turns back or
+        # locks here.  Name the driver furthest from its goal and where it got to.
+        res = closure(mech, g, q, jacobian=False)[0]
+        closed = float(np.max(np.linalg.norm(res.reshape(-1, 3), axis=1))) if res.size else 0.0
+        left = [k for k in drive if k not in mech.bridges]
+        k = max(left, key=lambda i: abs(goal[i] - q[i]))
+        others = _names([f"{mech.joints[i].name}={_fmt_deg(q[i])}" for i in left if i != k])
+        raise DesignError(
+            f"--fold {mech.joints[k].name}={_fmt_deg(goal[k])}: not reachable on this branch; the loops closed by "
+            f"{loops} fold {mech.joints[k].name} only to {math.degrees(q[k]):.4f} deg"
+            + (f" (with {others} deg)" if others != "none" else "")
+            + f", closed there to {closed:.2g} mm, where the mechanism locks or turns back")
+    if err > CLOSURE_TOL:
+        at = _names([f"{mech.joints[k].name}={_fmt_deg(q[k])}" for k in drive if k not in mech.bridges])
         raise DesignError(f"the loops closed by {loops} cannot close at this fold (residual {err:.4g} mm "
-                          f"> {CLOSURE_TOL:g} mm, reached {at} deg)")
+                          f"> {CLOSURE_TOL:g} mm, at {at} deg)")
     return q, err, jac
 
 

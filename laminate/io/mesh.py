@@ -45,13 +45,15 @@ from dataclasses import dataclass, field
 
 import manifold3d
 import numpy as np
+import shapely
 import trimesh
+from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from laminate.fold.mechanism import Mechanism
 from laminate.fold.solve import FoldState
 from laminate.fold.tree import FoldTree, HingeAxis, Model, bend, check_angles, fold_transforms, fold_tree
-from laminate.geometry import polygons
+from laminate.geometry import polygons, union_rows
 from laminate.layup import flexible_mid_plane
 from laminate.manufacture.values import Build
 from laminate.tolerance import TOL, Tolerance
@@ -116,23 +118,15 @@ class Collision:
 def _cross_section(geom: BaseGeometry) -> manifold3d.CrossSection:
     """A manifold3d cross-section of a polygonal region, holes included."""
     contours = []
-    for poly in polygons(geom):
-        for ring, ccw in ((poly.exterior, True), *((r, False) for r in poly.interiors)):
-            pts = np.asarray(ring.coords, dtype=float)[:-1]
-            # Positive fill rule: exteriors counter-clockwise, holes clockwise.
-            if (_signed_area(pts) > 0.0) != ccw:
-                pts = pts[::-1]
-            contours.append(np.ascontiguousarray(pts))
+    # Positive fill rule: exteriors counter-clockwise, holes clockwise (shapely orients them).
+    for poly in polygons(shapely.orient_polygons(geom)):
+        for ring in (poly.exterior, *poly.interiors):
+            contours.append(np.ascontiguousarray(shapely.get_coordinates(ring)[:-1]))
     # Positive is the fill rule of manifold3d 3.x's default and 4.x's only one (4.0 dropped FillRule).
     fill_rule = getattr(manifold3d, "FillRule", None)
     if fill_rule is not None:
         return manifold3d.CrossSection(contours, fill_rule.Positive)
     return manifold3d.CrossSection(contours)
-
-
-def _signed_area(pts: np.ndarray) -> float:
-    x, y = pts[:, 0], pts[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
 def extrude(geom: BaseGeometry, z0: float, z1: float) -> manifold3d.Manifold:
@@ -142,21 +136,60 @@ def extrude(geom: BaseGeometry, z0: float, z1: float) -> manifold3d.Manifold:
     return manifold3d.Manifold.extrude(_cross_section(geom), z1 - z0).translate((0.0, 0.0, z0))
 
 
+def body_shares(build: Build, layer_index: int, names: Sequence[str]) -> list[BaseGeometry]:
+    """:meth:`laminate.Build.body_device` of every body in ``names`` for one layer, at once.
+
+    A layer's device is a few pieces, one of which (a flexible layer: the whole sheet)
+    may hold every body; intersecting each outline with that piece would walk the whole
+    sheet per body, quadratic in a big tessellation.  A piece is its shell less its holes
+    (disjoint, inside it), so a body's share is its outline cut by the shells it meets,
+    less the holes it meets, each found by a spatial index: work near the body only.
+    """
+    pieces = np.asarray(polygons(build.layers[layer_index].device), dtype=object)
+    out: list[BaseGeometry] = [Polygon()] * len(names)
+    if not len(pieces) or not len(names):
+        return out
+    outlines = np.asarray([build.outlines[n] for n in names], dtype=object)
+    shells = shapely.polygons(shapely.get_exterior_ring(pieces))
+    oi, si = shapely.STRtree(shells).query(outlines, predicate="intersects")
+    cut = shapely.intersection(outlines[oi], shells[si])
+    rings, owner = shapely.get_rings(pieces, return_index=True)
+    first = np.r_[0, np.flatnonzero(np.diff(owner)) + 1]  # each piece's exterior ring comes first
+    inner = np.setdiff1d(np.arange(len(rings)), first)
+    holes = shapely.polygons(rings[inner])
+    by_body: dict[int, list] = {}
+    for o, c in zip(oi.tolist(), cut):
+        by_body.setdefault(o, []).append(c)
+    gone: dict[int, list] = {}
+    if len(holes):
+        ho, hi = shapely.STRtree(holes).query(outlines, predicate="intersects")
+        for o, h in zip(ho.tolist(), hi.tolist()):
+            gone.setdefault(o, []).append(holes[h])
+    keys = sorted(by_body)
+    kept = union_rows([by_body[k] for k in keys])
+    lost = union_rows([gone.get(k, []) for k in keys])
+    for k, a, b in zip(keys, kept, lost):
+        out[k] = a if b.is_empty else a.difference(b)
+    return out
+
+
 def flat_solids(build: Build, tol: Tolerance = TOL) -> tuple[Solid, ...]:
     """Every body's share of every layer, flat, stacked from z = 0; empty shares are left out.
 
     Solids come body by body (design order), each body's layers bottom first.
     """
     bounds = build.design.layup.z_bounds()
+    names = [b.name for b in build.design.bodies]
+    shares = [body_shares(build, lb.index, names) for lb in build.layers]
     out = []
-    for body in build.design.bodies:
+    for k, name in enumerate(names):
         for lb in build.layers:
-            share = build.body_device(body.name, lb.index)
+            share = shares[lb.index][k]
             if share.area <= tol.area:
                 continue
             z0, z1 = bounds[lb.index]
             m = lb.layer.material
-            out.append(Solid(body.name, lb.layer.name, lb.index, lb.layer.role, m.name, m.color,
+            out.append(Solid(name, lb.layer.name, lb.index, lb.layer.role, m.name, m.color,
                              lb.layer.thickness, extrude(share, z0, z1)))
     return tuple(out)
 
@@ -521,38 +554,66 @@ def _rgba(color: str) -> list[int]:
     return [int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16), 255]
 
 
-def scene(solids: Sequence[Solid], scale: float = 1.0) -> trimesh.Scene:
-    """A trimesh scene with one node per solid, named ``body/layer``, coloured by material."""
+def _arrays(solid: Solid) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (mm) and triangles of a solid."""
+    mesh = solid.manifold.to_mesh64()
+    return np.asarray(mesh.vert_properties, dtype=float)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64)
+
+
+def scene(solids: Sequence[Solid], scale: float = 1.0, motions: Mapping[str, np.ndarray] | None = None,
+          cache: dict | None = None) -> trimesh.Scene:
+    """A trimesh scene with one node per solid, named ``body/layer``, coloured by material.
+
+    With ``motions`` (body -> 4x4, mm) each node carries its body's motion (a rigid pose
+    of the solids as given, not a vertex moved); ``cache`` (the caller's dict) keeps the
+    meshes made, so that a second scene of the same solids reuses them.
+    """
     from trimesh.visual.material import PBRMaterial
     from trimesh.visual.texture import TextureVisuals
 
-    materials: dict[str, PBRMaterial] = {}
+    cache = {} if cache is None else cache
+    materials = cache.setdefault("materials", {})
     sc = trimesh.Scene()
     for s in solids:
-        mat = materials.setdefault(s.material, PBRMaterial(
-            name=s.material, baseColorFactor=_rgba(s.color), metallicFactor=0.0, roughnessFactor=0.8))
-        mesh = s.trimesh()
-        if scale != 1.0:
-            mesh.apply_scale(scale)
-        mesh.visual = TextureVisuals(material=mat)
-        sc.add_geometry(mesh, node_name=s.name, geom_name=s.name)
+        key = ("mesh", id(s), scale)
+        if key not in cache:
+            mat = materials.setdefault(s.material, PBRMaterial(
+                name=s.material, baseColorFactor=_rgba(s.color), metallicFactor=0.0, roughnessFactor=0.8))
+            verts, faces = _arrays(s)
+            # Scaled before the mesh is made, its visual given to it: a mesh made and then
+            # transformed or re-coloured costs trimesh a pass over it each (most of an export).
+            cache[key] = (s, trimesh.Trimesh(vertices=verts * scale if scale != 1.0 else verts, faces=faces,
+                                             visual=TextureVisuals(material=mat), process=False))
+        mesh = cache[key][1]
+        transform = None
+        if motions is not None and s.body in motions:
+            transform = np.asarray(motions[s.body], dtype=float).copy()
+            transform[:3, 3] *= scale
+        sc.add_geometry(mesh, node_name=s.name, geom_name=s.name, transform=transform)
     return sc
 
 
-def to_glb(solids: Sequence[Solid]) -> bytes:
+def to_glb(solids: Sequence[Solid], motions: Mapping[str, np.ndarray] | None = None, cache: dict | None = None
+           ) -> bytes:
     """Binary glTF of the solids: nodes ``body/layer``, PBR colours per material, metres.
 
     No normals are written, so viewers shade every face flat (glTF 2.0, 3.7.2.1).
+    ``motions`` and ``cache`` as for :func:`scene`: a pin pose of the flat solids is their
+    meshes once and a matrix per node.
     """
     from trimesh.exchange.gltf import export_glb
 
-    return export_glb(scene(solids, GLTF_SCALE), include_normals=False)
+    return export_glb(scene(solids, GLTF_SCALE, motions, cache), include_normals=False)
 
 
 def to_stl(solids: Sequence[Solid]) -> bytes:
     """Binary STL of all solids together, mm."""
-    meshes = [s.trimesh() for s in solids]
-    whole = trimesh.util.concatenate(meshes) if meshes else trimesh.Trimesh()
+    parts = [_arrays(s) for s in solids]
+    if not parts:
+        return trimesh.Trimesh().export(file_type="stl")
+    counts = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+    whole = trimesh.Trimesh(vertices=np.concatenate([v for v, _ in parts]),
+                            faces=np.concatenate([f + c for (_, f), c in zip(parts, counts)]), process=False)
     return whole.export(file_type="stl")
 
 
@@ -574,6 +635,7 @@ __all__ = [
     "body_shapes",
     "default_min_volume",
     "extrude",
+    "body_shares",
     "flat_solids",
     "fold_collisions",
     "folded_solids",

@@ -1,8 +1,14 @@
-"""A PNG picture of preview solids, drawn offscreen (matplotlib's Agg canvas, no display).
+"""PNG pictures: preview solids drawn offscreen (a numpy depth buffer and Pillow), and the
+map of a workspace sweep (matplotlib's Agg canvas, no display).
 
-Faces are filled in their material's colour, shaded by the angle to a fixed light,
-and depth-sorted by matplotlib (a painter's algorithm: good enough for a preview,
-not exact where thin layers cross).  The axes keep the part's true proportions.
+:func:`render_png` projects the solids orthographically, keeps the faces towards the
+eye, rasterises them through a depth buffer (:mod:`laminate.io.raster`: the nearest face
+wins each pixel, exactly, at any number of triangles) at twice the picture's size and
+reduces it, which smooths the edges.  Faces are filled in their material's colour,
+shaded by the angle to a fixed light, and outlined where the surface folds or one body
+meets another.  Beside the part: an axis triad, a scale bar and the title, laid out in
+bands of their own so that no label runs into another; the picture keeps the part's
+true proportions, and a flat sheet is seen from higher up than a folded one.
 
 >>> from laminate.design.parse import design_from_mapping
 >>> from laminate.manufacture.process import build
@@ -16,15 +22,22 @@ True
 from __future__ import annotations
 
 import io
+import math
 import textwrap
 from collections.abc import Collection, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from laminate.io.mesh import Solid
+from laminate.io.raster import rasterize, view_axes
 
 #: The colour of colliding bodies in a picture.
 HIGHLIGHT = np.array([0.86, 0.08, 0.08])
+BACKGROUND = (255, 255, 255)
+_INK = (40, 40, 40)
+_SUPERSAMPLE = 2
+_LIGHT = np.array([-0.35, -0.45, 0.82]) / np.linalg.norm([-0.35, -0.45, 0.82])
 
 
 def _rgb(color: str) -> np.ndarray:
@@ -32,157 +45,247 @@ def _rgb(color: str) -> np.ndarray:
     return np.array([int(c[i:i + 2], 16) / 255.0 for i in (0, 2, 4)])
 
 
-def _by_body(solids: Sequence[Solid]) -> list[list[Solid]]:
-    groups: dict[str, list[Solid]] = {}
+@dataclass(frozen=True, slots=True)
+class _Faces:
+    """The faces towards the eye, projected: screen corners (n, 3, 2: along ``right`` and
+    ``up``, mm), depths (n, 3: along ``-eye``, mm), unit normals (n, 3), colours (n, 3)
+    and body indices (n,); their box on the screen, and every vertex's in the world."""
+
+    xy: np.ndarray
+    depth: np.ndarray
+    normals: np.ndarray
+    colours: np.ndarray
+    bodies: np.ndarray
+    screen: tuple[float, float, float, float]
+    world: np.ndarray
+
+
+def _faces(solids: Sequence[Solid], marked: Collection[str], right: np.ndarray, up: np.ndarray,
+           eye: np.ndarray) -> _Faces:
+    """Every solid's faces towards the eye, solid by solid (a closed solid's back faces lie
+    behind its front ones), in single precision: a sheet of hundreds of panels has
+    hundreds of thousands of triangles, and a picture needs no more."""
+    xy, depth, normals, colours, bodies = [], [], [], [], []
+    index: dict[str, int] = {}
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    view = np.stack([right, up, eye], axis=1)  # world -> (screen x, screen y, towards the eye)
+    batch: list[tuple[np.ndarray, np.ndarray, np.ndarray, int]] = []
+    size = 0
+
+    def flush() -> None:
+        # A batch of solids at once: per-solid array calls cost more than their work.
+        nonlocal lo, hi
+        counts = np.cumsum([0] + [len(v) for v, _, _, _ in batch[:-1]])
+        verts = np.concatenate([v for v, _, _, _ in batch])
+        faces = np.concatenate([f + c for (_, f, _, _), c in zip(batch, counts)])
+        colour = np.concatenate([np.broadcast_to(col, (len(f), 3)) for _, f, col, _ in batch])
+        body = np.concatenate([np.full(len(f), b, dtype=np.int32) for _, f, _, b in batch])
+        lo, hi = np.minimum(lo, verts.min(axis=0)), np.maximum(hi, verts.max(axis=0))
+        p = verts[faces]
+        e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        n = np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1], e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+                      e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
+        length = np.sqrt(np.einsum("ij,ij->i", n, n))
+        keep = (length > 0.0) & (n @ eye > 0.0)
+        v = (verts @ view).astype(np.float32)[faces[keep]]  # (m, 3, 3)
+        xy.append(v[..., :2])
+        depth.append(-v[..., 2])
+        normals.append((n[keep] / length[keep, None]).astype(np.float32))
+        colours.append(colour[keep])
+        bodies.append(body[keep])
+        batch.clear()
+
     for s in solids:
-        groups.setdefault(s.body, []).append(s)
-    return list(groups.values())
+        mesh = s.manifold.to_mesh64()
+        faces = np.asarray(mesh.tri_verts, dtype=np.int64)
+        if not len(faces):
+            continue
+        colour = (HIGHLIGHT if s.body in marked else _rgb(s.color)).astype(np.float32)
+        batch.append((np.asarray(mesh.vert_properties, dtype=float)[:, :3], faces, colour,
+                      index.setdefault(s.body, len(index))))
+        size += len(faces)
+        if size >= 100_000:
+            flush()
+            size = 0
+    if batch:
+        flush()
+    if not xy:
+        return _Faces(np.zeros((0, 3, 2), np.float32), np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32),
+                      np.zeros((0, 3), np.float32), np.zeros(0, np.int32), (0.0, 0.0, 0.0, 0.0), np.zeros((2, 3)))
+    xy_all = np.concatenate(xy)
+    lo2, hi2 = xy_all.reshape(-1, 2).min(axis=0), xy_all.reshape(-1, 2).max(axis=0)  # the silhouette's box
+    return _Faces(xy_all, np.concatenate(depth), np.concatenate(normals), np.concatenate(colours),
+                  np.concatenate(bodies), (float(lo2[0]), float(hi2[0]), float(lo2[1]), float(hi2[1])),
+                  np.stack([lo, hi]))
 
 
-def _surface(group: Sequence[Solid], floor: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """The outer surface of one body (its layers united, so faces between layers
-    vanish), in short triangles so depth sorting works, with each triangle's colour.
+def _font(px: float):
+    from PIL import ImageFont
 
-    Triangles are a 24th of the body's size, or ``floor`` (mm) where that is longer:
-    in a picture of hundreds of bodies a 24th of one is a pixel or two, and only
-    costs the sort."""
-    import manifold3d
+    return ImageFont.load_default(size=max(8, int(round(px))))
 
-    parts = [s.manifold.as_original() for s in group]
-    colour_of = {m.original_id(): _rgb(s.color) for m, s in zip(parts, group)}
-    whole = parts[0] if len(parts) == 1 else manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
-    if whole.is_empty():
-        return np.zeros((0, 3, 3)), np.zeros((0, 3))
-    lo, hi = np.array(whole.bounding_box()[:3]), np.array(whole.bounding_box()[3:])
-    mesh = whole.refine_to_length(max(float(np.max(hi - lo)) / 24.0, floor)).to_mesh64()
-    verts = np.asarray(mesh.vert_properties, dtype=float)[:, :3]
-    faces = np.asarray(mesh.tri_verts, dtype=np.int64)
-    colours = np.empty((len(faces), 3))
-    runs = np.asarray(mesh.run_index) // 3
-    for k, oid in enumerate(np.asarray(mesh.run_original_id)):
-        colours[runs[k]:runs[k + 1]] = colour_of.get(int(oid), np.full(3, 0.6))
-    return verts[faces], colours
+
+def _nice(length: float) -> float:
+    """The largest of 1, 2, 5 times a power of ten not above ``length``."""
+    if length <= 0:
+        return 0.0
+    p = 10.0 ** math.floor(math.log10(length))
+    return max(m * p for m in (1.0, 2.0, 5.0) if m * p <= length)
+
+
+def _shade(ids: np.ndarray, colours: np.ndarray, normals: np.ndarray, bodies: np.ndarray) -> np.ndarray:
+    """The colour picture (uint8) of a triangle-id buffer: each face shaded by the light,
+    outlined where the next pixel shows another body, a face turned by more than 20
+    degrees, or nothing."""
+    shade = 0.45 + 0.55 * np.abs(normals @ _LIGHT)
+    lut = np.vstack([np.clip(shade[:, None] * colours * 255.0, 0.0, 255.0),
+                     np.asarray(BACKGROUND, dtype=float)]).astype(np.uint8)  # the last row: no face
+    safe = np.where(ids >= 0, ids, len(lut) - 1)
+    out = lut[safe]
+    # Outlines: compare each pixel with its right and lower neighbours where their faces
+    # differ at all (a few per cent of the pixels), and mark both sides.
+    body = np.append(bodies, -1)
+    nrm = np.vstack([normals, np.zeros(3)])
+    edge = np.zeros(ids.shape, dtype=bool)
+    cos = math.cos(math.radians(20.0))
+    for first, second in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                          ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
+        a, b = safe[first], safe[second]
+        r, c = np.nonzero(a != b)
+        ta, tb = a[r, c], b[r, c]
+        differ = (body[ta] != body[tb]) | (np.einsum("ij,ij->i", nrm[ta], nrm[tb]) < cos)
+        r, c, ta, tb = r[differ], c[differ], ta[differ], tb[differ]
+        ea, eb = edge[first], edge[second]  # views into edge
+        ea[r[ta != len(lut) - 1], c[ta != len(lut) - 1]] = True
+        eb[r[tb != len(lut) - 1], c[tb != len(lut) - 1]] = True
+    out[edge] = (out[edge] * 0.55).astype(np.uint8)
+    return out
 
 
 def render_png(
     solids: Sequence[Solid],
     title: str | None = None,
-    elevation: float = 28.0,
+    elevation: float | None = None,
     azimuth: float = -60.0,
     size: tuple[float, float] = (8.0, 6.0),
     dpi: int = 120,
     highlight: Collection[str] = (),
     crop: bool = True,
 ) -> bytes:
-    """A PNG of the solids seen from ``elevation`` / ``azimuth`` (degrees, matplotlib's convention).
+    """A PNG of the solids seen from ``elevation`` / ``azimuth`` (degrees, matplotlib's
+    convention; ``elevation`` None: 28 for a folded part, 55 for a flat sheet, whose
+    thickness is a sliver beside its size), on a canvas of ``size`` inches at ``dpi``.
 
-    Bodies named in ``highlight`` (colliding ones) are drawn in red.  With ``crop`` the
-    picture is cut to what is drawn (the part, its axes and title) plus a small margin.
+    Bodies named in ``highlight`` (colliding ones) are drawn in red and named under the
+    part.  With ``crop`` the picture is cut to what is drawn plus a small margin.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.ticker import MaxNLocator
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from PIL import Image, ImageDraw
 
-    fig = Figure(figsize=size, dpi=dpi)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(projection="3d")
-    ax.set_proj_type("ortho")
-    light = np.array([-0.35, -0.45, 0.82])
-    light /= np.linalg.norm(light)
+    width, height = max(int(size[0] * dpi), 64), max(int(size[1] * dpi), 64)
+    scale_px = dpi / 120.0  # type sizes and margins follow the resolution
     marked = set(highlight)
-    surfaces = []
+    # The elevation follows the part's shape, so the box comes first (it is cheap).
     boxes = np.array([s.manifold.bounding_box() for s in solids]).reshape(-1, 6)
-    scene = float(np.max(boxes[:, 3:].max(axis=0) - boxes[:, :3].min(axis=0))) if len(boxes) else 0.0
-    for group in _by_body(solids):
-        tris_g, colours_g = _surface(group, scene / 96.0)
-        if group[0].body in marked:
-            colours_g = np.tile(HIGHLIGHT, (len(colours_g), 1))
-        surfaces.append((tris_g, colours_g))
-    surfaces = [x for x in surfaces if len(x[0])]
-    if surfaces:
-        tris = np.concatenate([x[0] for x in surfaces])
-        colours = np.concatenate([x[1] for x in surfaces])
-        pts = tris.reshape(-1, 3)
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        span = np.maximum(hi - lo, 1e-3)
-        # True proportions, with a floor on the height so a flat sheet stays visible.
-        aspect = np.array([span[0], span[1], max(span[2], 0.04 * span.max())])
-        normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-        lengths = np.linalg.norm(normals, axis=1)
-        keep = lengths > 0.0
-        normals = normals[keep] / lengths[keep, None]
-        tris, colours = tris[keep], colours[keep]
-        e, a = np.radians(elevation), np.radians(azimuth)
-        eye_box = np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
-        eye = eye_box * (aspect / span)  # the eye direction in mm space (normals scale inversely)
-        front = normals @ eye > 0.0  # back faces are hidden behind front ones: drop them
-        shade = 0.45 + 0.55 * np.abs(normals[front] @ light)
-        fill = np.clip(shade[:, None] * colours[front], 0.0, 1.0)
-        # Edges in the face colour hide the anti-aliasing seams between triangles.
-        coll = Poly3DCollection(tris[front], facecolors=fill, edgecolors=fill, linewidths=0.3)
-        ax.add_collection3d(coll)
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], lo[2] + span[2])
-        ax.set_box_aspect(tuple(aspect))
-        ax.zaxis.set_major_locator(MaxNLocator(3))
-        thin = span[2] < 0.1 * span.max()
-        if thin:  # a flat sheet: tick labels would pile up on the short z axis
-            ax.set_zticks([])
-    else:
-        thin = False
-    ax.view_init(elev=elevation, azim=azimuth)
-    ax.set_xlabel("x mm")
-    ax.set_ylabel("y mm")
-    ax.set_zlabel(f"{span[2]:.2f} mm thick" if thin else "z mm")
-    if title:
-        ax.set_title(textwrap.fill(title, 80), fontsize=10)
-    if marked:
-        fig.text(0.02, 0.02, "red: colliding bodies " + ", ".join(sorted(marked)), color=tuple(HIGHLIGHT), fontsize=9)
-    if not crop:
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png")
-        return buf.getvalue()
-    return _cropped_png(fig, titled=bool(title))
+    span = (boxes[:, 3:].max(axis=0) - boxes[:, :3].min(axis=0)) if len(boxes) else np.zeros(3)
+    flat = len(boxes) > 0 and span[2] < 0.1 * max(float(span.max()), 1e-9)
+    elev = (55.0 if flat else 28.0) if elevation is None else elevation
+    right, up, eye = view_axes(elev, azimuth)
+    faces = _faces(solids, marked, right, up, eye)
+    drawn = len(faces.bodies) > 0
+    if drawn:
+        span = faces.world[1] - faces.world[0]
 
+    title_font, small = _font(15 * scale_px), _font(12 * scale_px)
+    lines = textwrap.wrap(title, 80) if title else []
+    line_h = int(20 * scale_px)
+    top = int(12 * scale_px) + line_h * len(lines) + (int(8 * scale_px) if lines else 0)
+    notes = ["red: colliding bodies " + ", ".join(sorted(marked))] if marked else []
+    bottom = int(70 * scale_px) + line_h * len(notes)
+    margin = int(16 * scale_px)
+    canvas = Image.new("RGB", (width, height), BACKGROUND)
+    box_w, box_h = width - 2 * margin, max(height - top - bottom, 16)
 
-def _squeeze(ink: np.ndarray, margin: int, gaps: int = 0) -> np.ndarray:
-    """Indices to keep along one axis: every inked line, at most ``margin`` blank lines at
-    either end, and ``2 margin`` in the ``gaps`` longest of the first three blank runs between
-    (the band under a title; the part's own gaps stay, so its proportions do)."""
-    keep = np.zeros(len(ink), dtype=bool)
-    lines = np.flatnonzero(ink)
-    if not len(lines):
-        return np.arange(len(ink))
-    keep[lines] = True
-    keep[max(lines[0] - margin, 0):lines[0]] = True
-    keep[lines[-1] + 1:lines[-1] + 1 + margin] = True
-    runs = np.flatnonzero(np.diff(lines) > 1)
-    keep[lines[0]:lines[-1]] = True
-    first = runs[:3]  # the band under a title (one or a few lines): the longest of the first runs
-    chosen = first[np.argsort(np.diff(lines)[first])[::-1][:gaps]] if gaps and len(first) else []
-    for g in chosen:
-        keep[lines[g] + 1:lines[g + 1]] = False
-        a, b = lines[g] + 1, lines[g + 1]
-        keep[a:a + margin] = True
-        keep[max(b - margin, a):b] = True
-    return np.flatnonzero(keep)
-
-
-def _cropped_png(fig, margin: int = 12, titled: bool = False) -> bytes:
-    """The drawn figure as PNG, cut to its inked pixels with small margins (blank bands
-    inside, as between the title and the part, shrunk to two margins)."""
-    from matplotlib.image import imsave
-
-    fig.canvas.draw()
-    rgba = np.asarray(fig.canvas.buffer_rgba())
-    ink = np.any(rgba[:, :, :3] < 250, axis=2)
-    rows = _squeeze(ink.any(axis=1), margin, 1 if titled else 0)
-    rgb = rgba[np.ix_(rows, _squeeze(ink.any(axis=0), margin))][:, :, :3]
+    mm_per_px = 1.0
+    if drawn:
+        x0, x1, y0, y1 = faces.screen
+        fit = min(box_w / max(x1 - x0, 1e-9), box_h / max(y1 - y0, 1e-9))
+        mm_per_px = 1.0 / fit
+        ox = margin + 0.5 * (box_w - fit * (x1 - x0))
+        oy = top + 0.5 * (box_h - fit * (y1 - y0))
+        k = _SUPERSAMPLE
+        xy = np.empty(faces.xy.shape, dtype=np.float32)
+        xy[..., 0] = (ox + fit * (faces.xy[..., 0] - x0)) * k
+        xy[..., 1] = (oy + fit * (y1 - faces.xy[..., 1])) * k
+        ids, _ = rasterize(xy, faces.depth, width * k, height * k)
+        del xy
+        pixels = _shade(ids, faces.colours, faces.normals, faces.bodies)
+        del ids
+        canvas.paste(Image.fromarray(pixels, "RGB").reduce(k), (0, 0))
+    draw = ImageDraw.Draw(canvas)
+    for i, line in enumerate(lines):
+        tw = draw.textlength(line, font=title_font)
+        draw.text(((width - tw) / 2, int(10 * scale_px) + i * line_h), line, fill=_INK, font=title_font)
+    base = height - bottom + int(18 * scale_px)
+    _triad(draw, (margin + int(24 * scale_px), base + int(26 * scale_px)), right, up, 34 * scale_px, small)
+    if drawn:
+        _scale_bar(draw, (width - margin, base + int(30 * scale_px)), mm_per_px, width / 5.0, small, scale_px)
+        size_text = "box " + " x ".join(f"{v:.4g}" for v in span) + " mm (x, y, z)"
+        draw.text((margin + int(90 * scale_px), base + int(18 * scale_px)), size_text, fill=_INK, font=small)
+    for i, note in enumerate(notes):
+        draw.text((margin, height - bottom + int(64 * scale_px) + i * line_h), note,
+                  fill=tuple(int(255 * c) for c in HIGHLIGHT), font=small)
+    if crop:
+        canvas = _crop(canvas, int(12 * scale_px))
     buf = io.BytesIO()
-    imsave(buf, np.ascontiguousarray(rgb), format="png")
+    canvas.save(buf, format="PNG", optimize=False, compress_level=6)
     return buf.getvalue()
+
+
+def _triad(draw, origin: tuple[int, int], right: np.ndarray, up: np.ndarray, length: float, font) -> None:
+    """The world axes x, y, z as seen, labelled at their tips."""
+    ox, oy = origin
+    for axis, name in zip(np.eye(3), "xyz"):
+        dx, dy = float(axis @ right), -float(axis @ up)
+        if math.hypot(dx, dy) < 0.15:  # an axis towards the eye: a dot, its label beside it
+            dx, dy = 0.0, 0.0
+        tip = (ox + length * dx, oy + length * dy)
+        draw.line([(ox, oy), tip], fill=_INK, width=2)
+        norm = math.hypot(dx, dy)
+        # The label beyond the tip, centred on the axis's line (its box is about a font's size).
+        bx0, by0, bx1, by1 = draw.textbbox((0, 0), name, font=font)
+        reach = 0.5 * max(bx1 - bx0, by1 - by0) + 3
+        cx = tip[0] + (reach * dx / norm if norm else reach)
+        cy = tip[1] + (reach * dy / norm if norm else -reach)
+        draw.text((cx - 0.5 * (bx0 + bx1), cy - 0.5 * (by0 + by1)), name, fill=_INK, font=font)
+
+
+def _scale_bar(draw, end: tuple[int, int], mm_per_px: float, most_px: float, font, scale_px: float) -> None:
+    """A bar of a round length (mm) ending at ``end`` (its right end), its length above it."""
+    length = _nice(most_px * mm_per_px)
+    if length <= 0:
+        return
+    px = length / mm_per_px
+    x1, y = end
+    x0 = x1 - px
+    tick = 5 * scale_px
+    draw.line([(x0, y), (x1, y)], fill=_INK, width=2)
+    draw.line([(x0, y - tick), (x0, y + tick)], fill=_INK, width=2)
+    draw.line([(x1, y - tick), (x1, y + tick)], fill=_INK, width=2)
+    label = f"{length:g} mm"
+    tw = draw.textlength(label, font=font)
+    draw.text((x0 + (px - tw) / 2, y - tick - 18 * scale_px), label, fill=_INK, font=font)
+
+
+def _crop(image, margin: int):
+    """``image`` cut to its inked pixels plus ``margin`` on every side."""
+    arr = np.asarray(image)
+    ink = np.any(arr < 250, axis=2)
+    rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+    if not len(rows):
+        return image
+    h, w = ink.shape
+    return image.crop((max(int(cols[0]) - margin, 0), max(int(rows[0]) - margin, 0),
+                       min(int(cols[-1]) + 1 + margin, w), min(int(rows[-1]) + 1 + margin, h)))
 
 
 def sweep_png(

@@ -218,8 +218,13 @@ def test_a_guess_picks_the_miura_branch_of_a_flat_sheet():
     # so one driver leaves the other line free.
     with pytest.raises(laminate.DesignError, match="under-constrains the mechanism .2 degrees of freedom"):
         solve_fold(mech, {"h0-1": math.radians(60)}, model="pin")
-    # A rough mountain-valley guess starts on the Miura branch, which has one.
-    guess = {h.name: 0.3 * (-1) ** int(h.name[1:].split("-")[1 if h.name[0] == "h" else 0]) for h in d.hinges}
+    # The Miura mountain-valley assignment (the zig-zag lines alternate from line to line, the
+    # straight ones at every vertex along them) picks the Miura branch, which has one.
+    def sign(name: str) -> int:
+        i, j = (int(x) for x in name[1:].split("-"))
+        return (-1) ** (i + j + 1) if name[0] == "h" else (-1) ** i
+
+    guess = {h.name: 0.3 * sign(h.name) for h in d.hinges}
     s = solve_fold(mech, {"h0-1": math.radians(60)}, model="pin", guess=guess)
     assert s.dof == 1 and s.residual < 1e-6
     gaps = 0.0

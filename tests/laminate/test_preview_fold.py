@@ -194,14 +194,24 @@ def test_flat_png_is_cropped_to_the_part(tmp_path):
     rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
     h, w = ink.shape
     assert rows[0] <= 13 and h - 1 - rows[-1] <= 13 and cols[0] <= 13 and w - 1 - cols[-1] <= 13
-    # The same picture uncropped is mostly empty: cropping at least doubles the inked share.
+    # Cropping cuts blank margin only: the uncropped canvas (8 x 6 in at 120 dpi) holds as much ink.
     from laminate.io.mesh import flat_solids
     from laminate.io.render import render_png
 
     b = laminate.build(laminate.load_design(THREE))
     whole = np.asarray(Image.open(io.BytesIO(render_png(flat_solids(b), title="three-link: flat", crop=False)))
                        .convert("RGB"), dtype=int)
-    assert ink.mean() > 2.0 * np.any(whole < 250, axis=2).mean()
+    assert whole.shape[:2] == (720, 960) and (h, w) < whole.shape[:2]
+    assert ink.sum() == pytest.approx(np.any(whole < 250, axis=2).sum(), rel=0.01)
+
+
+def test_flat_preview_fills_its_picture(tmp_path):
+    # Issue 21: the flat preview was a 670 x 295 strip (a sheet seen edge-on from 28 degrees,
+    # in a corner of matplotlib's 3D axes) under a floating "1.95 mm thick".
+    r, out = _preview(tmp_path, THREE)
+    assert r.exit_code == 0, r.output
+    w, h = Image.open(out / "flat.png").size
+    assert w >= 900 and h >= 0.6 * w
 
 
 def test_validate_prints_the_degrees_of_freedom():
