@@ -101,6 +101,14 @@ def summary_tables(b, formats: tuple[str, ...] = ("dxf",)) -> list[TableSpec]:
             f"supports: {plural(len(b.bridges), 'bridge')} of {b.bridges[0].width:g} mm hold the islands in "
             f"the first pass; {plural(len(b.reliefs), 'vertex relief')} in the release cut free them",
             ("relief at", "diameter mm", "bridges", "across hinges"), tuple(rows)))
+    if b.scrap:
+        rows = [(f"({c.center[0]:.2f}, {c.center[1]:.2f})", f"{c.area:.3f}", ", ".join(f"{i:02d}" for i in c.layers))
+                for c in b.scrap[:_MAX_ROWS]]
+        if len(b.scrap) > _MAX_ROWS:
+            rows.append((f"... {len(b.scrap) - _MAX_ROWS} more", "", "(manifest.json lists all)"))
+        out.append(TableSpec(
+            f"scrap the first pass cuts free (no body's material: hinge gaps ring a hole) drops out as a hole's "
+            f"slug does: {plural(len(b.scrap), 'island')}", ("island at", "area mm^2", "layers"), tuple(rows)))
     return out
 
 

@@ -224,6 +224,7 @@ def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac, goal: np.
     span = float(np.max(np.abs(goal[loop_fixed] - q[loop_fixed]))) if loop_fixed.any() else 0.0
     largest = 1.0 if span == 0 else min(1.0, max_step / span)
     done, step, err = 0.0, largest, 0.0
+    history = [q]  # the last poses accepted, for a fold that stops short
     while done < 1.0:
         s = min(1.0, done + step)
         # Predictor: the tangent of the solution curve, -J_free^+ J_driven d(drivers).
@@ -241,6 +242,7 @@ def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac, goal: np.
         jump = float(np.max(np.abs(new[free] - trial[free]))) if len(free) else 0.0
         if err <= aim * 10 and jump <= max(0.5 * max_step, 1e-6):
             q, done, jac = new, s, jac_new
+            history = (history + [q])[-4:]
             if its <= 3:
                 step = min(step * 2.0, largest)
         else:
@@ -251,10 +253,19 @@ def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac, goal: np.
         q, err, _, jac = newton(mech, g, q, free, 20)
     loops = _names([mech.joints[k].name for k in mech.loops])
     if done < 1.0:
-        # Stopped short at a closed pose (every accepted step closes): the branch turns back or
-        # locks here.  Name the driver furthest from its goal and where it got to.
-        res = closure(mech, g, q, jacobian=False)[0]
-        closed = float(np.max(np.linalg.norm(res.reshape(-1, 3), axis=1))) if res.size else 0.0
+        # Stopped short at a pose the steps closed to within 1e-3 mm: the branch turns back or
+        # locks here.  Closed there to the full tolerance (so the figures printed are those of a
+        # closed pose), name the driver furthest from its goal and where it got to.
+        # Near the limit Newton converges slowly (the free joints' Jacobian is singular there):
+        # the last poses accepted are tried from the nearest back.
+        closed = math.inf
+        for earlier in reversed(history):
+            polished, _, _, _ = newton(mech, g, earlier, free, 30)
+            res = closure(mech, g, polished, jacobian=False)[0]
+            closed = float(np.max(np.linalg.norm(res.reshape(-1, 3), axis=1))) if res.size else 0.0
+            if closed <= 10 * SOLVE_TOL:
+                q = polished
+                break
         left = [k for k in drive if k not in mech.bridges]
         k = max(left, key=lambda i: abs(goal[i] - q[i]))
         others = _names([f"{mech.joints[i].name}={_fmt_deg(q[i])}" for i in left if i != k])
@@ -262,7 +273,7 @@ def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac, goal: np.
             f"--fold {mech.joints[k].name}={_fmt_deg(goal[k])}: not reachable on this branch; the loops closed by "
             f"{loops} fold {mech.joints[k].name} only to {math.degrees(q[k]):.4f} deg"
             + (f" (with {others} deg)" if others != "none" else "")
-            + f", closed there to {closed:.2g} mm, where the mechanism locks or turns back")
+            + f", closed there to {closed:.2g} mm, where the branch turns back or locks (a fold limit)")
     if err > CLOSURE_TOL:
         at = _names([f"{mech.joints[k].name}={_fmt_deg(q[k])}" for k in drive if k not in mech.bridges])
         raise DesignError(f"the loops closed by {loops} cannot close at this fold (residual {err:.4g} mm "

@@ -209,9 +209,10 @@ def leave_start(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np
         raise DesignError(_no_branch(mech, goal, loop_given, qa))
     pick = (mode or 1) - 1
     if pick >= len(found):
-        raise DesignError(f"--mode {mode}: {len(found)} branch(es) leave the start with these drivers "
-                          f"({_listing(mech, found, movable, drive)}); give --mode 1"
-                          + (f" to {len(found)}" if len(found) > 1 else ""))
+        where = "the flat state" if not np.any(qa) else "the start pose"
+        count = "1 branch leaves" if len(found) == 1 else f"{len(found)} branches leave"
+        raise DesignError(f"--mode {mode}: {count} {where} with these drivers ({_listing(mech, found, movable, drive)}); "
+                          f"give --mode 1" + (f" to {len(found)}" if len(found) > 1 else ""))
     size = min(_NUDGE, first * span)
     stepped = _cached(mech, ("stepped", *key[1:], pick, size),
                       lambda: step_off(mech, g, cone, found[pick], drive, size, found))
@@ -227,13 +228,14 @@ def leave_start(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np
 
 
 def _listing(mech: Mechanism, found: list[Branch], movable: list[int], drive: np.ndarray) -> str:
-    """Each branch as the undriven hinge that moves most with the drivers, and its rate."""
+    """Each branch as the undriven hinge that moves most on it, with its rate (deg per deg of
+    the driver that moves most)."""
     out = []
-    for b in found:
+    for k, b in enumerate(found, 1):
         rates = b.tangent.copy()
         rates[drive] = 0.0
         i = int(np.argmax(np.abs(rates)))
-        out.append(f"{mech.joints[movable[i]].name} at {rates[i]:+.3g}x")
+        out.append(f"{k}: {mech.joints[movable[i]].name} {rates[i]:+.3g} deg/deg")
     return "; ".join(out)
 
 

@@ -280,6 +280,9 @@ def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
             for b in build.bridges
         ],
         "reliefs": [{"center": _pt(r.center), "diameter": r.diameter} for r in build.reliefs],
+        # Scrap a first pass cuts free (no body's material): it drops out as a hole's slug does.
+        "scrap_islands": [{"center": _pt(s.center), "area_mm2": s.area, "layers": list(s.layers)}
+                          for s in getattr(build, "scrap", ())],
         "release_file": release[0],
         "release_files": release,
         "overview": "overview.png",

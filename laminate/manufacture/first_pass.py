@@ -28,9 +28,9 @@ from laminate.geometry import (
 from laminate.layup import flexible_mid_plane
 from laminate.manufacture.clearance import ClearanceHole
 from laminate.manufacture.cuts import Feature, cut_contours
-from laminate.manufacture.layer_checks import check_rigid_left, islands_error
+from laminate.manufacture.layer_checks import check_rigid_left, islands_error, loose_pieces
 from laminate.manufacture.strips import GapRegions, gap_region
-from laminate.manufacture.values import Cut, HingeReport, Label, LayerBuild, RivetHole
+from laminate.manufacture.values import Cut, HingeReport, Label, LayerBuild, RivetHole, ScrapIsland
 from laminate.tolerance import Tolerance
 
 if TYPE_CHECKING:
@@ -58,6 +58,17 @@ def through_features(design: Design, rivets: Sequence[RivetHole], clearance: Seq
         through.append(Feature(whole if full else ch.geometry, c if full else None,
                                f"the clearance hole of body '{ch.body}' at {_at(ch.center)}"))
     return through
+
+
+def scrap_islands(finished: Mapping[str, Finished], sides: Mapping[int, str]) -> tuple[ScrapIsland, ...]:
+    """The scrap every side's pass cuts free, with the layers that cut it."""
+    out = []
+    for side, done in finished.items():
+        layers = tuple(i for i, s in sides.items() if s == side)
+        for piece in done.scrap:
+            c = piece.representative_point()
+            out.append(ScrapIsland((float(c.x), float(c.y)), float(piece.area), layers))
+    return tuple(out)
 
 
 def layer_sides(design: Design) -> tuple[dict[int, str], list[str]]:
@@ -124,12 +135,14 @@ def loose(cutting: Cutting, device: BaseGeometry) -> bool:
 
 
 class Finished(NamedTuple):
-    """The layers of one side after their first pass (see :class:`~laminate.manufacture.values.LayerBuild`)."""
+    """The layers of one side after their first pass (see :class:`~laminate.manufacture.values.LayerBuild`),
+    and the scrap the pass cuts free (:class:`~laminate.manufacture.values.ScrapIsland`)."""
 
     removed: BaseGeometry
     device: BaseGeometry
     remaining: Polygon
     cuts: tuple[Cut, ...]
+    scrap: tuple[Polygon, ...] = ()
 
 
 def finish_passes(cutting: Cutting, passes: Mapping[str, Pass], sides: Mapping[int, str], sheet: Polygon,
@@ -138,11 +151,15 @@ def finish_passes(cutting: Cutting, passes: Mapping[str, Pass], sides: Mapping[i
     """Each pass's sheet (one piece, held by its web), cut contours (kerf applied) and
     device less the reliefs, by side.
 
+    Scrap a pass cuts free (material of no body: the disk in a hole at a vertex that the
+    hinge gaps ring) drops out with it, as a hole's slug does; it is left out of the sheet
+    and listed.
+
     Raises
     ------
     DesignError
-        If a pass cuts material free of the sheet, the kerf closes or splits a cut-out,
-        or the reliefs split the flexible layers.
+        If a pass cuts device material free of the sheet, the kerf closes or splits a
+        cut-out, or the reliefs split the flexible layers.
     """
     design, tol = cutting.design, cutting.tol
     align_geom = union(c.polygon(tol) for c in align)
@@ -150,9 +167,12 @@ def finish_passes(cutting: Cutting, passes: Mapping[str, Pass], sides: Mapping[i
     for side, (feats, removed, device) in passes.items():
         # Needles of no area (where cut edges meet at a point) are not pieces.
         remaining = sheet_less(sheet, union([removed, align_geom]), tol)
+        scrap: list[Polygon] = []
         if remaining.geom_type != "Polygon":
             i = next(i for i, s in sides.items() if s == side)
-            raise islands_error(i, design.layup.layers[i], remaining, sheet, cutting.outlines)
+            remaining, scrap, loose_device = loose_pieces(remaining, sheet, cutting.outlines, tol)
+            if loose_device:
+                raise islands_error(i, design.layup.layers[i], loose_device, cutting.outlines, design.sheet.supports)
         cuts = cut_contours(removed, feats, kerf, tol) if feats else ()
         freed = minus_union(device, relief_geoms)
         if side == "flexible" and reliefs and len(polygons(freed)) > len(polygons(device)):
@@ -161,7 +181,7 @@ def finish_passes(cutting: Cutting, passes: Mapping[str, Pass], sides: Mapping[i
                 f"layers, and with them the released device, into {len(polygons(freed))} pieces; make [sheet] "
                 f"bridge_width or relief_margin smaller, or the hinges longer"
             )
-        out[side] = Finished(removed, freed, remaining, cuts)  # type: ignore[arg-type]
+        out[side] = Finished(removed, freed, remaining, cuts, tuple(scrap))  # type: ignore[arg-type]
     return out
 
 
@@ -173,12 +193,10 @@ def layer_builds(cutting: Cutting, sides: Mapping[int, str], finished: Mapping[s
     layers = []
     checked: set[str] = set()
     for i, lay in enumerate(design.layup.layers):
-        removed, device, remaining, cuts = finished[sides[i]]
+        removed, device, remaining, cuts, _ = finished[sides[i]]
         if lay.role == "rigid" and sides[i] not in checked:
             checked.add(sides[i])
             check_rigid_left(design, i, lay, device, cutting.outlines, reports, tol)
-        if remaining.geom_type != "Polygon":
-            raise islands_error(i, lay, remaining, sheet, cutting.outlines)
         layers.append(LayerBuild(i, lay, device, removed, remaining, cuts, labels[i]))
     return tuple(layers)
 
@@ -228,4 +246,4 @@ def minus_union(geom: BaseGeometry, cutters: Sequence[Polygon]) -> BaseGeometry:
 
 
 __all__ = ["Cutting", "Finished", "Pass", "finish_passes", "first_pass", "layer_builds", "layer_sides", "loose",
-           "minus", "minus_union", "sheet_less", "through_features"]
+           "minus", "minus_union", "scrap_islands", "sheet_less", "through_features"]

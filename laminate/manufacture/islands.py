@@ -17,7 +17,7 @@ from shapely.strtree import STRtree
 from laminate.design.values import Design
 from laminate.errors import DesignError
 from laminate.geometry import polygons, union_rows
-from laminate.manufacture.first_pass import Cutting, Pass, first_pass, loose
+from laminate.manufacture.first_pass import Cutting, Pass, first_pass, layer_sides, loose
 from laminate.manufacture.supports import Bridge, HingeSite, Relief, bridge_cutters, choose_bridges
 from laminate.manufacture.values import HingeReport, RivetHole
 from laminate.tolerance import Tolerance
@@ -39,12 +39,14 @@ def hold_islands(cutting: Cutting, reports: Sequence[HingeReport], rigid_sides: 
     width = design.sheet.bridge_width
     bridges: list[Bridge] = []
     used: set[tuple[int, int]] = set()
+    sides, _ = layer_sides(design)
     for side in rigid_sides:
         _, _, device = passes[side]
         if not loose(cutting, device):
             continue
+        i = next(k for k, s in sides.items() if s == side)
         bridges += choose_bridges(sites, names, device, footprint.exterior, width, used, tol,
-                                  [outlines[n] for n in names])
+                                  [outlines[n] for n in names], f"layer '{design.layup.layers[i].name}' ({i:02d})")
         cutters = bridge_cutters(bridges)
         for s in rigid_sides:
             passes[s] = first_pass(cutting, s, cutters)
@@ -93,10 +95,16 @@ def check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Pol
                 return int(pi[first[k]]), int(di[first[k]]), n
         return None
 
-    checks = [np.asarray(polygons(device), dtype=object) for side, (_, _, device) in passes.items()
+    sides, _ = layer_sides(design)
+
+    def layer_of(side: str) -> str:
+        i = next(k for k, s in sides.items() if s == side)
+        return f"layer '{design.layup.layers[i].name}' ({i:02d})"
+
+    checks = [(layer_of(side), np.asarray(polygons(device), dtype=object)) for side, (_, _, device) in passes.items()
               if side != "flexible"]
-    checks.append(shapes)  # the flexible layers: each body's whole outline
-    for pieces in checks:
+    checks.append(("the flexible layers", shapes))  # each body's whole outline
+    for where, pieces in checks:
         found = split(pieces)
         if found is None:
             continue
@@ -105,7 +113,7 @@ def check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Pol
         owner = next((names[b] for b in body_tree.query(rep, predicate="within")), "?")
         r = reliefs[d]
         raise DesignError(
-            f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) leaves body "
+            f"{where}: relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) leaves body "
             f"'{owner}' in {n} pieces; make [sheet] bridge_width or relief_margin smaller, or "
             f"the body wider at that vertex"
         )

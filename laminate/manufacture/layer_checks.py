@@ -23,19 +23,55 @@ from laminate.manufacture.values import HingeReport
 from laminate.tolerance import Tolerance
 
 
-def islands_error(index: int, lay: Layer, remaining: BaseGeometry, sheet: Polygon,
-                  outlines: Mapping[str, Polygon]) -> DesignError:
-    """The error for layer ``index``, whose sheet after the first pass (``remaining``) is
-    not one piece, naming the bodies whose material fell loose."""
+def loose_pieces(remaining: BaseGeometry, sheet: Polygon, outlines: Mapping[str, Polygon], tol: Tolerance
+                 ) -> tuple[Polygon, list[Polygon], list[Polygon]]:
+    """A layer's sheet after its first pass, in parts: the piece the web holds, the loose
+    pieces of no body's material (scrap, which drops out like a hole's slug), and the
+    loose pieces that hold some body's material (which would fall out of the device)."""
+    parts = polygons(remaining)
+    if len(parts) <= 1:
+        return (parts[0] if parts else Polygon()), [], []
     boundary = sheet.exterior
-    loose = [p for p in polygons(remaining) if not p.intersects(boundary)]
-    names = bodies_in(outlines, loose)
+    held = [p for p in parts if p.distance(boundary) <= tol.merge]
+    web = max(held, key=lambda p: p.area) if held else max(parts, key=lambda p: p.area)
+    loose = [p for p in parts if p is not web]
+    inside = areas_within_each(loose, outlines)
+    scrap = [p for p, a in zip(loose, inside) if a <= tol.area]
+    device = [p for p, a in zip(loose, inside) if a > tol.area]
+    return web, scrap, device
+
+
+def areas_within_each(pieces: Sequence[Polygon], outlines: Mapping[str, Polygon]) -> np.ndarray:
+    """The area of each of ``pieces`` inside any body's outline."""
+    out = np.zeros(len(pieces))
+    if not pieces:
+        return out
+    shapes = np.asarray(list(outlines.values()), dtype=object)
+    arr = np.asarray(pieces, dtype=object)
+    pi, si = STRtree(shapes).query(arr, predicate="intersects")
+    np.add.at(out, pi, shapely.area(shapely.intersection(arr[pi], shapes[si])))
+    return out
+
+
+def islands_error(index: int, lay: Layer, pieces: Sequence[Polygon], outlines: Mapping[str, Polygon],
+                  supports: str = "none") -> DesignError:
+    """The error for layer ``index`` whose first pass cuts ``pieces`` of device material
+    free of the web, naming the first piece's body, layer, size and place, and what to change."""
+    first = pieces[0]
+    names = bodies_in(outlines, [first])
     what = ", ".join(f"'{n}'" for n in names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+    at = first.representative_point()
+    more = f" (and {len(pieces) - 1} more piece(s))" if len(pieces) > 1 else ""
+    if supports == "none":
+        fix = ("set [sheet] supports = \"bridges\" to hold it with a bridge until the release, or leave part of "
+               "its outline free of hinges so the web holds it")
+    else:
+        fix = ("no bridge reaches it: make the hinge gaps around it narrower (a smaller range_deg or gap), a hole "
+               "at the vertex larger, or [sheet] bridge_width smaller")
     return DesignError(
-        f"layer '{lay.name}' ({index:02d}): the {lay.role} material of body {what or 'an island'} is cut free by "
-        f"hinge gaps and holes and would fall out before lamination ({len(loose)} loose piece(s)); leave part of "
-        f"its outline free of hinges so it stays joined to the web, drop a hinge, or set [sheet] supports = "
-        f"\"bridges\""
+        f"layer '{lay.name}' ({index:02d}): {first.area:.3f} mm^2 of the {lay.role} material of body "
+        f"{what or '(none)'} at ({at.x:.3f}, {at.y:.3f}) is cut free by hinge gaps and holes and would fall out "
+        f"before lamination{more}; {fix}"
     )
 
 
@@ -88,4 +124,4 @@ def bodies_in(outlines: Mapping[str, Polygon], pieces: Sequence[BaseGeometry]) -
     return out
 
 
-__all__ = ["areas_within", "bodies_in", "check_rigid_left", "islands_error"]
+__all__ = ["areas_within", "areas_within_each", "bodies_in", "check_rigid_left", "islands_error", "loose_pieces"]

@@ -47,7 +47,7 @@ from laminate.errors import DesignError
 from laminate.geometry import Circle
 from laminate.manufacture.clearance import clearance_holes
 from laminate.manufacture.first_pass import (
-    Cutting, Pass, finish_passes, first_pass, layer_builds, layer_sides, loose, through_features,
+    Cutting, Pass, finish_passes, first_pass, layer_builds, layer_sides, loose, scrap_islands, through_features,
 )
 from laminate.manufacture.footprint import device_footprint
 from laminate.manufacture.release import release_cuts, sheet_cut
@@ -118,6 +118,7 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         tol=tol,
         bridges=tuple(bridges),
         reliefs=reliefs,
+        scrap=scrap_islands(finished, sides),
     )
 
 

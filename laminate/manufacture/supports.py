@@ -232,6 +232,7 @@ def choose_bridges(
     used_vertices: set[tuple[int, int]] | None = None,
     tol: Tolerance = TOL,
     outlines: Sequence[Polygon] = (),
+    layer: str = "",
 ) -> list[Bridge]:
     """The fewest bridges that join every loose island of one layer to the web.
 
@@ -245,6 +246,8 @@ def choose_bridges(
         footprint's outline) is held by the web, every other piece is loose.
     used_vertices:
         Vertices that already carry bridges (preferred); updated in place.
+    layer:
+        The layer, as an error names it (``layer 'rigid-bottom' (00)``).
 
     Raises
     ------
@@ -300,18 +303,17 @@ def choose_bridges(
         frontier = sorted(picks, key=rank.__getitem__)
     if len(seen) < len(rem) + 1:
         lost = [k for k in rem if k not in seen]
-        names = []
-        for k in lost:
-            for c in np.flatnonzero(comp_piece == k):
-                b = int(comp_body[c])
-                if b >= 0 and body_names[b] not in names:
-                    names.append(body_names[b])
-        shown = ", ".join(f"'{n}'" for n in names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+        first = min(lost, key=lambda k: (int(comp_body[k]) if comp_body[k] >= 0 else 1 << 30, k))
+        b = int(comp_body[first])
+        at = shapely.point_on_surface(comps[first])
+        where = f"{layer}: " if layer else ""
+        more = f" ({len(lost)} such islands)" if len(lost) > 1 else ""
         raise DesignError(
-            f"body {shown or 'an island'}: cut free by hinge gaps and holes, and no hinge end around it has room "
-            f"for a {width:g} mm bridge ({len(lost)} island(s) unreachable; castellated hinges and hinges "
-            f"shorter than twice the bridge's reach hold no bridge); make bridge_width smaller or leave part "
-            f"of its outline free of hinges"
+            f"{where}body '{body_names[b] if b >= 0 else '(none)'}': an island of {float(comps[first].area):.3f} mm^2 "
+            f"at ({at.x:.3f}, {at.y:.3f}) is cut free by hinge gaps and holes, and no hinge end around it has room "
+            f"for a {width:g} mm bridge{more} (castellated hinges and hinges shorter than twice the bridge's reach "
+            f"hold none); make [sheet] bridge_width smaller, the hinge gaps narrower, or leave part of its outline "
+            f"free of hinges"
         )
 
     if not chosen:

@@ -65,6 +65,17 @@ class RivetHole:
 
 
 @dataclass(frozen=True, slots=True)
+class ScrapIsland:
+    """Sheet material of no body that a first pass cuts free (the disk inside a hole at a
+    vertex, ringed by hinge gaps that meet there): it drops out with that pass as a
+    hole's slug does, and the device never held it.  ``layers`` are the layer indices."""
+
+    center: Point2
+    area: float
+    layers: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
 class LayerBuild:
     """One material layer after its first pass.
 
@@ -116,6 +127,7 @@ class Build:
     tol: Tolerance = TOL
     bridges: tuple[Bridge, ...] = ()
     reliefs: tuple[Relief, ...] = ()
+    scrap: tuple[ScrapIsland, ...] = ()
 
     def body_device(self, body: str, layer_index: int) -> BaseGeometry:
         """The share of layer ``layer_index``'s device material inside ``body``'s outline."""
@@ -134,4 +146,4 @@ class Build:
         return drop_slivers(union(layer.device for layer in self.layers), self.tol)
 
 
-__all__ = ["Build", "Cut", "HingeReport", "Label", "LayerBuild", "RivetHole"]
+__all__ = ["Build", "Cut", "HingeReport", "Label", "LayerBuild", "RivetHole", "ScrapIsland"]
