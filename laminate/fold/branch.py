@@ -238,7 +238,7 @@ def branches(cone: Cone, drive: np.ndarray, direction: np.ndarray, senses: np.nd
             return None
         points = found
     else:
-        points = _many_free(cone, cp, hs, senses, scale)
+        points = _many_free(cone, cp, hs, _oriented(senses, drive, direction), scale)
     sigma = _oriented(senses, drive, direction)
     out = []
     for c in points:

@@ -236,6 +236,13 @@ def _continue(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jac, goal: np.
             jtj = gram(jf)
             rhs = np.asarray(jf.T @ np.asarray(jac[:, drive] @ dd).reshape(-1))
             trial[free] -= damped_solve(jtj, rhs, 0.0, 1e-9 * (np.trace(jtj) / len(free) + 1.0))
+        # A branch on which the other joints turn many times faster than the drivers (a
+        # vertex's second mode near flat) must not step by more than max_step there either:
+        # Newton would land a turn (2 pi) away, or on another branch.
+        ahead = float(np.max(np.abs(trial[free] - q[free]))) if len(free) else 0.0
+        if ahead > max_step and (s - done) * span > 1e-5:
+            step = 0.5 * (s - done) * max(max_step / ahead, 0.05)
+            continue
         last = s >= 1.0
         aim = SOLVE_TOL if last else 1e-4  # on the way, near the curve is enough
         new, err, its, jac_new = newton(mech, g, trial, free, 12, aim)
