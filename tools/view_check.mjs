@@ -1,6 +1,7 @@
 // Open a `laminate view` page in Debian's chromium (headless, SwiftShader WebGL) and report what it drew.
 // Usage: node view_check.mjs PAGE.html [CHROMIUM]  ->  JSON on stdout:
-//   {ready, status, errors: [...], requests: [...], shots: {pose, flat, layer_off}: base64 PNG of the canvas}
+//   {ready, status, errors: [...], requests: [...], shots: {pose, flat, layers_off, driver_lo, driver_hi,
+//    both}: base64 PNG of the canvas, drivers: [{name, min, max}], hinge_angles: {after each driver move}}
 import { chromium } from 'playwright-core';
 import { mkdtempSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -38,6 +39,30 @@ try {
   await page.locator('#fold').fill('0');
   out.slider_text = await page.textContent('#fold-value');
   out.shots.flat = await shot();
+  await page.locator('#fold').fill('1000');
+  // Each driver slider to either end of its path, and (with two or more) two at once.
+  const sliders = page.locator('#drivers input[type=range]');
+  out.drivers = [];
+  out.hinge_angles = {};
+  const angles = async () => Object.fromEntries(await page.$$eval('#hinges tbody tr',
+    rows => rows.map(r => [r.children[0].textContent, Number(r.children[2].textContent)])));
+  for (let i = 0; i < await sliders.count(); i++) {
+    const s = sliders.nth(i);
+    const name = await s.getAttribute('data-driver');
+    const lo = Number(await s.getAttribute('min')), hi = Number(await s.getAttribute('max'));
+    out.drivers.push({ name, min: lo, max: hi, value: Number(await s.inputValue()) });
+    for (const [end, v] of [['lo', lo + 0.25 * (hi - lo)], ['hi', hi - 0.25 * (hi - lo)]]) {
+      await s.fill(String(v));
+      out.hinge_angles[`${name}:${end}`] = await angles();
+      if (i === 0) out.shots[`driver_${end}`] = await shot();
+    }
+    if (i === 1) {
+      await sliders.nth(0).fill(String(out.drivers[0].min + 0.3 * (out.drivers[0].max - out.drivers[0].min)));
+      out.hinge_angles.both = await angles();
+      out.solve_note = await page.textContent('#solve-note');
+      out.shots.both = await shot();
+    }
+  }
   await page.locator('#fold').fill('1000');
   const toggles = page.locator('#layers input[type=checkbox]');
   for (let i = 0; i < await toggles.count(); i++) await toggles.nth(i).uncheck();

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, fold_opt, out_dir
+from laminate.cli.options import DesignArg, HingeModelOpt, ModeOpt, ParamOpt, RootOpt, fold_opt, out_dir
 
 
 def view_cmd(
@@ -16,10 +16,13 @@ def view_cmd(
                    "preview`; repeatable.") = None,
     root: RootOpt = None,
     hinge_model: HingeModelOpt = None,
+    mode: ModeOpt = None,
     param: ParamOpt = None,
 ) -> None:
-    """Write DIR/index.html: the model folding from flat to the pose under a slider, layer toggles, the
-    hinge table, collisions of the pose and the cut files' overview, in one page that needs no network."""
+    """Write DIR/index.html: the model folding live, a slider per driver (the --fold joints, else as many as
+    the mechanism has degrees of freedom) over the fold solver's path along it and one from flat to the pose,
+    layer toggles, the hinge table, collisions of the pose and the cut files' overview, in one page that needs
+    no network."""
     from laminate.cli._common import fail, os_error
     from laminate.cli.build import _load, _params
     from laminate.cli.preview import parse_folds, print_collisions
@@ -38,7 +41,7 @@ def view_cmd(
         check_destination(folder, "laminate view")  # before the work, not after
         b = build(d)
         from laminate.fold.graph import fold_mechanism
-        from laminate.fold.solve import sense_guess, solve_fold
+        from laminate.fold.solve import solve_fold
         from laminate.io.mesh import flat_solids, fold_collisions, solved_solids
         from laminate.io.viewer import solver_fold, viewer_page, write_view
 
@@ -46,9 +49,9 @@ def view_cmd(
         model = hinge_model or ("pin" if mech.loops else "arc")  # as `laminate preview`
         found = ()
         if angles:
-            state = solve_fold(mech, angles, model, guess=sense_guess(d, angles) if mech.loops else None)  # type: ignore[arg-type]
+            state = solve_fold(mech, angles, model, mode=mode)  # type: ignore[arg-type]
             found = fold_collisions(solved_solids(flat_solids(b), mech, state), b, state)  # as `laminate preview`
-        motion = solver_fold(b, angles, model=model, mech=mech)  # type: ignore[arg-type]
+        motion = solver_fold(b, angles, model=model, mech=mech, mode=mode)  # type: ignore[arg-type]
         page = viewer_page(b, motion, found)
         from laminate.io.manifest import header
 

@@ -83,12 +83,9 @@ def _trs(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(t[:3, 3], dtype=float) * GLTF_SCALE, quaternion(t[:3, :3])
 
 
-def animated_glb(solids: Sequence[Solid], frames: Sequence[Mapping[str, np.ndarray]],
-                 times: Sequence[float], name: str = "fold") -> bytes:
-    """GLB of ``solids`` (flat-pattern frames) with one node per body, animated through
-    ``frames`` (body -> 4x4 pose, mm) at ``times`` (seconds, increasing)."""
-    if len(frames) != len(times) or len(frames) < 2:
-        raise ValueError(f"an animation needs two or more frames with a time each, got {len(frames)} / {len(times)}")
+def body_glb(solids: Sequence[Solid]) -> bytes:
+    """GLB of ``solids`` (flat-pattern frames, metres) with one node per body, named as
+    it, holding its layers' nodes ``body/layer``: a viewer poses a body by its node."""
     import trimesh
     from trimesh.exchange.gltf import export_glb
 
@@ -99,8 +96,17 @@ def animated_glb(solids: Sequence[Solid], frames: Sequence[Mapping[str, np.ndarr
         sc.graph.update(frame_from=sc.graph.base_frame, frame_to=body, matrix=np.eye(4))
     for s in solids:  # every layer's node under its body's node
         sc.add_geometry(flat.geometry[s.name], node_name=s.name, geom_name=s.name, parent_node_name=s.body)
+    return export_glb(sc, include_normals=False)
 
-    doc, binary = split_glb(export_glb(sc, include_normals=False))
+
+def animated_glb(solids: Sequence[Solid], frames: Sequence[Mapping[str, np.ndarray]],
+                 times: Sequence[float], name: str = "fold") -> bytes:
+    """GLB of ``solids`` (flat-pattern frames) with one node per body, animated through
+    ``frames`` (body -> 4x4 pose, mm) at ``times`` (seconds, increasing)."""
+    if len(frames) != len(times) or len(frames) < 2:
+        raise ValueError(f"an animation needs two or more frames with a time each, got {len(frames)} / {len(times)}")
+    bodies = list(dict.fromkeys(s.body for s in solids))
+    doc, binary = split_glb(body_glb(solids))
     index = {n.get("name"): i for i, n in enumerate(doc["nodes"])}
     missing = [b for b in bodies if b not in index]
     if missing:
@@ -146,4 +152,4 @@ def animated_glb(solids: Sequence[Solid], frames: Sequence[Mapping[str, np.ndarr
     return join_glb(doc, bytes(blob))
 
 
-__all__ = ["animated_glb", "join_glb", "quaternion", "split_glb"]
+__all__ = ["animated_glb", "body_glb", "join_glb", "quaternion", "split_glb"]

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import base64
-import math
+import importlib.util
 import io
 import json
+import math
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -71,15 +72,19 @@ def test_page_is_self_contained(folded_page):
         assert "from './" not in text and "from '../" not in text
     assert not any(t == "script" and "src" in a for t, a in p.tags)
     assert ("input", {"type": "range", "id": "fold", "min": "0", "max": "1000", "value": "1000", "step": "1"}) in p.tags
-    glb = [d for d in page.read_text().split('id="glb">')[1:]][0].split("</script>")[0]
-    assert base64.b64decode(glb)[:4] == b"glTF"
+    assert base64.b64decode(page_data(page)["glb"])[:4] == b"glTF"
+
+
+def page_data(page: Path) -> dict:
+    """The one JSON document a page carries."""
+    text = page.read_text(encoding="utf-8")
+    return json.loads(text.split('<script type="application/json" id="data">')[1].split("</script>")[0])
 
 
 @pytest.mark.parametrize("design", ["spm.py", "three-link.toml"])
 def test_page_without_a_pose_shows_the_start(tmp_path, design):
     page = make_page(tmp_path, design=design)
-    text = page.read_text(encoding="utf-8")
-    data = json.loads(text.split('<script type="application/json" id="data">')[1].split("</script>")[0])
+    data = page_data(page)
     assert data["collisions"] == []
     b = laminate.build(laminate.load_design(DESIGNS / design))
     if design == "spm.py":  # mounted: the start is the mounts at 0, the loop closed by the solver
@@ -148,6 +153,21 @@ def test_chromium_draws_the_model_and_the_slider_folds_it(folded_page):
     assert _model_pixels(hidden).sum() < 0.001 * area  # every layer toggled off: nothing left
 
 
+def test_a_slider_per_driver_folds_a_tree_hinge_by_hinge(folded_page):
+    # Issue 24: a tree's every hinge is a driver; its slider sets that hinge alone.
+    out = _browse(folded_page)
+    assert "2 driver sliders" in out["status"]
+    assert [d["name"] for d in out["drivers"]] == ["base-arm", "arm-tip"]
+    assert [d["value"] for d in out["drivers"]] == pytest.approx([90.0, -60.0])
+    for d in out["drivers"]:
+        assert d["min"] == pytest.approx(-180.0) and d["max"] == pytest.approx(180.0)
+    lo, hi = out["hinge_angles"]["base-arm:lo"], out["hinge_angles"]["base-arm:hi"]
+    assert lo["base-arm"] == pytest.approx(-90.0, abs=0.1) and hi["base-arm"] == pytest.approx(90.0, abs=0.1)
+    assert lo["arm-tip"] == pytest.approx(-60.0, abs=0.1)  # the other hinge holds
+    moved = np.any(np.abs(_pixels(out["shots"]["driver_lo"]) - _pixels(out["shots"]["driver_hi"])) > 24, axis=2)
+    assert moved.sum() > 0.01 * moved.size
+
+
 def test_collisions_are_listed_and_tinted_red(tmp_path):
     out = _browse(make_page(tmp_path, "--fold", "base-arm=170", "--fold", "arm-tip=170"))
     assert out["collision_rows"] == 1
@@ -162,9 +182,105 @@ def test_collisions_are_listed_and_tinted_red(tmp_path):
 def test_mounted_spm_folds_through_its_loop_in_the_browser(tmp_path):
     out = _browse(make_page(tmp_path, "--fold", "servo1=35", "--fold", "servo2=-25", design="spm.py"))
     assert out["ready"] == "yes" and out["requests"] == []
-    assert "8 animation channels" in out["status"]  # rotation and translation of 4 bodies
+    assert "2 driver sliders" in out["status"] and [d["name"] for d in out["drivers"]] == ["servo1", "servo2"]
     assert out["hinge_rows"] == 5  # three hinges and the two servo mounts
     pose, flat = _pixels(out["shots"]["pose"]), _pixels(out["shots"]["flat"])
     area = _model_pixels(pose).size
     assert _model_pixels(pose).sum() > 0.01 * area and _model_pixels(flat).sum() > 0.01 * area
     assert np.any(np.abs(pose - flat) > 24, axis=2).sum() > 0.01 * area
+    # Each servo along its path, and both off the pose at once (closed by Newton in the page):
+    # the angles the page shows (to 0.1 deg) close the loop, as the solver's kinematics measure it.
+    from laminate.fold.closure import closure, closure_geometry
+    from laminate.fold.graph import fold_mechanism
+
+    mech = fold_mechanism(laminate.build(laminate.load_design(DESIGNS / "spm.py")))
+    g = closure_geometry(mech, "pin")
+    assert "loops closed in the page" in out["solve_note"]
+    assert len(out["hinge_angles"]) == 5  # two ends of two sliders, and both moved
+    for key, shown in out["hinge_angles"].items():
+        q = np.radians([shown[j.name] for j in mech.joints])
+        res = closure(mech, g, q, jacobian=False)[0]
+        assert np.max(np.linalg.norm(res.reshape(-1, 3), axis=1)) < 0.2, key  # mm, from the angles' rounding
+    assert out["hinge_angles"]["servo1:hi"]["servo2"] == pytest.approx(-25.0, abs=0.1)  # the other one held
+
+
+def test_a_miura_sheet_folds_live_by_its_closed_form(tmp_path):
+    # Issue 24: the page gets the solved path along the sheet's one degree of freedom (not only
+    # flat to the pose), and its slider folds every crease as the Miura relation says.
+    miura = importlib.util.module_from_spec(spec := importlib.util.spec_from_file_location("m", DESIGNS / "miura.py"))
+    spec.loader.exec_module(miura)
+    out = _browse(make_page(tmp_path, "--fold", "z001-001=60", "-p", "rows=3", "-p", "cols=3", design="miura.py"))
+    assert [d["name"] for d in out["drivers"]] == ["z001-001"] and out["drivers"][0]["value"] == pytest.approx(60.0)
+    assert out["drivers"][0]["min"] < -60.0 and out["drivers"][0]["max"] > 120.0
+    d = laminate.load_design(DESIGNS / "miura.py", rows=3, cols=3)
+    mv = d.notes["mv"]
+    for end in ("lo", "hi"):
+        shown = out["hinge_angles"][f"z001-001:{end}"]
+        rho = math.radians(shown["z001-001"]) * mv["z001-001"]
+        for name, deg in shown.items():
+            want = miura.straight_fold(rho, math.radians(60.0)) if name.startswith("s") else rho
+            assert math.radians(deg) == pytest.approx(mv[name] * want, abs=math.radians(0.3)), (end, name)
+
+
+# --------------------------------------------------------------------------- hostile names (issue 20)
+
+
+def hostile_design() -> dict:
+    """Materials named like markup and like the old template's placeholders, one of them
+    without figures (its hinge stiffness is not a number)."""
+    def layer(name, material, role, t):
+        return {"name": name, "material": material, "role": role, "thickness": t}
+
+    return {"name": "hostile", "layup": {"layers": [
+        layer("rigid", "fr4", "rigid", 0.5), layer("glue", "<!--<script>", "adhesive", 0.05),
+        layer("flex", "__GLB__", "flexible", 0.1), layer("glue2", "</script><b>", "adhesive", 0.05),
+        layer("rigid2", "fr4", "rigid", 0.5)]},
+        "bodies": [{"name": "a", "outline": [[0, 0], [20, 0], [20, 20], [0, 20]]},
+                   {"name": "b", "outline": [[20, 0], [40, 0], [40, 20], [20, 20]]}],
+        "hinges": [{"bodies": ["a", "b"], "gap_mm": 2.0}]}
+
+
+@pytest.fixture(scope="module")
+def hostile_page(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("hostile")
+    (folder / "hostile.toml").write_text(_toml(hostile_design()), encoding="utf-8")
+    from laminate.cli import app
+
+    r = runner.invoke(app, ["view", str(folder / "hostile.toml"), "--fold", "a-b=60", "--out", str(folder / "view")])
+    assert r.exit_code == 0, r.output
+    return folder / "view" / "index.html"
+
+
+def _toml(m: dict) -> str:
+    out = [f'name = "{m["name"]}"']
+    for lay in m["layup"]["layers"]:
+        out += ["[[layers]]", *(f"{k} = {json.dumps(v)}" for k, v in lay.items())]
+    for body in m["bodies"]:
+        out += ["[[bodies]]", f'name = "{body["name"]}"', f"outline = {json.dumps(body['outline'])}"]
+    for h in m["hinges"]:
+        out += ["[[hinges]]", f"bodies = {json.dumps(h['bodies'])}", f"gap_mm = {h['gap_mm']}"]
+    return "\n".join(out) + "\n"
+
+
+def test_a_material_without_figures_gives_json_without_nan(hostile_page):
+    text = hostile_page.read_text(encoding="utf-8")
+    raw = text.split('<script type="application/json" id="data">')[1].split("</script>")[0]
+    data = json.loads(raw, parse_constant=lambda c: pytest.fail(f"{c} in the page's JSON"))
+    assert data["hinges"][0]["stiffness_nmm_per_rad"] is None  # no modulus: no stiffness, and a dash
+    out = _browse(hostile_page)
+    assert out["ready"] == "yes" and out["hinge_rows"] == 1
+
+
+def test_material_names_like_markup_stay_text(hostile_page):
+    text = hostile_page.read_text(encoding="utf-8")
+    assert "<!--<script>" not in text and "</script><b>" not in text  # escaped, not markup
+    assert [lay["material"] for lay in page_data(hostile_page)["layers"]][1:4] == ["<!--<script>", "__GLB__",
+                                                                                   "</script><b>"]
+    out = _browse(hostile_page)  # and the page still loads, every layer's toggle there
+    assert out["ready"] == "yes" and out["layer_toggles"] == 5 and out["errors"] == []
+
+
+def test_names_like_the_old_placeholders_are_not_replaced_by_data(hostile_page):
+    data = page_data(hostile_page)
+    assert data["layers"][2]["material"] == "__GLB__"  # not the model's base64
+    assert base64.b64decode(data["glb"])[:4] == b"glTF"
