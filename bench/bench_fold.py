@@ -14,6 +14,13 @@ Rows:
   flat state.  The design is folded straight from the design (it is not manufacturable
   as is: interior panels would fall out of their rigid layers before issue 12's bridges).
 - ``animated GLB``: ``fold_path`` (24 poses) and ``animated_glb`` for the SPM.
+- ``vertex deg N`` (issue 24): single origami vertices folded from flat (creases from the
+  centre of a square): a generic degree-4 vertex (sectors 70/120/100/70, not
+  flat-foldable) by one crease and a degree-6 vertex (60-degree sectors) by three, each
+  pose solved from a ready mechanism through the branch analysis of the flat state; the
+  first solve (which makes the tangent cone) and the median of the others.
+- ``miura NxN``: a Miura-ori sheet (``designs/miura.py``) folded from flat by one zig-zag
+  crease on its drawn assignment, one pose per fold angle, as the vertices.
 
 Medians of repeats; run on a loaded machine, the figures move by tens of percent.
 
@@ -119,6 +126,61 @@ def bench_grid(n: int, repeats: int) -> list[tuple[str, str, float, str]]:
     ]
 
 
+def vertex_design(sectors: list[float], half: float = 30.0) -> laminate.Design:
+    """Creases from the centre of a square sheet into ``sectors`` (degrees); crease ``c{k}``
+    between faces ``f{k-1}`` and ``f{k}``."""
+    from shapely.geometry import Polygon, box
+
+    rays = np.radians(np.concatenate([[0.0], np.cumsum(sectors)]))
+    sq = box(-half, -half, half, half)
+    bodies, hinges = [], []
+    for i in range(len(sectors)):
+        a = np.linspace(rays[i], rays[i + 1], 8)
+        wedge = Polygon([(0.0, 0.0)] + [(4 * half * math.cos(t), 4 * half * math.sin(t)) for t in a]).intersection(sq)
+        bodies.append({"name": f"f{i}", "outline": [list(p) for p in wedge.exterior.coords[:-1]]})
+        hinges.append({"bodies": [f"f{i}", f"f{(i + 1) % len(sectors)}"], "name": f"c{(i + 1) % len(sectors)}"})
+    return laminate.design_from_mapping({"name": "vertex", "layup": "paper", "bodies": bodies, "hinges": hinges})
+
+
+def _one_pose_rows(label: str, mech, poses: list[dict[str, float]], repeats: int) -> list[tuple[str, str, float, str]]:
+    """The first solve (the start's analysis made) and the median per pose of the others."""
+    t = time.perf_counter()
+    first = solve_fold(mech, poses[0], model="pin")
+    first_ms = 1e3 * (time.perf_counter() - t)
+
+    def rest() -> None:
+        for p in poses[1:]:
+            solve_fold(mech, p, model="pin")
+
+    per = _median_ms(rest, repeats) / max(len(poses) - 1, 1)
+    cpu = _median_ms(rest, repeats, time.process_time) / max(len(poses) - 1, 1)
+    return [(label, "solve_fold, first pose", first_ms, f"branch {first.branch} of {first.branches}, "
+                                                        f"{mech.dof} DOF"),
+            (label, "solve_fold, one pose", per, f"median of {len(poses) - 1} poses; CPU {cpu:.3f} ms")]
+
+
+def bench_vertices(repeats: int, miura: int) -> list[tuple[str, str, float, str]]:
+    rows = []
+    mech = fold_mechanism(vertex_design([70.0, 120.0, 100.0, 70.0]))
+    rows += _one_pose_rows("vertex deg 4", mech, [{"c0": math.radians(d)} for d in (35, 10, 50, 80, 120, -40, -90)],
+                           repeats)
+    mech = fold_mechanism(vertex_design([60.0] * 6))
+    rows += _one_pose_rows("vertex deg 6", mech, [{"c0": math.radians(s * 30), "c1": math.radians(s * 20),
+                                                   "c2": math.radians(s * 25)} for s in (1.0, 0.5, 1.5, 2.0, 0.8, 1.2)],
+                           repeats)
+    if miura >= 2:
+        d = laminate.load_design(ROOT / "designs" / "miura.py", rows=miura, cols=miura)
+        t = time.perf_counter()
+        mech = fold_mechanism(d)
+        setup = 1e3 * (time.perf_counter() - t)
+        label = f"miura {miura}x{miura}"
+        sign = d.notes["mv"]["z001-001"]
+        rows.append((label, "fold_mechanism (once)", setup, f"{len(d.hinges)} hinges, {len(mech.loops)} loops"))
+        rows += _one_pose_rows(label, mech, [{"z001-001": sign * math.radians(v)} for v in (60, 30, 90, 120, 150)],
+                               max(1, repeats // 2))
+    return rows
+
+
 def bench_animation(repeats: int) -> list[tuple[str, str, float, str]]:
     from laminate.io.animation import animated_glb
     from laminate.io.mesh import flat_solids
@@ -140,8 +202,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--grid", type=int, default=10, help="panels per side of the square grid (0: skip)")
+    ap.add_argument("--miura", type=int, default=10, help="panels per side of the Miura sheet (0: skip)")
     args = ap.parse_args()
-    rows = bench_spm(args.repeats) + bench_animation(args.repeats)
+    rows = bench_spm(args.repeats) + bench_animation(args.repeats) + bench_vertices(args.repeats, args.miura)
     if args.grid >= 2:
         rows += bench_grid(args.grid, args.repeats)
     print(f"{'case':<12} {'step':<28} {'ms':>10}  notes")

@@ -42,7 +42,7 @@ HingeModelOpt = Annotated[Optional[str], typer.Option(
 
 #: ``--mode N``: which branch a fold takes where several leave the start (``preview``, ``view``).
 ModeOpt = Annotated[Optional[int], typer.Option(
-    "--mode", metavar="N", min=1, max=64,
+    "--mode", metavar="N",
     help="Where several branches leave the flat state (an origami vertex folds in two modes), fold along the "
          "N-th: 1 (default) folds the hinges as their sense asks, else with the least motion of the undriven "
          "hinges; 2 the next.")]

@@ -140,8 +140,14 @@ def _model_pixels(img: np.ndarray) -> np.ndarray:
     return np.any(np.abs(inner - np.array(BACKGROUND)) > 12, axis=2)
 
 
-def test_chromium_draws_the_model_and_the_slider_folds_it(folded_page):
-    out = _browse(folded_page)
+@pytest.fixture(scope="module")
+def folded_browse(folded_page) -> dict:
+    """What chromium drew of the folded page (one browser run for the tests below)."""
+    return _browse(folded_page)
+
+
+def test_chromium_draws_the_model_and_the_slider_folds_it(folded_browse):
+    out = folded_browse
     assert out["ready"] == "yes" and out["requests"] == []  # nothing fetched from the network
     assert out["hinge_rows"] == 2 and out["layer_toggles"] == 7 and out["slider_text"] == "0 %"
     pose, flat, hidden = (_pixels(out["shots"][k]) for k in ("pose", "flat", "layers_off"))
@@ -153,9 +159,9 @@ def test_chromium_draws_the_model_and_the_slider_folds_it(folded_page):
     assert _model_pixels(hidden).sum() < 0.001 * area  # every layer toggled off: nothing left
 
 
-def test_a_slider_per_driver_folds_a_tree_hinge_by_hinge(folded_page):
+def test_a_slider_per_driver_folds_a_tree_hinge_by_hinge(folded_browse):
     # Issue 24: a tree's every hinge is a driver; its slider sets that hinge alone.
-    out = _browse(folded_page)
+    out = folded_browse
     assert "2 driver sliders" in out["status"]
     assert [d["name"] for d in out["drivers"]] == ["base-arm", "arm-tip"]
     assert [d["value"] for d in out["drivers"]] == pytest.approx([90.0, -60.0])
@@ -262,21 +268,26 @@ def _toml(m: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def test_a_material_without_figures_gives_json_without_nan(hostile_page):
+@pytest.fixture(scope="module")
+def hostile_browse(hostile_page) -> dict:
+    return _browse(hostile_page)
+
+
+def test_a_material_without_figures_gives_json_without_nan(hostile_page, hostile_browse):
     text = hostile_page.read_text(encoding="utf-8")
     raw = text.split('<script type="application/json" id="data">')[1].split("</script>")[0]
     data = json.loads(raw, parse_constant=lambda c: pytest.fail(f"{c} in the page's JSON"))
     assert data["hinges"][0]["stiffness_nmm_per_rad"] is None  # no modulus: no stiffness, and a dash
-    out = _browse(hostile_page)
+    out = hostile_browse
     assert out["ready"] == "yes" and out["hinge_rows"] == 1
 
 
-def test_material_names_like_markup_stay_text(hostile_page):
+def test_material_names_like_markup_stay_text(hostile_page, hostile_browse):
     text = hostile_page.read_text(encoding="utf-8")
     assert "<!--<script>" not in text and "</script><b>" not in text  # escaped, not markup
     assert [lay["material"] for lay in page_data(hostile_page)["layers"]][1:4] == ["<!--<script>", "__GLB__",
                                                                                    "</script><b>"]
-    out = _browse(hostile_page)  # and the page still loads, every layer's toggle there
+    out = hostile_browse  # and the page still loads, every layer's toggle there
     assert out["ready"] == "yes" and out["layer_toggles"] == 5 and out["errors"] == []
 
 
