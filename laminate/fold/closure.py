@@ -1,5 +1,6 @@
 """Loop-closure kinematics of a fold mechanism: joint motions, body poses, the closure
-residual of every loop joint and its analytic Jacobian, and damped Gauss-Newton on it.
+residual of every loop joint, its analytic Jacobian (dense, or sparse: a loop moves with
+the joints on its two paths only) and second derivatives, and damped Gauss-Newton on it.
 
 Internal to :mod:`laminate.fold.solve`; :mod:`laminate.fold.graph` builds the
 :class:`~laminate.fold.mechanism.Mechanism` these functions read and drives them.

@@ -1,0 +1,98 @@
+"""Files of preview solids: GLB (one node per solid named ``body/layer``, one material per
+laminate material, metres as glTF requires), binary STL (everything, mm), and the
+manifest's summary of them.  Written by trimesh; :mod:`laminate.io.mesh` re-exports them.
+
+Solids are :class:`laminate.io.mesh.Solid` values (anything with ``name``, ``body``,
+``material``, ``color``, ``volume`` and a manifold3d ``manifold``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import trimesh
+
+#: glTF lengths are metres; the laminate works in mm.
+GLTF_SCALE = 1e-3
+
+
+def _rgba(color: str) -> list[int]:
+    c = color.lstrip("#")
+    return [int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16), 255]
+
+
+def _arrays(solid: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (mm) and triangles of a solid."""
+    mesh = solid.manifold.to_mesh64()
+    return np.asarray(mesh.vert_properties, dtype=float)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64)
+
+
+def scene(solids: Sequence[Any], scale: float = 1.0, motions: Mapping[str, np.ndarray] | None = None,
+          cache: dict | None = None) -> trimesh.Scene:
+    """A trimesh scene with one node per solid, named ``body/layer``, coloured by material.
+
+    With ``motions`` (body -> 4x4, mm) each node carries its body's motion (a rigid pose
+    of the solids as given, not a vertex moved); ``cache`` (the caller's dict) keeps the
+    meshes made, so that a second scene of the same solids reuses them.
+    """
+    from trimesh.visual.material import PBRMaterial
+    from trimesh.visual.texture import TextureVisuals
+
+    cache = {} if cache is None else cache
+    materials = cache.setdefault("materials", {})
+    sc = trimesh.Scene()
+    for s in solids:
+        key = ("mesh", id(s), scale)
+        if key not in cache:
+            mat = materials.setdefault(s.material, PBRMaterial(
+                name=s.material, baseColorFactor=_rgba(s.color), metallicFactor=0.0, roughnessFactor=0.8))
+            verts, faces = _arrays(s)
+            # Scaled before the mesh is made, its visual given to it: a mesh made and then
+            # transformed or re-coloured costs trimesh a pass over it each (most of an export).
+            cache[key] = (s, trimesh.Trimesh(vertices=verts * scale if scale != 1.0 else verts, faces=faces,
+                                             visual=TextureVisuals(material=mat), process=False))
+        mesh = cache[key][1]
+        transform = None
+        if motions is not None and s.body in motions:
+            transform = np.asarray(motions[s.body], dtype=float).copy()
+            transform[:3, 3] *= scale
+        sc.add_geometry(mesh, node_name=s.name, geom_name=s.name, transform=transform)
+    return sc
+
+
+def to_glb(solids: Sequence[Any], motions: Mapping[str, np.ndarray] | None = None, cache: dict | None = None
+           ) -> bytes:
+    """Binary glTF of the solids: nodes ``body/layer``, PBR colours per material, metres.
+
+    No normals are written, so viewers shade every face flat (glTF 2.0, 3.7.2.1).
+    ``motions`` and ``cache`` as for :func:`scene`: a pin pose of the flat solids is their
+    meshes once and a matrix per node.
+    """
+    from trimesh.exchange.gltf import export_glb
+
+    return export_glb(scene(solids, GLTF_SCALE, motions, cache), include_normals=False)
+
+
+def to_stl(solids: Sequence[Any]) -> bytes:
+    """Binary STL of all solids together, mm."""
+    parts = [_arrays(s) for s in solids]
+    if not parts:
+        return trimesh.Trimesh().export(file_type="stl")
+    counts = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+    whole = trimesh.Trimesh(vertices=np.concatenate([v for v, _ in parts]),
+                            faces=np.concatenate([f + c for (_, f), c in zip(parts, counts)]), process=False)
+    return whole.export(file_type="stl")
+
+
+def summary(solids: Sequence[Any]) -> dict[str, object]:
+    """Names, materials and volumes of the solids, for a preview's manifest."""
+    return {
+        "solids": [{"name": s.name, "material": s.material, "role": s.role,
+                    "volume_mm3": round(s.volume, 6)} for s in solids],
+        "volume_mm3": round(sum(s.volume for s in solids), 6),
+    }
+
+
+__all__ = ["GLTF_SCALE", "scene", "summary", "to_glb", "to_stl"]
