@@ -84,19 +84,30 @@ NO_GC_AREAS = frozenset({"build"})
 #: Read by OpenBLAS when it loads, and put back when the command ends.
 SHORT_LIVED_ENV = {"OPENBLAS_NUM_THREADS": "1"}
 
+#: Areas whose process sets SHORT_LIVED_ENV too (keeping the collector): the fold
+#: solver's matrices (a sheet's joints, some hundreds) are where OpenBLAS's threads cost
+#: more than they give, and on a shared machine they spin against its other work: the
+#: preview of a 20x20 Miura sheet took 45.9 s with a thread per core on two busy cores,
+#: 19.7 s with one (issue 24).
+ONE_BLAS_THREAD_AREAS = frozenset({"preview", "view"})
+
 
 def main() -> None:
     """Console entry point."""
     areas = areas_for(sys.argv[1:])
-    if not (areas and set(areas) <= NO_GC_AREAS and gc.isenabled()):
+    quiet_blas = bool(areas) and set(areas) <= NO_GC_AREAS | ONE_BLAS_THREAD_AREAS
+    no_gc = bool(areas) and set(areas) <= NO_GC_AREAS and gc.isenabled()
+    if not quiet_blas:
         make_app(areas)()
         return
     added = [k for k in SHORT_LIVED_ENV if k not in os.environ]
     os.environ.update({k: SHORT_LIVED_ENV[k] for k in added})
-    gc.disable()
+    if no_gc:
+        gc.disable()
     try:
         make_app(areas)()
     finally:
-        gc.enable()
+        if no_gc:
+            gc.enable()
         for k in added:
             os.environ.pop(k, None)

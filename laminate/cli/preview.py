@@ -48,23 +48,29 @@ def write_preview(out: Path, states: dict[str, tuple], manifest: dict, extra: di
     generated ones of the same name (an animated ``folded.glb``); ``highlight`` maps a stem
     to the bodies its PNG draws in red.
     """
+    import gc
+
     from laminate.io.folder import FORMAT_VERSION, replace_folder, staging, write_file, write_manifest
     from laminate.io.mesh import to_glb, to_stl
     from laminate.io.render import render_png
 
-    files = {}
     extra = extra or {}
-    meshes: dict = {}  # the GLB meshes made, shared by the states drawn from the same solids
-    for stem, (solids, title, *rigid) in states.items():  # everything computed before anything is written
-        if f"{stem}.glb" not in extra:
-            files[f"{stem}.glb"] = to_glb(*rigid[0], cache=meshes) if rigid else to_glb(solids, cache=meshes)
-        files[f"{stem}.stl"] = to_stl(solids)
-        files[f"{stem}.png"] = render_png(solids, title=title, highlight=(highlight or {}).get(stem, ()))
-    files.update(extra)
     kind = str(manifest.get("kind", "laminate preview"))
     manifest = {"kind": kind, "format_version": FORMAT_VERSION, **manifest}
+    # Each file goes into the temporary folder as soon as it is made, so a big sheet's
+    # meshes are not all held at once; a failure on the way removes the folder whole.
     with staging(out, kind) as tmp:
-        for name, data in files.items():
+        meshes: dict = {}  # the GLB meshes made, shared by the states drawn from the same solids
+        for stem, (solids, title, *rigid) in states.items():
+            if f"{stem}.glb" not in extra:
+                data = to_glb(*rigid[0], cache=meshes) if rigid else to_glb(solids, cache=meshes)
+                write_file(tmp, f"{stem}.glb", data)
+        del meshes
+        gc.collect()  # trimesh's meshes hold reference cycles: free them before the STLs are made
+        for stem, (solids, title, *_) in states.items():
+            write_file(tmp, f"{stem}.stl", to_stl(solids))
+            write_file(tmp, f"{stem}.png", render_png(solids, title=title, highlight=(highlight or {}).get(stem, ())))
+        for name, data in extra.items():
             write_file(tmp, name, data)
         write_manifest(tmp, manifest)
         replace_folder(tmp, out, kind)

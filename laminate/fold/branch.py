@@ -44,8 +44,7 @@ class Cone:
     """The second-order picture of a closed pose ``start``.
 
     ``movable`` lists the joints the loops move (columns of every array here); ``null``
-    (movable x k) is an orthonormal basis of the first-order motions; ``second`` (rows x
-    k(k+1)/2, ``numpy.triu_indices`` order) holds ``F''(n_i, n_j)`` for ``i <= j``; ``forms`` (l x k x k) the quadrics ``c^T forms[w] c`` that
+    (movable x k) is an orthonormal basis of the first-order motions; ``forms`` (l x k x k) the quadrics ``c^T forms[w] c`` that
     vanish on the tangent cone (none: the pose is regular, every first-order motion is
     real to second order); ``size`` scales them.
     """
@@ -53,7 +52,6 @@ class Cone:
     start: np.ndarray
     movable: np.ndarray
     null: np.ndarray
-    second: np.ndarray
     forms: np.ndarray
     size: float
 
@@ -66,12 +64,10 @@ class Cone:
 @dataclass(frozen=True, slots=True, eq=False)
 class Branch:
     """One branch through the start: its tangent ``v`` over the movable joints (the drivers'
-    part is their direction, largest 1) and ``F''(v, v)`` (closure rows), the size of the
-    motion of the other joints, and how many hinges fold as their sense asks (less those
-    that fold against it)."""
+    part is their direction, largest 1), the size of the motion of the other joints, and
+    how many hinges fold as their sense asks (less those that fold against it)."""
 
     tangent: np.ndarray
-    second: np.ndarray
     motion: float
     agrees: int
 
@@ -96,7 +92,7 @@ def tangent_cone(mech: Mechanism, g: ClosureGeometry, start: np.ndarray, jac, mo
     k = null.shape[1]
     rows = jm.shape[0]
     if k == 0 or rows == 0:
-        return Cone(start, movable, null, np.zeros((rows, k * (k + 1) // 2)), np.zeros((0, k, k)), 1.0)
+        return Cone(start, movable, null, np.zeros((0, k, k)), 1.0)
     iu, ju = np.triu_indices(k)
     if g.arc:  # F''(n_i, n_j): the change of J n_i along n_j, by central differences of the analytic J
         pairs = np.empty((rows, len(iu)))
@@ -110,15 +106,16 @@ def tangent_cone(mech: Mechanism, g: ClosureGeometry, start: np.ndarray, jac, mo
         full = np.zeros((len(start), k))
         full[movable] = null
         pairs = second_derivatives(mech, g, start, full)  # (rows, k(k+1)/2): the distinct F''(n_i, n_j)
-    # What no second-order term a can cancel: pairs less their projection on J's range,
-    # J (J^T J)^+ J^T pairs, through the eigenvectors found above.
-    vr = v[:, ~zero]
-    off = pairs - np.asarray(jm @ (vr @ ((vr.T @ np.asarray(jm.T @ pairs)) / w[~zero][:, None])))
+    # What no second-order term a can cancel is ``off = P pairs``, P the projection off J's
+    # range; its Gram matrix is pairs^T pairs - X^T (J^T J)^+ X with X = J^T pairs (through
+    # the eigenvectors found above), made without the rows-long ``off`` itself.
     size = max(float(np.max(np.abs(pairs))), 1e-12)
+    vr = v[:, ~zero]
+    x = vr.T @ np.asarray(jm.T @ pairs)  # (rank, pairs)
+    gram_off = pairs.T @ pairs - x.T @ (x / w[~zero][:, None])
+    del pairs, x  # (the largest arrays here: tens of MB for a big sheet)
     # The quadrics' span: the Gram matrix's leading eigenvectors (their count is small).
-    gram_off = off.T @ off
-    del off
-    lam, vec = np.linalg.eigh(gram_off)
+    lam, vec = np.linalg.eigh(0.5 * (gram_off + gram_off.T))
     sv = np.sqrt(np.clip(lam, 0.0, None))
     # Differences round to ~1e-8 of the size: forms above that are real, none below it.
     keep = sv > max(1e-5 * float(sv[-1]), 1e-6 * size)
@@ -126,7 +123,7 @@ def tangent_cone(mech: Mechanism, g: ClosureGeometry, start: np.ndarray, jac, mo
     forms = np.zeros((int(keep.sum()), k, k))
     forms[:, iu, ju] = coef
     forms[:, ju, iu] = coef
-    return Cone(start, movable, null, pairs, forms, size)
+    return Cone(start, movable, null, forms, size)
 
 
 def _quadrics(cone: Cone, c: np.ndarray) -> np.ndarray:
@@ -211,7 +208,8 @@ def _gauss_newton(cone: Cone, cp: np.ndarray, hs: np.ndarray, t: np.ndarray, sca
     return c if np.max(np.abs(r)) <= _ROOT * scale * max(1.0, float(c @ c)) else None
 
 
-def branches(cone: Cone, drive: np.ndarray, direction: np.ndarray, senses: np.ndarray) -> list[Branch] | None:
+def branches(cone: Cone, drive: np.ndarray, direction: np.ndarray, senses: np.ndarray, most: int | None = None
+             ) -> list[Branch] | None:
     """The branches through the cone's start along which the joints ``drive`` (indices
     into ``cone.movable``) move in ``direction`` (largest entry 1), best first: those whose
     hinges fold as ``senses`` (per movable joint: +1 valley, -1 mountain, 0 either) ask,
@@ -219,7 +217,9 @@ def branches(cone: Cone, drive: np.ndarray, direction: np.ndarray, senses: np.nd
 
     ``[]``: no real branch moves the drivers that way (or the drivers cannot move that way
     at first order); ``None``: second order does not decide (every first-order motion of
-    the drivers' family is on the cone), the caller falls back on first order.
+    the drivers' family is on the cone), the caller falls back on first order.  With
+    ``most`` 1, a sheet of many vertices whose senses a branch takes in full (every hinge
+    with a sense folding its way) stops the search there: the drawn branch is the first.
     """
     null = cone.null
     nd = null[drive]
@@ -238,7 +238,7 @@ def branches(cone: Cone, drive: np.ndarray, direction: np.ndarray, senses: np.nd
             return None
         points = found
     else:
-        points = _many_free(cone, cp, hs, _oriented(senses, drive, direction), scale)
+        points = _many_free(cone, cp, hs, _oriented(senses, drive, direction), scale, most == 1)
     sigma = _oriented(senses, drive, direction)
     out = []
     for c in points:
@@ -253,7 +253,7 @@ def branches(cone: Cone, drive: np.ndarray, direction: np.ndarray, senses: np.nd
     for item in sorted(out, key=lambda x: (-x[3], x[2])):
         if all(np.max(np.abs(item[1] - u[1])) > 1e-4 * max(1.0, float(np.max(np.abs(item[1])))) for u in unique):
             unique.append(item)
-    return [Branch(v, _second(cone, c), motion, agrees) for c, v, motion, agrees in unique]
+    return [Branch(v, motion, agrees) for c, v, motion, agrees in unique]
 
 
 def _oriented(senses: np.ndarray, drive: np.ndarray, direction: np.ndarray) -> np.ndarray:
@@ -263,16 +263,21 @@ def _oriented(senses: np.ndarray, drive: np.ndarray, direction: np.ndarray) -> n
     return -senses if own < 0.0 else senses
 
 
-def _many_free(cone: Cone, cp: np.ndarray, hs: np.ndarray, senses: np.ndarray, scale: float) -> list[np.ndarray]:
+def _many_free(cone: Cone, cp: np.ndarray, hs: np.ndarray, senses: np.ndarray, scale: float,
+               drawn_only: bool = False) -> list[np.ndarray]:
     """Points of the drivers' family on the cone from fixed seeds: with senses, the point
-    that folds as many hinges as they ask (see :func:`_toward_senses`); then the family's
-    least motion, and steps along its first free directions each way."""
+    that folds as many hinges as they ask (see :func:`_toward_senses`; alone, with
+    ``drawn_only``, when it folds every one of them its way); then the family's least
+    motion, and steps along its first free directions each way."""
     f = hs.shape[1]
     out = []
     if np.any(senses):
         c = _toward_senses(cone, cp, hs, senses, scale)
         if c is not None:
             out.append(c)
+            v = cone.null @ c
+            if drawn_only and np.all(senses[senses != 0] * v[senses != 0] > 1e-3 * np.max(np.abs(v))):
+                return out
     seeds = [np.zeros(f)]
     for i in range(min(f, 6)):
         for sgn in (1.0, -1.0):
@@ -334,10 +339,17 @@ def _toward_senses(cone: Cone, cp: np.ndarray, hs: np.ndarray, senses: np.ndarra
     return _gauss_newton(cone, cp, hs, t, scale)
 
 
-def _second(cone: Cone, c: np.ndarray) -> np.ndarray:
-    """``F''(v, v)`` of the tangent ``v = null c`` (closure rows)."""
-    iu, ju = np.triu_indices(len(c))
-    return cone.second @ (np.where(iu == ju, 1.0, 2.0) * c[iu] * c[ju])  # each i < j pair twice
+def second_along(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, movable: np.ndarray, v: np.ndarray
+                 ) -> np.ndarray:
+    """``F''(v, v)`` (closure rows) at ``q`` along ``v`` (movable joints): in closed form
+    (pin), else by central differences of the analytic Jacobian."""
+    full = np.zeros(len(q))
+    full[movable] = v
+    if not g.arc:
+        return second_derivatives(mech, g, q, full[:, None])[:, 0]
+    jp = closure_sparse(mech, g, q + _H * full)[1] @ full
+    jm = closure_sparse(mech, g, q - _H * full)[1] @ full
+    return np.asarray(jp - jm) / (2.0 * _H)
 
 
 def cone_point(cone: Cone, seed: np.ndarray, iterations: int = 60) -> np.ndarray | None:
@@ -387,7 +399,8 @@ def step_off(mech: Mechanism, g: ClosureGeometry, cone: Cone, branch: Branch, dr
     a = np.zeros(len(movable))
     # J a = -F''(v, v) with the drivers on a straight line: least squares (a ridge far below
     # the Jacobian's nonzero singular values keeps the rank-deficient normal equations solvable).
-    a[free] = -damped_solve(jtj, np.asarray(jf.T @ branch.second), 0.0, 1e-10 * (np.trace(jtj) / len(free) + 1.0))
+    second = second_along(mech, g, cone.start, movable, branch.tangent)
+    a[free] = -damped_solve(jtj, np.asarray(jf.T @ second), 0.0, 1e-10 * (np.trace(jtj) / len(free) + 1.0))
     apart = min((float(np.max(np.abs(branch.tangent - o.tangent))) for o in others if o is not branch),
                 default=float(np.max(np.abs(branch.tangent))))
     t = size
@@ -403,4 +416,4 @@ def step_off(mech: Mechanism, g: ClosureGeometry, cone: Cone, branch: Branch, dr
     return None
 
 
-__all__ = ["Branch", "Cone", "branch_freedom", "branches", "cone_point", "step_off", "tangent_cone"]
+__all__ = ["Branch", "Cone", "branch_freedom", "branches", "cone_point", "second_along", "step_off", "tangent_cone"]

@@ -244,8 +244,8 @@ def second_derivatives(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, basis
     iu, ju = np.triu_indices(k)
     slot = np.full((k, k), -1)
     slot[iu, ju] = np.arange(len(iu))
-    for j0 in range(0, k, 8):  # eight directions at a time: arrays of (entries, 8, 3, 3) stay small
-        part = basis[:, j0:j0 + 8]
+    for j0 in range(0, k, 4):  # four directions at a time: arrays of (entries, 4, 3, 3) stay small
+        part = basis[:, j0:j0 + 4]
         # Every body's twist along these directions at once: (bodies + 1, m, 3).
         m_ = part.shape[1]
         om = (paths @ (part[:, :, None] * omega[:, None, :]).reshape(len(omega), -1)).reshape(-1, m_, 3)
@@ -316,25 +316,46 @@ def damped_solve(jtj: np.ndarray, rhs: np.ndarray, lam: float, ridge: float = 0.
 def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray, iterations: int = 30,
             tol: float = SOLVE_TOL) -> tuple[np.ndarray, float, int, object]:
     """Damped Gauss-Newton on the free joints from ``q``: (angles, residual mm, iterations,
-    the closure Jacobian there, sparse)."""
+    the closure Jacobian there, sparse).
+
+    The damped normal matrix is factored once and kept while the residual at least
+    quarters at each step (a chord method: near the solution the Jacobian barely
+    changes, and for a sheet of hundreds of joints the factoring is most of a step),
+    factored again where it does not, or where a step is refused and the damping grows.
+    """
+    from scipy.linalg import LinAlgError, cho_factor, cho_solve
+
     q = q.copy()
     res, jac, _ = closure_sparse(mech, g, q)
     err = float(np.max(np.abs(res))) if res.size else 0.0
     lam = 1e-6
+    factor = None
     for it in range(iterations):
         if err <= tol:
             return q, err, it, jac
         jf = jac[:, free]
-        step = -damped_solve(gram(jf), np.asarray(jf.T @ res), lam)
+        rhs = np.asarray(jf.T @ res)
+        if factor is None:
+            jtj = gram(jf)
+            jtj[np.diag_indices_from(jtj)] += lam * (np.diagonal(jtj) + 1e-9)
+            try:
+                factor = (cho_factor(jtj, check_finite=False), None)
+            except LinAlgError:  # rounding made it not quite positive definite: LU then
+                factor = (None, jtj)
+        chol, plain = factor
+        step = -(cho_solve(chol, rhs, check_finite=False) if chol is not None else np.linalg.solve(plain, rhs))
         trial = q.copy()
         trial[free] += step
         res2, jac2, _ = closure_sparse(mech, g, trial)
         err2 = float(np.max(np.abs(res2)))
         if err2 < err or float(res2 @ res2) < float(res @ res):
+            if err2 > 0.25 * err:
+                factor = None  # slow: the kept factor has gone stale
             q, res, jac, err = trial, res2, jac2, err2
             lam = max(lam * 0.1, 1e-12)
         else:
             lam *= 10.0
+            factor = None
             if lam > 1e8:
                 break
     return q, err, iterations, jac

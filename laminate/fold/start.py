@@ -61,9 +61,10 @@ def movable_joints(mech: Mechanism) -> np.ndarray:
 
 
 def check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given: list[int], arc: bool = False
-                     ) -> None:
+                     ) -> int:
     """Refuse driver sets that leave loop joints free or fight the loops, judged by the
-    closure Jacobian ``jac`` at a closed pose off any singularity."""
+    closure Jacobian ``jac`` at a closed pose off any singularity; the degrees of freedom
+    there."""
     free = np.flatnonzero(~fixed)
     rank_all, rank_free = rank(jac), rank(jac[:, free])
     dof = len(mech.joints) - rank_all  # on the branch the fold starts along
@@ -87,6 +88,7 @@ def check_constraint(mech: Mechanism, jac: np.ndarray, fixed: np.ndarray, given:
             f"{names(loop_drivers)} cannot all be set; drop {rank_all - rank_free} of them"
             + ("; arc hinges rise off their lines as they bend, which locks most loops: try --hinge-model pin"
                if arc else ""))
+    return dof
 
 
 def senses_of(mech: Mechanism, guess: Mapping[str, float] | None) -> np.ndarray:
@@ -182,27 +184,24 @@ def leave_start(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np
     loop_given = [k for k in given if k not in mech.bridges]
     want = (goal - qa)[loop_given]
     span = float(np.max(np.abs(want))) if len(want) else 0.0
-    n = len(mech.joints)
     if not cone.singular:
         check = ("checked", g.arc, gkey, tuple(np.flatnonzero(fixed)))
-        if check not in mech._starts:
-            check_constraint(mech, ja, fixed, given, g.arc)
-            mech._starts[check] = n - rank(ja)  # a verdict at a regular pose holds for every call
+        if check not in mech._starts:  # a verdict at a regular pose holds for every call
+            mech._starts[check] = check_constraint(mech, ja, fixed, given, g.arc)
         return Start(qa, ja, qa, ja, mech._starts[check])
     if span == 0.0:  # the drivers ask for the start itself (or there are none on the loops)
         q, jac = _first_order(mech, g, qa, ja, fixed, goal)
-        check_constraint(mech, jac, fixed, given, g.arc)
-        return Start(qa, ja, qa, ja, n - rank(jac))
+        return Start(qa, ja, qa, ja, check_constraint(mech, jac, fixed, given, g.arc))
     movable = list(movable_joints(mech))
     drive = np.asarray([movable.index(k) for k in loop_given], dtype=int)
     direction = want / span
     senses = senses_of(mech, guess)[np.asarray(movable)]
-    key = ("branches", g.arc, gkey, tuple(loop_given), tuple(np.round(direction, 12)), tuple(senses))
-    found: list[Branch] | None = _cached(mech, key, lambda: branches(cone, drive, direction, senses))
+    most = 1 if (mode or 1) == 1 else None  # the first branch only: a sheet's drawn one ends the search
+    key = ("branches", g.arc, gkey, tuple(loop_given), tuple(np.round(direction, 12)), tuple(senses), most)
+    found: list[Branch] | None = _cached(mech, key, lambda: branches(cone, drive, direction, senses, most))
     if found is None:  # second order does not decide: the first-order motion nearest the drivers
         q, jac = _first_order(mech, g, qa, ja, fixed, goal)
-        check_constraint(mech, jac, fixed, given, g.arc)
-        return Start(qa, ja, q, jac, n - rank(jac))
+        return Start(qa, ja, q, jac, check_constraint(mech, jac, fixed, given, g.arc))
     if not found:
         q, jac = _first_order(mech, g, qa, ja, fixed, goal)
         check_constraint(mech, jac, fixed, given, g.arc)  # a driver set the loops cannot take says so
@@ -221,9 +220,8 @@ def leave_start(mech: Mechanism, g: ClosureGeometry, goal: np.ndarray, fixed: np
                           f"leave the start along branch {pick + 1} ({_listing(mech, found[pick:pick + 1], movable, drive)})")
     q, jac = stepped
     check = ("checked", *key[1:], pick)
-    if check not in mech._starts:
-        check_constraint(mech, jac, fixed, given, g.arc)
-        mech._starts[check] = n - rank(jac)  # the branch's, the same all along it
+    if check not in mech._starts:  # the branch's degrees of freedom, the same all along it
+        mech._starts[check] = check_constraint(mech, jac, fixed, given, g.arc)
     return Start(qa, ja, q, jac, mech._starts[check], pick + 1, len(found))
 
 

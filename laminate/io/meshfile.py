@@ -75,15 +75,50 @@ def to_glb(solids: Sequence[Any], motions: Mapping[str, np.ndarray] | None = Non
     return export_glb(scene(solids, GLTF_SCALE, motions, cache), include_normals=False)
 
 
-def to_stl(solids: Sequence[Any]) -> bytes:
-    """Binary STL of all solids together, mm."""
-    parts = [_arrays(s) for s in solids]
-    if not parts:
-        return trimesh.Trimesh().export(file_type="stl")
-    counts = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
-    whole = trimesh.Trimesh(vertices=np.concatenate([v for v, _ in parts]),
-                            faces=np.concatenate([f + c for (_, f), c in zip(parts, counts)]), process=False)
-    return whole.export(file_type="stl")
+def to_stl(solids: Sequence[Any], chunk: int = 20_000) -> bytearray:
+    """Binary STL of all solids together, mm (bytes-like).
+
+    trimesh writes the triangles some ``chunk`` at a time (its export holds several
+    copies of what it writes: a sheet of hundreds of panels cost 70 MB at once), each
+    part's records copied into the file's one buffer under the first part's header, the
+    triangle count the total (binary STL: an 80-byte header, a little-endian uint32
+    count, 50 bytes a triangle).
+    """
+    import struct
+
+    total = sum(int(s.manifold.num_tri()) for s in solids)
+    out = bytearray(84 + 50 * total)
+    at = 84
+    batch: list[tuple[np.ndarray, np.ndarray]] = []
+    size = 0
+
+    def flush() -> None:
+        nonlocal at
+        counts = np.cumsum([0] + [len(v) for v, _ in batch[:-1]])
+        mesh = trimesh.Trimesh(vertices=np.concatenate([v for v, _ in batch]),
+                               faces=np.concatenate([f + c for (_, f), c in zip(batch, counts)]), process=False)
+        part = mesh.export(file_type="stl")
+        n = struct.unpack_from("<I", part, 80)[0]
+        if at == 84:
+            out[:80] = part[:80]
+        out[at:at + 50 * n] = memoryview(part)[84:84 + 50 * n]
+        at += 50 * n
+        batch.clear()
+
+    for s in solids:
+        batch.append(_arrays(s))
+        size += len(batch[-1][1])
+        if size >= chunk:
+            flush()
+            size = 0
+    if batch:
+        flush()
+    if at != len(out):  # a solid's count and its mesh's disagree: keep what was written
+        del out[at:]
+    if at == 84:
+        return bytearray(trimesh.Trimesh().export(file_type="stl"))
+    struct.pack_into("<I", out, 80, (at - 84) // 50)
+    return out
 
 
 def summary(solids: Sequence[Any]) -> dict[str, object]:

@@ -95,6 +95,12 @@ def _pass(part: slice, tri: np.ndarray, xs: np.ndarray, ys: np.ndarray, r0: np.n
     lo = np.clip(np.ceil(np.minimum(x_long, x_short) - 0.5), 0, width).astype(np.int64)
     hi = np.clip(np.ceil(np.maximum(x_long, x_short) - 0.5), 0, width).astype(np.int64)
     span = np.maximum(hi - lo, 0)
+    # Per row: the depth at its first pixel and the step along it, the first pixel's index
+    # and the triangle, so each pixel costs an add and a few gathers.
+    d0 = (z0[t] + dzx[t] * (lo + 0.5) + dzy[t] * yc).astype(np.float32)
+    step = dzx[t].astype(np.float32)
+    start = (row * width + lo).astype(np.int64)
+    owner = tri[t].astype(np.int32)
     done = 0
     ends = np.cumsum(span)
     while done < len(t):  # the pixels of the rows, a chunk at a time
@@ -102,14 +108,12 @@ def _pass(part: slice, tri: np.ndarray, xs: np.ndarray, ys: np.ndarray, r0: np.n
         s = span[done:stop]
         if s.sum():
             r = np.repeat(np.arange(done, stop), s)
-            offs = np.arange(len(r)) - np.repeat(np.cumsum(s) - s, s)
-            px = lo[r] + offs
-            tt = t[r]
-            d = (z0[tt] + dzx[tt] * (px + 0.5) + dzy[tt] * yc[r]).astype(np.float32)
-            pix = row[r] * width + px
+            offs = np.arange(len(r), dtype=np.int64) - np.repeat(np.cumsum(s) - s, s)
+            d = d0[r] + step[r] * offs.astype(np.float32)
+            pix = start[r] + offs
             np.minimum.at(zbuf, pix, d)
             win = d <= zbuf[pix]
-            ids[pix[win]] = tri[tt[win]]
+            ids[pix[win]] = owner[r[win]]
         done = stop
 
 

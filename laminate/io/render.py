@@ -162,6 +162,29 @@ def _shade(ids: np.ndarray, colours: np.ndarray, normals: np.ndarray, bodies: np
     return out
 
 
+def _draw_bands(canvas, xy: np.ndarray, faces: _Faces, width: int, height: int, k: int, band: int = 256) -> None:
+    """Rasterise, shade and reduce the picture a band of rows at a time (its buffers a few
+    MB whatever the picture), each band with ``k`` rows more either side than it keeps,
+    so the outlines between two bands are drawn as within one."""
+    from PIL import Image
+
+    ys = xy[..., 1]
+    lo, hi = ys.min(axis=1), ys.max(axis=1)
+    for top in range(0, height, band):
+        a, b = max(top - k, 0), min(top + band + k, height)
+        near = np.flatnonzero((hi >= a) & (lo < b))
+        if not len(near):
+            continue
+        part = xy[near].copy()
+        part[..., 1] -= a
+        ids, _ = rasterize(part, faces.depth[near], width, b - a)
+        ids = np.where(ids >= 0, near[np.maximum(ids, 0)], -1).astype(np.int32)  # back to every face's index
+        pixels = _shade(ids, faces.colours, faces.normals, faces.bodies)[top - a: top - a + min(band, height - top)]
+        if pixels.shape[0] % k:
+            pixels = pixels[: pixels.shape[0] - pixels.shape[0] % k]
+        canvas.paste(Image.fromarray(np.ascontiguousarray(pixels), "RGB").reduce(k), (0, top // k))
+
+
 def render_png(
     solids: Sequence[Solid],
     title: str | None = None,
@@ -216,11 +239,7 @@ def render_png(
         xy = np.empty(faces.xy.shape, dtype=np.float32)
         xy[..., 0] = (ox + fit * (faces.xy[..., 0] - x0)) * k
         xy[..., 1] = (oy + fit * (y1 - faces.xy[..., 1])) * k
-        ids, _ = rasterize(xy, faces.depth, width * k, height * k)
-        del xy
-        pixels = _shade(ids, faces.colours, faces.normals, faces.bodies)
-        del ids
-        canvas.paste(Image.fromarray(pixels, "RGB").reduce(k), (0, 0))
+        _draw_bands(canvas, xy, faces, width * k, height * k, k)
     draw = ImageDraw.Draw(canvas)
     for i, line in enumerate(lines):
         tw = draw.textlength(line, font=title_font)

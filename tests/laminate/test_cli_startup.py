@@ -261,3 +261,29 @@ def test_build_loads_openblas_with_one_thread_unless_the_user_says(tmp_path, use
     assert eval(blas) and set(eval(blas)) == {int(user or 1)}  # noqa: S307
     assert after == str(user)
     assert (tmp_path / "o" / "manifest.json").is_file()
+
+
+def test_preview_loads_openblas_with_one_thread_and_keeps_the_collector(tmp_path):
+    """``laminate preview`` (the fold solver's matrices: some hundred joints) has OpenBLAS
+    start one thread too, where a thread per core spun against a busy machine's other work
+    (issue 24: 45.9 s against 19.7 s for a 20x20 Miura sheet on two busy cores)."""
+    import os
+
+    code = ("import gc, os, sys; sys.argv = ['laminate', 'preview', sys.argv[1], '--fold', 'base-arm=30', "
+            "'--out', 'o']\n"
+            "import laminate.cli\n"
+            "seen = []\n"
+            "import laminate.cli.preview as p\n"
+            "orig = p.write_preview\n"
+            "p.write_preview = lambda *a, **k: (seen.append(gc.isenabled()), orig(*a, **k))[1]\n"
+            "try:\n    laminate.cli.main()\nexcept SystemExit:\n    pass\n"
+            "import threadpoolctl\n"
+            "blas = [p['num_threads'] for p in threadpoolctl.threadpool_info() if p['internal_api'] == 'openblas']\n"
+            "print(blas, seen, os.environ.get('OPENBLAS_NUM_THREADS'), sep='|')")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT / "designs" / "three-link.toml")], capture_output=True,
+                         text=True, check=True, cwd=tmp_path, env=env).stdout.strip().splitlines()[-1]
+    blas, seen, after = out.split("|")
+    assert eval(blas) and set(eval(blas)) == {1}  # noqa: S307  (numpy's OpenBLAS, and scipy's where loaded)
+    assert seen == "[True]" and after == "None"  # the collector on, the environment as it was
+    assert (tmp_path / "o" / "manifest.json").is_file()
