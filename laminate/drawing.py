@@ -1,16 +1,19 @@
 """From a drawing (strokes, circles and texts, any format) to a design mapping.
 
 The formats in :mod:`laminate.io.drawing` (DXF, SVG, FOLD) read a file into a
-:class:`Drawing`: polylines already flattened to mm, each marked as outline, hole
-or hinge, circles, and texts.  :func:`design_mapping` applies the one set of rules:
+:class:`Drawing`: polylines already flattened to mm, each marked as outline, cut,
+hole or hinge, circles, and texts.  :func:`design_mapping` applies the one set of rules:
 
-- segments whose ends lie within ``snap`` are joined (and an end within ``snap``
-  of another segment lands on it); duplicate and zero-length segments are dropped;
-- the outline and hole contours are closed (else an error says where the gap is
-  and what ``snap`` would close it); a point is material when an odd number of
-  contours enclose it, so contours inside the outline are holes;
+- the strokes become one planar graph (:mod:`laminate.noding`): ends, crossings and
+  overlaps within ``snap`` are one point, whatever order the file lists them in;
+- closed contours (outline, cut and hole strokes) bound the material: a point is
+  material when an odd number of contours enclose it, so contours inside the outline
+  are holes.  An open outline or hole is an error saying where the gaps are and what
+  ``snap`` would close every one; an open *cut* stroke inside the material is a slit
+  (a zero-width cut), given to the body it lies in as ``slits``;
 - hinge lines split the material into faces (shapely's polygonize), each face is
-  a body, and each hinge line between two faces is a hinge of those bodies;
+  a body, and each hinge line between two faces is a hinge of those bodies; a crease
+  end past the outline by less than ``snap`` is clipped to it, with a note;
 - a text inside a face names it; otherwise ``body-1``, ``body-2``, ... by centroid
   (lowest y, then lowest x);
 - outline and hole circles inside the material are round holes, rivet circles are
@@ -28,8 +31,7 @@ The result is the TOML-shaped mapping :func:`laminate.design_from_mapping` reads
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -37,251 +39,125 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.strtree import STRtree
 
+from laminate.contours import _p, _snap_hint, circle_depths, contours, faces_of, material_test, slits_of
+from laminate.drawn import CONTOURS, KINDS, STYLE_KINDS, Drawing, DrawingOptions, Round, Stroke, Text
 from laminate.errors import DesignError
 from laminate.geometry import Point2
 from laminate.limits import check_snap
+from laminate.noding import snapped_segments
 from laminate.tolerance import DEFAULT_SNAP, TOL, Tolerance
-#: What a stroke or a circle is.
-KINDS = ("outline", "hole", "hinge", "rivet")
+
+def _overshoots(drawing: Drawing, material: Any, snap: float) -> tuple[int, float]:
+    """Crease ends the snap clipped: hinge stroke ends outside the material by more
+    than nothing and at most ``snap`` (their count and the largest overshoot)."""
+    ends = [p for s in drawing.strokes if s.kind == "hinge" and not s.closed for p in (s.points[0], s.points[-1])]
+    if not ends or material is None:
+        return 0, 0.0
+    d = shapely.distance(material, shapely.points(np.asarray(ends, dtype=float)))
+    clipped = d[(d > 1e-9) & (d <= snap)]
+    return len(clipped), float(clipped.max()) if len(clipped) else 0.0
 
 
-@dataclass(frozen=True, slots=True)
-class Stroke:
-    """A drawn polyline in mm, curves already flattened.
-
-    ``kind`` is ``"outline"`` (outline and hole contours), ``"hole"`` or ``"hinge"``;
-    a hinge may carry a fold ``sense`` and a ``range_deg``; ``where`` describes the
-    entity for messages (e.g. ``"LINE on layer HINGE"``).
-    """
-
-    points: tuple[Point2, ...]
-    kind: str
-    closed: bool = False
-    sense: str = ""
-    range_deg: float | None = None
-    where: str = ""
+def _two_creases(strokes: Sequence[Stroke], members: list[tuple[int, int]]) -> str:
+    """A mountain and a valley stroke among ``members`` (piece, stroke), by their ends."""
+    first = {}
+    for _, k in members:
+        first.setdefault(strokes[k].sense, strokes[k])
+    m, v = first.get("mountain"), first.get("valley")
+    return (f"the mountain from {_p(m.points[0])} to {_p(m.points[-1])}, the valley from {_p(v.points[0])} to "
+            f"{_p(v.points[-1])}") if m and v else "creases of both senses"
 
 
-@dataclass(frozen=True, slots=True)
-class Round:
-    """A drawn circle: centre and diameter (mm); ``kind`` outline, hole or rivet."""
-
-    center: Point2
-    diameter: float
-    kind: str
-    where: str = ""
-
-
-@dataclass(frozen=True, slots=True)
-class Text:
-    """A text entity: its string and insertion point (mm)."""
-
-    text: str
-    position: Point2
-    where: str = ""
-
-
-@dataclass(frozen=True, slots=True)
-class Drawing:
-    """Everything a drawing file holds that makes a design, in mm."""
-
-    strokes: tuple[Stroke, ...]
-    circles: tuple[Round, ...]
-    texts: tuple[Text, ...]
-    source: str = "<drawing>"
-    notes: tuple[str, ...] = ()
-
-
-def _p(p: Sequence[float]) -> str:
-    return f"({p[0]:.3f}, {p[1]:.3f})"
-
-
-def _snap_hint(width: float) -> str:
-    """A ``--snap`` value just above ``width``, in two significant figures."""
-    if width <= 0:
-        return "0.001"
-    e = math.floor(math.log10(width)) - 1
-    return f"{math.ceil(width * 1.05 / 10**e) * 10**e:.{max(0, -e)}f}"
-
-
-class _Segments:
-    """Segments as arrays: ends ``a``, ``b`` (n x 2), stroke index, kind flags."""
-
-    def __init__(self, drawing: Drawing) -> None:
-        a, b, src = [], [], []
-        for i, s in enumerate(drawing.strokes):
-            pts = list(s.points)
-            if s.closed and len(pts) > 2:
-                pts.append(pts[0])
-            for p, q in zip(pts, pts[1:]):
-                a.append(p)
-                b.append(q)
-                src.append(i)
-        self.a = np.asarray(a, dtype=float).reshape(-1, 2)
-        self.b = np.asarray(b, dtype=float).reshape(-1, 2)
-        self.src = np.asarray(src, dtype=int)
-
-
-def _clusters(points: np.ndarray, snap: float) -> np.ndarray:
-    """For every point, the index of its cluster's representative (points chained
-    within ``snap`` of one another), the lexicographically smallest point of the cluster."""
-    n = len(points)
-    parent = np.arange(n)
-    if n == 0:
-        return parent
-    geoms = shapely.points(points)
-    left, right = STRtree(geoms).query(geoms, predicate="dwithin", distance=snap)
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i, j in zip(left.tolist(), right.tolist()):
-        if i < j:
-            ri, rj = find(i), find(j)
-            if ri != rj:
-                parent[max(ri, rj)] = min(ri, rj)
-    roots = np.array([find(i) for i in range(n)])
-    # Representative: the smallest point (x, then y) of each cluster, so exact input stays exact.
-    order = np.lexsort((points[:, 1], points[:, 0]))
-    rep = np.full(n, -1)
-    for i in order.tolist():
-        r = roots[i]
-        if rep[r] < 0:
-            rep[r] = i
-    return rep[roots]
-
-
-def snapped_segments(drawing: Drawing, snap: float) -> list[tuple[Point2, Point2, int]]:
-    """The drawing's segments ``(p, q, stroke index)``: ends within ``snap`` joined, an
-    end within ``snap`` of another segment landed on it (which is split there),
-    zero-length and duplicate segments dropped."""
-    seg = _Segments(drawing)
-    n = len(seg.a)
-    pts = np.vstack([seg.a, seg.b]) if n else np.zeros((0, 2))
-    rep = _clusters(pts, snap)
-    ends = pts[rep]
-    a, b = ends[:n], ends[n:]
-    keep = np.any(a != b, axis=1)
-    # Ends that only one segment uses may land on another segment's interior (T-junction).
-    ids = rep.copy()
-    counts = np.bincount(ids, minlength=len(pts))
-    dangling = [k for k in range(len(pts)) if counts[ids[k]] == 1 and keep[k % n]] if n else []
-    lines = shapely.linestrings(np.stack([a, b], axis=1)) if n else np.array([])
-    inserts: dict[int, list[Point2]] = {}
-    if dangling:
-        tree = STRtree(lines)
-        probe = shapely.points(ends[dangling])
-        hit_in, hit_seg = tree.query(probe, predicate="dwithin", distance=snap)
-        best: dict[int, tuple[float, int]] = {}
-        for qi, si in zip(hit_in.tolist(), hit_seg.tolist()):
-            k = dangling[qi]
-            if si == k % n or not keep[si]:
-                continue
-            d = float(shapely.distance(probe[qi], lines[si]))
-            if qi not in best or d < best[qi][0]:
-                best[qi] = (d, si)
-        for qi, (_, si) in best.items():
-            k = dangling[qi]
-            line = lines[si]
-            q = shapely.line_interpolate_point(line, shapely.line_locate_point(line, probe[qi]))
-            qx, qy = float(shapely.get_x(q)), float(shapely.get_y(q))
-            pa, pb = tuple(a[si]), tuple(b[si])
-            if (qx, qy) in (pa, pb):
-                continue
-            inserts.setdefault(si, []).append((qx, qy))
-            if k < n:
-                a[k] = (qx, qy)
-            else:
-                b[k - n] = (qx, qy)
-    out: list[tuple[Point2, Point2, int]] = []
-    seen: set[tuple[Point2, Point2, bool]] = set()
-    for i in range(n):
-        if not keep[i]:
+def _misses(drawing: Drawing, reach: float) -> list[float]:
+    """How far each crease end lies from the line it meets (those within ``reach``):
+    the nearest other stroke, or its nearest vertex when that is about as near (ends
+    that meet are joined point to point)."""
+    lines = [LineString(s.points) for s in drawing.strokes if len(s.points) >= 2]
+    strokes = [s for s in drawing.strokes if len(s.points) >= 2]
+    tree = STRtree(lines)
+    out: list[float] = []
+    for k, s in enumerate(strokes):
+        if s.kind != "hinge":
             continue
-        p, q = (float(a[i, 0]), float(a[i, 1])), (float(b[i, 0]), float(b[i, 1]))
-        chain = [p]
-        if i in inserts:
-            dx, dy = q[0] - p[0], q[1] - p[1]
-            chain += sorted(set(inserts[i]), key=lambda r: (r[0] - p[0]) * dx + (r[1] - p[1]) * dy)
-        chain.append(q)
-        for u, v in zip(chain, chain[1:]):
-            if u == v:
-                continue
-            # Duplicates drop within a kind; a hinge drawn over a contour keeps both.
-            key = ((u, v) if u <= v else (v, u)) + (drawing.strokes[int(seg.src[i])].kind == "hinge",)
-            if key in seen:
-                continue
-            seen.add(key)
-            out.append((u, v, int(seg.src[i])))
+        for end in (Point(s.points[0]), Point(s.points[-1])):
+            best = math.inf
+            for j in tree.query(end, predicate="dwithin", distance=reach).tolist():
+                if j == k:
+                    continue
+                d_line = lines[j].distance(end)
+                d_vertex = float(shapely.distance(end, shapely.points(np.asarray(strokes[j].points))).min())
+                best = min(best, d_vertex if d_vertex <= 4 * d_line else d_line)
+            if math.isfinite(best) and best > 0:
+                out.append(best)
     return out
 
 
-def _open_ends(segs: list[tuple[Point2, Point2, int]]) -> list[Point2]:
-    deg: dict[Point2, int] = {}
-    for p, q, _ in segs:
-        deg[p] = deg.get(p, 0) + 1
-        deg[q] = deg.get(q, 0) + 1
-    return sorted(p for p, d in deg.items() if d == 1)
+def _crease_hint(drawing: Drawing, bodies: list[Polygon], snap: float, tol: Tolerance) -> str:
+    """For creases that miss the lines they meet by a rounding (short of another line,
+    or past the outline): a snap, tried, that joins every one of them, if one under 1%
+    of the drawing's size does."""
+    x0, y0, x1, y1 = shapely.union_all(bodies).bounds
+    reach = 0.01 * math.hypot(x1 - x0, y1 - y0)
+    misses = [d for d in _misses(drawing, reach) if d > snap]
+    if not misses:
+        return ""
+    # The smallest snap that works changes the drawing least: try them from the smallest
+    # miss up (at most sixteen, spread over the misses).
+    trials = sorted({float(_snap_hint(d * k)) for d in misses for k in (1.0, 1.4)})
+    if len(trials) > 16:
+        trials = [trials[round(i * (len(trials) - 1) / 15)] for i in range(16)]
+    for trial in trials:
+        try:
+            _mapping(drawing, trial, tol, None)
+        except DesignError:
+            continue
+        return f"; crease ends miss the lines they meet by up to {max(misses):.3g} mm: --snap {trial:g} joins them"
+    return f"; crease ends miss the lines they meet by up to {max(misses):.3g} mm"
 
 
-def _open_outline_error(source: str, ends: list[Point2], snap: float) -> DesignError:
-    if len(ends) >= 2:
-        arr = np.asarray(ends)
-        d = np.hypot(arr[:, None, 0] - arr[None, :, 0], arr[:, None, 1] - arr[None, :, 1])
-        np.fill_diagonal(d, np.inf)
-        i, j = np.unravel_index(int(np.argmin(d)), d.shape)
-        w = float(d[i, j])
-        return DesignError(
-            f"{source}: the outline does not close: a gap of {w:.4g} mm between {_p(ends[i])} and {_p(ends[j])} "
-            f"(--snap {snap:g}; --snap {_snap_hint(w)} would close it)"
-        )
-    return DesignError(f"{source}: the outline does not close: an open end at {_p(ends[0])}")
-
-
-def _material_test(rings: list[Polygon]):
-    """A function telling, for an array of points, which lie inside an odd number of ``rings``."""
-    tree = STRtree(rings) if rings else None
-
-    def inside(points: np.ndarray) -> np.ndarray:
-        if tree is None or len(points) == 0:
-            return np.zeros(len(points), dtype=bool)
-        idx, _ = tree.query(shapely.points(points), predicate="within")
-        return np.bincount(idx, minlength=len(points)) % 2 == 1
-
-    return inside
-
-
-def _faces(lines: list[LineString]) -> tuple[list[Polygon], Any]:
-    noded = shapely.union_all(lines)
-    return list(shapely.get_parts(shapely.polygonize([noded]))), noded
-
-
-def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance = TOL) -> dict[str, Any]:
+def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance = TOL,
+                   notes: list[str] | None = None) -> dict[str, Any]:
     """The ``bodies``, ``hinges`` and ``rivets`` of a design mapping from ``drawing``.
+
+    ``notes``, when given, receives one-line remarks (crease ends clipped, a drawing
+    that came out as one body while crease-like layers were ignored).
 
     Raises
     ------
     DesignError
         One line naming the file and where (mm): an open outline, a hinge line that
         does not separate two faces, two names in a face or one name in two faces,
-        rivets of different diameters, no outline at all.
+        rivets of different diameters, no outline at all.  Where creases miss the
+        lines they should meet by a rounding, the message names a ``--snap`` that was
+        tried and joins them all.
     """
+    check_snap(snap, drawing.source)
+    try:
+        return _mapping(drawing, snap, tol, notes)
+    except _CreaseMiss as exc:
+        raise DesignError(f"{exc.args[0][:-1]}{_crease_hint(drawing, exc.bodies, snap, tol)})") from None
+
+
+class _CreaseMiss(DesignError):
+    """A crease that does not part two faces: the message ends in ``)``, for a hint to go before it."""
+
+    def __init__(self, message: str, bodies: list[Polygon]) -> None:
+        super().__init__(message)
+        self.bodies = bodies
+
+
+def _mapping(drawing: Drawing, snap: float, tol: Tolerance, notes: list[str] | None) -> dict[str, Any]:
+    """:func:`design_mapping` (the snap checked)."""
     src = drawing.source
-    check_snap(snap, src)
     segs = snapped_segments(drawing, snap)
     strokes = drawing.strokes
-    boundary = [(p, q) for p, q, s in segs if strokes[s].kind in ("outline", "hole")]
-    hinge_segs = [(p, q, s) for p, q, s in segs if strokes[s].kind == "hinge"]
-    circles = [c for c in drawing.circles if c.kind in ("outline", "hole")]
+    boundary = [s for s in segs if strokes[s[2]].kind in CONTOURS]
+    hinge_segs = [s for s in segs if strokes[s[2]].kind == "hinge"]
+    circles = [c for c in drawing.circles if c.kind in CONTOURS]
     rivets = [c for c in drawing.circles if c.kind == "rivet"]
     if not boundary and not circles:
         raise DesignError(f"{src}: no outline: draw the outline as closed contours on layer OUTLINE (or CUT, BODY, 0)")
-    ends = _open_ends([(p, q, 0) for p, q in boundary])
-    if ends:
-        raise _open_outline_error(src, ends, snap)
+    closed, chains = contours(src, boundary, strokes, snap) if boundary else ([], [])
 
     def circle_ring(c: Round) -> Polygon:
         from laminate.geometry import Circle
@@ -290,28 +166,25 @@ def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance 
 
     # Material: inside an odd number of drawn contours.  Circles inside the material
     # are round holes; any other circle is a contour of its own (a round body).
-    b_lines = [LineString([p, q]) for p, q in boundary]
-    b_faces, _ = _faces(b_lines) if b_lines else ([], None)
-    rings = [Polygon(f.exterior) for f in b_faces]
-    inside = _material_test(rings)
-    centers = np.asarray([c.center for c in circles], dtype=float).reshape(-1, 2)
-    in_rings = inside(centers).astype(int) if rings else np.zeros(len(circles), dtype=int)
-    # Circles inside circles (a hole in a round body) count towards the depth too.
-    if len(circles) > 1:
-        r = np.asarray([0.5 * c.diameter for c in circles])
-        dist = np.hypot(centers[:, None, 0] - centers[None, :, 0], centers[:, None, 1] - centers[None, :, 1])
-        in_rings = in_rings + np.sum(dist + r[:, None] < r[None, :], axis=1)
-    holes_mask = in_rings % 2 == 1
+    b_lines = [LineString([p, q]) for p, q, _ in closed]
+    ca = np.asarray([p for p, _, _ in closed], dtype=float).reshape(-1, 2)
+    cb = np.asarray([q for _, q, _ in closed], dtype=float).reshape(-1, 2)
+    inside = material_test(ca, cb)
+    holes_mask = circle_depths(circles, inside) % 2 == 1
     holes_mask |= np.array([c.kind == "hole" for c in circles], dtype=bool)
     round_holes = [c for c, h in zip(circles, holes_mask) if h]
     contour_circles = [c for c, h in zip(circles, holes_mask) if not h]
     if contour_circles:
-        rings += [circle_ring(c) for c in contour_circles]
+        rims = [np.asarray(circle_ring(c).exterior.coords, dtype=float) for c in contour_circles]
+        ca = np.vstack([ca, *(r[:-1] for r in rims)])
+        cb = np.vstack([cb, *(r[1:] for r in rims)])
         b_lines += [circle_ring(c).exterior for c in contour_circles]
-        inside = _material_test(rings)
+        inside = material_test(ca, cb)
 
     h_lines = [LineString([p, q]) for p, q, _ in hinge_segs]
-    faces, noded = _faces(b_lines + h_lines)
+    # A cut that closes a face with creases (a pop-up's, a kirigami's) bounds that face.
+    s_lines = [LineString([p, q]) for chain in chains for p, q, _ in chain]
+    faces, noded = faces_of(b_lines + h_lines + s_lines)
     reps = np.asarray([f.representative_point().coords[0] for f in faces], dtype=float).reshape(-1, 2)
     material = inside(reps)
     bodies = [f for f, m in zip(faces, material) if m]
@@ -327,7 +200,8 @@ def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance 
         return int(hits[0]) if len(hits) else None
 
     names = _names(drawing, bodies, face_of)
-    hinges = _hinges(drawing, hinge_segs, noded, bodies, body_tree, names, src)
+    hinges, moves = _hinges(drawing, hinge_segs, noded, bodies, body_tree, names, src, snap)
+    body_slits = slits_of(src, chains, bodies, body_tree)
 
     rivet_d = None
     body_rivets: list[list[list[float]]] = [[] for _ in bodies]
@@ -340,10 +214,13 @@ def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance 
         if k is None:
             raise DesignError(f"{src}: the rivet at {_p(c.center)} is not inside any body")
         body_rivets[k].append([c.center[0], c.center[1]])
+    def ring(coords) -> list[list[float]]:
+        return [list(moves.get((x, y), (x, y))) for x, y in coords[:-1]]
+
     body_holes: list[list[Any]] = [[] for _ in bodies]
     for k, f in enumerate(bodies):
-        for ring in f.interiors:
-            body_holes[k].append([[x, y] for x, y in ring.coords[:-1]])
+        for hole in f.interiors:
+            body_holes[k].append(ring(hole.coords))
     for c in round_holes:
         k = face_of(c.center)
         if k is None:
@@ -352,16 +229,35 @@ def design_mapping(drawing: Drawing, snap: float = DEFAULT_SNAP, tol: Tolerance 
 
     out_bodies = []
     for k, f in enumerate(bodies):
-        entry: dict[str, Any] = {"name": names[k], "outline": [[x, y] for x, y in f.exterior.coords[:-1]]}
+        entry: dict[str, Any] = {"name": names[k], "outline": ring(f.exterior.coords)}
         if body_holes[k]:
             entry["holes"] = body_holes[k]
         if body_rivets[k]:
             entry["rivets"] = body_rivets[k]
+        if body_slits[k]:
+            entry["slits"] = [{"points": pts} for pts in body_slits[k]]
         out_bodies.append(entry)
     mapping: dict[str, Any] = {"bodies": out_bodies, "hinges": hinges}
     if rivet_d is not None:
         mapping["rivets"] = {"diameter": rivet_d, "head_diameter": 2.0 * rivet_d}
+    if notes is not None:
+        _remarks(drawing, notes, shapely.union_all(bodies), snap, len(bodies), len(hinges))
     return mapping
+
+
+def _remarks(drawing: Drawing, notes: list[str], material: Any, snap: float, n_bodies: int, n_hinges: int) -> None:
+    """The notes a drawing's mapping earns: crease ends clipped to the outline, and a
+    drawing that came out as one body without hinges while crease-like things were ignored."""
+    n, worst = _overshoots(drawing, material, snap)
+    if n:
+        notes.append(f"{drawing.source}: {n} crease end(s) past the outline by at most {worst:.2g} mm clipped to it "
+                     f"(--snap {snap:g})")
+    if n_bodies == 1 and not n_hinges and drawing.hinge_like:
+        first = drawing.hinge_like[0].split("'")
+        key = first[1] if len(first) > 2 else "NAME"
+        notes.append(f"warning: {drawing.source}: came out as one body without hinges, but {', '.join(drawing.hinge_like)} "
+                     f"look like crease lines and were ignored; say what they are in the sidecar's [drawing_styles] "
+                     f"(e.g. \"{key}\" = \"hinge\")")
 
 
 def _names(drawing: Drawing, bodies: list[Polygon], face_of) -> list[str]:
@@ -396,9 +292,43 @@ def _names(drawing: Drawing, bodies: list[Polygon], face_of) -> list[str]:
     return names
 
 
-def _hinges(drawing: Drawing, hinge_segs, noded, bodies, body_tree, names, src) -> list[dict[str, Any]]:
+def _straightened(pairs: dict[tuple[int, int], list[tuple[int, int]]], pieces: list[LineString],
+                  snap: float) -> dict[Point2, Point2]:
+    """Vertices to move onto the straight line of the hinge they lie inside: snapping
+    lets a crease bend by up to ``snap`` where another line's end landed on it, and a
+    hinge line is straight (each vertex moves once, in every body that has it)."""
+    moves: dict[Point2, Point2] = {}
+    for members in pairs.values():
+        if len(members) < 2 and len(pieces[members[0][0]].coords) < 3:
+            continue
+        count: dict[Point2, int] = {}
+        inner: list[Point2] = []
+        for i, _ in members:
+            c = [(float(x), float(y)) for x, y in pieces[i].coords]
+            for v in (c[0], c[-1]):
+                count[v] = count.get(v, 0) + 1
+            inner += c[1:-1]
+        tips = [v for v, n in count.items() if n == 1]
+        if len(tips) != 2:
+            continue
+        inner += [v for v, n in count.items() if n == 2]
+        (x0, y0), (x1, y1) = tips
+        dx, dy = x1 - x0, y1 - y0
+        length2 = dx * dx + dy * dy
+        for v in inner:
+            t = ((v[0] - x0) * dx + (v[1] - y0) * dy) / length2
+            q = (x0 + t * dx, y0 + t * dy)
+            if 0 < math.dist(v, q) <= snap:
+                moves.setdefault(v, q)
+    return moves
+
+
+def _hinges(drawing: Drawing, hinge_segs, noded, bodies, body_tree, names, src,
+            snap: float) -> tuple[list[dict[str, Any]], dict[Point2, Point2]]:
+    """The hinges (one per pair of faces a crease parts) and the vertex moves that
+    make each hinge line straight."""
     if not hinge_segs:
-        return []
+        return [], {}
     strokes = drawing.strokes
     h_lines = [LineString([p, q]) for p, q, _ in hinge_segs]
     h_tree = STRtree(h_lines)
@@ -424,8 +354,9 @@ def _hinges(drawing: Drawing, hinge_segs, noded, bodies, body_tree, names, src) 
             c = chain.coords
             what = "stops inside a face" if len(faces) == 1 and bodies[next(iter(faces))].contains(mids[i]) else (
                 "runs along the outline" if len(faces) == 1 else "lies outside the outline")
-            raise DesignError(f"{src}: the hinge line from {_p(c[0])} to {_p(c[-1])} does not separate two faces "
-                              f"(it {what} near {_p(mids[i].coords[0])})")
+            message = (f"{src}: the hinge line from {_p(c[0])} to {_p(c[-1])} does not separate two faces "
+                       f"(it {what} near {_p(mids[i].coords[0])})")
+            raise (DesignError(message) if what == "runs along the outline" else _CreaseMiss(message, bodies))
         a, b = sorted(faces)
         pairs.setdefault((a, b), []).append((i, hinge_segs[hinge_of[i]][2]))
     out = []
@@ -434,7 +365,10 @@ def _hinges(drawing: Drawing, hinge_segs, noded, bodies, body_tree, names, src) 
         ranges = {strokes[s].range_deg for _, s in members} - {None}
         pair = f"'{names[a]}' and '{names[b]}'"
         if len(senses) > 1:
-            raise DesignError(f"{src}: the hinge between {pair} is drawn both mountain and valley")
+            raise DesignError(f"{src}: the hinge between {pair} is drawn both mountain and valley ("
+                              f"{_two_creases(strokes, members)}); two creases of opposite sense that part the same "
+                              f"two faces cannot both fold: part the faces between them with more creases or cuts, "
+                              f"or give them one sense")
         if len(ranges) > 1:
             raise DesignError(f"{src}: the hinge between {pair} is drawn with ranges "
                               f"{', '.join(f'{r:g}' for r in sorted(ranges))} deg; draw it with one")
@@ -443,7 +377,22 @@ def _hinges(drawing: Drawing, hinge_segs, noded, bodies, body_tree, names, src) 
         if senses:
             entry["sense"] = next(iter(senses))
         out.append(entry)
-    return out
+    return out, _straightened(pairs, pieces, snap)
+
+
+#: The keys a sidecar adds to those of a design file: what it says about its drawing.
+DRAWING_KEYS = ("drawing", "drawing_units", "drawing_scale", "drawing_styles")
+
+
+def check_sidecar_keys(sidecar: Mapping[str, Any], source: str) -> None:
+    """A :class:`DesignError` for a key neither a design file nor a sidecar knows,
+    naming every key either may hold."""
+    from laminate.design.parse import DESIGN_KEYS
+
+    allowed = (*DESIGN_KEYS, *DRAWING_KEYS)
+    for key in sidecar:
+        if key not in allowed:
+            raise DesignError(f"{source}: unknown key '{key}' in the design (allowed: {', '.join(allowed)})")
 
 
 def merge_sidecar(sidecar: dict[str, Any], drawn: dict[str, Any], source: str, scale: float = 1.0) -> dict[str, Any]:
@@ -454,9 +403,10 @@ def merge_sidecar(sidecar: dict[str, Any], drawn: dict[str, Any], source: str, s
     hole diameter comes from the drawn rivet circles).  ``scale`` is the sidecar's
     ``units``: drawn geometry (mm) is given in them so the mapping reads as one unit.
     """
+    check_sidecar_keys(sidecar, source)
     if "bodies" in sidecar:
         raise DesignError(f"{source}: give the bodies in the drawing or in [[bodies]], not both")
-    out = {k: v for k, v in sidecar.items() if k not in ("drawing", "hinges", "rivets")}
+    out = {k: v for k, v in sidecar.items() if k not in (*DRAWING_KEYS, "hinges", "rivets")}
 
     def sc(v: float) -> float:
         return v if scale == 1.0 else v / scale
@@ -472,10 +422,15 @@ def merge_sidecar(sidecar: dict[str, Any], drawn: dict[str, Any], source: str, s
                           else pts(h) for h in b["holes"]]
         if "rivets" in b:
             e["rivets"] = pts(b["rivets"])
+        if "slits" in b:
+            e["slits"] = [{"points": pts(s["points"])} for s in b["slits"]]
         bodies.append(e)
     out["bodies"] = bodies
 
-    rivets = dict(sidecar.get("rivets", {}))
+    given = sidecar.get("rivets", {})
+    if not isinstance(given, Mapping):
+        raise DesignError(f"{source}: [rivets] must be a table, got {str(given)[:40]}")
+    rivets = dict(given)
     if "rivets" in drawn:
         d = sc(drawn["rivets"]["diameter"])
         if "diameter" in rivets and abs(float(rivets["diameter"]) - d) > 1e-9:
@@ -554,6 +509,6 @@ def drawing_of(design, tol: Tolerance = TOL) -> Drawing:
 
 
 __all__ = [
-    "DEFAULT_SNAP", "Drawing", "KINDS", "Round", "Stroke", "Text", "design_mapping", "drawing_of", "merge_sidecar",
-    "snapped_segments",
+    "CONTOURS", "DEFAULT_SNAP", "DRAWING_KEYS", "Drawing", "DrawingOptions", "KINDS", "Round", "STYLE_KINDS", "Stroke",
+    "Text", "check_sidecar_keys", "design_mapping", "drawing_of", "merge_sidecar", "snapped_segments",
 ]

@@ -49,6 +49,13 @@ class Limits:
         Characters per name (design, layer, body, hinge).
     notes_depth:
         Nesting depth of ``notes``.
+    drawing_entities:
+        Entities a drawing may hold once its block references (DXF ``INSERT`` and
+        ``MINSERT``, SVG ``<use>``) are expanded, counted before they are.
+    drawing_segments:
+        Straight segments a drawing's curves may be flattened into, all together.
+    block_depth:
+        Nesting depth of block references.
     """
 
     length_mm: float = 10_000.0
@@ -62,6 +69,9 @@ class Limits:
     label_chars: int = 200
     name_chars: int = 100
     notes_depth: int = 32
+    drawing_entities: int = 200_000
+    drawing_segments: int = 2_000_000
+    block_depth: int = 64
 
 
 #: The default limits.

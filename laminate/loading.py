@@ -13,7 +13,7 @@ import importlib.util
 import inspect
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from laminate.design.parse import design_from_mapping
 from laminate.design.validation import validate
@@ -22,6 +22,9 @@ from laminate.errors import DesignError
 from laminate.limits import check_snap
 from laminate.tolerance import DEFAULT_SNAP
 from laminate.units import UNITS
+
+if TYPE_CHECKING:
+    from laminate.drawing import DrawingOptions
 
 #: Drawing files a design can be read from (or a TOML design can point at).
 DRAWING_SUFFIXES = (".dxf", ".svg", ".fold")
@@ -67,11 +70,15 @@ def load_design(path: str | Path, **params: Any) -> Design:
     return load(path, params)
 
 
-def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = DEFAULT_SNAP) -> Design:
-    """:func:`load_design` with the drawing ``snap`` (mm) given (checked whatever the design's kind)."""
+def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = DEFAULT_SNAP,
+         drawing: DrawingOptions | None = None) -> Design:
+    """:func:`load_design` with the drawing ``snap`` (mm) and what the user says of a
+    drawing (``--drawing-units``, ``--drawing-scale``) given, each checked whatever the
+    design's kind."""
     path = Path(path)
     params = params or {}
     check_snap(snap)
+    _cli_options(drawing)
     try:
         if not path.is_file():
             raise DesignError(f"{path}: no such design file")
@@ -79,7 +86,7 @@ def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = D
             return _load_python(path, params)
         if params:
             raise DesignError(f"{path}: a {path.suffix} design takes no --param (got {', '.join(params)})")
-        return design_from_mapping(design_mapping_of(path, snap), source=str(path))
+        return design_of_mapping(design_mapping_of(path, snap, drawing), str(path))
     except OSError as exc:
         raise DesignError(f"{path}: cannot read the design: {exc.strerror or exc}") from None
     except RecursionError:
@@ -126,21 +133,72 @@ def drawing_name(path: Path) -> str:
     return name if name and NAME_RE.match(name) else "drawing"
 
 
-def _drawing(path: Path, snap: float) -> tuple[dict[str, Any], tuple[str, ...]]:
+def _cli_options(drawing: DrawingOptions | None) -> None:
+    """The command line's ``--drawing-units`` / ``--drawing-scale``, checked up front."""
+    if drawing is not None:
+        from laminate.io.drawing import check_options
+
+        check_options(drawing)
+
+
+def _drawing(path: Path, snap: float, options: DrawingOptions) -> tuple[dict[str, Any], tuple[str, ...]]:
     from laminate.drawing import design_mapping  # drawings only: a .py or .toml design needs none of it
     from laminate.io.drawing import read  # the readers live at the edge (ezdxf, svgelements)
 
-    drawing = read(path)
-    return design_mapping(drawing, snap), drawing.notes
+    drawing = read(path, options)
+    notes = list(drawing.notes)
+    mapping = design_mapping(drawing, snap, notes=notes)
+    return mapping, tuple(notes)
 
 
-def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str, Any]:
+def _sidecar_options(data: dict[str, Any], path: Path, given: DrawingOptions | None) -> DrawingOptions:
+    """What a sidecar says of its drawing (``drawing_units``, ``drawing_scale``,
+    ``[drawing_styles]``), under what the command line says (which wins)."""
+    from laminate.drawing import DrawingOptions
+    from laminate.io.drawing import check_options, check_styles
+
+    side = DrawingOptions(data.get("drawing_units"), data.get("drawing_scale"),
+                          check_styles(data.get("drawing_styles", {}), str(path)))
+    check_options(side, str(path), ("drawing_units", "drawing_scale"))
+    if given is None:
+        return side
+    return DrawingOptions(given.units if given.units is not None else side.units,
+                          given.scale if given.scale is not None else side.scale, side.styles)
+
+
+def design_of_mapping(mapping: dict[str, Any], source: str) -> Design:
+    """:func:`design_from_mapping`, with a drawing's slits refused in one line that says
+    what they are while the design has no slits to give them to."""
+    try:
+        return design_from_mapping(mapping, source=source)
+    except DesignError as exc:
+        if "unknown key 'slits'" not in str(exc):
+            raise
+        raise _slit_refusal(mapping, source) from None
+
+
+def _slit_refusal(mapping: dict[str, Any], source: str) -> DesignError:
+    slits = [(b.get("name"), s["points"]) for b in mapping.get("bodies", []) if isinstance(b, dict)
+             for s in b.get("slits", ())]
+    name, pts = slits[0]
+    drawing = mapping.get("notes", {}).get("drawing", source) if isinstance(mapping.get("notes"), dict) else source
+    return DesignError(
+        f"{drawing}: open cut strokes are slits: {len(slits)} of them (the first in body '{name}', from "
+        f"({pts[0][0]:.3f}, {pts[0][1]:.3f}) to ({pts[-1][0]:.3f}, {pts[-1][1]:.3f})), and this version cannot cut "
+        f"slits yet; close them into hole contours, or mark them \"ignore\" in the sidecar's [drawing_styles]")
+
+
+def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP,
+                      drawing: DrawingOptions | None = None) -> dict[str, Any]:
     """The design mapping a ``.toml`` design or a drawing file holds, with its layup
     file and drawing read in (what ``laminate import`` writes out as plain TOML)."""
+    from laminate.drawing import DRAWING_KEYS, DrawingOptions
+
     path = Path(path)
     check_snap(snap)
+    _cli_options(drawing)
     if path.suffix.lower() in DRAWING_SUFFIXES:
-        drawn, notes = _drawing(path, snap)
+        drawn, notes = _drawing(path, snap, drawing or DrawingOptions())
         out: dict[str, Any] = {"name": drawing_name(path), "layup": "paper", **drawn}
         out["notes"] = {"drawing": path.name, **({"drawing_notes": list(notes)} if notes else {})}
         return out
@@ -156,6 +214,10 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str,
         table.setdefault("name", lp.stem)
         table["source"] = str(lp)
         data["layup"] = table
+    if "drawing" not in data:
+        stray = [k for k in DRAWING_KEYS if k in data]
+        if stray:
+            raise DesignError(f"{path}: {stray[0]} is for a design that names its drawing (drawing = \"part.dxf\")")
     if "drawing" in data:
         rel = data["drawing"]
         if not isinstance(rel, str) or not rel:
@@ -165,10 +227,12 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str,
             raise DesignError(f"{path}: drawing '{rel}' is not a {', '.join(DRAWING_SUFFIXES)} file")
         if not dp.is_file():
             raise DesignError(f"{path}: drawing '{rel}' not found (looked for {dp})")
-        from laminate.drawing import merge_sidecar
+        from laminate.drawing import check_sidecar_keys, merge_sidecar
 
-        drawn, notes = _drawing(dp, snap)
-        scale = UNITS.get(data.get("units", "mm"), 1.0)
+        check_sidecar_keys(data, str(path))
+        drawn, notes = _drawing(dp, snap, _sidecar_options(data, path, drawing))
+        units = data.get("units", "mm")
+        scale = UNITS.get(units, 1.0) if isinstance(units, str) else 1.0  # (a bad one: the design's own message)
         merged = merge_sidecar(data, drawn, str(path), scale)
         if notes and isinstance(merged.get("notes", {}), dict):
             merged["notes"] = {"drawing_notes": list(notes), **merged.get("notes", {})}

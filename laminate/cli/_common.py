@@ -133,22 +133,40 @@ def fail(message: str) -> typer.Exit:
 
 
 def warn_unused_snap(design: Path, snap: float) -> None:
-    """A one-line ``warning:`` on stderr when ``--snap`` was given for a design that reads no
-    drawing (a Python design, a TOML design without ``drawing = ...``): it changes nothing
-    there, which the user who typed it would want to know; the command goes on."""
+    """A one-line ``warning:`` on stderr for each drawing option (``--snap``,
+    ``--drawing-units``, ``--drawing-scale``) given for a design that reads no drawing (a
+    Python design, a TOML design without ``drawing = ...``): it changes nothing there,
+    which the user who typed it would want to know; the command goes on."""
     from typer._click.core import ParameterSource
     from typer._click.globals import get_current_context
 
     ctx = get_current_context(silent=True)
-    source = ctx.get_parameter_source("snap") if ctx is not None else None
-    if source not in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT):
+    if ctx is None:
+        return
+    given = [name for name in ("snap", "drawing_units", "drawing_scale") if name in ctx.params
+             and ctx.get_parameter_source(name) in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT)]
+    if not given:
         return
     from laminate.loading import DRAWING_SUFFIXES, reads_drawing
 
-    if not reads_drawing(design):
-        kinds = ", ".join(DRAWING_SUFFIXES[:-1]) + " and " + DRAWING_SUFFIXES[-1]
-        typer.echo(f"warning: --snap {snap:g} mm ignored: {design} reads no drawing "
-                   f"(--snap joins segment ends in {kinds} drawings)", err=True)
+    if reads_drawing(design):
+        return
+    kinds = ", ".join(DRAWING_SUFFIXES[:-1]) + " and " + DRAWING_SUFFIXES[-1]
+    for name in given:
+        if name == "snap":
+            typer.echo(f"warning: --snap {snap:g} mm ignored: {design} reads no drawing "
+                       f"(--snap joins segment ends in {kinds} drawings)", err=True)
+        else:
+            flag = "--" + name.replace("_", "-")
+            typer.echo(f"warning: {flag} {ctx.params[name]:g} ignored: {design} reads no drawing" if name ==
+                       "drawing_scale" else f"warning: {flag} {ctx.params[name]} ignored: {design} reads no drawing",
+                       err=True)
+
+
+def echo_notes(notes) -> None:
+    """A drawing's notes on stderr, one line each (``note: ...``; warnings as they are)."""
+    for note in notes:
+        typer.echo(note if str(note).startswith("warning: ") else f"note: {note}", err=True)
 
 
 def os_error(exc: OSError, fallback: object = "") -> str:

@@ -7,9 +7,9 @@ from typing import Annotated, Any
 
 import typer
 
-from laminate.cli._common import console, fail, os_error, plural, warn_unused_snap
+from laminate.cli._common import console, echo_notes, fail, os_error, plural, warn_unused_snap
 from laminate.cli._table import TableSpec, print_tables
-from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, json_flag, out_dir
+from laminate.cli.options import DesignArg, DrawingScaleOpt, DrawingUnitsOpt, ParamOpt, SnapOpt, json_flag, out_dir
 
 
 _MAX_ROWS = 40  # rows of the hinge and relief tables; the manifest has every one
@@ -21,13 +21,22 @@ def _params(params: list[str]) -> dict[str, Any]:
     return dict(parse_param(p) for p in params)
 
 
-def _load(design: Path, params: list[str], snap: float = 0.001):
+def drawing_options(units: str | None, scale: float | None):
+    """``--drawing-units`` / ``--drawing-scale`` as :class:`laminate.drawing.DrawingOptions` (``None`` when neither)."""
+    if units is None and scale is None:
+        return None
+    from laminate.drawing import DrawingOptions
+
+    return DrawingOptions(units, scale)
+
+
+def _load(design: Path, params: list[str], snap: float = 0.001, units: str | None = None,
+          scale: float | None = None):
     from laminate.loading import load
 
-    d = load(design, _params(params), snap=snap)
+    d = load(design, _params(params), snap=snap, drawing=drawing_options(units, scale))
     warn_unused_snap(design, snap)
-    for note in d.notes.get("drawing_notes", ()) if hasattr(d.notes, "get") else ():
-        typer.echo(f"note: {note}", err=True)
+    echo_notes(d.notes.get("drawing_notes", ()) if hasattr(d.notes, "get") else ())
     return d
 
 
@@ -120,6 +129,8 @@ def build_cmd(
     json_out: json_flag("the build summary") = False,
     format: Annotated[str, typer.Option("--format", metavar="FORMATS", help="Cut files: dxf, svg or dxf,svg.")] = "dxf",
     snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
     """Build a design into per-layer DXF (or SVG) cut files, release.dxf, manifest.json and overview.png."""
     from laminate.errors import DesignError
@@ -129,7 +140,7 @@ def build_cmd(
     try:
         formats = _formats(format)
         params = _params(param or [])
-        d = _load(design, param or [], snap)
+        d = _load(design, param or [], snap, drawing_units, drawing_scale)
         b = build(d, kerf=kerf)
         from laminate.io import write_build
 
@@ -153,13 +164,15 @@ def validate_cmd(
     kerf: KerfOpt = 0.0,
     param: ParamOpt = None,
     snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
     """Run every check of a build without writing anything."""
     from laminate.errors import DesignError
     from laminate.manufacture.process import build
 
     try:
-        b = build(_load(design, param or [], snap), kerf=kerf)
+        b = build(_load(design, param or [], snap, drawing_units, drawing_scale), kerf=kerf)
         from laminate.fold.graph import fold_mechanism
 
         mech = fold_mechanism(b)

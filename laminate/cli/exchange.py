@@ -16,7 +16,7 @@ from typing import Annotated, Callable, Optional
 import typer
 
 from laminate.cli._common import fail
-from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, fold_opt
+from laminate.cli.options import DesignArg, DrawingScaleOpt, DrawingUnitsOpt, ParamOpt, SnapOpt, fold_opt
 
 
 def _fold(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
@@ -108,20 +108,22 @@ def import_cmd(
     drawing: Annotated[Path, typer.Argument(help="A drawing (.dxf, .svg, .fold) or a TOML design pointing at one.")],
     out: Annotated[Path, typer.Option(help="The TOML design to write.")],
     snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
-    """Write a drawing's design as plain TOML: bodies with outlines, holes and rivets; hinges with ranges."""
-    from laminate.cli._common import warn_unused_snap
-    from laminate.design.parse import design_from_mapping
+    """Write a drawing's design as plain TOML: bodies with outlines, holes, slits and rivets; hinges with ranges."""
+    from laminate.cli._common import echo_notes, warn_unused_snap
+    from laminate.cli.build import drawing_options
     from laminate.errors import DesignError
     from laminate.io.toml import dumps
-    from laminate.loading import design_mapping_of
+    from laminate.loading import design_mapping_of, design_of_mapping
 
     try:
-        mapping = design_mapping_of(drawing, snap)
+        mapping = design_mapping_of(drawing, snap, drawing_options(drawing_units, drawing_scale))
         warn_unused_snap(drawing, snap)
-        d = design_from_mapping(mapping, source=str(drawing))
-        for note in mapping.get("notes", {}).get("drawing_notes", ()):
-            typer.echo(f"note: {note}", err=True)
+        d = design_of_mapping(mapping, str(drawing))
+        notes = mapping.get("notes", {})
+        echo_notes(notes.get("drawing_notes", ()) if isinstance(notes, dict) else ())
         text = dumps(mapping, f"{IMPORT_MARK} from {drawing.name}; `laminate build` makes the same cut files")
         _guard(out, IMPORT_MARK)
         _atomic_write(out, text)
@@ -141,6 +143,9 @@ def export_cmd(
                                                                      "mounts (default: the first).")] = None,
     fold: fold_opt("A hinge or mount angle; mjcf stores the solved pose as keyframe 'pose'; repeatable.") = None,
     param: ParamOpt = None,
+    snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
     """Export the design for another tool: fold (FOLD 1.2 for Origami Simulator and Rabbit Ear), mjcf (a MuJoCo
     model with STL meshes beside it) or urdf (tree mechanisms, for ROS)."""
@@ -157,7 +162,7 @@ def export_cmd(
         pose = parse_folds(fold or [])
         if pose and format in _NO_POSE:
             raise DesignError(_NO_POSE[format])
-        d = _load(design, param or [])
+        d = _load(design, param or [], snap, drawing_units, drawing_scale)
         target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
         _guard_export(target, _SUFFIX.get(format), _MARKERS.get(format))
         files = EXPORTERS[format](build(d), target, root, pose)

@@ -29,6 +29,16 @@ ParamOpt = Annotated[Optional[list[str]], typer.Option(
 SnapOpt = Annotated[float, typer.Option(
     "--snap", metavar="MM", help="Drawings: segment ends closer than this (mm) are joined.")]
 
+#: ``--drawing-units UNIT``: the length of one drawing unit, whatever the file says.
+DrawingUnitsOpt = Annotated[Optional[str], typer.Option(
+    "--drawing-units", metavar="UNIT", help="Drawings: one drawing unit is one UNIT (mm, cm, m, in, pt or px), "
+                                            "whatever the file says ($INSUNITS, frame_unit, width/viewBox).")]
+
+#: ``--drawing-scale K``: every drawn length times K, after the units.
+DrawingScaleOpt = Annotated[Optional[float], typer.Option(
+    "--drawing-scale", metavar="K", help="Drawings: multiply every drawn length by K, after the units (a unitless "
+                                         "FOLD unit is K mm).")]
+
 #: ``--root BODY``: the body that stays put when a design folds.
 RootOpt = Annotated[Optional[str], typer.Option(
     "--root", metavar="BODY", help="Body that stays put when folding (default: the first; a design with "

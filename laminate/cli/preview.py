@@ -9,7 +9,9 @@ from typing import Annotated
 import typer
 
 from laminate.cli._common import fail, os_error
-from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, fold_opt, out_dir
+from laminate.cli.options import (
+    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, HingeModelOpt, ParamOpt, RootOpt, SnapOpt, fold_opt, out_dir,
+)
 
 
 def parse_folds(specs: list[str]) -> dict[str, float]:
@@ -100,6 +102,9 @@ def preview_cmd(
     frames: Annotated[int, typer.Option(help="Keyframes of --animate (at least 24).")] = 24,
     seconds: Annotated[float, typer.Option(help="Length of the --animate animation, seconds.")] = 2.0,
     strict: Annotated[bool, typer.Option(help="Exit 3 when any two bodies collide in the folded pose.")] = False,
+    snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
     """Write the laminate as solids (one per body and layer): flat.glb, flat.stl, flat.png,
     and with --fold the folded state as folded.glb/.stl/.png, with a collision check (colliding
@@ -119,7 +124,7 @@ def preview_cmd(
             raise DesignError(f"--frames {frames}: give 24 to 10000 keyframes")
         if not (math.isfinite(seconds) and 0.0 < seconds <= 3600.0):
             raise DesignError(f"--seconds {seconds:g}: give a length in (0, 3600] seconds")
-        d = _load(design, param or [])
+        d = _load(design, param or [], snap, drawing_units, drawing_scale)
         b = build(d)
         from laminate.fold.graph import fold_mechanism
         from laminate.fold.solve import fold_path, sense_guess, solve_fold

@@ -6,7 +6,9 @@ from pathlib import Path
 
 import typer
 
-from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, fold_opt, out_dir
+from laminate.cli.options import (
+    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, HingeModelOpt, ParamOpt, RootOpt, SnapOpt, fold_opt, out_dir,
+)
 
 
 def view_cmd(
@@ -17,6 +19,9 @@ def view_cmd(
     root: RootOpt = None,
     hinge_model: HingeModelOpt = None,
     param: ParamOpt = None,
+    snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
     """Write DIR/index.html: the model folding from flat to the pose under a slider, layer toggles, the
     hinge table, collisions of the pose and the cut files' overview, in one page that needs no network."""
@@ -31,7 +36,7 @@ def view_cmd(
         angles = parse_folds(fold or [])
         if hinge_model not in (None, "arc", "pin"):
             raise DesignError(f"--hinge-model '{hinge_model}' is unknown (use arc or pin)")
-        d = _load(design, param or [])
+        d = _load(design, param or [], snap, drawing_units, drawing_scale)
         from laminate.io import check_destination
 
         folder = out if out is not None else Path("output") / f"{d.name}-view"

@@ -31,6 +31,10 @@ from laminate.tolerance import TOL, Tolerance
 from laminate.units import UNITS
 
 
+#: The keys of a design mapping (a design file's top level).
+DESIGN_KEYS = ("name", "units", "layup", "layers", "materials", "sheet", "rivets", "bodies", "hinges", "mounts", "notes")
+
+
 def _fail(source: str, message: str) -> DesignError:
     return DesignError(f"{source}: {message}")
 
@@ -142,9 +146,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     DesignError
         With a one-line message naming ``source`` and the offending entry.
     """
-    _check_keys(source, "the design", data,
-                ("name", "units", "layup", "layers", "materials", "sheet", "rivets", "bodies", "hinges", "mounts",
-                 "notes"))
+    _check_keys(source, "the design", data, DESIGN_KEYS)
     name = data.get("name")
     try:
         check_name("design", name)
@@ -297,4 +299,4 @@ def _hinge_name(source: str, i: int, name: Any) -> str:
     return name
 
 
-__all__ = ["design_from_mapping"]
+__all__ = ["DESIGN_KEYS", "design_from_mapping"]

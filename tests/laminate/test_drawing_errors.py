@@ -105,8 +105,8 @@ def test_unsupported_entity_on_a_design_layer(tmp_path):
 
 
 def test_unknown_dxf_units_and_not_a_dxf(tmp_path):
-    msg = refuse(tmp_path, dxf_file(tmp_path / "feet.dxf", lambda m: square(m, 0, 0, 1, 1), units=2))
-    assert "unknown units" in msg and "$INSUNITS = 2" in msg
+    msg = refuse(tmp_path, dxf_file(tmp_path / "bad-units.dxf", lambda m: square(m, 0, 0, 1, 1), units=99))
+    assert "unknown units" in msg and "$INSUNITS = 99" in msg
     bad = tmp_path / "junk.dxf"
     bad.write_bytes(b"\x00\x01 not a drawing")
     assert "not a readable DXF" in refuse(tmp_path, bad)
@@ -121,16 +121,21 @@ def test_rivets_of_two_diameters(tmp_path):
     assert "rivets of two diameters, 2 mm and 3 mm" in refuse(tmp_path, dxf_file(tmp_path / "r.dxf", draw))
 
 
-def test_svg_without_size_and_with_a_colour_that_means_nothing(tmp_path):
+def test_svg_with_a_viewbox_but_no_size_reads_css_px_with_a_note_and_a_colour_that_means_nothing(tmp_path):
     f = tmp_path / "nosize.svg"
-    f.write_text('<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 10 10"><rect width="5" height="5" '
+    f.write_text('<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 100"><rect width="50" height="40" '
                  'stroke="#000"/></svg>')
-    assert "no width" in refuse(tmp_path, f)
+    r = runner.invoke(app, ["import", str(f), "--out", str(tmp_path / "nosize.toml")])
+    assert r.exit_code == 0 and "one user unit read as a CSS px" in r.stderr, r.output
+    import laminate
+
+    body = laminate.load_design(tmp_path / "nosize.toml").bodies[0]
+    assert body.outline.area == pytest.approx(50 * 40 * (25.4 / 96) ** 2)
     f = tmp_path / "grey.svg"
     f.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="10mm" height="10mm" viewBox="0 0 10 10">'
-                 '<rect id="r1" x="1" y="1" width="5" height="5" stroke="#808080" fill="none"/></svg>')
+                 '<rect id="r1" x="1" y="1" width="5" height="5" stroke="#8040c0" fill="none"/></svg>')
     msg = refuse(tmp_path, f)
-    assert "<rect id='r1'>" in msg and "#808080" in msg
+    assert "<rect id='r1'>" in msg and "#8040c0" in msg and "[drawing_styles]" in msg
     f = tmp_path / "pct.svg"
     f.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="100%" height="10mm"/>')
     assert "unknown units" in refuse(tmp_path, f)

@@ -1,54 +1,155 @@
-"""DXF drawings (ezdxf; R12 to R2018) read into a :class:`laminate.drawing.Drawing`.
+"""DXF drawings (ezdxf; R12 to R2018, ASCII or binary) read into a :class:`laminate.drawing.Drawing`.
 
-Layers (case-insensitive): ``OUTLINE`` (also ``0``, ``CUT``, ``BODY``) outline and
-holes, ``HOLE`` holes, ``HINGE`` (also ``FOLD``, ``JOINT``) hinge lines, ``MOUNTAIN``
-and ``VALLEY`` hinge lines with a fold sense, ``RIVET`` rivet circles.  A file whose
-entities all sit on layer ``0`` is read by colour instead, as foldable_robotics users
-draw: ACI 1 (red) mountain, 5 (blue) valley, 3 (green) hole, any other colour outline.
+Layers (any case, singular or plural; see :data:`laminate.io.drawing.LAYERS`):
+``OUTLINE`` (also ``0``, ``BODY``) outline and holes, ``CUT`` cuts (closed: contours;
+open: slits), ``HOLE`` holes, ``HINGE`` (also ``FOLD``, ``JOINT``) hinge lines,
+``MOUNTAIN`` / ``HINGE_MOUNTAIN`` and ``VALLEY`` / ``HINGE_VALLEY`` hinge lines with a
+fold sense, ``RIVET`` rivet circles: foldable_robotics' ``body``, ``joints``, ``cuts``,
+``holes``, ``hinge_mountain``, ``hinge_valley`` are among them.  A file whose entities
+all sit on layer ``0`` is read by colour instead, as foldable_robotics users draw: ACI 1
+(red) mountain, 5 (blue) valley, 3 (green) hole, any other colour outline.  A sidecar's
+``[drawing_styles]`` comes before all of it (layer names, ``#rrggbb`` or ``aci:N``
+colours, ``dash:LINETYPE``).  Every other layer is ignored, and named with its entity
+count in one note.
+
 LINE, LWPOLYLINE, POLYLINE, ARC, CIRCLE, ELLIPSE and SPLINE are geometry (curves
-flattened to within 0.01 mm, circles kept), TEXT and MTEXT on any layer name the
-face they stand in; block references are exploded.  Units from ``$INSUNITS``.
+flattened to within 0.01 mm, circles kept), TEXT and MTEXT on any layer name the face
+they stand in.  Block references (``INSERT``, ``MINSERT`` arrays) are expanded through
+ezdxf's ``multi_insert`` and ``virtual_entities``, what is drawn on layer ``0`` inside a
+block taking the reference's layer, after their count is checked against the limit
+(:data:`laminate.limits.LIMITS`); every coordinate is checked finite and within the
+laser bed before any curve is flattened.  Units from ``$INSUNITS`` (``--drawing-units``
+overrides them, ``--drawing-scale`` multiplies).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, Iterator
 
 import ezdxf
-from ezdxf import bbox, recover
+from ezdxf import recover
 from ezdxf.math import OCS
 
-from laminate.drawing import Drawing, Round, Stroke, Text
+from laminate.drawing import Drawing, DrawingOptions, Round, Stroke, Text
 from laminate.errors import DesignError
-from laminate.io.drawing import FLATTEN, LAYERS
+from laminate.io.drawing import (
+    FLATTEN, Ignored, check_extents, count_limit, factor, finite, hinge_like, layer_kind, styles_of,
+)
+from laminate.limits import LIMITS
 
-#: ``$INSUNITS`` codes read, with mm per drawing unit.
+#: ``$INSUNITS`` codes read exactly, with their name and mm per drawing unit (others: ezdxf's table).
 INSUNITS = {1: ("in", 25.4), 4: ("mm", 1.0), 5: ("cm", 10.0), 6: ("m", 1000.0)}
 _GEOMETRY = ("LINE", "LWPOLYLINE", "POLYLINE", "ARC", "CIRCLE", "ELLIPSE", "SPLINE")
 _COLOUR_KIND = {1: ("hinge", "mountain"), 5: ("hinge", "valley"), 3: ("hole", "")}
 
 
-def _entities(layout):
-    """Every entity of ``layout`` with block references exploded (recursively)."""
-    for e in layout:
-        if e.dxftype() == "INSERT":
-            yield from _entities(e.virtual_entities())
-        else:
-            yield e
+def _open(path: Path) -> Any:
+    """The ezdxf document in ``path``: the one place this reader opens its file.
 
-
-def _where(e) -> str:
+    ezdxf reads ASCII and binary DXF; a damaged file goes through its recover mode,
+    and whatever still fails (a truncated binary file raises struct or index errors
+    deep inside) is one line."""
+    src = str(path)
     try:
-        box = bbox.extents([e])
-        if box.has_data:
-            c = box.center
-            return f"{e.dxftype()} on layer {e.dxf.layer} at ({c.x:.3f}, {c.y:.3f})"
-    except Exception:  # noqa: BLE001 - a location is a courtesy; the message stands without it
-        pass
-    return f"{e.dxftype()} on layer {e.dxf.layer}"
+        try:
+            return ezdxf.readfile(path)
+        except (ezdxf.DXFStructureError, ezdxf.DXFError, UnicodeDecodeError, ValueError):
+            # A damaged or odd file (some CAD exports): ezdxf's recover mode reads what it can.
+            return recover.readfile(path)[0]
+    except OSError as exc:
+        if exc.errno is not None:
+            raise DesignError(f"{src}: cannot read ({exc.strerror})") from None
+        # ezdxf says "not a DXF file" as an IOError without errno.
+        raise DesignError(f"{src}: not a readable DXF file ({' '.join(str(exc).split())[:120]})") from None
+    except Exception as exc:  # noqa: BLE001 - ezdxf raises many types on a broken file
+        raise DesignError(f"{src}: not a readable DXF file ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())[:120]})") from None
 
 
-def _colour(e, doc) -> int:
+def _units(doc: Any, src: str, options: DrawingOptions) -> tuple[float, str, list[str]]:
+    """mm per drawing unit, what fixed it (for messages) and the notes it earns."""
+    code = doc.header.get("$INSUNITS", 0)
+    notes: list[str] = []
+    if options.units is not None:
+        said = f"--drawing-units {options.units}"
+        stated = None
+    elif code in (0, None):
+        said, stated = "no $INSUNITS (mm)", None
+        notes.append(f"{src}: no $INSUNITS (or 0, unitless): read as mm")
+    else:
+        try:
+            name, stated = INSUNITS.get(code) or (ezdxf.units.unit_name(code).lower(),
+                                                  ezdxf.units.conversion_factor(code, ezdxf.units.MM))
+        except (ValueError, KeyError, TypeError):
+            raise DesignError(f"{src}: unknown units: $INSUNITS = {code} (read: 1 in, 4 mm, 5 cm, 6 m, "
+                              f"0 unitless = mm; or give --drawing-units)") from None
+        said = f"$INSUNITS = {code} ({name})"
+        if code == 6:
+            notes.append(f"{src}: $INSUNITS = 6: one drawing unit is 1 m (ezdxf.new() writes metres unless told "
+                         f"otherwise; give --drawing-units mm if it is drawn in mm)")
+    if options.scale is not None:
+        said += f" x --drawing-scale {options.scale:g}"
+    return factor(stated, options), said, notes
+
+
+def _check_expansion(doc: Any, src: str) -> None:
+    """Count what the modelspace's block references expand to, before expanding them:
+    an INSERT of a block of n entities is n, a MINSERT array rows x columns times that,
+    nested blocks multiply (a file of 26 kB can ask for 2^25)."""
+    memo: dict[str, int] = {}
+
+    def block(name: str, stack: tuple[str, ...]) -> int:
+        if name in memo:
+            return memo[name]
+        if name in stack:
+            raise DesignError(f"{src}: block '{name}' inserts itself (through {' > '.join(stack)})")
+        if len(stack) >= LIMITS.block_depth:
+            raise DesignError(f"{src}: block references nested more than {LIMITS.block_depth} deep "
+                              f"({' > '.join(stack[:3])} > ...)")
+        definition = doc.blocks.get(name)
+        n = 0 if definition is None else sum(entity(e, (*stack, name)) for e in definition)
+        memo[name] = n
+        return n
+
+    def entity(e: Any, stack: tuple[str, ...]) -> int:
+        if e.dxftype() != "INSERT":
+            return 1
+        return max(1, e.mcount) * block(e.dxf.name, stack)
+
+    total = sum(entity(e, ()) for e in doc.modelspace())
+    count_limit(src, total, "its entities once block references are expanded", LIMITS.drawing_entities,
+                "entities per drawing")
+
+
+def _array(insert: Any) -> Iterator[Any]:
+    """The INSERTs of a MINSERT array (ezdxf's ``multi_insert``), rows or columns of zero
+    spacing made one first (ezdxf would walk them all to find the one place)."""
+    if insert.mcount <= 1:
+        yield insert
+        return
+    grid = insert.copy()
+    if not grid.dxf.row_spacing:
+        grid.dxf.row_count = 1
+    if not grid.dxf.column_spacing:
+        grid.dxf.column_count = 1
+    yield from grid.multi_insert()
+
+
+def _expanded(entities: Any, layer: str | None = None) -> Iterator[tuple[Any, str]]:
+    """``(entity, layer)`` for every entity, block references expanded: what a block
+    draws on layer ``0`` takes the layer of the reference that places it."""
+    for e in entities:
+        own = e.dxf.layer
+        here = layer if (layer is not None and own == "0") else own
+        if e.dxftype() == "INSERT":
+            for one in _array(e):
+                yield from _expanded(one.virtual_entities(), here)
+        else:
+            yield e, here
+
+
+def _colour(e: Any, doc: Any) -> int:
     c = e.dxf.get("color", 256)
     if c in (0, 256):  # BYBLOCK / BYLAYER
         layer = doc.layers.get(e.dxf.layer) if doc.layers.has_entry(e.dxf.layer) else None
@@ -56,78 +157,183 @@ def _colour(e, doc) -> int:
     return c
 
 
-def read(path: Path) -> Drawing:
-    """The drawing in the DXF file ``path``."""
-    src = str(path)
+def _rgb(e: Any, doc: Any) -> str:
+    """The entity's colour as ``#rrggbb`` (true colour, else its ACI colour's)."""
+    from ezdxf.colors import aci2rgb
+
+    rgb = e.rgb if e.dxf.hasattr("true_color") else aci2rgb(_colour(e, doc))
+    return "#{:02x}{:02x}{:02x}".format(*rgb)
+
+
+def _linetype(e: Any, doc: Any) -> str:
+    lt = e.dxf.get("linetype", "BYLAYER")
+    if lt.upper() == "BYLAYER" and doc.layers.has_entry(e.dxf.layer):
+        lt = doc.layers.get(e.dxf.layer).dxf.get("linetype", "CONTINUOUS")
+    return lt
+
+
+class _Kinds:
+    """What each entity is: the user's styles, then the layer conventions (or, in a
+    file drawn all on layer 0, the colour convention); the rest is tallied as ignored."""
+
+    def __init__(self, doc: Any, options: DrawingOptions, by_colour: bool) -> None:
+        self.doc, self.styles, self.by_colour = doc, styles_of(options.styles), by_colour
+        self.ignored = Ignored()
+
+    def __call__(self, e: Any, layer: str) -> tuple[str, str] | None:
+        if self.styles:
+            colour = _rgb(e, self.doc)
+            found, meaning = self.styles.lookup(layer, colour, None)
+            if not found:
+                found, meaning = self.styles.lookup(None, f"aci:{_colour(e, self.doc)}", None)
+            if not found:
+                lt = _linetype(e, self.doc)
+                found, meaning = self.styles.lookup(None, None, lt)
+                if not found and lt.upper() not in ("CONTINUOUS", "BYBLOCK", "BYLAYER"):
+                    found, meaning = self.styles.lookup(None, None, "dashed")
+            if found:
+                if meaning is None:
+                    self.ignored.add(f"layer '{layer}' ([drawing_styles])", e.dxftype())
+                return meaning
+        if self.by_colour:
+            return _COLOUR_KIND.get(_colour(e, self.doc), ("outline", ""))
+        meaning = layer_kind(layer)
+        if meaning is None:
+            self.ignored.add(f"layer '{layer}'", e.dxftype(), hinge_like(layer))
+        return meaning
+
+
+def _where(e: Any, layer: str, at: tuple[float, float] | None = None) -> str:
+    text = f"{e.dxftype()} on layer {layer}"
+    return text if at is None else f"{text} at ({at[0]:.3f}, {at[1]:.3f})"
+
+
+def _centre(e: Any) -> tuple[float, float] | None:
+    """The middle of an entity's extents, for a message (``None`` when it has none)."""
     try:
-        doc = ezdxf.readfile(path)
-    except (ezdxf.DXFStructureError, ezdxf.DXFError, UnicodeDecodeError, ValueError):
-        # A damaged or odd file (some CAD exports): ezdxf's recover mode reads what it can.
-        try:
-            doc, _ = recover.readfile(path)
-        except (ezdxf.DXFStructureError, ezdxf.DXFError, OSError, UnicodeDecodeError, ValueError) as exc:
-            raise DesignError(f"{src}: not a readable DXF file ({' '.join(str(exc).split())[:120]})") from None
-    except OSError as exc:
-        if exc.errno is not None:
-            raise DesignError(f"{src}: cannot read ({exc.strerror})") from None
-        # ezdxf says "not a DXF file" as an IOError without errno.
-        raise DesignError(f"{src}: not a readable DXF file ({' '.join(str(exc).split())[:120]})") from None
-    code = doc.header.get("$INSUNITS", 0)
-    notes: list[str] = []
-    if code in (0, None):
-        scale = 1.0
-        notes.append(f"{src}: no $INSUNITS (or 0, unitless): read as mm")
-    elif code in INSUNITS:
-        scale = INSUNITS[code][1]
-    else:
-        raise DesignError(f"{src}: unknown units: $INSUNITS = {code} (read: 1 in, 4 mm, 5 cm, 6 m, 0 unitless = mm)")
+        from ezdxf import bbox
 
-    entities = list(_entities(doc.modelspace()))
-    drawn = [e for e in entities if e.dxftype() not in ("TEXT", "MTEXT")]
-    by_colour = bool(drawn) and all(e.dxf.layer.upper() == "0" for e in drawn)
-    sagitta = FLATTEN / scale
-    strokes: list[Stroke] = []
-    circles: list[Round] = []
-    texts: list[Text] = []
+        box = bbox.extents([e], fast=True)
+        return (box.center.x, box.center.y) if box.has_data else None
+    except Exception:  # noqa: BLE001 - a location is a courtesy; the message stands without it
+        return None
 
-    def mm(v) -> tuple[float, float]:
-        return (float(v[0]) * scale, float(v[1]) * scale)
 
-    for e in entities:
-        kind_t = e.dxftype()
-        if kind_t in ("TEXT", "MTEXT"):
-            text = e.plain_text() if kind_t == "MTEXT" else e.plain_text()
-            p = e.dxf.insert
-            if kind_t == "TEXT":
-                p = OCS(e.dxf.extrusion).to_wcs(p)
-            texts.append(Text(text, mm(p), f"{kind_t} on layer {e.dxf.layer}"))
-            continue
-        layer = e.dxf.layer.upper()
-        if by_colour:
-            kind, sense = _COLOUR_KIND.get(_colour(e, doc), ("outline", ""))
-        elif layer in LAYERS:
-            kind, sense = LAYERS[layer]
-        else:
-            continue  # dimensions, title blocks, notes: not the design's
-        if kind_t not in _GEOMETRY or (kind_t == "POLYLINE" and not e.is_2d_polyline):
-            raise DesignError(f"{src}: unsupported entity {_where(e)} (design layers take LINE, LWPOLYLINE, "
-                              f"POLYLINE, ARC, CIRCLE, ELLIPSE, SPLINE, TEXT, MTEXT)")
-        where = f"{kind_t} on layer {e.dxf.layer}"
-        if kind_t == "CIRCLE":
+def _controls(e: Any, src: str, layer: str) -> tuple[str, Any, list[tuple[float, float]]]:
+    """What an entity is drawn by, before any flattening: ``("line", None, ends)``,
+    ``("circle", None, [centre, (radius, 0)])`` or ``("path", path, control points)``,
+    every number checked finite."""
+    t = e.dxftype()
+    try:
+        if t == "LINE":
+            pts = [(e.dxf.start.x, e.dxf.start.y), (e.dxf.end.x, e.dxf.end.y)]
+            kind, path = "line", None
+        elif t == "CIRCLE":
             c = OCS(e.dxf.extrusion).to_wcs(e.dxf.center)
-            d = 2.0 * float(e.dxf.radius) * scale
-            if kind == "hinge":
-                raise DesignError(f"{src}: a CIRCLE cannot be a hinge line ({_where(e)})")
-            circles.append(Round(mm(c), d, kind, where))
-            continue
-        if kind == "rivet":
-            raise DesignError(f"{src}: rivets are circles; {_where(e)} is not one")
-        if kind_t == "LINE":
-            pts = [mm(e.dxf.start), mm(e.dxf.end)]
+            pts = [(c.x, c.y), (float(e.dxf.radius), 0.0)]
+            kind, path = "circle", None
         else:
             from ezdxf import path as dxfpath
 
-            pts = [mm(v) for v in dxfpath.make_path(e).flattening(sagitta)]
-        if len(pts) >= 2:
-            strokes.append(Stroke(tuple(pts), kind, False, sense, None, where))
-    return Drawing(tuple(strokes), tuple(circles), tuple(texts), src, tuple(notes))
+            path = dxfpath.make_path(e)
+            pts = [(v.x, v.y) for v in path.control_vertices()]
+            kind = "path"
+    except DesignError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - ezdxf's construction tools raise many types on bad values
+        raise DesignError(f"{src}: {_where(e, layer)} cannot be read ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())[:80]}); a malformed or degenerate entity") from None
+    finite(src, _where(e, layer), (v for p in pts for v in p))
+    return kind, path, pts
+
+
+def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
+    """The drawing in the DXF file ``path``."""
+    src = str(path)
+    doc = _open(path)
+    scale, said, notes = _units(doc, src, options)
+    _check_expansion(doc, src)
+    try:
+        entities = list(_expanded(doc.modelspace()))
+    except DesignError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a block reference ezdxf cannot expand (missing block, bad scale)
+        raise DesignError(f"{src}: a block reference cannot be expanded ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())[:80]})") from None
+    drawn = [(e, layer) for e, layer in entities if e.dxftype() not in ("TEXT", "MTEXT")]
+    kinds = _Kinds(doc, options, bool(drawn) and all(layer.upper() == "0" for _, layer in drawn))
+    texts: list[Text] = []
+    parts: list[tuple[Any, str, tuple[str, str], str, Any, list[tuple[float, float]]]] = []
+    for e, layer in entities:
+        t = e.dxftype()
+        if t in ("TEXT", "MTEXT"):
+            p = e.dxf.insert
+            if t == "TEXT":
+                p = OCS(e.dxf.extrusion).to_wcs(p)
+            finite(src, _where(e, layer), (p.x, p.y))
+            texts.append(Text(e.plain_text(), (p.x, p.y), _where(e, layer)))
+            continue
+        meaning = kinds(e, layer)
+        if meaning is None:
+            continue  # dimensions, title blocks, notes: not the design's
+        if t not in _GEOMETRY or (t == "POLYLINE" and not e.is_2d_polyline):
+            raise DesignError(f"{src}: unsupported entity {_where(e, layer, _centre(e))} (design layers take LINE, LWPOLYLINE, "
+                              f"POLYLINE, ARC, CIRCLE, ELLIPSE, SPLINE, TEXT, MTEXT)")
+        kind, path_, pts = _controls(e, src, layer)
+        if kind == "circle" and meaning[0] == "hinge":
+            raise DesignError(f"{src}: a CIRCLE cannot be a hinge line ({_where(e, layer)})")
+        if kind != "circle" and meaning[0] == "rivet":
+            raise DesignError(f"{src}: rivets are circles; {_where(e, layer)} is not one")
+        parts.append((e, layer, meaning, kind, path_, pts))
+    _check_reach(src, parts, texts, scale, said)
+    strokes, circles = _geometry(src, parts, scale)
+    texts = [Text(t.text, (t.position[0] * scale, t.position[1] * scale), t.where) for t in texts]
+    return Drawing(tuple(strokes), tuple(circles), tuple(texts), src, (*notes, *kinds.ignored.note(src)),
+                   tuple(kinds.ignored.hinge_like))
+
+
+def _check_reach(src: str, parts: list, texts: list[Text], scale: float, said: str) -> None:
+    """The extents of the design's entities (control points, circles by centre and
+    radius) against the laser bed, before anything is flattened."""
+    xs: list[float] = []
+    ys: list[float] = []
+    for _, _, _, kind, _, pts in parts:
+        if kind == "circle":
+            (cx, cy), (r, _) = pts
+            xs += [cx - r, cx + r]
+            ys += [cy - r, cy + r]
+        else:
+            xs += [p[0] for p in pts]
+            ys += [p[1] for p in pts]
+    if xs:
+        check_extents(src, (min(xs), min(ys)), (max(xs), max(ys)), scale, said)
+
+
+def _geometry(src: str, parts: list, scale: float) -> tuple[list[Stroke], list[Round]]:
+    """Strokes and circles in mm, curves flattened within :data:`FLATTEN` mm, the
+    number of segments all together bounded by the limit."""
+    sagitta = FLATTEN / scale
+    budget = LIMITS.drawing_segments
+    strokes: list[Stroke] = []
+    circles: list[Round] = []
+    for e, layer, (kind, sense), how, path_, pts in parts:
+        where = f"{e.dxftype()} on layer {layer}"
+        if how == "circle":
+            (cx, cy), (r, _) = pts
+            circles.append(Round((cx * scale, cy * scale), 2.0 * r * scale, kind, where))
+            continue
+        if how == "line":
+            flat = pts
+        else:
+            flat = []
+            for v in path_.flattening(sagitta):
+                flat.append((v.x, v.y))
+                if len(flat) > budget:
+                    break
+        budget -= len(flat)
+        if budget < 0:
+            raise DesignError(f"{src}: its curves flatten to more than {LIMITS.drawing_segments} segments (the "
+                              f"limit of segments per drawing; within {FLATTEN} mm), at {_where(e, layer)}")
+        if len(flat) >= 2:
+            strokes.append(Stroke(tuple((x * scale, y * scale) for x, y in flat), kind, False, sense, None, where))
+    return strokes, circles

@@ -1,93 +1,172 @@
 """SVG drawings (svgelements) read into a :class:`laminate.drawing.Drawing`.
 
-Element by element: inside an Inkscape layer (``<g inkscape:groupmode="layer">``)
-whose label names a DXF design layer (OUTLINE, HOLE, HINGE, MOUNTAIN, ...), the layer
-decides what the element is; anywhere else its stroke colour does, in Origami
-Simulator's convention: ``#000`` outline, ``#f00`` mountain, ``#00f`` valley, ``#0f0``
-cut (holes), ``#ff0`` and ``#f0f`` ignored; a mountain or valley stroke's opacity
-sets ``range_deg = 180 x opacity``.  Elements without a stroke are ignored (a note
-counts them).  Paths (every command, transforms applied), lines, polylines,
-polygons, rects, circles, ellipses; ``<text>`` names the face it stands in.
+Element by element: a sidecar's ``[drawing_styles]`` first (an Inkscape layer's label,
+the stroke colour, ``dashed`` / ``solid``); then, inside an Inkscape layer
+(``<g inkscape:groupmode="layer">``) whose label names a design layer (OUTLINE, CUT,
+HOLE, HINGE, MOUNTAIN, ...), the layer; anywhere else the stroke colour, in Origami
+Simulator's convention: black outline, red mountain, blue valley, green cut (closed:
+a hole; open: a slit), magenta an undriven crease and grey a flat one (hinges without
+a sense), yellow (facet lines) ignored; a mountain or valley stroke's opacity sets
+``range_deg = 180 x opacity``.  Styles are read as a browser reads them (svgelements):
+``style=""``, CSS classes, ``rgb()``, ``rgba()``, ``#rrggbbaa``, ``hsl()``, named
+colours, ``currentColor``, ``stroke-opacity`` in percent.  Elements without a stroke,
+hidden ones (``display:none``, ``visibility:hidden``, a hidden Inkscape layer) and
+ignored colours are named with their count in one note.  Paths (every command,
+transforms applied), lines, polylines, polygons, rects, circles, ellipses; ``<text>``
+names the face it stands in.
 
 The SVG point ``(x, y)`` in user units is ``(x s, -y s)`` mm, ``s`` the mm per user
-unit from ``width``/``height`` against the ``viewBox``: the drawing keeps its look.
+unit from ``width``/``height`` against the ``viewBox`` (a viewBox alone: CSS px, with a
+note), or ``--drawing-units``, times ``--drawing-scale``: the drawing keeps its look.
+Before svgelements expands a ``<use>``, what every one expands to is counted against
+the limit; every coordinate is checked finite and within the laser bed before any
+curve is flattened.
 """
 
 from __future__ import annotations
 
+import io
 import math
+import re
 from pathlib import Path
+from typing import Any
 from xml.etree import ElementTree
 
-from laminate.drawing import Drawing, Round, Stroke, Text
+from laminate.drawing import Drawing, DrawingOptions, Round, Stroke, Text
 from laminate.errors import DesignError
-from laminate.io.drawing import FLATTEN, LAYERS
+from laminate.io.drawing import (
+    FLATTEN, Ignored, check_extents, count_limit, factor, finite, layer_kind, styles_of,
+)
+from laminate.limits import LIMITS
 
 PX = 25.4 / 96.0  # mm per CSS px: svgelements reports coordinates in px at 96 ppi
+SVG_NS = "http://www.w3.org/2000/svg"
 _INK = "{http://www.inkscape.org/namespaces/inkscape}"
-_COLOURS = {
+_XLINK = "{http://www.w3.org/1999/xlink}href"
+_COLOURS: dict[str, tuple[str, str] | None] = {
     "#000000": ("outline", ""), "#ff0000": ("hinge", "mountain"), "#0000ff": ("hinge", "valley"),
-    "#00ff00": ("hole", ""), "#ffff00": None, "#ff00ff": None,
+    "#00ff00": ("cut", ""), "#ff00ff": ("hinge", ""), "#ffff00": None,
 }
 _UNITS = {"mm": 1.0, "cm": 10.0, "in": 25.4, "pt": 25.4 / 72, "pc": 25.4 / 6, "px": PX, "": PX, "q": 0.25}
+_DEPTH = 256  # elements nested deeper than this are refused (svgelements recurses on them)
 
 
-def _length(src: str, what: str, text: str | None) -> float:
-    import re
+def _open(path: Path) -> bytes:
+    """The file's bytes: the one place this reader opens its file (ElementTree and
+    svgelements both read these)."""
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise DesignError(f"{path}: cannot read ({exc.strerror or exc})") from None
 
-    if text is None:
-        raise DesignError(f"{src}: the SVG has no {what}, so its size in mm is unknown; give the <svg> "
-                          f"width and height with units (e.g. width=\"120mm\") and a viewBox")
+
+def _root(data: bytes, src: str) -> ElementTree.Element:
+    try:
+        root = ElementTree.fromstring(data)
+    except (ElementTree.ParseError, UnicodeDecodeError, ValueError) as exc:
+        raise DesignError(f"{src}: not an SVG file ({' '.join(str(exc).split())[:120]})") from None
+    if root.tag not in ("svg", f"{{{SVG_NS}}}svg"):
+        ns, _, local = root.tag[1:].partition("}") if root.tag.startswith("{") else ("", "", root.tag)
+        what = f"<{local}> in namespace {ns}" if ns else f"<{root.tag}>"
+        raise DesignError(f"{src}: not an SVG file (the root element is {what}, not <svg> in {SVG_NS})")
+    return root
+
+
+def _check_expansion(root: ElementTree.Element, src: str) -> None:
+    """What the document expands to once every ``<use>`` is inlined, counted before
+    svgelements inlines them (nested uses double at each level), without recursion."""
+    ids = {el.get("id"): el for el in root.iter() if el.get("id") is not None}
+
+    def edges(el: ElementTree.Element) -> list[ElementTree.Element]:
+        out = list(el)
+        if el.tag.rpartition("}")[2] == "use":
+            href = el.get("href") or el.get(_XLINK) or ""
+            target = ids.get(href[1:]) if href.startswith("#") else None
+            if target is not None:
+                out.append(target)
+        return out
+
+    count: dict[int, int] = {}
+    visiting: set[int] = set()
+    stack = [(root, iter(edges(root)))]
+    visiting.add(id(root))
+    while stack:
+        if len(stack) > _DEPTH:
+            raise DesignError(f"{src}: elements nested more than {_DEPTH} deep (with <use> expanded)")
+        el, it = stack[-1]
+        nxt = next(it, None)
+        if nxt is None:
+            count[id(el)] = 1 + sum(count[id(c)] for c in edges(el))
+            visiting.discard(id(el))
+            stack.pop()
+            continue
+        if id(nxt) in visiting:
+            raise DesignError(f"{src}: a <use> refers to an element that contains it (id '{nxt.get('id')}')")
+        if id(nxt) not in count:
+            visiting.add(id(nxt))
+            stack.append((nxt, iter(edges(nxt))))
+    count_limit(src, count[id(root)], "its elements once every <use> is expanded", LIMITS.drawing_entities,
+                "entities per drawing")
+
+
+def _length(src: str, what: str, text: str) -> float:
     m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*([a-zA-Z%]*)\s*", text)
     if not m or m.group(2).lower() not in _UNITS:
-        raise DesignError(f"{src}: unknown units: {what} = \"{text}\" (use mm, cm, in, pt, pc or px)")
+        raise DesignError(f"{src}: unknown units: {what} = \"{text[:40]}\" (use mm, cm, in, pt, pc or px; or give "
+                          f"--drawing-units)")
     try:
         v = float(m.group(1)) * _UNITS[m.group(2).lower()]
     except ValueError:
-        raise DesignError(f"{src}: {what} = \"{text}\" is not a length") from None
+        raise DesignError(f"{src}: {what} = \"{text[:40]}\" is not a length") from None
     if not (v > 0 and math.isfinite(v)):
-        raise DesignError(f"{src}: {what} = \"{text}\" must be positive")
+        raise DesignError(f"{src}: {what} = \"{text[:40]}\" must be a positive length")
     return v
 
 
-def _opacity(value) -> float:
-    try:
-        v = float(str(value).strip().rstrip("%")) / (100.0 if str(value).strip().endswith("%") else 1.0)
-    except ValueError:
-        return 1.0
-    return min(max(v, 0.0), 1.0) if math.isfinite(v) else 1.0
-
-
-def _frame(path: Path) -> tuple[float, float, float, float, float]:
-    """``(s, x0, y0, vw, vh)``: mm per user unit, the viewBox origin and size (user
-    units; size 0 without a viewBox)."""
-    src = str(path)
-    try:
-        root = ElementTree.parse(path).getroot()
-    except (ElementTree.ParseError, OSError, UnicodeDecodeError) as exc:
-        raise DesignError(f"{src}: not an SVG file ({exc})") from None
-    if not root.tag.endswith("svg"):
-        raise DesignError(f"{src}: not an SVG file (root element <{root.tag}>)")
-    w = _length(src, "width", root.get("width"))
-    h = _length(src, "height", root.get("height"))
+def _frame(root: ElementTree.Element, src: str, options: DrawingOptions) -> tuple[float, float, float, float, float,
+                                                                                     str, list[str]]:
+    """``(s, x0, y0, vw, vh, said, notes)``: mm per user unit, the viewBox origin and
+    size (user units; size 0 without a viewBox), what fixed ``s``, and notes."""
+    notes: list[str] = []
     vb = root.get("viewBox")
-    if vb is None:
-        return PX, 0.0, 0.0, 0.0, 0.0
-    try:
-        x0, y0, vw, vh = (float(v) for v in vb.replace(",", " ").split())
-    except ValueError:
-        raise DesignError(f"{src}: viewBox \"{vb}\" must be four numbers") from None
-    if not (vw > 0 and vh > 0):
-        raise DesignError(f"{src}: viewBox \"{vb}\" has no size")
-    sx, sy = w / vw, h / vh
-    if abs(sx - sy) > 1e-6 * max(sx, sy):
-        raise DesignError(f"{src}: width/height ({w:g} x {h:g} mm) and viewBox ({vw:g} x {vh:g}) differ in "
-                          f"aspect, so the drawing would be stretched; make them agree")
-    return sx, x0, y0, vw, vh
+    x0 = y0 = vw = vh = 0.0
+    if vb is not None:
+        try:
+            x0, y0, vw, vh = (float(v) for v in vb.replace(",", " ").split())
+        except ValueError:
+            raise DesignError(f"{src}: viewBox \"{vb[:60]}\" must be four numbers") from None
+        if not all(math.isfinite(v) for v in (x0, y0, vw, vh)):
+            raise DesignError(f"{src}: viewBox \"{vb[:60]}\" must be four finite numbers")
+        if not (vw > 0 and vh > 0):
+            raise DesignError(f"{src}: viewBox \"{vb[:60]}\" has no size")
+    w, h = root.get("width"), root.get("height")
+    if options.units is not None:
+        said = f"--drawing-units {options.units}"
+        stated: float | None = None
+    elif w is None or h is None or vb is None:
+        if w is not None or h is not None:
+            for what, text in (("width", w), ("height", h)):
+                if text is not None:
+                    _length(src, what, text)
+        if vb is not None and (w is None or h is None):
+            notes.append(f"{src}: a viewBox without width and height: one user unit read as a CSS px "
+                         f"(1/96 in; give --drawing-units if it is another)")
+        said, stated = "CSS px", PX
+    else:
+        wmm, hmm = _length(src, "width", w), _length(src, "height", h)
+        sx, sy = wmm / vw, hmm / vh
+        if abs(sx - sy) > 1e-6 * max(sx, sy):
+            raise DesignError(f"{src}: width/height ({wmm:g} x {hmm:g} mm) and viewBox ({vw:g} x {vh:g}) differ in "
+                              f"aspect, so the drawing would be stretched; make them agree")
+        said, stated = f"width=\"{w}\" over a viewBox {vw:g} wide", sx
+    if options.scale is not None:
+        said += f" x --drawing-scale {options.scale:g}"
+    return factor(stated, options), x0, y0, vw, vh, said, notes
 
 
-def _flatten(shape, tol_px: float) -> list[list[tuple[float, float]]]:
-    """The shape's subpaths as point lists in px, curves flattened to ``tol_px``."""
+def _flatten(shape: Any, tol_px: float, budget: list[int]) -> list[list[tuple[float, float]]]:
+    """The shape's subpaths as point lists in px, curves flattened to ``tol_px`` (ezdxf's
+    adaptive flattening), taking from ``budget[0]`` segments."""
     from ezdxf.path import Path as DxfPath
     from svgelements import Arc, Close, CubicBezier, Line, Move, Path, QuadraticBezier
 
@@ -96,7 +175,13 @@ def _flatten(shape, tol_px: float) -> list[list[tuple[float, float]]]:
 
     def flush() -> None:
         if cur is not None and len(cur):
-            out.append([(v.x, v.y) for v in cur.flattening(tol_px)])
+            pts = []
+            for v in cur.flattening(tol_px):
+                pts.append((v.x, v.y))
+                if len(pts) > budget[0]:
+                    break
+            budget[0] -= len(pts)
+            out.append(pts)
 
     for seg in Path(shape):
         if isinstance(seg, Move):
@@ -120,17 +205,66 @@ def _flatten(shape, tol_px: float) -> list[list[tuple[float, float]]]:
     return out
 
 
-def read(path: Path) -> Drawing:
+def _controls(shape: Any) -> list[float]:
+    """Every coordinate that defines the shape (ends and control points, px), before flattening."""
+    from svgelements import Path
+
+    out: list[float] = []
+    for seg in Path(shape):
+        for p in (seg.start, seg.end, getattr(seg, "control", None), getattr(seg, "control1", None),
+                  getattr(seg, "control2", None)):
+            if p is not None:
+                out += (p.x, p.y)
+        rx = getattr(seg, "rx", None)
+        if rx is not None:  # an arc: its radii reach as far as its control points
+            out += (seg.center.x + seg.rx, seg.center.y + seg.ry) if seg.center is not None else ()
+    return out
+
+
+def _alpha(raw: Any) -> float:
+    """The alpha a colour as written carries (``rgba()``, ``hsla()``, ``#rrggbbaa``, ``#rgba``), else 1."""
+    text = str(raw or "").strip().lower()
+    m = re.fullmatch(r"(?:rgba?|hsla?)\(([^)]*)\)", text)
+    if m:
+        parts = [p for p in re.split(r"[\s,/]+", m.group(1)) if p]
+        return _opacity(parts[3]) if len(parts) == 4 else 1.0
+    if re.fullmatch(r"#[0-9a-f]{8}", text):
+        return int(text[7:9], 16) / 255.0
+    if re.fullmatch(r"#[0-9a-f]{4}", text):
+        return int(text[4] * 2, 16) / 255.0
+    return 1.0
+
+
+def _opacity(value: Any) -> float:
+    text = str(value).strip()
+    try:
+        v = float(text.rstrip("%")) / (100.0 if text.endswith("%") else 1.0)
+    except ValueError:
+        return 1.0
+    return min(max(v, 0.0), 1.0) if math.isfinite(v) else 1.0
+
+
+def _grey(hexrgb: str) -> bool:
+    r, g, b = (int(hexrgb[i:i + 2], 16) for i in (1, 3, 5))
+    return r == g == b and 0 < r < 255
+
+
+def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
     """The drawing in the SVG file ``path``."""
-    from svgelements import SVG, Circle, Shape
+    from svgelements import SVG, Circle, Point, Shape
     from svgelements import Text as SvgText
 
     src = str(path)
-    s, x0, y0, vw, vh = _frame(path)
+    data = _open(path)
+    root = _root(data, src)
+    _check_expansion(root, src)
+    s, x0, y0, vw, vh, said, notes = _frame(root, src, options)
     try:
-        svg = SVG.parse(str(path), reify=True, ppi=96.0)
+        svg = SVG.parse(io.BytesIO(data), reify=True, ppi=96.0, parse_display_none=True)
+        elements = list(svg.elements())
     except Exception as exc:  # noqa: BLE001 - svgelements raises many types on bad input
-        raise DesignError(f"{src}: not a readable SVG file ({' '.join(str(exc).split())[:120]})") from None
+        raise DesignError(f"{src}: not a readable SVG file ({type(exc).__name__}: "
+                          f"{' '.join(str(exc).split())[:120]})") from None
 
     # svgelements reports px through its own (rounded) unit factors: undo its viewport
     # scale exactly, then apply ours, so coordinates come out exact to rounding.
@@ -140,48 +274,45 @@ def read(path: Path) -> Drawing:
     def mm(x: float, y: float) -> tuple[float, float]:
         return ((x / fx + x0) * s, -(y / fy + y0) * s)
 
-    strokes: list[Stroke] = []
-    circles: list[Round] = []
+    styles = styles_of(options.styles)
+    ignored = Ignored()
     texts: list[Text] = []
-    unstroked = 0
-    tol_px = FLATTEN / s * fx
-    for e in svg.elements():
+    shapes: list[tuple[Any, str, str, str, float | None]] = []
+    lo = [math.inf, math.inf]
+    hi = [-math.inf, -math.inf]
+    for e in elements:
+        if not isinstance(e, (SvgText, Shape)):
+            continue
+        tag = "text" if isinstance(e, SvgText) else type(e).__name__.lower().replace("simpleline", "line")
+        if str(e.values.get("display", "")).lower() == "none":
+            ignored.add("hidden (display:none)", tag)
+            continue
+        if str(e.values.get("visibility", "")).lower() in ("hidden", "collapse"):
+            ignored.add("hidden (visibility:hidden)", tag)
+            continue
         if isinstance(e, SvgText):
-            from svgelements import Point
-
             p = Point(e.x, e.y) * e.transform
+            finite(src, "a <text>", (p.x, p.y))
             texts.append(Text(str(e.text or ""), mm(p.x, p.y), "<text>"))
             continue
-        if not isinstance(e, Shape):
+        meaning, name, rng = _meaning(e, tag, styles, ignored, src, mm)
+        if meaning is None:
             continue
-        label = str(e.values.get(f"{_INK}label", "")).upper()
-        is_layer = e.values.get(f"{_INK}groupmode") == "layer"
-        ident = e.values.get("id")
-        tag = type(e).__name__.lower().replace("simpleline", "line")
-        name = f"<{tag}{f' id={ident!r}' if ident else ''}>"
-        rng = None
-        if is_layer and label in LAYERS:
-            kind, sense = LAYERS[label]
-            name += f" in layer {label}"
-        else:
-            stroke = e.stroke
-            if stroke is None or stroke.value is None:
-                unstroked += 1
-                continue
-            hexrgb = stroke.hexrgb.lower()
-            if hexrgb not in _COLOURS:
-                box = e.bbox()
-                at = f" at {mm(box[0], box[1])}" if box else ""
-                raise DesignError(f"{src}: {name}{at} has stroke {hexrgb}, which means nothing here (use #000 "
-                                  f"outline, #f00 mountain, #00f valley, #0f0 cut, or an Inkscape layer named "
-                                  f"OUTLINE, HINGE, ...)")
-            if _COLOURS[hexrgb] is None:
-                continue
-            kind, sense = _COLOURS[hexrgb]
-            # The attributes as written: svgelements' colour alpha is rounded to 8 bits.
-            opacity = _opacity(e.values.get("stroke-opacity")) * _opacity(e.values.get("opacity"))
-            if kind == "hinge" and opacity < 1.0 - 1e-3:
-                rng = 180.0 * opacity
+        coords = _controls(e)
+        finite(src, name, coords)
+        if coords:
+            xs, ys = coords[0::2], coords[1::2]
+            for k, vals in ((0, [v / fx + x0 for v in xs]), (1, [v / fy + y0 for v in ys])):
+                lo[k], hi[k] = min(lo[k], *vals), max(hi[k], *vals)
+        shapes.append((e, meaning[0], meaning[1], name, rng))
+    if shapes and math.isfinite(lo[0]):
+        check_extents(src, (lo[0], lo[1]), (hi[0], hi[1]), s, said)
+
+    strokes: list[Stroke] = []
+    circles: list[Round] = []
+    budget = [LIMITS.drawing_segments]
+    tol_px = FLATTEN / s * fx
+    for e, kind, sense, name, rng in shapes:
         if isinstance(e, Circle) and abs(e.rx - e.ry) <= 1e-9 * max(abs(e.rx), 1.0):
             if kind == "hinge":
                 raise DesignError(f"{src}: a circle cannot be a hinge line ({name})")
@@ -189,8 +320,54 @@ def read(path: Path) -> Drawing:
             continue
         if kind == "rivet":
             raise DesignError(f"{src}: rivets are circles; {name} is not one")
-        for pts in _flatten(e, tol_px):
+        for pts in _flatten(e, tol_px, budget):
+            if budget[0] < 0:
+                raise DesignError(f"{src}: its curves flatten to more than {LIMITS.drawing_segments} segments (the "
+                                  f"limit of segments per drawing; within {FLATTEN} mm), at {name}")
             if len(pts) >= 2:
                 strokes.append(Stroke(tuple(mm(x, y) for x, y in pts), kind, False, sense, rng, name))
-    notes = (f"{src}: {unstroked} element(s) without a stroke ignored",) if unstroked else ()
-    return Drawing(tuple(strokes), tuple(circles), tuple(texts), src, notes)
+    return Drawing(tuple(strokes), tuple(circles), tuple(texts), src, (*notes, *ignored.note(src)))
+
+
+def _meaning(e: Any, tag: str, styles, ignored: Ignored, src: str, mm) -> tuple[tuple[str, str] | None, str,
+                                                                               float | None]:
+    """What an element is (``(kind, sense)`` or ``None`` when ignored), its name for
+    messages, and the hinge range its opacity gives."""
+    label = str(e.values.get(f"{_INK}label", ""))
+    is_layer = e.values.get(f"{_INK}groupmode") == "layer"
+    ident = e.values.get("id")
+    name = f"<{tag}{f' id={ident!r}' if ident else ''}>"
+    stroke = e.stroke
+    hexrgb = None if stroke is None or stroke.value is None else stroke.hexrgb.lower()
+    dash = str(e.values.get("stroke-dasharray", "none")).strip().lower()
+    found, meaning = styles.lookup(label if is_layer else None, hexrgb, "solid" if dash in ("none", "") else "dashed")
+    if found:
+        if meaning is None:
+            ignored.add("[drawing_styles] ignore", tag)
+        return meaning, name, None
+    if is_layer and layer_kind(label) is not None:
+        return layer_kind(label), f"{name} in layer {label.upper()}", None
+    if hexrgb is None:
+        ignored.add("no stroke", tag)
+        return None, name, None
+    if hexrgb in _COLOURS:
+        meaning = _COLOURS[hexrgb]
+    elif _grey(hexrgb):
+        meaning = ("hinge", "")  # a flat crease
+    else:
+        box = e.bbox()
+        at = f" at ({mm(box[0], box[1])[0]:.3f}, {mm(box[0], box[1])[1]:.3f})" if box else ""
+        raise DesignError(f"{src}: {name}{at} has stroke {hexrgb}, which means nothing here (use #000 outline, "
+                          f"#f00 mountain, #00f valley, #0f0 cut, grey or #f0f flat crease, an Inkscape layer named "
+                          f"OUTLINE, HINGE, ..., or say what it is in the sidecar's [drawing_styles])")
+    if meaning is None:
+        ignored.add(f"stroke {hexrgb}", tag)
+        return None, name, None
+    rng = None
+    if meaning[1]:
+        # The opacity as written: svgelements' colour alpha is rounded to 8 bits.
+        opacity = (_opacity(e.values.get("stroke-opacity", 1)) * _opacity(e.values.get("opacity", 1))
+                   * _alpha(e.values.get("stroke")))
+        if opacity < 1.0 - 1e-3:
+            rng = 180.0 * opacity
+    return meaning, name, rng
