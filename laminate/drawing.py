@@ -156,7 +156,10 @@ def _mapping(drawing: Drawing, snap: float, tol: Tolerance, notes: list[str] | N
     circles = [c for c in drawing.circles if c.kind in CONTOURS]
     rivets = [c for c in drawing.circles if c.kind == "rivet"]
     if not boundary and not circles:
-        raise DesignError(f"{src}: no outline: draw the outline as closed contours on layer OUTLINE (or CUT, BODY, 0)")
+        unused = f" (ignored: {drawing.ignored}; say what they are in the sidecar's [drawing_styles])" \
+            if drawing.ignored else ""
+        raise DesignError(f"{src}: no outline: draw the outline as closed contours on layer OUTLINE (or CUT, BODY, "
+                          f"0){unused}")
     closed, chains = contours(src, boundary, strokes, snap) if boundary else ([], [])
 
     def circle_ring(c: Round) -> Polygon:

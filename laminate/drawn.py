@@ -63,8 +63,10 @@ class Drawing:
     """Everything a drawing file holds that makes a design, in mm.
 
     ``notes`` are the reader's one-line remarks (units assumed, what it ignored);
-    ``hinge_like`` names what it ignored that looks like crease lines (a layer called
-    ``creases``), so that a drawing coming out as one body without hinges says so.
+    ``ignored`` says in a few words what it did not use (``layer 'dims' (14 LINE)``),
+    for an error that finds nothing to build; ``hinge_like`` names what it ignored that
+    looks like crease lines (a layer called ``creases``), so that a drawing coming out as
+    one body without hinges says so.
     """
 
     strokes: tuple[Stroke, ...]
@@ -73,6 +75,7 @@ class Drawing:
     source: str = "<drawing>"
     notes: tuple[str, ...] = ()
     hinge_like: tuple[str, ...] = ()
+    ignored: str = ""
 
 
 @dataclass(frozen=True, slots=True)

@@ -219,12 +219,13 @@ class Ignored:
         if looks_like_hinge and what not in self.hinge_like:
             self.hinge_like.append(what)
 
+    def summary(self) -> str:
+        """``layer 'dims' (14 LINE), stroke #ffff00 (3 line)``; empty when nothing was ignored."""
+        return ", ".join(f"{what} ({', '.join(f'{n} {t}' for t, n in sorted(types.items()))})"
+                         for what, types in self.counts.items())
+
     def note(self, source: str) -> tuple[str, ...]:
-        if not self.counts:
-            return ()
-        parts = [f"{what} ({', '.join(f'{n} {t}' for t, n in sorted(types.items()))})"
-                 for what, types in self.counts.items()]
-        return (f"{source}: ignored: {', '.join(parts)}",)
+        return (f"{source}: ignored: {self.summary()}",) if self.counts else ()
 
 
 def count_limit(source: str, n: int, what: str, limit: int, name: str) -> None:

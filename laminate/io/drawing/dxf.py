@@ -280,6 +280,9 @@ def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
             raise DesignError(f"{src}: unsupported entity {_where(e, layer, _centre(e))} (design layers take LINE, LWPOLYLINE, "
                               f"POLYLINE, ARC, CIRCLE, ELLIPSE, SPLINE, TEXT, MTEXT)")
         kind, path_, pts = _controls(e, src, layer)
+        if kind == "circle" and not pts[1][0] > 0:
+            raise DesignError(f"{src}: {_where(e, layer, pts[0])} has radius {pts[1][0]:g}: a circle needs a "
+                              f"positive one")
         if kind == "circle" and meaning[0] == "hinge":
             raise DesignError(f"{src}: a CIRCLE cannot be a hinge line ({_where(e, layer)})")
         if kind != "circle" and meaning[0] == "rivet":
@@ -289,7 +292,7 @@ def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
     strokes, circles = _geometry(src, parts, scale)
     texts = [Text(t.text, (t.position[0] * scale, t.position[1] * scale), t.where) for t in texts]
     return Drawing(tuple(strokes), tuple(circles), tuple(texts), src, (*notes, *kinds.ignored.note(src)),
-                   tuple(kinds.ignored.hinge_like))
+                   tuple(kinds.ignored.hinge_like), kinds.ignored.summary())
 
 
 def _check_reach(src: str, parts: list, texts: list[Text], scale: float, said: str) -> None:

@@ -326,7 +326,8 @@ def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
                                   f"limit of segments per drawing; within {FLATTEN} mm), at {name}")
             if len(pts) >= 2:
                 strokes.append(Stroke(tuple(mm(x, y) for x, y in pts), kind, False, sense, rng, name))
-    return Drawing(tuple(strokes), tuple(circles), tuple(texts), src, (*notes, *ignored.note(src)))
+    return Drawing(tuple(strokes), tuple(circles), tuple(texts), src, (*notes, *ignored.note(src)), (),
+                   ignored.summary())
 
 
 def _meaning(e: Any, tag: str, styles, ignored: Ignored, src: str, mm) -> tuple[tuple[str, str] | None, str,
