@@ -169,8 +169,8 @@ def check_options(options: DrawingOptions, source: str = "",
     s = options.scale
     if s is not None and (isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s <= 0
                           or s > LIMITS.length_mm):
-        raise DesignError(f"{lead}{names[1]} {str(s)[:40]} must be a positive number (at most "
-                          f"{LIMITS.length_mm:g})")
+        shown = f"{s:g}" if isinstance(s, (int, float)) and not isinstance(s, bool) else str(s)[:40]
+        raise DesignError(f"{lead}{names[1]} {shown} must be a positive number (at most {LIMITS.length_mm:g})")
     return options
 
 

@@ -29,7 +29,7 @@ from typing import Any, Iterator
 
 import ezdxf
 from ezdxf import recover
-from ezdxf.math import OCS
+from ezdxf.math import OCS, Vec3
 
 from laminate.drawing import Drawing, DrawingOptions, Round, Stroke, Text
 from laminate.errors import DesignError
@@ -115,7 +115,11 @@ def _check_expansion(doc: Any, src: str) -> None:
     def entity(e: Any, stack: tuple[str, ...]) -> int:
         if e.dxftype() != "INSERT":
             return 1
-        return max(1, e.mcount) * block(e.dxf.name, stack)
+        d = e.dxf
+        finite(src, f"the INSERT of block '{d.name}'", (*d.insert, d.get("xscale", 1), d.get("yscale", 1),
+                                                       d.get("zscale", 1), d.get("rotation", 0),
+                                                       d.get("row_spacing", 0), d.get("column_spacing", 0)))
+        return max(1, e.mcount) * block(d.name, stack)
 
     total = sum(entity(e, ()) for e in doc.modelspace())
     count_limit(src, total, "its entities once block references are expanded", LIMITS.drawing_entities,
@@ -221,8 +225,9 @@ def _centre(e: Any) -> tuple[float, float] | None:
 
 def _controls(e: Any, src: str, layer: str) -> tuple[str, Any, list[tuple[float, float]]]:
     """What an entity is drawn by, before any flattening: ``("line", None, ends)``,
-    ``("circle", None, [centre, (radius, 0)])`` or ``("path", path, control points)``,
-    every number checked finite."""
+    ``("circle", None, [centre, (radius, 0)])``, ``("curve", None, extents)`` (an ARC
+    or ELLIPSE, its path made later) or ``("path", path, control points)``, every
+    number checked finite."""
     t = e.dxftype()
     try:
         if t == "LINE":
@@ -232,6 +237,14 @@ def _controls(e: Any, src: str, layer: str) -> tuple[str, Any, list[tuple[float,
             c = OCS(e.dxf.extrusion).to_wcs(e.dxf.center)
             pts = [(c.x, c.y), (float(e.dxf.radius), 0.0)]
             kind, path = "circle", None
+        elif t in ("ARC", "ELLIPSE"):
+            # What bounds the curve, from its definition: its path is made only once
+            # that is known to fit the bed (ezdxf's arithmetic overflows on a radius of 1e300).
+            c = e.dxf.center
+            r = float(e.dxf.radius) if t == "ARC" else float(Vec3(e.dxf.major_axis).magnitude)
+            finite(src, _where(e, layer), (c.x, c.y, r))
+            pts = [(c.x - r, c.y - r), (c.x + r, c.y + r)]
+            kind, path = "curve", None
         else:
             from ezdxf import path as dxfpath
 
@@ -328,6 +341,10 @@ def _geometry(src: str, parts: list, scale: float) -> tuple[list[Stroke], list[R
         if how == "line":
             flat = pts
         else:
+            if path_ is None:  # an ARC or ELLIPSE, known now to fit the bed
+                from ezdxf import path as dxfpath
+
+                path_ = dxfpath.make_path(e)
             flat = []
             for v in path_.flattening(sagitta):
                 flat.append((v.x, v.y))

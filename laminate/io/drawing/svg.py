@@ -72,6 +72,28 @@ def _root(data: bytes, src: str) -> ElementTree.Element:
     return root
 
 
+#: Attributes svgelements reads as numbers; one naming NaN or infinity is refused (it
+#: would drop the value silently, e.g. ``transform="scale(nan)"``).
+_NUMERIC = ("transform", "x", "y", "width", "height", "cx", "cy", "r", "rx", "ry", "x1", "y1", "x2", "y2", "points",
+            "d", "viewBox", "stroke-opacity", "opacity")
+_NOT_FINITE = re.compile(r"(?<![a-z])(nan|inf|infinity)(?![a-z])", re.IGNORECASE)
+_BIG = re.compile(r"[0-9.]+[eE]\+?([0-9]{3,})")
+
+
+def _check_numbers(root: ElementTree.Element, src: str) -> None:
+    """Every numeric attribute free of NaN and infinity, and every style too."""
+    for el in root.iter():
+        for attr in (*_NUMERIC, "style"):
+            value = el.get(attr)
+            if value is None:
+                continue
+            text = value if attr != "style" else ";".join(
+                part for part in value.split(";") if part.split(":")[0].strip() in _NUMERIC)
+            if _NOT_FINITE.search(text) or any(int(m.group(1)) > 300 for m in _BIG.finditer(text)):
+                tag = el.tag.rpartition("}")[2]
+                raise DesignError(f"{src}: <{tag}> {attr} = \"{value[:60]}\" has a value that is not a finite number")
+
+
 def _check_expansion(root: ElementTree.Element, src: str) -> None:
     """What the document expands to once every ``<use>`` is inlined, counted before
     svgelements inlines them (nested uses double at each level), without recursion."""
@@ -257,6 +279,7 @@ def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
     src = str(path)
     data = _open(path)
     root = _root(data, src)
+    _check_numbers(root, src)
     _check_expansion(root, src)
     s, x0, y0, vw, vh, said, notes = _frame(root, src, options)
     try:
