@@ -5,10 +5,9 @@ Every step that pairs things (circles inside circles, open ends to open ends, ra
 the segments they cross, slits to bodies) goes through shapely's STRtree, so a drawing
 of 30 000 circles or 20 000 open segments costs n log n, not n x n.
 
->>> inside = material_test(np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float),
-...                        np.array([[10, 0], [10, 10], [0, 10], [0, 0]], float))
->>> inside(np.array([[5, 5], [15, 5]])).tolist()
-[True, False]
+>>> inside = material_test([Polygon([(0, 0), (10, 0), (10, 10), (0, 10)]), Polygon([(4, 4), (6, 4), (6, 6)])])
+>>> inside(np.array([[2, 2], [5, 4.5], [15, 5]])).tolist()
+[True, False, False]
 """
 
 from __future__ import annotations
@@ -75,13 +74,17 @@ def _components(segs: Sequence[Segment]) -> list[list[int]]:
     return list(groups.values())
 
 
-def _open_outline_error(source: str, ends: list[tuple[Point2, str]], snap: float, size: float) -> DesignError:
+def _open_outline_error(source: str, ends: list[tuple[Point2, str]], snap: float, size: float,
+                        others: np.ndarray) -> DesignError:
     """The open outline: the widest of the gaps between each open end and the end
     nearest it (a spatial index, not every pair), and a snap that closes every one,
     unless that snap would be no rounding but a change of the drawing (over 1% of its size)."""
     if len(ends) < 2:
         (p, where), = ends
-        return DesignError(f"{source}: the outline does not close: an open end at {_p(p)} ({where})")
+        near = float(shapely.distance(shapely.points(np.asarray(p)), shapely.points(others)).min()) \
+            if len(others) else 0.0
+        fix = f"; --snap {_snap_hint(near)} would join it" if 0 < near <= 0.01 * size else ""
+        return DesignError(f"{source}: the outline does not close: an open end at {_p(p)} ({where}{fix})")
     pts = shapely.points(np.asarray([p for p, _ in ends], dtype=float))
     (i, j), d = STRtree(pts).query_nearest(pts, exclusive=True, return_distance=True)
     k = int(np.argmax(d))
@@ -97,29 +100,19 @@ def _open_outline_error(source: str, ends: list[tuple[Point2, str]], snap: float
                        f"{closes})")
 
 
-def material_test(a: np.ndarray, b: np.ndarray):
-    """A function telling, for an array of points, which lie inside an odd number of the
-    closed contours whose segments are ``a[i]``-``b[i]`` (the even-odd rule, by a ray to
-    the right of each point; crossing contours alternate, as a laser cuts them).  The
-    segments a ray may cross come from a spatial index, not every pair."""
-    if not len(a):
-        return lambda points: np.zeros(len(points), dtype=bool)
-    tree = STRtree(shapely.linestrings(np.stack([a, b], axis=1)))
-    xmax = float(max(a[:, 0].max(), b[:, 0].max())) + 1.0
+def material_test(rings: list[Polygon]):
+    """A function telling, for an array of points, which lie inside an odd number of
+    ``rings`` (the exteriors of the faces the closed contours bound): a contour inside
+    another is a hole, two that touch are two parts, as a laser cuts them.  The rings a
+    point may lie in come from a spatial index, not every pair."""
+    tree = STRtree(rings) if rings else None
 
     def inside(points: np.ndarray) -> np.ndarray:
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        if not len(points):
-            return np.zeros(0, dtype=bool)
-        far = np.column_stack([np.full(len(points), xmax), points[:, 1]])
-        pi, si = tree.query(shapely.linestrings(np.stack([points, far], axis=1)))
-        py, px = points[pi, 1], points[pi, 0]
-        ay, by, ax, bx = a[si, 1], b[si, 1], a[si, 0], b[si, 0]
-        straddle = (ay > py) != (by > py)
-        dy = np.where(straddle, by - ay, 1.0)
-        x_at = ax + (py - ay) * (bx - ax) / dy
-        cross = straddle & (px < x_at)
-        return np.bincount(pi[cross], minlength=len(points)) % 2 == 1
+        if tree is None or len(points) == 0:
+            return np.zeros(len(points), dtype=bool)
+        idx, _ = tree.query(shapely.points(points), predicate="within")
+        return np.bincount(idx, minlength=len(points)) % 2 == 1
 
     return inside
 
@@ -154,7 +147,9 @@ def contours(src: str, boundary: list[Segment], strokes: Sequence[Stroke],
     if gaps:
         xy = np.asarray([v for p, q, _ in boundary for v in (p, q)], dtype=float)
         size = float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0))))
-        raise _open_outline_error(src, sorted(gaps.items()), snap, size)
+        end = next(iter(gaps))
+        others = np.asarray([v for v in deg if v != end], dtype=float).reshape(-1, 2)
+        raise _open_outline_error(src, sorted(gaps.items()), snap, size, others)
     return closed, chains
 
 

@@ -47,6 +47,23 @@ from laminate.limits import check_snap
 from laminate.noding import snapped_segments
 from laminate.tolerance import DEFAULT_SNAP, TOL, Tolerance
 
+def _check_parted(src: str, closed: list, strokes, body_tree: STRtree, eps: float = 1e-7) -> None:
+    """A contour line with material on both sides parts two bodies that touch without a
+    hinge: said here in the drawing's words (a crease there, or a gap)."""
+    if not closed:
+        return
+    mids = shapely.points(np.asarray([[(p[0] + q[0]) / 2, (p[1] + q[1]) / 2] for p, q, _ in closed], dtype=float))
+    mi, _ = body_tree.query(mids, predicate="dwithin", distance=eps)
+    both = np.flatnonzero(np.bincount(mi, minlength=len(closed)) >= 2)
+    if len(both):
+        p, q, s = closed[int(both[0])]
+        what = strokes[s].kind
+        fix = "draw it as a thin closed hole, or a crease" if what == "cut" else \
+            "draw a crease there, or leave a gap, or (two contours that overlap) one outline around both"
+        raise DesignError(f"{src}: the {what} line from {_p(p)} to {_p(q)} ({strokes[s].where or what}) parts two faces "
+                          f"that no crease joins there; bodies parted by a cut need a gap: {fix}")
+
+
 def _overshoots(drawing: Drawing, material: Any, snap: float) -> tuple[int, float]:
     """Crease ends the snap clipped: hinge stroke ends outside the material by more
     than nothing and at most ``snap`` (their count and the largest overshoot)."""
@@ -170,19 +187,16 @@ def _mapping(drawing: Drawing, snap: float, tol: Tolerance, notes: list[str] | N
     # Material: inside an odd number of drawn contours.  Circles inside the material
     # are round holes; any other circle is a contour of its own (a round body).
     b_lines = [LineString([p, q]) for p, q, _ in closed]
-    ca = np.asarray([p for p, _, _ in closed], dtype=float).reshape(-1, 2)
-    cb = np.asarray([q for _, q, _ in closed], dtype=float).reshape(-1, 2)
-    inside = material_test(ca, cb)
+    rings = [Polygon(f.exterior) for f in faces_of(b_lines)[0]] if b_lines else []
+    inside = material_test(rings)
     holes_mask = circle_depths(circles, inside) % 2 == 1
     holes_mask |= np.array([c.kind == "hole" for c in circles], dtype=bool)
     round_holes = [c for c, h in zip(circles, holes_mask) if h]
     contour_circles = [c for c, h in zip(circles, holes_mask) if not h]
     if contour_circles:
-        rims = [np.asarray(circle_ring(c).exterior.coords, dtype=float) for c in contour_circles]
-        ca = np.vstack([ca, *(r[:-1] for r in rims)])
-        cb = np.vstack([cb, *(r[1:] for r in rims)])
+        rings += [circle_ring(c) for c in contour_circles]
         b_lines += [circle_ring(c).exterior for c in contour_circles]
-        inside = material_test(ca, cb)
+        inside = material_test(rings)
 
     h_lines = [LineString([p, q]) for p, q, _ in hinge_segs]
     # A cut that closes a face with creases (a pop-up's, a kirigami's) bounds that face.
@@ -202,6 +216,7 @@ def _mapping(drawing: Drawing, snap: float, tol: Tolerance, notes: list[str] | N
         hits = body_tree.query(Point(p), predicate="within")
         return int(hits[0]) if len(hits) else None
 
+    _check_parted(src, closed, strokes, body_tree)
     names = _names(drawing, bodies, face_of)
     hinges, moves = _hinges(drawing, hinge_segs, noded, bodies, body_tree, names, src, snap)
     body_slits = slits_of(src, chains, bodies, body_tree)

@@ -89,8 +89,10 @@ CORPUS: dict[str, tuple[list[str], tuple[int, int] | str]] = {
                                                      r"the crease pattern has no boundary: no edge is assigned B"),
     # foldable_robotics' tests: layers body / hinge_mountain / hinge_valley / holes, or everything on layer 0.
     "foldable-robotics-test.dxf": ([], (4, 4)),
-    "foldable-robotics-flipper.dxf": ([], r"the hinge line from \(157\.842, 124\.872\) to \(111\.510, 173\.225\) does "
-                                          r"not separate two faces \(it lies outside the outline"),
+    # (its outlines overlap: foldable_robotics joins them by XOR, a laser cuts every line)
+    "foldable-robotics-flipper.dxf": ([], r"the outline line from \(111\.510, 173\.225\) to \(186\.449, 173\.225\) "
+                                          r"\(LWPOLYLINE on layer body\) parts two faces that no crease joins there; .*"
+                                          r"one outline around both$"),
     "foldable-robotics-test2.dxf": ([], r"the outline does not close: 5 open ends, .* a gap that wide is no rounding "
                                         r"error: close the outline there, or say what those strokes are"),
     # ezdxf's sample files: drawings, not devices.
