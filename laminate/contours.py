@@ -1,9 +1,10 @@
 """Closed contours and open cuts of a drawing's planar graph: which strokes close, the
 material they bound (the even-odd rule), and the slits (open cuts) each body holds.
 
-Every step that pairs things (circles inside circles, open ends to open ends, rays to
-the segments they cross, slits to bodies) goes through shapely's STRtree, so a drawing
-of 30 000 circles or 20 000 open segments costs n log n, not n x n.
+Every step that pairs things (circles inside circles, open ends to open ends, points to
+the rings around them, slits to bodies) goes through a spatial index (shapely's STRtree,
+scipy's k-d tree for nearest points), so a drawing of 30 000 circles or 20 000 open
+segments costs n log n, not n x n.
 
 >>> inside = material_test([Polygon([(0, 0), (10, 0), (10, 10), (0, 10)]), Polygon([(4, 4), (6, 4), (6, 6)])])
 >>> inside(np.array([[2, 2], [5, 4.5], [15, 5]])).tolist()
@@ -85,10 +86,12 @@ def _open_outline_error(source: str, ends: list[tuple[Point2, str]], snap: float
             if len(others) else 0.0
         fix = f"; --snap {_snap_hint(near)} would join it" if 0 < near <= 0.01 * size else ""
         return DesignError(f"{source}: the outline does not close: an open end at {_p(p)} ({where}{fix})")
-    pts = shapely.points(np.asarray([p for p, _ in ends], dtype=float))
-    (i, j), d = STRtree(pts).query_nearest(pts, exclusive=True, return_distance=True)
-    k = int(np.argmax(d))
-    w, (a, where), (b, _) = float(d[k]), ends[int(i[k])], ends[int(j[k])]
+    from scipy.spatial import cKDTree  # (only on the way to this error: a heavy import)
+
+    xy = np.asarray([p for p, _ in ends], dtype=float)
+    d, j = cKDTree(xy).query(xy, k=2)  # each end's nearest other end (the first is itself)
+    k = int(np.argmax(d[:, 1]))
+    w, (a, where), (b, _) = float(d[k, 1]), ends[k], ends[int(j[k, 1])]
     what = (f"a gap of {w:.4g} mm between {_p(a)} and {_p(b)}" if len(ends) == 2 else
             f"{len(ends)} open ends, the widest gap {w:.4g} mm between {_p(a)} and {_p(b)}")
     if w > 0.01 * size:
@@ -128,8 +131,11 @@ def contours(src: str, boundary: list[Segment], strokes: Sequence[Stroke],
     strokes (slits).  An open outline or hole stroke is an error naming its gaps."""
     lines = shapely.linestrings(np.asarray([[p, q] for p, q, _ in boundary], dtype=float).reshape(-1, 2, 2))
     _, cut_edges, dangles, _ = shapely.polygonize_full(lines)
-    loose = {frozenset(map(tuple, shapely.get_coordinates(g).tolist()))
-             for g in (*shapely.get_parts(cut_edges), *shapely.get_parts(dangles))}
+    parts = np.concatenate([shapely.get_parts(cut_edges), shapely.get_parts(dangles)])
+    xy, at = shapely.get_coordinates(parts, return_index=True)
+    loose: set[frozenset] = set()
+    for k, pts in enumerate(np.split(xy, np.flatnonzero(np.diff(at)) + 1) if len(at) else []):
+        loose.add(frozenset(map(tuple, pts.tolist())))
     if not loose:
         return boundary, []
     closed = [s for s in boundary if frozenset((s[0], s[1])) not in loose]

@@ -216,6 +216,15 @@ def _mapping(drawing: Drawing, snap: float, tol: Tolerance, notes: list[str] | N
         hits = body_tree.query(Point(p), predicate="within")
         return int(hits[0]) if len(hits) else None
 
+    def faces_of_points(points: list[Point2]) -> list[int | None]:
+        """:func:`face_of` for many points in one query of the index."""
+        out: list[int | None] = [None] * len(points)
+        if points:
+            pi, bi = body_tree.query(shapely.points(np.asarray(points, dtype=float)), predicate="within")
+            for i, b in zip(pi.tolist()[::-1], bi.tolist()[::-1]):
+                out[i] = b
+        return out
+
     _check_parted(src, closed, strokes, body_tree)
     names = _names(drawing, bodies, face_of)
     hinges, moves = _hinges(drawing, hinge_segs, noded, bodies, body_tree, names, src, snap)
@@ -223,12 +232,11 @@ def _mapping(drawing: Drawing, snap: float, tol: Tolerance, notes: list[str] | N
 
     rivet_d = None
     body_rivets: list[list[list[float]]] = [[] for _ in bodies]
-    for c in rivets:
+    for c, k in zip(rivets, faces_of_points([c.center for c in rivets])):
         if rivet_d is not None and abs(c.diameter - rivet_d) > 1e-6:
             raise DesignError(f"{src}: rivets of two diameters, {rivet_d:g} mm and {c.diameter:g} mm (at "
                               f"{_p(c.center)}); a design has one rivet diameter")
         rivet_d = c.diameter if rivet_d is None else rivet_d
-        k = face_of(c.center)
         if k is None:
             raise DesignError(f"{src}: the rivet at {_p(c.center)} is not inside any body")
         body_rivets[k].append([c.center[0], c.center[1]])
@@ -239,8 +247,7 @@ def _mapping(drawing: Drawing, snap: float, tol: Tolerance, notes: list[str] | N
     for k, f in enumerate(bodies):
         for hole in f.interiors:
             body_holes[k].append(ring(hole.coords))
-    for c in round_holes:
-        k = face_of(c.center)
+    for c, k in zip(round_holes, faces_of_points([c.center for c in round_holes])):
         if k is None:
             raise DesignError(f"{src}: the circle at {_p(c.center)} (diameter {c.diameter:g} mm) is in no body")
         body_holes[k].append({"center": [c.center[0], c.center[1]], "diameter": c.diameter})

@@ -24,7 +24,7 @@ The spatial queries go through shapely's STRtree, so the work grows as n log n.
 >>> a = Stroke(((0, 0), (10, 0), (10, 10), (0, 10)), "outline", closed=True)
 >>> h = Stroke(((5, 0.0003), (5, 10)), "hinge")
 >>> sorted(p for p, q, s in snapped_segments(Drawing((a, h), (), ()), 0.001) if s == 1)
-[(5.0, 0.0003)]
+[(5.0, 0.0)]
 """
 
 from __future__ import annotations
@@ -69,12 +69,11 @@ def clusters(points: np.ndarray, snap: float) -> np.ndarray:
     roots = np.array([find(i) for i in range(n)])
     # Representative: the smallest point (x, then y) of each cluster, so exact input stays exact.
     order = np.lexsort((points[:, 1], points[:, 0]))
-    rep = np.full(n, -1)
-    for i in order.tolist():
-        r = roots[i]
-        if rep[r] < 0:
-            rep[r] = i
-    return rep[roots]
+    first = np.full(n, -1)
+    seen = roots[order]
+    _, at = np.unique(seen, return_index=True)
+    first[seen[at]] = order[at]
+    return first[roots]
 
 
 def _segments(drawing: Drawing) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -186,12 +186,36 @@ def _frame(root: ElementTree.Element, src: str, options: DrawingOptions) -> tupl
     return factor(stated, options), x0, y0, vw, vh, said, notes
 
 
-def _flatten(shape: Any, tol_px: float, budget: list[int]) -> list[list[tuple[float, float]]]:
-    """The shape's subpaths as point lists in px, curves flattened to ``tol_px`` (ezdxf's
+def _segments(shape: Any) -> list[Any]:
+    """The shape's path segments (svgelements), transforms applied; a line's two ends directly."""
+    from svgelements import Line, Path, SimpleLine
+
+    if isinstance(shape, SimpleLine):  # the commonest element of a crease pattern: no Path to build
+        from svgelements import Point
+
+        return [Line(Point(shape.x1, shape.y1), Point(shape.x2, shape.y2))]
+    return list(Path(shape))
+
+
+def _flatten(segments: list[Any], tol_px: float, budget: list[int]) -> list[list[tuple[float, float]]]:
+    """A shape's subpaths as point lists in px, curves flattened to ``tol_px`` (ezdxf's
     adaptive flattening), taking from ``budget[0]`` segments."""
     from ezdxf.path import Path as DxfPath
-    from svgelements import Arc, Close, CubicBezier, Line, Move, Path, QuadraticBezier
+    from svgelements import Arc, Close, CubicBezier, Line, Move, QuadraticBezier
 
+    if all(isinstance(seg, (Move, Line, Close)) for seg in segments):  # straight: no curve to flatten
+        runs: list[list[tuple[float, float]]] = []
+        run: list[tuple[float, float]] | None = None
+        for seg in segments:
+            if isinstance(seg, Move) or run is None:
+                run = [(seg.end.x, seg.end.y)] if isinstance(seg, Move) else [(seg.start.x, seg.start.y)]
+                runs.append(run)
+                if isinstance(seg, Move):
+                    continue
+            if seg.end is not None and seg.start != seg.end:
+                run.append((seg.end.x, seg.end.y))
+        budget[0] -= sum(len(r) for r in runs)
+        return runs
     out: list[list[tuple[float, float]]] = []
     cur: DxfPath | None = None
 
@@ -205,7 +229,7 @@ def _flatten(shape: Any, tol_px: float, budget: list[int]) -> list[list[tuple[fl
             budget[0] -= len(pts)
             out.append(pts)
 
-    for seg in Path(shape):
+    for seg in segments:
         if isinstance(seg, Move):
             flush()
             cur = DxfPath((seg.end.x, seg.end.y))
@@ -227,12 +251,10 @@ def _flatten(shape: Any, tol_px: float, budget: list[int]) -> list[list[tuple[fl
     return out
 
 
-def _controls(shape: Any) -> list[float]:
-    """Every coordinate that defines the shape (ends and control points, px), before flattening."""
-    from svgelements import Path
-
+def _controls(segments: list[Any]) -> list[float]:
+    """Every coordinate that defines a shape (ends and control points, px), before flattening."""
     out: list[float] = []
-    for seg in Path(shape):
+    for seg in segments:
         for p in (seg.start, seg.end, getattr(seg, "control", None), getattr(seg, "control1", None),
                   getattr(seg, "control2", None)):
             if p is not None:
@@ -321,13 +343,15 @@ def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
         meaning, name, rng = _meaning(e, tag, styles, ignored, src, mm)
         if meaning is None:
             continue
-        coords = _controls(e)
+        round_ = isinstance(e, Circle) and abs(e.rx - e.ry) <= 1e-9 * max(abs(e.rx), 1.0)
+        segments = [] if round_ else _segments(e)
+        coords = [e.cx - e.rx, e.cy - e.ry, e.cx + e.rx, e.cy + e.ry] if round_ else _controls(segments)
         finite(src, name, coords)
         if coords:
             xs, ys = coords[0::2], coords[1::2]
             for k, vals in ((0, [v / fx + x0 for v in xs]), (1, [v / fy + y0 for v in ys])):
                 lo[k], hi[k] = min(lo[k], *vals), max(hi[k], *vals)
-        shapes.append((e, meaning[0], meaning[1], name, rng))
+        shapes.append((e, None if round_ else segments, meaning[0], meaning[1], name, rng))
     if shapes and math.isfinite(lo[0]):
         check_extents(src, (lo[0], lo[1]), (hi[0], hi[1]), s, said)
 
@@ -335,15 +359,15 @@ def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
     circles: list[Round] = []
     budget = [LIMITS.drawing_segments]
     tol_px = FLATTEN / s * fx
-    for e, kind, sense, name, rng in shapes:
-        if isinstance(e, Circle) and abs(e.rx - e.ry) <= 1e-9 * max(abs(e.rx), 1.0):
+    for e, segments, kind, sense, name, rng in shapes:
+        if segments is None:  # a round circle
             if kind == "hinge":
                 raise DesignError(f"{src}: a circle cannot be a hinge line ({name})")
             circles.append(Round(mm(e.cx, e.cy), 2.0 * e.rx / fx * s, kind, name))
             continue
         if kind == "rivet":
             raise DesignError(f"{src}: rivets are circles; {name} is not one")
-        for pts in _flatten(e, tol_px, budget):
+        for pts in _flatten(segments, tol_px, budget):
             if budget[0] < 0:
                 raise DesignError(f"{src}: its curves flatten to more than {LIMITS.drawing_segments} segments (the "
                                   f"limit of segments per drawing; within {FLATTEN} mm), at {name}")
