@@ -164,103 +164,47 @@ class _CreaseMiss(DesignError):
 
 
 def _mapping(drawing: Drawing, snap: float, tol: Tolerance, notes: list[str] | None) -> dict[str, Any]:
-    """:func:`design_mapping` (the snap checked)."""
+    """:func:`design_mapping` (the snap checked), in named steps."""
     src = drawing.source
     segs = snapped_segments(drawing, snap)
     strokes = drawing.strokes
     boundary = [s for s in segs if strokes[s[2]].kind in CONTOURS]
     hinge_segs = [s for s in segs if strokes[s[2]].kind == "hinge"]
     circles = [c for c in drawing.circles if c.kind in CONTOURS]
-    rivets = [c for c in drawing.circles if c.kind == "rivet"]
     if not boundary and not circles:
         unused = f" (ignored: {drawing.ignored}; say what they are in the sidecar's [drawing_styles])" \
             if drawing.ignored else ""
         raise DesignError(f"{src}: no outline: draw the outline as closed contours on layer OUTLINE (or CUT, BODY, "
                           f"0){unused}")
     closed, chains = contours(src, boundary, strokes, snap) if boundary else ([], [])
-
-    def circle_ring(c: Round) -> Polygon:
-        from laminate.geometry import Circle
-
-        return Circle(c.center, c.diameter).polygon(tol)
-
-    # Material: inside an odd number of drawn contours.  Circles inside the material
-    # are round holes; any other circle is a contour of its own (a round body).
-    b_lines = [LineString([p, q]) for p, q, _ in closed]
-    rings = [Polygon(f.exterior) for f in faces_of(b_lines)[0]] if b_lines else []
-    inside = material_test(rings)
-    holes_mask = circle_depths(circles, inside) % 2 == 1
-    holes_mask |= np.array([c.kind == "hole" for c in circles], dtype=bool)
-    round_holes = [c for c, h in zip(circles, holes_mask) if h]
-    contour_circles = [c for c, h in zip(circles, holes_mask) if not h]
-    if contour_circles:
-        rings += [circle_ring(c) for c in contour_circles]
-        b_lines += [circle_ring(c).exterior for c in contour_circles]
-        inside = material_test(rings)
-
+    b_lines, inside, round_holes = _material(closed, circles, tol)
     h_lines = [LineString([p, q]) for p, q, _ in hinge_segs]
     # A cut that closes a face with creases (a pop-up's, a kirigami's) bounds that face.
     s_lines = [LineString([p, q]) for chain in chains for p, q, _ in chain]
-    faces, noded = faces_of(b_lines + h_lines + s_lines)
-    reps = np.asarray([f.representative_point().coords[0] for f in faces], dtype=float).reshape(-1, 2)
-    material = inside(reps)
-    bodies = [f for f, m in zip(faces, material) if m]
-    if not bodies:
-        raise DesignError(f"{src}: the outline encloses no material")
-    cent = [b.centroid for b in bodies]
-    order = sorted(range(len(bodies)), key=lambda i: (round(cent[i].y, 6), round(cent[i].x, 6)))
-    bodies = [bodies[i] for i in order]
+    bodies, noded = _bodies(src, b_lines + h_lines + s_lines, inside)
     body_tree = STRtree(bodies)
-
-    def face_of(p: Point2) -> int | None:
-        hits = body_tree.query(Point(p), predicate="within")
-        return int(hits[0]) if len(hits) else None
-
-    def faces_of_points(points: list[Point2]) -> list[int | None]:
-        """:func:`face_of` for many points in one query of the index."""
-        out: list[int | None] = [None] * len(points)
-        if points:
-            pi, bi = body_tree.query(shapely.points(np.asarray(points, dtype=float)), predicate="within")
-            for i, b in zip(pi.tolist()[::-1], bi.tolist()[::-1]):
-                out[i] = b
-        return out
-
     _check_parted(src, closed, strokes, body_tree)
-    names = _names(drawing, bodies, face_of)
+    names = _names(drawing, bodies, lambda p: _faces_of_points(body_tree, [p])[0])
     hinges, moves = _hinges(drawing, hinge_segs, noded, bodies, body_tree, names, src, snap)
     body_slits = slits_of(src, chains, bodies, body_tree)
+    rivets = [c for c in drawing.circles if c.kind == "rivet"]
+    body_rivets, rivet_d = _rivets(src, rivets, _faces_of_points(body_tree, [c.center for c in rivets]), len(bodies))
 
-    rivet_d = None
-    body_rivets: list[list[list[float]]] = [[] for _ in bodies]
-    for c, k in zip(rivets, faces_of_points([c.center for c in rivets])):
-        if rivet_d is not None and abs(c.diameter - rivet_d) > 1e-6:
-            raise DesignError(f"{src}: rivets of two diameters, {rivet_d:g} mm and {c.diameter:g} mm (at "
-                              f"{_p(c.center)}); a design has one rivet diameter")
-        rivet_d = c.diameter if rivet_d is None else rivet_d
-        if k is None:
-            raise DesignError(f"{src}: the rivet at {_p(c.center)} is not inside any body")
-        body_rivets[k].append([c.center[0], c.center[1]])
     def ring(coords) -> list[list[float]]:
         return [list(moves.get((x, y), (x, y))) for x, y in coords[:-1]]
 
-    body_holes: list[list[Any]] = [[] for _ in bodies]
-    for k, f in enumerate(bodies):
-        for hole in f.interiors:
-            body_holes[k].append(ring(hole.coords))
-    for c, k in zip(round_holes, faces_of_points([c.center for c in round_holes])):
+    body_holes: list[list[Any]] = [[ring(hole.coords) for hole in f.interiors] for f in bodies]
+    for c, k in zip(round_holes, _faces_of_points(body_tree, [c.center for c in round_holes])):
         if k is None:
             raise DesignError(f"{src}: the circle at {_p(c.center)} (diameter {c.diameter:g} mm) is in no body")
         body_holes[k].append({"center": [c.center[0], c.center[1]], "diameter": c.diameter})
-
     out_bodies = []
     for k, f in enumerate(bodies):
         entry: dict[str, Any] = {"name": names[k], "outline": ring(f.exterior.coords)}
-        if body_holes[k]:
-            entry["holes"] = body_holes[k]
-        if body_rivets[k]:
-            entry["rivets"] = body_rivets[k]
-        if body_slits[k]:
-            entry["slits"] = [{"points": pts} for pts in body_slits[k]]
+        for key, values in (("holes", body_holes[k]), ("rivets", body_rivets[k]),
+                            ("slits", [{"points": pts} for pts in body_slits[k]])):
+            if values:
+                entry[key] = values
         out_bodies.append(entry)
     mapping: dict[str, Any] = {"bodies": out_bodies, "hinges": hinges}
     if rivet_d is not None:
@@ -268,6 +212,64 @@ def _mapping(drawing: Drawing, snap: float, tol: Tolerance, notes: list[str] | N
     if notes is not None:
         _remarks(drawing, notes, shapely.union_all(bodies), snap, len(bodies), len(hinges))
     return mapping
+
+
+def _material(closed: list, circles: list[Round], tol: Tolerance) -> tuple[list[Any], Any, list[Round]]:
+    """The contour lines, the test of what is material (inside an odd number of drawn
+    contours) and the round holes: circles inside the material; any other circle is a
+    contour of its own (a round body)."""
+    from laminate.geometry import Circle
+
+    b_lines: list[Any] = [LineString([p, q]) for p, q, _ in closed]
+    rings = [Polygon(f.exterior) for f in faces_of(b_lines)[0]] if b_lines else []
+    inside = material_test(rings)
+    holes_mask = circle_depths(circles, inside) % 2 == 1
+    holes_mask |= np.array([c.kind == "hole" for c in circles], dtype=bool)
+    round_holes = [c for c, h in zip(circles, holes_mask) if h]
+    contour_circles = [Circle(c.center, c.diameter).polygon(tol) for c, h in zip(circles, holes_mask) if not h]
+    if contour_circles:
+        rings += contour_circles
+        b_lines += [c.exterior for c in contour_circles]
+        inside = material_test(rings)
+    return b_lines, inside, round_holes
+
+
+def _bodies(src: str, lines: list[Any], inside) -> tuple[list[Polygon], Any]:
+    """The faces the lines bound that are material, by centroid (lowest y, then x), and the noded lines."""
+    faces, noded = faces_of(lines)
+    reps = np.asarray([f.representative_point().coords[0] for f in faces], dtype=float).reshape(-1, 2)
+    bodies = [f for f, m in zip(faces, inside(reps)) if m]
+    if not bodies:
+        raise DesignError(f"{src}: the outline encloses no material")
+    cent = [b.centroid for b in bodies]
+    order = sorted(range(len(bodies)), key=lambda i: (round(cent[i].y, 6), round(cent[i].x, 6)))
+    return [bodies[i] for i in order], noded
+
+
+def _faces_of_points(body_tree: STRtree, points: list[Point2]) -> list[int | None]:
+    """The body each point lies in (``None``: in none), in one query of the index."""
+    out: list[int | None] = [None] * len(points)
+    if points:
+        pi, bi = body_tree.query(shapely.points(np.asarray(points, dtype=float)), predicate="within")
+        for i, b in zip(pi.tolist()[::-1], bi.tolist()[::-1]):
+            out[i] = b
+    return out
+
+
+def _rivets(src: str, rivets: list[Round], owners: list[int | None],
+            n_bodies: int) -> tuple[list[list[list[float]]], float | None]:
+    """Each body's rivets and the one rivet diameter the drawing gives."""
+    rivet_d = None
+    body_rivets: list[list[list[float]]] = [[] for _ in range(n_bodies)]
+    for c, k in zip(rivets, owners):
+        if rivet_d is not None and abs(c.diameter - rivet_d) > 1e-6:
+            raise DesignError(f"{src}: rivets of two diameters, {rivet_d:g} mm and {c.diameter:g} mm (at "
+                              f"{_p(c.center)}); a design has one rivet diameter")
+        rivet_d = c.diameter if rivet_d is None else rivet_d
+        if k is None:
+            raise DesignError(f"{src}: the rivet at {_p(c.center)} is not inside any body")
+        body_rivets[k].append([c.center[0], c.center[1]])
+    return body_rivets, rivet_d
 
 
 def _remarks(drawing: Drawing, notes: list[str], material: Any, snap: float, n_bodies: int, n_hinges: int) -> None:

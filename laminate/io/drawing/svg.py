@@ -354,16 +354,22 @@ def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
         shapes.append((e, None if round_ else segments, meaning[0], meaning[1], name, rng))
     if shapes and math.isfinite(lo[0]):
         check_extents(src, (lo[0], lo[1]), (hi[0], hi[1]), s, said)
+    strokes, circles = _geometry(src, shapes, mm, FLATTEN / s * fx, s / fx)
+    return Drawing(tuple(strokes), tuple(circles), tuple(texts), src, (*notes, *ignored.note(src)), (),
+                   ignored.summary())
 
+
+def _geometry(src: str, shapes: list, mm, tol_px: float, mm_per_px: float) -> tuple[list[Stroke], list[Round]]:
+    """Strokes and circles in mm, curves flattened within ``tol_px``, the number of
+    segments all together bounded by the limit."""
     strokes: list[Stroke] = []
     circles: list[Round] = []
     budget = [LIMITS.drawing_segments]
-    tol_px = FLATTEN / s * fx
     for e, segments, kind, sense, name, rng in shapes:
         if segments is None:  # a round circle
             if kind == "hinge":
                 raise DesignError(f"{src}: a circle cannot be a hinge line ({name})")
-            circles.append(Round(mm(e.cx, e.cy), 2.0 * e.rx / fx * s, kind, name))
+            circles.append(Round(mm(e.cx, e.cy), 2.0 * e.rx * mm_per_px, kind, name))
             continue
         if kind == "rivet":
             raise DesignError(f"{src}: rivets are circles; {name} is not one")
@@ -373,8 +379,7 @@ def read(path: Path, options: DrawingOptions = DrawingOptions()) -> Drawing:
                                   f"limit of segments per drawing; within {FLATTEN} mm), at {name}")
             if len(pts) >= 2:
                 strokes.append(Stroke(tuple(mm(x, y) for x, y in pts), kind, False, sense, rng, name))
-    return Drawing(tuple(strokes), tuple(circles), tuple(texts), src, (*notes, *ignored.note(src)), (),
-                   ignored.summary())
+    return strokes, circles
 
 
 def _meaning(e: Any, tag: str, styles, ignored: Ignored, src: str, mm) -> tuple[tuple[str, str] | None, str,
