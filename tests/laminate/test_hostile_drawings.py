@@ -267,6 +267,9 @@ CASES: dict[str, tuple[Callable[[Path], Path], list[str], str]] = {
     "sidecar-drawing-styles-bad-kind": (sidecar('[drawing_styles]\ndims = "delete"\n'), [],
                                         r"\[drawing_styles\] 'dims' = 'delete': use one of outline, cut, hole"),
     "sidecar-drawing-styles-5": (sidecar("drawing_styles = 5\n"), [], r"\[drawing_styles\] must be a table"),
+    "toml-drawing-units-without-a-drawing": (text_file("bad.toml", 'name = "x"\nlayup = "paper"\ndrawing_units = "mm"\n'
+                                                    '[[bodies]]\nname = "a"\noutline = [[0, 0], [1, 0], [1, 1]]\n'),
+                                          [], r'bad\.toml: drawing_units is for a design that names its drawing'),
     # the command line
     "cli-drawing-units-ft": (dxf(lambda doc: square(doc)), ["--drawing-units", "ft"],
                              r"--drawing-units 'ft' unknown \(use one of mm, cm, m, in, pt, px\)"),
