@@ -460,13 +460,14 @@ def test_minsert_of_zero_spacing_and_a_huge_count_expands_once_at_once(tmp_path)
     assert len(design_mapping(read(dxf(tmp_path / "dots.dxf", draw)))["bodies"][0]["holes"]) == 1
 
 
-def test_twenty_thousand_open_segments_are_one_line_fast(tmp_path):
-    """The open-end pairing goes through a spatial index (the bench measures how fast)."""
-    body = "".join(f'<line x1="{i / 10}" y1="0" x2="{i / 10}" y2="0.5" stroke="#000"/>' for i in range(20_000))
+def test_many_open_segments_are_one_line_naming_the_widest_gap(tmp_path):
+    """The open-end pairing goes through a spatial index (bench/bench_hostile_import.py
+    measures 20 000 of them; 2000 here)."""
+    body = "".join(f'<line x1="{i / 10}" y1="0" x2="{i / 10}" y2="0.5" stroke="#000"/>' for i in range(2000))
     f = tmp_path / "many.svg"
-    f.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" width="2000mm" height="1mm" viewBox="0 0 2000 1">'
+    f.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" width="200mm" height="1mm" viewBox="0 0 200 1">'
                  f'{body}</svg>')
-    assert "40000 open ends" in refused(f)
+    assert re.search(r"4000 open ends, the widest gap 0\.1 mm between", refused(f))
 
 
 def test_round_holes_paired_through_the_index_many_circles_in_circles(tmp_path):
