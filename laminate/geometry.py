@@ -94,6 +94,18 @@ class Ring:
         return float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
 
 
+@dataclass(frozen=True, slots=True)
+class Polyline:
+    """An open cut path (a slit): vertices in order, the ends not joined."""
+
+    points: tuple[Point2, ...]
+
+    @property
+    def length(self) -> float:
+        p = np.asarray(self.points)
+        return float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
+
+
 def polygons(geom: BaseGeometry) -> list[Polygon]:
     """The polygons of ``geom`` (a Polygon, MultiPolygon or collection), empty ones dropped."""
     if geom.is_empty:
@@ -470,6 +482,7 @@ def as_ring_polygons(rings: Sequence[Sequence[Sequence[float]]]) -> list[Polygon
 __all__ = [
     "Circle",
     "LinearRing",
+    "Polyline",
     "Point2",
     "Ring",
     "as_ring_polygon",

@@ -39,6 +39,12 @@ class Limits:
         Holes per body.
     rivets:
         Rivets per body.
+    cuts:
+        Per-layer cuts per body.
+    slits:
+        Slits per body (a kirigami sheet is one body of many).
+    parts:
+        Parts placed into one design (each copy of an array counts).
     hinge_segments:
         Castellation segments per hinge (hinge length / pitch).
     labels:
@@ -57,6 +63,9 @@ class Limits:
     vertices: int = 100_000
     holes: int = 1_000
     rivets: int = 1_000
+    cuts: int = 1_000
+    slits: int = 10_000
+    parts: int = 1_000
     hinge_segments: int = 10_000
     labels: int = 1_000
     label_chars: int = 200

@@ -67,19 +67,33 @@ def load_design(path: str | Path, **params: Any) -> Design:
     return load(path, params)
 
 
-def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = DEFAULT_SNAP) -> Design:
-    """:func:`load_design` with the drawing ``snap`` (mm) given (checked whatever the design's kind)."""
+def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = DEFAULT_SNAP,
+         _within: tuple[Path, ...] = ()) -> Design:
+    """:func:`load_design` with the drawing ``snap`` (mm) given (checked whatever the design's kind).
+
+    ``[[parts]]`` of a TOML design are read relative to it, with the same ``snap``;
+    ``_within`` holds the designs that place this one, so a part that places its own
+    parent is refused rather than read for ever.
+    """
     path = Path(path)
     params = params or {}
     check_snap(snap)
     try:
         if not path.is_file():
             raise DesignError(f"{path}: no such design file")
+        here = path.resolve()
+        if here in _within:
+            raise DesignError(f"{path}: is placed inside itself (parts: "
+                              f"{' -> '.join(p.name for p in (*_within, here))})")
         if path.suffix == ".py":
             return _load_python(path, params)
         if params:
             raise DesignError(f"{path}: a {path.suffix} design takes no --param (got {', '.join(params)})")
-        return design_from_mapping(design_mapping_of(path, snap), source=str(path))
+
+        def load_part(rel: str, part_params: Any) -> Design:
+            return load(path.parent / rel, dict(part_params), snap, (*_within, here))
+
+        return design_from_mapping(design_mapping_of(path, snap), source=str(path), load_part=load_part)
     except OSError as exc:
         raise DesignError(f"{path}: cannot read the design: {exc.strerror or exc}") from None
     except RecursionError:

@@ -141,6 +141,8 @@ def check_bounds(design: Any, limits: Limits = LIMITS) -> None:
             if len(p) != 2 or not all(isinstance(c, (int, float)) and math.isfinite(c) for c in p):
                 raise DesignError(f"{where}: rivet {p!r} must be a finite (x, y) point")
             check_length(f"{where} rivet coordinate", max(abs(p[0]), abs(p[1])), limits)
+        if body.cuts or body.slits or body.rivet_spec is not None:
+            _check_body_extras(body, where, limits)
     for hinge in design.hinges:
         try:
             check_name("hinge", hinge.name, limits)
@@ -160,6 +162,43 @@ def check_bounds(design: Any, limits: Limits = LIMITS) -> None:
     if "labels" in design.notes:
         _check_labels(design.notes["labels"], limits)
     _check_notes(design.notes, "notes", 0, limits)
+
+
+def _check_body_extras(body: Any, where: str, limits: Limits) -> None:
+    """A body's cuts are polygons and its slits point lists, within the limits; its own
+    rivet sizes (a placed part's) are finite lengths."""
+    from laminate.design.values import LayerCut, Slit
+
+    check_count(f"{where} cuts", len(body.cuts), limits.cuts, "cuts per body")
+    check_count(f"{where} slits", len(body.slits), limits.slits, "slits per body")
+    for j, cut in enumerate(body.cuts):
+        if not isinstance(cut, LayerCut) or not isinstance(cut.outline, Polygon):
+            raise DesignError(f"{where}: cut {j} must be a laminate.LayerCut with a shapely Polygon outline")
+        check_count(f"{where} cut {j} vertices", len(cut.outline.exterior.coords) - 1, limits.vertices,
+                    "vertices per outline")
+        if not cut.outline.is_empty:
+            box = cut.outline.bounds
+            if not all(math.isfinite(v) for v in box):
+                raise DesignError(f"{where}: cut {j} has a coordinate that is not a finite number")
+            check_length(f"{where} cut {j} coordinate", max(abs(v) for v in box), limits)
+    for j, slit in enumerate(body.slits):
+        if not isinstance(slit, Slit):
+            raise DesignError(f"{where}: slit {j} must be a laminate.Slit, got {type(slit).__name__}")
+        check_count(f"{where} slit {j} points", len(slit.points), limits.vertices, "vertices per outline")
+        if len(slit.points) < 2:
+            raise DesignError(f"{where}: slit {j} needs at least 2 points, got {len(slit.points)}")
+        for p in slit.points:
+            if len(p) != 2 or not all(isinstance(c, (int, float)) and math.isfinite(c) for c in p):
+                raise DesignError(f"{where}: slit {j} point {p!r} must be a finite (x, y) point")
+            check_length(f"{where} slit {j} coordinate", max(abs(p[0]), abs(p[1])), limits)
+    spec = body.rivet_spec
+    if spec is not None:
+        if not isinstance(spec, RivetSpec):
+            raise DesignError(f"{where}: rivet_spec must be a laminate.RivetSpec, got {type(spec).__name__}")
+        for what, v in (("rivets diameter", spec.diameter), ("rivets head_diameter", spec.head_diameter)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise DesignError(f"{where}: {what} must be a finite number, got {v!r}")
+            check_length(f"{where} {what}", v, limits)
 
 
 def check_sheet(sheet: Sheet) -> None:
@@ -182,14 +221,32 @@ def check_sheet(sheet: Sheet) -> None:
         raise DesignError(f"sheet: relief_margin {sheet.relief_margin:g} mm must be zero or positive")
 
 
-def check_rivet_sizes(spec: RivetSpec) -> None:
-    """Rivet holes have a size and the heads cover them."""
+def check_rivet_sizes(spec: RivetSpec, where: str = "rivets") -> None:
+    """Rivet holes have a size and the heads cover them (``where`` names whose rivets)."""
     if not spec.diameter > 0:
-        raise DesignError(f"rivets: diameter {spec.diameter:g} mm must be positive")
+        raise DesignError(f"{where}: diameter {spec.diameter:g} mm must be positive")
     if spec.head_diameter < spec.diameter:
         raise DesignError(
-            f"rivets: head_diameter {spec.head_diameter:g} mm is smaller than the hole ({spec.diameter:g} mm)"
+            f"{where}: head_diameter {spec.head_diameter:g} mm is smaller than the hole ({spec.diameter:g} mm)"
         )
+
+
+def check_hinge_layers(design: Design) -> None:
+    """Both bodies of a hinge hold every flexible layer: a hinge bends them."""
+    from laminate.design.layers import body_layers
+
+    flexible = [i for i, lay in enumerate(design.layup.layers) if lay.role == "flexible"]
+    partial = {b.name: b for b in design.bodies if b.partial}
+    for hinge in design.hinges:
+        for n in hinge.bodies:
+            if n not in partial:
+                continue
+            have = set(body_layers(design.layup, partial[n]))
+            missing = [design.layup.layers[i].name for i in flexible if i not in have]
+            if missing:
+                raise DesignError(
+                    f"hinge {hinge.name}: body '{n}' has no layer '{missing[0]}'; a hinge bends the flexible "
+                    f"layers, so both its bodies need every one of them")
 
 
 def check_unique_names(design: Design) -> None:

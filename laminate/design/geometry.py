@@ -18,6 +18,7 @@ from shapely.geometry import LineString, Point
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
+from laminate.design.layers import body_layers
 from laminate.design.lines import hinge_lines
 from laminate.design.values import Body, Design, Mount, RivetSpec
 from laminate.errors import DesignError
@@ -37,7 +38,7 @@ def check_body_shapes(design: Design, tol: Tolerance) -> None:
     at = 0
     for k, body in enumerate(design.bodies):
         n = len(body.rivets)
-        _check_body(body, design.rivets, tol, (valid[k], area[k], inside[at:at + n], edge[at:at + n]))
+        _check_body(body, design.rivets_of(body), tol, (valid[k], area[k], inside[at:at + n], edge[at:at + n]))
         at += n
 
 
@@ -92,7 +93,9 @@ def _check_body(body: Body, spec: RivetSpec, tol: Tolerance,
 
 
 def check_contacts(design: Design, tol: Tolerance) -> dict[tuple[str, str], BaseGeometry]:
-    """No two bodies overlap, and bodies that share an edge are hinged.
+    """No two bodies overlap, and bodies that share an edge are hinged, unless one of them
+    is on some layers only and the two share a layer (which then continues across the
+    edge: a flexible tail on its neighbour).
 
     Returns the shared edge of every touching pair ``(first, second)`` in design order,
     for :func:`check_hinge_lines` (the hinges' edges are among them).
@@ -115,10 +118,16 @@ def check_contacts(design: Design, tol: Tolerance) -> dict[tuple[str, str], Base
         if overlap > tol.area:
             raise DesignError(f"bodies '{a.name}' and '{b.name}' overlap by {overlap:.3f} mm^2")
         if not edge.is_empty and frozenset((a.name, b.name)) not in hinged:
-            raise DesignError(
-                f"bodies '{a.name}' and '{b.name}' touch along {edge.length:.3f} mm but have no hinge; "
-                f"add a [[hinges]] entry for them or move them apart"
-            )
+            if not (a.partial or b.partial):
+                raise DesignError(
+                    f"bodies '{a.name}' and '{b.name}' touch along {edge.length:.3f} mm but have no hinge; "
+                    f"add a [[hinges]] entry for them or move them apart"
+                )
+            if not set(body_layers(design.layup, a)) & set(body_layers(design.layup, b)):
+                raise DesignError(
+                    f"bodies '{a.name}' and '{b.name}' touch along {edge.length:.3f} mm but share no layer and "
+                    f"have no hinge, so nothing joins them; give them a layer in common, a hinge, or move them apart"
+                )
     return {(design.bodies[i].name, design.bodies[j].name): e for (i, j), e in zip(pairs, edges)}
 
 
@@ -150,7 +159,6 @@ def check_rivets_clear_of_hinges(design: Design, lines: Sequence[LineString], ne
 
     ``lines`` and ``needs``: every hinge's line and required gap, in design order.
     """
-    spec = design.rivets
     # Each rivet's distance to every hinge line of its body, in one call; checked in order below.
     line_of: list[int] = []
     rivet_xy: list[Point2] = []
@@ -163,8 +171,9 @@ def check_rivets_clear_of_hinges(design: Design, lines: Sequence[LineString], ne
     at = 0
     for hinge, need in zip(design.hinges, needs):
         gap = need if hinge.gap is None else hinge.gap  # hinge_gap_of
-        keep = 0.5 * gap + 0.5 * spec.head_diameter
         for n in hinge.bodies:
+            spec = design.rivets_of(design.body(n))
+            keep = 0.5 * gap + 0.5 * spec.head_diameter
             rivets = design.body(n).rivets
             for p, d in zip(rivets, near[at:at + len(rivets)]):
                 if d < keep - tol.merge:
@@ -204,11 +213,11 @@ def check_mounts(design: Design, tol: Tolerance) -> None:
         drivers[m.driver] = m
 
 
-def check_connected(design: Design) -> None:
-    """The released device must be one piece: every body reachable through hinges."""
+def check_connected(design: Design, welds: Sequence[tuple[str, str]] = ()) -> None:
+    """The released device must be one piece: every body reachable through hinges and
+    ``welds`` (bodies on some layers only joined to a neighbour along an edge)."""
     adjacency: dict[str, set[str]] = {b.name: set() for b in design.bodies}
-    for hinge in design.hinges:
-        a, b = hinge.bodies
+    for a, b in (*(h.bodies for h in design.hinges), *welds):
         adjacency[a].add(b)
         adjacency[b].add(a)
     start = design.bodies[0].name

@@ -14,15 +14,16 @@ file spells it; the design it makes then goes through the one validation pipelin
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
 
 from shapely.geometry import Polygon
 
 from laminate.design.validation import validate
-from laminate.design.values import SUPPORTS, Body, Design, Hinge, Mount, RivetSpec, Sheet
+from laminate.design.values import SUPPORTS, Body, Design, Hinge, LayerCut, Mount, Part, RivetSpec, Sheet, Slit
 from laminate.errors import DesignError
 from laminate.geometry import Point2, as_ring_polygon, as_ring_polygons
 from laminate.limits import LIMITS, check_length, check_name
@@ -129,13 +130,20 @@ def _hole(source: str, where: str, value: Any, scale: float, tol: Tolerance) -> 
     return Circle(c, d).polygon(tol)
 
 
-def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: Tolerance = TOL) -> Design:
+#: Loads the design a ``[[parts]]`` entry names: ``(file as written, params) -> Design``
+#: (:func:`laminate.loading.load` gives one that reads it relative to the design file).
+PartLoader = Callable[[str, Mapping[str, Any]], Design]
+
+
+def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: Tolerance = TOL,
+                        load_part: PartLoader | None = None) -> Design:
     """A validated :class:`Design` from the mapping a design TOML file holds.
 
     Lengths are mm unless ``units = "in"``, which scales every length by 25.4;
     keys ending in ``_mm`` and ``_deg`` keep the unit their name says.  The entries
     are read in the order of the file's sections (name, units, layup, sheet, rivets,
-    bodies, hinges, mounts, notes), then the design is validated.
+    bodies, parts, hinges, mounts, notes), then the design is validated.  ``[[parts]]``
+    need ``load_part`` to read the designs they name.
 
     Raises
     ------
@@ -143,8 +151,8 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
         With a one-line message naming ``source`` and the offending entry.
     """
     _check_keys(source, "the design", data,
-                ("name", "units", "layup", "layers", "materials", "sheet", "rivets", "bodies", "hinges", "mounts",
-                 "notes"))
+                ("name", "units", "layup", "layers", "materials", "sheet", "rivets", "bodies", "parts", "hinges",
+                 "mounts", "notes"))
     name = data.get("name")
     try:
         check_name("design", name)
@@ -159,13 +167,15 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
     rivets = _rivet_spec(source, _table(source, "[rivets]", data.get("rivets", {})), scale)
     bodies = _bodies(source, _array(source, "bodies", data.get("bodies", []), LIMITS.bodies, "bodies per design"),
                      scale, tol)
+    parts = _parts(source, _array(source, "parts", data.get("parts", []), LIMITS.parts, "parts per design"),
+                   scale, load_part)
     hinges = tuple(_hinge(source, i, table)
                    for i, table in enumerate(_array(source, "hinges", data.get("hinges", []), LIMITS.hinges,
                                                     "hinges per design")))
     mounts = tuple(_mount(source, i, table, scale)
                    for i, table in enumerate(_array(source, "mounts", data.get("mounts", []), 100, "mounts per design")))
     notes = _table(source, "notes", data.get("notes", {}))
-    design = Design(name, layup, bodies, hinges, sheet, rivets, MappingProxyType(dict(notes)), mounts)
+    design = Design(name, layup, bodies, hinges, sheet, rivets, MappingProxyType(dict(notes)), mounts, parts)
     try:
         validate(design, tol)
     except DesignError as exc:
@@ -203,12 +213,58 @@ def _rivet_spec(source: str, rivet_t: Mapping[str, Any], scale: float) -> RivetS
     )
 
 
+def _names(source: str, where: str, value: Any) -> tuple[str, ...]:
+    """A list of layer or role names."""
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+        raise _fail(source, f"{where} must be a list of names, got {_shown(value)}")
+    return tuple(value)
+
+
+def _layer_keys(source: str, where: str, table: Mapping[str, Any]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The ``layers`` and ``roles`` of a body or a cut (as given; :mod:`laminate.design.layers` checks them)."""
+    if "layers" in table and "roles" in table:
+        raise _fail(source, f"{where}: give layers or roles, not both")
+    return (_names(source, f"{where} layers", table.get("layers", [])),
+            _names(source, f"{where} roles", table.get("roles", [])))
+
+
+def _cut(source: str, where: str, value: Any, scale: float, tol: Tolerance) -> LayerCut:
+    """One ``[[bodies.cuts]]`` table: layers or roles, and an outline or a circle."""
+    table = _table(source, where, value)
+    _check_keys(source, where, table, ("layers", "roles", "outline", "center", "diameter"))
+    layers, roles = _layer_keys(source, where, table)
+    if not layers and not roles:
+        raise _fail(source, f"{where}: give the layers it cuts (layers = [...]) or their roles (roles = [...])")
+    if "outline" in table:
+        if "center" in table or "diameter" in table:
+            raise _fail(source, f"{where}: give an outline or a center and diameter, not both")
+        shape = _polygon(source, f"{where} outline", table["outline"], scale)
+    elif "center" in table or "diameter" in table:
+        shape = _hole(source, where, {k: table[k] for k in ("center", "diameter") if k in table}, scale, tol)
+    else:
+        raise _fail(source, f"{where} needs an outline, or a center and diameter")
+    return LayerCut(shape, layers, roles)
+
+
+def _slit(source: str, where: str, value: Any, scale: float) -> Slit:
+    """One ``[[bodies.slits]]`` table: points and, for a first-pass slit, layers."""
+    table = _table(source, where, value)
+    _check_keys(source, where, table, ("points", "layers"))
+    if "points" not in table:
+        raise _fail(source, f"{where} needs points")
+    pts = _points(source, f"{where} points", table["points"], scale)
+    if len(pts) < 2:
+        raise _fail(source, f"{where} needs at least 2 points, got {len(pts)}")
+    return Slit(tuple(pts), _names(source, f"{where} layers", table.get("layers", [])))
+
+
 def _bodies(source: str, tables: list[Any], scale: float, tol: Tolerance) -> tuple[Body, ...]:
-    """The ``[[bodies]]`` tables: a name, an outline, holes and rivets each."""
-    parsed: list[tuple[str, list[Point2], tuple[Polygon, ...], tuple[Point2, ...]]] = []
+    """The ``[[bodies]]`` tables: a name, an outline, holes, rivets, cuts, slits and layers each."""
+    parsed: list[tuple[str, list[Point2], tuple[Polygon, ...], tuple[Point2, ...], dict[str, Any]]] = []
     for i, table in enumerate(tables):
         table = _table(source, f"body {i}", table)
-        _check_keys(source, f"body {i}", table, ("name", "outline", "holes", "rivets"))
+        _check_keys(source, f"body {i}", table, ("name", "outline", "holes", "rivets", "cuts", "slits", "layers",
+                                                 "roles"))
         bname = table.get("name")
         if not isinstance(bname, str) or not bname:
             raise _fail(source, f"body {i} needs a name")
@@ -226,10 +282,82 @@ def _bodies(source: str, tables: list[Any], scale: float, tol: Tolerance) -> tup
         )
         rivet_pts = tuple(_points(source, f"body '{bname}' rivets", table.get("rivets", []), scale,
                                   LIMITS.rivets, "rivets per body"))
-        parsed.append((bname, outline, holes, rivet_pts))
+        extra: dict[str, Any] = {}
+        if "cuts" in table:
+            extra["cuts"] = tuple(
+                _cut(source, f"body '{bname}' cut {j}", c, scale, tol)
+                for j, c in enumerate(_array(source, f"body '{bname}' cuts", table["cuts"], LIMITS.cuts,
+                                             "cuts per body")))
+        if "slits" in table:
+            extra["slits"] = tuple(
+                _slit(source, f"body '{bname}' slit {j}", c, scale)
+                for j, c in enumerate(_array(source, f"body '{bname}' slits", table["slits"], LIMITS.slits,
+                                             "slits per body")))
+        if "layers" in table or "roles" in table:
+            extra["layers"], extra["roles"] = _layer_keys(source, f"body '{bname}'", table)
+        parsed.append((bname, outline, holes, rivet_pts, extra))
     # Every outline made in array calls once all are read (making one cannot fail).
-    outlines = as_ring_polygons([outline for _, outline, _, _ in parsed])
-    return tuple(Body(bname, poly, holes, rivet_pts) for (bname, _, holes, rivet_pts), poly in zip(parsed, outlines))
+    outlines = as_ring_polygons([outline for _, outline, _, _, _ in parsed])
+    return tuple(Body(bname, poly, holes, rivet_pts, **extra)
+                 for (bname, _, holes, rivet_pts, extra), poly in zip(parsed, outlines))
+
+
+def _pair(source: str, where: str, value: Any, kind: str) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise _fail(source, f"{where} must be [{kind}, {kind}], got {_shown(value)}")
+    return _number(source, where, value[0]), _number(source, where, value[1])
+
+
+def _parts(source: str, tables: list[Any], scale: float, load_part: PartLoader | None) -> tuple[Part, ...]:
+    """The ``[[parts]]`` tables, each placed (an array of ``count`` copies ``pitch`` apart)."""
+    from laminate.design.parts import array_prefixes, place
+
+    out: list[Part] = []
+    for i, table in enumerate(tables):
+        where = f"part {i}"
+        table = _table(source, where, table)
+        _check_keys(source, where, table, ("design", "prefix", "mirror", "rotate", "at", "count", "pitch", "params"))
+        rel = table.get("design")
+        if not isinstance(rel, str) or not rel:
+            raise _fail(source, f"{where} needs design = \"FILE\" (a design file, relative to this one)")
+        prefix = table.get("prefix")
+        if not isinstance(prefix, str) or not prefix:
+            raise _fail(source, f"{where} ({rel}) needs a prefix for its bodies' and hinges' names, e.g. prefix = \"l-\"")
+        try:
+            check_name(f"{where} prefix", prefix)
+        except DesignError as exc:
+            raise _fail(source, str(exc)) from None
+        where = f"part '{prefix}' ({rel})"
+        mirror = table.get("mirror", False)
+        if not isinstance(mirror, bool):
+            raise _fail(source, f"{where}: mirror must be true or false, got {_shown(mirror)}")
+        rotate = math.radians(_number(source, f"{where} rotate", table.get("rotate", 0.0)))
+        at = _pair(source, f"{where} at", table.get("at", [0.0, 0.0]), "x")
+        at = (_length(source, f"{where} at", at[0], scale), _length(source, f"{where} at", at[1], scale))
+        count = table.get("count", [1, 1])
+        if (not isinstance(count, (list, tuple)) or len(count) != 2
+                or not all(isinstance(c, int) and not isinstance(c, bool) and c >= 1 for c in count)):
+            raise _fail(source, f"{where}: count must be [nx, ny], two whole numbers of at least 1, got "
+                                f"{_shown(count)}")
+        if count[0] * count[1] + len(out) > LIMITS.parts:
+            raise _fail(source, f"{where}: {count[0] * count[1]} copies, more than the limit of {LIMITS.parts} "
+                                f"(parts per design)")
+        pitch = _pair(source, f"{where} pitch", table.get("pitch", [0.0, 0.0]), "dx")
+        pitch = (_length(source, f"{where} pitch", pitch[0], scale), _length(source, f"{where} pitch", pitch[1], scale))
+        if count[0] * count[1] > 1 and "pitch" not in table:
+            raise _fail(source, f"{where}: an array of {count[0]} x {count[1]} copies needs pitch = [dx, dy]")
+        params = _table(source, f"{where} params", table.get("params", {}))
+        if load_part is None:
+            raise _fail(source, f"{where}: parts need a design file to be read relative to (load the design "
+                                f"with laminate.load_design)")
+        try:
+            design = load_part(rel, dict(params))
+        except DesignError as exc:
+            raise _fail(source, f"{where}: {exc}") from None
+        for name, ix, iy in array_prefixes(prefix, (count[0], count[1])):
+            spot = (at[0] + ix * pitch[0], at[1] + iy * pitch[1])
+            out.append(dataclasses.replace(place(design, name, mirror, rotate, spot), source=rel))
+    return tuple(out)
 
 
 def _hinge(source: str, i: int, table: Any) -> Hinge:

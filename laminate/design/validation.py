@@ -7,11 +7,14 @@ steps run in this order, each a function named for what it checks, and the first
 broken is the one reported:
 
 1. bounds (:mod:`laminate.design.bounds`, no geometry): types, names, counts and
-   magnitudes; the sheet's and the rivets' sizes; unique names; what each hinge joins,
-   its settings and its gap;
+   magnitudes; parts (:mod:`laminate.design.parts`: their layups and names); the
+   sheet's and the rivets' sizes; unique names; the layers of bodies, cuts and slits
+   (:mod:`laminate.design.layers`); what each hinge joins, its settings, its gap and
+   its bodies' flexible layers;
 2. geometry (:mod:`laminate.design.geometry`): the bodies' shapes; overlaps and
-   unhinged contacts; the hinge lines; castellations and rivets along them; mounts;
-   one connected device.
+   contacts (unhinged ones only where a body on some layers only meets another); the
+   hinge lines; castellations and rivets along them; cuts and slits
+   (:mod:`laminate.design.features`); mounts; one connected device.
 
 What needs manufacturing geometry (islands, kerf, reliefs) :func:`laminate.build` checks.
 
@@ -26,11 +29,16 @@ laminate.errors.DesignError: the released device would fall apart: bodies 'b' ar
 
 from __future__ import annotations
 
-from laminate.design.bounds import check_bounds, check_hinges, check_rivet_sizes, check_sheet, check_unique_names
+from laminate.design.bounds import (
+    check_bounds, check_hinge_layers, check_hinges, check_rivet_sizes, check_sheet, check_unique_names,
+)
+from laminate.design.features import check_cuts, check_slits, welds_of
 from laminate.design.geometry import (
     check_body_shapes, check_castellations, check_connected, check_contacts, check_hinge_lines, check_mounts,
     check_rivets_clear_of_hinges,
 )
+from laminate.design.layers import check_layer_names
+from laminate.design.parts import check_parts
 from laminate.design.values import Design
 from laminate.limits import LIMITS
 from laminate.tolerance import TOL, Tolerance
@@ -50,18 +58,26 @@ def validate(design: Design, tol: Tolerance = TOL) -> None:
         return
     # 1. Bounds: what the design may ask for, and the rules on its values.
     check_bounds(design, LIMITS)
+    check_parts(design)
     check_sheet(design.sheet)
     check_rivet_sizes(design.rivets)
+    for body in design.bodies:
+        if body.rivet_spec is not None:
+            check_rivet_sizes(body.rivet_spec, f"body '{body.name}' rivets")
     check_unique_names(design)
+    check_layer_names(design)
     needs = check_hinges(design, tol)
+    check_hinge_layers(design)
     # 2. Geometry.
     check_body_shapes(design, tol)
     edges = check_contacts(design, tol)
     lines = check_hinge_lines(design, tol, edges)
     check_castellations(design, lines)
     check_rivets_clear_of_hinges(design, lines, needs, tol)
+    check_cuts(design, tol)
+    check_slits(design, lines, needs, tol)
     check_mounts(design, tol)
-    check_connected(design)
+    check_connected(design, welds_of(design, tol, edges))
     object.__setattr__(design, "_valid_for", tol)
 
 

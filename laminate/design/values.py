@@ -2,8 +2,12 @@
 
 A design is a flat pattern in the plane (mm).  Bodies are polygons that touch one
 another only along hinge lines; a hinge joins two bodies along the straight edge
-their outlines share.  These are plain immutable values: :mod:`laminate.design.parse`
-makes them from a design file's mapping, a Python design makes them directly, and
+their outlines share.  A body may hold material in some layers only (``layers`` or
+``roles``: a flexible tail, which may then meet a neighbour without a hinge), lose
+material in some layers only (:class:`LayerCut`: a pocket, a window) and carry open
+cuts (:class:`Slit`); a :class:`Part` is another design placed into this one.  These
+are plain immutable values: :mod:`laminate.design.parse` makes them from a design
+file's mapping, a Python design makes them directly, and
 :func:`laminate.design.validation.validate` checks them.
 
 >>> from laminate.layup import preset
@@ -21,7 +25,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-from shapely.geometry import Polygon
+from shapely.geometry import LineString, Polygon
 
 from laminate.errors import DesignError
 from laminate.geometry import Point2
@@ -33,6 +37,46 @@ NAME_RE = re.compile(NAME_PATTERN + r"\Z")
 HINGE_KINDS = ("simple", "castellated")
 SENSES = ("", "mountain", "valley")
 SUPPORTS = ("bridges", "none")
+
+
+@dataclass(frozen=True, slots=True)
+class RivetSpec:
+    """Sizes for every rivet of a design (mm)."""
+
+    diameter: float = 2.0
+    head_diameter: float = 4.0
+
+
+@dataclass(frozen=True, slots=True)
+class LayerCut:
+    """Material removed from some layers only, in their first pass: a pocket in the top
+    rigid layer, a window through the rigid layers that shows the flexure, a keep-out.
+
+    ``outline`` lies inside its body (it may reach the body's edge); the layers are
+    named (``layers``) or given by role (``roles``: every layer of the body with one of
+    them), one of the two.
+    """
+
+    outline: Polygon
+    layers: tuple[str, ...] = ()
+    roles: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Slit:
+    """An open cut along a polyline inside a body (an end may lie on the body's edge).
+
+    With no ``layers`` the release cuts it through the bonded laminate; with ``layers``
+    it is cut in those layers' first pass only.
+    """
+
+    points: tuple[Point2, ...]
+    layers: tuple[str, ...] = ()
+
+    @property
+    def line(self) -> LineString:
+        """The slit as a shapely line, mm."""
+        return LineString(self.points)
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,13 +92,33 @@ class Body:
     holes:
         Cut-outs through every layer.
     rivets:
-        Rivet centres; each gets a hole of the design's rivet diameter through every layer.
+        Rivet centres; each gets a hole of the rivet diameter through every layer.
+    cuts:
+        Material removed from some layers only (:class:`LayerCut`).
+    slits:
+        Open cuts (:class:`Slit`).
+    layers, roles:
+        The layers the body has material in, by name or by role (at most one of the
+        two; neither: every layer).  A body on some layers only may meet another body
+        along an edge without a hinge: the layers they share continue across it.
+    rivet_spec:
+        Its rivets' sizes; ``None``: the design's (a placed part's bodies keep the part's).
     """
 
     name: str
     outline: Polygon
     holes: tuple[Polygon, ...] = ()
     rivets: tuple[Point2, ...] = ()
+    cuts: tuple[LayerCut, ...] = ()
+    slits: tuple[Slit, ...] = ()
+    layers: tuple[str, ...] = ()
+    roles: tuple[str, ...] = ()
+    rivet_spec: RivetSpec | None = None
+
+    @property
+    def partial(self) -> bool:
+        """Whether the body names the layers it is on (it may still name them all)."""
+        return bool(self.layers or self.roles)
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,16 +185,14 @@ class Sheet:
 
 
 @dataclass(frozen=True, slots=True)
-class RivetSpec:
-    """Sizes for every rivet of a design (mm)."""
-
-    diameter: float = 2.0
-    head_diameter: float = 4.0
-
-
-@dataclass(frozen=True, slots=True)
 class Design:
-    """A complete flat-pattern design.  Build it with :func:`laminate.build`."""
+    """A complete flat-pattern design.  Build it with :func:`laminate.build`.
+
+    ``parts`` (:func:`laminate.design.parts.place`) are other designs placed into this
+    one: their bodies, hinges and mounts follow this design's own in ``bodies``,
+    ``hinges`` and ``mounts`` (a body already there, the same object, is not added
+    again, so ``dataclasses.replace`` of a design with parts keeps one copy of each).
+    """
 
     name: str
     layup: Layup
@@ -140,6 +202,7 @@ class Design:
     rivets: RivetSpec = RivetSpec()
     notes: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}), compare=False)
     mounts: tuple[Mount, ...] = ()
+    parts: tuple[Part, ...] = ()
     # Caches of pure functions of this (immutable) value: bodies by name, the
     # tolerance :func:`laminate.design.validation.validate` last passed it with (so a build
     # does not check twice), and (tolerance, hinge lines) from
@@ -147,8 +210,11 @@ class Design:
     _by_name: Mapping[str, Body] = field(default_factory=dict, init=False, repr=False, compare=False)
     _valid_for: Any = field(default=None, init=False, repr=False, compare=False)
     _lines_for: Any = field(default=None, init=False, repr=False, compare=False)
+    _welds_for: Any = field(default=None, init=False, repr=False, compare=False)  # (tolerance, welded pairs)
 
     def __post_init__(self) -> None:
+        if self.parts:
+            _merge_parts(self)
         index: dict[str, Body] = {}
         for b in self.bodies:
             index.setdefault(b.name, b)
@@ -161,5 +227,44 @@ class Design:
             raise DesignError(f"design '{self.name}': no body named '{name}'")
         return found
 
+    def rivets_of(self, body: Body) -> RivetSpec:
+        """The rivet sizes of ``body``: its own (a placed part's), else the design's."""
+        return self.rivets if body.rivet_spec is None else body.rivet_spec
 
-__all__ = ["Body", "Design", "HINGE_KINDS", "Hinge", "Mount", "NAME_RE", "RivetSpec", "SENSES", "SUPPORTS", "Sheet"]
+
+@dataclass(frozen=True, slots=True)
+class Part:
+    """A design placed into another (see :func:`laminate.design.parts.place`).
+
+    ``design`` is the placed copy: its bodies, hinges and mounts named with ``prefix``
+    and moved (reflected across the part's x axis first when ``mirror``, then turned
+    by ``rotate_rad`` counter-clockwise about its origin, then moved by ``at``, mm);
+    ``source`` names the design it was placed from.
+    """
+
+    design: Design
+    prefix: str
+    source: str = ""
+    mirror: bool = False
+    rotate_rad: float = 0.0
+    at: Point2 = (0.0, 0.0)
+
+
+def _merge_parts(design: Design) -> None:
+    """Append each part's bodies, hinges and mounts not already in ``design`` (by identity)."""
+    merged = []
+    for name in ("bodies", "hinges", "mounts"):
+        own = list(getattr(design, name))
+        have = {id(x) for x in own}
+        for part in design.parts:
+            placed = getattr(part, "design", None)
+            if not isinstance(placed, Design):
+                continue  # (the bounds check names it)
+            own.extend(x for x in getattr(placed, name) if id(x) not in have)
+        merged.append(tuple(own))
+    for name, value in zip(("bodies", "hinges", "mounts"), merged):
+        object.__setattr__(design, name, value)
+
+
+__all__ = ["Body", "Design", "HINGE_KINDS", "Hinge", "LayerCut", "Mount", "NAME_RE", "Part", "RivetSpec", "SENSES",
+           "SUPPORTS", "Sheet", "Slit"]

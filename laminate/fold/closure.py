@@ -69,6 +69,8 @@ class ClosureGeometry:
         self.loop_child = np.asarray([self.child[k] for k in loops], dtype=int)
         self.parent_idx = np.asarray(self.parent, dtype=int)
         self.tree = [(self.child[k], self.parent[k], k) for k in mech.tree]
+        for n, (wp, wc, before) in enumerate(mech.welds):  # k = -1: the child takes the parent's pose
+            self.tree.insert(before + n, (self.body[wc], self.body[wp], -1))
         self.anchors_t = np.ascontiguousarray(np.swapaxes(mech._anchors, 1, 2))
         paths = mech._paths
         self.on_a = paths[self.loop_parent].copy()  # joints moving a loop's parent side ...
@@ -116,7 +118,7 @@ def body_poses(mech: Mechanism, g: ClosureGeometry, q: np.ndarray) -> tuple[np.n
     m, c, dc = joint_motions(g, q)
     t = g.identities.copy()
     for child, parent, k in g.tree:
-        t[child] = t[parent] @ m[k]
+        t[child] = t[parent] @ m[k] if k >= 0 else t[parent]
     return t, m, c, dc
 
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from laminate.design.features import welds_of
 from laminate.design.gaps import hinge_gap_of, required_gap
 from laminate.design.lines import hinge_line
 from laminate.design.values import Design, Mount
@@ -35,6 +36,7 @@ from laminate.fold.mechanism import Joint, Mechanism
 from laminate.fold.tree import HingeAxis, _axis
 from laminate.layup import flexible_mid_plane
 from laminate.manufacture.values import Build, HingeReport
+from laminate.tolerance import TOL
 
 _NUDGE = 0.02  # rad, how far off a singular start the generic configuration lies
 
@@ -77,17 +79,18 @@ def _mount_axis(mount: Mount) -> HingeAxis:
 
 @dataclass(frozen=True, slots=True)
 class _Hinges:
-    """What the solver reads of a build: the design and its hinge reports."""
+    """What the solver reads of a build: the design, its hinge reports and its welds."""
 
     design: Design
     hinges: tuple[HingeReport, ...]
+    welds: tuple[tuple[str, str], ...] = ()
 
 
 def _hinges_of(design: Design) -> _Hinges:
     """Hinge lines and gaps straight from a design (no manufacturing geometry needed)."""
     return _Hinges(design, tuple(
         HingeReport(h.bodies, hinge_line(design, h), hinge_gap_of(design, h), h.range_rad,
-                    required_gap(design, h), h.kind, h.name) for h in design.hinges))
+                    required_gap(design, h), h.kind, h.name) for h in design.hinges), welds_of(design, TOL))
 
 
 def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
@@ -125,9 +128,17 @@ def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
     for k, (_, _, a, b, _) in enumerate(raw):
         adjacent[a].append(k)
         adjacent[b].append(k)
+    # Welded bodies (met along an edge without a hinge) move with the body that reaches
+    # them first; a weld that would close a loop is left out.
+    welds = tuple(getattr(build, "welds", ()))
+    welded_to: dict[str, list[str]] = {}
+    for a, b in welds:
+        welded_to.setdefault(a, []).append(b)
+        welded_to.setdefault(b, []).append(a)
     # Breadth first from the ground: shallow trees keep paths (and error growth) short.
     oriented: dict[int, tuple[str | None, str]] = {}
     order: list[int] = []
+    joined: list[tuple[str, str, int]] = []  # welds: (parent, child, tree joints placed before it)
     seen: set[str | None] = {ground}
     queue: list[str | None] = [ground]
     used: set[int] = set()
@@ -146,6 +157,11 @@ def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
             queue.append(other)
             oriented[k] = (body, other)  # type: ignore[assignment]
             order.append(k)
+        for other in welded_to.get(body, ()):  # type: ignore[arg-type]
+            if other not in seen:
+                seen.add(other)
+                queue.append(other)
+                joined.append((body, other, len(order)))  # type: ignore[arg-type]
     joints = []
     for k, (name, kind, _, _, src) in enumerate(raw):
         parent, child = oriented.get(k, (raw[k][2], raw[k][3]))
@@ -159,11 +175,17 @@ def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
     loops = tuple(k for k in range(len(raw)) if k not in set(order) and k in oriented)
     index = {n: i for i, n in enumerate(names)}
     paths = np.zeros((len(names) + 1, len(joints)), dtype=bool)  # the last row: the world
-    for k in order:
+    pending = list(joined)
+    for n, k in enumerate(order):
+        while pending and pending[0][2] <= n:  # a welded body takes its parent's path
+            wp, wc, _ = pending.pop(0)
+            paths[index[wc]] = paths[index[wp]]
         j = joints[k]
         row = paths[index[j.parent]] if j.parent is not None else np.zeros(len(joints), dtype=bool)
         paths[index[j.child]] = row
         paths[index[j.child], k] = True
+    for wp, wc, _ in pending:
+        paths[index[wc]] = paths[index[wp]]
     anchors = np.zeros((len(loops), 3, 4))
     for li, k in enumerate(loops):
         ax = joints[k].axis
@@ -182,7 +204,8 @@ def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
             anchors[li, p] = (*pt, 1.0)
     bridges = _bridges(raw, names)
     mech = Mechanism(d.name, tuple(names), ground, tuple(joints), tuple(order), loops, bridges, mid, 0,
-                     np.zeros(len(joints)), paths, anchors, {rep.name: rep.bodies for rep in build.hinges})
+                     np.zeros(len(joints)), paths, anchors, {rep.name: rep.bodies for rep in build.hinges},
+                     welds=tuple(joined))
     generic, dof = _generic(mech)
     object.__setattr__(mech, "generic", generic)
     object.__setattr__(mech, "dof", dof)

@@ -62,6 +62,9 @@ class Mechanism:
     _anchors: np.ndarray = field(repr=False)  # (loops, 3, 4): closure points in the loop child's flat frame
     hinge_bodies: Mapping[str, tuple[str, str]] = field(default_factory=dict)  # hinge -> bodies, design order
     _starts: dict = field(default_factory=dict, repr=False)  # start configurations solved so far
+    # Bodies that move with another (met along an edge without a hinge): (parent, child,
+    # how many of ``tree`` come before it), in the order the tree reached them.
+    welds: tuple[tuple[str, str, int], ...] = ()
 
     def index(self, name: str) -> int:
         """The index of the joint called ``name``."""

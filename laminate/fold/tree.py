@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -109,13 +109,16 @@ class FoldTree:
     """The hinges of a design as a tree from ``root``.
 
     ``bodies`` lists every body, parents before children; ``axes`` holds the hinge
-    to each non-root body's parent, in the same order as ``bodies[1:]``.
+    to each non-root body's parent, in the same order as ``bodies[1:]``, but for the
+    bodies in ``welds`` (child -> parent: met along an edge without a hinge, they move
+    with their parent).
     """
 
     root: str
     bodies: tuple[str, ...]
     axes: tuple[HingeAxis, ...]
     mid_plane: float
+    welds: Mapping[str, str] = field(default_factory=dict)
 
     def axis(self, hinge: str) -> HingeAxis:
         """The hinge called ``hinge``."""
@@ -132,12 +135,18 @@ def hinge_name(bodies: tuple[str, str]) -> str:
 
 @dataclass(frozen=True, slots=True)
 class TreeEdge:
-    """One hinge of a spanning tree: ``index`` into ``build.hinges``, oriented parent -> child."""
+    """One hinge of a spanning tree: ``index`` into ``build.hinges``, oriented parent -> child;
+    or a weld (``index`` -1, no ``axis``): the child moves with the parent."""
 
     index: int
     parent: str
     child: str
-    axis: HingeAxis
+    axis: HingeAxis | None
+
+    @property
+    def weld(self) -> bool:
+        """Whether the edge is a weld (bodies joined along an edge without a hinge)."""
+        return self.axis is None
 
 
 def spanning_tree(
@@ -148,7 +157,9 @@ def spanning_tree(
     Returns ``parent`` of every body reached (``None`` for a source), the tree's
     edges parent-first, and the indices of the hinges that close loops.  Bodies no
     hinge reaches from a source are absent from ``parent``; callers decide whether
-    that is an error.
+    that is an error.  The build's welds (``build.welds``) are edges too, without an
+    axis; a weld that would close a loop is left out (the welded body, a flexible tail,
+    moves with the body that reached it first).
     """
     names = [b.name for b in build.design.bodies]
     mid = flexible_mid_plane(build.design.layup)
@@ -156,6 +167,10 @@ def spanning_tree(
     for i, rep in enumerate(build.hinges):
         for n in rep.bodies:
             adjacent[n].append(i)
+    welds = tuple(getattr(build, "welds", ()))
+    for w, pair in enumerate(welds):  # weld w is edge -1 - w
+        for n in pair:
+            adjacent[n].append(-1 - w)
     parent: dict[str, str | None] = {s: None for s in sources}
     order = list(sources)
     edges: list[TreeEdge] = []
@@ -169,14 +184,16 @@ def spanning_tree(
             if i in used:
                 continue
             used.add(i)
-            rep = build.hinges[i]
-            other = rep.bodies[1] if rep.bodies[0] == body else rep.bodies[0]
+            pair = build.hinges[i].bodies if i >= 0 else welds[-1 - i]
+            other = pair[1] if pair[0] == body else pair[0]
             if other in parent:
-                closing.append(i)
+                if i >= 0:
+                    closing.append(i)
                 continue
             parent[other] = body
             order.append(other)
-            edges.append(TreeEdge(i, body, other, _axis(build, i, body, other, mid)))
+            edges.append(TreeEdge(i, body, other, _axis(build, i, body, other, mid)) if i >= 0
+                         else TreeEdge(-1, body, other, None))
     return parent, edges, closing
 
 
@@ -204,10 +221,10 @@ def fold_tree(build: Build, root: str | None = None) -> FoldTree:
             f"--fold needs hinges that form a tree; pose a closed-loop mechanism with `spm preview`"
         )
     order = [root] + [e.child for e in edges]
-    axes = [e.axis for e in edges]
+    axes = [e.axis for e in edges if e.axis is not None]
     # Bodies no hinge reaches stay where they are (validate() rejects such designs).
     order.extend(n for n in names if n not in parent)
-    return FoldTree(root, tuple(order), tuple(axes), mid)
+    return FoldTree(root, tuple(order), tuple(axes), mid, {e.child: e.parent for e in edges if e.axis is None})
 
 
 def _axis(build: Build, index: int, parent: str, child: str, mid: float) -> HingeAxis:
@@ -306,6 +323,15 @@ def fold_transforms(tree: FoldTree, angles: Mapping[str, float], model: Model = 
     if unknown:
         raise DesignError(f"no hinge named '{sorted(unknown)[0]}' (hinges: {', '.join(a.name for a in tree.axes)})")
     out = {name: np.eye(4) for name in tree.bodies}
+    if tree.welds:  # bodies in tree order (parents first), each turned about its hinge or moved with its weld
+        by_child = {ax.child: ax for ax in tree.axes}
+        for n in tree.bodies:
+            if n in tree.welds:
+                out[n] = out[tree.welds[n]]
+            elif n in by_child:
+                ax = by_child[n]
+                out[n] = out[ax.parent] @ relative_motion(ax, float(angles.get(ax.name, 0.0)), model)
+        return out
     for ax in tree.axes:  # parents come first, so out[ax.parent] is final here
         out[ax.child] = out[ax.parent] @ relative_motion(ax, float(angles.get(ax.name, 0.0)), model)
     return out

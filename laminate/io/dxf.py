@@ -1,7 +1,8 @@
 """DXF cut files for laser software, one document per layer and one for the release.
 
 Conventions: ``$INSUNITS = 4`` (mm); closed LWPOLYLINE for contours and CIRCLE
-for round holes; cut contours on layer ``CUT`` (red), alignment holes on ``ALIGN``
+for round holes, an open LWPOLYLINE for each slit; cut contours and slits on layer
+``CUT`` (red), alignment holes on ``ALIGN``
 (blue), engraved labels on ``ENGRAVE`` (text only, never a cut); the sheet's outer
 edge is a cut contour.
 
@@ -21,7 +22,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from laminate.geometry import Circle, Ring
+from laminate.geometry import Circle, Polyline, Ring
 from laminate.manufacture.values import Build, Label
 
 if TYPE_CHECKING:  # ezdxf is imported where a document is made, not with this module
@@ -45,14 +46,16 @@ def _new_document() -> Drawing:
     return doc
 
 
-def _add(msp: Modelspace, item: Ring | Circle | Label, layer: str) -> None:
-    """Add a cut contour (closed LWPOLYLINE or CIRCLE) or a label (TEXT, its lower-left
-    corner at the label's position) to ``msp`` on ``layer``."""
+def _add(msp: Modelspace, item: Ring | Circle | Polyline | Label, layer: str) -> None:
+    """Add a cut contour (closed LWPOLYLINE or CIRCLE), a slit (open LWPOLYLINE) or a
+    label (TEXT, its lower-left corner at the label's position) to ``msp`` on ``layer``."""
     attribs = {"layer": layer}
     if isinstance(item, Circle):
         msp.add_circle(item.center, float(item.radius), dxfattribs=attribs)
     elif isinstance(item, Ring):
         msp.add_lwpolyline(item.points, format="xy", close=True, dxfattribs=attribs)
+    elif isinstance(item, Polyline):
+        msp.add_lwpolyline(item.points, format="xy", close=False, dxfattribs=attribs)
     else:
         from ezdxf.enums import TextEntityAlignment
 
@@ -60,9 +63,10 @@ def _add(msp: Modelspace, item: Ring | Circle | Label, layer: str) -> None:
         text.set_placement(item.position, align=TextEntityAlignment.BOTTOM_LEFT)
 
 
-def _document(build: Build, cuts: Sequence[Ring | Circle], labels: Sequence[Label]) -> Drawing:
+def _document(build: Build, cuts: Sequence[Ring | Circle], labels: Sequence[Label],
+              slits: Sequence[Polyline] = ()) -> Drawing:
     """One cut file: ``cuts[0]`` (the sheet edge), the alignment holes, the other cuts,
-    then the labels, in that order."""
+    the slits, then the labels, in that order."""
     doc = _new_document()
     msp = doc.modelspace()
     _add(msp, cuts[0], CUT)
@@ -70,6 +74,8 @@ def _document(build: Build, cuts: Sequence[Ring | Circle], labels: Sequence[Labe
         _add(msp, hole, ALIGN)
     for cut in cuts[1:]:
         _add(msp, cut, CUT)
+    for slit in slits:
+        _add(msp, slit, CUT)
     for label in labels:
         _add(msp, label, ENGRAVE)
     return doc
@@ -79,7 +85,7 @@ def _documents(build: Build) -> Iterator[tuple[str, Drawing]]:
     """Every cut file of ``build`` by relative path, made one at a time (a caller that
     writes each before asking for the next holds one document, not all of them)."""
     for layer in build.layers:
-        yield f"layers/{layer.file_name}", _document(build, [build.sheet_cut, *layer.cuts], layer.labels)
+        yield f"layers/{layer.file_name}", _document(build, [build.sheet_cut, *layer.cuts], layer.labels, layer.slits)
     yield "release.dxf", release_document(build)
 
 
@@ -98,12 +104,12 @@ def documents(build: Build) -> dict[str, Drawing]:
 def layer_document(build: Build, index: int) -> Drawing:
     """The first-pass cut file of layer ``index`` as an ezdxf document."""
     layer = build.layers[index]
-    return _document(build, [build.sheet_cut, *layer.cuts], layer.labels)
+    return _document(build, [build.sheet_cut, *layer.cuts], layer.labels, layer.slits)
 
 
 def release_document(build: Build) -> Drawing:
     """The release cut through the finished laminate as an ezdxf document."""
-    return _document(build, [build.sheet_cut, *build.release_cuts], build.release_labels)
+    return _document(build, [build.sheet_cut, *build.release_cuts], build.release_labels, build.release_slits)
 
 
 def render(build: Build) -> dict[str, bytes]:

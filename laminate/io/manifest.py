@@ -2,7 +2,9 @@
 
 Every output folder's manifest starts with :func:`header` (kind, format version,
 tool version, the design file's sha256); its floats are rounded to 1e-9 (mm) so
-two builds of one design diff cleanly; the folder writer adds ``files``.
+two builds of one design diff cleanly; the folder writer adds ``files``.  A design
+with per-layer geometry or parts also lists its ``bodies`` (with their layers),
+``cuts``, ``slits``, ``welds`` and ``parts`` (:func:`layered`).
 """
 
 from __future__ import annotations
@@ -282,9 +284,45 @@ def manifest(build: Build, design_file: str | os.PathLike[str] | None = None,
         "reliefs": [{"center": _pt(r.center), "diameter": r.diameter} for r in build.reliefs],
         "release_file": release[0],
         "release_files": release,
+        **layered(build, layer_files, release),
         "overview": "overview.png",
         "notes": dict(d.notes),
     })
+
+
+def layered(build: Build, layer_files: list[list[str]], release: list[str]) -> dict[str, Any]:
+    """The per-layer geometry and the parts of ``build``'s design, for its manifest:
+    every body's layers, every cut (its layers and outline), every slit (its points, the
+    layers of a first-pass slit, and the files that cut it), the welds (bodies that meet
+    along an edge without a hinge) and the parts placed; nothing for a design without
+    any (so the manifests of such designs are as they were)."""
+    from laminate.design.layers import body_layers, cut_layers, uses_layers
+
+    d = build.design
+    if not (uses_layers(d) or d.parts):
+        return {}
+    names = [lay.name for lay in d.layup.layers]
+    return {
+        "bodies": [{"name": b.name, "layers": [names[i] for i in body_layers(d.layup, b)]} for b in d.bodies],
+        "cuts": [
+            {"body": b.name, "index": j, "layers": [names[i] for i in cut_layers(d.layup, b, c)],
+             "outline": [_pt(p) for p in c.outline.exterior.coords], "area": c.outline.area}
+            for b in d.bodies for j, c in enumerate(b.cuts)
+        ],
+        "slits": [
+            {"body": s.body, "index": s.index, "points": [_pt(p) for p in s.path.points],
+             "cut_by": "first pass" if s.layers else "release", "layers": [names[i] for i in s.layers],
+             "files": [f for i in s.layers for f in layer_files[i]] if s.layers else list(release)}
+            for s in build.slits
+        ],
+        "welds": [list(w) for w in build.welds],
+        "parts": [
+            {"prefix": p.prefix, "design": p.design.name, "source": p.source, "mirror": p.mirror,
+             "rotate_deg": math.degrees(p.rotate_rad), "at": _pt(p.at),
+             "bodies": [b.name for b in p.design.bodies], "hinges": [h.name for h in p.design.hinges]}
+            for p in d.parts
+        ],
+    }
 
 
 def to_json(build: Build, design_file: str | os.PathLike[str] | None = None,
@@ -295,5 +333,5 @@ def to_json(build: Build, design_file: str | os.PathLike[str] | None = None,
     return json_text(manifest(build, design_file, params, formats, encoded=True))
 
 
-__all__ = ["DECIMALS", "FORMAT_VERSION", "GeoJSON", "file_sha256", "header", "manifest", "rounded", "to_json",
-           "tool_version"]
+__all__ = ["DECIMALS", "FORMAT_VERSION", "GeoJSON", "file_sha256", "header", "layered", "manifest", "rounded",
+           "to_json", "tool_version"]

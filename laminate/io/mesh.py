@@ -142,16 +142,42 @@ def extrude(geom: BaseGeometry, z0: float, z1: float) -> manifold3d.Manifold:
     return manifold3d.Manifold.extrude(_cross_section(geom), z1 - z0).translate((0.0, 0.0, z0))
 
 
+#: Width a slit is cut with in the solids (mm) when the kerf is narrower: a laser's own
+#: kerf, about what it removes, and wide enough for a preview to show the slit.
+SLIT_WIDTH = 0.1
+
+
+def _slit_cutters(build: Build) -> dict[tuple[str, int], BaseGeometry]:
+    """What each body's slits take out of each layer they cut, as strips ``max(kerf,
+    SLIT_WIDTH)`` wide (the release's slits cut every layer)."""
+    import shapely
+
+    width = max(build.kerf, SLIT_WIDTH)
+    every = tuple(range(len(build.layers)))
+    strips: dict[tuple[str, int], list[BaseGeometry]] = {}
+    for sl in build.slits:
+        strip = shapely.buffer(shapely.linestrings(sl.path.points), 0.5 * width, cap_style="flat")
+        for i in sl.layers or every:
+            strips.setdefault((sl.body, i), []).append(strip)
+    return {k: shapely.union_all(v) for k, v in strips.items()}
+
+
 def flat_solids(build: Build, tol: Tolerance = TOL) -> tuple[Solid, ...]:
     """Every body's share of every layer, flat, stacked from z = 0; empty shares are left out.
 
-    Solids come body by body (design order), each body's layers bottom first.
+    A body's share is what the layer keeps of it: its per-layer cuts taken out, nothing
+    on a layer it is not on; its slits are cut :data:`SLIT_WIDTH` (or the kerf) wide in
+    the layers they cut.  Solids come body by body (design order), each body's layers
+    bottom first.
     """
     bounds = build.design.layup.z_bounds()
+    slit_cuts = _slit_cutters(build) if build.slits else {}
     out = []
     for body in build.design.bodies:
         for lb in build.layers:
             share = build.body_device(body.name, lb.index)
+            if (body.name, lb.index) in slit_cuts:
+                share = share.difference(slit_cuts[body.name, lb.index])
             if share.area <= tol.area:
                 continue
             z0, z1 = bounds[lb.index]
@@ -569,6 +595,7 @@ __all__ = [
     "BodyShape",
     "Collision",
     "GLTF_SCALE",
+    "SLIT_WIDTH",
     "Solid",
     "collisions",
     "body_shapes",

@@ -303,7 +303,7 @@ def mjcf_model(
     world = ET.SubElement(mj, "worldbody")
     elems: dict[str, ET.Element] = {}
     tree_joints: list[str] = []
-    edge_of = {e.axis.child: e for e in edges}
+    edge_of = {e.child: e for e in edges}
 
     def add_body(n: str) -> None:
         p = parent[n]
@@ -319,9 +319,10 @@ def mjcf_model(
             point = inv[:3, :3] @ np.asarray(wj.point, float) + inv[:3, 3]
             ET.SubElement(el, "joint", name=wj.name, type="hinge", pos=_fmt(point * MM),
                           axis=_fmt(poses[n][:3, :3].T @ u), ref=f"{wj.angle:.12g}")
-        elif p is not None:
+        elif p is not None and not edge_of[n].weld:  # (a welded body has no joint: it moves with its parent)
             e = edge_of[n]
             ax = e.axis
+            assert ax is not None
             phi = hinge_angle(ax, rel)
             k = hinge_stiffness(build, e.index)
             o = np.asarray(ax.origin) * MM
@@ -350,7 +351,7 @@ def mjcf_model(
         n = visit[k]
         k += 1
         add_body(n)
-        visit.extend(e.axis.child for e in edges if e.axis.parent == n)
+        visit.extend(e.child for e in edges if e.parent == n)
 
     # Loops: sites at both ends of each closing hinge line, on both bodies (flat coords are shared).
     equality = ET.Element("equality")

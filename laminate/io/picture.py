@@ -10,7 +10,9 @@ a dot, so it is not drawn (the cut files hold it).
 
 Colours: device material in its material's colour, first-pass cuts red,
 alignment holes blue, the release cut dark red, bridges green, vertex reliefs
-purple (release panel).
+purple (release panel).  Slits are open lines in the panels that cut them (red in a
+first pass, dark red in the release); per-layer cuts and bodies on some layers only
+show as each layer's own material and contours.
 """
 
 from __future__ import annotations
@@ -172,10 +174,12 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
 
     entries = [(f"{lb.index:02d} {lb.layer.name}\n{lb.layer.material.name}, {lb.layer.role}, "
                 f"{lb.layer.thickness:g} mm", lb.device, lb.layer.material.color, lb.cuts, False,
-                lb.layer.role != "flexible")
+                lb.layer.role != "flexible", lb.slits)
                for lb in build.layers]
-    entries.append(("release cut\n(through the laminate)", build.device, "#cccccc", build.release_cuts, True, False))
-    for n, (title, device, color, cuts, release, bridged) in enumerate(entries):
+    entries.append(("release cut\n(through the laminate)", build.device, "#cccccc", build.release_cuts, True, False,
+                    build.release_slits))
+    slit_lines: dict[int, list[np.ndarray]] = {}  # open paths, drawn where a panel has any
+    for n, (title, device, color, cuts, release, bridged, slits) in enumerate(entries):
         r, c = divmod(n, cols)
         ox = (c * cell_w + _SIDE) * px_in
         oy = (_TITLE + r * cell_h + _ABOVE + h * scale) * px_in
@@ -195,6 +199,11 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
         for group, name in ((sheet_lines, _RED), (align_lines, _BLUE), (cut_lines, _DARK_RED if release else _RED)):
             for xy in all_px(group, ox, oy):
                 draw.line(xy, fill=colour(name), width=lw)
+        if slits:
+            if id(slits) not in slit_lines:
+                slit_lines[id(slits)] = [np.asarray(sl.points, dtype=float) for sl in slits]
+            for xy in all_px(slit_lines[id(slits)], ox, oy):
+                draw.line(xy, fill=colour(_DARK_RED if release else _RED), width=lw)
         if bridged:
             for xy in all_px(bridge_outlines, ox, oy):
                 draw.polygon(xy, fill=colour(_GREEN), outline=colour(_GREEN), width=lw)
@@ -208,6 +217,10 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
     extras = []
     if build.bridges:
         extras.append(f"{len(build.bridges)} bridges (green), {len(build.reliefs)} vertex reliefs (purple)")
+    if build.slits:
+        cut_by = sum(1 for sl in build.slits if not sl.layers)
+        extras.append(f"{len(build.slits)} slits (open cuts: {cut_by} by the release, "
+                      f"{len(build.slits) - cut_by} in first passes)")
     if skipped_total:
         extras.append(f"{skipped_total} contours under half a pixel not drawn (they are in the cut files)")
     draw.multiline_text((0.5 * width, 0.08 * px_in), note + ("\n" + "; ".join(extras) if extras else ""),

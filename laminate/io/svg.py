@@ -3,7 +3,8 @@
 The same contours as the DXF files, at true size: ``width`` and ``height`` in mm and a
 ``viewBox`` in mm (the point ``(x, y)`` mm is drawn at ``(x, -y)``, so up stays up),
 hairline (0.01 mm) red strokes for cuts, blue for alignment holes, no fill on any
-cut; round holes as ``<circle>``; engraved labels as black-filled ``<text>``.  Each
+cut; round holes as ``<circle>``, slits as open ``<path>``s; engraved labels as
+black-filled ``<text>``.  Each
 kind sits in an Inkscape layer (``CUT``, ``ALIGN``, ``ENGRAVE``), as in the DXF.
 """
 
@@ -13,7 +14,7 @@ import os
 from pathlib import Path
 from xml.sax.saxutils import escape
 
-from laminate.geometry import Circle, Ring
+from laminate.geometry import Circle, Polyline, Ring
 from laminate.manufacture.values import Build, Label
 
 HAIRLINE = 0.01  # mm
@@ -24,11 +25,11 @@ def _f(v: float) -> str:
     return repr(round(float(v), 6) + 0.0)
 
 
-def _cut(item: Ring | Circle, colour: str) -> str:
+def _cut(item: Ring | Circle | Polyline, colour: str) -> str:
     style = f'fill="none" stroke="{colour}" stroke-width="{HAIRLINE}"'
     if isinstance(item, Circle):
         return f'<circle cx="{_f(item.center[0])}" cy="{_f(-item.center[1])}" r="{_f(item.radius)}" {style}/>'
-    d = "M " + " L ".join(f"{_f(x)} {_f(-y)}" for x, y in item.points) + " Z"
+    d = "M " + " L ".join(f"{_f(x)} {_f(-y)}" for x, y in item.points) + ("" if isinstance(item, Polyline) else " Z")
     return f'<path d="{d}" {style}/>'
 
 
@@ -38,15 +39,15 @@ def _label(label: Label) -> str:
             f'fill="#000000" stroke="none">{escape(label.text)}</text>')
 
 
-def document(build: Build, cuts: list[Ring | Circle], labels: list[Label]) -> str:
-    """One SVG cut file: the sheet edge and ``cuts`` on CUT, the pin holes on ALIGN,
-    ``labels`` on ENGRAVE."""
+def document(build: Build, cuts: list[Ring | Circle], labels: list[Label], slits: tuple[Polyline, ...] = ()) -> str:
+    """One SVG cut file: the sheet edge, ``cuts`` and ``slits`` on CUT, the pin holes on
+    ALIGN, ``labels`` on ENGRAVE."""
     xs = [p[0] for p in build.sheet_cut.points]
     ys = [p[1] for p in build.sheet_cut.points]
     x0, y0, x1, y1 = min(xs), min(ys), max(xs), max(ys)
     w, h = x1 - x0, y1 - y0
     groups = {
-        "CUT": [_cut(c, COLOURS["CUT"]) for c in cuts],
+        "CUT": [_cut(c, COLOURS["CUT"]) for c in (*cuts, *slits)],
         "ALIGN": [_cut(c, COLOURS["ALIGN"]) for c in build.alignment_cuts],
         "ENGRAVE": [_label(t) for t in labels],
     }
@@ -70,10 +71,12 @@ def svg_name(dxf_name: str) -> str:
 def render(build: Build) -> dict[str, bytes]:
     """Every SVG cut file of ``build`` by path relative to the output folder."""
     out = {
-        f"layers/{svg_name(layer.file_name)}": document(build, [build.sheet_cut, *layer.cuts], list(layer.labels))
+        f"layers/{svg_name(layer.file_name)}": document(build, [build.sheet_cut, *layer.cuts], list(layer.labels),
+                                                        layer.slits)
         for layer in build.layers
     }
-    out["release.svg"] = document(build, [build.sheet_cut, *build.release_cuts], list(build.release_labels))
+    out["release.svg"] = document(build, [build.sheet_cut, *build.release_cuts], list(build.release_labels),
+                                  build.release_slits)
     return {k: v.encode("utf-8") for k, v in out.items()}
 
 

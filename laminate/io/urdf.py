@@ -3,7 +3,9 @@
 URDF holds trees only: a design whose hinges close a loop is refused (export it as
 MJCF, which closes loops with equality constraints).  The root body is the root
 link; every other body is a link on a ``revolute`` joint named by its hinge,
-through the hinge line at the flexible layers' mid-plane, with the preview's sign.
+through the hinge line at the flexible layers' mid-plane, with the preview's sign, or
+on a ``fixed`` joint ``<parent>+<child>`` where it meets its parent along an edge
+without a hinge (a flexible tail).
 
 URDF rotates a link about an axis through its own frame's origin, so a link's frame
 is its flat-pattern frame moved (not turned) to the start of its hinge line; at
@@ -72,8 +74,8 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
     prefix = mesh_prefix or d.name
     inertia, stl = body_meshes(flat_solids(build), names)
     origin = {root: np.zeros(3)}
-    for e in edges:
-        origin[e.axis.child] = np.asarray(e.axis.origin, dtype=float)
+    for e in edges:  # (parents first; a welded body's frame is its parent's)
+        origin[e.child] = origin[e.parent] if e.axis is None else np.asarray(e.axis.origin, dtype=float)
     robot = ET.Element("robot", name=d.name)
     robot.append(_comment(f"Design '{d.name}' exported by `laminate export` (format urdf). Metres, kilograms, "
                           f"radians; joint angle 0 is the flat pattern, positive closes the top faces."))
@@ -95,6 +97,12 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
     joints = []
     for e in edges:
         ax = e.axis
+        if ax is None:  # a body met along an edge without a hinge: fixed to its parent
+            j = ET.SubElement(robot, "joint", name=f"{e.parent}+{e.child}", type="fixed")
+            ET.SubElement(j, "parent", link=e.parent)
+            ET.SubElement(j, "child", link=e.child)
+            ET.SubElement(j, "origin", xyz=_fmt((origin[e.child] - origin[e.parent]) * MM), rpy="0 0 0")
+            continue
         k = hinge_stiffness(build, e.index)
         moment = about_line(inertia[ax.child], np.asarray(ax.origin) * MM, np.asarray(ax.direction))
         robot.append(_comment(f"hinge {ax.name}: bending stiffness {k:.6g} N m/rad about the joint axis, at rest "

@@ -57,7 +57,6 @@ def clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance)
     DesignError
         If a landing head would hit a rivet of the body it lands on.
     """
-    spec = design.rivets
     # Every rivet mirrored across every full-range hinge of its body, in hinge order,
     # in one go (the reflection is :func:`laminate.geometry.reflect_point`'s arithmetic on arrays).
     cand: list[tuple[int, str, str, Point2]] = []
@@ -82,7 +81,9 @@ def clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance)
     # does: a centre on (or just past) the neighbour's edge still puts up to half a
     # head on it, and which side of the edge rounding puts the centre must not decide
     # whether the hole is cut.
-    radius = 0.5 * spec.head_diameter
+    # (Each rivet's head is its body's: a placed part's rivets keep the part's sizes.)
+    head = np.asarray([design.rivets_of(design.body(c[1])).head_diameter for c in cand], dtype=float)
+    radius = 0.5 * head
     targets = np.asarray([design.body(c[2]).outline for c in cand], dtype=object)
     heads = shapely.points(qx, qy)
     hc = np.flatnonzero(shapely.distance(targets, heads) < radius - tol.merge)
@@ -90,23 +91,24 @@ def clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance)
         return []
     targets = targets[hc]
     inside = shapely.contains_xy(targets, qx[hc], qy[hc])
-    inside &= shapely.distance(shapely.get_exterior_ring(targets), heads[hc]) >= radius + tol.merge
-    circles = [Circle((float(qx[c]), float(qy[c])), spec.head_diameter) for c in hc.tolist()]
+    inside &= shapely.distance(shapely.get_exterior_ring(targets), heads[hc]) >= radius[hc] + tol.merge
+    circles = [Circle((float(qx[c]), float(qy[c])), float(head[c])) for c in hc.tolist()]
     wholes = circle_polygons(circles, tol)
     out: list[ClearanceHole] = []
     for c, target, circle, whole, full in zip(hc.tolist(), targets, circles, wholes, inside.tolist()):
         hk, src, dst, p = cand[c]
         hinge, q = design.hinges[hk], circle.center
+        apart = 0.5 * (circle.diameter + design.rivets_of(design.body(dst)).head_diameter)
         for r in design.body(dst).rivets:
-            if math.dist(q, r) < spec.head_diameter - tol.merge:
+            if math.dist(q, r) < apart - tol.merge:
                 raise DesignError(
                     f"body '{dst}': rivet at ({r[0]:.3f}, {r[1]:.3f}) is {math.dist(q, r):.3f} mm from where "
                     f"the head of the rivet of '{src}' at ({p[0]:.3f}, {p[1]:.3f}) lands when hinge "
                     f"{hinge.name} folds 180 deg; the heads would collide: move one rivet at least "
-                    f"{spec.head_diameter:g} mm away from the other's mirror image"
+                    f"{apart:g} mm away from the other's mirror image"
                 )
         geom = whole if full else whole.intersection(target)
         if geom.area < tol.area:
             continue  # a graze along the neighbour's edge: nothing to clear
-        out.append(ClearanceHole(dst, q, spec.head_diameter, src, hinge.name, geom))
+        out.append(ClearanceHole(dst, q, circle.diameter, src, hinge.name, geom))
     return out

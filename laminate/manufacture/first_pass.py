@@ -5,7 +5,10 @@ and adhesive layers lose the hinge gaps as well, which for castellated hinges di
 below and above the flexible mid-plane.  So a build has at most three first passes
 (its *sides*: ``"below"``, ``"above"``, ``"flexible"``), each shared by the layers of
 that side; :func:`first_pass` makes one, :func:`finish_passes` cuts its contours and
-the sheet around it, and :func:`layer_builds` gives each layer its pass.
+the sheet around it, and :func:`layer_builds` gives each layer its pass.  A design
+with per-layer geometry (cuts, bodies on some layers only, first-pass slits) splits a
+side's layers further by what else they lose (:mod:`laminate.manufacture.layered`);
+each pass is then named ``"<side>/<layer>"``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
+from laminate.design.layers import body_layers
 from laminate.design.values import Design
 from laminate.errors import DesignError
 from laminate.geometry import (
@@ -29,8 +33,9 @@ from laminate.layup import flexible_mid_plane
 from laminate.manufacture.clearance import ClearanceHole
 from laminate.manufacture.cuts import Feature, cut_contours
 from laminate.manufacture.layer_checks import check_rigid_left, islands_error
+from laminate.manufacture.layered import side_of
 from laminate.manufacture.strips import GapRegions, gap_region
-from laminate.manufacture.values import Cut, HingeReport, Label, LayerBuild, RivetHole
+from laminate.manufacture.values import Cut, HingeReport, Label, LayerBuild, RivetHole, SlitCut
 from laminate.tolerance import Tolerance
 
 if TYPE_CHECKING:
@@ -91,6 +96,7 @@ class Cutting:
     gaps: GapRegions
     tol: Tolerance
     unions: dict[tuple[int, ...], tuple[list[BaseGeometry], BaseGeometry]] = field(default_factory=dict, repr=False)
+    extras: Mapping[str, Sequence[Feature]] = field(default_factory=dict)  # per pass: cuts, absent bodies
 
 
 class Pass(NamedTuple):
@@ -103,12 +109,15 @@ class Pass(NamedTuple):
 
 
 def first_pass(cutting: Cutting, side: str, cutters: Sequence[Polygon] = ()) -> Pass:
-    """The first pass of the layers on ``side``; ``cutters`` (bridges) are left out of the gaps."""
+    """The first pass named ``side`` (a side, or ``"<side>/<layer>"``); ``cutters``
+    (bridges) are left out of the gaps."""
     design, tol = cutting.design, cutting.tol
     feats = list(cutting.through)
-    if side != "flexible":
-        gaps = [gap_region(cutting.gaps, i, side) for i in range(len(design.hinges))]
+    kind = side_of(side)
+    if kind != "flexible":
+        gaps = [gap_region(cutting.gaps, i, kind) for i in range(len(design.hinges))]
         feats += [Feature(g, None, f"the gap of hinge {h.name}") for h, g in zip(design.hinges, minus(gaps, cutters))]
+    feats += cutting.extras.get(side, ())
     # Every feature lies inside the footprint already (holes and rivets are
     # validated inside their bodies, gaps clipped to theirs).
     removed = drop_slivers(union((f.geometry for f in feats), cutting.unions), tol)
@@ -152,10 +161,10 @@ def finish_passes(cutting: Cutting, passes: Mapping[str, Pass], sides: Mapping[i
         remaining = sheet_less(sheet, union([removed, align_geom]), tol)
         if remaining.geom_type != "Polygon":
             i = next(i for i, s in sides.items() if s == side)
-            raise islands_error(i, design.layup.layers[i], remaining, sheet, cutting.outlines)
+            raise islands_error(i, design.layup.layers[i], remaining, sheet, cutting.outlines, side in cutting.extras)
         cuts = cut_contours(removed, feats, kerf, tol) if feats else ()
         freed = minus_union(device, relief_geoms)
-        if side == "flexible" and reliefs and len(polygons(freed)) > len(polygons(device)):
+        if side_of(side) == "flexible" and reliefs and len(polygons(freed)) > len(polygons(device)):
             raise DesignError(
                 f"the reliefs ({len(reliefs)}, up to {max(r.diameter for r in reliefs):.3f} mm) cut the flexible "
                 f"layers, and with them the released device, into {len(polygons(freed))} pieces; make [sheet] "
@@ -166,20 +175,26 @@ def finish_passes(cutting: Cutting, passes: Mapping[str, Pass], sides: Mapping[i
 
 
 def layer_builds(cutting: Cutting, sides: Mapping[int, str], finished: Mapping[str, Finished], sheet: Polygon,
-                 reports: Sequence[HingeReport], labels: Sequence[tuple[Label, ...]]) -> tuple[LayerBuild, ...]:
-    """Every layer with its side's first pass and its ``labels``, having checked that each
-    rigid side leaves every body some material."""
+                 reports: Sequence[HingeReport], labels: Sequence[tuple[Label, ...]],
+                 slits: Mapping[str, Sequence[SlitCut]] | None = None) -> tuple[LayerBuild, ...]:
+    """Every layer with its pass, its ``labels`` and its pass's ``slits``, having checked
+    that each rigid pass leaves every body on that layer some material."""
     design, tol = cutting.design, cutting.tol
+    slits = slits or {}
     layers = []
     checked: set[str] = set()
     for i, lay in enumerate(design.layup.layers):
         removed, device, remaining, cuts = finished[sides[i]]
         if lay.role == "rigid" and sides[i] not in checked:
             checked.add(sides[i])
-            check_rigid_left(design, i, lay, device, cutting.outlines, reports, tol)
+            present = None  # every body; with per-layer geometry, the bodies on this layer
+            if sides[i] in cutting.extras:
+                present = [b.name for b in design.bodies if i in body_layers(design.layup, b)]
+            check_rigid_left(design, i, lay, device, cutting.outlines, reports, tol, present)
         if remaining.geom_type != "Polygon":
-            raise islands_error(i, lay, remaining, sheet, cutting.outlines)
-        layers.append(LayerBuild(i, lay, device, removed, remaining, cuts, labels[i]))
+            raise islands_error(i, lay, remaining, sheet, cutting.outlines, sides[i] in cutting.extras)
+        layers.append(LayerBuild(i, lay, device, removed, remaining, cuts, labels[i],
+                                 tuple(s.path for s in slits.get(sides[i], ()))))
     return tuple(layers)
 
 

@@ -18,11 +18,13 @@ from laminate.tolerance import Tolerance
 
 
 def _neighbours(design: Design) -> dict[str, list[str]]:
-    """Each body's hinged neighbours."""
+    """Each body's hinged neighbours, and the bodies welded to it (met along an edge
+    without a hinge: :func:`laminate.design.features.welds_of`)."""
     neighbours: dict[str, list[str]] = {b.name: [] for b in design.bodies}
-    for h in design.hinges:
-        neighbours[h.bodies[0]].append(h.bodies[1])
-        neighbours[h.bodies[1]].append(h.bodies[0])
+    welds = design._welds_for[1] if design._welds_for is not None else ()
+    for a, b in (*(h.bodies for h in design.hinges), *welds):
+        neighbours[a].append(b)
+        neighbours[b].append(a)
     return neighbours
 
 

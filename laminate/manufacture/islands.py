@@ -18,6 +18,7 @@ from laminate.design.values import Design
 from laminate.errors import DesignError
 from laminate.geometry import polygons, union_rows
 from laminate.manufacture.first_pass import Cutting, Pass, first_pass, loose
+from laminate.manufacture.layered import side_of
 from laminate.manufacture.supports import Bridge, HingeSite, Relief, bridge_cutters, choose_bridges
 from laminate.manufacture.values import HingeReport, RivetHole
 from laminate.tolerance import Tolerance
@@ -56,20 +57,21 @@ def check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Pol
                   tol: Tolerance) -> None:
     """A relief may not cut into a rivet head, or split a body in any layer
     (``passes``: the rigid and adhesive first passes without bridges)."""
-    head = design.rivets.head_diameter
+    heads = [design.rivets_of(design.body(rv.body)).head_diameter for rv in rivets]
     if rivets:
         c = np.asarray([r.center for r in reliefs])
         p = np.asarray([rv.center for rv in rivets])
-        reach = 0.5 * (np.asarray([r.diameter for r in reliefs]) + head)
+        reach = 0.5 * (np.asarray([r.diameter for r in reliefs])[:, None] + np.asarray(heads)[None, :])
         dist = np.hypot(c[:, None, 0] - p[None, :, 0], c[:, None, 1] - p[None, :, 1])
-        hit = np.argwhere(dist < reach[:, None] - tol.merge)
+        hit = np.argwhere(dist < reach - tol.merge)
         if len(hit):
             k, j = hit[0]
             r, rv = reliefs[k], rivets[j]
             raise DesignError(
                 f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) cuts into the "
-                f"head ({head:g} mm) of the rivet of body '{rv.body}' at ({rv.center[0]:.3f}, {rv.center[1]:.3f}), "
-                f"{dist[k, j]:.3f} mm away; move the rivet at least {reach[k]:.3f} mm from the vertex"
+                f"head ({heads[j]:g} mm) of the rivet of body '{rv.body}' at ({rv.center[0]:.3f}, "
+                f"{rv.center[1]:.3f}), {dist[k, j]:.3f} mm away; move the rivet at least {reach[k, j]:.3f} mm from "
+                f"the vertex"
             )
     names = list(outlines)
     shapes = np.asarray([outlines[n] for n in names], dtype=object)
@@ -94,7 +96,7 @@ def check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Pol
         return None
 
     checks = [np.asarray(polygons(device), dtype=object) for side, (_, _, device) in passes.items()
-              if side != "flexible"]
+              if side_of(side) != "flexible"]
     checks.append(shapes)  # the flexible layers: each body's whole outline
     for pieces in checks:
         found = split(pieces)

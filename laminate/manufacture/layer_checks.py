@@ -24,16 +24,17 @@ from laminate.tolerance import Tolerance
 
 
 def islands_error(index: int, lay: Layer, remaining: BaseGeometry, sheet: Polygon,
-                  outlines: Mapping[str, Polygon]) -> DesignError:
+                  outlines: Mapping[str, Polygon], cuts: bool = False) -> DesignError:
     """The error for layer ``index``, whose sheet after the first pass (``remaining``) is
-    not one piece, naming the bodies whose material fell loose."""
+    not one piece, naming the bodies whose material fell loose (``cuts``: the layer
+    has per-layer cuts or bodies not on it, which are named among the causes)."""
     boundary = sheet.exterior
     loose = [p for p in polygons(remaining) if not p.intersects(boundary)]
     names = bodies_in(outlines, loose)
     what = ", ".join(f"'{n}'" for n in names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
     return DesignError(
         f"layer '{lay.name}' ({index:02d}): the {lay.role} material of body {what or 'an island'} is cut free by "
-        f"hinge gaps and holes and would fall out before lamination ({len(loose)} loose piece(s)); leave part of "
+        f"hinge gaps{', holes and per-layer cuts' if cuts else ' and holes'} and would fall out before lamination ({len(loose)} loose piece(s)); leave part of "
         f"its outline free of hinges so it stays joined to the web, drop a hinge, or set [sheet] supports = "
         f"\"bridges\""
     )
@@ -54,9 +55,11 @@ def areas_within(geom: BaseGeometry, shapes: Sequence[Polygon]) -> np.ndarray:
 
 
 def check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeometry,
-                     outlines: Mapping[str, Polygon], reports: Sequence[HingeReport], tol: Tolerance) -> None:
-    """Every body keeps some rigid material: a gap wider than the body makes it an empty link."""
-    names = [b.name for b in design.bodies]
+                     outlines: Mapping[str, Polygon], reports: Sequence[HingeReport], tol: Tolerance,
+                     present: Sequence[str] | None = None) -> None:
+    """Every body keeps some rigid material: a gap wider than the body makes it an empty
+    link (``present``: the bodies on this layer, when not all are; their cuts count too)."""
+    names = [b.name for b in design.bodies] if present is None else list(present)
     shapes = np.asarray([outlines[n] for n in names], dtype=object)
     # A body that holds a whole piece of the material (more than ``tol.area``) keeps
     # some: a predicate says so, and only the other bodies need their overlay.
@@ -71,7 +74,8 @@ def check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeometr
         if area <= tol.area:
             gaps = [f"{r.name} {r.gap:.3f} mm" for r in reports if name in r.bodies]
             raise DesignError(
-                f"body '{name}': the hinge gaps ({', '.join(gaps) or 'none'}) and holes leave it no rigid material "
+                f"body '{name}': the hinge gaps ({', '.join(gaps) or 'none'}) and holes"
+                f"{' and cuts' if present is not None else ''} leave it no rigid material "
                 f"in layer '{lay.name}' ({index:02d}; {outlines[name].area:.3f} mm^2 outline); make the body "
                 f"larger or the gaps narrower")
 

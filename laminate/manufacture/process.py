@@ -9,8 +9,11 @@ laminate frees the device.
   continuous across hinges), body holes, rivet holes and clearance holes (every
   layer).  Nothing else is cut, so every island of device material stays held by
   the web around the device and each layer is one piece.
+- A design's per-layer geometry (cuts, bodies on some layers only, first-pass slits)
+  joins the first pass of the layers it names (:mod:`laminate.manufacture.layered`);
+  a body is removed from the layers it is not on.
 - The release cut follows the footprint's outline, so it never crosses device
-  material and the freed device carries no support material.
+  material and the freed device carries no support material; it cuts the slits too.
 - With a kerf, every contour moves half a kerf towards the scrap side, so parts
   come out at their drawn size.
 
@@ -39,7 +42,9 @@ from typing import TYPE_CHECKING
 
 from shapely.geometry import LineString, Polygon
 
+from laminate.design.features import welds_of
 from laminate.design.gaps import required_gap
+from laminate.design.layers import uses_layers
 from laminate.design.lines import hinge_lines
 from laminate.design.validation import validate
 from laminate.design.values import Design, Sheet
@@ -50,6 +55,7 @@ from laminate.manufacture.first_pass import (
     Cutting, Pass, finish_passes, first_pass, layer_builds, layer_sides, loose, through_features,
 )
 from laminate.manufacture.footprint import device_footprint
+from laminate.manufacture.layered import check_pass_slits, check_release_slits, layered_passes, side_of
 from laminate.manufacture.release import release_cuts, sheet_cut
 from laminate.manufacture.sheet import alignment_holes, label_place, layer_labels, sheet_around
 from laminate.manufacture.strips import GapRegions
@@ -91,14 +97,23 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
     rivets = rivet_holes(design)
     clearance = clearance_holes(design, lines, tol)
 
-    cutting = Cutting(design, outlines, footprint, through_features(design, rivets, clearance, tol),
-                      GapRegions(design, outlines, reports, tol), tol)
     sides, rigid_sides = layer_sides(design)
+    layered = layered_passes(design, sides, outlines, tol) if uses_layers(design) else None
+    if layered is not None:  # per-layer geometry: passes by side and what else each layer loses
+        sides = layered.keys
+        rigid_sides = sorted({k for k in sides.values() if side_of(k) != "flexible"})
+    cutting = Cutting(design, outlines, footprint, through_features(design, rivets, clearance, tol),
+                      GapRegions(design, outlines, reports, tol), tol,
+                      extras=layered.extras if layered is not None else {})
     passes = {side: first_pass(cutting, side) for side in sorted(set(sides.values()))}
     bridges, reliefs, relief_geoms = bridges_and_reliefs(cutting, reports, rigid_sides, passes, rivets)
     finished = finish_passes(cutting, passes, sides, sheet, align, reliefs, relief_geoms, kerf)
+    if layered is not None:
+        check_pass_slits(design, sides, {k: f.remaining for k, f in finished.items()}, layered.pass_slits, tol)
+        check_release_slits(design, layered.slits, relief_geoms, tol)
     place, label_h = label_place(design, sheet)
-    layers = layer_builds(cutting, sides, finished, sheet, reports, layer_labels(design, place, label_h))
+    layers = layer_builds(cutting, sides, finished, sheet, reports, layer_labels(design, place, label_h),
+                          layered.pass_slits if layered is not None else None)
 
     return Build(
         design=design,
@@ -118,6 +133,9 @@ def build(design: Design, kerf: float = 0.0, tol: Tolerance = TOL) -> Build:
         tol=tol,
         bridges=tuple(bridges),
         reliefs=reliefs,
+        release_slits=layered.release_slits if layered is not None else (),
+        slits=layered.slits if layered is not None else (),
+        welds=welds_of(design, tol),
     )
 
 
@@ -149,7 +167,7 @@ def hinge_reports(design: Design, lines: Sequence[LineString]) -> tuple[HingeRep
 
 def rivet_holes(design: Design) -> tuple[RivetHole, ...]:
     """A hole of the design's rivet diameter at every rivet, body by body."""
-    return tuple(RivetHole(b.name, p, design.rivets.diameter) for b in design.bodies for p in b.rivets)
+    return tuple(RivetHole(b.name, p, design.rivets_of(b).diameter) for b in design.bodies for p in b.rivets)
 
 
 def bridges_and_reliefs(cutting: Cutting, reports: Sequence[HingeReport], rigid_sides: Sequence[str],

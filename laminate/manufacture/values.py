@@ -13,8 +13,9 @@ from typing import TYPE_CHECKING
 from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
 
+from laminate.design.layers import uses_layers
 from laminate.design.values import Design
-from laminate.geometry import Circle, Point2, Ring, drop_slivers, union
+from laminate.geometry import Circle, Point2, Polyline, Ring, drop_slivers, union
 from laminate.layup import Layer
 from laminate.manufacture.clearance import ClearanceHole
 from laminate.tolerance import TOL, Tolerance
@@ -65,6 +66,17 @@ class RivetHole:
 
 
 @dataclass(frozen=True, slots=True)
+class SlitCut:
+    """A slit as built: slit ``index`` of ``body``, cut along ``path`` in the first pass of
+    ``layers`` (layer indices), or by the release when ``layers`` is empty."""
+
+    body: str
+    index: int
+    path: Polyline
+    layers: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
 class LayerBuild:
     """One material layer after its first pass.
 
@@ -79,6 +91,8 @@ class LayerBuild:
     cuts:
         The first pass's cut contours (kerf applied); the sheet edge and the
         alignment holes are in :class:`Build`.
+    slits:
+        The first pass's open cuts (slits in this layer only), along their lines.
     """
 
     index: int
@@ -88,6 +102,7 @@ class LayerBuild:
     remaining: Polygon
     cuts: tuple[Cut, ...]
     labels: tuple[Label, ...]
+    slits: tuple[Polyline, ...] = ()
 
     @property
     def file_name(self) -> str:
@@ -116,6 +131,9 @@ class Build:
     tol: Tolerance = TOL
     bridges: tuple[Bridge, ...] = ()
     reliefs: tuple[Relief, ...] = ()
+    release_slits: tuple[Polyline, ...] = ()  # open cuts of the release, along the slits
+    slits: tuple[SlitCut, ...] = ()  # every slit, in design order
+    welds: tuple[tuple[str, str], ...] = ()  # bodies joined along an edge without a hinge (they move as one)
 
     def body_device(self, body: str, layer_index: int) -> BaseGeometry:
         """The share of layer ``layer_index``'s device material inside ``body``'s outline."""
@@ -127,11 +145,12 @@ class Build:
 
         Every layer loses the through-holes and reliefs and the rigid and adhesive
         layers lose the hinge gaps as well, so that union is a flexible layer's
-        device (the flexible layers keep the most)."""
+        device (the flexible layers keep the most) unless the design has per-layer
+        geometry (a window in a flexible layer, a body without one)."""
         flex = [lb.device for lb in self.layers if lb.layer.role == "flexible"]
-        if flex and all(lb.device.area <= flex[0].area + self.tol.area for lb in self.layers):
+        if flex and not uses_layers(self.design) and all(lb.device.area <= flex[0].area + self.tol.area for lb in self.layers):
             return drop_slivers(flex[0], self.tol)
         return drop_slivers(union(layer.device for layer in self.layers), self.tol)
 
 
-__all__ = ["Build", "Cut", "HingeReport", "Label", "LayerBuild", "RivetHole"]
+__all__ = ["Build", "Cut", "HingeReport", "Label", "LayerBuild", "RivetHole", "SlitCut"]
