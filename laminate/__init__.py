@@ -18,8 +18,9 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from laminate.design.lines import hinge_line
     from laminate.design.parse import design_from_mapping
+    from laminate.design.parts import place
     from laminate.design.validation import validate
-    from laminate.design.values import Body, Design, Hinge, Mount, RivetSpec, Sheet
+    from laminate.design.values import Body, Design, Hinge, LayerCut, Mount, Part, RivetSpec, Sheet, Slit
     from laminate.errors import DesignError
     from laminate.layup import MATERIALS, PRESETS, Layer, Layup, Material, preset
     from laminate.loading import load_design
@@ -30,8 +31,10 @@ if TYPE_CHECKING:
 # The public names, imported on first use: ``laminate --help`` and ``--version`` (which
 # import ``laminate.cli``, hence this package) need neither numpy nor shapely.
 _EXPORTS = {
-    **dict.fromkeys(("Body", "Design", "Hinge", "Mount", "RivetSpec", "Sheet"), "laminate.design.values"),
+    **dict.fromkeys(("Body", "Design", "Hinge", "LayerCut", "Mount", "Part", "RivetSpec", "Sheet", "Slit"),
+                    "laminate.design.values"),
     "design_from_mapping": "laminate.design.parse",
+    "place": "laminate.design.parts",
     "hinge_line": "laminate.design.lines",
     "validate": "laminate.design.validation",
     "DesignError": "laminate.errors",
@@ -65,19 +68,23 @@ __all__ = [
     "HingeReport",
     "Layer",
     "LayerBuild",
+    "LayerCut",
     "Layup",
     "MATERIALS",
     "Mount",
     "Material",
     "PRESETS",
+    "Part",
     "RivetSpec",
     "Sheet",
+    "Slit",
     "TOL",
     "Tolerance",
     "build",
     "design_from_mapping",
     "hinge_line",
     "load_design",
+    "place",
     "preset",
     "validate",
 ]

@@ -30,6 +30,7 @@ COMMANDS: dict[str, str] = {
     "preview": "preview",
     "import": "exchange", "export": "exchange",
     "view": "view",
+    "section": "section",
     "materials": "materials",
 }
 AREAS = tuple(dict.fromkeys(COMMANDS.values()))

@@ -106,6 +106,14 @@ def check_contacts(design: Design, tol: Tolerance) -> dict[tuple[str, str], Base
     tree = STRtree(outlines)
     left, right = tree.query(outlines, predicate="intersects")
     pairs = [(i, j) for i, j in zip(left.tolist(), right.tolist()) if i < j]
+    partial = [k for k, b in enumerate(design.bodies) if b.partial]
+    if partial:
+        # A body on some layers only may meet another where a corner lies on its edge
+        # (a tail on a link's side): a hair off it, as rounding puts it, still meets it.
+        near_l, near_r = tree.query([outlines[k] for k in partial], predicate="dwithin", distance=10 * tol.merge)
+        found = {(min(partial[i], j), max(partial[i], j)) for i, j in zip(near_l.tolist(), near_r.tolist())
+                 if partial[i] != j}
+        pairs = sorted(set(pairs) | found)
     # Overlaps and shared edges of all touching pairs in array calls; checked in the
     # order the pairs come, so the first rule broken is the one reported.
     shapes = np.asarray(outlines, dtype=object)

@@ -37,10 +37,11 @@ MANIFEST = "manifest.json"
 #: Manifest format of every output folder written now (``files`` listed).
 FORMAT_VERSION = 2
 #: Kinds of output folder, as their manifests say.
-KINDS = ("laminate build", "laminate hinge-study", "laminate preview", "spm preview", "laminate view")
+KINDS = ("laminate build", "laminate hinge-study", "laminate preview", "spm preview", "laminate view",
+         "laminate section")
 _WHAT = {"laminate build": "an earlier build", "laminate hinge-study": "an earlier hinge study",
          "laminate preview": "an earlier preview", "spm preview": "an earlier spm preview",
-         "laminate view": "an earlier viewer page"}
+         "laminate view": "an earlier viewer page", "laminate section": "an earlier section"}
 _STUDY_FILES = ("hinge-study.csv", "range.png", "stiffness.png", "twist-ratio.png", "strain.png")
 
 

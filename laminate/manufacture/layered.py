@@ -122,10 +122,12 @@ def check_pass_slits(design: Design, keys: Mapping[int, str], remaining: Mapping
                      None)
         what = (f"slit {alone.index} of body '{alone.body}'" if alone is not None
                 else "slits " + ", ".join(f"{s.index} of body '{s.body}'" for s in group))
+        one = alone is not None or len(group) == 1
         raise DesignError(
-            f"{what} splits layer '{lay.name}' ({i:02d}) into {len(pieces)} pieces before the release (with its "
-            f"hinge gaps, cuts and holes it cuts material free of the sheet); end it inside the body or cut it "
-            f"in the release (no layers)")
+            f"{what} {'splits' if one else 'split'} layer '{lay.name}' ({i:02d}) into {len(pieces)} pieces before "
+            f"the release (with the layer's hinge gaps, cuts and holes {'it cuts' if one else 'they cut'} material "
+            f"free of the sheet); end {'it' if one else 'them'} inside the body or cut "
+            f"{'it' if one else 'them'} in the release (no layers)")
 
 
 def check_release_slits(design: Design, slits: Sequence[SlitCut], relief_geoms: Sequence[Polygon],

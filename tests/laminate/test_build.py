@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
 import laminate
+from laminate.design.layers import uses_layers
 from laminate.geometry import Circle, hinge_strip, polygons, union
 from laminate.layup import hinge_gap
 from laminate.tolerance import TOL
@@ -89,7 +90,7 @@ def check_build_rules(b: laminate.Build) -> None:
     for lb in flexible:
         holes = union(polygons(footprint.difference(lb.device)))
         assert abs(lb.device.intersection(strips).area - strips.difference(holes).area) < 1e-4
-    if rigid and flexible and not castellated:
+    if rigid and flexible and not castellated and not uses_layers(d):  # (per-layer cuts take more)
         extra = flexible[0].device.area - rigid[0].device.area
         assert extra == pytest.approx(strips.difference(footprint.difference(flexible[0].device)).area, abs=1e-4)
 
@@ -116,7 +117,8 @@ def check_build_rules(b: laminate.Build) -> None:
                     t = (p[0] - x0) * ux + (p[1] - y0) * uy
                     q = (2 * (x0 + t * ux) - p[0], 2 * (y0 + t * uy) - p[1])
                     # Any head that overlaps the neighbour is cleared, its centre on it or not.
-                    on = Circle(q, d.rivets.head_diameter).polygon().intersection(d.body(dst).outline).area
+                    head = d.rivets_of(d.body(src)).head_diameter  # (a placed part's rivets are its own)
+                    on = Circle(q, head).polygon().intersection(d.body(dst).outline).area
                     if on > 1e-3:
                         assert any(math.dist(q, c.center) < 1e-9 and c.body == dst for c in b.clearance_holes)
 

@@ -22,6 +22,7 @@ from shapely.geometry import Polygon
 from laminate.io import dxf
 from laminate.io.drawing import read as read_drawing
 from laminate.io.toml import dumps
+from laminate.design.layers import uses_layers
 from laminate.loading import load
 
 from .conftest import DESIGNS, chain_mapping
@@ -32,8 +33,16 @@ DATA = ROOT / "tests" / "data"
 JITTER = 2e-4
 
 
+def drawable(design: laminate.Design) -> bool:
+    """Whether a drawing can carry ``design``: not yet its per-layer cuts, slits, bodies on
+    some layers only or parts (issue 23; the drawings carry bodies, holes, hinges, rivets)."""
+    return not (uses_layers(design) or design.parts
+                or any(b.rivet_spec is not None for b in design.bodies))
+
+
 def shipped() -> dict[str, laminate.Design]:
     out = {p.stem: laminate.load_design(p) for p in sorted(DESIGNS.glob("*.toml"))}
+    out = {name: d for name, d in out.items() if drawable(d)}
     out["chain"] = laminate.load_design(DESIGNS / "chain.py", n=5)
     out["spm"] = laminate.load_design(DESIGNS / "spm.py")
     return out
@@ -43,7 +52,7 @@ SHIPPED = shipped()
 FORMATS = ("dxf-soup", "dxf-inches", "svg", "svg-layers", "fold")
 
 
-RAW = {p.stem: tomllib.loads(p.read_text()) for p in sorted(DESIGNS.glob("*.toml"))}
+RAW = {p.stem: tomllib.loads(p.read_text()) for p in sorted(DESIGNS.glob("*.toml")) if p.stem in SHIPPED}
 
 
 def sidecar(design: laminate.Design, drawing: str, ranges: bool) -> dict:
