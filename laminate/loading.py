@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib.util
 import inspect
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -90,14 +91,25 @@ def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = D
         if params:
             raise DesignError(f"{path}: a {path.suffix} design takes no --param (got {', '.join(params)})")
 
-        def load_part(rel: str, part_params: Any) -> Design:
-            return load(path.parent / rel, dict(part_params), snap, (*_within, here))
-
-        return design_from_mapping(design_mapping_of(path, snap), source=str(path), load_part=load_part)
+        return design_from_mapping(design_mapping_of(path, snap), source=str(path),
+                                   load_part=part_loader(path, snap, (*_within, here)))
     except OSError as exc:
         raise DesignError(f"{path}: cannot read the design: {exc.strerror or exc}") from None
     except RecursionError:
         raise DesignError(f"{path}: nested too deep to read (arrays or tables inside one another)") from None
+
+
+def part_loader(path: str | Path, snap: float = DEFAULT_SNAP,
+                within: tuple[Path, ...] = ()) -> Callable[[str, Any], Design]:
+    """What reads the designs the ``[[parts]]`` of the design at ``path`` name: each
+    relative to it, with ``snap``, refusing one that places a design of ``within``."""
+    path = Path(path)
+    chain = within or (path.resolve(),)
+
+    def load_part(rel: str, part_params: Any) -> Design:
+        return load(path.parent / rel, dict(part_params), snap, chain)
+
+    return load_part
 
 
 def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:

@@ -73,7 +73,10 @@ def summary_tables(b, formats: tuple[str, ...] = ("dxf",)) -> list[TableSpec]:
 
     out = [TableSpec(
         title=f"{b.design.name}: {plural(len(b.layers), 'layer')}, {plural(len(b.design.bodies), 'body')}, "
-              f"{plural(len(b.hinges), 'hinge')}, kerf {b.kerf:g} mm",
+              f"{plural(len(b.hinges), 'hinge')}"
+              + (f", {plural(len(b.slits), 'slit')}" if b.slits else "")
+              + (f", {plural(len(b.design.parts), 'part')}" if b.design.parts else "")
+              + f", kerf {b.kerf:g} mm",
         columns=("layer", "material", "role", "mm", "cut file", "device mm^2"),
         rows=tuple((f"{lb.index:02d} {lb.layer.name}", lb.layer.material.name, lb.layer.role,
                     f"{lb.layer.thickness:g}", "layers/" + lb.file_name[:-4] + "." + "/".join(formats),

@@ -114,12 +114,12 @@ def import_cmd(
     from laminate.design.parse import design_from_mapping
     from laminate.errors import DesignError
     from laminate.io.toml import dumps
-    from laminate.loading import design_mapping_of
+    from laminate.loading import design_mapping_of, part_loader
 
     try:
         mapping = design_mapping_of(drawing, snap)
         warn_unused_snap(drawing, snap)
-        d = design_from_mapping(mapping, source=str(drawing))
+        d = design_from_mapping(mapping, source=str(drawing), load_part=part_loader(drawing, snap))
         for note in mapping.get("notes", {}).get("drawing_notes", ()):
             typer.echo(f"note: {note}", err=True)
         text = dumps(mapping, f"{IMPORT_MARK} from {drawing.name}; `laminate build` makes the same cut files")

@@ -348,12 +348,16 @@ def _parts(source: str, tables: list[Any], scale: float, load_part: PartLoader |
             raise _fail(source, f"{where}: an array of {count[0]} x {count[1]} copies needs pitch = [dx, dy]")
         params = _table(source, f"{where} params", table.get("params", {}))
         if load_part is None:
-            raise _fail(source, f"{where}: parts need a design file to be read relative to (load the design "
-                                f"with laminate.load_design)")
+            raise _fail(source, f"{where}: parts are read relative to their design's file: load the design "
+                                f"from it (laminate.load_design, or `laminate build FILE`)")
         try:
             design = load_part(rel, dict(params))
         except DesignError as exc:
             raise _fail(source, f"{where}: {exc}") from None
+        placed = sum(len(p.design.bodies) for p in out) + count[0] * count[1] * len(design.bodies)
+        if placed > LIMITS.bodies:  # before the copies are made, not after
+            raise _fail(source, f"{where}: {count[0] * count[1]} copies of its {len(design.bodies)} bodies make "
+                                f"{placed} bodies of parts, more than the limit of {LIMITS.bodies} (bodies per design)")
         for name, ix, iy in array_prefixes(prefix, (count[0], count[1])):
             spot = (at[0] + ix * pitch[0], at[1] + iy * pitch[1])
             out.append(dataclasses.replace(place(design, name, mirror, rotate, spot), source=rel))

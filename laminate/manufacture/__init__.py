@@ -2,7 +2,8 @@
 
 Modules, lowest first: ``values`` (Build, LayerBuild, HingeReport, ...), ``supports`` and
 ``clearance`` (bridges and reliefs, clearance holes), ``footprint``, ``sheet``, ``strips``
-(hinge gaps), ``cuts`` (kerf contours), ``layer_checks``, ``first_pass``, ``islands``,
+(hinge gaps), ``cuts`` (kerf contours), ``layer_checks``, ``layered`` (per-layer cuts,
+bodies on some layers, slits), ``first_pass``, ``islands``,
 ``release``, and ``process`` (:func:`~laminate.manufacture.process.build`, the steps in order).
 May import :mod:`laminate.design` and the ground floor (geometry, layup, hinges, errors,
 tolerance); never :mod:`laminate.fold`, io nor cli.
