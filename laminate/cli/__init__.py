@@ -55,7 +55,7 @@ def areas_for(args: Sequence[str]) -> tuple[str, ...]:
     the first argument; after one of them, the group answers (help lists every command).
 
     >>> areas_for(["build", "designs/chain.py"]), areas_for(["--version"]), len(areas_for(["-h", "build"]))
-    (('build',), (), 6)
+    (('build',), (), 7)
     """
     if args and args[0] in COMMANDS:
         return (COMMANDS[args[0]],)

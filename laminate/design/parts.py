@@ -17,8 +17,8 @@ holds a part's layup equal to its parent's and its names clear of every other na
 >>> from laminate.layup import preset
 >>> finger = Design("finger", preset("paper"), (Body("tip", box(0, 0, 10, 5)),))
 >>> p = place(finger, prefix="l-", rotate=math.pi / 2, at=(20, 0))
->>> p.design.bodies[0].name, [tuple(round(c, 9) + 0.0 for c in xy) for xy in p.design.bodies[0].outline.exterior.coords][:2]
-('l-tip', [(15.0, 0.0), (15.0, 10.0)])
+>>> p.design.bodies[0].name, [round(c, 9) + 0.0 for c in p.design.bodies[0].outline.bounds]
+('l-tip', [15.0, 0.0, 20.0, 10.0])
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ below, bodies above.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from shapely.geometry import LineString, Point
@@ -182,7 +182,7 @@ _STACK = 220.0  # the laminate's height on the picture, px (at most)
 _RED, _GREY = "#e00000", "#555555"
 
 
-def _rows(marks: Sequence[Mark], x_of, size: float) -> list[int]:
+def _rows(marks: Sequence[Mark], x_of: Callable[[float], float], size: float) -> list[int]:
     """A row for each mark's label so that no two in one row overlap (greedy, left to right)."""
     ends: list[float] = []
     rows = [0] * len(marks)
@@ -213,7 +213,10 @@ def layout(section: Section) -> tuple[float, float, list[Shape]]:
     stack = section.thickness * sz
     base = top + stack  # the bottom face, px
     height = base + 30.0 + 16.0 * (max(rows_down, default=-1) + 1) + 50.0
-    x_of = lambda s: _LEFT + s * sx  # noqa: E731
+
+    def x_of(s: float) -> float:
+        return _LEFT + s * sx
+
     out: list[Shape] = []
     for lay in section.layers:
         ya, yb = base - lay.z1 * sz, base - lay.z0 * sz
