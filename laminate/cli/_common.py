@@ -132,6 +132,14 @@ def fail(message: str) -> typer.Exit:
     return typer.Exit(2)
 
 
+def warn_or_fail(warnings: list[str], strict: bool) -> None:
+    """Each warning as one ``warning:`` line on stderr; with ``--strict`` one ``error:`` line of them all, exit 2."""
+    if warnings and strict:
+        raise fail("; ".join(warnings) + " (--strict)")
+    for w in warnings:
+        typer.echo("warning: " + " ".join(str(w).split()), err=True)
+
+
 def warn_unused_snap(design: Path, snap: float) -> None:
     """A one-line ``warning:`` on stderr when ``--snap`` was given for a design that reads no
     drawing (a Python design, a TOML design without ``drawing = ...``): it changes nothing

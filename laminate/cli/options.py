@@ -45,6 +45,11 @@ SpmDesignOpt = Annotated[Optional[Path], typer.Option(
     "--design", metavar="DESIGN", help="The SPM flat pattern (default designs/spm.py).")]
 
 
+#: ``--strict``: a warning becomes one ``error:`` line and exit status 2 (``spm fk``, ``ik``, ``track``, ``collect``).
+StrictOpt = Annotated[bool, typer.Option(
+    "--strict", help="Exit with status 2 (and print no result) when there is a warning.")]
+
+
 def out_dir(default: str, what: str = "Output folder") -> Any:
     """``--out DIR``, an output folder defaulting to ``default`` (words only: the command picks it)."""
     return Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help=f"{what} (default {default}).")]

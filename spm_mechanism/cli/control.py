@@ -18,7 +18,8 @@ from typing import Any, Optional
 
 import typer
 
-from laminate.cli._common import fail
+from laminate.cli._common import fail, warn_or_fail
+from laminate.cli.options import StrictOpt
 
 _SIM_HELP = "Run against the simulated servo bus and mocap, started in-process."
 _PORT_HELP = "Serial port of the Dynamixel bus (hardware or `spm sim up`)."
@@ -122,8 +123,10 @@ def _mocap_address(mocap: str) -> None:
 
 
 @contextlib.contextmanager
-def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int, **sim_kw: Any) -> Iterator[tuple[Any, Any, Any]]:
-    """``(servos, mocap_client, sim_handle_or_None)`` for hardware or the in-process simulators."""
+def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int, *, limits: Any = None,
+            **sim_kw: Any) -> Iterator[tuple[Any, Any, Any]]:  # fmt: skip
+    """``(servos, mocap_client, sim_handle_or_None)`` for hardware or the in-process simulators (``limits``: the
+    servos' :class:`~spm_mechanism.hardware.servo.ServoLimits`, default ``from_workspace()``)."""
     if sim and (port or mocap):
         raise fail("give either --sim or --port and --mocap, not both")
     if not sim and not (port and mocap):
@@ -140,7 +143,7 @@ def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int,
 
             handle = stack.enter_context(simmod.start(seed=sim_seed, **sim_kw))
             port, mocap = handle.port, handle.mocap_address
-        servos = stack.enter_context(ServoPair(port))
+        servos = stack.enter_context(ServoPair(port, limits=limits))
         client = stack.enter_context(NatNetClient(mocap))
         yield servos, client, handle
 
@@ -159,6 +162,19 @@ def realtime_priority(priority: int = 10) -> bool:
         typer.echo(f"warning: no real-time priority ({exc}); running at normal priority", err=True)
         return False
     return True
+
+
+def _full_speed() -> Any:
+    """The servos' software limits with the speed cap at the XM430-W350's own Velocity Limit (275 deg/s).
+
+    (:class:`~spm_mechanism.hardware.servo.ServoLimits`' default cap, 3 rad/s, is lower;
+    ``collect``'s profiles and ``track``'s paths keep their own speeds, checked against the
+    servos' limits before anything moves.)
+    """
+    from spm_mechanism.hardware.datasheet import XM430_W350
+    from spm_mechanism.hardware.servo import ServoLimits
+
+    return ServoLimits.from_workspace(max_velocity=XM430_W350.velocity_limit)
 
 
 def _servo_limits(servos: Any) -> list[tuple[float, float]]:
@@ -205,6 +221,8 @@ def collect_cmd(
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism (plant errors, marker frames)."),
     max_velocity: float = typer.Option(60.0, "--max-velocity", min=1.0, max=720.0, help="Servo speed cap, deg/s."),
     span: float = typer.Option(60.0, "--range", min=1.0, max=89.0, help="Profiles stay within +-RANGE deg (and the servo limits)."),
+    excite: float = typer.Option(0.0, "--excite", min=0.0, max=600.0, help="Then a position-mode excitation run of this many seconds (goal steps, small and large) for spm identify's servo dynamics (0: none; 4 is enough)."),
+    strict: StrictOpt = False,
 ) -> None:
     """Drive the servos along sinusoidal velocity profiles and record mocap and servo angles."""
     _out_file(out, "--out")
@@ -214,11 +232,12 @@ def collect_cmd(
     _out_file(dataset.sidecar_path(out), "--out")
 
     with _user_errors():
-        with _device(sim, port, mocap, sim_seed) as (servos, client, handle):
+        with _device(sim, port, mocap, sim_seed, limits=_full_speed()) as (servos, client, handle):
             r = math.radians(span)
             limits = [(max(lo, -r), min(hi, r)) for lo, hi in _servo_limits(servos)]
             vmax = math.radians(max_velocity)
             profiles = collect.make_profiles(paths, duration, limits, seed=seed, max_velocity=vmax)
+            warn_or_fail(_collect_warnings(servos, paths, duration, limits, seed, vmax), strict)
             meta = {
                 "source": "sim" if sim else "hardware", "port": None if sim else port,
                 "mocap": None if sim else mocap, "seed": seed, "sim_seed": sim_seed if sim else None,
@@ -232,12 +251,42 @@ def collect_cmd(
                     on_progress=lambda k, tp: bar.update(task, completed=k * duration + tp,
                                                          description=f"path {k + 1}/{paths}"),
                 )  # fmt: skip
+            if excite > 0.0:
+                data.meta["excitation"] = collect.excite(servos, excite, limits)
         if len(data) > 0:
             meta_rate = len(data) / (paths * duration)
             data.meta["sample_rate_hz"] = meta_rate
         csv_path, side = dataset.write(data, out)
     typer.echo(json.dumps({"out": str(csv_path), "sidecar": str(side), "rows": len(data), "paths": paths,
-                           "dropped_frames": data.meta.get("dropped_frames")}))  # fmt: skip
+                           "dropped_frames": data.meta.get("dropped_frames"),
+                           "excitation_s": excite if excite > 0.0 else None}))  # fmt: skip
+
+
+def _collect_warnings(servos: Any, paths: int, duration: float, limits: list[tuple[float, float]], seed: int,
+                      vmax: float) -> list[str]:  # fmt: skip
+    """The profiles against the servos' velocity and acceleration limits (:mod:`spm_mechanism.control.limits`)."""
+    import numpy as np
+
+    from spm_mechanism.control import collect
+    from spm_mechanism.control.limits import WINDOW, check_path, servo_limits
+
+    lim = servo_limits(speed_cap=servos.limits.max_velocity)
+
+    def path_at(d: float) -> list[tuple[Any, Any]]:
+        t = np.arange(0.0, d, WINDOW / 2)
+        out = []
+        for prof in collect.make_profiles(paths, d, limits, seed=seed, max_velocity=vmax):
+            out.append((t, np.array([prof.position(ti) for ti in t])))
+        return out
+
+    if vmax > lim.velocity:  # the profiles are cut to --max-velocity at every duration
+        return [f"--max-velocity {math.degrees(vmax):g} deg/s is over the servos' velocity limit of "
+                f"{math.degrees(lim.velocity):.0f} deg/s ({lim.source}): the servos will not follow the fastest "
+                f"stretches; no --duration keeps within it, a --max-velocity of at most "
+                f"{math.floor(math.degrees(lim.velocity))} deg/s does"]  # fmt: skip
+    check = check_path(path_at, duration, lim)
+    w = check.warning("a path of --duration", fix=" (--duration sets it)")
+    return [w] if w else []
 
 
 def _working_branch(data: Any, data_path: Path) -> None:
@@ -319,6 +368,12 @@ def identify_cmd(
                     saved = model
                 bar.remove_task(task)
         assert saved is not None
+        dyn = None
+        if isinstance(data.meta.get("excitation"), dict):
+            from spm_mechanism.identification import dynamics
+
+            dyn = dynamics.identify(data, saved)
+            saved.info["dynamics"] = dyn.to_json()
         models.save_model(saved, out)
         if plot is not None:
             from spm_mechanism import report
@@ -331,6 +386,8 @@ def identify_cmd(
         "train_seconds": saved.info.get("train_seconds"),
         "splits": [r.to_json() for r in reports],
     }  # fmt: skip
+    if dyn is not None:
+        summary["dynamics"] = dyn.to_json()
     held = [r for r in reports if r.split == "paths"]
     if held:
         summary["heldout_paths_mae_deg"] = {"theta1": held[0].mae_deg[0], "theta2": held[0].mae_deg[1]}
@@ -384,13 +441,21 @@ def track_cmd(
     adaptive: str = typer.Option("sag", "--adaptive", help="--closed-loop: sag (the model's error per pose, least squares on gravity regressors) or offset (one low-passed offset; try --tau 0.15)."),
     fixed_lead: bool = typer.Option(False, "--fixed-lead", help="--closed-loop: keep the command's lead at --lookahead instead of learning it from the mocap."),
     kp: float = typer.Option(0.0, "--kp", min=0.0, max=2.0, help="--closed-loop: gain of the proportional SO(3) term (0: off)."),
-    max_velocity: float = typer.Option(240.0, "--max-velocity", min=1.0, max=10_000.0, help="--closed-loop: velocity cap on the command, deg/s."),
+    max_velocity: Optional[float] = typer.Option(None, "--max-velocity", min=1.0, max=10_000.0, help="--closed-loop: velocity cap on the command, deg/s (default: the servos' velocity limit, 275)."),
     max_gap: float = typer.Option(250.0, "--max-gap", min=1.0, max=60_000.0, help="--closed-loop: longest mocap gap before motion stops, ms."),
     payload: float = typer.Option(0.0, "--payload", min=0.0, max=2.0, help="With --sim: payload on the plate, kg."),
     payload_offset: str = typer.Option("0,0,20", "--payload-offset", help="With --sim: payload centre of mass X,Y,Z, mm, plate frame."),
     realtime: bool = typer.Option(False, "--realtime", help="Run the loop (and its mocap thread) at a real-time priority (SCHED_FIFO; needs the privilege), as a rig's controller would."),
+    retime: bool = typer.Option(False, "--retime", help="Track the same path as fast as the servos' limits allow (time-optimal, jerk-limited; toppra); the result's duration_s says how long it took."),
+    dynamics: bool = typer.Option(False, "--dynamics", help="Closed loop with the model's identified dynamics as feedforward (spm collect --excite, then spm identify); implies --closed-loop."),
+    strict: StrictOpt = False,
 ) -> None:
-    """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing."""
+    """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing.
+
+    Before moving, the path is checked against the servos' velocity and acceleration limits
+    (the XM430-W350's datasheet, under the payload's load): a path that asks more gets one
+    warning line naming the limit, where on the path, and the shortest duration within it.
+    """
     _out_folder(out, "--out")
     from spm_mechanism.control import tracking
     from spm_mechanism.control.trajectory import load_trajectory
@@ -410,11 +475,15 @@ def track_cmd(
         realtime_priority()
     # The mocap client's thread must not keep the loop from the GIL for a whole 5 ms slice.
     sys.setswitchinterval(min(sys.getswitchinterval(), 0.2 / rate))
+    closed_loop = closed_loop or dynamics
     with _user_errors():
         model = models.load_model(model_path)
+        dyn = _model_dynamics(model, model_path) if dynamics else None
         traj = load_trajectory(trajectory, duration, amplitude)
-        with _device(sim, port, mocap, sim_seed, payload=payload, payload_offset=offset) as (servos, client, _handle):
+        with _device(sim, port, mocap, sim_seed, limits=_full_speed(), payload=payload, payload_offset=offset) as (servos, client, _handle):
+            traj, plan = _plan(traj, model, servos, payload, offset, retime=retime, strict=strict)
             limits = _servo_limits(servos)
+            vcap = math.radians(max_velocity) if max_velocity is not None else servos.limits.max_velocity
             # one refresh a second: each stalls the loop for about a millisecond (see _progress)
             with _progress(refresh_per_second=1.0 if rate > 100 else 10.0) as bar:
                 task = bar.add_task(f"tracking {traj.name}", total=traj.duration)
@@ -422,14 +491,23 @@ def track_cmd(
                 if closed_loop:
                     from spm_mechanism.control import closed_loop as cl
 
-                    fb = cl.Feedback(tau=tau, kp=kp, max_velocity=math.radians(max_velocity), max_gap=max_gap / 1e3,
+                    fb = cl.Feedback(tau=tau, kp=kp, max_velocity=vcap, max_gap=max_gap / 1e3,
                                      adaptive=adaptive, adapt_lead=not fixed_lead)  # fmt: skip
-                    res = cl.track_closed(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
-                                          lookahead=lookahead / 1e3, feedback=fb, on_progress=progress)  # fmt: skip
+                    if dyn is not None:
+                        from spm_mechanism.control.feedforward import DynamicClosedLoop
+
+                        res = tracking.run(servos, client, model, traj, DynamicClosedLoop(dyn, fb), rate=rate,
+                                           settle=settle, limits=limits, lookahead=lookahead / 1e3, max_gap=fb.max_gap,
+                                           latency=fb.latency, on_progress=progress)  # fmt: skip
+                    else:
+                        res = cl.track_closed(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
+                                              lookahead=lookahead / 1e3, feedback=fb, on_progress=progress)  # fmt: skip
                 else:
                     res = tracking.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
                                          lookahead=lookahead / 1e3, on_progress=progress)  # fmt: skip
         stats = res.stats()
+        stats["duration_s"] = traj.duration
+        stats.update(plan)
         stats["lag_estimate_ms"] = tracking.estimate_lag(res) * 1e3
         if "closed_loop" in res.io:
             stats["closed_loop"] = res.io["closed_loop"]
@@ -439,6 +517,54 @@ def track_cmd(
             report.write_track(res, out)
             stats["out"] = str(out)
     typer.echo(json.dumps(stats, indent=2))
+
+
+def _model_dynamics(model: Any, path: Path) -> Any:
+    """The model file's identified dynamics, or one ``error:`` line saying how to get them."""
+    from spm_mechanism.identification.dynamics import Dynamics
+
+    rec = model.info.get("dynamics")
+    if not isinstance(rec, dict):
+        raise fail(f"--dynamics: {path} has no identified dynamics: collect with spm collect --excite 4, "
+                   f"then spm identify that data set")  # fmt: skip
+    return Dynamics.from_json(rec)
+
+
+def _track_limits(servos: Any, model: Any, payload: float, offset: tuple[float, float, float]) -> Any:
+    """The servos' limits for this run: the datasheet's under the payload's weight at its offset (the worst
+    static torque, mass x g x distance), the speed capped at what the servos are set to and what they were
+    measured to reach (the model's identified dynamics, when it has them)."""
+    from spm_mechanism.control.limits import servo_limits
+
+    arm = math.sqrt(sum(v * v for v in offset)) * 1e-3  # m
+    cap = servos.limits.max_velocity
+    rec = model.info.get("dynamics")
+    if isinstance(rec, dict):
+        try:
+            cap = min(cap, *(math.radians(float(v)) for v in rec["servo"]["velocity_limit_deg_s"]))
+        except (KeyError, TypeError, ValueError):
+            pass
+    return servo_limits(load_torque=payload * 9.81 * arm, load_inertia=payload * arm * arm, speed_cap=cap)
+
+
+def _plan(traj: Any, model: Any, servos: Any, payload: float, offset: tuple[float, float, float], *, retime: bool,
+          strict: bool) -> tuple[Any, dict[str, Any]]:  # fmt: skip
+    """The trajectory to track (retimed with ``retime``) and what the limit check found, before anything moves."""
+    from spm_mechanism.control import limits as lim_mod
+
+    lim = _track_limits(servos, model, payload, offset)
+    info: dict[str, Any] = {}
+    if retime:
+        from spm_mechanism.control.retime import retime as do_retime
+
+        r = do_retime(traj, model, lim)
+        info["retime"] = r.to_json()
+        traj = r.trajectory
+    check = lim_mod.trajectory_check(traj, model, lim)
+    info["limit_check"] = check.to_json()
+    w = check.warning(f"trajectory {traj.name} in {traj.duration:g} s", fix="; --retime tracks it as fast as they allow")
+    warn_or_fail([w] if w else [], strict)
+    return traj, info
 
 
 def reproduce_cmd(

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import typer
 
-from laminate.cli._common import fail
+from laminate.cli._common import fail, warn_or_fail
+from laminate.cli.options import StrictOpt
 
 # Negative numbers are arguments here, not options (options such as --strict may come anywhere).
 _NUMERIC = {"ignore_unknown_options": True}
@@ -26,7 +27,6 @@ NEAR_SINGULAR = 0.1
 #: A plate normal given to ``ik`` has components within this (it need not be unit, but its
 #: length must not overflow or vanish).
 MAX_NORMAL = 1e6
-_STRICT_HELP = "Exit with status 2 (and print no result) when there is a warning."
 
 
 
@@ -68,18 +68,10 @@ def pose_warnings(theta1: float, theta2: float) -> list[str]:
     return out
 
 
-def _warn(warnings: list[str], strict: bool) -> None:
-    """Warnings on stderr, one line each; with ``--strict`` one ``error:`` line and exit 2."""
-    if warnings and strict:
-        raise fail("; ".join(warnings) + " (--strict)")
-    for w in warnings:
-        typer.echo(f"warning: {w}", err=True)
-
-
 def fk(
     theta1: float = typer.Argument(..., help="Servo 1 angle about +x, degrees."),
     theta2: float = typer.Argument(..., help="Servo 2 angle about +y, degrees."),
-    strict: bool = typer.Option(False, "--strict", help=_STRICT_HELP),
+    strict: StrictOpt = False,
 ) -> None:
     """Plate orientation for servo angles: rotation, quaternion (w, x, y, z), normal, passive angles (deg)."""
     import numpy as np
@@ -92,7 +84,7 @@ def fk(
     R = five_bar.forward(t1, t2)
     if not (np.all(np.isfinite(R)) and float(five_bar.singularity(t1, t2).parallel) > 1e-9):
         raise fail(f"theta1 = {theta1} deg, theta2 = {theta2} deg is a parallel singularity (w1 parallel to w2)")
-    _warn(pose_warnings(t1, t2), strict)
+    warn_or_fail(pose_warnings(t1, t2), strict)
     out = {
         "rotation": R.tolist(),
         "quaternion": quat_from_matrix(R).tolist(),
@@ -106,7 +98,7 @@ def ik(
     nx: float = typer.Argument(..., help="Plate normal, x component."),
     ny: float = typer.Argument(..., help="Plate normal, y component."),
     nz: float = typer.Argument(..., help="Plate normal, z component (> 0: the working branch)."),
-    strict: bool = typer.Option(False, "--strict", help=_STRICT_HELP),
+    strict: StrictOpt = False,
 ) -> None:
     """Servo angles (deg) of the working branch that point the plate normal along (NX, NY, NZ)."""
     from spm_mechanism.kinematics import five_bar
@@ -123,7 +115,7 @@ def ik(
         t1, t2 = five_bar.inverse([nx, ny, nz])
     except five_bar.KinematicsError as exc:
         raise fail(str(exc))
-    _warn(pose_warnings(float(t1), float(t2)), strict)
+    warn_or_fail(pose_warnings(float(t1), float(t2)), strict)
     typer.echo(json.dumps({"theta1": math.degrees(float(t1)), "theta2": math.degrees(float(t2))}))
 
 

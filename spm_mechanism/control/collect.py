@@ -229,3 +229,70 @@ def collect(
                    np.concatenate(ths), info)  # fmt: skip
 
 
+
+
+def excitation_goals(seconds: float, limits: Sequence[tuple[float, float]]) -> list[tuple[float, float, float]]:
+    """The excitation's goal steps ``(start s, theta1, theta2)``: each servo in turn steps by 2 deg (the lag, unsaturated),
+    then across most of its range both ways (the speed and acceleration limits), and back; ``seconds`` in all."""
+    steps: list[tuple[float, float]] = []
+    for k in range(2):
+        lo, hi = limits[k]
+        c = 0.5 * (lo + hi)
+        big = 0.4 * (hi - lo)
+        for v in (c + math.radians(2.0), c, c + big, c - big, c):
+            steps.append((v, 0.5 * (limits[1 - k][0] + limits[1 - k][1])) if k == 0 else
+                         (0.5 * (limits[0][0] + limits[0][1]), v))  # fmt: skip
+    hold = seconds / len(steps)
+    return [(i * hold, a, b) for i, (a, b) in enumerate(steps)]
+
+
+def excite(
+    servos: ServoLike,
+    seconds: float,
+    limits: Sequence[tuple[float, float]],
+    *,
+    rate: float = 200.0,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> dict[str, Any]:
+    """A position-mode excitation run for :func:`spm_mechanism.identification.dynamics.fit_servo_response`.
+
+    The goals of :func:`excitation_goals`, written every cycle at ``rate`` Hz; each cycle
+    records the goal with its write time and the present positions with the read's
+    mid-time.  Returns the record for the data set's sidecar (degrees, seconds).
+    """
+    if not (seconds > 0 and math.isfinite(seconds)):
+        raise ValueError(f"excitation {seconds} s must be positive")
+    plan = excitation_goals(seconds, limits)
+    servos.configure(mode="position")
+    servos.enable()
+    servos.write_positions(plan[0][1], plan[0][2])
+    t_settle = clock()
+    while clock() - t_settle < 0.5:  # start from rest at the first goal's neighbourhood
+        servos.read_state()
+        sleep(0.01)
+    period = 1.0 / rate
+    goal_t, goals, read_t, present = [], [], [], []
+    t0 = clock()
+    k, i = 0, 0
+    while True:
+        now = clock() - t0
+        if now >= seconds:
+            break
+        while i + 1 < len(plan) and plan[i + 1][0] <= now:
+            i += 1
+        g = (plan[i][1], plan[i][2])
+        servos.write_positions(*g)
+        goal_t.append(clock() - t0)
+        goals.append(g)
+        r0 = clock()
+        pos, _ = servos.read_state()
+        r1 = clock()
+        read_t.append(0.5 * (r0 + r1) - t0)
+        present.append((float(pos[0]), float(pos[1])))
+        k += 1
+        wait = t0 + k * period - clock()
+        if wait > 0:
+            sleep(wait)
+    return {"rate_hz": rate, "seconds": seconds, "t": read_t, "goal_t": goal_t,
+            "goal_deg": np.degrees(np.asarray(goals)).tolist(), "theta_deg": np.degrees(np.asarray(present)).tolist()}  # fmt: skip

@@ -363,7 +363,11 @@ def run(
             break
         watch.take(mocap.latest(), start, tc)
         g = policy.command(tc, start, watch)
-        servos.write_positions(g[0], g[1])
+        speeds = getattr(policy, "speeds", None)
+        if speeds is None:
+            servos.write_positions(g[0], g[1])
+        else:  # a policy that plans the servos' speed too (control.feedforward)
+            servos.write_profile_positions(g[0], g[1], speeds[0], speeds[1])
         read = clock()
         pos, _vel = servos.read_state()
         end = clock()

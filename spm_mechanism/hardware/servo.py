@@ -20,6 +20,9 @@ Interface (kept stable for the identification and control code)::
         (velocity 0 = the limits' max_velocity; acceleration 0 = unlimited).
       .enable() / .disable()               torque on / off for both
       .write_positions(theta1, theta2)     rad; ONE sync-write of Goal Position
+      .write_profile_positions(theta1, theta2, w1, w2)
+                                           rad, rad/s; ONE sync-write of Profile Velocity
+                                           and Goal Position (adjacent items, 8 bytes)
       .write_velocities(w1, w2)            rad/s; ONE sync-write of Goal Velocity
       .read_state() -> (positions (2,) rad, velocities (2,) rad/s)
                                            ONE sync-read of Present Velocity+Position
@@ -250,9 +253,12 @@ class ServoPair:
                     raise ServoError(f"id {dxl_id} on {self.port_name} is model {model}, expected XM430-W350 ({P.XM430_MODEL_NUMBER})")
             self._sync_pos = sdk.GroupSyncWrite(self._port, self._ph, P.ADDR_GOAL_POSITION, 4)
             self._sync_vel = sdk.GroupSyncWrite(self._port, self._ph, P.ADDR_GOAL_VELOCITY, 4)
+            # Profile Velocity (112) and Goal Position (116) are adjacent: one packet sets both.
+            self._sync_profile_pos = sdk.GroupSyncWrite(self._port, self._ph, P.ADDR_PROFILE_VELOCITY, 8)
             for dxl_id in self.ids:
                 self._sync_pos.addParam(dxl_id, [0, 0, 0, 0])
                 self._sync_vel.addParam(dxl_id, [0, 0, 0, 0])
+                self._sync_profile_pos.addParam(dxl_id, [0] * 8)
         except BaseException:
             port.closePort()
             self._port = None
@@ -481,11 +487,15 @@ class ServoPair:
         self._require_open()
         self._torque_all(0)
 
-    def _sync_write(self, group: Any, values: tuple[int, int], what: str) -> None:
+    def _sync_write(self, group: Any, values: tuple[int, int] | tuple[tuple[int, ...], ...], what: str) -> None:
         sdk = _sdk()
         for dxl_id, v in zip(self.ids, values):
-            v &= 0xFFFFFFFF
-            group.changeParam(dxl_id, [v & 0xFF, (v >> 8) & 0xFF, (v >> 16) & 0xFF, (v >> 24) & 0xFF])
+            words = v if isinstance(v, tuple) else (v,)
+            data = []
+            for w in words:  # each a 4-byte item, little-endian
+                w &= 0xFFFFFFFF
+                data += [w & 0xFF, (w >> 8) & 0xFF, (w >> 16) & 0xFF, (w >> 24) & 0xFF]
+            group.changeParam(dxl_id, data)
         result = group.txPacket()
         self._n["writes"] += 1
         if result != sdk.COMM_SUCCESS:
@@ -506,6 +516,38 @@ class ServoPair:
                 f"[{lim.lower[0]:.4f}, {lim.upper[0]:.4f}] x [{lim.lower[1]:.4f}, {lim.upper[1]:.4f}] rad"
             )
         self._sync_write(self._sync_pos, (P.rad_to_ticks(t1), P.rad_to_ticks(t2)), "Goal Position")
+
+    def write_profile_positions(self, theta1: float, theta2: float, w1: float, w2: float) -> None:
+        """Goal positions (rad) to be approached at speeds ``w1``, ``w2`` (rad/s): one sync-write.
+
+        Profile Velocity and Goal Position are written together, so each servo moves
+        towards its goal at its own speed and keeps moving between writes (a goal
+        placed ahead along a path and the speed that reaches it in time make the
+        servo follow the path smoothly instead of jumping to each goal and waiting).
+        Speeds are capped at the limits' ``max_velocity`` and the servo's Velocity
+        Limit, and floored at one unit (0.229 rpm: Profile Velocity 0 would mean
+        "as fast as allowed").  :class:`LimitError` for a goal outside the limits.
+        """
+        self._require_open()
+        if self._mode != "position":
+            raise ServoError(f"write_profile_positions needs position mode (configured: {self._mode})")
+        t1, t2, v1, v2 = float(theta1), float(theta2), float(w1), float(w2)
+        if not all(math.isfinite(v) for v in (t1, t2, v1, v2)) or not self.limits.contains(t1, t2):
+            self._n["refused"] += 1
+            lim = self.limits
+            raise LimitError(
+                f"goal ({t1:.4f}, {t2:.4f}) rad at ({v1:.4f}, {v2:.4f}) rad/s is outside the limits "
+                f"[{lim.lower[0]:.4f}, {lim.upper[0]:.4f}] x [{lim.lower[1]:.4f}, {lim.upper[1]:.4f}] rad"
+            )
+        cap = self._velocity_cap
+        units = []
+        for v in (abs(v1), abs(v2)):
+            if v > cap:
+                v = cap
+                self._n["capped"] += 1
+            units.append(max(1, int(round(v / P.RAD_S_PER_VELOCITY_UNIT))))
+        self._sync_write(self._sync_profile_pos, ((units[0], P.rad_to_ticks(t1)), (units[1], P.rad_to_ticks(t2))),
+                         "Profile Velocity and Goal Position")
 
     def write_velocities(self, w1: float, w2: float) -> None:
         """Goal velocities (rad/s), one sync-write.
