@@ -10,6 +10,7 @@ Layout, top to bottom; a part imports only parts on rows below its own (which on
 
     cli                     the ``spm`` command
     studies, report         tolerance and design studies; figures and ``spm reproduce``
+    speed                   the speed table: the loops at 8, 4 and 2 s on the simulators
     control                 collection, trajectories, the loop and its policies
     identification, sim     inverse models and their files; the wire-level simulators
     plants, hardware        simulated mechanisms; servo and mocap I/O

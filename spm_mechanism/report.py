@@ -2,7 +2,7 @@
 
 Nothing here is needed to identify or control the mechanism; it only draws and
 writes what :mod:`spm_mechanism.identification` and :mod:`spm_mechanism.control` computed.
-May import control, identification, sim, hardware, kinematics, dataset and files.
+May import speed, control, identification, sim, hardware, kinematics, dataset and files.
 """
 
 from __future__ import annotations
@@ -15,12 +15,13 @@ import platform
 import secrets
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from spm_mechanism import speed
 from spm_mechanism.control.tracking import VIRTUAL_POINT_MM, TrackResult
 from spm_mechanism.control.trajectory import euler
 from spm_mechanism.dataset import Dataset
@@ -210,8 +211,14 @@ def reproduce(
     seed: int = 0,
     sim_seed: int = 0,
     progress_factory: Callable[[], Any] | None = None,
+    speed_durations: Sequence[float] = speed.DURATIONS,
 ) -> Path:
-    """Collect, identify with both methods, track, and write ``OUT/report.md`` with its figures."""
+    """Collect, identify with both methods, track, and write ``OUT/report.md`` with its figures.
+
+    The speed table (:mod:`spm_mechanism.speed`) runs the Euler sweep in each of
+    ``speed_durations`` (s) with each loop under the unseen payload, from a 4 s excitation
+    run collected after the paths.
+    """
     from spm_mechanism import dataset, sim as simmod
     from spm_mechanism.control import collect, tracking, trajectory
     from spm_mechanism.hardware.mocap import NatNetClient
@@ -232,7 +239,8 @@ def reproduce(
 
         # 1. collect
         upd = task("collect", paths * duration)
-        with simmod.start(seed=sim_seed) as handle, ServoPair(handle.port) as servos, NatNetClient(handle.mocap_address) as mc:
+        with simmod.start(seed=sim_seed) as handle, ServoPair(handle.port, limits=speed.full_speed_limits()) as servos, \
+                NatNetClient(handle.mocap_address) as mc:  # fmt: skip
             lim = servos.limits
             r = math.radians(60.0)
             limits = [(max(lim.lower[i], -r), min(lim.upper[i], r)) for i in range(2)]
@@ -243,6 +251,7 @@ def reproduce(
                                    on_progress=lambda k, tp: upd(completed=k * duration + tp,
                                                                  description=f"collect path {k + 1}/{paths}"))  # fmt: skip
             results["collect_s"] = time.perf_counter() - t0
+            data.meta["excitation"] = collect.excite(servos, 4.0, limits)
             from spm_mechanism.kinematics.rotations import quat_to_matrix
 
             truth_frames = Frames(quat_to_matrix(handle.truth["q_chassis_marker"]),
@@ -318,6 +327,16 @@ def reproduce(
                 plot_track(res, tmp / f"track_{label}_{name}_euler.png", tmp / f"track_{label}_{name}_point.png")
                 (tmp / f"track_{label}_{name}.csv").write_text(track_csv_text(res))
 
+        # 4. the speed table: the dynamics from the excitation run, then each loop at each duration
+        from spm_mechanism.identification import dynamics
+
+        dyn = dynamics.identify(data, models["calibrated"])
+        results["dynamics"] = dyn.to_json()
+        upd = task("speed table", None)
+        runs = speed.speed_table(models["calibrated"], dyn, speed_durations, sim_seed=sim_seed,
+                                 on_run=lambda r: upd(description=f"speed table: {r.loop} {r.duration:g} s"))  # fmt: skip
+        results["speed"] = [r.to_json() for r in runs]
+        results["speed_md"] = speed.table_md(runs)
         results["config"] = {"paths": paths, "duration": duration, "hidden": hidden, "track_duration": track_duration,
                              "track_amplitude": track_amplitude, "sim_seed": sim_seed, "seed": seed}  # fmt: skip
         (tmp / "results.json").write_text(json.dumps(results, indent=2) + "\n")
@@ -348,6 +367,32 @@ def _f(v: Any, digits: int = 2) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "n/a"
     return f"{v:.{digits}f}"
+
+
+def _speed_md(r: dict[str, Any]) -> list[str]:
+    """The speed section: the table of :mod:`spm_mechanism.speed` and the dynamics it used."""
+    if "speed_md" not in r:
+        return []
+    sv = r["dynamics"]["servo"]
+    load = r["dynamics"]["load"]
+    return [
+        "## Speed: open, closed, closed + dynamics",
+        "",
+        f"The Euler sweep ({speed.AMPLITUDE_DEG:g} deg) in each duration, tracked with the calibrated model (fitted "
+        f"unloaded) under a {speed.PAYLOAD_KG * 1e3:.0f} g payload it never saw, {speed.PAYLOAD_OFFSET_MM[0]:g} mm off "
+        "the plate axis, at 200 Hz; the shortest path once more with `--retime` (toppra, jerk-limited). Pointing MAE "
+        "in degrees, against the latest mocap frame / against the desired at each frame's capture. 'Closed + "
+        "dynamics' is `spm track --dynamics`: the servo response identified from a 4 s excitation run "
+        f"(`spm collect --excite 4`; here a dead time of {sv['delay_ms'][0]:.0f} / {sv['delay_ms'][1]:.0f} ms, a lag "
+        f"of {sv['time_constant_ms'][0]:.1f} / {sv['time_constant_ms'][1]:.1f} ms at a {sv['resolution_ms']:.1f} ms "
+        f"resolution, {sv['velocity_limit_deg_s'][0]:.0f} deg/s) as feedforward: goals ahead with the speed that "
+        f"meets the path. Identified in {r['dynamics']['identify_seconds']:.1f} s; the load terms took the model's "
+        f"error from {_f(load['rms_before_deg'], 3)} to {_f(load['rms_after_deg'], 3)} deg rms (the simulated "
+        "mechanism has no inertia or springs).",
+        "",
+        *r["speed_md"],
+        "",
+    ]
 
 
 def _report_md(r: dict[str, Any], **cfg: Any) -> str:
@@ -450,6 +495,7 @@ def _report_md(r: dict[str, Any], **cfg: Any) -> str:
         "",
         *floor,
         "",
+        *_speed_md(r),
         "Data: `data.csv` (+ `data.csv.json`); models: `model_mlp.npz`, `model_calibrated.npz`; every number: "
         "`results.json`.",
         "",

@@ -7,17 +7,18 @@ the servos' top speed nothing makes that up.  :class:`DynamicClosedLoop` uses th
 response identified from an excitation run
 (:class:`spm_mechanism.identification.dynamics.ServoResponse`) instead:
 
-* each cycle's goal is the closed loop's command (the model's feedforward, the adaptive
+* the reference ``r`` is the closed loop's command (the model's feedforward, the adaptive
   sag term, the learnt lead; :class:`spm_mechanism.control.closed_loop.ClosedLoop`) for
-  ``reach = horizon + delay + time_constant`` ahead: the servo's dead time and lag are
-  led (a lead filter per servo, from its own identified figures), and the goal stays a
-  ``horizon`` ahead of where the servo is going;
-* with it goes a speed, ``|goal - theta_now| / (horizon + time_constant)``, written as
-  the servo's Profile Velocity in the same packet
-  (:meth:`spm_mechanism.hardware.servo.ServoPair.write_profile_positions`): the servo
-  moves continuously along the path at the speed that meets it, keeps moving through a
-  late cycle, and closes an error within one horizon.  Speeds are capped at the
-  identified speed limit and the loop's ``max_velocity``;
+  ``reach = delay + time_constant`` ahead: the servo's dead time and lag are led (a lead
+  filter per servo, from its own identified figures);
+* each cycle commands a speed, the reference's over the next cycle plus what closes the
+  servo's error in :data:`CORRECTION` cycles, ``w = (r(t + h) - r(t)) / h + (r(t) -
+  theta_now) / (CORRECTION h)``, and a goal ``horizon`` ahead at that speed, written
+  together (Profile Velocity and Goal Position in one packet,
+  :meth:`spm_mechanism.hardware.servo.ServoPair.write_profile_positions`): the servo
+  moves continuously along the path at the speed that meets it and keeps moving through
+  a late cycle.  Speeds are capped at the identified speed limit and the loop's
+  ``max_velocity``;
 * the load terms (:class:`spm_mechanism.identification.dynamics.LoadResponse`: gravity,
   springs, inertia) are added where their fit explained a fifth or more of the model's
   error in the data they came from (on the simulators none does: the simulated mechanism
@@ -39,9 +40,11 @@ from spm_mechanism.control.adaptive import regressors, rotation
 from spm_mechanism.control.closed_loop import ClosedLoop, Feedback
 from spm_mechanism.control.tracking import FrameWatch, Setup
 
-#: How far ahead of the servo its goal stays (s): four cycles of a 200 Hz loop, so a cycle up
-#: to that late does not stop the servo (measured best of 10, 20 and 40 ms: bench/bench_speed.py).
-HORIZON = 0.02
+#: How long the servo keeps going on one command (s): its goal is this far ahead at the commanded
+#: speed, so a cycle up to this late does not stop it (loops on this 2-core machine under load
+#: were seen 33 ms late).  The price: a loop that dies lets the servo run on this long (11 deg at
+#: top speed) before it stops at that goal.  Chosen, not tuned: the speed law does not depend on it.
+HORIZON = 0.04
 #: Cycles in which the commanded speed closes the servo's error (1 would be deadbeat, and pass on
 #: every 0.088 deg tick of the reads as a speed change).
 CORRECTION = 2.0

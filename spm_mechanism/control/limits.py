@@ -94,13 +94,14 @@ def servo_path(traj: Trajectory, model: Any, dt: float = 0.0025) -> tuple[Array,
 
 def derivatives(t: Array, theta: Array, window: float = WINDOW) -> tuple[Array, Array, Array, Array]:
     """Resampled times and velocity, acceleration, jerk (rad/s^k, (M, 2)) over steps of ``window`` s."""
-    if t[-1] - t[0] < 2 * window:
-        window = max((t[-1] - t[0]) / 4.0, 1e-6)
-    g = np.arange(t[0], t[-1] + 0.5 * window, window)
+    # the whole span in steps of about ``window`` (never past its end: held values would read as a stop)
+    n = max(5, int(round((t[-1] - t[0]) / window)) + 1)
+    g = np.linspace(t[0], t[-1], n)
+    h = float(g[1] - g[0])
     th = np.stack([np.interp(g, t, theta[:, k]) for k in range(theta.shape[1])], axis=-1)
-    v = np.gradient(th, window, axis=0)
-    a = np.gradient(v, window, axis=0)
-    j = np.gradient(a, window, axis=0)
+    v = np.gradient(th, h, axis=0)
+    a = np.gradient(v, h, axis=0)
+    j = np.gradient(a, h, axis=0)
     return g, v, a, j
 
 

@@ -80,21 +80,26 @@ class ServoResponse:
                    int(d["samples"]))  # fmt: skip
 
 
-def simulate_servo(t: Array, goal_t: Array, goal: Array, x0: float, delay: float, tau: ArrayLike, vmax: float,
+def simulate_servo(t: Array, goal_t: Array, goal: Array, x0: float, delay: ArrayLike, tau: ArrayLike, vmax: float,
                    step: float = 1e-3) -> Array:  # fmt: skip
-    """The model's positions at times ``t`` (one row per lag in ``tau``) for goals ``goal`` written at ``goal_t``."""
+    """The model's positions at times ``t``, shape ``(delays, lags, len(t))``, for goals ``goal`` written at
+    ``goal_t`` (held between writes), for every dead time in ``delay`` and lag in ``tau`` at once."""
+    delays = np.atleast_1d(np.asarray(delay, dtype=float))
     taus = np.atleast_1d(np.asarray(tau, dtype=float))
     grid = np.arange(t[0], t[-1] + step, step)
-    idx = np.searchsorted(goal_t, grid - delay, side="right") - 1
+    idx = np.searchsorted(goal_t, grid[None, :] - delays[:, None], side="right") - 1  # (delays, grid)
     g = np.where(idx >= 0, goal[np.clip(idx, 0, len(goal) - 1)], x0)
     gain = np.where(taus <= step, 1.0, 1.0 - np.exp(-step / np.maximum(taus, 1e-12)))  # exact first order per step
     lim = vmax * step
-    x = np.full(len(taus), float(x0))
-    out = np.empty((len(taus), len(grid)))
+    x = np.full((len(delays), len(taus)), float(x0))
+    out = np.empty((len(delays), len(taus), len(grid)))
     for i in range(len(grid)):
-        x = x + np.clip((g[i] - x) * gain, -lim, lim)
-        out[:, i] = x
-    return np.stack([np.interp(t, grid, row) for row in out])
+        x = x + np.clip((g[:, i : i + 1] - x) * gain, -lim, lim)
+        out[:, :, i] = x
+    # linear interpolation at t, for every (delay, lag) row at once
+    j = np.clip(np.searchsorted(grid, t) - 1, 0, len(grid) - 2)
+    w = np.clip((t - grid[j]) / step, 0.0, 1.0)
+    return out[:, :, j] * (1.0 - w) + out[:, :, j + 1] * w
 
 
 def fit_servo_response(t: ArrayLike, goal_t: ArrayLike, goal: ArrayLike, theta: ArrayLike) -> ServoResponse:
@@ -118,14 +123,17 @@ def fit_servo_response(t: ArrayLike, goal_t: ArrayLike, goal: ArrayLike, theta: 
         # the plateau the large steps run at (its median: a late read makes single windows fast)
         vmax = float(np.median(v[v >= 0.8 * v.max()]))
         amax = float(np.percentile(np.abs(v[4:] - v[:-4]) / SPAN, 99.0))
-        best = (math.inf, 0.0, 0.0)
-        for d in delays:  # dead time on a 1 ms grid, lag on a geometric one (all lags at once)
-            sim = simulate_servo(t, goal_t, goal[:, k], float(theta[0, k]), float(d), taus, vmax)
-            sse = np.sum((sim - theta[:, k]) ** 2, axis=1)
-            i = int(np.argmin(sse))
-            if sse[i] < best[0]:
-                best = (float(sse[i]), float(d), float(taus[i]))
-        fit.append((best[1], best[2], vmax, amax, math.sqrt(best[0] / len(t))))
+        # dead time on a 1 ms grid, lag on a geometric one (16 % steps), all simulated at once; then once
+        # more on a grid ten times finer around the best
+        d_grid, t_grid = delays, taus
+        for _ in range(2):
+            sim = simulate_servo(t, goal_t, goal[:, k], float(theta[0, k]), d_grid, t_grid, vmax)
+            sse = np.sum((sim - theta[:, k]) ** 2, axis=2)
+            i, j = np.unravel_index(int(np.argmin(sse)), sse.shape)
+            d0, t0, best = float(d_grid[i]), float(t_grid[j]), float(sse[i, j])
+            d_grid = np.clip(d0 + np.linspace(-0.001, 0.001, 9), 0.0, None)
+            t_grid = np.clip(t0 * np.linspace(0.85, 1.15, 13), 0.0, None) if t0 > 0 else np.linspace(0.0, 5e-4, 6)
+        fit.append((d0, t0, vmax, amax, math.sqrt(best / len(t))))
     col = lambda j: (fit[0][j], fit[1][j])  # noqa: E731
     return ServoResponse(col(0), col(1), col(2), col(3), col(4), res, len(t))
 

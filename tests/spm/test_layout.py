@@ -22,11 +22,13 @@ LAMINATE = "laminate"  # the laminate core: not a part of spm_mechanism, but who
 #: What each part of spm_mechanism may import, besides itself and the bare package (whose
 #: ``__init__`` holds a docstring and the version).  Rows top to bottom as in the package docstring.
 ALLOWED: dict[str, frozenset[str]] = {
-    "cli": frozenset({"studies", "report", "control", "identification", "sim", "plants", "hardware", "pattern",
+    "cli": frozenset({"studies", "report", "speed", "control", "identification", "sim", "plants", "hardware", "pattern",
                       "mjcf", "dataset", "kinematics", "files", LAMINATE}),
     "studies": frozenset({"control", "identification", "plants", "kinematics", "pattern", "dataset", "files",
                           LAMINATE}),
-    "report": frozenset({"control", "identification", "sim", "hardware", "kinematics", "dataset", "files"}),
+    "report": frozenset({"speed", "control", "identification", "sim", "hardware", "kinematics", "dataset", "files"}),
+    # the speed table (issue 25) runs the loops on the simulators, as report does; report shows it
+    "speed": frozenset({"control", "identification", "sim", "hardware", "kinematics", "dataset"}),
     "control": frozenset({"identification", "hardware", "kinematics", "dataset", "files"}),
     "identification": frozenset({"plants", "kinematics", "dataset", "files"}),
     "sim": frozenset({"hardware", "plants", "kinematics"}),

@@ -244,7 +244,8 @@ def test_reproduce_writes_a_complete_report(tmp_path) -> None:
     # The whole experiment at toy size: collect, identify both ways, track three ways.
     from spm_mechanism import report
 
-    md = report.reproduce(tmp_path / "rep", paths=2, duration=1.0, hidden=8, track_duration=1.0, track_amplitude=8.0)
+    md = report.reproduce(tmp_path / "rep", paths=2, duration=1.0, hidden=8, track_duration=1.0, track_amplitude=8.0,
+                          speed_durations=(1.0,))  # fmt: skip
     text = md.read_text()
     assert "| theta1 MAE, held-out whole paths (deg) |" in text and "0.61" in text
     for name in ("prediction_mlp.png", "prediction_calibrated_paths.png", "track_calibrated-lookahead_euler-sweep_point.png"):
@@ -257,4 +258,9 @@ def test_reproduce_writes_a_complete_report(tmp_path) -> None:
     assert "closed loop (mocap feedback)" in text and closed["cycles"] > 10 and closed["pointing_mae_deg"] is not None
     assert "pointing_mae_synced_deg" in closed
     assert f"{os.cpu_count()} cores" in text and results["machine"] in text
+    # the speed table: each loop at the duration asked, and the same path retimed (issue 25)
+    assert "## Speed: open, closed, closed + dynamics" in text and "| 1 s, --retime (" in text
+    loops = [(r["loop"], r["retime"]) for r in results["speed"]]
+    assert loops == [("open", False), ("closed", False), ("dynamics", False), ("dynamics", True)]
+    assert results["speed"][-1]["duration_s"] > 1.0 and results["dynamics"]["identify_seconds"] > 0
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left

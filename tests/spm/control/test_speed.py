@@ -1,0 +1,170 @@
+"""Fast motion (issue 25): the servos' limits, the path check, retiming, and the dynamics feedforward."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from spm_mechanism.control import closed_loop, limits, retime, tracking, trajectory
+from spm_mechanism.control.feedforward import DynamicClosedLoop
+from spm_mechanism.hardware.datasheet import XM430_W350
+from spm_mechanism.identification.dynamics import Dynamics, ServoResponse
+
+from ..clocks import Clock
+from .test_closed_loop import LoadedRig, _ideal_model
+
+LIM = limits.MotionLimits(velocity=2.0, acceleration=40.0, jerk=800.0, source="test")
+
+
+def _sine(amp: float, freq: float):
+    """A path ``theta = amp sin(2 pi f t)`` on both servos, as ``check_path`` takes it (any duration, same shape)."""
+    T = 1.0 / freq
+
+    def path_at(d: float):
+        t = np.linspace(0.0, d, 4001)
+        th = amp * np.sin(2 * np.pi * t / d)
+        return [(t, np.stack([th, 0.5 * th], axis=-1))]
+
+    return path_at, T
+
+
+@given(st.floats(0.05, 1.0), st.floats(0.2, 2.0))
+@settings(max_examples=30, deadline=None)
+def test_check_finds_the_peaks_and_the_shortest_duration_keeps_within(amp: float, freq: float) -> None:
+    path_at, T = _sine(amp, freq)
+    c = limits.check_path(path_at, T, LIM)
+    w = 2 * np.pi / T
+    # (differences over 10 ms read a 2 Hz sine's peaks a percent or two low)
+    assert c.peak_velocity[0] == pytest.approx(amp * w, rel=0.01)
+    assert c.peak_acceleration[0] == pytest.approx(amp * w * w, rel=0.03)
+    assert c.peak_velocity[1] == pytest.approx(0.5 * c.peak_velocity[0])
+    # the shortest duration is where the worse of the two ratios is 1 (speed ~ 1/D, acceleration ~ 1/D^2)
+    want = T * max(amp * w / LIM.velocity, math.sqrt(amp * w * w / LIM.acceleration))
+    assert c.shortest == pytest.approx(want, rel=0.03)
+    assert c.ok == (c.shortest <= T)
+    assert limits.check_path(path_at, c.shortest * 1.01, LIM).ok
+    assert not limits.check_path(path_at, c.shortest * 0.97, LIM).ok
+
+
+def test_warning_names_the_limit_the_servo_where_and_the_shortest_duration() -> None:
+    path_at, T = _sine(0.5, 1.5)  # 4.7 rad/s and 44 rad/s^2 peaks on servo 1: over 2 and 40
+    c = limits.check_path(path_at, T, LIM)
+    w = c.warning("the path")
+    assert c.exceeded == ["velocity", "acceleration"]
+    assert "theta1 needs 270 deg/s at t = 0.00 s" in w and "velocity limit of 115 deg/s" in w
+    assert "acceleration limit of 2292 deg/s^2" in w and f"{c.shortest:.2f} s" in w and "\n" not in w
+    assert limits.check_path(*_sine(0.01, 1.0), LIM).warning() is None
+
+
+def test_datasheet_limits_fall_along_the_speed_torque_line_and_stop_at_the_velocity_limit() -> None:
+    r = XM430_W350
+    free = limits.servo_limits()
+    assert free.velocity == pytest.approx(r.velocity_limit)  # 45.8 rpm: under the motor's 46 rpm
+    assert free.acceleration == pytest.approx(r.stall_torque / r.reflected_inertia)
+    half = limits.servo_limits(load_torque=0.5 * r.stall_torque)
+    assert half.velocity == pytest.approx(0.5 * r.no_load_speed) and half.acceleration == pytest.approx(0.5 * free.acceleration)
+    assert limits.servo_limits(speed_cap=1.0).velocity == 1.0
+    assert "speed capped at 57 deg/s" in limits.servo_limits(speed_cap=1.0).source
+
+
+def test_builtin_euler_sweep_is_checked_where_the_issue_says() -> None:
+    # 4 s asks 4.93 rad/s of servo 2 in the combined part; the servos give 4.80
+    lim = limits.servo_limits()
+    c4 = limits.trajectory_check(trajectory.builtin_trajectory("euler-sweep", 4.0, 30.0), _ideal_model(), lim)
+    assert c4.exceeded == ["velocity"] and 3.2 < c4.velocity_at[1] < 3.4
+    assert 4.0 < c4.shortest < 4.2
+    assert limits.trajectory_check(trajectory.builtin_trajectory("euler-sweep", 8.0, 30.0), _ideal_model(), lim).ok
+
+
+@pytest.fixture(scope="module")
+def retimed() -> tuple[trajectory.Trajectory, retime.Retimed]:
+    traj = trajectory.builtin_trajectory("euler-sweep", 2.0, 30.0)
+    return traj, retime.retime(traj, _ideal_model(), limits.servo_limits())
+
+
+def test_retime_keeps_the_path_and_keeps_within_the_limits(retimed) -> None:
+    traj, r = retimed
+    model = _ideal_model()
+    out = r.trajectory
+    # the same orientations: every retimed sample lies on the original path (its dense resampling)
+    dense = np.stack([traj.quaternion_at(t) for t in np.linspace(0.0, traj.duration, 40001)])
+    q = np.stack([out.quaternion_at(t) for t in out.t[::7]])
+    gap = 2 * np.degrees(np.arccos(np.clip(np.abs(q @ dense.T).max(axis=1), -1.0, 1.0)))
+    assert gap.max() < 0.05
+    # from rest to rest, within the margin of every limit (jerk included)
+    t, th = limits.servo_path(out, model)
+    _, v, a, j = limits.derivatives(t, th)
+    lim = limits.servo_limits().scaled(retime.RETIME_MARGIN)
+    assert np.abs(v).max() <= lim.velocity * 1.02 and np.abs(a).max() <= lim.acceleration * 1.02
+    assert np.abs(j).max() <= lim.jerk * 1.05 and r.peak_jerk <= lim.jerk * 1.001
+    assert np.abs(v[0]).max() < 0.05 and np.abs(v[-1]).max() < 0.05
+    assert limits.trajectory_check(out, model, limits.servo_limits()).ok
+
+
+def test_retime_is_faster_than_slowing_the_path_down_uniformly(retimed) -> None:
+    traj, r = retimed
+    shortest = limits.trajectory_check(traj, _ideal_model(), limits.servo_limits()).shortest
+    assert r.duration < 0.9 * shortest  # the slow stretches speed up, the fast ones slow down
+    assert r.to_json()["duration_s"] == r.duration
+
+
+# --------------------------------------------------------------------------- the feedforward, on a simulated clock
+
+
+class ProfileRig(LoadedRig):
+    """:class:`LoadedRig` whose servos also take a Profile Velocity with each goal (as ServoPair writes them)."""
+
+    def write_profile_positions(self, t1: float, t2: float, w1: float, w2: float) -> None:
+        from spm_mechanism.hardware.protocol import ADDR_PROFILE_VELOCITY, RAD_S_PER_VELOCITY_UNIT, rad_to_ticks, u32
+
+        self._transfer()
+        for s, v, w in zip(self.servos, (t1, t2), (w1, w2)):
+            s.write(ADDR_PROFILE_VELOCITY, u32(max(1, int(round(abs(w) / RAD_S_PER_VELOCITY_UNIT)))))
+            self._goal(s, rad_to_ticks(v))
+
+
+def _servo_response(delay: float = 0.0, tau: float = 0.0) -> Dynamics:
+    v = XM430_W350.velocity_limit
+    return Dynamics(ServoResponse((delay, delay), (tau, tau), (v, v), (1e4, 1e4), (0.0, 0.0), 0.0025, 800), None, 0.0)
+
+
+def _track(policy: tracking.Policy, traj: trajectory.Trajectory) -> tracking.TrackResult:
+    clock = Clock()
+    rig = ProfileRig(clock)
+    return tracking.run(rig, rig, _ideal_model(), traj, policy, rate=200.0, settle=0.3, clock=clock, sleep=clock.sleep,
+                        max_gap=1.0)  # fmt: skip
+
+
+def test_dynamics_feedforward_tracks_the_4_s_sweep_under_payload_better_than_the_closed_loop() -> None:
+    traj = trajectory.builtin_trajectory("euler-sweep", 4.0, 30.0)
+    fb = closed_loop.Feedback(max_velocity=XM430_W350.velocity_limit)
+    plain = tracking.pointing_synced_deg(_track(closed_loop.ClosedLoop(fb), traj))
+    res = _track(DynamicClosedLoop(_servo_response(), fb), traj)
+    dyn = tracking.pointing_synced_deg(res)
+    assert res.method.endswith("+closed-loop+dynamics") and res.io["closed_loop"]["dynamics"]
+    assert dyn.mean() < 0.3 and dyn.mean() < 0.8 * plain.mean()
+
+
+def test_feedforward_speeds_are_capped_and_a_step_does_not_overshoot() -> None:
+    t = np.arange(0.0, 2.0, 0.005)
+    pitch = np.where(t >= 0.5, math.radians(20.0), 0.0)
+    step = trajectory.Trajectory("step", t, trajectory.from_euler(np.zeros_like(t), pitch, np.zeros_like(t)))
+    fb = closed_loop.Feedback(max_velocity=1.0)
+    res = _track(DynamicClosedLoop(_servo_response(), fb), step)
+    v = np.abs(res.servo[10:, 1] - res.servo[:-10, 1]) / (res.t[10:] - res.t[:-10])  # over 50 ms: ticks are 1.5 mrad
+    assert 0.9 < v.max() < 1.05  # the loop's cap holds the servo's speed
+    n = res.actual[:, :, 2]
+    ok = ~np.isnan(n[:, 0])
+    got = np.degrees(np.arctan2(n[ok, 0], n[ok, 2]))
+    assert got.max() < 20.0 + 1.0
+
+
+def test_feedforward_settings_are_checked() -> None:
+    with pytest.raises(ValueError, match="horizon"):
+        DynamicClosedLoop(_servo_response(), horizon=0.0)
+    with pytest.raises(ValueError, match="velocity limit"):
+        limits.MotionLimits(0.0, 1.0, 1.0, "x")
