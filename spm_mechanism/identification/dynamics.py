@@ -23,8 +23,8 @@ Two parts, each fitted by least squares and kept with its uncertainty:
   acceleration along the path).  Terms within three standard errors of zero are
   reported and dropped from the feedforward.
 
-May import what identification may: kinematics, dataset (no control: the regressors it
-needs are recomputed here from :mod:`spm_mechanism.kinematics.five_bar`).
+(No control import: the regressors are recomputed here, vectorised, as
+:mod:`spm_mechanism.control.adaptive` has them one pose at a time.)
 """
 
 from __future__ import annotations
@@ -102,6 +102,23 @@ def simulate_servo(t: Array, goal_t: Array, goal: Array, x0: float, delay: Array
     return out[:, :, j] * (1.0 - w) + out[:, :, j + 1] * w
 
 
+def _step_speed(t: Array, goal_t: Array, goal: Array, theta: Array, big: float = math.radians(10.0)) -> float:
+    """The speed the large goal steps run at: the slope of a line through the reads between a tenth and half
+    of each step (least squares: a read late or early moves it little; before half-way a lagging servo
+    still runs at its limit); the median over steps."""
+    change = np.flatnonzero(np.abs(np.diff(goal)) > big) + 1
+    slopes = []
+    for n, i in enumerate(change):
+        t_end = goal_t[change[n + 1]] if n + 1 < len(change) else t[-1]
+        start, target = float(np.interp(goal_t[i], t, theta)), float(goal[i])
+        m = (t >= goal_t[i]) & (t < t_end)
+        frac = (theta[m] - start) / (target - start)
+        sel = (frac > 0.1) & (frac < 0.5)
+        if sel.sum() >= 4:
+            slopes.append(abs(float(np.polyfit(t[m][sel], theta[m][sel], 1)[0])))
+    return float(np.median(slopes)) if slopes else math.nan
+
+
 def fit_servo_response(t: ArrayLike, goal_t: ArrayLike, goal: ArrayLike, theta: ArrayLike) -> ServoResponse:
     """Fit :class:`ServoResponse` to an excitation record: goals ``goal`` (N, 2) written at ``goal_t``,
     present positions ``theta`` (M, 2) read at ``t`` (s, rad)."""
@@ -114,15 +131,16 @@ def fit_servo_response(t: ArrayLike, goal_t: ArrayLike, goal: ArrayLike, theta: 
     taus = np.concatenate([[0.0], np.geomspace(5e-4, 0.2, 40)])
     delays = np.arange(0.0, 0.0305, 0.001)
     fit: list[tuple[float, float, float, float, float]] = []
-    # speed and acceleration reached: differences over SPAN (reads come irregularly and in 0.088 deg
-    # ticks: differences of neighbours would be mostly noise)
+    # acceleration reached: differences over SPAN (reads come irregularly and in 0.088 deg ticks:
+    # differences of neighbours would be mostly noise)
     grid = np.arange(t[0], t[-1], SPAN / 4)
     for k in range(2):
         x = np.interp(grid, t, theta[:, k])
         v = np.abs(x[4:] - x[:-4]) / SPAN
-        # the plateau the large steps run at (its median: a late read makes single windows fast)
-        vmax = float(np.median(v[v >= 0.8 * v.max()]))
         amax = float(np.percentile(np.abs(v[4:] - v[:-4]) / SPAN, 99.0))
+        vmax = _step_speed(t, goal_t, goal[:, k], theta[:, k])
+        if not math.isfinite(vmax):
+            vmax = float(np.percentile(v, 99.0))
         # dead time on a 1 ms grid, lag on a geometric one (16 % steps), all simulated at once; then once
         # more on a grid ten times finer around the best
         d_grid, t_grid = delays, taus
