@@ -289,6 +289,18 @@ def _collect_warnings(servos: Any, paths: int, duration: float, limits: list[tup
     return [w] if w else []
 
 
+def _fit_dynamics(data: Any, model: Any) -> Any:
+    """The dynamics from the data set's excitation record (``spm collect --excite``), kept in ``model.info``;
+    None without one."""
+    if not isinstance(data.meta.get("excitation"), dict):
+        return None
+    from spm_mechanism.identification import dynamics
+
+    dyn = dynamics.identify(data, model)
+    model.info["dynamics"] = dyn.to_json()
+    return dyn
+
+
 def _working_branch(data: Any, data_path: Path) -> None:
     """The calibrated model is the mechanism's working branch, |theta| < 90 deg: refuse rows outside it.
 
@@ -368,12 +380,7 @@ def identify_cmd(
                     saved = model
                 bar.remove_task(task)
         assert saved is not None
-        dyn = None
-        if isinstance(data.meta.get("excitation"), dict):
-            from spm_mechanism.identification import dynamics
-
-            dyn = dynamics.identify(data, saved)
-            saved.info["dynamics"] = dyn.to_json()
+        dyn = _fit_dynamics(data, saved)
         models.save_model(saved, out)
         if plot is not None:
             from spm_mechanism import report
@@ -484,27 +491,15 @@ def track_cmd(
             traj, plan = _plan(traj, model, servos, payload, offset, retime=retime, strict=strict)
             limits = _servo_limits(servos)
             vcap = math.radians(max_velocity) if max_velocity is not None else servos.limits.max_velocity
-            # one refresh a second: each stalls the loop for about a millisecond (see _progress)
-            with _progress(refresh_per_second=1.0 if rate > 100 else 10.0) as bar:
-                task = bar.add_task(f"tracking {traj.name}", total=traj.duration)
-                progress = lambda tc: bar.update(task, completed=tc)  # noqa: E731
-                if closed_loop:
-                    from spm_mechanism.control import closed_loop as cl
+            policy = None
+            if closed_loop:
+                from spm_mechanism.control import closed_loop as cl
 
-                    fb = cl.Feedback(tau=tau, kp=kp, max_velocity=vcap, max_gap=max_gap / 1e3,
-                                     adaptive=adaptive, adapt_lead=not fixed_lead)  # fmt: skip
-                    if dyn is not None:
-                        from spm_mechanism.control.feedforward import DynamicClosedLoop
-
-                        res = tracking.run(servos, client, model, traj, DynamicClosedLoop(dyn, fb), rate=rate,
-                                           settle=settle, limits=limits, lookahead=lookahead / 1e3, max_gap=fb.max_gap,
-                                           latency=fb.latency, on_progress=progress)  # fmt: skip
-                    else:
-                        res = cl.track_closed(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
-                                              lookahead=lookahead / 1e3, feedback=fb, on_progress=progress)  # fmt: skip
-                else:
-                    res = tracking.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
-                                         lookahead=lookahead / 1e3, on_progress=progress)  # fmt: skip
+                fb = cl.Feedback(tau=tau, kp=kp, max_velocity=vcap, max_gap=max_gap / 1e3, adaptive=adaptive,
+                                 adapt_lead=not fixed_lead)  # fmt: skip
+                policy = _closed_policy(fb, dyn)
+            res = _run_track(servos, client, model, traj, policy, rate=rate, settle=settle, limits=limits,
+                             lookahead=lookahead / 1e3)  # fmt: skip
         stats = res.stats()
         stats["duration_s"] = traj.duration
         stats.update(plan)
@@ -517,6 +512,34 @@ def track_cmd(
             report.write_track(res, out)
             stats["out"] = str(out)
     typer.echo(json.dumps(stats, indent=2))
+
+
+def _closed_policy(fb: Any, dyn: Any) -> Any:
+    """The closed-loop policy: plain, or with the identified dynamics as feedforward."""
+    if dyn is None:
+        from spm_mechanism.control.closed_loop import ClosedLoop
+
+        return ClosedLoop(fb)
+    from spm_mechanism.control.feedforward import DynamicClosedLoop
+
+    return DynamicClosedLoop(dyn, fb)
+
+
+def _run_track(servos: Any, client: Any, model: Any, traj: Any, policy: Any, *, rate: float, settle: float,
+               limits: list[tuple[float, float]], lookahead: float) -> Any:  # fmt: skip
+    """The one loop with ``policy`` (None: the paper's open loop), behind a progress bar."""
+    from spm_mechanism.control import tracking
+
+    # one refresh a second: each stalls the loop for about a millisecond (see _progress)
+    with _progress(refresh_per_second=1.0 if rate > 100 else 10.0) as bar:
+        task = bar.add_task(f"tracking {traj.name}", total=traj.duration)
+        progress = lambda tc: bar.update(task, completed=tc)  # noqa: E731
+        if policy is None:
+            return tracking.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
+                                  lookahead=lookahead, on_progress=progress)  # fmt: skip
+        fb = policy.fb
+        return tracking.run(servos, client, model, traj, policy, rate=rate, settle=settle, limits=limits,
+                            lookahead=lookahead, max_gap=fb.max_gap, latency=fb.latency, on_progress=progress)  # fmt: skip
 
 
 def _model_dynamics(model: Any, path: Path) -> Any:

@@ -153,7 +153,6 @@ class ClosedLoop:
         self.sag: SagEstimator | None = None
         self._g_hat = [0.0, 0.0, -1.0]
         self.lead = 0.0
-        self.lead_floor = 0.0  # the learnt lead stays at or above this (s)
 
     def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
         self._s = setup
@@ -231,7 +230,7 @@ class ClosedLoop:
                 if fb.lead_min_speed**2 < vv < (0.5 * fb.max_velocity) ** 2:
                     lag = (e[0] * v[0] + e[1] * v[1]) / vv
                     if abs(lag) < fb.max_lead:
-                        self.lead = min(max(self.lead + fb.lead_gain * lag, self.lead_floor), fb.max_lead)
+                        self.lead = min(max(self.lead + fb.lead_gain * lag, 0.0), fb.max_lead)
 
     def servo_state(self, t: float, pos: Sequence[float]) -> None:
         self.history.append((t, float(pos[0]), float(pos[1])))

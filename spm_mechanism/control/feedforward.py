@@ -19,6 +19,8 @@ response identified from an excitation run
   moves continuously along the path at the speed that meets it and keeps moving through
   a late cycle.  Speeds are capped at the identified speed limit and the loop's
   ``max_velocity``;
+* the lead is not learnt (the closed loop's ``adapt_lead`` is off): the identified response
+  and the run's lookahead set it;
 * the load terms (:class:`spm_mechanism.identification.dynamics.LoadResponse`: gravity,
   springs, inertia) are added where their fit explained a fifth or more of the model's
   error in the data they came from (on the simulators none does: the simulated mechanism
@@ -30,6 +32,7 @@ to the goal it was heading for.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -58,7 +61,9 @@ class DynamicClosedLoop(ClosedLoop):
     suffix = "+closed-loop+dynamics"
 
     def __init__(self, dynamics: Any, feedback: Feedback = Feedback(), horizon: float = HORIZON) -> None:
-        super().__init__(feedback)
+        # the identified dead time and lag set the lead (plus the run's lookahead): learning it as well
+        # made the retimed 2 s sweep's error vary from run to run between 0.23 and 0.54 deg, 0.24-0.25 without
+        super().__init__(dataclasses.replace(feedback, adapt_lead=False))
         if not (horizon > 0 and math.isfinite(horizon)):
             raise ValueError(f"feedforward horizon {horizon} s must be positive")
         sr = dynamics.servo
@@ -71,7 +76,6 @@ class DynamicClosedLoop(ClosedLoop):
         self._load_w = None
         if load is not None and load.rms_after <= (1.0 - LOAD_USE) * load.rms_before:
             self._load_w = np.asarray(load.coef, dtype=float)
-        self.lead_floor = -self.reach  # the learnt lead may take back what the reach overshoots
         self.speeds: tuple[float, float] | None = None
         self._goal = (0.0, 0.0)
         self._read: tuple[float, float, float] | None = None

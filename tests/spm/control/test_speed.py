@@ -139,11 +139,23 @@ def _track(policy: tracking.Policy, traj: trajectory.Trajectory) -> tracking.Tra
                         max_gap=1.0)  # fmt: skip
 
 
-def test_dynamics_feedforward_tracks_the_4_s_sweep_under_payload_better_than_the_closed_loop() -> None:
+@pytest.fixture(scope="module")
+def identified() -> Dynamics:
+    """The rig's servo response as ``spm collect --excite`` and ``spm identify`` find it (on the simulated clock)."""
+    from spm_mechanism.control import collect
+    from spm_mechanism.identification.dynamics import fit_servo_response
+
+    clock = Clock()
+    rec = collect.excite(ProfileRig(clock), 2.0, [(-0.8, 0.8)] * 2, clock=clock, sleep=clock.sleep)
+    fit = fit_servo_response(rec["t"], rec["goal_t"], np.radians(rec["goal_deg"]), np.radians(rec["theta_deg"]))
+    return Dynamics(fit, None, 0.0)
+
+
+def test_dynamics_feedforward_tracks_the_4_s_sweep_under_payload_better_than_the_closed_loop(identified) -> None:
     traj = trajectory.builtin_trajectory("euler-sweep", 4.0, 30.0)
     fb = closed_loop.Feedback(max_velocity=XM430_W350.velocity_limit)
     plain = tracking.pointing_synced_deg(_track(closed_loop.ClosedLoop(fb), traj))
-    res = _track(DynamicClosedLoop(_servo_response(), fb), traj)
+    res = _track(DynamicClosedLoop(identified, fb), traj)
     dyn = tracking.pointing_synced_deg(res)
     assert res.method.endswith("+closed-loop+dynamics") and res.io["closed_loop"]["dynamics"]
     assert dyn.mean() < 0.3 and dyn.mean() < 0.8 * plain.mean()
