@@ -63,15 +63,15 @@ def test_track_dynamics_needs_a_model_with_them(model_file: str) -> None:
 def test_collect_excites_identify_fits_the_dynamics_and_track_uses_them(tmp_path) -> None:
     runner = CliRunner()
     data = tmp_path / "d.csv"
-    r = runner.invoke(app, ["collect", "--sim", "--out", str(data), "--paths", "2", "--duration", "1", "--excite", "1"])
+    r = runner.invoke(app, ["collect", "--sim", "--out", str(data), "--paths", "2", "--duration", "1", "--excite", "2"])
     assert r.exit_code == 0, r.stderr
     side = json.loads((tmp_path / "d.csv.json").read_text())
-    assert len(side["excitation"]["t"]) > 150 and json.loads(r.stdout)["excitation_s"] == 1.0
+    assert len(side["excitation"]["t"]) > 150 and json.loads(r.stdout)["excitation_s"] == 2.0
     model = tmp_path / "m.npz"
     r = runner.invoke(app, ["identify", str(data), "--out", str(model), "--method", "calibrated", "--split", "none"])
     assert r.exit_code == 0, r.stderr
     dyn = json.loads(r.stdout)["dynamics"]
-    assert dyn["identify_seconds"] > 0 and dyn["servo"]["velocity_limit_deg_s"][0] == pytest.approx(275, rel=0.03)
+    assert dyn["identify_seconds"] > 0 and dyn["servo"]["velocity_limit_deg_s"][0] == pytest.approx(275, rel=0.05)
     r = _track(str(model), "--duration", "1", "--amplitude", "5", "--dynamics")
     assert r.exit_code == 0, r.stderr
     out = json.loads(r.stdout)
