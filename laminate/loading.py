@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib.util
 import inspect
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -71,10 +72,15 @@ def load_design(path: str | Path, **params: Any) -> Design:
 
 
 def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = DEFAULT_SNAP,
-         drawing: DrawingOptions | None = None) -> Design:
+         _within: tuple[Path, ...] = (), drawing: DrawingOptions | None = None) -> Design:
     """:func:`load_design` with the drawing ``snap`` (mm) and what the user says of a
     drawing (``--drawing-units``, ``--drawing-scale``) given, each checked whatever the
-    design's kind."""
+    design's kind.
+
+    ``[[parts]]`` of a TOML design are read relative to it, with the same ``snap``;
+    ``_within`` holds the designs that place this one, so a part that places its own
+    parent is refused rather than read for ever.
+    """
     path = Path(path)
     params = params or {}
     check_snap(snap)
@@ -82,15 +88,33 @@ def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = D
     try:
         if not path.is_file():
             raise DesignError(f"{path}: no such design file")
+        here = path.resolve()
+        if here in _within:
+            raise DesignError(f"{path}: is placed inside itself (parts: "
+                              f"{' -> '.join(p.name for p in (*_within, here))})")
         if path.suffix == ".py":
             return _load_python(path, params)
         if params:
             raise DesignError(f"{path}: a {path.suffix} design takes no --param (got {', '.join(params)})")
-        return design_of_mapping(design_mapping_of(path, snap, drawing), str(path))
+        return design_from_mapping(design_mapping_of(path, snap, drawing), source=str(path),
+                                   load_part=part_loader(path, snap, (*_within, here)))
     except OSError as exc:
         raise DesignError(f"{path}: cannot read the design: {exc.strerror or exc}") from None
     except RecursionError:
         raise DesignError(f"{path}: nested too deep to read (arrays or tables inside one another)") from None
+
+
+def part_loader(path: str | Path, snap: float = DEFAULT_SNAP,
+                within: tuple[Path, ...] = ()) -> Callable[[str, Any], Design]:
+    """What reads the designs the ``[[parts]]`` of the design at ``path`` name: each
+    relative to it, with ``snap``, refusing one that places a design of ``within``."""
+    path = Path(path)
+    chain = within or (path.resolve(),)
+
+    def load_part(rel: str, part_params: Any) -> Design:
+        return load(path.parent / rel, dict(part_params), snap, chain)
+
+    return load_part
 
 
 def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:
@@ -164,28 +188,6 @@ def _sidecar_options(data: dict[str, Any], path: Path, given: DrawingOptions | N
         return side
     return DrawingOptions(given.units if given.units is not None else side.units,
                           given.scale if given.scale is not None else side.scale, side.styles)
-
-
-def design_of_mapping(mapping: dict[str, Any], source: str) -> Design:
-    """:func:`design_from_mapping`, with a drawing's slits refused in one line that says
-    what they are while the design has no slits to give them to."""
-    try:
-        return design_from_mapping(mapping, source=source)
-    except DesignError as exc:
-        if "unknown key 'slits'" not in str(exc):
-            raise
-        raise _slit_refusal(mapping, source) from None
-
-
-def _slit_refusal(mapping: dict[str, Any], source: str) -> DesignError:
-    slits = [(b.get("name"), s["points"]) for b in mapping.get("bodies", []) if isinstance(b, dict)
-             for s in b.get("slits", ())]
-    name, pts = slits[0]
-    drawing = mapping.get("notes", {}).get("drawing", source) if isinstance(mapping.get("notes"), dict) else source
-    return DesignError(
-        f"{drawing}: open cut strokes are slits: {len(slits)} of them (the first in body '{name}', from "
-        f"({pts[0][0]:.3f}, {pts[0][1]:.3f}) to ({pts[-1][0]:.3f}, {pts[-1][1]:.3f})), and this version cannot cut "
-        f"slits yet; close them into hole contours, or mark them \"ignore\" in the sidecar's [drawing_styles]")
 
 
 def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP,

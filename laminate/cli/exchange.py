@@ -116,12 +116,13 @@ def import_cmd(
     from laminate.cli.build import drawing_options
     from laminate.errors import DesignError
     from laminate.io.toml import dumps
-    from laminate.loading import design_mapping_of, design_of_mapping
+    from laminate.design.parse import design_from_mapping
+    from laminate.loading import design_mapping_of, part_loader
 
     try:
         mapping = design_mapping_of(drawing, snap, drawing_options(drawing_units, drawing_scale))
         warn_unused_snap(drawing, snap)
-        d = design_of_mapping(mapping, str(drawing))
+        d = design_from_mapping(mapping, source=str(drawing), load_part=part_loader(drawing, snap))
         notes = mapping.get("notes", {})
         echo_notes(notes.get("drawing_notes", ()) if isinstance(notes, dict) else ())
         text = dumps(mapping, f"{IMPORT_MARK} from {drawing.name}; `laminate build` makes the same cut files")

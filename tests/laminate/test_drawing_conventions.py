@@ -398,16 +398,30 @@ def test_open_cut_strokes_are_slits_of_the_bodies_that_hold_them(tmp_path):
     assert all("holes" not in b for b in m["bodies"])  # not read as hole contours
 
 
-def test_slits_are_refused_in_one_line_until_the_design_takes_them(tmp_path):
-    """The design side of slits is the per-layer design (issue 23); until it lands, one line
-    that says what they are (never the old "--snap 27 would close it")."""
-    f = slit_svg(tmp_path)
-    for command in ("build", "validate", "import"):
-        extra = ["--out", str(tmp_path / "x.toml")] if command == "import" else []
-        msg = refused(f, *extra, command=command)
-        assert "open cut strokes are slits: 3 of them (the first in body 'body-1', from (10.000, -5.000) to " \
-               "(20.000, -15.000))" in msg
-        assert "--snap" not in msg
+def test_a_drawings_slits_are_cut_by_the_build(tmp_path):
+    """Open cut strokes go to the design as slits (issue 23's ``[[bodies.slits]]``) and the
+    build cuts them: never again the old "--snap 27 would close it"."""
+    f = tmp_path / "kiri.svg"
+    f.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="80mm" height="20mm" viewBox="0 0 80 20">'
+                 '<rect x="0" y="0" width="80" height="20" stroke="#000" fill="none"/>'
+                 '<line x1="40" y1="0" x2="40" y2="20" stroke="#f00"/>'
+                 '<polyline points="10,5 20,5 20,15" stroke="#0f0" fill="none"/>'
+                 '<line x1="55" y1="10" x2="70" y2="10" stroke="#0f0"/></svg>')
+    r = runner.invoke(app, ["build", str(f), "--json", "--out", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["bodies"] == 2
+    d = laminate.load_design(f)
+    assert sorted(len(s.line.coords) for b in d.bodies for s in b.slits) == [2, 3]
+    assert len(laminate.build(d).slits) == 2
+    out = tmp_path / "kiri.toml"
+    assert runner.invoke(app, ["import", str(f), "--out", str(out)]).exit_code == 0
+    assert "[[bodies.slits]]" in out.read_text()
+
+
+def test_a_slit_drawn_across_a_crease_is_refused_by_the_design_in_one_line(tmp_path):
+    """A cut line across a hinge is two slits, one each side, both in the hinge's gap."""
+    msg = refused(slit_svg(tmp_path), command="build")
+    assert "meets the gap of hinge" in msg and "--snap" not in msg
 
 
 def test_a_fold_cut_edge_that_does_not_close_is_a_slit(tmp_path):
