@@ -39,6 +39,12 @@ class Limits:
         Holes per body.
     rivets:
         Rivets per body.
+    cuts:
+        Per-layer cuts per body.
+    slits:
+        Slits per body (a kirigami sheet is one body of many).
+    parts:
+        Parts placed into one design (each copy of an array counts).
     hinge_segments:
         Castellation segments per hinge (hinge length / pitch).
     labels:
@@ -49,6 +55,13 @@ class Limits:
         Characters per name (design, layer, body, hinge).
     notes_depth:
         Nesting depth of ``notes``.
+    drawing_entities:
+        Entities a drawing may hold once its block references (DXF ``INSERT`` and
+        ``MINSERT``, SVG ``<use>``) are expanded, counted before they are.
+    drawing_segments:
+        Straight segments a drawing's curves may be flattened into, all together.
+    block_depth:
+        Nesting depth of block references.
     """
 
     length_mm: float = 10_000.0
@@ -57,11 +70,17 @@ class Limits:
     vertices: int = 100_000
     holes: int = 1_000
     rivets: int = 1_000
+    cuts: int = 1_000
+    slits: int = 10_000
+    parts: int = 1_000
     hinge_segments: int = 10_000
     labels: int = 1_000
     label_chars: int = 200
     name_chars: int = 100
     notes_depth: int = 32
+    drawing_entities: int = 200_000
+    drawing_segments: int = 2_000_000
+    block_depth: int = 64
 
 
 #: The default limits.

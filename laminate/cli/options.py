@@ -29,6 +29,16 @@ ParamOpt = Annotated[Optional[list[str]], typer.Option(
 SnapOpt = Annotated[float, typer.Option(
     "--snap", metavar="MM", help="Drawings: segment ends closer than this (mm) are joined.")]
 
+#: ``--drawing-units UNIT``: the length of one drawing unit, whatever the file says.
+DrawingUnitsOpt = Annotated[Optional[str], typer.Option(
+    "--drawing-units", metavar="UNIT", help="Drawings: one drawing unit is one UNIT (mm, cm, m, in, pt or px), "
+                                            "whatever the file says ($INSUNITS, frame_unit, width/viewBox).")]
+
+#: ``--drawing-scale K``: every drawn length times K, after the units.
+DrawingScaleOpt = Annotated[Optional[float], typer.Option(
+    "--drawing-scale", metavar="K", help="Drawings: multiply every drawn length by K, after the units (a unitless "
+                                         "FOLD unit is K mm).")]
+
 #: ``--root BODY``: the body that stays put when a design folds.
 RootOpt = Annotated[Optional[str], typer.Option(
     "--root", metavar="BODY", help="Body that stays put when folding (default: the first; a design with "
@@ -50,6 +60,11 @@ ModeOpt = Annotated[Optional[int], typer.Option(
 #: ``--design DESIGN`` of the ``spm`` commands that build the SPM's flat pattern.
 SpmDesignOpt = Annotated[Optional[Path], typer.Option(
     "--design", metavar="DESIGN", help="The SPM flat pattern (default designs/spm.py).")]
+
+
+#: ``--strict``: a warning becomes one ``error:`` line and exit status 2 (``spm fk``, ``ik``, ``track``, ``collect``).
+StrictOpt = Annotated[bool, typer.Option(
+    "--strict", help="Exit with status 2 (and print no result) when there is a warning.")]
 
 
 def out_dir(default: str, what: str = "Output folder") -> Any:

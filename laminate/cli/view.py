@@ -6,7 +6,9 @@ from pathlib import Path
 
 import typer
 
-from laminate.cli.options import DesignArg, HingeModelOpt, ModeOpt, ParamOpt, RootOpt, fold_opt, out_dir
+from laminate.cli.options import (
+    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, HingeModelOpt, ModeOpt, ParamOpt, RootOpt, SnapOpt, fold_opt, out_dir,
+)
 
 
 def view_cmd(
@@ -18,6 +20,9 @@ def view_cmd(
     hinge_model: HingeModelOpt = None,
     mode: ModeOpt = None,
     param: ParamOpt = None,
+    snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
     """Write DIR/index.html: the model folding live, a slider per driver (the --fold joints, else as many as
     the mechanism has degrees of freedom) over the fold solver's path along it and one from flat to the pose,
@@ -34,7 +39,7 @@ def view_cmd(
         angles = parse_folds(fold or [])
         if hinge_model not in (None, "arc", "pin"):
             raise DesignError(f"--hinge-model '{hinge_model}' is unknown (use arc or pin)")
-        d = _load(design, param or [])
+        d = _load(design, param or [], snap, drawing_units, drawing_scale)
         from laminate.io import check_destination
 
         folder = out if out is not None else Path("output") / f"{d.name}-view"

@@ -63,6 +63,9 @@ class Mechanism:
     hinge_bodies: Mapping[str, tuple[str, str]] = field(default_factory=dict)  # hinge -> bodies, design order
     senses: tuple[int, ...] = ()  # per joint: +1 valley, -1 mountain, 0 either (the drawn assignment)
     _starts: dict = field(default_factory=dict, repr=False)  # start configurations solved so far
+    # Bodies that move with another (met along an edge without a hinge): (parent, child,
+    # how many of ``tree`` come before it), in the order the tree reached them.
+    welds: tuple[tuple[str, str, int], ...] = ()
 
     def index(self, name: str) -> int:
         """The index of the joint called ``name``."""

@@ -18,9 +18,25 @@ from laminate.design.values import Design
 from laminate.errors import DesignError
 from laminate.geometry import polygons, union_rows
 from laminate.manufacture.first_pass import Cutting, Pass, first_pass, layer_sides, loose
+from laminate.manufacture.layered import side_of
 from laminate.manufacture.supports import Bridge, HingeSite, Relief, bridge_cutters, choose_bridges
 from laminate.manufacture.values import HingeReport, RivetHole
 from laminate.tolerance import Tolerance
+
+
+def pass_layer(design: Design, key: str, passes: Mapping[str, object]) -> str:
+    """The first layer the first pass named ``key`` cuts, as messages name it: ``key`` is a
+    side ("below") or, with per-layer geometry, a layer's own pass ("below/3": layer 3's,
+    see :func:`laminate.manufacture.layered.layered_passes`); a side's layers are those
+    without a pass of their own among ``passes``."""
+    if "/" in key:
+        i = int(key.split("/", 1)[1])
+    else:
+        sides, _ = layer_sides(design)
+        own = {int(k.split("/", 1)[1]) for k in passes if "/" in k}
+        i = next((k for k, s in sides.items() if s == key and k not in own),
+                 next(k for k, s in sides.items() if s == side_of(key)))
+    return f"layer '{design.layup.layers[i].name}' ({i:02d})"
 
 
 def hold_islands(cutting: Cutting, reports: Sequence[HingeReport], rigid_sides: Sequence[str],
@@ -39,14 +55,12 @@ def hold_islands(cutting: Cutting, reports: Sequence[HingeReport], rigid_sides: 
     width = design.sheet.bridge_width
     bridges: list[Bridge] = []
     used: set[tuple[int, int]] = set()
-    sides, _ = layer_sides(design)
     for side in rigid_sides:
         _, _, device = passes[side]
         if not loose(cutting, device):
             continue
-        i = next(k for k, s in sides.items() if s == side)
         bridges += choose_bridges(sites, names, device, footprint.exterior, width, used, tol,
-                                  [outlines[n] for n in names], f"layer '{design.layup.layers[i].name}' ({i:02d})")
+                                  [outlines[n] for n in names], pass_layer(design, side, passes))
         cutters = bridge_cutters(bridges)
         for s in rigid_sides:
             passes[s] = first_pass(cutting, s, cutters)
@@ -58,20 +72,21 @@ def check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Pol
                   tol: Tolerance) -> None:
     """A relief may not cut into a rivet head, or split a body in any layer
     (``passes``: the rigid and adhesive first passes without bridges)."""
-    head = design.rivets.head_diameter
+    heads = [design.rivets_of(design.body(rv.body)).head_diameter for rv in rivets]
     if rivets:
         c = np.asarray([r.center for r in reliefs])
         p = np.asarray([rv.center for rv in rivets])
-        reach = 0.5 * (np.asarray([r.diameter for r in reliefs]) + head)
+        reach = 0.5 * (np.asarray([r.diameter for r in reliefs])[:, None] + np.asarray(heads)[None, :])
         dist = np.hypot(c[:, None, 0] - p[None, :, 0], c[:, None, 1] - p[None, :, 1])
-        hit = np.argwhere(dist < reach[:, None] - tol.merge)
+        hit = np.argwhere(dist < reach - tol.merge)
         if len(hit):
             k, j = hit[0]
             r, rv = reliefs[k], rivets[j]
             raise DesignError(
                 f"relief at ({r.center[0]:.3f}, {r.center[1]:.3f}) (diameter {r.diameter:.3f} mm) cuts into the "
-                f"head ({head:g} mm) of the rivet of body '{rv.body}' at ({rv.center[0]:.3f}, {rv.center[1]:.3f}), "
-                f"{dist[k, j]:.3f} mm away; move the rivet at least {reach[k]:.3f} mm from the vertex"
+                f"head ({heads[j]:g} mm) of the rivet of body '{rv.body}' at ({rv.center[0]:.3f}, "
+                f"{rv.center[1]:.3f}), {dist[k, j]:.3f} mm away; move the rivet at least {reach[k, j]:.3f} mm from "
+                f"the vertex"
             )
     names = list(outlines)
     shapes = np.asarray([outlines[n] for n in names], dtype=object)
@@ -95,14 +110,8 @@ def check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Pol
                 return int(pi[first[k]]), int(di[first[k]]), n
         return None
 
-    sides, _ = layer_sides(design)
-
-    def layer_of(side: str) -> str:
-        i = next(k for k, s in sides.items() if s == side)
-        return f"layer '{design.layup.layers[i].name}' ({i:02d})"
-
-    checks = [(layer_of(side), np.asarray(polygons(device), dtype=object)) for side, (_, _, device) in passes.items()
-              if side != "flexible"]
+    checks = [(pass_layer(design, side, passes), np.asarray(polygons(device), dtype=object)) for side, (_, _, device) in passes.items()
+              if side_of(side) != "flexible"]
     checks.append(("the flexible layers", shapes))  # each body's whole outline
     for where, pieces in checks:
         found = split(pieces)
@@ -119,4 +128,4 @@ def check_reliefs(design: Design, reliefs: Sequence[Relief], geoms: Sequence[Pol
         )
 
 
-__all__ = ["check_reliefs", "hold_islands"]
+__all__ = ["check_reliefs", "hold_islands", "pass_layer"]

@@ -54,9 +54,10 @@ def areas_within_each(pieces: Sequence[Polygon], outlines: Mapping[str, Polygon]
 
 
 def islands_error(index: int, lay: Layer, pieces: Sequence[Polygon], outlines: Mapping[str, Polygon],
-                  supports: str = "none") -> DesignError:
+                  supports: str = "none", cuts: bool = False) -> DesignError:
     """The error for layer ``index`` whose first pass cuts ``pieces`` of device material
-    free of the web, naming the first piece's body, layer, size and place, and what to change."""
+    free of the web, naming the first piece's body, layer, size and place, and what to change
+    (``cuts``: the layer has per-layer cuts or bodies not on it, named among the causes)."""
     first = pieces[0]
     names = bodies_in(outlines, [first])
     what = ", ".join(f"'{n}'" for n in names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
@@ -69,9 +70,9 @@ def islands_error(index: int, lay: Layer, pieces: Sequence[Polygon], outlines: M
         fix = ("no bridge reaches it: make the hinge gaps around it narrower (a smaller range_deg or gap), a hole "
                "at the vertex larger, or [sheet] bridge_width smaller")
     return DesignError(
-        f"layer '{lay.name}' ({index:02d}): {first.area:.3f} mm^2 of the {lay.role} material of body "
-        f"{what or '(none)'} at ({at.x:.3f}, {at.y:.3f}) is cut free by hinge gaps and holes and would fall out "
-        f"before lamination{more}; {fix}"
+        f"layer '{lay.name}' ({index:02d}): the {lay.role} material of body {what or '(none)'} is cut free by "
+        f"hinge gaps{', holes and per-layer cuts' if cuts else ' and holes'} ({first.area:.3f} mm^2 at "
+        f"({at.x:.3f}, {at.y:.3f})) and would fall out before lamination{more}; {fix}"
     )
 
 
@@ -90,9 +91,11 @@ def areas_within(geom: BaseGeometry, shapes: Sequence[Polygon]) -> np.ndarray:
 
 
 def check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeometry,
-                     outlines: Mapping[str, Polygon], reports: Sequence[HingeReport], tol: Tolerance) -> None:
-    """Every body keeps some rigid material: a gap wider than the body makes it an empty link."""
-    names = [b.name for b in design.bodies]
+                     outlines: Mapping[str, Polygon], reports: Sequence[HingeReport], tol: Tolerance,
+                     present: Sequence[str] | None = None) -> None:
+    """Every body keeps some rigid material: a gap wider than the body makes it an empty
+    link (``present``: the bodies on this layer, when not all are; their cuts count too)."""
+    names = [b.name for b in design.bodies] if present is None else list(present)
     shapes = np.asarray([outlines[n] for n in names], dtype=object)
     # A body that holds a whole piece of the material (more than ``tol.area``) keeps
     # some: a predicate says so, and only the other bodies need their overlay.
@@ -107,7 +110,8 @@ def check_rigid_left(design: Design, index: int, lay: Layer, device: BaseGeometr
         if area <= tol.area:
             gaps = [f"{r.name} {r.gap:.3f} mm" for r in reports if name in r.bodies]
             raise DesignError(
-                f"body '{name}': the hinge gaps ({', '.join(gaps) or 'none'}) and holes leave it no rigid material "
+                f"body '{name}': the hinge gaps ({', '.join(gaps) or 'none'}) and holes"
+                f"{' and cuts' if present is not None else ''} leave it no rigid material "
                 f"in layer '{lay.name}' ({index:02d}; {outlines[name].area:.3f} mm^2 outline); make the body "
                 f"larger or the gaps narrower")
 
