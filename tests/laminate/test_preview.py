@@ -270,6 +270,30 @@ def test_render_png_draws_something(builds):
     assert close.mean() > 0.01
 
 
+def test_preview_labels_keep_to_their_band_and_apart(builds):
+    """Issue 21: matplotlib's 3D axes ran axis labels into tick labels (``15 y mm``,
+    ``x mm60``). The picture's labels (axis triad, box size, scale bar) sit in a band below
+    the part that no part pixel enters, as three groups of ink with blank columns between."""
+    from PIL import Image
+
+    for angles in ({"base-arm": 1.2}, {"base-arm": 3.1, "arm-tip": -3.1}):
+        png = render_png(folded_solids(builds["three-link"], angles), title="t", crop=False)
+        img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=int)
+        h, w, _ = img.shape
+        colour = (img.max(axis=2) - img.min(axis=2)) > 30  # shaded material: the part's pixels
+        ink = img.max(axis=2) < 200  # the labels' dark grey (and the part's outlines)
+        band = h - 70  # the label band's top at 120 dpi (render_png's bottom margin)
+        assert colour[:band].mean() > 0.01 and not colour[band:].any()
+        cols = ink[band:].any(axis=0)
+        edges = np.flatnonzero(np.diff(np.r_[0, cols.astype(int), 0]))
+        runs = list(zip(edges[::2], edges[1::2]))
+        groups = [runs[0]]  # ink runs closer than 12 px are one label
+        for a, b in runs[1:]:
+            groups = groups[:-1] + [(groups[-1][0], b)] if a - groups[-1][1] < 12 else groups + [(a, b)]
+        assert len(groups) == 3, groups
+        assert groups[0][1] < 0.15 * w and groups[2][0] > 0.7 * w  # triad at the left, scale bar at the right
+
+
 # --------------------------------------------------------------------------- CLI
 
 runner = CliRunner()
