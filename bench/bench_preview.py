@@ -27,12 +27,17 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+# As `laminate preview`, `view` and `build` do (laminate.cli.SHORT_LIVED_ENV): OpenBLAS with
+# one thread, read when numpy loads; a thread per core spins against a busy machine's other
+# work and counts as CPU time (a 760-joint Cholesky factor took 0.2 s against 0.014 s).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 

@@ -370,6 +370,11 @@ def test_a_degree6_vertex_round_a_3mm_hole_builds_and_folds_by_three_hinges():
     for lb in b.layers:  # the sheet each layer keeps is one piece; the rigid ones drop the disk
         assert lb.remaining.geom_type == "Polygon"
         assert lb.remaining.contains(Point(0.0, 0.0)) == (lb.index not in rigid)
+    from laminate.io.manifest import manifest
+
+    listed = manifest(b)["scrap_islands"]  # the manifest reports it, with its layers
+    assert [(x["area_mm2"], x["layers"]) for x in listed] == [(pytest.approx(b.scrap[0].area, rel=1e-6), rigid)]
+    assert np.hypot(*listed[0]["center"]) < 1.5  # inside the hole
     s = solve_fold(b, {"c0": math.radians(30), "c1": math.radians(20), "c2": math.radians(25)}, model="pin")
     gap, angle = hinge_checks(b.design, s)
     assert gap < 1e-6 and angle < 1e-7 and s.dof == 3 and s.branches == 2
