@@ -182,6 +182,10 @@ def preview_cmd(
                 manifest["folded"]["animation"] = {"frames": frames, "seconds": seconds,
                                                    "from": "flat" if mech.ground is not None else "mounts at 0"}
         folder = out if out is not None else Path("output") / f"{d.name}-preview"
+        dof = mech.dof
+        # The solver's matrices and caches and the build's geometry are done with: the files
+        # of a big sheet are made without them (some 50 MB of a 20x20 Miura sheet's peak).
+        del mech, b
         folder = write_preview(folder, states, rounded(manifest), extra, highlight)
     except (DesignError, ValueError) as exc:
         raise fail(str(exc)) from None
@@ -191,7 +195,7 @@ def preview_cmd(
         # Mesh and render libraries fail in their own ways; the user still reads one line.
         raise fail(f"{design}: the preview failed: {type(exc).__name__}: {exc}") from None
     typer.echo(f"{d.name}: {len(flat)} solids, {manifest['flat']['volume_mm3']:.1f} mm^3, "
-               f"{mech.dof} degrees of freedom")
+               f"{dof} degrees of freedom")
     if angles:
         branch = (f", branch {state.branch} of {state.branches} leaving the start (--mode)"
                   if state.branches > 1 else "")
