@@ -49,6 +49,19 @@ class Limits:
         Characters per name (design, layer, body, hinge).
     notes_depth:
         Nesting depth of ``notes``.
+    closed_loops:
+        Independent closed loops of hinges a fold is solved for (the loop-closure
+        analysis is dense linear algebra, cubic in the loops: 300 take seconds).
+    input_bytes:
+        Size of a design, layup, drawing, sidecar or settings file (TOML, Python,
+        DXF, SVG, FOLD, JSON), bytes: :mod:`laminate.io.reader` refuses a larger one.
+    data_bytes:
+        Size of a data file (a data set or trajectory CSV, a model, a study's rows,
+        an earlier output's manifest), bytes.
+    study_variants:
+        Variants one ``laminate hinge-study`` evaluates (about 200 bytes each).
+    study_samples:
+        Samples one ``spm study`` runs (its rows are kept in memory).
     """
 
     length_mm: float = 10_000.0
@@ -62,6 +75,11 @@ class Limits:
     label_chars: int = 200
     name_chars: int = 100
     notes_depth: int = 32
+    closed_loops: int = 300
+    input_bytes: int = 64 * 2**20
+    data_bytes: int = 512 * 2**20
+    study_variants: int = 2_000_000
+    study_samples: int = 10_000_000
 
 
 #: The default limits.
@@ -134,5 +152,20 @@ def check_count(what: str, n: int, limit: int, name: str) -> None:
         raise DesignError(f"{what}: {n} is more than the limit of {limit} ({name})")
 
 
+def size_text(n: int) -> str:
+    """A byte count as people read it.
+
+    >>> size_text(64 * 2**20), size_text(1500), size_text(12)
+    ('64 MiB', '1.5 kB', '12 bytes')
+    """
+    for unit, size in (("GiB", 2**30), ("MiB", 2**20)):
+        if n >= size and n % size == 0:
+            return f"{n // size} {unit}"
+    for unit, size in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n} bytes"
+
+
 __all__ = ["LIMITS", "Limits", "NAME_PATTERN", "check_count", "check_length", "check_name", "check_snap",
-           "name_problem"]
+           "name_problem", "size_text"]

@@ -1,6 +1,6 @@
 """Loading designs from files: TOML data, Python modules with ``design(**params)``, drawings.
 
-The only file access of the core, done with the standard library.  A TOML design may
+The only file access of the core, through the one reader (:mod:`laminate.io.reader`).  A TOML design may
 name a layup file (``layup = "layups/lab.toml"``) and a drawing (``drawing =
 "gripper.dxf"``), both relative to it; drawings (``.dxf``, ``.svg``, ``.fold``) are
 read by :mod:`laminate.io.drawing`, the one thing imported from the I/O layer, and
@@ -73,7 +73,7 @@ def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = D
     params = params or {}
     check_snap(snap)
     try:
-        if not path.is_file():
+        if not path.exists():
             raise DesignError(f"{path}: no such design file")
         if path.suffix == ".py":
             return _load_python(path, params)
@@ -89,8 +89,10 @@ def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = D
 def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:
     import tomllib  # TOML designs and layups only: a .py design needs no parser
 
+    from laminate.io.reader import read_text  # the one reader: a regular file, of a bounded size
+
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(read_text(path))
     except tomllib.TOMLDecodeError as exc:
         raise DesignError(f"{path}: not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
@@ -185,6 +187,9 @@ def _user_code_error(path: Path, what: str, exc: BaseException) -> DesignError:
 
 
 def _load_python(path: Path, params: dict[str, Any]) -> Design:
+    from laminate.io.reader import check_input  # importlib reads the file itself: the reader's bounds first
+
+    check_input(path)
     name = f"laminate_design_{path.stem.replace('-', '_')}"
     spec = importlib.util.spec_from_file_location(name, path)
     if spec is None or spec.loader is None:

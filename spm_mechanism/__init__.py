@@ -15,9 +15,9 @@ Layout, top to bottom; a part imports only parts on rows below its own (which on
     plants, hardware        simulated mechanisms; servo and mocap I/O
     pattern, mjcf           the flat pattern ``designs/spm.py``: collisions; its MuJoCo model
     dataset                 recorded data sets (CSV and JSON sidecar)
-    kinematics, files       the five-bar and rotations; files written whole
+    kinematics, files       the five-bar and rotations; files read and written (laminate's one reader and writer)
 
-The laminate core is imported only by pattern, mjcf, studies and cli.
+The laminate core is imported only by pattern, mjcf, studies, cli and files (its reader and writer).
 """
 
 __version__ = "0.1.0"

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from spm_mechanism.files import atomic_write_text
+from spm_mechanism import files
 from spm_mechanism.kinematics.rotations import quat_conj, quat_mul, quat_normalize
 
 Array = NDArray[np.float64]
@@ -169,16 +169,38 @@ def to_csv_text(data: Dataset) -> str:
     return buf.getvalue()
 
 
-def write(data: Dataset, csv_path: str | os.PathLike[str]) -> tuple[Path, Path]:
-    """Write ``data`` as CSV plus sidecar, each through a temporary file.
+def _sidecar_meta(side: Path) -> Any:
+    """The parsed sidecar at ``side`` (``None`` when it cannot be read as JSON)."""
+    try:
+        return json.loads(files.read_bytes(side))
+    except (OSError, ValueError, RecursionError):
+        return None
 
-    Returns the CSV and sidecar paths.  The sidecar is written last, so a CSV with
-    a sidecar is complete.
+
+def is_dataset_file(path: Path) -> bool:
+    """Whether ``path`` (a CSV or its sidecar) belongs to a data set :func:`write` wrote: the
+    CSV's header is :data:`COLUMNS` and the sidecar beside it a JSON object (its metadata)."""
+    csv_path = path.with_name(path.name[: -len(SIDECAR_SUFFIX)]) if path.name.endswith(SIDECAR_SUFFIX) else path
+    if not isinstance(_sidecar_meta(sidecar_path(csv_path)), dict):
+        return False
+    try:
+        head = files.read_head(csv_path, 256)
+    except OSError:
+        return False
+    return head.split(b"\n", 1)[0].strip() == ",".join(COLUMNS).encode()
+
+
+def write(data: Dataset, csv_path: str | os.PathLike[str], *, force: bool = False) -> tuple[Path, Path]:
+    """Write ``data`` as CSV plus sidecar, whole or not at all (the sidecar moved into place last,
+    so a CSV with a sidecar is complete).
+
+    An existing data set is replaced only when it is one of ours (:func:`is_dataset_file`),
+    or ``force``.  Returns the CSV and sidecar paths.
     """
     p = Path(csv_path)
-    atomic_write_text(p, to_csv_text(data))
     side = sidecar_path(p)
-    atomic_write_text(side, json.dumps(data.meta, indent=2, sort_keys=True) + "\n")
+    text = json.dumps(data.meta, indent=2, sort_keys=True) + "\n"
+    files.write_together({p: to_csv_text(data).encode(), side: text.encode()}, is_dataset_file, force=force)
     return p, side
 
 
@@ -232,7 +254,7 @@ def read_csv_text(path: Path, error: type[Exception], what: str = "a CSV file") 
     if path.is_dir():
         raise error(f"{path}: is a folder, expected {what}")
     try:
-        raw = path.read_bytes()
+        raw = files.read_bytes(path, "data_bytes")
     except OSError as exc:
         raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
     if raw[:2] == b"PK":
@@ -297,10 +319,12 @@ def read(csv_path: str | os.PathLike[str], *, require_theta: bool = True) -> Dat
             raise DatasetError(f"{p}: line {i + 2}: quaternion {name} has norm {norm[i]:.3g}")
     meta: dict[str, Any] = {}
     side = sidecar_path(p)
-    if side.exists():
+    if side.exists() or side.is_symlink():
         try:
-            meta = json.loads(side.read_text(encoding="utf-8"))
-        except (OSError, ValueError, RecursionError) as exc:
+            meta = json.loads(files.read_bytes(side))
+        except OSError as exc:
+            raise DatasetError(f"{side}: cannot read the sidecar ({exc.strerror or exc})") from None
+        except (ValueError, RecursionError) as exc:
             raise DatasetError(f"{side}: not valid JSON ({' '.join(str(exc).split())[:200]})") from None
         if not isinstance(meta, dict):
             raise DatasetError(f"{side}: expected a JSON object, got {type(meta).__name__}")

@@ -12,10 +12,8 @@ import json
 import math
 import os
 import platform
-import secrets
-import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +22,7 @@ import numpy as np
 from spm_mechanism.control.tracking import VIRTUAL_POINT_MM, TrackResult
 from spm_mechanism.control.trajectory import euler
 from spm_mechanism.dataset import Dataset
-from spm_mechanism.files import save_figure, shared_mode
+from spm_mechanism.files import output_folder, read_text, save_figure, write_new
 
 #: The paper's figures (section "Experimental Identification & Open-loop Control").
 PAPER = {
@@ -61,12 +59,14 @@ def _pyplot() -> Any:
     return plt
 
 
-def plot_prediction(model: Any, data: Dataset, path: str | Path, *, title: str = "", samples: int = 600) -> Path:
+def plot_prediction(model: Any, data: Dataset, path: str | Path, *, title: str = "", samples: int = 600,
+                    force: bool = False, option: str = "--out") -> Path:
     """Predicted against measured servo angles for a stretch of test data (the paper's figure).
 
     Left: ``samples`` test rows spread evenly over the test set in time order
     (path by path), measured and predicted; right: the error against the
-    measured angle for every row.
+    measured angle for every row.  An existing ``path`` is replaced only when it is a
+    figure of spm's, or ``force``.
     """
     plt = _pyplot()
     assert data.theta is not None
@@ -93,8 +93,10 @@ def plot_prediction(model: Any, data: Dataset, path: str | Path, *, title: str =
     axes[1, 0].set_xlabel(f"{every_nth(max(1, len(meas) // len(show)))} test row, in time order")
     fig.suptitle(title or f"{model.method}: prediction on test data")
     p = Path(path)
-    save_figure(fig, p)
-    plt.close(fig)
+    try:
+        save_figure(fig, p, force=force, option=option)
+    finally:
+        plt.close(fig)
     return p
 
 
@@ -154,37 +156,22 @@ def track_csv_text(res: TrackResult) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The kinds of output folder ``spm track --out`` and ``spm reproduce --out`` write (their manifests say so).
+TRACK_KIND = "spm track"
+REPRODUCE_KIND = "spm reproduce"
+
+
 def write_track(res: TrackResult, out: str | Path) -> Path:
-    """``OUT/track.csv``, ``OUT/track.json`` and the two plots, assembled in a temporary folder."""
+    """``OUT/track.csv``, ``OUT/track.json``, the two plots and ``manifest.json``, written whole.
+
+    An existing ``OUT`` is replaced only when it is an earlier ``spm track`` output.
+    """
     out = Path(out)
-    with _staged(out) as tmp:
-        (tmp / "track.csv").write_text(track_csv_text(res))
-        (tmp / "track.json").write_text(json.dumps(res.stats(), indent=2) + "\n")
+    with output_folder(out, TRACK_KIND, {"trajectory": res.trajectory, "method": res.method}) as tmp:
+        write_new(tmp, "track.csv", track_csv_text(res).encode())
+        write_new(tmp, "track.json", (json.dumps(res.stats(), indent=2) + "\n").encode())
         plot_track(res, tmp / "euler.png", tmp / "virtual_point.png")
     return out
-
-
-@contextlib.contextmanager
-def _staged(out: Path) -> Iterator[Path]:
-    """A temporary sibling folder that replaces ``out`` only if the block completes."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    # The name is chosen before the folder exists and made inside the ``try``, so a signal
-    # at any moment (SIGTERM is an exception here) cannot leave it behind.
-    tmp = out.parent / f".{out.name}.{os.getpid()}.{secrets.token_hex(4)}"
-    try:
-        tmp.mkdir()
-        os.chmod(tmp, shared_mode(folder=True))  # the finished folder is for people to read
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if out.exists():
-        old = out.with_name(f".{out.name}.old.{os.getpid()}")
-        os.replace(out, old)
-    os.replace(tmp, out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def predict_latency_us(model: Any, q: np.ndarray, repeats: int = 5, n: int = 500) -> float:
@@ -222,7 +209,7 @@ def reproduce(
     out = Path(out)
     bar_cm = progress_factory() if progress_factory is not None else contextlib.nullcontext(None)
     results: dict[str, Any] = {}
-    with _staged(out) as tmp, bar_cm as bar:
+    with output_folder(out, REPRODUCE_KIND, {"seed": seed, "sim_seed": sim_seed}) as tmp, bar_cm as bar:
 
         def task(desc: str, total: float | None) -> Callable[..., None]:
             if bar is None:
@@ -316,22 +303,22 @@ def reproduce(
                     first_cal = res
                 results[f"track_{label}_{name}"] = res.stats()
                 plot_track(res, tmp / f"track_{label}_{name}_euler.png", tmp / f"track_{label}_{name}_point.png")
-                (tmp / f"track_{label}_{name}.csv").write_text(track_csv_text(res))
+                write_new(tmp, f"track_{label}_{name}.csv", track_csv_text(res).encode())
 
         results["config"] = {"paths": paths, "duration": duration, "hidden": hidden, "track_duration": track_duration,
                              "track_amplitude": track_amplitude, "sim_seed": sim_seed, "seed": seed}  # fmt: skip
-        (tmp / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-        (tmp / "report.md").write_text(_report_md(results, paths=paths, duration=duration, hidden=hidden,
-                                                  track_duration=track_duration, track_amplitude=track_amplitude,
-                                                  sim_seed=sim_seed, seed=seed))  # fmt: skip
+        write_new(tmp, "results.json", (json.dumps(results, indent=2) + "\n").encode())
+        write_new(tmp, "report.md", _report_md(results, paths=paths, duration=duration, hidden=hidden,
+                                              track_duration=track_duration, track_amplitude=track_amplitude,
+                                              sim_seed=sim_seed, seed=seed).encode())  # fmt: skip
     return out / "report.md"
 
 
-def machine_description() -> str:
-    """The CPU model, its core count and the load at the time (for timings in reports)."""
+def machine_description(cpuinfo: str | Path = "/proc/cpuinfo") -> str:
+    """The CPU model (from ``cpuinfo``), its core count and the load at the time (for timings in reports)."""
     model = platform.processor() or platform.machine()
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
+        for line in read_text(cpuinfo).splitlines():
             if line.lower().startswith("model name"):
                 model = line.split(":", 1)[1].strip()
                 break

@@ -3,9 +3,10 @@
 
 Each export format is one entry of :data:`EXPORTERS`, a function ``(build, out, root, pose)
 -> files`` whose work lives in its module of ``laminate.io``; this command only parses,
-builds and reports.  A format that lists a marker in :data:`_MARKERS` replaces an
-existing ``--out`` only when that file holds the marker (an earlier export of ours),
-never a file of the user's.
+builds and reports.  Every file goes through the one writer (:mod:`laminate.io.folder`):
+an existing ``--out``, or a mesh beside it, is replaced only when it is an earlier export
+of ours (a FOLD's ``file_creator``, an MJCF's or URDF's comment, an STL's header, an
+imported TOML's first line), or with ``--force``; never a link, a folder, a device or a pipe.
 """
 
 from __future__ import annotations
@@ -16,30 +17,28 @@ from typing import Annotated, Callable, Optional
 import typer
 
 from laminate.cli._common import fail
-from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, fold_opt
+from laminate.cli.options import DesignArg, ForceOpt, ParamOpt, SnapOpt, fold_opt
 
 
-def _fold(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
+def _fold(build, out: Path, root: str | None, pose: dict[str, float], force: bool) -> list[Path]:
     from laminate.io.fold import write
 
-    return [write(build.design, out)]
+    return [write(build.design, out, force=force)]
 
 
-def _mjcf(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
+def _mjcf(build, out: Path, root: str | None, pose: dict[str, float], force: bool) -> list[Path]:
     from laminate.io.mjcf import design_model, write_mjcf
 
     model = design_model(build, root=root, mesh_prefix=out.stem, pose=pose)
-    _guard_beside(out, model.meshes, _MARKERS["mjcf"])
-    write_mjcf(model, out)
+    write_mjcf(model, out, force=force)
     return [out, *(out.parent / m for m in model.meshes)]
 
 
-def _urdf(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
+def _urdf(build, out: Path, root: str | None, pose: dict[str, float], force: bool) -> list[Path]:
     from laminate.io.urdf import urdf_model, write_urdf
 
     model = urdf_model(build, root=root, mesh_prefix=out.stem)
-    _guard_beside(out, model.meshes, _MARKERS["urdf"])
-    write_urdf(model, out)
+    write_urdf(model, out, force=force)
     return [out, *(out.parent / m for m in model.meshes)]
 
 
@@ -49,65 +48,38 @@ _SUFFIX = {"fold": ".fold", "mjcf": ".xml", "urdf": ".urdf"}
 #: Formats that store no pose: why ``--fold`` is refused for them.
 _NO_POSE = {"fold": "--fold: a FOLD export is the flat crease pattern (its fold angles are the hinges' ranges)",
             "urdf": "--fold: URDF has no stored poses (give the joint angles to your ROS tools)"}
-#: What an earlier export of ours holds in its first kilobyte.
-_MARKERS = {"fold": '"file_creator": "laminate export"', "mjcf": "exported by `laminate export` (format mjcf)",
-            "urdf": "exported by `laminate export` (format urdf)"}
-
-
-def _guard_beside(out: Path, names, marker: str) -> None:
-    """Mesh files beside ``out`` may only replace those of an earlier export of ours to ``out``."""
-    from laminate.errors import DesignError
-
-    ours = out.is_file() and marker in out.read_bytes()[:4096].decode("utf-8", "replace")
-    for name in names:
-        if (out.parent / name).exists() and not ours:
-            raise DesignError(f"{out.parent / name}: exists and was not written by laminate export; "
-                              "choose another --out")
 
 #: First line of a TOML file ``laminate import`` writes; only such a file is replaced.
 IMPORT_MARK = "written by laminate import"
 
 
-def _guard(out: Path, mark: str | None) -> None:
-    """Refuse an ``out`` that exists and is not a file this command wrote."""
-    from laminate.errors import DesignError
+def _is_import(path: Path) -> bool:
+    """Whether ``path`` is a TOML design ``laminate import`` wrote (its first line says so)."""
+    from laminate.io.reader import read_head
 
-    if out.is_dir():
-        raise DesignError(f"{out}: is a folder; give a file name to --out")
-    if out.exists():
-        head = out.read_bytes()[:200].decode("utf-8", "replace")
-        if mark is None or not head or mark not in head.splitlines()[0]:
-            raise DesignError(f"{out}: exists and was not written by this command; choose another --out")
-
-
-def _atomic_write(out: Path, text: str) -> None:
-    import os
-    import tempfile
-
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        head = read_head(path, 400).decode("utf-8", "replace")
+    except OSError:
+        return False
+    return bool(head) and IMPORT_MARK in head.splitlines()[0]
 
 
-def _umask() -> int:
-    import os
+def _is_export(fmt: str) -> Callable[[Path], bool]:
+    """The writer's test of an earlier export of ``fmt`` (its mark, see :mod:`laminate.io.folder`)."""
+    if fmt == "fold":
+        from laminate.io.fold import is_fold_export
 
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+        return is_fold_export
+    from laminate.io.mjcf import is_export
+
+    return is_export
 
 
 def import_cmd(
     drawing: Annotated[Path, typer.Argument(help="A drawing (.dxf, .svg, .fold) or a TOML design pointing at one.")],
     out: Annotated[Path, typer.Option(help="The TOML design to write.")],
     snap: SnapOpt = 0.001,
+    force: ForceOpt = False,
 ) -> None:
     """Write a drawing's design as plain TOML: bodies with outlines, holes and rivets; hinges with ranges."""
     from laminate.cli._common import warn_unused_snap
@@ -116,15 +88,19 @@ def import_cmd(
     from laminate.io.toml import dumps
     from laminate.loading import design_mapping_of
 
+    from laminate.io.folder import check_file, write_files
+
     try:
+        if out.is_dir() and not out.is_symlink():
+            raise DesignError(f"{out}: is a folder; give a file name to --out")
+        check_file(out, _is_import, force=force)
         mapping = design_mapping_of(drawing, snap)
         warn_unused_snap(drawing, snap)
         d = design_from_mapping(mapping, source=str(drawing))
         for note in mapping.get("notes", {}).get("drawing_notes", ()):
             typer.echo(f"note: {note}", err=True)
         text = dumps(mapping, f"{IMPORT_MARK} from {drawing.name}; `laminate build` makes the same cut files")
-        _guard(out, IMPORT_MARK)
-        _atomic_write(out, text)
+        write_files({out: text.encode("utf-8")}, _is_import, force=force)
     except DesignError as exc:
         raise fail(str(exc)) from None
     except OSError as exc:
@@ -141,6 +117,7 @@ def export_cmd(
                                                                      "mounts (default: the first).")] = None,
     fold: fold_opt("A hinge or mount angle; mjcf stores the solved pose as keyframe 'pose'; repeatable.") = None,
     param: ParamOpt = None,
+    force: ForceOpt = False,
 ) -> None:
     """Export the design for another tool: fold (FOLD 1.2 for Origami Simulator and Rabbit Ear), mjcf (a MuJoCo
     model with STL meshes beside it) or urdf (tree mechanisms, for ROS)."""
@@ -159,8 +136,8 @@ def export_cmd(
             raise DesignError(_NO_POSE[format])
         d = _load(design, param or [])
         target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
-        _guard_export(target, _SUFFIX.get(format), _MARKERS.get(format))
-        files = EXPORTERS[format](build(d), target, root, pose)
+        _guard_export(target, format, force)
+        files = EXPORTERS[format](build(d), target, root, pose, force)
     except (DesignError, ValueError) as exc:
         raise fail(str(exc)) from None
     except OSError as exc:
@@ -169,15 +146,18 @@ def export_cmd(
     typer.echo(f"{d.name}: wrote {files[0]}{extra}")
 
 
-def _guard_export(out: Path, suffix: str | None, marker: str | None) -> None:
+def _guard_export(out: Path, fmt: str, force: bool) -> None:
+    """Refuse, before the build, an ``--out`` the writer would refuse (the meshes beside it
+    are checked when their names are known, before anything is written)."""
     from laminate.errors import DesignError
+    from laminate.io.folder import check_file
 
-    if out.is_dir():
+    suffix = _SUFFIX.get(fmt)
+    if out.is_dir() and not out.is_symlink():
         raise DesignError(f"--out {out} is a folder; give a file name such as {out / ('design' + (suffix or ''))}")
     if suffix and out.suffix != suffix:
         raise DesignError(f"{out}: an export in this format is a {suffix} file; name --out accordingly")
-    if marker and out.exists() and marker not in out.read_bytes()[:4096].decode("utf-8", "replace"):
-        raise DesignError(f"{out}: exists and was not written by laminate export; choose another --out")
+    check_file(out, _is_export(fmt), force=force, by="laminate export")
 
 
 def register(app: typer.Typer) -> None:

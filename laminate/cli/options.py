@@ -45,6 +45,12 @@ SpmDesignOpt = Annotated[Optional[Path], typer.Option(
     "--design", metavar="DESIGN", help="The SPM flat pattern (default designs/spm.py).")]
 
 
+#: ``--force``: replace an existing file the command did not write (never a link, folder, device or pipe).
+ForceOpt = Annotated[bool, typer.Option(
+    "--force", help="Replace an existing output file even if it does not carry this tool's mark (never a symbolic "
+                    "link, folder, device or pipe, nor one of the inputs).")]
+
+
 def out_dir(default: str, what: str = "Output folder") -> Any:
     """``--out DIR``, an output folder defaulting to ``default`` (words only: the command picks it)."""
     return Annotated[Optional[Path], typer.Option("--out", metavar="DIR", help=f"{what} (default {default}).")]

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from laminate.io.folder import check_destination, replace_folder, staging, write_file, write_manifest
-from laminate.manufacture.values import Build
+
+if TYPE_CHECKING:  # the writer and the reader of this package load without the geometry core
+    from laminate.manufacture.values import Build
 
 
 #: Cut file formats ``laminate build --format`` writes.

@@ -112,9 +112,9 @@ def render(build: Build) -> dict[str, bytes]:
 
 
 def write(build: Build, folder: str | os.PathLike[str]) -> list[Path]:
-    """Save every cut file of ``build`` into ``folder`` (created if missing)."""
-    from laminate.io.folder import write_file
+    """Save every cut file of ``build`` into ``folder`` (created if missing; each file replaced
+    whole, through the one writer: never through a link)."""
+    from laminate.io.folder import write_into
 
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    return [write_file(folder, rel, data) for rel, data in render(build).items()]
+    return [write_into(folder, rel, data) for rel, data in render(build).items()]

@@ -79,7 +79,7 @@ def fold_document(design: Design, tol: Tolerance = TOL) -> dict[str, Any]:
     verts = [[x, y] for (x, y) in sorted(index, key=index.get)]
     doc: dict[str, Any] = {
         "file_spec": 1.2,
-        "file_creator": "laminate export",
+        "file_creator": CREATOR,
         "file_title": design.name,
         "file_classes": ["singleModel"],
         "frame_classes": ["creasePattern"],
@@ -99,19 +99,31 @@ def fold_document(design: Design, tol: Tolerance = TOL) -> dict[str, Any]:
     return doc
 
 
-def write(design: Design, out: str | os.PathLike[str]) -> Path:
-    """Write ``design`` as FOLD JSON to ``out`` (atomically: a temporary file moved into place)."""
+#: ``file_creator`` of every FOLD file ``laminate export`` writes: its mark.
+CREATOR = "laminate export"
+
+
+def is_fold_export(path: Path) -> bool:
+    """Whether ``path`` is a FOLD file ``laminate export`` wrote (its ``file_creator``, near the top)."""
+    from laminate.io.reader import read_head
+
+    try:
+        head = read_head(path, 4096).decode("utf-8", "replace")
+    except OSError:
+        return False
+    return f'"file_creator": "{CREATOR}"' in head
+
+
+def write(design: Design, out: str | os.PathLike[str], *, force: bool = False) -> Path:
+    """Write ``design`` as FOLD JSON to ``out``, whole or not at all, through the one writer
+    (:mod:`laminate.io.folder`): an existing ``out`` is replaced only when it is an earlier
+    FOLD export of ours (:func:`is_fold_export`), or ``force``."""
+    from laminate.io.folder import write_files
+
     out = Path(out)
     text = json.dumps(fold_document(design), indent=1) + "\n"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_files({out: text.encode("utf-8")}, is_fold_export, force=force, by="laminate export")
     return out
 
 
-__all__ = ["fold_document", "write"]
+__all__ = ["CREATOR", "fold_document", "is_fold_export", "write"]

@@ -1,47 +1,86 @@
-"""The one writer of output folders: stage, write inside, recognise, move into place.
+"""The one writer: every file and folder either tool writes reaches the disk here.
 
-Every output folder (a build, a hinge study, a preview) is written the same way:
+Whatever is written, the same rules hold:
 
-- :func:`check_destination` refuses, before any work, an ``--out`` that exists and
-  is not an earlier output of the same kind: a folder is recognised only by its
-  ``manifest.json`` (``kind`` and ``format_version``) *and* by holding exactly the
-  files that manifest lists, so a mistyped ``--out`` can never delete a file the
-  tool did not write.
-- :func:`staging` makes a temporary folder beside the destination (permissions as
-  the umask says, not ``mkdtemp``'s private 0700), and removes it on any failure,
-  Ctrl-C or SIGTERM.
-- :func:`write_file` is the only way bytes reach the disk: the path must stay
-  inside the folder (no absolute paths, no ``..``, no symlink out), and an
-  ``OSError`` always names the file.
-- :func:`write_manifest` lists every file written and writes ``manifest.json`` last;
+- Bytes go first to a temporary made with ``O_CREAT | O_EXCL`` (``mkstemp``,
+  ``mkdtemp``, or ``O_EXCL | O_NOFOLLOW`` inside a folder this process just made) in
+  the destination's own folder: never a guessable name, never through a symbolic
+  link.  Only when everything is written is it moved into place with ``os.replace``.
+- A destination is refused, before any work and again just before the move, when it
+  is a symbolic link, a device, a named pipe, a socket, or something the tool did not
+  write (below).  Nothing is ever removed that this process did not create, except
+  an earlier output of the same kind being replaced.
+- New files get ``0o666`` and folders ``0o777`` less the umask, as ``open`` and
+  ``mkdir`` would give them (``mkstemp`` and ``mkdtemp`` make them private).
+- An ``OSError`` always names the file; a refusal is an :class:`OutputError` (one line).
+
+Folders (a build, a hinge study, a preview, a viewer page, an ``spm track`` or
+``spm reproduce`` report) are written whole:
+
+- :func:`check_destination` refuses an ``--out`` that exists and is not an earlier
+  output of the same kind: a folder is recognised only by its ``manifest.json``
+  (``kind`` and ``format_version``) *and* by holding exactly the files that manifest
+  lists, so a mistyped ``--out`` can never delete a file the tool did not write.  An
+  empty folder may be written into.
+- :func:`staging` makes the temporary folder beside the destination and removes it
+  on any failure, Ctrl-C or SIGTERM; :func:`write_file` writes inside it (the path
+  must stay inside: no absolute paths, no ``..``, no symlink out);
+  :func:`write_manifest` lists every file and writes ``manifest.json`` last;
   :func:`replace_folder` swaps the finished folder into place.
+
+Single files (a model, a data set and its sidecar, a CSV, a PNG, an MJCF or URDF with
+its meshes beside it, a FOLD or TOML export) are written by :func:`write_files`, all of
+one output together.  "A file it did not write" is defined by the caller's ``ours``
+test, which looks for the tool's own mark: a comment or header in the first bytes (an
+MJCF's, an STL's, a FOLD's ``file_creator``, an imported TOML's first line, a PNG's
+text chunk), a model archive's ``meta.json``, a data set's sidecar.  An existing
+regular file is replaced only when ``ours`` recognises it, or when the user passed
+``--force``; ``--force`` never replaces a link, a folder, a device or a pipe.
+
+A folder that is written file by file over a long run (an ``spm study``, which can be
+resumed) is the caller's to recognise (its ``study.json``); :func:`write_into` replaces
+one file in it atomically, :func:`remove_file` removes one this tool wrote there.
 """
 
 from __future__ import annotations
 
+import errno
 import functools
 import json
 import os
 import shutil
 import signal
+import stat
 import tempfile
 import threading
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Union
 
 from laminate.errors import DesignError
+from laminate.io.jsontext import Encoded, json_chunks, json_text
 
 MANIFEST = "manifest.json"
 #: Manifest format of every output folder written now (``files`` listed).
 FORMAT_VERSION = 2
-#: Kinds of output folder, as their manifests say.
-KINDS = ("laminate build", "laminate hinge-study", "laminate preview", "spm preview", "laminate view")
+#: Kinds of output folder, as their manifests say, and what an earlier one is called.
 _WHAT = {"laminate build": "an earlier build", "laminate hinge-study": "an earlier hinge study",
          "laminate preview": "an earlier preview", "spm preview": "an earlier spm preview",
-         "laminate view": "an earlier viewer page"}
+         "laminate view": "an earlier viewer page", "spm track": "an earlier spm track",
+         "spm reproduce": "an earlier spm reproduce report"}
+KINDS = tuple(_WHAT)
 _STUDY_FILES = ("hinge-study.csv", "range.png", "stiffness.png", "twist-ratio.png", "strain.png")
+_PNG = b"\x89PNG\r\n\x1a\n"
+
+#: What :func:`write_file` and :func:`write_files` take: bytes, or text as ``str`` chunks.
+Data = Union[bytes, bytearray, memoryview, Iterable[str]]
+#: A caller's test of whether an existing regular file is an earlier output of its own.
+Ours = Callable[[Path], bool]
+
+
+class OutputError(DesignError):
+    """A destination the writer refuses (one line naming it and saying why)."""
 
 
 class Terminated(SystemExit):
@@ -52,10 +91,24 @@ class Terminated(SystemExit):
 
 
 def umask() -> int:
-    """The process umask (read without changing it for longer than one call)."""
+    """The process umask: read from ``/proc/self/status`` where Linux has it (no
+    moment with another mask for a thread to create a file under), else set and restored."""
+    from laminate.io.reader import read_bytes
+
+    try:
+        for line in read_bytes("/proc/self/status").decode("ascii", "replace").splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+def shared_mode(folder: bool = False) -> int:
+    """The mode ``open`` (``mkdir`` when ``folder``) would give a new file: 0o666 (0o777) less the umask."""
+    return (0o777 if folder else 0o666) & ~umask()
 
 
 def inside(folder: Path, rel: str | os.PathLike[str]) -> Path:
@@ -66,15 +119,15 @@ def inside(folder: Path, rel: str | os.PathLike[str]) -> Path:
     >>> inside(Path("/tmp/out"), "x/../../pwned.dxf")
     Traceback (most recent call last):
     ...
-    laminate.errors.DesignError: 'x/../../pwned.dxf': would be written outside /tmp/out; refusing
+    laminate.io.folder.OutputError: 'x/../../pwned.dxf': would be written outside /tmp/out; refusing
     """
     text = os.fspath(rel)
     p = Path(text)
     if not text or "\x00" in text or p.is_absolute() or ".." in p.parts:
-        raise DesignError(f"{text!r}: would be written outside {folder}; refusing")
+        raise OutputError(f"{text!r}: would be written outside {folder}; refusing")
     path = folder / p
     if folder.exists() and not path.resolve().is_relative_to(folder.resolve()):
-        raise DesignError(f"{text!r}: would be written outside {folder}; refusing")
+        raise OutputError(f"{text!r}: would be written outside {folder}; refusing")
     return path
 
 
@@ -86,32 +139,66 @@ def named(exc: OSError, path: Path) -> OSError:
     return out
 
 
-def write_file(folder: Path, rel: str, data: bytes | Iterable[str]) -> Path:
-    """Write ``data`` to ``folder/rel`` (made inside ``folder``, parents created).
+def _write_fd(fd: int, data: Data, path: Path) -> None:
+    """Write ``data`` to the open descriptor ``fd`` (closed after), naming ``path`` in an error.
 
-    ``data`` is bytes, or text as an iterable of ``str`` chunks (UTF-8), written as
-    they come so a large file (a long chain's manifest) is never whole in memory.
+    Text chunks are joined into ~1 MB writes: fewer, larger system calls, and a large
+    file (a long chain's manifest) is never whole in memory.
     """
     if isinstance(data, str):  # one str would be written a character at a time
-        raise TypeError(f"write_file({rel!r}): give bytes or an iterable of str chunks, not a str")
-    path = inside(folder, rel)
+        os.close(fd)
+        raise TypeError(f"{path.name}: give bytes or an iterable of str chunks, not a str")
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "wb") as fh:
+        with open(fd, "wb", closefd=True) as fh:
             if isinstance(data, (bytes, bytearray, memoryview)):
                 fh.write(data)
-            else:
-                batch: list[str] = []
-                size = 0
-                for chunk in data:  # joined into ~1 MB writes: fewer, larger system calls
-                    batch.append(chunk)
-                    size += len(chunk)
-                    if size >= 1 << 20:
-                        fh.write("".join(batch).encode())
-                        batch, size = [], 0
-                fh.write("".join(batch).encode())
+                return
+            batch: list[str] = []
+            size = 0
+            for chunk in data:
+                batch.append(chunk)
+                size += len(chunk)
+                if size >= 1 << 20:
+                    fh.write("".join(batch).encode())
+                    batch, size = [], 0
+            fh.write("".join(batch).encode())
     except OSError as exc:
         raise named(exc, path) from None
+
+
+def _mkdirs(path: Path) -> None:
+    """``path`` and its missing parents as folders (mode as the umask says), naming the one that fails."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:  # a file where a folder should be
+        raise OSError(errno.ENOTDIR, "Not a directory", str(_first_file(path))) from None
+    except OSError as exc:
+        raise named(exc, path) from None
+
+
+def _first_file(path: Path) -> Path:
+    for p in (*reversed(path.parents), path):
+        if p.exists() and not p.is_dir():
+            return p
+    return path
+
+
+def write_file(folder: Path, rel: str, data: Data) -> Path:
+    """Write ``data`` to the new file ``folder/rel``, inside a folder this process is
+    writing (a staging folder): parents created, the file made with ``O_EXCL |
+    O_NOFOLLOW`` (a name that exists, or a link planted there, is never written through).
+
+    ``data`` is bytes, or text as an iterable of ``str`` chunks (UTF-8), written as they come.
+    """
+    if isinstance(data, str):
+        raise TypeError(f"write_file({rel!r}): give bytes or an iterable of str chunks, not a str")
+    path = inside(folder, rel)
+    _mkdirs(path.parent)
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o666)
+    except OSError as exc:
+        raise named(exc, path) from None
+    _write_fd(fd, data, path)
     return path
 
 
@@ -130,149 +217,6 @@ def listing(folder: Path) -> tuple[set[str], set[str]]:
                 dirs.add(rel)
         files.update((base / f).as_posix() for f in filenames)
     return files, dirs
-
-
-def _is_points(v: Any) -> bool:
-    return (isinstance(v, (list, tuple)) and len(v) > 0 and isinstance(v[0], (list, tuple)) and len(v[0]) in (2, 3)
-            and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v[0]))
-
-
-#: ``json.dumps(v, default=float)``, made once: the encoder is the C one either way.
-_ENCODER = json.JSONEncoder(default=float)
-_STR = json.encoder.encode_basestring_ascii  # what json.dumps does to a str (ensure_ascii)
-_FINITE = {"nan": "NaN", "inf": "Infinity", "-inf": "-Infinity"}
-
-
-def _scalar(v: Any) -> str:
-    """``json.dumps(v, default=float)``, without its per-call set-up for the common types."""
-    t = type(v)
-    if t is str:
-        return _STR(v)
-    if t is float:
-        r = float.__repr__(v)
-        return _FINITE.get(r, r)
-    if t is int:
-        return int.__repr__(v)
-    return _ENCODER.encode(v)
-
-
-_LEAF = (str, float, int, bool, type(None))  # exact types :func:`_scalar` writes without a walk
-
-
-class Encoded:
-    """A value that writes its own JSON text, in chunks (a layer's device as GeoJSON,
-    from its coordinate arrays): :func:`json_chunks` and :func:`json_text` ask it for
-    the text at its indent ``level`` instead of walking a container.  The text must be
-    what :func:`json_text` would write for the value it stands for."""
-
-    def json_chunks(self, level: int) -> Iterable[str]:
-        raise NotImplementedError
-
-
-def _emit(v: Any, level: int, out: list[str], memo: dict[int, tuple[Any, str]]) -> None:
-    """Append the text of the container ``v`` (at indent ``level``) to ``out``."""
-    pad = ",\n" + "  " * (level + 1)
-    if isinstance(v, dict):
-        if not v:
-            out.append("{}")
-            return
-        out.append("{")
-        sep = pad[1:]
-        for key, item in v.items():
-            out.append(sep)
-            sep = pad
-            out.append(_STR(str(key)) + ": ")
-            _item(item, level + 1, out, memo)
-        out.append("\n" + "  " * level + "}")
-        return
-    if _is_points(v):
-        # One line; a ring that several layers share is encoded once (the memo
-        # holds ``v`` too, so its id cannot be reused while the memo lives).
-        seen = memo.get(id(v))
-        if seen is None:
-            seen = memo[id(v)] = (v, _ENCODER.encode(v))
-        out.append(seen[1])
-        return
-    if not v:
-        out.append("[]")
-        return
-    out.append("[")
-    sep = pad[1:]
-    for item in v:
-        out.append(sep)
-        sep = pad
-        _item(item, level + 1, out, memo)
-    out.append("\n" + "  " * level + "]")
-
-
-def _item(v: Any, level: int, out: list[str], memo: dict[int, tuple[Any, str]]) -> None:
-    if type(v) in _LEAF:
-        out.append(_scalar(v))
-    elif isinstance(v, (dict, list, tuple)):
-        _emit(v, level, out, memo)
-    elif isinstance(v, Encoded):
-        out.extend(v.json_chunks(level))
-    else:
-        out.append(_ENCODER.encode(v))
-
-
-#: Containers this shallow are streamed item by item; deeper ones are written whole
-#: (a hinge's record, a rivet's), which costs no generator frame per small value.
-_STREAM_DEPTH = 2
-
-
-def _stream(v: Any, level: int, memo: dict[int, tuple[Any, str]]) -> Iterator[str]:
-    """The text of ``v`` at indent ``level`` in chunks, as :func:`_item` writes it."""
-    if isinstance(v, Encoded):
-        yield from v.json_chunks(level)
-        return
-    items = v.values() if isinstance(v, dict) else v if isinstance(v, (list, tuple)) else None
-    if (items is None or not v or _is_points(v)
-            or (level >= _STREAM_DEPTH and not any(isinstance(x, Encoded) for x in items))):
-        out: list[str] = []
-        _item(v, level, out, memo)
-        yield "".join(out)
-        return
-    pad = ",\n" + "  " * (level + 1)
-    sep = pad[1:]
-    if isinstance(v, dict):
-        yield "{"
-        for key, item in v.items():
-            yield sep + _STR(str(key)) + ": "
-            sep = pad
-            yield from _stream(item, level + 1, memo)
-        yield "\n" + "  " * level + "}"
-    else:
-        yield "["
-        for item in v:
-            yield sep
-            sep = pad
-            yield from _stream(item, level + 1, memo)
-        yield "\n" + "  " * level + "]"
-
-
-def json_chunks(value: Any) -> Iterator[str]:
-    """:func:`json_text` of ``value`` in chunks, for :func:`write_file` to write as they
-    come: the text of a large manifest is never whole in memory."""
-    yield from _stream(value, 0, {})
-    yield "\n"
-
-
-def json_text(value: Any) -> str:
-    """``value`` as JSON indented by two, except that a list of points (a GeoJSON ring,
-    a hinge line) is one line: as diffable as full indentation, and written by the
-    C encoder (``json.dumps(indent=...)`` runs in Python, about 1 s for a 100-link chain).
-
-    >>> print(json_text({"a": [1, 2], "ring": [[0.0, 0.0], [1.0, 0.5]]}).strip())
-    {
-      "a": [
-        1,
-        2
-      ],
-      "ring": [[0.0, 0.0], [1.0, 0.5]]
-    }
-    """
-    return "".join(json_chunks(value))
 
 
 def write_manifest(folder: Path, manifest: dict[str, Any]) -> Path:
@@ -302,6 +246,37 @@ def _legacy_files(data: dict[str, Any], kind: str, folder: Path) -> set[str] | s
             f"expected kind {kind!r}")
 
 
+def _head(path: Path, n: int) -> bytes:
+    from laminate.io.reader import read_head
+
+    try:
+        return read_head(path, n)
+    except OSError:
+        return b""
+
+
+def _legacy_study(folder: Path) -> set[str] | str:
+    """The files of a hinge study from before studies had a manifest, or why ``folder`` is not one.
+
+    Such a study always wrote its table and all four plots: a folder is taken for one
+    only when it holds them, the table starting with the study's own header and each
+    plot a PNG (a folder holding a ``hinge-study.csv`` of the user's own is not one).
+    """
+    csv_head = _head(folder / _STUDY_FILES[0], 64)
+    if not csv_head.startswith(b"layup,kind,"):
+        return f"there is no {MANIFEST}, and its {_STUDY_FILES[0]} is not a hinge study's table"
+    for name in _STUDY_FILES[1:]:
+        if not _head(folder / name, 8) == _PNG:
+            return f"there is no {MANIFEST}, and {name!r} of a hinge study's plots is missing"
+    files = set(_STUDY_FILES) | {"coupon.toml"}
+    if (folder / "coupon").is_dir():
+        inner = _expected(folder / "coupon", "laminate build")
+        if isinstance(inner, str):
+            return f"coupon/: {inner}"
+        files |= {f"coupon/{f}" for f in inner}
+    return files
+
+
 @functools.lru_cache(maxsize=4)
 def _manifest_of(path: str, ino: int, size: int, mtime_ns: int) -> object:
     """The parsed manifest at ``path``, read once per version of the file.
@@ -310,28 +285,22 @@ def _manifest_of(path: str, ino: int, size: int, mtime_ns: int) -> object:
     the swap), and the manifest of a large earlier build is megabytes of JSON; the
     file's inode, size and mtime key the cache, so a changed file is read again.
     """
-    with open(path, encoding="utf-8") as fh:
-        return json.load(fh)
+    from laminate.io.reader import read_bytes
+
+    return json.loads(read_bytes(path, "data_bytes"))
 
 
 def _expected(folder: Path, kind: str) -> set[str] | str:
     """The files ``folder`` must hold to be an earlier output of ``kind``, or why it is not one."""
     mf = folder / MANIFEST
-    if not mf.is_file():
-        if kind == "laminate hinge-study" and (folder / _STUDY_FILES[0]).is_file():
-            # A study from before studies had a manifest: its fixed files, and a coupon.
-            files = {f for f in _STUDY_FILES if (folder / f).is_file()} | {"coupon.toml"}
-            if (folder / "coupon").is_dir():
-                inner = _expected(folder / "coupon", "laminate build")
-                if isinstance(inner, str):
-                    return f"coupon/: {inner}"
-                files |= {f"coupon/{f}" for f in inner}
-            return files
+    if mf.is_symlink() or not mf.is_file():
+        if kind == "laminate hinge-study" and not mf.is_symlink() and (folder / _STUDY_FILES[0]).is_file():
+            return _legacy_study(folder)
         return f"there is no {MANIFEST}"
     try:
         st = mf.stat()
         data = _manifest_of(str(mf), st.st_ino, st.st_size, st.st_mtime_ns)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
         return f"its {MANIFEST} cannot be read as JSON ({type(exc).__name__})"
     if not isinstance(data, dict):
         return f"its {MANIFEST} is not a JSON object"
@@ -351,13 +320,16 @@ def output_problem(folder: Path, kind: str) -> str | None:
         return expected
     files, dirs = listing(folder)
     if kind == "laminate hinge-study" and not (folder / MANIFEST).is_file():
-        expected = {f for f in expected if f in files} | {_STUDY_FILES[0]}
+        expected = {f for f in expected if f in files} | set(_STUDY_FILES)
     extra = sorted(files - expected)
     if extra:
         return f"it holds {extra[0]!r}, which its {MANIFEST} does not list"
     missing = sorted(expected - files)
     if missing:
         return f"{missing[0]!r}, which its {MANIFEST} lists, is missing"
+    links = sorted(f for f in files if os.path.islink(folder / f))
+    if links:
+        return f"{links[0]!r} is a symbolic link, which no output of ours holds"
     parents = {Path(f).parent.as_posix() for f in files}
     stray = sorted(d for d in dirs if not any(p == d or p.startswith(d + "/") for p in parents))
     if stray:
@@ -371,23 +343,25 @@ def check_destination(out: Path, kind: str = "laminate build") -> None:
         raise ValueError(f"unknown output kind {kind!r}")
     if not out.exists() and not out.is_symlink():
         return
-    if out.is_symlink() or not out.is_dir():
-        raise DesignError(f"{out}: exists and is not a folder; choose another --out")
+    if out.is_symlink():
+        raise OutputError(f"{out}: is a symbolic link; choose another --out")
+    if not out.is_dir():
+        raise OutputError(f"{out}: exists and is not a folder; choose another --out")
     if not any(out.iterdir()):
         return
     problem = output_problem(out, kind)
     if problem is not None:
-        raise DesignError(f"{out}: exists and is not {_WHAT[kind]} ({problem}); choose another --out")
+        raise OutputError(f"{out}: exists and is not {_WHAT[kind]} ({problem}); choose another --out")
 
 
 # ------------------------------------------------------------------ staging and moving into place
 
 
 class _Interrupts:
-    """The SIGTERM and SIGINT handler while an output folder is written.
+    """The SIGTERM and SIGINT handler while an output is written.
 
     Outside a critical step a signal raises (:class:`Terminated` or
-    ``KeyboardInterrupt``) so the temporary folder is removed; inside one (making
+    ``KeyboardInterrupt``) so the temporaries are removed; inside one (making
     the folder until its name is held, the final swap) it is held and raised when
     the step ends.  Blocking signals would not do: a process-directed signal goes
     to any thread that does not block it (numpy's worker threads), and Python
@@ -435,6 +409,23 @@ def _critical() -> Iterator[None]:
 
 
 @contextmanager
+def _signals_held_until_release() -> Iterator[_Interrupts]:
+    """Install an :class:`_Interrupts` (main thread only), holding signals until the
+    caller's first ``release``; the old handlers come back at the end."""
+    main = threading.current_thread() is threading.main_thread()
+    handler = _Interrupts()
+    handler.hold()
+    if main:
+        old = (signal.signal(signal.SIGTERM, handler), signal.signal(signal.SIGINT, handler))
+    try:
+        yield handler
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, old[0])
+            signal.signal(signal.SIGINT, old[1])
+
+
+@contextmanager
 def staging(out: Path, kind: str = "laminate build") -> Iterator[Path]:
     """A temporary folder beside ``out`` to write into; removed if anything fails,
     including Ctrl-C and SIGTERM (which then exits with status 143 after the cleanup).
@@ -444,31 +435,19 @@ def staging(out: Path, kind: str = "laminate build") -> Iterator[Path]:
     the ``with`` block to move it into place.
     """
     check_destination(out, kind)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise named(exc, out.parent) from None
-    main = threading.current_thread() is threading.main_thread()
-    handler = _Interrupts()
-    handler.hold()  # until the folder's name is held inside the try that removes it
-    if main:
-        old = (signal.signal(signal.SIGTERM, handler), signal.signal(signal.SIGINT, handler))
-    try:
+    _mkdirs(out.parent)
+    with _signals_held_until_release() as handler:  # until the folder's name is held inside the try
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
         except OSError as exc:  # name the destination, not the temporary name it never got
             raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from None
         try:
             handler.release()  # a signal held so far is raised here, inside
-            os.chmod(tmp, 0o777 & ~umask())
+            os.chmod(tmp, shared_mode(folder=True))
             yield tmp
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
-    finally:
-        if main:
-            signal.signal(signal.SIGTERM, old[0])
-            signal.signal(signal.SIGINT, old[1])
 
 
 def replace_folder(tmp: Path, out: Path, kind: str = "laminate build") -> None:
@@ -486,6 +465,149 @@ def replace_folder(tmp: Path, out: Path, kind: str = "laminate build") -> None:
             os.replace(tmp, out)
 
 
-__all__ = ["FORMAT_VERSION", "KINDS", "MANIFEST", "Encoded", "Terminated", "check_destination", "inside", "json_chunks",
-           "json_text", "listing",
-           "named", "output_problem", "replace_folder", "staging", "umask", "write_file", "write_manifest"]
+# ------------------------------------------------------------------ single files
+
+
+def file_problem(path: Path) -> str | None:
+    """Why ``path`` can never be written as a file (a link, a folder, a device, a pipe), or ``None``.
+
+    ``path`` itself is not followed: a symbolic link there is refused, dangling or not.
+    """
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return None
+    except NotADirectoryError:
+        return f"{_first_file(path)} is not a folder"
+    from laminate.io.reader import kind_of
+
+    if stat.S_ISREG(st.st_mode):
+        return None
+    return f"is {kind_of(st.st_mode)}, not a regular file"
+
+
+def check_file(path: Path, ours: Ours | None = None, *, force: bool = False, option: str = "--out",
+               by: str = "this command") -> None:
+    """Refuse ``path`` as the destination of a file (the rules of the module), before any work.
+
+    ``ours(path)`` tells whether an existing regular file there is an earlier output
+    of the caller's (its mark); ``force`` lets any regular file be replaced.
+    """
+    problem = file_problem(path)
+    if problem is not None:
+        raise OutputError(f"{path}: {problem}; choose another {option}")
+    for parent in path.parents:
+        if parent.exists() or parent.is_symlink():
+            if not parent.is_dir():
+                raise OutputError(f"{path}: {parent} is not a folder; choose another {option}")
+            break
+    if path.exists() and not force and not (ours is not None and ours(path)):
+        hint = " (or --force to replace it)" if option == "--out" else ""
+        raise OutputError(f"{path}: exists and was not written by {by}; choose another {option}{hint}")
+
+
+def write_files(files: Mapping[Path, Data], ours: Ours | None = None, *, force: bool = False,
+                option: str = "--out", by: str = "this command") -> list[Path]:
+    """Write every file of one output (in order; the main file last), whole or not at all.
+
+    Each is checked (:func:`check_file`), written to a ``mkstemp`` temporary in its
+    own folder (parents created), given the mode the umask says, and only when all
+    are written moved into place, in order, with SIGTERM and SIGINT held, each checked
+    again just before.  On any failure the temporaries are removed and no destination
+    is touched.
+    """
+    paths = [Path(p) for p in files]
+    for p in paths:
+        check_file(p, ours, force=force, option=option, by=by)
+    written: list[tuple[Path, Path]] = []
+    mode = shared_mode()
+    with _signals_held_until_release() as handler:
+        try:
+            handler.release()
+            for p, data in zip(paths, files.values()):
+                _mkdirs(p.parent)
+                try:
+                    fd, name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+                except OSError as exc:  # name the file asked for, not the temporary
+                    raise OSError(exc.errno, exc.strerror or str(exc), str(p)) from None
+                written.append((Path(name), p))
+                os.fchmod(fd, mode)
+                _write_fd(fd, data, p)
+            handler.hold()  # the moves: all of them, or (a refusal before the first) none
+            try:
+                for p in paths:
+                    check_file(p, ours, force=force, option=option, by=by)
+                for tmp, p in written:
+                    os.replace(tmp, p)
+            finally:
+                handler.release()
+        except BaseException:
+            for tmp, _ in written:
+                if tmp.exists() or tmp.is_symlink():
+                    tmp.unlink()
+            raise
+    return paths
+
+
+def write_into(folder: Path, rel: str, data: Data) -> Path:
+    """Replace (or create) ``folder/rel`` atomically, in a folder the caller writes file by
+    file and has recognised as its own (an ``spm study``'s): a ``mkstemp`` temporary
+    beside it moved into place; a link, folder, device or pipe at ``rel`` is refused."""
+    path = inside(folder, rel)
+    problem = file_problem(path)
+    if problem is not None:
+        raise OutputError(f"{path}: {problem}; refusing to write over it")
+    _mkdirs(path.parent)
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+    tmp = Path(name)
+    try:
+        os.fchmod(fd, shared_mode())
+        _write_fd(fd, data, path)
+        with _critical():
+            os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def make_folder(path: Path) -> bool:
+    """Create the folder ``path`` (and missing parents) for a caller that writes into it;
+    whether this call created it (so that it may remove it again, and nothing else)."""
+    problem = file_problem(path)
+    if problem is not None and not path.is_dir():
+        raise OutputError(f"{path}: {problem}; choose another --out")
+    if path.is_symlink():
+        raise OutputError(f"{path}: is a symbolic link; choose another --out")
+    existed = path.exists()
+    _mkdirs(path)
+    return not existed
+
+
+def remove_file(folder: Path, rel: str) -> None:
+    """Remove ``folder/rel``, a regular file this tool wrote in a folder of its own (never
+    a folder; a link is removed itself, not what it points to)."""
+    path = inside(folder, rel) if not os.path.islink(folder / rel) else folder / rel
+    if path.is_dir() and not path.is_symlink():
+        raise OutputError(f"{path}: is a folder; refusing to remove it")
+    path.unlink(missing_ok=True)
+
+
+def remove_empty_folder(path: Path) -> bool:
+    """Remove ``path`` if it is an empty folder (one this tool created); whether it did."""
+    if path.is_symlink() or not path.is_dir():
+        return False
+    try:
+        path.rmdir()
+    except OSError:  # something lives there now: leave it
+        return False
+    return True
+
+
+__all__ = ["FORMAT_VERSION", "KINDS", "MANIFEST", "Data", "Encoded", "OutputError", "Ours", "Terminated",
+           "check_destination", "check_file", "file_problem", "inside", "json_chunks", "json_text", "listing",
+           "make_folder", "named", "output_problem", "remove_empty_folder", "remove_file", "replace_folder",
+           "shared_mode", "staging", "umask", "write_file", "write_files", "write_into", "write_manifest"]

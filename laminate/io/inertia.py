@@ -26,6 +26,9 @@ from laminate.errors import DesignError
 
 #: Metres per millimetre.
 MM = 1e-3
+#: The start of every binary STL's 80-byte header this toolkit writes (its mark: see
+#: :func:`laminate.io.mjcf.is_export`).
+STL_HEADER = b"laminate binary STL"
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,7 +93,7 @@ def binary_stl(parts: Sequence[np.ndarray]) -> bytes:
     n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
     rec = np.zeros(len(tri), dtype=[("normal", "<f4", 3), ("verts", "<f4", (3, 3)), ("attr", "<u2")])
     rec["normal"], rec["verts"] = n, tri
-    return b"laminate binary STL, mm".ljust(80, b" ") + np.uint32(len(tri)).tobytes() + rec.tobytes()
+    return (STL_HEADER + b", mm").ljust(80, b" ") + np.uint32(len(tri)).tobytes() + rec.tobytes()
 
 
 def body_meshes(solids: Sequence, names: Sequence[str]) -> tuple[dict[str, Inertia], dict[str, bytes]]:
@@ -113,4 +116,4 @@ def about_line(inertia: Inertia, point: np.ndarray, direction: np.ndarray) -> fl
     return float(direction @ inertia.tensor @ direction) + inertia.mass * float(perp @ perp)
 
 
-__all__ = ["Inertia", "about_line", "binary_stl", "body_inertia", "body_meshes", "mass_moments", "triangles"]
+__all__ = ["STL_HEADER", "Inertia", "about_line", "binary_stl", "body_inertia", "body_meshes", "mass_moments", "triangles"]

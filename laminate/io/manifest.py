@@ -34,12 +34,10 @@ def tool_version() -> str:
 
 
 def file_sha256(path: str | os.PathLike[str]) -> str:
-    """The sha256 of a file's bytes, hex."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    """The sha256 of a file's bytes, hex (an input file: read through the one reader)."""
+    from laminate.io.reader import read_bytes
+
+    return hashlib.sha256(read_bytes(path)).hexdigest()
 
 
 def rounded(value: Any, decimals: int = DECIMALS) -> Any:

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -414,40 +413,44 @@ def mjcf_model(
     return MjcfModel(model_name, xml, meshes, tuple(tree_joints) + tuple(mounts), tuple(closures))
 
 
-def write_mjcf(model: MjcfModel, path: str | os.PathLike[str]) -> Path:
-    """Write ``model`` to ``path`` and its meshes beside it.
+#: What an MJCF or URDF file either tool exported holds in its first kilobytes (its mark):
+#: the first comment of :func:`design_model`, of ``spm export-mjcf`` and of a URDF export.
+MARKS = ("exported by `laminate export` (format mjcf)", "exported by `spm export-mjcf`",
+         "exported by `laminate export` (format urdf)")
 
-    Every file goes to a temporary name in the destination folder first; only when all
-    are written are they moved into place (meshes first, the XML last), so a failure
-    leaves no half-written model.
+
+def is_export(path: Path, marks: Sequence[str] = MARKS) -> bool:
+    """Whether ``path`` is a model file or a mesh this toolkit exported: an STL with the
+    header :func:`laminate.io.inertia.binary_stl` writes, or an XML file holding one of ``marks``."""
+    from laminate.io.inertia import STL_HEADER
+    from laminate.io.reader import read_head
+
+    try:
+        head = read_head(path, 4096)
+    except OSError:
+        return False
+    if path.suffix.lower() == ".stl":
+        return head.startswith(STL_HEADER)
+    text = head.decode("utf-8", "replace")
+    return any(m in text for m in marks)
+
+
+def write_mjcf(model: MjcfModel, path: str | os.PathLike[str], *, marks: Sequence[str] = MARKS,
+               force: bool = False, by: str = "laminate export") -> Path:
+    """Write ``model`` to ``path`` and its meshes beside it, whole or not at all.
+
+    Every file goes to a temporary in the destination folder first; only when all are
+    written are they moved into place (meshes first, the XML last).  An existing file
+    is replaced only when it is an export of ours (:func:`is_export`: the XML's mark,
+    the STL's header), or ``force`` (see :mod:`laminate.io.folder`).
     """
+    from laminate.io.folder import write_files
+
     out = Path(path)
     folder = out.parent
-    folder.mkdir(parents=True, exist_ok=True)
     files = {**{folder / k: v for k, v in model.meshes.items()}, out: model.xml}
-    written: list[tuple[str, Path]] = []
-    try:
-        for dest, data in files.items():
-            fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=folder)
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.chmod(tmp, 0o666 & ~_umask())
-            written.append((tmp, dest))
-    except BaseException:
-        for tmp, _ in written:
-            Path(tmp).unlink(missing_ok=True)
-        raise
-    for tmp, dest in written:
-        os.replace(tmp, dest)
+    write_files(files, lambda p: is_export(p, marks), force=force, by=by)
     return out
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 
 
 def mounted_reference(build: Build) -> tuple[dict[str, np.ndarray] | None, list[WorldJoint]]:
@@ -491,5 +494,5 @@ def design_model(build: Build, root: str | None = None, mesh_prefix: str | None 
                       comments=comments, keyframes=keyframes)
 
 
-__all__ = ["LOSS_FACTOR", "MjcfModel", "PositionServo", "WorldJoint", "design_model", "hinge_angle", "hinge_angles", "hinge_stiffness",
+__all__ = ["LOSS_FACTOR", "MARKS", "MjcfModel", "is_export", "PositionServo", "WorldJoint", "design_model", "hinge_angle", "hinge_angles", "hinge_stiffness",
            "mjcf_model", "mounted_reference", "write_mjcf"]

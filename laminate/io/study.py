@@ -24,7 +24,7 @@ import numpy as np
 from laminate.errors import DesignError
 from laminate.hinges import KINDS, Study
 from laminate.io.folder import check_destination as _check
-from laminate.io.folder import inside, named, replace_folder, staging, write_file, write_manifest
+from laminate.io.folder import replace_folder, staging, write_file, write_manifest
 
 #: Parameters a study can sweep, in the order they are preferred as plot axis.
 SWEPT = ("gap", "width", "flex_thickness", "flex_length")
@@ -260,13 +260,7 @@ def write_study(study: Study, out_dir: str | os.PathLike[str], *, target_range_d
     out = Path(out_dir)
     doc = {**header(KIND), **rounded(dict(manifest or {})), "variants": len(study)}
     with staging(out, KIND) as tmp:
-        path = inside(tmp, CSV_NAME)
-        try:
-            with open(path, "w", encoding="utf-8", newline="") as fh:
-                for piece in csv_text(study, progress):
-                    fh.write(piece)
-        except OSError as exc:
-            raise named(exc, path) from None
+        write_file(tmp, CSV_NAME, csv_text(study, progress))  # str chunks, written as they come
         for name, data in plots(study, target_range_deg, max_strain, flex_swept=flex_swept).items():
             write_file(tmp, name, data)
         if extra is not None:
@@ -278,8 +272,9 @@ def write_study(study: Study, out_dir: str | os.PathLike[str], *, target_range_d
 
 def read_csv(path: str | os.PathLike[str]) -> list[dict[str, str]]:
     """Rows of a study CSV as dicts of strings (for checks and notebooks)."""
-    with open(path, encoding="utf-8", newline="") as fh:
-        return list(csv.DictReader(fh))
+    from laminate.io.reader import read_text
+
+    return list(csv.DictReader(io.StringIO(read_text(path, "data_bytes"), newline="")))
 
 
 __all__ = ["CSV_NAME", "PLOTS", "SWEPT", "csv_text", "json_records", "plots", "read_csv", "toml_text",

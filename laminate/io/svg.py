@@ -78,15 +78,12 @@ def render(build: Build) -> dict[str, bytes]:
 
 
 def write(build: Build, folder: str | os.PathLike[str]) -> list[Path]:
-    """Save every SVG cut file of ``build`` into ``folder``."""
+    """Save every SVG cut file of ``build`` into ``folder`` (each replaced whole, through the
+    one writer: never through a link; ``laminate build`` writes a whole folder instead)."""
+    from laminate.io.folder import write_into
+
     folder = Path(folder)
-    paths = []
-    for rel, data in render(build).items():
-        path = folder / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
-        paths.append(path)
-    return paths
+    return [write_into(folder, rel, data) for rel, data in render(build).items()]
 
 
 __all__ = ["COLOURS", "HAIRLINE", "document", "render", "svg_name", "write"]

@@ -114,9 +114,11 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
                      {n: tuple(float(v) for v in origin[n]) for n in names})
 
 
-def write_urdf(model: UrdfModel, path: str | os.PathLike[str]) -> Path:
-    """Write ``model`` to ``path`` and its meshes beside it, each file moved into place only when all are written."""
-    return write_mjcf(MjcfModel(model.name, model.xml, model.meshes, model.joints, ()), path)
+def write_urdf(model: UrdfModel, path: str | os.PathLike[str], *, force: bool = False) -> Path:
+    """Write ``model`` to ``path`` and its meshes beside it, each file moved into place only when all
+    are written; an existing file only when it is an export of ours, or ``force``
+    (:func:`laminate.io.mjcf.write_mjcf`)."""
+    return write_mjcf(MjcfModel(model.name, model.xml, model.meshes, model.joints, ()), path, force=force)
 
 
 __all__ = ["UrdfModel", "VELOCITY_LIMIT", "urdf_model", "write_urdf"]

@@ -76,8 +76,10 @@ def import_map(folder: Path | None = None) -> dict[str, dict[str, str]]:
     """An import map whose every module is a ``data:`` URL, so the page needs no files."""
     folder = three_dir() if folder is None else folder
     out = {}
+    from laminate.io.reader import read_text
+
     for name, rel in _THREE_FILES.items():
-        text = (folder / rel).read_text(encoding="utf-8")
+        text = read_text(folder / rel)  # $LAMINATE_THREE may name any folder: the one reader's bounds
         for old, new in _RELATIVE.items():
             text = text.replace(old, new)
         out[name] = "data:text/javascript;base64," + base64.b64encode(text.encode()).decode()

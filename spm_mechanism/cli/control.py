@@ -19,6 +19,7 @@ from typing import Any, Optional
 import typer
 
 from laminate.cli._common import fail
+from laminate.cli.options import ForceOpt
 
 _SIM_HELP = "Run against the simulated servo bus and mocap, started in-process."
 _PORT_HELP = "Serial port of the Dynamixel bus (hardware or `spm sim up`)."
@@ -41,8 +42,10 @@ def _expected_errors() -> tuple[type[BaseException], ...]:
     from spm_mechanism.identification.models import ModelError
     from spm_mechanism.kinematics.five_bar import KinematicsError
 
+    from laminate.errors import DesignError  # the one writer's refusals (laminate.io.folder.OutputError)
+
     errs: list[type[BaseException]] = [DatasetError, ModelError, IdentifyError, TrajectoryError, ControlError,
-                                       KinematicsError, OSError]  # fmt: skip
+                                       KinematicsError, OSError, DesignError]  # fmt: skip
     for mod, names in (("spm_mechanism.hardware.servo_errors", ("ServoError",)),
                        ("spm_mechanism.hardware.mocap", ("MocapError",))):
         try:
@@ -72,20 +75,22 @@ def _user_errors() -> Iterator[None]:
         raise fail(_message(exc))
 
 
-def _out_file(path: Optional[Path], option: str) -> None:
-    """Fail now (before any work) if ``path`` cannot be the file ``option`` names."""
+def _out_file(path: Optional[Path], option: str, ours: Any = None, force: bool = False) -> None:
+    """Fail now (before any work) if the one writer would refuse ``path`` at the end: a link,
+    folder, device or pipe, or a file without spm's mark (``ours``) and no ``--force``."""
     if path is None:
         return
-    from spm_mechanism.files import check_output_file
+    from spm_mechanism import files
 
     try:
-        check_output_file(path, f"file {option} writes")
-    except OSError as exc:
-        raise fail(f"{option} {_message(exc)}")
+        files.check_output(path, ours, force=force, option=option)
+    except ValueError as exc:
+        raise fail(str(exc))
 
 
 def _not_an_input(path: Optional[Path], option: str, *inputs: tuple[str, Optional[Path]]) -> None:
-    """Fail if the output ``path`` is one of the inputs (writing it would destroy what is being read)."""
+    """Fail if the output ``path`` is one of the inputs or their sidecars (writing it would destroy
+    what is being read; ``--force`` does not change that)."""
     if path is None:
         return
     for name, p in inputs:
@@ -94,8 +99,17 @@ def _not_an_input(path: Optional[Path], option: str, *inputs: tuple[str, Optiona
             raise fail(f"{option} {path} is also {name}: writing it would destroy it; choose another name")
 
 
-def _out_folder(path: Optional[Path], option: str) -> None:
-    """Fail now if ``path`` (a folder to create or replace) is a file or lies under one."""
+def _data_inputs(what: str, data_path: Optional[Path]) -> tuple[tuple[str, Optional[Path]], ...]:
+    """A data set input and its sidecar, as :func:`_not_an_input` takes them."""
+    from spm_mechanism.dataset import sidecar_path
+
+    side = None if data_path is None else sidecar_path(data_path)
+    return (what, data_path), (f"the sidecar of {what}", side)
+
+
+def _out_folder(path: Optional[Path], option: str, kind: str) -> None:
+    """Fail now if ``path`` (a folder to create or replace) is a file, lies under one, or is a
+    folder that is not an earlier output of ``kind`` (the one writer's rule)."""
     if path is None:
         return
     for p in (path, *path.parents):
@@ -103,6 +117,12 @@ def _out_folder(path: Optional[Path], option: str) -> None:
             if not p.is_dir():
                 raise fail(f"{option} {p}: is a file, expected a folder")
             break
+    from spm_mechanism import files
+
+    try:
+        files.check_folder(path, kind)
+    except ValueError as exc:
+        raise fail(str(exc))
 
 
 def _mocap_address(mocap: str) -> None:
@@ -205,13 +225,14 @@ def collect_cmd(
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism (plant errors, marker frames)."),
     max_velocity: float = typer.Option(60.0, "--max-velocity", min=1.0, max=720.0, help="Servo speed cap, deg/s."),
     span: float = typer.Option(60.0, "--range", min=1.0, max=89.0, help="Profiles stay within +-RANGE deg (and the servo limits)."),
+    force: ForceOpt = False,
 ) -> None:
     """Drive the servos along sinusoidal velocity profiles and record mocap and servo angles."""
-    _out_file(out, "--out")
     from spm_mechanism import dataset
     from spm_mechanism.control import collect
 
-    _out_file(dataset.sidecar_path(out), "--out")
+    _out_file(out, "--out", dataset.is_dataset_file, force)
+    _out_file(dataset.sidecar_path(out), "--out", dataset.is_dataset_file, force)
 
     with _user_errors():
         with _device(sim, port, mocap, sim_seed) as (servos, client, handle):
@@ -235,7 +256,7 @@ def collect_cmd(
         if len(data) > 0:
             meta_rate = len(data) / (paths * duration)
             data.meta["sample_rate_hz"] = meta_rate
-        csv_path, side = dataset.write(data, out)
+        csv_path, side = dataset.write(data, out, force=force)
     typer.echo(json.dumps({"out": str(csv_path), "sidecar": str(side), "rows": len(data), "paths": paths,
                            "dropped_frames": data.meta.get("dropped_frames")}))  # fmt: skip
 
@@ -266,6 +287,7 @@ def identify_cmd(
     tol: float = typer.Option(1e-3, "--tol", min=0.0, max=1e6, help="paper-mlp: loss tolerance (paper: 0.001)."),
     seed: int = typer.Option(0, "--seed", min=0, max=_MAX_SEED, help="Seed of the splits and of the network's initial weights."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of predicted against measured angles."),
+    force: ForceOpt = False,
 ) -> None:
     """Learn the inverse kinematics Q01 -> (theta1, theta2) and write a model file.
 
@@ -282,12 +304,13 @@ def identify_cmd(
         split = "both"
     if split not in ("both", "random", "paths", "none"):
         raise fail(f"--split {split!r}: expected both, random, paths or none")
-    _out_file(out, "--out")
-    _out_file(plot, "--plot")
-    _not_an_input(out, "--out", ("the data set DATA.csv", data_path))
-    _not_an_input(plot, "--plot", ("the data set DATA.csv", data_path), ("the model file --out", out))
-    from spm_mechanism import dataset
+    _not_an_input(out, "--out", *_data_inputs("the data set DATA.csv", data_path))
+    _not_an_input(plot, "--plot", *_data_inputs("the data set DATA.csv", data_path), ("the model file --out", out))
+    from spm_mechanism import dataset, files
     from spm_mechanism.identification.mlp import NetConfig
+
+    _out_file(out, "--out", models.is_model_file, force)
+    _out_file(plot, "--plot", files.png_is_ours, force)
 
     with _user_errors():
         data = dataset.read(data_path)
@@ -319,13 +342,13 @@ def identify_cmd(
                     saved = model
                 bar.remove_task(task)
         assert saved is not None
-        models.save_model(saved, out)
+        models.save_model(saved, out, force=force)
         if plot is not None:
             from spm_mechanism import report
 
             mask = test_masks.get("random", test_masks.get("paths"))
             sub = data.subset(mask) if mask is not None else data
-            report.plot_prediction(saved, sub, plot, title=f"{method}: test data")
+            report.plot_prediction(saved, sub, plot, title=f"{method}: test data", force=force, option="--plot")
     summary: dict[str, Any] = {
         "out": str(out), "method": method, "rows": len(data),
         "train_seconds": saved.info.get("train_seconds"),
@@ -343,11 +366,13 @@ def identify_cmd(
 def predict_cmd(
     model_path: Path = typer.Argument(..., metavar="MODEL", help="Model file from `spm identify`."),
     data_path: Path = typer.Argument(..., metavar="DATA.csv", help="CSV with the q0/q1 columns (theta columns optional, ignored)."),
-    out: Path = typer.Option(..., "--out", help="CSV to write: theta1,theta2 in degrees, one row per input row."),
+    out: Path = typer.Option(..., "--out", help="CSV to write: theta1,theta2 in degrees, one row per input row "
+                                                "(an existing file only with --force: a CSV carries no mark)."),
+    force: ForceOpt = False,
 ) -> None:
     """Predict the servo angles for every row of a data set, in its row order."""
-    _out_file(out, "--out")
-    _not_an_input(out, "--out", ("MODEL", model_path), ("DATA.csv", data_path))
+    _not_an_input(out, "--out", ("MODEL", model_path), *_data_inputs("DATA.csv", data_path))
+    _out_file(out, "--out", None, force)
     import numpy as np
 
     from spm_mechanism import dataset, files
@@ -362,7 +387,7 @@ def predict_cmd(
         data = dataset.read(data_path, require_theta=False)
         theta = np.degrees(model.predict(data.q01))
         lines = ["theta1,theta2"] + [f"{a!r},{b!r}" for a, b in theta.tolist()]
-        files.atomic_write_text(Path(out), "\n".join(lines) + "\n")
+        files.write_file(out, ("\n".join(lines) + "\n").encode(), None, force=force)
     typer.echo(json.dumps({"out": str(out), "rows": len(data), "method": model.method}))
 
 
@@ -391,7 +416,7 @@ def track_cmd(
     realtime: bool = typer.Option(False, "--realtime", help="Run the loop (and its mocap thread) at a real-time priority (SCHED_FIFO; needs the privilege), as a rig's controller would."),
 ) -> None:
     """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing."""
-    _out_folder(out, "--out")
+    _out_folder(out, "--out", "spm track")
     from spm_mechanism.control import tracking
     from spm_mechanism.control.trajectory import load_trajectory
     from spm_mechanism.identification import models
@@ -453,7 +478,7 @@ def reproduce_cmd(
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism."),
 ) -> None:
     """Run the paper's experiment on the simulators and write OUT/report.md with figures."""
-    _out_folder(out, "--out")
+    _out_folder(out, "--out", "spm reproduce")
     from spm_mechanism import report
 
     if quick:

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from laminate.cli._common import fail
-from laminate.cli.options import ParamOpt, SpmDesignOpt
+from laminate.cli.options import ForceOpt, ParamOpt, SpmDesignOpt
 
 
 def export_mjcf(
@@ -20,6 +20,7 @@ def export_mjcf(
                                "<position> actuator; e.g. 1000: a <pid> that removes the droop under load).")
     ] = 0,
     param: ParamOpt = None,
+    force: ForceOpt = False,
 ) -> None:
     """Write the SPM as a MuJoCo model: links crank1, coupler, plate, crank2 on their hinge joints, the loop
     closed by equalities, position actuators servo1 (about +x) and servo2 (about +y) on XM430 gains."""
@@ -30,12 +31,16 @@ def export_mjcf(
     from spm_mechanism.mjcf import spm_model
     from spm_mechanism.pattern import default_design
 
+    from laminate.io.folder import check_file
+    from laminate.io.mjcf import is_export
+
     try:
-        if out.is_dir():
+        if out.is_dir() and not out.is_symlink():
             raise DesignError(f"--out {out} is a folder; give a file name such as {out / 'spm.xml'}")
+        check_file(out, is_export, force=force, by="spm export-mjcf")  # before the build; the meshes at the end
         d = _load(design if design is not None else default_design(), param or [])
         model = spm_model(build(d), mesh_prefix=out.stem, position_i_gain=position_i_gain)
-        write_mjcf(model, out)
+        write_mjcf(model, out, force=force, by="spm export-mjcf")
     except (DesignError, ValueError, KeyError) as exc:
         raise fail(str(exc).strip("'\"")) from None
     except OSError as exc:

@@ -7,13 +7,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import typer
 
 from laminate.cli._common import fail
+from laminate.cli.options import ForceOpt
 
 # Negative numbers are arguments here, not options (options such as --strict may come anywhere).
 _NUMERIC = {"ignore_unknown_options": True}
@@ -134,6 +133,7 @@ def workspace(
     out: Path = typer.Option(Path("output/spm-workspace.png"), "--out", help="PNG to write."),
     step: float = typer.Option(2.0, help="Grid step of the servo angles, degrees."),
     limit: float = typer.Option(89.0, help="Largest |servo angle| drawn, degrees (< 90: the working branch)."),
+    force: ForceOpt = False,
 ) -> None:
     """Draw the reachable plate normals on the sphere, coloured by the singularity measure."""
     if not (0.0 < step <= 45.0):
@@ -146,12 +146,12 @@ def workspace(
     if n > _MAX_GRID:
         raise fail(f"--step {step:g} deg over +-{limit:g} deg is a {n} x {n} grid; at most {_MAX_GRID} x {_MAX_GRID} "
               f"(--step >= {2 * limit / (_MAX_GRID - 1):.3g} deg)")  # fmt: skip
-    from spm_mechanism.files import check_output_file, shared_mode
+    from spm_mechanism import files
 
     try:
-        check_output_file(out, "PNG --out writes")
-    except OSError as exc:
-        raise fail(f"--out {exc.filename}: {exc.strerror}")
+        files.check_output(out, files.png_is_ours, force=force)
+    except ValueError as exc:
+        raise fail(str(exc))
 
     import matplotlib
 
@@ -213,22 +213,13 @@ def workspace(
     fig.tight_layout()
 
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".png", dir=out.parent, prefix=".workspace-")
+        files.write_file(out, files.png_bytes(fig, tight=False), files.png_is_ours, force=force)
+    except ValueError as exc:
+        raise fail(str(exc))
     except OSError as exc:
-        plt.close(fig)
-        raise fail(f"cannot write {out}: {exc.strerror or exc}")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.chmod(tmp, shared_mode())  # mkstemp makes it private
-        os.replace(tmp, out)
-    except OSError as exc:
-        raise fail(f"cannot write {out}: {exc.strerror or exc}")
+        raise fail(f"cannot write {exc.filename or out}: {exc.strerror or exc}")
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     summary = {
         "out": str(out),
         "poses": int(m.size),

@@ -43,6 +43,15 @@ def _engine_options(scheduler: Optional[str], workers: Optional[int]) -> None:
         raise fail(f"--scheduler {scheduler!r} needs a protocol, e.g. tcp://HOST:8786")
 
 
+def _samples(n: int, what: str = "--samples") -> None:
+    """Refuse, before any work, a study larger than ``laminate.limits.LIMITS.study_samples``."""
+    from laminate.limits import LIMITS
+
+    if n > LIMITS.study_samples:
+        raise fail(f"{what} {n} is more than the limit of {LIMITS.study_samples} (samples per study; its rows "
+                   "are held in memory): split it, or --resume a smaller one")
+
+
 def _run(out: Path, samples: int, **kw: Any) -> None:
     from spm_mechanism.studies import study_engine
 
@@ -63,6 +72,10 @@ def _run(out: Path, samples: int, **kw: Any) -> None:
             raise typer.Exit(130) from None
         except (study_engine.EngineError, ValueError) as exc:
             raise fail(" ".join(str(exc).split())) from None
+        except OSError as exc:
+            from laminate.cli._common import os_error
+
+            raise fail(os_error(exc, out)) from None
     rows = outcome.rows
     path = study_engine.samples_path(out, kw.get("csv", False))
     import numpy as np
@@ -89,6 +102,7 @@ def tolerance(
 ) -> None:
     """Draw fabrication errors, build each plant, record, calibrate and measure pointing error over the workspace."""
     _engine_options(scheduler, workers)
+    _samples(samples)
     from spm_mechanism.studies import study
 
     try:
@@ -126,6 +140,7 @@ def design(
     if samples_per_design is not None:
         g = replace(g, samples_per_design=samples_per_design)
     n = len(g.designs) * g.samples_per_design
+    _samples(n, f"{len(g.designs)} designs x {g.samples_per_design} samples per design =")
     _run(out, n, kind="design", task=study_design.evaluate_design_batch, task_args=(g, seed),
          columns=study_design.columns(), seed=seed, settings=g.to_json(), title="Design study of the laminated SPM",
          csv=csv, resume=resume, scheduler=scheduler, workers=workers, batch_seconds=batch_seconds)  # fmt: skip

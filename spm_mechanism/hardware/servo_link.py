@@ -32,9 +32,10 @@ def read_latency_timer(port: str, sysfs: str = "/sys/bus/usb-serial/devices") ->
     True
     """
     name = os.path.basename(os.path.realpath(port))
+    from spm_mechanism.files import read_text
+
     try:
-        with open(os.path.join(sysfs, name, "latency_timer"), encoding="ascii") as fh:
-            return float(fh.read().strip())
+        return float(read_text(os.path.join(sysfs, name, "latency_timer"), encoding="ascii").strip())
     except (OSError, ValueError):
         return None
 

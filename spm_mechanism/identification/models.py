@@ -34,8 +34,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from spm_mechanism import files
 from spm_mechanism.dataset import features, features_one
-from spm_mechanism.files import atomic_write_bytes
 from spm_mechanism.kinematics.rotations import quat_to_matrix
 
 Array = NDArray[np.float64]
@@ -344,11 +344,28 @@ def model_bytes(model: Model) -> bytes:
     return buf.getvalue()
 
 
-def save_model(model: Model, path: str | os.PathLike[str]) -> Path:
-    """Write ``model`` to ``path`` through a temporary file (never half-written)."""
-    p = Path(path)
-    atomic_write_bytes(p, model_bytes(model))
-    return p
+def save_model(model: Model, path: str | os.PathLike[str], *, force: bool = False) -> Path:
+    """Write ``model`` to ``path`` whole or not at all; an existing file only when it is a
+    model file of ours (:func:`is_model_file`), or ``force``."""
+    return files.write_file(path, model_bytes(model), is_model_file, force=force)
+
+
+def is_model_file(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a model file spm wrote: a zip archive whose ``meta.json`` says
+    ``format = "spm-inverse-model"`` (the mark the writer looks for before replacing it)."""
+    try:
+        raw = files.read_bytes(path, "data_bytes")
+        if raw[:4] not in _ZIP_MAGIC:
+            return False
+        with zipfile.ZipFile(io.BytesIO(raw)) as zf:
+            info = zf.getinfo(_META_NAME)
+            if info.file_size > 1 << 20:
+                return False
+            meta = json.loads(zf.read(info))
+    except (OSError, KeyError, ValueError, RecursionError, zipfile.BadZipFile, zlib.error, RuntimeError,
+            NotImplementedError, EOFError):
+        return False
+    return isinstance(meta, dict) and meta.get("format") == MODEL_FORMAT
 
 
 #: A model file is at most this large, read and unpacked (the paper's MLP is 0.3 MB).
@@ -366,8 +383,7 @@ def _short(value: Any, n: int = 60) -> str:
 def looks_like_model(path: str | os.PathLike[str]) -> bool:
     """True if ``path`` starts like a zip archive (a model file), False otherwise (or unreadable)."""
     try:
-        with open(path, "rb") as fh:
-            return fh.read(4) in _ZIP_MAGIC
+        return files.read_head(path, 4) in _ZIP_MAGIC
     except OSError:
         return False
 
@@ -394,7 +410,9 @@ def load_model(path: str | os.PathLike[str]) -> Model:
         size = p.stat().st_size
         if size > MAX_MODEL_BYTES:
             raise ModelError(f"{p}: {size} bytes, larger than any model file (at most {MAX_MODEL_BYTES})")
-        raw = p.read_bytes()
+        raw = files.read_bytes(p, "data_bytes")
+        if len(raw) > MAX_MODEL_BYTES:  # it grew since
+            raise ModelError(f"{p}: {len(raw)} bytes, larger than any model file (at most {MAX_MODEL_BYTES})")
     except OSError as exc:
         raise ModelError(f"{p}: cannot read model file ({exc.strerror or exc})") from None
     if raw[:4] not in _ZIP_MAGIC:

@@ -289,13 +289,17 @@ def _number(t: dict[str, Any], key: str, where: str, prefix: str) -> float:
 
 def read_toml(path: str | Path) -> dict[str, Any]:
     """A study input file (errors or grid) as a TOML document; one-line errors."""
+    from spm_mechanism.files import read_text
+
     p = Path(path)
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(read_text(p))
     except OSError as exc:
         raise StudyError(f"{p}: cannot read ({exc.strerror or exc})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise StudyError(f"{p}: invalid TOML ({exc})") from None
+    except RecursionError:
+        raise StudyError(f"{p}: nested too deep to read (arrays or tables inside one another)") from None
 
 
 def load_config(path: str | Path) -> StudyConfig:

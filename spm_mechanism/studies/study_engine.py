@@ -56,14 +56,11 @@ class Outcome:
 # --------------------------------------------------------------------------- rows on disk
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+def _put(path: Path, data: bytes) -> None:
+    """``path`` (a file of the study's own folder) replaced whole by ``data``, through the one writer."""
+    from spm_mechanism.files import write_into
+
+    write_into(path.parent, path.name, data)
 
 
 def _table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> Any:
@@ -83,12 +80,14 @@ def write_rows(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str
     if path.suffix == ".csv":
         lines = [",".join(columns)]
         lines += [",".join(_cell(c, r[c]) for c in columns) for r in rows]
-        _atomic(path, lambda p: p.write_text("\n".join(lines) + "\n", encoding="utf-8"))
+        _put(path, ("\n".join(lines) + "\n").encode("utf-8"))
         return
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = _table(rows, columns)
-    _atomic(path, lambda p: pq.write_table(table, p, compression="zstd"))
+    sink = pa.BufferOutputStream()  # in memory: the bytes reach the disk through the one writer
+    pq.write_table(_table(rows, columns), sink, compression="zstd")
+    _put(path, sink.getvalue().to_pybytes())
 
 
 def _cell(column: str, v: Any) -> str:
@@ -105,14 +104,18 @@ def _parse(column: str, v: str) -> Any:
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
     """Rows of a file written by :func:`write_rows`."""
+    from spm_mechanism.files import read_bytes
+
+    raw = read_bytes(path, "data_bytes")
     if path.suffix == ".csv":
         import csv
+        import io
 
-        with path.open(newline="", encoding="utf-8") as fh:
-            return [{k: _parse(k, v) for k, v in r.items()} for r in csv.DictReader(fh)]
+        return [{k: _parse(k, v) for k, v in r.items()} for r in csv.DictReader(io.StringIO(raw.decode("utf-8"), newline=""))]
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    return pq.read_table(path).to_pylist()
+    return pq.read_table(pa.BufferReader(raw)).to_pylist()
 
 
 def samples_path(out: Path, csv: bool) -> Path:
@@ -127,26 +130,31 @@ def rows_on_disk(out: Path, csv: bool) -> dict[int, dict[str, Any]]:
     if main.exists():
         for r in read_rows(main):
             found[int(r["sample"])] = r
-    parts = out / PARTS
-    if parts.is_dir():
-        for p in sorted(parts.glob("rows-*.parquet")):
-            for r in read_rows(p):
-                found[int(r["sample"])] = r
+    for p in _parts(out):
+        for r in read_rows(p):
+            found[int(r["sample"])] = r
     return found
+
+
+def _parts(out: Path) -> list[Path]:
+    """The part files of ``out`` (the names only this engine gives, ``rows-FIRST-LAST.parquet``)."""
+    import re
+
+    parts = out / PARTS
+    if parts.is_symlink() or not parts.is_dir():
+        return []
+    return sorted(p for p in parts.iterdir() if re.fullmatch(r"rows-[0-9]{8,}-[0-9]{8,}\.parquet", p.name))
 
 
 def consolidate(out: Path, rows: dict[int, dict[str, Any]], columns: Sequence[str], csv: bool) -> Path:
     """Write every row into the samples file, then remove the part files this engine wrote."""
+    from spm_mechanism.files import remove_empty_folder, remove_file
+
     path = samples_path(out, csv)
     write_rows(path, list(rows.values()), columns)
-    parts = out / PARTS
-    if parts.is_dir():
-        for p in parts.glob("rows-*.parquet"):
-            p.unlink()
-        try:
-            parts.rmdir()
-        except OSError:  # something else lives there: leave it
-            pass
+    for p in _parts(out):
+        remove_file(p.parent, p.name)
+    remove_empty_folder(out / PARTS)  # something else lives there: it stays
     return path
 
 
@@ -156,31 +164,60 @@ def study_header(kind: str, seed: int, samples: int, settings: dict[str, Any], c
             "rows_file": samples_path(Path("."), csv).name, "settings": settings}  # fmt: skip
 
 
-def prepare(out: Path, header: dict[str, Any], resume: bool) -> dict[int, dict[str, Any]]:
-    """Check or create the output folder; the rows already there when resuming.
+def _old_header(meta: Path) -> dict[str, Any]:
+    from spm_mechanism.files import read_bytes
 
-    Raises :class:`ValueError` (one line) for a folder that is not this study's.
+    try:
+        old = json.loads(read_bytes(meta))
+    except OSError as exc:
+        raise ValueError(f"--resume: {meta}: cannot read ({exc.strerror or exc})") from None
+    except (ValueError, RecursionError) as exc:
+        raise ValueError(f"--resume: {meta} is not valid JSON ({' '.join(str(exc).split())[:120]})") from None
+    if not isinstance(old, dict) or old.get("format") != STUDY_FORMAT:
+        raise ValueError(f"--resume: {meta} is not a study's ({STUDY_FORMAT!r}) record")
+    return old
+
+
+def check_out(out: Path, header: dict[str, Any], resume: bool) -> dict[str, Any]:
+    """Refuse, before anything is written or started, an ``out`` that cannot hold this study;
+    the header to write (a resumed study keeps its larger sample count).
+
+    A new study needs ``out`` missing or an empty folder; ``--resume`` needs the
+    ``study.json`` of the same study there.  Raises :class:`ValueError` (one line).
     """
+    if out.is_symlink():
+        raise ValueError(f"{out}: is a symbolic link; choose another --out")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out}: exists and is not a folder; choose another --out")
     meta = out / "study.json"
     if resume:
-        if not meta.is_file():
+        if meta.is_symlink() or not meta.is_file():
             raise ValueError(f"--resume: {out} holds no study (no study.json)")
-        try:
-            old = json.loads(meta.read_text(encoding="utf-8"))
-        except ValueError as exc:
-            raise ValueError(f"--resume: {meta} is not valid JSON ({exc})") from None
+        old = _old_header(meta)
         for key in ("format", "version", "kind", "seed", "rows_file", "settings"):
             if old.get(key) != header.get(key):
                 raise ValueError(f"--resume: {meta} has {key} = {json.dumps(old.get(key))[:80]}, this run {json.dumps(header.get(key))[:80]}")
-        if header["samples"] < old.get("samples", 0):
-            header = {**header, "samples": old["samples"]}
-        done = rows_on_disk(out, header["rows_file"].endswith(".csv"))
-    else:
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):
-            raise ValueError(f"{out} exists and is not empty: give another --out, or --resume to continue the study there")
-        done = {}
-    out.mkdir(parents=True, exist_ok=True)
-    _atomic(meta, lambda p: p.write_text(json.dumps(header, indent=2, sort_keys=True) + "\n", encoding="utf-8"))
+        samples = old.get("samples", 0)
+        if isinstance(samples, int) and header["samples"] < samples:
+            header = {**header, "samples": samples}
+        return header
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"{out} exists and is not empty: give another --out, or --resume to continue the study there")
+    return header
+
+
+def prepare(out: Path, header: dict[str, Any], resume: bool) -> dict[int, dict[str, Any]]:
+    """Check (:func:`check_out`) or create the output folder and write ``study.json``; the
+    rows already there when resuming.
+
+    Raises :class:`ValueError` (one line) for a folder that is not this study's.
+    """
+    from spm_mechanism.files import make_folder
+
+    header = check_out(out, header, resume)
+    done = rows_on_disk(out, header["rows_file"].endswith(".csv")) if resume else {}
+    make_folder(out)
+    _put(out / "study.json", (json.dumps(header, indent=2, sort_keys=True) + "\n").encode("utf-8"))
     return done
 
 
@@ -230,6 +267,25 @@ def _client(scheduler: str | None, workers: int | None, stack: Any) -> tuple[Any
     return client, f"LocalCluster({n} workers)"
 
 
+@contextlib.contextmanager
+def cluster(scheduler: str | None = None, workers: int | None = None) -> Iterator[tuple[Any, str]]:
+    """``(client, where)`` of a running cluster with at least one worker: the scheduler at
+    ``scheduler``, or a ``LocalCluster`` of ``workers`` processes; closed at the end.
+
+    Raises :class:`EngineError` (one line) when the scheduler cannot be reached or no
+    worker joins, before a study writes anything.
+    """
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(_quiet_sync_cancel())
+        client, where = _client(scheduler, workers, stack)
+        wait = 60 if scheduler is None else 900  # batch-queued workers (SLURM) may take a while to start
+        try:
+            client.wait_for_workers(1, timeout=wait)
+        except (TimeoutError, OSError) as exc:
+            raise EngineError(f"no dask worker joined {where} within {wait} s ({exc})") from None
+        yield client, where
+
+
 def run(
     task: Callable[..., dict[str, Any]],
     task_args: tuple[Any, ...],
@@ -242,6 +298,7 @@ def run(
     max_batch: int = 64,
     on_progress: Callable[[int], None] | None = None,
     record: dict[str, Any] | None = None,
+    engine: tuple[Any, str] | None = None,
 ) -> dict[str, Any]:
     """Run ``task(*task_args, samples)`` over ``todo`` in batches; ``on_rows`` gets each batch's rows.
 
@@ -253,7 +310,8 @@ def run(
     ``KeyboardInterrupt`` the outstanding futures are cancelled and the interrupt
     re-raised after the rows received so far went to ``on_rows``; while batches run, a
     Ctrl-C (SIGINT, in the main thread) is taken between batches, within 20 ms
-    (:func:`_sigint_as_flag`).
+    (:func:`_sigint_as_flag`).  ``engine`` is a :func:`cluster` already running
+    (else one is started for the run).
     """
     import contextlib
     import statistics
@@ -267,12 +325,7 @@ def run(
     per_sample: list[float] = []
     with contextlib.ExitStack() as stack:
         stack.enter_context(_quiet_sync_cancel())
-        client, where = _client(scheduler, workers, stack)
-        wait = 60 if scheduler is None else 900  # batch-queued workers (SLURM) may take a while to start
-        try:
-            client.wait_for_workers(1, timeout=wait)
-        except (TimeoutError, OSError) as exc:
-            raise EngineError(f"no dask worker joined {where} within {wait} s ({exc})") from None
+        client, where = engine if engine is not None else stack.enter_context(cluster(scheduler, workers))
         threads = max(1, sum(client.nthreads().values()))
         record.update(scheduler=where, worker_threads_at_start=threads, worker_threads_max=threads)
         checked = time.monotonic()
@@ -426,43 +479,54 @@ def run_study(
     failed task); a ``KeyboardInterrupt`` is re-raised after that.  ``on_start(done,
     total)`` is told how many rows were already there.
     """
-    header = study_header(kind, seed, samples, settings, csv)
-    done = prepare(out, header, resume)
-    samples = max(samples, int(json.loads((out / "study.json").read_text(encoding="utf-8"))["samples"]))
-    todo = [i for i in range(samples) if i not in done]
-    if on_start is not None:
-        on_start(len(done), samples)
-    parts = out / PARTS
+    header = check_out(out, study_header(kind, seed, samples, settings, csv), resume)  # before the cluster starts
+    samples = int(header["samples"])
+    created = not out.exists()
+    done: dict[int, dict[str, Any]] = {}
+    record: dict[str, Any] = {}
+    started = False
 
     def on_rows(rows: list[dict[str, Any]]) -> None:
-        parts.mkdir(exist_ok=True)
         s = sorted(r["sample"] for r in rows)
-        write_rows(parts / f"rows-{s[0]:08d}-{s[-1]:08d}.parquet", rows, columns)
+        write_rows(out / PARTS / f"rows-{s[0]:08d}-{s[-1]:08d}.parquet", rows, columns)
         for r in rows:
             done[int(r["sample"])] = r
 
-    record: dict[str, Any] = {}
-    base = len(done)
     try:
-        if todo:
-            run(task, task_args, todo, on_rows=on_rows, scheduler=scheduler, workers=workers,
-                batch_seconds=batch_seconds, record=record,
-                on_progress=None if on_progress is None else (lambda k: on_progress(base + k)))  # fmt: skip
+        with cluster(scheduler, workers) as engine:  # reached (or refused) before anything is written
+            done.update(prepare(out, header, resume))
+            started = True
+            todo = [i for i in range(samples) if i not in done]
+            if on_start is not None:
+                on_start(len(done), samples)
+            base = len(done)
+            if todo:
+                run(task, task_args, todo, on_rows=on_rows, batch_seconds=batch_seconds, record=record, engine=engine,
+                    on_progress=None if on_progress is None else (lambda k: on_progress(base + k)))  # fmt: skip
     except EngineError:
-        if not resume and not done:  # nothing ran: leave nothing behind (the folder was new or empty)
-            (out / "study.json").unlink(missing_ok=True)
-            with contextlib.suppress(OSError):
-                (out / PARTS).rmdir()
-            with contextlib.suppress(OSError):
-                out.rmdir()
+        if not started:  # the cluster was never reached: nothing was written
+            raise
+        if not resume and not done:  # nothing ran: leave behind only what was there (the folder, if it was)
+            _unstart(out, created)
             raise
         _finish(out, done, columns, csv, seed, samples, record, settings, title)
         raise
     except BaseException:
-        _finish(out, done, columns, csv, seed, samples, record, settings, title)
+        if started:
+            _finish(out, done, columns, csv, seed, samples, record, settings, title)
         raise
     rows = _finish(out, done, columns, csv, seed, samples, record, settings, title)
     return Outcome(rows, len(rows) >= samples, record)
+
+
+def _unstart(out: Path, created: bool) -> None:
+    """Remove what :func:`prepare` wrote into ``out`` (and ``out`` itself only if this run created it)."""
+    from spm_mechanism.files import remove_empty_folder, remove_file
+
+    remove_file(out, "study.json")
+    remove_empty_folder(out / PARTS)
+    if created:
+        remove_empty_folder(out)
 
 
 def _finish(out: Path, done: dict[int, dict[str, Any]], columns: Sequence[str], csv: bool, seed: int, samples: int,

@@ -112,9 +112,10 @@ def _pyplot() -> Any:
 
 
 def _save(fig: Any, path: Path) -> None:
-    from spm_mechanism.files import save_figure
+    """A figure into the study's own folder (recognised by its study.json), replacing the last one."""
+    from spm_mechanism.files import png_bytes, write_into
 
-    save_figure(fig, path)
+    write_into(path.parent, path.name, png_bytes(fig))
 
 
 def plot_histograms(rows: Sequence[dict[str, Any]], path: Path) -> Path:
@@ -169,7 +170,7 @@ def _stat(s: dict[str, Any], key: str) -> str:
 
 def write_report(out: Path, rows: Sequence[dict[str, Any]], summary: dict[str, Any], *, title: str) -> Path:
     """``OUT/report.md`` with ``OUT/histogram.png`` and ``OUT/sensitivity.png`` beside it."""
-    from spm_mechanism.files import atomic_write_text
+    from spm_mechanism.files import write_into
 
     lines = [f"# {title}", ""]
     n, req = summary["samples_done"], summary["samples_requested"]
@@ -211,9 +212,7 @@ def write_report(out: Path, rows: Sequence[dict[str, Any]], summary: dict[str, A
         if e.get("mean_step_seconds"):
             lines.append("- mean seconds per sample: " + ", ".join(f"{k} {v:.3f}" for k, v in e["mean_step_seconds"].items()))
         lines.append("")
-    path = out / "report.md"
-    atomic_write_text(path, "\n".join(lines))
-    return path
+    return write_into(out, "report.md", "\n".join(lines).encode("utf-8"))
 
 
 def _ranking_lines(table: list[dict[str, Any]]) -> list[str]:
@@ -246,11 +245,10 @@ def _share(v: float) -> str:
 
 def write_summary(out: Path, summary: dict[str, Any]) -> Path:
     """``OUT/summary.json``, atomically."""
-    from spm_mechanism.files import atomic_write_text
+    from spm_mechanism.files import write_into
 
-    path = out / "summary.json"
-    atomic_write_text(path, json.dumps(_clean(summary), indent=2, sort_keys=True, allow_nan=False) + "\n")
-    return path
+    text = json.dumps(_clean(summary), indent=2, sort_keys=True, allow_nan=False) + "\n"
+    return write_into(out, "summary.json", text.encode("utf-8"))
 
 
 def _clean(v: Any) -> Any:

@@ -412,8 +412,10 @@ def test_full_disk_error_names_the_file(tmp_path, monkeypatch):
             raise OSError(errno.ENOSPC, "No space left on device")
 
     def full_open(path, mode="r", *a, **k):
+        # The writer opens a descriptor it made with O_EXCL: its name is in /proc.
+        name = os.readlink(f"/proc/self/fd/{path}") if isinstance(path, int) else str(path)
         fh = real_open(path, mode, *a, **k)
-        return Full(fh) if "w" in mode and str(path).endswith(".dxf") else fh
+        return Full(fh) if "w" in mode and name.endswith(".dxf") else fh
 
     monkeypatch.setattr(folder, "open", full_open, raising=False)
     monkeypatch.chdir(tmp_path)

@@ -20,7 +20,7 @@ from shapely.geometry import MultiPolygon, Point, Polygon
 
 import laminate
 from laminate.io import manifest
-from laminate.io.folder import _is_points, json_text
+from laminate.io.jsontext import _is_points, json_text
 
 from .conftest import DESIGNS, chain_mapping
 

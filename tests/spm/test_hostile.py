@@ -562,12 +562,12 @@ def test_written_files_and_folders_honour_the_umask(inputs: Path, tmp_path: Path
                        capture_output=True, text=True, umask=mask, timeout=120)  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert out.stat().st_mode & 0o777 == 0o666 & ~mask
-    from spm_mechanism import report
+    from spm_mechanism import files
 
     old = os.umask(mask)
     try:
-        with report._staged(tmp_path / "folder") as tmp:
-            (tmp / "a.txt").write_text("a")
+        with files.output_folder(tmp_path / "folder", "spm track") as tmp:
+            files.write_new(tmp, "a.txt", b"a")
     finally:
         os.umask(old)
     assert (tmp_path / "folder").stat().st_mode & 0o777 == 0o777 & ~mask

@@ -31,12 +31,13 @@ ALLOWED: dict[str, frozenset[str]] = {
     "identification": frozenset({"plants", "kinematics", "dataset", "files"}),
     "sim": frozenset({"hardware", "plants", "kinematics"}),
     "plants": frozenset({"kinematics", "dataset"}),
-    "hardware": frozenset({"kinematics"}),
+    "hardware": frozenset({"kinematics", "files"}),
     "pattern": frozenset({"kinematics", LAMINATE}),
     "mjcf": frozenset({"kinematics", LAMINATE}),
     "dataset": frozenset({"kinematics", "files"}),
     "kinematics": frozenset(),
-    "files": frozenset(),
+    # files: spm's reads and writes, through laminate's one reader and one writer (laminate.io.reader, .folder)
+    "files": frozenset({LAMINATE}),
 }  # fmt: skip
 
 #: Subpackages whose ``__init__`` is a docstring and nothing else (importing one costs nothing).

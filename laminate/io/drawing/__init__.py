@@ -47,8 +47,14 @@ def read(path: str | os.PathLike[str]) -> Drawing:
     suffix = path.suffix.lower()
     if suffix not in READERS:
         raise DesignError(f"{path}: unknown drawing type '{path.suffix}' (use {', '.join(sorted(READERS))})")
-    if not path.is_file():
+    if not path.exists():
         raise DesignError(f"{path}: no such drawing file")
+    from laminate.io.reader import check_input  # the one reader's bounds before a parser opens the file
+
+    try:
+        check_input(path)
+    except OSError as exc:
+        raise DesignError(f"{path}: cannot read the drawing ({exc.strerror})") from None
     module = importlib.import_module(f"{__name__}.{READERS[suffix]}")
     return module.read(path)
 

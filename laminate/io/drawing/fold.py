@@ -23,6 +23,7 @@ from shapely.strtree import STRtree
 
 from laminate.drawing import Drawing, Round, Stroke, Text
 from laminate.errors import DesignError
+from laminate.io.reader import read_text
 
 #: ``frame_unit`` values read, with mm per unit (``unit``: unitless, read as mm).
 FRAME_UNITS = {"unit": 1.0, "mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "pt": 25.4 / 72, "um": 1e-3, "nm": 1e-6}
@@ -40,7 +41,7 @@ def read(path: Path) -> Drawing:
     """The drawing in the FOLD file ``path``."""
     src = str(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(read_text(path))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DesignError(f"{src}: not a FOLD (JSON) file: {exc}") from None
     if not isinstance(data, dict):

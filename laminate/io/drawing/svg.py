@@ -22,6 +22,7 @@ from xml.etree import ElementTree
 from laminate.drawing import Drawing, Round, Stroke, Text
 from laminate.errors import DesignError
 from laminate.io.drawing import FLATTEN, LAYERS
+from laminate.io.reader import stream as read_stream
 
 PX = 25.4 / 96.0  # mm per CSS px: svgelements reports coordinates in px at 96 ppi
 _INK = "{http://www.inkscape.org/namespaces/inkscape}"
@@ -63,7 +64,7 @@ def _frame(path: Path) -> tuple[float, float, float, float, float]:
     units; size 0 without a viewBox)."""
     src = str(path)
     try:
-        root = ElementTree.parse(path).getroot()
+        root = ElementTree.parse(read_stream(path)).getroot()
     except (ElementTree.ParseError, OSError, UnicodeDecodeError) as exc:
         raise DesignError(f"{src}: not an SVG file ({exc})") from None
     if not root.tag.endswith("svg"):
@@ -128,7 +129,7 @@ def read(path: Path) -> Drawing:
     src = str(path)
     s, x0, y0, vw, vh = _frame(path)
     try:
-        svg = SVG.parse(str(path), reify=True, ppi=96.0)
+        svg = SVG.parse(read_stream(path), reify=True, ppi=96.0)
     except Exception as exc:  # noqa: BLE001 - svgelements raises many types on bad input
         raise DesignError(f"{src}: not a readable SVG file ({' '.join(str(exc).split())[:120]})") from None
 

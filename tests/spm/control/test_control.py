@@ -186,7 +186,8 @@ def test_track_through_the_simulators(sim_data, tmp_path) -> None:
     assert st["pointing_mae_deg"] < 1.0  # the servos lag the moving goal a little
     assert set(st["timing"]) >= {"rate_hz", "period_mean_ms", "period_p99_ms", "work_p99_ms", "overruns"}
     out = report.write_track(res, tmp_path / "track")
-    assert sorted(p.name for p in out.iterdir()) == ["euler.png", "track.csv", "track.json", "virtual_point.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["euler.png", "manifest.json", "track.csv", "track.json",
+                                                    "virtual_point.png"]
     assert json.loads((out / "track.json").read_text())["cycles"] == st["cycles"]
 
 
@@ -220,7 +221,7 @@ def test_estimate_lag_finds_a_known_delay(lag: float) -> None:
     assert abs(tracking.estimate_lag(res) - lag) <= 0.0011
 
 
-def test_machine_description_names_the_cpu_model_and_cores(monkeypatch, tmp_path) -> None:
+def test_machine_description_names_the_cpu_model_and_cores(tmp_path) -> None:
     from pathlib import Path
 
     from spm_mechanism import report
@@ -235,9 +236,7 @@ def test_machine_description_names_the_cpu_model_and_cores(monkeypatch, tmp_path
     # the CPU model comes from the machine, not a fixed phrase
     fake = tmp_path / "cpuinfo"
     fake.write_text("processor\t: 0\nmodel name\t: Example CPU 9000 @ 1.00GHz\n")
-    real_path = report.Path
-    monkeypatch.setattr(report, "Path", lambda p: fake if str(p) == "/proc/cpuinfo" else real_path(p))
-    assert report.machine_description().startswith("Example CPU 9000 @ 1.00GHz, ")
+    assert report.machine_description(fake).startswith("Example CPU 9000 @ 1.00GHz, ")
 
 
 def test_reproduce_writes_a_complete_report(tmp_path) -> None:
