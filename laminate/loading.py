@@ -23,6 +23,10 @@ from laminate.limits import check_snap
 from laminate.tolerance import DEFAULT_SNAP
 from laminate.units import UNITS
 
+#: Digits of the longest whole number a ``--param`` or a TOML file may hold (Python's own
+#: limit on converting text to ``int``, which guards against quadratic-time conversions).
+_MAX_DIGITS = sys.get_int_max_str_digits() or 4300
+
 #: Drawing files a design can be read from (or a TOML design can point at).
 DRAWING_SUFFIXES = (".dxf", ".svg", ".fold")
 
@@ -42,6 +46,9 @@ def parse_param(text: str) -> tuple[str, Any]:
     # them without importing the TOML parser (a tenth of a small build's start).
     digits = value[1:] if value[:1] in ("+", "-") else value
     if digits.isascii() and digits.isdigit() and (digits == "0" or digits[0] != "0"):
+        if len(digits) > _MAX_DIGITS:  # int() itself refuses them, with a traceback
+            raise DesignError(f"--param {key}: a whole number of {len(digits)} digits is more than the limit of "
+                              f"{_MAX_DIGITS} digits")
         return key, int(value)
     if value in ("true", "false"):
         return key, value == "true"
@@ -51,6 +58,10 @@ def parse_param(text: str) -> tuple[str, Any]:
         return key, tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
         return key, value
+    except RecursionError:
+        raise DesignError(f"--param {key}: the value is nested too deep to read (arrays inside one another)") from None
+    except ValueError as exc:  # a number inside an array of more digits than int() reads
+        raise DesignError(f"--param {key}: {' '.join(str(exc).split(';')[0].split())}") from None
 
 
 def load_design(path: str | Path, **params: Any) -> Design:
@@ -95,6 +106,10 @@ def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:
         return tomllib.loads(read_text(path))
     except tomllib.TOMLDecodeError as exc:
         raise DesignError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise DesignError(f"{path}: nested too deep to read (arrays or tables inside one another)") from None
+    except ValueError as exc:  # tomllib's int() of a number of more than 4300 digits
+        raise DesignError(f"{path}: not valid TOML: {' '.join(str(exc).split(';')[0].split())}") from None
     except UnicodeDecodeError as exc:
         raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:

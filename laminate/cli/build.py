@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -21,13 +22,20 @@ def _params(params: list[str]) -> dict[str, Any]:
     return dict(parse_param(p) for p in params)
 
 
-def _load(design: Path, params: list[str], snap: float = 0.001):
+def _load(design: Path, params: list[str], snap: float = 0.001, folds: Iterable[str] | None = None):
+    """The design, its notes printed; ``folds`` (the ``--fold`` names, for a command that will
+    fold it) are checked against its hinges and its loops against the limit before any build."""
     from laminate.loading import load
 
     d = load(design, _params(params), snap=snap)
     warn_unused_snap(design, snap)
     for note in d.notes.get("drawing_notes", ()) if hasattr(d.notes, "get") else ():
         typer.echo(f"note: {note}", err=True)
+    if folds is not None:
+        from laminate.fold.graph import check_fold_names, check_loops
+
+        check_loops(d)
+        check_fold_names(d, folds)
     return d
 
 
@@ -159,7 +167,7 @@ def validate_cmd(
     from laminate.manufacture.process import build
 
     try:
-        b = build(_load(design, param or [], snap), kerf=kerf)
+        b = build(_load(design, param or [], snap, folds=()), kerf=kerf)
         from laminate.fold.graph import fold_mechanism
 
         mech = fold_mechanism(b)

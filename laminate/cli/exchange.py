@@ -134,7 +134,7 @@ def export_cmd(
         pose = parse_folds(fold or [])
         if pose and format in _NO_POSE:
             raise DesignError(_NO_POSE[format])
-        d = _load(design, param or [])
+        d = _load(design, param or [], folds=list(pose) if pose else None)
         target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
         _guard_export(target, format, force)
         files = EXPORTERS[format](build(d), target, root, pose, force)

@@ -119,7 +119,11 @@ def preview_cmd(
             raise DesignError(f"--frames {frames}: give 24 to 10000 keyframes")
         if not (math.isfinite(seconds) and 0.0 < seconds <= 3600.0):
             raise DesignError(f"--seconds {seconds:g}: give a length in (0, 3600] seconds")
-        d = _load(design, param or [])
+        d = _load(design, param or [], folds=angles)
+        from laminate.io.folder import check_destination
+
+        folder = out if out is not None else Path("output") / f"{d.name}-preview"
+        check_destination(folder, "laminate preview")  # before the work, not only at the end
         b = build(d)
         from laminate.fold.graph import fold_mechanism
         from laminate.fold.solve import fold_path, sense_guess, solve_fold
@@ -163,7 +167,6 @@ def preview_cmd(
                 extra["folded.glb"] = animated_glb(flat, [s.poses for s in path], times)
                 manifest["folded"]["animation"] = {"frames": frames, "seconds": seconds,
                                                    "from": "flat" if mech.ground is not None else "mounts at 0"}
-        folder = out if out is not None else Path("output") / f"{d.name}-preview"
         folder = write_preview(folder, states, rounded(manifest), extra, highlight)
     except (DesignError, ValueError) as exc:
         raise fail(str(exc)) from None

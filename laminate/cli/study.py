@@ -1,7 +1,7 @@
 """``laminate hinge-study``: sweep hinge parameters, write a table and plots, mark targets.
 
-Only typer and the standard library are imported here; numpy, the model and the
-plotting load inside the command, so ``laminate --help`` stays fast.
+Only typer, the standard library and :mod:`laminate.limits` are imported here; numpy, the
+model and the plotting load inside the command, so ``laminate --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -14,8 +14,10 @@ from typing import Annotated, Optional
 
 import typer
 
-#: Largest grid a study evaluates (memory: about 200 bytes per variant).
-MAX_VARIANTS = 20_000_000
+from laminate.limits import LIMITS
+
+#: Largest grid a study evaluates (memory: about 200 bytes per variant): ``LIMITS.study_variants``.
+MAX_VARIANTS = LIMITS.study_variants
 #: Shortest length a sweep takes, mm (the merge tolerance: shorter divides by nearly zero).
 MIN_LENGTH_MM = 1e-6
 #: Larger grids are evaluated in chunks behind a progress bar.
@@ -59,12 +61,11 @@ def parse_values(flag: str, text: str, *, positive: bool = True) -> list[float]:
         if stop < start:
             raise StudyInputError(f"{flag} '{item}': stop {stop:g} is below start {start:g}")
         n = math.floor((stop - start) / step + 1e-9) + 1
-        if n > MAX_VARIANTS:
-            raise StudyInputError(f"{flag} '{item}': {n} values, more than {MAX_VARIANTS}")
+        if n > MAX_VARIANTS or n + len(out) > MAX_VARIANTS:
+            raise StudyInputError(f"{flag} '{item}': {n} values, more than the limit of {MAX_VARIANTS} "
+                                  "(variants per study); use a coarser step")
         out.extend(round(start + i * step, 12) for i in range(n))
     if positive:
-        from laminate.limits import LIMITS
-
         for v in out:
             if v <= 0.0:
                 raise StudyInputError(f"{flag}: {v:g} mm must be positive")
@@ -284,7 +285,8 @@ def _run(layup: str, gap: str, width: str, flex_thickness: str | None, hinge_typ
     per_kind = [len(flex) if (k == "castellated" and flex is not None) else 1 for k in kinds]
     total = len(lays) * len(gaps) * len(widths) * (len(thick) if thick else 1) * sum(per_kind)
     if total > MAX_VARIANTS:
-        raise StudyInputError(f"the sweep has {total} variants, more than {MAX_VARIANTS}; use coarser steps")
+        raise StudyInputError(f"the sweep has {total} variants, more than the limit of {MAX_VARIANTS} "
+                              "(variants per study); use coarser steps")
 
     rng = None if target_range is None else math.radians(target_range)
     args = dict(kinds=kinds, flex_thicknesses=thick, flex_lengths=flex,

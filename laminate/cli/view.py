@@ -31,7 +31,7 @@ def view_cmd(
         angles = parse_folds(fold or [])
         if hinge_model not in (None, "arc", "pin"):
             raise DesignError(f"--hinge-model '{hinge_model}' is unknown (use arc or pin)")
-        d = _load(design, param or [])
+        d = _load(design, param or [], folds=angles)
         from laminate.io import check_destination
 
         folder = out if out is not None else Path("output") / f"{d.name}-view"

@@ -22,6 +22,7 @@ one plane).  :mod:`laminate.fold.solve` solves it; the :class:`Mechanism` value 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,7 @@ from laminate.fold.closure import CLOSURE_TOL, closure, closure_geometry, newton
 from laminate.fold.mechanism import Joint, Mechanism
 from laminate.fold.tree import HingeAxis, _axis
 from laminate.layup import flexible_mid_plane
+from laminate.limits import LIMITS, Limits, check_count
 from laminate.manufacture.values import Build, HingeReport
 
 _NUDGE = 0.02  # rad, how far off a singular start the generic configuration lies
@@ -90,6 +92,62 @@ def _hinges_of(design: Design) -> _Hinges:
                     required_gap(design, h), h.kind, h.name) for h in design.hinges))
 
 
+def loop_count(design: Design) -> int:
+    """Independent closed loops of the design's joint graph (hinges and mounts; the world is one
+    vertex): joints less bodies plus connected parts, counted without any geometry.
+
+    >>> from laminate.design.parse import design_from_mapping
+    >>> sq = lambda x, y: [[x, y], [x + 20, y], [x + 20, y + 20], [x, y + 20]]
+    >>> loop_count(design_from_mapping({"name": "pair", "layup": "paper",
+    ...     "bodies": [{"name": "a", "outline": sq(0, 0)}, {"name": "b", "outline": sq(20, 0)}],
+    ...     "hinges": [{"bodies": ["a", "b"]}]}))
+    0
+    """
+    parent: dict[object, object] = {}
+
+    def find(x: object) -> object:
+        parent.setdefault(x, x)
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]  # path halving
+            x = parent[x]
+        return x
+
+    loops = 0
+    edges = [tuple(h.bodies) for h in design.hinges] + [(None, m.body) for m in getattr(design, "mounts", ())]
+    for a, b in edges:
+        ra, rb = find(a), find(b)
+        if ra == rb:
+            loops += 1
+        else:
+            parent[ra] = rb
+    return loops
+
+
+def check_loops(design: Design, limits: Limits = LIMITS) -> None:
+    """Refuse, before any geometry or solving, a design with more closed loops than a fold
+    is solved for (:attr:`laminate.limits.Limits.closed_loops`): the closure analysis is
+    dense linear algebra, cubic in the loops."""
+    check_count(f"design '{design.name}' closed loops of hinges", loop_count(design), limits.closed_loops,
+                "closed loops a fold is solved for")
+
+
+def check_fold_names(design: Design, names: Iterable[str]) -> None:
+    """Refuse, before any building or solving, a ``--fold`` name that is no hinge or mount of
+    ``design`` (the message :meth:`laminate.fold.mechanism.Mechanism.index` gives)."""
+    hinges = [h.name for h in design.hinges]
+    mounts = [m.driver for m in getattr(design, "mounts", ())]
+    known = set(hinges) | set(mounts)
+    for name in names:
+        if name in known:
+            continue
+        listed = ", ".join(hinges) or "none"
+        if len(listed) > 300:  # a tessellation's thousands of hinges: the first few, and how many
+            listed = ", ".join(hinges[:8]) + f", ... ({len(hinges)} hinges)"
+        if mounts:
+            raise DesignError(f"--fold: no hinge or mount named '{name}' (hinges: {listed}; mounts: {', '.join(mounts)})")
+        raise DesignError(f"--fold: no hinge named '{name}' (hinges: {listed})")
+
+
 def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
     """The joint graph of ``build``: a spanning tree from the ground and its loop joints.
 
@@ -105,6 +163,7 @@ def fold_mechanism(build: Build | Design, root: str | None = None) -> Mechanism:
     DesignError
         For an unknown root, or a root given for a mounted design.
     """
+    check_loops(build if isinstance(build, Design) else build.design)  # before any work
     if isinstance(build, Design):
         build = _hinges_of(build)  # type: ignore[assignment]
     d = build.design
@@ -248,4 +307,4 @@ def degrees_of_freedom(build: Build | Design) -> int:
     return fold_mechanism(build).dof
 
 
-__all__ = ["degrees_of_freedom", "fold_mechanism", "mount_zero"]
+__all__ = ["check_fold_names", "check_loops", "degrees_of_freedom", "fold_mechanism", "loop_count", "mount_zero"]

@@ -38,7 +38,7 @@ def export_mjcf(
         if out.is_dir() and not out.is_symlink():
             raise DesignError(f"--out {out} is a folder; give a file name such as {out / 'spm.xml'}")
         check_file(out, is_export, force=force, by="spm export-mjcf")  # before the build; the meshes at the end
-        d = _load(design if design is not None else default_design(), param or [])
+        d = _load(design if design is not None else default_design(), param or [], folds=())
         model = spm_model(build(d), mesh_prefix=out.stem, position_i_gain=position_i_gain)
         write_mjcf(model, out, force=force, by="spm export-mjcf")
     except (DesignError, ValueError, KeyError) as exc:

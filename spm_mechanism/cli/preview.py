@@ -107,7 +107,7 @@ def preview(
     try:
         from spm_mechanism.kinematics.five_bar import KinematicsError
 
-        d = _load(design if design is not None else default_design(), param or [])
+        d = _load(design if design is not None else default_design(), param or [], folds=())
         b = build(d)
         from laminate.io.mesh import (
             collisions, default_min_volume, flat_solids, hinged_pairs, posed_solids, sheet_pairs, summary,

@@ -155,17 +155,20 @@ class DataSettings:
     fit_rows: int = 3000
 
     def __post_init__(self) -> None:
-        _positive_int("data.paths", self.paths)
-        _positive_int("data.fit_rows", self.fit_rows, lo=10)
-        for name in ("duration_s", "rate_hz", "max_velocity_deg_s"):
-            _positive(f"data.{name}", getattr(self, name))
+        _positive_int("data.paths", self.paths, hi=MAX_PATHS)
+        _positive_int("data.fit_rows", self.fit_rows, lo=10, hi=MAX_ROWS)
+        for name, most in (("duration_s", 3600.0), ("rate_hz", 2000.0), ("max_velocity_deg_s", 720.0)):
+            _positive(f"data.{name}", getattr(self, name), most)
         if not (0.0 < self.range_deg < 89.0):
             raise StudyError(f"data.range_deg = {self.range_deg:g} must be in (0, 89)")
-        if not (math.isfinite(self.mocap_noise_deg) and self.mocap_noise_deg >= 0.0):
-            raise StudyError(f"data.mocap_noise_deg = {self.mocap_noise_deg:g} must be finite and >= 0")
+        if not (math.isfinite(self.mocap_noise_deg) and 0.0 <= self.mocap_noise_deg <= 90.0):
+            raise StudyError(f"data.mocap_noise_deg = {self.mocap_noise_deg:g} must be from 0 to 90")
         rows = int(self.paths * math.ceil(self.duration_s * self.rate_hz))
         if rows < 10:
             raise StudyError(f"data set of {self.paths} paths x {self.duration_s:g} s x {self.rate_hz:g} Hz has {rows} rows, need >= 10")
+        if rows > MAX_ROWS:  # every sample simulates and records them all
+            raise StudyError(f"data set of {self.paths} paths x {self.duration_s:g} s x {self.rate_hz:g} Hz has {rows} rows, "
+                             f"more than the limit of {MAX_ROWS} (rows per sample)")
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,7 +181,7 @@ class WorkspaceSettings:
     def __post_init__(self) -> None:
         if not (0.0 < self.range_deg < 89.0):
             raise StudyError(f"workspace.range_deg = {self.range_deg:g} must be in (0, 89)")
-        _positive_int("workspace.grid", self.grid, lo=2)
+        _positive_int("workspace.grid", self.grid, lo=2, hi=MAX_GRID)
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,14 +209,29 @@ class StudyConfig:
         }
 
 
-def _positive(name: str, v: float) -> None:
+#: Bounds on what one sample of a study may ask for (every sample does all of it).
+MAX_PATHS = 1000
+MAX_ROWS = 1_000_000
+MAX_GRID = 201
+
+
+def _shown(v: object) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else f"{text[:20]}... ({len(text)} characters)"
+
+
+def _positive(name: str, v: float, most: float = math.inf) -> None:
     if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-        raise StudyError(f"{name} = {v!r} must be a positive number")
+        raise StudyError(f"{name} = {_shown(v)} must be a positive number")
+    if v > most:
+        raise StudyError(f"{name} = {v:g} is more than the limit of {most:g}")
 
 
-def _positive_int(name: str, v: int, lo: int = 1) -> None:
+def _positive_int(name: str, v: int, lo: int = 1, hi: int | None = None) -> None:
     if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise StudyError(f"{name} = {v!r} must be a whole number >= {lo}")
+        raise StudyError(f"{name} = {_shown(v)} must be a whole number >= {lo}")
+    if hi is not None and v > hi:
+        raise StudyError(f"{name} = {_shown(v)} is more than the limit of {hi}")
 
 
 def config_from_dict(doc: dict[str, Any], where: str = "errors file") -> StudyConfig:
@@ -300,6 +318,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise StudyError(f"{p}: invalid TOML ({exc})") from None
     except RecursionError:
         raise StudyError(f"{p}: nested too deep to read (arrays or tables inside one another)") from None
+    except ValueError as exc:  # tomllib's int() of a number of more than 4300 digits
+        raise StudyError(f"{p}: invalid TOML ({' '.join(str(exc).split(';')[0].split())})") from None
 
 
 def load_config(path: str | Path) -> StudyConfig:

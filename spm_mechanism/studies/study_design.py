@@ -105,10 +105,16 @@ class Grid:
                 "collision_grid": self.collision_grid, **self.config.to_json()}  # fmt: skip
 
 
+#: Designs one grid sweeps (each entry list, and their product).
+MAX_DESIGNS = 10_000
+
+
 def _list(doc: dict[str, Any], key: str, default: list[Any], where: str) -> list[Any]:
     v = doc.get(key, default)
     if not isinstance(v, list) or not v:
-        raise StudyError(f"{where}: {key} must be a non-empty list, got {v!r}")
+        raise StudyError(f"{where}: {key} must be a non-empty list, got {str(v)[:60]!r}")
+    if len(v) > MAX_DESIGNS:  # counted before any entry is looked at
+        raise StudyError(f"{where}: {key} has {len(v)} entries, more than the limit of {MAX_DESIGNS} (designs per grid)")
     return v
 
 
@@ -154,10 +160,12 @@ def grid_from_dict(doc: dict[str, Any], where: str = "grid file") -> Grid:
     if isinstance(n, bool) or not isinstance(n, int) or n < 0 or n == 1 or n > _MAX_COLLISION_GRID:
         raise StudyError(f"{where}: collision_grid = {n!r}: give 0 (off) or 2 to {_MAX_COLLISION_GRID} poses per servo")
     config = config_from_dict({k: doc[k] for k in ("errors", "data", "workspace") if k in doc}, where)
+    count = len(alphas) * len(nums["hinge_gap_mm"]) * len(nums["hinge_width_mm"]) * len(layups)
+    if count > MAX_DESIGNS:  # before the product is made
+        raise StudyError(f"{where}: {count} designs, more than the limit of {MAX_DESIGNS} (designs per grid); "
+                         "split the grid")
     designs = tuple(Design(a, g, w, str(lay)) for a, g, w, lay in
                     itertools.product(alphas, nums["hinge_gap_mm"], nums["hinge_width_mm"], layups))  # fmt: skip
-    if len(designs) > 10_000:
-        raise StudyError(f"{where}: {len(designs)} designs; split a grid of more than 10000 designs")
     return Grid(designs, m, config, n)
 
 

@@ -224,6 +224,27 @@ def prepare(out: Path, header: dict[str, Any], resume: bool) -> dict[int, dict[s
 # --------------------------------------------------------------------------- the cluster
 
 
+def _probe(scheduler: str, timeout: float = 5.0) -> None:
+    """Refuse at once a TCP scheduler address nothing listens on (distributed's client retries a
+    refused connection until its 10 s timeout); other protocols are left to the client."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(scheduler)
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname:
+        return
+    try:
+        port = parts.port or 8786
+    except ValueError:
+        raise EngineError(f"--scheduler {scheduler!r}: the port is not a number from 0 to 65535") from None
+    try:
+        with socket.create_connection((parts.hostname, port), timeout=timeout):
+            pass
+    except (OSError, UnicodeError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+        raise EngineError(f"cannot reach the dask scheduler at {scheduler} ({reason})") from None
+
+
 def _client(scheduler: str | None, workers: int | None, stack: Any) -> tuple[Any, str]:
     from dask.distributed import Client, LocalCluster
 
@@ -275,6 +296,8 @@ def cluster(scheduler: str | None = None, workers: int | None = None) -> Iterato
     Raises :class:`EngineError` (one line) when the scheduler cannot be reached or no
     worker joins, before a study writes anything.
     """
+    if scheduler:
+        _probe(scheduler)  # before dask is imported: a refused address is one line at once
     with contextlib.ExitStack() as stack:
         stack.enter_context(_quiet_sync_cancel())
         client, where = _client(scheduler, workers, stack)
