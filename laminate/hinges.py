@@ -790,7 +790,9 @@ def sweep(layups: Sequence[Layup], gaps: ArrayLike, widths: ArrayLike, *,
                 "axis_drift": f.axis_drift,
                 "axis_drift_max": f.axis_drift_max,
             }
-            meets = np.ones(1, dtype=bool)
+            # A variant whose figures are not numbers (a layup's constants out of range) meets nothing.
+            meets = (np.isfinite(f.bending_stiffness) & np.isfinite(f.twist_stiffness)
+                     & np.isfinite(f.peak_strain) & np.isfinite(f.worst_strain_ratio))
             if target_range is not None:
                 meets = meets & (rng >= target_range * (1 - 1e-9))
             if max_strain == "limit":

@@ -16,6 +16,7 @@ N/mm^2 (MPa), so stiffnesses computed from them come out in N mm.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -27,6 +28,7 @@ ROLES: tuple[str, ...] = ("rigid", "adhesive", "flexible")
 
 #: Colour of a material that gives none (pictures and previews only).
 DEFAULT_COLOR = "#bdbdbd"
+_COLOR = re.compile(r"#[0-9a-fA-F]{6}")  # in full: "#ffffff\n" is no colour
 
 #: Material properties by the key a ``[materials.NAME]`` table gives them under, with
 #: their unit in that table and the factor to the unit held here (N/mm^2, g/cm^3).
@@ -36,6 +38,11 @@ PROPERTIES: dict[str, tuple[str, str, float]] = {
     "shear_modulus": ("shear_modulus", "GPa", 1e3),
     "strain_limit": ("strain_limit", "", 1.0),
 }
+#: The largest figure of each property a material may give, in the units of
+#: :data:`PROPERTIES` (a design file's): beyond them no sheet exists (osmium is 22 590
+#: kg/m^3, diamond's modulus 1 220 GPa), and the hinge model's products overflow to NaN.
+PROPERTY_LIMITS: dict[str, float] = {"density": 100_000.0, "modulus": 10_000.0, "shear_modulus": 10_000.0,
+                                     "strain_limit": 10.0}
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,6 +81,20 @@ class Material:
     color: str = DEFAULT_COLOR
     source: str = ""
     origins: tuple[tuple[str, str], ...] = field(default=(), compare=False)
+
+    def __post_init__(self) -> None:
+        # A Python design builds its materials directly: the same bounds as a [materials] table.
+        for key, (attr, unit, factor) in PROPERTIES.items():
+            v = getattr(self, attr)
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise DesignError(f"material '{self.name}': {key} must be a positive number, got {v!r}")
+            if v > PROPERTY_LIMITS[key] * factor:
+                raise DesignError(f"material '{self.name}': {key} {v / factor:g} {unit} is more than the limit of "
+                                  f"{PROPERTY_LIMITS[key]:g} {unit}".replace("  ", " "))
+        if not (isinstance(self.color, str) and _COLOR.fullmatch(self.color)):
+            raise DesignError(f"material '{self.name}': color must be '#rrggbb', got {self.color!r:.40}")
 
     def origin(self, prop: str) -> str:
         """Where the figure ``prop`` (an attribute name) comes from."""

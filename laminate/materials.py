@@ -29,13 +29,13 @@ from typing import Any
 
 from laminate.errors import DesignError
 from laminate.limits import check_name
-from laminate.layup import ALIASES, DEFAULT_COLOR, MATERIALS, PROPERTIES, Layer, Layup, Material, preset
+from laminate.layup import ALIASES, DEFAULT_COLOR, MATERIALS, PROPERTIES, PROPERTY_LIMITS, Layer, Layup, Material, preset
 
 #: Keys of a ``[materials.NAME]`` table.
 MATERIAL_KEYS = ("density", "modulus", "shear_modulus", "poisson", "strain_limit", "color", "description")
 #: Keys of a layup table (a layup file, or ``[layup]`` inline in a design).
 LAYUP_KEYS = ("name", "description", "units", "materials", "layers", "source")
-_COLOR_RE = re.compile(r"^#[0-9a-fA-F]{6}$")
+_COLOR_RE = re.compile(r"#[0-9a-fA-F]{6}")  # matched in full: "#ffffff\n" is no colour
 #: Table key of each Material attribute, for messages.
 _KEY_OF = {attr: key for key, (attr, _, _) in PROPERTIES.items()}
 
@@ -80,6 +80,9 @@ def material_from_table(source: str, name: str, table: Any) -> Material:
             v = _number(source, f"{where} {key}", table[key])
             if not v > 0:
                 raise DesignError(f"{source}: {where} {key} {v:g} {unit} must be positive".replace("  ", " "))
+            if v > PROPERTY_LIMITS[key]:
+                raise DesignError(f"{source}: {where} {key} {v:g} {unit} is more than the limit of "
+                                  f"{PROPERTY_LIMITS[key]:g} {unit} (no sheet material comes near it)".replace("  ", " "))
             values[attr] = v * factor
             origins[attr] = f"{source} [materials.{name}]"
     if "poisson" in table:
@@ -94,7 +97,7 @@ def material_from_table(source: str, name: str, table: Any) -> Material:
             origins["shear_modulus"] = f"{source} [materials.{name}]: modulus / 2(1 + poisson {nu:g})"
     if "color" in table:
         color = table["color"]
-        if not isinstance(color, str) or not _COLOR_RE.match(color):
+        if not isinstance(color, str) or not _COLOR_RE.fullmatch(color):
             raise DesignError(f"{source}: {where} color must be '#rrggbb', got {short(color)}")
         values["color"] = color.lower()
         origins["color"] = f"{source} [materials.{name}]"

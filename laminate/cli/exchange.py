@@ -135,6 +135,10 @@ def export_cmd(
         if pose and format in _NO_POSE:
             raise DesignError(_NO_POSE[format])
         d = _load(design, param or [], folds=list(pose) if pose else None)
+        if format in ("mjcf", "urdf"):  # masses: every material needs a density, known before the build
+            from laminate.materials import require
+
+            require(d.layup, ("density",), f"laminate export -f {format}")
         target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
         _guard_export(target, format, force)
         files = EXPORTERS[format](build(d), target, root, pose, force)

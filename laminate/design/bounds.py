@@ -48,6 +48,22 @@ def _check_notes(value: Any, where: str, depth: int, limits: Limits) -> None:
                           f"(use a string, number, boolean, array or table)")
 
 
+def label_char_problem(text: str) -> str | None:
+    """Why ``text`` cannot be a label's (a control or a non-character, which XML 1.0
+    cannot hold and no laser engraves), or ``None``.
+
+    >>> label_char_problem("ok 1"), label_char_problem("a\x07b")
+    (None, 'holds the control character U+0007 at 1')
+    """
+    for i, c in enumerate(text):
+        o = ord(c)
+        if o < 0x20 or 0x7F <= o < 0xA0:
+            return f"holds the control character U+{o:04X} at {i}"
+        if 0xD800 <= o <= 0xDFFF or o in (0xFFFE, 0xFFFF):
+            return f"holds U+{o:04X} at {i}, which is no character"
+    return None
+
+
 def _check_labels(labels: Any, limits: Limits) -> None:
     """``notes.labels``: tables of text, x, y (mm) and an optional positive height."""
     if not isinstance(labels, (list, tuple)):
@@ -65,6 +81,9 @@ def _check_labels(labels: Any, limits: Limits) -> None:
             raise DesignError(f"{where}: text must be a string, got {type(text).__name__}")
         if len(text) > limits.label_chars or any(c in text for c in "\r\n\x00"):
             raise DesignError(f"{where}: text must be one line of at most {limits.label_chars} characters")
+        bad = label_char_problem(text)
+        if bad is not None:
+            raise DesignError(f"{where}: text {bad}; a label is engraved text (cut files are XML)")
         for key in ("x", "y", "height"):
             if key not in lab:
                 if key == "height":

@@ -65,13 +65,18 @@ def mass_moments(tri: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
 
 
 def body_inertia(solids: Sequence, meshes: Mapping[int, np.ndarray] | None = None) -> Inertia:
-    """Mass properties of one body's solids (mm, densities g/cm^3) in SI units."""
-    from laminate.layup import MATERIALS
+    """Mass properties of one body's solids (mm, densities g/cm^3) in SI units.
 
+    Each solid's density is its own layer material's (a design's ``[materials.NAME]``
+    table included); a material without one is a :class:`DesignError` naming it.
+    """
     mass, first, second = 0.0, np.zeros(3), np.zeros((3, 3))
     for s in solids:
         tri = triangles(s) if meshes is None else meshes[id(s)]
-        rho = MATERIALS[s.material].density * 1e-6  # g/cm^3 -> kg/mm^3
+        if s.density is None:
+            raise DesignError(f"material '{s.material}' (layer '{s.layer}') has no density, which masses and inertias "
+                              f"need; add density = ... (kg/m^3) to [materials.{s.material}]")
+        rho = s.density * 1e-6  # g/cm^3 -> kg/mm^3
         v, f, q = mass_moments(tri)
         mass += v * rho
         first += f * rho * MM  # kg m

@@ -72,6 +72,7 @@ class Solid:
     color: str
     thickness: float
     manifold: manifold3d.Manifold = field(repr=False)
+    density: float | None = None  # g/cm^3, the layer's own material's (None: it gives none)
 
     @property
     def name(self) -> str:
@@ -95,7 +96,7 @@ class Solid:
     def moved(self, manifold: manifold3d.Manifold) -> Solid:
         """The same body and layer with another shape."""
         return Solid(self.body, self.layer, self.layer_index, self.role, self.material, self.color,
-                     self.thickness, manifold)
+                     self.thickness, manifold, self.density)
 
 
 @dataclass(frozen=True, slots=True)
@@ -157,7 +158,7 @@ def flat_solids(build: Build, tol: Tolerance = TOL) -> tuple[Solid, ...]:
             z0, z1 = bounds[lb.index]
             m = lb.layer.material
             out.append(Solid(body.name, lb.layer.name, lb.index, lb.layer.role, m.name, m.color,
-                             lb.layer.thickness, extrude(share, z0, z1)))
+                             lb.layer.thickness, extrude(share, z0, z1), m.density))
     return tuple(out)
 
 

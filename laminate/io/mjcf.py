@@ -252,11 +252,14 @@ def mjcf_model(
     ------
     DesignError
         For unknown bodies or joints, a reference pose that does not keep every hinge
-        line (or mount axis) in place, or a body without material.
+        line (or mount axis) in place, a body without material, or a material
+        without a density (named, with the key to add).
     """
     from laminate.io.mesh import flat_solids
+    from laminate.materials import require
 
     d = build.design
+    require(d.layup, ("density",), "an MJCF model's masses")  # the design's own materials, before any meshing
     names = [b.name for b in d.bodies]
     model_name = name or d.name
     prefix = mesh_prefix or model_name

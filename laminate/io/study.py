@@ -118,7 +118,12 @@ def json_records(study: Study, progress: Progress | None = None, chunk: int = 50
         for row, srow in zip(zip(*cols), zip(*strains)):  # every layup has a flexible layer
             rec = dict(zip(keys, row))
             rec["layer_strain"] = {n: v for n, v in zip(names, srow) if v == v}  # drop NaN
-            parts.append(sep + json.dumps(rec))
+            try:
+                text = json.dumps(rec, allow_nan=False)
+            except ValueError:  # a figure that is no number: null, as JSON has no NaN
+                text = json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v
+                                   for k, v in rec.items()}, allow_nan=False)
+            parts.append(sep + text)
             sep = ",\n"
         yield "".join(parts)
         if progress is not None:

@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 from xml.sax.saxutils import escape
 
+from laminate.errors import DesignError
 from laminate.geometry import Circle, Ring
 from laminate.manufacture.values import Build, Label
 
@@ -33,6 +34,11 @@ def _cut(item: Ring | Circle, colour: str) -> str:
 
 
 def _label(label: Label) -> str:
+    from laminate.design.bounds import label_char_problem
+
+    bad = label_char_problem(label.text)
+    if bad is not None:  # XML cannot hold it: refused, never a cut file no reader opens
+        raise DesignError(f"label {label.text[:40]!r}: {bad}")
     x, y = label.position
     return (f'<text x="{_f(x)}" y="{_f(-y)}" font-size="{_f(label.height)}" font-family="sans-serif" '
             f'fill="#000000" stroke="none">{escape(label.text)}</text>')

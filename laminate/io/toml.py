@@ -17,11 +17,11 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-_BARE = re.compile(r"^[A-Za-z0-9_-]+$")
+_BARE = re.compile(r"[A-Za-z0-9_-]+")
 
 
 def _key(k: str) -> str:
-    return k if _BARE.match(k) else json.dumps(k)
+    return k if _BARE.fullmatch(k) else json.dumps(k)  # fullmatch: "a\n" is no bare key ($ matches before \n)
 
 
 def _value(v: Any) -> str:

@@ -55,8 +55,10 @@ def urdf_model(build: Build, root: str | None = None, mesh_prefix: str | None = 
         For an unknown root, hinges that close a loop, or a design with mounts.
     """
     from laminate.io.mesh import flat_solids
+    from laminate.materials import require
 
     d = build.design
+    require(d.layup, ("density",), "a URDF model's masses")  # the design's own materials, before any meshing
     names = [b.name for b in d.bodies]
     root = root or names[0]
     if root not in names:

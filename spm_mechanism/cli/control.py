@@ -426,7 +426,7 @@ def track_cmd(
         if len(offset) != 3 or not all(math.isfinite(v) and abs(v) <= 1000.0 for v in offset):
             raise ValueError
     except ValueError:
-        raise fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm, each within +-1000")
+        raise fail(f"--payload-offset {payload_offset[:60]!r}: expected X,Y,Z in mm, each within +-1000")
     if adaptive not in ("sag", "offset"):
         raise fail(f"--adaptive {adaptive!r}: expected sag or offset")
     if (payload > 0.0) and not sim:

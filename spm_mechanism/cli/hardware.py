@@ -18,6 +18,8 @@ import typer
 
 from laminate.cli._common import fail
 
+_MAX_SEED = 2**32 - 1  # seeds numpy takes (as spm's other commands bound them)
+
 servo_app = typer.Typer(help="Dynamixel servos (Protocol 2.0).", no_args_is_help=True, add_completion=False)
 sim_app = typer.Typer(help="Simulated rig: virtual servo bus (pty) and NatNet mocap server.", no_args_is_help=True, add_completion=False)
 
@@ -57,17 +59,17 @@ def scan_cmd(
 
 @sim_app.command("up")
 def up_cmd(
-    seed: int = typer.Option(0, "--seed", min=0, help="Which simulated mechanism (plant errors, marker frames, noise)."),
+    seed: int = typer.Option(0, "--seed", min=0, max=_MAX_SEED, help="Which simulated mechanism (plant errors, marker frames, noise)."),
     mocap_rate: float = typer.Option(300.0, "--mocap-rate", min=1.0, max=2000.0, help="Mocap frames per second (Motive: 240-360)."),
     mocap_port: int = typer.Option(0, "--mocap-port", min=0, max=65535, help="UDP command port of the NatNet server (0: any free port)."),
     drop: float = typer.Option(0.0, "--drop", min=0.0, max=1.0, help="Probability of a dropped servo status packet."),
     corrupt: float = typer.Option(0.0, "--corrupt", min=0.0, max=1.0, help="Probability of a status packet with a bad CRC."),
     late: float = typer.Option(0.0, "--late", min=0.0, max=1.0, help="Probability of a late status packet."),
     overload_after: Optional[int] = typer.Option(None, "--overload-after", min=0, help="Servo 1 overloads after this many status packets."),
-    fault_seed: int = typer.Option(0, "--fault-seed", help="Seed of the bus faults."),
+    fault_seed: int = typer.Option(0, "--fault-seed", min=0, max=_MAX_SEED, help="Seed of the bus faults."),
     mocap_drop: float = typer.Option(0.002, "--mocap-drop", min=0.0, max=1.0, help="Probability of a lost mocap datagram."),
     mocap_loss: float = typer.Option(0.001, "--mocap-loss", min=0.0, max=1.0, help="Per body and frame, probability that tracking is lost for 2-20 frames."),
-    duration: Optional[float] = typer.Option(None, "--duration", min=0.0, help="Stop after this many seconds (default: until Ctrl-C)."),
+    duration: Optional[float] = typer.Option(None, "--duration", min=0.0, max=1e7, help="Stop after this many seconds (default: until Ctrl-C)."),
     payload: float = typer.Option(0.0, "--payload", min=0.0, max=2.0, help="Payload on the plate, kg (sags it through the servos' and links' compliance)."),
     payload_offset: str = typer.Option("0,0,20", "--payload-offset", help="Payload centre of mass X,Y,Z in mm, plate frame."),
     disturbance: Optional[str] = typer.Option(None, "--disturbance", help="Torque on the plate: step:START_S,TX,TY,TZ or slow:PERIOD_S,TX,TY,TZ (N mm, chassis frame)."),
@@ -90,10 +92,10 @@ def up_cmd(
 
     try:
         offset = tuple(float(v) for v in payload_offset.split(","))
-        if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
+        if len(offset) != 3 or not all(math.isfinite(v) and abs(v) <= 1000.0 for v in offset):
             raise ValueError
     except ValueError:
-        raise fail(f"--payload-offset {payload_offset!r}: expected X,Y,Z in mm")
+        raise fail(f"--payload-offset {payload_offset[:60]!r}: expected X,Y,Z in mm, each within +-1000")
     try:
         dist = None if disturbance is None else Disturbance.parse(disturbance)
     except ValueError as exc:

@@ -92,13 +92,13 @@ def _run(out: Path, samples: int, **kw: Any) -> None:
 def tolerance(
     samples: int = typer.Option(..., "--samples", min=1, help="Number of fabricated mechanisms to evaluate."),
     out: Path = typer.Option(..., "--out", help="Output folder (samples.parquet, summary.json, report.md)."),
-    seed: int = typer.Option(0, "--seed", min=0, help="Seed: a row depends only on (seed, sample index)."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**32 - 1, help="Seed: a row depends only on (seed, sample index)."),
     errors: Optional[Path] = typer.Option(None, "--errors", help="TOML file of error distributions and data-set settings."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help=_SCHED_HELP),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help=_WORKERS_HELP),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, max=1024, help=_WORKERS_HELP),
     csv: bool = typer.Option(False, "--csv", help="Write samples.csv instead of samples.parquet."),
     resume: bool = typer.Option(False, "--resume", help="Continue the study in OUT from its written rows."),
-    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, help="Target run time of one task (a batch of samples)."),
+    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, max=3600.0, help="Target run time of one task (a batch of samples)."),
 ) -> None:
     """Draw fabrication errors, build each plant, record, calibrate and measure pointing error over the workspace."""
     _engine_options(scheduler, workers)
@@ -120,12 +120,12 @@ def design(
     out: Path = typer.Option(..., "--out", help="Output folder (samples.parquet, summary.json with the ranking, report.md)."),
     samples_per_design: Optional[int] = typer.Option(None, "--samples-per-design", min=1,
                                                      help="Fabricated mechanisms per design (default: the grid file's, else 10)."),
-    seed: int = typer.Option(0, "--seed", min=0, help="Seed: every design meets the same fabricated errors."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**32 - 1, help="Seed: every design meets the same fabricated errors."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help=_SCHED_HELP),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help=_WORKERS_HELP),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, max=1024, help=_WORKERS_HELP),
     csv: bool = typer.Option(False, "--csv", help="Write samples.csv instead of samples.parquet."),
     resume: bool = typer.Option(False, "--resume", help="Continue the study in OUT from its written rows."),
-    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, help="Target run time of one task (a batch of samples)."),
+    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, max=3600.0, help="Target run time of one task (a batch of samples)."),
 ) -> None:
     """Sweep design parameters with the tolerance evaluation per design, and rank the designs by robustness."""
     _engine_options(scheduler, workers)

@@ -26,6 +26,12 @@ from numpy.typing import ArrayLike, NDArray
 Array = NDArray[np.float64]
 
 
+#: Bounds of a disturbance: torque per component (N mm; ten times a servo's stall torque)
+#: and times (s; a day).
+MAX_TORQUE = 40_000.0
+MAX_SECONDS = 86_400.0
+
+
 @dataclass(frozen=True, slots=True)
 class Disturbance:
     """A torque on the plate (N mm, chassis frame): ``step`` from ``start`` s on, or ``slow``
@@ -41,8 +47,14 @@ class Disturbance:
             raise ValueError(f"disturbance kind {self.kind!r}: expected step or slow")
         if len(self.torque) != 3 or not all(math.isfinite(v) for v in self.torque):
             raise ValueError(f"disturbance torque needs 3 finite numbers (N mm), got {self.torque!r}")
+        if any(abs(v) > MAX_TORQUE for v in self.torque):
+            raise ValueError(f"disturbance torque {self.torque!r} N mm: each component within +-{MAX_TORQUE:g} "
+                             f"(the servos stall at about 4000)")
         if not (self.period > 0 and math.isfinite(self.period)) or not math.isfinite(self.start):
             raise ValueError(f"disturbance period {self.period} s must be > 0 and start {self.start} s finite")
+        if not (1e-3 <= self.period <= MAX_SECONDS and 0.0 <= self.start <= MAX_SECONDS):
+            raise ValueError(f"disturbance period {self.period:g} s must be in [0.001, {MAX_SECONDS:g}] and start "
+                             f"{self.start:g} s in [0, {MAX_SECONDS:g}]")
 
     def at(self, t: float) -> Array:
         """The torque at ``t`` s since the simulator started."""
