@@ -167,7 +167,7 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str,
     layup = data.get("layup")
     if isinstance(layup, str) and layup.endswith(".toml"):
         lp = path.parent / layup
-        if not lp.is_file():
+        if not lp.exists():  # anything there is the reader's to refuse (a pipe, a device, too large)
             raise DesignError(f"{path}: layup file '{layup}' not found (looked for {lp})")
         table = _read_toml(lp, "layup")
         table.setdefault("name", lp.stem)
@@ -180,7 +180,7 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str,
         dp = path.parent / rel
         if dp.suffix.lower() not in DRAWING_SUFFIXES:
             raise DesignError(f"{path}: drawing '{rel}' is not a {', '.join(DRAWING_SUFFIXES)} file")
-        if not dp.is_file():
+        if not dp.exists():  # anything there is the reader's to refuse (a pipe, a device, too large)
             raise DesignError(f"{path}: drawing '{rel}' not found (looked for {dp})")
         from laminate.drawing import merge_sidecar
 

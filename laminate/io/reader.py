@@ -81,9 +81,7 @@ def _limit(limit: str, limits: Limits) -> int:
 
 
 def _too_large(size: int, most: int, limit: str, path: str | os.PathLike[str]) -> InputError:
-    shown = f"{size_text(size)}" if size <= most else f"{size_text(size)} ({size} bytes)"
-    return InputError(errno.EFBIG, f"{shown} is more than the limit of {size_text(most)} ({limit}) "
-                                   "for this kind of file", path)
+    return InputError(errno.EFBIG, f"{size} bytes is more than the limit of {size_text(most)} ({limit})", path)
 
 
 def _open(path: str | os.PathLike[str]) -> int:

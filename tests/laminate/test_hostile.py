@@ -238,6 +238,111 @@ CASES: dict[str, tuple[dict[str, str], list[str], str]] = {
                                      r"--snap -inf mm must be zero or positive"),
 }
 
+MIURA = str(ROOT / "designs/miura.py")
+#: A three-layer layup whose flexible layer is a material of the design's own (``{}``: its table).
+OWN = ('name = "bad"\n[materials.unobtainium]\n{}\n' + layers().replace('"polyester"', '"unobtainium"') + PAIR)
+MJCF_MARK = "<?xml version='1.0'?>\n<!-- Design 'three-link' exported by `laminate export` (format mjcf). -->\n<mujoco/>\n"
+
+#: Issue 20: one writer, one reader, bounded work, no silently wrong output.  File names
+#: starting ``|`` are named pipes, ``%`` sparse files of the size given (see :func:`make`).
+CASES_ISSUE_20: dict[str, tuple[dict[str, str], list[str], str]] = {
+    # the one writer: never a user's file, a link, a pipe
+    "study-out-with-only-users-hinge-study-csv": ({"lab/hinge-study.csv": "my,own\n1,2\n"},
+                                                  ["hinge-study", "--gap", "1,2", "--out", "lab"],
+                                                  r"lab: exists and is not an earlier hinge study .*hinge-study\.csv is not"),
+    "study-out-with-a-study-table-but-no-plots": ({"lab/hinge-study.csv": "layup,kind,type\n"},
+                                                  ["hinge-study", "--gap", "1,2", "--out", "lab"],
+                                                  r"'range\.png' of a hinge study's plots is missing"),
+    "export-mjcf-over-a-users-file-named-like-a-mesh": ({"robot.xml": MJCF_MARK, "robot.base.stl": "my own mesh"},
+                                                        ["export", THREE, "-f", "mjcf", "--out", "robot.xml"],
+                                                        r"robot\.base\.stl: exists and was not written by laminate export"),
+    "export-mjcf-over-a-users-robot-xml": ({"robot.xml": "<mujoco/>"}, ["export", THREE, "-f", "mjcf", "--out", "robot.xml"],
+                                           r"robot\.xml: exists and was not written by laminate export"),
+    "export-fold-over-a-users-file": ({"mine.fold": "{}"}, ["export", THREE, "-f", "fold", "--out", "mine.fold"],
+                                      r"mine\.fold: exists and was not written by laminate export"),
+    "export-fold-out-is-a-symlink": ({"@x.fold": "target.txt", "target.txt": "precious"},
+                                     ["export", THREE, "-f", "fold", "--out", "x.fold", "--force"],
+                                     r"x\.fold: is a symbolic link, not a regular file"),
+    "export-urdf-out-is-a-pipe": ({"|r.urdf": ""}, ["export", THREE, "-f", "urdf", "--out", "r.urdf", "--force"],
+                                  r"r\.urdf: is a named pipe, not a regular file"),
+    "export-mjcf-out-links-to-dev-null": ({"@r.xml": "/dev/null"}, ["export", THREE, "-f", "mjcf", "--out", "r.xml"],
+                                          r"r\.xml: is a symbolic link"),
+    "import-out-is-a-pipe": ({"|x.toml": ""}, ["import", GRIPPER, "--out", "x.toml", "--force"], r"x\.toml: is a named pipe"),
+    "build-out-is-a-symlink-to-a-folder": ({"@out": "real", "real/keep.txt": "x"}, ["build", THREE, "--out", "out"],
+                                           r"out: is a symbolic link; choose another --out"),
+    "preview-out-foreign-folder": ({"mine/thesis.tex": "x"}, ["preview", THREE, "--out", "mine"],
+                                   r"mine: exists and is not an earlier preview"),
+    "build-out-holds-a-link-out": ({"out/manifest.json": '{"kind": "laminate build", "format_version": 2, "files": '
+                                                         '["a"]}', "@out/a": "/etc/passwd"},
+                                   ["build", THREE, "--out", "out"], r"'a' is a symbolic link"),
+    # the one reader: regular files only, of a bounded size
+    "design-is-a-pipe": ({"|f.toml": ""}, ["validate", "f.toml"],
+                         r"f\.toml: cannot read the design file \(is a named pipe, not a regular file\)"),
+    "design-is-dev-zero": ({"@z.toml": "/dev/zero"}, ["build", "z.toml"], r"z\.toml: .*is a device, not a regular file"),
+    "python-design-is-a-pipe": ({"|d.py": ""}, ["validate", "d.py"], r"d\.py: cannot read the design: is a named pipe"),
+    "dxf-is-a-pipe": ({"|d.dxf": ""}, ["validate", "d.dxf"], r"d\.dxf: cannot read the drawing \(is a named pipe"),
+    "svg-is-dev-zero": ({"@z.svg": "/dev/zero"}, ["build", "z.svg"], r"z\.svg: cannot read the drawing \(is a device"),
+    "fold-drawing-is-a-pipe": ({"|d.fold": ""}, ["import", "d.fold", "--out", "x.toml"], r"d\.fold: .*is a named pipe"),
+    "layup-file-is-a-pipe": (toml('name = "bad"\nlayup = "l.toml"\n', PAIR) | {"|l.toml": ""}, ["build", "bad.toml"],
+                             r"l\.toml: cannot read the layup file \(is a named pipe"),
+    "sidecar-drawing-is-dev-zero": (toml('name = "bad"\nlayup = "paper"\ndrawing = "z.dxf"\n') | {"@z.dxf": "/dev/zero"},
+                                    ["build", "bad.toml"], r"z\.dxf: cannot read the drawing \(is a device"),
+    "study-layup-is-a-pipe": ({"|f.toml": ""}, ["hinge-study", "--layup", "f.toml"], r"f\.toml: .*is a named pipe"),
+    "design-over-the-size-limit": ({"%big.toml": str(64 * 2**20 + 1)}, ["validate", "big.toml"],
+                                   r"big\.toml: .*67108865 bytes is more than the limit of 64 MiB \(input_bytes\)"),
+    "drawing-over-the-size-limit": ({"%big.dxf": str(65 * 2**20)}, ["validate", "big.dxf"],
+                                    r"big\.dxf: .*more than the limit of 64 MiB \(input_bytes\)"),
+    # work bounded before it starts
+    "study-gap-19-million-variants": ({}, ["hinge-study", "--gap", "1:20:1e-6"],
+                                      r"--gap '1:20:1e-6': 19000001 values, more than the limit of 2000000 "
+                                      r"\(variants per study\)"),
+    "study-grid-3-million-variants": ({}, ["hinge-study", "--gap", "0.5:4:0.001", "--width", "1:100:0.1"],
+                                      r"the sweep has 3469491 variants, more than the limit of 2000000"),
+    "validate-miura-60x60": ({}, ["validate", MIURA, "-p", "rows=60", "-p", "cols=60"],
+                             r"design 'miura-60x60' closed loops of hinges: 3481 is more than the limit of 300 "
+                             r"\(closed loops a fold is solved for\)"),
+    "preview-miura-30x30": ({}, ["preview", MIURA, "-p", "rows=30", "-p", "cols=30", "--fold", "h-0-0-1=10"],
+                            r"841 is more than the limit of 300"),
+    "preview-unknown-fold-before-the-build": ({}, ["preview", MIURA, "-p", "rows=17", "-p", "cols=17", "--fold", "nope=10"],
+                                              r"--fold: no hinge named 'nope' \(hinges: .*\(544 hinges\)\)"),
+    "export-unknown-fold-before-the-build": ({}, ["export", THREE, "-f", "mjcf", "--fold", "nope=10", "--out", "r.xml"],
+                                             r"--fold: no hinge named 'nope' \(hinges: base-arm, arm-tip\)"),
+    "view-unknown-fold-before-the-build": ({}, ["view", THREE, "--fold", "nope=10", "--out", "v"], r"no hinge named 'nope'"),
+    "param-5000-digits": ({}, ["build", CHAIN, "-p", "n=" + "9" * 5000],
+                          r"--param n: a whole number of 5000 digits is more than the limit of 4300 digits"),
+    "param-5000-brackets": ({}, ["build", CHAIN, "-p", "n=" + "[" * 5000 + "]" * 5000],
+                            r"--param n: the value is nested too deep to read"),
+    "param-array-of-a-5000-digit-number": ({}, ["validate", CHAIN, "-p", "n=[" + "9" * 5000 + "]"],
+                                           r"--param n: Exceeds the limit \(4300 digits\)"),
+    "toml-5000-digit-integer": (toml(HEAD, PAIR, "gap_mm = " + "9" * 5000 + "\n"), ["build", "bad.toml"],
+                                r"bad\.toml: not valid TOML: Exceeds the limit \(4300 digits\)"),
+    # no silently wrong output
+    "mjcf-material-without-density": ({"bad.toml": OWN.format("modulus = 3.0")},
+                                      ["export", "bad.toml", "-f", "mjcf", "--out", "r.xml"],
+                                      r"material 'unobtainium' \(layer 'flex'\) has no density, which laminate export "
+                                      r"-f mjcf needs; add density = \.\.\. to \[materials\.unobtainium\]"),
+    "urdf-material-without-density": ({"bad.toml": OWN.format("modulus = 3.0")},
+                                      ["export", "bad.toml", "-f", "urdf", "--out", "r.urdf"],
+                                      r"'unobtainium' \(layer 'flex'\) has no density, which laminate export -f urdf"),
+    "modulus-1e308": ({"bad.toml": OWN.format("modulus = 1e308")}, ["hinge-study", "--layup", "bad.toml", "--json"],
+                      r"\[materials\.unobtainium\] modulus 1e\+308 GPa is more than the limit of 10000 GPa"),
+    "density-1e308": ({"bad.toml": OWN.format("density = 1e308")}, ["build", "bad.toml"],
+                      r"density 1e\+308 kg/m\^3 is more than the limit of 100000 kg/m\^3"),
+    "colour-with-a-newline": ({"bad.toml": OWN.format('color = "#ffffff\\n"')}, ["build", "bad.toml"],
+                              r"color must be '#rrggbb', got '#ffffff\\n'"),
+    "label-control-character": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "a\\u0007b"\nx = 1\ny = 1\n'),
+                                ["build", "bad.toml", "--format", "svg"],
+                                r"notes\.labels\[0\]: text holds the control character U\+0007 at 1"),
+    "label-noncharacter": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "\\uFFFE"\nx = 1\ny = 1\n'),
+                           ["build", "bad.toml", "--format", "svg"], r"holds U\+FFFE at 0, which is no character"),
+    "python-material-colour-with-a-newline": (
+        py("from laminate.layup import Material\nMaterial('m', color='#ffffff\\n')\n"), ["build", "bad.py"],
+        r"bad\.py: material 'm': color must be '#rrggbb', got '#ffffff\\n'"),
+    "python-material-modulus-inf": (py("from laminate.layup import Material\nMaterial('m', youngs_modulus=1e309)\n"),
+                                    ["build", "bad.py"], r"material 'm': modulus must be a positive number, got inf"),
+}
+CASES.update(CASES_ISSUE_20)
+
 #: Cases run as their own process: sys.exit in a design must not end the tool silently.
 SUBPROCESS: dict[str, tuple[dict[str, str], list[str], str]] = {
     "py-sys-exit-at-import": (py("sys.exit(3)\n"), ["build", "bad.py"], r"bad\.py: importing it called sys\.exit\(3\)"),
@@ -256,7 +361,15 @@ SUBPROCESS: dict[str, tuple[dict[str, str], list[str], str]] = {
 def make(tmp: Path, files: dict[str, str]) -> None:
     for name, text in files.items():
         if name.startswith("@"):  # a symlink
+            (tmp / name[1:]).parent.mkdir(parents=True, exist_ok=True)
             os.symlink(text, tmp / name[1:])
+            continue
+        if name.startswith("|"):  # a named pipe
+            os.mkfifo(tmp / name[1:])
+            continue
+        if name.startswith("%"):  # a sparse file of the size given: large, yet nothing to write
+            with open(tmp / name[1:], "wb") as fh:
+                fh.truncate(int(text))
             continue
         path = tmp / name
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -267,14 +380,23 @@ def make(tmp: Path, files: dict[str, str]) -> None:
 
 
 def tree(folder: Path) -> dict[str, bytes | None]:
-    """Every entry under ``folder`` and its content (None for folders), links not followed."""
+    """Every entry under ``folder`` and its content (None for folders; a link's target, a pipe's
+    kind, a regular file's sha256), links not followed."""
+    import hashlib
+    import stat
+
     out: dict[str, bytes | None] = {}
     for root, dirs, files in os.walk(folder):
         for d in dirs:
             out[os.path.relpath(os.path.join(root, d), folder)] = None
         for f in files:
             p = os.path.join(root, f)
-            out[os.path.relpath(p, folder)] = os.readlink(p).encode() if os.path.islink(p) else Path(p).read_bytes()
+            if os.path.islink(p):
+                out[os.path.relpath(p, folder)] = b"link " + os.readlink(p).encode()
+            elif stat.S_ISFIFO(os.lstat(p).st_mode):
+                out[os.path.relpath(p, folder)] = b"fifo"
+            else:
+                out[os.path.relpath(p, folder)] = hashlib.sha256(Path(p).read_bytes()).digest()
     return out
 
 

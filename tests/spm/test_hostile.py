@@ -352,6 +352,176 @@ CASES: list[Case] = [
 ]
 
 
+# --------------------------------------------------------------------------- issue 20: one writer, one reader
+
+
+def _fifo(name: str) -> Callable[[Path, Path], Path]:
+    """A named pipe (reading it would wait for ever; writing over it is not ours to do)."""
+
+    def make(src: Path, dst: Path) -> Path:
+        os.mkfifo(dst / name)
+        return dst / name
+
+    return make
+
+
+def _link(name: str, target: str) -> Callable[[Path, Path], Path]:
+    def make(src: Path, dst: Path) -> Path:
+        os.symlink(target, dst / name)
+        return dst / name
+
+    return make
+
+
+def _link_to_folder(name: str) -> Callable[[Path, Path], Path]:
+    """A symbolic link to a folder of the user's (inside the case's folder)."""
+
+    def make(src: Path, dst: Path) -> Path:
+        (dst / "real").mkdir()
+        (dst / "real" / "keep.txt").write_text("x")
+        os.symlink("real", dst / name)
+        return dst / name
+
+    return make
+
+
+def _folder(name: str, files: dict[str, bytes]) -> Callable[[Path, Path], Path]:
+    """A folder of the user's holding ``files``."""
+
+    def make(src: Path, dst: Path) -> Path:
+        (dst / name).mkdir()
+        for rel, data in files.items():
+            (dst / name / rel).write_bytes(data)
+        return dst / name
+
+    return make
+
+
+def _sparse(name: str, size: int) -> Callable[[Path, Path], Path]:
+    def make(src: Path, dst: Path) -> Path:
+        with open(dst / name, "wb") as fh:
+            fh.truncate(size)
+        return dst / name
+
+    return make
+
+
+def _copy_with_sidecar(sidecar: Callable[[Path], None]) -> Callable[[Path, Path], Path]:
+    """The good data set copied, its sidecar made by ``sidecar(path)``."""
+
+    def make(src: Path, dst: Path) -> Path:
+        (dst / "c.csv").write_bytes((src / "data.csv").read_bytes())
+        sidecar(dst / "c.csv.json")
+        return dst / "c.csv"
+
+    return make
+
+
+def _spm_export_with_a_users_mesh(src: Path, dst: Path) -> Path:
+    """``robot.xml`` as `spm export-mjcf` marks it, beside a mesh of the user's with the name of one of ours."""
+    (dst / "robot.xml").write_text("<!-- The laminated SPM, exported by `spm export-mjcf`. -->\n<mujoco/>\n")
+    (dst / "robot.crank1.stl").write_bytes(b"solid mine\nendsolid mine\n")
+    return dst / "robot.xml"
+
+
+_STUDY = "study tolerance --samples 2 --out {out}/s"
+CASES_ISSUE_20: list[Case] = [
+    # the one writer: never a user's folder or file, a link, a pipe, an input's sidecar
+    Case("track-out-holds-a-users-thesis", "track euler-sweep --model {in}/cal.npz --sim --out {f}",
+         _folder("thesis", {"chapter1.tex": b"precious"}), want="thesis: exists and is not an earlier spm track"),
+    Case("reproduce-out-holds-a-users-thesis", "reproduce --quick --out {f}", _folder("thesis", {"chapter1.tex": b"x"}),
+         want="is not an earlier spm reproduce report"),
+    Case("track-out-is-a-symlink", "track euler-sweep --model {in}/cal.npz --sim --out {f}", _link_to_folder("t"),
+         want="is a symbolic link"),
+    Case("predict-out-is-a-pipe", "predict {in}/mlp.npz {in}/data.csv --out {f}", _fifo("p.csv"),
+         want="p.csv: is a named pipe, not a regular file"),
+    Case("predict-out-is-a-pipe-with-force", "predict {in}/mlp.npz {in}/data.csv --out {f} --force", _fifo("p.csv"),
+         want="is a named pipe"),
+    Case("predict-out-links-to-dev-full", "predict {in}/mlp.npz {in}/data.csv --out {f} --force", _link("p.csv", "/dev/full"),
+         want="p.csv: is a symbolic link"),
+    Case("predict-out-is-a-users-file", "predict {in}/mlp.npz {in}/data.csv --out {f}", _text("p.csv", "my,own\n"),
+         want="p.csv: exists and was not written by spm; choose another --out (or --force"),
+    Case("workspace-out-is-a-pipe", "workspace --out {f}", _fifo("w.png"), want="w.png: is a named pipe"),
+    Case("workspace-out-is-a-users-png", "workspace --out {f}",
+         lambda s, d: (d / "w.png").write_bytes(b"\x89PNG\r\n\x1a\nmine") and d / "w.png", want="was not written by spm"),
+    Case("export-mjcf-over-a-users-robot-xml", "export-mjcf --out {f}", _text("robot.xml", "<mujoco/>"),
+         want="robot.xml: exists and was not written by spm export-mjcf"),
+    Case("export-mjcf-over-a-users-mesh", "export-mjcf --out {f}", _spm_export_with_a_users_mesh,
+         want="robot.crank1.stl: exists and was not written by spm export-mjcf"),
+    Case("identify-out-is-the-inputs-sidecar", "identify {in}/data.csv --out {in}/data.csv.json --method calibrated",
+         want="is also the sidecar of the data set DATA.csv"),
+    Case("identify-out-is-the-inputs-sidecar-with-force",
+         "identify {in}/data.csv --out {in}/data.csv.json --method calibrated --force", want="would destroy it"),
+    Case("predict-out-is-the-inputs-sidecar", "predict {in}/mlp.npz {in}/data.csv --out {in}/data.csv.json --force",
+         want="is also the sidecar of DATA.csv"),
+    Case("identify-out-is-a-users-file", "identify {in}/data.csv --out {f} --method calibrated", _text("m.npz", "mine"),
+         want="m.npz: exists and was not written by spm"),
+    Case("identify-plot-is-a-users-png", "identify {in}/data.csv --out {out}/m.npz --plot {f} --method calibrated",
+         lambda s, d: (d / "p.png").write_bytes(b"\x89PNG\r\n\x1a\nmine") and d / "p.png", want="--plot"),
+    Case("collect-out-is-a-users-csv", "collect --sim --out {f} --paths 1 --duration 0.1", _text("d.csv", "mine\n"),
+         want="d.csv: exists and was not written by spm"),
+    Case("study-unreachable-scheduler-keeps-a-users-empty-out",
+         "study tolerance --samples 2 --scheduler tcp://127.0.0.1:9 --out {f}", _folder("empty", {}),
+         want="cannot reach the dask scheduler at tcp://127.0.0.1:9"),
+    Case("study-unresolvable-scheduler", "study tolerance --samples 2 --scheduler tcp://spm.invalid:8786 --out {out}/s",
+         want="cannot reach the dask scheduler at tcp://spm.invalid:8786"),
+    Case("study-out-holds-a-users-file", "study tolerance --samples 2 --out {f}", _folder("s", {"notes.txt": b"x"}),
+         want="exists and is not empty"),
+    Case("study-out-is-a-symlink", "study tolerance --samples 2 --out {f}", _link_to_folder("s"), want="is a symbolic link"),
+    Case("study-resume-a-users-study-json", "study tolerance --samples 2 --resume --out {f}",
+         _folder("s", {"study.json": b"[1]"}), want="is not a study's"),
+    # the one reader: regular files only, of a bounded size
+    Case("data-is-a-pipe", "predict {in}/mlp.npz {f} --out {out}/p.csv", _fifo("d.csv"), want="d.csv: cannot read (is a named pipe"),
+    Case("data-is-dev-zero", "identify {f} --out {out}/m.npz", _link("d.csv", "/dev/zero"), want="is a device"),
+    Case("data-over-the-size-limit", "identify {f} --out {out}/m.npz", _sparse("big.csv", 512 * 2**20 + 1),
+         want="536870913 bytes is more than the limit of 512 MiB (data_bytes)"),
+    Case("sidecar-is-a-pipe", "identify {f} --out {out}/m.npz", _copy_with_sidecar(os.mkfifo),
+         want="c.csv.json: cannot read the sidecar (is a named pipe"),
+    Case("model-is-a-pipe", "predict {f} {in}/data.csv --out {out}/p.csv", _fifo("m.npz"), want="m.npz: cannot read model file"),
+    Case("model-is-dev-zero", "track euler-sweep --model {f} --sim", _link("m.npz", "/dev/zero"), want="is a device"),
+    Case("trajectory-is-a-pipe", "track {f} --model {in}/cal.npz --sim", _fifo("t.csv"), want="t.csv: cannot read (is a named pipe"),
+    Case("errors-file-is-a-pipe", _STUDY + " --errors {f}", _fifo("e.toml"), want="e.toml: cannot read (is a named pipe"),
+    Case("grid-file-is-dev-zero", "study design --grid {f} --out {out}/s", _link("g.toml", "/dev/zero"), want="is a device"),
+    Case("spm-design-is-a-pipe", "preview 0 0 --design {f} --out {out}/pv", _fifo("d.py"), want="is a named pipe"),
+    # work bounded before it starts
+    Case("study-samples-1e12", "study tolerance --samples 1000000000000 --out {out}/s",
+         want="--samples 1000000000000 is more than the limit of 10000000"),
+    Case("study-errors-paths-1e6", _STUDY + " --errors {f}", _text("e.toml", "[data]\npaths = 1000000\n"),
+         want="data.paths = 1000000 is more than the limit of 1000"),
+    Case("study-errors-rows-per-sample", _STUDY + " --errors {f}",
+         _text("e.toml", "[data]\npaths = 1000\nduration_s = 3600\nrate_hz = 2000\n"),
+         want="more than the limit of 1000000 (rows per sample)"),
+    Case("study-errors-grid-1e6", _STUDY + " --errors {f}", _text("e.toml", "[workspace]\ngrid = 1000000\n"),
+         want="workspace.grid = 1000000 is more than the limit of 201"),
+    Case("study-errors-5000-digits", _STUDY + " --errors {f}", _text("e.toml", "[data]\npaths = " + "9" * 5000 + "\n"),
+         want="Exceeds the limit (4300 digits)"),
+    Case("study-errors-5000-brackets", _STUDY + " --errors {f}",
+         _text("e.toml", "[data]\npaths = " + "[" * 5000 + "]" * 5000 + "\n"), want="nested too deep"),
+    Case("study-grid-20000-designs", "study design --grid {f} --out {out}/s",
+         _text("g.toml", "hinge_gap_mm = [" + ", ".join(str(1 + i / 10000) for i in range(10_000)) + "]\n"
+                         "hinge_width_mm = [10, 20]\n"), want="20000 designs, more than the limit of 10000"),
+    Case("study-design-samples-1e13", "study design --grid {f} --out {out}/s --samples-per-design 10000000000000",
+         _text("g.toml", "hinge_gap_mm = [3]\n"), want="more than the limit of 10000000"),
+    Case("study-seed-huge", _STUDY + " --seed 99999999999999999999", want="--seed"),
+    Case("study-workers-huge", _STUDY + " --workers 100000", want="--workers"),
+    Case("study-batch-seconds-inf", _STUDY + " --batch-seconds inf", want="--batch-seconds"),
+    Case("preview-param-5000-digits", "preview 0 0 --out {out}/pv -p n=" + "9" * 5000, want="5000 digits"),
+    Case("preview-param-5000-brackets", "preview 0 0 --out {out}/pv -p n=" + "[" * 5000 + "]" * 5000,
+         want="nested too deep"),
+    # simulator options bounded and finite
+    Case("sim-disturbance-huge", "sim up --duration 0.1 --disturbance step:0,1e300,0,0", want="--disturbance"),
+    Case("sim-disturbance-nan", "sim up --duration 0.1 --disturbance slow:nan,1,0,0", want="--disturbance"),
+    Case("sim-disturbance-period-tiny", "sim up --duration 0.1 --disturbance slow:1e-300,1,0,0", want="period"),
+    Case("sim-payload-offset-huge", "sim up --duration 0.1 --payload-offset 1e300,0,0", want="--payload-offset"),
+    Case("sim-payload-offset-nan", "sim up --duration 0.1 --payload-offset nan,0,0", want="--payload-offset"),
+    Case("track-payload-offset-huge", "track euler-sweep --model {in}/cal.npz --sim --payload 0.1 --payload-offset 0,0,1e9",
+         want="--payload-offset"),
+    Case("sim-seed-huge", "sim up --duration 0.1 --seed 99999999999999999999", want="--seed"),
+    Case("sim-fault-seed-negative", "sim up --duration 0.1 --fault-seed -1", want="--fault-seed"),
+]
+CASES += CASES_ISSUE_20
+
+
 def _grid_npy(src: Path, reverse: bool) -> bytes:
     with zipfile.ZipFile(src / "cal.npz") as zf:
         g = np.lib.format.read_array(io.BytesIO(zf.read("calibrated/grid1.npy")))
