@@ -199,7 +199,7 @@ def write(data: Dataset, csv_path: str | os.PathLike[str], *, force: bool = Fals
     """
     p = Path(csv_path)
     side = sidecar_path(p)
-    text = json.dumps(data.meta, indent=2, sort_keys=True) + "\n"
+    text = files.json_text(data.meta, indent=2, sort_keys=True) + "\n"  # JSON has no NaN: null
     files.write_together({p: to_csv_text(data).encode(), side: text.encode()}, is_dataset_file, force=force)
     return p, side
 

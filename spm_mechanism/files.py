@@ -37,6 +37,7 @@ from laminate.io.folder import (FORMAT_VERSION, OutputError, check_destination, 
                                 remove_empty_folder, remove_file, replace_folder, shared_mode, staging, write_files,
                                 write_into, write_manifest)
 from laminate.io.folder import write_file as write_new
+from laminate.io.jsontext import dumps as json_text
 from laminate.io.reader import InputError, read_bytes, read_head, read_text
 
 #: The ``Software`` text chunk of every PNG figure spm writes: its mark.
@@ -111,6 +112,7 @@ def check_folder(out: str | os.PathLike[str], kind: str) -> None:
     check_destination(Path(out), kind)
 
 
-__all__ = ["InputError", "OutputError", "PNG_SOFTWARE", "check_folder", "check_output", "make_folder", "output_folder",
+__all__ = ["InputError", "OutputError", "PNG_SOFTWARE", "check_folder", "check_output", "json_text", "make_folder",
+           "output_folder",
            "png_bytes", "png_is_ours", "read_bytes", "read_head", "read_text", "remove_empty_folder", "remove_file",
            "save_figure", "shared_mode", "write_file", "write_into", "write_new", "write_together"]

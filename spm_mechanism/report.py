@@ -8,7 +8,6 @@ May import control, identification, sim, hardware, kinematics, dataset and files
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import platform
@@ -22,7 +21,7 @@ import numpy as np
 from spm_mechanism.control.tracking import VIRTUAL_POINT_MM, TrackResult
 from spm_mechanism.control.trajectory import euler
 from spm_mechanism.dataset import Dataset
-from spm_mechanism.files import output_folder, read_text, save_figure, write_new
+from spm_mechanism.files import json_text, output_folder, read_text, save_figure, write_new
 
 #: The paper's figures (section "Experimental Identification & Open-loop Control").
 PAPER = {
@@ -169,7 +168,7 @@ def write_track(res: TrackResult, out: str | Path) -> Path:
     out = Path(out)
     with output_folder(out, TRACK_KIND, {"trajectory": res.trajectory, "method": res.method}) as tmp:
         write_new(tmp, "track.csv", track_csv_text(res).encode())
-        write_new(tmp, "track.json", (json.dumps(res.stats(), indent=2) + "\n").encode())
+        write_new(tmp, "track.json", (json_text(res.stats(), indent=2) + "\n").encode())
         plot_track(res, tmp / "euler.png", tmp / "virtual_point.png")
     return out
 
@@ -307,7 +306,7 @@ def reproduce(
 
         results["config"] = {"paths": paths, "duration": duration, "hidden": hidden, "track_duration": track_duration,
                              "track_amplitude": track_amplitude, "sim_seed": sim_seed, "seed": seed}  # fmt: skip
-        write_new(tmp, "results.json", (json.dumps(results, indent=2) + "\n").encode())
+        write_new(tmp, "results.json", (json_text(results, indent=2) + "\n").encode())
         write_new(tmp, "report.md", _report_md(results, paths=paths, duration=duration, hidden=hidden,
                                               track_duration=track_duration, track_amplitude=track_amplitude,
                                               sim_seed=sim_seed, seed=seed).encode())  # fmt: skip

@@ -151,6 +151,14 @@ def warn_unused_snap(design: Path, snap: float) -> None:
                    f"(--snap joins segment ends in {kinds} drawings)", err=True)
 
 
+def json_text(value: Any, indent: int | None = None) -> str:
+    """``value`` as JSON for stdout: a non-finite number is ``null``, never ``NaN`` (which is not
+    JSON); see :func:`laminate.io.jsontext.dumps`."""
+    from laminate.io.jsontext import dumps
+
+    return dumps(value, indent=indent)
+
+
 def os_error(exc: OSError, fallback: object = "") -> str:
     """An OSError as ``path: reason``; ``fallback`` names the path when the error does not."""
     where = exc.filename if exc.filename is not None else fallback

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from laminate.cli._common import console, fail, os_error, plural, warn_unused_snap
+from laminate.cli._common import console, fail, json_text, os_error, plural, warn_unused_snap
 from laminate.cli._table import TableSpec, print_tables
 from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, json_flag, out_dir
 
@@ -148,9 +148,7 @@ def build_cmd(
     except OSError as exc:
         raise fail(os_error(exc, folder if folder is not None else design)) from None
     if json_out:
-        import json
-
-        typer.echo(json.dumps(summary_record(b, folder, formats), indent=2))
+        typer.echo(json_text(summary_record(b, folder, formats), indent=2))
         return
     _summary(b, formats)
     typer.echo(f"wrote {folder}/")

@@ -140,7 +140,7 @@ def export_cmd(
 
             require(d.layup, ("density",), f"laminate export -f {format}")
         target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
-        _guard_export(target, format, force)
+        _guard_export(target, format, force, [b.name for b in d.bodies])
         files = EXPORTERS[format](build(d), target, root, pose, force)
     except (DesignError, ValueError) as exc:
         raise fail(str(exc)) from None
@@ -150,9 +150,9 @@ def export_cmd(
     typer.echo(f"{d.name}: wrote {files[0]}{extra}")
 
 
-def _guard_export(out: Path, fmt: str, force: bool) -> None:
-    """Refuse, before the build, an ``--out`` the writer would refuse (the meshes beside it
-    are checked when their names are known, before anything is written)."""
+def _guard_export(out: Path, fmt: str, force: bool, bodies: list[str]) -> None:
+    """Refuse, before the build, an ``--out`` (or a mesh beside it) the writer would refuse
+    at the end (where they are checked again, before anything is written)."""
     from laminate.errors import DesignError
     from laminate.io.folder import check_file
 
@@ -162,6 +162,11 @@ def _guard_export(out: Path, fmt: str, force: bool) -> None:
     if suffix and out.suffix != suffix:
         raise DesignError(f"{out}: an export in this format is a {suffix} file; name --out accordingly")
     check_file(out, _is_export(fmt), force=force, by="laminate export")
+    if fmt in ("mjcf", "urdf"):
+        from laminate.io.mjcf import is_export, mesh_files
+
+        for mesh in mesh_files(out, bodies):
+            check_file(mesh, is_export, force=force, by="laminate export")
 
 
 def register(app: typer.Typer) -> None:

@@ -10,6 +10,7 @@ is imported.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Iterator
 from typing import Any
 
@@ -157,4 +158,27 @@ def json_text(value: Any) -> str:
     return "".join(json_chunks(value))
 
 
-__all__ = ["Encoded", "json_chunks", "json_text"]
+def finite(value: Any) -> Any:
+    """``value`` with every float that is not finite (NaN, infinities, numpy's too) as ``None``:
+    JSON has no NaN, and ``json.dumps`` would write one that no JSON reader reads.
+
+    >>> finite({"a": [1.0, float("nan")], "b": float("inf"), "c": "x"})
+    {'a': [1.0, None], 'b': None, 'c': 'x'}
+    """
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite(v) for v in value]
+    if isinstance(value, float) or type(value).__name__ in ("float64", "float32", "float16"):
+        f = float(value)
+        return f if math.isfinite(f) else None
+    return value
+
+
+def dumps(value: Any, **kw: Any) -> str:
+    """``json.dumps`` of :func:`finite` ``value``: always JSON (what every ``--json`` and JSON
+    output of both tools prints)."""
+    return json.dumps(finite(value), allow_nan=False, **kw)
+
+
+__all__ = ["Encoded", "dumps", "finite", "json_chunks", "json_text"]

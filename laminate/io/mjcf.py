@@ -438,6 +438,12 @@ def is_export(path: Path, marks: Sequence[str] = MARKS) -> bool:
     return any(m in text for m in marks)
 
 
+def mesh_files(out: Path, bodies: Sequence[str]) -> list[Path]:
+    """The mesh files an export to ``out`` writes beside it (``<out stem>.<body>.stl``), known
+    from the design alone: a command checks them before the build, not only after it."""
+    return [out.parent / f"{out.stem}.{b}.stl" for b in bodies]
+
+
 def write_mjcf(model: MjcfModel, path: str | os.PathLike[str], *, marks: Sequence[str] = MARKS,
                force: bool = False, by: str = "laminate export") -> Path:
     """Write ``model`` to ``path`` and its meshes beside it, whole or not at all.
@@ -497,5 +503,5 @@ def design_model(build: Build, root: str | None = None, mesh_prefix: str | None 
                       comments=comments, keyframes=keyframes)
 
 
-__all__ = ["LOSS_FACTOR", "MARKS", "MjcfModel", "is_export", "PositionServo", "WorldJoint", "design_model", "hinge_angle", "hinge_angles", "hinge_stiffness",
+__all__ = ["LOSS_FACTOR", "MARKS", "MjcfModel", "is_export", "mesh_files", "PositionServo", "WorldJoint", "design_model", "hinge_angle", "hinge_angles", "hinge_stiffness",
            "mjcf_model", "mounted_reference", "write_mjcf"]

@@ -8,7 +8,6 @@ Angles are degrees on the command line and in the CSV files, radians inside.
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import sys
@@ -18,7 +17,7 @@ from typing import Any, Optional
 
 import typer
 
-from laminate.cli._common import fail
+from laminate.cli._common import fail, json_text
 from laminate.cli.options import ForceOpt
 
 _SIM_HELP = "Run against the simulated servo bus and mocap, started in-process."
@@ -257,7 +256,7 @@ def collect_cmd(
             meta_rate = len(data) / (paths * duration)
             data.meta["sample_rate_hz"] = meta_rate
         csv_path, side = dataset.write(data, out, force=force)
-    typer.echo(json.dumps({"out": str(csv_path), "sidecar": str(side), "rows": len(data), "paths": paths,
+    typer.echo(json_text({"out": str(csv_path), "sidecar": str(side), "rows": len(data), "paths": paths,
                            "dropped_frames": data.meta.get("dropped_frames")}))  # fmt: skip
 
 
@@ -360,7 +359,7 @@ def identify_cmd(
     if method == "calibrated":
         summary["parameters"] = [p for p in saved.info.get("parameters", []) if p.get("value") is not None]
         summary["identifiability"] = {k: saved.info.get(k) for k in ("identified", "unknowns", "weak_directions")}
-    typer.echo(json.dumps(summary, indent=2))
+    typer.echo(json_text(summary, indent=2))
 
 
 def predict_cmd(
@@ -388,7 +387,7 @@ def predict_cmd(
         theta = np.degrees(model.predict(data.q01))
         lines = ["theta1,theta2"] + [f"{a!r},{b!r}" for a, b in theta.tolist()]
         files.write_file(out, ("\n".join(lines) + "\n").encode(), None, force=force)
-    typer.echo(json.dumps({"out": str(out), "rows": len(data), "method": model.method}))
+    typer.echo(json_text({"out": str(out), "rows": len(data), "method": model.method}))
 
 
 def track_cmd(
@@ -463,7 +462,7 @@ def track_cmd(
 
             report.write_track(res, out)
             stats["out"] = str(out)
-    typer.echo(json.dumps(stats, indent=2))
+    typer.echo(json_text(stats, indent=2))
 
 
 def reproduce_cmd(
@@ -486,7 +485,7 @@ def reproduce_cmd(
     with _user_errors():
         md = report.reproduce(out, paths=paths, duration=duration, hidden=hidden, track_duration=track_duration,
                               track_amplitude=track_amplitude, seed=seed, sim_seed=sim_seed, progress_factory=_progress)  # fmt: skip
-    typer.echo(json.dumps({"report": str(md)}))
+    typer.echo(json_text({"report": str(md)}))
 
 
 def register(app: typer.Typer) -> None:

@@ -32,13 +32,15 @@ def export_mjcf(
     from spm_mechanism.pattern import default_design
 
     from laminate.io.folder import check_file
-    from laminate.io.mjcf import is_export
+    from laminate.io.mjcf import is_export, mesh_files
 
     try:
         if out.is_dir() and not out.is_symlink():
             raise DesignError(f"--out {out} is a folder; give a file name such as {out / 'spm.xml'}")
         check_file(out, is_export, force=force, by="spm export-mjcf")  # before the build; the meshes at the end
         d = _load(design if design is not None else default_design(), param or [], folds=())
+        for mesh in mesh_files(out, [b.name for b in d.bodies]):  # known from the design: before the build
+            check_file(mesh, is_export, force=force, by="spm export-mjcf")
         model = spm_model(build(d), mesh_prefix=out.stem, position_i_gain=position_i_gain)
         write_mjcf(model, out, force=force, by="spm export-mjcf")
     except (DesignError, ValueError, KeyError) as exc:

@@ -6,7 +6,6 @@ simulators load inside the commands so ``spm --help`` stays fast.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import signal
@@ -16,7 +15,7 @@ from typing import Optional
 
 import typer
 
-from laminate.cli._common import fail
+from laminate.cli._common import fail, json_text
 
 _MAX_SEED = 2**32 - 1  # seeds numpy takes (as spm's other commands bound them)
 
@@ -121,7 +120,7 @@ def up_cmd(
     sys.setswitchinterval(0.0001)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        typer.echo(json.dumps({"port": handle.port, "mocap": handle.mocap_address, "mocap_rate_hz": mocap_rate, "seed": seed,
+        typer.echo(json_text({"port": handle.port, "mocap": handle.mocap_address, "mocap_rate_hz": mocap_rate, "seed": seed,
                                "payload_kg": payload, "payload_offset_mm": list(offset), "disturbance": disturbance}))
         sys.stdout.flush()
         typer.echo(f"servo bus: {handle.port}   mocap (NatNet): {handle.mocap_address}", err=True)

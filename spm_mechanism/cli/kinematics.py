@@ -5,13 +5,12 @@ Angles are degrees here (radians inside).  Output is JSON on stdout.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import typer
 
-from laminate.cli._common import fail
+from laminate.cli._common import fail, json_text
 from laminate.cli.options import ForceOpt
 
 # Negative numbers are arguments here, not options (options such as --strict may come anywhere).
@@ -98,7 +97,7 @@ def fk(
         "normal": R[:, 2].tolist(),
         "passive": np.degrees(five_bar.passive_angles(t1, t2)).tolist(),
     }
-    typer.echo(json.dumps(out))
+    typer.echo(json_text(out))
 
 
 def ik(
@@ -123,7 +122,7 @@ def ik(
     except five_bar.KinematicsError as exc:
         raise fail(str(exc))
     _warn(pose_warnings(float(t1), float(t2)), strict)
-    typer.echo(json.dumps({"theta1": math.degrees(float(t1)), "theta2": math.degrees(float(t2))}))
+    typer.echo(json_text({"theta1": math.degrees(float(t1)), "theta2": math.degrees(float(t2))}))
 
 
 _MAX_GRID = 2001  # servo angles per axis in `workspace` (4 million poses)
@@ -227,7 +226,7 @@ def workspace(
         "min_parallel": float(np.min(s.parallel)),
         "min_normal_z": float(np.min(N[..., 2])),
     }
-    typer.echo(json.dumps(summary))
+    typer.echo(json_text(summary))
 
 
 def register(app: typer.Typer) -> None:

@@ -98,7 +98,7 @@ def test_export_mjcf_keeps_the_users_robot_xml_and_stl(tmp_path):
     r = _spm(["export-mjcf", "--out", xml])
     assert r.exit_code == 2 and "robot.xml: exists and was not written by spm export-mjcf" in r.stderr
     assert xml.read_text() == "<mujoco model='mine'/>" and stl.read_bytes() == b"solid mine\nendsolid\n"
-    xml.unlink()  # the XML gone, the mesh of the user's is still refused (after the build, before any write)
+    xml.unlink()  # the XML gone, the mesh of the user's is still refused (before the build: its name is known)
     r = _spm(["export-mjcf", "--out", xml])
     assert r.exit_code == 2 and "robot.crank1.stl: exists and was not written" in r.stderr
     assert sorted(os.listdir(tmp_path)) == ["robot.crank1.stl"]
