@@ -56,12 +56,14 @@ class Limits:
         Size of a design, layup, drawing, sidecar or settings file (TOML, Python,
         DXF, SVG, FOLD, JSON), bytes: :mod:`laminate.io.reader` refuses a larger one.
     data_bytes:
-        Size of a data file (a data set or trajectory CSV, a model, a study's rows,
-        an earlier output's manifest), bytes.
+        Size of a data file (a data set or trajectory CSV, a model, an earlier
+        output's manifest), bytes.
+    rows_bytes:
+        Size of a study's own rows file (``spm study``'s samples and parts), bytes.
     study_variants:
         Variants one ``laminate hinge-study`` evaluates (about 200 bytes each).
     study_samples:
-        Samples one ``spm study`` runs (its rows are kept in memory).
+        Samples one ``spm study`` runs (its rows are kept in memory, a few kB each).
     """
 
     length_mm: float = 10_000.0
@@ -78,8 +80,9 @@ class Limits:
     closed_loops: int = 300
     input_bytes: int = 64 * 2**20
     data_bytes: int = 512 * 2**20
+    rows_bytes: int = 2 * 2**30
     study_variants: int = 2_000_000
-    study_samples: int = 10_000_000
+    study_samples: int = 1_000_000
 
 
 #: The default limits.

@@ -166,14 +166,30 @@ def _write_fd(fd: int, data: Data, path: Path) -> None:
         raise named(exc, path) from None
 
 
-def _mkdirs(path: Path) -> None:
-    """``path`` and its missing parents as folders (mode as the umask says), naming the one that fails."""
+def _mkdirs(path: Path) -> list[Path]:
+    """``path`` and its missing parents as folders (mode as the umask says), naming the one that
+    fails; the folders this call created, deepest first (for :func:`_unmake` to take back)."""
+    missing = []
+    for p in (path, *path.parents):
+        if p.exists() or p.is_symlink():
+            break
+        missing.append(p)
     try:
         path.mkdir(parents=True, exist_ok=True)
     except FileExistsError:  # a file where a folder should be
         raise OSError(errno.ENOTDIR, "Not a directory", str(_first_file(path))) from None
     except OSError as exc:
         raise named(exc, path) from None
+    return missing
+
+
+def _unmake(folders: Iterable[Path]) -> None:
+    """Remove the folders a failed write created, if they are still empty (never anything else)."""
+    for p in folders:
+        try:
+            p.rmdir()
+        except OSError:
+            return
 
 
 def _first_file(path: Path) -> Path:
@@ -435,11 +451,12 @@ def staging(out: Path, kind: str = "laminate build") -> Iterator[Path]:
     the ``with`` block to move it into place.
     """
     check_destination(out, kind)
-    _mkdirs(out.parent)
+    made = _mkdirs(out.parent)
     with _signals_held_until_release() as handler:  # until the folder's name is held inside the try
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
         except OSError as exc:  # name the destination, not the temporary name it never got
+            _unmake(made)
             raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from None
         try:
             handler.release()  # a signal held so far is raised here, inside
@@ -447,6 +464,7 @@ def staging(out: Path, kind: str = "laminate build") -> Iterator[Path]:
             yield tmp
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
+            _unmake(made)
             raise
 
 
@@ -520,12 +538,13 @@ def write_files(files: Mapping[Path, Data], ours: Ours | None = None, *, force: 
     for p in paths:
         check_file(p, ours, force=force, option=option, by=by)
     written: list[tuple[Path, Path]] = []
+    made: list[Path] = []
     mode = shared_mode()
     with _signals_held_until_release() as handler:
         try:
             handler.release()
             for p, data in zip(paths, files.values()):
-                _mkdirs(p.parent)
+                made += _mkdirs(p.parent)
                 try:
                     fd, name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
                 except OSError as exc:  # name the file asked for, not the temporary
@@ -545,6 +564,7 @@ def write_files(files: Mapping[Path, Data], ours: Ours | None = None, *, force: 
             for tmp, _ in written:
                 if tmp.exists() or tmp.is_symlink():
                     tmp.unlink()
+            _unmake(sorted(made, key=lambda p: -len(p.parts)))
             raise
     return paths
 

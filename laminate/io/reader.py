@@ -10,7 +10,7 @@ whose mark the writer looks for) is read here, and only here:
   ``/dev/zero``, a socket, a folder) is refused at once, before a byte is read.
 - Its size is checked against a limit of :data:`laminate.limits.LIMITS`, named in
   the error: ``input_bytes`` for designs, drawings, sidecars and settings,
-  ``data_bytes`` for data sets, models and rows.  At most the limit and one byte are
+  ``data_bytes`` for data sets and models, ``rows_bytes`` for a study's rows.  At most the limit and one byte are
   ever read, so a file that grows while it is read (or a ``/proc`` file, whose size
   says 0) cannot fill the memory either.
 - Errors are :class:`InputError`, an ``OSError`` that names the file, so every
@@ -36,7 +36,7 @@ import stat
 from laminate.limits import LIMITS, Limits, size_text
 
 #: The limits of :class:`laminate.limits.Limits` a read may be held to.
-SIZE_LIMITS = ("input_bytes", "data_bytes")
+SIZE_LIMITS = ("input_bytes", "data_bytes", "rows_bytes")
 _CHUNK = 1 << 20
 
 

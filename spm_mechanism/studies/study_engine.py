@@ -106,7 +106,7 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     """Rows of a file written by :func:`write_rows`."""
     from spm_mechanism.files import read_bytes
 
-    raw = read_bytes(path, "data_bytes")
+    raw = read_bytes(path, "rows_bytes")
     if path.suffix == ".csv":
         import csv
         import io

@@ -105,7 +105,7 @@ def test_an_export_over_a_users_file_needs_force_and_force_never_follows_a_link(
 
 def test_write_files_writes_every_file_or_none(tmp_path):
     """The files of one output (an MJCF and its meshes) move into place together: a failure
-    writing the last leaves the first untouched and no temporary behind."""
+    writing the last leaves the first untouched, and no temporary or new folder behind."""
     a, b = tmp_path / "a.txt", tmp_path / "sub" / "b.txt"
     a.write_text("old a")
 
@@ -117,7 +117,7 @@ def test_write_files_writes_every_file_or_none(tmp_path):
     with pytest.raises(OSError, match="No space left"):
         folder.write_files({a: b"new a", b: Boom()}, ours=lambda p: True)
     assert a.read_text() == "old a" and not b.exists()
-    assert sorted(p.name for p in tmp_path.rglob("*")) == ["a.txt", "sub"]
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["a.txt"]  # the folder it made for b.txt: gone too
 
 
 @pytest.mark.parametrize("kind", ["link", "fifo", "folder", "users"])

@@ -485,7 +485,7 @@ CASES_ISSUE_20: list[Case] = [
     Case("spm-design-is-a-pipe", "preview 0 0 --design {f} --out {out}/pv", _fifo("d.py"), want="is a named pipe"),
     # work bounded before it starts
     Case("study-samples-1e12", "study tolerance --samples 1000000000000 --out {out}/s",
-         want="--samples 1000000000000 is more than the limit of 10000000"),
+         want="--samples 1000000000000 is more than the limit of 1000000"),
     Case("study-errors-paths-1e6", _STUDY + " --errors {f}", _text("e.toml", "[data]\npaths = 1000000\n"),
          want="data.paths = 1000000 is more than the limit of 1000"),
     Case("study-errors-rows-per-sample", _STUDY + " --errors {f}",
@@ -501,7 +501,7 @@ CASES_ISSUE_20: list[Case] = [
          _text("g.toml", "hinge_gap_mm = [" + ", ".join(str(1 + i / 10000) for i in range(10_000)) + "]\n"
                          "hinge_width_mm = [10, 20]\n"), want="20000 designs, more than the limit of 10000"),
     Case("study-design-samples-1e13", "study design --grid {f} --out {out}/s --samples-per-design 10000000000000",
-         _text("g.toml", "hinge_gap_mm = [3]\n"), want="more than the limit of 10000000"),
+         _text("g.toml", "hinge_gap_mm = [3]\n"), want="more than the limit of 1000000"),
     Case("study-seed-huge", _STUDY + " --seed 99999999999999999999", want="--seed"),
     Case("study-workers-huge", _STUDY + " --workers 100000", want="--workers"),
     Case("study-batch-seconds-inf", _STUDY + " --batch-seconds inf", want="--batch-seconds"),
