@@ -61,14 +61,22 @@ def test_hinge_study_out_holding_only_the_users_hinge_study_csv_is_refused_and_k
     assert os.listdir(lab) == ["hinge-study.csv"] and (lab / "hinge-study.csv").read_text().startswith("sample,")
 
 
-def test_a_hinge_study_from_before_manifests_is_still_recognised_and_replaced(tmp_path):
-    """The old rule's own case: a whole study of ours (table and four plots, no manifest) is replaced."""
+def test_a_hinge_study_from_before_manifests_is_still_recognised(tmp_path):
+    """The old rule's own case: a whole study of ours (its table and four plots, no manifest) may
+    be replaced; without one of the plots, or with a table of another header, it is not one."""
     out = tmp_path / "s"
-    assert _run(["hinge-study", "--gap", "1,2", "--out", str(out)]).exit_code == 0
-    (out / "manifest.json").unlink()
+    out.mkdir()
+    (out / "hinge-study.csv").write_text("layup,kind,type,gap\npaper,simple,simple,1.0\n")
+    plots = ("range.png", "stiffness.png", "twist-ratio.png", "strain.png")
+    for name in plots:
+        (out / name).write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 16)
     assert folder.output_problem(out, "laminate hinge-study") is None
-    assert _run(["hinge-study", "--gap", "1,3", "--out", str(out)]).exit_code == 0
-    assert (out / "manifest.json").is_file()
+    folder.check_destination(out, "laminate hinge-study")
+    (out / "strain.png").unlink()
+    assert "'strain.png' of a hinge study's plots is missing" in folder.output_problem(out, "laminate hinge-study")
+    (out / "strain.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    (out / "hinge-study.csv").write_text("sample,mine\n")
+    assert "is not a hinge study's table" in folder.output_problem(out, "laminate hinge-study")
 
 
 def test_mjcf_export_into_an_earlier_export_keeps_a_users_file_named_like_a_new_mesh(tmp_path):
