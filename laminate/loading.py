@@ -106,12 +106,12 @@ def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:
         return tomllib.loads(read_text(path))
     except tomllib.TOMLDecodeError as exc:
         raise DesignError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
     except RecursionError:
         raise DesignError(f"{path}: nested too deep to read (arrays or tables inside one another)") from None
     except ValueError as exc:  # tomllib's int() of a number of more than 4300 digits
         raise DesignError(f"{path}: not valid TOML: {' '.join(str(exc).split(';')[0].split())}") from None
-    except UnicodeDecodeError as exc:
-        raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:
         raise DesignError(f"{path}: cannot read the {what} file ({exc.strerror})") from None
 

@@ -520,8 +520,8 @@ def check_file(path: Path, ours: Ours | None = None, *, force: bool = False, opt
                 raise OutputError(f"{path}: {parent} is not a folder; choose another {option}")
             break
     if path.exists() and not force and not (ours is not None and ours(path)):
-        hint = " (or --force to replace it)" if option == "--out" else ""
-        raise OutputError(f"{path}: exists and was not written by {by}; choose another {option}{hint}")
+        raise OutputError(f"{path}: exists and was not written by {by}; choose another {option} (or --force to "
+                          "replace it)")
 
 
 def write_files(files: Mapping[Path, Data], ours: Ours | None = None, *, force: bool = False,

@@ -104,6 +104,12 @@ def preview(
             if not p.is_dir():
                 raise fail(f"{p}: exists and is not a folder; choose another --out")
             break
+    from laminate.io.folder import check_destination
+
+    try:  # a folder of the user's is refused now, not after the build (the writer checks again at the end)
+        check_destination(out if out is not None else Path("output") / "spm-preview", "spm preview")
+    except ValueError as exc:
+        raise fail(str(exc)) from None
     try:
         from spm_mechanism.kinematics.five_bar import KinematicsError
 

@@ -431,6 +431,8 @@ CASES_ISSUE_20: list[Case] = [
          _folder("thesis", {"chapter1.tex": b"precious"}), want="thesis: exists and is not an earlier spm track"),
     Case("reproduce-out-holds-a-users-thesis", "reproduce --quick --out {f}", _folder("thesis", {"chapter1.tex": b"x"}),
          want="is not an earlier spm reproduce report"),
+    Case("preview-out-holds-a-users-thesis", "preview 0 0 --out {f}", _folder("thesis", {"chapter1.tex": b"x"}),
+         want="is not an earlier spm preview"),
     Case("track-out-is-a-symlink", "track euler-sweep --model {in}/cal.npz --sim --out {f}", _link_to_folder("t"),
          want="is a symbolic link"),
     Case("predict-out-is-a-pipe", "predict {in}/mlp.npz {in}/data.csv --out {f}", _fifo("p.csv"),
