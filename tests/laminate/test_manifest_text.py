@@ -24,6 +24,44 @@ from laminate.io.jsontext import _is_points, json_text
 
 from .conftest import DESIGNS, chain_mapping
 
+# ------------------------------------------------------------------ dumps: what every --json prints
+
+any_float = st.one_of(st.floats(), st.floats().map(np.float64), st.floats(width=32).map(np.float32))
+json_values = st.recursive(
+    st.one_of(any_float, st.integers(-10**20, 10**20), st.text(max_size=4), st.none(), st.booleans()),
+    lambda inner: st.lists(inner, max_size=4) | st.tuples(inner, inner) | st.dictionaries(st.text(max_size=4), inner, max_size=4),
+    max_leaves=20,
+)
+
+
+def _strict(text: str):
+    """``json.loads`` that refuses ``NaN`` and ``Infinity`` (which are not JSON)."""
+
+    def refuse(token: str):
+        raise ValueError(f"not JSON: {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@settings(max_examples=200, deadline=None)
+@given(json_values)
+def test_json_output_is_strict_json_with_null_for_every_non_finite_number(value):
+    """Issue 20: ``--json`` with a NaN figure printed ``NaN``, which no JSON reader reads.
+    Every output is strict JSON; a number that is not finite reads back as null, the rest as they were."""
+    from laminate.io.jsontext import dumps
+
+    def want(v):
+        if isinstance(v, dict):
+            return {k: want(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [want(x) for x in v]
+        if isinstance(v, (float, np.floating)):
+            return float(v) if math.isfinite(float(v)) else None
+        return v
+
+    assert _strict(dumps(value)) == want(value)
+
+
 # ------------------------------------------------------------------ json_text
 
 

@@ -122,6 +122,40 @@ def test_masses_are_volumes_times_densities(shipped, tmp_path):
             assert np.all(m.body_inertia[m.body(body.name).id] > 0)
 
 
+@pytest.mark.parametrize("fmt", ["mjcf", "urdf"])
+def test_masses_use_the_designs_own_material_densities(tmp_path, fmt):
+    """Issue 20: a ``[materials.fiberglass] density = 18500`` gave the built-in density's mass, and
+    a material of the design's own was a KeyError.  Each body's mass is its layers' volumes times
+    the densities the design's tables give, in both formats, read back from the file written."""
+    import tomllib
+
+    text = (DESIGNS / "three-link.toml").read_text()
+    base = tomllib.loads(text)
+    own = dict(base, layup={
+        "name": "own", "materials": {"fiberglass": {"density": 18500}, "film-z": {"density": 2500, "modulus": 3.0}},
+        "layers": [{"name": "rigid", "material": "fiberglass", "role": "rigid", "thickness": 0.762},
+                   {"name": "flex", "material": "film-z", "role": "flexible", "thickness": 0.127},
+                   {"name": "top", "material": "fiberglass", "role": "rigid", "thickness": 0.762}]})
+    b = laminate.build(laminate.design_from_mapping(own))
+    solids = flat_solids(b)
+    density = {"fiberglass": 18.5, "film-z": 2.5}  # g/cm^3, from the tables above
+    assert {s.material for s in solids} == set(density)
+    if fmt == "mjcf":
+        model = load(design_model(b), tmp_path)
+        got = {body.name: float(model.body_mass[model.body(body.name).id]) for body in b.design.bodies}
+    else:
+        from laminate.io.urdf import urdf_model, write_urdf
+
+        root = ET.parse(write_urdf(urdf_model(b), tmp_path / "robot.urdf")).getroot()
+        got = {link.get("name"): float(link.find("inertial/mass").get("value")) for link in root.iter("link")}
+    for body in b.design.bodies:
+        want = sum(s.volume * density[s.material] * 1e-6 for s in solids if s.body == body.name)
+        default = sum(s.volume * laminate.MATERIALS["fiberglass"].density * 1e-6
+                      for s in solids if s.body == body.name and s.material == "fiberglass")
+        assert got[body.name] == pytest.approx(want, rel=1e-9)
+        assert got[body.name] > 5 * default  # not the built-in fiberglass's (1.85 g/cm^3) mass
+
+
 def test_inertia_and_meshes_agree_with_trimesh(shipped):
     """Our tetrahedron sums against trimesh's mass properties; our STL read back by trimesh."""
     import io
