@@ -36,9 +36,10 @@ READER = "laminate/io/reader.py"
 
 #: (module, function, call) -> why that call is safe where it is.
 EXCEPTIONS: dict[tuple[str, str, str], str] = {
-    ("laminate/io/drawing/dxf.py", "read", "readfile"):
-        "ezdxf detects binary DXF and the code page from the path itself; laminate.io.drawing.read has "
-        "already passed the path through reader.check_input (a regular file within input_bytes)",
+    ("laminate/io/drawing/dxf.py", "_open", "readfile"):
+        "ezdxf (readfile, and recover.readfile for a damaged file) detects binary DXF and the code page from "
+        "the path itself; laminate.io.drawing.read, its only caller, has already passed the path through "
+        "reader.check_input (a regular file within input_bytes)",
     ("laminate/loading.py", "_load_python", "spec_from_file_location"):
         "importlib imports a Python design from its path; reader.check_input refused a pipe, a device "
         "or a file over input_bytes first",

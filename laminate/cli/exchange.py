@@ -17,7 +17,7 @@ from typing import Annotated, Callable, Optional
 import typer
 
 from laminate.cli._common import fail
-from laminate.cli.options import DesignArg, ForceOpt, ParamOpt, SnapOpt, fold_opt
+from laminate.cli.options import DesignArg, DrawingScaleOpt, DrawingUnitsOpt, ForceOpt, ParamOpt, SnapOpt, fold_opt
 
 
 def _fold(build, out: Path, root: str | None, pose: dict[str, float], force: bool) -> list[Path]:
@@ -79,14 +79,17 @@ def import_cmd(
     drawing: Annotated[Path, typer.Argument(help="A drawing (.dxf, .svg, .fold) or a TOML design pointing at one.")],
     out: Annotated[Path, typer.Option(help="The TOML design to write.")],
     snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
     force: ForceOpt = False,
 ) -> None:
-    """Write a drawing's design as plain TOML: bodies with outlines, holes and rivets; hinges with ranges."""
-    from laminate.cli._common import warn_unused_snap
-    from laminate.design.parse import design_from_mapping
+    """Write a drawing's design as plain TOML: bodies with outlines, holes, slits and rivets; hinges with ranges."""
+    from laminate.cli._common import echo_notes, warn_unused_snap
+    from laminate.cli.build import drawing_options
     from laminate.errors import DesignError
     from laminate.io.toml import dumps
-    from laminate.loading import design_mapping_of
+    from laminate.design.parse import design_from_mapping
+    from laminate.loading import design_mapping_of, part_loader
 
     from laminate.io.folder import check_file, write_files
 
@@ -94,11 +97,11 @@ def import_cmd(
         if out.is_dir() and not out.is_symlink():
             raise DesignError(f"{out}: is a folder; give a file name to --out")
         check_file(out, _is_import, force=force)
-        mapping = design_mapping_of(drawing, snap)
+        mapping = design_mapping_of(drawing, snap, drawing_options(drawing_units, drawing_scale))
         warn_unused_snap(drawing, snap)
-        d = design_from_mapping(mapping, source=str(drawing))
-        for note in mapping.get("notes", {}).get("drawing_notes", ()):
-            typer.echo(f"note: {note}", err=True)
+        d = design_from_mapping(mapping, source=str(drawing), load_part=part_loader(drawing, snap))
+        notes = mapping.get("notes", {})
+        echo_notes(notes.get("drawing_notes", ()) if isinstance(notes, dict) else ())
         text = dumps(mapping, f"{IMPORT_MARK} from {drawing.name}; `laminate build` makes the same cut files")
         write_files({out: text.encode("utf-8")}, _is_import, force=force)
     except DesignError as exc:
@@ -117,6 +120,9 @@ def export_cmd(
                                                                      "mounts (default: the first).")] = None,
     fold: fold_opt("A hinge or mount angle; mjcf stores the solved pose as keyframe 'pose'; repeatable.") = None,
     param: ParamOpt = None,
+    snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
     force: ForceOpt = False,
 ) -> None:
     """Export the design for another tool: fold (FOLD 1.2 for Origami Simulator and Rabbit Ear), mjcf (a MuJoCo
@@ -134,7 +140,7 @@ def export_cmd(
         pose = parse_folds(fold or [])
         if pose and format in _NO_POSE:
             raise DesignError(_NO_POSE[format])
-        d = _load(design, param or [], folds=list(pose) if pose else None)
+        d = _load(design, param or [], snap, drawing_units, drawing_scale, folds=list(pose) if pose else None)
         if format in ("mjcf", "urdf"):  # masses: every material needs a density, known before the build
             from laminate.materials import require
 

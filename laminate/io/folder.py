@@ -67,8 +67,8 @@ FORMAT_VERSION = 2
 #: Kinds of output folder, as their manifests say, and what an earlier one is called.
 _WHAT = {"laminate build": "an earlier build", "laminate hinge-study": "an earlier hinge study",
          "laminate preview": "an earlier preview", "spm preview": "an earlier spm preview",
-         "laminate view": "an earlier viewer page", "spm track": "an earlier spm track",
-         "spm reproduce": "an earlier spm reproduce report"}
+         "laminate view": "an earlier viewer page", "laminate section": "an earlier section",
+         "spm track": "an earlier spm track", "spm reproduce": "an earlier spm reproduce report"}
 KINDS = tuple(_WHAT)
 _STUDY_FILES = ("hinge-study.csv", "range.png", "stiffness.png", "twist-ratio.png", "strain.png")
 _PNG = b"\x89PNG\r\n\x1a\n"
