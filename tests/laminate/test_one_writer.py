@@ -8,6 +8,7 @@ output written together or not at all, the umask.
 from __future__ import annotations
 
 import os
+import re
 import stat
 import threading
 from pathlib import Path
@@ -147,6 +148,18 @@ def test_write_files_refuses_what_it_may_not_replace(tmp_path, kind):
     after = os.lstat(p)
     assert (stat.S_IFMT(after.st_mode), after.st_ino) == (stat.S_IFMT(before.st_mode), before.st_ino)
     assert sorted(os.listdir(tmp_path)) == sorted(["out.bin"] + (["target"] if kind == "link" else []))
+
+
+@pytest.mark.parametrize("device", ["/dev/null", "/dev/full"])
+def test_write_files_never_replaces_a_device_even_with_force(device):
+    """Issue 20: ``spm predict --out`` run as root replaced ``/dev/full`` with a regular file.
+    A device is refused by name before any temporary is made beside it, --force or not."""
+    before = os.lstat(device)
+    with pytest.raises(folder.OutputError, match=re.escape(f"{device}: is a device, not a regular file")):
+        folder.write_files({Path(device): b"data"}, ours=lambda q: True, force=True)
+    after = os.lstat(device)
+    assert stat.S_ISCHR(after.st_mode) and (after.st_ino, after.st_rdev) == (before.st_ino, before.st_rdev)
+    assert not [n for n in os.listdir("/dev") if n.startswith(f".{Path(device).name}.")]  # no temporary left
 
 
 @pytest.mark.parametrize("where", ["outside", "inside"])

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 from xml.etree import ElementTree
 
 import pytest
 import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from ezdxf import recover
 from shapely.geometry import Polygon
 from svgelements import SVG, Circle, Close, Line, Move, Path as SvgPath
@@ -156,3 +159,31 @@ def test_fold_export_replaces_its_own_file_but_never_the_users(tmp_path):
     r = runner.invoke(app, args)
     assert r.exit_code == 2 and "was not written by laminate export" in r.output
     assert out.read_text() == '{"file_creator": "Rabbit Ear"}'
+
+
+@pytest.fixture(scope="module")
+def three_link_build() -> laminate.Build:
+    return laminate.build(laminate.load_design(DESIGNS / "three-link.toml"))
+
+
+@settings(max_examples=120, deadline=None)
+@given(text=st.text(alphabet=st.characters(), max_size=30)
+       | st.sampled_from(["<!--", "]]>", "&amp;", "</text><script>", "\x07", "a\x1bb", "\x7f", "\x85", "\ufffe"]))
+def test_svg_cut_files_are_well_formed_xml_whatever_a_label_holds(three_link_build, text):
+    """Issue 20: a label holding a control character made an SVG cut file no XML reader opens.
+    Whatever the text, the file parses and gives the label back exactly, or the writer refuses
+    it in one DesignError naming the character (nothing half-made)."""
+    import dataclasses
+
+    from laminate.design.bounds import label_char_problem
+    from laminate.io import svg as svg_io
+    from laminate.manufacture.values import Label
+
+    b = dataclasses.replace(three_link_build, release_labels=(Label(text, (5.0, 5.0), 2.0),))
+    bad = label_char_problem(text)
+    if bad is not None:
+        with pytest.raises(laminate.DesignError, match=re.escape(bad)):
+            svg_io.render(b)
+        return
+    root = ElementTree.fromstring(svg_io.render(b)["release.svg"])
+    assert [t.text or "" for t in root.iter(f"{NS}text")] == [text]
