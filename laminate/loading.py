@@ -1,6 +1,6 @@
 """Loading designs from files: TOML data, Python modules with ``design(**params)``, drawings.
 
-The only file access of the core, done with the standard library.  A TOML design may
+The only file access of the core, through the one reader (:mod:`laminate.io.reader`).  A TOML design may
 name a layup file (``layup = "layups/lab.toml"``) and a drawing (``drawing =
 "gripper.dxf"``), both relative to it; drawings (``.dxf``, ``.svg``, ``.fold``) are
 read by :mod:`laminate.io.drawing`, the one thing imported from the I/O layer, and
@@ -24,6 +24,10 @@ from laminate.limits import check_snap
 from laminate.tolerance import DEFAULT_SNAP
 from laminate.units import UNITS
 
+#: Digits of the longest whole number a ``--param`` or a TOML file may hold (Python's own
+#: limit on converting text to ``int``, which guards against quadratic-time conversions).
+_MAX_DIGITS = sys.get_int_max_str_digits() or 4300
+
 if TYPE_CHECKING:
     from laminate.drawing import DrawingOptions
 
@@ -46,6 +50,9 @@ def parse_param(text: str) -> tuple[str, Any]:
     # them without importing the TOML parser (a tenth of a small build's start).
     digits = value[1:] if value[:1] in ("+", "-") else value
     if digits.isascii() and digits.isdigit() and (digits == "0" or digits[0] != "0"):
+        if len(digits) > _MAX_DIGITS:  # int() itself refuses them, with a traceback
+            raise DesignError(f"--param {key}: a whole number of {len(digits)} digits is more than the limit of "
+                              f"{_MAX_DIGITS} digits")
         return key, int(value)
     if value in ("true", "false"):
         return key, value == "true"
@@ -55,6 +62,10 @@ def parse_param(text: str) -> tuple[str, Any]:
         return key, tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
         return key, value
+    except RecursionError:
+        raise DesignError(f"--param {key}: the value is nested too deep to read (arrays inside one another)") from None
+    except ValueError as exc:  # a number inside an array of more digits than int() reads
+        raise DesignError(f"--param {key}: {' '.join(str(exc).split(';')[0].split())}") from None
 
 
 def load_design(path: str | Path, **params: Any) -> Design:
@@ -86,7 +97,7 @@ def load(path: str | Path, params: dict[str, Any] | None = None, snap: float = D
     check_snap(snap)
     _cli_options(drawing)
     try:
-        if not path.is_file():
+        if not path.exists():
             raise DesignError(f"{path}: no such design file")
         here = path.resolve()
         if here in _within:
@@ -120,12 +131,18 @@ def part_loader(path: str | Path, snap: float = DEFAULT_SNAP,
 def _read_toml(path: Path, what: str = "design") -> dict[str, Any]:
     import tomllib  # TOML designs and layups only: a .py design needs no parser
 
+    from laminate.io.reader import read_text  # the one reader: a regular file, of a bounded size
+
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(read_text(path))
     except tomllib.TOMLDecodeError as exc:
         raise DesignError(f"{path}: not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
         raise DesignError(f"{path}: not a text file ({exc.reason} at byte {exc.start})") from None
+    except RecursionError:
+        raise DesignError(f"{path}: nested too deep to read (arrays or tables inside one another)") from None
+    except ValueError as exc:  # tomllib's int() of a number of more than 4300 digits
+        raise DesignError(f"{path}: not valid TOML: {' '.join(str(exc).split(';')[0].split())}") from None
     except OSError as exc:
         raise DesignError(f"{path}: cannot read the {what} file ({exc.strerror})") from None
 
@@ -210,7 +227,7 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP,
     layup = data.get("layup")
     if isinstance(layup, str) and layup.endswith(".toml"):
         lp = path.parent / layup
-        if not lp.is_file():
+        if not lp.exists():  # anything there is the reader's to refuse (a pipe, a device, too large)
             raise DesignError(f"{path}: layup file '{layup}' not found (looked for {lp})")
         table = _read_toml(lp, "layup")
         table.setdefault("name", lp.stem)
@@ -227,7 +244,7 @@ def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP,
         dp = path.parent / rel
         if dp.suffix.lower() not in DRAWING_SUFFIXES:
             raise DesignError(f"{path}: drawing '{rel}' is not a {', '.join(DRAWING_SUFFIXES)} file")
-        if not dp.is_file():
+        if not dp.exists():  # anything there is the reader's to refuse (a pipe, a device, too large)
             raise DesignError(f"{path}: drawing '{rel}' not found (looked for {dp})")
         from laminate.drawing import check_sidecar_keys, merge_sidecar
 
@@ -251,6 +268,9 @@ def _user_code_error(path: Path, what: str, exc: BaseException) -> DesignError:
 
 
 def _load_python(path: Path, params: dict[str, Any]) -> Design:
+    from laminate.io.reader import check_input  # importlib reads the file itself: the reader's bounds first
+
+    check_input(path)
     name = f"laminate_design_{path.stem.replace('-', '_')}"
     spec = importlib.util.spec_from_file_location(name, path)
     if spec is None or spec.loader is None:

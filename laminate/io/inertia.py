@@ -26,6 +26,9 @@ from laminate.errors import DesignError
 
 #: Metres per millimetre.
 MM = 1e-3
+#: The start of every binary STL's 80-byte header this toolkit writes (its mark: see
+#: :func:`laminate.io.mjcf.is_export`).
+STL_HEADER = b"laminate binary STL"
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,13 +65,18 @@ def mass_moments(tri: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
 
 
 def body_inertia(solids: Sequence, meshes: Mapping[int, np.ndarray] | None = None) -> Inertia:
-    """Mass properties of one body's solids (mm, densities g/cm^3) in SI units."""
-    from laminate.layup import MATERIALS
+    """Mass properties of one body's solids (mm, densities g/cm^3) in SI units.
 
+    Each solid's density is its own layer material's (a design's ``[materials.NAME]``
+    table included); a material without one is a :class:`DesignError` naming it.
+    """
     mass, first, second = 0.0, np.zeros(3), np.zeros((3, 3))
     for s in solids:
         tri = triangles(s) if meshes is None else meshes[id(s)]
-        rho = MATERIALS[s.material].density * 1e-6  # g/cm^3 -> kg/mm^3
+        if s.density is None:
+            raise DesignError(f"material '{s.material}' (layer '{s.layer}') has no density, which masses and inertias "
+                              f"need; add density = ... (kg/m^3) to [materials.{s.material}]")
+        rho = s.density * 1e-6  # g/cm^3 -> kg/mm^3
         v, f, q = mass_moments(tri)
         mass += v * rho
         first += f * rho * MM  # kg m
@@ -90,7 +98,7 @@ def binary_stl(parts: Sequence[np.ndarray]) -> bytes:
     n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
     rec = np.zeros(len(tri), dtype=[("normal", "<f4", 3), ("verts", "<f4", (3, 3)), ("attr", "<u2")])
     rec["normal"], rec["verts"] = n, tri
-    return b"laminate binary STL, mm".ljust(80, b" ") + np.uint32(len(tri)).tobytes() + rec.tobytes()
+    return (STL_HEADER + b", mm").ljust(80, b" ") + np.uint32(len(tri)).tobytes() + rec.tobytes()
 
 
 def body_meshes(solids: Sequence, names: Sequence[str]) -> tuple[dict[str, Inertia], dict[str, bytes]]:
@@ -113,4 +121,4 @@ def about_line(inertia: Inertia, point: np.ndarray, direction: np.ndarray) -> fl
     return float(direction @ inertia.tensor @ direction) + inertia.mass * float(perp @ perp)
 
 
-__all__ = ["Inertia", "about_line", "binary_stl", "body_inertia", "body_meshes", "mass_moments", "triangles"]
+__all__ = ["STL_HEADER", "Inertia", "about_line", "binary_stl", "body_inertia", "body_meshes", "mass_moments", "triangles"]

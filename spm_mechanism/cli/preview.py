@@ -104,10 +104,16 @@ def preview(
             if not p.is_dir():
                 raise fail(f"{p}: exists and is not a folder; choose another --out")
             break
+    from laminate.io.folder import check_destination
+
+    try:  # a folder of the user's is refused now, not after the build (the writer checks again at the end)
+        check_destination(out if out is not None else Path("output") / "spm-preview", "spm preview")
+    except ValueError as exc:
+        raise fail(str(exc)) from None
     try:
         from spm_mechanism.kinematics.five_bar import KinematicsError
 
-        d = _load(design if design is not None else default_design(), param or [])
+        d = _load(design if design is not None else default_design(), param or [], folds=())
         b = build(d)
         from laminate.io.mesh import (
             collisions, default_min_volume, flat_solids, hinged_pairs, posed_solids, sheet_pairs, summary,

@@ -43,6 +43,15 @@ def _engine_options(scheduler: Optional[str], workers: Optional[int]) -> None:
         raise fail(f"--scheduler {scheduler!r} needs a protocol, e.g. tcp://HOST:8786")
 
 
+def _samples(n: int, what: str = "--samples") -> None:
+    """Refuse, before any work, a study larger than ``laminate.limits.LIMITS.study_samples``."""
+    from laminate.limits import LIMITS
+
+    if n > LIMITS.study_samples:
+        raise fail(f"{what} {n} is more than the limit of {LIMITS.study_samples} (samples per study; its rows "
+                   "are held in memory): split it, or --resume a smaller one")
+
+
 def _run(out: Path, samples: int, **kw: Any) -> None:
     from spm_mechanism.studies import study_engine
 
@@ -63,6 +72,10 @@ def _run(out: Path, samples: int, **kw: Any) -> None:
             raise typer.Exit(130) from None
         except (study_engine.EngineError, ValueError) as exc:
             raise fail(" ".join(str(exc).split())) from None
+        except OSError as exc:
+            from laminate.cli._common import os_error
+
+            raise fail(os_error(exc, out)) from None
     rows = outcome.rows
     path = study_engine.samples_path(out, kw.get("csv", False))
     import numpy as np
@@ -79,16 +92,17 @@ def _run(out: Path, samples: int, **kw: Any) -> None:
 def tolerance(
     samples: int = typer.Option(..., "--samples", min=1, help="Number of fabricated mechanisms to evaluate."),
     out: Path = typer.Option(..., "--out", help="Output folder (samples.parquet, summary.json, report.md)."),
-    seed: int = typer.Option(0, "--seed", min=0, help="Seed: a row depends only on (seed, sample index)."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**32 - 1, help="Seed: a row depends only on (seed, sample index)."),
     errors: Optional[Path] = typer.Option(None, "--errors", help="TOML file of error distributions and data-set settings."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help=_SCHED_HELP),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help=_WORKERS_HELP),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, max=1024, help=_WORKERS_HELP),
     csv: bool = typer.Option(False, "--csv", help="Write samples.csv instead of samples.parquet."),
     resume: bool = typer.Option(False, "--resume", help="Continue the study in OUT from its written rows."),
-    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, help="Target run time of one task (a batch of samples)."),
+    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, max=3600.0, help="Target run time of one task (a batch of samples)."),
 ) -> None:
     """Draw fabrication errors, build each plant, record, calibrate and measure pointing error over the workspace."""
     _engine_options(scheduler, workers)
+    _samples(samples)
     from spm_mechanism.studies import study
 
     try:
@@ -106,12 +120,12 @@ def design(
     out: Path = typer.Option(..., "--out", help="Output folder (samples.parquet, summary.json with the ranking, report.md)."),
     samples_per_design: Optional[int] = typer.Option(None, "--samples-per-design", min=1,
                                                      help="Fabricated mechanisms per design (default: the grid file's, else 10)."),
-    seed: int = typer.Option(0, "--seed", min=0, help="Seed: every design meets the same fabricated errors."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**32 - 1, help="Seed: every design meets the same fabricated errors."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help=_SCHED_HELP),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1, help=_WORKERS_HELP),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, max=1024, help=_WORKERS_HELP),
     csv: bool = typer.Option(False, "--csv", help="Write samples.csv instead of samples.parquet."),
     resume: bool = typer.Option(False, "--resume", help="Continue the study in OUT from its written rows."),
-    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, help="Target run time of one task (a batch of samples)."),
+    batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, max=3600.0, help="Target run time of one task (a batch of samples)."),
 ) -> None:
     """Sweep design parameters with the tolerance evaluation per design, and rank the designs by robustness."""
     _engine_options(scheduler, workers)
@@ -126,6 +140,7 @@ def design(
     if samples_per_design is not None:
         g = replace(g, samples_per_design=samples_per_design)
     n = len(g.designs) * g.samples_per_design
+    _samples(n, f"{len(g.designs)} designs x {g.samples_per_design} samples per design =")
     _run(out, n, kind="design", task=study_design.evaluate_design_batch, task_args=(g, seed),
          columns=study_design.columns(), seed=seed, settings=g.to_json(), title="Design study of the laminated SPM",
          csv=csv, resume=resume, scheduler=scheduler, workers=workers, batch_seconds=batch_seconds)  # fmt: skip
