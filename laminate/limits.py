@@ -57,7 +57,8 @@ class Limits:
         Nesting depth of ``notes``.
     closed_loops:
         Independent closed loops of hinges a fold is solved for (the loop-closure
-        analysis is dense linear algebra, cubic in the loops: 300 take seconds).
+        analysis is dense linear algebra, cubic in the loops: the 361 of a 20x20 Miura
+        sheet, which issue 24 previews in seconds, take about a second; 500 a few).
     input_bytes:
         Size of a design, layup, drawing, sidecar or settings file (TOML, Python,
         DXF, SVG, FOLD, JSON), bytes: :mod:`laminate.io.reader` refuses a larger one.
@@ -93,7 +94,7 @@ class Limits:
     label_chars: int = 200
     name_chars: int = 100
     notes_depth: int = 32
-    closed_loops: int = 300
+    closed_loops: int = 500
     input_bytes: int = 64 * 2**20
     data_bytes: int = 512 * 2**20
     rows_bytes: int = 2 * 2**30

@@ -411,3 +411,17 @@ def test_the_miura_sheet_takes_its_drawn_branch_from_flat():
     for sign in (1, -1):  # against its sense the driver folds the mirror image of the assignment
         s = solve_fold(d, {"z001-001": sign * mv["z001-001"] * math.radians(70)}, model="pin")
         assert s.dof == 1 and all(v * mv[k] * sign > 0 for k, v in s.angles.items())
+
+
+def test_the_loop_limit_admits_the_20x20_miura_sheet_issue_24_previews():
+    # Issue 20's bound on closed loops (dense closure analysis) came in at 300; issue 24's
+    # preview of a 20x20 Miura sheet (361 loops, about a second to fold) must stay allowed,
+    # and a 30x30 sheet (841) stays refused before any work.
+    from laminate.fold.graph import check_loops, loop_count
+    from laminate.limits import LIMITS
+
+    d = laminate.load_design(DESIGNS / "miura.py", rows=20, cols=20)
+    assert loop_count(d) == 361 <= LIMITS.closed_loops
+    check_loops(d)
+    with pytest.raises(laminate.DesignError, match=r"841 is more than the limit"):
+        check_loops(laminate.load_design(DESIGNS / "miura.py", rows=30, cols=30))

@@ -299,10 +299,10 @@ CASES_ISSUE_20: dict[str, tuple[dict[str, str], list[str], str]] = {
     "study-grid-3-million-variants": ({}, ["hinge-study", "--gap", "0.5:4:0.001", "--width", "1:100:0.1"],
                                       r"the sweep has 3469491 variants, more than the limit of 2000000"),
     "validate-miura-60x60": ({}, ["validate", MIURA, "-p", "rows=60", "-p", "cols=60"],
-                             r"design 'miura-60x60' closed loops of hinges: 3481 is more than the limit of 300 "
+                             r"design 'miura-60x60' closed loops of hinges: 3481 is more than the limit of 500 "
                              r"\(closed loops a fold is solved for\)"),
     "preview-miura-30x30": ({}, ["preview", MIURA, "-p", "rows=30", "-p", "cols=30", "--fold", "h-0-0-1=10"],
-                            r"841 is more than the limit of 300"),
+                            r"841 is more than the limit of 500"),
     "preview-unknown-fold-before-the-build": ({}, ["preview", MIURA, "-p", "rows=17", "-p", "cols=17", "--fold", "nope=10"],
                                               r"--fold: no hinge named 'nope' \(hinges: .*\(544 hinges\)\)"),
     "export-unknown-fold-before-the-build": ({}, ["export", THREE, "-f", "mjcf", "--fold", "nope=10", "--out", "r.xml"],
