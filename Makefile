@@ -13,7 +13,9 @@ CHROMIUM   := /usr/bin/chromium
 LOCK       := requirements.lock
 BUILD_LOCK := requirements-build.lock
 
-$(STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK)
+# The editable install runs the build step that puts three.js (pinned in tools/package-lock.json)
+# into laminate/io/three/ (tools/build_three.py: from tools/node_modules, npm's cache or the registry).
+$(STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK) tools/package-lock.json tools/build_three.py
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --require-hashes -r $(BUILD_LOCK)
 	$(PY) -m pip install --quiet --require-hashes -r $(LOCK)
@@ -23,11 +25,12 @@ $(STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK)
 	$(PY) -m compileall -q laminate spm_mechanism
 	touch $(STAMP)
 
-# Regenerate the locks from pyproject.toml (needs PyPI); commit both files.
+# Regenerate the locks from pyproject.toml (needs PyPI); commit both files. The lock holds every
+# extra (`all`) and the test tools (`dev`): what `make demo` and `make test` install.
 lock:
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet uv
-	$(VENV)/bin/uv pip compile pyproject.toml --extra dev --extra ml --generate-hashes \
+	$(VENV)/bin/uv pip compile pyproject.toml --extra all --extra dev --generate-hashes \
 	    --python-version 3.11 --quiet -o $(LOCK)
 	printf 'setuptools>=77\nwheel\n' | $(VENV)/bin/uv pip compile - --generate-hashes \
 	    --python-version 3.11 --quiet -o $(BUILD_LOCK)
@@ -39,7 +42,7 @@ test-latest: $(NODE_STAMP) $(CHROMIUM)
 	rm -rf $(LATEST)
 	$(PYTHON) -m venv $(LATEST)
 	$(LATEST)/bin/python -m pip install --quiet --upgrade pip
-	$(LATEST)/bin/python -m pip install --quiet --upgrade --upgrade-strategy eager -e '.[dev,ml]'
+	$(LATEST)/bin/python -m pip install --quiet --upgrade --upgrade-strategy eager -e '.[dev]'
 	$(LATEST)/bin/python -m pip list --format=freeze > $(LATEST)/versions.txt
 	$(LATEST)/bin/python -m pytest -n 2 -q
 

@@ -13,11 +13,12 @@ Layout, top to bottom; a part imports only parts on rows below its own (which on
     control                 collection, trajectories, the loop and its policies
     identification, sim     inverse models and their files; the wire-level simulators
     plants, hardware        simulated mechanisms; servo and mocap I/O
-    pattern, mjcf           the flat pattern ``designs/spm.py``: collisions; its MuJoCo model
+    flat_pattern, pattern,  the flat pattern (the design ``designs/spm.py`` names): its
+    mjcf                    collisions; its MuJoCo model
     dataset                 recorded data sets (CSV and JSON sidecar)
     kinematics, files       the five-bar and rotations; files written whole
 
-The laminate core is imported only by pattern, mjcf, studies and cli.
+The laminate core is imported only by flat_pattern, pattern, mjcf, studies and cli.
 """
 
 __version__ = "0.1.0"

@@ -15,10 +15,8 @@ from pathlib import Path
 
 
 def default_design() -> Path:
-    """``designs/spm.py`` of this repository."""
-    import spm_mechanism
-
-    return Path(spm_mechanism.__file__).resolve().parents[1] / "designs" / "spm.py"
+    """The SPM's design file, :mod:`spm_mechanism.flat_pattern` (found without importing it)."""
+    return Path(__file__).resolve().with_name("flat_pattern.py")
 
 
 def hinge_overfolds(build, theta1, theta2, geometry=None) -> list[dict]:

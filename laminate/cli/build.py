@@ -9,7 +9,7 @@ import typer
 
 from laminate.cli._common import console, fail, os_error, plural, warn_unused_snap
 from laminate.cli._table import TableSpec, print_tables
-from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, json_flag, out_dir
+from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, default_output, json_flag, out_dir
 
 
 _MAX_ROWS = 40  # rows of the hinge and relief tables; the manifest has every one
@@ -133,7 +133,7 @@ def build_cmd(
         b = build(d, kerf=kerf)
         from laminate.io import write_build
 
-        folder = out if out is not None else Path("output") / d.name
+        folder = out if out is not None else default_output(design, d.name)
         folder = write_build(b, folder, design_file=design, params=params, formats=formats)
     except DesignError as exc:
         raise fail(str(exc)) from None

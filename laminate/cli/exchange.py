@@ -16,7 +16,7 @@ from typing import Annotated, Callable, Optional
 import typer
 
 from laminate.cli._common import fail
-from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, fold_opt
+from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, default_output, fold_opt
 
 
 def _fold(build, out: Path, root: str | None, pose: dict[str, float]) -> list[Path]:
@@ -158,7 +158,7 @@ def export_cmd(
         if pose and format in _NO_POSE:
             raise DesignError(_NO_POSE[format])
         d = _load(design, param or [])
-        target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
+        target = out if out is not None else default_output(design, d.name, None, _SUFFIX.get(format, ""))
         _guard_export(target, _SUFFIX.get(format), _MARKERS.get(format))
         files = EXPORTERS[format](build(d), target, root, pose)
     except (DesignError, ValueError) as exc:

@@ -42,7 +42,29 @@ HingeModelOpt = Annotated[Optional[str], typer.Option(
 
 #: ``--design DESIGN`` of the ``spm`` commands that build the SPM's flat pattern.
 SpmDesignOpt = Annotated[Optional[Path], typer.Option(
-    "--design", metavar="DESIGN", help="The SPM flat pattern (default designs/spm.py).")]
+    "--design", metavar="DESIGN", help="The SPM flat pattern (default: the one designs/spm.py names, "
+                                       "shipped in the package as spm_mechanism/flat_pattern.py).")]
+
+
+def default_output(design: Path, name: str, command: str | None = None, suffix: str = "") -> Path:
+    """Where a command writes when no ``--out`` is given: ``output/<name>`` for ``laminate build``
+    (``command`` None), ``output/<name>-<command>`` for the others, then ``suffix`` (a file's).
+
+    ``<name>`` is the design's name; a drawing read alone (no sidecar TOML) adds its format, so
+    that ``gripper.dxf`` and its sidecar ``gripper.toml`` (both named ``gripper``) never share
+    one, nor ``laminate preview designs/spm.py`` (``output/spm-preview``) and ``spm preview``
+    (``output/spm-pose``).
+
+    >>> default_output(Path("designs/gripper.toml"), "gripper"), default_output(Path("designs/gripper.dxf"), "gripper")
+    (PosixPath('output/gripper'), PosixPath('output/gripper-dxf'))
+    >>> default_output(Path("designs/gripper.dxf"), "gripper", "view"), default_output(Path("a.fold"), "a", None, ".xml")
+    (PosixPath('output/gripper-dxf-view'), PosixPath('output/a-fold.xml'))
+    """
+    from laminate.loading import DRAWING_SUFFIXES
+
+    ext = Path(design).suffix.lower()
+    stem = f"{name}-{ext[1:]}" if ext in DRAWING_SUFFIXES else name
+    return Path("output") / f"{stem}{'-' + command if command else ''}{suffix}"
 
 
 def out_dir(default: str, what: str = "Output folder") -> Any:

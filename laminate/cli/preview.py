@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from laminate.cli._common import fail, os_error
-from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, fold_opt, out_dir
+from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, default_output, fold_opt, out_dir
 
 
 def parse_folds(specs: list[str]) -> dict[str, float]:
@@ -163,7 +163,7 @@ def preview_cmd(
                 extra["folded.glb"] = animated_glb(flat, [s.poses for s in path], times)
                 manifest["folded"]["animation"] = {"frames": frames, "seconds": seconds,
                                                    "from": "flat" if mech.ground is not None else "mounts at 0"}
-        folder = out if out is not None else Path("output") / f"{d.name}-preview"
+        folder = out if out is not None else default_output(design, d.name, "preview")
         folder = write_preview(folder, states, rounded(manifest), extra, highlight)
     except (DesignError, ValueError) as exc:
         raise fail(str(exc)) from None

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, fold_opt, out_dir
+from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, default_output, fold_opt, out_dir
 
 
 def view_cmd(
@@ -34,7 +34,7 @@ def view_cmd(
         d = _load(design, param or [])
         from laminate.io import check_destination
 
-        folder = out if out is not None else Path("output") / f"{d.name}-view"
+        folder = out if out is not None else default_output(design, d.name, "view")
         check_destination(folder, "laminate view")  # before the work, not after
         b = build(d)
         from laminate.fold.graph import fold_mechanism

@@ -1,8 +1,9 @@
 """A self-contained viewer page: the laminate folding from flat to a pose, in the browser.
 
 :func:`viewer_page` returns one HTML document that opens from disk with no network:
-three.js (``tools/node_modules/three``, installed from npm by the Makefile) is
-inlined as ``data:`` modules behind an import map, and the model is an animated GLB
+three.js (``laminate/io/three/``: the npm package's files that the build step named in
+pyproject.toml's ``[tool.setuptools.cmdclass]`` puts into every wheel and editable install)
+is inlined as ``data:`` modules behind an import map, and the model is an animated GLB
 (:func:`laminate.io.animation.animated_glb`: a node per body over its layers' nodes,
 rotation and translation channels through the keyframes of the fold solver's path
 from the start to the pose, :func:`laminate.fold.solve.fold_path`) in base64.  An
@@ -63,12 +64,14 @@ class Fold:
 
 
 def three_dir() -> Path:
-    """The three.js npm package: ``$LAMINATE_THREE`` or ``tools/node_modules/three`` of this checkout."""
+    """The three.js files shipped in this package (``laminate/io/three/``), or ``$LAMINATE_THREE``
+    (a folder laid out as npm's ``three`` package) when set."""
     env = os.environ.get("LAMINATE_THREE")
-    folder = Path(env) if env else Path(__file__).resolve().parents[2] / "tools" / "node_modules" / "three"
+    folder = Path(env) if env else Path(str(resources.files("laminate.io").joinpath("three")))
     if not (folder / "build" / "three.module.js").is_file():
-        raise ViewerError(f"three.js not found in {folder}: run `make tools/node_modules/.package-lock.json` "
-                          f"(needs npm) or set LAMINATE_THREE to an npm 'three' package folder")
+        where = "LAMINATE_THREE" if env else "this installation of laminate-spm"
+        raise ViewerError(f"three.js not found in {folder} ({where}): the package's build step puts it there; "
+                          f"reinstall laminate-spm (pip install laminate-spm, or make demo in a clone)")
     return folder
 
 

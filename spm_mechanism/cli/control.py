@@ -19,6 +19,7 @@ from typing import Any, Optional
 import typer
 
 from laminate.cli._common import fail
+from laminate.cli.extras import require
 
 _SIM_HELP = "Run against the simulated servo bus and mocap, started in-process."
 _PORT_HELP = "Serial port of the Dynamixel bus (hardware or `spm sim up`)."
@@ -207,6 +208,7 @@ def collect_cmd(
     span: float = typer.Option(60.0, "--range", min=1.0, max=89.0, help="Profiles stay within +-RANGE deg (and the servo limits)."),
 ) -> None:
     """Drive the servos along sinusoidal velocity profiles and record mocap and servo angles."""
+    require("spm collect", "hardware")
     _out_file(out, "--out")
     from spm_mechanism import dataset
     from spm_mechanism.control import collect
@@ -278,6 +280,7 @@ def identify_cmd(
 
     if method not in identify.METHODS:
         raise fail(f"--method {method!r}: expected one of {', '.join(identify.METHODS)}")
+    require("spm identify", "ml" if method == "paper-mlp" else "spm")
     if validate:
         split = "both"
     if split not in ("both", "random", "paths", "none"):
@@ -391,6 +394,7 @@ def track_cmd(
     realtime: bool = typer.Option(False, "--realtime", help="Run the loop (and its mocap thread) at a real-time priority (SCHED_FIFO; needs the privilege), as a rig's controller would."),
 ) -> None:
     """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing."""
+    require("spm track", "hardware")
     _out_folder(out, "--out")
     from spm_mechanism.control import tracking
     from spm_mechanism.control.trajectory import load_trajectory
@@ -453,6 +457,7 @@ def reproduce_cmd(
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism."),
 ) -> None:
     """Run the paper's experiment on the simulators and write OUT/report.md with figures."""
+    require("spm reproduce", "hardware", "ml")
     _out_folder(out, "--out")
     from spm_mechanism import report
 

@@ -17,6 +17,7 @@ from typing import Optional
 import typer
 
 from laminate.cli._common import fail
+from laminate.cli.extras import require
 
 servo_app = typer.Typer(help="Dynamixel servos (Protocol 2.0).", no_args_is_help=True, add_completion=False)
 sim_app = typer.Typer(help="Simulated rig: virtual servo bus (pty) and NatNet mocap server.", no_args_is_help=True, add_completion=False)
@@ -32,6 +33,7 @@ def scan_cmd(
     latency_ms: Optional[float] = typer.Option(None, "--latency-ms", min=0.0, max=255.0, help="USB adapter latency timer, ms (the FTDI range is 0-255; default: read from sysfs, else 16)."),
 ) -> None:
     """List the ids and models that answer a broadcast ping."""
+    require("spm servo scan", "hardware")
     from spm_mechanism.hardware.servo import scan
     from spm_mechanism.hardware.servo_errors import ServoError
     from spm_mechanism.hardware.servo_link import read_latency_timer

@@ -60,7 +60,7 @@ _MAX_SWEEP = 201  # poses per servo in --sweep: 40,401 collision checks at most
 def preview(
     theta1_text: Annotated[str, typer.Argument(metavar="THETA1", help="Servo 1 angle about +x, degrees.")],
     theta2_text: Annotated[str, typer.Argument(metavar="THETA2", help="Servo 2 angle about +y, degrees.")],
-    out: out_dir("output/spm-preview/") = None,
+    out: out_dir("output/spm-pose/") = None,
     design: SpmDesignOpt = None,
     param: ParamOpt = None,
     sweep_n: Annotated[
@@ -167,7 +167,7 @@ def preview(
                                                        f"{math.degrees(half):g} deg ({sweep_n} x {sweep_n})")
         states = {"flat": (flat, f"{d.name}: flat pattern"),
                   "folded": (posed, f"{d.name}: theta1 {theta1:g}, theta2 {theta2:g} deg")}
-        folder = write_preview(out if out is not None else Path("output") / "spm-preview", states, manifest, extra)
+        folder = write_preview(out if out is not None else Path("output") / "spm-pose", states, manifest, extra)
     except (DesignError, ValueError) as exc:  # KinematicsError is a ValueError
         raise fail(str(exc)) from None
     except OSError as exc:

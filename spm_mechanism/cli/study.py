@@ -13,6 +13,7 @@ from typing import Any, Optional
 import typer
 
 from laminate.cli._common import fail
+from laminate.cli.extras import require
 
 study_app = typer.Typer(
     name="study",
@@ -88,6 +89,7 @@ def tolerance(
     batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, help="Target run time of one task (a batch of samples)."),
 ) -> None:
     """Draw fabrication errors, build each plant, record, calibrate and measure pointing error over the workspace."""
+    require("spm study tolerance", "study")
     _engine_options(scheduler, workers)
     from spm_mechanism.studies import study
 
@@ -114,6 +116,7 @@ def design(
     batch_seconds: float = typer.Option(3.0, "--batch-seconds", min=0.1, help="Target run time of one task (a batch of samples)."),
 ) -> None:
     """Sweep design parameters with the tolerance evaluation per design, and rank the designs by robustness."""
+    require("spm study design", "study")
     _engine_options(scheduler, workers)
     from dataclasses import replace
 

@@ -22,7 +22,7 @@ LAMINATE = "laminate"  # the laminate core: not a part of spm_mechanism, but who
 #: What each part of spm_mechanism may import, besides itself and the bare package (whose
 #: ``__init__`` holds a docstring and the version).  Rows top to bottom as in the package docstring.
 ALLOWED: dict[str, frozenset[str]] = {
-    "cli": frozenset({"studies", "report", "control", "identification", "sim", "plants", "hardware", "pattern",
+    "cli": frozenset({"studies", "report", "control", "identification", "sim", "plants", "hardware", "flat_pattern", "pattern",
                       "mjcf", "dataset", "kinematics", "files", LAMINATE}),
     "studies": frozenset({"control", "identification", "plants", "kinematics", "pattern", "dataset", "files",
                           LAMINATE}),
@@ -32,6 +32,7 @@ ALLOWED: dict[str, frozenset[str]] = {
     "sim": frozenset({"hardware", "plants", "kinematics"}),
     "plants": frozenset({"kinematics", "dataset"}),
     "hardware": frozenset({"kinematics"}),
+    "flat_pattern": frozenset({"kinematics", LAMINATE}),
     "pattern": frozenset({"kinematics", LAMINATE}),
     "mjcf": frozenset({"kinematics", LAMINATE}),
     "dataset": frozenset({"kinematics", "files"}),

@@ -1,0 +1,122 @@
+"""The wheel built from this checkout, installed with its base dependencies alone into a fresh
+venv, works in a folder outside the repository: ``laminate build``, ``view`` (three.js from the
+package, no npm) and ``export -f mjcf`` of a design copied there, ``spm preview`` on the flat
+pattern the package carries, and an ``spm`` command whose extra is missing says which.
+
+The sources are copied to a temporary folder and the wheel built there (setuptools' PEP 517
+backend in-process, no build isolation: nothing to download), so the checkout gets no
+``build/`` or ``*.egg-info``.  pip installs the base dependencies at the versions of
+``requirements.lock`` (as constraints: its hashes are for the full set), which ``make``
+installed already, so they come from pip's cache.  About 15 s on two cores.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: What the wheel is built from: the packages, the build step and the three.js pin it reads.
+SOURCES = ("laminate", "spm_mechanism", "pyproject.toml", "README.md", "MANIFEST.in",
+           "tools/build_three.py", "tools/package.json", "tools/package-lock.json")  # fmt: skip
+
+
+def _constraints(lock: Path, out: Path) -> Path:
+    """``name==version`` of every package of the lock (hashes dropped: constraints cannot carry them)."""
+    pins = re.findall(r"^([A-Za-z0-9_.-]+==[^\s\\]+)", lock.read_text(encoding="utf-8"), flags=re.MULTILINE)
+    out.write_text("\n".join(pins) + "\n", encoding="utf-8")
+    return out
+
+
+def _env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("LAMINATE_", "PYTHON", "VIRTUAL_ENV"))}
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> dict:
+    """A fresh venv holding the wheel and the base dependencies; what it took."""
+    tmp = tmp_path_factory.mktemp("wheel")
+    src = tmp / "src"
+    for rel in SOURCES:
+        target = src / rel
+        if (ROOT / rel).is_dir():
+            shutil.copytree(ROOT / rel, target, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", ".three-*"))
+        else:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(ROOT / rel, target)
+    t0 = time.perf_counter()
+    build = subprocess.run([sys.executable, "-c", "import setuptools.build_meta as b; print(b.build_wheel('dist'))"],
+                           cwd=src, capture_output=True, text=True, env=_env())  # fmt: skip
+    assert build.returncode == 0, build.stderr[-3000:]
+    wheel = src / "dist" / build.stdout.split()[-1]
+    venv = tmp / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    pip = subprocess.run([sys.executable, "-m", "pip", "--python", str(venv / "bin" / "python"), "install", "--quiet",
+                          "--no-compile", "-c", str(_constraints(ROOT / "requirements.lock", tmp / "constraints.txt")),
+                          str(wheel)], capture_output=True, text=True, env=_env())  # fmt: skip
+    assert pip.returncode == 0, pip.stderr[-3000:]
+    work = tmp / "elsewhere"
+    work.mkdir()
+    shutil.copyfile(ROOT / "designs" / "three-link.toml", work / "three-link.toml")
+    return {"wheel": wheel, "bin": venv / "bin", "work": work, "seconds": time.perf_counter() - t0}
+
+
+def _run(installed: dict, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(installed["bin"] / args[0]), *args[1:]], cwd=installed["work"], capture_output=True,
+                          text=True, env=_env(), timeout=300)  # fmt: skip
+
+
+def test_the_wheel_carries_three_js_with_its_licence_and_the_spm_pattern_but_no_checkout_files(installed):
+    names = set(zipfile.ZipFile(installed["wheel"]).namelist())
+    assert {"laminate/io/three/LICENSE", "laminate/io/three/build/three.module.js", "laminate/io/viewer.html",
+            "spm_mechanism/flat_pattern.py"} <= names
+    assert "MIT License" in zipfile.ZipFile(installed["wheel"]).read("laminate/io/three/LICENSE").decode()
+    assert not {n.split("/")[0] for n in names} & {"tools", "designs", "tests", "bench", "node_modules"}
+
+
+def test_the_base_install_has_none_of_the_extras(installed):
+    from laminate.cli.extras import EXTRAS
+
+    code = "import importlib.util as u, sys; print([m for m in sys.argv[1:] if u.find_spec(m)])"
+    modules = sorted({m for ms in EXTRAS.values() for m in ms})
+    out = subprocess.run([str(installed["bin"] / "python"), "-c", code, *modules], capture_output=True, text=True,
+                         check=True, env=_env())  # fmt: skip
+    assert json.loads(out.stdout.replace("'", '"')) == []
+
+
+def test_build_view_and_export_mjcf_work_outside_the_repository(installed):
+    work = installed["work"]
+    for args in (("laminate", "build", "three-link.toml"), ("laminate", "view", "three-link.toml"),
+                 ("laminate", "export", "three-link.toml", "-f", "mjcf")):
+        r = _run(installed, *args)
+        assert r.returncode == 0, (args, r.stderr)
+    assert sorted(p.name for p in (work / "output" / "three-link" / "layers").iterdir())[0] == "00-rigid-bottom.dxf"
+    page = (work / "output" / "three-link-view" / "index.html").read_text(encoding="utf-8")
+    imports = json.loads(re.search(r'<script type="importmap">(.*?)</script>', page, flags=re.S).group(1))["imports"]
+    assert imports["three"].startswith("data:text/javascript;base64,")
+    assert "<mujoco" in (work / "output" / "three-link.xml").read_text(encoding="utf-8")
+
+
+def test_spm_preview_finds_its_flat_pattern_in_the_package(installed):
+    r = _run(installed, "spm", "preview", "20", "-15")
+    assert r.returncode == 0, r.stderr
+    manifest = json.loads((installed["work"] / "output" / "spm-pose" / "manifest.json").read_text(encoding="utf-8"))
+    assert manifest["design_file"] == "flat_pattern.py"  # the file the package carries
+
+
+def test_an_spm_command_whose_extra_is_missing_names_it_in_one_line(installed):
+    r = _run(installed, "spm", "study", "tolerance", "--samples", "2", "--out", "study")
+    assert (r.returncode, r.stdout) == (2, "")
+    assert r.stderr == "error: spm study tolerance needs the 'study' extra: pip install 'laminate-spm[study]'\n"
+    assert not (installed["work"] / "study").exists()
