@@ -22,7 +22,7 @@ The result is the TOML-shaped mapping :func:`laminate.design_from_mapping` reads
 >>> d = Drawing((sq(0, 20), Stroke(((10, 0), (10, 10)), "hinge")), (), (Text("palm", (2, 2)),), "<d>")
 >>> m = design_mapping(d)
 >>> [b["name"] for b in m["bodies"]], m["hinges"][0]["bodies"]
-(['palm', 'body-1'], ['palm', 'body-1'])
+(['palm', 'body-1'], ['body-1', 'palm'])
 """
 
 from __future__ import annotations
@@ -438,12 +438,15 @@ def _hinges(drawing: Drawing, hinge_segs, noded, bodies, body_tree, names, src) 
         if len(ranges) > 1:
             raise DesignError(f"{src}: the hinge between {pair} is drawn with ranges "
                               f"{', '.join(f'{r:g}' for r in sorted(ranges))} deg; draw it with one")
-        entry: dict[str, Any] = {"bodies": [names[a], names[b]],
+        # The pair in alphabetical order, so the default name (first-second) reads the same way for
+        # every hinge: floor-wall-e beside floor-wall-s, not wall-s-floor (a fold's sign does not
+        # depend on the order: positive closes the top faces either way).
+        entry: dict[str, Any] = {"bodies": sorted([names[a], names[b]]),
                                  "range_deg": next(iter(ranges)) if ranges else 180.0}
         if senses:
             entry["sense"] = next(iter(senses))
         out.append(entry)
-    return out
+    return sorted(out, key=lambda h: h["bodies"])
 
 
 def merge_sidecar(sidecar: dict[str, Any], drawn: dict[str, Any], source: str, scale: float = 1.0) -> dict[str, Any]:

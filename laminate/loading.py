@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import inspect
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -131,7 +132,25 @@ def _drawing(path: Path, snap: float) -> tuple[dict[str, Any], tuple[str, ...]]:
     from laminate.io.drawing import read  # the readers live at the edge (ezdxf, svgelements)
 
     drawing = read(path)
-    return design_mapping(drawing, snap), drawing.notes
+    return _tidy(design_mapping(drawing, snap)), drawing.notes
+
+
+def _tidy(value: Any) -> Any:
+    """Every float of a drawing's mapping rounded to 1e-9 (mm, as manifests are) and ``-0.0`` made 0.0:
+    a drawing's arithmetic (units, a y flip, curve flattening) leaves ``33.00000000000001`` and ``-0.0``,
+    which ``laminate import`` would otherwise write out.  Applied before anything is built, so a design
+    built from the drawing and from its imported TOML are the same.
+
+    >>> _tidy({"outline": [[33.00000000000001, -0.0], [1 / 3, 2]], "name": "a"})
+    {'outline': [[33.0, 0.0], [0.333333333, 2]], 'name': 'a'}
+    """
+    if isinstance(value, float):
+        return round(value, 9) + 0.0 if math.isfinite(value) else value
+    if isinstance(value, dict):
+        return {k: _tidy(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_tidy(v) for v in value)
+    return value
 
 
 def design_mapping_of(path: str | Path, snap: float = DEFAULT_SNAP) -> dict[str, Any]:

@@ -168,6 +168,16 @@ def console(stderr: bool = False) -> Any:
     return con
 
 
+def significant(x: float, digits: int = 3) -> str:
+    """``x`` to ``digits`` significant figures, as a volume or an overlap is printed: a tiny figure
+    is not rounded to nothing, a large one keeps its whole digits.
+
+    >>> significant(1e-05), significant(0.012345), significant(12.345), significant(12345.6), significant(0.0)
+    ('1e-05', '0.0123', '12.3', '12346', '0')
+    """
+    return f"{x:.0f}" if abs(x) >= 10**digits else f"{x:.{digits}g}"
+
+
 def plural(n: int, word: str) -> str:
     """``1 hinge``, ``2 hinges``.
 

@@ -97,9 +97,12 @@ def summary_tables(b, formats: tuple[str, ...] = ("dxf",)) -> list[TableSpec]:
                          ", ".join(hinges)))
         if len(reliefs) > _MAX_ROWS:
             rows.append((f"... {len(reliefs) - _MAX_ROWS} more", "", "", "(manifest.json lists all)"))
+        one, single = len(b.bridges) == 1, len(b.reliefs) == 1
         out.append(TableSpec(
-            f"supports: {plural(len(b.bridges), 'bridge')} of {b.bridges[0].width:g} mm hold the islands in "
-            f"the first pass; {plural(len(b.reliefs), 'vertex relief')} in the release cut free them",
+            f"supports: {plural(len(b.bridges), 'bridge')} of {b.bridges[0].width:g} mm "
+            f"{'holds the island' if one else 'hold the islands'} in the first pass; "
+            f"{plural(len(b.reliefs), 'vertex relief')} in the release {'cuts' if single else 'cut'} "
+            f"{'it' if one else 'them'} free",
             ("relief at", "diameter mm", "bridges", "across hinges"), tuple(rows)))
     return out
 
@@ -139,6 +142,7 @@ def build_cmd(
         raise fail(str(exc)) from None
     except OSError as exc:
         raise fail(os_error(exc, folder if folder is not None else design)) from None
+    warn_bed(b)
     if json_out:
         import json
 
@@ -146,6 +150,20 @@ def build_cmd(
         return
     _summary(b, formats)
     typer.echo(f"wrote {folder}/")
+
+
+def warn_bed(b) -> None:
+    """A ``warning:`` line on stderr when the sheet is larger than the laser's bed (``[sheet] bed``)."""
+    x0, y0, x1, y1 = b.sheet.bounds
+    sheet = b.design.sheet
+    if not sheet.fits(x1 - x0, y1 - y0):
+        from laminate.design.values import LASER_BED_MM
+
+        bw, bh = sheet.bed
+        which = ("the default 32 x 20 in bed of common laser cutters; [sheet] bed = [W, H] names yours"
+                 if sheet.bed == LASER_BED_MM else "[sheet] bed")
+        typer.echo(f"warning: the sheet is {x1 - x0:.0f} x {y1 - y0:.0f} mm, larger than a {bw:g} x {bh:g} mm "
+                   f"laser bed ({which}): cut it in parts or on a larger bed", err=True)
 
 
 def validate_cmd(
@@ -167,6 +185,7 @@ def validate_cmd(
         raise fail(str(exc)) from None
     except OSError as exc:
         raise fail(os_error(exc, design)) from None
+    warn_bed(b)
     typer.echo(f"ok: {b.design.name}: {plural(len(b.design.bodies), 'body')}, {plural(len(b.hinges), 'hinge')}, "
                f"{plural(len(b.layers), 'layer')}, each one piece after its first pass")
     mounts = ", ".join(j.name for j in mech.joints if j.kind == "mount")

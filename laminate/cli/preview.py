@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from laminate.cli._common import fail, os_error
+from laminate.cli._common import fail, os_error, significant
 from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, default_output, fold_opt, out_dir
 
 
@@ -80,7 +80,7 @@ def print_collisions(found, what: str) -> None:
         typer.echo(f"{what}: no collisions between bodies")
         return
     for c in found:
-        typer.echo(f"{what}: bodies {c.bodies[0]} and {c.bodies[1]} collide: {c.volume:.3f} mm^3 "
+        typer.echo(f"{what}: bodies {c.bodies[0]} and {c.bodies[1]} collide: {significant(c.volume)} mm^3 "
                    f"over {len(c.layers)} layer pair(s), e.g. {c.layers[0][0]} / {c.layers[0][1]}")
 
 

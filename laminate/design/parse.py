@@ -22,7 +22,7 @@ from typing import Any
 from shapely.geometry import Polygon
 
 from laminate.design.validation import validate
-from laminate.design.values import SUPPORTS, Body, Design, Hinge, Mount, RivetSpec, Sheet
+from laminate.design.values import LASER_BED_MM, SUPPORTS, Body, Design, Hinge, Mount, RivetSpec, Sheet
 from laminate.errors import DesignError
 from laminate.geometry import Point2, as_ring_polygon, as_ring_polygons
 from laminate.limits import LIMITS, check_length, check_name
@@ -176,7 +176,7 @@ def design_from_mapping(data: Mapping[str, Any], source: str = "<design>", tol: 
 def _sheet(source: str, sheet_t: Mapping[str, Any], scale: float) -> Sheet:
     """The ``[sheet]`` table; what it leaves out keeps :class:`Sheet`'s defaults (mm)."""
     _check_keys(source, "[sheet]", sheet_t,
-                ("margin", "alignment_hole_diameter", "supports", "bridge_width", "relief_margin"))
+                ("margin", "alignment_hole_diameter", "supports", "bridge_width", "relief_margin", "bed"))
     supports = sheet_t.get("supports", Sheet().supports)
     if not isinstance(supports, str) or supports not in SUPPORTS:
         raise _fail(source, f"sheet supports {_shown(supports)} unknown (use one of {', '.join(SUPPORTS)})")
@@ -190,7 +190,20 @@ def _sheet(source: str, sheet_t: Mapping[str, Any], scale: float) -> Sheet:
                              scale),
         relief_margin=_length(source, "sheet relief_margin",
                               sheet_t.get("relief_margin", Sheet().relief_margin / scale), scale),
+        bed=_bed(source, sheet_t.get("bed"), scale),
     )
+
+
+def _bed(source: str, value: Any, scale: float) -> tuple[float, float]:
+    """``[sheet] bed = [W, H]``: the laser's bed, two positive lengths (default :data:`LASER_BED_MM`)."""
+    if value is None:
+        return LASER_BED_MM
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise _fail(source, f"sheet bed must be [width, height] of the laser's bed, got {_shown(value)}")
+    w, h = (_length(source, "sheet bed", v, scale) for v in value)
+    if not (w > 0 and h > 0):
+        raise _fail(source, f"sheet bed [{w:g}, {h:g}] mm must be two positive lengths")
+    return (w, h)
 
 
 def _rivet_spec(source: str, rivet_t: Mapping[str, Any], scale: float) -> RivetSpec:

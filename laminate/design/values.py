@@ -33,6 +33,9 @@ NAME_RE = re.compile(NAME_PATTERN + r"\Z")
 HINGE_KINDS = ("simple", "castellated")
 SENSES = ("", "mountain", "valley")
 SUPPORTS = ("bridges", "none")
+#: The laser bed a sheet is held to when its design names none (mm): 32 x 20 in, the bed of common
+#: mid-size CO2 cutters (an Epilog Fusion Pro 32, say); ``[sheet] bed = [W, H]`` names another.
+LASER_BED_MM = (812.8, 508.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,13 +114,24 @@ class Sheet:
     """The sheet around the device: ``margin`` of web (mm), alignment pin holes, and how
     islands that hinge gaps cut free are held (``supports``: ``"bridges"`` of
     ``bridge_width`` mm, freed by vertex reliefs ``relief_margin`` mm beyond them, or
-    ``"none"``: such an island is an error)."""
+    ``"none"``: such an island is an error).  ``bed`` is the laser's bed (mm, either way
+    round): a larger sheet builds, with a warning."""
 
     margin: float = 10.0
     alignment_hole_diameter: float = 3.175
     supports: str = "bridges"
     bridge_width: float = 0.5
     relief_margin: float = 0.2
+    bed: tuple[float, float] = LASER_BED_MM
+
+    def fits(self, width: float, height: float) -> bool:
+        """Whether a ``width`` x ``height`` mm sheet lies on the bed, turned or not.
+
+        >>> Sheet().fits(800, 500), Sheet().fits(500, 800), Sheet().fits(2020, 40)
+        (True, True, False)
+        """
+        (a, b), (w, h) = sorted(self.bed), sorted((width, height))
+        return w <= a and h <= b
 
 
 @dataclass(frozen=True, slots=True)

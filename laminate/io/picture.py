@@ -10,7 +10,12 @@ a dot, so it is not drawn (the cut files hold it).
 
 Colours: device material in its material's colour, first-pass cuts red,
 alignment holes blue, the release cut dark red, bridges green, vertex reliefs
-purple (release panel).
+purple (release panel), engraved labels black.
+
+Layout: a panel's longer side is 3.2 inches, more for an elongated sheet (up to 7.5:
+a 2 m chain's 40 mm sheet would be a sliver), one to four panels a row, each cell at
+least as wide as its title; cut lines are no thicker than a fortieth of a panel's
+shorter side, so dense cuts on a thin panel leave the material visible between them.
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ from laminate.manufacture.values import Build, Cut
 #: Layout in inches: space beside and below each panel, for its two-line title
 #: above it, for the figure's title, and for the scale bar at the foot.
 _SIDE, _BELOW, _ABOVE, _TITLE, _FOOT = 0.12, 0.12, 0.36, 0.42, 0.22
-_PANEL = 3.2  # the longer side of a panel, inches
+_PANEL, _PANEL_MAX, _SHORT = 3.2, 7.5, 0.6  # a panel's longer side, its most, the shorter side sought (inches)
+_CAP = 0.72  # cap height of the default font, as a share of its size (a label's height is its cap height)
 _SS = 2  # supersampling factor
 _RED, _BLUE, _DARK_RED, _GREEN, _PURPLE = "#e00000", "#0000d0", "#8b0000", "#00a040", "#6a1b9a"
 
@@ -119,20 +125,39 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
     panels = len(build.layers) + 1
     x0, y0, x1, y1 = build.sheet.bounds
     w, h = x1 - x0, y1 - y0
-    scale = _PANEL / max(w, h)  # inches per mm, the same on every panel
-    cell_w, cell_h = 2 * _SIDE + w * scale, _ABOVE + _BELOW + h * scale  # inches
-    # Two to four panels a row, as many as keep the picture near 3:2 (the title needs two).
-    cols = min(range(min(panels, 2), min(panels, 4) + 1),
-               key=lambda n: abs(math.log(n * cell_w / (math.ceil(panels / n) * cell_h) / 1.5)))
-    rows = math.ceil(panels / cols)
     px_in = dpi * _SS  # drawing pixels per inch
-    width, height = round(cols * cell_w * px_in), round((rows * cell_h + _TITLE + _FOOT) * px_in)
+    font = ImageFont.load_default(size=round(8 / 72 * px_in))
+    big = ImageFont.load_default(size=round(9 / 72 * px_in))
+    entries = [(f"{lb.index:02d} {lb.layer.name}\n{lb.layer.material.name}, {lb.layer.role}, "
+                f"{lb.layer.thickness:g} mm", lb.device, lb.layer.material.color, lb.cuts, lb.labels, False,
+                lb.layer.role != "flexible")
+               for lb in build.layers]
+    entries.append(("release cut\n(through the laminate)", build.device, "#cccccc", build.release_cuts,
+                    build.release_labels, True, False))
+    note = f"{build.design.name}: first-pass cuts per layer and release (mm, all panels to one scale)"
+    extras = []
+    if build.bridges:
+        extras.append(f"{_count(len(build.bridges), 'bridge')} (green), "
+                      f"{_count(len(build.reliefs), 'vertex relief')} (purple)")
+
+    def text_width(text: str, f: Any) -> float:  # inches
+        return max(f.getbbox(line)[2] for line in text.split("\n")) / px_in
+
+    longer = min(_PANEL_MAX, max(_PANEL, _SHORT * max(w, h) / max(min(w, h), 1e-9)))
+    scale = longer / max(w, h)  # inches per mm, the same on every panel
+    titles_w = max(text_width(e[0], font) for e in entries) + 0.1  # a gap between neighbours' titles
+    cell_w, cell_h = max(2 * _SIDE + w * scale, titles_w), _ABOVE + _BELOW + h * scale  # inches
+    # One to four panels a row, as many as keep the picture near 3:2.
+    cols = min(range(1, min(panels, 4) + 1),
+               key=lambda n: abs(math.log(n * cell_w / (math.ceil(panels / n) * cell_h + _TITLE) / 1.5)))
+    rows = math.ceil(panels / cols)
+    fig_w = max(cols * cell_w, text_width(note, big) + 0.2)
+    width, height = round(fig_w * px_in), round((rows * cell_h + _TITLE + _FOOT) * px_in)
     k = scale * px_in  # drawing pixels per mm
     min_size = 0.5 / (dpi * scale)  # half an output pixel, mm
     img = Image.new("RGB", (width, height), "white")
     draw = ImageDraw.Draw(img)
-    font = ImageFont.load_default(size=round(8 / 72 * px_in))
-    big = ImageFont.load_default(size=round(9 / 72 * px_in))
+    pad = 0.5 * (fig_w - cols * cell_w)  # the cells centred under a title wider than they are
 
     # Pixel coordinates: the panel origin (ox, oy) in pixels is the sheet's lower-left
     # corner; y grows downwards.  Each group of rings is stacked and scaled once (one
@@ -167,17 +192,14 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
     relief_lines, _ = _cut_lines([Circle(r.center, r.diameter) for r in build.reliefs], 0.0)
     bridge_rings = _rings(shapely.MultiPolygon([b.geometry for b in build.bridges]))[0] if build.bridges else []
     bridge_outlines = [exterior for exterior, _ in bridge_rings]
-    lw = max(1, round(0.8 / 72 * px_in))
+    lw = max(1, min(round(0.8 / 72 * px_in), round(min(w, h) * k / 40)))
     skipped_total = 0
+    fonts: dict[int, Any] = {}
+    small_labels = 0
 
-    entries = [(f"{lb.index:02d} {lb.layer.name}\n{lb.layer.material.name}, {lb.layer.role}, "
-                f"{lb.layer.thickness:g} mm", lb.device, lb.layer.material.color, lb.cuts, False,
-                lb.layer.role != "flexible")
-               for lb in build.layers]
-    entries.append(("release cut\n(through the laminate)", build.device, "#cccccc", build.release_cuts, True, False))
-    for n, (title, device, color, cuts, release, bridged) in enumerate(entries):
+    for n, (title, device, color, cuts, labels, release, bridged) in enumerate(entries):
         r, c = divmod(n, cols)
-        ox = (c * cell_w + _SIDE) * px_in
+        ox = (pad + c * cell_w + 0.5 * (cell_w - w * scale)) * px_in
         oy = (_TITLE + r * cell_h + _ABOVE + h * scale) * px_in
         if id(device) not in fills:
             found, small = _rings(device, min_size)
@@ -201,13 +223,21 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
         if release:
             for xy in all_px(relief_lines, ox, oy):
                 draw.line(xy, fill=colour(_PURPLE), width=lw)
+        for label in labels:  # engraved text, its cap height to scale (under 3 output pixels: counted)
+            size = round(label.height * k / _CAP)
+            if size < 3 * _SS:
+                small_labels += 1
+                continue
+            if size not in fonts:
+                fonts[size] = ImageFont.load_default(size=size)
+            lx, ly = label.position
+            draw.text((ox + (lx - x0) * k, oy - (ly - y0) * k), label.text, fill="black", font=fonts[size],
+                      anchor="ls")
         draw.multiline_text((ox + 0.5 * w * k, oy - h * k - 0.06 * px_in), title, fill="black", font=font,
                             anchor="md", align="center")
 
-    note = f"{build.design.name}: first-pass cuts per layer and release (mm, all panels to one scale)"
-    extras = []
-    if build.bridges:
-        extras.append(f"{len(build.bridges)} bridges (green), {len(build.reliefs)} vertex reliefs (purple)")
+    if small_labels:
+        extras.append(f"{_count(small_labels, 'label')} too small to read here not drawn")
     if skipped_total:
         extras.append(f"{skipped_total} contours under half a pixel not drawn (they are in the cut files)")
     draw.multiline_text((0.5 * width, 0.08 * px_in), note + ("\n" + "; ".join(extras) if extras else ""),
@@ -219,6 +249,11 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
     draw.text((bx + bar * k + 0.05 * px_in, by), f"{bar:g} mm", fill="black", font=font, anchor="lm")
 
     return png_bytes(img.reduce(_SS), dpi)
+
+
+def _count(n: int, word: str) -> str:
+    """``1 bridge``, ``2 bridges``."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:

@@ -18,6 +18,7 @@ import math
 import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -171,16 +172,54 @@ def _series(study: Study, x: str, max_series: int, flex_swept: bool) -> list[tup
     return out
 
 
-def _limits(study: Study) -> dict[float, str]:
-    """Material strain limits of the study's flexible layers, with the layers that have them."""
-    out: dict[float, list[str]] = {}
-    for name, lim in zip(study.layer_names, study.strain_limits):
-        out.setdefault(lim, []).append(name)
-    return {lim: ", ".join(names) for lim, names in out.items()}
+#: Strain plot: a colour per flexible layer (its limit a dotted line of the same colour), a line style
+#: per series of variants; the target stays black and dashed.
+_LAYER_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
+_SERIES_STYLES = ("-", (0, (5, 2)), (0, (3, 1, 1, 1)), (0, (1, 1)), (0, (8, 2, 2, 2)), (0, (3, 3)),
+                  (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)))  # as many as plots() draws series
 
 
-#: Line style and colour of each material limit in the strain plot (the target is black, dashed).
-_LIMIT_STYLES = ((":", "0.35"), ("-.", "tab:red"), ((0, (1, 3)), "tab:purple"), ((0, (5, 2, 1, 2, 1, 2)), "tab:brown"))
+def _strain_layers(study: Study) -> list[tuple[str, str, float]]:
+    """``(layers, column, limit)`` per flexible layer; layers of one material at one strain (the two
+    fabrics of the paper's stack, either side of the polyester) share a curve."""
+    out: list[tuple[str, str, float]] = []
+    for layer, lim in zip(study.layer_names, study.strain_limits):
+        key = f"strain:{layer}"
+        same = next((k for k, (names, col, other) in enumerate(out) if (other == lim or (other != other and lim != lim))
+                     and np.allclose(study.columns[col], study.columns[key], rtol=1e-9, atol=0, equal_nan=True)), None)
+        if same is None:
+            out.append((layer, key, lim))
+        else:
+            names, col, other = out[same]
+            out[same] = (f"{names}, {layer}", col, other)
+    return out
+
+
+def _strain_curves(ax: Any, study: Study, x: str, groups: list[tuple[str, np.ndarray]],
+                   meets: np.ndarray | None) -> tuple[list[Any], list[Any]]:
+    """Each flexible layer's peak strain against the swept parameter, with its own material's limit.
+
+    Returns the legend handles: one per layer (its colour, its limit), one per series (its style).
+    """
+    from matplotlib.lines import Line2D
+
+    layers, series = [], []
+    for k, (names, col, lim) in enumerate(_strain_layers(study)):
+        colour = _LAYER_COLOURS[k % len(_LAYER_COLOURS)]
+        for g, (label, idx) in enumerate(groups):
+            xs, ys = study.columns[x][idx], study.columns[col][idx]
+            ax.plot(xs, ys, color=colour, linestyle=_SERIES_STYLES[g % len(_SERIES_STYLES)],
+                    marker="." if len(idx) < 60 else None)
+            good = meets[idx] if meets is not None else np.zeros(idx.size, dtype=bool)
+            if np.any(good):
+                ax.scatter(xs[good], ys[good], s=36, facecolors="none", edgecolors=colour, linewidths=1.2)
+        if lim == lim:  # a material without a limit has no line
+            ax.axhline(lim, color=colour, linestyle=":", linewidth=1.4)
+        layers.append(Line2D([], [], color=colour, label=names + (f": {lim:g}" if lim == lim else ": no limit given")))
+    if len(groups) > 1:
+        series = [Line2D([], [], color="0.3", linestyle=_SERIES_STYLES[g % len(_SERIES_STYLES)], label=label)
+                  for g, (label, _) in enumerate(groups)]
+    return layers, series
 
 
 def plots(study: Study, target_range_deg: float | None = None, max_strain: float | None = None,
@@ -205,9 +244,14 @@ def plots(study: Study, target_range_deg: float | None = None, max_strain: float
     ]
     out: dict[str, bytes] = {}
     for name, key, ylabel, title, target, logy in specs:
-        fig = Figure(figsize=(7.0, 4.5), dpi=110)
+        # (the strain plot's legends go beside its axes, where the constrained layout leaves them room)
+        fig = Figure(figsize=(7.0, 4.5), dpi=110, layout="constrained" if key == "peak_strain" else None)
         ax = fig.subplots()
-        for label, idx in groups:
+        if key == "peak_strain":
+            fig.set_size_inches(9.0, 4.5)
+            handles = _strain_curves(ax, study, x, groups, meets if has_target else None)
+            ylabel, title = "peak bending strain", "Peak strain of each flexible layer at the evaluated fold"
+        for label, idx in groups if key != "peak_strain" else ():
             xs, ys = study.columns[x][idx], study.columns[key][idx]
             (line,) = ax.plot(xs, ys, marker="." if len(idx) < 60 else None, label=label)
             good = meets[idx] if has_target else np.zeros(idx.size, dtype=bool)
@@ -215,12 +259,6 @@ def plots(study: Study, target_range_deg: float | None = None, max_strain: float
                 ax.scatter(xs[good], ys[good], s=36, facecolors="none", edgecolors=line.get_color(), linewidths=1.2)
         if target is not None:
             ax.axhline(target, color="k", linestyle="--", linewidth=1.0, label=f"target {target:g}")
-        if key == "peak_strain":
-            top = float(np.nanmax(study.columns[key]))
-            for k, (lim, names) in enumerate(sorted(_limits(study).items())):
-                if lim <= 2.0 * top:  # each material limit its own style, none like the dashed target
-                    style, color = _LIMIT_STYLES[k % len(_LIMIT_STYLES)]
-                    ax.axhline(lim, color=color, linestyle=style, linewidth=1.2, label=f"limit {lim:g} ({names})")
         if has_target:
             ax.scatter([], [], s=36, facecolors="none", edgecolors="k", label="meets targets")
         if logy and np.all(study.columns[key] > 0):
@@ -229,8 +267,16 @@ def plots(study: Study, target_range_deg: float | None = None, max_strain: float
         ax.set_ylabel(ylabel)
         ax.set_title(title)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
-        fig.tight_layout()
+        if key == "peak_strain":
+            layers, series = handles
+            extra, _ = ax.get_legend_handles_labels()  # the target and "meets targets"
+            fig.legend(handles=[*layers, *extra], fontsize=7, loc="outside right upper",
+                       title="layer: its limit (dotted)", title_fontsize=7)
+            if series:
+                fig.legend(handles=series, fontsize=7, loc="outside right lower", title="series", title_fontsize=7)
+        else:
+            ax.legend(fontsize=7, loc="best")
+            fig.tight_layout()
         buf = io.BytesIO()
         fig.savefig(buf, format="png")
         out[name] = buf.getvalue()

@@ -167,7 +167,9 @@ def workspace(
     s = five_bar.singularity(T1, T2)
     m = s.minimum
 
-    fig = plt.figure(figsize=(12, 5.5))
+    # One colour bar for both panels (the same measure), placed by the constrained layout so that no
+    # title runs into it.
+    fig = plt.figure(figsize=(12, 5.5), layout="constrained")
     # Left: the reachable normals seen from above the sphere (orthographic view of the
     # upper hemisphere: a point is (Nx, Ny), its distance from the centre sin(tilt)).
     ax = fig.add_subplot(1, 2, 1)
@@ -180,7 +182,7 @@ def workspace(
     reach = (np.abs(a1) <= math.radians(limit)) & (np.abs(a2) <= math.radians(limit))
     vals = five_bar.singularity(a1, a2).minimum
     img[inside] = np.where(reach, vals, np.nan)
-    pm = ax.imshow(img, origin="lower", extent=(-1, 1, -1, 1), cmap="viridis", vmin=0.0, vmax=1.0,
+    ax.imshow(img, origin="lower", extent=(-1, 1, -1, 1), cmap="viridis", vmin=0.0, vmax=1.0,
                    interpolation="nearest")  # fmt: skip
     ring = np.linspace(0, 2 * np.pi, 361)
     for tilt in (30, 60, 90):
@@ -194,8 +196,7 @@ def workspace(
     ax.set_aspect("equal")
     ax.set_xlabel("Nx")
     ax.set_ylabel("Ny")
-    ax.set_title(f"reachable plate normals (upper hemisphere, top view), |theta| <= {limit:g} deg", fontsize=9)
-    fig.colorbar(pm, ax=ax, shrink=0.8, label="singularity measure min(serial, parallel)")
+    ax.set_title(f"reachable plate normals, |theta| <= {limit:g} deg\n(upper hemisphere seen from above)", fontsize=10)
 
     ax2 = fig.add_subplot(1, 2, 2)
     deg = np.degrees(t)
@@ -207,10 +208,9 @@ def workspace(
     ax2.set_xlabel("theta1 (deg)")
     ax2.set_ylabel("theta2 (deg)")
     ax2.set_aspect("equal")
-    ax2.set_title("singularity measures over the servo angles")
-    fig.colorbar(im, ax=ax2, shrink=0.8)
+    ax2.set_title("singularity measures over the servo angles", fontsize=10)
+    fig.colorbar(im, ax=[ax, ax2], shrink=0.8, label="singularity measure min(serial, parallel)")
     fig.suptitle("2-DOF spherical parallel manipulator: workspace (working branch, singularity free inside)")
-    fig.tight_layout()
 
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -28,7 +28,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from laminate.cli._common import fail
+from laminate.cli._common import fail, plural, significant
 from laminate.cli.options import ParamOpt, SpmDesignOpt, out_dir
 
 # Negative angles are arguments, not options.
@@ -179,7 +179,7 @@ def preview(
     if swept is not None:
         poses = {(r["theta1_deg"], r["theta2_deg"]) for r in swept}
         typer.echo(f"sweep: {len(poses)} of {sweep_n * sweep_n} poses with |theta| <= "
-                   f"{manifest['sweep']['limit_deg']:g} deg have colliding links")
+                   f"{manifest['sweep']['limit_deg']:g} deg {'has' if len(poses) == 1 else 'have'} colliding links")
         worst: dict[tuple[str, str], dict] = {}
         for r in swept:
             key = tuple(r["bodies"])
@@ -188,9 +188,9 @@ def preview(
                 worst[key] = r
         for (a, c), r in worst.items():
             n_pair = sum(1 for x in swept if tuple(x["bodies"]) == (a, c))
-            what = (f"worst {r['volume_mm3']:.4f} mm^3" if "volume_mm3" in r
+            what = (f"worst {significant(r['volume_mm3'])} mm^3" if "volume_mm3" in r
                     else f"hinge folds {r['fold_deg']:.1f} deg past +-{r['range_deg']:g}")
-            typer.echo(f"  {a} / {c}: {n_pair} poses, {what} at theta ({r['theta1_deg']:g}, {r['theta2_deg']:g}) deg")
+            typer.echo(f"  {a} / {c}: {plural(n_pair, 'pose')}, {what} at theta ({r['theta1_deg']:g}, {r['theta2_deg']:g}) deg")
     typer.echo(f"wrote {folder}/ (flat and folded .glb/.stl/.png, {'sweep.png, ' if extra else ''}manifest.json)")
 
 

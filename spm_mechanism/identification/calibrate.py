@@ -494,10 +494,11 @@ def timer() -> float:
 # --------------------------------------------------------------------------- the calibrated model
 
 
-def _display(name: str, value: float) -> tuple[float, str]:
+def _display(name: str, value: float) -> tuple[str, float, str]:
+    """A parameter as reported: in degrees (its name saying so) if it is an angle, else in mm."""
     if name.endswith("_rad"):
-        return math.degrees(value), "deg"
-    return value, "mm"
+        return name[: -len("_rad")] + "_deg", math.degrees(value), "deg"
+    return name, value, "mm"
 
 
 def fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None = None) -> Any:
@@ -562,11 +563,11 @@ def _fit_dataset(data: Any, config: Any, on_step: Callable[[str], None] | None) 
     free = [i for g in GROUPS if g in config.params for i in range(N_ERRORS)[GROUPS[g]]]
     params = []
     for i in free:
-        v, unit = _display(names[i], float(res.errors[i]))
-        s, _ = _display(names[i], float(res.std[i]))
-        params.append({"name": names[i], "value": v, "std": s, "unit": unit})
+        shown, v, unit = _display(names[i], float(res.errors[i]))
+        _, s, _ = _display(names[i], float(res.std[i]))
+        params.append({"name": shown, "value": v, "std": s, "unit": unit})
     for k, nm in enumerate(("chassis_x", "chassis_y", "chassis_z", "plate_x", "plate_y", "plate_z")):
-        params.append({"name": f"frame_{nm}_std", "value": None, "std": math.degrees(float(res.frame_std_rad[k])),
+        params.append({"name": f"frame_{nm}_deg", "value": None, "std": math.degrees(float(res.frame_std_rad[k])),
                        "unit": "deg"})  # fmt: skip
     s = res.singular_values
     info = {

@@ -297,7 +297,9 @@ def evaluate_split(
         raise IdentifyError(f"unknown split {split!r}, expected 'random' or 'paths'")
     t0 = time.perf_counter()
     model = fit(data.subset(train), method, **kwargs)
-    seconds = time.perf_counter() - t0
+    # The model's own record of its training when it keeps one (the time `spm identify` prints
+    # beside it), else the fit as timed here.
+    seconds = float(getattr(model, "info", {}).get("train_seconds") or time.perf_counter() - t0)
     test_data = data.subset(test)
     paths = tuple(int(p) for p in np.unique(test_data.path)) if split == "paths" else ()
     report = SplitReport(split, int(train.sum()), int(test.sum()), seconds, mae_deg(model, test_data), paths)

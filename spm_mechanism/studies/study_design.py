@@ -173,6 +173,38 @@ def columns() -> tuple[str, ...]:
     return ("sample", "design", "replicate", *DESIGN_PARAMS, *DESIGN_FIGURES, *study.columns()[1:])
 
 
+def _pattern(design: Design, range_deg: float) -> tuple[Any, str]:
+    """The flat pattern ``designs/spm.py`` builds for ``design``, or ``None`` and why it cannot be cut."""
+    from laminate.errors import DesignError
+    from laminate.loading import load
+    from laminate.manufacture.process import build
+    from spm_mechanism.pattern import default_design
+
+    half = 0.5 * design.hinge_width_mm
+    params: dict[str, Any] = {f"alpha_{i + 1}": float(a) for i, a in enumerate(design.alpha_deg)}
+    params.update(layup=design.layup, inner_radius=MID_RADIUS_MM - half, outer_radius=MID_RADIUS_MM + half,
+                  workspace_deg=float(range_deg))  # fmt: skip
+    try:
+        return build(load(default_design(), params)), ""
+    except (DesignError, ValueError) as exc:  # this pattern cannot be cut for the design
+        return None, " ".join(str(exc).split())
+
+
+@functools.cache
+def collision_note(design: Design, range_deg: float, n: int) -> str:
+    """Why the design has no collision figures (``collision_figures`` NaN), or ``""`` when it has them.
+
+    >>> collision_note(Design((90.0,) * 5, 3.0, 30.0, "paper"), 50.0, 0)
+    'no collision sweep: collision_grid = 0'
+    >>> collision_note(Design((90.0,) * 5, 3.0, 10.0, "paper"), 50.0, 9)[:60]
+    'its flat pattern cannot be cut: designs/spm.py: crank1: serv'
+    """
+    if n == 0:
+        return "no collision sweep: collision_grid = 0"
+    why = _pattern(design, range_deg)[1]
+    return f"its flat pattern cannot be cut: {why}" if why else ""
+
+
 @functools.cache
 def collision_figures(design: Design, range_deg: float, n: int) -> dict[str, float]:
     """``collision_fraction`` and ``collision_overlap_mm3`` of the sweep over ``+-range_deg`` (``n`` x ``n``).
@@ -184,22 +216,14 @@ def collision_figures(design: Design, range_deg: float, n: int) -> dict[str, flo
     >>> f["collision_fraction"], f["collision_overlap_mm3"]
     (0.0, 0.0)
     """
-    from laminate.errors import DesignError
     from laminate.io.mesh import default_min_volume, flat_solids
-    from laminate.loading import load
-    from laminate.manufacture.process import build
-    from spm_mechanism.pattern import default_design, sweep
+    from spm_mechanism.pattern import sweep
 
     nan = {"collision_fraction": math.nan, "collision_overlap_mm3": math.nan}
     if n == 0:
         return nan
-    half = 0.5 * design.hinge_width_mm
-    params: dict[str, Any] = {f"alpha_{i + 1}": float(a) for i, a in enumerate(design.alpha_deg)}
-    params.update(layup=design.layup, inner_radius=MID_RADIUS_MM - half, outer_radius=MID_RADIUS_MM + half,
-                  workspace_deg=float(range_deg))  # fmt: skip
-    try:
-        b = build(load(default_design(), params))
-    except (DesignError, ValueError):  # this pattern cannot be cut for the design
+    b = _pattern(design, range_deg)[0]
+    if b is None:  # (collision_note says why)
         return nan
     flat = flat_solids(b)
     found = sweep(b, flat, math.radians(range_deg), n, default_min_volume(flat), design.geometry)
@@ -282,14 +306,16 @@ def evaluate_design_batch(grid: Grid, seed: int, samples: tuple[int, ...]) -> di
     return batch_of(lambda s: evaluate_design_sample(grid, seed, s), samples)
 
 
-def ranking(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def ranking(rows: list[dict[str, Any]], settings: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """Designs ranked by robustness: 95th percentile of the calibrated error over their samples.
 
     Designs whose hinges cannot make the folds their workspace needs come after those
     that can, then those whose links collide somewhere in the workspace (or could not be
     swept), then those whose flexible layers strain past their limit there; designs
     without tolerance figures last.  Ties go to the fewer colliding poses, then the
-    larger workspace.
+    larger workspace.  With the study's ``settings`` (``Grid.to_json``), a design without
+    collision figures gets a ``collision_note`` saying why (:func:`collision_note`), and one
+    without tolerance figures a ``tolerance_note``.
     """
     by: dict[int, list[dict[str, Any]]] = {}
     for r in rows:
@@ -306,6 +332,13 @@ def ranking(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for name, v in (("calibrated", cal), ("ideal", ideal)):
             entry[f"{name}_p50_deg"] = float(np.percentile(v[ok], 50)) if ok.any() else math.nan
             entry[f"{name}_p95_deg"] = float(np.percentile(v[ok], 95)) if ok.any() else math.nan
+        if not ok.any():
+            entry["tolerance_note"] = "the loop does not close over the study's servo squares"
+        if settings is not None and not math.isfinite(first["collision_fraction"]):
+            d = Design(tuple(float(first[f"alpha{i}_deg"]) for i in range(1, 6)), float(first["hinge_gap_mm"]),  # type: ignore[arg-type]
+                       float(first["hinge_width_mm"]), str(first["layup"]))
+            entry["collision_note"] = collision_note(d, float(settings["workspace"]["range_deg"]),
+                                                     int(settings.get("collision_grid", 9)))
         table.append(entry)
 
     def key(e: dict[str, Any]) -> tuple[Any, ...]:
@@ -320,5 +353,5 @@ def ranking(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return table
 
 
-__all__ = ["DESIGN_FIGURES", "DESIGN_PARAMS", "Design", "Grid", "RESULTS", "collision_figures", "columns", "design_figures",
-           "evaluate_design_batch", "evaluate_design_sample", "grid_from_dict", "load_grid", "ranking"]  # fmt: skip
+__all__ = ["DESIGN_FIGURES", "DESIGN_PARAMS", "Design", "Grid", "RESULTS", "collision_figures", "collision_note", "columns",
+           "design_figures", "evaluate_design_batch", "evaluate_design_sample", "grid_from_dict", "load_grid", "ranking"]  # fmt: skip

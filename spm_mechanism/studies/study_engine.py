@@ -227,7 +227,7 @@ def _client(scheduler: str | None, workers: int | None, stack: Any) -> tuple[Any
         if main:
             signal.signal(signal.SIGINT, old)
     client = stack.enter_context(Client(cluster))
-    return client, f"LocalCluster({n} workers)"
+    return client, f"LocalCluster({n} worker{'' if n == 1 else 's'})"
 
 
 def run(

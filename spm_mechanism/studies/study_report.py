@@ -54,18 +54,41 @@ def bootstrap_percentiles(x: Sequence[float], qs: Sequence[float] = PERCENTILES,
 
 
 def sensitivity(rows: Sequence[dict[str, Any]], target: str) -> dict[str, float]:
-    """Spearman rank correlation of each error source's magnitude with ``target`` (NaN if undefined)."""
+    """Spearman rank correlation of each error source's magnitude with ``target`` (NaN if undefined:
+    :func:`sensitivity_undefined` says why)."""
     from scipy.stats import spearmanr
 
+    why = sensitivity_undefined(rows, target)
     rows = [r for r in rows if math.isfinite(r[target])]
     y = np.array([r[target] for r in rows], dtype=float)
     out = {}
     for source, col in SOURCE_COLUMNS.items():
         x = np.array([r[col] for r in rows], dtype=float)
-        if len(y) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
-            out[source] = float("nan")
-        else:
-            out[source] = float(spearmanr(x, y).statistic)
+        out[source] = float("nan") if source in why else float(spearmanr(x, y).statistic)
+    return out
+
+
+def sensitivity_undefined(rows: Sequence[dict[str, Any]], target: str) -> dict[str, str]:
+    """Why a source's rank correlation with ``target`` is undefined, for each source where it is.
+
+    >>> rows = [{"ideal_mae_deg": float(i), **{c: (0.0 if s == "kerf" else float(i)) for s, c in SOURCE_COLUMNS.items()}}
+    ...         for i in range(4)]
+    >>> sensitivity_undefined(rows, "ideal_mae_deg")
+    {'kerf': 'not drawn (rms 0)'}
+    >>> sensitivity_undefined(rows[:2], "ideal_mae_deg")["kerf"]
+    '2 samples with this error (needs 3)'
+    """
+    rows = [r for r in rows if math.isfinite(r[target])]
+    y = np.array([r[target] for r in rows], dtype=float)
+    out = {}
+    for source, col in SOURCE_COLUMNS.items():
+        x = np.array([r[col] for r in rows], dtype=float)
+        if len(y) < 3:
+            out[source] = f"{len(y)} sample{'' if len(y) == 1 else 's'} with this error (needs 3)"
+        elif np.ptp(x) == 0:
+            out[source] = "not drawn (rms 0)" if not np.any(x) else "the same in every sample"
+        elif np.ptp(y) == 0:
+            out[source] = "the error is the same in every sample"
     return out
 
 
@@ -85,10 +108,13 @@ def summarize(rows: Sequence[dict[str, Any]], *, seed: int, requested: int, engi
         cal = np.array([r["calibrated_mae_deg"] for r in evaluated])
         out["calibrated_better_fraction"] = float(np.mean(cal < ideal))
         out["sensitivity_spearman"] = {t: sensitivity(rows, t) for t in ("ideal_mae_deg", "calibrated_mae_deg")}
+        notes = {t: sensitivity_undefined(rows, t) for t in ("ideal_mae_deg", "calibrated_mae_deg")}
+        if any(notes.values()):
+            out["sensitivity_undefined"] = notes
     if rows and "design" in rows[0]:
         from spm_mechanism.studies.study_design import ranking
 
-        out["ranking"] = ranking(list(rows))
+        out["ranking"] = ranking(list(rows), settings)
     if engine is not None:
         e = dict(engine)
         if e.get("samples"):
@@ -127,14 +153,19 @@ def plot_histograms(rows: Sequence[dict[str, Any]], path: Path) -> Path:
     both = both[both > 0]
     lo, hi = (both.min(), both.max()) if len(both) else (1e-3, 1.0)
     bins = np.geomspace(lo * 0.9, hi * 1.1, 40)
+    from matplotlib.ticker import MaxNLocator
+
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.hist(ideal, bins=bins, alpha=0.6, label=f"ideal kinematics (median {np.median(ideal):.3g} deg)")
-    ax.hist(cal, bins=bins, alpha=0.6, label=f"calibrated model (median {np.median(cal):.3g} deg)")
+    a, _, _ = ax.hist(ideal, bins=bins, alpha=0.6, label=f"ideal kinematics (median {np.median(ideal):.3g} deg)")
+    b, _, _ = ax.hist(cal, bins=bins, alpha=0.6, label=f"calibrated model (median {np.median(cal):.3g} deg)")
     ax.set_xscale("log")
     ax.set_xlabel("pointing error, mean over the workspace (deg)")
     ax.set_ylabel("samples")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts: no 1.25 samples
+    # Headroom above the tallest bar for the legend, so it covers none.
+    ax.set_ylim(0, 1.35 * max(float(np.max(a, initial=0)), float(np.max(b, initial=0)), 1.0))
     ax.set_title(f"{len(rows)} fabricated mechanisms")
-    ax.legend()
+    ax.legend(loc="upper center", ncol=2, fontsize=8, frameon=False)
     _save(fig, path)
     plt.close(fig)
     return path
@@ -147,14 +178,16 @@ def plot_sensitivity(sens: dict[str, dict[str, float]], path: Path) -> Path:
     x = np.arange(len(sources))
     fig, ax = plt.subplots(figsize=(7, 4))
     for k, (target, label) in enumerate((("ideal_mae_deg", "ideal kinematics"), ("calibrated_mae_deg", "calibrated model"))):
-        v = [sens.get(target, {}).get(s, float("nan")) for s in sources]
+        v = np.array([np.nan if sens.get(target, {}).get(s) is None else sens[target][s] for s in sources], float)
         ax.bar(x + (k - 0.5) * 0.38, np.nan_to_num(v), width=0.38, label=label)
+        for xi in (x + (k - 0.5) * 0.38)[~np.isfinite(v)]:  # undefined (report.md says why): no bar, a word
+            ax.text(xi, 0.03, "n/a", ha="center", va="bottom", fontsize=7, rotation=90)
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xticks(x, [s.replace("_", " ") for s in sources], rotation=15)
     ax.set_ylabel("Spearman correlation with pointing error")
     ax.set_ylim(-1, 1)
     ax.set_title("Which fabrication error matters most")
-    ax.legend()
+    ax.legend(loc="best")
     _save(fig, path)
     plt.close(fig)
     return path
@@ -194,10 +227,14 @@ def write_report(out: Path, rows: Sequence[dict[str, Any]], summary: dict[str, A
                   "## Sensitivity", "",
                   "Spearman rank correlation of each error source's drawn magnitude (rms over its draws) with the error:", "",
                   "| source | ideal kinematics | calibrated model |", "|---|---|---|"]  # fmt: skip
-        sens = summary["sensitivity_spearman"]
+        sens, why = summary["sensitivity_spearman"], summary.get("sensitivity_undefined", {})
         for s in SOURCE_COLUMNS:
-            a, b = sens["ideal_mae_deg"].get(s, math.nan), sens["calibrated_mae_deg"].get(s, math.nan)
-            lines.append(f"| {s} | {a:+.2f} | {b:+.2f} |")
+            cells = []
+            for target in ("ideal_mae_deg", "calibrated_mae_deg"):
+                v = sens[target].get(s, math.nan)
+                cells.append(f"{v:+.2f}" if v is not None and math.isfinite(v)
+                             else f"n/a: {why.get(target, {}).get(s, 'undefined')}")  # fmt: skip
+            lines.append(f"| {s} | {cells[0]} | {cells[1]} |")
         lines += ["", "![sensitivity](sensitivity.png)", ""]
     if summary.get("ranking"):
         lines += _ranking_lines(summary["ranking"])
@@ -235,8 +272,11 @@ def _ranking_lines(table: list[dict[str, Any]]) -> list[str]:
             f"| {e['workspace_sr']:.3f} | {e['singularity_margin']:.3f} | {e['max_fold_deg']:.0f} / {e['hinge_range_deg']:.0f}"
             f"{'' if e['hinge_range_ok'] else ' (short)'} | {e['bending_stiffness_nmm_per_rad']:.3g} "
             f"| {e['worst_strain_ratio']:.2f}{' (over limit)' if e['worst_strain_ratio'] > 1 else ''} "
-            f"| {_share(e.get('collision_fraction', math.nan))} |"
+            f"| {_share(e.get('collision_fraction', math.nan))}{' (note)' if e.get('collision_note') else ''} |"
         )
+    notes = [f"- design {e['design']}: {e[k]}" for e in table for k in ("tolerance_note", "collision_note") if e.get(k)]
+    if notes:
+        lines += ["", "Where a figure is n/a:", "", *notes]
     return [*lines, ""]
 
 

@@ -125,7 +125,7 @@ def test_materials_command_lists_every_material_with_its_source(tmp_path):
     assert r.exit_code == 0, r.output
     for name in ("fiberglass", "polyester", "kapton", "carbon-fiber", "fr4", "mylar", "pet"):
         assert name in r.output
-    assert "alias of fiberglass" in r.output and "Kapton HN" in r.output
+    assert "Kapton HN" in r.output
     f = tmp_path / "d.toml"
     f.write_text('name = "d"\nlayup = "paper"\n[materials.polyester]\nmodulus = 4.0\n'
                  '[[bodies]]\nname = "a"\noutline = [[0, 0], [10, 0], [10, 10], [0, 10]]\n')
@@ -133,3 +133,19 @@ def test_materials_command_lists_every_material_with_its_source(tmp_path):
     assert r.exit_code == 0, r.output
     squashed = "".join(r.output.replace("│", "").split())
     assert "modulus:" in squashed and "[materials.polyester]" in squashed
+
+
+def test_materials_names_each_alias_under_its_material_without_repeating_its_sources():
+    import re
+
+    from laminate.layup import ALIASES, MATERIALS
+
+    r = runner.invoke(app, ["materials"])
+    assert r.exit_code == 0, r.output
+    lines = [line.split("│") for line in r.output.splitlines() if line.startswith("│")]
+    names = " ".join(cells[1] for cells in lines)  # the material column, over the lines rich folds it into
+    for alias in ALIASES:
+        assert len(re.findall(rf"(?<![\w-]){re.escape(alias)}(?![\w-])", names)) == 1, alias
+    assert sum(line.startswith("├") for line in r.output.splitlines()) == len(MATERIALS) - 1  # a row per material
+    squashed = "".join(r.output.replace("│", "").split())
+    assert squashed.count("".join(MATERIALS["fiberglass"].source.split())[:40]) == 1

@@ -84,7 +84,7 @@ def test_calibration_reports_estimates_uncertainties_and_identifiability() -> No
     info = json.loads(json.dumps(model.info))  # JSON-ready
     params = {p["name"]: p for p in info["parameters"]}
     assert len(params) == calibrate.N_ERRORS + 6
-    zero1 = params["servo_zero_offset_1_rad"]
+    zero1 = params["servo_zero_offset_1_deg"]
     assert zero1["unit"] == "deg" and 0.0 < zero1["std"] < 0.3
     assert abs(zero1["value"] - math.degrees(plant.zero[0])) < 5 * zero1["std"]
     s = np.asarray(info["singular_values"])

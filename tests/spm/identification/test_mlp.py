@@ -65,7 +65,10 @@ def test_cli_identify_reports_heldout_mae_parameters_and_time(tmp_path, poe_data
     assert [r["split"] for r in s["splits"]] == ["paths"]  # one fit by default
     assert max(s["heldout_paths_mae_deg"].values()) < 0.1 and s["train_seconds"] > 0
     names = {p["name"] for p in s["parameters"]}
-    assert "servo_zero_offset_1_rad" in names and all(p["std"] >= 0 for p in s["parameters"])
+    assert "servo_zero_offset_1_deg" in names and all(p["std"] >= 0 for p in s["parameters"])
+    # each figure is named in the unit it is given in, and the run has one training time
+    assert all(p["name"].endswith("_" + p["unit"]) for p in s["parameters"])
+    assert s["train_seconds"] == s["splits"][0]["train_seconds"]
     assert s["identifiability"]["identified"] < s["identifiability"]["unknowns"]
     res = runner.invoke(app, ["identify", str(csv_path), "--out", str(tmp_path / "m.npz"), "--method", "mlp", "--max-iter", "300"])
     assert res.exit_code == 0, res.output
