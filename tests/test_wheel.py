@@ -108,6 +108,12 @@ def test_build_view_and_export_mjcf_work_outside_the_repository(installed):
     assert "<mujoco" in (work / "output" / "three-link.xml").read_text(encoding="utf-8")
 
 
+def test_both_tools_answer_help_there(installed):
+    for tool in ("laminate", "spm"):
+        r = _run(installed, tool, "--help")
+        assert r.returncode == 0 and "Usage" in r.stdout, (tool, r.stderr)
+
+
 def test_spm_preview_finds_its_flat_pattern_in_the_package(installed):
     r = _run(installed, "spm", "preview", "20", "-15")
     assert r.returncode == 0, r.stderr

@@ -71,11 +71,11 @@ def sensitivity(rows: Sequence[dict[str, Any]], target: str) -> dict[str, float]
 def sensitivity_undefined(rows: Sequence[dict[str, Any]], target: str) -> dict[str, str]:
     """Why a source's rank correlation with ``target`` is undefined, for each source where it is.
 
-    >>> rows = [{"ideal_mae_deg": float(i), **{c: (0.0 if s == "kerf" else float(i)) for s, c in SOURCE_COLUMNS.items()}}
+    >>> rows = [{"ideal_mae_deg": float(i), **{c: 0.0 if s == "kerf_mm" else float(i) for s, c in SOURCE_COLUMNS.items()}}
     ...         for i in range(4)]
     >>> sensitivity_undefined(rows, "ideal_mae_deg")
-    {'kerf': 'not drawn (rms 0)'}
-    >>> sensitivity_undefined(rows[:2], "ideal_mae_deg")["kerf"]
+    {'kerf_mm': 'not drawn (rms 0)'}
+    >>> sensitivity_undefined(rows[:2], "ideal_mae_deg")["kerf_mm"]
     '2 samples with this error (needs 3)'
     """
     rows = [r for r in rows if math.isfinite(r[target])]
