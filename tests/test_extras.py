@@ -5,6 +5,7 @@ the checkout's ``tools/`` or ``node_modules`` at run time, and ``spm --help`` lo
 
 from __future__ import annotations
 
+import functools
 import re
 import subprocess
 import sys
@@ -18,6 +19,7 @@ from typer.testing import CliRunner
 from laminate.cli.extras import DISTRIBUTION, EXTRAS, message, missing
 
 ROOT = Path(__file__).resolve().parents[1]
+_providers = functools.cache(metadata.packages_distributions)  # (it reads every installed distribution)
 
 
 def _name(requirement: str) -> str:
@@ -38,7 +40,7 @@ def _extra_closure(extras: dict[str, list[str]], extra: str) -> set[str]:
 
 def test_the_extras_table_names_the_modules_of_pyprojects_extras():
     extras = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["optional-dependencies"]
-    providers = {m: {d.lower() for d in ds} for m, ds in metadata.packages_distributions().items()}
+    providers = {m: {d.lower() for d in ds} for m, ds in _providers().items()}
     for extra, modules in EXTRAS.items():
         dists = _extra_closure(extras, extra)
         dists |= {"distributed"} if any("dask[distributed]" in r for r in extras[extra]) else set()
@@ -52,7 +54,7 @@ def test_the_extras_table_names_the_modules_of_pyprojects_extras():
 def test_the_base_dependencies_hold_none_of_an_extras_modules():
     base = {_name(r) for r in tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["dependencies"]}
     providers = {d.lower() for m in {m for ms in EXTRAS.values() for m in ms}
-                 for d in metadata.packages_distributions()[m]}  # fmt: skip
+                 for d in _providers()[m]}  # fmt: skip
     assert not base & providers
 
 

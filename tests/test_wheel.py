@@ -1,13 +1,13 @@
 """The wheel built from this checkout, installed with its base dependencies alone into a fresh
 venv, works in a folder outside the repository: ``laminate build``, ``view`` (three.js from the
-package, no npm) and ``export -f mjcf`` of a design copied there, ``spm preview`` on the flat
+package, no npm) and ``export -f mjcf`` of a design copied there, ``spm export-mjcf`` of the flat
 pattern the package carries, and an ``spm`` command whose extra is missing says which.
 
 The sources are copied to a temporary folder and the wheel built there (setuptools' PEP 517
 backend in-process, no build isolation: nothing to download), so the checkout gets no
 ``build/`` or ``*.egg-info``.  pip installs the base dependencies at the versions of
 ``requirements.lock`` (as constraints: its hashes are for the full set), which ``make``
-installed already, so they come from pip's cache.  About 15 s on two cores.
+installed already, so they come from pip's cache.
 """
 
 from __future__ import annotations
@@ -18,11 +18,8 @@ import re
 import shutil
 import subprocess
 import sys
-import time
 import zipfile
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 #: What the wheel is built from: the packages, the build step and the three.js pin it reads.
@@ -38,15 +35,12 @@ def _constraints(lock: Path, out: Path) -> Path:
 
 
 def _env() -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("LAMINATE_", "PYTHON", "VIRTUAL_ENV"))}
-    env["PYTHONDONTWRITEBYTECODE"] = "1"
-    return env
+    # (bytecode allowed: the first command compiles what it imports into the venv, the others reuse it)
+    return {k: v for k, v in os.environ.items() if not k.startswith(("LAMINATE_", "PYTHON", "VIRTUAL_ENV"))}
 
 
-@pytest.fixture(scope="module")
-def installed(tmp_path_factory) -> dict:
-    """A fresh venv holding the wheel and the base dependencies; what it took."""
-    tmp = tmp_path_factory.mktemp("wheel")
+def _install(tmp: Path) -> dict:
+    """A fresh venv in ``tmp`` holding the wheel and the base dependencies; where things are."""
     src = tmp / "src"
     for rel in SOURCES:
         target = src / rel
@@ -55,7 +49,6 @@ def installed(tmp_path_factory) -> dict:
         else:
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(ROOT / rel, target)
-    t0 = time.perf_counter()
     build = subprocess.run([sys.executable, "-c", "import setuptools.build_meta as b; print(b.build_wheel('dist'))"],
                            cwd=src, capture_output=True, text=True, env=_env())  # fmt: skip
     assert build.returncode == 0, build.stderr[-3000:]
@@ -69,7 +62,7 @@ def installed(tmp_path_factory) -> dict:
     work = tmp / "elsewhere"
     work.mkdir()
     shutil.copyfile(ROOT / "designs" / "three-link.toml", work / "three-link.toml")
-    return {"wheel": wheel, "bin": venv / "bin", "work": work, "seconds": time.perf_counter() - t0}
+    return {"wheel": wheel, "bin": venv / "bin", "work": work}
 
 
 def _run(installed: dict, *args: str) -> subprocess.CompletedProcess:
@@ -77,7 +70,7 @@ def _run(installed: dict, *args: str) -> subprocess.CompletedProcess:
                           text=True, env=_env(), timeout=300)  # fmt: skip
 
 
-def test_the_wheel_carries_three_js_with_its_licence_and_the_spm_pattern_but_no_checkout_files(installed):
+def _the_wheel_carries_three_js_with_its_licence_and_the_spm_pattern_but_no_checkout_files(installed: dict) -> None:
     names = set(zipfile.ZipFile(installed["wheel"]).namelist())
     assert {"laminate/io/three/LICENSE", "laminate/io/three/build/three.module.js", "laminate/io/viewer.html",
             "spm_mechanism/flat_pattern.py"} <= names
@@ -85,7 +78,7 @@ def test_the_wheel_carries_three_js_with_its_licence_and_the_spm_pattern_but_no_
     assert not {n.split("/")[0] for n in names} & {"tools", "designs", "tests", "bench", "node_modules"}
 
 
-def test_the_base_install_has_none_of_the_extras(installed):
+def _the_base_install_has_none_of_the_extras(installed: dict) -> None:
     from laminate.cli.extras import EXTRAS
 
     code = "import importlib.util as u, sys; print([m for m in sys.argv[1:] if u.find_spec(m)])"
@@ -95,7 +88,7 @@ def test_the_base_install_has_none_of_the_extras(installed):
     assert json.loads(out.stdout.replace("'", '"')) == []
 
 
-def test_build_view_and_export_mjcf_work_outside_the_repository(installed):
+def _build_view_and_export_mjcf_work_outside_the_repository(installed: dict) -> None:
     work = installed["work"]
     for args in (("laminate", "build", "three-link.toml"), ("laminate", "view", "three-link.toml"),
                  ("laminate", "export", "three-link.toml", "-f", "mjcf")):
@@ -108,21 +101,32 @@ def test_build_view_and_export_mjcf_work_outside_the_repository(installed):
     assert "<mujoco" in (work / "output" / "three-link.xml").read_text(encoding="utf-8")
 
 
-def test_both_tools_answer_help_there(installed):
+def _both_tools_answer_help_there(installed: dict) -> None:
     for tool in ("laminate", "spm"):
         r = _run(installed, tool, "--help")
         assert r.returncode == 0 and "Usage" in r.stdout, (tool, r.stderr)
 
 
-def test_spm_preview_finds_its_flat_pattern_in_the_package(installed):
-    r = _run(installed, "spm", "preview", "20", "-15")
+def _spm_export_mjcf_finds_its_flat_pattern_in_the_package(installed: dict) -> None:
+    r = _run(installed, "spm", "export-mjcf")
     assert r.returncode == 0, r.stderr
-    manifest = json.loads((installed["work"] / "output" / "spm-pose" / "manifest.json").read_text(encoding="utf-8"))
-    assert manifest["design_file"] == "flat_pattern.py"  # the file the package carries
+    model = (installed["work"] / "output" / "spm-mjcf" / "spm.xml").read_text(encoding="utf-8")
+    assert 'name="servo1"' in model and 'name="plate"' in model
 
 
-def test_an_spm_command_whose_extra_is_missing_names_it_in_one_line(installed):
+def _an_spm_command_whose_extra_is_missing_names_it_in_one_line(installed: dict) -> None:
     r = _run(installed, "spm", "study", "tolerance", "--samples", "2", "--out", "study")
     assert (r.returncode, r.stdout) == (2, "")
     assert r.stderr == "error: spm study tolerance needs the 'study' extra: pip install 'laminate-spm[study]'\n"
     assert not (installed["work"] / "study").exists()
+
+
+def test_the_wheel_with_base_dependencies_alone_works_outside_the_repository(tmp_path):
+    """One test, so that one worker builds and installs the wheel once (the checks below share it)."""
+    installed = _install(tmp_path)
+    _the_wheel_carries_three_js_with_its_licence_and_the_spm_pattern_but_no_checkout_files(installed)
+    _the_base_install_has_none_of_the_extras(installed)
+    _build_view_and_export_mjcf_work_outside_the_repository(installed)
+    _both_tools_answer_help_there(installed)
+    _spm_export_mjcf_finds_its_flat_pattern_in_the_package(installed)
+    _an_spm_command_whose_extra_is_missing_names_it_in_one_line(installed)
