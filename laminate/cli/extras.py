@@ -18,11 +18,11 @@ DISTRIBUTION = "laminate-spm"
 #: The top-level modules each extra installs, with those of the extras it includes (``study``
 #: and ``ml`` include ``spm``; ``all`` is every extra).
 EXTRAS: dict[str, tuple[str, ...]] = {
-    "spm": ("scipy",),                                      # identification: least squares, L-BFGS
-    "hardware": ("dynamixel_sdk", "serial"),                # the servo bus: the rig, or `spm sim up`'s pty
-    "sim": ("mujoco",),                                     # running the MJCF models the exports write
-    "study": ("dask", "distributed", "pyarrow", "scipy"),   # spm study: the cluster, Parquet rows, calibration
-    "ml": ("sklearn", "scipy"),                             # spm identify --method paper-mlp, spm reproduce
+    "spm": ("scipy", "toppra"),                                   # identification (least squares, L-BFGS); track --retime
+    "hardware": ("dynamixel_sdk", "serial"),                      # the servo bus: the rig, or `spm sim up`'s pty
+    "sim": ("mujoco",),                                           # running the MJCF models the exports write
+    "study": ("dask", "distributed", "pyarrow", "scipy", "toppra"),  # spm study: the cluster, Parquet rows, calibration
+    "ml": ("sklearn", "scipy", "toppra"),                         # spm identify --method paper-mlp, spm reproduce
 }  # fmt: skip
 
 

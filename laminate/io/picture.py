@@ -10,7 +10,9 @@ a dot, so it is not drawn (the cut files hold it).
 
 Colours: device material in its material's colour, first-pass cuts red,
 alignment holes blue, the release cut dark red, bridges green, vertex reliefs
-purple (release panel), engraved labels black.
+purple (release panel), engraved labels black.  Slits are open lines in the panels that
+cut them (red in a first pass, dark red in the release); per-layer cuts and bodies on
+some layers only show as each layer's own material and contours.
 
 Layout: a panel's longer side is 3.2 inches, more for an elongated sheet (up to 7.5:
 a 2 m chain's 40 mm sheet would be a sliver), one to four panels a row, each cell at
@@ -130,15 +132,19 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
     big = ImageFont.load_default(size=round(9 / 72 * px_in))
     entries = [(f"{lb.index:02d} {lb.layer.name}\n{lb.layer.material.name}, {lb.layer.role}, "
                 f"{lb.layer.thickness:g} mm", lb.device, lb.layer.material.color, lb.cuts, lb.labels, False,
-                lb.layer.role != "flexible")
+                lb.layer.role != "flexible", lb.slits)
                for lb in build.layers]
     entries.append(("release cut\n(through the laminate)", build.device, "#cccccc", build.release_cuts,
-                    build.release_labels, True, False))
+                    build.release_labels, True, False, build.release_slits))
     note = f"{build.design.name}: first-pass cuts per layer and release (mm, all panels to one scale)"
     extras = []
     if build.bridges:
         extras.append(f"{_count(len(build.bridges), 'bridge')} (green), "
                       f"{_count(len(build.reliefs), 'vertex relief')} (purple)")
+    if build.slits:
+        cut_by = sum(1 for sl in build.slits if not sl.layers)
+        extras.append(f"{_count(len(build.slits), 'slit')} (open cuts: {cut_by} by the release, "
+                      f"{len(build.slits) - cut_by} in first passes)")
 
     def text_width(text: str, f: Any) -> float:  # inches
         return max(f.getbbox(line)[2] for line in text.split("\n")) / px_in
@@ -197,7 +203,8 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
     fonts: dict[int, Any] = {}
     small_labels = 0
 
-    for n, (title, device, color, cuts, labels, release, bridged) in enumerate(entries):
+    slit_lines: dict[int, list[np.ndarray]] = {}  # open paths, drawn where a panel has any
+    for n, (title, device, color, cuts, labels, release, bridged, slits) in enumerate(entries):
         r, c = divmod(n, cols)
         ox = (pad + c * cell_w + 0.5 * (cell_w - w * scale)) * px_in
         oy = (_TITLE + r * cell_h + _ABOVE + h * scale) * px_in
@@ -217,6 +224,11 @@ def overview_png(build: Build, dpi: int = 110) -> bytes:
         for group, name in ((sheet_lines, _RED), (align_lines, _BLUE), (cut_lines, _DARK_RED if release else _RED)):
             for xy in all_px(group, ox, oy):
                 draw.line(xy, fill=colour(name), width=lw)
+        if slits:
+            if id(slits) not in slit_lines:
+                slit_lines[id(slits)] = [np.asarray(sl.points, dtype=float) for sl in slits]
+            for xy in all_px(slit_lines[id(slits)], ox, oy):
+                draw.line(xy, fill=colour(_DARK_RED if release else _RED), width=lw)
         if bridged:
             for xy in all_px(bridge_outlines, ox, oy):
                 draw.polygon(xy, fill=colour(_GREEN), outline=colour(_GREEN), width=lw)
