@@ -66,6 +66,7 @@ CASES = [
     (["identify", "d.csv", "--out", "m.npz", "--method", "calibrated"], "scipy", "spm"),
     (["identify", "d.csv", "--out", "m.npz", "--method", "paper-mlp"], "sklearn", "ml"),
     (["track", "euler-sweep", "--model", "m.npz", "--sim", "--out", "t"], "dynamixel_sdk", "hardware"),
+    (["track", "euler-sweep", "--model", "m.npz", "--sim", "--out", "t", "--retime"], "toppra", "spm"),
     (["reproduce", "--quick", "--out", "r"], "sklearn", "ml"),
     (["study", "tolerance", "--samples", "2", "--out", "s"], "pyarrow", "study"),
     (["study", "design", "--grid", "g.toml", "--out", "s"], "distributed", "study"),

@@ -404,7 +404,11 @@ def test_design_study_ranks_designs_with_common_draws(cluster: str, tmp_path: Pa
     # swept designs free of collisions first (the 8 mm hinges could not be swept)
     assert [e["collision_fraction"] for e in ranking[:2]] == [0.0, 0.0]
     assert [e["collision_fraction"] for e in ranking[2:]] == [None, None]
-    assert "Designs ranked by robustness" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "Designs ranked by robustness" in report
+    # (issue 21) an n/a figure says why, and no bare nan reaches the report
+    assert [e.get("collision_note", "")[:30] for e in ranking[2:]] == ["its flat pattern cannot be cut"] * 2
+    assert "Where a figure is n/a:" in report and "nan" not in report.lower().replace("nanny", "")
 
 
 def test_bad_grid_is_one_line_exit_2(tmp_path: Path) -> None:
