@@ -111,3 +111,20 @@ def test_spm_help_loads_no_extra_nor_numpy(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path)
     loaded = set(eval(out.stdout.strip().splitlines()[-1]))  # noqa: S307 (our own repr)
     assert not loaded & ({m for ms in EXTRAS.values() for m in ms} | {"numpy", "matplotlib"})
+
+
+def test_an_open_outline_is_explained_without_scipy(tmp_path, monkeypatch):
+    """The open-ends error of a drawing (each end's nearest other end) runs in the base install."""
+    import ezdxf
+
+    from laminate.cli import app
+
+    monkeypatch.setitem(sys.modules, "scipy", None)
+    monkeypatch.setitem(sys.modules, "scipy.spatial", None)
+    doc = ezdxf.new(units=4)  # mm
+    for a, b in (((0, 0), (39.99, 0)), ((40, 0), (40, 19.95)), ((40, 20), (0.02, 20)), ((0, 20), (0, 0))):
+        doc.modelspace().add_line(a, b, dxfattribs={"layer": "OUTLINE"})
+    doc.saveas(tmp_path / "gaps.dxf")
+    r = CliRunner().invoke(app, ["build", str(tmp_path / "gaps.dxf"), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "6 open ends, the widest gap 0.05 mm" in r.stderr, r.output
+    assert not (tmp_path / "o").exists()
