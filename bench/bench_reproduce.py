@@ -2,9 +2,10 @@
 
 The quick run collects 4 paths x 5 s through the real-time simulators, identifies the data
 (the paper's network at 256 units and the calibrated model, each on two splits), tracks two
-trajectories of 8 s with three models, and writes the report.  The simulators run in real
-time, so about 80 s of it is waiting on the simulated rig whatever the machine; the rest is
-the machine's.  Repeats: median, min and max over ``--repeats`` runs, with the load average
+trajectories of 8 s with three models, runs the speed table (the Euler sweep in each of its
+durations with each loop, in real time as well) and writes the report.  The simulators run in
+real time, so most of it is waiting on the simulated rig whatever the machine; the rest is the
+machine's.  Repeats: median, min and max over ``--repeats`` runs, with the load average
 at the start (the figure grows with a loaded machine, which the table should say).
 
     .venv/bin/python bench/bench_reproduce.py --repeats 3

@@ -602,7 +602,7 @@ def reproduce_cmd(
     hidden: int = typer.Option(2700, "--hidden", min=1, max=_MAX_HIDDEN, help="mlp hidden units (paper: 2700)."),
     track_duration: float = typer.Option(20.0, "--track-duration", min=1.0, max=_MAX_SECONDS, help="Seconds per tracked trajectory."),
     track_amplitude: float = typer.Option(30.0, "--track-amplitude", min=1.0, max=60.0, help="Amplitude of the tracked trajectories, deg."),
-    quick: bool = typer.Option(False, "--quick", help="A small run in about two minutes (80 s of it the simulators in real time): 4 paths x 5 s, 256 hidden units, 8 s tracks of 15 deg."),
+    quick: bool = typer.Option(False, "--quick", help="A small run in about three minutes (most of it the simulators in real time, the speed table's runs included): 4 paths x 5 s, 256 hidden units, 8 s tracks of 15 deg."),
     seed: int = typer.Option(0, "--seed", min=0, max=_MAX_SEED, help="Seed of profiles, splits and network."),
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism."),
 ) -> None:
