@@ -17,9 +17,9 @@ Layout, top to bottom; a part imports only parts on rows below its own (which on
     flat_pattern, pattern,  the flat pattern (the design ``designs/spm.py`` names): its
     mjcf                    collisions; its MuJoCo model
     dataset                 recorded data sets (CSV and JSON sidecar)
-    kinematics, files       the five-bar and rotations; files written whole
+    kinematics, files       the five-bar and rotations; files read and written (laminate's one reader and writer)
 
-The laminate core is imported only by flat_pattern, pattern, mjcf, studies and cli.
+The laminate core is imported only by flat_pattern, pattern, mjcf, studies, cli and files (its reader and writer).
 """
 
 __version__ = "0.1.0"

@@ -177,6 +177,14 @@ def echo_notes(notes) -> None:
         typer.echo(note if str(note).startswith("warning: ") else f"note: {note}", err=True)
 
 
+def json_text(value: Any, indent: int | None = None) -> str:
+    """``value`` as JSON for stdout: a non-finite number is ``null``, never ``NaN`` (which is not
+    JSON); see :func:`laminate.io.jsontext.dumps`."""
+    from laminate.io.jsontext import dumps
+
+    return dumps(value, indent=indent)
+
+
 def os_error(exc: OSError, fallback: object = "") -> str:
     """An OSError as ``path: reason``; ``fallback`` names the path when the error does not."""
     where = exc.filename if exc.filename is not None else fallback

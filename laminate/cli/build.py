@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from laminate.cli._common import console, echo_notes, fail, os_error, plural, warn_unused_snap
+from laminate.cli._common import console, echo_notes, fail, json_text, os_error, plural, warn_unused_snap
 from laminate.cli._table import TableSpec, print_tables
 from laminate.cli.options import (
     DesignArg, DrawingScaleOpt, DrawingUnitsOpt, ParamOpt, SnapOpt, default_output, json_flag, out_dir,
@@ -33,12 +34,19 @@ def drawing_options(units: str | None, scale: float | None):
 
 
 def _load(design: Path, params: list[str], snap: float = 0.001, units: str | None = None,
-          scale: float | None = None):
+          scale: float | None = None, *, folds: Iterable[str] | None = None):
+    """The design, its notes printed; ``folds`` (the ``--fold`` names, for a command that will
+    fold it) are checked against its hinges and its loops against the limit before any build."""
     from laminate.loading import load
 
     d = load(design, _params(params), snap=snap, drawing=drawing_options(units, scale))
     warn_unused_snap(design, snap)
     echo_notes(d.notes.get("drawing_notes", ()) if hasattr(d.notes, "get") else ())
+    if folds is not None:
+        from laminate.fold.graph import check_fold_names, check_loops
+
+        check_loops(d)
+        check_fold_names(d, folds)
     return d
 
 
@@ -160,9 +168,7 @@ def build_cmd(
         raise fail(os_error(exc, folder if folder is not None else design)) from None
     warn_bed(b)
     if json_out:
-        import json
-
-        typer.echo(json.dumps(summary_record(b, folder, formats), indent=2))
+        typer.echo(json_text(summary_record(b, folder, formats), indent=2))
         return
     _summary(b, formats)
     typer.echo(f"wrote {folder}/")
@@ -195,7 +201,7 @@ def validate_cmd(
     from laminate.manufacture.process import build
 
     try:
-        b = build(_load(design, param or [], snap, drawing_units, drawing_scale), kerf=kerf)
+        b = build(_load(design, param or [], snap, drawing_units, drawing_scale, folds=()), kerf=kerf)
         from laminate.fold.graph import fold_mechanism
 
         mech = fold_mechanism(b)

@@ -77,6 +77,12 @@ def default_output(design: Path, name: str, command: str | None = None, suffix: 
     return Path("output") / f"{stem}{'-' + command if command else ''}{suffix}"
 
 
+#: ``--force``: replace an existing file the command did not write (never a link, folder, device or pipe).
+ForceOpt = Annotated[bool, typer.Option(
+    "--force", help="Replace an existing output file even if it does not carry this tool's mark (never a symbolic "
+                    "link, folder, device or pipe, nor one of the inputs).")]
+
+
 #: ``--strict``: a warning becomes one ``error:`` line and exit status 2 (``spm fk``, ``ik``, ``track``, ``collect``).
 StrictOpt = Annotated[bool, typer.Option(
     "--strict", help="Exit with status 2 (and print no result) when there is a warning.")]

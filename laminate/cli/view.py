@@ -37,7 +37,7 @@ def view_cmd(
         angles = parse_folds(fold or [])
         if hinge_model not in (None, "arc", "pin"):
             raise DesignError(f"--hinge-model '{hinge_model}' is unknown (use arc or pin)")
-        d = _load(design, param or [], snap, drawing_units, drawing_scale)
+        d = _load(design, param or [], snap, drawing_units, drawing_scale, folds=angles)
         from laminate.io import check_destination
 
         folder = out if out is not None else default_output(design, d.name, "view")

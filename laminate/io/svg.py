@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 from xml.sax.saxutils import escape
 
+from laminate.errors import DesignError
 from laminate.geometry import Circle, Polyline, Ring
 from laminate.manufacture.values import Build, Label
 
@@ -34,6 +35,11 @@ def _cut(item: Ring | Circle | Polyline, colour: str) -> str:
 
 
 def _label(label: Label) -> str:
+    from laminate.design.bounds import label_char_problem
+
+    bad = label_char_problem(label.text)
+    if bad is not None:  # XML cannot hold it: refused, never a cut file no reader opens
+        raise DesignError(f"label {label.text[:40]!r}: {bad}")
     x, y = label.position
     return (f'<text x="{_f(x)}" y="{_f(-y)}" font-size="{_f(label.height)}" font-family="sans-serif" '
             f'fill="#000000" stroke="none">{escape(label.text)}</text>')
@@ -81,15 +87,12 @@ def render(build: Build) -> dict[str, bytes]:
 
 
 def write(build: Build, folder: str | os.PathLike[str]) -> list[Path]:
-    """Save every SVG cut file of ``build`` into ``folder``."""
+    """Save every SVG cut file of ``build`` into ``folder`` (each replaced whole, through the
+    one writer: never through a link; ``laminate build`` writes a whole folder instead)."""
+    from laminate.io.folder import write_into
+
     folder = Path(folder)
-    paths = []
-    for rel, data in render(build).items():
-        path = folder / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
-        paths.append(path)
-    return paths
+    return [write_into(folder, rel, data) for rel, data in render(build).items()]
 
 
 __all__ = ["COLOURS", "HAIRLINE", "document", "render", "svg_name", "write"]

@@ -5,16 +5,13 @@ Angles are degrees here (radians inside).  Output is JSON on stdout.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import typer
 
-from laminate.cli._common import fail, warn_or_fail
-from laminate.cli.options import StrictOpt
+from laminate.cli._common import fail, json_text, warn_or_fail
+from laminate.cli.options import ForceOpt, StrictOpt
 
 # Negative numbers are arguments here, not options (options such as --strict may come anywhere).
 _NUMERIC = {"ignore_unknown_options": True}
@@ -91,7 +88,7 @@ def fk(
         "normal": R[:, 2].tolist(),
         "passive": np.degrees(five_bar.passive_angles(t1, t2)).tolist(),
     }
-    typer.echo(json.dumps(out))
+    typer.echo(json_text(out))
 
 
 def ik(
@@ -116,7 +113,7 @@ def ik(
     except five_bar.KinematicsError as exc:
         raise fail(str(exc))
     warn_or_fail(pose_warnings(float(t1), float(t2)), strict)
-    typer.echo(json.dumps({"theta1": math.degrees(float(t1)), "theta2": math.degrees(float(t2))}))
+    typer.echo(json_text({"theta1": math.degrees(float(t1)), "theta2": math.degrees(float(t2))}))
 
 
 _MAX_GRID = 2001  # servo angles per axis in `workspace` (4 million poses)
@@ -126,6 +123,7 @@ def workspace(
     out: Path = typer.Option(Path("output/spm-workspace.png"), "--out", help="PNG to write."),
     step: float = typer.Option(2.0, help="Grid step of the servo angles, degrees."),
     limit: float = typer.Option(89.0, help="Largest |servo angle| drawn, degrees (< 90: the working branch)."),
+    force: ForceOpt = False,
 ) -> None:
     """Draw the reachable plate normals on the sphere, coloured by the singularity measure."""
     if not (0.0 < step <= 45.0):
@@ -138,12 +136,12 @@ def workspace(
     if n > _MAX_GRID:
         raise fail(f"--step {step:g} deg over +-{limit:g} deg is a {n} x {n} grid; at most {_MAX_GRID} x {_MAX_GRID} "
               f"(--step >= {2 * limit / (_MAX_GRID - 1):.3g} deg)")  # fmt: skip
-    from spm_mechanism.files import check_output_file, shared_mode
+    from spm_mechanism import files
 
     try:
-        check_output_file(out, "PNG --out writes")
-    except OSError as exc:
-        raise fail(f"--out {exc.filename}: {exc.strerror}")
+        files.check_output(out, files.png_is_ours, force=force)
+    except ValueError as exc:
+        raise fail(str(exc))
 
     import matplotlib
 
@@ -205,22 +203,13 @@ def workspace(
     fig.suptitle("2-DOF spherical parallel manipulator: workspace (working branch, singularity free inside)")
 
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".png", dir=out.parent, prefix=".workspace-")
+        files.write_file(out, files.png_bytes(fig, tight=False), files.png_is_ours, force=force)
+    except ValueError as exc:
+        raise fail(str(exc))
     except OSError as exc:
-        plt.close(fig)
-        raise fail(f"cannot write {out}: {exc.strerror or exc}")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.chmod(tmp, shared_mode())  # mkstemp makes it private
-        os.replace(tmp, out)
-    except OSError as exc:
-        raise fail(f"cannot write {out}: {exc.strerror or exc}")
+        raise fail(f"cannot write {exc.filename or out}: {exc.strerror or exc}")
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     summary = {
         "out": str(out),
         "poses": int(m.size),
@@ -228,7 +217,7 @@ def workspace(
         "min_parallel": float(np.min(s.parallel)),
         "min_normal_z": float(np.min(N[..., 2])),
     }
-    typer.echo(json.dumps(summary))
+    typer.echo(json_text(summary))
 
 
 def register(app: typer.Typer) -> None:

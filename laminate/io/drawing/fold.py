@@ -35,6 +35,7 @@ from shapely.strtree import STRtree
 from laminate.drawing import Drawing, DrawingOptions, Round, Stroke, Text
 from laminate.errors import DesignError
 from laminate.io.drawing import check_extents, count_limit, factor
+from laminate.io.reader import read_text
 from laminate.limits import LIMITS
 
 #: ``frame_unit`` values read, with mm per unit (``unit``: unitless).
@@ -48,7 +49,7 @@ def _open(path: Path) -> Any:
     """The JSON in ``path``: the one place this reader opens its file."""
     src = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path)
     except UnicodeDecodeError as exc:
         raise DesignError(f"{src}: not a FOLD (JSON) file: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:

@@ -37,6 +37,7 @@ from laminate.errors import DesignError
 from laminate.io.drawing import (
     FLATTEN, Ignored, check_extents, count_limit, factor, finite, layer_kind, styles_of,
 )
+from laminate.io.reader import read_bytes
 from laminate.limits import LIMITS
 
 PX = 25.4 / 96.0  # mm per CSS px: svgelements reports coordinates in px at 96 ppi
@@ -55,7 +56,7 @@ def _open(path: Path) -> bytes:
     """The file's bytes: the one place this reader opens its file (ElementTree and
     svgelements both read these)."""
     try:
-        return path.read_bytes()
+        return read_bytes(path)
     except OSError as exc:
         raise DesignError(f"{path}: cannot read ({exc.strerror or exc})") from None
 
