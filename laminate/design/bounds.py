@@ -50,10 +50,13 @@ def _check_notes(value: Any, where: str, depth: int, limits: Limits) -> None:
 
 def label_char_problem(text: str) -> str | None:
     """Why ``text`` cannot be a label's (a control or a non-character, which XML 1.0
-    cannot hold and no laser engraves), or ``None``.
+    cannot hold and no laser engraves; a trailing caret, which DXF text cannot hold: a
+    caret there starts an escape, and ezdxf drops it), or ``None``.
 
     >>> label_char_problem("ok 1"), label_char_problem("a\x07b")
     (None, 'holds the control character U+0007 at 1')
+    >>> label_char_problem("x^")
+    "ends with a caret '^', which DXF text cannot hold (add a space or drop it)"
     """
     for i, c in enumerate(text):
         o = ord(c)
@@ -61,6 +64,8 @@ def label_char_problem(text: str) -> str | None:
             return f"holds the control character U+{o:04X} at {i}"
         if 0xD800 <= o <= 0xDFFF or o in (0xFFFE, 0xFFFF):
             return f"holds U+{o:04X} at {i}, which is no character"
+    if text.endswith("^"):
+        return "ends with a caret '^', which DXF text cannot hold (add a space or drop it)"
     return None
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from laminate.geometry import Circle, Polyline, Ring
+from laminate.errors import DesignError
 from laminate.manufacture.values import Build, Label
 
 if TYPE_CHECKING:  # ezdxf is imported where a document is made, not with this module
@@ -59,6 +60,11 @@ def _add(msp: Modelspace, item: Ring | Circle | Polyline | Label, layer: str) ->
     else:
         from ezdxf.enums import TextEntityAlignment
 
+        from laminate.design.bounds import label_char_problem
+
+        bad = label_char_problem(item.text)
+        if bad is not None:  # ezdxf would drop or mangle it: refused, never a silently other text
+            raise DesignError(f"label {item.text[:40]!r}: {bad}")
         text = msp.add_text(str(item.text), height=float(item.height), dxfattribs=attribs)
         text.set_placement(item.position, align=TextEntityAlignment.BOTTOM_LEFT)
 

@@ -17,6 +17,8 @@ from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon, shape
 
 import laminate
+from laminate.design.bounds import label_char_problem
+from laminate.errors import DesignError
 from laminate.geometry import Circle, Ring, union
 from laminate.io import dxf, write_build
 from laminate.manufacture.values import Label
@@ -188,8 +190,10 @@ contour = st.one_of(
     st.builds(lambda x, y, d: Circle((x, y), d), wild, wild, st.floats(0.01, 1e6)),
     st.builds(lambda pts: Ring(tuple(pts)), st.lists(st.tuples(wild, wild), min_size=2, max_size=9)),
 )
-# Any printable text: DXF holds one tag value a line, so no control characters.
-label = st.builds(Label, st.text(st.characters(blacklist_categories=("Cc", "Cs")), max_size=20),
+# Any text a label may hold: DXF holds one tag value a line, so no control characters,
+# and no trailing caret (an escape's start there, which ezdxf drops; refused, see below).
+label = st.builds(Label, st.text(st.characters(blacklist_categories=("Cc", "Cs")), max_size=20)
+                  .filter(lambda t: label_char_problem(t) is None),
                   st.tuples(wild, wild), st.floats(0.1, 100))
 
 
@@ -235,6 +239,16 @@ def test_a_label_that_is_not_plain_ascii_is_written_as_it_is(several):
     assert "Gelenk \u00e4".encode() in data
     doc = ezdxf.read(io.StringIO(data.decode("utf-8")))
     assert [t.dxf.text for t in doc.modelspace().query("TEXT")] == texts
+
+
+@pytest.mark.parametrize("text", ["^", "a^", "x^^"])
+def test_a_label_ending_in_a_caret_is_refused_never_written_without_it(several, text):
+    """ezdxf drops a trailing caret from TEXT (it would start a caret escape), so the file
+    would engrave other text than the label's: one error naming the label instead."""
+    b = several[3]
+    layer = dataclasses.replace(b.layers[0], labels=(Label(text, (0.0, 0.0), 3.0),))
+    with pytest.raises(DesignError, match=r"caret"):
+        dxf.render(dataclasses.replace(b, layers=(layer, *b.layers[1:])))
 
 
 def test_the_documents_are_the_files_render_writes(several):

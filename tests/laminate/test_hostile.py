@@ -335,6 +335,8 @@ CASES_ISSUE_20: dict[str, tuple[dict[str, str], list[str], str]] = {
                                 r"notes\.labels\[0\]: text holds the control character U\+0007 at 1"),
     "label-noncharacter": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "\\uFFFE"\nx = 1\ny = 1\n'),
                            ["build", "bad.toml", "--format", "svg"], r"holds U\+FFFE at 0, which is no character"),
+    "label-trailing-caret": (toml(HEAD, PAIR, '[[notes.labels]]\ntext = "a^"\nx = 1\ny = 1\n'), ["build", "bad.toml"],
+                             r"notes\.labels\[0\]: text ends with a caret '\^', which DXF text cannot hold"),
     "python-material-colour-with-a-newline": (
         py("from laminate.layup import Material\nMaterial('m', color='#ffffff\\n')\n"), ["build", "bad.py"],
         r"bad\.py: material 'm': color must be '#rrggbb', got '#ffffff\\n'"),
