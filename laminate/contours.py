@@ -3,7 +3,7 @@ material they bound (the even-odd rule), and the slits (open cuts) each body hol
 
 Every step that pairs things (circles inside circles, open ends to open ends, points to
 the rings around them, slits to bodies) goes through a spatial index (shapely's STRtree,
-scipy's k-d tree for nearest points), so a drawing of 30 000 circles or 20 000 open
+its nearest-neighbour query for open ends), so a drawing of 30 000 circles or 20 000 open
 segments costs n log n, not n x n.
 
 >>> inside = material_test([Polygon([(0, 0), (10, 0), (10, 10), (0, 10)]), Polygon([(4, 4), (6, 4), (6, 6)])])
@@ -86,12 +86,12 @@ def _open_outline_error(source: str, ends: list[tuple[Point2, str]], snap: float
             if len(others) else 0.0
         fix = f"; --snap {_snap_hint(near)} would join it" if 0 < near <= 0.01 * size else ""
         return DesignError(f"{source}: the outline does not close: an open end at {_p(p)} ({where}{fix})")
-    from scipy.spatial import cKDTree  # (only on the way to this error: a heavy import)
-
-    xy = np.asarray([p for p, _ in ends], dtype=float)
-    d, j = cKDTree(xy).query(xy, k=2)  # each end's nearest other end (the first is itself)
-    k = int(np.argmax(d[:, 1]))
-    w, (a, where), (b, _) = float(d[k, 1]), ends[k], ends[int(j[k, 1])]
+    # Each end's nearest other end by shapely's STRtree (scipy is no base dependency); ``exclusive``
+    # leaves out the end itself (two open ends at one point would have been joined by the noding).
+    pts = shapely.points(np.asarray([p for p, _ in ends], dtype=float))
+    (src, j), d = STRtree(pts).query_nearest(pts, exclusive=True, all_matches=False, return_distance=True)
+    k = int(np.argmax(d))
+    w, (a, where), (b, _) = float(d[k]), ends[int(src[k])], ends[int(j[k])]
     what = (f"a gap of {w:.4g} mm between {_p(a)} and {_p(b)}" if len(ends) == 2 else
             f"{len(ends)} open ends, the widest gap {w:.4g} mm between {_p(a)} and {_p(b)}")
     if w > 0.01 * size:

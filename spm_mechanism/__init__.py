@@ -14,11 +14,12 @@ Layout, top to bottom; a part imports only parts on rows below its own (which on
     control                 collection, trajectories, the loop and its policies
     identification, sim     inverse models and their files; the wire-level simulators
     plants, hardware        simulated mechanisms; servo and mocap I/O
-    pattern, mjcf           the flat pattern ``designs/spm.py``: collisions; its MuJoCo model
+    flat_pattern, pattern,  the flat pattern (the design ``designs/spm.py`` names): its
+    mjcf                    collisions; its MuJoCo model
     dataset                 recorded data sets (CSV and JSON sidecar)
     kinematics, files       the five-bar and rotations; files read and written (laminate's one reader and writer)
 
-The laminate core is imported only by pattern, mjcf, studies, cli and files (its reader and writer).
+The laminate core is imported only by flat_pattern, pattern, mjcf, studies, cli and files (its reader and writer).
 """
 
 __version__ = "0.1.0"

@@ -10,7 +10,9 @@ import typer
 
 from laminate.cli._common import console, echo_notes, fail, json_text, os_error, plural, warn_unused_snap
 from laminate.cli._table import TableSpec, print_tables
-from laminate.cli.options import DesignArg, DrawingScaleOpt, DrawingUnitsOpt, ParamOpt, SnapOpt, json_flag, out_dir
+from laminate.cli.options import (
+    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, ParamOpt, SnapOpt, default_output, json_flag, out_dir,
+)
 
 
 _MAX_ROWS = 40  # rows of the hinge and relief tables; the manifest has every one
@@ -117,9 +119,12 @@ def summary_tables(b, formats: tuple[str, ...] = ("dxf",)) -> list[TableSpec]:
                          ", ".join(hinges)))
         if len(reliefs) > _MAX_ROWS:
             rows.append((f"... {len(reliefs) - _MAX_ROWS} more", "", "", "(manifest.json lists all)"))
+        one, single = len(b.bridges) == 1, len(b.reliefs) == 1
         out.append(TableSpec(
-            f"supports: {plural(len(b.bridges), 'bridge')} of {b.bridges[0].width:g} mm hold the islands in "
-            f"the first pass; {plural(len(b.reliefs), 'vertex relief')} in the release cut free them",
+            f"supports: {plural(len(b.bridges), 'bridge')} of {b.bridges[0].width:g} mm "
+            f"{'holds the island' if one else 'hold the islands'} in the first pass; "
+            f"{plural(len(b.reliefs), 'vertex relief')} in the release {'cuts' if single else 'cut'} "
+            f"{'it' if one else 'them'} free",
             ("relief at", "diameter mm", "bridges", "across hinges"), tuple(rows)))
     if b.scrap:
         rows = [(f"({c.center[0]:.2f}, {c.center[1]:.2f})", f"{c.area:.3f}", ", ".join(f"{i:02d}" for i in c.layers))
@@ -163,17 +168,32 @@ def build_cmd(
         b = build(d, kerf=kerf)
         from laminate.io import write_build
 
-        folder = out if out is not None else Path("output") / d.name
+        folder = out if out is not None else default_output(design, d.name)
         folder = write_build(b, folder, design_file=design, params=params, formats=formats)
     except DesignError as exc:
         raise fail(str(exc)) from None
     except OSError as exc:
         raise fail(os_error(exc, folder if folder is not None else design)) from None
+    warn_bed(b)
     if json_out:
         typer.echo(json_text(summary_record(b, folder, formats), indent=2))
         return
     _summary(b, formats)
     typer.echo(f"wrote {folder}/")
+
+
+def warn_bed(b) -> None:
+    """A ``warning:`` line on stderr when the sheet is larger than the laser's bed (``[sheet] bed``)."""
+    x0, y0, x1, y1 = b.sheet.bounds
+    sheet = b.design.sheet
+    if not sheet.fits(x1 - x0, y1 - y0):
+        from laminate.design.values import LASER_BED_MM
+
+        bw, bh = sheet.bed
+        which = ("the default 32 x 20 in bed of common laser cutters; [sheet] bed = [W, H] names yours"
+                 if sheet.bed == LASER_BED_MM else "[sheet] bed")
+        typer.echo(f"warning: the sheet is {x1 - x0:.0f} x {y1 - y0:.0f} mm, larger than a {bw:g} x {bh:g} mm "
+                   f"laser bed ({which}): cut it in parts or on a larger bed", err=True)
 
 
 def validate_cmd(
@@ -197,6 +217,7 @@ def validate_cmd(
         raise fail(str(exc)) from None
     except OSError as exc:
         raise fail(os_error(exc, design)) from None
+    warn_bed(b)
     typer.echo(f"ok: {b.design.name}: {plural(len(b.design.bodies), 'body')}, {plural(len(b.hinges), 'hinge')}, "
                f"{plural(len(b.layers), 'layer')}, each one piece after its first pass")
     mounts = ", ".join(j.name for j in mech.joints if j.kind == "mount")

@@ -17,7 +17,9 @@ from typing import Annotated, Callable, Optional
 import typer
 
 from laminate.cli._common import fail
-from laminate.cli.options import DesignArg, DrawingScaleOpt, DrawingUnitsOpt, ForceOpt, ParamOpt, SnapOpt, fold_opt
+from laminate.cli.options import (
+    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, ForceOpt, ParamOpt, SnapOpt, default_output, fold_opt,
+)
 
 
 def _fold(build, out: Path, root: str | None, pose: dict[str, float], force: bool) -> list[Path]:
@@ -145,7 +147,7 @@ def export_cmd(
             from laminate.materials import require
 
             require(d.layup, ("density",), f"laminate export -f {format}")
-        target = out if out is not None else Path("output") / f"{d.name}{_SUFFIX.get(format, '')}"
+        target = out if out is not None else default_output(design, d.name, None, _SUFFIX.get(format, ""))
         _guard_export(target, format, force, [b.name for b in d.bodies])
         files = EXPORTERS[format](build(d), target, root, pose, force)
     except (DesignError, ValueError) as exc:

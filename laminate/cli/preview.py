@@ -8,9 +8,10 @@ from typing import Annotated
 
 import typer
 
-from laminate.cli._common import fail, os_error
+from laminate.cli._common import fail, os_error, significant
 from laminate.cli.options import (
-    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, HingeModelOpt, ModeOpt, ParamOpt, RootOpt, SnapOpt, fold_opt, out_dir,
+    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, HingeModelOpt, ModeOpt, ParamOpt, RootOpt, SnapOpt, default_output,
+    fold_opt, out_dir,
 )
 
 
@@ -91,7 +92,7 @@ def print_collisions(found, what: str) -> None:
         typer.echo(f"{what}: no collisions between bodies")
         return
     for c in found:
-        typer.echo(f"{what}: bodies {c.bodies[0]} and {c.bodies[1]} collide: {c.volume:.3f} mm^3 "
+        typer.echo(f"{what}: bodies {c.bodies[0]} and {c.bodies[1]} collide: {significant(c.volume)} mm^3 "
                    f"over {len(c.layers)} layer pair(s), e.g. {c.layers[0][0]} / {c.layers[0][1]}")
 
 
@@ -137,7 +138,7 @@ def preview_cmd(
         d = _load(design, param or [], snap, drawing_units, drawing_scale, folds=angles)
         from laminate.io.folder import check_destination
 
-        folder = out if out is not None else Path("output") / f"{d.name}-preview"
+        folder = out if out is not None else default_output(design, d.name, "preview")
         check_destination(folder, "laminate preview")  # before the work, not only at the end
         b = build(d)
         from laminate.fold.graph import fold_mechanism

@@ -7,7 +7,8 @@ from pathlib import Path
 import typer
 
 from laminate.cli.options import (
-    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, HingeModelOpt, ModeOpt, ParamOpt, RootOpt, SnapOpt, fold_opt, out_dir,
+    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, HingeModelOpt, ModeOpt, ParamOpt, RootOpt, SnapOpt, default_output,
+    fold_opt, out_dir,
 )
 
 
@@ -42,7 +43,7 @@ def view_cmd(
         d = _load(design, param or [], snap, drawing_units, drawing_scale, folds=angles)
         from laminate.io import check_destination
 
-        folder = out if out is not None else Path("output") / f"{d.name}-view"
+        folder = out if out is not None else default_output(design, d.name, "view")
         check_destination(folder, "laminate view")  # before the work, not after
         b = build(d)
         from laminate.fold.graph import fold_mechanism

@@ -18,6 +18,7 @@ from typing import Any, Optional
 import typer
 
 from laminate.cli._common import fail, json_text, warn_or_fail
+from laminate.cli.extras import require
 from laminate.cli.options import ForceOpt, StrictOpt
 
 _SIM_HELP = "Run against the simulated servo bus and mocap, started in-process."
@@ -244,6 +245,7 @@ def collect_cmd(
     force: ForceOpt = False,
 ) -> None:
     """Drive the servos along sinusoidal velocity profiles and record mocap and servo angles."""
+    require("spm collect", "hardware")
     from spm_mechanism import dataset
     from spm_mechanism.control import collect
 
@@ -359,6 +361,7 @@ def identify_cmd(
 
     if method not in identify.METHODS:
         raise fail(f"--method {method!r}: expected one of {', '.join(identify.METHODS)}")
+    require("spm identify", "ml" if method == "paper-mlp" else "spm")
     if validate:
         split = "both"
     if split not in ("both", "random", "paths", "none"):
@@ -486,6 +489,8 @@ def track_cmd(
     (the XM430-W350's datasheet, under the payload's load): a path that asks more gets one
     warning line naming the limit, where on the path, and the shortest duration within it.
     """
+    # toppra (the retiming) comes with the 'spm' extra; the servo bus with 'hardware'.
+    require("spm track", "hardware", *(("spm",) if retime else ()))
     _out_folder(out, "--out", "spm track")
     from spm_mechanism.control import tracking
     from spm_mechanism.control.trajectory import load_trajectory
@@ -620,11 +625,12 @@ def reproduce_cmd(
     hidden: int = typer.Option(2700, "--hidden", min=1, max=_MAX_HIDDEN, help="mlp hidden units (paper: 2700)."),
     track_duration: float = typer.Option(20.0, "--track-duration", min=1.0, max=_MAX_SECONDS, help="Seconds per tracked trajectory."),
     track_amplitude: float = typer.Option(30.0, "--track-amplitude", min=1.0, max=60.0, help="Amplitude of the tracked trajectories, deg."),
-    quick: bool = typer.Option(False, "--quick", help="A small run in about a minute: 4 paths x 5 s, 256 hidden units, 8 s tracks of 15 deg."),
+    quick: bool = typer.Option(False, "--quick", help="A small run in about three minutes (most of it the simulators in real time, the speed table's runs included): 4 paths x 5 s, 256 hidden units, 8 s tracks of 15 deg."),
     seed: int = typer.Option(0, "--seed", min=0, max=_MAX_SEED, help="Seed of profiles, splits and network."),
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism."),
 ) -> None:
     """Run the paper's experiment on the simulators and write OUT/report.md with figures."""
+    require("spm reproduce", "hardware", "ml")
     _out_folder(out, "--out", "spm reproduce")
     from spm_mechanism import report
 

@@ -16,6 +16,7 @@ from typing import Optional
 import typer
 
 from laminate.cli._common import fail, json_text
+from laminate.cli.extras import require
 
 _MAX_SEED = 2**32 - 1  # seeds numpy takes (as spm's other commands bound them)
 
@@ -33,6 +34,7 @@ def scan_cmd(
     latency_ms: Optional[float] = typer.Option(None, "--latency-ms", min=0.0, max=255.0, help="USB adapter latency timer, ms (the FTDI range is 0-255; default: read from sysfs, else 16)."),
 ) -> None:
     """List the ids and models that answer a broadcast ping."""
+    require("spm servo scan", "hardware")
     from spm_mechanism.hardware.servo import scan
     from spm_mechanism.hardware.servo_errors import ServoError
     from spm_mechanism.hardware.servo_link import read_latency_timer
