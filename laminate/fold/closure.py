@@ -181,22 +181,35 @@ def closure(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, jacobian: bool =
 
 def closure_sparse(mech: Mechanism, g: ClosureGeometry, q: np.ndarray):
     """As :func:`closure`, the Jacobian as a ``scipy.sparse`` CSR matrix: a loop moves with
-    the joints on its two paths only, a few percent of a big sheet's entries."""
-    from scipy.sparse import csr_matrix
-
+    the joints on its two paths only, a few percent of a big sheet's entries (a dense
+    array where scipy is not installed: it is no base dependency, see :func:`jacobian_of`)."""
     res, vals, t = _entries(mech, g, q)
     assert vals is not None
     n = len(q)
     if not len(res):
-        return res, csr_matrix((0, n)), t
+        return res, np.zeros((0, n)), t
     if g.sparse_order is None:  # the CSR layout of the filled entries, found once
         rows = (9 * g.nz_loop[:, None] + np.arange(9)[None, :]).reshape(-1)
         cols = np.repeat(g.nz_joint, 9)
         order = np.lexsort((cols, rows))
         indptr = np.searchsorted(rows[order], np.arange(len(res) + 1))
         g.sparse_order = (order, cols[order], indptr)
+    return res, jacobian_of(g, vals, len(res), n), t
+
+
+def jacobian_of(g: ClosureGeometry, vals: np.ndarray, rows: int, n: int):
+    """The (rows x n) matrix of the filled entries ``vals`` in ``g.sparse_order``'s layout:
+    CSR with scipy, else a dense array (the base install: the same values, slower for a
+    big sheet)."""
     order, indices, indptr = g.sparse_order
-    return res, csr_matrix((vals.reshape(-1)[order], indices, indptr), shape=(len(res), n)), t
+    data = vals.reshape(-1)[order]
+    try:
+        from scipy.sparse import csr_matrix
+    except ImportError:
+        dense = np.zeros((rows, n))
+        np.add.at(dense, (np.repeat(np.arange(rows), np.diff(indptr)), indices), data)
+        return dense
+    return csr_matrix((data, indices, indptr), shape=(rows, n))
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -267,9 +280,13 @@ def second_derivatives(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, basis
         vals = ((ta - tb) * common)[:, :, None, :] + ta[:, :, None] * (cross(t3, xa_e) + cross(w3, va[li])) \
             - tb[:, :, None] * (cross(t3, xb_e) + cross(w3, vb[li]))
         for j in range(part.shape[1]):
-            pattern.data = vals[:, j].reshape(-1)[order]
+            if not isinstance(pattern, np.ndarray):  # CSR: the layout kept, its values replaced
+                pattern.data = vals[:, j].reshape(-1)[order]
+                mat = pattern
+            else:
+                mat = jacobian_of(g, vals[:, j], rows, len(q))
             jj = j0 + j
-            out[:, slot[:jj + 1, jj]] = np.asarray(pattern @ basis[:, :jj + 1])  # F''(n_i, n_jj), i <= jj
+            out[:, slot[:jj + 1, jj]] = np.asarray(mat @ basis[:, :jj + 1])  # F''(n_i, n_jj), i <= jj
     return out
 
 
@@ -302,17 +319,36 @@ def rank(jac) -> int:
     return int(np.sum(sv > 1e-6 * max(float(sv[-1]), 1.0)))
 
 
+def factored(a: np.ndarray) -> tuple[str, object]:
+    """``a`` (symmetric positive definite, damped) ready for :func:`solve_factored`: its
+    Cholesky factor by scipy, or ``a`` itself for an LU solve each time (rounding made it
+    not quite positive definite, or scipy is not installed)."""
+    try:
+        from scipy.linalg import LinAlgError, cho_factor
+    except ImportError:
+        return "lu", a
+    try:
+        return "cholesky", cho_factor(a, check_finite=False)
+    except LinAlgError:
+        return "lu", a
+
+
+def solve_factored(f: tuple[str, object], rhs: np.ndarray) -> np.ndarray:
+    """``a x = rhs`` for ``f = factored(a)``."""
+    kind, held = f
+    if kind == "cholesky":
+        from scipy.linalg import cho_solve
+
+        return cho_solve(held, rhs, check_finite=False)
+    return np.linalg.solve(held, rhs)
+
+
 def damped_solve(jtj: np.ndarray, rhs: np.ndarray, lam: float, ridge: float = 0.0) -> np.ndarray:
     """``(jtj + lam (diag(jtj) + 1e-9) + ridge) x = rhs`` by Cholesky (the damped matrix is
     positive definite), falling back on LU should rounding make it not quite so."""
-    from scipy.linalg import LinAlgError, cho_factor, cho_solve
-
     a = jtj.copy()
     a[np.diag_indices_from(a)] += lam * (np.diagonal(jtj) + 1e-9) + ridge
-    try:
-        return cho_solve(cho_factor(a, check_finite=False), rhs, check_finite=False)
-    except LinAlgError:
-        return np.linalg.solve(a, rhs)
+    return solve_factored(factored(a), rhs)
 
 
 def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray, iterations: int = 30,
@@ -325,8 +361,6 @@ def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray,
     changes, and for a sheet of hundreds of joints the factoring is most of a step),
     factored again where it does not, or where a step is refused and the damping grows.
     """
-    from scipy.linalg import LinAlgError, cho_factor, cho_solve
-
     q = q.copy()
     res, jac, _ = closure_sparse(mech, g, q)
     err = float(np.max(np.abs(res))) if res.size else 0.0
@@ -340,12 +374,8 @@ def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray,
         if factor is None:
             jtj = gram(jf)
             jtj[np.diag_indices_from(jtj)] += lam * (np.diagonal(jtj) + 1e-9)
-            try:
-                factor = (cho_factor(jtj, check_finite=False), None)
-            except LinAlgError:  # rounding made it not quite positive definite: LU then
-                factor = (None, jtj)
-        chol, plain = factor
-        step = -(cho_solve(chol, rhs, check_finite=False) if chol is not None else np.linalg.solve(plain, rhs))
+            factor = factored(jtj)
+        step = -solve_factored(factor, rhs)
         trial = q.copy()
         trial[free] += step
         res2, jac2, _ = closure_sparse(mech, g, trial)
@@ -364,4 +394,5 @@ def newton(mech: Mechanism, g: ClosureGeometry, q: np.ndarray, free: np.ndarray,
 
 
 __all__ = ["CLOSURE_TOL", "ClosureGeometry", "SOLVE_TOL", "arc_lift", "body_poses", "closure", "closure_geometry", "closure_sparse",
+           "factored", "jacobian_of", "solve_factored",
            "cross", "damped_solve", "gram", "joint_motions", "second_derivatives", "joint_twists", "newton", "rank", "spectrum"]

@@ -22,6 +22,31 @@ from laminate.fold.solve import FoldState, _check_drivers, _continue, _MAX_STEP,
 from laminate.fold.start import leave_start, movable_joints, senses_of, start_cone
 
 
+def pivoted_qr_diagonal(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``|diag(R)|`` and the column order of a QR factorisation of ``a`` with column
+    pivoting: scipy's where installed, else the same greedy order by Gram-Schmidt (scipy
+    is no base dependency; the matrices here are a mechanism's joints wide)."""
+    try:
+        from scipy.linalg import qr
+    except ImportError:
+        rest = np.array(a, dtype=float)
+        piv = np.arange(rest.shape[1])
+        diag = []
+        for i in range(min(rest.shape)):
+            norms = np.einsum("ij,ij->j", rest[:, i:], rest[:, i:])
+            j = i + int(np.argmax(norms))
+            rest[:, [i, j]], piv[[i, j]] = rest[:, [j, i]], piv[[j, i]]
+            d = float(np.sqrt(norms[j - i]))
+            diag.append(d)
+            if d == 0.0:
+                break
+            u = rest[:, i] / d
+            rest[:, i + 1:] -= np.outer(u, u @ rest[:, i + 1:])
+        return np.asarray(diag), piv
+    _, r, piv = qr(a, mode="economic", pivoting=True)
+    return (np.abs(np.diag(r)) if r.size else np.zeros(0)), piv
+
+
 def default_drivers(mech: Mechanism) -> tuple[str, ...]:
     """Joints whose angles determine the mechanism near its start: every joint of a tree
     (and every joint on no loop), and for the loops as many as they have degrees of
@@ -30,8 +55,6 @@ def default_drivers(mech: Mechanism) -> tuple[str, ...]:
     n = len(mech.joints)
     if not mech.loops:
         return tuple(j.name for j in mech.joints)
-    from scipy.linalg import qr
-
     g = closure_geometry(mech, "pin")
     qa, ja, cone = start_cone(mech, g, None)
     jac = ja
@@ -53,8 +76,7 @@ def default_drivers(mech: Mechanism) -> tuple[str, ...]:
     # Pivoted QR takes the columns that add most first: scaled down, the mounts come last,
     # so they are the ones left over to drive the rest (a mounted design's servos).
     scale = np.array([1e-3 if mech.joints[k].kind == "mount" else 1.0 for k in movable])
-    _, r, piv = qr(dense * scale, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(r)) if r.size else np.zeros(0)
+    diag, piv = pivoted_qr_diagonal(dense * scale)
     rank = int(np.sum(diag > 1e-9 * max(float(diag[0]) if len(diag) else 0.0, 1e-300)))
     drive = sorted(int(movable[i]) for i in piv[rank:])
     drive += sorted(mech.bridges)
@@ -107,4 +129,4 @@ def sweep(mech: Mechanism, pose: Mapping[str, float], along: str, values: Sequen
     return out
 
 
-__all__ = ["default_drivers", "sweep"]
+__all__ = ["pivoted_qr_diagonal", "default_drivers", "sweep"]
