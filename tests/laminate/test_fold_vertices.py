@@ -425,3 +425,22 @@ def test_the_loop_limit_admits_the_20x20_miura_sheet_issue_24_previews():
     check_loops(d)
     with pytest.raises(laminate.DesignError, match=r"841 is more than the limit"):
         check_loops(laminate.load_design(DESIGNS / "miura.py", rows=30, cols=30))
+
+
+def test_the_solver_folds_the_same_without_scipy(monkeypatch):
+    # Issue 21 keeps scipy out of the base install, where `laminate preview` and `view` still
+    # fold loops: without it the Jacobian is dense and the solves numpy's, to the same pose.
+    import sys
+
+    from laminate.fold.explore import default_drivers
+
+    d = vertex([70.0, 120.0, 100.0, 70.0])
+    drivers = {"c0": math.radians(30.0)}
+    ref, ref_drivers = solve_fold(fold_mechanism(d), drivers, model="pin"), default_drivers(fold_mechanism(d))
+    for name in ("scipy", "scipy.sparse", "scipy.linalg"):
+        monkeypatch.setitem(sys.modules, name, None)
+    mech = fold_mechanism(d)
+    got = solve_fold(mech, drivers, model="pin")
+    assert (got.branch, got.branches) == (ref.branch, ref.branches) and got.residual < 1e-6
+    assert all(got.angles[k] == pytest.approx(v, abs=1e-7) for k, v in ref.angles.items())
+    assert default_drivers(mech) == ref_drivers
