@@ -72,7 +72,10 @@ def speed_run(model: Any, dynamics: Any, loop: str, duration: float, *, retime: 
     jerk = None
     if retime:
         arm = math.sqrt(sum(v * v for v in offset)) * 1e-3
-        r = do_retime(traj, model, limits.servo_limits(load_torque=payload * 9.81 * arm, load_inertia=payload * arm**2))
+        lim = limits.servo_limits(load_torque=payload * 9.81 * arm, load_inertia=payload * arm**2)
+        if loop == "dynamics":  # the acceleration the servo's identified response leaves (limits.response_limits)
+            lim = limits.response_limits(lim, dynamics.servo)
+        r = do_retime(traj, model, lim)
         traj, jerk = r.trajectory, math.degrees(r.peak_jerk)
     speed = full_speed_limits()
     with sim.start(seed=sim_seed, payload=payload, payload_offset=tuple(offset)) as h, \

@@ -232,18 +232,23 @@ def collect(
 
 
 def excitation_goals(seconds: float, limits: Sequence[tuple[float, float]]) -> list[tuple[float, float, float]]:
-    """The excitation's goal steps ``(start s, theta1, theta2)``: each servo in turn steps by 2 deg (the lag, unsaturated),
-    then across most of its range both ways (the speed and acceleration limits), and back; ``seconds`` in all."""
-    steps: list[tuple[float, float]] = []
+    """The excitation's goal steps ``(start s, theta1, theta2)``: each servo in turn steps by 2 deg up, back, down and
+    back (the response where nothing saturates; a tenth of ``seconds`` each), then across most of its range both ways
+    (the speed and acceleration limits) and back (a fifth each); ``seconds`` in all."""
+    steps: list[tuple[float, float, float]] = []  # (value, servo, hold as a share of seconds)
     for k in range(2):
         lo, hi = limits[k]
         c = 0.5 * (lo + hi)
         big = 0.4 * (hi - lo)
-        for v in (c + math.radians(2.0), c, c + big, c - big, c):
-            steps.append((v, 0.5 * (limits[1 - k][0] + limits[1 - k][1])) if k == 0 else
-                         (0.5 * (limits[0][0] + limits[0][1]), v))  # fmt: skip
-    hold = seconds / len(steps)
-    return [(i * hold, a, b) for i, (a, b) in enumerate(steps)]
+        small = min(math.radians(2.0), 0.1 * (hi - lo))
+        steps += [(v, k, 0.05) for v in (c + small, c, c - small, c)] + [(v, k, 0.1) for v in (c + big, c - big, c)]
+    mid = [0.5 * (lo + hi) for lo, hi in limits]
+    out, t = [], 0.0
+    for v, k, share in steps:
+        a, b = (v, mid[1]) if k == 0 else (mid[0], v)
+        out.append((t, a, b))
+        t += share * seconds
+    return out
 
 
 def excite(
@@ -266,7 +271,7 @@ def excite(
     plan = excitation_goals(seconds, limits)
     servos.configure(mode="position")
     servos.enable()
-    servos.write_positions(plan[0][1], plan[0][2])
+    servos.write_positions(*(0.5 * (lo + hi) for lo, hi in limits))  # the first step is the plan's first goal
     t_settle = clock()
     while clock() - t_settle < 0.5:  # start from rest at the first goal's neighbourhood
         servos.read_state()
@@ -294,5 +299,8 @@ def excite(
         wait = t0 + k * period - clock()
         if wait > 0:
             sleep(wait)
+    # the Profile Velocity the goals ran at (ServoPair's configure sets its speed cap): the fit's profile
+    cap = getattr(getattr(servos, "limits", None), "max_velocity", None)
     return {"rate_hz": rate, "seconds": seconds, "t": read_t, "goal_t": goal_t,
-            "goal_deg": np.degrees(np.asarray(goals)).tolist(), "theta_deg": np.degrees(np.asarray(present)).tolist()}  # fmt: skip
+            "goal_deg": np.degrees(np.asarray(goals)).tolist(), "theta_deg": np.degrees(np.asarray(present)).tolist(),
+            "profile_velocity_deg_s": None if cap is None else math.degrees(float(cap))}  # fmt: skip

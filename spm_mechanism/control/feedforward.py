@@ -1,33 +1,34 @@
-"""The identified dynamics as feedforward under the closed loop: goals ahead, with the speed to reach them.
+"""The identified dynamics as feedforward under the closed loop: the servo's response inverted.
 
-A position-mode servo given a new goal every cycle jumps to it as fast as it can and
-waits for the next: on a fast path the plate moves in steps, lags by a part of a cycle,
-and a late cycle (a loaded machine) leaves the servo standing while the path runs on; at
-the servos' top speed nothing makes that up.  :class:`DynamicClosedLoop` uses the servo
-response identified from an excitation run
-(:class:`spm_mechanism.identification.dynamics.ServoResponse`) instead:
+A position-controlled servo does not go where it is told when it is told: the XM430's
+proportional position loop driving a DC motor answers its goal as a second-order system
+(about 6 Hz, damped near critically with the default gains) behind a dead time, follows
+a ramp some 40 ms behind, and stops a deadband short of where friction holds it.  The
+closed loop alone (:class:`spm_mechanism.control.closed_loop.ClosedLoop`) learns one lead
+for all of that; on a fast path the lead is right only where the path's speed is steady.
+:class:`DynamicClosedLoop` inverts the response identified from an excitation run
+(:class:`spm_mechanism.identification.dynamics.ServoResponse`) instead.  Per servo, with
+``r`` the closed loop's reference (the model's feedforward, the adaptive sag term; the
+load terms where they help):
 
-* the reference ``r`` is the closed loop's command (the model's feedforward, the adaptive
-  sag term, the learnt lead; :class:`spm_mechanism.control.closed_loop.ClosedLoop`) for
-  ``reach = delay + time_constant`` ahead: the servo's dead time and lag are led (a lead
-  filter per servo, from its own identified figures);
-* each cycle commands a speed, the reference's over the next cycle plus what closes the
-  servo's error in :data:`CORRECTION` cycles, ``w = (r(t + h) - r(t)) / h + (r(t) -
-  theta_now) / (CORRECTION h)``, and a goal ``horizon`` ahead at that speed, written
-  together (Profile Velocity and Goal Position in one packet,
-  :meth:`spm_mechanism.hardware.servo.ServoPair.write_profile_positions`): the servo
-  moves continuously along the path at the speed that meets it and keeps moving through
-  a late cycle.  Speeds are capped at the identified speed limit and the loop's
-  ``max_velocity``;
-* the lead is not learnt (the closed loop's ``adapt_lead`` is off): the identified response
-  and the run's lookahead set it;
+    u(t) = r(t + d) + a1 r'(t + d) + a2 r''(t + d) + c tanh(r'(t + d) / v_c)
+
+``a1 = 2 zeta / w`` and ``a2 = 1 / w^2`` the second-order response's inverse (what makes
+the servo's shaft follow ``r`` rather than lag it), ``c`` its deadband (the friction the
+loop's gain does not pass, pushed through in the direction of motion, smoothed over
+:data:`FRICTION_SPEED`), ``d`` the dead time plus half a cycle (each goal holds for one
+cycle).  Derivatives are central differences over :data:`SPAN` of the model's
+feedforward (the adaptive term is not differentiated: it is a slow correction, its
+frame-to-frame changes are noise).  The goal is written each cycle at the Profile
+Velocity the run configured (its speed cap: a rectangular profile reaches each goal
+within the cycle).
+
+* the lead is not learnt (the closed loop's ``adapt_lead`` is off): the identified
+  response and the run's lookahead set it;
 * the load terms (:class:`spm_mechanism.identification.dynamics.LoadResponse`: gravity,
   springs, inertia) are added where their fit explained a fifth or more of the model's
   error in the data they came from (on the simulators none does: the simulated mechanism
   has no inertia or springs, and the kinematic model takes up its statics).
-
-``theta_now`` is the last read position carried forward at the speed last commanded, up
-to the goal it was heading for.
 """
 
 from __future__ import annotations
@@ -43,64 +44,67 @@ from spm_mechanism.control.adaptive import regressors, rotation
 from spm_mechanism.control.closed_loop import ClosedLoop, Feedback
 from spm_mechanism.control.tracking import FrameWatch, Setup
 
-#: How long the servo keeps going on one command (s): its goal is this far ahead at the commanded
-#: speed, so a cycle up to this late does not stop it (loops on this 2-core machine under load
-#: were seen 33 ms late).  The price: a loop that dies lets the servo run on this long (11 deg at
-#: top speed) before it stops at that goal.  Chosen, not tuned: the speed law does not depend on it.
-HORIZON = 0.04
-#: Cycles in which the commanded speed closes the servo's error (1 would be deadbeat, and pass on
-#: every 0.088 deg tick of the reads as a speed change).
-CORRECTION = 2.0
+#: Half-width of the central differences that give the reference's speed and acceleration (s):
+#: wide enough that a path's velocity steps (the Euler sweep turns at speed) ask the acceleration
+#: the servo can give, not the impulse a sample step would.
+SPAN = 0.01
+#: Speed (rad/s) over which the friction push changes sign: a reversal is not a jump of twice the deadband.
+FRICTION_SPEED = 0.05
 #: A load fit is used as feedforward when it takes at least this share off the model's rms error.
 LOAD_USE = 0.2
+#: Gain (1/s) of the integral on the shaft's own error (the reference where the servo was read, less the
+#: read): what the inverse leaves (friction it misjudged, the load's droop, a lag off by a millisecond) is
+#: taken up in a fifth of a second, well inside the servo's 5 Hz bandwidth.
+SERVO_INTEGRAL = 5.0
+#: Bound on that integral per servo (rad).
+SERVO_INTEGRAL_LIMIT = math.radians(1.0)
+#: Share of the shaft's lag behind the reference (its error along the reference's speed, over that speed) the
+#: lead takes up per read (the loop's own delays, a dead time the excitation did not see); within
+#: :data:`EXTRA_LEAD` s either way, and only while the reference moves faster than :data:`LEAD_MIN_SPEED`.
+LEAD_GAIN = 0.03
+EXTRA_LEAD = 0.01
+LEAD_MIN_SPEED = 0.2
 
 
 class DynamicClosedLoop(ClosedLoop):
-    """:class:`ClosedLoop` with the identified dynamics as feedforward (see the module docstring)."""
+    """:class:`ClosedLoop` with the identified servo response inverted as feedforward (see the module docstring)."""
 
     suffix = "+closed-loop+dynamics"
 
-    def __init__(self, dynamics: Any, feedback: Feedback = Feedback(), horizon: float = HORIZON) -> None:
-        # the identified dead time and lag set the lead (plus the run's lookahead): learning it as well
-        # made the retimed 2 s sweep's error vary from run to run between 0.23 and 0.54 deg, 0.24-0.25 without
+    def __init__(self, dynamics: Any, feedback: Feedback = Feedback(), span: float = SPAN) -> None:
+        # the identified response sets the lead (plus the run's lookahead): learning it as well would
+        # fight the inverse, which already removes the lag the lead learner sees
         super().__init__(dataclasses.replace(feedback, adapt_lead=False))
-        if not (horizon > 0 and math.isfinite(horizon)):
-            raise ValueError(f"feedforward horizon {horizon} s must be positive")
+        if not (span > 0 and math.isfinite(span)):
+            raise ValueError(f"feedforward span {span} s must be positive")
         sr = dynamics.servo
         self.dyn = dynamics
-        self.horizon = horizon
-        self._lag = [max(sr.time_constant[k], 0.0) for k in range(2)]
-        self.reach = max(sr.delay) + max(self._lag)
-        self._vcap = [min(sr.velocity_limit[k], feedback.max_velocity) for k in range(2)]
+        self.span = span
+        self._terms = [sr.lead_terms(k) for k in range(2)]
+        self._deadband = [max(sr.deadband[k], 0.0) for k in range(2)]
+        self.delay = max(max(sr.delay), 0.0)
+        self.reach = 0.0  # set in begin: the dead time plus half a cycle
+        self.z = [0.0, 0.0]  # the integral on the shaft's error
+        self.extra = 0.0  # lead learnt from the shaft's reads (s)
+        self._read: tuple[float, float, float] | None = None
         load = dynamics.load
         self._load_w = None
         if load is not None and load.rms_after <= (1.0 - LOAD_USE) * load.rms_before:
             self._load_w = np.asarray(load.coef, dtype=float)
-        self.speeds: tuple[float, float] | None = None
-        self._goal = (0.0, 0.0)
-        self._read: tuple[float, float, float] | None = None
-        self._speed_t = 0.0
 
     def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
         g = super().begin(setup, q0_start)
-        self.speeds = None  # the settle move goes at the configured profile
-        self._goal = g
+        self.reach = self.delay + 0.5 * setup.period
         return g
 
-    def _now(self, now: float) -> tuple[float, float]:
-        """Where the servos are at ``now``: the last read, carried on towards the goal at the last speed."""
-        if self._read is None:
-            return self._goal
-        t, p0, p1 = self._read
-        out = []
-        for k, p in enumerate((p0, p1)):
-            if self.speeds is None:
-                out.append(p)
-                continue
-            step = self.speeds[k] * max(now - t, 0.0)
-            gap = self._goal[k] - p
-            out.append(p + math.copysign(min(step, abs(gap)), gap))
-        return out[0], out[1]
+    def _feedforward(self, s: Setup, at: float) -> tuple[float, float]:
+        """The model's servo angles for the desired orientation at ``at`` s (the load terms added where used)."""
+        qd = s.desired(at)
+        g = s.predict_one(*s.q01(qd, self._q0))
+        if self._load_w is None:
+            return g
+        lc = self._load(s, g, qd, at)
+        return g[0] + lc[0], g[1] + lc[1]
 
     def _load(self, s: Setup, g: Sequence[float], qd: Sequence[float], tc: float) -> tuple[float, float]:
         """The load terms' servo-space correction at the pose ``g`` about to be commanded."""
@@ -114,50 +118,53 @@ class DynamicClosedLoop(ClosedLoop):
         v = X @ self._load_w
         return float(v[0]), float(v[1])
 
-    def _want(self, s: Setup, at: float) -> tuple[float, float]:
-        """The closed loop's command for the desired orientation at ``at`` s: model, adaptive term, load terms."""
-        qd = s.desired(at)
-        g = s.predict_one(*s.q01(qd, self._q0))
-        b = self.b
-        if self.sag is not None:
-            b = self.sag.predict(regressors(g, rotation(qd), self._g_hat))
-        want = (g[0] + b[0] + self.p_term[0], g[1] + b[1] + self.p_term[1])
-        if self._load_w is not None:
-            lc = self._load(s, g, qd, at)
-            want = (want[0] + lc[0], want[1] + lc[1])
-        return want
-
     def command(self, tc: float, now: float, watch: FrameWatch) -> tuple[float, float]:
-        s, fb = self._s, self.fb
+        s = self._s
         assert s is not None
         self._watch = watch
         if watch.fresh is not None:
             self._learn(s, watch.fresh, watch.captured, now - tc)
         if watch.untracked:
             self.held += 1
-            if fb.hold_command:
-                return self._goal
-        h = s.period
-        at = tc + self.lead + self.reach
-        r0, r1 = self._want(s, at), self._want(s, at + h)
+            if self.fb.hold_command:
+                return self.cmd[0], self.cmd[1]
+        h = self.span
+        b = self.b
+        if self._read is not None:
+            self._servo_feedback(s, tc, now)
+        at = tc + self.lead + self.reach + self.extra
+        g0, ga, gb = self._feedforward(s, at), self._feedforward(s, at + h), self._feedforward(s, at - h)
         if self.sag is not None:
-            self.b = list(self.sag.predict(regressors(r0, rotation(s.desired(at)), self._g_hat)))
-        pos = self._now(now)
-        goal, speeds = [], []
+            self.b = b = list(self.sag.predict(regressors(g0, rotation(s.desired(at)), self._g_hat)))
+        want = []
         for k in range(2):
-            # the reference's speed over the next cycle, and what closes the servo's error in CORRECTION cycles
-            w = (r1[k] - r0[k]) / h + (r0[k] - pos[k]) / (CORRECTION * h)
-            speed = abs(w)
-            if speed > self._vcap[k]:
-                speed = self._vcap[k]
-                self.capped += 1
-            goal.append(pos[k] + math.copysign(speed * self.horizon, w))
-            speeds.append(speed)
-        c, was_clipped = s.clip(goal)
+            a1, a2 = self._terms[k]
+            v = (ga[k] - gb[k]) / (2.0 * h)
+            a = (ga[k] - 2.0 * g0[k] + gb[k]) / (h * h)
+            u = g0[k] + b[k] + self.p_term[k] + a1 * v + a2 * a + self._deadband[k] * math.tanh(v / FRICTION_SPEED)
+            want.append(u + self.z[k])
+        c, was_clipped = s.clip(want)
         self.clipped += was_clipped
-        self.speeds = (speeds[0], speeds[1])
-        self._goal = self.cmd = (c[0], c[1])
+        self.cmd = [c[0], c[1]]
         return c[0], c[1]
+
+    def _servo_feedback(self, s: Setup, tc: float, now: float) -> None:
+        """The shaft's own error where it was last read (against the reference then, on the path's time): its
+        integral, and the lead it asks for along the reference's speed."""
+        assert self._read is not None
+        t_read, x0, x1 = self._read
+        tr = t_read - (now - tc)
+        g, ga, gb = self._feedforward(s, tr), self._feedforward(s, tr + 0.005), self._feedforward(s, tr - 0.005)
+        lim, gain = SERVO_INTEGRAL_LIMIT, SERVO_INTEGRAL * s.period
+        ev = vv = 0.0
+        for k, x in enumerate((x0, x1)):
+            e = g[k] + self.b[k] + self.p_term[k] - x
+            self.z[k] = min(max(self.z[k] + gain * e, -lim), lim)
+            v = (ga[k] - gb[k]) / 0.01
+            ev += e * v
+            vv += v * v
+        if vv > LEAD_MIN_SPEED**2:
+            self.extra = min(max(self.extra + LEAD_GAIN * ev / vv, -EXTRA_LEAD), EXTRA_LEAD)
 
     def servo_state(self, t: float, pos: Sequence[float]) -> None:
         super().servo_state(t, pos)
@@ -165,6 +172,11 @@ class DynamicClosedLoop(ClosedLoop):
 
     def report(self) -> dict[str, Any]:
         out = super().report()
-        out["closed_loop"].update({"dynamics": True, "reach_ms": self.reach * 1e3, "horizon_ms": self.horizon * 1e3,
-                                   "load_feedforward": self._load_w is not None})  # fmt: skip
+        out["closed_loop"].update({
+            "dynamics": True, "reach_ms": self.reach * 1e3, "span_ms": self.span * 1e3,
+            "lead_terms_ms": [[a1 * 1e3, math.sqrt(a2) * 1e3] for a1, a2 in self._terms],
+            "deadband_deg": [math.degrees(v) for v in self._deadband], "servo_integral_deg": [math.degrees(v) for v in self.z],
+            "extra_lead_ms": self.extra * 1e3,
+            "load_feedforward": self._load_w is not None,
+        })  # fmt: skip
         return out

@@ -12,6 +12,13 @@ Speeds and accelerations are differences over :data:`WINDOW` (10 ms, about the s
 response): a path whose velocity steps (the built-in Euler sweep starts and turns at
 speed) counts the acceleration that would take the step in that time, whatever its own
 sampling.
+
+The acceleration a DC motor gives falls with its speed: at full voltage the torque left
+over the back-EMF runs down the speed-torque line to nothing at the no-load speed, so the
+servo's limit is ``acceleration * (1 - |v| / no_load_speed)`` at speed ``v``
+(:class:`MotionLimits`; a limit from an identified response, or one given by hand, may
+leave it constant).  Near its top speed an XM430 has a tenth of the acceleration it has at
+rest.
 """
 
 from __future__ import annotations
@@ -38,28 +45,41 @@ JERK_TIME = 0.05
 
 @dataclass(frozen=True, slots=True)
 class MotionLimits:
-    """Per-servo limits on speed (rad/s), acceleration (rad/s^2) and jerk (rad/s^3), and where they come from."""
+    """Per-servo limits on speed (rad/s), acceleration (rad/s^2) and jerk (rad/s^3), and where they come from.
+
+    ``acceleration`` is the limit at rest; it falls linearly to 0 at ``no_load_speed``
+    (rad/s; infinite: a constant limit), see :meth:`acceleration_at`.
+    """
 
     velocity: float
     acceleration: float
     jerk: float
     source: str
+    no_load_speed: float = math.inf
 
     def __post_init__(self) -> None:
         for name in ("velocity", "acceleration", "jerk"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"{name} limit {v} must be positive and finite")
+        if not self.no_load_speed >= self.velocity:
+            raise ValueError(f"no-load speed {self.no_load_speed} rad/s must be at least the velocity limit {self.velocity}")
+
+    def acceleration_at(self, speed: Any) -> Any:
+        """The acceleration limit (rad/s^2) at ``speed`` (rad/s, a number or an array)."""
+        return self.acceleration * (1.0 - np.abs(speed) / self.no_load_speed)
 
     def scaled(self, factor: float) -> MotionLimits:
-        """The same limits times ``factor`` (a margin: 0.9 keeps a tenth in hand)."""
+        """The same limits times ``factor`` (a margin: 0.9 keeps a tenth in hand; the acceleration's fall with
+        speed is the motor's and stays)."""
         return MotionLimits(self.velocity * factor, self.acceleration * factor, self.jerk * factor,
-                            f"{self.source}, x{factor:g}")  # fmt: skip
+                            f"{self.source}, x{factor:g}", self.no_load_speed)  # fmt: skip
 
     def to_json(self) -> dict[str, Any]:
         """Degrees: deg/s, deg/s^2, deg/s^3."""
         return {"velocity_deg_s": math.degrees(self.velocity), "acceleration_deg_s2": math.degrees(self.acceleration),
-                "jerk_deg_s3": math.degrees(self.jerk), "source": self.source}  # fmt: skip
+                "jerk_deg_s3": math.degrees(self.jerk), "source": self.source,
+                "no_load_speed_deg_s": math.degrees(self.no_load_speed) if math.isfinite(self.no_load_speed) else None}  # fmt: skip
 
 
 def servo_limits(rating: ServoRating = XM430_W350, *, load_torque: float = 0.0, load_inertia: float = 0.0,
@@ -67,14 +87,37 @@ def servo_limits(rating: ServoRating = XM430_W350, *, load_torque: float = 0.0, 
     """The servos' limits from the datasheet under a static ``load_torque`` (N m) driving ``load_inertia`` (kg m^2).
 
     The speed is the lowest of the speed-torque line at that load, the servo's Velocity
-    Limit and ``speed_cap`` (the Profile Velocity the servos are configured to, rad/s).
+    Limit and ``speed_cap`` (the Profile Velocity the servos are configured to, rad/s);
+    the acceleration falls from the stall torque's at rest to nothing where the
+    speed-torque line meets the load (``no_load_speed``).
     """
-    v = min(rating.speed_at(load_torque), rating.velocity_limit, math.inf if speed_cap is None else speed_cap)
+    top = rating.speed_at(load_torque)
+    v = min(top, rating.velocity_limit, math.inf if speed_cap is None else speed_cap)
     a = rating.acceleration_at(load_torque, load_inertia)
     src = f"{rating.name} datasheet at {rating.voltage:g} V, load {load_torque:.3g} N m"
-    if speed_cap is not None and speed_cap < min(rating.speed_at(load_torque), rating.velocity_limit):
+    if speed_cap is not None and speed_cap < min(top, rating.velocity_limit):
         src += f", speed capped at {math.degrees(speed_cap):.0f} deg/s"
-    return MotionLimits(v, a, a / JERK_TIME, src)
+    return MotionLimits(v, a, a / JERK_TIME, src, top)
+
+
+def response_limits(base: MotionLimits, response: Any) -> MotionLimits:
+    """``base`` (the datasheet's, say) with the acceleration a position-controlled servo's identified ``response``
+    (:class:`spm_mechanism.identification.dynamics.ServoResponse`) leaves.
+
+    The servo's shaft follows its desired trajectory ``a1 = 2 zeta / w`` behind on a ramp, so
+    to keep the shaft on a path ``r`` the trajectory must run ``a1 r'`` ahead, at ``r' + a1 r''``;
+    its profile runs no faster than ``base.velocity`` (Profile Velocity, capped by Velocity
+    Limit), so ``r'' <= (v_cap - |r'|) / a1``: a limit falling with speed as the motor's does,
+    from ``v_cap / a1`` at rest (114 rad/s^2 for an XM430 at its default gains, a third of
+    the motor's) to nothing at ``v_cap``.  The lower of the two holds.
+    """
+    a1 = max(response.lead_terms(k)[0] for k in range(2))
+    if not a1 > 0.0:
+        return base
+    cap = base.velocity
+    a = min(base.acceleration, cap / a1)
+    src = f"{base.source}; the identified response ({a1 * 1e3:.0f} ms ramp lag) behind a {math.degrees(cap):.0f} deg/s profile"
+    return MotionLimits(base.velocity, a, a / JERK_TIME, src, min(base.no_load_speed, cap))
 
 
 def servo_path(traj: Trajectory, model: Any, dt: float = 0.0025) -> tuple[Array, Array]:
@@ -116,6 +159,12 @@ class PathCheck:
     acceleration_at: tuple[float, float]
     limits: MotionLimits
     shortest: float  # s; inf when no duration keeps within the limits
+    #: the acceleration limit where each servo's acceleration is worst against it (rad/s^2; at its speed there)
+    acceleration_allowed: tuple[float, float] = (math.nan, math.nan)
+
+    def _allowed(self, k: int) -> float:
+        a = self.acceleration_allowed[k]
+        return self.limits.acceleration if math.isnan(a) else a
 
     @property
     def exceeded(self) -> list[str]:
@@ -123,7 +172,7 @@ class PathCheck:
         out = []
         if max(self.peak_velocity) > self.limits.velocity:
             out.append("velocity")
-        if max(self.peak_acceleration) > self.limits.acceleration:
+        if any(self.peak_acceleration[k] > self._allowed(k) for k in range(2)):
             out.append("acceleration")
         return out
 
@@ -137,12 +186,16 @@ class PathCheck:
             return None
         parts = []
         for name in self.exceeded:
-            peak, at = (self.peak_velocity, self.velocity_at) if name == "velocity" else (self.peak_acceleration, self.acceleration_at)
-            k = int(np.argmax(peak))
-            unit = "deg/s" if name == "velocity" else "deg/s^2"
-            lim = self.limits.velocity if name == "velocity" else self.limits.acceleration
+            if name == "velocity":
+                peak, at, k = self.peak_velocity, self.velocity_at, int(np.argmax(self.peak_velocity))
+                lim, unit, there = self.limits.velocity, "deg/s", ""
+            else:
+                peak, at = self.peak_acceleration, self.acceleration_at
+                k = int(np.argmax([peak[i] / self._allowed(i) for i in range(2)]))
+                lim, unit = self._allowed(k), "deg/s^2"
+                there = "" if math.isclose(lim, self.limits.acceleration) else " at its speed there"
             parts.append(f"theta{k + 1} needs {math.degrees(peak[k]):.0f} {unit} at t = {at[k]:.2f} s, over the servos' "
-                         f"{name} limit of {math.degrees(lim):.0f} {unit}")  # fmt: skip
+                         f"{name} limit of {math.degrees(lim):.0f} {unit}{there}")  # fmt: skip
         if math.isfinite(self.shortest):
             tail = f"the shortest duration within the limits is {self.shortest:.2f} s (this one: {self.duration:.2f} s)"
         else:
@@ -156,28 +209,38 @@ class PathCheck:
             "shortest_duration_s": self.shortest if math.isfinite(self.shortest) else None,
             "peak_velocity_deg_s": [math.degrees(v) for v in self.peak_velocity], "velocity_at_s": list(self.velocity_at),
             "peak_acceleration_deg_s2": [math.degrees(v) for v in self.peak_acceleration],
-            "acceleration_at_s": list(self.acceleration_at), "limits": self.limits.to_json(),
+            "acceleration_at_s": list(self.acceleration_at),
+            "acceleration_allowed_deg_s2": [math.degrees(self._allowed(k)) for k in range(2)],
+            "limits": self.limits.to_json(),
         }  # fmt: skip
 
 
-def _peaks(paths: Sequence[tuple[Array, Array]]) -> tuple[Array, Array, Array, Array]:
-    """Peak |velocity| and |acceleration| per servo over ``paths`` and their times."""
+def _peaks(paths: Sequence[tuple[Array, Array]], limits: MotionLimits) -> tuple[Array, ...]:
+    """Per servo over ``paths``: the peak |velocity| and its time; the |acceleration| where it is worst against the
+    limit at its speed, its time and that limit; and the worst ratios (speed, acceleration) to the limits."""
     best = np.zeros((2, 2))
     when = np.zeros((2, 2))
+    allowed = np.full(2, limits.acceleration)
+    ratio = np.zeros((2, 2))
     for t, theta in paths:
         g, v, a, _ = derivatives(t, theta)
-        for row, d in ((0, v), (1, a)):
-            m = np.abs(d)
-            i = np.argmax(m, axis=0)
-            for k in range(2):
-                if m[i[k], k] > best[row, k]:
-                    best[row, k], when[row, k] = m[i[k], k], g[i[k]]
-    return best[0], when[0], best[1], when[1]
+        av, aa = np.abs(v), np.abs(a)
+        # at the speed the servo can reach at most: beyond it the velocity check speaks
+        lim = np.maximum(limits.acceleration_at(np.minimum(av, limits.velocity)), 1e-9 * limits.acceleration)
+        i_v, i_a = np.argmax(av, axis=0), np.argmax(aa / lim, axis=0)
+        for k in range(2):
+            if av[i_v[k], k] > best[0, k]:
+                best[0, k], when[0, k] = av[i_v[k], k], g[i_v[k]]
+                ratio[0, k] = best[0, k] / limits.velocity
+            r = aa[i_a[k], k] / lim[i_a[k], k]
+            if r > ratio[1, k]:
+                ratio[1, k] = r
+                best[1, k], when[1, k], allowed[k] = aa[i_a[k], k], g[i_a[k]], lim[i_a[k], k]
+    return best[0], when[0], best[1], when[1], allowed, ratio
 
 
 def _ratio(paths: Sequence[tuple[Array, Array]], limits: MotionLimits) -> float:
-    v, _, a, _ = _peaks(paths)
-    return max(float(v.max()) / limits.velocity, float(a.max()) / limits.acceleration)
+    return float(_peaks(paths, limits)[5].max())
 
 
 def check_path(path_at: Callable[[float], Sequence[tuple[Array, Array]]], duration: float,
@@ -190,17 +253,20 @@ def check_path(path_at: Callable[[float], Sequence[tuple[Array, Array]]], durati
     cap above the servos') has no shortest duration.
     """
     paths = path_at(duration)
-    v, vt, a, at = _peaks(paths)
-    ratio = max(float(v.max()) / limits.velocity, float(a.max()) / limits.acceleration)
+    v, vt, a, at, allowed, ratios = _peaks(paths, limits)
+    ratio = float(ratios.max())
+    al = (float(allowed[0]), float(allowed[1]))
     lo, hi = duration, duration
     if ratio > 1.0:
-        hi = duration * ratio
+        # the ratio is a first guess, no more: where a path nears the motor's no-load speed the acceleration limit
+        # there falls to nothing and the ratio grows without bound (a path that long would not fit in memory)
+        hi = duration * min(ratio, 4.0)
         for _ in range(8):  # grow until within (up to 256 times: beyond, a speed cap above the servos' is to blame)
             if _ratio(path_at(hi), limits) <= 1.0:
                 break
             lo, hi = hi, hi * 2.0
         else:
-            return PathCheck(duration, (v[0], v[1]), (vt[0], vt[1]), (a[0], a[1]), (at[0], at[1]), limits, math.inf)
+            return PathCheck(duration, (v[0], v[1]), (vt[0], vt[1]), (a[0], a[1]), (at[0], at[1]), limits, math.inf, al)
     else:
         lo = duration * max(ratio, 1e-3)  # at least this long: the speed alone shows it
         if _ratio(path_at(lo), limits) <= 1.0:
@@ -213,7 +279,7 @@ def check_path(path_at: Callable[[float], Sequence[tuple[Array, Array]]], durati
             hi = mid
         else:
             lo = mid
-    return PathCheck(duration, (v[0], v[1]), (vt[0], vt[1]), (a[0], a[1]), (at[0], at[1]), limits, hi)
+    return PathCheck(duration, (v[0], v[1]), (vt[0], vt[1]), (a[0], a[1]), (at[0], at[1]), limits, hi, al)
 
 
 def trajectory_check(traj: Trajectory, model: Any, limits: MotionLimits) -> PathCheck:

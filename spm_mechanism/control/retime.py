@@ -12,6 +12,15 @@ timing is then checked on the servo path itself and, where it passes a limit (th
 average can move speed from a slow stretch onto a fast one), slowed uniformly until
 speed, acceleration and jerk all keep within :data:`RETIME_MARGIN` of the limits.
 
+The acceleration limit falls with speed (the motor's torque runs down its speed-torque
+line, :class:`spm_mechanism.control.limits.MotionLimits`): ``a(v) = a0 (1 - |v| / v0)`` is
+not a convex constraint in TOPP-RA's terms (linear in ``ds/dt`` squared), so TOPP-RA plans
+with the limit at rest, ``a0``, and the final check and slow-down take the limit at each
+sample's own speed.  (Taking bounds per gridpoint from the previous solution's speeds and
+solving again was tried: the passes alternate between slow and fast timings, 3.5 to 3.9 s
+for the 2 s sweep; the time-optimal timing accelerates where it is slow, so the slow-down
+it needs for the falling limit was 8 %, no more than the jerk's.)
+
 Where the path turns a corner in servo space (the Euler sweep's joins between its roll,
 pitch and combined parts), a finite acceleration has to stop there: the retimed path
 comes to rest at each corner, as the geometry asks.
@@ -79,8 +88,9 @@ def _time_optimal(t: Array, theta: Array, limits: MotionLimits) -> tuple[Array, 
     # gridpoints would go unseen), at most 20000
     grid = t if len(t) <= 20000 else np.linspace(t[0], t[-1], 20000)
     v, a = limits.velocity, limits.acceleration
-    constraints = [toppra.constraint.JointVelocityConstraint(np.array([[-v, v]] * theta.shape[1])),
-                   toppra.constraint.JointAccelerationConstraint(np.array([[-a, a]] * theta.shape[1]))]  # fmt: skip
+    n = theta.shape[1]
+    constraints = [toppra.constraint.JointVelocityConstraint(np.array([[-v, v]] * n)),
+                   toppra.constraint.JointAccelerationConstraint(np.array([[-a, a]] * n))]  # fmt: skip
     inst = toppra.algorithm.TOPPRA(constraints, path, gridpoints=grid,
                                    parametrizer="ParametrizeConstAccel")  # fmt: skip
     out = inst.compute_parameterization(0.0, 0.0)
@@ -92,6 +102,17 @@ def _time_optimal(t: Array, theta: Array, limits: MotionLimits) -> tuple[Array, 
     # constant acceleration between gridpoints: each step takes 2 ds / (sd_i + sd_i+1)
     step = 2.0 * np.diff(s) / np.maximum(sd[1:] + sd[:-1], 1e-12)
     return s, np.concatenate([[0.0], np.cumsum(step)]), sd
+
+
+def _slowdown(v: Array, a: Array, j: Array, lim: MotionLimits) -> float:
+    """The least uniform slow-down ``k >= 1`` (times ``k``: speeds ``/ k``, accelerations ``/ k^2``) that keeps
+    ``v``, ``a``, ``j`` within ``lim``, the acceleration's at each sample's own (slowed) speed."""
+    pv, pj = float(np.abs(v).max()), float(np.abs(j).max())
+    av, aa = np.abs(v).ravel(), np.abs(a).ravel()
+    # a / k^2 <= a0 (1 - v / (k v0))  <=>  a0 k^2 - (a0 v / v0) k - a >= 0
+    b = lim.acceleration * av / lim.no_load_speed
+    ka = float(np.max((b + np.sqrt(b * b + 4.0 * lim.acceleration * aa)) / (2.0 * lim.acceleration)))
+    return max(1.0, pv / lim.velocity, ka, (pj / lim.jerk) ** (1.0 / 3.0))
 
 
 def _smooth(s_of_t: Array, stops: Array, width: int) -> Array:
@@ -135,7 +156,7 @@ def retime(traj: Trajectory, model: Any, limits: MotionLimits, *, margin: float 
     th = np.stack([np.interp(s_u, t, theta[:, k]) for k in range(theta.shape[1])], axis=-1)
     _, v, a, j = derivatives(tu, th)
     pv, pa, pj = (float(np.abs(d).max()) for d in (v, a, j))
-    k = max(1.0, pv / lim.velocity, math.sqrt(pa / lim.acceleration), (pj / lim.jerk) ** (1.0 / 3.0))
+    k = _slowdown(v, a, j, lim)
     tu = tu * k
     # the same orientations, at the new times
     q = traj._q

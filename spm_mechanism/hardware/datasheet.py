@@ -14,11 +14,22 @@ rotor reflected through the gear train plus what it drives.  The servo's Velocit
 Limit (a control-table item, 200 units of 0.229 rpm by default: 45.8 rpm) caps the
 speed below the motor's 46 rpm as well.
 
+:func:`fit_motor` turns the figures into the DC motor behind them (:class:`DCMotor`: winding
+resistance, back-EMF and torque constants, friction, the rotor's inertia), the one the
+simulated servo runs (:mod:`spm_mechanism.sim.servo_dynamics`); it meets the datasheet's
+no-load speed, stall torque and stall current exactly, and its speed-torque line is the one
+above.
+
 >>> r = XM430_W350
 >>> round(r.no_load_speed, 3), round(r.velocity_limit, 3)   # rad/s
 (4.817, 4.796)
 >>> round(r.speed_at(0.5 * r.stall_torque) / r.no_load_speed, 3)
 0.5
+>>> m = fit_motor(r)
+>>> round(m.resistance, 3), round(m.back_emf, 3), round(m.torque_constant, 3)   # ohm, V s/rad, N m/A
+(5.217, 2.35, 1.809)
+>>> round(m.steady_speed(r.voltage, 0.0), 3), round(m.steady_speed(r.voltage, r.stall_torque), 6)
+(4.817, 0.0)
 """
 
 from __future__ import annotations
@@ -47,6 +58,15 @@ class ServoRating:
         rotor.  Reflected through the 353.5:1 gears it is 0.0125 kg m^2, hundreds of times
         the laminated plate and a 50 g payload (2e-5 kg m^2 at 20 mm), so it sets the acceleration limit.
         An excitation run (``spm collect --excite``) measures the real servo instead.
+    no_load_current : motor current at no load (A).  Not a datasheet figure: read off the
+        e-Manual's performance graph, whose torque-current line crosses zero torque at about
+        0.13 A (the points (0.84 N m, 0.60 A) and (2.45 N m, 1.50 A) read off it in the ROBOTIS
+        forum thread "Calculation of torque value of XM430-W350-T").
+    coulomb_friction : the part of the friction (N m, at the output) that does not vanish at
+        rest.  Not given anywhere; 1.5 % of the stall torque, an estimate (the rest of the
+        no-load friction is taken as viscous).  With the default Position P Gain it leaves the
+        servo a deadband of about two ticks (0.18 deg) unloaded.
+    pwm_limit_units : the PWM Limit item's default (885 = 100 % of the supply, 0.113 % a unit).
     velocity_limit_units, current_limit_units : control-table defaults (Velocity Limit,
         0.229 rpm units; Current Limit, 2.69 mA units).
     position_p_gain, position_i_gain, position_d_gain, velocity_p_gain, velocity_i_gain :
@@ -68,6 +88,9 @@ class ServoRating:
     position_d_gain: int = 0
     velocity_p_gain: int = 100
     velocity_i_gain: int = 1920
+    no_load_current: float = 0.13
+    coulomb_friction: float = 0.06
+    pwm_limit_units: int = 885
 
     @property
     def velocity_limit(self) -> float:
@@ -91,6 +114,60 @@ class ServoRating:
     def acceleration_at(self, torque: float = 0.0, load_inertia: float = 0.0) -> float:
         """Highest output acceleration from rest (rad/s^2) under a load ``torque`` (N m) driving ``load_inertia`` (kg m^2)."""
         return max(0.0, self.stall_torque - abs(torque)) / (self.reflected_inertia + load_inertia)
+
+
+@dataclass(frozen=True, slots=True)
+class DCMotor:
+    """A brushed DC motor and its gears, seen at the output shaft (SI units).
+
+    Quasi-static electrics (the coreless winding's L/R is far below a millisecond):
+    ``current = (volts - back_emf * speed) / resistance``; output torque
+    ``torque_constant * current``, less ``coulomb`` (against the motion, or holding up to it
+    at rest) and ``viscous * speed``; ``inertia`` is the rotor reflected through the gears.
+    ``torque_constant / back_emf`` is the gears' efficiency.
+    """
+
+    voltage: float
+    resistance: float
+    back_emf: float
+    torque_constant: float
+    coulomb: float
+    viscous: float
+    inertia: float
+
+    @property
+    def efficiency(self) -> float:
+        """The share of the motor's torque the gears pass on (torque constant over back-EMF constant)."""
+        return self.torque_constant / self.back_emf
+
+    @property
+    def damping(self) -> float:
+        """The shaft's damping at a constant voltage (N m s/rad): back-EMF through the winding plus viscous friction."""
+        return self.torque_constant * self.back_emf / self.resistance + self.viscous
+
+    def steady_speed(self, volts: float, torque: float) -> float:
+        """The steady speed (rad/s, >= 0) at ``volts`` against a load ``torque`` (N m, >= 0): the speed-torque line."""
+        stall = self.torque_constant * volts / self.resistance - self.coulomb
+        return max(0.0, (stall - torque) / self.damping)
+
+
+def fit_motor(rating: ServoRating) -> DCMotor:
+    """The DC motor that meets ``rating`` exactly at its voltage (see :class:`DCMotor`).
+
+    At stall the speed is 0, so the winding is the voltage over the stall current and the
+    torque constant carries the stall torque plus the friction at rest; at no load the
+    back-EMF takes the voltage the no-load current leaves, and the friction the torque that
+    current makes (Coulomb, the rest viscous).
+    """
+    v, i0, i_s = rating.voltage, rating.no_load_current, rating.stall_current
+    resistance = v / i_s
+    back_emf = (v - resistance * i0) / rating.no_load_speed
+    kt = (rating.stall_torque + rating.coulomb_friction) / i_s
+    viscous = (kt * i0 - rating.coulomb_friction) / rating.no_load_speed
+    if not (0.0 < kt <= back_emf and viscous >= 0.0):
+        raise ValueError(f"{rating.name}: no DC motor meets these figures (torque constant {kt:.3g} N m/A, "
+                         f"back-EMF {back_emf:.3g} V s/rad, viscous friction {viscous:.3g} N m s/rad)")  # fmt: skip
+    return DCMotor(v, resistance, back_emf, kt, rating.coulomb_friction, viscous, rating.reflected_inertia)
 
 
 #: ROBOTIS e-Manual, XM430-W350 (12.0 V): stall torque 4.1 N m at 2.3 A, no-load speed 46 rpm,

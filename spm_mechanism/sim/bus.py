@@ -10,7 +10,10 @@ Status Return Level and Return Delay Time, refuses EEPROM writes while the torqu
 is on, and sets the alert bit while a hardware error is latched.
 
 The servo motion models are advanced on the wall clock (``time.monotonic``) every
-time the bus handles a packet or someone reads :meth:`VirtualServoBus.angles`.
+time the bus handles a packet or someone reads :meth:`VirtualServoBus.angles`, each
+under the torque :attr:`VirtualServoBus.load` says the mechanism puts on its shaft
+(``load(theta1, theta2) -> (N m, N m)`` for the first two servos, at the angles the step
+starts from; ``None``: no load).
 
 Usage::
 
@@ -117,6 +120,7 @@ class VirtualServoBus:
     wire_timing : if true, replies wait for the bytes' time on the wire at the
         servos' baud rate (10 bits a byte, half duplex: instruction, then each
         status in turn), as on a real bus; by default replies are immediate.
+    load : the torque on the first two servos' shafts (N m) for their angles (rad), or None.
     """
 
     def __init__(
@@ -126,6 +130,7 @@ class VirtualServoBus:
         initial_angles: Iterable[float] | None = None,
         clock: Callable[[], float] = time.monotonic,
         wire_timing: bool = False,
+        load: Callable[[float, float], tuple[float, float]] | None = None,
     ) -> None:
         ids = tuple(int(i) for i in ids)
         if not ids or len(set(ids)) != len(ids) or not all(0 <= i <= 252 for i in ids):
@@ -140,6 +145,7 @@ class VirtualServoBus:
         self._clock = clock
         self._last = clock()
         self.wire_timing = wire_timing
+        self.load = load
         self._wire_free = 0.0  # when the (half-duplex) wire is next free, on ``clock``
         self._parser = StreamParser()
         self._count = _Counters()
@@ -202,8 +208,15 @@ class VirtualServoBus:
     def _advance(self) -> None:
         now = self._clock()
         dt, self._last = now - self._last, now
-        for s in self.servos.values():
-            s.advance(dt)
+        load = self.load
+        if load is None or len(self.servos) < 2:
+            for s in self.servos.values():
+                s.advance(dt)
+            return
+        servos = list(self.servos.values())
+        torques = load(servos[0].angle(), servos[1].angle())
+        for k, s in enumerate(servos):
+            s.advance(dt, torques[k] if k < 2 else 0.0)
 
     def angles(self) -> np.ndarray:
         """Reported shaft angles (rad, continuous) of the servos in id order, now."""

@@ -211,7 +211,8 @@ def start(
         g = quat_to_matrix(truth["q_world_chassis"]).T @ np.array([0.0, -9.81, 0.0])
         plant = LoadedPlant(plant, payload, payload_offset, g, disturbance=disturbance)
         truth["payload_kg"], truth["payload_offset_mm"] = float(payload), np.asarray(payload_offset, dtype=float)
-    bus = VirtualServoBus(ids=ids, faults=faults)
+    # the payload and the disturbance load the servos' shafts too (sim.servo_dynamics: they droop and draw current)
+    bus = VirtualServoBus(ids=ids, faults=faults, load=getattr(plant, "shaft_torques", None))
 
     last: dict[str, Any] = {}
     constants = rig_constants(truth)

@@ -11,6 +11,15 @@ into a plate rotation by ``J``) and the links' and flexures' (``c tau``)::
 
 The torque is evaluated at the unloaded pose (the sag is a fraction of a degree, so one
 step is within a few percent).  The simulator's clock runs from construction.
+
+The same torque loads the servos: :meth:`LoadedPlant.shaft_torques` is ``J^T tau`` (the
+virtual work of the plate's torque through the mechanism's Jacobian, at the ideal
+mechanism's pose: its errors move the torque by well under a percent), which the virtual
+bus puts on each emulated servo's shaft (:mod:`spm_mechanism.sim.servo_dynamics`): the
+servo's own position loop then droops under it, and Present Current shows it.  The
+compliance above stays the part the servo's encoder does not see.  The payload's inertia
+(``m r^2``, 2e-5 kg m^2 for 50 g at 20 mm) is left out: under a fivehundredth of the rotor's
+reflected through the gears.
 """
 
 from __future__ import annotations
@@ -95,6 +104,8 @@ class LoadedPlant:
         self.disturbance = disturbance
         self._clock = clock
         self._t0 = clock()
+        # the offset and the weight as plain floats (shaft_torques runs at every step of the servo bus)
+        self._floats = (tuple(float(v) for v in off), tuple(self.mass * float(g) for g in self.gravity))
 
     def torque(self, P: Array) -> Array:
         """Gravity plus disturbance torque (N mm, chassis frame) on a plate at rotation ``P``."""
@@ -102,6 +113,27 @@ class LoadedPlant:
         if self.disturbance is not None:
             tau = tau + self.disturbance.at(self._clock() - self._t0)
         return tau
+
+    def shaft_torques(self, theta1: float, theta2: float) -> tuple[float, float]:
+        """The torque the payload and the disturbance put on each servo's shaft (N m, positive turning it towards a
+        larger angle) at servo angles ``theta1``, ``theta2`` (rad): ``J^T tau`` at the ideal mechanism's plate."""
+        t1, t2 = float(theta1), float(theta2)
+        s1, c1, s2, c2 = math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2)
+        # five_bar.forward's closed form: P = Ry(theta2) Rx(phi), phi = atan2(sin theta1, cos theta1 cos theta2)
+        phi = math.atan2(s1, c1 * c2)
+        sp, cp = math.sin(phi), math.cos(phi)
+        P = [[c2, s2 * sp, s2 * cp], [0.0, cp, -sp], [-s2, c2 * sp, c2 * cp]]
+        o, f = self._floats
+        r = [P[i][0] * o[0] + P[i][1] * o[1] + P[i][2] * o[2] for i in range(3)]
+        tau = [r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]]
+        if self.disturbance is not None:
+            tau = [a + float(b) for a, b in zip(tau, self.disturbance.at(self._clock() - self._t0))]
+        # kinematics.jacobian's right-angled closed form, as in _one; N mm -> N m
+        d2 = s1 * s1 + (c1 * c2) ** 2
+        p1, p2 = c2 / d2, s1 * c1 * s2 / d2
+        j1 = p1 * c2 * tau[0] - p1 * s2 * tau[2]
+        j2 = p2 * c2 * tau[0] + tau[1] - p2 * s2 * tau[2]
+        return j1 * 1e-3, j2 * 1e-3
 
     def plate_rotation(self, theta1: float, theta2: float, load: ArrayLike | None = None) -> Array:
         """The loaded plate's rotation for the servos' angles (rad)."""

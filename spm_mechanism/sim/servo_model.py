@@ -1,22 +1,17 @@
-"""An emulated XM430-W350: control table memory plus a profile motion model.
+"""An emulated XM430-W350: control table memory, its validation rules, and the servo behind it.
 
 The model is a clock-free state machine: :meth:`XM430.advance` moves it by ``dt``
 seconds, so tests can drive it deterministically; the virtual bus
-(:mod:`spm_mechanism.sim.bus`) advances it on the wall clock.
+(:mod:`spm_mechanism.sim.bus`) advances it on the wall clock, with the torque the
+mechanism puts on the shaft.  What moves the shaft is the firmware's loops and a DC motor
+fitted to the datasheet (:mod:`spm_mechanism.sim.servo_dynamics`: the profile, the position
+PID and velocity PI, the PWM and current limits, the motor and its friction): the shaft lags
+its desired trajectory, accelerates no faster than its torque allows and slows under load.
 
-Motion (Drive Mode 0, velocity-based profile, as on the real servo):
-
-* position mode (Operating Mode 3): a trapezoidal profile to Goal Position with
-  Profile Velocity and Profile Acceleration (0 means unlimited; the velocity is
-  then capped by Velocity Limit);
-* velocity mode (Operating Mode 1): Present Velocity approaches Goal Velocity at
-  Profile Acceleration.
-
-Torque off lets the shaft stand still (no load model).  Not modelled: the
-time-based profile (Drive Mode bit 2), current/PWM modes' dynamics, the bus
-watchdog, temperature and voltage (constant 30 C, 12.0 V).  A hardware error whose bit
-is set in Shutdown (63) turns the torque off and latches the alert bit until a
-reboot, as on the real servo.
+Not modelled: the time-based profile (Drive Mode bit 2), the bus watchdog, Homing Offset,
+the direction bit, temperature and voltage (constant 30 C, 12.0 V), backlash.  A hardware
+error whose bit is set in Shutdown (63) turns the torque off and latches the alert bit until
+a reboot, as on the real servo.
 
 >>> s = XM430(1)
 >>> _ = s.write(ADDR_TORQUE_ENABLE, bytes([1]))
@@ -24,13 +19,12 @@ reboot, as on the real servo.
 0
 >>> for _ in range(2000):
 ...     s.advance(0.001)
->>> s.present_position_ticks()
-3072
+>>> abs(s.present_position_ticks() - 3072) <= 2   # within the friction's deadband of the goal
+True
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from spm_mechanism.hardware.protocol import (
@@ -55,17 +49,30 @@ from spm_mechanism.hardware.protocol import (
     OPERATING_MODE_POSITION,
     OPERATING_MODE_VELOCITY,
     RAD_PER_TICK,
-    TICKS_PER_TURN,
     XM430_MODEL_NUMBER,
     signed32,
     u32,  # used by the module doctest
 )
+from spm_mechanism.sim.servo_dynamics import (
+    AMPS_PER_CURRENT_UNIT,
+    FIRMWARE_PERIOD,
+    MODE_CURRENT,
+    MODE_CURRENT_POSITION,
+    TICKS_S2_PER_ACC_UNIT,
+    TICKS_S_PER_VEL_UNIT,
+    UNLIMITED_ACCEL,
+    Command,
+    Drive,
+)
 
 TABLE_SIZE = 256
-# One velocity unit (0.229 rpm) and one acceleration unit (214.577 rev/min^2) in ticks.
-TICKS_S_PER_VEL_UNIT = 0.229 / 60.0 * TICKS_PER_TURN
-TICKS_S2_PER_ACC_UNIT = 214.577 / 3600.0 * TICKS_PER_TURN
-_UNLIMITED_ACCEL = 1.0e7  # ticks/s^2 for "Profile Acceleration 0"
+ADDR_PWM_LIMIT, ADDR_CURRENT_LIMIT = 36, 38
+ADDR_VELOCITY_I_GAIN, ADDR_VELOCITY_P_GAIN = 76, 78
+ADDR_POSITION_D_GAIN, ADDR_POSITION_I_GAIN, ADDR_POSITION_P_GAIN = 80, 82, 84
+ADDR_FEEDFORWARD_2ND_GAIN, ADDR_FEEDFORWARD_1ST_GAIN = 88, 90
+ADDR_GOAL_PWM, ADDR_GOAL_CURRENT = 100, 102
+ADDR_MOVING_STATUS, ADDR_PRESENT_PWM, ADDR_PRESENT_CURRENT = 123, 124, 126
+ADDR_VELOCITY_TRAJECTORY, ADDR_POSITION_TRAJECTORY = 136, 140
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,7 +141,7 @@ ITEMS: tuple[Item, ...] = (
     Item("Present Input Voltage", 144, 2, False, 120),
     Item("Present Temperature", 146, 1, False, 30),
 )
-_OPERATING_MODES = {0, 1, 3, 4, 5, 16}
+_OPERATING_MODES = {MODE_CURRENT, 1, 3, 4, MODE_CURRENT_POSITION, 16}
 
 
 def _get(mem: bytearray | bytes, item: Item) -> int:
@@ -147,7 +154,7 @@ def _get(mem: bytearray | bytes, item: Item) -> int:
 
 
 class XM430:
-    """One emulated servo: memory, validation rules and motion state.
+    """One emulated servo: memory, validation rules and the servo's moving state.
 
     Parameters
     ----------
@@ -157,12 +164,30 @@ class XM430:
 
     def __init__(self, dxl_id: int, position_rad: float = 0.0) -> None:
         self.mem = bytearray(TABLE_SIZE)
-        self.position = CENTER_TICK + position_rad / RAD_PER_TICK  # ticks, continuous
-        self.velocity = 0.0  # ticks/s
+        self.drive = Drive(CENTER_TICK + position_rad / RAD_PER_TICK)
         self.tick_ms = 0.0
+        self._pending = 0.0  # s not yet run (the firmware runs whole samples)
+        self._command: Command | None = None
         self.reset_ram(eeprom=True)
         self.mem[7] = dxl_id
         self.registered: tuple[int, bytes] | None = None
+
+    # -- the shaft ------------------------------------------------------
+    @property
+    def position(self) -> float:
+        """The shaft's angle in ticks (continuous)."""
+        return self.drive.position
+
+    @position.setter
+    def position(self, ticks: float) -> None:
+        """Turn the shaft to ``ticks`` by hand: it stands there, and a servo with its torque on holds it."""
+        self.drive.position, self.drive.velocity = float(ticks), 0.0
+        self.drive.hold()
+
+    @property
+    def velocity(self) -> float:
+        """The shaft's speed in ticks/s."""
+        return self.drive.velocity
 
     # -- memory ---------------------------------------------------------
     @property
@@ -176,8 +201,9 @@ class XM430:
                 self.mem[item.address : item.address + item.size] = (item.default & ((1 << (8 * item.size)) - 1)).to_bytes(
                     item.size, "little"
                 )
-        self.velocity = 0.0
-        self._set(ADDR_GOAL_POSITION, int(round(self.position)))
+        self.drive.hold()
+        self._set(ADDR_GOAL_POSITION, int(round(self.drive.position)))
+        self._command = None
 
     def value(self, address: int) -> int:
         """Current value of the item starting at ``address``."""
@@ -200,17 +226,21 @@ class XM430:
         self.mem[ADDR_HARDWARE_ERROR_STATUS] |= bits
         if self.mem[63] & bits:
             self.mem[ADDR_TORQUE_ENABLE] = 0
-            self.velocity = 0.0
+            self._command = None
 
     def present_position_ticks(self) -> int:
-        return int(round(self.position))
+        return int(round(self.drive.position))
 
     def present_velocity_units(self) -> int:
-        return int(round(self.velocity / TICKS_S_PER_VEL_UNIT))
+        return int(round(self.drive.velocity / TICKS_S_PER_VEL_UNIT))
+
+    def present_current_units(self) -> int:
+        """Present Current (2.69 mA units, signed)."""
+        return int(round(self.drive.current / AMPS_PER_CURRENT_UNIT))
 
     def angle(self) -> float:
         """Shaft angle as the encoder reports it (rad, continuous)."""
-        return (self.position - CENTER_TICK) * RAD_PER_TICK
+        return (self.drive.position - CENTER_TICK) * RAD_PER_TICK
 
     def read(self, address: int, length: int) -> tuple[int, bytes]:
         """(error number, data) for a READ of ``length`` bytes at ``address``."""
@@ -220,13 +250,21 @@ class XM430:
         return 0, bytes(self.mem[address : address + length])
 
     def _refresh_present(self) -> None:
+        d = self.drive
         self._set(ADDR_PRESENT_POSITION, self.present_position_ticks())
         self._set(ADDR_PRESENT_VELOCITY, self.present_velocity_units())
+        self._set(ADDR_PRESENT_PWM, int(round(d.pwm)))
+        self._set(ADDR_PRESENT_CURRENT, self.present_current_units())
+        self._set(ADDR_VELOCITY_TRAJECTORY, int(round(d.traj_velocity / TICKS_S_PER_VEL_UNIT)))
+        self._set(ADDR_POSITION_TRAJECTORY, int(round(d.traj_position)))
         self._set(120, int(self.tick_ms) % 32768)
         moving = abs(self.present_velocity_units()) > self.value(24)
-        if self.torque and self.mem[ADDR_OPERATING_MODE] == OPERATING_MODE_POSITION:
-            moving = moving or abs(self.value(ADDR_GOAL_POSITION) - self.position) > 0.5
-        self.mem[ADDR_MOVING] = int(moving)
+        profiling = self.torque and self.mem[ADDR_OPERATING_MODE] != OPERATING_MODE_VELOCITY and \
+            d.traj_position != self.value(ADDR_GOAL_POSITION)  # fmt: skip
+        self.mem[ADDR_MOVING] = int(moving or profiling)
+        # Moving Status: bit 0 in position (within the Moving Threshold of the goal), bit 1 profile ongoing
+        in_position = abs(self.value(ADDR_GOAL_POSITION) - d.position) <= self.value(24)
+        self.mem[ADDR_MOVING_STATUS] = int(in_position and not profiling) | (int(profiling) << 1)
 
     def write(self, address: int, data: bytes) -> int:
         """Apply a WRITE; returns the error number (0 on success, nothing written otherwise)."""
@@ -251,56 +289,63 @@ class XM430:
                     return ERR_DATA_LIMIT
             if it.address == ADDR_GOAL_VELOCITY and abs(v) > _get(trial, _BY_ADDRESS[ADDR_VELOCITY_LIMIT]):
                 return ERR_DATA_LIMIT
+            if it.address == ADDR_GOAL_PWM and abs(v) > _get(trial, _BY_ADDRESS[ADDR_PWM_LIMIT]):
+                return ERR_DATA_LIMIT
+            if it.address == ADDR_GOAL_CURRENT and abs(v) > _get(trial, _BY_ADDRESS[ADDR_CURRENT_LIMIT]):
+                return ERR_DATA_LIMIT
         was_on = self.torque
         self.mem[address:end] = data
+        self._command = None
         if not was_on and self.torque:
             # Torque on: hold where the shaft is (goal := present), as the servo does.
             self._set(ADDR_GOAL_POSITION, self.present_position_ticks())
-            self.velocity = 0.0
-        if was_on and not self.torque:
-            self.velocity = 0.0
+            self.drive.hold()
         return 0
 
     # -- motion -----------------------------------------------------------
-    def _limits(self) -> tuple[float, float]:
-        vlim = self.value(ADDR_VELOCITY_LIMIT) * TICKS_S_PER_VEL_UNIT
-        pv = self.value(ADDR_PROFILE_VELOCITY) * TICKS_S_PER_VEL_UNIT
-        vmax = min(pv, vlim) if pv > 0 else vlim
-        pa = self.value(ADDR_PROFILE_ACCELERATION) * TICKS_S2_PER_ACC_UNIT
-        return vmax, (pa if pa > 0 else _UNLIMITED_ACCEL)
+    def command(self) -> Command:
+        """The control table as the loops read it (cached until the next write)."""
+        if self._command is None:
+            self._command = self._make_command()
+        return self._command
 
-    def advance(self, dt: float, max_step: float = 5e-4) -> None:
-        """Move the model forward by ``dt`` seconds (sub-stepped at ``max_step``)."""
+    def _make_command(self) -> Command:
+        v = self.value
+        vlim = v(ADDR_VELOCITY_LIMIT) * TICKS_S_PER_VEL_UNIT
+        pv = v(ADDR_PROFILE_VELOCITY) * TICKS_S_PER_VEL_UNIT
+        pa = v(ADDR_PROFILE_ACCELERATION) * TICKS_S2_PER_ACC_UNIT
+        mode = self.mem[ADDR_OPERATING_MODE]
+        pwm_full = float(_BY_ADDRESS[ADDR_PWM_LIMIT].high)  # type: ignore[arg-type]
+        pwm_limit = float(v(ADDR_PWM_LIMIT))
+        if mode != 16:
+            pwm_limit = min(pwm_limit, float(abs(v(ADDR_GOAL_PWM))))
+        ilim = v(ADDR_CURRENT_LIMIT) * AMPS_PER_CURRENT_UNIT
+        goal_current = v(ADDR_GOAL_CURRENT) * AMPS_PER_CURRENT_UNIT
+        if mode == MODE_CURRENT_POSITION:
+            ilim = min(ilim, abs(goal_current))
+        return Command(
+            torque=self.torque, mode=mode, goal_position=float(v(ADDR_GOAL_POSITION)),
+            goal_velocity=v(ADDR_GOAL_VELOCITY) * TICKS_S_PER_VEL_UNIT, goal_pwm=float(v(ADDR_GOAL_PWM)),
+            goal_current=goal_current if mode == MODE_CURRENT else 0.0,
+            vmax=min(pv, vlim) if pv > 0 else 0.0, amax=pa if pa > 0 else UNLIMITED_ACCEL,
+            kpp=v(ADDR_POSITION_P_GAIN) / 128.0, kpi=v(ADDR_POSITION_I_GAIN) / 65536.0, kpd=v(ADDR_POSITION_D_GAIN) / 16.0,
+            kff1=v(ADDR_FEEDFORWARD_1ST_GAIN) / 4.0, kff2=v(ADDR_FEEDFORWARD_2ND_GAIN) / 4.0,
+            kvp=v(ADDR_VELOCITY_P_GAIN) / 128.0, kvi=v(ADDR_VELOCITY_I_GAIN) / 65536.0,
+            pwm_limit=pwm_limit, pwm_full=pwm_full, current_limit=ilim,
+        )  # fmt: skip
+
+    def advance(self, dt: float, load: float = 0.0) -> None:
+        """Move the model forward by ``dt`` seconds under an external ``load`` torque on the shaft (N m, positive
+        towards higher ticks), in whole firmware samples (the remainder waits for the next call)."""
         if dt <= 0:
             return
         self.tick_ms += dt * 1000.0
-        if not self.torque:
-            self.velocity = 0.0
+        self._pending += dt
+        n = int(self._pending / FIRMWARE_PERIOD)
+        if n <= 0:
             return
-        n = max(1, math.ceil(dt / max_step))
-        h = dt / n
-        vmax, amax = self._limits()
-        mode = self.mem[ADDR_OPERATING_MODE]
-        if mode == OPERATING_MODE_VELOCITY:
-            target_v = self.value(ADDR_GOAL_VELOCITY) * TICKS_S_PER_VEL_UNIT
-            target_v = max(-vmax, min(vmax, target_v)) if vmax > 0 else 0.0
-            for _ in range(n):
-                dv = target_v - self.velocity
-                self.velocity += max(-amax * h, min(amax * h, dv))
-                self.position += self.velocity * h
-            return
-        goal = float(self.value(ADDR_GOAL_POSITION))
-        for _ in range(n):
-            err = goal - self.position
-            # Fastest approach that can still stop at the goal.
-            v_des = math.copysign(min(vmax, math.sqrt(2.0 * amax * abs(err))), err)
-            dv = v_des - self.velocity
-            self.velocity += max(-amax * h, min(amax * h, dv))
-            step = self.velocity * h
-            if abs(err) < 1e-9 or (err > 0 and step >= err) or (err < 0 and step <= err):
-                self.position, self.velocity = goal, 0.0  # arrived (the last step is tiny)
-            else:
-                self.position += step
+        self._pending -= n * FIRMWARE_PERIOD
+        self.drive.run(self.command(), n, load)
 
 
 _BY_ADDRESS = {it.address: it for it in ITEMS}

@@ -177,9 +177,10 @@ def test_track_through_the_simulators(sim_data, tmp_path) -> None:
     traj = trajectory.builtin_trajectory("normal-circle", duration=2.0, amplitude_deg=15.0)
     with sim.start(seed=0) as h, ServoPair(h.port) as servos, NatNetClient(h.mocap_address) as mc:
         lim = list(zip(servos.limits.lower, servos.limits.upper))
-        res = tracking.track(servos, mc, model, traj, rate=200.0, settle=0.3, limits=lim, lookahead=0.005)
+        # the lookahead leads the servos' lag behind a moving goal (44 ms at the default Position P Gain)
+        res = tracking.track(servos, mc, model, traj, rate=200.0, settle=0.3, limits=lim, lookahead=0.045)
     st = res.stats()
-    assert st["lookahead_ms"] == pytest.approx(5.0)
+    assert st["lookahead_ms"] == pytest.approx(45.0)
     assert st["cycles"] == len(res.t) > 50
     assert np.all(np.diff(res.t) > 0)
     assert st["projected"] == 0 and st["clipped_goals"] == 0

@@ -71,7 +71,7 @@ def test_collect_excites_identify_fits_the_dynamics_and_track_uses_them(tmp_path
     r = runner.invoke(app, ["identify", str(data), "--out", str(model), "--method", "calibrated", "--split", "none"])
     assert r.exit_code == 0, r.stderr
     dyn = json.loads(r.stdout)["dynamics"]
-    assert dyn["identify_seconds"] > 0 and dyn["servo"]["velocity_limit_deg_s"][0] == pytest.approx(275, rel=0.05)
+    assert dyn["identify_seconds"] > 0 and dyn["servo"]["velocity_limit_deg_s"][0] == pytest.approx(275, rel=0.1)
     r = _track(str(model), "--duration", "1", "--amplitude", "5", "--dynamics")
     assert r.exit_code == 0, r.stderr
     out = json.loads(r.stdout)

@@ -19,9 +19,12 @@ from spm_mechanism.hardware.servo import ServoLimits, ServoPair, scan
 from spm_mechanism.hardware.servo_errors import LimitError, ServoCommError, ServoError, ServoHardwareError
 from spm_mechanism.hardware.servo_link import PTY_ANSWER_BUDGET_MS
 from spm_mechanism.sim import Faults, VirtualServoBus
+from spm_mechanism.sim.servo_dynamics import linear_response
 from spm_mechanism.sim.servo_model import XM430
 
 LIMITS = ServoLimits(lower=(-1.2, -1.0), upper=(1.0, 1.2), max_velocity=2.5)
+#: A servo at rest is within this of its goal (rad): the friction's deadband at the default Position P Gain, and a tick.
+NEAR = linear_response(800).deadband + P.RAD_PER_TICK
 # Short timeouts so an injected drop costs ~8 ms, not the SDK's 34 ms (and yet a
 # loaded 2-core machine seldom misses a real reply).
 FAST = dict(latency_timer_ms=0.0, timeout_margin_ms=8.0)
@@ -55,10 +58,10 @@ def test_open_configure_move_and_read(bus: VirtualServoBus) -> None:
         while time.monotonic() < deadline:
             pos, vel = sp.read_state()
             assert np.all(np.abs(vel) <= 2.0 + 0.05)  # profile velocity respected
-            if np.allclose(pos, [0.3, -0.2], atol=P.RAD_PER_TICK):
+            if np.allclose(pos, [0.3, -0.2], atol=NEAR):
                 break
             time.sleep(0.01)
-        assert np.allclose(pos, [0.3, -0.2], atol=P.RAD_PER_TICK)
+        assert np.allclose(pos, [0.3, -0.2], atol=NEAR)  # within the friction's deadband (sim.servo_dynamics)
         assert np.allclose(pos, bus.angles(), atol=P.RAD_PER_TICK)
     assert _torques(bus) == [0, 0]
 

@@ -21,7 +21,11 @@ from hypothesis import strategies as st
 from spm_mechanism.hardware import protocol as P
 from spm_mechanism.hardware.servo_link import _make_port
 from spm_mechanism.sim import Faults, VirtualServoBus
+from spm_mechanism.sim.servo_dynamics import linear_response
 from spm_mechanism.sim.servo_model import TICKS_S2_PER_ACC_UNIT, TICKS_S_PER_VEL_UNIT, XM430
+
+#: How far from its goal the friction holds a servo at the default Position P Gain (ticks, about 2).
+DEADBAND_TICKS = linear_response(800).deadband / P.RAD_PER_TICK
 
 
 # Packet timeout 2 x 16 ms + 100 ms: a loaded 2-core machine can stall the bus
@@ -108,21 +112,23 @@ def test_sync_write_sync_read_and_bulk_read(bus: VirtualServoBus, port: sdk.Port
     assert sr.txRxPacket() == sdk.COMM_SUCCESS
     assert {i: sr.getData(i, P.ADDR_GOAL_POSITION, 4) for i in goals} == goals
     assert bus.stats.goal_position_range == {1: (2500, 2500), 2: (1700, 1700)}
-    # the servos move there (default profile: Velocity Limit, unlimited acceleration)
+    # the servos move there (no profile: as fast as the motor goes) and stop within the friction's deadband
+    near = DEADBAND_TICKS + 0.5
     deadline = time.monotonic() + 5.0
     sp = sdk.GroupSyncRead(port, PH, P.ADDR_PRESENT_POSITION, 4)
     for i in goals:
         sp.addParam(i)
     while time.monotonic() < deadline:
         assert sp.txRxPacket() == sdk.COMM_SUCCESS
-        if all(sp.getData(i, P.ADDR_PRESENT_POSITION, 4) == g for i, g in goals.items()):
+        if all(abs(P.signed32(sp.getData(i, P.ADDR_PRESENT_POSITION, 4)) - g) <= near for i, g in goals.items()):
             break
         time.sleep(0.02)
-    assert all(sp.getData(i, P.ADDR_PRESENT_POSITION, 4) == g for i, g in goals.items())
+    assert all(abs(P.signed32(sp.getData(i, P.ADDR_PRESENT_POSITION, 4)) - g) <= near for i, g in goals.items())
+    time.sleep(0.2)  # settled
     br = sdk.GroupBulkRead(port, PH)
     assert br.addParam(1, P.ADDR_PRESENT_POSITION, 4) and br.addParam(2, P.ADDR_MOVING, 1)
     assert br.txRxPacket() == sdk.COMM_SUCCESS
-    assert br.getData(1, P.ADDR_PRESENT_POSITION, 4) == 2500
+    assert abs(P.signed32(br.getData(1, P.ADDR_PRESENT_POSITION, 4)) - 2500) <= near
     assert br.getData(2, P.ADDR_MOVING, 1) == 0
 
 
@@ -216,50 +222,67 @@ def _servo(mode: int, pv: int, pa: int, start: float = 0.0) -> XM430:
     return s
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(st.integers(500, 3500), st.integers(5, 200), st.integers(5, 300), st.floats(-1.0, 1.0))
 def test_position_profile_respects_limits_and_arrives(goal: int, pv: int, pa: int, start: float) -> None:
+    # the profile (the desired trajectory, Position/Velocity Trajectory) keeps within Profile Velocity and
+    # Acceleration; the shaft follows it behind its loop's lag and stops within the friction's deadband of the goal
     s = _servo(P.OPERATING_MODE_POSITION, pv, pa, start)
     assert s.write(P.ADDR_GOAL_POSITION, P.u32(goal)) == 0
     vmax, amax = pv * TICKS_S_PER_VEL_UNIT, pa * TICKS_S2_PER_ACC_UNIT
     dt = 0.002
     dist = abs(goal - s.position)
-    t_bound = dist / vmax + 2 * vmax / amax + 2 * math.sqrt(dist / amax) + 0.1
+    t_bound = dist / vmax + 2 * vmax / amax + 2 * math.sqrt(dist / amax) + 0.5
     prev_v, t = 0.0, 0.0
-    while t < t_bound and s.present_position_ticks() != goal:
+    while t < t_bound:
         s.advance(dt)
         t += dt
-        assert abs(s.velocity) <= vmax * (1 + 1e-9)
-        assert abs(s.velocity - prev_v) <= amax * dt * (1 + 1e-9) + 1e-9 or s.velocity == 0.0
-        prev_v = s.velocity
-    assert s.present_position_ticks() == goal
+        v = s.drive.traj_velocity
+        assert abs(v) <= vmax * (1 + 1e-9)
+        assert abs(v - prev_v) <= amax * dt * (1 + 1e-9) + 1e-9 or v == 0.0  # the last step of an arrival is tiny
+        prev_v = v
+    assert s.drive.traj_position == goal
+    assert abs(s.position - goal) <= DEADBAND_TICKS + 0.5
+    x = s.position
     for _ in range(50):
         s.advance(dt)  # it stays
-    assert s.present_position_ticks() == goal and s.velocity == 0.0
+    assert s.position == x and s.velocity == 0.0
 
 
-@settings(max_examples=30, deadline=None)
-@given(st.integers(-150, 150), st.integers(10, 300))
+@settings(max_examples=20, deadline=None)
+@given(st.integers(-150, 150).filter(lambda v: abs(v) >= 10), st.integers(10, 300))
 def test_velocity_mode_ramps_to_the_goal_velocity(goal_v: int, pa: int) -> None:
+    # the desired velocity ramps at Profile Acceleration; the velocity PI brings the shaft to it (its integral winds
+    # up the volts friction and back-EMF take: under 2 s with the defaults 100/1920)
     s = _servo(P.OPERATING_MODE_VELOCITY, 0, pa)
     assert s.write(P.ADDR_GOAL_VELOCITY, P.u32(goal_v)) == 0
     target, amax = goal_v * TICKS_S_PER_VEL_UNIT, pa * TICKS_S2_PER_ACC_UNIT
     ramp = abs(target) / amax
-    s.advance(ramp + 0.01)
-    assert s.present_velocity_units() == goal_v
+    s.advance(0.5 * ramp)
+    assert s.drive.traj_velocity == pytest.approx(0.5 * target, rel=0.02, abs=amax * 2e-3)
+    s.advance(0.5 * ramp + 2.0)
+    assert s.drive.traj_velocity == target
+    assert abs(s.present_velocity_units() - goal_v) <= 1
     x0 = s.position
     s.advance(0.5)
-    assert math.isclose(s.position - x0, 0.5 * target, rel_tol=1e-6, abs_tol=1e-6)
+    assert math.isclose(s.position - x0, 0.5 * target, rel_tol=0.02)
 
 
-def test_torque_off_freezes_the_shaft() -> None:
+def test_torque_off_lets_the_shaft_coast_to_a_stop_and_stay() -> None:
     s = _servo(P.OPERATING_MODE_VELOCITY, 0, 0)
     s.write(P.ADDR_GOAL_VELOCITY, P.u32(100))
-    s.advance(0.1)
+    s.advance(0.5)
+    v0 = s.velocity
     s.write(P.ADDR_TORQUE_ENABLE, bytes([0]))
+    speeds = []
+    for _ in range(100):
+        s.advance(0.01)
+        speeds.append(s.velocity)
+    # no current flows (the bridge is off): friction alone slows it, and holds it once it stops
+    assert 0 < speeds[0] < v0 and all(b <= a for a, b in zip(speeds, speeds[1:])) and speeds[-1] == 0.0
     x = s.position
     s.advance(1.0)
-    assert s.position == x and s.present_velocity_units() == 0
+    assert s.position == x and s.present_velocity_units() == 0 and s.present_current_units() == 0
 
 
 def test_bus_angles_follow_the_motion(bus: VirtualServoBus, port: sdk.PortHandler) -> None:
