@@ -141,22 +141,48 @@ def warn_or_fail(warnings: list[str], strict: bool) -> None:
 
 
 def warn_unused_snap(design: Path, snap: float) -> None:
-    """A one-line ``warning:`` on stderr when ``--snap`` was given for a design that reads no
-    drawing (a Python design, a TOML design without ``drawing = ...``): it changes nothing
-    there, which the user who typed it would want to know; the command goes on."""
+    """A one-line ``warning:`` on stderr for each drawing option (``--snap``,
+    ``--drawing-units``, ``--drawing-scale``) given for a design that reads no drawing (a
+    Python design, a TOML design without ``drawing = ...``): it changes nothing there,
+    which the user who typed it would want to know; the command goes on."""
     from typer._click.core import ParameterSource
     from typer._click.globals import get_current_context
 
     ctx = get_current_context(silent=True)
-    source = ctx.get_parameter_source("snap") if ctx is not None else None
-    if source not in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT):
+    if ctx is None:
+        return
+    given = [name for name in ("snap", "drawing_units", "drawing_scale") if name in ctx.params
+             and ctx.get_parameter_source(name) in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT)]
+    if not given:
         return
     from laminate.loading import DRAWING_SUFFIXES, reads_drawing
 
-    if not reads_drawing(design):
-        kinds = ", ".join(DRAWING_SUFFIXES[:-1]) + " and " + DRAWING_SUFFIXES[-1]
-        typer.echo(f"warning: --snap {snap:g} mm ignored: {design} reads no drawing "
-                   f"(--snap joins segment ends in {kinds} drawings)", err=True)
+    if reads_drawing(design):
+        return
+    kinds = ", ".join(DRAWING_SUFFIXES[:-1]) + " and " + DRAWING_SUFFIXES[-1]
+    for name in given:
+        if name == "snap":
+            typer.echo(f"warning: --snap {snap:g} mm ignored: {design} reads no drawing "
+                       f"(--snap joins segment ends in {kinds} drawings)", err=True)
+        else:
+            flag = "--" + name.replace("_", "-")
+            typer.echo(f"warning: {flag} {ctx.params[name]:g} ignored: {design} reads no drawing" if name ==
+                       "drawing_scale" else f"warning: {flag} {ctx.params[name]} ignored: {design} reads no drawing",
+                       err=True)
+
+
+def echo_notes(notes) -> None:
+    """A drawing's notes on stderr, one line each (``note: ...``; warnings as they are)."""
+    for note in notes:
+        typer.echo(note if str(note).startswith("warning: ") else f"note: {note}", err=True)
+
+
+def json_text(value: Any, indent: int | None = None) -> str:
+    """``value`` as JSON for stdout: a non-finite number is ``null``, never ``NaN`` (which is not
+    JSON); see :func:`laminate.io.jsontext.dumps`."""
+    from laminate.io.jsontext import dumps
+
+    return dumps(value, indent=indent)
 
 
 def os_error(exc: OSError, fallback: object = "") -> str:
@@ -174,6 +200,16 @@ def console(stderr: bool = False) -> Any:
     if not con.is_terminal:
         con = Console(stderr=stderr, width=1000)
     return con
+
+
+def significant(x: float, digits: int = 3) -> str:
+    """``x`` to ``digits`` significant figures, as a volume or an overlap is printed: a tiny figure
+    is not rounded to nothing, a large one keeps its whole digits.
+
+    >>> significant(1e-05), significant(0.012345), significant(12.345), significant(12345.6), significant(0.0)
+    ('1e-05', '0.0123', '12.3', '12346', '0')
+    """
+    return f"{x:.0f}" if abs(x) >= 10**digits else f"{x:.{digits}g}"
 
 
 def plural(n: int, word: str) -> str:

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from laminate.cli._common import console, fail, os_error, plural, warn_unused_snap
+from laminate.cli._common import console, echo_notes, fail, json_text, os_error, plural, warn_unused_snap
 from laminate.cli._table import TableSpec, print_tables
-from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, json_flag, out_dir
+from laminate.cli.options import (
+    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, ParamOpt, SnapOpt, default_output, json_flag, out_dir,
+)
 
 
 _MAX_ROWS = 40  # rows of the hinge and relief tables; the manifest has every one
@@ -21,13 +24,29 @@ def _params(params: list[str]) -> dict[str, Any]:
     return dict(parse_param(p) for p in params)
 
 
-def _load(design: Path, params: list[str], snap: float = 0.001):
+def drawing_options(units: str | None, scale: float | None):
+    """``--drawing-units`` / ``--drawing-scale`` as :class:`laminate.drawing.DrawingOptions` (``None`` when neither)."""
+    if units is None and scale is None:
+        return None
+    from laminate.drawing import DrawingOptions
+
+    return DrawingOptions(units, scale)
+
+
+def _load(design: Path, params: list[str], snap: float = 0.001, units: str | None = None,
+          scale: float | None = None, *, folds: Iterable[str] | None = None):
+    """The design, its notes printed; ``folds`` (the ``--fold`` names, for a command that will
+    fold it) are checked against its hinges and its loops against the limit before any build."""
     from laminate.loading import load
 
-    d = load(design, _params(params), snap=snap)
+    d = load(design, _params(params), snap=snap, drawing=drawing_options(units, scale))
     warn_unused_snap(design, snap)
-    for note in d.notes.get("drawing_notes", ()) if hasattr(d.notes, "get") else ():
-        typer.echo(f"note: {note}", err=True)
+    echo_notes(d.notes.get("drawing_notes", ()) if hasattr(d.notes, "get") else ())
+    if folds is not None:
+        from laminate.fold.graph import check_fold_names, check_loops
+
+        check_loops(d)
+        check_fold_names(d, folds)
     return d
 
 
@@ -100,9 +119,12 @@ def summary_tables(b, formats: tuple[str, ...] = ("dxf",)) -> list[TableSpec]:
                          ", ".join(hinges)))
         if len(reliefs) > _MAX_ROWS:
             rows.append((f"... {len(reliefs) - _MAX_ROWS} more", "", "", "(manifest.json lists all)"))
+        one, single = len(b.bridges) == 1, len(b.reliefs) == 1
         out.append(TableSpec(
-            f"supports: {plural(len(b.bridges), 'bridge')} of {b.bridges[0].width:g} mm hold the islands in "
-            f"the first pass; {plural(len(b.reliefs), 'vertex relief')} in the release cut free them",
+            f"supports: {plural(len(b.bridges), 'bridge')} of {b.bridges[0].width:g} mm "
+            f"{'holds the island' if one else 'hold the islands'} in the first pass; "
+            f"{plural(len(b.reliefs), 'vertex relief')} in the release {'cuts' if single else 'cut'} "
+            f"{'it' if one else 'them'} free",
             ("relief at", "diameter mm", "bridges", "across hinges"), tuple(rows)))
     return out
 
@@ -123,6 +145,8 @@ def build_cmd(
     json_out: json_flag("the build summary") = False,
     format: Annotated[str, typer.Option("--format", metavar="FORMATS", help="Cut files: dxf, svg or dxf,svg.")] = "dxf",
     snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
     """Build a design into per-layer DXF (or SVG) cut files, release.dxf, manifest.json and overview.png."""
     from laminate.errors import DesignError
@@ -132,23 +156,36 @@ def build_cmd(
     try:
         formats = _formats(format)
         params = _params(param or [])
-        d = _load(design, param or [], snap)
+        d = _load(design, param or [], snap, drawing_units, drawing_scale)
         b = build(d, kerf=kerf)
         from laminate.io import write_build
 
-        folder = out if out is not None else Path("output") / d.name
+        folder = out if out is not None else default_output(design, d.name)
         folder = write_build(b, folder, design_file=design, params=params, formats=formats)
     except DesignError as exc:
         raise fail(str(exc)) from None
     except OSError as exc:
         raise fail(os_error(exc, folder if folder is not None else design)) from None
+    warn_bed(b)
     if json_out:
-        import json
-
-        typer.echo(json.dumps(summary_record(b, folder, formats), indent=2))
+        typer.echo(json_text(summary_record(b, folder, formats), indent=2))
         return
     _summary(b, formats)
     typer.echo(f"wrote {folder}/")
+
+
+def warn_bed(b) -> None:
+    """A ``warning:`` line on stderr when the sheet is larger than the laser's bed (``[sheet] bed``)."""
+    x0, y0, x1, y1 = b.sheet.bounds
+    sheet = b.design.sheet
+    if not sheet.fits(x1 - x0, y1 - y0):
+        from laminate.design.values import LASER_BED_MM
+
+        bw, bh = sheet.bed
+        which = ("the default 32 x 20 in bed of common laser cutters; [sheet] bed = [W, H] names yours"
+                 if sheet.bed == LASER_BED_MM else "[sheet] bed")
+        typer.echo(f"warning: the sheet is {x1 - x0:.0f} x {y1 - y0:.0f} mm, larger than a {bw:g} x {bh:g} mm "
+                   f"laser bed ({which}): cut it in parts or on a larger bed", err=True)
 
 
 def validate_cmd(
@@ -156,13 +193,15 @@ def validate_cmd(
     kerf: KerfOpt = 0.0,
     param: ParamOpt = None,
     snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
     """Run every check of a build without writing anything."""
     from laminate.errors import DesignError
     from laminate.manufacture.process import build
 
     try:
-        b = build(_load(design, param or [], snap), kerf=kerf)
+        b = build(_load(design, param or [], snap, drawing_units, drawing_scale, folds=()), kerf=kerf)
         from laminate.fold.graph import fold_mechanism
 
         mech = fold_mechanism(b)
@@ -170,6 +209,7 @@ def validate_cmd(
         raise fail(str(exc)) from None
     except OSError as exc:
         raise fail(os_error(exc, design)) from None
+    warn_bed(b)
     typer.echo(f"ok: {b.design.name}: {plural(len(b.design.bodies), 'body')}, {plural(len(b.hinges), 'hinge')}, "
                f"{plural(len(b.layers), 'layer')}, each one piece after its first pass")
     mounts = ", ".join(j.name for j in mech.joints if j.kind == "mount")

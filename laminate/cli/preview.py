@@ -8,8 +8,11 @@ from typing import Annotated
 
 import typer
 
-from laminate.cli._common import fail, os_error
-from laminate.cli.options import DesignArg, HingeModelOpt, ParamOpt, RootOpt, fold_opt, out_dir
+from laminate.cli._common import fail, os_error, significant
+from laminate.cli.options import (
+    DesignArg, DrawingScaleOpt, DrawingUnitsOpt, HingeModelOpt, ParamOpt, RootOpt, SnapOpt, default_output, fold_opt,
+    out_dir,
+)
 
 
 def parse_folds(specs: list[str]) -> dict[str, float]:
@@ -80,7 +83,7 @@ def print_collisions(found, what: str) -> None:
         typer.echo(f"{what}: no collisions between bodies")
         return
     for c in found:
-        typer.echo(f"{what}: bodies {c.bodies[0]} and {c.bodies[1]} collide: {c.volume:.3f} mm^3 "
+        typer.echo(f"{what}: bodies {c.bodies[0]} and {c.bodies[1]} collide: {significant(c.volume)} mm^3 "
                    f"over {len(c.layers)} layer pair(s), e.g. {c.layers[0][0]} / {c.layers[0][1]}")
 
 
@@ -100,6 +103,9 @@ def preview_cmd(
     frames: Annotated[int, typer.Option(help="Keyframes of --animate (at least 24).")] = 24,
     seconds: Annotated[float, typer.Option(help="Length of the --animate animation, seconds.")] = 2.0,
     strict: Annotated[bool, typer.Option(help="Exit 3 when any two bodies collide in the folded pose.")] = False,
+    snap: SnapOpt = 0.001,
+    drawing_units: DrawingUnitsOpt = None,
+    drawing_scale: DrawingScaleOpt = None,
 ) -> None:
     """Write the laminate as solids (one per body and layer): flat.glb, flat.stl, flat.png,
     and with --fold the folded state as folded.glb/.stl/.png, with a collision check (colliding
@@ -119,7 +125,11 @@ def preview_cmd(
             raise DesignError(f"--frames {frames}: give 24 to 10000 keyframes")
         if not (math.isfinite(seconds) and 0.0 < seconds <= 3600.0):
             raise DesignError(f"--seconds {seconds:g}: give a length in (0, 3600] seconds")
-        d = _load(design, param or [])
+        d = _load(design, param or [], snap, drawing_units, drawing_scale, folds=angles)
+        from laminate.io.folder import check_destination
+
+        folder = out if out is not None else default_output(design, d.name, "preview")
+        check_destination(folder, "laminate preview")  # before the work, not only at the end
         b = build(d)
         from laminate.fold.graph import fold_mechanism
         from laminate.fold.solve import fold_path, sense_guess, solve_fold
@@ -163,7 +173,6 @@ def preview_cmd(
                 extra["folded.glb"] = animated_glb(flat, [s.poses for s in path], times)
                 manifest["folded"]["animation"] = {"frames": frames, "seconds": seconds,
                                                    "from": "flat" if mech.ground is not None else "mounts at 0"}
-        folder = out if out is not None else Path("output") / f"{d.name}-preview"
         folder = write_preview(folder, states, rounded(manifest), extra, highlight)
     except (DesignError, ValueError) as exc:
         raise fail(str(exc)) from None

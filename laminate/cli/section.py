@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, out_dir
+from laminate.cli.options import DesignArg, ParamOpt, SnapOpt, default_output, out_dir
 
 LineOpt = Annotated[str, typer.Option(
     "--line", metavar="X0,Y0,X1,Y1", help="The line to cut along: its two ends in the design's plane, mm.")]
@@ -57,7 +57,7 @@ def section_cmd(
         from laminate.io.folder import FORMAT_VERSION, check_destination, replace_folder, staging, write_file
         from laminate.io.folder import write_manifest
 
-        folder = out if out is not None else Path("output") / f"{d.name}-section"
+        folder = out if out is not None else default_output(design, d.name, "section")
         check_destination(folder, "laminate section")  # before the work, not after
         from laminate.io.manifest import header, rounded
         from laminate.io.section import section_of, section_png, section_record, section_svg

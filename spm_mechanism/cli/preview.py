@@ -28,7 +28,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from laminate.cli._common import fail
+from laminate.cli._common import fail, plural, significant
 from laminate.cli.options import ParamOpt, SpmDesignOpt, out_dir
 
 # Negative angles are arguments, not options.
@@ -60,7 +60,7 @@ _MAX_SWEEP = 201  # poses per servo in --sweep: 40,401 collision checks at most
 def preview(
     theta1_text: Annotated[str, typer.Argument(metavar="THETA1", help="Servo 1 angle about +x, degrees.")],
     theta2_text: Annotated[str, typer.Argument(metavar="THETA2", help="Servo 2 angle about +y, degrees.")],
-    out: out_dir("output/spm-preview/") = None,
+    out: out_dir("output/spm-pose/") = None,
     design: SpmDesignOpt = None,
     param: ParamOpt = None,
     sweep_n: Annotated[
@@ -104,10 +104,16 @@ def preview(
             if not p.is_dir():
                 raise fail(f"{p}: exists and is not a folder; choose another --out")
             break
+    from laminate.io.folder import check_destination
+
+    try:  # a folder of the user's is refused now, not after the build (the writer checks again at the end)
+        check_destination(out if out is not None else Path("output") / "spm-pose", "spm preview")
+    except ValueError as exc:
+        raise fail(str(exc)) from None
     try:
         from spm_mechanism.kinematics.five_bar import KinematicsError
 
-        d = _load(design if design is not None else default_design(), param or [])
+        d = _load(design if design is not None else default_design(), param or [], folds=())
         b = build(d)
         from laminate.io.mesh import (
             collisions, default_min_volume, flat_solids, hinged_pairs, posed_solids, sheet_pairs, summary,
@@ -167,7 +173,7 @@ def preview(
                                                        f"{math.degrees(half):g} deg ({sweep_n} x {sweep_n})")
         states = {"flat": (flat, f"{d.name}: flat pattern"),
                   "folded": (posed, f"{d.name}: theta1 {theta1:g}, theta2 {theta2:g} deg")}
-        folder = write_preview(out if out is not None else Path("output") / "spm-preview", states, manifest, extra)
+        folder = write_preview(out if out is not None else Path("output") / "spm-pose", states, manifest, extra)
     except (DesignError, ValueError) as exc:  # KinematicsError is a ValueError
         raise fail(str(exc)) from None
     except OSError as exc:
@@ -179,7 +185,7 @@ def preview(
     if swept is not None:
         poses = {(r["theta1_deg"], r["theta2_deg"]) for r in swept}
         typer.echo(f"sweep: {len(poses)} of {sweep_n * sweep_n} poses with |theta| <= "
-                   f"{manifest['sweep']['limit_deg']:g} deg have colliding links")
+                   f"{manifest['sweep']['limit_deg']:g} deg {'has' if len(poses) == 1 else 'have'} colliding links")
         worst: dict[tuple[str, str], dict] = {}
         for r in swept:
             key = tuple(r["bodies"])
@@ -188,9 +194,9 @@ def preview(
                 worst[key] = r
         for (a, c), r in worst.items():
             n_pair = sum(1 for x in swept if tuple(x["bodies"]) == (a, c))
-            what = (f"worst {r['volume_mm3']:.4f} mm^3" if "volume_mm3" in r
+            what = (f"worst {significant(r['volume_mm3'])} mm^3" if "volume_mm3" in r
                     else f"hinge folds {r['fold_deg']:.1f} deg past +-{r['range_deg']:g}")
-            typer.echo(f"  {a} / {c}: {n_pair} poses, {what} at theta ({r['theta1_deg']:g}, {r['theta2_deg']:g}) deg")
+            typer.echo(f"  {a} / {c}: {plural(n_pair, 'pose')}, {what} at theta ({r['theta1_deg']:g}, {r['theta2_deg']:g}) deg")
     typer.echo(f"wrote {folder}/ (flat and folded .glb/.stl/.png, {'sweep.png, ' if extra else ''}manifest.json)")
 
 

@@ -22,7 +22,7 @@ LAMINATE = "laminate"  # the laminate core: not a part of spm_mechanism, but who
 #: What each part of spm_mechanism may import, besides itself and the bare package (whose
 #: ``__init__`` holds a docstring and the version).  Rows top to bottom as in the package docstring.
 ALLOWED: dict[str, frozenset[str]] = {
-    "cli": frozenset({"studies", "report", "speed", "control", "identification", "sim", "plants", "hardware", "pattern",
+    "cli": frozenset({"studies", "report", "speed", "control", "identification", "sim", "plants", "hardware", "flat_pattern", "pattern",
                       "mjcf", "dataset", "kinematics", "files", LAMINATE}),
     "studies": frozenset({"control", "identification", "plants", "kinematics", "pattern", "dataset", "files",
                           LAMINATE}),
@@ -33,12 +33,14 @@ ALLOWED: dict[str, frozenset[str]] = {
     "identification": frozenset({"plants", "kinematics", "dataset", "files"}),
     "sim": frozenset({"hardware", "plants", "kinematics"}),
     "plants": frozenset({"kinematics", "dataset"}),
-    "hardware": frozenset({"kinematics"}),
+    "hardware": frozenset({"kinematics", "files"}),
+    "flat_pattern": frozenset({"kinematics", LAMINATE}),
     "pattern": frozenset({"kinematics", LAMINATE}),
     "mjcf": frozenset({"kinematics", LAMINATE}),
     "dataset": frozenset({"kinematics", "files"}),
     "kinematics": frozenset(),
-    "files": frozenset(),
+    # files: spm's reads and writes, through laminate's one reader and one writer (laminate.io.reader, .folder)
+    "files": frozenset({LAMINATE}),
 }  # fmt: skip
 
 #: Subpackages whose ``__init__`` is a docstring and nothing else (importing one costs nothing).
