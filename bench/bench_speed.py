@@ -8,7 +8,8 @@ each loop, and the 2 s path with ``--retime`` (:mod:`spm_mechanism.speed`).  Med
 ``--repeats`` runs per cell.  Pointing MAE is given twice: against each cycle's desired
 orientation with the latest mocap frame (older than the cycle by the mocap's latency and
 up to a frame period: on a fast path that alone adds speed x age), and against the
-desired orientation at each frame's capture time ("at capture").
+desired orientation at each frame's capture time ("at capture"), and the floor under the first: the
+latest-frame MAE a plate exactly on its path would show (the frames' age times the path's speed).
 
     .venv/bin/python bench/bench_speed.py
     .venv/bin/python bench/bench_speed.py --repeats 3 --rate 200
@@ -60,7 +61,7 @@ def main() -> None:
 
     def show(r: speed.SpeedRun) -> None:
         print(f"  {r.duration:g} s{' retimed to %.2f s' % r.duration_s if r.retime else ''} {r.loop:8s} MAE "
-              f"{r.mae_deg:.3f} at capture {r.synced_deg:.3f} worst {r.max_deg:.2f} deg  {r.rate_hz:.0f} Hz, "
+              f"{r.mae_deg:.3f} at capture {r.synced_deg:.3f} (floor {r.age_deg:.3f}) worst {r.max_deg:.2f} deg  {r.rate_hz:.0f} Hz, "
               f"{r.overruns}/{r.slots} overruns  load {os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
 
     durations = [float(v) for v in args.durations.split(",")]

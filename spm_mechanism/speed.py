@@ -50,6 +50,9 @@ class SpeedRun:
     overruns: int
     slots: int
     peak_jerk_deg_s3: float | None = None
+    #: The latest-frame MAE a plate exactly on its path would show (frames' age x the path's speed): the floor under
+    #: ``mae_deg`` (:func:`spm_mechanism.control.tracking.pointing_age_deg`).
+    age_deg: float = math.nan
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -89,7 +92,8 @@ def speed_run(model: Any, dynamics: Any, loop: str, duration: float, *, retime: 
     st = res.stats()
     t = st["timing"]
     return SpeedRun(loop, duration, retime, traj.duration, st["pointing_mae_deg"], st.get("pointing_mae_synced_deg", math.nan),
-                    st["pointing_max_deg"], t["rate_hz"], int(t["overruns"]), int(t.get("slots", st["cycles"])), jerk)  # fmt: skip
+                    st["pointing_max_deg"], t["rate_hz"], int(t["overruns"]), int(t.get("slots", st["cycles"])), jerk,
+                    st.get("pointing_mae_age_deg", math.nan))  # fmt: skip
 
 
 def speed_table(model: Any, dynamics: Any, durations: Sequence[float] = DURATIONS, *, repeats: int = 1,
@@ -105,16 +109,18 @@ def speed_table(model: Any, dynamics: Any, durations: Sequence[float] = DURATION
             if on_run is not None:
                 on_run(runs[-1])
         med = {k: statistics.median(getattr(r, k) for r in runs)
-               for k in ("duration_s", "mae_deg", "synced_deg", "max_deg", "rate_hz")}  # fmt: skip
+               for k in ("duration_s", "mae_deg", "synced_deg", "max_deg", "rate_hz", "age_deg")}  # fmt: skip
         out.append(SpeedRun(loop, d, rt, med["duration_s"], med["mae_deg"], med["synced_deg"], med["max_deg"],
                             med["rate_hz"], int(statistics.median(r.overruns for r in runs)),
-                            int(statistics.median(r.slots for r in runs)), runs[0].peak_jerk_deg_s3))  # fmt: skip
+                            int(statistics.median(r.slots for r in runs)), runs[0].peak_jerk_deg_s3,
+                            med["age_deg"]))  # fmt: skip
     return out
 
 
 def table_md(runs: Sequence[SpeedRun]) -> list[str]:
     """The speed table (Markdown lines): per duration, each loop's pointing MAE (latest frame / at capture), worst
-    error, loop rate and overruns."""
+    error, the latest-frame floor (a plate exactly on its path, the frames' age; closed + dynamics runs), loop rate
+    and overruns."""
 
     def cell(r: SpeedRun | None) -> str:
         return "-" if r is None else f"{r.mae_deg:.2f} / {r.synced_deg:.2f}"
@@ -123,16 +129,16 @@ def table_md(runs: Sequence[SpeedRun]) -> list[str]:
         return next((r for r in runs if r.loop == loop and r.duration == d and r.retime == rt), None)
 
     lines = ["| euler-sweep duration | open loop | closed loop | closed + dynamics | worst error, closed + dynamics "
-             "| loop rate (Hz), open / closed / + dynamics | overruns / slots, + dynamics |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+             "| latest-frame floor, + dynamics | loop rate (Hz), open / closed / + dynamics | overruns / slots, + dynamics |",
+             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for d in sorted({r.duration for r in runs if not r.retime}, reverse=True):
         o, c, dy = find("open", d, False), find("closed", d, False), find("dynamics", d, False)
         rates = " / ".join("-" if r is None else f"{r.rate_hz:.0f}" for r in (o, c, dy))
         lines.append(f"| {d:g} s | {cell(o)} | {cell(c)} | {cell(dy)} | {'-' if dy is None else f'{dy.max_deg:.1f}'} "
-                     f"| {rates} | {'-' if dy is None else f'{dy.overruns} / {dy.slots}'} |")  # fmt: skip
+                     f"| {'-' if dy is None else f'{dy.age_deg:.2f}'} | {rates} | {'-' if dy is None else f'{dy.overruns} / {dy.slots}'} |")  # fmt: skip
     for r in runs:
         if r.retime:
             jerk = "" if r.peak_jerk_deg_s3 is None else f", peak jerk {r.peak_jerk_deg_s3:.3g} deg/s^3"
             lines.append(f"| {r.duration:g} s, --retime ({r.duration_s:.2f} s{jerk}) | - | - | {cell(r)} | "
-                         f"{r.max_deg:.1f} | - / - / {r.rate_hz:.0f} | {r.overruns} / {r.slots} |")  # fmt: skip
+                         f"{r.max_deg:.1f} | {r.age_deg:.2f} | - / - / {r.rate_hz:.0f} | {r.overruns} / {r.slots} |")  # fmt: skip
     return lines

@@ -480,6 +480,24 @@ def pointing_synced_deg(res: TrackResult) -> Array | None:
     return np.degrees(np.arccos(np.clip(np.sum(nd * res.actual[ok][:, :, 2], axis=1), -1.0, 1.0)))
 
 
+def pointing_age_deg(res: TrackResult) -> Array | None:
+    """The latest-frame pointing error (deg) a plate exactly on its path would show: per recorded frame, the angle
+    between the desired normal at the cycle and at the frame's capture.
+
+    ``pointing_mae_deg`` pairs each cycle's desired orientation with a frame captured the
+    frame's age earlier, so its mean cannot fall below this one's (the path's speed times
+    the age, whatever the loop does; mocap noise comes on top).  None without capture times.
+    """
+    if res.frame_t is None or len(res.t) < 2:
+        return None
+    ok = ~np.isnan(res.actual[:, 0, 0]) & np.isfinite(res.frame_t)
+    if not ok.any():
+        return None
+    nd = np.stack([np.interp(res.frame_t[ok], res.t, res.desired[:, k, 2]) for k in range(3)], axis=-1)
+    nd /= np.linalg.norm(nd, axis=1, keepdims=True)
+    return np.degrees(np.arccos(np.clip(np.sum(nd * res.desired[ok][:, :, 2], axis=1), -1.0, 1.0)))
+
+
 def track_stats(res: TrackResult) -> dict[str, Any]:
     """Euler-angle and pointing MAE (deg; also against the desired at each frame's capture), loop timing (Hz, ms),
     projection counts."""
@@ -498,6 +516,9 @@ def track_stats(res: TrackResult) -> dict[str, Any]:
         if synced is not None:
             out["pointing_mae_synced_deg"] = float(synced.mean())
             out["frame_age_mean_ms"] = float(np.mean(res.t[ok] - res.frame_t[ok]) * 1e3)  # type: ignore[index]
+            age = pointing_age_deg(res)
+            if age is not None:  # the latest-frame figure's floor: a plate exactly on its path (pointing_age_deg)
+                out["pointing_mae_age_deg"] = float(age.mean())
     else:
         out["euler_mae_deg"] = None
         out["pointing_mae_deg"] = None

@@ -187,3 +187,31 @@ def test_feedforward_settings_are_checked() -> None:
         DynamicClosedLoop(_servo_response(), span=0.0)
     with pytest.raises(ValueError, match="velocity limit"):
         limits.MotionLimits(0.0, 1.0, 1.0, "x")
+
+
+def _rotating_record(rate: float, age: float, n: int = 400) -> tracking.TrackResult:
+    """A 200 Hz record of a plate turning about x at ``rate`` rad/s, each cycle's frame captured ``age`` s earlier,
+    the plate exactly on its path at every capture."""
+    t = np.arange(n) * 0.005
+    desired = trajectory.from_euler(rate * t, np.zeros(n), np.zeros(n))
+    ft = t - age
+    actual = trajectory.from_euler(rate * ft, np.zeros(n), np.zeros(n))
+    early = ft < 0.0  # captured before the record began: no frame at hand yet
+    actual[early], ft[early] = np.nan, np.nan
+    z = np.zeros((n, 2))
+    return tracking.TrackResult("spin", "test", 200.0, t, desired, np.zeros(n, dtype=bool), np.zeros(n), z, z, actual,
+                                np.zeros(n), frame_t=ft)  # fmt: skip
+
+
+@given(st.floats(0.1, 4.0), st.floats(0.0, 0.01))
+@settings(max_examples=25, deadline=None)
+def test_latest_frame_floor_is_the_paths_speed_times_the_frames_age(rate: float, age: float) -> None:
+    res = _rotating_record(rate, age)
+    floor = tracking.pointing_age_deg(res)
+    assert floor is not None
+    # the normal turns at ``rate``: between the capture and the cycle it moved rate x age (interpolation aside)
+    assert floor == pytest.approx(math.degrees(rate * age), rel=1e-3, abs=1e-5)  # arccos near 1: ~1e-6 deg
+    s = res.stats()
+    # a plate exactly on its path: no error at capture, and the latest-frame figure is exactly its floor
+    assert s["pointing_mae_synced_deg"] == pytest.approx(0.0, abs=1e-4)
+    assert s["pointing_mae_deg"] == pytest.approx(s["pointing_mae_age_deg"], rel=1e-3, abs=1e-5)
