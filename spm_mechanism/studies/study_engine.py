@@ -115,7 +115,11 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    return pq.read_table(pa.BufferReader(raw)).to_pylist()
+    # One file read on this thread, not pq.read_table's dataset scanner on Arrow's thread
+    # pool: a pool thread still alive when the interpreter exits (a Ctrl-C's exit 130 under
+    # load) makes Arrow's C++ teardown call std::terminate, and the study ends in SIGABRT
+    # (apache/arrow#34314).
+    return pq.ParquetFile(pa.BufferReader(raw)).read(use_threads=False).to_pylist()
 
 
 def samples_path(out: Path, csv: bool) -> Path:
