@@ -38,10 +38,11 @@ lock:
 # The newest release of every dependency, in a venv of its own: tells whether the next `make lock`
 # is safe and whether pyproject's bounds still hold. Not part of CI.
 LATEST := .venv-latest
+# setuptools and wheel upgraded too: tests/test_wheel.py builds the wheel with the venv's own backend
 test-latest: $(NODE_STAMP) $(CHROMIUM)
 	rm -rf $(LATEST)
 	$(PYTHON) -m venv $(LATEST)
-	$(LATEST)/bin/python -m pip install --quiet --upgrade pip
+	$(LATEST)/bin/python -m pip install --quiet --upgrade pip setuptools wheel
 	$(LATEST)/bin/python -m pip install --quiet --upgrade --upgrade-strategy eager -e '.[dev]'
 	$(LATEST)/bin/python -m pip list --format=freeze > $(LATEST)/versions.txt
 	$(LATEST)/bin/python -m pytest -n 2 -q
