@@ -462,6 +462,24 @@ def _stats_dict(stats: Any) -> dict[str, Any]:
     return {k: v for k, v in dataclasses.asdict(stats).items() if isinstance(v, (int, float, str, bool))}
 
 
+def _desired_at_capture(res: TrackResult) -> tuple[Array, Array] | None:
+    """The recorded frames (a mask over the cycles) and the desired plate normal at each one's
+    capture time, interpolated along the cycles; None without capture times or frames."""
+    if res.frame_t is None or len(res.t) < 2:
+        return None
+    ok = ~np.isnan(res.actual[:, 0, 0]) & np.isfinite(res.frame_t)
+    if not ok.any():
+        return None
+    nd = np.stack([np.interp(res.frame_t[ok], res.t, res.desired[:, k, 2]) for k in range(3)], axis=-1)
+    nd /= np.linalg.norm(nd, axis=1, keepdims=True)
+    return ok, nd
+
+
+def _angle_deg(a: Array, b: Array) -> Array:
+    """Angles (deg) between rows of unit vectors."""
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
+
+
 def pointing_synced_deg(res: TrackResult) -> Array | None:
     """Pointing error (deg) of each recorded frame against the desired normal at the frame's capture time.
 
@@ -470,14 +488,11 @@ def pointing_synced_deg(res: TrackResult) -> Array | None:
     trajectory that adds ``speed x age`` however well the plate follows.  This compares
     like with like (None when the record has no capture times).
     """
-    if res.frame_t is None or len(res.t) < 2:
+    at = _desired_at_capture(res)
+    if at is None:
         return None
-    ok = ~np.isnan(res.actual[:, 0, 0]) & np.isfinite(res.frame_t)
-    if not ok.any():
-        return None
-    nd = np.stack([np.interp(res.frame_t[ok], res.t, res.desired[:, k, 2]) for k in range(3)], axis=-1)
-    nd /= np.linalg.norm(nd, axis=1, keepdims=True)
-    return np.degrees(np.arccos(np.clip(np.sum(nd * res.actual[ok][:, :, 2], axis=1), -1.0, 1.0)))
+    ok, nd = at
+    return _angle_deg(nd, res.actual[ok][:, :, 2])
 
 
 def pointing_age_deg(res: TrackResult) -> Array | None:
@@ -488,14 +503,11 @@ def pointing_age_deg(res: TrackResult) -> Array | None:
     frame's age earlier, so its mean cannot fall below this one's (the path's speed times
     the age, whatever the loop does; mocap noise comes on top).  None without capture times.
     """
-    if res.frame_t is None or len(res.t) < 2:
+    at = _desired_at_capture(res)
+    if at is None:
         return None
-    ok = ~np.isnan(res.actual[:, 0, 0]) & np.isfinite(res.frame_t)
-    if not ok.any():
-        return None
-    nd = np.stack([np.interp(res.frame_t[ok], res.t, res.desired[:, k, 2]) for k in range(3)], axis=-1)
-    nd /= np.linalg.norm(nd, axis=1, keepdims=True)
-    return np.degrees(np.arccos(np.clip(np.sum(nd * res.desired[ok][:, :, 2], axis=1), -1.0, 1.0)))
+    ok, nd = at
+    return _angle_deg(nd, res.desired[ok][:, :, 2])
 
 
 def track_stats(res: TrackResult) -> dict[str, Any]:
@@ -508,7 +520,7 @@ def track_stats(res: TrackResult) -> dict[str, Any]:
     if ok.any():
         e = np.degrees(np.abs(wrap(euler(res.actual[ok]) - euler(res.desired[ok]))))
         nd, na = res.desired[ok][:, :, 2], res.actual[ok][:, :, 2]
-        point = np.degrees(np.arccos(np.clip(np.sum(nd * na, axis=1), -1.0, 1.0)))
+        point = _angle_deg(nd, na)
         out["euler_mae_deg"] = {"roll": float(e[:, 0].mean()), "pitch": float(e[:, 1].mean()), "yaw": float(e[:, 2].mean())}
         out["pointing_mae_deg"] = float(point.mean())
         out["pointing_max_deg"] = float(point.max())
