@@ -23,7 +23,7 @@ from shapely.geometry import LineString, Polygon
 from shapely.strtree import STRtree
 
 from laminate.errors import DesignError
-from laminate.geometry import Point2
+from laminate.geometry import Point2, component_labels
 
 if TYPE_CHECKING:
     from laminate.drawn import Round, Stroke
@@ -54,24 +54,11 @@ def _degrees(segs: Sequence[Segment]) -> dict[Point2, int]:
 
 def _components(segs: Sequence[Segment]) -> list[list[int]]:
     """The indices of ``segs`` grouped by connected component (shared ends)."""
-    parent = list(range(len(segs)))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
     first: dict[Point2, int] = {}
-    for i, (p, q, _) in enumerate(segs):
-        for v in (p, q):
-            j = first.setdefault(v, i)
-            ri, rj = find(i), find(j)
-            if ri != rj:
-                parent[max(ri, rj)] = min(ri, rj)
+    joins = [(i, first.setdefault(v, i)) for i, (p, q, _) in enumerate(segs) for v in (p, q)]
     groups: dict[int, list[int]] = {}
-    for i in range(len(segs)):
-        groups.setdefault(find(i), []).append(i)
+    for i, label in enumerate(component_labels(len(segs), joins)):
+        groups.setdefault(label, []).append(i)
     return list(groups.values())
 
 

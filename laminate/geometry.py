@@ -377,6 +377,28 @@ def union_rows(groups: Sequence[Sequence[BaseGeometry]]) -> list[BaseGeometry]:
     return out
 
 
+def component_labels(n: int, pairs: Iterable[tuple[int, int]]) -> list[int]:
+    """For each of ``n`` items, the smallest index of its connected component, the
+    items joined by ``pairs`` (and through them, transitively): union-find with path halving.
+
+    >>> component_labels(5, [(1, 3), (3, 4)])
+    [0, 1, 2, 1, 1]
+    """
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in pairs:
+        ri, rj = find(i), find(j)
+        if ri != rj:
+            parent[max(ri, rj)] = min(ri, rj)
+    return [find(i) for i in range(n)]
+
+
 def union(geoms: Iterable[BaseGeometry],
           memo: dict[tuple[int, ...], tuple[list[BaseGeometry], BaseGeometry]] | None = None) -> BaseGeometry:
     """Union of many polygonal geometries (empty input gives an empty polygon).
@@ -396,22 +418,9 @@ def union(geoms: Iterable[BaseGeometry],
         return geoms[0] if geoms else Polygon()
     tree = STRtree(geoms)
     left, right = tree.query(geoms, predicate="intersects")
-    parent = list(range(len(geoms)))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i, j in zip(left.tolist(), right.tolist()):
-        if i != j:
-            ri, rj = find(i), find(j)
-            if ri != rj:
-                parent[ri] = rj
     groups: dict[int, list[BaseGeometry]] = {}
-    for i, g in enumerate(geoms):
-        groups.setdefault(find(i), []).append(g)
+    for label, g in zip(component_labels(len(geoms), zip(left.tolist(), right.tolist())), geoms):
+        groups.setdefault(label, []).append(g)
     members_of = list(groups.values())
     several = [k for k, members in enumerate(members_of) if len(members) > 1]
     merged: list[BaseGeometry] = [members[0] for members in members_of]
@@ -489,6 +498,7 @@ __all__ = [
     "as_ring_polygons",
     "circle_polygons",
     "clean_ring",
+    "component_labels",
     "distance_to_line",
     "distance_to_line_through",
     "drop_slivers",

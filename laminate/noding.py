@@ -35,7 +35,7 @@ import numpy as np
 import shapely
 from shapely.strtree import STRtree
 
-from laminate.geometry import Point2
+from laminate.geometry import Point2, component_labels
 
 if TYPE_CHECKING:
     from laminate.drawn import Drawing
@@ -48,25 +48,12 @@ def clusters(points: np.ndarray, snap: float) -> np.ndarray:
     """For every point, the index of its cluster's representative (points chained
     within ``snap`` of one another), the lexicographically smallest point of the cluster."""
     n = len(points)
-    parent = np.arange(n)
     if n == 0:
-        return parent
+        return np.arange(0)
     geoms = shapely.points(points)
     left, right = STRtree(geoms).query(geoms, predicate="dwithin", distance=snap)
     keep = left < right
-    left, right = left[keep].tolist(), right[keep].tolist()
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i, j in zip(left, right):
-        ri, rj = find(i), find(j)
-        if ri != rj:
-            parent[max(ri, rj)] = min(ri, rj)
-    roots = np.array([find(i) for i in range(n)])
+    roots = np.array(component_labels(n, zip(left[keep].tolist(), right[keep].tolist())))
     # Representative: the smallest point (x, then y) of each cluster, so exact input stays exact.
     order = np.lexsort((points[:, 1], points[:, 0]))
     first = np.full(n, -1)
