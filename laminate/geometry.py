@@ -82,6 +82,73 @@ def circle_polygons(circles: Sequence[Circle], tol: Tolerance = TOL) -> list[Pol
     return out  # type: ignore[return-value]
 
 
+def crossing_circle_polygons(circles: Sequence[Circle], tol: Tolerance = TOL) -> list[Polygon]:
+    """:func:`circle_polygons` of ``circles``, each with a vertex added wherever it crosses
+    another of them: the same two points, bit for bit, in both polygons.
+
+    A circle's polygon is inscribed in it, short of its rim by up to ``tol.chord`` between
+    vertices whose directions are fixed in the sheet's frame.  Two circles overlapping by
+    less than that gave polygons that met or not as the design happened to be turned: one
+    cut-out or two for the same design.  With the crossing points on both, two circles
+    that overlap by more than ``tol.merge`` give polygons that share at least the chord
+    between those points, so they are one cut-out wherever the design lies, as the exact
+    circles are.  Each polygon still lies in its circle and contains the circle's own
+    :meth:`Circle.polygon` (a lone hole cut as a CIRCLE removes no less than its polygon
+    did).  Circles within ``tol.merge`` of touching, and nested ones, gain no vertex.
+
+    >>> a, b = crossing_circle_polygons([Circle((0.0, 0.0), 4.0), Circle((3.996, 0.0), 4.0)])
+    >>> a.union(b).geom_type, len(a.exterior.coords) - len(Circle((0.0, 0.0), 4.0).polygon().exterior.coords)
+    ('Polygon', 2)
+    """
+    polys = circle_polygons(circles, tol)
+    if len(circles) < 2:
+        return polys
+    xy = np.asarray([c.center for c in circles], dtype=float)
+    r = np.asarray([c.radius for c in circles], dtype=float)
+    boxes = shapely.box(xy[:, 0] - r, xy[:, 1] - r, xy[:, 0] + r, xy[:, 1] + r)
+    i, j = STRtree(boxes).query(boxes, predicate="intersects")
+    i, j = i[i < j], j[i < j]
+    d = np.hypot(xy[j, 0] - xy[i, 0], xy[j, 1] - xy[i, 1])
+    crossing = (d < r[i] + r[j] - tol.merge) & (d > np.abs(r[i] - r[j]) + tol.merge)
+    if not crossing.any():
+        return polys
+    # Each pair in the order of its circles' values, not of their places in ``circles``: the
+    # same two circles give the same points bit for bit in any list that holds them.
+    pairs = [(p, q) if (circles[p].center, circles[p].radius) <= (circles[q].center, circles[q].radius) else (q, p)
+             for p, q in zip(i[crossing].tolist(), j[crossing].tolist())]
+    i, j = np.asarray(pairs, dtype=int).T
+    d = d[crossing]
+    # The two crossing points of each pair: along the line of centres a distance ``a``
+    # from circle i's centre, then ``h`` either side of it.
+    u = (xy[j] - xy[i]) / d[:, None]
+    a = (d * d + r[i] * r[i] - r[j] * r[j]) / (2.0 * d)
+    h = np.sqrt(np.maximum(r[i] * r[i] - a * a, 0.0))
+    base = xy[i] + a[:, None] * u
+    side = np.stack([-u[:, 1], u[:, 0]], axis=1) * h[:, None]
+    points: dict[int, list[np.ndarray]] = {}
+    for k, (ik, jk) in enumerate(zip(i.tolist(), j.tolist())):
+        pair = np.stack([base[k] + side[k], base[k] - side[k]])
+        points.setdefault(ik, []).append(pair)
+        points.setdefault(jk, []).append(pair)
+    out = list(polys)
+    for k, extra in points.items():
+        out[k] = _with_rim_points(polys[k], circles[k], np.concatenate(extra))
+    return out
+
+
+def _with_rim_points(poly: Polygon, circle: Circle, extra: np.ndarray) -> Polygon:
+    """``poly`` (a :func:`circle_polygons` polygon: ``n`` vertices clockwise from +x)
+    with the points ``extra`` of its circle's rim inserted in their places along it."""
+    ring = shapely.get_coordinates(poly.exterior)[:-1]
+    n = len(ring)
+    # Where each point falls along the ring: vertex k is at k, a point between k and k + 1.
+    at = (-np.arctan2(extra[:, 1] - circle.center[1], extra[:, 0] - circle.center[0]) % (2.0 * math.pi)) \
+        * (n / (2.0 * math.pi))
+    order = np.argsort(np.concatenate([np.arange(n, dtype=float), at]), kind="stable")
+    xy = np.concatenate([ring, extra])[order]
+    return Polygon(np.concatenate([xy, xy[:1]]))
+
+
 @dataclass(frozen=True, slots=True)
 class Ring:
     """A closed cut contour: vertices in order, the first not repeated at the end."""
@@ -499,6 +566,7 @@ __all__ = [
     "circle_polygons",
     "clean_ring",
     "component_labels",
+    "crossing_circle_polygons",
     "distance_to_line",
     "distance_to_line_through",
     "drop_slivers",

@@ -32,7 +32,7 @@ from shapely.geometry import LineString, Polygon
 
 from laminate.design.values import Design
 from laminate.errors import DesignError
-from laminate.geometry import Circle, Point2, circle_polygons, line_ends
+from laminate.geometry import Circle, Point2, crossing_circle_polygons, line_ends
 from laminate.tolerance import Tolerance
 
 
@@ -93,7 +93,10 @@ def clearance_holes(design: Design, lines: Sequence[LineString], tol: Tolerance)
     inside = shapely.contains_xy(targets, qx[hc], qy[hc])
     inside &= shapely.distance(shapely.get_exterior_ring(targets), heads[hc]) >= radius[hc] + tol.merge
     circles = [Circle((float(qx[c]), float(qy[c])), float(head[c])) for c in hc.tolist()]
-    wholes = circle_polygons(circles, tol)
+    # Heads landing on one spot, or overlapping (from the two neighbours of one body), are one
+    # cut-out, as two heads' discs are: their polygons share the circles' crossing points, so
+    # whether they meet does not hang on where the polygons' vertices fall as the design turns.
+    wholes = crossing_circle_polygons(circles, tol)
     out: list[ClearanceHole] = []
     for c, target, circle, whole, full in zip(hc.tolist(), targets, circles, wholes, inside.tolist()):
         hk, src, dst, p = cand[c]

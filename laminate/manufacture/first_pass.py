@@ -27,7 +27,8 @@ from laminate.design.layers import body_layers
 from laminate.design.values import Design
 from laminate.errors import DesignError
 from laminate.geometry import (
-    Circle, Point2, circle_polygons, drop_slivers, held_by, polygons, round_hole, split_needles, union, union_rows,
+    Circle, Point2, crossing_circle_polygons, drop_slivers, held_by, polygons, round_hole, split_needles, union,
+    union_rows,
 )
 from laminate.layup import flexible_mid_plane
 from laminate.manufacture.clearance import ClearanceHole
@@ -54,11 +55,14 @@ def through_features(design: Design, rivets: Sequence[RivetHole], clearance: Seq
         # A hole that is a circle's polygon (a drawn circle, a round hole table) cuts as a CIRCLE.
         through.extend(Feature(h, round_hole(h, tol), f"hole {j} of body '{body.name}'")
                        for j, h in enumerate(body.holes))
+    # Circles that cross are one cut-out wherever the design lies (crossing_circle_polygons).
+    # The clearance holes' wholes are those clearance_holes clipped, but for a rim point a
+    # head grazing its neighbour (dropped there) may have added: a full one cuts the circle.
     rivet_circles = [Circle(r.center, r.diameter) for r in rivets]
-    for r, c, poly in zip(rivets, rivet_circles, circle_polygons(rivet_circles, tol)):
+    for r, c, poly in zip(rivets, rivet_circles, crossing_circle_polygons(rivet_circles, tol)):
         through.append(Feature(poly, c, f"the rivet hole of body '{r.body}' at {_at(r.center)}"))
     clear_circles = [Circle(ch.center, ch.diameter) for ch in clearance]
-    for ch, c, whole in zip(clearance, clear_circles, circle_polygons(clear_circles, tol)):
+    for ch, c, whole in zip(clearance, clear_circles, crossing_circle_polygons(clear_circles, tol)):
         full = ch.geometry.area >= whole.area - tol.area
         through.append(Feature(whole if full else ch.geometry, c if full else None,
                                f"the clearance hole of body '{ch.body}' at {_at(ch.center)}"))

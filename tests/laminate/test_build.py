@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import shapely
 import shapely.errors
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
@@ -244,6 +244,12 @@ def test_generated_chains_follow_the_rules(mapping, kerf):
        layup=st.sampled_from(sorted(laminate.PRESETS)), angle=st.floats(-math.pi, math.pi),
        far=st.sampled_from([0.0, 1e3, 5e3]), kerf=st.sampled_from([0.0, 0.1]))
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# Two heads landing on b2 (from b1 and b3) 3.996 mm apart, 4 mm across: their circles
+# overlap by 4 um, under the polygons' chord error, so the holes met or not as the chain turned.
+@example(n=4, lengths=[17.0, 32.859375, 26.8984375, 25.0, 16.0], widths=[10.0] * 5, rivets=True,
+         layup="cardboard", angle=1.0, far=0.0, kerf=0.0)
+@example(n=4, lengths=[17.0, 32.859375, 26.8984375, 25.0, 16.0], widths=[10.0] * 5, rivets=True,
+         layup="cardboard", angle=1.0, far=0.0, kerf=0.1)
 def test_a_chain_builds_the_same_wherever_it_lies(n, lengths, widths, rivets, layup, angle, far, kerf):
     """The same chain turned and moved (up to 5 m out) keeps every layer's areas, its
     pieces and its cuts: near-coincident edges that an overlay misjudges show up here as
