@@ -35,6 +35,23 @@ def _named_features(features: Sequence[Feature], hits: Sequence[int]) -> str:
     return " and ".join(dict.fromkeys(features[h].what for h in hits)) or "a cut-out"
 
 
+def inset(comp: Polygon, distance: float, tol: Tolerance) -> BaseGeometry:
+    """``comp`` moved ``distance`` inwards, as the beam's centre must run: mitred, so its
+    corners stay sharp, unless a mitre's spike would close or split it where the exact
+    inset (round joins) keeps it one piece.
+
+    Where two crossing circles meet (two clearance holes) the cut-out has a cusp at each
+    end of their common chord; the mitre at a cusp reaches up to five times ``distance``
+    across the waist, so a 0.18 mm waist split under a 0.1 mm kerf that fits through it.
+    """
+    shrunk = comp.buffer(-distance, join_style="mitre")
+    if shrunk.is_empty or len(polygons(shrunk)) != 1:
+        exact = comp.buffer(-distance, quad_segs=tol.quad_segs(distance))
+        if not exact.is_empty and len(polygons(exact)) == 1:
+            return exact
+    return shrunk
+
+
 def cut_contours(removed: BaseGeometry, features: list[Feature], kerf: float, tol: Tolerance) -> tuple[Cut, ...]:
     """Cut contours of ``removed`` (the union of ``features``), half a kerf inside each
     cut-out: a CIRCLE where a component is one round hole.
@@ -68,7 +85,7 @@ def cut_contours(removed: BaseGeometry, features: list[Feature], kerf: float, to
                     f"smaller than the smallest hole: use a smaller --kerf")
             out.append(circles[0].offset(-0.5 * kerf))
             continue
-        shrunk = comp.buffer(-0.5 * kerf, join_style="mitre") if kerf > 0 else comp
+        shrunk = inset(comp, 0.5 * kerf, tol) if kerf > 0 else comp
         if shrunk.is_empty or len(polygons(shrunk)) != 1:
             x, y = comp.representative_point().coords[0]
             how = "closes" if shrunk.is_empty else "splits"
@@ -81,4 +98,4 @@ def cut_contours(removed: BaseGeometry, features: list[Feature], kerf: float, to
     return tuple(out)
 
 
-__all__ = ["Feature", "cut_contours"]
+__all__ = ["Feature", "cut_contours", "inset"]

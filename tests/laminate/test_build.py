@@ -281,6 +281,27 @@ def test_a_chain_builds_the_same_wherever_it_lies(n, lengths, widths, rivets, la
     check_build_rules(b1)
 
 
+@pytest.mark.parametrize("angle, origin", [(0.0, (0.0, 0.0)), (math.pi / 2, (0.0, 0.0)), (1.0, (0.0, 0.0)),
+                                           (0.3, (1e3, -1e3)), (-2.1, (5e3, -5e3))])
+def test_two_heads_overlapping_by_less_than_the_chord_error_are_one_hole_however_the_chain_lies(angle, origin):
+    """The heads of b1's and b3's rivets land on b2 3.996 mm apart, 4 mm across: the
+    discs overlap by 4 um, under the polygons' chord error (5 um).  They are one cut-out
+    in every layer wherever the chain lies, as the discs are, and with a 0.1 mm kerf
+    still one (the discs' common chord is 0.18 mm)."""
+    m = chain_mapping([17.0, 32.859375, 26.8984375, 25.0], [10.0] * 4, angle=angle, origin=origin,
+                      layup="cardboard")
+    for kerf in (0.0, 0.1):
+        b = laminate.build(laminate.design_from_mapping(m), kerf=kerf)
+        check_build_rules(b)
+        on_b2 = [ch for ch in b.clearance_holes if ch.body == "b2"]
+        assert sorted(ch.rivet_body for ch in on_b2) == ["b1", "b3"]
+        assert math.dist(on_b2[0].center, on_b2[1].center) == pytest.approx(3.99609375)
+        for lb in b.layers:
+            (one,) = [p for p in polygons(lb.removed) if p.intersects(Point(on_b2[0].center))]
+            assert one.intersects(Point(on_b2[1].center)), lb.layer.name
+            assert one.area >= sum(ch.geometry.area for ch in on_b2) - 0.05, lb.layer.name  # less the lens
+
+
 @pytest.mark.parametrize("angle, origin", [(0.0, (0.0, 0.0)), (0.3, (1e3, -1e3)), (-2.1, (5e3, -5e3))])
 def test_a_head_mirrored_onto_a_neighbours_edge_is_half_cleared(angle, origin):
     """b0's rivet (x = 5) mirrored across the hinge at x = 20 lands on x = 35, b1's far
