@@ -37,6 +37,8 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=200.0, help="loop rate, Hz")
     ap.add_argument("--durations", default="8,4,2", help="s, comma-separated")
     ap.add_argument("--realtime", action="store_true", help="this process (loop and simulators) at SCHED_FIFO")
+    ap.add_argument("--mocap-phase", type=float, default=None, metavar="MS",
+                    help="start each run's loop this many ms after a mocap frame arrives (spm track --mocap-phase)")
     args = ap.parse_args()
     if args.realtime:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
@@ -65,10 +67,11 @@ def main() -> None:
               f"{r.overruns}/{r.slots} overruns  load {os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
 
     durations = [float(v) for v in args.durations.split(",")]
-    runs = speed.speed_table(model, dyn, durations, repeats=args.repeats, on_run=show, rate=args.rate)
+    phase = None if args.mocap_phase is None else args.mocap_phase / 1e3
+    runs = speed.speed_table(model, dyn, durations, repeats=args.repeats, on_run=show, rate=args.rate, mocap_phase=phase)
     print()
     print(f"payload {speed.PAYLOAD_KG * 1e3:.0f} g at {speed.PAYLOAD_OFFSET_MM[0]:g} mm, Euler sweep "
-          f"{speed.AMPLITUDE_DEG:g} deg, loop {args.rate:.0f} Hz; pointing MAE latest frame / at capture (deg); "
+          f"{speed.AMPLITUDE_DEG:g} deg, loop {args.rate:.0f} Hz{'' if phase is None else f' phased {args.mocap_phase:g} ms after the frames'}; pointing MAE latest frame / at capture (deg); "
           f"median of {args.repeats}; {machine_description()}")
     print()
     for line in speed.table_md(runs):

@@ -60,8 +60,10 @@ class SpeedRun:
 
 def speed_run(model: Any, dynamics: Any, loop: str, duration: float, *, retime: bool = False, rate: float = 200.0,
               amplitude: float = AMPLITUDE_DEG, sim_seed: int = 0, settle: float = 0.5,
-              payload: float = PAYLOAD_KG, offset: Sequence[float] = PAYLOAD_OFFSET_MM) -> SpeedRun:  # fmt: skip
-    """Track the Euler sweep once with ``loop`` (``open``, ``closed``, ``dynamics``) under the payload."""
+              payload: float = PAYLOAD_KG, offset: Sequence[float] = PAYLOAD_OFFSET_MM,
+              mocap_phase: float | None = None) -> SpeedRun:  # fmt: skip
+    """Track the Euler sweep once with ``loop`` (``open``, ``closed``, ``dynamics``) under the payload (``mocap_phase``:
+    :func:`spm_mechanism.control.tracking.run`'s)."""
     from spm_mechanism import sim
     from spm_mechanism.control import closed_loop, limits, tracking, trajectory
     from spm_mechanism.control.feedforward import DynamicClosedLoop
@@ -88,7 +90,7 @@ def speed_run(model: Any, dynamics: Any, loop: str, duration: float, *, retime: 
         policy: Any = {"open": tracking.OpenLoop, "closed": lambda: closed_loop.ClosedLoop(fb),
                        "dynamics": lambda: DynamicClosedLoop(dynamics, fb)}[loop]()  # fmt: skip
         res = tracking.run(servos, mc, model, traj, policy, rate=rate, settle=settle, limits=lim, max_gap=MAX_GAP,
-                           latency=fb.latency)  # fmt: skip
+                           latency=fb.latency, mocap_phase=mocap_phase)  # fmt: skip
     st = res.stats()
     t = st["timing"]
     return SpeedRun(loop, duration, retime, traj.duration, st["pointing_mae_deg"], st.get("pointing_mae_synced_deg", math.nan),

@@ -466,6 +466,7 @@ def track_cmd(
     duration: float = typer.Option(20.0, "--duration", min=0.1, max=_MAX_SECONDS, help="Built-in trajectories: length, s."),
     amplitude: float = typer.Option(30.0, "--amplitude", min=0.0, max=89.0, help="Built-in trajectories: amplitude, deg."),
     settle: float = typer.Option(1.0, "--settle", min=0.0, max=_MAX_SECONDS, help="Seconds at the start pose before the clock runs."),
+    mocap_phase: Optional[float] = typer.Option(None, "--mocap-phase", min=0.0, max=1000.0, help="Start the loop's cycles this many ms after a mocap frame arrives (0.6 is a fair start), so the frames it sees are as fresh as its rate and the mocap's allow (best at the mocap's rate, with --realtime: a cycle that wakes after its frame is due sees one a whole frame period old); default: start at once."),
     lookahead: float = typer.Option(0.0, "--lookahead", min=0.0, max=200.0, help="Command the trajectory this many ms ahead to make up for servo and mocap lag (paper: 0)."),
     sim_seed: int = typer.Option(0, "--sim-seed", min=0, max=_MAX_SEED, help="Which simulated mechanism (use the one the model came from)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Folder for track.csv, track.json and the plots."),
@@ -506,6 +507,8 @@ def track_cmd(
         raise fail(f"--adaptive {adaptive!r}: expected sag or offset")
     if (payload > 0.0) and not sim:
         raise fail("--payload needs --sim (on the rig, put a real one on the plate)")
+    if mocap_phase is not None and mocap_phase >= 1e3 / rate:
+        raise fail(f"--mocap-phase {mocap_phase:g} ms must be under the loop's period ({1e3 / rate:g} ms at --rate {rate:g})")
     if realtime:
         realtime_priority()
     # The mocap client's thread must not keep the loop from the GIL for a whole 5 ms slice.
@@ -527,7 +530,7 @@ def track_cmd(
                                  adapt_lead=not fixed_lead)  # fmt: skip
                 policy = _closed_policy(fb, dyn)
             res = _run_track(servos, client, model, traj, policy, rate=rate, settle=settle, limits=limits,
-                             lookahead=lookahead / 1e3)  # fmt: skip
+                             lookahead=lookahead / 1e3, mocap_phase=None if mocap_phase is None else mocap_phase / 1e3)  # fmt: skip
         stats = res.stats()
         stats["duration_s"] = traj.duration
         stats.update(plan)
@@ -554,7 +557,7 @@ def _closed_policy(fb: Any, dyn: Any) -> Any:
 
 
 def _run_track(servos: Any, client: Any, model: Any, traj: Any, policy: Any, *, rate: float, settle: float,
-               limits: list[tuple[float, float]], lookahead: float) -> Any:  # fmt: skip
+               limits: list[tuple[float, float]], lookahead: float, mocap_phase: float | None = None) -> Any:  # fmt: skip
     """The one loop with ``policy`` (None: the paper's open loop), behind a progress bar."""
     from spm_mechanism.control import tracking
 
@@ -564,10 +567,11 @@ def _run_track(servos: Any, client: Any, model: Any, traj: Any, policy: Any, *, 
         progress = lambda tc: bar.update(task, completed=tc)  # noqa: E731
         if policy is None:
             return tracking.track(servos, client, model, traj, rate=rate, settle=settle, limits=limits,
-                                  lookahead=lookahead, on_progress=progress)  # fmt: skip
+                                  lookahead=lookahead, mocap_phase=mocap_phase, on_progress=progress)  # fmt: skip
         fb = policy.fb
         return tracking.run(servos, client, model, traj, policy, rate=rate, settle=settle, limits=limits,
-                            lookahead=lookahead, max_gap=fb.max_gap, latency=fb.latency, on_progress=progress)  # fmt: skip
+                            lookahead=lookahead, max_gap=fb.max_gap, latency=fb.latency, mocap_phase=mocap_phase,
+                            on_progress=progress)  # fmt: skip
 
 
 def _model_dynamics(model: Any, path: Path) -> Any:

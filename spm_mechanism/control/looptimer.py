@@ -140,9 +140,10 @@ class LoopTimer:
         self._frozen = False
         self.t0: float | None = None
 
-    def start(self) -> float:
-        """Start the grid now (slot 0 is released at once); returns ``t0``."""
-        self.t0 = self._clock()
+    def start(self, at: float | None = None) -> float:
+        """Start the grid now (slot 0 is released at once), or at ``at`` on the clock (slot 0 released then: a
+        loop phased to another stream, :func:`spm_mechanism.control.tracking.mocap_phased_start`); returns ``t0``."""
+        self.t0 = self._clock() if at is None else float(at)
         self._slot = -1
         return self.t0
 

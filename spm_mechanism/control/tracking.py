@@ -302,6 +302,7 @@ def run(
     lookahead: float = 0.0,
     max_gap: float = 0.5,
     latency: float = 0.002,
+    mocap_phase: float | None = None,
     on_progress: Callable[[float], None] | None = None,
     clock: Callable[[], float] = time.monotonic,
     sleep: Callable[[float], None] = time.sleep,
@@ -312,11 +313,15 @@ def run(
     the model's ``predict_one`` and the policy.  ``max_gap`` s without a valid mocap
     frame (also while waiting for the first) stop the motion with a
     :class:`ControlError`; ``latency`` (s) dates frames that carry no timestamp.
+    ``mocap_phase`` (s; None: start at once) phases the loop's grid to the mocap stream
+    (:func:`mocap_phased_start`).
     """
     if not (lookahead >= 0.0 and math.isfinite(lookahead)):
         raise ValueError(f"lookahead {lookahead} s must be >= 0")
     if rate <= 0 or not math.isfinite(rate):
         raise ValueError(f"loop rate {rate} Hz must be positive")
+    if mocap_phase is not None and not (0.0 <= mocap_phase < 1.0 / rate):
+        raise ValueError(f"mocap phase {mocap_phase * 1e3:g} ms must be >= 0 and under the loop's period")
     period = 1.0 / rate
     proj, flags, dist = project_trajectory(traj)
     setup = Setup(model, proj, limits, lookahead, period)
@@ -351,7 +356,7 @@ def run(
     J = [0] * n_max
     watch = FrameWatch(max_gap, clock, latency, getattr(mocap, "stats", None))
     timer = looptimer.for_loop(period, clock, sleep, n_max)
-    t0 = timer.start()
+    t0 = timer.start(None if mocap_phase is None else mocap_phased_start(mocap, clock, mocap_phase, max_gap))
     watch.reset(t0)
     index_at = proj.index_at
     duration = traj.duration
@@ -404,6 +409,50 @@ def run(
     )  # fmt: skip
 
 
+#: A fair ``mocap_phase`` (s): how long after a frame's (undelayed) arrival the loop's cycles start.  Wide enough
+#: for most of the arrivals' jitter on a loaded machine (a frame that comes after its cycle has started ages a
+#: whole frame period: at 0.3 ms one cycle in eight did so on the simulators under load), small beside the
+#: 3.3 ms between frames at 300 Hz.
+MOCAP_PHASE = 0.6e-3
+#: Frames :func:`mocap_phased_start` reads the stream's grid from (0.1 s at 300 Hz).
+PHASE_FRAMES = 30
+
+
+def mocap_phased_start(mocap: MocapLike, clock: Callable[[], float], phase: float, timeout: float,
+                       frames: int = PHASE_FRAMES) -> float:  # fmt: skip
+    """When to release a loop's first cycle so that its cycles start ``phase`` s after a mocap frame arrives.
+
+    A loop takes the latest frame at the start of each cycle, so the frame is older than the
+    cycle by the mocap's latency plus the time since it arrived; with the grid started at
+    an arbitrary instant that second part is anywhere in a frame period, and on a moving
+    path it puts ``speed x age`` between what the loop sees and where the plate is.  Started
+    just after an arrival, a loop at the mocap's rate (or a divisor of it) always sees a frame
+    ``phase`` s old, and one at another rate the least mean age the two rates allow (200 Hz
+    against 300 Hz: frames ``phase`` and a third of a frame period old in turn, a mean of
+    ``phase + 0.83`` ms instead of 0.83 to 2.5 ms by the phase it happened to start at).
+
+    One arrival is a poor anchor (a frame delayed by a busy machine shifts the whole run), so
+    the stream's grid is taken from ``frames`` frames: their capture timestamps give the frame
+    period and the grid, the least ``arrival - timestamp`` the transport the frames take when
+    nothing delays them; the release is the next arrival on that grid, plus ``phase``.
+    Frames without timestamps fall back to the last one's arrival.  Both clocks run on: over a
+    run of seconds a rig's mocap and host clocks drift by microseconds.
+    """
+    got = [mocap.wait_frame(timeout) for _ in range(max(frames, 1))]
+    stamps = [(float(getattr(f, "timestamp", 0.0) or 0.0), getattr(f, "frame_number", None), _arrival(f, clock)) for f in got]
+    if len(stamps) < 2 or any(st <= 0.0 or fn is None for st, fn, _ in stamps):
+        return stamps[-1][2] + phase
+    steps = [(b[0] - a[0]) / (b[1] - a[1]) for a, b in zip(stamps, stamps[1:]) if b[1] > a[1]]
+    if not steps:
+        return stamps[-1][2] + phase
+    period = float(np.median(steps))
+    transport = min(arr - st for st, _, arr in stamps)
+    last = stamps[-1][0] + transport  # when the last frame would have arrived undelayed
+    now = clock()
+    k = max(0, math.ceil((now - last - phase) / period)) if period > 0 else 0
+    return last + k * period + phase
+
+
 def track(
     servos: ServoLike,
     mocap: MocapLike,
@@ -415,6 +464,7 @@ def track(
     limits: Sequence[tuple[float, float]] | None = None,
     mocap_timeout: float = 0.5,
     lookahead: float = 0.0,
+    mocap_phase: float | None = None,
     on_progress: Callable[[float], None] | None = None,
     clock: Callable[[], float] = time.monotonic,
     sleep: Callable[[float], None] = time.sleep,
@@ -426,10 +476,10 @@ def track(
     valid frame stop the motion.  ``lookahead`` (s, default 0 as in the paper) commands
     the desired orientation that far ahead, to make up for the servos' and the mocap's
     lag (see :func:`estimate_lag`); the result still compares with the desired
-    orientation at each cycle's own time.
+    orientation at each cycle's own time.  ``mocap_phase`` as :func:`run`'s.
     """
     return run(servos, mocap, model, traj, OpenLoop(), rate=rate, settle=settle, limits=limits, lookahead=lookahead,
-               max_gap=mocap_timeout, on_progress=on_progress, clock=clock, sleep=sleep)  # fmt: skip
+               max_gap=mocap_timeout, mocap_phase=mocap_phase, on_progress=on_progress, clock=clock, sleep=sleep)  # fmt: skip
 
 
 def estimate_lag(res: TrackResult, max_lag: float = 0.06, step: float = 0.001) -> float:

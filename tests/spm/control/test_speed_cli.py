@@ -83,3 +83,19 @@ def test_collect_strict_refuses_a_speed_cap_over_the_servos(tmp_path) -> None:
                                  "--max-velocity", "400", "--strict"])  # fmt: skip
     assert r.exit_code == 2 and "--max-velocity 400 deg/s is over the servos' velocity limit of 275 deg/s" in r.stderr
     assert not (tmp_path / "d.csv").exists()
+
+
+def test_track_mocap_phase_over_the_loop_period_is_refused_before_moving(model_file: str) -> None:
+    r = _track(model_file, "--duration", "0.5", "--rate", "300", "--mocap-phase", "3.5")
+    assert r.exit_code == 2 and r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    assert lines == ["error: --mocap-phase 3.5 ms must be under the loop's period (3.33333 ms at --rate 300)"]
+
+
+def test_track_phased_to_the_mocap_runs_and_reports_the_frames_age(model_file: str) -> None:
+    # how fresh the frames are depends on the machine's wake-up jitter (test_mocap_phase.py holds the property on a
+    # simulated clock); here the option reaches the loop and the run reports the age
+    r = _track(model_file, "--duration", "0.5", "--amplitude", "5", "--rate", "300", "--mocap-phase", "0.6")
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["timing"]["target_hz"] == 300.0 and 0.0 <= out["frame_age_mean_ms"] < 10.0
