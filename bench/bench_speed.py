@@ -13,6 +13,7 @@ latest-frame MAE a plate exactly on its path would show (the frames' age times t
 
     .venv/bin/python bench/bench_speed.py
     .venv/bin/python bench/bench_speed.py --repeats 3 --rate 200
+    .venv/bin/python bench/bench_speed.py --repeats 3 --realtime --rate 300 --mocap-phase 0.6 --position-p-gain 1600
 """
 
 from __future__ import annotations
@@ -39,13 +40,15 @@ def main() -> None:
     ap.add_argument("--realtime", action="store_true", help="this process (loop and simulators) at SCHED_FIFO")
     ap.add_argument("--mocap-phase", type=float, default=None, metavar="MS",
                     help="start each run's loop this many ms after a mocap frame arrives (spm track --mocap-phase)")
+    ap.add_argument("--position-p-gain", type=int, default=None, metavar="P",
+                    help="the servos' Position P Gain in the collection, the excitation and every run (default: theirs, 800)")
     args = ap.parse_args()
     if args.realtime:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
     sys.setswitchinterval(min(sys.getswitchinterval(), 0.2 / args.rate))  # as spm track does
     print(f"machine: {machine_description()}")
     lim = [(-math.radians(45), math.radians(45))] * 2
-    with sim.start(seed=0) as h, ServoPair(h.port, limits=speed.full_speed_limits()) as servos, \
+    with sim.start(seed=0) as h, ServoPair(h.port, limits=speed.full_speed_limits(), position_p_gain=args.position_p_gain) as servos, \
             NatNetClient(h.mocap_address) as mc:  # fmt: skip
         profiles = collect.make_profiles(6, 5.0, lim, seed=0, max_velocity=math.radians(60))
         data = collect.collect(servos, mc, profiles, 5.0, max_velocity=math.radians(60))
@@ -68,10 +71,12 @@ def main() -> None:
 
     durations = [float(v) for v in args.durations.split(",")]
     phase = None if args.mocap_phase is None else args.mocap_phase / 1e3
-    runs = speed.speed_table(model, dyn, durations, repeats=args.repeats, on_run=show, rate=args.rate, mocap_phase=phase)
+    runs = speed.speed_table(model, dyn, durations, repeats=args.repeats, on_run=show, rate=args.rate, mocap_phase=phase,
+                             position_p_gain=args.position_p_gain)
     print()
     print(f"payload {speed.PAYLOAD_KG * 1e3:.0f} g at {speed.PAYLOAD_OFFSET_MM[0]:g} mm, Euler sweep "
-          f"{speed.AMPLITUDE_DEG:g} deg, loop {args.rate:.0f} Hz{'' if phase is None else f' phased {args.mocap_phase:g} ms after the frames'}; pointing MAE latest frame / at capture (deg); "
+          f"{speed.AMPLITUDE_DEG:g} deg, loop {args.rate:.0f} Hz{'' if phase is None else f' phased {args.mocap_phase:g} ms after the frames'}"
+          f"{'' if args.position_p_gain is None else f', Position P Gain {args.position_p_gain}'}; pointing MAE latest frame / at capture (deg); "
           f"median of {args.repeats}; {machine_description()}")
     print()
     for line in speed.table_md(runs):

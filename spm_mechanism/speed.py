@@ -61,9 +61,9 @@ class SpeedRun:
 def speed_run(model: Any, dynamics: Any, loop: str, duration: float, *, retime: bool = False, rate: float = 200.0,
               amplitude: float = AMPLITUDE_DEG, sim_seed: int = 0, settle: float = 0.5,
               payload: float = PAYLOAD_KG, offset: Sequence[float] = PAYLOAD_OFFSET_MM,
-              mocap_phase: float | None = None) -> SpeedRun:  # fmt: skip
+              mocap_phase: float | None = None, position_p_gain: int | None = None) -> SpeedRun:  # fmt: skip
     """Track the Euler sweep once with ``loop`` (``open``, ``closed``, ``dynamics``) under the payload (``mocap_phase``:
-    :func:`spm_mechanism.control.tracking.run`'s)."""
+    :func:`spm_mechanism.control.tracking.run`'s; ``position_p_gain``: the servos', as ``spm track --position-p-gain``)."""
     from spm_mechanism import sim
     from spm_mechanism.control import closed_loop, limits, tracking, trajectory
     from spm_mechanism.control.feedforward import DynamicClosedLoop
@@ -84,7 +84,7 @@ def speed_run(model: Any, dynamics: Any, loop: str, duration: float, *, retime: 
         traj, jerk = r.trajectory, math.degrees(r.peak_jerk)
     speed = full_speed_limits()
     with sim.start(seed=sim_seed, payload=payload, payload_offset=tuple(offset)) as h, \
-            ServoPair(h.port, limits=speed) as servos, NatNetClient(h.mocap_address) as mc:  # fmt: skip
+            ServoPair(h.port, limits=speed, position_p_gain=position_p_gain) as servos, NatNetClient(h.mocap_address) as mc:  # fmt: skip
         lim = list(zip(servos.limits.lower, servos.limits.upper))
         fb = closed_loop.Feedback(max_gap=MAX_GAP, max_velocity=speed.max_velocity)
         policy: Any = {"open": tracking.OpenLoop, "closed": lambda: closed_loop.ClosedLoop(fb),

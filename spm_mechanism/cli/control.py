@@ -143,9 +143,10 @@ def _mocap_address(mocap: str) -> None:
 
 @contextlib.contextmanager
 def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int, *, limits: Any = None,
-            **sim_kw: Any) -> Iterator[tuple[Any, Any, Any]]:  # fmt: skip
+            position_p_gain: int | None = None, **sim_kw: Any) -> Iterator[tuple[Any, Any, Any]]:  # fmt: skip
     """``(servos, mocap_client, sim_handle_or_None)`` for hardware or the in-process simulators (``limits``: the
-    servos' :class:`~spm_mechanism.hardware.servo.ServoLimits`, default ``from_workspace()``)."""
+    servos' :class:`~spm_mechanism.hardware.servo.ServoLimits`, default ``from_workspace()``; ``position_p_gain``:
+    written while the servos are in use, theirs put back after)."""
     if sim and (port or mocap):
         raise fail("give either --sim or --port and --mocap, not both")
     if not sim and not (port and mocap):
@@ -162,7 +163,7 @@ def _device(sim: bool, port: Optional[str], mocap: Optional[str], sim_seed: int,
 
             handle = stack.enter_context(simmod.start(seed=sim_seed, **sim_kw))
             port, mocap = handle.port, handle.mocap_address
-        servos = stack.enter_context(ServoPair(port, limits=limits))
+        servos = stack.enter_context(ServoPair(port, limits=limits, position_p_gain=position_p_gain))
         client = stack.enter_context(NatNetClient(mocap))
         yield servos, client, handle
 
@@ -229,6 +230,10 @@ def _console() -> Any:
     return Console(file=sys.stderr)
 
 
+_P_GAIN_HELP = ("The servos' Position P Gain while they run (0..16383, the XM430's default 800; 1600 doubles the position "
+                "loop's stiffness), theirs put back after; with --dynamics, collect the excitation at the same gain.")
+
+
 def collect_cmd(
     out: Path = typer.Option(..., "--out", help="Data set CSV to write (its sidecar: OUT.json)."),
     sim: bool = typer.Option(False, "--sim", help=_SIM_HELP),
@@ -241,6 +246,7 @@ def collect_cmd(
     max_velocity: float = typer.Option(60.0, "--max-velocity", min=1.0, max=720.0, help="Servo speed cap, deg/s."),
     span: float = typer.Option(60.0, "--range", min=1.0, max=89.0, help="Profiles stay within +-RANGE deg (and the servo limits)."),
     excite: float = typer.Option(0.0, "--excite", min=0.0, max=600.0, help="Then a position-mode excitation run of this many seconds (goal steps, small and large) for spm identify's servo dynamics (0: none; 4 is enough)."),
+    position_p_gain: Optional[int] = typer.Option(None, "--position-p-gain", min=0, max=16383, help=_P_GAIN_HELP),
     strict: StrictOpt = False,
     force: ForceOpt = False,
 ) -> None:
@@ -253,7 +259,7 @@ def collect_cmd(
     _out_file(dataset.sidecar_path(out), "--out", dataset.is_dataset_file, force)
 
     with _user_errors():
-        with _device(sim, port, mocap, sim_seed, limits=_full_speed()) as (servos, client, handle):
+        with _device(sim, port, mocap, sim_seed, limits=_full_speed(), position_p_gain=position_p_gain) as (servos, client, handle):
             r = math.radians(span)
             limits = [(max(lo, -r), min(hi, r)) for lo, hi in _servo_limits(servos)]
             vmax = math.radians(max_velocity)
@@ -264,6 +270,7 @@ def collect_cmd(
                 "mocap": None if sim else mocap, "seed": seed, "sim_seed": sim_seed if sim else None,
                 "mocap_rate_hz": getattr(handle, "mocap_rate", None), "limits_deg": [[math.degrees(v) for v in lim] for lim in limits],
                 "columns": list(dataset.COLUMNS), "angles": "deg", "quaternions": "w,x,y,z",
+                "position_p_gain": position_p_gain,
             }  # fmt: skip
             with _progress() as bar:
                 task = bar.add_task("collecting", total=paths * duration)
@@ -482,6 +489,7 @@ def track_cmd(
     realtime: bool = typer.Option(False, "--realtime", help="Run the loop (and its mocap thread) at a real-time priority (SCHED_FIFO; needs the privilege), as a rig's controller would."),
     retime: bool = typer.Option(False, "--retime", help="Track the same path as fast as the servos' limits allow (time-optimal, jerk-limited; toppra); the result's duration_s says how long it took."),
     dynamics: bool = typer.Option(False, "--dynamics", help="Closed loop with the model's identified dynamics as feedforward (spm collect --excite, then spm identify); implies --closed-loop."),
+    position_p_gain: Optional[int] = typer.Option(None, "--position-p-gain", min=0, max=16383, help=_P_GAIN_HELP),
     strict: StrictOpt = False,
 ) -> None:
     """Track a desired plate orientation through a model (open loop, or --closed-loop on mocap); print accuracy and loop timing.
@@ -518,7 +526,8 @@ def track_cmd(
         model = models.load_model(model_path)
         dyn = _model_dynamics(model, model_path) if dynamics else None
         traj = load_trajectory(trajectory, duration, amplitude)
-        with _device(sim, port, mocap, sim_seed, limits=_full_speed(), payload=payload, payload_offset=offset) as (servos, client, _handle):
+        with _device(sim, port, mocap, sim_seed, limits=_full_speed(), position_p_gain=position_p_gain, payload=payload,
+                     payload_offset=offset) as (servos, client, _handle):  # fmt: skip
             traj, plan = _plan(traj, model, servos, payload, offset, retime=retime, strict=strict)
             limits = _servo_limits(servos)
             vcap = math.radians(max_velocity) if max_velocity is not None else servos.limits.max_velocity

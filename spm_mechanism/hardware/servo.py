@@ -9,15 +9,17 @@ Interface (kept stable for the identification and control code)::
 
     ServoPair(port, ids=(1, 2), baudrate=1_000_000, limits=None,   # port: path or PortHandler
               latency_timer_ms=None, timeout_margin_ms=2.0, max_retries=5,
-              answer_budget_ms=None)   # None: PTY_ANSWER_BUDGET_MS on a pty, else 0
+              answer_budget_ms=None,   # None: PTY_ANSWER_BUDGET_MS on a pty, else 0
+              position_p_gain=None)    # None: the servos' own Position P Gain
         context manager: opens the port, pings every id (model number must be
         1020) and on exit (normal, exception, Ctrl-C/KeyboardInterrupt) disables
-        the torque of both servos.
+        the torque of both servos (and puts back a Position P Gain it changed).
       .configure(mode="position"|"velocity", profile_velocity=0.0 [rad/s],
                  profile_acceleration=0.0 [rad/s^2], return_delay_us=0)
         torque off, then Operating Mode, Return Delay Time and Min/Max Position
         Limit (EEPROM, from ``limits``), then Profile Velocity/Acceleration
-        (velocity 0 = the limits' max_velocity; acceleration 0 = unlimited).
+        (velocity 0 = the limits' max_velocity; acceleration 0 = unlimited),
+        and ``position_p_gain`` if given (RAM, Position P Gain, address 84).
       .enable() / .disable()               torque on / off for both
       .write_positions(theta1, theta2)     rad; ONE sync-write of Goal Position
       .write_profile_positions(theta1, theta2, w1, w2)
@@ -194,6 +196,7 @@ class ServoPair:
         timeout_margin_ms: float = 2.0,
         max_retries: int = 5,
         answer_budget_ms: float | None = None,
+        position_p_gain: int | None = None,
     ) -> None:
         if len(ids) != 2 or ids[0] == ids[1]:
             raise ValueError(f"ServoPair needs two distinct ids, got {ids}")
@@ -232,6 +235,12 @@ class ServoPair:
                        late_answers=0, stale=0)  # fmt: skip
         # sync-read tags whose answers may still come: tag -> (status packets owed, until when)
         self._owed: dict[int, tuple[int, float]] = {}
+        # Position P Gain (e-Manual: RAM item 84, 0 ~ 16383, default 800): written by configure, the servos'
+        # own values remembered there and put back on close (a RAM item also resets at power-up)
+        if position_p_gain is not None and not (isinstance(position_p_gain, int) and 0 <= position_p_gain <= P.GAIN_MAX):
+            raise ValueError(f"position_p_gain={position_p_gain} is outside 0..{P.GAIN_MAX}")
+        self.position_p_gain = position_p_gain
+        self._own_p_gain: dict[int, int] = {}
 
     # -- lifecycle ----------------------------------------------------------
     def open(self) -> ServoPair:
@@ -278,6 +287,7 @@ class ServoPair:
                 # the attempts only: a bus that stopped answering must not hold the exit for the answer budget
                 self.answer_budget_ms = 0.0
                 self._torque_all(0, raise_errors=False)
+                self._restore_gains()
         finally:
             self._port.closePort()
             self._port = None
@@ -462,8 +472,22 @@ class ServoPair:
             self._write_item(dxl_id, P.ADDR_PROFILE_ACCELERATION, 4, pa_units, "Profile Acceleration")
             # In velocity mode Profile Velocity is unused by the servo; the cap is applied here.
             self._write_item(dxl_id, P.ADDR_PROFILE_VELOCITY, 4, pv_units if mode == "position" else 0, "Profile Velocity")
+            if self.position_p_gain is not None:
+                if dxl_id not in self._own_p_gain:
+                    self._own_p_gain[dxl_id] = self._retry(f"read Position P Gain of id {dxl_id}",
+                                                           lambda i=dxl_id: self._ph.read2ByteTxRx(self._port, i, P.ADDR_POSITION_P_GAIN))  # fmt: skip
+                self._write_item(dxl_id, P.ADDR_POSITION_P_GAIN, 2, self.position_p_gain, "Position P Gain")
         self._velocity_cap = min(self.limits.max_velocity, self._read_velocity_limit())
         self._mode = mode
+
+    def _restore_gains(self) -> None:
+        """Put back the Position P Gain each servo had before :meth:`configure` changed it (best effort)."""
+        for dxl_id, gain in list(self._own_p_gain.items()):
+            try:
+                self._write_item(dxl_id, P.ADDR_POSITION_P_GAIN, 2, gain, "Position P Gain")
+                del self._own_p_gain[dxl_id]
+            except ServoError as exc:
+                warnings.warn(f"could not restore Position P Gain {gain} on servo id {dxl_id}: {exc}", stacklevel=2)
 
     def _read_velocity_limit(self) -> float:
         caps = []

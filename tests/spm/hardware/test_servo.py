@@ -75,6 +75,25 @@ def test_reconfigure_with_torque_on(bus: VirtualServoBus) -> None:
         assert _torques(bus) == [0, 0]
 
 
+def test_position_p_gain_is_written_for_the_run_and_the_servos_own_put_back(bus: VirtualServoBus) -> None:
+    bus.servos[2]._set(P.ADDR_POSITION_P_GAIN, 1000)  # one servo tuned by hand beforehand: that value comes back
+    own = [bus.servos[i].value(P.ADDR_POSITION_P_GAIN) for i in (1, 2)]
+    assert own == [800, 1000]
+    with _pair(bus, position_p_gain=1600) as sp:
+        sp.configure("position")
+        sp.enable()
+        assert [bus.servos[i].value(P.ADDR_POSITION_P_GAIN) for i in (1, 2)] == [1600, 1600]
+        sp.configure("position")  # configured again: the servos' own gains are still the ones remembered
+        sp.write_positions(0.1, -0.1)
+    assert [bus.servos[i].value(P.ADDR_POSITION_P_GAIN) for i in (1, 2)] == own
+    with _pair(bus) as sp:  # without the option nothing is written
+        sp.configure("position")
+        assert [bus.servos[i].value(P.ADDR_POSITION_P_GAIN) for i in (1, 2)] == own
+    for bad in (-1, 16384, 1.5):
+        with pytest.raises(ValueError, match="position_p_gain"):
+            ServoPair(bus.port, limits=LIMITS, position_p_gain=bad)  # type: ignore[arg-type]
+
+
 def test_wrong_model_is_refused(bus: VirtualServoBus) -> None:
     bus.servos[2].mem[0:2] = (1060).to_bytes(2, "little")
     with pytest.raises(ServoError, match="id 2 .* model 1060"):
