@@ -525,6 +525,14 @@ def track_cmd(
     with _user_errors():
         model = models.load_model(model_path)
         dyn = _model_dynamics(model, model_path) if dynamics else None
+        if dyn is not None and dyn.position_p_gain != position_p_gain:
+            def said(g: int | None) -> str:
+                return "the servos' own" if g is None else str(g)
+
+            warn_or_fail([f"--dynamics: {model_path} has the servos' response identified at Position P Gain "
+                          f"{said(dyn.position_p_gain)}, this run's is {said(position_p_gain)}: the feedforward "
+                          f"inverts a response the servos do not have (collect --excite with the same --position-p-gain)"],
+                         strict)  # fmt: skip
         traj = load_trajectory(trajectory, duration, amplitude)
         with _device(sim, port, mocap, sim_seed, limits=_full_speed(), position_p_gain=position_p_gain, payload=payload,
                      payload_offset=offset) as (servos, client, _handle):  # fmt: skip

@@ -388,21 +388,28 @@ def fit_load(data: Any, model: Any, *, up: str = "y") -> LoadResponse:
 
 @dataclass(frozen=True, slots=True)
 class Dynamics:
-    """What :func:`identify` found: the servos' response, the load terms, and how long it took (s)."""
+    """What :func:`identify` found: the servos' response, the load terms, and how long it took (s).
+
+    ``position_p_gain`` is the Position P Gain the excitation ran at (``spm collect --position-p-gain``;
+    None: the servos' own): the response holds at that gain only.
+    """
 
     servo: ServoResponse
     load: LoadResponse | None
     identify_seconds: float
+    position_p_gain: int | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {"servo": self.servo.to_json(), "load": None if self.load is None else self.load.to_json(),
-                "identify_seconds": self.identify_seconds}  # fmt: skip
+                "identify_seconds": self.identify_seconds, "position_p_gain": self.position_p_gain}  # fmt: skip
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> Dynamics:
         try:
             load = None if d.get("load") is None else LoadResponse.from_json(d["load"])
-            return cls(ServoResponse.from_json(d["servo"]), load, float(d.get("identify_seconds", 0.0)))
+            gain = d.get("position_p_gain")
+            return cls(ServoResponse.from_json(d["servo"]), load, float(d.get("identify_seconds", 0.0)),
+                       None if gain is None else int(gain))  # fmt: skip
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise IdentifyError(f"dynamics record is malformed ({exc.__class__.__name__}: {exc})") from None
 
@@ -421,4 +428,5 @@ def identify(data: Any, model: Any, *, up: str = "y") -> Dynamics:
     vp = rec.get("profile_velocity_deg_s")
     servo = fit_servo_response(t, gt, goal, theta, profile_velocity=None if vp is None else math.radians(float(vp)))
     load = fit_load(data, model, up=up)
-    return Dynamics(servo, load, time.perf_counter() - started)
+    gain = data.meta.get("position_p_gain")
+    return Dynamics(servo, load, time.perf_counter() - started, None if gain is None else int(gain))

@@ -76,6 +76,14 @@ def test_collect_excites_identify_fits_the_dynamics_and_track_uses_them(tmp_path
     assert r.exit_code == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["method"].endswith("+closed-loop+dynamics") and out["closed_loop"]["dynamics"]
+    assert side["position_p_gain"] is None and dyn["position_p_gain"] is None
+    # the response was identified at the servos' own gain: a run at another one is told so, and --strict refuses it
+    r = _track(str(model), "--duration", "1", "--amplitude", "5", "--dynamics", "--position-p-gain", "1600", "--strict")
+    assert r.exit_code == 2 and r.stdout == ""
+    assert r.stderr.strip().splitlines() == [
+        f"error: --dynamics: {model} has the servos' response identified at Position P Gain the servos' own, this run's "
+        "is 1600: the feedforward inverts a response the servos do not have (collect --excite with the same "
+        "--position-p-gain) (--strict)"]
 
 
 def test_collect_strict_refuses_a_speed_cap_over_the_servos(tmp_path) -> None:

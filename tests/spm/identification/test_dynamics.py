@@ -137,3 +137,27 @@ def test_dynamics_need_an_excitation_record() -> None:
         dynamics.identify(empty, None)
     with pytest.raises(IdentifyError, match="malformed"):
         dynamics.Dynamics.from_json({"servo": {"delay_ms": [1]}})
+
+
+def test_dynamics_record_the_position_p_gain_their_excitation_ran_at() -> None:
+    t, gt, goal, theta = _record(0.005, 39.0, 0.87, 4.0)
+    servo = dynamics.fit_servo_response(t, gt, goal, theta, profile_velocity=4.0)
+    for gain in (None, 1600):
+        rec = dynamics.Dynamics(servo, None, 0.1, gain).to_json()
+        assert rec["position_p_gain"] == gain and dynamics.Dynamics.from_json(rec).position_p_gain == gain
+    old = dynamics.Dynamics(servo, None, 0.1).to_json()
+    del old["position_p_gain"]  # a model file from before the gain was recorded: the servos' own
+    assert dynamics.Dynamics.from_json(old).position_p_gain is None
+    # identify takes it from the data set's sidecar (spm collect --position-p-gain)
+    from spm_mechanism.dataset import Dataset
+
+    from ..control.test_closed_loop import _ideal_model
+
+    n = 200
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    exc = {"t": t.tolist(), "goal_t": gt.tolist(), "goal_deg": np.degrees(goal).tolist(),
+           "theta_deg": np.degrees(theta).tolist(), "profile_velocity_deg_s": math.degrees(4.0)}  # fmt: skip
+    for gain in (None, 1600):
+        data = Dataset(np.zeros(n, dtype=np.int64), np.arange(n) * 0.01, q, q, np.zeros((n, 2)),
+                       {"excitation": exc, "position_p_gain": gain})  # fmt: skip
+        assert dynamics.identify(data, _ideal_model()).position_p_gain == gain
