@@ -411,7 +411,7 @@ def run(
 
 #: A fair ``mocap_phase`` (s): how long after a frame's (undelayed) arrival the loop's cycles start.  Wide enough
 #: for most of the arrivals' jitter on a loaded machine (a frame that comes after its cycle has started ages a
-#: whole frame period: at 0.3 ms one cycle in eight did so on the simulators under load), small beside the
+#: whole frame period: at 0.3 ms one cycle in five to eight did so on the simulators under load), small beside the
 #: 3.3 ms between frames at 300 Hz.
 MOCAP_PHASE = 0.6e-3
 #: Frames :func:`mocap_phased_start` reads the stream's grid from (0.1 s at 300 Hz).
