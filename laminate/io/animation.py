@@ -19,7 +19,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from laminate.io.mesh import GLTF_SCALE, Solid, scene
+from laminate.io.mesh import GLTF_SCALE, Solid
+from laminate.io.meshfile import add_instance, instances, translation
 
 _JSON, _BIN = 0x4E4F534A, 0x004E4942
 _FLOAT = 5126  # glTF componentType FLOAT
@@ -90,12 +91,11 @@ def body_glb(solids: Sequence[Solid]) -> bytes:
     from trimesh.exchange.gltf import export_glb
 
     bodies = list(dict.fromkeys(s.body for s in solids))
-    flat = scene(solids, GLTF_SCALE)  # for its meshes and materials
     sc = trimesh.Scene()
     for body in bodies:
         sc.graph.update(frame_from=sc.graph.base_frame, frame_to=body, matrix=np.eye(4))
-    for s in solids:  # every layer's node under its body's node
-        sc.add_geometry(flat.geometry[s.name], node_name=s.name, geom_name=s.name, parent_node_name=s.body)
+    for s, name, mesh, offset in instances(solids, GLTF_SCALE):  # every layer's node under its body's node
+        add_instance(sc, s.name, name, mesh, translation(offset), parent=s.body)
     return export_glb(sc, include_normals=False)
 
 

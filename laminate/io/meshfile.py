@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 import trimesh
 
+from laminate.tolerance import TOL
+
 #: glTF lengths are metres; the laminate works in mm.
 GLTF_SCALE = 1e-3
 
@@ -29,12 +31,24 @@ def _arrays(solid: Any) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(mesh.vert_properties, dtype=float)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64)
 
 
-def scene(solids: Sequence[Any], scale: float = 1.0, motions: Mapping[str, np.ndarray] | None = None,
-          cache: dict | None = None) -> trimesh.Scene:
-    """A trimesh scene with one node per solid, named ``body/layer``, coloured by material.
+def _shape_key(solid: Any, verts: np.ndarray, faces: np.ndarray, scale: float) -> tuple:
+    """What two solids with one mesh share: material, triangles, and vertices relative to
+    their box's corner, to the point tolerance (copies of a panel across a sheet differ
+    in their last bits)."""
+    lo = verts.min(axis=0) if len(verts) else np.zeros(3)
+    rel = np.round((verts - lo) / TOL.merge).astype(np.int64)
+    return (solid.material, scale, faces.tobytes(), rel.tobytes())
 
-    With ``motions`` (body -> 4x4, mm) each node carries its body's motion (a rigid pose
-    of the solids as given, not a vertex moved); ``cache`` (the caller's dict) keeps the
+
+def instances(solids: Sequence[Any], scale: float = 1.0, cache: dict | None = None
+              ) -> list[tuple[Any, str, trimesh.Trimesh, np.ndarray]]:
+    """Each solid as ``(solid, mesh name, mesh, offset)``: its mesh (scaled by ``scale``)
+    placed at ``offset`` (scaled) gives the solid.
+
+    Solids of one shape (the same material, triangles and vertices to ``TOL.merge`` up to
+    a translation: the repeated panels of a tessellation) share one mesh, named after the
+    first of them, so a sheet of hundreds of panels is a few dozen meshes (glTF 2.0's
+    instancing: a mesh used by several nodes).  ``cache`` (the caller's dict) keeps the
     meshes made, so that a second scene of the same solids reuses them.
     """
     from trimesh.visual.material import PBRMaterial
@@ -42,23 +56,61 @@ def scene(solids: Sequence[Any], scale: float = 1.0, motions: Mapping[str, np.nd
 
     cache = {} if cache is None else cache
     materials = cache.setdefault("materials", {})
-    sc = trimesh.Scene()
+    shapes = cache.setdefault("shapes", {})
+    out = []
     for s in solids:
-        key = ("mesh", id(s), scale)
+        key = ("solid", id(s), scale)
         if key not in cache:
-            mat = materials.setdefault(s.material, PBRMaterial(
-                name=s.material, baseColorFactor=_rgba(s.color), metallicFactor=0.0, roughnessFactor=0.8))
             verts, faces = _arrays(s)
-            # Scaled before the mesh is made, its visual given to it: a mesh made and then
-            # transformed or re-coloured costs trimesh a pass over it each (most of an export).
-            cache[key] = (s, trimesh.Trimesh(vertices=verts * scale if scale != 1.0 else verts, faces=faces,
-                                             visual=TextureVisuals(material=mat), process=False))
-        mesh = cache[key][1]
-        transform = None
+            shape = _shape_key(s, verts, faces, scale)
+            lo = verts.min(axis=0) if len(verts) else np.zeros(3)
+            if shape not in shapes:
+                mat = materials.setdefault(s.material, PBRMaterial(
+                    name=s.material, baseColorFactor=_rgba(s.color), metallicFactor=0.0, roughnessFactor=0.8))
+                # Scaled before the mesh is made, its visual given to it: a mesh made and then
+                # transformed or re-coloured costs trimesh a pass over it each (most of an export).
+                shapes[shape] = (s.name, trimesh.Trimesh(vertices=(verts - lo) * scale, faces=faces,
+                                                         visual=TextureVisuals(material=mat), process=False))
+            cache[key] = (s, shapes[shape], lo * scale)  # the solid kept, so that its id stays its own
+        _, (name, mesh), offset = cache[key]
+        out.append((s, name, mesh, offset))
+    return out
+
+
+def add_instance(sc: trimesh.Scene, node: str, name: str, mesh: trimesh.Trimesh, transform: np.ndarray,
+                 parent: str | None = None) -> None:
+    """Node ``node`` of ``sc`` showing mesh ``name`` at ``transform`` (under ``parent``,
+    else the scene's root), the mesh added to the scene by its first node."""
+    if name not in sc.geometry:
+        sc.add_geometry(mesh, node_name=node, geom_name=name, transform=transform, parent_node_name=parent)
+    else:
+        sc.graph.update(frame_from=parent if parent is not None else sc.graph.base_frame, frame_to=node,
+                        matrix=transform, geometry=name)
+
+
+def translation(offset: np.ndarray) -> np.ndarray:
+    """The 4x4 translation by ``offset``."""
+    t = np.eye(4)
+    t[:3, 3] = offset
+    return t
+
+
+def scene(solids: Sequence[Any], scale: float = 1.0, motions: Mapping[str, np.ndarray] | None = None,
+          cache: dict | None = None) -> trimesh.Scene:
+    """A trimesh scene with one node per solid, named ``body/layer``, coloured by material,
+    solids of one shape sharing a mesh (:func:`instances`).
+
+    With ``motions`` (body -> 4x4, mm) each node carries its body's motion (a rigid pose
+    of the solids as given, not a vertex moved); ``cache`` as for :func:`instances`.
+    """
+    sc = trimesh.Scene()
+    for s, name, mesh, offset in instances(solids, scale, cache):
+        transform = translation(offset)
         if motions is not None and s.body in motions:
-            transform = np.asarray(motions[s.body], dtype=float).copy()
-            transform[:3, 3] *= scale
-        sc.add_geometry(mesh, node_name=s.name, geom_name=s.name, transform=transform)
+            motion = np.asarray(motions[s.body], dtype=float).copy()
+            motion[:3, 3] *= scale
+            transform = motion @ transform
+        add_instance(sc, s.name, name, mesh, transform)
     return sc
 
 
@@ -130,4 +182,4 @@ def summary(solids: Sequence[Any]) -> dict[str, object]:
     }
 
 
-__all__ = ["GLTF_SCALE", "scene", "summary", "to_glb", "to_stl"]
+__all__ = ["GLTF_SCALE", "add_instance", "instances", "scene", "summary", "to_glb", "to_stl", "translation"]

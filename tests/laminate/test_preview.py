@@ -123,6 +123,29 @@ def test_glb_and_stl_round_trip_volumes(builds):
     assert stl.volume == pytest.approx(_expected_volume(b), rel=1e-5)
 
 
+def test_repeated_panels_share_meshes_and_every_node_lies_where_its_solid_does():
+    """Regression (issue 24, instancing): a tessellation's copies of a panel are one mesh in
+    the GLB, and each node's mesh under its matrix is its own solid's, vertex by vertex."""
+    b = laminate.build(laminate.load_design(DESIGNS / "miura.py", rows=4, cols=4))
+    solids = flat_solids(b)
+    for motions in (None, {s.body: np.array([[0.0, -1.0, 0.0, 5.0], [1.0, 0.0, 0.0, -3.0], [0.0, 0.0, 1.0, 2.0],
+                                             [0.0, 0.0, 0.0, 1.0]]) for s in solids[::3]}):
+        doc = _glb_json(to_glb(solids, motions))
+        assert len([n for n in doc["nodes"] if "mesh" in n]) == len(solids)
+        assert len(doc["meshes"]) < len(solids) / 2  # 16 panels: corners, edges and inner ones of two kinds
+        loaded = trimesh.load(io.BytesIO(to_glb(solids, motions)), file_type="glb")
+        for s in solids:
+            transform, geom = loaded.graph[s.name]
+            world = trimesh.transform_points(loaded.geometry[geom].vertices, transform) / GLTF_SCALE
+            mesh = s.manifold.to_mesh64()
+            want = np.asarray(mesh.vert_properties)[:, :3]
+            if motions is not None and s.body in motions:
+                want = trimesh.transform_points(want, motions[s.body])
+            assert world.shape == want.shape
+            assert np.abs(world - want).max() < 1e-4  # float32 metres in the file
+            assert np.array_equal(loaded.geometry[geom].faces, np.asarray(mesh.tri_verts))
+
+
 def _node() -> str | None:
     node = shutil.which("node")
     if node is None:
