@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 _CHUNK = 1 << 18  # candidate pixels per pass: bounds the memory (a few tens of MB) whatever the picture
+_ROWS = 1 << 15  # (triangle, row) pairs per pass: a few MB; fewer passes cost less Python per triangle
 
 
 def view_axes(elevation_deg: float, azimuth_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -67,7 +68,7 @@ def rasterize(xy: np.ndarray, depth: np.ndarray, width: int, height: int) -> tup
     bounds = np.cumsum(rows)
     while start < len(tri):
         # As many triangles as keep this pass's rows (and so, roughly, its pixels) bounded.
-        stop = int(np.searchsorted(bounds, (bounds[start - 1] if start else 0) + _CHUNK // 64, side="right"))
+        stop = int(np.searchsorted(bounds, (bounds[start - 1] if start else 0) + _ROWS, side="right"))
         stop = max(stop, start + 1)
         _pass(slice(start, stop), tri, xs, ys, r0, rows, dzx, dzy, z0, width, zbuf, ids)
         start = stop

@@ -71,6 +71,8 @@ def _faces(solids: Sequence[Solid], marked: Collection[str], right: np.ndarray, 
     view = np.stack([right, up, eye], axis=1)  # world -> (screen x, screen y, towards the eye)
     batch: list[tuple[np.ndarray, np.ndarray, np.ndarray, int]] = []
     size = 0
+    rgb: dict[str, np.ndarray] = {}  # each material's colour parsed once, not once per solid
+    box = [np.full(2, np.inf), np.full(2, -np.inf)]  # the silhouette's, batch by batch
 
     def flush() -> None:
         # A batch of solids at once: per-solid array calls cost more than their work.
@@ -88,6 +90,9 @@ def _faces(solids: Sequence[Solid], marked: Collection[str], right: np.ndarray, 
         length = np.sqrt(np.einsum("ij,ij->i", n, n))
         keep = (length > 0.0) & (n @ eye > 0.0)
         v = (verts @ view).astype(np.float32)[faces[keep]]  # (m, 3, 3)
+        if len(v):
+            flat2 = v[..., :2].reshape(-1, 2)
+            box[0], box[1] = np.minimum(box[0], flat2.min(axis=0)), np.maximum(box[1], flat2.max(axis=0))
         xy.append(v[..., :2])
         depth.append(-v[..., 2])
         normals.append((n[keep] / length[keep, None]).astype(np.float32))
@@ -100,7 +105,12 @@ def _faces(solids: Sequence[Solid], marked: Collection[str], right: np.ndarray, 
         faces = np.asarray(mesh.tri_verts, dtype=np.int64)
         if not len(faces):
             continue
-        colour = (HIGHLIGHT if s.body in marked else _rgb(s.color)).astype(np.float32)
+        if s.body in marked:
+            colour = HIGHLIGHT.astype(np.float32)
+        else:
+            colour = rgb.get(s.color)
+            if colour is None:
+                colour = rgb[s.color] = _rgb(s.color).astype(np.float32)
         batch.append((np.asarray(mesh.vert_properties, dtype=float)[:, :3], faces, colour,
                       index.setdefault(s.body, len(index))))
         size += len(faces)
@@ -113,7 +123,9 @@ def _faces(solids: Sequence[Solid], marked: Collection[str], right: np.ndarray, 
         return _Faces(np.zeros((0, 3, 2), np.float32), np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32),
                       np.zeros((0, 3), np.float32), np.zeros(0, np.int32), (0.0, 0.0, 0.0, 0.0), np.zeros((2, 3)))
     xy_all = np.concatenate(xy)
-    lo2, hi2 = xy_all.reshape(-1, 2).min(axis=0), xy_all.reshape(-1, 2).max(axis=0)  # the silhouette's box
+    lo2, hi2 = box
+    if not np.all(np.isfinite(lo2)):  # no face towards the eye
+        lo2 = hi2 = np.zeros(2)
     return _Faces(xy_all, np.concatenate(depth), np.concatenate(normals), np.concatenate(colours),
                   np.concatenate(bodies), (float(lo2[0]), float(hi2[0]), float(lo2[1]), float(hi2[1])),
                   np.stack([lo, hi]))
@@ -133,20 +145,17 @@ def _nice(length: float) -> float:
     return max(m * p for m in (1.0, 2.0, 5.0) if m * p <= length)
 
 
-def _shade(ids: np.ndarray, colours: np.ndarray, normals: np.ndarray, bodies: np.ndarray) -> np.ndarray:
-    """The colour picture (uint8) of a triangle-id buffer: each face shaded by the light,
-    outlined where the next pixel shows another body, a face turned by more than 20
-    degrees, or nothing."""
-    shade = 0.45 + 0.55 * np.abs(normals @ _LIGHT)
-    lut = np.vstack([np.clip(shade[:, None] * colours * 255.0, 0.0, 255.0),
-                     np.asarray(BACKGROUND, dtype=float)]).astype(np.uint8)  # the last row: no face
-    safe = np.where(ids >= 0, ids, len(lut) - 1)
-    out = lut[safe]
+def _shade(ids: np.ndarray, lut: np.ndarray, normals: np.ndarray, bodies: np.ndarray) -> np.ndarray:
+    """The picture (h, w, 4 uint8: RGB and a pad byte) of a triangle-id buffer: each face
+    shaded by the light, outlined where the next pixel shows another body, a face turned
+    by more than 20 degrees, or nothing.  ``lut`` is :func:`_palette`'s."""
+    none = len(bodies)  # the palette's row for no face; outlined colours follow, none + 1 rows on
+    safe = np.where(ids >= 0, ids, none)
     # Outlines: compare each pixel with its right and lower neighbours where their faces
     # differ at all (a few per cent of the pixels), and mark both sides.
     body = np.append(bodies, -1)
-    nrm = np.vstack([normals, np.zeros(3)])
-    edge = np.zeros(ids.shape, dtype=bool)
+    nrm = np.vstack([normals, np.zeros(3, dtype=normals.dtype)])
+    edge = np.zeros(ids.shape, dtype=np.int32)
     cos = math.cos(math.radians(20.0))
     for first, second in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
                           ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
@@ -156,10 +165,21 @@ def _shade(ids: np.ndarray, colours: np.ndarray, normals: np.ndarray, bodies: np
         differ = (body[ta] != body[tb]) | (np.einsum("ij,ij->i", nrm[ta], nrm[tb]) < cos)
         r, c, ta, tb = r[differ], c[differ], ta[differ], tb[differ]
         ea, eb = edge[first], edge[second]  # views into edge
-        ea[r[ta != len(lut) - 1], c[ta != len(lut) - 1]] = True
-        eb[r[tb != len(lut) - 1], c[tb != len(lut) - 1]] = True
-    out[edge] = (out[edge] * 0.55).astype(np.uint8)
-    return out
+        ea[r[ta != none], c[ta != none]] = none + 1
+        eb[r[tb != none], c[tb != none]] = none + 1
+    return lut[safe + edge].view(np.uint8).reshape(*ids.shape, 4)
+
+
+def _palette(colours: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Every face's shaded colour, the background, then the same darkened for outlines,
+    as packed RGBX words (one gather per pixel draws the picture)."""
+    shade = 0.45 + 0.55 * np.abs(normals @ _LIGHT)
+    rgb = np.vstack([np.clip(shade[:, None] * colours * 255.0, 0.0, 255.0), np.asarray(BACKGROUND, dtype=float)])
+    rgb = rgb.astype(np.uint8)
+    rgb = np.vstack([rgb, (rgb * 0.55).astype(np.uint8)])
+    packed = np.zeros((len(rgb), 4), dtype=np.uint8)
+    packed[:, :3] = rgb
+    return packed.view(np.uint32).reshape(-1)
 
 
 def _draw_bands(canvas, xy: np.ndarray, faces: _Faces, width: int, height: int, k: int, band: int = 256) -> None:
@@ -170,6 +190,7 @@ def _draw_bands(canvas, xy: np.ndarray, faces: _Faces, width: int, height: int, 
 
     ys = xy[..., 1]
     lo, hi = ys.min(axis=1), ys.max(axis=1)
+    lut = _palette(faces.colours, faces.normals)
     for top in range(0, height, band):
         a, b = max(top - k, 0), min(top + band + k, height)
         near = np.flatnonzero((hi >= a) & (lo < b))
@@ -179,10 +200,13 @@ def _draw_bands(canvas, xy: np.ndarray, faces: _Faces, width: int, height: int, 
         part[..., 1] -= a
         ids, _ = rasterize(part, faces.depth[near], width, b - a)
         ids = np.where(ids >= 0, near[np.maximum(ids, 0)], -1).astype(np.int32)  # back to every face's index
-        pixels = _shade(ids, faces.colours, faces.normals, faces.bodies)[top - a: top - a + min(band, height - top)]
+        pixels = _shade(ids, lut, faces.normals, faces.bodies)[top - a: top - a + min(band, height - top)]
         if pixels.shape[0] % k:
             pixels = pixels[: pixels.shape[0] - pixels.shape[0] % k]
-        canvas.paste(Image.fromarray(np.ascontiguousarray(pixels), "RGB").reduce(k), (0, top // k))
+        pixels = np.ascontiguousarray(pixels)
+        rows, cols = pixels.shape[:2]
+        image = Image.frombuffer("RGB", (cols, rows), pixels, "raw", "RGBX", 0, 1)
+        canvas.paste(image.reduce(k), (0, top // k))
 
 
 def render_png(
