@@ -117,25 +117,43 @@ class Collision:
 # --------------------------------------------------------------------------- solids
 
 
-def _cross_section(geom: BaseGeometry) -> manifold3d.CrossSection:
-    """A manifold3d cross-section of a polygonal region, holes included."""
+def _contours(geom: BaseGeometry) -> list[np.ndarray]:
+    """The rings of a polygonal region as manifold3d takes them (positive fill rule:
+    exteriors counter-clockwise, holes clockwise, as shapely orients them), unclosed."""
     contours = []
-    # Positive fill rule: exteriors counter-clockwise, holes clockwise (shapely orients them).
     for poly in polygons(shapely.orient_polygons(geom)):
         for ring in (poly.exterior, *poly.interiors):
             contours.append(np.ascontiguousarray(shapely.get_coordinates(ring)[:-1]))
+    return contours
+
+
+def _cross_section(contours: Sequence[np.ndarray]) -> manifold3d.CrossSection:
+    """A manifold3d cross-section of :func:`_contours`."""
     # Positive is the fill rule of manifold3d 3.x's default and 4.x's only one (4.0 dropped FillRule).
     fill_rule = getattr(manifold3d, "FillRule", None)
     if fill_rule is not None:
-        return manifold3d.CrossSection(contours, fill_rule.Positive)
-    return manifold3d.CrossSection(contours)
+        return manifold3d.CrossSection(list(contours), fill_rule.Positive)
+    return manifold3d.CrossSection(list(contours))
 
 
-def extrude(geom: BaseGeometry, z0: float, z1: float) -> manifold3d.Manifold:
-    """The prism over ``geom`` (polygons with holes) from ``z0`` to ``z1``, mm."""
+def extrude(geom: BaseGeometry, z0: float, z1: float, cache: dict | None = None) -> manifold3d.Manifold:
+    """The prism over ``geom`` (polygons with holes) from ``z0`` to ``z1``, mm.
+
+    With ``cache`` (the caller's dict), a region of a shape met before (its rings the same
+    to ``TOL.merge`` up to a translation: a tessellation's repeated panels) is that prism
+    moved, not extruded again.
+    """
     if geom.is_empty or not polygons(geom):
         return manifold3d.Manifold()
-    return manifold3d.Manifold.extrude(_cross_section(geom), z1 - z0).translate((0.0, 0.0, z0))
+    contours = _contours(geom)
+    if cache is None:
+        return manifold3d.Manifold.extrude(_cross_section(contours), z1 - z0).translate((0.0, 0.0, z0))
+    lo = np.min([c.min(axis=0) for c in contours], axis=0)
+    rel = [np.round((c - lo) / TOL.merge).astype(np.int64) for c in contours]
+    key = (z1 - z0, tuple(len(r) for r in rel), b"".join(r.tobytes() for r in rel))
+    if key not in cache:
+        cache[key] = manifold3d.Manifold.extrude(_cross_section([c - lo for c in contours]), z1 - z0)
+    return cache[key].translate((float(lo[0]), float(lo[1]), z0))
 
 
 def body_shares(build: Build, layer_index: int, names: Sequence[str]) -> list[BaseGeometry]:
@@ -205,6 +223,7 @@ def flat_solids(build: Build, tol: Tolerance = TOL) -> tuple[Solid, ...]:
     names = [b.name for b in build.design.bodies]
     shares = [body_shares(build, lb.index, names) for lb in build.layers]
     slit_cuts = _slit_cutters(build) if build.slits else {}
+    prisms: dict = {}  # the prisms made, by shape: a sheet of repeated panels extrudes each shape once
     out = []
     for k, name in enumerate(names):
         for lb in build.layers:
@@ -216,7 +235,7 @@ def flat_solids(build: Build, tol: Tolerance = TOL) -> tuple[Solid, ...]:
             z0, z1 = bounds[lb.index]
             m = lb.layer.material
             out.append(Solid(name, lb.layer.name, lb.index, lb.layer.role, m.name, m.color,
-                             lb.layer.thickness, extrude(share, z0, z1), m.density))
+                             lb.layer.thickness, extrude(share, z0, z1, prisms), m.density))
     return tuple(out)
 
 
