@@ -1,6 +1,6 @@
-"""Files of preview solids: GLB (one node per solid named ``body/layer``, one material per
-laminate material, metres as glTF requires), binary STL (everything, mm), and the
-manifest's summary of them.  Written by trimesh; :mod:`laminate.io.mesh` re-exports them.
+"""Files of preview solids: GLB (one node per solid named ``body/layer``, solids of one
+shape sharing a mesh, one material per laminate material, metres as glTF requires), binary
+STL (everything, mm), and the manifest's summary of them.  Written by trimesh; :mod:`laminate.io.mesh` re-exports them.
 
 Solids are :class:`laminate.io.mesh.Solid` values (anything with ``name``, ``body``,
 ``material``, ``color``, ``volume`` and a manifold3d ``manifold``).
