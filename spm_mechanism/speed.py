@@ -58,12 +58,29 @@ class SpeedRun:
         return asdict(self)
 
 
-def speed_run(model: Any, dynamics: Any, loop: str, duration: float, *, retime: bool = False, rate: float = 200.0,
-              amplitude: float = AMPLITUDE_DEG, sim_seed: int = 0, settle: float = 0.5,
-              payload: float = PAYLOAD_KG, offset: Sequence[float] = PAYLOAD_OFFSET_MM,
-              mocap_phase: float | None = None, position_p_gain: int | None = None) -> SpeedRun:  # fmt: skip
-    """Track the Euler sweep once with ``loop`` (``open``, ``closed``, ``dynamics``) under the payload (``mocap_phase``:
-    :func:`spm_mechanism.control.tracking.run`'s; ``position_p_gain``: the servos', as ``spm track --position-p-gain``)."""
+def speed_run(model: Any, dynamics: Any, loop: str, duration: float, *, retime: bool = False, **kw: Any) -> SpeedRun:
+    """Track the Euler sweep once with ``loop`` (``open``, ``closed``, ``dynamics``) under the payload; the run's
+    figures (keywords as :func:`speed_track`'s)."""
+    res, duration_s, jerk = speed_track(model, dynamics, loop, duration, retime=retime, **kw)
+    st = res.stats()
+    t = st["timing"]
+    return SpeedRun(loop, duration, retime, duration_s, st["pointing_mae_deg"], st.get("pointing_mae_synced_deg", math.nan),
+                    st["pointing_max_deg"], t["rate_hz"], int(t["overruns"]), int(t.get("slots", st["cycles"])), jerk,
+                    st.get("pointing_mae_age_deg", math.nan))  # fmt: skip
+
+
+def speed_track(model: Any, dynamics: Any, loop: str, duration: float, *, retime: bool = False, rate: float = 200.0,
+                amplitude: float = AMPLITUDE_DEG, sim_seed: int = 0, settle: float = 0.5,
+                payload: float = PAYLOAD_KG, offset: Sequence[float] = PAYLOAD_OFFSET_MM,
+                mocap_phase: float | None = None, position_p_gain: int | None = None,
+                imperfections: Any = None, chassis_tau: float | None = None,
+                lookahead: float = 0.0) -> tuple[Any, float, float | None]:  # fmt: skip
+    """Track the Euler sweep once with ``loop`` under the payload: the run's record
+    (:class:`~spm_mechanism.control.tracking.TrackResult`), the duration run (s) and the retimed path's peak jerk
+    (deg/s^3; None unless ``retime``).  ``mocap_phase``: :func:`spm_mechanism.control.tracking.run`'s;
+    ``position_p_gain``: the servos', as ``spm track --position-p-gain``; ``imperfections``: the simulated mocap's
+    (:class:`spm_mechanism.sim.natnet.MocapImperfections`; None: the plant's noise, as ``spm sim up``);
+    ``chassis_tau``, ``lookahead``: :func:`spm_mechanism.control.tracking.run`'s (None: its default)."""
     from spm_mechanism import sim
     from spm_mechanism.control import closed_loop, limits, tracking, trajectory
     from spm_mechanism.control.feedforward import DynamicClosedLoop
@@ -83,19 +100,16 @@ def speed_run(model: Any, dynamics: Any, loop: str, duration: float, *, retime: 
         r = do_retime(traj, model, lim)
         traj, jerk = r.trajectory, math.degrees(r.peak_jerk)
     speed = full_speed_limits()
-    with sim.start(seed=sim_seed, payload=payload, payload_offset=tuple(offset)) as h, \
+    with sim.start(seed=sim_seed, payload=payload, payload_offset=tuple(offset), imperfections=imperfections) as h, \
             ServoPair(h.port, limits=speed, position_p_gain=position_p_gain) as servos, NatNetClient(h.mocap_address) as mc:  # fmt: skip
         lim = list(zip(servos.limits.lower, servos.limits.upper))
         fb = closed_loop.Feedback(max_gap=MAX_GAP, max_velocity=speed.max_velocity)
         policy: Any = {"open": tracking.OpenLoop, "closed": lambda: closed_loop.ClosedLoop(fb),
                        "dynamics": lambda: DynamicClosedLoop(dynamics, fb)}[loop]()  # fmt: skip
         res = tracking.run(servos, mc, model, traj, policy, rate=rate, settle=settle, limits=lim, max_gap=MAX_GAP,
-                           latency=fb.latency, mocap_phase=mocap_phase)  # fmt: skip
-    st = res.stats()
-    t = st["timing"]
-    return SpeedRun(loop, duration, retime, traj.duration, st["pointing_mae_deg"], st.get("pointing_mae_synced_deg", math.nan),
-                    st["pointing_max_deg"], t["rate_hz"], int(t["overruns"]), int(t.get("slots", st["cycles"])), jerk,
-                    st.get("pointing_mae_age_deg", math.nan))  # fmt: skip
+                           latency=fb.latency, mocap_phase=mocap_phase, lookahead=lookahead,
+                           chassis_tau=tracking.CHASSIS_TAU if chassis_tau is None else chassis_tau)  # fmt: skip
+    return res, traj.duration, jerk
 
 
 def speed_table(model: Any, dynamics: Any, durations: Sequence[float] = DURATIONS, *, repeats: int = 1,

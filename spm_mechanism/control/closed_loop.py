@@ -171,6 +171,8 @@ class ClosedLoop:
         s, fb, b, cmd = self._s, self.fb, self.b, self.cmd
         assert s is not None
         self._watch = watch
+        if watch.chassis is not None:
+            self._q0 = list(watch.chassis)
         quats = watch.fresh
         if quats is not None:
             self._learn(s, quats, watch.captured, now - tc)
@@ -197,8 +199,10 @@ class ClosedLoop:
     def _learn(self, s: Setup, quats: tuple[np.ndarray, np.ndarray], captured: float, t0: float) -> None:
         """One new mocap frame: the model's error where the plate was when it was captured."""
         fb = self.fb
-        q0 = self._q0 = quats[0].tolist()
-        q01 = _qmul((q0[0], -q0[1], -q0[2], -q0[3]), quats[1].tolist())
+        # the frame's own chassis for the plate it saw (the noise of the pair, not a smoothed chassis against a raw plate)
+        c = quats[0].tolist()
+        q01 = _qmul((c[0], -c[1], -c[2], -c[3]), quats[1].tolist())
+        q0 = self._q0
         th_m = s.predict_one(*q01)
         th_s = _servo_at(self.history, captured)
         if th_s is not None:

@@ -122,6 +122,8 @@ class DynamicClosedLoop(ClosedLoop):
         s = self._s
         assert s is not None
         self._watch = watch
+        if watch.chassis is not None:
+            self._q0 = list(watch.chassis)
         if watch.fresh is not None:
             self._learn(s, watch.fresh, watch.captured, now - tc)
         if watch.untracked:

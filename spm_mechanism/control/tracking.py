@@ -153,6 +153,51 @@ class Setup:
         return self.clip(self.predict_one(*self.q01(qd, q0)))
 
 
+#: Time constant (s) of the chassis's orientation estimate (:class:`ChassisEstimate`).  The loop makes every
+#: command relative to the chassis as the mocap sees it, so each frame's chassis noise went into the command (and the
+#: first frame's, through the trajectory's anchor ``Q0_start``, for the whole run: 0.035 deg of bias on the plate at
+#: 8 s on the simulators, a third of its error at capture); averaged over this long, a standing chassis's noise
+#: falls tenfold at 300 Hz, while a chassis that is moved or bumped is followed within a fraction of a second.
+CHASSIS_TAU = 0.2
+
+
+class ChassisEstimate:
+    """The chassis marker's orientation in the world from its noisy frames: their running mean at first (the
+    anchor the trajectory is fixed to), then a low-pass with time constant ``tau`` s (0: the latest frame's).
+
+    ``q`` is the estimate (a unit quaternion, plain floats).  The rigid body's frames are averaged as quaternions
+    (sign-aligned, renormalised): for rotations a fraction of a degree apart that is their mean rotation.
+    """
+
+    def __init__(self, q: Sequence[float], tau: float = CHASSIS_TAU) -> None:
+        if not (tau >= 0.0 and math.isfinite(tau)):
+            raise ValueError(f"chassis time constant {tau} s must be >= 0")
+        self.tau = tau
+        self.q: Quat = _unit(q)
+        self.n = 1
+        self._t: float | None = None
+
+    def update(self, q: Sequence[float], t: float) -> None:
+        """Take one frame's chassis quaternion ``q``, captured (or arrived) at ``t`` s."""
+        self.n += 1
+        if self.tau == 0.0:
+            a = 1.0
+        else:
+            dt = 0.0 if self._t is None else max(t - self._t, 0.0)
+            a = max(1.0 / self.n, 1.0 - math.exp(-dt / self.tau))
+        self._t = t
+        p = self.q
+        sgn = 1.0 if p[0] * q[0] + p[1] * q[1] + p[2] * q[2] + p[3] * q[3] >= 0.0 else -1.0
+        self.q = _unit([(1.0 - a) * p[k] + a * sgn * float(q[k]) for k in range(4)])
+
+
+def _unit(q: Sequence[float]) -> Quat:
+    n = math.sqrt(sum(float(v) * float(v) for v in q))
+    if not (n > 0.0 and math.isfinite(n)):
+        raise ValueError(f"chassis quaternion {list(q)} is not a rotation")
+    return (float(q[0]) / n, float(q[1]) / n, float(q[2]) / n, float(q[3]) / n)
+
+
 class FrameWatch:
     """The latest mocap frame, each cycle: which frames are new, which were lost, how long tracking has been gone.
 
@@ -162,7 +207,8 @@ class FrameWatch:
     frame was captured, on the loop's clock: its own timestamp shifted by the smallest
     ``arrival - timestamp`` seen, since a loaded machine delays arrivals, not captures;
     ``arrival - latency`` for frames without one), ``untracked`` (the latest new frame
-    lacked a body), ``lost`` (frames lost: untracked, or never received).
+    lacked a body), ``lost`` (frames lost: untracked, or never received), ``chassis`` (the chassis's orientation
+    in the world, :class:`ChassisEstimate`, updated from every new valid frame; the first frame's when none is given).
 
     A loop slower than the mocap sees only every other frame or so; the frames in
     between were received, not lost.  With the client's counters (``stats``, a
@@ -171,8 +217,10 @@ class FrameWatch:
     the loop saw do.
     """
 
-    def __init__(self, max_gap: float, clock: Callable[[], float], latency: float = 0.002, stats: Any = None) -> None:
+    def __init__(self, max_gap: float, clock: Callable[[], float], latency: float = 0.002, stats: Any = None,
+                 chassis: ChassisEstimate | None = None) -> None:  # fmt: skip
         self.max_gap = max_gap
+        self._chassis = chassis
         self.latency = latency
         self._clock = clock
         self._seen_lost = 0
@@ -187,6 +235,11 @@ class FrameWatch:
         self.captured = 0.0
         self._last_fn: Any = None
         self._offset = math.inf
+
+    @property
+    def chassis(self) -> Quat | None:
+        """The chassis's orientation estimate (world; None before a valid frame)."""
+        return None if self._chassis is None else self._chassis.q
 
     @property
     def lost(self) -> int:
@@ -224,6 +277,10 @@ class FrameWatch:
                     self.captured = stamp + self._offset
                 else:
                     self.captured = arrival - self.latency
+                if self._chassis is None:
+                    self._chassis = ChassisEstimate(quats[0].tolist())
+                else:
+                    self._chassis.update(quats[0].tolist(), self.captured)
                 if arrival > self.last_ok:
                     self.longest_gap = max(self.longest_gap, arrival - self.last_ok)
                     self.last_ok = arrival
@@ -276,8 +333,8 @@ class OpenLoop:
     def command(self, tc: float, now: float, watch: FrameWatch) -> tuple[float, float]:
         s = self._s
         assert s is not None
-        if watch.fresh is not None:
-            self._q0 = watch.fresh[0].tolist()
+        if watch.chassis is not None:
+            self._q0 = watch.chassis
         g, was_clipped = s.goal(s.desired(tc + s.lookahead), self._q0)
         self.clipped += was_clipped
         return g
@@ -303,6 +360,7 @@ def run(
     max_gap: float = 0.5,
     latency: float = 0.002,
     mocap_phase: float | None = None,
+    chassis_tau: float = CHASSIS_TAU,
     on_progress: Callable[[float], None] | None = None,
     clock: Callable[[], float] = time.monotonic,
     sleep: Callable[[float], None] = time.sleep,
@@ -314,7 +372,9 @@ def run(
     frame (also while waiting for the first) stop the motion with a
     :class:`ControlError`; ``latency`` (s) dates frames that carry no timestamp.
     ``mocap_phase`` (s; None: start at once) phases the loop's grid to the mocap stream
-    (:func:`mocap_phased_start`).
+    (:func:`mocap_phased_start`).  The chassis's orientation the commands are made relative to is
+    :class:`ChassisEstimate`'s with ``chassis_tau`` (s; 0: each frame's own, as the paper's loop), and the
+    trajectory is anchored to the mean of its frames over the settle.
     """
     if not (lookahead >= 0.0 and math.isfinite(lookahead)):
         raise ValueError(f"lookahead {lookahead} s must be >= 0")
@@ -327,22 +387,35 @@ def run(
     setup = Setup(model, proj, limits, lookahead, period)
     first = None
     t_wait = clock()
+    first_frame = None
     while first is None:
-        first = _frame_quats(mocap.wait_frame(max_gap))
+        first_frame = mocap.wait_frame(max_gap)
+        first = _frame_quats(first_frame)
         if first is None and clock() - t_wait > max_gap:
             raise ControlError(f"no valid chassis and plate frame from mocap in {max_gap:.2f} s")
     q0_start = tuple(float(v) for v in first[0])
+    chassis = ChassisEstimate(q0_start, chassis_tau)
     setup.start(q0_start)
 
     servos.configure(mode="position")
     servos.enable()
     servos.write_positions(*policy.begin(setup, q0_start))
     t_settle = clock()
+    seen = getattr(first_frame, "frame_number", None)
     while clock() - t_settle < settle:
         read = clock()
         pos, _ = servos.read_state()
         policy.servo_state(0.5 * (read + clock()), pos)
+        f = mocap.latest()
+        fn = getattr(f, "frame_number", None)
+        fq = _frame_quats(f) if f is not None and (fn is None or fn != seen) else None
+        if fq is not None:
+            seen = fn
+            chassis.update(fq[0].tolist(), clock())
         sleep(0.01)
+    # the trajectory's anchor: the chassis averaged over the settle, not one noisy frame (the policies take the
+    # chassis from the watch every cycle; their starting goals, from the first frame, differ by its noise only)
+    setup.start(chassis.q)
 
     n_max = int(math.ceil(traj.duration * rate)) + 2
     T = [0.0] * n_max
@@ -354,7 +427,7 @@ def run(
     Q0a: list[Any] = [None] * n_max
     Q1a: list[Any] = [None] * n_max
     J = [0] * n_max
-    watch = FrameWatch(max_gap, clock, latency, getattr(mocap, "stats", None))
+    watch = FrameWatch(max_gap, clock, latency, getattr(mocap, "stats", None), chassis)
     timer = looptimer.for_loop(period, clock, sleep, n_max)
     t0 = timer.start(None if mocap_phase is None else mocap_phased_start(mocap, clock, mocap_phase, max_gap))
     watch.reset(t0)
