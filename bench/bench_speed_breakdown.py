@@ -9,7 +9,7 @@ simulators), then tracks the Euler sweep with the closed loop + dynamics in each
 * ``no noise, no payload``: both;
 * ``no deadband push``: the identified deadband set to 0 in the inverse;
 * ``chassis per frame``: commands made relative to each frame's own chassis orientation, and the path anchored
-  to one frame's (``chassis_tau`` 0, the paper's loop), not :class:`~spm_mechanism.control.tracking.ChassisEstimate`'s;
+  to one frame's (``chassis_tau`` 0, the paper's loop), not :class:`~spm_mechanism.control.rig_io.ChassisEstimate`'s;
 * ``lookahead 1.2 ms``: the run's lookahead (``spm track --lookahead``) at the lag the plate keeps at capture.
 
 Per run: pointing MAE against the latest frame and at capture; the error at capture split

@@ -34,7 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from spm_mechanism.control import looptimer
-from spm_mechanism.control.rig_io import ControlError, MocapLike, ServoLike, _arrival, _frame_quats
+from spm_mechanism.control.rig_io import (CHASSIS_TAU, ChassisEstimate, ControlError, MocapLike, ServoLike, _arrival,
+                                          _frame_quats)
 from spm_mechanism.control.trajectory import Trajectory, euler, project_trajectory, wrap
 from spm_mechanism.kinematics.rotations import quat_from_matrix, quat_to_matrix
 
@@ -151,51 +152,6 @@ class Setup:
     def goal(self, qd: Sequence[float], q0: Sequence[float]) -> tuple[tuple[float, float], bool]:
         """The model's servo goals for ``qd`` from the chassis at ``q0``, clipped; and whether clipped."""
         return self.clip(self.predict_one(*self.q01(qd, q0)))
-
-
-#: Time constant (s) of the chassis's orientation estimate (:class:`ChassisEstimate`).  The loop makes every
-#: command relative to the chassis as the mocap sees it, so each frame's chassis noise went into the command (and the
-#: first frame's, through the trajectory's anchor ``Q0_start``, for the whole run: 0.035 deg of bias on the plate at
-#: 8 s on the simulators, a third of its error at capture); averaged over this long, a standing chassis's noise
-#: falls tenfold at 300 Hz, while a chassis that is moved or bumped is followed within a fraction of a second.
-CHASSIS_TAU = 0.2
-
-
-class ChassisEstimate:
-    """The chassis marker's orientation in the world from its noisy frames: their running mean at first (the
-    anchor the trajectory is fixed to), then a low-pass with time constant ``tau`` s (0: the latest frame's).
-
-    ``q`` is the estimate (a unit quaternion, plain floats).  The rigid body's frames are averaged as quaternions
-    (sign-aligned, renormalised): for rotations a fraction of a degree apart that is their mean rotation.
-    """
-
-    def __init__(self, q: Sequence[float], tau: float = CHASSIS_TAU) -> None:
-        if not (tau >= 0.0 and math.isfinite(tau)):
-            raise ValueError(f"chassis time constant {tau} s must be >= 0")
-        self.tau = tau
-        self.q: Quat = _unit(q)
-        self.n = 1
-        self._t: float | None = None
-
-    def update(self, q: Sequence[float], t: float) -> None:
-        """Take one frame's chassis quaternion ``q``, captured (or arrived) at ``t`` s."""
-        self.n += 1
-        if self.tau == 0.0:
-            a = 1.0
-        else:
-            dt = 0.0 if self._t is None else max(t - self._t, 0.0)
-            a = max(1.0 / self.n, 1.0 - math.exp(-dt / self.tau))
-        self._t = t
-        p = self.q
-        sgn = 1.0 if p[0] * q[0] + p[1] * q[1] + p[2] * q[2] + p[3] * q[3] >= 0.0 else -1.0
-        self.q = _unit([(1.0 - a) * p[k] + a * sgn * float(q[k]) for k in range(4)])
-
-
-def _unit(q: Sequence[float]) -> Quat:
-    n = math.sqrt(sum(float(v) * float(v) for v in q))
-    if not (n > 0.0 and math.isfinite(n)):
-        raise ValueError(f"chassis quaternion {list(q)} is not a rotation")
-    return (float(q[0]) / n, float(q[1]) / n, float(q[2]) / n, float(q[3]) / n)
 
 
 class FrameWatch:
