@@ -330,7 +330,7 @@ def run(
     ``mocap_phase`` (s; None: start at once) phases the loop's grid to the mocap stream
     (:func:`mocap_phased_start`).  The chassis's orientation the commands are made relative to is
     :class:`ChassisEstimate`'s with ``chassis_tau`` (s; 0: each frame's own, as the paper's loop), and the
-    trajectory is anchored to the mean of its frames over the settle.
+    trajectory is anchored to that estimate at the settle's end.
     """
     if not (lookahead >= 0.0 and math.isfinite(lookahead)):
         raise ValueError(f"lookahead {lookahead} s must be >= 0")
@@ -369,7 +369,7 @@ def run(
             seen = fn
             chassis.update(fq[0].tolist(), clock())
         sleep(0.01)
-    # the trajectory's anchor: the chassis averaged over the settle, not one noisy frame (the policies take the
+    # the trajectory's anchor: the chassis estimated over the settle, not one noisy frame (the policies take the
     # chassis from the watch every cycle; their starting goals, from the first frame, differ by its noise only)
     setup.start(chassis.q)
 
