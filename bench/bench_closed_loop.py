@@ -26,12 +26,12 @@ import argparse
 import math
 import os
 import statistics
-import sys
 
 import numpy as np
+from sim_runs import start_process, unloaded_data
 
 from spm_mechanism import sim
-from spm_mechanism.control import closed_loop, collect, tracking, trajectory
+from spm_mechanism.control import closed_loop, tracking, trajectory
 from spm_mechanism.hardware.mocap import NatNetClient
 from spm_mechanism.hardware.servo import ServoPair
 from spm_mechanism.identification import identify
@@ -73,15 +73,8 @@ def main() -> None:
     ap.add_argument("--max-gap", type=float, default=1.0, help="s; a loaded machine delays the in-process mocap")
     ap.add_argument("--realtime", action="store_true", help="this process (loop and simulators) at SCHED_FIFO")
     args = ap.parse_args()
-    if args.realtime:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-    # as `spm track` does: the mocap client's thread must not wait a whole 5 ms slice for the GIL
-    sys.setswitchinterval(min(sys.getswitchinterval(), 0.2 / args.rate))
-    print(f"machine: {machine_description()}")
-    lim = [(-math.radians(45), math.radians(45))] * 2
-    with sim.start(seed=0) as h, ServoPair(h.port) as servos, NatNetClient(h.mocap_address) as mc:
-        profiles = collect.make_profiles(6, 5.0, lim, seed=0, max_velocity=math.radians(60))
-        data = collect.collect(servos, mc, profiles, 5.0, max_velocity=math.radians(60))
+    start_process(args.realtime, args.rate)
+    data = unloaded_data()
     model = identify.fit_calibrated(data)
     print(f"model: calibrated on {len(data)} unloaded rows")
     fb_kw: dict = {"max_gap": args.max_gap, "adaptive": args.adaptive, "adapt_lead": not args.fixed_lead}

@@ -21,13 +21,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 import time
 
-from spm_mechanism import sim, speed
-from spm_mechanism.control import collect
-from spm_mechanism.hardware.mocap import NatNetClient
-from spm_mechanism.hardware.servo import ServoPair
+from sim_runs import start_process, unloaded_data
+
+from spm_mechanism import speed
 from spm_mechanism.identification import dynamics, identify
 from spm_mechanism.report import machine_description
 
@@ -43,16 +41,8 @@ def main() -> None:
     ap.add_argument("--position-p-gain", type=int, default=None, metavar="P",
                     help="the servos' Position P Gain in the collection, the excitation and every run (default: theirs, 800)")
     args = ap.parse_args()
-    if args.realtime:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-    sys.setswitchinterval(min(sys.getswitchinterval(), 0.2 / args.rate))  # as spm track does
-    print(f"machine: {machine_description()}")
-    lim = [(-math.radians(45), math.radians(45))] * 2
-    with sim.start(seed=0) as h, ServoPair(h.port, limits=speed.full_speed_limits(), position_p_gain=args.position_p_gain) as servos, \
-            NatNetClient(h.mocap_address) as mc:  # fmt: skip
-        profiles = collect.make_profiles(6, 5.0, lim, seed=0, max_velocity=math.radians(60))
-        data = collect.collect(servos, mc, profiles, 5.0, max_velocity=math.radians(60))
-        data.meta["excitation"] = collect.excite(servos, 4.0, lim)
+    start_process(args.realtime, args.rate)
+    data = unloaded_data(speed.full_speed_limits(), args.position_p_gain, excite=4.0)
     t0 = time.perf_counter()
     model = identify.fit_calibrated(data)
     t_model = time.perf_counter() - t0

@@ -30,17 +30,14 @@ import dataclasses
 import math
 import os
 import statistics
-import sys
 from typing import Any
 
 import numpy as np
+from sim_runs import start_process, unloaded_data
 
-from spm_mechanism import sim, speed
-from spm_mechanism.control import collect, tracking
-from spm_mechanism.hardware.mocap import NatNetClient
-from spm_mechanism.hardware.servo import ServoPair
+from spm_mechanism import speed
+from spm_mechanism.control import tracking
 from spm_mechanism.identification import dynamics, identify
-from spm_mechanism.report import machine_description
 from spm_mechanism.sim.natnet import MocapImperfections
 
 VARIANTS = ("as run", "no payload", "no noise", "no noise, no payload", "no deadband push", "chassis per frame",
@@ -96,16 +93,8 @@ def main() -> None:
     ap.add_argument("--variants", default=",".join(VARIANTS).replace(", no", " +no"),
                     help="comma-separated, of: " + "; ".join(VARIANTS) + " ('no noise +no payload' for both)")
     args = ap.parse_args()
-    if args.realtime:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-    sys.setswitchinterval(min(sys.getswitchinterval(), 0.2 / args.rate))
-    print(f"machine: {machine_description()}")
-    lim = [(-math.radians(45), math.radians(45))] * 2
-    with sim.start(seed=0) as h, ServoPair(h.port, limits=speed.full_speed_limits(), position_p_gain=args.position_p_gain) as servos, \
-            NatNetClient(h.mocap_address) as mc:  # fmt: skip
-        profiles = collect.make_profiles(6, 5.0, lim, seed=0, max_velocity=math.radians(60))
-        data = collect.collect(servos, mc, profiles, 5.0, max_velocity=math.radians(60))
-        data.meta["excitation"] = collect.excite(servos, 4.0, lim)
+    start_process(args.realtime, args.rate)
+    data = unloaded_data(speed.full_speed_limits(), args.position_p_gain, excite=4.0)
     model = identify.fit_calibrated(data)
     dyn = dynamics.identify(data, model)
     sr = dyn.servo.to_json()
