@@ -31,12 +31,13 @@ from typer.testing import CliRunner
 
 from spm_mechanism import dataset
 from spm_mechanism.cli import app
-from spm_mechanism.control import collect, trajectory
+from spm_mechanism.control import trajectory
 from spm_mechanism.identification import identify, models
 from spm_mechanism.kinematics import five_bar
 
+from .conftest import write_good_inputs
+
 SPM = [sys.executable, "-c", "from spm_mechanism.cli import main; main()"]
-LIMITS = [(-math.radians(55), math.radians(55))] * 2
 NO_PORT = "/dev/spm-no-such-port"  # device cases must fail on their inputs before the rig is opened
 
 
@@ -47,11 +48,8 @@ NO_PORT = "/dev/spm-no-such-port"  # device cases must fail on their inputs befo
 def inputs(tmp_path_factory) -> Path:
     """A folder of good inputs: a data set, an MLP and a calibrated model, a trajectory."""
     d = tmp_path_factory.mktemp("inputs")
-    profiles = collect.make_profiles(3, 2.0, LIMITS, seed=1)
-    data = identify.synthetic_data(five_bar.forward, models.Frames.identity(), profiles, 2.0, rate=50.0)
-    dataset.write(data, d / "data.csv")
+    data = write_good_inputs(d)
     models.save_model(identify.fit_mlp(data, identify.MLPConfig(hidden=8, max_iter=20)), d / "mlp.npz")
-    models.save_model(identify.fit(data, "calibrated"), d / "cal.npz")
     (d / "traj.csv").write_text("t,roll,pitch,yaw\n0,0,0,0\n1,10,0,0\n2,0,0,0\n")
     return d
 

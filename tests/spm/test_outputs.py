@@ -4,7 +4,6 @@ and the reruns that must still replace an earlier output of spm's own."""
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 
@@ -13,21 +12,16 @@ from typer.testing import CliRunner
 
 from spm_mechanism import dataset, files
 from spm_mechanism.cli import app
-from spm_mechanism.control import collect
-from spm_mechanism.identification import identify, models
-from spm_mechanism.kinematics import five_bar
+from spm_mechanism.identification import models
 from spm_mechanism.studies import study, study_engine
 
-LIMITS = [(-math.radians(55), math.radians(55))] * 2
+from .conftest import write_good_inputs
 
 
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("inputs")
-    profiles = collect.make_profiles(3, 2.0, LIMITS, seed=1)
-    data = identify.synthetic_data(five_bar.forward, models.Frames.identity(), profiles, 2.0, rate=50.0)
-    dataset.write(data, d / "data.csv")
-    models.save_model(identify.fit(data, "calibrated"), d / "cal.npz")
+    write_good_inputs(d)
     return d
 
 
