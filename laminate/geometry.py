@@ -51,6 +51,19 @@ class Circle:
         return Circle(self.center, self.diameter + 2.0 * distance)
 
 
+def shape_from_corner(points: np.ndarray, tol: Tolerance = TOL) -> tuple[np.ndarray, bytes]:
+    """The corner of ``points``' box (n, d: any dimension) and the points measured from it
+    in steps of ``tol.merge``, as bytes: equal bytes are one shape up to a translation
+    (a tessellation's copies of a panel differ in their last bits).
+
+    >>> a = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    >>> shape_from_corner(a)[1] == shape_from_corner(a + [17.25, -3.0 + 1e-12])[1]
+    True
+    """
+    lo = points.min(axis=0) if len(points) else np.zeros(points.shape[1] if points.ndim == 2 else 0)
+    return lo, np.round((points - lo) / tol.merge).astype(np.int64).tobytes()
+
+
 @functools.lru_cache(maxsize=256)
 def _unit_circle(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Cosines and sines of ``n`` steps clockwise from +x (closed), the quadrant
@@ -576,6 +589,7 @@ __all__ = [
     "rects_along",
     "reflect_point",
     "round_hole",
+    "shape_from_corner",
     "rings_of",
     "shared_edge",
     "shared_edges",

@@ -20,7 +20,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from laminate.io.mesh import GLTF_SCALE, Solid
-from laminate.io.meshfile import add_instance, instances, translation
+from laminate.io.meshfile import add_instance, instances
 
 _JSON, _BIN = 0x4E4F534A, 0x004E4942
 _FLOAT = 5126  # glTF componentType FLOAT
@@ -95,7 +95,7 @@ def body_glb(solids: Sequence[Solid]) -> bytes:
     for body in bodies:
         sc.graph.update(frame_from=sc.graph.base_frame, frame_to=body, matrix=np.eye(4))
     for s, name, mesh, offset in instances(solids, GLTF_SCALE):  # every layer's node under its body's node
-        add_instance(sc, s.name, name, mesh, translation(offset), parent=s.body)
+        add_instance(sc, s.name, name, mesh, trimesh.transformations.translation_matrix(offset), parent=s.body)
     return export_glb(sc, include_normals=False)
 
 

@@ -53,7 +53,7 @@ from shapely.geometry.base import BaseGeometry
 from laminate.fold.mechanism import Mechanism
 from laminate.fold.solve import FoldState
 from laminate.fold.tree import FoldTree, HingeAxis, Model, bend, check_angles, fold_transforms, fold_tree
-from laminate.geometry import polygons, union_rows
+from laminate.geometry import polygons, shape_from_corner, union_rows
 # The files of solids (GLB, STL) and the manifest's summary are laminate.io.meshfile's,
 # re-exported here, where callers have always found them.
 from laminate.io.meshfile import GLTF_SCALE, scene, summary, to_glb, to_stl
@@ -148,9 +148,8 @@ def extrude(geom: BaseGeometry, z0: float, z1: float, cache: dict | None = None)
     contours = _contours(geom)
     if cache is None:
         return manifold3d.Manifold.extrude(_cross_section(contours), z1 - z0).translate((0.0, 0.0, z0))
-    lo = np.min([c.min(axis=0) for c in contours], axis=0)
-    rel = [np.round((c - lo) / TOL.merge).astype(np.int64) for c in contours]
-    key = (z1 - z0, tuple(len(r) for r in rel), b"".join(r.tobytes() for r in rel))
+    lo, rel = shape_from_corner(np.concatenate(contours))
+    key = (z1 - z0, tuple(len(c) for c in contours), rel)
     if key not in cache:
         cache[key] = manifold3d.Manifold.extrude(_cross_section([c - lo for c in contours]), z1 - z0)
     return cache[key].translate((float(lo[0]), float(lo[1]), z0))

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from laminate.tolerance import TOL
+from laminate.geometry import shape_from_corner
 
 #: glTF lengths are metres; the laminate works in mm.
 GLTF_SCALE = 1e-3
@@ -29,15 +29,6 @@ def _arrays(solid: Any) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (mm) and triangles of a solid."""
     mesh = solid.manifold.to_mesh64()
     return np.asarray(mesh.vert_properties, dtype=float)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64)
-
-
-def _shape_key(solid: Any, verts: np.ndarray, faces: np.ndarray, scale: float) -> tuple:
-    """What two solids with one mesh share: material, triangles, and vertices relative to
-    their box's corner, to the point tolerance (copies of a panel across a sheet differ
-    in their last bits)."""
-    lo = verts.min(axis=0) if len(verts) else np.zeros(3)
-    rel = np.round((verts - lo) / TOL.merge).astype(np.int64)
-    return (solid.material, scale, faces.tobytes(), rel.tobytes())
 
 
 def instances(solids: Sequence[Any], scale: float = 1.0, cache: dict | None = None
@@ -62,8 +53,8 @@ def instances(solids: Sequence[Any], scale: float = 1.0, cache: dict | None = No
         key = ("solid", id(s), scale)
         if key not in cache:
             verts, faces = _arrays(s)
-            shape = _shape_key(s, verts, faces, scale)
-            lo = verts.min(axis=0) if len(verts) else np.zeros(3)
+            lo, rel = shape_from_corner(verts)
+            shape = (s.material, scale, faces.tobytes(), rel)
             if shape not in shapes:
                 mat = materials.setdefault(s.material, PBRMaterial(
                     name=s.material, baseColorFactor=_rgba(s.color), metallicFactor=0.0, roughnessFactor=0.8))
@@ -88,13 +79,6 @@ def add_instance(sc: trimesh.Scene, node: str, name: str, mesh: trimesh.Trimesh,
                         matrix=transform, geometry=name)
 
 
-def translation(offset: np.ndarray) -> np.ndarray:
-    """The 4x4 translation by ``offset``."""
-    t = np.eye(4)
-    t[:3, 3] = offset
-    return t
-
-
 def scene(solids: Sequence[Any], scale: float = 1.0, motions: Mapping[str, np.ndarray] | None = None,
           cache: dict | None = None) -> trimesh.Scene:
     """A trimesh scene with one node per solid, named ``body/layer``, coloured by material,
@@ -105,7 +89,7 @@ def scene(solids: Sequence[Any], scale: float = 1.0, motions: Mapping[str, np.nd
     """
     sc = trimesh.Scene()
     for s, name, mesh, offset in instances(solids, scale, cache):
-        transform = translation(offset)
+        transform = trimesh.transformations.translation_matrix(offset)
         if motions is not None and s.body in motions:
             motion = np.asarray(motions[s.body], dtype=float).copy()
             motion[:3, 3] *= scale
@@ -182,4 +166,4 @@ def summary(solids: Sequence[Any]) -> dict[str, object]:
     }
 
 
-__all__ = ["GLTF_SCALE", "add_instance", "instances", "scene", "summary", "to_glb", "to_stl", "translation"]
+__all__ = ["GLTF_SCALE", "add_instance", "instances", "scene", "summary", "to_glb", "to_stl"]
