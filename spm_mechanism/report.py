@@ -319,7 +319,8 @@ def reproduce(
         dyn = dynamics.identify(data, models["calibrated"])
         results["dynamics"] = dyn.to_json()
         upd = task("speed table", None)
-        runs = speed.speed_table(models["calibrated"], dyn, speed_durations, sim_seed=sim_seed,
+        runs = speed.speed_table(models["calibrated"], dyn, speed_durations, sim_seed=sim_seed, rate=speed.RATE,
+                                 mocap_phase=tracking.MOCAP_PHASE,
                                  on_run=lambda r: upd(description=f"speed table: {r.loop} {r.duration:g} s"))  # fmt: skip
         results["speed"] = [r.to_json() for r in runs]
         results["speed_md"] = speed.table_md(runs)
@@ -359,14 +360,19 @@ def _speed_md(r: dict[str, Any]) -> list[str]:
     """The speed section: the table of :mod:`spm_mechanism.speed` and the dynamics it used."""
     if "speed_md" not in r:
         return []
+    from spm_mechanism.control.tracking import MOCAP_PHASE
+
     sv = r["dynamics"]["servo"]
     load = r["dynamics"]["load"]
+    phase_ms = MOCAP_PHASE * 1e3
     return [
         "## Speed: open, closed, closed + dynamics",
         "",
         f"The Euler sweep ({speed.AMPLITUDE_DEG:g} deg) in each duration, tracked with the calibrated model (fitted "
         f"unloaded) under a {speed.PAYLOAD_KG * 1e3:.0f} g payload it never saw, {speed.PAYLOAD_OFFSET_MM[0]:g} mm off "
-        "the plate axis, at 200 Hz; the shortest path once more with `--retime` (toppra, jerk-limited). Pointing MAE "
+        f"the plate axis, at {speed.RATE:.0f} Hz, each cycle starting {phase_ms:g} ms after a mocap frame "
+        f"(`spm track --rate {speed.RATE:.0f} --mocap-phase {phase_ms:g}`); the shortest path once more "
+        "with `--retime` (toppra, jerk-limited). Pointing MAE "
         "in degrees, against the latest mocap frame / against the desired at each frame's capture. 'Closed + "
         "dynamics' is `spm track --dynamics`: the servo response identified from a 4 s excitation run "
         f"(`spm collect --excite 4`; here a dead time of {sv['delay_ms'][0]:.0f} / {sv['delay_ms'][1]:.0f} ms, a lag "

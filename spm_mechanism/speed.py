@@ -25,6 +25,9 @@ PAYLOAD_OFFSET_MM = (20.0, 0.0, 0.0)
 AMPLITUDE_DEG = 30.0
 #: The loop waits this long for mocap before it stops (s): a loaded machine delays the in-process mocap.
 MAX_GAP = 1.0
+#: The table's loop rate (Hz) in ``spm reproduce``: the mocap's own, each cycle started
+#: :data:`spm_mechanism.control.tracking.MOCAP_PHASE` after a frame (``spm track --rate 300 --mocap-phase 0.6``).
+RATE = 300.0
 
 
 def full_speed_limits() -> Any:

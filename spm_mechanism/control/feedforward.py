@@ -19,7 +19,14 @@ loop's gain does not pass, pushed through in the direction of motion, smoothed o
 :data:`FRICTION_SPEED`), ``d`` the dead time plus half a cycle (each goal holds for one
 cycle).  Derivatives are central differences over :data:`SPAN` of the model's
 feedforward (the adaptive term is not differentiated: it is a slow correction, its
-frame-to-frame changes are noise).  The goal is written each cycle at the Profile
+frame-to-frame changes are noise), wider about a step in the path's speed
+(:func:`step_spans`, found on the model's servo path before the run): the Euler sweep
+turns at speed where its parts meet and starts at speed, which no servo follows; the
+inverse of a step asks an impulse that saturates the motor and rings, while the wider
+differences spread it over the acceleration the servo has, as much before the step as
+after.  A path that starts at speed is run up to: the loop starts that half-width ahead
+of the path (``preroll``; :func:`spm_mechanism.control.tracking.run` records those
+cycles too, against the path's start).  The goal is written each cycle at the Profile
 Velocity the run configured (its speed cap: a rectangular profile reaches each goal
 within the cycle).
 
@@ -33,12 +40,14 @@ within the cycle).
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from spm_mechanism.control.adaptive import regressors, rotation
 from spm_mechanism.control.closed_loop import ClosedLoop, Feedback
@@ -48,6 +57,10 @@ from spm_mechanism.control.tracking import FrameWatch, Setup
 #: wide enough that a path's velocity steps (the Euler sweep turns at speed) ask the acceleration
 #: the servo can give, not the impulse a sample step would.
 SPAN = 0.01
+#: The widest half-width (s) the differences take around a velocity step (:func:`step_spans`).
+MAX_SPAN = 0.04
+#: Grid (s) the path's servo angles are sampled on before the run to find its velocity steps.
+SPAN_GRID = 0.001
 #: Speed (rad/s) over which the friction push changes sign: a reversal is not a jump of twice the deadband.
 FRICTION_SPEED = 0.05
 #: A load fit is used as feedforward when it takes at least this share off the model's rms error.
@@ -66,17 +79,53 @@ EXTRA_LEAD = 0.01
 LEAD_MIN_SPEED = 0.2
 
 
+def step_spans(t: ArrayLike, theta: ArrayLike, span: float, accel: float, max_span: float = MAX_SPAN,
+               least: float = 0.0) -> NDArray[np.float64]:  # fmt: skip
+    """The central differences' half-width (s) at each time of ``t`` (uniform) along servo angles ``theta`` (N, 2).
+
+    ``span`` where the path asks at most ``accel`` (rad/s^2) over ``span``; about a faster change
+    of speed, a velocity step ``dv`` (a sweep turning at speed, a path starting at speed: no servo
+    follows it), ``H = dv / accel`` (at least ``least``, at most ``max_span``) over the whole ``+-H`` around it, so
+    the inverse spreads the step over what the servo can do, as much before it as after (the path
+    ahead is known), instead of asking an impulse that saturates the motor and rings.  A path the
+    servo can follow (retimed within its limits) keeps ``span`` everywhere.
+
+    >>> t = np.arange(0.0, 1.0, 0.001)
+    >>> ramp = np.stack([np.maximum(t - 0.5, 0.0) * 2.0, np.zeros_like(t)], axis=-1)  # 2 rad/s from t = 0.5 s
+    >>> h = step_spans(t, ramp, 0.01, 100.0)
+    >>> float(h[0]), round(float(h.max()), 3), bool(h[480] > 0.01), float(h[300])  # (it ends at speed: a step too)
+    (0.01, 0.02, True, 0.01)
+    """
+    t = np.asarray(t, dtype=float)
+    th = np.asarray(theta, dtype=float)
+    out = np.full(len(t), float(span))
+    if len(t) < 3 or not (accel > 0.0) or max_span <= span:
+        return out
+    f = lambda x: np.stack([np.interp(x, t, th[:, k]) for k in range(th.shape[1])], axis=-1)  # noqa: E731
+    a = np.max(np.abs(f(t + span) - 2.0 * th + f(t - span)), axis=1) / (span * span)
+    # the second difference over a velocity step dv peaks at dv / span where the step is
+    need = np.clip(np.maximum(a * span / accel, least), span, max_span)
+    for i in np.flatnonzero(a > accel):
+        lo, hi = np.searchsorted(t, [t[i] - need[i], t[i] + need[i]])
+        np.maximum(out[lo:hi], need[i], out=out[lo:hi])
+    return out
+
+
 class DynamicClosedLoop(ClosedLoop):
     """:class:`ClosedLoop` with the identified servo response inverted as feedforward (see the module docstring)."""
 
     suffix = "+closed-loop+dynamics"
 
-    def __init__(self, dynamics: Any, feedback: Feedback = Feedback(), span: float = SPAN) -> None:
+    def __init__(self, dynamics: Any, feedback: Feedback = Feedback(), span: float = SPAN,
+                 max_span: float = MAX_SPAN) -> None:  # fmt: skip
         # the identified response sets the lead (plus the run's lookahead): learning it as well would
         # fight the inverse, which already removes the lag the lead learner sees
         super().__init__(dataclasses.replace(feedback, adapt_lead=False))
         if not (span > 0 and math.isfinite(span)):
             raise ValueError(f"feedforward span {span} s must be positive")
+        if not (max_span > 0 and math.isfinite(max_span)):
+            raise ValueError(f"feedforward max_span {max_span} s must be positive (at most span: never widened)")
+        self.max_span = max_span
         sr = dynamics.servo
         self.dyn = dynamics
         self.span = span
@@ -84,6 +133,9 @@ class DynamicClosedLoop(ClosedLoop):
         self._deadband = [max(sr.deadband[k], 0.0) for k in range(2)]
         self.delay = max(max(sr.delay), 0.0)
         self.reach = 0.0  # set in begin: the dead time plus half a cycle
+        self._span_t, self._span_h = [0.0], [span]  # set in begin: the differences' half-width along the path
+        self.widened = 0.0  # s of the path where they are wider (about its velocity steps)
+        self.preroll = 0.0  # s the loop runs before the path starts (tracking.run): set in begin
         self.z = [0.0, 0.0]  # the integral on the shaft's error
         self.extra = 0.0  # lead learnt from the shaft's reads (s)
         self._read: tuple[float, float, float] | None = None
@@ -93,9 +145,28 @@ class DynamicClosedLoop(ClosedLoop):
             self._load_w = np.asarray(load.coef, dtype=float)
 
     def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
+        from spm_mechanism.control.limits import servo_path
+
         g = super().begin(setup, q0_start)
         self.reach = self.delay + 0.5 * setup.period
+        # the path's velocity steps, found before the run on the model's servo path (the chassis standing still):
+        # the acceleration the identified response leaves behind the speed cap (limits.response_limits')
+        a1 = max(t[0] for t in self._terms)
+        cap = min(self.fb.max_velocity, max(self.dyn.servo.velocity_limit))
+        accel = cap / a1 if a1 > 0.0 and math.isfinite(cap) else math.inf
+        t, th = servo_path(setup.path, setup.model, dt=SPAN_GRID, project=False)
+        # at least half the servo's ramp lag: a step narrower than that the servo's own response spreads anyway
+        # (measured on the simulators: a half-width of dv / accel alone left the 8 s sweep's steps, 12 ms, ringing)
+        h = step_spans(t, th, self.span, accel, self.max_span, least=0.5 * a1) if math.isfinite(accel) else np.full(len(t), self.span)
+        self._span_t, self._span_h = t.tolist(), h.tolist()
+        self.widened = float(np.mean(h > self.span)) * float(t[-1] - t[0])
+        # a path that starts at speed is a velocity step at its start: spread it as the others, from before the start
+        self.preroll = self._span_h[0] + self.reach if self._span_h[0] > self.span else 0.0
         return g
+
+    def _span_at(self, at: float) -> float:
+        i = bisect.bisect_right(self._span_t, at) - 1
+        return self._span_h[min(max(i, 0), len(self._span_h) - 1)]
 
     def _feedforward(self, s: Setup, at: float) -> tuple[float, float]:
         """The model's servo angles for the desired orientation at ``at`` s (the load terms added where used)."""
@@ -130,11 +201,11 @@ class DynamicClosedLoop(ClosedLoop):
             self.held += 1
             if self.fb.hold_command:
                 return self.cmd[0], self.cmd[1]
-        h = self.span
         b = self.b
         if self._read is not None:
             self._servo_feedback(s, tc, now)
         at = tc + self.lead + self.reach + self.extra
+        h = self._span_at(at)
         g0, ga, gb = self._feedforward(s, at), self._feedforward(s, at + h), self._feedforward(s, at - h)
         if self.sag is not None:
             self.b = b = list(self.sag.predict(regressors(g0, rotation(s.desired(at)), self._g_hat)))
@@ -176,6 +247,7 @@ class DynamicClosedLoop(ClosedLoop):
         out = super().report()
         out["closed_loop"].update({
             "dynamics": True, "reach_ms": self.reach * 1e3, "span_ms": self.span * 1e3,
+            "widened_span_s": self.widened, "max_span_ms": max(self._span_h) * 1e3, "preroll_ms": self.preroll * 1e3,
             "lead_terms_ms": [[a1 * 1e3, math.sqrt(a2) * 1e3] for a1, a2 in self._terms],
             "deadband_deg": [math.degrees(v) for v in self._deadband], "servo_integral_deg": [math.degrees(v) for v in self.z],
             "extra_lead_ms": self.extra * 1e3,

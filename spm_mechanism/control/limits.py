@@ -120,13 +120,13 @@ def response_limits(base: MotionLimits, response: Any) -> MotionLimits:
     return MotionLimits(base.velocity, a, a / JERK_TIME, src, min(base.no_load_speed, cap))
 
 
-def servo_path(traj: Trajectory, model: Any, dt: float = 0.0025) -> tuple[Array, Array]:
+def servo_path(traj: Trajectory, model: Any, dt: float = 0.0025, *, project: bool = True) -> tuple[Array, Array]:
     """Times (s, step ``dt``, the last one the trajectory's end) and the model's servo angles (N, 2) along it.
 
-    The trajectory is projected onto the reachable set first (as the loop does); the
-    chassis is taken to stand still, so the marker pair's desired pose is ``A^T P_d B``.
+    The trajectory is projected onto the reachable set first (as the loop does; ``project=False``:
+    it is already); the chassis is taken to stand still, so the marker pair's desired pose is ``A^T P_d B``.
     """
-    proj = project_trajectory(traj)[0]
+    proj = project_trajectory(traj)[0] if project else traj
     t = np.append(np.arange(0.0, proj.duration, dt), proj.duration)
     q = np.stack([np.interp(t, proj.t, proj._q[:, k]) for k in range(4)], axis=-1)
     q /= np.linalg.norm(q, axis=1, keepdims=True)

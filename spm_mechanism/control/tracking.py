@@ -19,7 +19,9 @@ A policy turns the desired orientation into goals:
   adds mocap feedback on top of that feedforward.
 
 The pointing error is the angle between the desired and the actual plate normal (plate z
-axis); the virtual end-effector is the point :data:`VIRTUAL_POINT_MM` along that axis.
+axis); the virtual end-effector is the point :data:`VIRTUAL_POINT_MM` along that axis.  The
+record's figures are :mod:`spm_mechanism.control.track_stats`' (re-exported here:
+:func:`track_stats`, :func:`pointing_synced_deg`, :func:`pointing_age_deg`, :func:`estimate_lag`).
 """
 
 from __future__ import annotations
@@ -36,7 +38,11 @@ from numpy.typing import NDArray
 from spm_mechanism.control import looptimer
 from spm_mechanism.control.rig_io import (CHASSIS_TAU, ChassisEstimate, ControlError, MocapLike, ServoLike, _arrival,
                                           _frame_quats)
-from spm_mechanism.control.trajectory import Trajectory, euler, project_trajectory, wrap
+from spm_mechanism.control.track_stats import estimate_lag as estimate_lag
+from spm_mechanism.control.track_stats import pointing_age_deg as pointing_age_deg
+from spm_mechanism.control.track_stats import pointing_synced_deg as pointing_synced_deg
+from spm_mechanism.control.track_stats import track_stats
+from spm_mechanism.control.trajectory import Trajectory, project_trajectory
 from spm_mechanism.kinematics.rotations import quat_from_matrix, quat_to_matrix
 
 Array = NDArray[np.float64]
@@ -116,6 +122,7 @@ class Setup:
         self.lookahead = lookahead
         self.period = period
         self.duration = proj.duration
+        self.path = proj  # the projected trajectory (what a policy plans on before the run)
         self.q_world: Quat = (1.0, 0.0, 0.0, 0.0)
         self._path = proj._q.tolist()  # sign-aligned desired quaternions
         self._index_at = proj.index_at
@@ -373,7 +380,10 @@ def run(
     # chassis from the watch every cycle; their starting goals, from the first frame, differ by its noise only)
     setup.start(chassis.q)
 
-    n_max = int(math.ceil(traj.duration * rate)) + 2
+    # a policy that starts moving before the path does (a path that starts at speed: control.feedforward) asks for
+    # cycles ahead of its start; they are recorded like the rest, the desired orientation held at the path's start
+    preroll = max(float(getattr(policy, "preroll", 0.0)), 0.0)
+    n_max = int(math.ceil((traj.duration + preroll) * rate)) + 2
     T = [0.0] * n_max
     W = [0.0] * n_max
     C = [math.nan] * n_max
@@ -385,8 +395,9 @@ def run(
     J = [0] * n_max
     watch = FrameWatch(max_gap, clock, latency, getattr(mocap, "stats", None), chassis)
     timer = looptimer.for_loop(period, clock, sleep, n_max)
-    t0 = timer.start(None if mocap_phase is None else mocap_phased_start(mocap, clock, mocap_phase, max_gap))
-    watch.reset(t0)
+    first_cycle = timer.start(None if mocap_phase is None else mocap_phased_start(mocap, clock, mocap_phase, max_gap))
+    watch.reset(first_cycle)
+    t0 = first_cycle + preroll  # the path's time 0
     index_at = proj.index_at
     duration = traj.duration
     n = 0
@@ -415,7 +426,7 @@ def run(
         J[n] = i + 1 if a >= 0.5 else i
         n += 1
         if on_progress is not None:
-            on_progress(tc)
+            on_progress(max(tc, 0.0))
     io = _stats_dict(getattr(servos, "stats", None))
     io["loop"] = timer.timing(n).to_json()
     extra = policy.report()
@@ -511,27 +522,6 @@ def track(
                max_gap=mocap_timeout, mocap_phase=mocap_phase, on_progress=on_progress, clock=clock, sleep=sleep)  # fmt: skip
 
 
-def estimate_lag(res: TrackResult, max_lag: float = 0.06, step: float = 0.001) -> float:
-    """The delay (s) by which the actual plate normal best follows the desired one.
-
-    Minimises the mean pointing error between ``desired(t - lag)`` and
-    ``actual(t)`` over ``lag`` in ``[0, max_lag]``: the servos' response plus the
-    mocap's latency, to be fed back as :func:`track`'s ``lookahead``.
-    """
-    ok = ~np.isnan(res.actual[:, 0, 0])
-    t, nd, na = res.t, res.desired[:, :, 2], res.actual[ok][:, :, 2]
-    if ok.sum() < 10:
-        return 0.0
-    best, best_lag = math.inf, 0.0
-    for lag in np.arange(0.0, max_lag + 1e-12, step):
-        shifted = np.stack([np.interp(t[ok] - lag, t, nd[:, k]) for k in range(3)], axis=-1)
-        shifted /= np.linalg.norm(shifted, axis=1, keepdims=True)
-        err = float(np.mean(np.arccos(np.clip(np.sum(shifted * na, axis=1), -1.0, 1.0))))
-        if err < best:
-            best, best_lag = err, float(lag)
-    return best_lag
-
-
 def _stats_dict(stats: Any) -> dict[str, Any]:
     """A driver's counters (a dataclass snapshot) as a JSON-ready dict; empty when it has none."""
     import dataclasses
@@ -539,97 +529,3 @@ def _stats_dict(stats: Any) -> dict[str, Any]:
     if stats is None or not dataclasses.is_dataclass(stats):
         return {}
     return {k: v for k, v in dataclasses.asdict(stats).items() if isinstance(v, (int, float, str, bool))}
-
-
-def _desired_at_capture(res: TrackResult) -> tuple[Array, Array] | None:
-    """The recorded frames (a mask over the cycles) and the desired plate normal at each one's
-    capture time, interpolated along the cycles; None without capture times or frames."""
-    if res.frame_t is None or len(res.t) < 2:
-        return None
-    ok = ~np.isnan(res.actual[:, 0, 0]) & np.isfinite(res.frame_t)
-    if not ok.any():
-        return None
-    nd = np.stack([np.interp(res.frame_t[ok], res.t, res.desired[:, k, 2]) for k in range(3)], axis=-1)
-    nd /= np.linalg.norm(nd, axis=1, keepdims=True)
-    return ok, nd
-
-
-def _angle_deg(a: Array, b: Array) -> Array:
-    """Angles (deg) between rows of unit vectors."""
-    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
-
-
-def pointing_synced_deg(res: TrackResult) -> Array | None:
-    """Pointing error (deg) of each recorded frame against the desired normal at the frame's capture time.
-
-    ``pointing_mae_deg`` compares each cycle's desired orientation with the latest frame,
-    which is older by the mocap's latency and up to a frame period: on a moving
-    trajectory that adds ``speed x age`` however well the plate follows.  This compares
-    like with like (None when the record has no capture times).
-    """
-    at = _desired_at_capture(res)
-    if at is None:
-        return None
-    ok, nd = at
-    return _angle_deg(nd, res.actual[ok][:, :, 2])
-
-
-def pointing_age_deg(res: TrackResult) -> Array | None:
-    """The latest-frame pointing error (deg) a plate exactly on its path would show: per recorded frame, the angle
-    between the desired normal at the cycle and at the frame's capture.
-
-    ``pointing_mae_deg`` pairs each cycle's desired orientation with a frame captured the
-    frame's age earlier, so its mean cannot fall below this one's (the path's speed times
-    the age, whatever the loop does; mocap noise comes on top).  None without capture times.
-    """
-    at = _desired_at_capture(res)
-    if at is None:
-        return None
-    ok, nd = at
-    return _angle_deg(nd, res.desired[ok][:, :, 2])
-
-
-def track_stats(res: TrackResult) -> dict[str, Any]:
-    """Euler-angle and pointing MAE (deg; also against the desired at each frame's capture), loop timing (Hz, ms),
-    projection counts."""
-    period = 1.0 / res.rate
-    ok = ~np.isnan(res.actual[:, 0, 0])
-    out: dict[str, Any] = {"trajectory": res.trajectory, "method": res.method, "cycles": int(len(res.t)),
-                           "lookahead_ms": res.lookahead * 1e3}  # fmt: skip
-    if ok.any():
-        e = np.degrees(np.abs(wrap(euler(res.actual[ok]) - euler(res.desired[ok]))))
-        nd, na = res.desired[ok][:, :, 2], res.actual[ok][:, :, 2]
-        point = _angle_deg(nd, na)
-        out["euler_mae_deg"] = {"roll": float(e[:, 0].mean()), "pitch": float(e[:, 1].mean()), "yaw": float(e[:, 2].mean())}
-        out["pointing_mae_deg"] = float(point.mean())
-        out["pointing_max_deg"] = float(point.max())
-        synced = pointing_synced_deg(res)
-        if synced is not None:
-            out["pointing_mae_synced_deg"] = float(synced.mean())
-            out["frame_age_mean_ms"] = float(np.mean(res.t[ok] - res.frame_t[ok]) * 1e3)  # type: ignore[index]
-            age = pointing_age_deg(res)
-            if age is not None:  # the latest-frame figure's floor: a plate exactly on its path (pointing_age_deg)
-                out["pointing_mae_age_deg"] = float(age.mean())
-    else:
-        out["euler_mae_deg"] = None
-        out["pointing_mae_deg"] = None
-    dt = np.diff(res.t)
-    out["timing"] = {
-        "target_hz": res.rate,
-        "rate_hz": float(1.0 / dt.mean()) if len(dt) else None,
-        "period_mean_ms": float(dt.mean() * 1e3) if len(dt) else None,
-        "period_p99_ms": float(np.percentile(dt, 99) * 1e3) if len(dt) else None,
-        "work_mean_ms": float(res.work.mean() * 1e3) if len(res.work) else None,
-        "work_p99_ms": float(np.percentile(res.work, 99) * 1e3) if len(res.work) else None,
-        "overruns": int(np.sum(res.work > period)),
-        "work_over_period": int(np.sum(res.work > period)),
-    }
-    loop = res.io.get("loop")
-    if isinstance(loop, dict):  # the loop timer's honest figures (spm_mechanism.control.looptimer)
-        out["timing"].update(loop)
-    out["projected"] = int(res.projected.sum())
-    out["projection_max_deg"] = float(np.degrees(res.projection_rad.max())) if len(res.projection_rad) else 0.0
-    out["clipped_goals"] = res.clipped
-    out["missing_frames"] = res.missing_frames
-    out["servo_io"] = {k: v for k, v in res.io.items() if k != "loop"}
-    return out

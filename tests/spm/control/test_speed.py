@@ -163,9 +163,9 @@ def test_dynamics_feedforward_tracks_the_4_s_sweep_under_payload_better_than_the
     res = _track(DynamicClosedLoop(identified, fb), traj)
     dyn = tracking.pointing_synced_deg(res)
     assert res.method.endswith("+closed-loop+dynamics") and res.io["closed_loop"]["dynamics"]
-    # the 4 s sweep asks more than the motor gives near its top speed (test above): the issue's 0.3 deg is missed
-    # (0.46 here; README, fast motion), but the inverted response takes a third of the closed loop's error off
-    assert dyn.mean() < 0.8 * plain.mean() and dyn.mean() < 0.5
+    # the 4 s sweep asks more than the motor gives near its top speed (test above) and turns at speed where its parts
+    # meet: 0.32 deg here against the closed loop's 0.73 (0.46 before the steps were spread: step_spans)
+    assert dyn.mean() < 0.5 * plain.mean() and dyn.mean() < 0.36
 
 
 def test_feedforward_speeds_are_capped_and_a_step_does_not_overshoot() -> None:
@@ -185,6 +185,8 @@ def test_feedforward_speeds_are_capped_and_a_step_does_not_overshoot() -> None:
 def test_feedforward_settings_are_checked() -> None:
     with pytest.raises(ValueError, match="span"):
         DynamicClosedLoop(_servo_response(), span=0.0)
+    with pytest.raises(ValueError, match="max_span"):
+        DynamicClosedLoop(_servo_response(), max_span=math.nan)
     with pytest.raises(ValueError, match="velocity limit"):
         limits.MotionLimits(0.0, 1.0, 1.0, "x")
 
@@ -215,3 +217,65 @@ def test_latest_frame_floor_is_the_paths_speed_times_the_frames_age(rate: float,
     # a plate exactly on its path: no error at capture, and the latest-frame figure is exactly its floor
     assert s["pointing_mae_synced_deg"] == pytest.approx(0.0, abs=1e-4)
     assert s["pointing_mae_deg"] == pytest.approx(s["pointing_mae_age_deg"], rel=1e-3, abs=1e-5)
+
+
+@given(st.floats(0.2, 0.8), st.floats(0.3, 4.0), st.floats(-1.0, 1.0), st.floats(40.0, 200.0))
+@settings(max_examples=40, deadline=None)
+def test_step_spans_widen_about_a_velocity_step_only(at: float, dv: float, v0: float, accel: float) -> None:
+    from spm_mechanism.control.feedforward import MAX_SPAN, step_spans
+
+    t = np.arange(0.0, 1.0, 0.001)
+    th = v0 * t + dv * np.maximum(t - at, 0.0)  # the speed jumps by dv at ``at``
+    h = step_spans(t, np.stack([th, -0.5 * th], axis=-1), 0.01, accel)
+    want = min(max(dv / accel, 0.01), MAX_SPAN)
+    near = np.abs(t - at) < 0.5 * want
+    # (the path starts and ends at speed: steps too, widened there)
+    far = (np.abs(t - at) > want + 0.011) & (t > MAX_SPAN + 0.011) & (t < 1.0 - MAX_SPAN - 0.011)
+    assert np.all(h[far] == 0.01)  # a straight run asks no acceleration: the narrow differences stay
+    # (within the grid: a step between two samples reads up to a sample over the span, 1 ms in 10, smaller)
+    assert h[near].max() == pytest.approx(want, rel=0.11) and np.all(h[near] >= 0.01)
+    if dv / accel > 0.011:  # widened: over the step the second difference asks no more than ``accel``
+        i = int(np.argmin(np.abs(t - at)))
+        H = h[i]
+        a = (np.interp(t[i] + H, t, th) - 2 * th[i] + np.interp(t[i] - H, t, th)) / H**2
+        assert abs(a) <= accel * 1.12 or H == MAX_SPAN
+
+
+def test_a_path_the_servo_can_follow_keeps_the_narrow_differences() -> None:
+    from spm_mechanism.control.feedforward import step_spans
+
+    t = np.arange(0.0, 2.0, 0.001)
+    c = 1.0 - np.cos(2 * np.pi * t)  # from rest to rest, at most 4 pi^2 rad/s^2 a unit
+    th = np.stack([0.5 * c, -0.8 * c], axis=-1)
+    assert np.all(step_spans(t, th, 0.01, 40.0) == 0.01)
+    assert np.all(step_spans(t, th, 0.01, math.inf) == 0.01)
+
+
+def test_a_path_that_starts_at_speed_is_tracked_from_a_run_up_that_is_recorded() -> None:
+    """The 4 s sweep starts at 140 deg/s on one servo: the loop runs from before the path's start (its first cycles
+    recorded with the start as their desired orientation), and the widened start takes the initial jerk off."""
+    traj = trajectory.builtin_trajectory("euler-sweep", 4.0, 30.0)
+    fb = closed_loop.Feedback(max_velocity=XM430_W350.velocity_limit)
+    policy = DynamicClosedLoop(_servo_response(0.0, 0.045), fb)
+    res = _track(policy, traj)
+    rep = res.io["closed_loop"]
+    assert policy.preroll > 0.01 and rep["preroll_ms"] == pytest.approx(policy.preroll * 1e3)
+    assert res.t[0] == pytest.approx(-policy.preroll, abs=0.006)  # one 200 Hz cycle
+    early = res.t < 0
+    assert early.sum() >= 2 and np.allclose(res.desired[early], res.desired[0])
+    assert np.allclose(res.desired[0], traj.R[0], atol=1e-9)
+    assert res.t[-1] <= traj.duration and len(res.t) == pytest.approx((traj.duration + policy.preroll) * 200.0, abs=3)
+    # the first goals climb: no step to the speed the path starts at
+    jumps = np.abs(np.diff(res.goal[: early.sum() + 4, 0]))
+    assert jumps.max() < math.radians(3.0)
+    # the differences never widened (max_span at most span): no run-up, the first goal jumps as it did before
+    p1 = DynamicClosedLoop(_servo_response(0.0, 0.045), fb, max_span=0.01)
+    r1 = _track(p1, traj)
+    assert p1.preroll == 0.0 and r1.t[0] >= 0.0 and r1.io["closed_loop"]["max_span_ms"] == pytest.approx(10.0)
+    start = res.goal[0, 0]  # the run-up's first goal: the path's start, not yet left
+    assert abs(r1.goal[0, 0] - start) > 2 * jumps.max()
+    # a path from rest: no run-up
+    rest = trajectory.builtin_trajectory("normal-circle", 4.0, 20.0)
+    p2 = DynamicClosedLoop(_servo_response(0.0, 0.045), fb)
+    r2 = _track(p2, rest)
+    assert p2.preroll == 0.0 and r2.t[0] >= 0.0
