@@ -20,8 +20,9 @@ A policy turns the desired orientation into goals:
 
 The pointing error is the angle between the desired and the actual plate normal (plate z
 axis); the virtual end-effector is the point :data:`VIRTUAL_POINT_MM` along that axis.  The
-record's figures are :mod:`spm_mechanism.control.track_stats`' (re-exported here:
-:func:`track_stats`, :func:`pointing_synced_deg`, :func:`pointing_age_deg`, :func:`estimate_lag`).
+record (:class:`TrackResult`) and its figures are :mod:`spm_mechanism.control.track_record`'s,
+re-exported here (:func:`track_stats`, :func:`pointing_synced_deg`, :func:`pointing_age_deg`,
+:func:`estimate_lag`).
 """
 
 from __future__ import annotations
@@ -29,7 +30,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -38,10 +38,11 @@ from numpy.typing import NDArray
 from spm_mechanism.control import looptimer
 from spm_mechanism.control.rig_io import (CHASSIS_TAU, ChassisEstimate, ControlError, MocapLike, ServoLike, _arrival,
                                           _frame_quats)
-from spm_mechanism.control.track_stats import estimate_lag as estimate_lag
-from spm_mechanism.control.track_stats import pointing_age_deg as pointing_age_deg
-from spm_mechanism.control.track_stats import pointing_synced_deg as pointing_synced_deg
-from spm_mechanism.control.track_stats import track_stats
+from spm_mechanism.control.track_record import TrackResult as TrackResult
+from spm_mechanism.control.track_record import estimate_lag as estimate_lag
+from spm_mechanism.control.track_record import pointing_age_deg as pointing_age_deg
+from spm_mechanism.control.track_record import pointing_synced_deg as pointing_synced_deg
+from spm_mechanism.control.track_record import track_stats as track_stats
 from spm_mechanism.control.trajectory import Trajectory, project_trajectory
 from spm_mechanism.kinematics.rotations import quat_from_matrix, quat_to_matrix
 
@@ -49,40 +50,6 @@ Array = NDArray[np.float64]
 Quat = tuple[float, float, float, float]
 
 VIRTUAL_POINT_MM = 100.0
-
-
-@dataclass(frozen=True, slots=True)
-class TrackResult:
-    """What one tracking run recorded, one row per control cycle.
-
-    ``desired`` is the (projected) desired plate frame in the chassis frame,
-    ``actual`` the measured one through the model's frames (NaN where no valid
-    mocap frame was at hand), ``goal`` the servo goals and ``servo`` the present
-    positions (rad); ``t`` and ``work`` the cycle start times and the time
-    each cycle's work took (s); ``frame_t`` when the mocap frame behind each row's
-    ``actual`` was captured (s on the same clock as ``t``; NaN where none).
-    """
-
-    trajectory: str
-    method: str
-    rate: float
-    t: Array
-    desired: Array
-    projected: NDArray[np.bool_]
-    projection_rad: Array
-    goal: Array
-    servo: Array
-    actual: Array
-    work: Array
-    clipped: int = 0
-    missing_frames: int = 0
-    io: dict[str, Any] = field(default_factory=dict)
-    lookahead: float = 0.0
-    frame_t: Array | None = None
-
-    def stats(self) -> dict[str, Any]:
-        """Timing and accuracy figures (degrees, Hz, ms)."""
-        return track_stats(self)
 
 
 def _qmul(p: Sequence[float], q: Sequence[float]) -> tuple[float, float, float, float]:

@@ -1,24 +1,56 @@
-"""A tracking record's figures: pointing errors (against the latest frame, at each frame's capture, and the floor
-the frames' age puts under the first), Euler-angle errors, the loop's timing, and the plate's lag behind its path.
+"""What one tracking run records (:class:`TrackResult`) and its figures: pointing errors (against the latest frame,
+at each frame's capture, and the floor the frames' age puts under the first), Euler-angle errors, the loop's
+timing, and the plate's lag behind its path.
 
-:class:`spm_mechanism.control.tracking.TrackResult` gives them (``stats()``); the loop that makes the record is
-:func:`spm_mechanism.control.tracking.run`.
+The loop that makes the record is :func:`spm_mechanism.control.tracking.run` (which re-exports these names).
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from spm_mechanism.control.trajectory import euler, wrap
 
-if TYPE_CHECKING:
-    from spm_mechanism.control.tracking import TrackResult
-
 Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class TrackResult:
+    """What one tracking run recorded, one row per control cycle.
+
+    ``desired`` is the (projected) desired plate frame in the chassis frame,
+    ``actual`` the measured one through the model's frames (NaN where no valid
+    mocap frame was at hand), ``goal`` the servo goals and ``servo`` the present
+    positions (rad); ``t`` and ``work`` the cycle start times and the time
+    each cycle's work took (s); ``frame_t`` when the mocap frame behind each row's
+    ``actual`` was captured (s on the same clock as ``t``; NaN where none).
+    """
+
+    trajectory: str
+    method: str
+    rate: float
+    t: Array
+    desired: Array
+    projected: NDArray[np.bool_]
+    projection_rad: Array
+    goal: Array
+    servo: Array
+    actual: Array
+    work: Array
+    clipped: int = 0
+    missing_frames: int = 0
+    io: dict[str, Any] = field(default_factory=dict)
+    lookahead: float = 0.0
+    frame_t: Array | None = None
+
+    def stats(self) -> dict[str, Any]:
+        """Timing and accuracy figures (degrees, Hz, ms)."""
+        return track_stats(self)
 
 
 def estimate_lag(res: TrackResult, max_lag: float = 0.06, step: float = 0.001) -> float:
