@@ -61,6 +61,7 @@ SPAN = 0.01
 MAX_SPAN = 0.04
 #: Grid (s) the path's servo angles are sampled on before the run to find its velocity steps.
 SPAN_GRID = 0.001
+SPAN_ROWS = 200_000
 #: Speed (rad/s) over which the friction push changes sign: a reversal is not a jump of twice the deadband.
 FRICTION_SPEED = 0.05
 #: A load fit is used as feedforward when it takes at least this share off the model's rms error.
@@ -104,10 +105,18 @@ def step_spans(t: ArrayLike, theta: ArrayLike, span: float, accel: float, max_sp
     f = lambda x: np.stack([np.interp(x, t, th[:, k]) for k in range(th.shape[1])], axis=-1)  # noqa: E731
     a = np.max(np.abs(f(t + span) - 2.0 * th + f(t - span)), axis=1) / (span * span)
     # the second difference over a velocity step dv peaks at dv / span where the step is
-    need = np.clip(np.maximum(a * span / accel, least), span, max_span)
-    for i in np.flatnonzero(a > accel):
-        lo, hi = np.searchsorted(t, [t[i] - need[i], t[i] + need[i]])
-        np.maximum(out[lo:hi], need[i], out=out[lo:hi])
+    need = np.where(a > accel, np.clip(np.maximum(a * span / accel, least), span, max_span), 0.0)
+    if not need.any():
+        return out
+    # each step's half-width over the +-H around it: a running maximum over at most max_span either way (vectorised
+    # over the path, so a noisy path with a step at every sample costs as little as a clean one)
+    dt = float(t[1] - t[0])
+    n = len(t)
+    for j in range(-int(math.ceil(max_span / dt)), int(math.ceil(max_span / dt)) + 1):
+        src = need[max(j, 0) : n + min(j, 0)]  # the step j samples away (later for j > 0)
+        dst = out[max(-j, 0) : n + min(-j, 0)]
+        reach = src >= j * dt if j >= 0 else src > -j * dt  # [step - H, step + H)
+        np.maximum(dst, np.where(reach, src, 0.0), out=dst)
     return out
 
 
@@ -154,7 +163,8 @@ class DynamicClosedLoop(ClosedLoop):
         a1 = max(t[0] for t in self._terms)
         cap = min(self.fb.max_velocity, max(self.dyn.servo.velocity_limit))
         accel = cap / a1 if a1 > 0.0 and math.isfinite(cap) else math.inf
-        t, th = servo_path(setup.path, setup.model, dt=SPAN_GRID, project=False)
+        # (a long path on a coarser grid: at most SPAN_ROWS samples)
+        t, th = servo_path(setup.path, setup.model, dt=max(SPAN_GRID, setup.duration / SPAN_ROWS), project=False)
         # at least half the servo's ramp lag: a step narrower than that the servo's own response spreads anyway
         # (measured on the simulators: a half-width of dv / accel alone left the 8 s sweep's steps, 12 ms, ringing)
         h = step_spans(t, th, self.span, accel, self.max_span, least=0.5 * a1) if math.isfinite(accel) else np.full(len(t), self.span)

@@ -57,6 +57,8 @@ FEATURES_ID = "quat-outer-upper-v1"
 #: The ``features`` id a model file names for each of :data:`MLP_INPUTS`.
 INPUT_FEATURES = {"rotation-features": FEATURES_ID, "quaternion": "quat-w-nonneg-v1"}
 _INPUT_SIZE = {"rotation-features": 10, "quaternion": 4}
+#: Rows an MLP's :meth:`~MLPModel.predict` takes at once (its hidden layer: 88 MB at 2,700 units).
+PREDICT_ROWS = 4096
 _META_NAME = "meta.json"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # fixed, so the same model always gives the same bytes
 
@@ -186,11 +188,15 @@ class MLPModel:
         object.__setattr__(self, "_fast", _frames_fast(self.frames))
 
     def predict(self, q01: ArrayLike) -> Array:
-        """Servo angles (N, 2) in rad."""
+        """Servo angles (N, 2) in rad (in chunks of :data:`PREDICT_ROWS`: the hidden layer of the paper's 2,700 units
+        for a 10-minute path at 1 ms would be 13 GB at once)."""
         q = np.atleast_2d(np.asarray(q01, dtype=float))
         f = features(q) if self.inputs == "rotation-features" else quaternion_inputs(q)
-        h = np.tanh(f @ self.W1 + self.b1)
-        out = np.radians(h @ self.W2 + self.b2)
+        out = np.empty((len(f), self.W2.shape[1]))
+        for i in range(0, len(f), PREDICT_ROWS):
+            h = np.tanh(f[i : i + PREDICT_ROWS] @ self.W1 + self.b1)
+            out[i : i + PREDICT_ROWS] = h @ self.W2 + self.b2
+        out = np.radians(out)
         return out + ideal_angles(self.frames, q) if self.base == "ideal-inverse" else out
 
     def predict_one(self, w: float, x: float, y: float, z: float) -> tuple[float, float]:

@@ -259,3 +259,13 @@ def test_the_true_mechanism_as_a_model_inverts_noise_free_data() -> None:
     data = _plant_data(errors, seed=6)
     oracle = identify.calibrated_model(_frames(9), errors, data.theta.min(axis=0), data.theta.max(axis=0))
     assert max(identify.mae_deg(oracle, data)) < 1e-3  # bilinear table, 1 deg grid
+
+
+def test_mlp_predict_in_chunks_is_the_same_as_at_once(ideal_data, mlp_model, monkeypatch) -> None:
+    """Regression: a long path's MLP predictions are made in chunks (its hidden layer at once would not fit)."""
+    from spm_mechanism.identification import models
+
+    q = np.concatenate([ideal_data.q01] * 3)[:1000]
+    whole = mlp_model.predict(q)
+    monkeypatch.setattr(models, "PREDICT_ROWS", 97)  # chunk edges inside the rows, the last one short
+    assert np.allclose(mlp_model.predict(q), whole, rtol=0, atol=1e-12) and whole.shape == (len(q), 2)
