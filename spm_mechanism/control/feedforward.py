@@ -61,6 +61,7 @@ SPAN = 0.01
 MAX_SPAN = 0.04
 #: Grid (s) the path's servo angles are sampled on before the run to find its velocity steps.
 SPAN_GRID = 0.001
+#: Most samples of that grid (a longer path is sampled coarser: a 10-minute one every 3 ms).
 SPAN_ROWS = 200_000
 #: Speed (rad/s) over which the friction push changes sign: a reversal is not a jump of twice the deadband.
 FRICTION_SPEED = 0.05
@@ -167,7 +168,10 @@ class DynamicClosedLoop(ClosedLoop):
         t, th = servo_path(setup.path, setup.model, dt=max(SPAN_GRID, setup.duration / SPAN_ROWS), project=False)
         # at least half the servo's ramp lag: a step narrower than that the servo's own response spreads anyway
         # (measured on the simulators: a half-width of dv / accel alone left the 8 s sweep's steps, 12 ms, ringing)
-        h = step_spans(t, th, self.span, accel, self.max_span, least=0.5 * a1) if math.isfinite(accel) else np.full(len(t), self.span)
+        if math.isfinite(accel):
+            h = step_spans(t, th, self.span, accel, self.max_span, least=0.5 * a1)
+        else:
+            h = np.full(len(t), self.span)
         self._span_t, self._span_h = t.tolist(), h.tolist()
         self.widened = float(np.mean(h > self.span)) * float(t[-1] - t[0])
         # a path that starts at speed is a velocity step at its start: spread it as the others, from before the start

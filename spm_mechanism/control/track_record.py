@@ -27,7 +27,8 @@ class TrackResult:
     ``actual`` the measured one through the model's frames (NaN where no valid
     mocap frame was at hand), ``goal`` the servo goals and ``servo`` the present
     positions (rad); ``t`` and ``work`` the cycle start times and the time
-    each cycle's work took (s); ``frame_t`` when the mocap frame behind each row's
+    each cycle's work took (s; ``t`` on the path's clock, negative for a run-up the
+    policy asked before the path's start, ``preroll``); ``frame_t`` when the mocap frame behind each row's
     ``actual`` was captured (s on the same clock as ``t``; NaN where none).
     """
 
