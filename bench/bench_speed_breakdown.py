@@ -10,7 +10,13 @@ simulators), then tracks the Euler sweep with the closed loop + dynamics in each
 * ``no deadband push``: the identified deadband set to 0 in the inverse;
 * ``chassis per frame``: commands made relative to each frame's own chassis orientation, and the path anchored
   to one frame's (``chassis_tau`` 0, the paper's loop), not :class:`~spm_mechanism.control.rig_io.ChassisEstimate`'s;
-* ``lookahead 1.2 ms``: the run's lookahead (``spm track --lookahead``) at the lag the plate keeps at capture.
+* ``lookahead 1.2 ms``: the run's lookahead (``spm track --lookahead``) at the lag the plate keeps at capture;
+* ``narrow differences``: the inverse's differences at 10 ms everywhere, never widened about the path's velocity
+  steps and no run-up to a path that starts at speed (``DynamicClosedLoop(max_span=SPAN)``: before
+  :func:`~spm_mechanism.control.feedforward.step_spans`).
+
+``--bins N`` adds the error at capture over each of N equal parts of the path (where in the
+path the error is: the steps at the start and where the sweep's parts meet).
 
 Per run: pointing MAE against the latest frame and at capture; the error at capture split
 into its part along the path's motion (a timing error: lag or lead) and across it (an
@@ -21,6 +27,8 @@ per part of the sweep (roll, pitch, both), per path speed and over the first 0.5
     .venv/bin/python bench/bench_speed_breakdown.py --realtime --rate 300 --mocap-phase 0.6
     .venv/bin/python bench/bench_speed_breakdown.py --realtime --rate 300 --mocap-phase 0.6 --variants "as run,no noise"
     .venv/bin/python bench/bench_speed_breakdown.py --realtime --rate 300 --mocap-phase 0.6 --duration 2 --retime
+    .venv/bin/python bench/bench_speed_breakdown.py --realtime --rate 300 --mocap-phase 0.6 --duration 4 \
+        --variants "as run,narrow differences" --bins 24
 """
 
 from __future__ import annotations
@@ -36,17 +44,17 @@ import numpy as np
 from sim_runs import start_process, unloaded_data
 
 from spm_mechanism import speed
-from spm_mechanism.control import tracking
+from spm_mechanism.control import feedforward, track_record
 from spm_mechanism.identification import dynamics, identify
 from spm_mechanism.sim.natnet import MocapImperfections
 
 VARIANTS = ("as run", "no payload", "no noise", "no noise, no payload", "no deadband push", "chassis per frame",
-            "lookahead 1.2 ms")
+            "lookahead 1.2 ms", "narrow differences")
 
 
 def breakdown(res: Any) -> dict[str, float]:
     """The error at capture of one run, split (deg): see the module docstring."""
-    at = tracking._desired_at_capture(res)
+    at = track_record._desired_at_capture(res)
     assert at is not None
     ok, nd = at
     na = res.actual[ok][:, :, 2]
@@ -81,6 +89,16 @@ def breakdown(res: Any) -> dict[str, float]:
     return out
 
 
+def bins(res: Any, n: int, duration: float) -> list[float]:
+    """The mean error at capture (deg) of the frames captured in each of ``n`` equal parts of the path (a run-up's
+    frames, before the path's start, in the first)."""
+    err = track_record.pointing_synced_deg(res)
+    assert err is not None and res.frame_t is not None
+    tf = res.frame_t[~np.isnan(res.actual[:, 0, 0]) & np.isfinite(res.frame_t)]
+    part = np.clip((tf / duration * n).astype(int), 0, n - 1)
+    return [float(err[part == i].mean()) if (part == i).any() else math.nan for i in range(n)]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=2)
@@ -90,6 +108,7 @@ def main() -> None:
     ap.add_argument("--realtime", action="store_true", help="this process (loop and simulators) at SCHED_FIFO")
     ap.add_argument("--mocap-phase", type=float, default=None, metavar="MS")
     ap.add_argument("--position-p-gain", type=int, default=None, metavar="P")
+    ap.add_argument("--bins", type=int, default=0, metavar="N", help="also the error at capture over N equal parts of the path")
     ap.add_argument("--variants", default=",".join(VARIANTS).replace(", no", " +no"),
                     help="comma-separated, of: " + "; ".join(VARIANTS) + " ('no noise +no payload' for both)")
     args = ap.parse_args()
@@ -118,11 +137,15 @@ def main() -> None:
             kw["chassis_tau"] = 0.0
         if "deadband" in name:
             d = dataclasses.replace(dyn, servo=dataclasses.replace(dyn.servo, deadband=(0.0, 0.0)))
-        rows.append((name, kw, d, []))
+        if name == "narrow differences":
+            kw["max_span"] = feedforward.SPAN
+        rows.append((name, kw, d, [], []))
     for _ in range(args.repeats):  # the variants in turn, so a change in the machine's load falls on all of them
-        for name, kw, d, got in rows:
-            res, _, _ = speed.speed_track(model, d, "dynamics", args.duration, retime=args.retime, **kw)
+        for name, kw, d, got, binned in rows:
+            res, dur, _ = speed.speed_track(model, d, "dynamics", args.duration, retime=args.retime, **kw)
             got.append(breakdown(res))
+            if args.bins > 0:
+                binned.append(bins(res, args.bins, dur))
             print(f"  {name:22s} " + "  ".join(f"{k} {v:.3f}" for k, v in got[-1].items())
                   + f"  load {os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
     print()
@@ -131,8 +154,18 @@ def main() -> None:
     keys = list(rows[0][3][0])
     print("| variant | " + " | ".join(keys) + " |")
     print("|---|" + "---|" * len(keys))
-    for name, _, _, got in rows:
+    for name, _, _, got, _ in rows:
         print(f"| {name} | " + " | ".join(f"{statistics.median(g[k] for g in got):.3f}" for k in keys) + " |")
+    if args.bins > 0:
+        dur = args.duration if not args.retime else None
+        print()
+        print(f"error at capture per {args.bins}th of the path (deg, median of {args.repeats}; from the part's start, s"
+              f"{'' if dur is not None else ', of the retimed path'})")  # fmt: skip
+        print("| from | " + " | ".join(name for name, *_ in rows) + " |")
+        print("|---|" + "---|" * len(rows))
+        for i in range(args.bins):
+            frac = f"{i / args.bins:.3f}" if dur is None else f"{i * dur / args.bins:.2f}"
+            print(f"| {frac} | " + " | ".join(f"{statistics.median(b[i] for b in r[4]):.3f}" for r in rows) + " |")
 
 
 if __name__ == "__main__":

@@ -77,13 +77,14 @@ def speed_track(model: Any, dynamics: Any, loop: str, duration: float, *, retime
                 payload: float = PAYLOAD_KG, offset: Sequence[float] = PAYLOAD_OFFSET_MM,
                 mocap_phase: float | None = None, position_p_gain: int | None = None,
                 imperfections: Any = None, chassis_tau: float | None = None,
-                lookahead: float = 0.0) -> tuple[Any, float, float | None]:  # fmt: skip
+                lookahead: float = 0.0, max_span: float | None = None) -> tuple[Any, float, float | None]:  # fmt: skip
     """Track the Euler sweep once with ``loop`` under the payload: the run's record
     (:class:`~spm_mechanism.control.tracking.TrackResult`), the duration run (s) and the retimed path's peak jerk
     (deg/s^3; None unless ``retime``).  ``mocap_phase``: :func:`spm_mechanism.control.tracking.run`'s;
     ``position_p_gain``: the servos', as ``spm track --position-p-gain``; ``imperfections``: the simulated mocap's
     (:class:`spm_mechanism.sim.natnet.MocapImperfections`; None: the plant's noise, as ``spm sim up``);
-    ``chassis_tau``, ``lookahead``: :func:`spm_mechanism.control.tracking.run`'s (None: its default)."""
+    ``chassis_tau``, ``lookahead``: :func:`spm_mechanism.control.tracking.run`'s (None: its default); ``max_span``:
+    the dynamics loop's (:class:`~spm_mechanism.control.feedforward.DynamicClosedLoop`; None: its default)."""
     from spm_mechanism import sim
     from spm_mechanism.control import closed_loop, limits, tracking, trajectory
     from spm_mechanism.control.feedforward import DynamicClosedLoop
@@ -107,8 +108,9 @@ def speed_track(model: Any, dynamics: Any, loop: str, duration: float, *, retime
             ServoPair(h.port, limits=speed, position_p_gain=position_p_gain) as servos, NatNetClient(h.mocap_address) as mc:  # fmt: skip
         lim = list(zip(servos.limits.lower, servos.limits.upper))
         fb = closed_loop.Feedback(max_gap=MAX_GAP, max_velocity=speed.max_velocity)
+        span = {} if max_span is None else {"max_span": max_span}
         policy: Any = {"open": tracking.OpenLoop, "closed": lambda: closed_loop.ClosedLoop(fb),
-                       "dynamics": lambda: DynamicClosedLoop(dynamics, fb)}[loop]()  # fmt: skip
+                       "dynamics": lambda: DynamicClosedLoop(dynamics, fb, **span)}[loop]()  # fmt: skip
         res = tracking.run(servos, mc, model, traj, policy, rate=rate, settle=settle, limits=lim, max_gap=MAX_GAP,
                            latency=fb.latency, mocap_phase=mocap_phase, lookahead=lookahead,
                            chassis_tau=tracking.CHASSIS_TAU if chassis_tau is None else chassis_tau)  # fmt: skip
