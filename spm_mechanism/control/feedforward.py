@@ -155,15 +155,15 @@ class DynamicClosedLoop(ClosedLoop):
             self._load_w = np.asarray(load.coef, dtype=float)
 
     def begin(self, setup: Setup, q0_start: Sequence[float]) -> tuple[float, float]:
-        from spm_mechanism.control.limits import servo_path
+        from spm_mechanism.control.limits import ramp_acceleration, ramp_lag, servo_path
 
         g = super().begin(setup, q0_start)
         self.reach = self.delay + 0.5 * setup.period
         # the path's velocity steps, found before the run on the model's servo path (the chassis standing still):
-        # the acceleration the identified response leaves behind the speed cap (limits.response_limits')
-        a1 = max(t[0] for t in self._terms)
-        cap = min(self.fb.max_velocity, max(self.dyn.servo.velocity_limit))
-        accel = cap / a1 if a1 > 0.0 and math.isfinite(cap) else math.inf
+        # the acceleration the identified response leaves behind the speed cap (as limits.response_limits has it)
+        sr = self.dyn.servo
+        a1 = ramp_lag(sr)
+        accel = ramp_acceleration(sr, min(self.fb.max_velocity, max(sr.velocity_limit)))
         # (a long path on a coarser grid: at most SPAN_ROWS samples)
         t, th = servo_path(setup.path, setup.model, dt=max(SPAN_GRID, setup.duration / SPAN_ROWS), project=False)
         # at least half the servo's ramp lag: a step narrower than that the servo's own response spreads anyway

@@ -100,6 +100,18 @@ def servo_limits(rating: ServoRating = XM430_W350, *, load_torque: float = 0.0, 
     return MotionLimits(v, a, a / JERK_TIME, src, top)
 
 
+def ramp_lag(response: Any) -> float:
+    """The larger of the two servos' ramp lags ``a1 = 2 zeta / w`` (s) in an identified ``response``."""
+    return max(response.lead_terms(k)[0] for k in range(2))
+
+
+def ramp_acceleration(response: Any, velocity: float) -> float:
+    """The acceleration (rad/s^2) a servo's identified ``response`` leaves at rest behind a profile of ``velocity``
+    rad/s: ``velocity / a1`` (see :func:`response_limits`; infinite for a response without a lag)."""
+    a1 = ramp_lag(response)
+    return velocity / a1 if a1 > 0.0 and math.isfinite(velocity) else math.inf
+
+
 def response_limits(base: MotionLimits, response: Any) -> MotionLimits:
     """``base`` (the datasheet's, say) with the acceleration a position-controlled servo's identified ``response``
     (:class:`spm_mechanism.identification.dynamics.ServoResponse`) leaves.
@@ -111,11 +123,11 @@ def response_limits(base: MotionLimits, response: Any) -> MotionLimits:
     from ``v_cap / a1`` at rest (114 rad/s^2 for an XM430 at its default gains, a third of
     the motor's) to nothing at ``v_cap``.  The lower of the two holds.
     """
-    a1 = max(response.lead_terms(k)[0] for k in range(2))
+    a1 = ramp_lag(response)
     if not a1 > 0.0:
         return base
     cap = base.velocity
-    a = min(base.acceleration, cap / a1)
+    a = min(base.acceleration, ramp_acceleration(response, cap))
     src = f"{base.source}; the identified response ({a1 * 1e3:.0f} ms ramp lag) behind a {math.degrees(cap):.0f} deg/s profile"
     return MotionLimits(base.velocity, a, a / JERK_TIME, src, min(base.no_load_speed, cap))
 
