@@ -113,7 +113,8 @@ def step_spans(t: ArrayLike, theta: ArrayLike, span: float, accel: float, max_sp
     # over the path, so a noisy path with a step at every sample costs as little as a clean one)
     dt = float(t[1] - t[0])
     n = len(t)
-    for j in range(-int(math.ceil(max_span / dt)), int(math.ceil(max_span / dt)) + 1):
+    reach_n = min(int(math.ceil(max_span / dt)), n)  # (no further than the path: a max_span longer than it)
+    for j in range(-reach_n, reach_n + 1):
         src = need[max(j, 0) : n + min(j, 0)]  # the step j samples away (later for j > 0)
         dst = out[max(-j, 0) : n + min(-j, 0)]
         reach = src >= j * dt if j >= 0 else src > -j * dt  # [step - H, step + H)

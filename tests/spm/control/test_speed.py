@@ -241,6 +241,16 @@ def test_step_spans_widen_about_a_velocity_step_only(at: float, dv: float, v0: f
         assert abs(a) <= accel * 1.12 or H == MAX_SPAN
 
 
+def test_step_spans_wider_than_the_path_widen_all_of_it() -> None:
+    """Regression: a max_span longer than the path ran the dilation past the path's ends (mismatched slices)."""
+    from spm_mechanism.control.feedforward import step_spans
+
+    t = np.arange(0.0, 1.0, 0.001)
+    th = np.stack([np.maximum(t - 0.5, 0.0) * 2.0, np.zeros_like(t)], axis=-1)
+    h = step_spans(t, th, 0.01, 1.0, max_span=5.0)  # the step asks 2 s either way: all of the path
+    assert np.all(h >= 1.0) and h.max() == pytest.approx(2.0, rel=0.11)
+
+
 def test_a_path_the_servo_can_follow_keeps_the_narrow_differences() -> None:
     from spm_mechanism.control.feedforward import step_spans
 
