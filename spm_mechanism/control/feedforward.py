@@ -145,7 +145,6 @@ class DynamicClosedLoop(ClosedLoop):
         self.delay = max(max(sr.delay), 0.0)
         self.reach = 0.0  # set in begin: the dead time plus half a cycle
         self._span_t, self._span_h = [0.0], [span]  # set in begin: the differences' half-width along the path
-        self.widened = 0.0  # s of the path where they are wider (about its velocity steps)
         self.preroll = 0.0  # s the loop runs before the path starts (tracking.run): set in begin
         self.z = [0.0, 0.0]  # the integral on the shaft's error
         self.extra = 0.0  # lead learnt from the shaft's reads (s)
@@ -174,10 +173,14 @@ class DynamicClosedLoop(ClosedLoop):
         else:
             h = np.full(len(t), self.span)
         self._span_t, self._span_h = t.tolist(), h.tolist()
-        self.widened = float(np.mean(h > self.span)) * float(t[-1] - t[0])
         # a path that starts at speed is a velocity step at its start: spread it as the others, from before the start
         self.preroll = self._span_h[0] + self.reach if self._span_h[0] > self.span else 0.0
         return g
+
+    def widened(self) -> float:
+        """How long (s) of the path the differences are wider than ``span`` (about its velocity steps)."""
+        t = self._span_t
+        return float(np.mean(np.asarray(self._span_h) > self.span)) * (t[-1] - t[0])
 
     def _span_at(self, at: float) -> float:
         i = bisect.bisect_right(self._span_t, at) - 1
@@ -262,7 +265,7 @@ class DynamicClosedLoop(ClosedLoop):
         out = super().report()
         out["closed_loop"].update({
             "dynamics": True, "reach_ms": self.reach * 1e3, "span_ms": self.span * 1e3,
-            "widened_span_s": self.widened, "max_span_ms": max(self._span_h) * 1e3, "preroll_ms": self.preroll * 1e3,
+            "widened_span_s": self.widened(), "max_span_ms": max(self._span_h) * 1e3, "preroll_ms": self.preroll * 1e3,
             "lead_terms_ms": [[a1 * 1e3, math.sqrt(a2) * 1e3] for a1, a2 in self._terms],
             "deadband_deg": [math.degrees(v) for v in self._deadband], "servo_integral_deg": [math.degrees(v) for v in self.z],
             "extra_lead_ms": self.extra * 1e3,
