@@ -92,9 +92,11 @@ def breakdown(res: Any) -> dict[str, float]:
 def bins(res: Any, n: int, duration: float) -> list[float]:
     """The mean error at capture (deg) of the frames captured in each of ``n`` equal parts of the path (a run-up's
     frames, before the path's start, in the first)."""
-    err = track_record.pointing_synced_deg(res)
-    assert err is not None and res.frame_t is not None
-    tf = res.frame_t[~np.isnan(res.actual[:, 0, 0]) & np.isfinite(res.frame_t)]
+    at = track_record._desired_at_capture(res)
+    assert at is not None
+    ok, nd = at
+    err = track_record._angle_deg(nd, res.actual[ok][:, :, 2])  # pointing_synced_deg, with its frames' mask
+    tf = res.frame_t[ok]
     part = np.clip((tf / duration * n).astype(int), 0, n - 1)
     return [float(err[part == i].mean()) if (part == i).any() else math.nan for i in range(n)]
 
